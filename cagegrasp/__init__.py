@@ -1,0 +1,9 @@
+"""cagegrasp: caging-based grasping by robot hands with rigid and soft parts.
+
+Subpackages:
+    cagegrasp.design      the hand's parameters, the planar system, the closed-form conditions
+    cagegrasp.kinematics  URDF, Pinocchio and CasADi kinematics, the paper's quantities
+    cagegrasp.optimize    the design optimiser and grasp-pose selection
+"""
+
+__version__ = "0.1.0"

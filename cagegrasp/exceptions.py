@@ -1,0 +1,179 @@
+"""The one exception hierarchy of cagegrasp.
+
+Every error the project raises on purpose derives from :class:`CagegraspError`.
+Each subclass carries the offending values as attributes, so that callers (the
+CLI, robot code) can report them without parsing the message. The CLI prints
+``str(error)`` and exits with code 2 for any :class:`InputError`.
+
+Hierarchy::
+
+    CagegraspError
+    ├── InputError                 bad input: the user can fix it
+    │   ├── InvalidParameterError  a field has a value outside what is allowed
+    │   ├── UnknownKeyError        a design file has a key that does not exist
+    │   ├── MissingKeyError        a design file lacks a required key
+    │   ├── UnknownDesignError     a design name that is neither bundled nor a file
+    │   ├── TriangleInequalityError three distances that cannot form a triangle
+    │   ├── PoseOutOfLimitsError   a joint angle outside the design's limits
+    │   └── CollisionError         a pose in which the hand collides with itself
+    ├── NotApplicableError         the sufficient condition is not applicable (domain)
+    ├── ResourceNotFoundError      an installed data resource (e.g. robot URDFs) is missing
+    └── SolverError                a numerical backend failed (wraps its message)
+        └── NotConvergedError      the solver did not converge: never an optimum
+"""
+
+from __future__ import annotations
+
+import difflib
+from typing import Any, Iterable
+
+
+class CagegraspError(Exception):
+    """Base class of every error raised on purpose by cagegrasp."""
+
+
+class InputError(CagegraspError, ValueError):
+    """Invalid input: the message names the field, the value and what is allowed."""
+
+
+class InvalidParameterError(InputError):
+    """A field has a value outside its allowed set.
+
+    Attributes:
+        field: name of the field, as in design files and CLI flags.
+        value: the offending value.
+        allowed: human-readable description of what is allowed.
+    """
+
+    def __init__(self, field: str, value: Any, allowed: str):
+        self.field = field
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"{field} = {_fmt(value)} is invalid: {allowed}")
+
+
+class UnknownKeyError(InputError):
+    """A design file contains a key that is not a design parameter."""
+
+    def __init__(self, key: str, valid: Iterable[str], source: str = "design file"):
+        self.key = key
+        self.valid = sorted(valid)
+        self.source = source
+        close = difflib.get_close_matches(key, self.valid, n=1, cutoff=0.5)
+        self.suggestion = close[0] if close else None
+        hint = f"; did you mean '{self.suggestion}'?" if self.suggestion else ""
+        super().__init__(
+            f"unknown key '{key}' in {source}{hint} (valid keys: {', '.join(self.valid)})"
+        )
+
+
+class MissingKeyError(InputError):
+    """A design file lacks a required key."""
+
+    def __init__(self, key: str, source: str = "design file"):
+        self.key = key
+        self.source = source
+        super().__init__(f"missing required key '{key}' in {source}")
+
+
+class UnknownDesignError(InputError):
+    """A design argument that is neither a bundled design name nor a readable file."""
+
+    def __init__(self, name: str, bundled: Iterable[str]):
+        self.name = name
+        self.bundled = sorted(bundled)
+        super().__init__(
+            f"design '{name}' is neither a bundled design ({', '.join(self.bundled)}) "
+            "nor a readable TOML file"
+        )
+
+
+class TriangleInequalityError(InputError):
+    """Three inter-robot distances that do not form a (non-degenerate) triangle."""
+
+    def __init__(self, d12: float, d23: float, d31: float):
+        self.d12, self.d23, self.d31 = d12, d23, d31
+        super().__init__(
+            f"distances d12 = {_fmt(d12)}, d23 = {_fmt(d23)}, d31 = {_fmt(d31)} mm break "
+            "the triangle inequality: each must be less than the sum of the other two"
+        )
+
+
+class PoseOutOfLimitsError(InputError):
+    """A joint angle outside the design's joint limits (degrees)."""
+
+    def __init__(self, joint: str, value_deg: float, limits_deg: tuple[float, float]):
+        self.joint = joint
+        self.value = value_deg
+        self.limits = limits_deg
+        super().__init__(
+            f"{joint} = {_fmt(value_deg)} deg is outside the joint limits "
+            f"[{_fmt(limits_deg[0])}, {_fmt(limits_deg[1])}] deg"
+        )
+
+
+class CollisionError(InputError):
+    """A pose in which the hand collides with itself.
+
+    Attributes:
+        q1, q2: the pose (degrees).
+        reason: which parts collide and by how much (mm).
+    """
+
+    def __init__(self, q1_deg: float, q2_deg: float, reason: str):
+        self.q1 = q1_deg
+        self.q2 = q2_deg
+        self.reason = reason
+        super().__init__(
+            f"pose q1 = {_fmt(q1_deg)} deg, q2 = {_fmt(q2_deg)} deg is in collision: {reason}"
+        )
+
+
+class NotApplicableError(CagegraspError):
+    """The paper's sufficient condition does not apply at this pose (domain)."""
+
+    def __init__(self, reason: str):
+        self.reason = reason
+        super().__init__(f"the sufficient condition (25) is not applicable: {reason}")
+
+
+class ResourceNotFoundError(CagegraspError):
+    """A data resource that should come with an installed package cannot be found.
+
+    Attributes:
+        resource: what was looked for (e.g. "example-robot-data robots folder").
+        searched: the places that were tried, in order.
+    """
+
+    def __init__(self, resource: str, searched: Iterable[str]):
+        self.resource = resource
+        self.searched = [str(s) for s in searched]
+        where = "; ".join(self.searched) if self.searched else "nowhere"
+        super().__init__(f"{resource} not found (searched: {where})")
+
+
+class SolverError(CagegraspError):
+    """A numerical backend (IPOPT, scipy) failed; the backend's message is kept."""
+
+    def __init__(self, message: str, status: str | None = None):
+        self.status = status
+        super().__init__(message)
+
+
+class NotConvergedError(SolverError):
+    """The solver stopped without converging; its iterate is not an optimum."""
+
+    def __init__(self, status: str, iterations: int):
+        self.iterations = iterations
+        super().__init__(
+            f"the solver did not converge (status {status} after {iterations} iterations)",
+            status=status,
+        )
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_fmt(v) for v in value) + "]"
+    return repr(value) if isinstance(value, str) else str(value)

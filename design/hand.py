@@ -1,0 +1,231 @@
+"""The symmetric three-fingered hand: its parameters, validation and design files.
+
+This is hand-geometry.md sections 1, 2 and 8. A :class:`HandDesign` is frozen and
+validated on construction; every length is in millimetres and every angle in
+degrees (the human-facing units). Conversion to metres and radians happens only
+in :mod:`cagegrasp.kinematics.urdf`.
+
+Design files are flat TOML with exactly the keys of :data:`DESIGN_KEYS`
+(``max_strain`` optional, default 1.0); an unknown key is an error that suggests
+the nearest valid key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+import tomli_w
+
+from cagegrasp.exceptions import (
+    InvalidParameterError,
+    MissingKeyError,
+    UnknownDesignError,
+    UnknownKeyError,
+)
+
+#: Every key of a design file, in file order; all required but ``max_strain``.
+DESIGN_KEYS = (
+    "name",
+    "finger_base_radius",
+    "palm_plate_radius",
+    "palm_thickness",
+    "link_lengths",
+    "link_thickness",
+    "link_width",
+    "q1_limits",
+    "q2_limits",
+    "foam",
+    "foam_bounds",
+    "max_strain",
+)
+OPTIONAL_KEYS = {"max_strain": 1.0}
+
+#: Physical joint-angle range the model accepts at all (degrees).
+ANGLE_RANGE_DEG = (-180.0, 180.0)
+
+
+def check_finite(field: str, value: float) -> float:
+    """Return ``float(value)`` or raise if it is not a finite real number."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InvalidParameterError(field, value, "must be a real number") from None
+    if isinstance(value, bool) or not math.isfinite(x):
+        raise InvalidParameterError(field, value, "must be a finite real number")
+    return x
+
+
+def check_positive(field: str, value: float) -> float:
+    """Return ``value`` as a float, or raise unless it is finite and > 0."""
+    x = check_finite(field, value)
+    if x <= 0.0:
+        raise InvalidParameterError(field, value, "must be a positive length (mm)")
+    return x
+
+
+def _check_pair(field: str, value: Any, lo_allowed: float, hi_allowed: float, unit: str):
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise InvalidParameterError(field, value, f"must be a pair [min, max] in {unit}")
+    lo = check_finite(f"{field}[0]", value[0])
+    hi = check_finite(f"{field}[1]", value[1])
+    if lo > hi:
+        raise InvalidParameterError(field, [lo, hi], "limits are reversed: min must not exceed max")
+    if lo < lo_allowed or hi > hi_allowed:
+        raise InvalidParameterError(
+            field, [lo, hi], f"must lie within [{lo_allowed:g}, {hi_allowed:g}] {unit}"
+        )
+    return (lo, hi)
+
+
+def check_max_strain(value: float) -> float:
+    """``max_strain`` must lie in (0, 1] (hand-geometry.md section 2)."""
+    x = check_finite("max_strain", value)
+    if not 0.0 < x <= 1.0:
+        raise InvalidParameterError("max_strain", value, "must lie in (0, 1]")
+    return x
+
+
+@dataclass(frozen=True)
+class HandDesign:
+    """Parameters of the symmetric three-fingered hand (hand-geometry.md 1-2).
+
+    Attributes:
+        name: a label for the design.
+        finger_base_radius: ``rho0``, radial position of each finger's base (mm).
+        palm_plate_radius: radius of the palm plate ``z in [-palm_thickness, 0]`` (mm).
+        palm_thickness: thickness of the palm plate (mm).
+        link_lengths: ``(l0, l1, l2)``, base, proximal and distal link lengths (mm).
+        link_thickness: cuboid size in the flexion plane, along ``n`` (mm).
+        link_width: cuboid size along the joint axes ``e_t`` (mm).
+        q1_limits, q2_limits: joint limits (deg).
+        foam: nominal foam thickness on the links' inner faces (mm).
+        foam_bounds: the range the optimiser may choose the foam from (mm).
+        max_strain: fraction of the foam that can be compressed, in (0, 1].
+    """
+
+    name: str
+    finger_base_radius: float
+    palm_plate_radius: float
+    palm_thickness: float
+    link_lengths: tuple[float, float, float]
+    link_thickness: float
+    link_width: float
+    q1_limits: tuple[float, float]
+    q2_limits: tuple[float, float]
+    foam: float
+    foam_bounds: tuple[float, float]
+    max_strain: float = 1.0
+
+    def __post_init__(self):
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen)
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise InvalidParameterError("name", self.name, "must be a non-empty string")
+        for key in ("finger_base_radius", "palm_plate_radius", "palm_thickness",
+                    "link_thickness", "link_width"):
+            set_(key, check_positive(key, getattr(self, key)))
+        lengths = self.link_lengths
+        if not isinstance(lengths, (list, tuple)) or len(lengths) != 3:
+            raise InvalidParameterError(
+                "link_lengths", lengths, "must be three lengths [base, proximal, distal] in mm")
+        set_("link_lengths", tuple(check_positive(f"link_lengths[{i}]", v)
+                                   for i, v in enumerate(lengths)))
+        set_("q1_limits", _check_pair("q1_limits", self.q1_limits, *ANGLE_RANGE_DEG, "deg"))
+        set_("q2_limits", _check_pair("q2_limits", self.q2_limits, *ANGLE_RANGE_DEG, "deg"))
+        fb = _check_pair("foam_bounds", self.foam_bounds, 0.0, math.inf, "mm (non-negative)")
+        set_("foam_bounds", fb)
+        foam = check_finite("foam", self.foam)
+        if not fb[0] <= foam <= fb[1]:
+            raise InvalidParameterError(
+                "foam", foam, f"must lie within foam_bounds [{fb[0]:g}, {fb[1]:g}] mm")
+        set_("foam", foam)
+        set_("max_strain", check_max_strain(self.max_strain))
+        if self.palm_plate_radius < self.finger_base_radius:
+            raise InvalidParameterError(
+                "palm_plate_radius", self.palm_plate_radius,
+                f"must be at least finger_base_radius ({self.finger_base_radius:g} mm): "
+                "the fingers stand on the palm")
+
+    # -- derived -----------------------------------------------------------------
+    @property
+    def half_thickness(self) -> float:
+        """``link_thickness / 2``: the knuckle radius and the cuboid half-size along n (mm)."""
+        return 0.5 * self.link_thickness
+
+    def soft_radius(self, foam: float | None = None) -> float:
+        """``r_soft = thickness/2 + foam``: radius of the soft cylinders (mm)."""
+        return self.half_thickness + (self.foam if foam is None else foam)
+
+    def effective_radius(self, foam: float | None = None,
+                         max_strain: float | None = None) -> float:
+        """``thickness/2 + (1 - max_strain) foam``: the effective rigid radius (mm)."""
+        f = self.foam if foam is None else foam
+        s = self.max_strain if max_strain is None else max_strain
+        return self.half_thickness + (1.0 - s) * f
+
+    def replace(self, **changes) -> "HandDesign":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    # -- files ---------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """The design-file mapping (mm, deg), keys in file order."""
+        d = {k: getattr(self, k) for k in DESIGN_KEYS}
+        for k in ("link_lengths", "q1_limits", "q2_limits", "foam_bounds"):
+            d[k] = list(d[k])
+        return d
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], source: str = "design") -> "HandDesign":
+        """Build from a design-file mapping; unknown or missing keys are errors."""
+        for key in data:
+            if key not in DESIGN_KEYS:
+                raise UnknownKeyError(key, DESIGN_KEYS, source)
+        values = dict(OPTIONAL_KEYS)
+        for key in DESIGN_KEYS:
+            if key in data:
+                values[key] = data[key]
+            elif key not in OPTIONAL_KEYS:
+                raise MissingKeyError(key, source)
+        return cls(**values)
+
+    def save(self, path: str | Path) -> None:
+        """Write this design as a TOML design file."""
+        Path(path).write_text(tomli_w.dumps(self.to_dict()))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "HandDesign":
+        """Read a TOML design file (mm, deg)."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise InvalidParameterError("design file", str(path), f"is not valid TOML: {exc}") from None
+        return cls.from_dict(data, source=f"design file {path}")
+
+
+def bundled_designs() -> dict[str, Path]:
+    """The bundled design files, by name."""
+    folder = resources.files("cagegrasp.design") / "designs"
+    return {Path(str(p)).stem: Path(str(p)) for p in folder.iterdir() if str(p).endswith(".toml")}
+
+
+def load_design(name_or_path: str | Path) -> HandDesign:
+    """A bundled design by name, or a design file by path."""
+    bundled = bundled_designs()
+    if str(name_or_path) in bundled:
+        return HandDesign.load(bundled[str(name_or_path)])
+    path = Path(name_or_path)
+    if path.is_file():
+        return HandDesign.load(path)
+    raise UnknownDesignError(str(name_or_path), bundled)

@@ -1,0 +1,475 @@
+"""The paper's quantities from the hand's parts in one finger's flexion plane.
+
+Written once, backend-neutral (in the manner of adam): every function takes an
+``ops`` backend, :data:`NP` (numpy, vectorised over any number of poses) or
+:data:`CA` (CasADi ``SX``), and never branches on data, so the numeric path and
+the symbolic path run the same lines.
+
+A finger's parts, cut by its flexion plane ``(r, z)`` (hand-geometry.md 1-3):
+
+* :class:`Rect`: a link's cuboid, its soft cylinder or its effective rigid body,
+  the rectangle ``{c + s a + t n : |s| <= hs, |t| <= ht}`` with the link axis
+  ``a = (-sin beta, cos beta)`` and the outward normal ``n = (cos beta, sin beta)``.
+  Because every cuboid and cylinder is a flexion-plane rectangle extruded (or
+  revolved) about the link axis, its section by ``z = h`` has its innermost
+  point in the flexion plane; so every quantity reduces to these rectangles.
+* :class:`Disc`: a knuckle, a cylinder coaxial with a joint axis (along ``e_t``).
+
+Exact maxima over heights. ``r_in(h)`` (the innermost ``r`` of the rigid section
+at height ``h``) is the lower envelope of the rectangles' edges (linear in ``h``)
+and the knuckles' inner arcs (convex in ``h``). Between two consecutive heights
+of the finite set returned by :func:`rigid_candidate_heights` one piece is
+active and it is linear or convex, so ``gap = sqrt(3) r_in - w/2`` reaches its
+maximum over ``[0, h_open]`` at one of the candidates: corner heights, knuckle
+tops and bottoms, edge-edge and edge-arc crossings, the interval's ends.
+The candidate set is a superset (it includes heights where no maximum can be);
+that is harmless, each candidate is evaluated exactly.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import casadi as ca
+import numpy as np
+
+SQRT3 = math.sqrt(3.0)
+BIG = 1.0e9  #: stands for +infinity (mm); larger than any hand
+#: Two values of gap within this (mm) count as equal when choosing h_star.
+TIE_TOL = 1e-9
+
+
+class _NumpyOps:
+    """numpy backend: elementwise over arrays of poses."""
+
+    name = "numpy"
+    fmin = staticmethod(np.minimum)
+    fmax = staticmethod(np.maximum)
+    fabs = staticmethod(np.abs)
+    where = staticmethod(np.where)
+
+    @staticmethod
+    def sqrt(x):
+        return np.sqrt(np.maximum(x, 0.0))
+
+    @staticmethod
+    def safe_div(num, den):
+        den = np.asarray(den, dtype=float)
+        ok = np.abs(den) > 1e-12
+        return np.where(ok, num / np.where(ok, den, 1.0), 0.0), ok
+
+
+class _CasadiOps:
+    """CasADi backend: symbolic SX/MX expressions."""
+
+    name = "casadi"
+    fmin = staticmethod(ca.fmin)
+    fmax = staticmethod(ca.fmax)
+    fabs = staticmethod(ca.fabs)
+
+    @staticmethod
+    def where(c, a, b):
+        return ca.if_else(c, a, b)
+
+    @staticmethod
+    def sqrt(x):
+        return ca.sqrt(ca.fmax(x, 0.0))
+
+    @staticmethod
+    def safe_div(num, den):
+        ok = ca.fabs(den) > 1e-12
+        return ca.if_else(ok, num / ca.if_else(ok, den, 1.0), 0.0), ok
+
+
+NP = _NumpyOps()
+CA = _CasadiOps()
+
+
+@dataclass(frozen=True)
+class Rect:
+    """A rectangle of the flexion plane (mm): centre, unit axis ``a``, unit normal ``n``.
+
+    ``hs`` is the half length along ``a``, ``ht`` the half thickness along ``n``.
+    Every field may be a float, a numpy array (one entry per pose) or a CasADi
+    expression.
+    """
+
+    cr: Any
+    cz: Any
+    ar: Any
+    az: Any
+    nr: Any
+    nz: Any
+    hs: Any
+    ht: Any
+
+    def with_half_thickness(self, ht) -> "Rect":
+        """The same rectangle with another half thickness (a soft or effective body)."""
+        return Rect(self.cr, self.cz, self.ar, self.az, self.nr, self.nz, self.hs, ht)
+
+    def corners(self) -> list[tuple[Any, Any]]:
+        """The four corners in cyclic order: (-,-), (+,-), (+,+), (-,+) in (s, t)."""
+        out = []
+        for ss, tt in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+            out.append((self.cr + ss * self.hs * self.ar + tt * self.ht * self.nr,
+                        self.cz + ss * self.hs * self.az + tt * self.ht * self.nz))
+        return out
+
+    def edges(self) -> list[tuple[tuple[Any, Any], tuple[Any, Any]]]:
+        c = self.corners()
+        return [(c[k], c[(k + 1) % 4]) for k in range(4)]
+
+    def axis_r_at(self, h, ops):
+        """``rho(h)``: the radial position of the axis line at height ``h`` (mm)."""
+        slope, _ = ops.safe_div(self.ar, self.az)
+        return self.cr + (h - self.cz) * slope
+
+
+@dataclass(frozen=True)
+class Disc:
+    """A disc of the flexion plane (mm): a knuckle's section."""
+
+    cr: Any
+    cz: Any
+    radius: Any
+
+
+# ------------------------------------------------------------------ sections
+def _edge_r_at(edge, h, ops):
+    """``r`` where the edge meets ``z = h``, or BIG where it does not (horizontal: BIG)."""
+    (r0, z0), (r1, z1) = edge
+    t, ok = ops.safe_div(h - z0, z1 - z0)
+    inside = ops.fmin(z0, z1) - 1e-9 <= h
+    inside2 = h <= ops.fmax(z0, z1) + 1e-9
+    t = ops.fmin(ops.fmax(t, 0.0), 1.0)
+    val = r0 + t * (r1 - r0)
+    return ops.where(ok, ops.where(inside, ops.where(inside2, val, BIG), BIG), BIG)
+
+
+def rect_r_lo(rect: Rect, h, ops):
+    """Innermost ``r`` of the rectangle's section by ``z = h``; BIG if not cut."""
+    out = BIG
+    for e in rect.edges():
+        out = ops.fmin(out, _edge_r_at(e, h, ops))
+    return out
+
+
+def disc_r_lo(disc: Disc, h, ops):
+    """Innermost ``r`` of the disc's section by ``z = h``: ``cr - sqrt(rho^2 - (h-cz)^2)``."""
+    d2 = disc.radius ** 2 - (h - disc.cz) ** 2
+    return ops.where(d2 >= -1e-12, disc.cr - ops.sqrt(d2), BIG)
+
+
+def r_in(h, rects: Sequence[Rect], discs: Sequence[Disc], ops):
+    """``r_in(h)``: the innermost ``r`` of the union's section at height ``h`` (mm)."""
+    out = BIG
+    for rc in rects:
+        out = ops.fmin(out, rect_r_lo(rc, h, ops))
+    for dc in discs:
+        out = ops.fmin(out, disc_r_lo(dc, h, ops))
+    return out
+
+
+# ------------------------------------------------------------------ candidates
+def _line_cross(e1, e2, ops):
+    """Height where the lines through two edges have equal ``r`` (or NaN-free dummy)."""
+    (r0, z0), (r1, z1) = e1
+    (p0, w0), (p1, w1) = e2
+    k1, ok1 = ops.safe_div(r1 - r0, z1 - z0)
+    k2, ok2 = ops.safe_div(p1 - p0, w1 - w0)
+    h, ok = ops.safe_div(p0 - r0 + z0 * k1 - w0 * k2, k1 - k2)
+    return ops.where(ok, ops.where(ok1, ops.where(ok2, h, -BIG), -BIG), -BIG)
+
+
+def _line_arc_cross(edge, disc: Disc, ops):
+    """The (up to two) heights where an edge's line meets a disc's circle."""
+    (r0, z0), (r1, z1) = edge
+    k, ok = ops.safe_div(r1 - r0, z1 - z0)
+    # r(h) = r0 + k (h - z0);  (r(h) - cr)^2 + (h - cz)^2 = rho^2
+    b0 = r0 - k * z0 - disc.cr
+    qa = k * k + 1.0
+    qb = 2.0 * (k * b0 - disc.cz)
+    qc = b0 * b0 + disc.cz ** 2 - disc.radius ** 2
+    disc_ = qb * qb - 4.0 * qa * qc
+    sq = ops.sqrt(disc_)
+    good = ops.where(ok, disc_ >= 0.0, 0.0 > 1.0) if ops is CA else (ok & (disc_ >= 0.0))
+    return [ops.where(good, (-qb + s * sq) / (2.0 * qa), -BIG) for s in (-1.0, 1.0)]
+
+
+def _arc_arc_cross(d1: Disc, d2: Disc, ops):
+    """Heights of the (up to two) intersection points of two circles."""
+    dr, dz = d2.cr - d1.cr, d2.cz - d1.cz
+    dd = dr * dr + dz * dz
+    inv, ok = ops.safe_div(1.0, dd)
+    aa = 0.5 * (d1.radius ** 2 - d2.radius ** 2 + dd) * inv  # along-centre fraction
+    hh2 = d1.radius ** 2 * inv - aa * aa
+    hh = ops.sqrt(hh2)
+    zm = d1.cz + aa * dz
+    out = []
+    for s in (-1.0, 1.0):
+        z = zm + s * hh * dr
+        out.append(ops.where(ok, ops.where(hh2 >= 0.0, z, -BIG), -BIG))
+    return out
+
+
+def rigid_candidate_heights(rects: Sequence[Rect], discs: Sequence[Disc], h_open, ops) -> list:
+    """Finite candidate heights for ``max gap(h)`` over ``[0, h_open]`` (module docstring)."""
+    hs: list = [0.0 * h_open, h_open]
+    for rc in rects:
+        hs += [z for _, z in rc.corners()]
+    for dc in discs:
+        hs += [dc.cz - dc.radius, dc.cz + dc.radius]
+    for r1, r2 in itertools.combinations(rects, 2):
+        for e1 in r1.edges():
+            for e2 in r2.edges():
+                hs.append(_line_cross(e1, e2, ops))
+    for rc in rects:
+        for e in rc.edges():
+            for dc in discs:
+                hs += _line_arc_cross(e, dc, ops)
+    for d1, d2 in itertools.combinations(discs, 2):
+        hs += _arc_arc_cross(d1, d2, ops)
+    return hs
+
+
+def soft_candidate_heights(soft: Sequence[Rect], ops) -> list:
+    """Heights where the soft room (the soft rectangles' lower envelope) can peak."""
+    hs: list = []
+    for rc in soft:
+        hs += [z for _, z in rc.corners()]
+    for r1, r2 in itertools.combinations(soft, 2):
+        for e1 in r1.edges():
+            for e2 in r2.edges():
+                hs.append(_line_cross(e1, e2, ops))
+    return hs
+
+
+# ------------------------------------------------------------------ quantities
+def tip_opening(link2: Rect, ops):
+    """``(r_tip, h_open)``: the corner of link 2's cuboid nearest the hand axis.
+
+    Ties (a vertical link 2) go to the lowest such corner: the smaller
+    ``h_open`` is the conservative one for the fit radius, and it leaves ``L``
+    unchanged (the gap along a vertical link is constant).
+    """
+    corners = link2.corners()
+    best_r, best_z = corners[0]
+    for r, z in corners[1:]:
+        better = (r < best_r - 1e-9)
+        tie = ops.fabs(r - best_r) <= 1e-9
+        lower = z < best_z
+        if ops is CA:
+            take = ca.logic_or(better, ca.logic_and(tie, lower))
+        else:
+            take = better | (tie & lower)
+        best_r = ops.where(take, r, best_r)
+        best_z = ops.where(take, z, best_z)
+    return best_r, best_z
+
+
+def gap(h, rects, discs, width, ops):
+    """``gap(h) = sqrt(3) r_in(h) - width/2`` (mm): distance between adjacent sections."""
+    return SQRT3 * r_in(h, rects, discs, ops) - 0.5 * width
+
+
+def min_inner_radius(rects: Sequence[Rect], discs: Sequence[Disc], ops):
+    """``min_h r_in(h)`` over the whole finger: its innermost corner or knuckle point."""
+    out = BIG
+    for rc in rects:
+        for r, _ in rc.corners():
+            out = ops.fmin(out, r)
+    for dc in discs:
+        out = ops.fmin(out, dc.cr - dc.radius)
+    return out
+
+
+def min_height(rects: Sequence[Rect], discs: Sequence[Disc], ops):
+    """The lowest point of the given parts (mm): below 0 they pass through the palm."""
+    out = BIG
+    for rc in rects:
+        for _, z in rc.corners():
+            out = ops.fmin(out, z)
+    for dc in discs:
+        out = ops.fmin(out, dc.cz - dc.radius)
+    return out
+
+
+def soft_room_at(h, soft: Sequence[Rect], ops):
+    """``(room, D, a)`` at height ``h`` from the soft rectangles cut by ``z = h``.
+
+    ``room = min_k (D_k / sqrt(3) - a_k) = min_k r_lo_k(h)``, the innermost point
+    of the soft sections; ``D = sqrt(3) rho(h)`` and ``a = rho(h) - r_lo(h)`` of
+    the link that bounds it (the truncated section near an end cap gives the
+    smaller ``a`` automatically). BIG where no soft part is cut.
+    """
+    room, D, a = BIG, BIG, 0.0 * h
+    for rc in soft:
+        lo = rect_r_lo(rc, h, ops)
+        rho = rc.axis_r_at(h, ops)
+        take = lo < room
+        D = ops.where(take, SQRT3 * rho, D)
+        a = ops.where(take, rho - lo, a)
+        room = ops.where(take, lo, room)
+    return room, D, a
+
+
+@dataclass(frozen=True)
+class Quantities:
+    """The paper's quantities at one pose (mm); arrays over poses on the numpy path."""
+
+    d_tip: Any
+    h_open: Any
+    L: Any
+    h_star: Any
+    D: Any
+    a: Any
+    r_tip: Any
+    min_gap: Any
+    min_z: Any
+
+
+def quantities(rigid: Sequence[Rect], knuckles: Sequence[Disc], soft: Sequence[Rect],
+               width, ops, *, low_parts: Sequence[Any] = ()) -> Quantities:
+    """All quantities of hand-geometry.md section 3 but ``R_fit``.
+
+    Args:
+        rigid: the three cuboids (link 0, 1, 2) of one finger.
+        knuckles: the knuckle discs of that finger.
+        soft: the three soft rectangles (half thickness ``r_soft``).
+        width: the link width (mm).
+        ops: :data:`NP` or :data:`CA`.
+    """
+    r_tip, h_open = tip_opening(rigid[2], ops)
+    cands = rigid_candidate_heights(rigid, knuckles, h_open, ops)
+    L = -BIG
+    gaps = []
+    for h in cands:
+        g = gap(h, rigid, knuckles, width, ops)
+        valid = _in_interval(h, h_open, ops)
+        g = ops.where(valid, g, -BIG)
+        gaps.append(g)
+        L = ops.fmax(L, g)
+    # h_star: among heights where gap reaches L, the one with the largest room.
+    all_h = cands + soft_candidate_heights(soft, ops)
+    best_room, best_h, best_D, best_a = -BIG, 0.0 * h_open, 0.0 * h_open, 0.0 * h_open
+    for idx, h in enumerate(all_h):
+        g = gaps[idx] if idx < len(gaps) else ops.where(
+            _in_interval(h, h_open, ops), gap(h, rigid, knuckles, width, ops), -BIG)
+        room, D, a = soft_room_at(h, soft, ops)
+        reaches = g >= L - TIE_TOL
+        better = room > best_room + TIE_TOL
+        tie_lower = (ops.fabs(room - best_room) <= TIE_TOL)
+        if ops is CA:
+            take = ca.logic_and(reaches, ca.logic_or(better, ca.logic_and(tie_lower, h < best_h)))
+        else:
+            take = reaches & (better | (tie_lower & (h < best_h)))
+        best_room = ops.where(take, room, best_room)
+        best_h = ops.where(take, h, best_h)
+        best_D = ops.where(take, D, best_D)
+        best_a = ops.where(take, a, best_a)
+    min_r = min_inner_radius(list(rigid), list(knuckles), ops)
+    min_gap = SQRT3 * min_r - 0.5 * width
+    min_z = min_height(list(low_parts), [], ops) if low_parts else BIG + 0.0 * h_open
+    return Quantities(SQRT3 * r_tip, h_open, L, best_h, best_D, best_a, r_tip, min_gap, min_z)
+
+
+def _in_interval(h, h_open, ops):
+    lo = h >= -1e-9
+    hi = h <= h_open + 1e-9
+    return ca.logic_and(lo, hi) if ops is CA else (lo & hi)
+
+
+# ------------------------------------------------------------------ fit sphere
+def rect_signed_distance(pr, pz, rect: Rect, ops):
+    """Signed distance from ``(pr, pz)`` to the rectangle (mm; negative inside)."""
+    dr, dz = pr - rect.cr, pz - rect.cz
+    qs = ops.fabs(dr * rect.ar + dz * rect.az) - rect.hs
+    qt = ops.fabs(dr * rect.nr + dz * rect.nz) - rect.ht
+    outside = ops.sqrt(ops.fmax(qs, 0.0) ** 2 + ops.fmax(qt, 0.0) ** 2)
+    return outside + ops.fmin(ops.fmax(qs, qt), 0.0)
+
+
+def fit_clearance(z, effective: Sequence[Rect], knuckles: Sequence[Disc], ops):
+    """Radius of the largest sphere centred on the hand axis at height ``z``.
+
+    ``min(z, sd(effective rects), |c - knuckle| - radius)``: the palm (``z >= R``)
+    and every effective rigid body and knuckle of one finger; by the hand's
+    symmetry the other fingers give the same distances (hand-geometry.md 3).
+    """
+    out = z
+    for rc in effective:
+        out = ops.fmin(out, rect_signed_distance(0.0 * z, z, rc, ops))
+    for dc in knuckles:
+        out = ops.fmin(out, ops.sqrt(dc.cr ** 2 + (z - dc.cz) ** 2) - dc.radius)
+    return out
+
+
+def fit_radius_numeric(h_open, effective, knuckles, samples: int = 257, refine: int = 4,
+                       iterations: int = 80):
+    """``R_fit = max_{z in [0, h_open]} fit_clearance(z)`` on the numpy path.
+
+    ``fit_clearance`` is 1-Lipschitz in ``z`` and, piece by piece, the minimum of
+    convex functions of ``z`` (distances to convex sets along a line). It is
+    sampled at ``samples`` heights; the ``refine`` best local maxima of the samples
+    are refined by golden-section search on their bracket, to ~1e-10 mm.
+
+    Returns:
+        ``(R_fit, z_fit)``, arrays of the poses' shape.
+    """
+    h_open = np.asarray(h_open, dtype=float)
+    u = np.linspace(0.0, 1.0, samples).reshape((samples,) + (1,) * h_open.ndim)
+    zs = u * h_open
+    eff = [_bcast_rect(rc, 1) for rc in effective]
+    kn = [_bcast_disc(dc, 1) for dc in knuckles]
+    f = fit_clearance(zs, eff, kn, NP)
+    f = np.broadcast_to(f, zs.shape)
+    best = f.max(axis=0)
+    best_z = np.take_along_axis(zs, f.argmax(axis=0)[None], axis=0)[0]
+    # local maxima of the samples, best first
+    padded = np.concatenate([np.full((1,) + f.shape[1:], -np.inf), f,
+                             np.full((1,) + f.shape[1:], -np.inf)])
+    is_peak = (padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:])
+    score = np.where(is_peak, f, -np.inf)
+    order = np.argsort(-score, axis=0)[:refine]
+    step = h_open / (samples - 1)
+    gr = (math.sqrt(5.0) - 1.0) / 2.0
+    for j in range(order.shape[0]):
+        idx = order[j]
+        zc = idx * step
+        lo = np.maximum(zc - step, 0.0)
+        hi = np.minimum(zc + step, h_open)
+        x1 = hi - gr * (hi - lo)
+        x2 = lo + gr * (hi - lo)
+        f1 = fit_clearance(x1, effective, knuckles, NP)
+        f2 = fit_clearance(x2, effective, knuckles, NP)
+        for _ in range(iterations):
+            left = f1 < f2  # the maximum lies in [x1, hi]
+            lo = np.where(left, x1, lo)
+            hi = np.where(left, hi, x2)
+            x1n = np.where(left, x2, hi - gr * (hi - lo))
+            x2n = np.where(left, lo + gr * (hi - lo), x1)
+            f1n = np.where(left, f2, np.nan)
+            f2n = np.where(left, np.nan, f1)
+            new1 = fit_clearance(x1n, effective, knuckles, NP)
+            new2 = fit_clearance(x2n, effective, knuckles, NP)
+            f1 = np.where(left, f1n, new1)
+            f2 = np.where(left, new2, f2n)
+            x1, x2 = x1n, x2n
+        zm = 0.5 * (lo + hi)
+        fm = fit_clearance(zm, effective, knuckles, NP)
+        take = fm > best  # any evaluated height is a valid lower bound
+        best = np.where(take, fm, best)
+        best_z = np.where(take, zm, best_z)
+    return best, best_z
+
+
+def _bcast_rect(rc: Rect, _n) -> Rect:
+    return Rect(*(np.asarray(getattr(rc, f)) for f in
+                  ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht")))
+
+
+def _bcast_disc(dc: Disc, _n) -> Disc:
+    return Disc(np.asarray(dc.cr), np.asarray(dc.cz), np.asarray(dc.radius))

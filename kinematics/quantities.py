@@ -1,0 +1,238 @@
+"""The paper's quantities and the condition check at a pose (mm, deg).
+
+This is the public, numeric face of hand-geometry.md sections 3-4:
+:func:`pose_quantities` gives ``d_tip, h_open, L, h_star, D, a, R_fit`` and the
+collision and domain checks at one pose; :func:`batch_quantities` the same over
+arrays of poses (the optimiser's coarse global step); :func:`check_pose` the
+four margins of an object range, the design margin, the limiting condition and
+the verdict. Joint angles are taken in degrees here and converted once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from cagegrasp.design.conditions import MARGIN_NAMES, limiting, margins
+from cagegrasp.design.hand import HandDesign, check_finite, check_max_strain, check_positive
+from cagegrasp.exceptions import CollisionError, InvalidParameterError, PoseOutOfLimitsError
+from cagegrasp.kinematics import geometry as geo
+from cagegrasp.kinematics.hand_model import hand_model
+
+#: Largest link inclination |beta| (deg) for which the sufficient condition applies.
+DOMAIN_BETA_DEG = 80.0
+DEG = math.pi / 180.0
+
+
+@dataclass(frozen=True)
+class BatchQuantities:
+    """Quantities over many poses: every field an array of the poses' shape (mm)."""
+
+    d_tip: np.ndarray
+    h_open: np.ndarray
+    L: np.ndarray
+    h_star: np.ndarray
+    D: np.ndarray
+    a: np.ndarray
+    R_fit: np.ndarray
+    z_fit: np.ndarray
+    min_gap: np.ndarray
+    min_z: np.ndarray
+    applicable: np.ndarray
+    collision_free: np.ndarray
+
+
+def batch_quantities(design: HandDesign, q1_deg, q2_deg, foam=None,
+                     max_strain: float | None = None) -> BatchQuantities:
+    """The quantities at arrays of poses (deg) and foam thicknesses (mm), unchecked.
+
+    Poses outside the joint limits are evaluated all the same; ``collision_free``
+    and ``applicable`` flag the collision checks and the domain of section 3.
+    """
+    hm = hand_model(design)
+    q1 = np.asarray(q1_deg, dtype=float)
+    q2 = np.asarray(q2_deg, dtype=float)
+    shape = np.broadcast_shapes(q1.shape, q2.shape, np.shape(foam) if foam is not None else ())
+    q1b, q2b = (np.broadcast_to(x, shape).ravel() for x in (q1, q2))
+    foam_b = np.broadcast_to(design.foam if foam is None else np.asarray(foam, float), shape).ravel()
+    ms = design.max_strain if max_strain is None else max_strain
+    parts = hm.parts(q1b * DEG, q2b * DEG)
+    r_soft = design.half_thickness + foam_b
+    r_eff = design.half_thickness + (1.0 - ms) * foam_b
+    soft = parts.soft(r_soft)
+    qs = geo.quantities(parts.rigid, parts.knuckles, soft, design.link_width, geo.NP,
+                        low_parts=(parts.rigid[1], parts.rigid[2]))
+    kn_low = np.minimum(parts.knuckles[0].cz - parts.knuckles[0].radius,
+                        parts.knuckles[1].cz - parts.knuckles[1].radius)
+    R_fit, z_fit = geo.fit_radius_numeric(qs.h_open, parts.effective(r_eff), parts.knuckles)
+    beta1, beta2 = q1b, q1b + q2b
+    applicable = (np.abs(beta1) <= DOMAIN_BETA_DEG) & (np.abs(beta2) <= DOMAIN_BETA_DEG)
+    min_z = np.minimum(qs.min_z, np.where(kn_low < 0, kn_low, np.inf))
+    free = (qs.min_gap >= 0.0) & (qs.r_tip > 0.0) & (min_z >= -1e-9)
+    out = {k: np.reshape(v, shape) for k, v in dict(
+        d_tip=qs.d_tip, h_open=qs.h_open, L=qs.L, h_star=qs.h_star, D=qs.D, a=qs.a,
+        R_fit=R_fit, z_fit=z_fit, min_gap=qs.min_gap, min_z=min_z,
+        applicable=applicable, collision_free=free).items()}
+    return BatchQuantities(**out)
+
+
+@dataclass(frozen=True)
+class PoseQuantities:
+    """The quantities of hand-geometry.md section 3 at one pose (mm, deg).
+
+    Attributes:
+        q1, q2: the pose (deg); foam (mm); max_strain.
+        d_tip: ``sqrt(3) r_tip``, the side of the fingertip triangle (Fig. 11a).
+        h_open: height of the fingertip point nearest the axis.
+        L: the largest side gap ``max gap(h)`` over ``[0, h_open]`` (Fig. 11b).
+        h_star: the height where the gap reaches ``L`` with the largest soft room.
+        D, a: centre distance and inner radius of the soft sections at ``h_star``.
+        R_fit: the largest sphere on the axis clear of the palm and effective rigid bodies.
+        z_fit: the height of that sphere's centre.
+        min_gap: the smallest gap over the finger's whole height (collision check).
+        applicable: every link inclination within 80 deg; reason says why not.
+    """
+
+    q1: float
+    q2: float
+    foam: float
+    max_strain: float
+    d_tip: float
+    h_open: float
+    L: float
+    h_star: float
+    D: float
+    a: float
+    R_fit: float
+    z_fit: float
+    min_gap: float
+    applicable: bool
+    reason: str
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def validate_pose(design: HandDesign, q1_deg: float, q2_deg: float) -> tuple[float, float]:
+    """Finite angles within the design's joint limits (deg), or an error naming the joint."""
+    q1 = check_finite("q1", q1_deg)
+    q2 = check_finite("q2", q2_deg)
+    for name, value, lim in (("q1", q1, design.q1_limits), ("q2", q2, design.q2_limits)):
+        if not lim[0] - 1e-9 <= value <= lim[1] + 1e-9:
+            raise PoseOutOfLimitsError(name, value, lim)
+    return q1, q2
+
+
+def validate_foam(design: HandDesign, foam: float | None, field: str = "foam") -> float:
+    """A foam thickness within the design's foam bounds (mm)."""
+    if foam is None:
+        return design.foam
+    f = check_finite(field, foam)
+    lo, hi = design.foam_bounds
+    if not lo <= f <= hi:
+        raise InvalidParameterError(field, f, f"must lie within foam_bounds [{lo:g}, {hi:g}] mm")
+    return f
+
+
+def pose_quantities(design: HandDesign, q1_deg: float, q2_deg: float,
+                    foam: float | None = None, max_strain: float | None = None,
+                    *, check_collision: bool = True) -> PoseQuantities:
+    """The quantities at one pose, validated (deg, mm).
+
+    Raises:
+        PoseOutOfLimitsError: a joint angle outside the design's limits.
+        InvalidParameterError: foam outside its bounds, max_strain outside (0, 1].
+        CollisionError: adjacent fingers intersect, the fingertips cross the axis,
+            or a link passes through the palm (only if ``check_collision``).
+    """
+    q1, q2 = validate_pose(design, q1_deg, q2_deg)
+    f = validate_foam(design, foam)
+    ms = design.max_strain if max_strain is None else check_max_strain(max_strain)
+    b = batch_quantities(design, q1, q2, f, ms)
+    val = {k: float(getattr(b, k)) for k in ("d_tip", "h_open", "L", "h_star", "D", "a",
+                                              "R_fit", "z_fit", "min_gap")}
+    if check_collision:
+        if val["d_tip"] <= 0.0:
+            raise CollisionError(q1, q2, "the fingertips reach or cross the hand axis "
+                                 f"(d_tip = {val['d_tip']:.3f} mm)")
+        if val["min_gap"] < 0.0:
+            raise CollisionError(q1, q2, "adjacent fingers intersect (smallest gap "
+                                 f"{val['min_gap']:.3f} mm < 0)")
+        if float(b.min_z) < -1e-9:
+            raise CollisionError(q1, q2, f"a link passes through the palm plane "
+                                 f"(lowest point z = {float(b.min_z):.3f} mm)")
+    betas = {"beta1 = q1": q1, "beta2 = q1 + q2": q1 + q2}
+    bad = [f"{k} = {v:g} deg" for k, v in betas.items() if abs(v) > DOMAIN_BETA_DEG]
+    reason = ("" if not bad else
+              f"{', '.join(bad)} outside |beta| <= {DOMAIN_BETA_DEG:g} deg, where the "
+              "section formulas of (22)-(24) hold")
+    return PoseQuantities(q1, q2, f, ms, applicable=not bad, reason=reason, **val)
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """Margins of the paper's conditions for an object range at one pose (mm).
+
+    Attributes:
+        quantities: the pose's quantities.
+        r_min, r_max: the object radius range.
+        margins: ``tip`` (22), ``side`` (23), ``soft`` (24) and ``fit`` (12)-(13).
+        margin: the design margin, the smallest of the four.
+        limiting: the name of the smallest margin.
+        holds: every margin positive and the condition applicable.
+        applicable: the pose lies in the domain of the sufficient condition.
+    """
+
+    quantities: PoseQuantities
+    r_min: float
+    r_max: float
+    margins: dict
+    margin: float
+    limiting: str
+    holds: bool
+    applicable: bool
+
+    def to_json(self) -> dict:
+        """The JSON contract of ``cagegrasp check`` (README)."""
+        q = self.quantities
+        out = {k: getattr(q, k) for k in ("d_tip", "L", "D", "a", "h_open", "h_star", "R_fit")}
+        out.update(margins=dict(self.margins), margin=self.margin, limiting=self.limiting,
+                   holds=self.holds, applicable=self.applicable)
+        if not self.applicable:
+            out["reason"] = q.reason
+        return out
+
+
+def validate_range(radius=None, r_min=None, r_max=None) -> tuple[float, float]:
+    """``(R_min, R_max)`` from a single radius or a range (mm), validated."""
+    if radius is not None:
+        if r_min is not None or r_max is not None:
+            raise InvalidParameterError("radius", radius, "give either radius or r_min and r_max, not both")
+        r = check_positive("radius", radius)
+        return r, r
+    if r_min is None or r_max is None:
+        raise InvalidParameterError("r_min/r_max", (r_min, r_max),
+                                    "give radius, or both r_min and r_max (mm)")
+    lo = check_positive("r_min", r_min)
+    hi = check_positive("r_max", r_max)
+    if lo > hi:
+        raise InvalidParameterError("r_min", lo, f"must not exceed r_max ({hi:g} mm)")
+    return lo, hi
+
+
+def check_pose(design: HandDesign, q1_deg: float, q2_deg: float, *, radius=None,
+               r_min=None, r_max=None, foam=None, max_strain=None) -> CheckResult:
+    """The paper's conditions (22)-(25) with the fit condition, at one pose.
+
+    ``tip = R_min - d_tip/sqrt(3)``, ``side = R_min - L/2``,
+    ``soft = R_min - (D/sqrt(3) - a)``, ``fit = R_fit - R_max``; the design margin
+    is their minimum (hand-geometry.md section 4).
+    """
+    lo, hi = validate_range(radius, r_min, r_max)
+    q = pose_quantities(design, q1_deg, q2_deg, foam, max_strain)
+    m = margins(lo, hi, q.d_tip, q.L, q.D, q.a, q.R_fit)
+    worst = limiting(m)
+    holds = q.applicable and all(m[k] > 0.0 for k in MARGIN_NAMES)
+    return CheckResult(q, lo, hi, m, m[worst], worst, holds, q.applicable)
