@@ -28,6 +28,7 @@ that is harmless, each candidate is evaluated exactly.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from dataclasses import dataclass
@@ -110,8 +111,15 @@ class Rect:
         """The same rectangle with another half thickness (a soft or effective body)."""
         return Rect(self.cr, self.cz, self.ar, self.az, self.nr, self.nz, self.hs, ht)
 
+    @functools.cached_property
+    def corners_(self) -> list[tuple[Any, Any]]:
+        return self._corners()
+
     def corners(self) -> list[tuple[Any, Any]]:
         """The four corners in cyclic order: (-,-), (+,-), (+,+), (-,+) in (s, t)."""
+        return self.corners_
+
+    def _corners(self) -> list[tuple[Any, Any]]:
         out = []
         for ss, tt in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
             out.append((self.cr + ss * self.hs * self.ar + tt * self.ht * self.nr,
@@ -119,8 +127,19 @@ class Rect:
         return out
 
     def edges(self) -> list[tuple[tuple[Any, Any], tuple[Any, Any]]]:
+        """The four edges: inner face, top (``s = +hs``), outer face, bottom."""
         c = self.corners()
         return [(c[k], c[(k + 1) % 4]) for k in range(4)]
+
+    def inner_edges(self) -> list[tuple[tuple[Any, Any], tuple[Any, Any]]]:
+        """The edges that can bound the section on the axis side: all but the outer face.
+
+        For ``|beta| < 90 deg`` the outer normal has ``n_r = cos beta > 0``, so the
+        innermost corner is an inner-face corner and the section's innermost point
+        lies on the inner face, the top or the bottom edge, never on the outer face.
+        """
+        e = self.edges()
+        return [e[0], e[1], e[3]]
 
     def axis_r_at(self, h, ops):
         """``rho(h)``: the radial position of the axis line at height ``h`` (mm)."""
@@ -216,18 +235,23 @@ def _arc_arc_cross(d1: Disc, d2: Disc, ops):
 
 
 def rigid_candidate_heights(rects: Sequence[Rect], discs: Sequence[Disc], h_open, ops) -> list:
-    """Finite candidate heights for ``max gap(h)`` over ``[0, h_open]`` (module docstring)."""
+    """Finite candidate heights for ``max gap(h)`` over ``[0, h_open]`` (module docstring).
+
+    Crossings are taken between the edges of :meth:`Rect.inner_edges`, which is
+    exact wherever every ``|beta| < 90 deg`` (a superset of the domain of the
+    sufficient condition, ``|beta| <= 80 deg``).
+    """
     hs: list = [0.0 * h_open, h_open]
     for rc in rects:
         hs += [z for _, z in rc.corners()]
     for dc in discs:
         hs += [dc.cz - dc.radius, dc.cz + dc.radius]
     for r1, r2 in itertools.combinations(rects, 2):
-        for e1 in r1.edges():
-            for e2 in r2.edges():
+        for e1 in r1.inner_edges():
+            for e2 in r2.inner_edges():
                 hs.append(_line_cross(e1, e2, ops))
     for rc in rects:
-        for e in rc.edges():
+        for e in rc.inner_edges():
             for dc in discs:
                 hs += _line_arc_cross(e, dc, ops)
     for d1, d2 in itertools.combinations(discs, 2):
@@ -241,8 +265,8 @@ def soft_candidate_heights(soft: Sequence[Rect], ops) -> list:
     for rc in soft:
         hs += [z for _, z in rc.corners()]
     for r1, r2 in itertools.combinations(soft, 2):
-        for e1 in r1.edges():
-            for e2 in r2.edges():
+        for e1 in r1.inner_edges():
+            for e2 in r2.inner_edges():
                 hs.append(_line_cross(e1, e2, ops))
     return hs
 
@@ -407,14 +431,15 @@ def fit_clearance(z, effective: Sequence[Rect], knuckles: Sequence[Disc], ops):
     return out
 
 
-def fit_radius_numeric(h_open, effective, knuckles, samples: int = 257, refine: int = 4,
-                       iterations: int = 80):
+def fit_radius_numeric(h_open, effective, knuckles, samples: int = 129, refine: int = 3,
+                       iterations: int = 50):
     """``R_fit = max_{z in [0, h_open]} fit_clearance(z)`` on the numpy path.
 
     ``fit_clearance`` is 1-Lipschitz in ``z`` and, piece by piece, the minimum of
     convex functions of ``z`` (distances to convex sets along a line). It is
     sampled at ``samples`` heights; the ``refine`` best local maxima of the samples
-    are refined by golden-section search on their bracket, to ~1e-10 mm.
+    are refined by golden-section search on their bracket (50 steps shrink the
+    bracket of width ``2 h_open / 128`` by 0.618^50, to below 1e-10 mm).
 
     Returns:
         ``(R_fit, z_fit)``, arrays of the poses' shape.

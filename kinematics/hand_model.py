@@ -161,8 +161,15 @@ class HandModel:
 
 
 def _joint_output(outputs, joint_id):
-    """(R, p) of joint ``joint_id`` from the outputs of ``joint_placements_function``."""
-    return outputs[2 * joint_id], outputs[2 * joint_id + 1]
+    """(R, p) of joint ``joint_id`` from the outputs of ``joint_placements_function``.
+
+    That function leaves out the universe (joint 0), whose placement is the identity.
+    """
+    import casadi as ca
+
+    if joint_id == 0:
+        return ca.DM.eye(3), ca.DM.zeros(3)
+    return outputs[2 * (joint_id - 1)], outputs[2 * (joint_id - 1) + 1]
 
 
 def project_parts(placements: Sequence[tuple[Any, Any]], refs: Sequence[GeomRef]) -> Parts:

@@ -1,0 +1,316 @@
+"""The ``cagegrasp`` command line.
+
+``main(argv=None)`` is the entry point (tests call it directly). Subcommands:
+``check``, ``check2d``, ``paper`` and ``designs`` live here; the optimiser's
+and the design studies' subcommands register themselves from
+:mod:`cagegrasp.optimize.commands` and :mod:`cagegrasp.studies`.
+
+Exit codes: 0 the condition holds / the request is feasible; 1 it does not
+hold / is infeasible; 2 bad input (the message names the field, the value and
+what is allowed; never a traceback); 3 a solver failed.
+The JSON contract of every command is stated in the README and kept stable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any, Callable
+
+from cagegrasp.exceptions import CagegraspError, InputError, SolverError
+
+SQRT3 = math.sqrt(3.0)
+EXIT_OK, EXIT_NO, EXIT_INPUT, EXIT_SOLVER = 0, 1, 2, 3
+
+
+# ----------------------------------------------------------------- shared helpers
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports errors with exit code 2 and no traceback (as argparse does)."""
+
+
+def add_design_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("design", help="a bundled design's name (see `cagegrasp designs`) or a TOML path")
+
+
+def add_range_args(p: argparse.ArgumentParser, required: bool = True) -> None:
+    p.add_argument("--radius", type=float, metavar="MM", help="object radius (mm)")
+    p.add_argument("--r-min", type=float, metavar="MM", help="smallest object radius (mm)")
+    p.add_argument("--r-max", type=float, metavar="MM", help="largest object radius (mm)")
+
+
+def range_from_args(args) -> tuple[float, float]:
+    from cagegrasp.kinematics.quantities import validate_range
+
+    if args.radius is None and args.r_min is None and args.r_max is None:
+        from cagegrasp.exceptions import InvalidParameterError
+
+        raise InvalidParameterError("--radius", None, "give --radius MM, or --r-min MM and --r-max MM")
+    return validate_range(args.radius, args.r_min, args.r_max)
+
+
+def add_json_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print the result as JSON (README contract)")
+
+
+def emit(args, payload: dict, text: str) -> None:
+    """Print ``payload`` as JSON with ``--json``, else the readable ``text``."""
+    if getattr(args, "json", False):
+        print(json.dumps(payload, indent=2, allow_nan=False, default=_json_default))
+    else:
+        print(text)
+
+
+def _json_default(o: Any):
+    try:
+        import numpy as np
+
+        if isinstance(o, np.generic):
+            return o.item()
+    except ImportError:  # pragma: no cover
+        pass
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def table(rows: list[tuple[str, str]], title: str | None = None) -> str:
+    width = max(len(k) for k, _ in rows)
+    lines = [title] if title else []
+    lines += [f"  {k:<{width}}  {v}" for k, v in rows]
+    return "\n".join(lines)
+
+
+def mm(x: float | None) -> str:
+    return "-" if x is None else f"{x:.3f} mm"
+
+
+# ----------------------------------------------------------------- check
+def _check_exact_json(args, design, r_lo, r_hi):
+    from cagegrasp.kinematics.exact import conservatism, exact_grasp_range
+
+    tol = 0.25 if args.tolerance is None else args.tolerance
+    res = exact_grasp_range(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=tol)
+    out = res.to_json(r_lo, r_hi)
+    cons = conservatism(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=tol,
+                        result=res)
+    out["conservatism"] = cons
+    return out
+
+
+def cmd_check(args) -> int:
+    from cagegrasp.design.hand import load_design
+    from cagegrasp.kinematics.quantities import check_pose
+
+    design = load_design(args.design)
+    r_lo, r_hi = range_from_args(args)
+    res = check_pose(design, args.q1, args.q2, r_min=r_lo, r_max=r_hi,
+                     foam=args.foam, max_strain=args.max_strain)
+    payload = res.to_json()
+    if args.exact:
+        payload["exact"] = _check_exact_json(args, design, r_lo, r_hi)
+    q = res.quantities
+    rows = [("design", design.name), ("pose", f"q1 = {q.q1:g} deg, q2 = {q.q2:g} deg"),
+            ("foam", f"{q.foam:g} mm (max_strain {q.max_strain:g})"),
+            ("object radius", f"{r_lo:g} mm" if r_lo == r_hi else f"{r_lo:g} to {r_hi:g} mm"),
+            ("d_tip", mm(q.d_tip)), ("h_open", mm(q.h_open)), ("L", mm(q.L)),
+            ("h_star", mm(q.h_star)), ("D", mm(q.D)), ("a", mm(q.a)), ("R_fit", mm(q.R_fit))]
+    for k, eq in (("tip", "(22)"), ("side", "(23)"), ("soft", "(24)"), ("fit", "(12)-(13)")):
+        rows.append((f"margin {k} {eq}", mm(res.margins[k])))
+    rows += [("design margin", f"{mm(res.margin)}, limited by {res.limiting}"),
+             ("verdict", ("holds" if res.holds else "does not hold")
+              + ("" if res.applicable else f" (not applicable: {q.reason})"))]
+    if args.exact:
+        ex = payload["exact"]
+        gr = ex["grasp_range"]
+        rows += [("exact rigid range", "(%.3f, %.3f] mm" % tuple(ex["rigid_range"])),
+                 ("exact soft sup", mm(ex["soft_sup"])),
+                 ("exact grasp range", "empty" if gr is None else "(%.3f, %.3f] mm" % tuple(gr)),
+                 ("exact bound", f"+- {ex['bound']:.3f} mm"),
+                 ("exact verdict", str(ex["verdict"])),
+                 ("(25) vs exact lo", f"{ex['conservatism']['sufficient_lo']:.3f} vs "
+                                      f"{ex['conservatism']['exact_lo']:.3f} mm")]
+    emit(args, payload, table(rows, "cagegrasp check: conditions (22)-(25) and the fit condition"))
+    return EXIT_OK if res.holds else EXIT_NO
+
+
+# ----------------------------------------------------------------- check2d
+def check2d_json(system, radius: float) -> dict:
+    """The JSON contract of ``check2d``: angles in degrees."""
+    r = system.condition_21(radius)
+    return {"caging": r.caging, "holds": r.holds, "theta": math.degrees(r.theta),
+            "theta_soft": math.degrees(r.theta_soft)}
+
+
+def cmd_check2d(args) -> int:
+    from cagegrasp.design.hand import check_positive
+    from cagegrasp.design.planar import DiscSystem
+
+    system = DiscSystem(args.r_rigid, args.r_soft, args.d12, args.d23, args.d31)
+    radius = check_positive("radius", args.radius)
+    payload = check2d_json(system, radius)
+    if args.exact:
+        from cagegrasp.kinematics.exact import exact_grasp_range_2d
+
+        tol = 0.1 if args.tolerance is None else args.tolerance
+        payload["exact"] = exact_grasp_range_2d(system, tolerance=tol).to_json(radius, radius)
+    rows = [("robots", f"r_rigid {system.r_rigid:g} mm, r_soft {system.r_soft:g} mm"),
+            ("distances", f"d12 {system.d12:g}, d23 {system.d23:g}, d31 {system.d31:g} mm"),
+            ("object radius", f"{radius:g} mm"),
+            ("sum theta (17)", f"{payload['theta']:.3f} deg (caging needs <= 180)"),
+            ("sum theta' (19)", f"{payload['theta_soft']:.3f} deg (grasping needs > 180)"),
+            ("caging (16)-(17)", str(payload["caging"])), ("condition (21)", str(payload["holds"]))]
+    if args.exact:
+        ex = payload["exact"]
+        gr = ex["grasp_range"]
+        rows += [("exact grasp range", "empty" if gr is None else "(%.3f, %.3f] mm" % tuple(gr)),
+                 ("exact bound", f"+- {ex['bound']:.3f} mm"), ("exact verdict", str(ex["verdict"]))]
+    emit(args, payload, table(rows, "cagegrasp check2d: condition (21), three disc robots"))
+    return EXIT_OK if payload["holds"] else EXIT_NO
+
+
+# ----------------------------------------------------------------- paper
+PAPER_III = dict(r_rigid=168.0, r_soft=198.0, radius=150.0, d=600.0)
+PAPER_IV = dict(d_tip=68.0, L=77.0, D=126.0, a=45.0, radius=42.5)
+
+
+def paper_json(exact: bool = False) -> dict:
+    """Both examples of the paper (hand-geometry.md section 7), computed by the project."""
+    from cagegrasp.design.conditions import limiting, side_margin, soft_margin, tip_margin
+    from cagegrasp.design.planar import equilateral
+
+    p3 = PAPER_III
+    with_foam = equilateral(p3["r_rigid"], p3["r_soft"], p3["d"])
+    no_foam = equilateral(p3["r_rigid"], p3["r_rigid"], p3["d"])
+    s3, s3n = check2d_json(with_foam, p3["radius"]), check2d_json(no_foam, p3["radius"])
+    p4 = PAPER_IV
+    m = {"tip": tip_margin(p4["radius"], p4["d_tip"]), "side": side_margin(p4["radius"], p4["L"]),
+         "soft": soft_margin(p4["radius"], p4["D"], p4["a"])}
+    worst = min(("tip", "side", "soft"), key=lambda k: m[k])
+    s4 = {"margin": m[worst], "holds": all(v > 0 for v in m.values()), "limiting": worst,
+          "threshold": p4["radius"] - m[worst], "margins": m, "inputs": dict(p4)}
+    out = {"section3": s3, "section3_no_foam": s3n, "section4": s4}
+    if exact:
+        from cagegrasp.kinematics.exact import exact_grasp_range_2d
+
+        s3["exact"] = exact_grasp_range_2d(with_foam, tolerance=0.1).to_json(p3["radius"], p3["radius"])
+        s3n["exact"] = exact_grasp_range_2d(no_foam, tolerance=0.1).to_json(p3["radius"], p3["radius"])
+    return out
+
+
+def cmd_paper(args) -> int:
+    out = paper_json(exact=args.exact)
+    s3, s3n, s4 = out["section3"], out["section3_no_foam"], out["section4"]
+    lines = ["cagegrasp paper: the examples of Maeda et al. (2012)", "",
+             "Section III-B: three disc robots, r_rigid 168, r_soft 198, R_obj 150, d_ij 600 mm",
+             f"  sum theta  = {s3['theta']:.2f} deg (<= 180: caging {s3['caging']})",
+             f"  sum theta' = {s3['theta_soft']:.2f} deg (> 180: condition (21) {s3['holds']})",
+             f"  without foam: caging {s3n['caging']}, condition (21) {s3n['holds']}"]
+    for key, label in (("section3", "with foam"), ("section3_no_foam", "without foam")):
+        ex = out[key].get("exact")
+        if ex:
+            gr = ex["grasp_range"]
+            lines.append(f"  exact grasp range {label}: "
+                         + ("empty" if gr is None else "(%.1f, %.1f] mm" % tuple(gr))
+                         + f" +- {ex['bound']:.2f} mm, rigid caging (%.1f, %.1f] mm"
+                         % tuple(ex["rigid_range"]))
+    p = s4["inputs"]
+    lines += ["", f"Section IV-C: d_tip {p['d_tip']:g}, L {p['L']:g}, D {p['D']:g}, "
+              f"a {p['a']:g}, R_obj {p['radius']:g} mm",
+              f"  max(d_tip/sqrt3, L/2, D/sqrt3 - a) = {s4['threshold']:.2f} mm",
+              f"  margin {s4['margin']:.2f} mm, limited by {s4['limiting']}; condition (25) "
+              f"{'holds' if s4['holds'] else 'fails'}"]
+    emit(args, out, "\n".join(lines))
+    return EXIT_OK
+
+
+# ----------------------------------------------------------------- designs
+def cmd_designs(args) -> int:
+    from cagegrasp.design.hand import bundled_designs, load_design
+
+    designs = {name: load_design(name).to_dict() for name in sorted(bundled_designs())}
+    lines = []
+    for name, d in designs.items():
+        lines.append(f"{name}:")
+        for k, v in d.items():
+            if k != "name":
+                lines.append(f"  {k:<20} {v}")
+    emit(args, designs, "\n".join(lines))
+    return EXIT_OK
+
+
+# ----------------------------------------------------------------- parser
+def _core_commands(sub) -> None:
+    p = sub.add_parser("check", help="the paper's conditions at a pose")
+    add_design_arg(p)
+    p.add_argument("--q1", type=float, required=True, metavar="DEG", help="joint 1 angle (deg)")
+    p.add_argument("--q2", type=float, required=True, metavar="DEG", help="joint 2 angle (deg)")
+    p.add_argument("--foam", type=float, metavar="MM", help="foam thickness (default: the design's)")
+    p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam, in (0, 1]")
+    add_range_args(p)
+    p.add_argument("--exact", action="store_true", help="add the exact (necessary and sufficient) range")
+    p.add_argument("--tolerance", type=float, metavar="MM", help="error bound of the exact check (default 0.25)")
+    add_json_arg(p)
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("check2d", help="condition (21) for three disc robots")
+    for flag, h in (("--r-rigid", "rigid radius"), ("--r-soft", "soft radius"),
+                    ("--radius", "object radius"), ("--d12", "distance 1-2"),
+                    ("--d23", "distance 2-3"), ("--d31", "distance 3-1")):
+        p.add_argument(flag, type=float, required=True, metavar="MM", help=f"{h} (mm)")
+    p.add_argument("--exact", action="store_true", help="add the exact grasp range")
+    p.add_argument("--tolerance", type=float, metavar="MM", help="error bound of the exact check (default 0.1)")
+    add_json_arg(p)
+    p.set_defaults(func=cmd_check2d)
+
+    p = sub.add_parser("paper", help="reproduce both examples of the paper")
+    p.add_argument("--exact", action="store_true", help="add the exact ranges (slower)")
+    add_json_arg(p)
+    p.set_defaults(func=cmd_paper)
+
+    p = sub.add_parser("designs", help="list the bundled designs")
+    add_json_arg(p)
+    p.set_defaults(func=cmd_designs)
+
+
+def _registrars() -> list[Callable]:
+    from cagegrasp import studies
+    from cagegrasp.optimize import commands
+
+    return [_core_commands, commands.register, studies.register]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="cagegrasp", description="Caging-based grasping with rigid and soft "
+                     "parts (Maeda et al. 2012): conditions, optimiser, exact check. "
+                     "Lengths in mm, angles in degrees.")
+    from cagegrasp import __version__
+
+    parser.add_argument("--version", action="version", version=f"cagegrasp {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for register in _registrars():
+        register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the exit code (0, 1, 2 or 3; see the module docstring)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
+        return int(exc.code or 0)
+    try:
+        return int(args.func(args))
+    except InputError as exc:
+        print(f"cagegrasp {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except SolverError as exc:
+        print(f"cagegrasp {args.command}: solver failure: {exc}", file=sys.stderr)
+        return EXIT_SOLVER
+    except CagegraspError as exc:
+        print(f"cagegrasp {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
