@@ -82,9 +82,11 @@ class UnknownDesignError(InputError):
     def __init__(self, name: str, bundled: Iterable[str]):
         self.name = name
         self.bundled = sorted(bundled)
+        close = difflib.get_close_matches(name, self.bundled, n=1, cutoff=0.6)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
         super().__init__(
             f"design '{name}' is neither a bundled design ({', '.join(self.bundled)}) "
-            "nor a readable TOML file"
+            f"nor a readable TOML file{hint}"
         )
 
 

@@ -150,6 +150,11 @@ class HandDesign:
                 "foam", foam, f"must lie within foam_bounds [{fb[0]:g}, {fb[1]:g}] mm")
         set_("foam", foam)
         set_("max_strain", check_max_strain(self.max_strain))
+        if self.link_lengths[0] < self.half_thickness:
+            raise InvalidParameterError(
+                "link_lengths", list(self.link_lengths),
+                f"the base link must be at least link_thickness / 2 = {self.half_thickness:g} mm "
+                "long, or the first knuckle reaches below the palm")
         if self.palm_plate_radius < self.finger_base_radius:
             raise InvalidParameterError(
                 "palm_plate_radius", self.palm_plate_radius,

@@ -77,7 +77,10 @@ class _CasadiOps:
 
     @staticmethod
     def sqrt(x):
-        return ca.sqrt(ca.fmax(x, 0.0))
+        # sqrt(max(x, 0)) with a derivative that is 0, not NaN, where x <= 0: SX
+        # if_else is arithmetic (both branches are evaluated and differentiated).
+        pos = x > 0.0
+        return ca.if_else(pos, ca.sqrt(ca.if_else(pos, x, 1.0)), 0.0)
 
     @staticmethod
     def safe_div(num, den):

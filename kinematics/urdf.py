@@ -10,7 +10,7 @@ Structure (hand-geometry.md section 1), for finger ``i`` at azimuth
     palm --(fixed f{i}_base: at rho0 e_r, rotated by Rz(phi_i))--> f{i}_link0
          --(revolute f{i}_q1: at (0, 0, l0), axis -y)--> f{i}_link1
          --(revolute f{i}_q2: at (0, 0, l1), axis -y)--> f{i}_link2
-         --(fixed f{i}_tip:   at (0, 0, l2))--> f{i}_tip
+         --(fixed f{i}_tip:   at (0, 0, l2))--> f{i}_fingertip
 
 In a finger's frame ``x = e_r``, ``y = e_t`` and ``z = e_z``. A positive angle
 about ``-y`` turns the link axis ``+z`` towards ``-x``, the hand axis, so a
@@ -40,7 +40,7 @@ def finger_azimuth(i: int) -> float:
 
 
 def _origin(xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)) -> str:
-    return ('<origin xyz="%.12g %.12g %.12g" rpy="%.12g %.12g %.12g"/>' % (*xyz, *rpy))
+    return ('<origin xyz="%.17g %.17g %.17g" rpy="%.17g %.17g %.17g"/>' % (*xyz, *rpy))
 
 
 def _inertial(mass_kg: float, box_m: tuple[float, float, float]) -> str:
@@ -80,7 +80,7 @@ def hand_urdf(design: HandDesign, foam: float | None = None, *, visuals: bool = 
            '<material name="rigid"><color rgba="0.35 0.38 0.45 1"/></material>',
            '<material name="foam"><color rgba="0.95 0.75 0.3 0.45"/></material>']
     palm_r, palm_t = design.palm_plate_radius * MM, design.palm_thickness * MM
-    palm_shape = f'<cylinder radius="{palm_r:.12g}" length="{palm_t:.12g}"/>'
+    palm_shape = f'<cylinder radius="{palm_r:.17g}" length="{palm_t:.17g}"/>'
     palm_origin = _origin((0.0, 0.0, -0.5 * palm_t))
     out.append('<link name="palm">' + _inertial(0.5, (2 * palm_r, 2 * palm_r, palm_t))
                + _geometry("collision", "palm_plate", palm_shape, palm_origin)
@@ -90,23 +90,23 @@ def hand_urdf(design: HandDesign, foam: float | None = None, *, visuals: bool = 
         phi = finger_azimuth(i)
         for k, length in enumerate(lengths):
             name = f"f{i}_link{k}"
-            box = f'<box size="{th:.12g} {w:.12g} {length:.12g}"/>'
+            box = f'<box size="{th:.17g} {w:.17g} {length:.17g}"/>'
             mid = _origin((0.0, 0.0, 0.5 * length))
-            soft = f'<cylinder radius="{r_soft:.12g}" length="{length:.12g}"/>'
+            soft = f'<cylinder radius="{r_soft:.17g}" length="{length:.17g}"/>'
             parts = [_geometry("collision", name, box, mid),
                      _geometry("collision", f"{name}_soft", soft, mid)]
             if visuals:
                 parts += [_geometry("visual", name, box, mid, "rigid"),
                           _geometry("visual", f"{name}_soft", soft, mid, "foam")]
             if k >= 1:  # the knuckle of joint k sits at the origin of link k
-                knuckle = f'<cylinder radius="{0.5 * th:.12g}" length="{w:.12g}"/>'
+                knuckle = f'<cylinder radius="{0.5 * th:.17g}" length="{w:.17g}"/>'
                 axis_y = _origin(rpy=(0.5 * math.pi, 0.0, 0.0))
                 parts.append(_geometry("collision", f"f{i}_knuckle{k}", knuckle, axis_y))
                 if visuals:
                     parts.append(_geometry("visual", f"f{i}_knuckle{k}", knuckle, axis_y, "rigid"))
             out.append(f'<link name="{name}">' + _inertial(0.05, (th, w, length))
                        + "".join(parts) + '</link>')
-        out.append(f'<link name="f{i}_tip"/>')
+        out.append(f'<link name="f{i}_fingertip"/>')
         out.append(f'<joint name="f{i}_base" type="fixed"><parent link="palm"/>'
                    f'<child link="f{i}_link0"/>'
                    + _origin((rho0 * math.cos(phi), rho0 * math.sin(phi), 0.0), (0.0, 0.0, phi))
@@ -116,9 +116,9 @@ def hand_urdf(design: HandDesign, foam: float | None = None, *, visuals: bool = 
             out.append(f'<joint name="f{i}_q{k}" type="revolute"><parent link="f{i}_link{k - 1}"/>'
                        f'<child link="f{i}_link{k}"/>' + _origin((0.0, 0.0, lengths[k - 1]))
                        + '<axis xyz="0 -1 0"/>'
-                       f'<limit lower="{lo * DEG:.12g}" upper="{hi * DEG:.12g}" effort="10" velocity="5"/>'
+                       f'<limit lower="{lo * DEG:.17g}" upper="{hi * DEG:.17g}" effort="10" velocity="5"/>'
                        '</joint>')
         out.append(f'<joint name="f{i}_tip" type="fixed"><parent link="f{i}_link2"/>'
-                   f'<child link="f{i}_tip"/>' + _origin((0.0, 0.0, lengths[2])) + '</joint>')
+                   f'<child link="f{i}_fingertip"/>' + _origin((0.0, 0.0, lengths[2])) + '</joint>')
     out.append('</robot>')
     return "\n".join(out) + "\n"

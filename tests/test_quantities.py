@@ -1,0 +1,202 @@
+"""The paper's quantities from Pinocchio kinematics (hand-geometry.md section 3).
+
+Three kinds of reference: cases worked by hand with the planar chain of
+section 1 (written out below, independent of the code's candidate-height
+construction), the worked table of hand-geometry.md section 7 (an independent
+implementation), and, for the collision boundary, a root of the hand formula.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from cagegrasp.design.hand import load_design
+from cagegrasp.exceptions import CollisionError, InvalidParameterError, PoseOutOfLimitsError
+from cagegrasp.kinematics.hand_model import hand_model
+from cagegrasp.kinematics.quantities import check_pose, pose_quantities
+
+S3 = math.sqrt(3.0)
+RAD = math.pi / 180
+
+
+@pytest.fixture(scope="module")
+def maeda():
+    return load_design("maeda2012")
+
+
+@pytest.fixture(scope="module")
+def maeda_exact():
+    """maeda2012 with rho0 = 126/sqrt(3) exactly, as the section 7 table was computed."""
+    return load_design("maeda2012").replace(finger_base_radius=126 / S3)
+
+
+def chain(d, q1, q2):
+    """Joint positions of the planar chain (section 1): J1, J2, T in (r, z), mm."""
+    rho0 = d.finger_base_radius
+    l0, l1, l2 = d.link_lengths
+    b1, b2 = q1 * RAD, (q1 + q2) * RAD
+    J1 = np.array([rho0, l0])
+    J2 = J1 + l1 * np.array([-math.sin(b1), math.cos(b1)])
+    T = J2 + l2 * np.array([-math.sin(b2), math.cos(b2)])
+    return J1, J2, T
+
+
+# hand-geometry.md section 7: q1, q2, d_tip, h_open, L, (h_star lo, hi), D, a, R_fit, min gap
+TABLE = [
+    (0, 30, 68.689, 106.311, 76.823, (0.0, 80.177), 126.000, 45.000, 49.346, 50.689),
+    (20, 20, 36.492, 97.528, 76.823, (0.0, 36.826), 126.000, 45.000, 43.695, 18.497),
+    (10, 0, 71.235, 115.659, 76.823, (0.0, 38.425), 126.000, 45.000, 47.022, 53.236),
+    (-10, 20, 98.304, 115.659, 89.877, (84.316, 84.316), 139.535, 45.694, 55.936, 76.823),
+    (-15, 40, 92.297, 107.580, 95.121, (81.797, 81.797), 147.521, 49.652, 56.206, 74.297),
+]
+
+
+@pytest.mark.parametrize("row", TABLE, ids=[f"q1={r[0]},q2={r[1]}" for r in TABLE])
+def test_worked_table_of_section_7(maeda_exact, row):
+    q1, q2, d_tip, h_open, L, (hs_lo, hs_hi), D, a, R_fit, min_gap = row
+    q = pose_quantities(maeda_exact, q1, q2)
+    tol = 1e-3 + 5e-4  # the table's 1e-3 plus its rounding to three decimals
+    assert q.d_tip == pytest.approx(d_tip, abs=tol)
+    assert q.h_open == pytest.approx(h_open, abs=tol)
+    assert q.L == pytest.approx(L, abs=tol)
+    assert hs_lo - tol <= q.h_star <= hs_hi + tol
+    assert q.D == pytest.approx(D, abs=tol)
+    assert q.a == pytest.approx(a, abs=tol)
+    assert q.R_fit == pytest.approx(R_fit, abs=tol)
+    if (q1, q2) != (20, 20):
+        assert q.min_gap == pytest.approx(min_gap, abs=tol)
+
+
+def test_min_gap_at_20_20_is_the_tip_corner(maeda_exact):
+    """The table's 18.497 mm is not the smallest gap at q1 = q2 = 20: the fingertip
+    corner nearest the axis is part of the finger, so min gap <= d_tip - width/2 =
+    36.492 - 18 = 18.492 mm (the table's independent implementation sampled heights)."""
+    d = maeda_exact
+    _, _, T = chain(d, 20, 20)
+    b2 = 40 * RAD
+    r_tip = T[0] - 18 * math.cos(b2)  # inner face corner at the tip
+    q = pose_quantities(d, 20, 20)
+    assert q.min_gap == pytest.approx(S3 * r_tip - 18, abs=1e-9)
+    assert q.min_gap < 18.497 - 4e-3
+
+
+def test_vertical_base_with_inward_flexion(maeda):
+    """q1 = 0, q2 = 30: links 0 and 1 vertical, link 2 bent 30 deg inwards."""
+    d = maeda
+    rho0, h = d.finger_base_radius, d.half_thickness
+    _, J2, T = chain(d, 0, 30)
+    b2 = 30 * RAD
+    tip_corner = T - h * np.array([math.cos(b2), math.sin(b2)])
+    q = pose_quantities(d, 0, 30)
+    assert q.d_tip == pytest.approx(S3 * tip_corner[0], abs=1e-9)
+    assert q.h_open == pytest.approx(tip_corner[1], abs=1e-9)
+    # the vertical links' inner faces are the widest section: L = sqrt3 (rho0 - t/2) - w/2
+    assert q.L == pytest.approx(S3 * (rho0 - h) - d.link_width / 2, abs=1e-9)
+    # soft section of a vertical link: a circle of radius t/2 + foam centred at rho0
+    assert q.D == pytest.approx(S3 * rho0, abs=1e-9)
+    assert q.a == pytest.approx(h + d.foam, abs=1e-9)
+    # fit: the vertical effective bodies at rho0 - (t/2 + (1 - strain) foam)
+    assert q.R_fit == pytest.approx(rho0 - d.effective_radius(), abs=1e-8)
+
+
+def test_outward_flexion_moves_the_widest_section_to_the_joint(maeda):
+    """q1 = -10, q2 = 20: link 1 leans outwards, so its inner face is widest at its top,
+    joint 2, where link 2 (beta 10 deg) turns back in: L and h_star at J2's height."""
+    d = maeda
+    h = d.half_thickness
+    _, J2, _ = chain(d, -10, 20)
+    q = pose_quantities(d, -10, 20)
+    r_in = J2[0] - h / math.cos(10 * RAD)  # both inner faces, 10 deg from vertical
+    assert q.L == pytest.approx(S3 * r_in - d.link_width / 2, abs=1e-9)
+    assert q.h_star == pytest.approx(J2[1], abs=1e-9)
+    assert q.D == pytest.approx(S3 * J2[0], abs=1e-9)
+    assert q.a == pytest.approx((h + d.foam) / math.cos(10 * RAD), abs=1e-9)
+
+
+def test_outward_flexion_widest_at_the_tip_opening(maeda):
+    """q1 = -15, q2 = 10: both links lean outwards (beta2 = -5 deg), so the gap grows
+    up to the tip opening, at link 2's inner bottom corner, just above joint 2. At that
+    height link 1's inner face (leaning out at 15 deg) is nearer the axis than the
+    corner, so it sets r_in(h_open) and L."""
+    d = maeda
+    h = d.half_thickness
+    _, J2, _ = chain(d, -15, 10)
+    b1, b2 = -15 * RAD, -5 * RAD
+    corner = J2 - h * np.array([math.cos(b2), math.sin(b2)])
+    face = J2 - h * np.array([math.cos(b1), math.sin(b1)])  # link 1's inner top corner
+    u1 = np.array([-math.sin(b1), math.cos(b1)])
+    face_r = face[0] + (corner[1] - face[1]) * u1[0] / u1[1]  # inner face at h_open
+    assert face_r < corner[0]
+    q = pose_quantities(d, -15, 10)
+    assert q.h_open == pytest.approx(corner[1], abs=1e-9)
+    assert q.d_tip == pytest.approx(S3 * corner[0], abs=1e-9)
+    assert q.L == pytest.approx(S3 * face_r - d.link_width / 2, abs=1e-9)
+
+
+def r_tip_formula(d, q1, q2):
+    _, _, T = chain(d, q1, q2)
+    b2 = (q1 + q2) * RAD
+    return T[0] - d.half_thickness * math.cos(b2)
+
+
+def test_pose_just_short_of_collision(maeda):
+    """At q1 = 35 deg the fingertips' inner corners meet between the fingers where
+    sqrt3 r_tip = width/2: q2 from a root of the hand formula."""
+    d = maeda
+    q2c = brentq(lambda q2: S3 * r_tip_formula(d, 35, q2) - d.link_width / 2, 0, 30)
+    assert 5.5 < q2c < 6.5
+    q = pose_quantities(d, 35, q2c - 0.01)
+    expected = S3 * r_tip_formula(d, 35, q2c - 0.01) - d.link_width / 2
+    assert 0 < q.min_gap == pytest.approx(expected, abs=1e-9)
+    with pytest.raises(CollisionError, match="adjacent fingers"):
+        pose_quantities(d, 35, q2c + 0.01)
+
+
+def test_other_fingers_are_rotated_copies(maeda):
+    """Pinocchio's placements of fingers 1 and 2 are finger 0's, rotated by 120, 240 deg."""
+    hm = hand_model(maeda)
+    import pinocchio as pin
+
+    hm.model  # noqa: B018
+    data = hm.model.createData()
+    pin.forwardKinematics(hm.model, data, hm.configuration(0.3, 0.5))
+    for k in (1, 2):
+        Rz = pin.utils.rotate("z", 2 * math.pi * k / 3)
+        for link in ("q1", "q2"):
+            a = data.oMi[hm.model.getJointId(f"f0_{link}")]
+            b = data.oMi[hm.model.getJointId(f"f{k}_{link}")]
+            assert np.allclose(Rz @ a.translation, b.translation, atol=1e-12)
+            assert np.allclose(Rz @ a.rotation, b.rotation, atol=1e-12)
+
+
+def test_check_pose_margins_section_iv(maeda):
+    res = check_pose(maeda, 0, 30, radius=42.5)
+    q = res.quantities
+    assert res.margins["tip"] == pytest.approx(42.5 - q.d_tip / S3, abs=1e-12)
+    assert res.margins["side"] == pytest.approx(42.5 - q.L / 2, abs=1e-12)
+    assert res.margins["soft"] == pytest.approx(42.5 - (q.D / S3 - q.a), abs=1e-12)
+    assert res.margins["fit"] == pytest.approx(q.R_fit - 42.5, abs=1e-12)
+    assert res.limiting == "tip" and res.holds and res.applicable
+
+
+def test_not_applicable_outside_80_deg(maeda):
+    res = check_pose(maeda, 25, 58, radius=30)  # beta2 = 83 deg
+    assert not res.applicable and not res.holds
+    assert "beta2" in res.quantities.reason
+
+
+def test_invalid_pose_inputs(maeda):
+    with pytest.raises(PoseOutOfLimitsError, match="q1 = -30"):
+        pose_quantities(maeda, -30, 0)
+    with pytest.raises(PoseOutOfLimitsError, match="q2"):
+        pose_quantities(maeda, 0, 61)
+    with pytest.raises(InvalidParameterError, match="q2"):
+        pose_quantities(maeda, 0, float("nan"))
+    with pytest.raises(InvalidParameterError, match="foam"):
+        pose_quantities(maeda, 0, 30, foam=50)
+    with pytest.raises(InvalidParameterError, match="max_strain"):
+        pose_quantities(maeda, 0, 30, max_strain=0)
+    with pytest.raises(InvalidParameterError, match="r_min"):
+        check_pose(maeda, 0, 30, r_min=45, r_max=40)
