@@ -232,15 +232,14 @@ def _sectors(ax, centres: np.ndarray, grown: float, color: str, prefix: str) -> 
         c = d / (2.0 * grown)
         theta = 2.0 * math.degrees(math.acos(c)) if c < 1.0 else 0.0
         total += theta
-        for a, b in ((i, j), (j, i)):
-            toward = math.degrees(math.atan2(*(centres[b] - centres[a])[::-1]))
-            ax.add_patch(Wedge(centres[a], grown, toward - theta / 2, toward + theta / 2,
-                               fc=color, alpha=0.35, ec=color, lw=0.8))
-        mid = 0.5 * (centres[i] + centres[j])
-        out = mid - centres.mean(axis=0)
-        ax.text(*(mid + 0.35 * out), f"{prefix}{i + 1}{j + 1} = {theta:.1f}\u00b0", fontsize=FONT - 1,
-                ha="center", va="center", color=color,
-                bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.85))
+        toward = math.degrees(math.atan2(*(centres[j] - centres[i])[::-1]))
+        ax.add_patch(Wedge(centres[i], grown, toward - theta / 2, toward + theta / 2,
+                           fc=color, alpha=0.3, ec=color, lw=0.8))
+        at = centres[i] + 0.6 * grown * np.array([math.cos(math.radians(toward)),
+                                                  math.sin(math.radians(toward))])
+        ax.text(*at, f"{prefix}{i + 1}{j + 1} = {theta:.1f}\u00b0", fontsize=FONT - 1,
+                ha="center", va="center", color="black",
+                bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
     return total
 
 
@@ -275,13 +274,14 @@ def formation_figure(system: DiscSystem, radius: float) -> Figure:
                  fontsize=FONT)
     ax.legend(loc="lower center", fontsize=FONT - 2, ncol=2, bbox_to_anchor=(0.5, -0.02))
     s1 = _sectors(axes[1], c, system.r_rigid + radius, RIGID, "\u03b8")
-    _free_pocket(axes[1], c, system.r_rigid + radius, OBJECT, "free pocket (cage)")
+    _free_pocket(axes[1], c, system.r_rigid + radius, OBJECT, "free region of the point object")
     axes[1].set_title(f"grown rigid parts r_rigid + R: \u03a3\u03b8 = {s1:.1f}\u00b0\n"
-                      f"caging (17) needs \u2264 180\u00b0: {res.caging}", fontsize=FONT)
+                      f"caging, (16) and (17) \u03a3\u03b8 \u2264 180\u00b0: {res.caging}",
+                      fontsize=FONT)
     s2 = _sectors(axes[2], c, system.r_soft + radius, "#b7791f", "\u03b8'")
-    _free_pocket(axes[2], c, system.r_soft + radius, OBJECT, "free pocket")
+    _free_pocket(axes[2], c, system.r_soft + radius, OBJECT, "free region of the point object")
     axes[2].set_title(f"grown soft parts r_soft + R: \u03a3\u03b8' = {s2:.1f}\u00b0\n"
-                      f"grasping (19) needs > 180\u00b0: {res.soft}", fontsize=FONT)
+                      f"soft deformation, (19) \u03a3\u03b8' > 180\u00b0: {res.soft}", fontsize=FONT)
     ext = np.abs(c).max() + system.r_soft + radius
     for a in axes:
         a.plot(*c.T, "k.", ms=3)
@@ -290,7 +290,7 @@ def formation_figure(system: DiscSystem, radius: float) -> Figure:
         a.set_aspect("equal")
         a.set_xlabel("x (mm)", fontsize=FONT)
         a.tick_params(labelsize=FONT - 2)
-        if axes[1].get_legend_handles_labels()[0] and a is not axes[0]:
+        if a is not axes[0] and a.get_legend_handles_labels()[0]:
             a.legend(loc="lower center", fontsize=FONT - 2)
     axes[0].set_ylabel("y (mm)", fontsize=FONT)
     fig.suptitle(f"three disc robots, condition (21): {'holds' if res.holds else 'does not hold'}",

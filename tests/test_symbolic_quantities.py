@@ -49,26 +49,23 @@ def test_derivatives_against_finite_differences(setup):
     foam = ca.SX.sym("foam")
     outs = f(q, foam)
     jac = ca.Function("J", [q, foam], [ca.jacobian(ca.vertcat(*outs), ca.vertcat(q, foam))])
-    q1, q2, fm = random_poses(d, 25, seed=2)
-    h = 1e-6
-    checked = 0
-    for a, b_, c in zip(q1, q2, fm):
-        x = np.array([a * RAD, b_ * RAD, c])
-        J = np.asarray(jac(x[:2], x[2]))
-
-        def num(xx):
-            qq = batch_quantities(d, xx[0] / RAD, xx[1] / RAD, xx[2])
-            return np.array([float(getattr(qq, k)) for k in OUTPUTS])
-
-        for j in range(3):
-            e = np.zeros(3)
-            e[j] = h
-            fd1 = (num(x + e) - num(x - e)) / (2 * h)
-            fd2 = (num(x + 2 * e) - num(x - 2 * e)) / (4 * h)
-            smooth = np.abs(fd1 - fd2) < 1e-4 * (1 + np.abs(fd1))  # no kink within 2h
-            assert np.allclose(J[smooth, j], fd1[smooth], rtol=1e-5, atol=1e-4)
-            checked += int(smooth.sum())
-    assert checked > 0.8 * 25 * 3 * len(OUTPUTS)
+    n, h = 25, 1e-6
+    q1, q2, fm = random_poses(d, n, seed=2)
+    x = np.column_stack([q1 * RAD, q2 * RAD, fm])  # (n, 3): rad, rad, mm
+    # every perturbed point of every pose in one numeric batch: steps -2h, -h, +h, +2h
+    steps = np.array([-2.0, -1.0, 1.0, 2.0]) * h
+    pts = x[:, None, None, :] + steps[None, :, None, None] * np.eye(3)[None, None, :, :]
+    flat = pts.reshape(-1, 3)
+    b = batch_quantities(d, flat[:, 0] / RAD, flat[:, 1] / RAD, flat[:, 2])
+    vals = np.stack([getattr(b, k) for k in OUTPUTS], axis=-1).reshape(n, 4, 3, len(OUTPUTS))
+    fd1 = (vals[:, 2] - vals[:, 1]) / (2 * h)  # (n, 3 vars, outputs)
+    fd2 = (vals[:, 3] - vals[:, 0]) / (4 * h)
+    J = np.stack([np.asarray(jac(xi[:2], xi[2])) for xi in x])  # (n, outputs, 3 vars)
+    J = np.transpose(J, (0, 2, 1))
+    smooth = np.abs(fd1 - fd2) < 1e-4 * (1 + np.abs(fd1))  # no kink within 2h
+    assert np.isfinite(J).all()
+    assert np.allclose(J[smooth], fd1[smooth], rtol=1e-5, atol=1e-4)
+    assert smooth.mean() > 0.8
 
 
 def test_functions_are_cached():
