@@ -171,6 +171,7 @@ def cmd_check2d(args) -> int:
 # ----------------------------------------------------------------- paper
 PAPER_III = dict(r_rigid=168.0, r_soft=198.0, radius=150.0, d=600.0)
 PAPER_IV = dict(d_tip=68.0, L=77.0, D=126.0, a=45.0, radius=42.5)
+PAPER_IV_POSE = (0.0, 30.0)  #: where the bundled maeda2012 reaches the figures of IV-C (deg)
 
 
 def paper_json(exact: bool = False) -> dict:
@@ -188,7 +189,13 @@ def paper_json(exact: bool = False) -> dict:
     worst = min(("tip", "side", "soft"), key=lambda k: m[k])
     s4 = {"margin": m[worst], "holds": all(v > 0 for v in m.values()), "limiting": worst,
           "threshold": p4["radius"] - m[worst], "margins": m, "inputs": dict(p4)}
-    out = {"section3": s3, "section3_no_foam": s3n, "section4": s4}
+    from cagegrasp.design.hand import load_design
+    from cagegrasp.kinematics.quantities import check_pose
+
+    design = load_design("maeda2012")
+    hand = check_pose(design, *PAPER_IV_POSE, radius=p4["radius"]).to_json()
+    hand.update(design="maeda2012", q1=PAPER_IV_POSE[0], q2=PAPER_IV_POSE[1])
+    out = {"section3": s3, "section3_no_foam": s3n, "section4": s4, "section4_design": hand}
     if exact:
         from cagegrasp.kinematics.exact import exact_grasp_range_2d
 
@@ -219,6 +226,11 @@ def cmd_paper(args) -> int:
               f"  max(d_tip/sqrt3, L/2, D/sqrt3 - a) = {s4['threshold']:.2f} mm",
               f"  margin {s4['margin']:.2f} mm, limited by {s4['limiting']}; condition (25) "
               f"{'holds' if s4['holds'] else 'fails'}"]
+    h = out["section4_design"]
+    lines += [f"  bundled design maeda2012 at q1 = {h['q1']:g}, q2 = {h['q2']:g} deg: d_tip "
+              f"{h['d_tip']:.1f}, L {h['L']:.1f}, D {h['D']:.1f}, a {h['a']:.1f}, R_fit "
+              f"{h['R_fit']:.1f} mm; margin {h['margin']:.2f} mm ({h['limiting']}), "
+              f"{'holds' if h['holds'] else 'fails'}"]
     emit(args, out, "\n".join(lines))
     return EXIT_OK
 

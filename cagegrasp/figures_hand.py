@@ -56,6 +56,16 @@ def cylinder_faces(centre, axis, radius: float, half_length: float, n: int = 24,
     return faces
 
 
+LIGHT = np.array([-0.4, -0.6, 0.7]) / np.linalg.norm([-0.4, -0.6, 0.7])
+
+
+def _light(quad: np.ndarray) -> float:
+    """Brightness factor of a face lit from :data:`LIGHT` (0.55 to 1.3)."""
+    n = np.cross(quad[1] - quad[0], quad[2] - quad[0])
+    norm = np.linalg.norm(n)
+    return 0.55 + 0.75 * abs(float(n @ LIGHT)) / norm if norm > 0 else 1.0
+
+
 def sphere_faces(centre, radius: float, n: int = 24) -> list[np.ndarray]:
     """Quads of a sphere (latitude-longitude mesh) about ``centre`` (mm)."""
     th = np.linspace(0.0, math.pi, n // 2 + 1)
@@ -91,27 +101,30 @@ def hand_figure(design: HandDesign, q1: float, q2: float, *, radius=None, r_min=
     r_soft = design.soft_radius(q.foam)
     faces, colours = [], []
 
-    def add(quads, colour, alpha):
-        faces.extend(quads)
-        colours.extend([to_rgba(colour, alpha)] * len(quads))
+    def add(quads, colour, alpha, shade=False):
+        base = np.array(to_rgba(colour, alpha))
+        for quad in quads:
+            faces.append(quad)
+            k = _light(quad) if shade else 1.0
+            colours.append(np.concatenate([np.clip(base[:3] * k, 0, 1), base[3:]]))
 
     add(cylinder_faces(np.array([0.0, 0.0, -0.5 * design.palm_thickness]), [0, 0, 1],
-                       design.palm_plate_radius, 0.5 * design.palm_thickness, 48), "#cbd5e0", 0.7)
+                       design.palm_plate_radius, 0.5 * design.palm_thickness, 48), "#cbd5e0", 0.7,
+        True)
     for phi in AZIMUTHS_DEG:
         for body in finger_bodies(parts.rigid, phi):
-            add(box_faces(body, ht, hw), RIGID, 1.0)
+            add(box_faces(body, ht, hw), RIGID, 1.0, True)
         c, s = math.cos(phi * DEG), math.sin(phi * DEG)
         e_r, e_t = np.array([c, s, 0.0]), np.array([-s, c, 0.0])
         for dc in parts.knuckles:
             add(cylinder_faces(dc.cr * e_r + np.array([0, 0, dc.cz]), e_t, dc.radius, hw, 16),
-                RIGID, 1.0)
+                RIGID, 1.0, True)
         if q.foam > 0:
             for body in finger_bodies(parts.soft_axes, phi):
                 add(cylinder_faces(body.centre, body.axis, r_soft, body.half_length, 28,
                                    caps=False), SOFT, 0.16)
     add(sphere_faces(np.array([0.0, 0.0, q.z_fit]), hi), OBJECT, 0.8)
-    ax.add_collection3d(Poly3DCollection(faces, facecolors=colours, edgecolors=colours,
-                                         linewidths=0.0, shade=True))
+    ax.add_collection3d(Poly3DCollection(faces, facecolors=colours, edgecolors="none"))
     handles = [Patch(fc=RIGID, label="rigid parts (cuboids, knuckles)"),
                Patch(fc=to_rgba(SOFT, 0.5), label=f"soft parts ({q.foam:g} mm foam)"),
                Patch(fc=OBJECT, label=f"object at z = {q.z_fit:.0f} mm")]

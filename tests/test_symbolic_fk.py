@@ -235,3 +235,24 @@ def test_functions_are_cached_per_model_and_frames():
     del model, f, g
     gc.collect()
     assert key not in symbolic._CACHE
+
+
+def test_generated_hand_frames_match_pinocchio():
+    """The CasADi FK of the generated hand against pinocchio.framesForwardKinematics."""
+    from cagegrasp.design.hand import load_design
+    from cagegrasp.kinematics.hand_model import hand_model
+
+    for name in ("maeda2012", "compact_gripper"):
+        m = hand_model(load_design(name)).model
+        data = m.createData()
+        f = frame_placements_function(m)
+        rng = np.random.default_rng(7)
+        for _ in range(10):
+            q = rng.uniform(m.lowerPositionLimit, m.upperPositionLimit)
+            pin.framesForwardKinematics(m, data, q)
+            out = f(q)
+            names = f.name_out()
+            for k in range(0, len(names), 2):
+                fid = m.getFrameId(names[k][2:])
+                assert np.abs(np.asarray(out[k]) - data.oMf[fid].rotation).max() < 1e-10
+                assert np.abs(np.asarray(out[k + 1]).ravel() - data.oMf[fid].translation).max() < 1e-10

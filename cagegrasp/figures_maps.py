@@ -1,0 +1,182 @@
+"""The margin map over ``(q1, q2)`` at a foam thickness, and the optimiser's result figure.
+
+:func:`margin_map` evaluates the four margins of hand-geometry.md section 4 on a
+grid of poses (vectorised, :func:`cagegrasp.kinematics.quantities.batch_quantities`
+and :func:`cagegrasp.design.conditions.margins`); :func:`margin_map_figure` draws
+the design margin, the feasible region, the condition that limits each region
+and the optimum. :func:`plot_result` is the figure behind ``cagegrasp optimize
+--plot``. Lengths in mm, angles in deg.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.colors import ListedColormap, TwoSlopeNorm
+from matplotlib.patches import Patch
+
+from cagegrasp.design.conditions import MARGIN_NAMES, margins
+from cagegrasp.design.hand import HandDesign, check_max_strain
+from cagegrasp.figures import FONT, new_figure
+from cagegrasp.kinematics.quantities import batch_quantities, validate_foam, validate_range
+
+#: Colours of the limiting conditions, in MARGIN_NAMES order (tip, side, soft, fit).
+LIMIT_COLOURS = ("#4c78a8", "#f58518", "#54a24b", "#b279a2")
+LIMIT_LABELS = {"tip": "tip (22)", "side": "side (23)", "soft": "soft (24)", "fit": "fit (12)-(13)"}
+INVALID = "#d9d9d9"
+
+
+@dataclass(frozen=True)
+class MarginMap:
+    """The margins over a grid of poses (arrays of shape ``(n_q2, n_q1)``; mm, deg).
+
+    Attributes:
+        q1, q2: the grid's axes (deg).
+        margins: the four margins by name.
+        margin: the design margin, their minimum.
+        limiting: index into MARGIN_NAMES of the smallest margin.
+        valid: collision-free and within the domain of the sufficient condition.
+        feasible: valid and every margin positive.
+        r_min, r_max, foam, max_strain: the case.
+    """
+
+    q1: np.ndarray
+    q2: np.ndarray
+    margins: dict
+    margin: np.ndarray
+    limiting: np.ndarray
+    valid: np.ndarray
+    feasible: np.ndarray
+    r_min: float
+    r_max: float
+    foam: float
+    max_strain: float
+
+    def best(self) -> tuple[float, float, float]:
+        """``(q1, q2, margin)`` of the grid point with the largest design margin among valid poses."""
+        m = np.where(self.valid, self.margin, -np.inf)
+        j, i = np.unravel_index(int(np.argmax(m)), m.shape)
+        return float(self.q1[i]), float(self.q2[j]), float(m[j, i])
+
+
+def margin_map(design: HandDesign, *, radius=None, r_min=None, r_max=None, foam=None,
+               max_strain=None, n: int = 81) -> MarginMap:
+    """The margins on an ``n x n`` grid over the design's joint limits at one foam (mm)."""
+    lo, hi = validate_range(radius, r_min, r_max)
+    f = validate_foam(design, foam)
+    ms = design.max_strain if max_strain is None else check_max_strain(max_strain)
+    q1 = np.linspace(*design.q1_limits, n)
+    q2 = np.linspace(*design.q2_limits, n)
+    Q1, Q2 = np.meshgrid(q1, q2)
+    b = batch_quantities(design, Q1, Q2, f, ms)
+    m = margins(lo, hi, b.d_tip, b.L, b.D, b.a, b.R_fit)
+    stack = np.stack([m[k] for k in MARGIN_NAMES])
+    valid = b.collision_free & b.applicable
+    margin = stack.min(axis=0)
+    return MarginMap(q1, q2, m, margin, stack.argmin(axis=0), valid, valid & (margin > 0.0),
+                     lo, hi, f, ms)
+
+
+def optimum(design: HandDesign, mmap: MarginMap) -> tuple[float, float, float, str]:
+    """``(q1, q2, margin, label)``: the optimiser's pose at the map's case, or the grid argmax.
+
+    The optimiser (``cagegrasp.optimize.select_pose``, grasp pose selection with
+    the foam fixed) is used where it is installed and converges; otherwise the
+    best grid point, labelled as such.
+    """
+    try:
+        from cagegrasp.optimize import select_pose
+    except ImportError:
+        select_pose = None
+    if select_pose is not None:
+        try:
+            res = select_pose(design.replace(max_strain=mmap.max_strain), r_min=mmap.r_min,
+                              r_max=mmap.r_max, foam=mmap.foam)
+            return float(res.q1), float(res.q2), float(res.margin), "optimum (select_pose)"
+        except Exception:  # noqa: BLE001 (an infeasible or failed solve: fall back, say so)
+            pass
+    q1, q2, m = mmap.best()
+    return q1, q2, m, "grid argmax (optimiser not used)"
+
+
+def _style(ax, title: str) -> None:
+    ax.set_xlabel("q1 (deg)", fontsize=FONT)
+    ax.set_ylabel("q2 (deg)", fontsize=FONT)
+    ax.tick_params(labelsize=FONT - 1)
+    ax.set_title(title, fontsize=FONT + 1)
+
+
+def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None, foam=None,
+                      max_strain=None, n: int = 81, mark=None, mmap: MarginMap | None = None):
+    """The design margin and the limiting condition over ``(q1, q2)`` at one foam thickness.
+
+    Left: the design margin (mm; blue positive, red negative), the feasible
+    region's boundary (margin 0) and, grey, the poses in collision or outside
+    the domain. Right: which of the four conditions limits each region. Both
+    mark the optimum (``mark = (q1, q2, margin, label)``, default :func:`optimum`).
+    """
+    mm = mmap or margin_map(design, radius=radius, r_min=r_min, r_max=r_max, foam=foam,
+                            max_strain=max_strain, n=n)
+    mark = mark or optimum(design, mm)
+    fig = new_figure(10.0, 4.4)
+    ax1, ax2 = fig.subplots(1, 2, sharey=True)
+    extent = (mm.q1[0], mm.q1[-1], mm.q2[0], mm.q2[-1])
+    grey = np.ma.masked_where(mm.valid, np.ones_like(mm.margin))
+    vals = np.ma.masked_where(~mm.valid, mm.margin)
+    lo_v = min(float(vals.min()) if vals.count() else -1.0, -1e-6)
+    hi_v = max(float(vals.max()) if vals.count() else 1.0, 1e-6)
+    norm = TwoSlopeNorm(0.0, lo_v, hi_v)  # each sign uses its whole half of the colour map
+    im = ax1.imshow(vals, origin="lower", extent=extent, aspect="auto", cmap="RdBu", norm=norm,
+                    interpolation="nearest")
+    cb = fig.colorbar(im, ax=ax1, shrink=0.9)
+    cb.set_ticks([lo_v, 0.5 * lo_v, 0.0, 0.5 * hi_v, hi_v])
+    cb.ax.yaxis.set_major_formatter("{x:.1f}")
+    cb.set_label("design margin (mm)", fontsize=FONT)
+    cb.ax.tick_params(labelsize=FONT - 1)
+    cats = np.ma.masked_where(~mm.valid, mm.limiting)
+    ax2.imshow(cats, origin="lower", extent=extent, aspect="auto", interpolation="nearest",
+               cmap=ListedColormap(LIMIT_COLOURS), vmin=-0.5, vmax=3.5)
+    for ax in (ax1, ax2):
+        ax.imshow(grey, origin="lower", extent=extent, aspect="auto",
+                  cmap=ListedColormap([INVALID]), interpolation="nearest")
+        if np.any(mm.feasible) and not np.all(mm.feasible[mm.valid]):
+            ax.contour(mm.q1, mm.q2, np.where(mm.valid, mm.margin, -1.0), levels=[0.0],
+                       colors="black", linewidths=1.4)
+        ax.plot([mark[0]], [mark[1]], marker="*", ms=14, color="gold", mec="black", mew=0.8,
+                ls="none", label=f"{mark[3]}: q1 {mark[0]:.1f}\u00b0, q2 {mark[1]:.1f}\u00b0, "
+                                 f"margin {mark[2]:.2f} mm")
+    rng = f"R = {mm.r_min:g} mm" if mm.r_min == mm.r_max else f"R = {mm.r_min:g} to {mm.r_max:g} mm"
+    _style(ax1, "design margin; black line: feasible boundary")
+    _style(ax2, "limiting condition")
+    ax2.set_ylabel("")
+    handles = [Patch(fc=c, label=LIMIT_LABELS[k]) for k, c in zip(MARGIN_NAMES, LIMIT_COLOURS)]
+    handles.append(Patch(fc=INVALID, label="collision or |beta| > 80\u00b0"))
+    ax2.legend(handles=handles, loc="upper right", fontsize=FONT - 1, framealpha=0.9)
+    ax1.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=FONT - 1, frameon=False)
+    fig.suptitle(f"{design.name}: margins over (q1, q2), {rng}, foam {mm.foam:g} mm, "
+                 f"max_strain {mm.max_strain:g}; feasible {100 * mm.feasible.mean():.0f}% of the grid",
+                 fontsize=FONT + 1)
+    return fig
+
+
+def plot_result(design: HandDesign, result, path: str | Path, *, r_min=None, r_max=None):
+    """The figure of an optimiser result (``cagegrasp optimize --plot FILE``), saved to ``path``.
+
+    The margin map at the result's foam thickness and max_strain with the
+    result's pose marked as the optimum. ``result`` needs ``q1, q2, foam,
+    margin`` and the object range ``r_min, r_max`` (attributes, or pass them).
+    The file type follows the extension (png, svg, pdf).
+
+    Returns:
+        The Figure (also written to ``path``).
+    """
+    lo = getattr(result, "r_min", None) if r_min is None else r_min
+    hi = getattr(result, "r_max", None) if r_max is None else r_max
+    ms = getattr(result, "max_strain", None)
+    d = design if ms is None else design.replace(max_strain=ms)
+    mark = (float(result.q1), float(result.q2), float(result.margin), "optimum")
+    fig = margin_map_figure(d, r_min=lo, r_max=hi, foam=result.foam, mark=mark)
+    fig.savefig(path, dpi=150)
+    return fig
