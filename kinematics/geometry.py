@@ -57,6 +57,22 @@ class _NumpyOps:
         return np.sqrt(np.maximum(x, 0.0))
 
     @staticmethod
+    def stack(items):
+        """Stack per-pose values (scalars, ``(N,)`` or ``(C, N)`` arrays) along a new axis 0."""
+        arrs = [np.asarray(x, dtype=float) for x in items]
+        shape = np.broadcast_shapes(*(a.shape[1:] if a.ndim == 2 else a.shape for a in arrs))
+        return np.concatenate([np.broadcast_to(a, a.shape[:1] + shape) if a.ndim == 2
+                               else np.broadcast_to(a, shape)[None] for a in arrs])
+
+    @staticmethod
+    def max0(x):
+        return np.max(x, axis=0)
+
+    @staticmethod
+    def min0(x):
+        return np.min(x, axis=0)
+
+    @staticmethod
     def safe_div(num, den):
         den = np.asarray(den, dtype=float)
         ok = np.abs(den) > 1e-12
@@ -81,6 +97,13 @@ class _CasadiOps:
         # if_else is arithmetic (both branches are evaluated and differentiated).
         pos = x > 0.0
         return ca.if_else(pos, ca.sqrt(ca.if_else(pos, x, 1.0)), 0.0)
+
+    @staticmethod
+    def stack(items):
+        return ca.vertcat(*items)
+
+    max0 = staticmethod(ca.mmax)
+    min0 = staticmethod(ca.mmin)
 
     @staticmethod
     def safe_div(num, den):
@@ -362,45 +385,38 @@ def quantities(rigid: Sequence[Rect], knuckles: Sequence[Disc], soft: Sequence[R
                width, ops, *, low_parts: Sequence[Any] = ()) -> Quantities:
     """All quantities of hand-geometry.md section 3 but ``R_fit``.
 
+    The candidate heights are stacked into one vector per pose (numpy: an array
+    ``(candidates, poses)``; CasADi: a column), and every section function is
+    evaluated on the stack at once.
+
+    * ``L = max gap(h)`` over the rigid candidates in ``[0, h_open]``;
+    * ``h_star``: among all candidates (rigid and soft) where ``gap >= L - TIE_TOL``,
+      the one with the largest soft room; ties go to the lowest height;
+    * ``D``, ``a``: of the soft part that bounds the room at ``h_star``.
+
     Args:
         rigid: the three cuboids (link 0, 1, 2) of one finger.
         knuckles: the knuckle discs of that finger.
         soft: the three soft rectangles (half thickness ``r_soft``).
         width: the link width (mm).
         ops: :data:`NP` or :data:`CA`.
+        low_parts: parts whose lowest point must stay above the palm (``min_z``).
     """
     r_tip, h_open = tip_opening(rigid[2], ops)
-    cands = rigid_candidate_heights(rigid, knuckles, h_open, ops)
-    L = -BIG
-    gaps = []
-    for h in cands:
-        g = gap(h, rigid, knuckles, width, ops)
-        valid = _in_interval(h, h_open, ops)
-        g = ops.where(valid, g, -BIG)
-        gaps.append(g)
-        L = ops.fmax(L, g)
-    # h_star: among heights where gap reaches L, the one with the largest room.
-    all_h = cands + soft_candidate_heights(soft, ops)
-    best_room, best_h, best_D, best_a = -BIG, 0.0 * h_open, 0.0 * h_open, 0.0 * h_open
-    for idx, h in enumerate(all_h):
-        g = gaps[idx] if idx < len(gaps) else ops.where(
-            _in_interval(h, h_open, ops), gap(h, rigid, knuckles, width, ops), -BIG)
-        room, D, a = soft_room_at(h, soft, ops)
-        reaches = g >= L - TIE_TOL
-        better = room > best_room + TIE_TOL
-        tie_lower = (ops.fabs(room - best_room) <= TIE_TOL)
-        if ops is CA:
-            take = ca.logic_and(reaches, ca.logic_or(better, ca.logic_and(tie_lower, h < best_h)))
-        else:
-            take = reaches & (better | (tie_lower & (h < best_h)))
-        best_room = ops.where(take, room, best_room)
-        best_h = ops.where(take, h, best_h)
-        best_D = ops.where(take, D, best_D)
-        best_a = ops.where(take, a, best_a)
+    rigid_h = ops.stack(rigid_candidate_heights(rigid, knuckles, h_open, ops))
+    L = ops.max0(ops.where(_in_interval(rigid_h, h_open, ops),
+                           gap(rigid_h, rigid, knuckles, width, ops), -BIG))
+    H = ops.stack([rigid_h, ops.stack(soft_candidate_heights(soft, ops))])
+    g = ops.where(_in_interval(H, h_open, ops), gap(H, rigid, knuckles, width, ops), -BIG)
+    room, _, _ = soft_room_at(H, soft, ops)
+    score = ops.where(g >= L - TIE_TOL, room, -BIG)
+    best_room = ops.max0(score)
+    h_star = ops.min0(ops.where(score >= best_room - TIE_TOL, H, BIG))
+    _, D, a = soft_room_at(h_star, soft, ops)
     min_r = min_inner_radius(list(rigid), list(knuckles), ops)
     min_gap = SQRT3 * min_r - 0.5 * width
     min_z = min_height(list(low_parts), [], ops) if low_parts else BIG + 0.0 * h_open
-    return Quantities(SQRT3 * r_tip, h_open, L, best_h, best_D, best_a, r_tip, min_gap, min_z)
+    return Quantities(SQRT3 * r_tip, h_open, L, h_star, D, a, r_tip, min_gap, min_z)
 
 
 def _in_interval(h, h_open, ops):
@@ -435,14 +451,16 @@ def fit_clearance(z, effective: Sequence[Rect], knuckles: Sequence[Disc], ops):
 
 
 def fit_radius_numeric(h_open, effective, knuckles, samples: int = 129, refine: int = 3,
-                       iterations: int = 50):
+                       points: int = 33, levels: int = 9):
     """``R_fit = max_{z in [0, h_open]} fit_clearance(z)`` on the numpy path.
 
     ``fit_clearance`` is 1-Lipschitz in ``z`` and, piece by piece, the minimum of
-    convex functions of ``z`` (distances to convex sets along a line). It is
-    sampled at ``samples`` heights; the ``refine`` best local maxima of the samples
-    are refined by golden-section search on their bracket (50 steps shrink the
-    bracket of width ``2 h_open / 128`` by 0.618^50, to below 1e-10 mm).
+    convex functions of ``z`` (distances to convex sets along a line), so its local
+    maxima are isolated. It is sampled at ``samples`` heights; the ``refine`` best
+    local maxima of the samples are refined together by nested grids of ``points``
+    heights, each level keeping one spacing either side of its best point: the
+    bracket shrinks 16-fold a level, from ``2 h_open / 128`` to below 1e-10 mm
+    after 9 levels. Every evaluated height is a lower bound of ``R_fit``.
 
     Returns:
         ``(R_fit, z_fit)``, arrays of the poses' shape.
@@ -450,54 +468,30 @@ def fit_radius_numeric(h_open, effective, knuckles, samples: int = 129, refine: 
     h_open = np.asarray(h_open, dtype=float)
     u = np.linspace(0.0, 1.0, samples).reshape((samples,) + (1,) * h_open.ndim)
     zs = u * h_open
-    eff = [_bcast_rect(rc, 1) for rc in effective]
-    kn = [_bcast_disc(dc, 1) for dc in knuckles]
-    f = fit_clearance(zs, eff, kn, NP)
-    f = np.broadcast_to(f, zs.shape)
+    f = np.broadcast_to(fit_clearance(zs, effective, knuckles, NP), zs.shape)
     best = f.max(axis=0)
     best_z = np.take_along_axis(zs, f.argmax(axis=0)[None], axis=0)[0]
     # local maxima of the samples, best first
-    padded = np.concatenate([np.full((1,) + f.shape[1:], -np.inf), f,
-                             np.full((1,) + f.shape[1:], -np.inf)])
+    pad = np.full((1,) + f.shape[1:], -np.inf)
+    padded = np.concatenate([pad, f, pad])
     is_peak = (padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:])
-    score = np.where(is_peak, f, -np.inf)
-    order = np.argsort(-score, axis=0)[:refine]
+    order = np.argsort(-np.where(is_peak, f, -np.inf), axis=0)[:refine]  # (refine, ...)
     step = h_open / (samples - 1)
-    gr = (math.sqrt(5.0) - 1.0) / 2.0
-    for j in range(order.shape[0]):
-        idx = order[j]
-        zc = idx * step
-        lo = np.maximum(zc - step, 0.0)
-        hi = np.minimum(zc + step, h_open)
-        x1 = hi - gr * (hi - lo)
-        x2 = lo + gr * (hi - lo)
-        f1 = fit_clearance(x1, effective, knuckles, NP)
-        f2 = fit_clearance(x2, effective, knuckles, NP)
-        for _ in range(iterations):
-            left = f1 < f2  # the maximum lies in [x1, hi]
-            lo = np.where(left, x1, lo)
-            hi = np.where(left, hi, x2)
-            x1n = np.where(left, x2, hi - gr * (hi - lo))
-            x2n = np.where(left, lo + gr * (hi - lo), x1)
-            f1n = np.where(left, f2, np.nan)
-            f2n = np.where(left, np.nan, f1)
-            new1 = fit_clearance(x1n, effective, knuckles, NP)
-            new2 = fit_clearance(x2n, effective, knuckles, NP)
-            f1 = np.where(left, f1n, new1)
-            f2 = np.where(left, new2, f2n)
-            x1, x2 = x1n, x2n
-        zm = 0.5 * (lo + hi)
-        fm = fit_clearance(zm, effective, knuckles, NP)
-        take = fm > best  # any evaluated height is a valid lower bound
-        best = np.where(take, fm, best)
-        best_z = np.where(take, zm, best_z)
+    lo = np.maximum(order * step - step, 0.0)
+    hi = np.minimum(order * step + step, h_open)
+    v = np.linspace(0.0, 1.0, points).reshape((points,) + (1,) * lo.ndim)
+    for _ in range(levels):
+        zz = lo + v * (hi - lo)                        # (points, refine, ...)
+        ff = np.broadcast_to(fit_clearance(zz, effective, knuckles, NP), zz.shape)
+        k = ff.argmax(axis=0)[None]
+        zk = np.take_along_axis(zz, k, axis=0)[0]      # (refine, ...)
+        fk = np.take_along_axis(ff, k, axis=0)[0]
+        j = fk.argmax(axis=0)[None]
+        cand_f = np.take_along_axis(fk, j, axis=0)[0]
+        cand_z = np.take_along_axis(zk, j, axis=0)[0]
+        take = cand_f > best
+        best = np.where(take, cand_f, best)
+        best_z = np.where(take, cand_z, best_z)
+        spacing = (hi - lo) / (points - 1)
+        lo, hi = np.maximum(zk - spacing, lo), np.minimum(zk + spacing, hi)
     return best, best_z
-
-
-def _bcast_rect(rc: Rect, _n) -> Rect:
-    return Rect(*(np.asarray(getattr(rc, f)) for f in
-                  ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht")))
-
-
-def _bcast_disc(dc: Disc, _n) -> Disc:
-    return Disc(np.asarray(dc.cr), np.asarray(dc.cz), np.asarray(dc.radius))

@@ -121,20 +121,40 @@ class HandModel:
         return q
 
     def placements(self, q1, q2) -> list[tuple[np.ndarray, np.ndarray]]:
-        """World placements of finger 0's objects, batched: ``R (3, 3, N)``, ``p (3, N)`` (m)."""
+        """World placements of finger 0's objects, batched: ``R (3, 3, N)``, ``p (3, N)`` (m).
+
+        Pinocchio computes the joint placements ``oMi`` pose by pose; the objects'
+        placements ``oMg = oMi[parent] * placement`` are then composed for all poses
+        at once with numpy.
+        """
         q1 = np.atleast_1d(np.asarray(q1, dtype=float))
         q2 = np.atleast_1d(np.asarray(q2, dtype=float))
         q1, q2 = np.broadcast_arrays(q1, q2)
+        q1, q2 = q1.ravel(), q2.ravel()
         n = q1.size
-        Rs = np.empty((len(self.refs), 3, 3, n))
-        ps = np.empty((len(self.refs), 3, n))
-        for j, (a, b) in enumerate(zip(q1.ravel(), q2.ravel())):
-            pin.forwardKinematics(self.model, self.data, self.configuration(a, b))
-            for k, ref in enumerate(self.refs):
-                oMg = self.data.oMi[ref.parent_joint] * ref.placement
-                Rs[k, :, :, j] = oMg.rotation
-                ps[k, :, j] = oMg.translation
-        return [(Rs[k], ps[k]) for k in range(len(self.refs))]
+        joints = sorted({ref.parent_joint for ref in self.refs})
+        Rj = {j: np.empty((n, 3, 3)) for j in joints}
+        pj = {j: np.empty((n, 3)) for j in joints}
+        q = pin.neutral(self.model)
+        (i1, i2) = self.q_index[0]
+        others = self.q_index[1:]
+        for k in range(n):
+            q[i1], q[i2] = q1[k], q2[k]
+            for a, b in others:
+                q[a], q[b] = q1[k], q2[k]
+            pin.forwardKinematics(self.model, self.data, q)
+            for j in joints:
+                M = self.data.oMi[j]
+                Rj[j][k] = M.rotation
+                pj[j][k] = M.translation
+        out = []
+        for ref in self.refs:
+            Rg, pg = ref.placement.rotation, ref.placement.translation
+            R = np.einsum("nij,jk->ikn", Rj[ref.parent_joint], Rg)
+            p = (np.einsum("nij,j->in", Rj[ref.parent_joint], pg)
+                 + pj[ref.parent_joint].T)
+            out.append((R, p))
+        return out
 
     def parts(self, q1, q2) -> Parts:
         """Finger 0's parts (mm) at joint angles ``q1, q2`` (rad; arrays allowed)."""
