@@ -82,18 +82,18 @@ def margin_map(design: HandDesign, *, radius=None, r_min=None, r_max=None, foam=
 def optimum(design: HandDesign, mmap: MarginMap) -> tuple[float, float, float, str]:
     """``(q1, q2, margin, label)``: the optimiser's pose at the map's case, or the grid argmax.
 
-    The optimiser (``cagegrasp.optimize.select_pose``, grasp pose selection with
+    The optimiser (``cagegrasp.optimize.select.select_pose``, grasp pose selection with
     the foam fixed) is used where it is installed and converges; otherwise the
     best grid point, labelled as such.
     """
     try:
-        from cagegrasp.optimize import select_pose
+        from cagegrasp.optimize.select import select_pose
     except ImportError:
         select_pose = None
     if select_pose is not None:
         try:
-            res = select_pose(design.replace(max_strain=mmap.max_strain), r_min=mmap.r_min,
-                              r_max=mmap.r_max, foam=mmap.foam)
+            res = select_pose(design, r_min=mmap.r_min, r_max=mmap.r_max, foam=mmap.foam,
+                              max_strain=mmap.max_strain)
             return float(res.q1), float(res.q2), float(res.margin), "optimum (select_pose)"
         except Exception:  # noqa: BLE001 (an infeasible or failed solve: fall back, say so)
             pass
@@ -109,13 +109,15 @@ def _style(ax, title: str) -> None:
 
 
 def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None, foam=None,
-                      max_strain=None, n: int = 81, mark=None, mmap: MarginMap | None = None):
+                      max_strain=None, n: int = 81, mark=None, mmap: MarginMap | None = None,
+                      pose: tuple[float, float] | None = None):
     """The design margin and the limiting condition over ``(q1, q2)`` at one foam thickness.
 
     Left: the design margin (mm; blue positive, red negative), the feasible
     region's boundary (margin 0) and, grey, the poses in collision or outside
     the domain. Right: which of the four conditions limits each region. Both
-    mark the optimum (``mark = (q1, q2, margin, label)``, default :func:`optimum`).
+    mark the optimum (``mark = (q1, q2, margin, label)``, default :func:`optimum`)
+    and, if given, a ``pose = (q1, q2)`` (deg) as a white circle.
     """
     mm = mmap or margin_map(design, radius=radius, r_min=r_min, r_max=r_max, foam=foam,
                             max_strain=max_strain, n=n)
@@ -147,6 +149,9 @@ def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None
         ax.plot([mark[0]], [mark[1]], marker="*", ms=14, color="gold", mec="black", mew=0.8,
                 ls="none", label=f"{mark[3]}: q1 {mark[0]:.1f}\u00b0, q2 {mark[1]:.1f}\u00b0, "
                                  f"margin {mark[2]:.2f} mm")
+        if pose is not None:
+            ax.plot([pose[0]], [pose[1]], marker="o", ms=8, color="white", mec="black", mew=1.0,
+                    ls="none", label=f"given pose: q1 {pose[0]:g}\u00b0, q2 {pose[1]:g}\u00b0")
     rng = f"R = {mm.r_min:g} mm" if mm.r_min == mm.r_max else f"R = {mm.r_min:g} to {mm.r_max:g} mm"
     _style(ax1, "design margin; black line: feasible boundary")
     _style(ax2, "limiting condition")
@@ -154,7 +159,8 @@ def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None
     handles = [Patch(fc=c, label=LIMIT_LABELS[k]) for k, c in zip(MARGIN_NAMES, LIMIT_COLOURS)]
     handles.append(Patch(fc=INVALID, label="collision or |beta| > 80\u00b0"))
     ax2.legend(handles=handles, loc="upper right", fontsize=FONT - 1, framealpha=0.9)
-    ax1.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=FONT - 1, frameon=False)
+    fig.legend(*ax1.get_legend_handles_labels(), loc="outside lower center", fontsize=FONT - 1,
+               frameon=False, ncol=2)
     fig.suptitle(f"{design.name}: margins over (q1, q2), {rng}, foam {mm.foam:g} mm, "
                  f"max_strain {mm.max_strain:g}; feasible {100 * mm.feasible.mean():.0f}% of the grid",
                  fontsize=FONT + 1)

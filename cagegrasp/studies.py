@@ -1,5 +1,161 @@
-"""CLI subcommands of the design studies (``plot``, ``sweep``, ``export-urdf``)."""
+"""CLI subcommands of the design studies: ``plot``, ``sweep`` and ``export-urdf``.
+
+Registered by :mod:`cagegrasp.cli` (``register(sub)``); exit codes and error
+reporting as there (an :class:`~cagegrasp.exceptions.InputError` is exit 2 with
+a one-line message naming the field). Lengths in mm, angles in deg.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from cagegrasp.cli import EXIT_OK, add_design_arg, add_json_arg, add_range_args, emit, range_from_args, table
+from cagegrasp.exceptions import InvalidParameterError
+
+PLOT_KINDS = ("section", "finger", "hand", "map")
+PLOT_FORMATS = (".png", ".svg", ".pdf")
+EXIT_INTERRUPTED = 130
+
+
+# ----------------------------------------------------------------- plot
+def _plot_out(path: str) -> Path:
+    out = Path(path)
+    if out.suffix.lower() not in PLOT_FORMATS:
+        raise InvalidParameterError("--out", path, "must end in .png, .svg or .pdf")
+    if not out.parent.is_dir():
+        raise InvalidParameterError("--out", path, f"folder {out.parent} does not exist")
+    return out
+
+
+def cmd_plot(args) -> int:
+    from cagegrasp.design.hand import load_design
+
+    if args.kind not in PLOT_KINDS:
+        raise InvalidParameterError("--kind", args.kind, f"must be one of {', '.join(PLOT_KINDS)}")
+    out = _plot_out(args.out)
+    design = load_design(args.design)
+    lo, hi = range_from_args(args)
+    common = dict(r_min=lo, r_max=hi, foam=args.foam, max_strain=args.max_strain)
+    if args.kind == "map":
+        from cagegrasp.figures_maps import margin_map_figure
+
+        fig = margin_map_figure(design, pose=(args.q1, args.q2), **common)
+    else:
+        from cagegrasp.figures import finger_figure, section_figure
+        from cagegrasp.figures_hand import hand_figure
+
+        make = {"section": section_figure, "finger": finger_figure, "hand": hand_figure}[args.kind]
+        fig = make(design, args.q1, args.q2, **common)
+    fig.savefig(out, dpi=args.dpi)
+    emit(args, {"out": str(out), "kind": args.kind},
+         f"cagegrasp plot: wrote the {args.kind} figure of {design.name} to {out}")
+    return EXIT_OK
+
+
+# ----------------------------------------------------------------- export-urdf
+def cmd_export(args) -> int:
+    from cagegrasp.design.hand import load_design
+    from cagegrasp.export import export_urdf
+
+    design = load_design(args.design)
+    res = export_urdf(design, args.out, foam=args.foam, q1=args.q1, q2=args.q2)
+    payload = {"urdf": str(res.urdf), "srdf": None if res.srdf is None else str(res.srdf),
+               "foam": res.foam, "pose": None if res.pose is None else list(res.pose)}
+    rows = [("design", design.name), ("urdf", str(res.urdf)),
+            ("foam", f"{res.foam:g} mm (soft cylinders of radius {design.soft_radius(res.foam):g} mm)"),
+            ("joint limits", f"q1 {design.q1_limits[0]:g} to {design.q1_limits[1]:g} deg, "
+                             f"q2 {design.q2_limits[0]:g} to {design.q2_limits[1]:g} deg")]
+    if res.pose:
+        rows.append(("grasp pose", f"q1 = {res.pose[0]:g} deg, q2 = {res.pose[1]:g} deg, "
+                                   f"group state 'grasp' in {res.srdf}"))
+    emit(args, payload, table(rows, "cagegrasp export-urdf"))
+    return EXIT_OK
+
+
+# ----------------------------------------------------------------- sweep
+def cmd_sweep(args) -> int:
+    from cagegrasp.design.hand import load_design
+    from cagegrasp.sweep import foam_pairs, make_cases, parse_spec, run_sweep
+
+    design = load_design(args.design)
+    spec = lambda flag, value: None if value is None else parse_spec(flag, value)  # noqa: E731
+    if args.foam is not None:
+        if args.foam_min is not None or args.foam_max is not None:
+            raise InvalidParameterError("--foam", args.foam, "give --foam or --foam-min/--foam-max, not both")
+        fixed = spec("--foam", args.foam)
+        foams = [(lo, hi) for lo, hi in foam_pairs(fixed, fixed, ("--foam", "--foam")) if lo == hi]
+    else:
+        foams = foam_pairs(spec("--foam-min", args.foam_min) or (design.foam_bounds[0],),
+                           spec("--foam-max", args.foam_max) or (design.foam_bounds[1],))
+    cases = make_cases(spec("--radius", args.radius), spec("--r-min", args.r_min),
+                       spec("--r-max", args.r_max), foams,
+                       spec("--max-strain", args.max_strain) or (design.max_strain,))
+    if args.exact:
+        import importlib.util
+
+        if importlib.util.find_spec("cagegrasp.kinematics.exact") is None:
+            raise InvalidParameterError("--exact", True, "the exact checker is not installed")
+    progress = sys.stderr.isatty() and not args.json
+    try:
+        s = run_sweep(design, cases, args.out, jobs=args.jobs, exact=args.exact,
+                      tolerance=args.tolerance, progress=progress)
+    except KeyboardInterrupt:
+        print(f"cagegrasp sweep: interrupted; every finished row is in {args.out}; run the same "
+              "command again to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    rows = [("design", design.name), ("cases", str(s.cases)),
+            ("already in the file", str(s.skipped)), ("written", str(s.written)),
+            ("feasible (written)", str(s.feasible)), ("time", f"{s.seconds:.1f} s"),
+            ("output", s.out)]
+    emit(args, s.to_json(), table(rows, "cagegrasp sweep"))
+    return EXIT_OK
+
+
+# ----------------------------------------------------------------- parser
+def _pose_args(p, required: bool) -> None:
+    p.add_argument("--q1", type=float, required=required, metavar="DEG", help="joint 1 angle (deg)")
+    p.add_argument("--q2", type=float, required=required, metavar="DEG", help="joint 2 angle (deg)")
 
 
 def register(sub) -> None:
-    """Add the design-study subcommands to the ``cagegrasp`` parser (filled in by issue 5)."""
+    """Add the design-study subcommands to the ``cagegrasp`` parser."""
+    p = sub.add_parser("plot", help="draw the hand, its section, a finger or the margin map")
+    add_design_arg(p)
+    _pose_args(p, required=True)
+    add_range_args(p)
+    p.add_argument("--kind", required=True, metavar="KIND",
+                   help="section (Fig. 11b at h_star), finger (flexion plane), hand (3-D) or "
+                        "map (margins over q1, q2; the pose is marked)")
+    p.add_argument("--out", required=True, metavar="FILE", help="output file: .png, .svg or .pdf")
+    p.add_argument("--foam", type=float, metavar="MM", help="foam thickness (default: the design's)")
+    p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam")
+    p.add_argument("--dpi", type=float, default=200.0, help="resolution of a .png (default 200)")
+    add_json_arg(p)
+    p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser("sweep", help="optimise a grid of object ranges, foam bounds and max_strain into a CSV")
+    add_design_arg(p)
+    spec = "SPEC"
+    p.add_argument("--radius", metavar=spec, help="object radii (mm): start:stop:step or a,b,c")
+    p.add_argument("--r-min", metavar=spec, help="smallest object radii (mm), with --r-max")
+    p.add_argument("--r-max", metavar=spec, help="largest object radii (mm); ranges with r_min > r_max are skipped")
+    p.add_argument("--foam-min", metavar=spec, help="lower foam bounds (mm; default the design's)")
+    p.add_argument("--foam-max", metavar=spec, help="upper foam bounds (mm; default the design's)")
+    p.add_argument("--foam", metavar=spec, help="fixed foam thicknesses (mm): grasp pose selection")
+    p.add_argument("--max-strain", metavar=spec, help="max_strain values in (0, 1] (default the design's)")
+    p.add_argument("--out", required=True, metavar="FILE.csv", help="the CSV (resumed if it exists)")
+    p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")
+    p.add_argument("--exact", action="store_true", help="add the exact grasp range of each optimum")
+    p.add_argument("--tolerance", type=float, default=0.25, metavar="MM",
+                   help="error bound of the exact check (default 0.25)")
+    add_json_arg(p)
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("export-urdf", help="write the hand's URDF (and a pose as SRDF)")
+    add_design_arg(p)
+    _pose_args(p, required=False)
+    p.add_argument("--foam", type=float, metavar="MM", help="foam thickness (default: the design's)")
+    p.add_argument("--out", required=True, metavar="FILE.urdf", help="the URDF; a pose goes to FILE.srdf")
+    add_json_arg(p)
+    p.set_defaults(func=cmd_export)

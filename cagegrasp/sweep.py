@@ -1,0 +1,281 @@
+"""Design sweeps: a grid of object ranges, foam bounds and max_strain, one CSV row per case.
+
+:func:`parse_spec` reads a flag's value (``start:stop:step``, inclusive, or a
+comma list); :func:`make_cases` builds the grid; :func:`run_sweep` solves every
+case not yet in the output file and appends its row, flushed, as soon as it is
+solved, so an interrupted run loses no finished row and a rerun of the same
+command resumes where it stopped. A row that an interruption cut short (no
+final newline) is dropped on resume and solved again.
+
+Each case is solved by :mod:`cagegrasp.sweep_solver` (the optimiser, guarded
+by a grid shared by all cases of one max_strain). Lengths in mm, angles in deg.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import math
+import multiprocessing
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+from cagegrasp.design.hand import HandDesign
+from cagegrasp.exceptions import InvalidParameterError
+
+MAX_VALUES = 100_000  #: values one flag may expand to
+MAX_CASES = 1_000_000  #: cases one sweep may have
+KEY_COLUMNS = ("r_min", "r_max", "foam_min", "foam_max", "max_strain")
+RESULT_COLUMNS = ("q1", "q2", "foam", "margin", "margin_tip", "margin_side", "margin_soft",
+                  "margin_fit", "limiting", "feasible", "status")
+EXACT_COLUMNS = ("exact_rigid_lo", "exact_rigid_hi", "exact_soft_sup", "exact_grasp_lo",
+                 "exact_grasp_hi", "exact_bound", "exact_verdict")
+
+
+def parse_spec(field: str, text: str) -> tuple[float, ...]:
+    """The values of a sweep flag: ``start:stop:step`` (stop included when on the grid) or ``a,b,c``.
+
+    Raises:
+        InvalidParameterError: naming ``field`` for anything else (non-numbers,
+            a step that is not positive, stop below start, too many values).
+    """
+    allowed = "must be start:stop:step (step > 0, stop >= start) or a comma list of numbers"
+    s = str(text).strip()
+    try:
+        if ":" in s:
+            parts = [float(p) for p in s.split(":")]
+            if len(parts) != 3:
+                raise InvalidParameterError(field, text, allowed)
+            start, stop, step = parts
+            if not all(math.isfinite(p) for p in parts):
+                raise InvalidParameterError(field, text, "start, stop and step must be finite")
+            if step <= 0:
+                raise InvalidParameterError(field, text, "step must be positive")
+            if stop < start:
+                raise InvalidParameterError(field, text, "stop must not be less than start")
+            n = int(math.floor((stop - start) / step + 1e-9)) + 1
+            if n > MAX_VALUES:
+                raise InvalidParameterError(field, text, f"expands to {n} values (at most {MAX_VALUES})")
+            values = [round(start + k * step, 10) for k in range(n)]
+        else:
+            values = [float(p) for p in s.split(",") if p.strip()]
+            if not values or len(values) != len(s.split(",")):
+                raise InvalidParameterError(field, text, allowed)
+            if not all(math.isfinite(v) for v in values):
+                raise InvalidParameterError(field, text, "every value must be finite")
+    except ValueError as exc:
+        if isinstance(exc, InvalidParameterError):
+            raise
+        raise InvalidParameterError(field, text, allowed) from None
+    return tuple(dict.fromkeys(values))  # unique, in the given order
+
+
+@dataclass(frozen=True)
+class Case:
+    """One sweep case: the object range, the foam bounds (mm) and max_strain."""
+
+    r_min: float
+    r_max: float
+    foam_min: float
+    foam_max: float
+    max_strain: float
+
+    def key(self) -> tuple[str, ...]:
+        """The case as it is written in the CSV (the resume key)."""
+        return tuple(fmt(getattr(self, k)) for k in KEY_COLUMNS)
+
+
+def fmt(x) -> str:
+    """A CSV cell: floats with 12 significant digits, booleans as true/false, None empty."""
+    if x is None:
+        return ""
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, float):
+        return format(x, ".12g")
+    return str(x)
+
+
+def _check(field: str, values: Iterable[float], ok: Callable[[float], bool], allowed: str):
+    for v in values:
+        if not ok(v):
+            raise InvalidParameterError(field, v, allowed)
+
+
+def foam_pairs(foam_min: Sequence[float], foam_max: Sequence[float],
+               fields: tuple[str, str] = ("--foam-min", "--foam-max")) -> list[tuple[float, float]]:
+    """The foam bounds ``(lo, hi)`` of the product with ``lo <= hi`` (mm); ``fields`` name the flags."""
+    _check(fields[0], foam_min, lambda v: v >= 0, "foam thicknesses must be >= 0 (mm)")
+    _check(fields[1], foam_max, lambda v: v >= 0, "foam thicknesses must be >= 0 (mm)")
+    pairs = [(lo, hi) for lo in foam_min for hi in foam_max if lo <= hi]
+    if not pairs:
+        raise InvalidParameterError(fields[0], foam_min, f"no value is at most any {fields[1]} value")
+    return pairs
+
+
+def make_cases(radius: Sequence[float] | None, r_min: Sequence[float] | None,
+               r_max: Sequence[float] | None, foams: Sequence[tuple[float, float]],
+               max_strain: Sequence[float]) -> list[Case]:
+    """Every case of the grid, in a fixed order; object ranges with ``r_min > r_max`` are left out.
+
+    Give ``radius`` (single objects) or both ``r_min`` and ``r_max`` (their
+    product); ``foams`` are foam bounds (:func:`foam_pairs`; ``(f, f)`` fixes the foam).
+    """
+    if radius is not None:
+        if r_min is not None or r_max is not None:
+            raise InvalidParameterError("--radius", radius, "give --radius or --r-min and --r-max, not both")
+        _check("--radius", radius, lambda v: v > 0, "radii must be positive (mm)")
+        ranges = [(r, r) for r in radius]
+    else:
+        if r_min is None or r_max is None:
+            raise InvalidParameterError("--r-min/--r-max", (r_min, r_max),
+                                        "give --radius, or both --r-min and --r-max")
+        _check("--r-min", r_min, lambda v: v > 0, "radii must be positive (mm)")
+        _check("--r-max", r_max, lambda v: v > 0, "radii must be positive (mm)")
+        ranges = [(lo, hi) for lo in r_min for hi in r_max if lo <= hi]
+        if not ranges:
+            raise InvalidParameterError("--r-min", r_min, "no value is at most any --r-max value")
+    _check("--max-strain", max_strain, lambda v: 0 < v <= 1, "max_strain must lie in (0, 1]")
+    n = len(ranges) * len(foams) * len(max_strain)
+    if n > MAX_CASES:
+        raise InvalidParameterError("sweep", n, f"at most {MAX_CASES} cases")
+    return [Case(lo, hi, flo, fhi, ms) for ms, (flo, fhi), (lo, hi)
+            in itertools.product(max_strain, foams, ranges)]
+
+
+def sweep_design(design: HandDesign, cases: Sequence[Case]) -> HandDesign:
+    """The design with foam bounds spanning every case's (nominal foam clamped into them).
+
+    One design for the whole sweep, so the optimiser builds its solver and grid
+    once; each case narrows the foam to its own bounds.
+    """
+    lo = min(c.foam_min for c in cases)
+    hi = max(c.foam_max for c in cases)
+    return design.replace(foam_bounds=(lo, hi), foam=min(max(design.foam, lo), hi))
+
+
+# ----------------------------------------------------------------- the output file
+def columns(exact: bool) -> tuple[str, ...]:
+    """The CSV header."""
+    return KEY_COLUMNS + RESULT_COLUMNS + (EXACT_COLUMNS if exact else ())
+
+
+def open_output(path: Path, header: Sequence[str]) -> set[tuple[str, ...]]:
+    """Prepare ``path`` for appending and return the keys of the rows it already has.
+
+    A missing or empty file gets the header. A last line without its newline
+    (a write cut short) is removed. A file with another header is an error:
+    its rows belong to another kind of sweep.
+    """
+    if not path.exists() or path.stat().st_size == 0:
+        path.write_text(",".join(header) + "\n")
+        return set()
+    data = path.read_bytes()
+    if not data.endswith(b"\n"):
+        cut = data.rfind(b"\n") + 1
+        with open(path, "r+b") as f:
+            f.truncate(cut)
+        data = data[:cut]
+    rows = list(csv.reader(io.StringIO(data.decode())))
+    if not rows or tuple(rows[0]) != tuple(header):
+        raise InvalidParameterError("--out", str(path), "exists with other columns "
+                                    f"({','.join(rows[0]) if rows else 'none'}); use another file "
+                                    "or the flags it was written with")
+    n = len(KEY_COLUMNS)
+    return {tuple(r[:n]) for r in rows[1:] if len(r) == len(header)}
+
+
+def read_rows(path: str | Path) -> list[dict]:
+    """The rows of a sweep CSV as dicts of strings."""
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+# ----------------------------------------------------------------- running
+_WORKER = {}
+
+
+def _init_worker(solver) -> None:
+    _WORKER["solver"] = solver
+
+
+def _solve(case: Case) -> list[str]:
+    return _WORKER["solver"].row(case)
+
+
+@dataclass(frozen=True)
+class SweepSummary:
+    """What a sweep did: cases in the grid, skipped (already in the file), written, feasible."""
+
+    cases: int
+    skipped: int
+    written: int
+    feasible: int
+    seconds: float
+    out: str
+
+    def to_json(self) -> dict:
+        return dict(self.__dict__)
+
+
+def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, jobs: int = 1,
+              exact: bool = False, tolerance: float = 0.25, progress: bool = False) -> SweepSummary:
+    """Solve the cases not yet in ``out`` and append one row each (flushed per row).
+
+    Args:
+        design: the hand; each case sets its foam bounds and max_strain.
+        cases: from :func:`make_cases`.
+        out: the CSV file (created, or resumed).
+        jobs: worker processes (1: in this process).
+        exact: add the exact grasp range per case (columns ``exact_*``).
+        tolerance: the exact check's error bound (mm).
+        progress: show a tqdm progress bar (on stderr).
+    """
+    from tqdm import tqdm
+
+    from cagegrasp.sweep_solver import CaseSolver, grid_foams
+
+    if jobs < 1:
+        raise InvalidParameterError("--jobs", jobs, "must be at least 1")
+    out = Path(out)
+    if out.suffix.lower() != ".csv":
+        raise InvalidParameterError("--out", str(out), "must end in .csv")
+    if not out.parent.is_dir():
+        raise InvalidParameterError("--out", str(out), f"folder {out.parent} does not exist")
+    header = columns(exact)
+    done = open_output(out, header)
+    todo = [c for c in cases if c.key() not in done]
+    t0 = time.perf_counter()
+    feasible = written = 0
+    # the grid depends on every case, not on those left: a resumed run gives the same rows
+    solver = CaseSolver(sweep_design(design, cases), grid_foams(cases), exact=exact,
+                        tolerance=tolerance)
+    solver.prepare(dict.fromkeys(c.max_strain for c in todo))  # shared by every case
+    bar = tqdm(total=len(todo), disable=not progress, unit="case", dynamic_ncols=True)
+    with open(out, "a", newline="") as f:
+        writer = csv.writer(f, lineterminator="\n")
+        pool = None
+        if jobs == 1 or len(todo) < 2:
+            results = map(solver.row, todo)
+        else:
+            ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+            pool = ctx.Pool(min(jobs, len(todo)), _init_worker, (solver,))
+            results = pool.imap(_solve, todo, chunksize=max(1, len(todo) // (jobs * 16)))
+        try:
+            for row in results:
+                writer.writerow(row)
+                f.flush()
+                written += 1
+                feasible += row[len(KEY_COLUMNS) + RESULT_COLUMNS.index("feasible")] == "true"
+                bar.update()
+        finally:
+            bar.close()
+            if pool is not None:
+                pool.terminate()
+                pool.join()
+    return SweepSummary(len(cases), len(cases) - len(todo), written, feasible,
+                        time.perf_counter() - t0, str(out))

@@ -1,0 +1,170 @@
+"""Solving one sweep case: the optimiser, guarded by a coarse grid shared by every case.
+
+The quantities depend on the pose, the foam and max_strain, not on the object
+range, and the margins are affine in ``R_min`` and ``R_max`` (hand-geometry.md
+section 4). So one grid of poses and foam thicknesses per max_strain serves
+every case of a sweep: a case's best valid grid point within its foam bounds
+costs microseconds. It is the answer where the optimiser is not installed
+(status ``grid``) or does not converge, and the floor its answer must reach
+(else the grid point is kept, and the status says so).
+
+The row's margins are always recomputed by
+:func:`cagegrasp.kinematics.quantities.check_pose` at the reported pose, so a
+row never states a margin its pose does not have. Lengths in mm, angles in deg.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cagegrasp.design.conditions import MARGIN_NAMES, margins
+from cagegrasp.design.hand import HandDesign
+from cagegrasp.exceptions import CagegraspError
+from cagegrasp.kinematics.quantities import BatchQuantities, batch_quantities, check_pose
+from cagegrasp.sweep import Case, fmt
+
+Q_STEP_DEG = 5.0  #: grid step of q1 and q2 (deg)
+N_FOAM = 9        #: foam values of the grid over the sweep's whole foam range
+
+
+@dataclass(frozen=True)
+class Grid:
+    """The quantities on a grid of (q1, q2, foam) for one max_strain (flat arrays)."""
+
+    q1: np.ndarray
+    q2: np.ndarray
+    foam: np.ndarray
+    b: BatchQuantities
+    valid: np.ndarray
+
+
+def build_grid(design: HandDesign, foam_values, max_strain: float) -> Grid:
+    """Evaluate the quantities on the design's joint limits times ``foam_values`` (mm)."""
+    axes = [np.unique(np.append(np.arange(lo, hi, Q_STEP_DEG), hi))
+            for lo, hi in (design.q1_limits, design.q2_limits)]
+    Q1, Q2, F = (a.ravel() for a in np.meshgrid(*axes, np.asarray(foam_values, float)))
+    b = batch_quantities(design, Q1, Q2, F, max_strain)
+    return Grid(Q1, Q2, F, b, b.collision_free & b.applicable)
+
+
+def grid_foams(cases) -> np.ndarray:
+    """Foam values for the grid (mm): N_FOAM over the cases' whole range and every bound itself."""
+    ends = [v for c in cases for v in (c.foam_min, c.foam_max)]
+    return np.unique(np.concatenate([np.linspace(min(ends), max(ends), N_FOAM), ends]))
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """The solved case: the pose (deg), the foam (mm), the margins (mm) and the solver's status."""
+
+    q1: float
+    q2: float
+    foam: float
+    margins: dict
+    margin: float
+    limiting: str
+    feasible: bool
+    status: str
+
+
+class CaseSolver:
+    """Solves sweep cases of one design; grids are built once per max_strain and reused."""
+
+    def __init__(self, design: HandDesign, foam_values, *, exact: bool = False,
+                 tolerance: float = 0.25):
+        self.design = design
+        self.foam_values = np.asarray(foam_values, dtype=float)
+        self.exact = exact
+        self.tolerance = tolerance
+        self._grids: dict[float, Grid] = {}
+
+    def prepare(self, max_strains) -> None:
+        """Build the grids of these max_strain values now (before worker processes fork)."""
+        for ms in max_strains:
+            if ms not in self._grids:
+                self._grids[ms] = build_grid(self.design, self.foam_values, ms)
+
+    def grid(self, case: Case) -> Grid:
+        """The grid of the case's max_strain (built on first use)."""
+        self.prepare([case.max_strain])
+        return self._grids[case.max_strain]
+
+    def grid_best(self, case: Case) -> tuple[float, float, float, float] | None:
+        """``(q1, q2, foam, margin)`` of the best valid grid point within the case's foam bounds (or None)."""
+        g = self.grid(case)
+        ok = g.valid & (g.foam >= case.foam_min - 1e-12) & (g.foam <= case.foam_max + 1e-12)
+        if not ok.any():
+            return None
+        b = g.b
+        m = margins(case.r_min, case.r_max, b.d_tip, b.L, b.D, b.a, b.R_fit)
+        design_margin = np.where(ok, np.min([m[k] for k in MARGIN_NAMES], axis=0), -np.inf)
+        k = int(np.argmax(design_margin))
+        return float(g.q1[k]), float(g.q2[k]), float(g.foam[k]), float(design_margin[k])
+
+    def solve(self, case: Case) -> CaseResult:
+        """The case's best pose and foam: the optimiser's, else the best grid point."""
+        start = self.grid_best(case)
+        if start is None:
+            return CaseResult(None, None, None, dict.fromkeys(MARGIN_NAMES), None, "", False,
+                              "no valid pose")
+        q1, q2, foam, status = *start[:3], "grid"
+        refined = refine(self.design, case, start)
+        if refined is not None:
+            q1, q2, foam, status = refined
+        res = check_pose(self.design, q1, q2, r_min=case.r_min, r_max=case.r_max, foam=foam,
+                         max_strain=case.max_strain)
+        return CaseResult(q1, q2, foam, res.margins, res.margin, res.limiting, res.holds, status)
+
+    def row(self, case: Case) -> list[str]:
+        """The case's CSV row (:func:`cagegrasp.sweep.columns` order)."""
+        r = self.solve(case)
+        cells = list(case.key()) + [fmt(r.q1), fmt(r.q2), fmt(r.foam), fmt(r.margin)]
+        cells += [fmt(r.margins[k]) for k in MARGIN_NAMES]
+        cells += [r.limiting, fmt(r.feasible), r.status]
+        if self.exact:
+            cells += self._exact_cells(case, r)
+        return cells
+
+    def _exact_cells(self, case: Case, r: CaseResult) -> list[str]:
+        if r.q1 is None:
+            return [""] * 7
+        from cagegrasp.kinematics.exact import exact_grasp_range
+
+        try:
+            ex = exact_grasp_range(self.design, r.q1, r.q2, r.foam,
+                                   case.max_strain, tolerance=self.tolerance).to_json(case.r_min, case.r_max)
+        except CagegraspError as exc:
+            return [""] * 6 + [f"error: {exc}"]
+        gr = ex["grasp_range"] or (None, None)
+        return [fmt(ex["rigid_range"][0]), fmt(ex["rigid_range"][1]), fmt(ex["soft_sup"]),
+                fmt(gr[0]), fmt(gr[1]), fmt(ex["bound"]), str(ex["verdict"])]
+
+
+def refine(design: HandDesign, case: Case, start) -> tuple[float, float, float, str] | None:
+    """The optimiser's ``(q1, q2, foam, status)`` for the case, or None if it is not installed.
+
+    ``optimize`` over the case's foam bounds (a fixed foam when they are equal:
+    grasp pose selection). It is called without history (not ``select_pose``,
+    whose warm start depends on the previous call), so a row depends on its
+    case only and a resumed or parallel sweep writes the same rows.
+    ``design``'s foam bounds must contain the case's. A solve that does not
+    converge leaves the grid point, with the solver's status; so does an
+    answer below the best grid point.
+    """
+    try:
+        from cagegrasp.optimize.optimizer import optimize
+    except ImportError:
+        return None
+    from cagegrasp.exceptions import SolverError
+
+    foam = dict(foam=case.foam_min) if case.foam_min == case.foam_max else \
+        dict(foam_bounds=(case.foam_min, case.foam_max))
+    try:
+        r = optimize(design, r_min=case.r_min, r_max=case.r_max, max_strain=case.max_strain, **foam)
+    except SolverError as exc:
+        return start[0], start[1], start[2], f"grid ({exc.status or 'solver failure'})"
+    if r.margin < start[3]:
+        return start[0], start[1], start[2], f"grid (above the optimiser's {r.status})"
+    return r.q1, r.q2, r.foam, r.status

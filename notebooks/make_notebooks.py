@@ -1,0 +1,224 @@
+"""Write the notebooks of this folder from the cell sources below (outputs empty).
+
+Run ``python notebooks/make_notebooks.py`` after editing a notebook's cells here;
+the ``.ipynb`` files are what Jupyter opens and what the test suite executes
+(tests/test_notebooks.py), and they are kept in git without outputs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import nbformat
+
+HERE = Path(__file__).resolve().parent
+
+PAPER = [
+    ("md", """# Reproducing Maeda, Kodera and Egawa (ICRA 2012)
+
+Both worked examples of *Caging-Based Grasping by a Robot Hand with Rigid and Soft Parts*,
+computed by cagegrasp: the three disc robots of Section III (condition (21)) and the
+three-fingered hand of Section IV (conditions (22)-(25)). Lengths in mm, angles in degrees."""),
+    ("code", """%matplotlib inline
+import math
+from cagegrasp.design.planar import equilateral
+from cagegrasp.design.conditions import condition_25_threshold, margins
+from cagegrasp.design.hand import load_design
+from cagegrasp.kinematics.quantities import check_pose, pose_quantities
+from cagegrasp.figures import formation_figure, section_figure, finger_figure
+from cagegrasp.figures_hand import hand_figure
+from cagegrasp.figures_maps import margin_map_figure"""),
+    ("md", """## Section III-B: three iRobot Create robots
+
+`r_rigid = 168`, foam of 30 mm (`r_soft = 198`), a pallet of `R_obj = 150`, robots `d_ij = 600` apart.
+Caging needs the sector angles (18) to sum to at most 180 deg, grasping needs those of (20) to exceed it."""),
+    ("code", """with_foam = equilateral(168.0, 198.0, 600.0)
+no_foam = equilateral(168.0, 168.0, 600.0)
+for label, system in (("with foam", with_foam), ("without foam", no_foam)):
+    r = system.condition_21(150.0)
+    print(f"{label:13s} sum theta = {math.degrees(r.theta):6.2f} deg, sum theta' = "
+          f"{math.degrees(r.theta_soft):6.2f} deg: caging {r.caging}, condition (21) {r.holds}")"""),
+    ("md", "With foam the soft parts fill the cage (Fig. 6); without it the pallet is only caged (Fig. 7)."),
+    ("code", "formation_figure(with_foam, 150.0)"),
+    ("code", "formation_figure(no_foam, 150.0)"),
+    ("md", """## Section IV-C: the softball in the three-fingered hand
+
+The paper gives `d_tip = 68`, `L = 77`, `D = 126`, `a = 45` and `R_obj = 42.5`; condition (25) asks
+`R_obj > max(d_tip/sqrt(3), L/2, D/sqrt(3) - a)`."""),
+    ("code", """threshold = condition_25_threshold(68.0, 77.0, 126.0, 45.0)
+m = margins(42.5, 42.5, 68.0, 77.0, 126.0, 45.0, R_fit=math.inf)
+print(f"threshold {threshold:.2f} mm, margin {42.5 - threshold:.2f} mm, limited by "
+      f"{min(('tip', 'side', 'soft'), key=m.get)}")"""),
+    ("md", """The paper does not give the hand's link dimensions. The bundled design `maeda2012` reaches its
+four figures at `q1 = 0`, `q2 = 30` deg (hand-geometry.md section 7), computed here from the
+Pinocchio model of the hand:"""),
+    ("code", """design = load_design("maeda2012")
+q = pose_quantities(design, 0.0, 30.0)
+res = check_pose(design, 0.0, 30.0, radius=42.5)
+print(f"d_tip {q.d_tip:.1f}, L {q.L:.1f}, D {q.D:.1f}, a {q.a:.1f}, R_fit {q.R_fit:.1f} mm")
+print({k: round(v, 2) for k, v in res.margins.items()}, "->", res.limiting, "holds:", res.holds)"""),
+    ("md", "The cross-section at `h_star` (Fig. 11b), the finger in its flexion plane with the fit sphere, and the hand:"),
+    ("code", "section_figure(design, 0.0, 30.0, radius=42.5)"),
+    ("code", "finger_figure(design, 0.0, 30.0, radius=42.5)"),
+    ("code", "hand_figure(design, 0.0, 30.0, radius=42.5)"),
+    ("md", """Where else in the joint space the softball is grasped: the design margin over `(q1, q2)` at the
+nominal 27 mm foam, with the condition that limits each region (the white circle is the paper's pose)."""),
+    ("code", "margin_map_figure(design, radius=42.5, pose=(0.0, 30.0), n=61)"),
+]
+
+STUDY = [
+    ("md", """# Design study: foam thickness, max_strain and the widest object range
+
+For the bundled hand, how wide a range of ball radii `[R_min, R_max]` can one pose grasp, and how
+does that depend on the foam thickness and on how far the foam compresses (`max_strain`)?
+A sweep over object ranges, fixed foam thicknesses and max_strain answers it; each case is
+optimised over the pose. Lengths in mm."""),
+    ("code", """%matplotlib inline
+import tempfile, time
+from pathlib import Path
+import numpy as np
+from cagegrasp.design.hand import load_design
+from cagegrasp.sweep import foam_pairs, make_cases, read_rows, run_sweep
+from cagegrasp.figures import new_figure
+
+design = load_design("maeda2012")
+foams = (10.0, 20.0, 30.0, 40.0)
+strains = (0.6, 1.0)
+cases = make_cases(None, (38.0, 40.0, 42.0), (46.0, 50.0, 54.0), [(f, f) for f in foams], strains)
+print(len(cases), "cases")"""),
+    ("md", "The same sweep as `cagegrasp sweep maeda2012 --r-min 38:42:2 --r-max 46:54:4 --foam 10:40:10 --max-strain 0.6,1 --jobs 2 --out study.csv`:"),
+    ("code", """out = Path(tempfile.mkdtemp()) / "study.csv"
+t0 = time.perf_counter()
+summary = run_sweep(design, cases, out, jobs=2)
+print(f"{summary.written} rows in {time.perf_counter() - t0:.1f} s, {summary.feasible} feasible")
+rows = read_rows(out)
+rows[0]"""),
+    ("md", "The widest feasible range per foam and max_strain (on the sweep's coarse grid of radii):"),
+    ("code", """def widest(rows, foam, strain):
+    ok = [r for r in rows if float(r["foam_min"]) == foam and float(r["max_strain"]) == strain
+          and r["feasible"] == "true"]
+    return max(ok, key=lambda r: float(r["r_max"]) - float(r["r_min"]), default=None)
+
+table = {}
+for s in strains:
+    for f in foams:
+        w = widest(rows, f, s)
+        table[s, f] = 0.0 if w is None else float(w["r_max"]) - float(w["r_min"])
+        print(f"max_strain {s:.1f} foam {f:4.0f} mm: " + ("none" if w is None else
+              f"R {w['r_min']} to {w['r_max']} mm at q1 {float(w['q1']):.1f}, q2 {float(w['q2']):.1f} deg"))"""),
+    ("md", """A check without the sweep: at a pose the range is `(max(d_tip/sqrt3, L/2, D/sqrt3 - a), R_fit)`,
+so the widest width is the largest `R_fit - max(...)` over the valid poses (a fine grid, vectorised)."""),
+    ("code", """from cagegrasp.kinematics.quantities import batch_quantities
+Q1, Q2 = np.meshgrid(np.arange(-20, 60.1, 2.5), np.arange(0, 60.1, 2.5))
+direct = {}
+for s in strains:
+    for f in foams:
+        b = batch_quantities(design, Q1, Q2, f, s)
+        lower = np.maximum.reduce([b.d_tip / np.sqrt(3), b.L / 2, b.D / np.sqrt(3) - b.a])
+        direct[s, f] = float(np.max(np.where(b.collision_free & b.applicable, b.R_fit - lower, -np.inf)))
+fig = new_figure(6.0, 4.0)
+ax = fig.add_subplot()
+for s, colour in zip(strains, ("#4c78a8", "#54a24b")):
+    ax.plot(foams, [table[s, f] for f in foams], "o-", color=colour, label=f"sweep, max_strain {s:g}")
+    ax.plot(foams, [direct[s, f] for f in foams], "--", color=colour, lw=1,
+            label=f"R_fit - max(...), max_strain {s:g}")
+ax.set_xlabel("foam thickness (mm)")
+ax.set_ylabel("widest range R_max - R_min (mm)")
+ax.set_title("maeda2012: widest object range one pose grasps")
+ax.legend(fontsize=7)
+fig"""),
+    ("md", """Reading the plot: with little foam the soft parts do not fill the cage and condition (24) binds;
+with more foam the incompressible part `(1 - max_strain) * foam` shrinks the fit sphere, so the
+widest range peaks at a foam thickness that grows with `max_strain`; with foam that compresses
+fully (`max_strain = 1`) more foam never hurts. Both curves are lower bounds of the true widest
+width: the sweep's through its grid of radii (2 mm steps at the lower end, 4 mm at the upper),
+the direct check's through its 2.5 deg grid of poses; where they differ the larger is the better
+estimate."""),
+]
+
+
+SELECT = [
+    ("md", """# Grasp pose selection from robot code
+
+A pick-and-place program knows roughly how big the next object is and needs joint targets for
+the hand. `select_pose` answers with the pose that leaves every condition of the paper the
+largest margin at the hand's foam. The first call builds the solver; later calls reuse it and
+warm-start from the previous answer, which is fastest when consecutive objects are alike.
+Lengths in mm, angles in degrees (radians only where the robot's joint interface wants them)."""),
+    ("code", """%matplotlib inline
+import math, time
+from cagegrasp.design.hand import load_design
+from cagegrasp.exceptions import CagegraspError
+from cagegrasp.optimize.select import select_pose
+from cagegrasp.figures import new_figure, section_figure
+
+design = load_design("maeda2012")
+t0 = time.perf_counter()
+select_pose(design, radius=42.5)   # the first call builds and caches the solver
+print(f"first call (builds the solver): {1000 * (time.perf_counter() - t0):.0f} ms")"""),
+    ("md", "The objects of the shift, a radius each, or a range where the size varies (fruit):"),
+    ("code", """objects = {"softball": 42.5, "orange": (38.0, 44.0), "grapefruit": 47.0, "apple": 40.0,
+           "tennis ball": 33.5, "melon": 60.0}
+results, times = {}, {}
+for name, size in objects.items():
+    rng = dict(radius=size) if not isinstance(size, tuple) else dict(r_min=size[0], r_max=size[1])
+    t0 = time.perf_counter()
+    res = select_pose(design, **rng)
+    times[name] = 1000 * (time.perf_counter() - t0)
+    results[name] = res
+    print(f"{name:12s} q1 {res.q1:6.2f} q2 {res.q2:6.2f} deg  margin {res.margin:6.2f} mm "
+          f"({res.limiting:4s})  {'grasp' if res.feasible else 'NO GRASP'}  {times[name]:5.1f} ms")"""),
+    ("md", "A vision system re-estimating one ball's radius on every frame: consecutive calls are alike, so the warm start holds."),
+    ("code", """estimates = [42.5 + 0.1 * math.sin(k) for k in range(20)]
+t0 = time.perf_counter()
+poses = [select_pose(design, radius=r) for r in estimates]
+per_call = 1000 * (time.perf_counter() - t0) / len(estimates)
+print(f"{per_call:.1f} ms per call; q2 from {min(p.q2 for p in poses):.2f} to {max(p.q2 for p in poses):.2f} deg")"""),
+    ("md", "What the controller gets: joint targets in radians for every finger, only for objects the hand grasps."),
+    ("code", """def joint_targets(res):
+    return {f"f{i}_q{k}": math.radians(v) for i in range(3) for k, v in ((1, res.q1), (2, res.q2))}
+
+for name, res in results.items():
+    if res.feasible:
+        print(name, {j: round(v, 4) for j, v in joint_targets(res).items() if j.startswith("f0")})
+    else:
+        print(name, "-> skip:", res.advice)"""),
+    ("md", "Bad input is an exception with the field named, never a wrong pose:"),
+    ("code", """try:
+    select_pose(design, radius=-3.0)
+except CagegraspError as exc:
+    print(type(exc).__name__, ":", exc)"""),
+    ("md", "Timings per call (after the first) and the section of the softball's pose:"),
+    ("code", """fig = new_figure(6.0, 3.0)
+ax = fig.add_subplot()
+ax.barh(list(times), list(times.values()), color="#4c78a8")
+ax.set_xlabel("select_pose time (ms)")
+ax.set_title("grasp pose selection, maeda2012 at 27 mm foam")
+fig"""),
+    ("code", """r = results["softball"]
+section_figure(design, r.q1, r.q2, radius=42.5)"""),
+]
+
+
+def build(cells) -> nbformat.NotebookNode:
+    nb = nbformat.v4.new_notebook()
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    nb.metadata["language_info"] = {"name": "python"}
+    make = {"md": nbformat.v4.new_markdown_cell, "code": nbformat.v4.new_code_cell}
+    nb.cells = [make[kind](src) for kind, src in cells]
+    for i, cell in enumerate(nb.cells):
+        cell["id"] = f"c{i:02d}"
+    return nb
+
+
+NOTEBOOKS = {"01_reproducing_the_paper.ipynb": PAPER, "02_design_study.ipynb": STUDY,
+             "03_grasp_pose_selection.ipynb": SELECT}
+
+
+def main() -> None:
+    for name, cells in NOTEBOOKS.items():
+        nbformat.write(build(cells), HERE / name)
+
+
+if __name__ == "__main__":
+    main()

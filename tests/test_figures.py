@@ -1,0 +1,157 @@
+"""Figures: each returns a Figure with labelled axes and the expected artists; marked
+dimensions equal the quantities; the soft sections are the true sections of the cylinders."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Polygon
+
+from cagegrasp.design.hand import load_design
+from cagegrasp.design.planar import equilateral
+from cagegrasp.figures import finger_figure, formation_figure, section_figure
+from cagegrasp.figures_hand import hand_figure
+from cagegrasp.figures_maps import margin_map, margin_map_figure, optimum, plot_result
+from cagegrasp.kinematics.geometry import Rect
+from cagegrasp.kinematics.quantities import check_pose, pose_quantities
+from cagegrasp.sections import soft_section
+
+SQRT3 = math.sqrt(3.0)
+
+
+@pytest.fixture(scope="module")
+def design():
+    return load_design("maeda2012")
+
+
+def _segment(fig: Figure, gid: str) -> float:
+    lines = [ln for ax in fig.axes for ln in ax.get_lines() if ln.get_gid() == gid]
+    assert len(lines) == 1, gid
+    x, y = lines[0].get_data()
+    return math.hypot(x[1] - x[0], y[1] - y[0])
+
+
+@pytest.mark.parametrize("q1, q2, L, D, a", [
+    # hand-geometry.md section 7, the worked table (independent implementation), 1e-3 mm
+    (0.0, 30.0, 76.823, 126.000, 45.000),
+    (-10.0, 20.0, 89.877, 139.535, 45.694),
+    (-15.0, 40.0, 95.121, 147.521, 49.652),
+])
+def test_section_marks_L_D_a(design, q1, q2, L, D, a):
+    fig = section_figure(design, q1, q2, radius=45.0)
+    q = pose_quantities(design, q1, q2)
+    assert _segment(fig, "L") == pytest.approx(q.L, abs=1e-6)
+    assert _segment(fig, "D") == pytest.approx(q.D, abs=1e-6)
+    assert _segment(fig, "a") == pytest.approx(q.a, abs=1e-6)
+    assert (_segment(fig, "L"), _segment(fig, "D"), _segment(fig, "a")) == pytest.approx((L, D, a), abs=1e-3)
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "x (mm)" and ax.get_ylabel() == "y (mm)"
+    assert f"{q.h_star:.1f} mm" in ax.get_title()
+    polys = [p for p in ax.patches if isinstance(p, Polygon)]
+    rigid = [p for p in polys if p.get_label() == "rigid part" or p.get_facecolor()[3] > 0.8]
+    assert len(rigid) % 3 == 0 and rigid  # every rigid section three times, one per finger
+    circles = [p for p in ax.patches if isinstance(p, Circle)]
+    assert any(c.get_radius() == pytest.approx(45.0) for c in circles)  # the object
+
+
+def test_soft_section_is_the_true_section():
+    """The drawn outline against a Monte Carlo test of membership in the 3-D cylinder."""
+    beta = math.radians(30.0)
+    rs, hs, cr, cz = 45.0, 20.0, 60.0, 50.0
+    axis = Rect(cr, cz, -math.sin(beta), math.cos(beta), math.cos(beta), math.sin(beta), hs, 18.0)
+    rng = np.random.default_rng(0)
+    for h in (50.0, 62.0, 70.0):
+        sec = soft_section(axis, rs, h)
+        poly = sec.polygon(2001)
+        x, y = poly[:, 0], poly[:, 1]
+        area = 0.5 * abs(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1)))
+        pts = rng.uniform([cr - 120, -60], [cr + 120, 60], size=(200_000, 2))
+        v = np.column_stack([pts[:, 0] - cr, pts[:, 1], np.full(len(pts), h - cz)])
+        u = np.array([-math.sin(beta), 0.0, math.cos(beta)])
+        s = v @ u
+        inside = (np.abs(s) <= hs) & (np.einsum("ij,ij->i", v, v) - s * s <= rs * rs)
+        mc = inside.mean() * 240 * 120
+        assert area == pytest.approx(mc, rel=0.02)
+        assert sec.r_lo == pytest.approx(pts[inside, 0].min(), abs=1.0)
+        assert sec.r_hi == pytest.approx(pts[inside, 0].max(), abs=1.0)
+    # at the centre the ellipse (major rs / cos 30 = 51.96) is cut by the caps at |xi| = hs / sin 30 = 40
+    sec = soft_section(axis, rs, cz)
+    assert sec.truncated and sec.r_lo == pytest.approx(cr - 40.0) and sec.r_hi == pytest.approx(cr + 40.0)
+    assert sec.major == pytest.approx(rs / math.cos(beta)) and sec.minor == rs
+
+
+def test_finger_figure(design):
+    fig = finger_figure(design, 0.0, 30.0, r_min=40.0, r_max=45.0)
+    ax = fig.axes[0]
+    assert "(mm)" in ax.get_xlabel() and ax.get_ylabel() == "z (mm)"
+    q = pose_quantities(design, 0.0, 30.0)
+    circles = [p for p in ax.patches if isinstance(p, Circle)]
+    fit = [c for c in circles if c.get_radius() == pytest.approx(q.R_fit)]
+    assert len(fit) == 1 and fit[0].center == pytest.approx((0.0, q.z_fit))
+    assert {round(c.get_radius(), 9) for c in circles} >= {40.0, 45.0, design.half_thickness}
+    labels = {p.get_label() for p in ax.patches}
+    assert {"palm", "rigid link", "soft part (foam)", "knuckle (joint)"} <= labels
+    assert len([p for p in ax.patches if isinstance(p, Polygon)]) == 1 + 3 + 3 + 3
+
+
+def test_hand_figure(design):
+    fig = hand_figure(design, 0.0, 30.0, radius=42.5)
+    ax = fig.axes[0]
+    assert ax.name == "3d"
+    assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_zlabel()) == ("x (mm)", "y (mm)", "z (mm)")
+    texts = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any("soft parts (27 mm foam)" in t for t in texts) and any("object" in t for t in texts)
+    (coll,) = ax.collections
+    # palm 48 + 2 caps; per finger 3 boxes x 6, 2 knuckles x (16 + 2), 3 soft x 28; sphere 24 x 12
+    assert len(coll.get_facecolor()) == 50 + 3 * (18 + 36 + 84) + 288
+
+
+def test_margin_map_matches_check_pose(design):
+    mm = margin_map(design, r_min=40.0, r_max=45.0, n=81)
+    i = int(np.argmin(np.abs(mm.q1 - 0.0)))
+    j = int(np.argmin(np.abs(mm.q2 - 30.0)))
+    assert (mm.q1[i], mm.q2[j]) == (0.0, 30.0)
+    ref = check_pose(design, 0.0, 30.0, r_min=40.0, r_max=45.0)
+    for k, v in ref.margins.items():
+        assert mm.margins[k][j, i] == pytest.approx(v, abs=1e-9)
+    assert mm.margin[j, i] == pytest.approx(ref.margin, abs=1e-9)
+    assert bool(mm.feasible[j, i]) is ref.holds
+    assert np.array_equal(mm.feasible, mm.valid & (mm.margin > 0))
+    q1, q2, m = mm.best()
+    assert m == pytest.approx(check_pose(design, q1, q2, r_min=40.0, r_max=45.0).margin, abs=1e-9)
+    assert m == pytest.approx(mm.margin[mm.valid].max())
+
+
+def test_margin_map_figure_and_plot_result(design, tmp_path):
+    mm = margin_map(design, radius=42.5, n=41)
+    mark = optimum(design, mm)
+    fig = margin_map_figure(design, radius=42.5, mmap=mm, mark=mark, pose=(0.0, 30.0))
+    ax1, ax2, cbar = fig.axes
+    assert ax1.get_xlabel() == ax2.get_xlabel() == "q1 (deg)" and ax1.get_ylabel() == "q2 (deg)"
+    assert cbar.get_ylabel() == "design margin (mm)"
+    stars = [ln for ln in ax1.get_lines() if ln.get_marker() == "*"]
+    assert len(stars) == 1 and stars[0].get_xdata()[0] == pytest.approx(mark[0])
+    legend = [t.get_text() for t in ax2.get_legend().get_texts()]
+    assert legend[:4] == ["tip (22)", "side (23)", "soft (24)", "fit (12)-(13)"]
+
+    class Result:  # the attributes plot_result reads from an optimiser result
+        q1, q2, foam, margin, r_min, r_max = 5.0, 20.0, 20.0, 1.0, 40.0, 48.0
+
+    out = tmp_path / "opt.svg"
+    fig = plot_result(design, Result(), out)
+    assert out.stat().st_size > 10_000 and "foam 20 mm" in fig.get_suptitle()
+
+
+def test_formation_figure_section_iii():
+    fig = formation_figure(equilateral(168.0, 198.0, 600.0), 150.0)
+    assert len(fig.axes) == 3 and all(ax.get_xlabel() == "x (mm)" for ax in fig.axes)
+    theta = 3 * 2 * math.degrees(math.acos(600 / (2 * (168 + 150))))      # (17): 116.2 deg
+    theta_s = 3 * 2 * math.degrees(math.acos(600 / (2 * (198 + 150))))    # (19): 182.7 deg
+    assert f"{theta:.1f}\u00b0" in fig.axes[1].get_title()
+    assert f"{theta_s:.1f}\u00b0" in fig.axes[2].get_title()
+    assert "condition (21): holds" in fig.get_suptitle()
+    radii = sorted({round(p.get_radius(), 6) for p in fig.axes[0].patches if isinstance(p, Circle)})
+    assert radii == [150.0, 168.0, 198.0]
