@@ -12,7 +12,7 @@ $(BIN)/.installed: pyproject.toml
 	touch $@
 
 run: $(BIN)/.installed
-	$(BIN)/cagegrasp paper
+	$(BIN)/cagegrasp optimize maeda2012 --r-min 40 --r-max 45
 
 test: $(BIN)/.installed
 	$(BIN)/python -m pytest -q

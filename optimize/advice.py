@@ -1,0 +1,55 @@
+"""What would make an infeasible request feasible, in the user's terms (mm).
+
+Each margin moves one for one with one end of the range (hand-geometry.md
+section 4): ``tip``, ``side`` and ``soft`` with ``R_min``, ``fit`` with ``R_max``.
+So at the optimiser's best pose, ``R_min > R_min - min(tip, side, soft)`` and
+``R_max < R_max + fit`` make every margin positive; that is the advice, with the
+design change that moves the failing quantity. The side gap has a bound that
+holds at every pose: the vertical base links give ``gap(h) = L_base =
+sqrt(3) (rho0 - t/2) - w/2`` on ``[0, l0]`` whatever the joint angles, so
+``L >= L_base`` and ``R_min > L_base / 2`` is necessary.
+"""
+
+from __future__ import annotations
+
+import math
+
+from cagegrasp.optimize.problem import Request
+
+SQRT3 = math.sqrt(3.0)
+
+_FIX = {
+    "tip": "the tip opening d_tip/sqrt(3) is too wide: allow the fingers to close further "
+           "(raise the q1/q2 limits) or lengthen the distal link",
+    "side": "the side gap L/2 between adjacent fingers is too wide: widen the links or move "
+            "the fingers in",
+    "soft": "the soft parts leave too much room (D/sqrt(3) - a): allow thicker foam "
+            "(foam_bounds) or move the fingers in",
+    "fit": "the largest sphere that fits in the cage (R_fit) is too small: allow thinner or "
+           "more compressible foam (max_strain), open the joint limits or lengthen the links",
+}
+
+
+def base_side_gap(design) -> float:
+    """``L_base = sqrt(3) (rho0 - thickness/2) - width/2`` (mm): ``L`` at any pose is at least this."""
+    return SQRT3 * (design.finger_base_radius - design.half_thickness) - 0.5 * design.link_width
+
+
+def advice(req: Request, margins: dict, limiting: str) -> str:
+    """Advice for the best (negative-margin) pose of an infeasible request."""
+    parts = []
+    l_base = base_side_gap(req.design)
+    if req.r_min <= l_base / 2.0:
+        parts.append(f"R_min must exceed {l_base / 2.0:.2f} mm: the side gap of this hand is "
+                     f"{l_base:.2f} mm at any pose; widen the links or move the fingers in")
+    lo_need = max(0.0, -min(margins["tip"], margins["side"], margins["soft"]))
+    hi_need = max(0.0, -margins["fit"])
+    change = []
+    if lo_need > 0.0:
+        change.append(f"R_min above {req.r_min + lo_need:.2f} mm")
+    if hi_need > 0.0:
+        change.append(f"R_max below {req.r_max - hi_need:.2f} mm")
+    if change and not (parts and limiting == "side"):
+        parts.append(f"limited by {limiting} ({margins[limiting]:.2f} mm at the best pose, which "
+                     f"becomes feasible with {' and '.join(change)}): {_FIX[limiting]}")
+    return "; ".join(parts) + "."

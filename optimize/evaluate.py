@@ -1,0 +1,146 @@
+"""Fast numeric quantities from the named pieces (:mod:`cagegrasp.optimize.pieces`).
+
+The same definitions as :func:`cagegrasp.kinematics.quantities.batch_quantities`
+(hand-geometry.md section 3), evaluated from the handful of points that can
+carry the extrema instead of the full candidate-height enumeration, so that one
+pose costs microseconds rather than the reference path's ~90 ms floor per call.
+It is used to classify the structure (:class:`~cagegrasp.optimize.pieces.Mode`)
+of grid cells and solutions, and by :func:`~cagegrasp.optimize.select.select_pose`
+to report margins without the reference call. The optimiser's final answers
+are always re-evaluated by the reference path; the test suite checks that both
+agree on random poses.
+
+Inside the domain (``|beta| <= 80 deg``) every formula is exact; outside it the
+values are those of the nearest region's formulas and the pose is flagged not
+applicable, as the reference does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cagegrasp.design.hand import HandDesign
+from cagegrasp.kinematics import geometry as geo
+from cagegrasp.optimize.pieces import POINTS, REGIONS, numeric_parts
+
+SQRT3 = math.sqrt(3.0)
+DOMAIN_DEG = 80.0
+_R_TIE = geo.TIE_TOL / SQRT3  #: the reference's tie tolerance on gap, on r
+
+
+@dataclass(frozen=True)
+class FastQuantities:
+    """Quantities over poses (arrays, mm) plus the structure of each pose."""
+
+    d_tip: np.ndarray
+    h_open: np.ndarray
+    L: np.ndarray
+    h_star: np.ndarray
+    D: np.ndarray
+    a: np.ndarray
+    R_fit: np.ndarray
+    z_fit: np.ndarray
+    min_gap: np.ndarray
+    min_z: np.ndarray
+    applicable: np.ndarray
+    collision_free: np.ndarray
+    peak: np.ndarray   #: name of the maximising point (``"B"`` for the base face)
+    soft: np.ndarray   #: index of the soft part bounding the room (-1 for the base face)
+    signs: list        #: region signs per pose
+
+
+def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float) -> FastQuantities:
+    """Quantities at 1-D arrays of poses (deg) and foam thicknesses (mm)."""
+    q1 = np.atleast_1d(np.asarray(q1_deg, float)).ravel()
+    q2 = np.atleast_1d(np.asarray(q2_deg, float)).ravel()
+    q1, q2 = np.broadcast_arrays(q1, q2)
+    f = np.broadcast_to(np.asarray(foam, float), q1.shape)
+    n = q1.size
+    npp = numeric_parts(design, q1, q2)
+    pts = npp.pts
+    ht, hw = design.half_thickness, 0.5 * design.link_width
+    beta2 = q1 + q2
+    top = beta2 > 0.0
+    r_tip = np.where(top, pts["T2top"][0], pts["T2bot"][0])
+    h_open = np.where(top, pts["T2top"][1], pts["T2bot"][1])
+    signs = [("+" if a >= 0 else "-", "+" if b >= 0 else "-", "+" if a + b > 0 else "-")
+             for a, b in zip(q1, q2)]
+    names = [p for p in POINTS if p != "T2top"]
+    rmat = np.vstack([np.broadcast_to(pts[p][0], (n,)) for p in names])
+    zmat = np.vstack([np.broadcast_to(pts[p][1], (n,)) for p in names])
+    mask = np.zeros_like(rmat, dtype=bool)
+    for j, s in enumerate(signs):
+        for p in REGIONS[s].side:
+            mask[names.index(p), j] = True
+    r_side = np.where(mask, rmat, -np.inf)
+    r_max = r_side.max(axis=0)
+    L = SQRT3 * r_max - hw
+    soft = tuple(rc.with_half_thickness(ht + f) for rc in npp.soft_axes)
+    best_room = np.full(n, -np.inf)
+    h_star, D, a = np.zeros(n), np.zeros(n), np.zeros(n)
+    peak = np.full(n, "B", dtype=object)
+    soft_idx = np.full(n, -1)
+    for i, p in enumerate(names):
+        tied = mask[i] & (r_side[i] >= r_max - _R_TIE)
+        if not tied.any():
+            continue
+        h = np.zeros(n) if p == "B" else zmat[i]
+        room, Dp, ap = geo.soft_room_at(h, soft, geo.NP)
+        take = tied & ((room > best_room + geo.TIE_TOL)
+                       | ((np.abs(room - best_room) <= geo.TIE_TOL) & (h < h_star)))
+        best_room = np.where(take, room, best_room)
+        h_star, D, a = np.where(take, h, h_star), np.where(take, Dp, D), np.where(take, ap, a)
+        peak = np.where(take, p, peak)
+        if p != "B":
+            los = np.vstack([geo.rect_r_lo(rc, h, geo.NP) for rc in soft])
+            soft_idx = np.where(take, np.argmin(los, axis=0), soft_idx)
+    r_eff = ht + (1.0 - max_strain) * f
+    eff = tuple(rc.with_half_thickness(np.maximum(ht, r_eff)) for rc in npp.soft_axes)
+    R_fit, z_fit = fit_radius(h_open, eff, npp.knuckles)
+    min_r = np.min(np.vstack([c[0] * np.ones(n) for rc in npp.rigid for c in rc.corners()]
+                             + [dc.cr - dc.radius + np.zeros(n) for dc in npp.knuckles]), axis=0)
+    low = [c[1] for rc in npp.rigid[1:] for c in rc.corners()]
+    kn_low = np.minimum(*(dc.cz - dc.radius + np.zeros(n) for dc in npp.knuckles))
+    min_z = np.minimum(np.min(np.vstack(low), axis=0), np.where(kn_low < 0, kn_low, np.inf))
+    min_gap = SQRT3 * min_r - hw
+    applicable = (np.abs(q1) <= DOMAIN_DEG) & (np.abs(beta2) <= DOMAIN_DEG)
+    free = (min_gap >= 0.0) & (r_tip > 0.0) & (min_z >= -1e-9)
+    return FastQuantities(SQRT3 * r_tip, h_open, L, h_star, D, a, R_fit, z_fit, min_gap, min_z,
+                          applicable, free, peak, soft_idx, signs)
+
+
+def fit_radius(h_open, effective, knuckles, samples: int = 129, levels: int = 6, keep: int = 2):
+    """``R_fit = max_{z in [0, h_open]} fit_clearance(z)`` by nested sampling (mm).
+
+    The clearance is 1-Lipschitz in ``z``; it is sampled at ``samples`` heights,
+    then the brackets of the ``keep`` best local maxima are resampled ``levels``
+    times with 17 points each (shrinking each bracket 8-fold), to below 1e-7 mm.
+    """
+    h_open = np.asarray(h_open, float)
+    u = np.linspace(0.0, 1.0, samples)[:, None]
+    zs = u * h_open[None, :]
+    fz = geo.fit_clearance(zs, effective, knuckles, geo.NP)
+    fz = np.broadcast_to(fz, zs.shape)
+    best = fz.max(axis=0)
+    best_z = zs[fz.argmax(axis=0), np.arange(h_open.size)]
+    pad = np.vstack([np.full((1, h_open.size), -np.inf), fz, np.full((1, h_open.size), -np.inf)])
+    peak = (pad[1:-1] >= pad[:-2]) & (pad[1:-1] >= pad[2:])
+    order = np.argsort(-np.where(peak, fz, -np.inf), axis=0, kind="stable")[:keep]
+    step = h_open / (samples - 1)
+    v = np.linspace(-1.0, 1.0, 17)[:, None]
+    for j in range(order.shape[0]):
+        centre = order[j] * step
+        half = step.copy()
+        for _ in range(levels):
+            z = np.clip(centre[None, :] + v * half[None, :], 0.0, h_open[None, :])
+            f = np.broadcast_to(geo.fit_clearance(z, effective, knuckles, geo.NP), z.shape)
+            k = f.argmax(axis=0)
+            centre = z[k, np.arange(h_open.size)]
+            fk = f[k, np.arange(h_open.size)]
+            take = fk > best
+            best, best_z = np.where(take, fk, best), np.where(take, centre, best_z)
+            half = half / 8.0
+    return best, best_z

@@ -1,0 +1,113 @@
+"""The cheap global step: a coarse vectorised grid, and IPOPT starts from its best cells.
+
+The quantities do not depend on the object range, so the grid of
+``(q1, q2, foam)`` is evaluated once per design (and ``max_strain``) and kept;
+for a range its four margins are affine in ``R_min`` and ``R_max`` and cost
+microseconds. The grid is evaluated with
+:func:`~cagegrasp.optimize.evaluate.fast_quantities` (equal to the reference
+``batch_quantities`` to 1e-9 mm, see the tests), which also labels each cell
+with its structure (:class:`~cagegrasp.optimize.pieces.Mode`).
+
+Starts: the best cell of every mode present on the grid, best first, then the
+next best cells overall; a cell is a start only if it is collision-free and
+inside the domain.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from cagegrasp.design.hand import HandDesign
+from cagegrasp.optimize.evaluate import FastQuantities, fast_quantities
+from cagegrasp.optimize.pieces import Mode
+
+SQRT3 = math.sqrt(3.0)
+GRID_STEP_DEG = 5.0   #: coarse grid step of the joint angles (deg)
+FOAM_LEVELS = 5       #: foam levels across the design's bounds
+
+
+@dataclass(frozen=True)
+class GridTable:
+    """Quantities on a grid of poses and foam thicknesses (flattened arrays)."""
+
+    q1: np.ndarray
+    q2: np.ndarray
+    foam: np.ndarray
+    fq: FastQuantities
+    modes: tuple
+
+    def margins(self, r_min: float, r_max: float) -> np.ndarray:
+        """The four margins ``(4, n)``: tip, side, soft, fit (mm), section 4."""
+        f = self.fq
+        return np.vstack([r_min - f.d_tip / SQRT3, r_min - f.L / 2.0,
+                          r_min - (f.D / SQRT3 - f.a), f.R_fit - r_max])
+
+    def valid(self, foam_bounds: tuple[float, float]) -> np.ndarray:
+        ok = self.fq.applicable & self.fq.collision_free
+        return ok & (self.foam >= foam_bounds[0] - 1e-12) & (self.foam <= foam_bounds[1] + 1e-12)
+
+
+def _axis(lo: float, hi: float, step: float) -> np.ndarray:
+    n = max(2, int(math.ceil((hi - lo) / step)) + 1)
+    ax = np.linspace(lo, hi, n)
+    if lo < 0.0 < hi:  # the sign boundaries are where structures change: sample them
+        ax = np.unique(np.append(ax, 0.0))
+    return ax
+
+
+def mode_of(fq: FastQuantities, j: int) -> Mode:
+    """The structure of pose ``j`` of a :class:`FastQuantities`."""
+    peak = str(fq.peak[j])
+    return Mode(fq.signs[j], peak, None if peak == "B" else int(fq.soft[j]))
+
+
+@functools.lru_cache(maxsize=32)
+def grid_table(design: HandDesign, max_strain: float, foams: tuple[float, ...] | None = None,
+               step_deg: float = GRID_STEP_DEG) -> GridTable:
+    """The coarse grid of a design (cached): joint limits at ``step_deg``, foam levels."""
+    q1 = _axis(max(design.q1_limits[0], -80.0), min(design.q1_limits[1], 80.0), step_deg)
+    q2 = _axis(design.q2_limits[0], design.q2_limits[1], step_deg)
+    if foams is None:
+        foams = tuple(np.linspace(*design.foam_bounds, FOAM_LEVELS))
+    Q1, Q2, F = (a.ravel() for a in np.meshgrid(q1, q2, np.asarray(foams, float), indexing="ij"))
+    fq = fast_quantities(design, Q1, Q2, F, max_strain)
+    modes = tuple(mode_of(fq, j) for j in range(Q1.size))
+    return GridTable(Q1, Q2, F, fq, modes)
+
+
+def best_cells(table: GridTable, r_min: float, r_max: float, foam_bounds, n_extra: int = 1,
+               max_modes: int = 5, window: float = 3.0) -> list[int]:
+    """Start cells: the best valid cell of each mode (best first), then the best overall.
+
+    A mode whose best cell is more than ``window`` mm below the grid's best is not
+    started (the NLP gains about 1 mm over its start cell on the bundled designs).
+    """
+    M = table.margins(r_min, r_max)
+    m = np.where(table.valid(foam_bounds), M.min(axis=0), -np.inf)
+    order = np.argsort(-m, kind="stable")
+    seen, starts = set(), []
+    for j in order:
+        if not np.isfinite(m[j]):
+            break
+        mode = table.modes[j]
+        if starts and m[j] < m[starts[0]] - window:
+            break
+        if mode not in seen:
+            seen.add(mode)
+            starts.append(int(j))
+            if len(starts) >= max_modes:
+                break
+    extra = [int(j) for j in order[:n_extra + len(starts)] if int(j) not in starts and np.isfinite(m[j])]
+    return starts + extra[:n_extra]
+
+
+def grid_best(table: GridTable, r_min: float, r_max: float, foam_bounds) -> tuple[float, int]:
+    """The best margin on the grid and its cell (``-inf, -1`` if no valid cell)."""
+    M = table.margins(r_min, r_max)
+    m = np.where(table.valid(foam_bounds), M.min(axis=0), -np.inf)
+    j = int(np.argmax(m))
+    return float(m[j]), (j if np.isfinite(m[j]) else -1)

@@ -1,0 +1,218 @@
+"""The smooth NLP of hand-geometry.md section 5, built once per design (CasADi + IPOPT).
+
+Variables ``x`` (radians inside; mm otherwise)::
+
+    q1, q2, foam, m, u, eta, rho_s, z, phi0, phi1, phi2, psi1, psi2
+
+Parameters ``p``: ``R_min, R_max, max_strain``, then per margin ``k`` in
+``tip, side, soft, fit`` a weight ``w_k`` and a floor ``fl_k``; the margin ``k``
+is constrained to be at least ``t_k = w_k m + (1 - w_k) fl_k`` (``w = 1``: the
+epigraph of section 5; ``w = 0``: fixed at a floor, for the lexicographic
+tie-break). The objective is ``max m``.
+
+Every max/min of section 3 reaches IPOPT as smooth constraints. The discrete
+structure is a :class:`~cagegrasp.optimize.pieces.Mode` (region signs, peak
+point, soft part), chosen through the bounds only, so one solver serves all modes:
+
+* ``tip = R_min - r_tip``, ``r_tip`` the region's tip corner (``T2top`` if
+  ``beta2 > 0``, else ``T2bot``): one smooth row.
+* ``side``: ``L = sqrt(3) u - w/2`` with the auxiliary ``u``: ``r(P*) - u = 0``
+  and ``r(P) - u <= -delta`` for the region's other points (so ``P*`` is the strict
+  maximum and ``L`` is exact; ``delta`` = :data:`STRICT` mm keeps ``h_star`` from
+  jumping to another point, the only place a candidate change could make the
+  reference disagree). Then ``2 (R_min - t_side) >= L``.
+* ``soft``: peak ``B``: the room is ``rho0 - r_soft``: one linear row. Otherwise
+  ``eta = z(P*)`` and ``(rho_s, eta)`` must lie in the chosen soft rectangle
+  (two two-sided rows in its own frame), with ``rho_s <= R_min - t_soft``;
+  ``room = min_k r_lo_k <= rho_s``, so the row is exact when the chosen part
+  is the innermost (a disjunction resolved by the mode) and conservative otherwise.
+* ``fit``: the sphere's height ``z`` is a variable (``0 <= z <= h_open``, palm
+  ``z >= R``); for each effective rectangle ``dist((0, z), E) >= R`` is written
+  with a separating direction ``v = (cos phi, sin phi)``: ``v . ((0, z) - c_i) >= R``
+  for its 4 corners, which holds for some ``phi`` iff the signed distance is at
+  least ``R`` (the support function of a convex polygon is attained at a
+  vertex); knuckles likewise with ``psi`` and the centre. ``R = R_max + t_fit``.
+* collisions: every rigid corner and the knuckles at ``r >= w / (2 sqrt 3)``
+  (smallest gap >= 0, which implies ``r_tip > 0``) and at ``z >= 0`` (palm);
+  the domain ``|q1| <= 80``, ``|q1 + q2| <= 80`` deg.
+
+Derivatives are CasADi's exact ones of the symbolic Pinocchio kinematics
+(:func:`~cagegrasp.kinematics.casadi_quantities.symbolic_parts`).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import threading
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from cagegrasp.design.conditions import MARGIN_NAMES
+from cagegrasp.design.hand import HandDesign
+from cagegrasp.kinematics.casadi_quantities import symbolic_parts
+from cagegrasp.optimize.pieces import PEAK_POINTS, Mode, points
+
+SQRT3 = math.sqrt(3.0)
+DEG = math.pi / 180.0
+DOMAIN = 80.0 * DEG
+STRICT = 1e-5        #: mm, strictness of the peak point over the other points
+BETA_EPS = 1e-7      #: rad, beta2 > 0 in the '+' regions (ties go to the lower corner)
+INF = math.inf
+X_NAMES = ("q1", "q2", "foam", "m", "u", "eta", "rho_s", "z",
+           "phi0", "phi1", "phi2", "psi1", "psi2")
+N_P = 3 + 2 * len(MARGIN_NAMES)
+
+
+@dataclass
+class NLP:
+    """One design's NLP: the solver and the row bookkeeping for the modes."""
+
+    design: HandDesign
+    ipopt: ca.Function
+    rows: dict             # name -> (index, default lower, default upper)
+    n_g: int
+    family: dict           # margin name -> list of (row index, |d row / d t_k|)
+    lock: threading.Lock
+
+
+def _rows(design: HandDesign, x, p):
+    """The constraint rows as ``(name, expr, lb, ub)``; mode rows get neutral bounds."""
+    q1, q2, foam, m, u, eta, rho_s, z = (x[i] for i in range(8))
+    phis, psis = [x[8], x[9], x[10]], [x[11], x[12]]
+    r_min, r_max, ms = p[0], p[1], p[2]
+    t = {k: p[3 + i] * m + (1 - p[3 + i]) * p[3 + len(MARGIN_NAMES) + i]
+         for i, k in enumerate(MARGIN_NAMES)}
+    q, parts0 = symbolic_parts(design)
+    sub = lambda e: ca.substitute(ca.SX(e), q, ca.vertcat(q1, q2))  # noqa: E731
+    ht, hw = design.half_thickness, 0.5 * design.link_width
+    pts = {k: (sub(r), sub(zz)) for k, (r, zz) in points(parts0, design).items()}
+    rect = lambda rc: {f: sub(getattr(rc, f)) for f in ("cr", "cz", "ar", "az", "nr", "nz", "hs")}  # noqa: E731
+    rigid = [rect(rc) for rc in parts0.rigid]
+    soft_axes = [rect(rc) for rc in parts0.soft_axes]
+    kn = [(sub(dc.cr), sub(dc.cz)) for dc in parts0.knuckles]
+    rows = []
+    add = lambda name, e, lb, ub: rows.append((name, e, lb, ub))  # noqa: E731
+    # tip (22)
+    add("tip_top", r_min - pts["T2top"][0] - t["tip"], 0.0, INF)
+    add("tip_bot", r_min - pts["T2bot"][0] - t["tip"], 0.0, INF)
+    # side (23): u = r(P*), other points strictly below
+    for name in ("B",) + PEAK_POINTS:
+        add(f"u_{name}", pts[name][0] - u, -INF, INF)
+    for name in PEAK_POINTS:
+        add(f"eta_{name}", pts[name][1] - eta, -INF, INF)
+    add("side", 2.0 * (r_min - t["side"]) - (SQRT3 * u - hw), 0.0, INF)
+    # soft (24)
+    add("soft_A", r_min - t["soft"] - (design.finger_base_radius - ht - foam), -INF, INF)
+    for k, rc in enumerate(soft_axes):
+        dr, dz = rho_s - rc["cr"], eta - rc["cz"]
+        add(f"softpt_s{k}", dr * rc["ar"] + dz * rc["az"], -INF, INF)
+        tt = dr * rc["nr"] + dz * rc["nz"]
+        add(f"softpt_lo{k}", tt + ht + foam, -INF, INF)
+        add(f"softpt_hi{k}", ht + foam - tt, -INF, INF)
+    add("soft_B", r_min - t["soft"] - rho_s, -INF, INF)
+    # fit (12)-(13)
+    R = r_max + t["fit"]
+    add("fit_hopen_top", pts["T2top"][1] - z, -INF, INF)
+    add("fit_hopen_bot", pts["T2bot"][1] - z, -INF, INF)
+    add("fit_palm", z - R, 0.0, INF)
+    r_eff = ht + (1.0 - ms) * foam
+    for k, rc in enumerate(soft_axes):
+        vr, vz = ca.cos(phis[k]), ca.sin(phis[k])
+        for ss, tt in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+            cr = rc["cr"] + ss * rc["hs"] * rc["ar"] + tt * r_eff * rc["nr"]
+            cz = rc["cz"] + ss * rc["hs"] * rc["az"] + tt * r_eff * rc["nz"]
+            add(f"fit_E{k}", vr * (0.0 - cr) + vz * (z - cz) - R, 0.0, INF)
+    for j, (cr, cz) in enumerate(kn):
+        add(f"fit_K{j}", ca.cos(psis[j]) * (0.0 - cr) + ca.sin(psis[j]) * (z - cz) - ht - R, 0.0, INF)
+    # collisions and domain
+    rmin_ok = hw / SQRT3
+    for k in (1, 2):
+        rc = rigid[k]
+        for ss, tt in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+            cr = rc["cr"] + ss * rc["hs"] * rc["ar"] + tt * ht * rc["nr"]
+            cz = rc["cz"] + ss * rc["hs"] * rc["az"] + tt * ht * rc["nz"]
+            add(f"col_r{k}", cr - rmin_ok, 0.0, INF)
+            add(f"col_z{k}", cz, 0.0, INF)
+    add("col_rK", kn[1][0] - ht - rmin_ok, 0.0, INF)
+    add("col_zK", kn[1][1] - ht, 0.0, INF)
+    add("beta2", q1 + q2, -DOMAIN, DOMAIN)
+    return rows
+
+
+IPOPT_OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+              "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9, "ipopt.acceptable_iter": 0,
+              "ipopt.bound_relax_factor": 0.0, "error_on_fail": False}
+@functools.lru_cache(maxsize=16)
+def build_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
+    """Build (once per design and iteration limit) the IPOPT solver."""
+    x = ca.SX.sym("x", len(X_NAMES))
+    p = ca.SX.sym("p", N_P)
+    rows = _rows(design, x, p)
+    g = ca.vertcat(*[e for _, e, _, _ in rows])
+    nlp = {"x": x, "p": p, "f": -x[3], "g": g}
+    ipopt = ca.nlpsol("cagegrasp_ipopt", "ipopt", nlp, dict(IPOPT_OPTS, **{"ipopt.max_iter": max_iter}))
+    index: dict = {}
+    for i, (name, _, lb, ub) in enumerate(rows):
+        index.setdefault(name, []).append((i, lb, ub))
+    fam = {"tip": [(index[n][0][0], 1.0) for n in ("tip_top", "tip_bot")],
+           "side": [(index["side"][0][0], 2.0)],
+           "soft": [(index[n][0][0], 1.0) for n in ("soft_A", "soft_B")],
+           "fit": [(i, 1.0) for n in ("fit_palm", "fit_E0", "fit_E1", "fit_E2", "fit_K0", "fit_K1")
+                   for i, _, _ in index[n]]}
+    return NLP(design, ipopt, index, len(rows), fam, threading.Lock())
+
+
+def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float]):
+    """``(lbx, ubx, lbg, ubg)`` for a mode and foam bounds (mm)."""
+    d = nlp.design
+    s1, s2, s3 = mode.signs
+    q1lo, q1hi = (max(d.q1_limits[0], -80.0) * DEG, min(d.q1_limits[1], 80.0) * DEG)
+    q2lo, q2hi = d.q2_limits[0] * DEG, d.q2_limits[1] * DEG
+    q1lo, q1hi = (max(q1lo, 0.0), q1hi) if s1 == "+" else (q1lo, min(q1hi, 0.0))
+    q2lo, q2hi = (max(q2lo, 0.0), q2hi) if s2 == "+" else (q2lo, min(q2hi, 0.0))
+    big = 1e4
+    lbx = [q1lo, q2lo, foam[0], -big, -big, -big, -big, 0.0, -1.0, -1.0, -1.0, -1.0, -1.0]
+    ubx = [q1hi, q2hi, foam[1], big, big, big, big, big, 7.3, 7.3, 7.3, 7.3, 7.3]
+    lbg, ubg = np.empty(nlp.n_g), np.empty(nlp.n_g)
+    for name, entries in nlp.rows.items():
+        for i, lb, ub in entries:
+            lbg[i], ubg[i] = lb, ub
+
+    def setb(name, lb, ub):
+        for i, _, _ in nlp.rows[name]:
+            lbg[i], ubg[i] = lb, ub
+
+    top = s3 == "+"
+    setb("tip_top" if top else "tip_bot", 0.0, INF)
+    setb("tip_bot" if top else "tip_top", -INF, INF)
+    setb("fit_hopen_top" if top else "fit_hopen_bot", 0.0, INF)
+    setb("beta2", BETA_EPS if top else -DOMAIN, DOMAIN if top else 0.0)
+    for name in mode.region.side:
+        setb(f"u_{name}", 0.0, 0.0) if name == mode.peak else setb(f"u_{name}", -INF, -STRICT)
+    if mode.peak == "B":
+        setb("soft_A", 0.0, INF)
+    else:
+        setb(f"eta_{mode.peak}", 0.0, 0.0)
+        k = mode.soft
+        hs = soft_half_lengths(d)[k]
+        setb(f"softpt_s{k}", -hs, hs)
+        setb(f"softpt_lo{k}", 0.0, INF)
+        setb(f"softpt_hi{k}", 0.0, INF)
+        setb("soft_B", 0.0, INF)
+    return np.array(lbx), np.array(ubx), lbg, ubg
+
+
+@functools.lru_cache(maxsize=16)
+def soft_half_lengths(design: HandDesign) -> tuple[float, float, float]:
+    """Half lengths of the soft cylinders along their axes (mm), from the model."""
+    _, parts = symbolic_parts(design)
+    return tuple(float(ca.DM(ca.SX(rc.hs))) for rc in parts.soft_axes)
+
+
+def params(r_min: float, r_max: float, max_strain: float, weights=(1, 1, 1, 1),
+           floors=(0, 0, 0, 0)) -> np.ndarray:
+    """The parameter vector (mm): radii, max_strain, weights and floors per margin."""
+    return np.array([r_min, r_max, max_strain, *weights, *floors], dtype=float)

@@ -1,0 +1,166 @@
+"""``optimize``: the global design optimum over the box (hand-geometry.md section 5).
+
+1. The coarse grid (:mod:`~cagegrasp.optimize.global_search`, cached per design)
+   gives the best cell of every structure (mode) and the best cells overall.
+2. IPOPT solves the smooth NLP (:mod:`~cagegrasp.optimize.nlp`) from each, in
+   that cell's mode. A converged solution is re-evaluated by the piece
+   formulas; if its structure changed (the NLP's ``m`` and the evaluated margin
+   disagree) it is solved again in the mode found there.
+3. Among the best solutions (within :data:`TIE` of the best ``m``) the
+   lexicographic tie-break (:func:`~cagegrasp.optimize.local.lexicographic`)
+   refines each, and the lexicographically best sorted margins win.
+4. The winner is re-evaluated by the reference path
+   (:func:`cagegrasp.kinematics.quantities.batch_quantities`, one call); the
+   reported margins are the reference's, and they must agree with the NLP's
+   ``m`` to :data:`AGREE` mm, else the next candidate is taken. No converged,
+   agreeing solve: :class:`~cagegrasp.exceptions.NotConvergedError`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from cagegrasp.design.conditions import MARGIN_NAMES
+from cagegrasp.design.hand import HandDesign
+from cagegrasp.exceptions import NotConvergedError
+from cagegrasp.kinematics.quantities import batch_quantities
+from cagegrasp.optimize.evaluate import fast_quantities
+from cagegrasp.optimize.global_search import best_cells, grid_table, mode_of
+from cagegrasp.optimize.local import LocalSolution, lexicographic, solve_mode, start_point
+from cagegrasp.optimize.nlp import build_nlp, params
+from cagegrasp.optimize.problem import Request, make_request
+from cagegrasp.optimize.result import Result, summarise
+
+SQRT3 = math.sqrt(3.0)
+AGREE = 1e-5   #: mm, NLP margin versus the re-evaluated margin
+TIE = 1e-6     #: mm, solutions this close to the best m go to the tie-break
+MAX_SOLVES = 14
+
+
+def margins_of(q, r_min: float, r_max: float, j: int = 0) -> dict:
+    """The four margins (mm) of pose ``j`` of a quantities object (section 4)."""
+    return {"tip": r_min - float(q.d_tip.ravel()[j]) / SQRT3,
+            "side": r_min - float(q.L.ravel()[j]) / 2.0,
+            "soft": r_min - (float(q.D.ravel()[j]) / SQRT3 - float(q.a.ravel()[j])),
+            "fit": float(q.R_fit.ravel()[j]) - r_max}
+
+
+def _evaluate(req: Request, sol: LocalSolution):
+    fq = fast_quantities(req.design, sol.q1, sol.q2, sol.foam, req.max_strain)
+    ok = bool(fq.applicable[0] and fq.collision_free[0])
+    m = margins_of(fq, req.r_min, req.r_max)
+    return (min(m.values()) if ok else -math.inf), m, mode_of(fq, 0)
+
+
+def local_search(req: Request, max_iter: int = 150, first: list | None = None):
+    """Steps 1-2: the converged, agreeing local optima, best first, and the iterations.
+
+    ``first``: extra ``(mode, x0)`` starts tried before the grid's (warm starts).
+    """
+    nlp = build_nlp(req.design, max_iter)
+    foams = (req.foam_bounds[0],) if req.foam_fixed else None
+    table = grid_table(req.design, req.max_strain, foams)
+    p = params(req.r_min, req.r_max, req.max_strain)
+    M = table.margins(req.r_min, req.r_max)
+    queue = list(first or [])
+    for j in best_cells(table, req.r_min, req.r_max, req.foam_bounds):
+        foam = min(max(table.foam[j], req.foam_bounds[0]), req.foam_bounds[1])
+        x0 = start_point(nlp, table.modes[j], table.q1[j], table.q2[j], foam,
+                         req.max_strain, float(M[:, j].min()))
+        queue.append((table.modes[j], x0))
+    found, tried, its, statuses = [], set(), 0, []
+    while queue and len(tried) < MAX_SOLVES:
+        mode, x0 = queue.pop(0)
+        key = (mode, tuple(np.round(x0[:3], 3)))
+        if key in tried:
+            continue
+        tried.add(key)
+        sol = solve_mode(nlp, mode, x0, p, req.foam_bounds)
+        its += sol.iterations
+        statuses.append(sol.status)
+        if not sol.converged:
+            continue
+        value, _, actual = _evaluate(req, sol)
+        if abs(value - sol.m) <= AGREE:
+            found.append((sol.m, sol))
+        elif actual != mode and math.isfinite(value):
+            queue.insert(0, (actual, start_point(nlp, actual, sol.q1, sol.q2, sol.foam,
+                                                 req.max_strain, value)))
+    found.sort(key=lambda t: -t[0])
+    unique, seen = [], set()
+    for _, s in found:  # starts that reached the same optimum count once
+        key = tuple(np.round(s.x[:3], 4))
+        if key not in seen:
+            seen.add(key)
+            unique.append(s)
+    return nlp, unique, its, statuses
+
+
+def _lex_key(m: dict) -> tuple:
+    return tuple(round(v / 1e-6) for v in sorted(m.values()))
+
+
+def optimize_request(req: Request, max_iter: int = 150) -> Result:
+    """The global optimum of a validated request (module docstring)."""
+    t0 = time.perf_counter()
+    nlp, sols, its, statuses = local_search(req, max_iter)
+    if not sols:
+        raise NotConvergedError(statuses[-1] if statuses else "no start", its)
+    best_m = sols[0].m
+    refined = []
+    for sol in [s for s in sols if s.m >= best_m - TIE][:2]:
+        lex, n = lexicographic(nlp, sol, req.r_min, req.r_max, req.max_strain, req.foam_bounds)
+        its += n
+        value, m, _ = _evaluate(req, lex)
+        if value >= best_m - AGREE:
+            refined.append((lex, m))
+        else:
+            refined.append((sol, _evaluate(req, sol)[1]))
+    refined.sort(key=lambda t: _lex_key(t[1]), reverse=True)
+    cands = [s for s, _ in refined] + [s for s in sols if s.m < best_m - TIE]
+    ref = batch_quantities(req.design, np.array([s.q1 for s in cands]),
+                           np.array([s.q2 for s in cands]), np.array([s.foam for s in cands]),
+                           req.max_strain)
+    for j, sol in enumerate(cands):
+        if not (ref.applicable.ravel()[j] and ref.collision_free.ravel()[j]):
+            continue
+        m = margins_of(ref, req.r_min, req.r_max, j)
+        if min(m.values()) >= sol.m - AGREE:
+            return _result(req, sol, m, its, time.perf_counter() - t0)
+    raise NotConvergedError("no solution agreed with the reference quantities", its)
+
+
+def _result(req: Request, sol: LocalSolution, m: dict, its: int, dt: float) -> Result:
+    from cagegrasp.optimize.advice import advice
+
+    margin, limiting, active = summarise(m, MARGIN_NAMES)
+    feasible = margin > 0.0
+    text = None if feasible else advice(req, m, limiting)
+    return Result(sol.q1, sol.q2, None, sol.foam, m, margin, active, feasible, limiting,
+                  "optimal", its, dt, req.r_min, req.r_max, text)
+
+
+def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
+             foam_bounds=None, max_strain=None, *, max_iter: int = 150) -> Result:
+    """The pose and foam that maximise the design margin over the joint limits and foam bounds.
+
+    Args:
+        design: the hand.
+        radius: a single object radius (mm), or ``r_min`` and ``r_max``.
+        foam: fix the foam thickness (mm); or ``foam_bounds`` (mm) to narrow it.
+        max_strain: override the design's compressible fraction.
+        max_iter: IPOPT's iteration limit per solve.
+
+    Returns:
+        A :class:`~cagegrasp.optimize.result.Result` whose margins are the
+        reference path's at the returned pose.
+
+    Raises:
+        InvalidParameterError: malformed input.
+        NotConvergedError: no solve converged to an optimum the reference confirms.
+    """
+    req = make_request(design, radius, r_min, r_max, foam, foam_bounds, max_strain)
+    return optimize_request(req, max_iter)

@@ -1,0 +1,154 @@
+"""Benchmark of the optimiser (issue 3): run as ``python tests/benchmarks/bench_optimize.py``.
+
+For the bundled designs and a fixed set of ranges, in one run:
+
+* ``select_pose`` (warm: the design's solver built, the last answer kept),
+  median over radii stepping through the range;
+* ``optimize`` cold (every cache of the design cleared first: Pinocchio model,
+  symbolic kinematics, NLP build, grid table) and warm-design (caches kept,
+  only the range is new), medians;
+* (a) ``scipy.optimize.minimize`` SLSQP on the numeric Pinocchio path
+  (``batch_quantities``) with finite differences, epigraph form, from the
+  same start cells as ``optimize``;
+* (b) a brute-force grid at 0.5 deg and 0.5 mm on the reference path.
+
+Each with the margin it reaches (reference path). ``--quick`` uses a 1 deg /
+1 mm brute-force grid and fewer repetitions. Not collected by pytest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+import time
+
+import numpy as np
+from scipy.optimize import minimize
+
+from cagegrasp.design.hand import load_design
+from cagegrasp.kinematics import casadi_quantities, hand_model as hm
+from cagegrasp.kinematics.quantities import batch_quantities
+from cagegrasp.optimize import global_search, nlp, pieces, select
+from cagegrasp.optimize.global_search import best_cells, grid_table
+from cagegrasp.optimize.optimizer import optimize
+from cagegrasp.optimize.select import select_pose
+
+SQRT3 = math.sqrt(3.0)
+CASES = [("maeda2012", 40.0, 45.0), ("maeda2012", 42.5, 42.5), ("maeda2012", 50.0, 55.0),
+         ("maeda2012", 60.0, 60.0), ("compact_gripper", 20.0, 20.0), ("compact_gripper", 22.0, 26.0)]
+
+
+def clear_caches() -> None:
+    for fn in (nlp.build_nlp, nlp.soft_half_lengths, global_search.grid_table,
+               pieces.features_function, select.selector, casadi_quantities.symbolic_parts,
+               hm.hand_model):
+        fn.cache_clear()
+
+
+def margins_ref(design, q1, q2, f, r_min, r_max):
+    b = batch_quantities(design, np.atleast_1d(q1), np.atleast_1d(q2), np.atleast_1d(f))
+    M = np.vstack([r_min - b.d_tip / SQRT3, r_min - b.L / 2, r_min - (b.D / SQRT3 - b.a),
+                   b.R_fit - r_max])
+    return M, b
+
+
+def brute_force(design, step, ranges):
+    """Best margin per range on the grid (reference path), in chunks."""
+    q1 = np.arange(max(design.q1_limits[0], -80), min(design.q1_limits[1], 80) + 1e-9, step)
+    q2 = np.arange(design.q2_limits[0], design.q2_limits[1] + 1e-9, step)
+    fo = np.arange(design.foam_bounds[0], design.foam_bounds[1] + 1e-9, step)
+    Q1, Q2, F = (a.ravel() for a in np.meshgrid(q1, q2, fo, indexing="ij"))
+    best = {r: -np.inf for r in ranges}
+    t0 = time.perf_counter()
+    for s in range(0, Q1.size, 20000):
+        sl = slice(s, s + 20000)
+        b = batch_quantities(design, Q1[sl], Q2[sl], F[sl])
+        ok = b.applicable & b.collision_free
+        for (lo, hi) in ranges:
+            m = np.min([lo - b.d_tip / SQRT3, lo - b.L / 2, lo - (b.D / SQRT3 - b.a), b.R_fit - hi], axis=0)
+            best[(lo, hi)] = max(best[(lo, hi)], float(np.where(ok, m, -np.inf).max()))
+    return best, (time.perf_counter() - t0) / len(ranges), Q1.size
+
+
+def slsqp(design, r_min, r_max, starts):
+    """SLSQP (finite differences) on the reference path from the given start cells."""
+    cache = {}
+
+    def evalx(x):
+        key = tuple(np.round(x, 12))
+        if key not in cache:
+            M, b = margins_ref(design, x[0], x[1], x[2], r_min, r_max)
+            extra = [b.min_gap[0], b.min_z[0], 80 - abs(x[0] + x[1]), 80 - abs(x[0])]
+            cache[key] = np.concatenate([M[:, 0] - x[3], extra])
+        return cache[key]
+
+    bounds = [(max(design.q1_limits[0], -80), min(design.q1_limits[1], 80)), design.q2_limits,
+              design.foam_bounds, (-1e3, 1e3)]
+    best = -np.inf
+    t0 = time.perf_counter()
+    for q1, q2, f in starts:
+        M, _ = margins_ref(design, q1, q2, f, r_min, r_max)
+        x0 = np.array([q1, q2, f, float(M.min())])
+        r = minimize(lambda x: -x[3], x0, method="SLSQP", bounds=bounds,
+                     constraints=[{"type": "ineq", "fun": evalx}], options={"maxiter": 60})
+        M, b = margins_ref(design, *r.x[:3], r_min, r_max)
+        if b.applicable[0] and b.collision_free[0]:
+            best = max(best, float(M.min()))
+    return best, time.perf_counter() - t0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="1 deg / 1 mm brute force, fewer repetitions")
+    args = ap.parse_args(argv)
+    reps = 3 if args.quick else 5
+    step = 1.0 if args.quick else 0.5
+    rows = []
+    for name in dict.fromkeys(n for n, _, _ in CASES):
+        design = load_design(name)
+        ranges = [(lo, hi) for n, lo, hi in CASES if n == name]
+        bf, bf_t, bf_n = brute_force(design, step, ranges)
+        for lo, hi in ranges:
+            cold = []
+            for _ in range(reps):
+                clear_caches()
+                t = time.perf_counter()
+                res = optimize(design, r_min=lo, r_max=hi)
+                cold.append(time.perf_counter() - t)
+            warm = []
+            for _ in range(reps):
+                t = time.perf_counter()
+                res = optimize(design, r_min=lo, r_max=hi)
+                warm.append(time.perf_counter() - t)
+            select_pose(design, r_min=lo, r_max=hi)
+            sel = []
+            for k in range(2 * reps):
+                shift = 0.1 * (k % 5)
+                t = time.perf_counter()
+                select_pose(design, r_min=lo + shift, r_max=hi + shift)
+                sel.append(time.perf_counter() - t)
+            table = grid_table(design, design.max_strain)
+            starts = [(table.q1[j], table.q2[j], table.foam[j])
+                      for j in best_cells(table, lo, hi, design.foam_bounds)][:3]
+            sl_m, sl_t = slsqp(design, lo, hi, starts)
+            rows.append((name, lo, hi, statistics.median(sel), statistics.median(cold),
+                         statistics.median(warm), res.margin, sl_t, sl_m, bf_t, bf[(lo, hi)], bf_n))
+            print(f"done {name} {lo}-{hi}", file=sys.stderr)
+    head = ("design", "range mm", "select ms", "opt cold ms", "opt warm ms", "margin",
+            "SLSQP s", "SLSQP margin", "grid s", "grid margin", "x SLSQP", "d vs best")
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    for (name, lo, hi, s, c, w, m, st, sm, gt, gm, gn) in rows:
+        rng = f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}"
+        print(f"| {name} | {rng} | {s * 1e3:.1f} | {c * 1e3:.0f} | {w * 1e3:.0f} | {m:.4f} | "
+              f"{st:.1f} | {sm:.4f} | {gt:.0f} | {gm:.4f} | {st / c:.0f} | {m - max(sm, gm):+.4f} |")
+    print(f"\nbrute-force grid: {step:g} deg / {step:g} mm ({rows[-1][-1]} poses for the last design; "
+          "its time is shared by the design's ranges). Targets: select <= 2 ms, optimize <= 100 ms, "
+          "margin >= both baselines - 0.01 mm, >= 10x faster than SLSQP.")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,146 @@
+"""The design optimiser (issue 3): global optimality against a grid, the reference
+margins, infeasible answers, non-convergence, determinism, select_pose."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cagegrasp.design.hand import load_design
+from cagegrasp.exceptions import InvalidParameterError, NotConvergedError
+from cagegrasp.kinematics.quantities import batch_quantities, check_pose
+from cagegrasp.optimize.optimizer import optimize
+from cagegrasp.optimize.select import select_pose
+
+SQRT3 = math.sqrt(3.0)
+GRID_TOL = 0.01  # mm: the optimum may be below the grid optimum by at most this
+
+
+def grid_optimum(design, r_min, r_max, foam=None):
+    """Best design margin on a coarse reference grid refined around its best cell (mm)."""
+    fb = (foam, foam) if foam is not None else design.foam_bounds
+
+    def best_on(q1s, q2s, fs):
+        Q1, Q2, F = (a.ravel() for a in np.meshgrid(q1s, q2s, fs, indexing="ij"))
+        b = batch_quantities(design, Q1, Q2, F)
+        m = np.min([r_min - b.d_tip / SQRT3, r_min - b.L / 2, r_min - (b.D / SQRT3 - b.a),
+                    b.R_fit - r_max], axis=0)
+        m = np.where(b.applicable & b.collision_free, m, -np.inf)
+        j = int(np.argmax(m))
+        return m[j], Q1[j], Q2[j], F[j]
+
+    q1lo, q1hi = max(design.q1_limits[0], -80), min(design.q1_limits[1], 80)
+    q1s, q2s = np.linspace(q1lo, q1hi, 11), np.linspace(*design.q2_limits, 11)
+    fs = np.linspace(*fb, 5) if fb[0] < fb[1] else np.array([fb[0]])
+    m, a, b, c = best_on(q1s, q2s, fs)
+    s1, s2, sf = q1s[1] - q1s[0], q2s[1] - q2s[0], (fs[1] - fs[0]) if fs.size > 1 else 0.0
+    for _ in range(2):  # refine: a 9x9x9 grid over the neighbouring cells, twice
+        fine_f = np.clip(np.linspace(c - sf, c + sf, 9), *fb) if sf else np.array([c])
+        m2, a, b, c = best_on(np.clip(np.linspace(a - s1, a + s1, 9), q1lo, q1hi),
+                              np.clip(np.linspace(b - s2, b + s2, 9), *design.q2_limits), fine_f)
+        m = max(m, m2)
+        s1, s2, sf = s1 / 4, s2 / 4, sf / 4
+    return m
+
+
+CASES = [("maeda2012", 40.0, 45.0), ("maeda2012", 50.0, 55.0), ("maeda2012", 60.0, 60.0),
+         ("compact_gripper", 22.0, 26.0), ("compact_gripper", 20.0, 20.0)]
+
+
+@pytest.mark.parametrize("name,r_min,r_max", CASES)
+def test_optimum_beats_grid_and_matches_check(name, r_min, r_max):
+    design = load_design(name)
+    res = optimize(design, r_min=r_min, r_max=r_max)
+    assert res.status == "optimal"
+    assert res.margin >= grid_optimum(design, r_min, r_max) - GRID_TOL
+    ref = check_pose(design, res.q1, res.q2, r_min=r_min, r_max=r_max, foam=res.foam)
+    for k in ("tip", "side", "soft", "fit"):
+        assert res.margins[k] == pytest.approx(ref.margins[k], abs=1e-9)
+    assert res.margin == pytest.approx(ref.margin, abs=1e-9)
+    assert res.limiting == ref.limiting or res.margins[res.limiting] == pytest.approx(ref.margin)
+    assert res.feasible == ref.holds
+    assert set(res.active) <= {"tip", "side", "soft", "fit"} and res.limiting in res.active
+
+
+def test_flat_optimum_tie_break_maximises_next_margin():
+    """maeda2012 at 40-45 mm: side is capped at R_min - L_base/2 at every closing pose, so
+    the tie-break must push the next-smallest margin well above the cap."""
+    design = load_design("maeda2012")
+    res = optimize(design, r_min=40.0, r_max=45.0)
+    l_base = SQRT3 * (design.finger_base_radius - design.half_thickness) - design.link_width / 2
+    assert res.margins["side"] == pytest.approx(40.0 - l_base / 2, abs=1e-6)
+    others = sorted(v for k, v in res.margins.items() if k != "side")
+    assert others[0] > res.margin + 3.0
+    # no grid point with the capped side margin has a larger second-smallest margin
+    q1, q2, f = np.meshgrid(np.linspace(0, 30, 16), np.linspace(0, 60, 31), np.linspace(0, 40, 9),
+                            indexing="ij")
+    b = batch_quantities(design, q1.ravel(), q2.ravel(), f.ravel())
+    ms = np.vstack([40 - b.d_tip / SQRT3, 40 - b.L / 2, 40 - (b.D / SQRT3 - b.a), b.R_fit - 45])
+    ok = b.applicable & b.collision_free & (np.abs(ms[1] - res.margin) < 1e-6)
+    second = np.sort(ms, axis=0)[1]
+    assert others[0] >= second[ok].max() - GRID_TOL
+
+
+def test_infeasible_range_limiting_and_advice():
+    design = load_design("maeda2012")
+    res = optimize(design, r_min=20.0, r_max=60.0)
+    assert not res.feasible and res.margin < 0
+    assert res.limiting == "side"
+    assert res.margin == pytest.approx(20.0 - 76.82285 / 2, abs=1e-4)
+    assert "R_min must exceed 38.41 mm" in res.advice and "76.82 mm at any pose" in res.advice
+    assert "advice" in res.to_json()
+
+
+def test_infeasible_fit_limited_advice():
+    design = load_design("compact_gripper")
+    res = optimize(design, r_min=25.0, r_max=30.0)
+    assert not res.feasible
+    assert "R_max below" in res.advice
+    assert res.margins["fit"] < 0 and "fit" in res.active
+
+
+def test_not_converged_is_never_an_optimum():
+    design = load_design("maeda2012")
+    with pytest.raises(NotConvergedError) as err:
+        optimize(design, r_min=45.0, r_max=50.0, max_iter=2)
+    assert err.value.status
+
+
+def test_same_input_same_json_but_timing():
+    design = load_design("compact_gripper")
+    a = optimize(design, r_min=22.0, r_max=26.0).to_json()
+    b = optimize(design, r_min=22.0, r_max=26.0).to_json()
+    a.pop("solve_time_s"), b.pop("solve_time_s")
+    assert a == b
+
+
+def test_select_pose_agrees_with_optimize_fixed_foam():
+    design = load_design("maeda2012")
+    for radius in (42.5, 44.0):
+        sel = select_pose(design, radius=radius)
+        opt = optimize(design, radius=radius, foam=design.foam)
+        assert sel.foam == design.foam == opt.foam
+        assert sel.margin == pytest.approx(opt.margin, abs=1e-5)
+        assert (sel.q1, sel.q2) == pytest.approx((opt.q1, opt.q2), abs=1e-3)
+        ref = check_pose(design, sel.q1, sel.q2, radius=radius)
+        for k in ("tip", "side", "soft", "fit"):
+            assert sel.margins[k] == pytest.approx(ref.margins[k], abs=1e-5)
+
+
+def test_select_pose_in_a_loop_is_stable():
+    design = load_design("maeda2012")
+    first = select_pose(design, radius=43.0)
+    for _ in range(3):
+        again = select_pose(design, radius=43.0)
+        assert again.margin == pytest.approx(first.margin, abs=1e-6)
+
+
+@pytest.mark.parametrize("kwargs", [dict(radius=-1.0), dict(r_min=45.0, r_max=40.0),
+                                    dict(radius=40.0, foam=99.0),
+                                    dict(radius=40.0, foam_bounds=(10.0, 5.0)),
+                                    dict(radius=40.0, max_strain=1.5), dict()])
+def test_bad_input_raises(kwargs):
+    with pytest.raises(InvalidParameterError):
+        optimize(load_design("maeda2012"), **kwargs)

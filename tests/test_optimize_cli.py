@@ -1,0 +1,88 @@
+"""``cagegrasp optimize`` and ``optimize2d`` through ``cli.main``: JSON contract and exit codes."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+
+from cagegrasp.cli import main
+
+KEYS = {"q1", "q2", "foam", "margin", "margins", "active", "feasible", "limiting", "status",
+        "iterations", "solve_time_s"}
+
+
+def run(capsys, argv):
+    code = main(argv)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_optimize_json_feasible_confirmed_by_check(capsys):
+    code, out, _ = run(capsys, ["optimize", "maeda2012", "--r-min", "40", "--r-max", "45", "--json"])
+    assert code == 0
+    res = json.loads(out)
+    assert set(res) == KEYS and set(res["margins"]) == {"tip", "side", "soft", "fit"}
+    assert res["feasible"] is True
+    code, out, _ = run(capsys, ["check", "maeda2012", "--q1", repr(res["q1"]), "--q2", repr(res["q2"]),
+                                "--foam", repr(res["foam"]), "--r-min", "40", "--r-max", "45", "--json"])
+    chk = json.loads(out)
+    assert code == 0
+    for k, v in chk["margins"].items():
+        assert v == pytest.approx(res["margins"][k], abs=1e-9)
+
+
+def test_optimize_infeasible_exit_1_with_advice(capsys):
+    code, out, _ = run(capsys, ["optimize", "maeda2012", "--r-min", "20", "--r-max", "60", "--json"])
+    res = json.loads(out)
+    assert code == 1 and res["feasible"] is False and res["limiting"] == "side"
+    assert "R_min must exceed 38.41 mm" in res["advice"]
+
+
+@pytest.mark.parametrize("argv", [
+    ["optimize", "maeda2012", "--r-min", "45", "--r-max", "40"],
+    ["optimize", "maeda2012"],
+    ["optimize", "maeda2012", "--radius", "abc"],
+    ["optimize", "nosuch", "--radius", "40"],
+    ["optimize", "maeda2012", "--radius", "40", "--foam", "5", "--foam-bounds", "1", "2"],
+    ["optimize", "maeda2012", "--radius", "40", "--foam-bounds", "1", "99"],
+    ["optimize", "maeda2012", "--radius", "40", "--max-strain", "0"],
+    ["optimize2d", "--r-rigid", "-3", "--radius", "10"],
+])
+def test_bad_input_exit_2_with_message(capsys, argv):
+    code, out, err = run(capsys, argv)
+    assert code == 2 and err.strip() and "Traceback" not in err
+
+
+def test_optimize_out_writes_result_and_urdf(capsys, tmp_path):
+    code, out, _ = run(capsys, ["optimize", "compact_gripper", "--radius", "20", "--foam", "8",
+                                "--out", str(tmp_path)])
+    assert code == 0 and "design margin" in out
+    res = json.loads((tmp_path / "result.json").read_text())
+    assert res["foam"] == 8.0
+    assert (tmp_path / "hand.urdf").read_text().startswith("<?xml")
+    assert sorted(os.listdir(tmp_path)) == ["design.toml", "hand.urdf", "result.json"]
+
+
+def test_optimize2d_json(capsys):
+    code, out, _ = run(capsys, ["optimize2d", "--r-rigid", "168", "--radius", "150",
+                                "--foam-bounds", "0", "30", "--json"])
+    res = json.loads(out)
+    assert code == 0 and res["feasible"] and "distance" in res and "q1" not in res
+    assert set(res["margins"]) == {"side", "soft", "fit"}
+    code, out, _ = run(capsys, ["optimize2d", "--r-rigid", "168", "--r-min", "100", "--r-max", "200"])
+    assert code == 1 and "advice" in out
+
+
+def test_certify_flag(capsys):
+    import importlib.util
+
+    argv = ["optimize", "compact_gripper", "--radius", "20", "--foam", "8", "--certify", "--json"]
+    code, out, err = run(capsys, argv)
+    if importlib.util.find_spec("cagegrasp.kinematics.exact") is None:
+        assert code == 2 and "issue 4" in err  # the exact check is not installed yet
+    else:
+        res = json.loads(out)
+        assert code in (0, 1)
+        assert {"rigid_range", "soft_sup", "grasp_range", "bound", "verdict"} <= set(res["certified"])

@@ -1,0 +1,85 @@
+"""The named pieces against the reference quantities, the NLP's bookkeeping, the planar closed form."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cagegrasp.design.conditions import condition_21
+from cagegrasp.design.hand import load_design
+from cagegrasp.exceptions import InvalidParameterError
+from cagegrasp.kinematics.quantities import batch_quantities
+from cagegrasp.optimize.evaluate import fast_quantities
+from cagegrasp.optimize.nlp import build_nlp
+from cagegrasp.optimize.pieces import REGIONS, all_modes
+from cagegrasp.optimize.planar import optimize_planar, planar_margins
+
+SQRT3 = math.sqrt(3.0)
+
+
+@pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
+def test_fast_quantities_equal_reference(name):
+    design = load_design(name)
+    rng = np.random.default_rng(3)
+    n = 400
+    q1 = rng.uniform(*design.q1_limits, n)
+    q2 = rng.uniform(*design.q2_limits, n)
+    f = rng.uniform(*design.foam_bounds, n)
+    q1[:20], q2[20:40], q2[40:50] = 0.0, 0.0, -q1[40:50]  # sign boundaries
+    ref = batch_quantities(design, q1, q2, f)
+    fast = fast_quantities(design, q1, q2, f, design.max_strain)
+    ok = ref.applicable & ref.collision_free
+    assert ok.sum() > 100
+    assert np.array_equal(ref.applicable, fast.applicable)
+    assert np.array_equal(ref.collision_free, fast.collision_free)
+    for key in ("d_tip", "h_open", "L", "min_gap"):
+        assert np.allclose(getattr(ref, key)[ok], getattr(fast, key)[ok], atol=1e-9), key
+    room = lambda q: q.D / SQRT3 - q.a  # noqa: E731
+    assert np.allclose(room(ref)[ok], room(fast)[ok], atol=1e-9)
+    assert np.allclose(ref.R_fit[ok], fast.R_fit[ok], atol=1e-5)
+
+
+def test_regions_cover_every_sign_pattern_that_exists():
+    assert set(REGIONS) == {("+", "+", "+"), ("+", "+", "-"), ("+", "-", "+"), ("+", "-", "-"),
+                            ("-", "+", "+"), ("-", "+", "-"), ("-", "-", "-")}
+    assert len(all_modes()) == len(set(all_modes()))
+
+
+def test_nlp_built_once_per_design():
+    design = load_design("maeda2012")
+    assert build_nlp(design) is build_nlp(design)
+    assert {"tip", "side", "soft", "fit"} == set(build_nlp(design).family)
+
+
+def test_planar_closed_form_beats_brute_force():
+    r, lo, hi, fb = 168.0, 140.0, 155.0, (0.0, 30.0)
+    res = optimize_planar(r, r_min=lo, r_max=hi, foam_bounds=fb)
+    ds = np.linspace(2 * r, 900.0, 20001)
+    best = -np.inf
+    for foam in np.linspace(*fb, 7):
+        m = np.min(np.vstack(list(planar_margins(ds, r, foam, lo, hi).values())), axis=0)
+        best = max(best, m.max())
+    assert res.margin >= best - 1e-6
+    assert res.feasible and res.status == "closed_form"
+    for radius in (lo, hi):  # condition (21) holds at the optimum over the range
+        assert condition_21(r, r + res.foam, radius, *(res.distance,) * 3).holds
+
+
+def test_planar_paper_case_and_margin_meaning():
+    # Section III-B: r_rigid 168, foam 30, R 150: the optimum distance holds condition (21)
+    res = optimize_planar(168.0, radius=150.0, foam_bounds=(30.0, 30.0))
+    assert res.feasible and res.foam == 30.0
+    m = res.margin
+    assert condition_21(168.0, 198.0, 150.0 - m + 1e-6, *(res.distance,) * 3).holds
+    assert not condition_21(168.0, 198.0, 150.0 - m - 1e-3, *(res.distance,) * 3).holds
+
+
+def test_planar_infeasible_and_bad_input():
+    res = optimize_planar(168.0, r_min=100.0, r_max=200.0, foam_bounds=(0.0, 30.0))
+    assert not res.feasible and "R_min above" in res.advice
+    with pytest.raises(InvalidParameterError):
+        optimize_planar(-1.0, radius=10.0)
+    with pytest.raises(InvalidParameterError):
+        optimize_planar(10.0, radius=10.0, foam_bounds=(5.0, 1.0))
