@@ -88,15 +88,15 @@ def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float)
         if not tied.any():
             continue
         h = np.zeros(n) if p == "B" else zmat[i]
-        room, Dp, ap = geo.soft_room_at(h, soft, geo.NP)
+        los = [geo.rect_r_lo(rc, h, geo.NP) for rc in soft]
+        room, Dp, ap = _soft_room(h, soft, los)
         take = tied & ((room > best_room + geo.TIE_TOL)
                        | ((np.abs(room - best_room) <= geo.TIE_TOL) & (h < h_star)))
         best_room = np.where(take, room, best_room)
         h_star, D, a = np.where(take, h, h_star), np.where(take, Dp, D), np.where(take, ap, a)
         peak = np.where(take, p, peak)
         if p != "B":
-            los = np.vstack([geo.rect_r_lo(rc, h, geo.NP) for rc in soft])
-            soft_idx = np.where(take, np.argmin(los, axis=0), soft_idx)
+            soft_idx = np.where(take, np.argmin(np.vstack(los), axis=0), soft_idx)
     r_eff = ht + (1.0 - max_strain) * f
     eff = tuple(rc.with_half_thickness(np.maximum(ht, r_eff)) for rc in npp.soft_axes)
     R_fit, z_fit = fit_radius(h_open, eff, npp.knuckles)
@@ -112,35 +112,82 @@ def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float)
                           applicable, free, peak, soft_idx, signs)
 
 
+def _soft_room(h, soft, los):
+    """:func:`cagegrasp.kinematics.geometry.soft_room_at` from the sections' ``r_lo`` (mm)."""
+    room, D, a = geo.BIG, geo.BIG, 0.0 * h
+    for rc, lo in zip(soft, los):
+        rho = rc.axis_r_at(h, geo.NP)
+        take = lo < room
+        D = np.where(take, SQRT3 * rho, D)
+        a = np.where(take, rho - lo, a)
+        room = np.where(take, lo, room)
+    return room, D, a
+
+
+def _stack(fields, n):
+    return np.vstack([np.broadcast_to(np.asarray(v, float), (n,)) for v in fields])
+
+
 def fit_radius(h_open, effective, knuckles, samples: int = 129, levels: int = 6, keep: int = 2):
     """``R_fit = max_{z in [0, h_open]} fit_clearance(z)`` by nested sampling (mm).
 
-    The clearance is 1-Lipschitz in ``z``; it is sampled at ``samples`` heights,
-    then the brackets of the ``keep`` best local maxima are resampled ``levels``
-    times with 17 points each (shrinking each bracket 8-fold), to below 1e-7 mm.
+    The clearance (hand-geometry.md section 3, :func:`cagegrasp.kinematics.geometry.fit_clearance`)
+    ``c(z) = min(z, sd_i((0, z), E_i), |(0, z) - k_j| - t/2)`` is 1-Lipschitz in
+    ``z``; it is sampled at ``samples`` heights, then the brackets of the ``keep``
+    best local maxima are resampled ``levels`` times with 17 points each
+    (shrinking each bracket 8-fold), to below 1e-7 mm. The brackets are refined
+    together and the three rectangles and two knuckles are stacked into arrays,
+    so a call costs a handful of numpy operations whatever the number of poses.
+
+    Args:
+        h_open: ``(n,)`` the tip-opening heights (mm), the top of the centre's interval.
+        effective: the three effective rectangles (half thickness ``r_eff``).
+        knuckles: the two knuckle discs.
+
+    Returns:
+        ``(R_fit, z_fit)``: ``(n,)`` arrays (mm).
     """
     h_open = np.asarray(h_open, float)
+    n = h_open.size
+    R = {k: _stack([getattr(rc, k) for rc in effective], n)[:, None, :]
+         for k in ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht")}
+    kcr = _stack([dc.cr for dc in knuckles], n)[:, None, :]
+    kcz = _stack([dc.cz for dc in knuckles], n)[:, None, :]
+    krad = _stack([dc.radius for dc in knuckles], n)[:, None, :]
+
+    def clearance(z):  # z: (k, n) -> (k, n), geo.fit_clearance on stacked parts
+        dr, dz = -R["cr"], z[None] - R["cz"]
+        qs = np.abs(dr * R["ar"] + dz * R["az"]) - R["hs"]
+        qt = np.abs(dr * R["nr"] + dz * R["nz"]) - R["ht"]
+        sd = np.sqrt(np.maximum(qs, 0.0) ** 2 + np.maximum(qt, 0.0) ** 2) \
+            + np.minimum(np.maximum(qs, qt), 0.0)
+        kd = np.sqrt(np.maximum(kcr ** 2 + (z[None] - kcz) ** 2, 0.0)) - krad
+        return np.minimum(z, np.minimum(sd.min(axis=0), kd.min(axis=0)))
+
+    cols = np.arange(n)
     u = np.linspace(0.0, 1.0, samples)[:, None]
     zs = u * h_open[None, :]
-    fz = geo.fit_clearance(zs, effective, knuckles, geo.NP)
-    fz = np.broadcast_to(fz, zs.shape)
+    fz = clearance(zs)
     best = fz.max(axis=0)
-    best_z = zs[fz.argmax(axis=0), np.arange(h_open.size)]
-    pad = np.vstack([np.full((1, h_open.size), -np.inf), fz, np.full((1, h_open.size), -np.inf)])
+    best_z = zs[fz.argmax(axis=0), cols]
+    pad = np.vstack([np.full((1, n), -np.inf), fz, np.full((1, n), -np.inf)])
     peak = (pad[1:-1] >= pad[:-2]) & (pad[1:-1] >= pad[2:])
     order = np.argsort(-np.where(peak, fz, -np.inf), axis=0, kind="stable")[:keep]
+    kk = order.shape[0]
     step = h_open / (samples - 1)
-    v = np.linspace(-1.0, 1.0, 17)[:, None]
-    for j in range(order.shape[0]):
-        centre = order[j] * step
-        half = step.copy()
-        for _ in range(levels):
-            z = np.clip(centre[None, :] + v * half[None, :], 0.0, h_open[None, :])
-            f = np.broadcast_to(geo.fit_clearance(z, effective, knuckles, geo.NP), z.shape)
-            k = f.argmax(axis=0)
-            centre = z[k, np.arange(h_open.size)]
-            fk = f[k, np.arange(h_open.size)]
-            take = fk > best
-            best, best_z = np.where(take, fk, best), np.where(take, centre, best_z)
-            half = half / 8.0
+    v = np.linspace(-1.0, 1.0, 17)
+    centre = (order * step[None, :]).ravel()            # (kk * n,) bracket centres
+    half = np.tile(step, kk)
+    top = np.tile(h_open, kk)
+    idx = np.arange(kk * n)
+    for _ in range(levels):
+        z = np.clip(centre[None, :] + v[:, None] * half[None, :], 0.0, top[None, :])
+        f = clearance(z.reshape(17 * kk, n)).reshape(17, kk * n)
+        k = f.argmax(axis=0)
+        centre, fk = z[k, idx], f[k, idx]
+        fk2, c2 = fk.reshape(kk, n), centre.reshape(kk, n)
+        for j in range(kk):  # bracket order as the sequential refinement: first wins ties
+            take = fk2[j] > best
+            best, best_z = np.where(take, fk2[j], best), np.where(take, c2[j], best_z)
+        half = half / 8.0
     return best, best_z

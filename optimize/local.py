@@ -51,18 +51,22 @@ class LocalSolution:
 
 
 def start_point(nlp: NLP, mode: Mode, q1_deg: float, q2_deg: float, foam: float,
-                max_strain: float, margin: float) -> np.ndarray:
-    """An initial ``x`` at a pose (deg) for a mode: auxiliaries from the geometry there."""
+                max_strain: float, margin: float, z_fit: float | None = None) -> np.ndarray:
+    """An initial ``x`` at a pose (deg) for a mode: auxiliaries from the geometry there.
+
+    ``z_fit``: the fit sphere's centre height (mm) if known (a grid cell's), else computed.
+    """
     d = nlp.design
     npp = numeric_parts(d, q1_deg, q2_deg)
-    fq = fast_quantities(d, q1_deg, q2_deg, foam, max_strain)
+    if z_fit is None:
+        z_fit = float(fast_quantities(d, q1_deg, q2_deg, foam, max_strain).z_fit[0])
     pts = {k: (float(v[0][0]), float(v[1][0])) for k, v in npp.pts.items()}
     u, eta = pts[mode.peak][0], (0.0 if mode.peak == "B" else pts[mode.peak][1])
     rho_s = u
     if mode.soft is not None:
         rc = npp.soft_axes[mode.soft]
         rho_s = float(rc.cr[0]) - d.half_thickness - foam
-    z = float(fq.z_fit[0])
+    z = float(z_fit)
     r_eff = d.half_thickness + (1.0 - max_strain) * foam
     phis = []
     for rc in npp.soft_axes:
@@ -80,13 +84,19 @@ def start_point(nlp: NLP, mode: Mode, q1_deg: float, q2_deg: float, foam: float,
     return np.array(x0, dtype=float)
 
 
-def solve_mode(nlp: NLP, mode: Mode, x0, p, foam_bounds) -> LocalSolution:
-    """One solve in ``mode`` from ``x0``; ``converged`` only on the solver's success."""
+def solve_mode(nlp: NLP, mode: Mode, x0, p, foam_bounds, warm: "LocalSolution | None" = None
+               ) -> LocalSolution:
+    """One solve in ``mode`` from ``x0``; ``converged`` only on the solver's success.
+
+    ``warm``: a neighbouring solution whose multipliers start the solver (with
+    :func:`~cagegrasp.optimize.nlp.build_warm_nlp`'s solver).
+    """
     lbx, ubx, lbg, ubg = mode_bounds(nlp, mode, foam_bounds)
     x0 = np.clip(np.asarray(x0, float), lbx, ubx)
     fn = nlp.ipopt
+    extra = {} if warm is None else dict(lam_x0=warm.lam_x, lam_g0=warm.lam_g)
     with nlp.lock:
-        res = fn(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        res = fn(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **extra)
         st = fn.stats()
     x = np.asarray(res["x"]).ravel()
     ok = bool(st.get("success", False))

@@ -165,6 +165,29 @@ def build_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     return NLP(design, ipopt, index, len(rows), fam, threading.Lock())
 
 
+#: IPOPT warm-start options for continuation (a start that is a neighbouring optimum
+#: with its multipliers): few iterations instead of a fresh interior-point path.
+WARM_OPTS = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-6,
+             "ipopt.warm_start_mult_bound_push": 1e-6, "ipopt.mu_init": 1e-6}
+
+
+@functools.lru_cache(maxsize=16)
+def build_warm_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
+    """The same NLP as :func:`build_nlp` with IPOPT's warm-start options (:data:`WARM_OPTS`).
+
+    Used by the pose table of :mod:`~cagegrasp.optimize.select` to continue an
+    optimum from one object size to the next (``x0``, ``lam_x0`` and ``lam_g0``
+    from the neighbour).
+    """
+    base = build_nlp(design, max_iter)
+    x = ca.SX.sym("x", len(X_NAMES))
+    p = ca.SX.sym("p", N_P)
+    g = ca.vertcat(*[e for _, e, _, _ in _rows(design, x, p)])
+    ipopt = ca.nlpsol("cagegrasp_ipopt_warm", "ipopt", {"x": x, "p": p, "f": -x[3], "g": g},
+                      dict(IPOPT_OPTS, **WARM_OPTS, **{"ipopt.max_iter": max_iter}))
+    return NLP(design, ipopt, base.rows, base.n_g, base.family, threading.Lock())
+
+
 def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float]):
     """``(lbx, ubx, lbg, ubg)`` for a mode and foam bounds (mm)."""
     d = nlp.design

@@ -68,8 +68,9 @@ def local_search(req: Request, max_iter: int = 150, first: list | None = None):
     queue = list(first or [])
     for j in best_cells(table, req.r_min, req.r_max, req.foam_bounds):
         foam = min(max(table.foam[j], req.foam_bounds[0]), req.foam_bounds[1])
+        z = float(table.fq.z_fit[j]) if foam == table.foam[j] else None
         x0 = start_point(nlp, table.modes[j], table.q1[j], table.q2[j], foam,
-                         req.max_strain, float(M[:, j].min()))
+                         req.max_strain, float(M[:, j].min()), z)
         queue.append((table.modes[j], x0))
     found, tried, its, statuses = [], set(), 0, []
     while queue and len(tried) < MAX_SOLVES:

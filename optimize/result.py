@@ -28,11 +28,15 @@ class Result:
         active: the margins within :data:`ACTIVE_TOL` of ``margin``.
         feasible: every margin positive.
         limiting: the name of the smallest margin.
-        status: ``"optimal"``, ``"closed_form"`` (planar) or the reason it is not.
+        status: ``"optimal"``, ``"closed_form"`` (planar), ``"certified"`` (within
+            ``gap`` of the optimum: ``select_pose``'s table) or the reason it is not.
         iterations: solver iterations spent, over every start and stage.
         solve_time_s: wall time of the call (s).
         r_min, r_max: the object radius range (mm).
         advice: for an infeasible request, what would make it feasible.
+        gap: for an answer of ``select_pose``'s pose table (status ``"certified"``),
+            the certified suboptimality (mm): the optimum design margin is at most
+            ``margin + gap`` (:mod:`~cagegrasp.optimize.select`); ``None`` otherwise.
         certified: the exact check's JSON (``--certify``), if asked for.
     """
 
@@ -51,6 +55,7 @@ class Result:
     r_min: float
     r_max: float
     advice: str | None = None
+    gap: float | None = None
     certified: dict | None = field(default=None, compare=False)
 
     def __post_init__(self):
@@ -69,6 +74,8 @@ class Result:
                    solve_time_s=self.solve_time_s)
         if not self.feasible and self.advice is not None:
             out["advice"] = self.advice
+        if self.gap is not None:
+            out["gap"] = self.gap
         if self.certified is not None:
             out["certified"] = self.certified
         return out

@@ -1,41 +1,143 @@
-"""Grasp pose selection for robot code: ``select_pose``, the foam fixed, in milliseconds.
+"""Grasp pose selection for robot code: ``select_pose``, the foam fixed, in about a millisecond.
 
 The same problem as :func:`~cagegrasp.optimize.optimizer.optimize` with the foam
-fixed (hand-geometry.md section 5). Per design (and ``max_strain``) a
-:class:`Selector` is built once and kept: the NLP (radii, weights and floors
-are CasADi parameters; the foam is a fixed variable bound, so nothing is
-rebuilt), the grid table of the quantities at the design's foam, and the last
-answer. A call starts IPOPT from the last answer first (a warm start in its
-mode), then from the table's best cells, exactly the starts ``optimize`` uses
-with the foam fixed, and applies the same lexicographic tie-break; so both
-agree.
+fixed (hand-geometry.md section 5).
 
-No file I/O, no printing, no building after the first call; a lock makes the
-cached solver safe to call from several threads (calls are serialised). The
-margins reported are the piece formulas' (:mod:`~cagegrasp.optimize.evaluate`,
-equal to the reference path to ~1e-6 mm, see the tests), not a second
-reference evaluation, whose fixed ~90 ms cost would dominate the call.
+**One parameter.** With the foam fixed every margin is affine in the radii with
+the same sign pattern (section 4): ``tip, side, soft = R_min - t(q), R_min -
+s(q), R_min - o(q)`` and ``fit = F(q) - R_max``. With ``c = R_min + R_max``::
+
+    margin(q) = R_min + min(g(q), F(q) - c),    g = -max(t, s, o)
+
+so the ordering of poses by their margins (and by the lexicographic
+tie-break) depends on ``c`` only: the optimum pose is ``q*(c)`` and the optimum
+design margin is ``R_min + phi(c)`` with ``phi(c) = max_q min(g(q), F(q) - c)``.
+Every ``min(g(q), F(q) - c)`` is nonincreasing in ``c`` with slope in
+``[-1, 0]``, so ``phi`` is nonincreasing and 1-Lipschitz.
+
+**The pose table** (:class:`PoseTable`, built once per design, foam and
+``max_strain``): nodes ``c_k`` spanning the sums the hand can be feasible for,
+``2 min_q (-g) - 1`` to ``2 max_q F + 1`` mm over the valid cells of the coarse
+grid. At *exact* nodes, 1 mm apart, ``q*(c_k)`` and ``phi(c_k)`` come from the
+exact path (``local_search``'s multistart from the grid's best cells, the last
+node's optimum added as a start, then the lexicographic tie-break). Between
+them the table is refined where the certificate below would exceed half the
+tolerance, by bisection down to :data:`H_MIN` mm; a refined node is the optimum
+*continued* from its two neighbours (IPOPT warm-started with their multipliers,
+:func:`~cagegrasp.optimize.nlp.build_warm_nlp`; the better of the two; the
+multistart if neither converges), without the tie-break stages (refinement
+happens where ``phi`` slopes, i.e. two or more margins trade off and the
+optimum is a vertex, not flat). Build time: about 5-7 s per design and foam
+(the benchmark prints it; 7.3 s for maeda2012, 4.8 s for compact_gripper).
+
+**Online** (no IPOPT): for ``c`` in ``[c_k, c_k+1]`` the candidates are the two
+nodes' poses and their linear interpolation, evaluated exactly by ONE
+:func:`~cagegrasp.optimize.evaluate.fast_quantities` call; the valid candidate
+with the best lexicographic key (optimize's) is returned with its margins.
+
+**Certificate.** Each ``min(g(q), F(q) - c)`` is nonincreasing with slope
+``>= -1``, hence so is ``phi``, and::
+
+    phi(c) <= U(c) = min(phi(c_k), phi(c_k+1) + (c_k+1 - c))
+
+(the tightest bound the two node values give). The achieved margin ``A`` is
+exact at the returned pose; ``gap = max(0, R_min + U(c) - A)`` is reported
+(:attr:`Result.gap`, JSON ``"gap"``, status ``"certified"``). If ``gap > tol``
+(default :data:`TOL` = 0.01 mm, the issue's global tolerance) the call falls
+back to the exact path. The bound is relative to the node values, which are
+the optimiser's global optima (multistart, as ``optimize``; continued from
+both sides at refined nodes): an optimum branch that appears and vanishes
+strictly between two nodes without being found at either is not covered, the
+same limitation as ``optimize``'s multistart. The certificate concerns the
+design margin; between nodes the tie-break among equal margins is that of the
+candidates only.
+
+**Fallbacks** (the exact path: status ``"optimal"``, ``gap`` ``None``): ``c``
+outside the table's span, a foam or ``max_strain`` with no table, a gap above
+``tol``, or ``exact=True``. The exact path is the former ``select_pose``: IPOPT
+from the last answer (a warm start in its mode), then from the grid's best
+cells, exactly the starts ``optimize`` uses with the foam fixed, and the same
+tie-break; so both agree.
+
+No file I/O, no printing, and no building in a call once a table exists: the
+nominal foam's table is built with the :class:`Selector` (the first call for a
+design); other foams only by :func:`prepare`, never silently in a call. A lock
+serialises the exact path; the fast path reads immutable arrays.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 import threading
 import time
+from dataclasses import dataclass
+
+import numpy as np
 
 from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.design.hand import HandDesign
-from cagegrasp.exceptions import NotConvergedError
+from cagegrasp.exceptions import CagegraspError, InvalidParameterError, NotConvergedError
+from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import grid_table
-from cagegrasp.optimize.local import LocalSolution, lexicographic
-from cagegrasp.optimize.nlp import build_nlp
+from cagegrasp.optimize.local import LocalSolution, lexicographic, solve_mode
+from cagegrasp.optimize.nlp import build_nlp, build_warm_nlp, params
 from cagegrasp.optimize.optimizer import AGREE, TIE, _evaluate, _lex_key, local_search
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
 
+SQRT3 = math.sqrt(3.0)
+TOL = 0.01        #: mm, default certified suboptimality of the fast path
+H_EXACT = 1.0     #: mm of c between exact (multistart) nodes
+H_MIN = 0.004     #: mm of c, the finest refinement
+PAD = 1.0         #: mm of c beyond the grid's feasible span
+BUILD_TOL = 0.7   #: refine until the test gaps are below this fraction of TOL
+
+
+@dataclass(frozen=True)
+class PoseTable:
+    """``q*(c)`` and ``phi(c)`` at nodes ``c`` (mm, deg): see the module docstring.
+
+    Attributes:
+        c: ``(n,)`` increasing sums ``R_min + R_max`` (mm).
+        phi: ``(n,)`` optimum ``min(g, F - c)`` at the nodes (mm): the design margin minus ``R_min``.
+        q1, q2: ``(n,)`` the optimum poses (deg).
+        exact: ``(n,)`` True at the multistart nodes.
+        foam, max_strain: what the table is for (mm, -).
+        build_s: wall time of the build (s).
+    """
+
+    c: np.ndarray
+    phi: np.ndarray
+    q1: np.ndarray
+    q2: np.ndarray
+    exact: np.ndarray
+    foam: float
+    max_strain: float
+    build_s: float
+
+    def bound(self, c: np.ndarray, k: np.ndarray) -> np.ndarray:
+        """``U(c) = min(phi_k, phi_k+1 + c_k+1 - c)`` for ``c`` in ``[c_k, c_k+1]`` (mm)."""
+        return np.minimum(self.phi[k], self.phi[k + 1] + self.c[k + 1] - c)
+
+
+def _candidates(tab_q1, tab_q2, k, c, c_nodes):
+    """Poses ``(q1, q2)`` (deg) of the candidates for ``c`` in interval ``k``: nodes, interpolation."""
+    t = (c - c_nodes[k]) / (c_nodes[k + 1] - c_nodes[k])
+    q1 = np.stack([tab_q1[k], tab_q1[k + 1], tab_q1[k] + t * (tab_q1[k + 1] - tab_q1[k])])
+    q2 = np.stack([tab_q2[k], tab_q2[k + 1], tab_q2[k] + t * (tab_q2[k + 1] - tab_q2[k])])
+    return q1, q2
+
+
+def _phi_of(fq, c):
+    """``min(g, F - c)`` of each pose of ``fq`` at sums ``c`` (mm); ``-inf`` where invalid."""
+    g = -np.maximum(np.maximum(fq.d_tip / SQRT3, fq.L / 2.0), fq.D / SQRT3 - fq.a)
+    v = np.minimum(g, fq.R_fit - c)
+    return np.where(fq.applicable & fq.collision_free, v, -np.inf)
+
 
 class Selector:
-    """The cached solver state of one design (see the module docstring)."""
+    """The cached solver state and pose tables of one design (see the module docstring)."""
 
     def __init__(self, design: HandDesign, max_strain: float):
         self.design, self.max_strain = design, max_strain
@@ -43,58 +145,245 @@ class Selector:
         self.table = grid_table(design, max_strain, (design.foam,))
         self.last: tuple[float, LocalSolution] | None = None   # (foam, stage-1 solution)
         self.lock = threading.Lock()
+        self.tables: dict[float, PoseTable] = {}
+        self.prepare(design.foam)
 
-    def select(self, req: Request) -> Result:
+    # ------------------------------------------------------------ exact path
+    def _exact(self, req: Request, first=None):
+        """``(chosen, margins, stage-1 best, iterations)`` of the exact path (under the lock)."""
+        _, sols, its, statuses = local_search(req, first=first)
+        if not sols:
+            raise NotConvergedError(statuses[-1] if statuses else "no start", its)
+        best = []
+        for s in [s for s in sols if s.m >= sols[0].m - TIE][:2]:
+            lex, n = lexicographic(self.nlp, s, req.r_min, req.r_max, req.max_strain,
+                                   req.foam_bounds)
+            its += n
+            value, m, _ = _evaluate(req, lex)
+            if value < s.m - AGREE:
+                lex, (value, m, _) = s, _evaluate(req, s)
+            best.append((lex, m))
+        best.sort(key=lambda t: _lex_key(t[1]), reverse=True)
+        return best[0][0], best[0][1], sols[0], its
+
+    def select_exact(self, req: Request) -> Result:
         t0 = time.perf_counter()
         with self.lock:
             first = []
             if self.last is not None and self.last[0] == req.foam_bounds[0]:
                 first = [(self.last[1].mode, self.last[1].x)]
-            _, sols, its, statuses = local_search(req, first=first)
-            if not sols:
-                raise NotConvergedError(statuses[-1] if statuses else "no start", its)
-            self.last = (req.foam_bounds[0], sols[0])
-            best = []
-            for s in [s for s in sols if s.m >= sols[0].m - TIE][:2]:
-                lex, n = lexicographic(self.nlp, s, req.r_min, req.r_max, req.max_strain,
-                                       req.foam_bounds)
-                its += n
-                value, m, _ = _evaluate(req, lex)
-                if value < s.m - AGREE:
-                    lex, (value, m, _) = s, _evaluate(req, s)
-                best.append((lex, m))
-            best.sort(key=lambda t: _lex_key(t[1]), reverse=True)
-            chosen, m = best[0]
-        margin, limiting, active = summarise(m, MARGIN_NAMES)
-        feasible = margin > 0.0
-        text = None
-        if not feasible:
-            from cagegrasp.optimize.advice import advice
-            text = advice(req, m, limiting)
-        return Result(chosen.q1, chosen.q2, None, chosen.foam, m, margin, active, feasible,
-                      limiting, "optimal", its, time.perf_counter() - t0, req.r_min, req.r_max, text)
+            chosen, m, top, its = self._exact(req, first)
+            self.last = (req.foam_bounds[0], top)
+        return _make_result(req, chosen.q1, chosen.q2, chosen.foam, m, "optimal", its,
+                            time.perf_counter() - t0)
+
+    # ------------------------------------------------------------ the table
+    def prepare(self, foam: float) -> PoseTable:
+        """Build (once) the pose table of a foam thickness (mm); see the module docstring."""
+        foam = float(foam)
+        with self.lock:
+            if foam not in self.tables:
+                self.tables[foam] = self._build(foam)
+            return self.tables[foam]
+
+    def _node_request(self, c: float, foam: float) -> Request:
+        return Request(self.design, 0.5 * c, 0.5 * c, (foam, foam), self.max_strain)
+
+    def _build(self, foam: float) -> PoseTable:
+        t0 = time.perf_counter()
+        d, ms = self.design, self.max_strain
+        grid = grid_table(d, ms, (foam,))
+        ok = grid.valid((foam, foam))
+        if not ok.any():
+            return PoseTable(*(np.empty(0),) * 4, np.empty(0, bool), foam, ms, 0.0)
+        f = grid.fq
+        g = -np.maximum(np.maximum(f.d_tip / SQRT3, f.L / 2.0), f.D / SQRT3 - f.a)
+        lo, hi = 2.0 * float(np.min(-g[ok])) - PAD, 2.0 * float(np.max(f.R_fit[ok])) + PAD
+        n = max(2, int(math.ceil((hi - lo) / H_EXACT)) + 1)
+        nodes: dict[float, tuple[float, float, float, bool, LocalSolution]] = {}
+        prev = None
+        for c in np.linspace(lo, hi, n):  # exact nodes, each warm-started from the last
+            req = self._node_request(float(c), foam)
+            first = [(prev.mode, prev.x)] if prev is not None else []
+            try:
+                chosen, _, top, _ = self._exact(req, first)
+            except CagegraspError:
+                continue
+            nodes[float(c)] = (top.m - req.r_min, chosen.q1, chosen.q2, True, top)
+            prev = top
+        warm = build_warm_nlp(d)
+        cs = sorted(nodes)
+        queue = list(zip(cs[:-1], cs[1:]))
+        while queue:  # refine the intervals whose test gaps exceed BUILD_TOL * TOL
+            a, b = (np.array(v) for v in zip(*queue))
+            phi_a, phi_b = (np.array([nodes[x][0] for x in v]) for v in (a, b))
+            t = np.array([0.25, 0.5, 0.75])[:, None]
+            ct = a + t * (b - a)                                   # (3, n) test sums
+            q1 = [np.array([nodes[x][j] for x in v]) for j in (1, 2) for v in (a, b)]
+            Q1 = np.stack([np.broadcast_to(q1[0], ct.shape), np.broadcast_to(q1[1], ct.shape),
+                           q1[0] + t * (q1[1] - q1[0])])
+            Q2 = np.stack([np.broadcast_to(q1[2], ct.shape), np.broadcast_to(q1[3], ct.shape),
+                           q1[2] + t * (q1[3] - q1[2])])
+            fq = fast_quantities(d, Q1.ravel(), Q2.ravel(), foam, ms)
+            A = _phi_of(fq, np.tile(ct.ravel(), 3)).reshape(3, *ct.shape).max(axis=0)
+            G = (np.minimum(phi_a, phi_b + b - ct) - A).max(axis=0)
+            nxt = []
+            for i in np.flatnonzero((G > BUILD_TOL * TOL) & (b - a > 2.0 * H_MIN)):
+                lo_c, hi_c = float(a[i]), float(b[i])
+                parts = int(min(max(2, math.ceil(G[i] / (BUILD_TOL * TOL))),
+                                (hi_c - lo_c) / H_MIN))
+                chain, prev = [], nodes[lo_c][4]
+                for c in np.linspace(lo_c, hi_c, parts + 1)[1:-1]:  # left to right
+                    sols = self._continue(float(c), foam, prev, nodes[hi_c][4], warm)
+                    if sols:
+                        chain.append((float(c), sols))
+                        prev = max(sols, key=lambda s: s.m)
+                for c, node in self._accept(chain, foam, nodes[lo_c][4], nodes[hi_c][4]):
+                    nodes[c] = node
+                    nxt.append((left_of(nodes, c), c))
+                left = max(x for x in nodes if x < hi_c)
+                nxt.append((left, hi_c))
+            queue = nxt
+        cs = np.array(sorted(nodes))
+        arr = lambda j: np.array([nodes[c][j] for c in cs])  # noqa: E731
+        return PoseTable(cs, arr(0), arr(1), arr(2), arr(3).astype(bool), foam, ms,
+                         time.perf_counter() - t0)
+
+    def _continue(self, c: float, foam: float, left: LocalSolution, right: LocalSolution, warm):
+        """The converged solves at ``c`` continued from the neighbours (warm IPOPT)."""
+        req = self._node_request(c, foam)
+        p = params(req.r_min, req.r_max, self.max_strain)
+        same = left.mode == right.mode and np.max(np.abs(left.x[:2] - right.x[:2])) < 0.02
+        out = []
+        for nb in (left,) if same else (left, right):  # one branch: continue it from the left
+            sol = solve_mode(warm, nb.mode, nb.x, p, req.foam_bounds, warm=nb)
+            if sol.converged:
+                out.append(sol)
+        return out
+
+    def _accept(self, chain, foam: float, left: LocalSolution, right: LocalSolution):
+        """Refined nodes ``(c, node)`` of a chain: each solve checked by ONE piece evaluation.
+
+        A node's value is its best solve whose NLP margin agrees with the
+        evaluated margin (:data:`~cagegrasp.optimize.optimizer.AGREE`); a node
+        with none is solved by the multistart (the exact path).
+        """
+        flat = [(c, s) for c, sols in chain for s in sols]
+        if not flat:
+            return []
+        fq = fast_quantities(self.design, [s.q1 for _, s in flat], [s.q2 for _, s in flat],
+                             foam, self.max_strain)
+        value = _phi_of(fq, np.array([c for c, _ in flat]))
+        best: dict = {}
+        for j, (c, s) in enumerate(flat):
+            phi = s.m - 0.5 * c
+            if abs(value[j] - phi) <= AGREE and (c not in best or phi > best[c][0]):
+                best[c] = (phi, s.q1, s.q2, False, s)
+        out = []
+        for c, _ in chain:
+            if c in best:
+                out.append((c, best[c]))
+                continue
+            req = self._node_request(c, foam)
+            try:
+                chosen, _, top, _ = self._exact(req, [(left.mode, left.x), (right.mode, right.x)])
+            except CagegraspError:
+                continue
+            out.append((c, (top.m - req.r_min, chosen.q1, chosen.q2, True, top)))
+        return out
+
+    # ------------------------------------------------------------ fast path
+    def select_fast(self, req: Request, tol: float = TOL) -> Result:
+        """The table's answer with its certified gap, or the exact path (module docstring)."""
+        t0 = time.perf_counter()
+        tab = self.tables.get(req.foam_bounds[0])
+        c = req.r_min + req.r_max
+        if tab is None or tab.c.size < 2 or not tab.c[0] <= c <= tab.c[-1]:
+            return self.select_exact(req)
+        k = min(int(np.searchsorted(tab.c, c, side="right")) - 1, tab.c.size - 2)
+        q1, q2 = _candidates(tab.q1, tab.q2, k, c, tab.c)
+        fq = fast_quantities(self.design, q1, q2, req.foam_bounds[0], req.max_strain)
+        ok = fq.applicable & fq.collision_free
+        best, key = -1, None
+        for j in range(3):
+            if not ok[j]:
+                continue
+            kj = _lex_key(_margins(fq, req.r_min, req.r_max, j))
+            if key is None or kj > key:
+                best, key = j, kj
+        if best < 0:
+            return self.select_exact(req)
+        m = _margins(fq, req.r_min, req.r_max, best)
+        upper = req.r_min + float(tab.bound(np.float64(c), k))
+        gap = max(0.0, upper - min(m.values()))
+        if not gap <= tol:
+            return self.select_exact(req)
+        return _make_result(req, float(q1[best]), float(q2[best]), req.foam_bounds[0], m,
+                            "certified", 0, time.perf_counter() - t0, gap)
+
+
+def _margins(fq, r_min: float, r_max: float, j: int) -> dict:
+    return {"tip": r_min - float(fq.d_tip[j]) / SQRT3, "side": r_min - float(fq.L[j]) / 2.0,
+            "soft": r_min - (float(fq.D[j]) / SQRT3 - float(fq.a[j])),
+            "fit": float(fq.R_fit[j]) - r_max}
+
+
+def left_of(nodes: dict, c: float) -> float:
+    """The node just below ``c``."""
+    return max(x for x in nodes if x < c)
+
+
+def _make_result(req: Request, q1, q2, foam, m: dict, status: str, its: int, dt: float,
+                 gap: float | None = None) -> Result:
+    margin, limiting, active = summarise(m, MARGIN_NAMES)
+    feasible = margin > 0.0
+    text = None
+    if not feasible:
+        from cagegrasp.optimize.advice import advice
+        text = advice(req, m, limiting)
+    return Result(q1, q2, None, foam, m, margin, active, feasible, limiting, status, its, dt,
+                  req.r_min, req.r_max, text, gap)
 
 
 @functools.lru_cache(maxsize=16)
 def selector(design: HandDesign, max_strain: float) -> Selector:
-    """The cached :class:`Selector` of a design."""
+    """The cached :class:`Selector` of a design (builds the nominal foam's table)."""
     return Selector(design, max_strain)
 
 
+def prepare(design: HandDesign, foam=None, max_strain=None) -> PoseTable:
+    """Build ahead of time the pose table of a foam (mm; default the design's): no call builds one.
+
+    Returns:
+        The :class:`PoseTable` (its ``build_s`` is the build time, s).
+    """
+    req = make_request(design, radius=1.0, foam=design.foam if foam is None else foam,
+                       max_strain=max_strain)
+    return selector(design, req.max_strain).prepare(req.foam_bounds[0])
+
+
 def select_pose(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
-                max_strain=None) -> Result:
+                max_strain=None, *, exact: bool = False, tol: float = TOL) -> Result:
     """The grasp pose for an object radius (or range), the foam fixed (default: the design's).
 
     Args:
         design: the hand.
         radius: the object radius (mm), or ``r_min`` and ``r_max``.
-        foam: the foam thickness (mm); default ``design.foam``.
+        foam: the foam thickness (mm); default ``design.foam``. A foam other than
+            the nominal one uses the fast path only after :func:`prepare`.
         max_strain: override the design's compressible fraction.
+        exact: the exact path (multistart IPOPT and tie-break, as ``optimize``).
+        tol: the largest certified gap (mm) the fast path may return; above it
+            the exact path answers.
 
     Returns:
-        A :class:`~cagegrasp.optimize.result.Result` (the same type as ``optimize``).
+        A :class:`~cagegrasp.optimize.result.Result` (the same type as
+        ``optimize``): status ``"certified"`` with ``gap`` (mm) from the table,
+        ``"optimal"`` from the exact path.
     """
     req = make_request(design, radius, r_min, r_max, design.foam if foam is None else foam,
                        None, max_strain)
-    return selector(design, req.max_strain).select(req)
-
+    if not (isinstance(tol, (int, float)) and tol >= 0.0):
+        raise InvalidParameterError("tol", tol, "must be a number >= 0 (mm)")
+    sel = selector(design, req.max_strain)
+    return sel.select_exact(req) if exact else sel.select_fast(req, tol)

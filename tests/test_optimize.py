@@ -12,7 +12,7 @@ from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import InvalidParameterError, NotConvergedError
 from cagegrasp.kinematics.quantities import batch_quantities, check_pose
 from cagegrasp.optimize.optimizer import optimize
-from cagegrasp.optimize.select import select_pose
+from cagegrasp.optimize.select import TOL, prepare, select_pose, selector
 
 SQRT3 = math.sqrt(3.0)
 GRID_TOL = 0.01  # mm: the optimum may be below the grid optimum by at most this
@@ -119,7 +119,7 @@ def test_same_input_same_json_but_timing():
 def test_select_pose_agrees_with_optimize_fixed_foam():
     design = load_design("maeda2012")
     for radius in (42.5, 44.0):
-        sel = select_pose(design, radius=radius)
+        sel = select_pose(design, radius=radius, exact=True)
         opt = optimize(design, radius=radius, foam=design.foam)
         assert sel.foam == design.foam == opt.foam
         assert sel.margin == pytest.approx(opt.margin, abs=1e-5)
@@ -135,6 +135,48 @@ def test_select_pose_in_a_loop_is_stable():
     for _ in range(3):
         again = select_pose(design, radius=43.0)
         assert again.margin == pytest.approx(first.margin, abs=1e-6)
+
+
+@pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
+def test_select_pose_fast_is_certified_and_near_optimal(name):
+    """The table's answer: within TOL of optimize, margins as check_pose, the gap reported."""
+    design = load_design(name)
+    tab = prepare(design)
+    assert tab.c.size > 10 and tab.exact.any()
+    rng = np.random.default_rng(7)
+    for _ in range(12):
+        c = rng.uniform(tab.c[0], tab.c[-1])
+        w = rng.uniform(0.0, 4.0)
+        lo, hi = 0.5 * (c - w), 0.5 * (c + w)
+        fast = select_pose(design, r_min=lo, r_max=hi)
+        assert fast.status == "certified" and 0.0 <= fast.gap <= TOL
+        assert fast.to_json()["gap"] == fast.gap and fast.foam == design.foam
+        opt = optimize(design, r_min=lo, r_max=hi, foam=design.foam)
+        assert fast.margin >= opt.margin - TOL
+        # the certificate is an upper bound on the optimum (optimize's, to its tolerance)
+        assert opt.margin <= fast.margin + fast.gap + 1e-5
+        ref = check_pose(design, fast.q1, fast.q2, r_min=lo, r_max=hi, foam=design.foam)
+        for k in ("tip", "side", "soft", "fit"):
+            assert fast.margins[k] == pytest.approx(ref.margins[k], abs=1e-5)
+        assert fast.feasible == ref.holds
+
+
+def test_select_pose_fast_falls_back_to_exact():
+    design = load_design("maeda2012")
+    # a gap tolerance no interpolated answer meets: the exact path answers
+    res = select_pose(design, r_min=50.13, r_max=55.0, tol=1e-12)
+    exact = select_pose(design, r_min=50.13, r_max=55.0, exact=True)
+    assert res.status == "optimal" and res.gap is None and "gap" not in res.to_json()
+    assert res.margin == pytest.approx(exact.margin, abs=1e-9)
+    # outside the table's span (no pose is feasible so far out): the exact path too
+    tab = selector(design, design.max_strain).tables[design.foam]
+    far = select_pose(design, radius=0.5 * tab.c[-1] + 5.0)
+    assert far.status == "optimal" and far.gap is None and not far.feasible
+    # a foam with no table is never built silently: the exact path answers
+    other = select_pose(design, radius=44.0, foam=design.foam_bounds[0])
+    assert other.status == "optimal"
+    with pytest.raises(InvalidParameterError):
+        select_pose(design, radius=44.0, tol=-1.0)
 
 
 @pytest.mark.parametrize("kwargs", [dict(radius=-1.0), dict(r_min=45.0, r_max=40.0),

@@ -2,8 +2,10 @@
 
 For the bundled designs and a fixed set of ranges, in one run:
 
-* ``select_pose`` (warm: the design's solver built, the last answer kept),
-  median over radii stepping through the range;
+* ``select_pose`` fast mode (the design's pose table built first, by
+  ``prepare``; its build time is printed) and exact mode (``exact=True``: the
+  multistart IPOPT path, warm), medians over radii stepping through the range,
+  with the largest certified gap of the fast answers and how many fell back;
 * ``optimize`` cold (every cache of the design cleared first: Pinocchio model,
   symbolic kinematics, NLP build, grid table) and warm-design (caches kept,
   only the range is new), medians;
@@ -33,7 +35,7 @@ from cagegrasp.kinematics.quantities import batch_quantities
 from cagegrasp.optimize import global_search, nlp, pieces, select
 from cagegrasp.optimize.global_search import best_cells, grid_table
 from cagegrasp.optimize.optimizer import optimize
-from cagegrasp.optimize.select import select_pose
+from cagegrasp.optimize.select import prepare, select_pose
 
 SQRT3 = math.sqrt(3.0)
 CASES = [("maeda2012", 40.0, 45.0), ("maeda2012", 42.5, 42.5), ("maeda2012", 50.0, 55.0),
@@ -42,7 +44,7 @@ CASES = [("maeda2012", 40.0, 45.0), ("maeda2012", 42.5, 42.5), ("maeda2012", 50.
 
 def clear_caches() -> None:
     for fn in (nlp.build_nlp, nlp.soft_half_lengths, global_search.grid_table,
-               pieces.features_function, select.selector, casadi_quantities.symbolic_parts,
+               pieces.features_function, casadi_quantities.symbolic_parts,
                hm.hand_model):
         fn.cache_clear()
 
@@ -105,10 +107,35 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     reps = 3 if args.quick else 5
     step = 1.0 if args.quick else 0.5
-    rows = []
+    rows, builds = [], {}
     for name in dict.fromkeys(n for n, _, _ in CASES):
         design = load_design(name)
         ranges = [(lo, hi) for n, lo, hi in CASES if n == name]
+        select.selector.cache_clear()
+        t = time.perf_counter()
+        tab = prepare(design)
+        builds[name] = (time.perf_counter() - t, tab.c.size, int(tab.exact.sum()))
+        fast_t, exact_t = {}, {}
+        for lo, hi in ranges:  # select_pose, warm: fast mode and exact mode
+            select_pose(design, r_min=lo, r_max=hi)
+            select_pose(design, r_min=lo, r_max=hi, exact=True)
+            fs, es, gaps, fb = [], [], [], 0
+            for k in range(10 * reps):
+                shift = 0.1 * (k % 5) + 0.013 * k
+                t = time.perf_counter()
+                r = select_pose(design, r_min=lo + shift, r_max=hi + shift)
+                fs.append(time.perf_counter() - t)
+                if r.gap is None:
+                    fb += 1
+                else:
+                    gaps.append(r.gap)
+            for k in range(2 * reps):
+                shift = 0.1 * (k % 5)
+                t = time.perf_counter()
+                select_pose(design, r_min=lo + shift, r_max=hi + shift, exact=True)
+                es.append(time.perf_counter() - t)
+            fast_t[(lo, hi)] = (statistics.median(fs), max(gaps, default=float("nan")), fb, len(fs))
+            exact_t[(lo, hi)] = statistics.median(es)
         bf, bf_t, bf_n = brute_force(design, step, ranges)
         for lo, hi in ranges:
             cold = []
@@ -122,31 +149,27 @@ def main(argv=None) -> int:
                 t = time.perf_counter()
                 res = optimize(design, r_min=lo, r_max=hi)
                 warm.append(time.perf_counter() - t)
-            select_pose(design, r_min=lo, r_max=hi)
-            sel = []
-            for k in range(2 * reps):
-                shift = 0.1 * (k % 5)
-                t = time.perf_counter()
-                select_pose(design, r_min=lo + shift, r_max=hi + shift)
-                sel.append(time.perf_counter() - t)
             table = grid_table(design, design.max_strain)
             starts = [(table.q1[j], table.q2[j], table.foam[j])
                       for j in best_cells(table, lo, hi, design.foam_bounds)][:3]
             sl_m, sl_t = slsqp(design, lo, hi, starts)
-            rows.append((name, lo, hi, statistics.median(sel), statistics.median(cold),
+            rows.append((name, lo, hi, fast_t[(lo, hi)], exact_t[(lo, hi)], statistics.median(cold),
                          statistics.median(warm), res.margin, sl_t, sl_m, bf_t, bf[(lo, hi)], bf_n))
             print(f"done {name} {lo}-{hi}", file=sys.stderr)
-    head = ("design", "range mm", "select ms", "opt cold ms", "opt warm ms", "margin",
+    head = ("design", "range mm", "select ms", "max gap mm", "fallback", "select exact ms",
+            "opt cold ms", "opt warm ms", "margin",
             "SLSQP s", "SLSQP margin", "grid s", "grid margin", "x SLSQP", "d vs best")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
-    for (name, lo, hi, s, c, w, m, st, sm, gt, gm, gn) in rows:
+    for (name, lo, hi, (s, gap, fb, nf), se, c, w, m, st, sm, gt, gm, gn) in rows:
         rng = f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}"
-        print(f"| {name} | {rng} | {s * 1e3:.1f} | {c * 1e3:.0f} | {w * 1e3:.0f} | {m:.4f} | "
+        print(f"| {name} | {rng} | {s * 1e3:.2f} | {gap:.4f} | {fb}/{nf} | {se * 1e3:.1f} | {c * 1e3:.0f} | {w * 1e3:.0f} | {m:.4f} | "
               f"{st:.1f} | {sm:.4f} | {gt:.0f} | {gm:.4f} | {st / c:.0f} | {m - max(sm, gm):+.4f} |")
     print(f"\nbrute-force grid: {step:g} deg / {step:g} mm ({rows[-1][-1]} poses for the last design; "
           "its time is shared by the design's ranges). Targets: select <= 2 ms, optimize <= 100 ms, "
           "margin >= both baselines - 0.01 mm, >= 10x faster than SLSQP.")
+    for name, (bt, n, ne) in builds.items():
+        print(f"pose table of {name} (nominal foam): {n} nodes ({ne} multistart), built in {bt:.1f} s")
     return 0
 
 
