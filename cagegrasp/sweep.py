@@ -248,7 +248,10 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
         raise InvalidParameterError("--out", str(out), f"folder {out.parent} does not exist")
     header = columns(exact)
     done = open_output(out, header)
-    todo = [c for c in cases if c.key() not in done]
+    from cagegrasp.sweep_solver import case_class
+
+    # cases of one class share their pose: keep them together, so a worker solves a class once
+    todo = sorted((c for c in cases if c.key() not in done), key=lambda c: (case_class(c), c.key()))
     t0 = time.perf_counter()
     feasible = written = 0
     # the grid depends on every case, not on those left: a resumed run gives the same rows

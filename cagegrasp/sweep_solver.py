@@ -15,6 +15,7 @@ row never states a margin its pose does not have. Lengths in mm, angles in deg.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,6 +80,7 @@ class CaseSolver:
         self.exact = exact
         self.tolerance = tolerance
         self._grids: dict[float, Grid] = {}
+        self._poses: dict[tuple, tuple | None] = {}  # case class -> (q1, q2, foam, status)
 
     def prepare(self, max_strains) -> None:
         """Build the grids of these max_strain values now (before worker processes fork)."""
@@ -104,15 +106,33 @@ class CaseSolver:
         return float(g.q1[k]), float(g.q2[k]), float(g.foam[k]), float(design_margin[k])
 
     def solve(self, case: Case) -> CaseResult:
-        """The case's best pose and foam: the optimiser's, else the best grid point."""
-        start = self.grid_best(case)
-        if start is None:
+        """The case's best pose and foam: the optimiser's, else the best grid point.
+
+        The pose is solved for the case's *class* (:func:`case_class`): every
+        margin is ``R_min`` minus a function of the pose and foam (tip, side, soft)
+        or that function minus ``R_max`` (fit), so ``margin = R_min + min(-t, -s,
+        -o, F - c)`` with ``c = R_min + R_max``, and the optimal set, the tie-break
+        order included, depends on ``c``, the foam bounds and max_strain only. The
+        class is solved once per process at the canonical radii ``R_min = R_max =
+        c / 2``; each row's margins are then computed at its own radii. A row
+        depends on its own inputs only, so resumed and parallel sweeps write the
+        same rows.
+        """
+        key = case_class(case)
+        if key not in self._poses:
+            c = key[3]
+            canon = dataclasses.replace(case, r_min=c / 2, r_max=c / 2)
+            start = self.grid_best(canon)
+            if start is None:
+                self._poses[key] = None
+            else:
+                refined = refine(self.design, canon, start)
+                self._poses[key] = refined if refined is not None else (*start[:3], "grid")
+        pose = self._poses[key]
+        if pose is None:
             return CaseResult(None, None, None, dict.fromkeys(MARGIN_NAMES), None, "", False,
                               "no valid pose")
-        q1, q2, foam, status = *start[:3], "grid"
-        refined = refine(self.design, case, start)
-        if refined is not None:
-            q1, q2, foam, status = refined
+        q1, q2, foam, status = pose
         res = check_pose(self.design, q1, q2, r_min=case.r_min, r_max=case.r_max, foam=foam,
                          max_strain=case.max_strain)
         return CaseResult(q1, q2, foam, res.margins, res.margin, res.limiting, res.holds, status)
@@ -140,6 +160,12 @@ class CaseSolver:
         gr = ex["grasp_range"] or (None, None)
         return [fmt(ex["rigid_range"][0]), fmt(ex["rigid_range"][1]), fmt(ex["soft_sup"]),
                 fmt(gr[0]), fmt(gr[1]), fmt(ex["bound"]), str(ex["verdict"])]
+
+
+def case_class(case: Case) -> tuple[float, float, float, float]:
+    """``(max_strain, foam_min, foam_max, c)``, ``c = R_min + R_max``: cases of one class
+    share their optimal pose (see :meth:`CaseSolver.solve`)."""
+    return (case.max_strain, case.foam_min, case.foam_max, round(case.r_min + case.r_max, 9))
 
 
 def refine(design: HandDesign, case: Case, start) -> tuple[float, float, float, str] | None:

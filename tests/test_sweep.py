@@ -156,3 +156,25 @@ def test_cli_sweep(tmp_path, capsys):
         assert field in capsys.readouterr().err
     assert main(["sweep", "maeda2012", "--radius", "40", "--out", str(tmp_path / "x.txt")]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+def test_cases_of_one_class_share_the_optimum(design, tmp_path):
+    """Two cases with the same R_min + R_max (and foam bounds, max_strain) share their
+    optimal pose; each row's margin equals optimize() run on that case alone (to the
+    optimiser's global tolerance, 0.01 mm) and its own check at the pose."""
+    from cagegrasp.optimize.optimizer import optimize
+
+    cases = make_cases(None, (40.0, 42.0), (44.0, 46.0), [(0.0, 30.0)], (0.8,))
+    same_c = [c for c in cases if c.r_min + c.r_max == 86.0]
+    assert len(same_c) == 2
+    out = tmp_path / "c.csv"
+    run_sweep(design, same_c, out)
+    rows = read_rows(out)
+    assert rows[0]["q1"] == rows[1]["q1"] and rows[0]["q2"] == rows[1]["q2"]
+    for row in rows:
+        r_min, r_max = float(row["r_min"]), float(row["r_max"])
+        alone = optimize(design, r_min=r_min, r_max=r_max, foam_bounds=(0.0, 30.0), max_strain=0.8)
+        assert float(row["margin"]) == pytest.approx(alone.margin, abs=0.01)
+        ref = check_pose(design, float(row["q1"]), float(row["q2"]), r_min=r_min, r_max=r_max,
+                         foam=float(row["foam"]), max_strain=0.8)
+        assert float(row["margin"]) == pytest.approx(ref.margin, abs=1e-5)
