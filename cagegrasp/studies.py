@@ -19,12 +19,13 @@ EXIT_INTERRUPTED = 130
 
 
 # ----------------------------------------------------------------- plot
-def _plot_out(path: str) -> Path:
+def plot_output_path(path: str, flag: str = "--out") -> Path:
+    """A figure file path: a .png, .svg or .pdf in an existing folder, else an error naming ``flag``."""
     out = Path(path)
     if out.suffix.lower() not in PLOT_FORMATS:
-        raise InvalidParameterError("--out", path, "must end in .png, .svg or .pdf")
+        raise InvalidParameterError(flag, path, "must end in .png, .svg or .pdf")
     if not out.parent.is_dir():
-        raise InvalidParameterError("--out", path, f"folder {out.parent} does not exist")
+        raise InvalidParameterError(flag, path, f"folder {out.parent} does not exist")
     return out
 
 
@@ -33,7 +34,7 @@ def cmd_plot(args) -> int:
 
     if args.kind not in PLOT_KINDS:
         raise InvalidParameterError("--kind", args.kind, f"must be one of {', '.join(PLOT_KINDS)}")
-    out = _plot_out(args.out)
+    out = plot_output_path(args.out)
     design = load_design(args.design)
     lo, hi = range_from_args(args)
     common = dict(r_min=lo, r_max=hi, foam=args.foam, max_strain=args.max_strain)

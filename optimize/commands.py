@@ -63,6 +63,11 @@ def cmd_optimize(args) -> int:
     r_lo, r_hi = range_from_args(args)
     if args.tolerance is not None and not args.certify:
         raise InvalidParameterError("--tolerance", args.tolerance, "is only used with --certify")
+    plot_path = None
+    if args.plot:
+        from cagegrasp.studies import plot_output_path
+
+        plot_path = plot_output_path(args.plot, "--plot")  # checked before the solve
     res = optimize(design, r_min=r_lo, r_max=r_hi, foam=args.foam, foam_bounds=args.foam_bounds,
                    max_strain=args.max_strain)
     payload = res.to_json()
@@ -80,6 +85,12 @@ def cmd_optimize(args) -> int:
         rows.append(("certified", f"verdict {c.get('verdict')}, bound +- {c.get('bound')} mm"))
     if args.out:
         rows.append(("written", f"{args.out}/result.json, hand.urdf, design.toml"))
+    if plot_path is not None:
+        from cagegrasp.figures_maps import plot_result
+
+        ms = design if args.max_strain is None else design.replace(max_strain=args.max_strain)
+        plot_result(ms, res, plot_path)
+        rows.append(("plot", str(plot_path)))
     emit(args, payload, table(rows, "cagegrasp optimize: the pose and foam with the widest margin"))
     return EXIT_OK if res.feasible else EXIT_NO
 
@@ -110,6 +121,7 @@ def register(sub) -> None:
     p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam, in (0, 1]")
     p.add_argument("--out", metavar="DIR", help="write result.json, hand.urdf and design.toml there")
     p.add_argument("--certify", action="store_true", help="add the exact grasp range at the optimum")
+    p.add_argument("--plot", metavar="FILE", help="write the margin map with the optimum (.png, .svg, .pdf)")
     p.add_argument("--tolerance", type=float, metavar="MM", help="error bound of --certify (default 0.25)")
     add_json_arg(p)
     p.set_defaults(func=cmd_optimize)
