@@ -84,6 +84,11 @@ def mm(x: float | None) -> str:
     return "-" if x is None else f"{x:.3f} mm"
 
 
+def _range_text(r) -> str:
+    """An exact range ``(lo, hi]`` (mm), or 'empty'."""
+    return "empty" if r is None else "(%.3f, %.3f] mm" % tuple(r)
+
+
 # ----------------------------------------------------------------- check
 def _check_exact_json(args, design, r_lo, r_hi):
     from cagegrasp.kinematics.exact import conservatism, exact_grasp_range
@@ -121,14 +126,15 @@ def cmd_check(args) -> int:
               + ("" if res.applicable else f" (not applicable: {q.reason})"))]
     if args.exact:
         ex = payload["exact"]
-        gr = ex["grasp_range"]
-        rows += [("exact rigid range", "(%.3f, %.3f] mm" % tuple(ex["rigid_range"])),
+        cons = ex["conservatism"]
+        rows += [("exact rigid range", _range_text(ex["rigid_range"])),
                  ("exact soft sup", mm(ex["soft_sup"])),
-                 ("exact grasp range", "empty" if gr is None else "(%.3f, %.3f] mm" % tuple(gr)),
+                 ("exact grasp range", _range_text(ex["grasp_range"])),
                  ("exact bound", f"+- {ex['bound']:.3f} mm"),
                  ("exact verdict", str(ex["verdict"])),
-                 ("(25) vs exact lo", f"{ex['conservatism']['sufficient_lo']:.3f} vs "
-                                      f"{ex['conservatism']['exact_lo']:.3f} mm")]
+                 ("(25) against exact", "no cage pocket" if cons["exact_lo"] is None else
+                  f"(25) asks R > {cons['condition_25']:.3f} mm, exact R > "
+                  f"{cons['exact_lo']:.3f} mm: {cons['difference']:+.3f} mm")]
     emit(args, payload, table(rows, "cagegrasp check: conditions (22)-(25) and the fit condition"))
     return EXIT_OK if res.holds else EXIT_NO
 
@@ -149,7 +155,7 @@ def cmd_check2d(args) -> int:
     radius = check_positive("radius", args.radius)
     payload = check2d_json(system, radius)
     if args.exact:
-        from cagegrasp.kinematics.exact import exact_grasp_range_2d
+        from cagegrasp.kinematics.exact2d import exact_grasp_range_2d
 
         tol = 0.1 if args.tolerance is None else args.tolerance
         payload["exact"] = exact_grasp_range_2d(system, tolerance=tol).to_json(radius, radius)
@@ -161,8 +167,8 @@ def cmd_check2d(args) -> int:
             ("caging (16)-(17)", str(payload["caging"])), ("condition (21)", str(payload["holds"]))]
     if args.exact:
         ex = payload["exact"]
-        gr = ex["grasp_range"]
-        rows += [("exact grasp range", "empty" if gr is None else "(%.3f, %.3f] mm" % tuple(gr)),
+        rows += [("exact grasp range", _range_text(ex["grasp_range"])),
+                 ("exact rigid range", _range_text(ex["rigid_range"])),
                  ("exact bound", f"+- {ex['bound']:.3f} mm"), ("exact verdict", str(ex["verdict"]))]
     emit(args, payload, table(rows, "cagegrasp check2d: condition (21), three disc robots"))
     return EXIT_OK if payload["holds"] else EXIT_NO
@@ -197,7 +203,7 @@ def paper_json(exact: bool = False) -> dict:
     hand.update(design="maeda2012", q1=PAPER_IV_POSE[0], q2=PAPER_IV_POSE[1])
     out = {"section3": s3, "section3_no_foam": s3n, "section4": s4, "section4_design": hand}
     if exact:
-        from cagegrasp.kinematics.exact import exact_grasp_range_2d
+        from cagegrasp.kinematics.exact2d import exact_grasp_range_2d
 
         s3["exact"] = exact_grasp_range_2d(with_foam, tolerance=0.1).to_json(p3["radius"], p3["radius"])
         s3n["exact"] = exact_grasp_range_2d(no_foam, tolerance=0.1).to_json(p3["radius"], p3["radius"])
@@ -215,11 +221,8 @@ def cmd_paper(args) -> int:
     for key, label in (("section3", "with foam"), ("section3_no_foam", "without foam")):
         ex = out[key].get("exact")
         if ex:
-            gr = ex["grasp_range"]
-            lines.append(f"  exact grasp range {label}: "
-                         + ("empty" if gr is None else "(%.1f, %.1f] mm" % tuple(gr))
-                         + f" +- {ex['bound']:.2f} mm, rigid caging (%.1f, %.1f] mm"
-                         % tuple(ex["rigid_range"]))
+            lines.append(f"  exact grasp range {label}: {_range_text(ex['grasp_range'])} "
+                         f"+- {ex['bound']:.2f} mm, rigid caging {_range_text(ex['rigid_range'])}")
     p = s4["inputs"]
     lines += ["", f"Section IV-C: d_tip {p['d_tip']:g}, L {p['L']:g}, D {p['D']:g}, "
               f"a {p['a']:g}, R_obj {p['radius']:g} mm",

@@ -117,3 +117,48 @@ def test_argparse_errors_exit_2(capsys):
     assert code == 2 and "--q1" in err
     code, _, err = run(capsys, "check", "maeda2012", "--q1", "abc", "--q2", "30", "--radius", "42")
     assert code == 2 and "invalid float value" in err
+
+
+def test_check2d_exact_section_3b(capsys):
+    """Issue 4's done-when: the exact grasp range of Section III-B is (148.4, 178.4] mm:
+    by hand, the soft discs' circumradius gap 600/sqrt3 - 198 = 148.41 and the rigid
+    fit 600/sqrt3 - 168 = 178.41 (the escape, 600/2 - 168 = 132, lies below)."""
+    code, out, _ = run(capsys, "check2d", "--r-rigid", "168", "--r-soft", "198", "--radius", "150",
+                       "--d12", "600", "--d23", "600", "--d31", "600", "--exact", "--json")
+    ex = json.loads(out)["exact"]
+    assert code == 0 and ex["verdict"] == "holds"
+    lo, hi = ex["grasp_range"]
+    assert ex["bound"] <= 0.1
+    assert abs(lo - (600 / math.sqrt(3) - 198)) <= ex["bound"]
+    assert abs(hi - (600 / math.sqrt(3) - 168)) <= ex["bound"]
+    assert abs(ex["rigid_range"][0] - 132.0) <= ex["bound"]
+
+
+def test_check_exact_maeda(capsys):
+    code, out, _ = run(capsys, "check", "maeda2012", "--q1", "0", "--q2", "30", "--radius", "42.5",
+                       "--exact", "--tolerance", "0.25", "--json")
+    r = json.loads(out)
+    ex = r["exact"]
+    assert code == 0 and ex["verdict"] == "holds" and ex["bound"] <= 0.25
+    assert set(ex) >= {"rigid_range", "soft_sup", "grasp_range", "bound", "verdict", "conservatism"}
+    lo, hi = ex["grasp_range"]
+    assert lo < 42.5 <= hi
+    # the tip saddle lies on the axis at this pose: (22) is exact there, so the exact
+    # lower end is d_tip / sqrt(3) within the bound
+    assert abs(lo - r["d_tip"] / math.sqrt(3)) <= ex["bound"]
+    assert ex["conservatism"]["condition_25"] == pytest.approx(r["d_tip"] / math.sqrt(3), abs=1e-9)
+
+
+def test_paper_exact(capsys):
+    code, out, _ = run(capsys, "paper", "--exact", "--json")
+    p = json.loads(out)
+    assert code == 0
+    assert p["section3"]["exact"]["verdict"] == "holds"
+    assert p["section3_no_foam"]["exact"]["grasp_range"] is None  # only caging without foam
+    assert p["section3_no_foam"]["exact"]["rigid_range"] is not None
+
+
+def test_exact_tolerance_validated(capsys):
+    code, _, err = run(capsys, "check", "maeda2012", "--q1", "0", "--q2", "30", "--radius", "42.5",
+                       "--exact", "--tolerance", "-1")
+    assert code == 2 and "tolerance" in err and "Traceback" not in err

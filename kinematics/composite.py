@@ -1,0 +1,229 @@
+"""The composite graph of a coarse grid with fine boxes, and its two-sided bottlenecks (mm).
+
+Grids and fine boxes are those of :mod:`cagegrasp.kinematics.grid`. The
+composite graph (:class:`Composite`) is the set of the coarse nodes that a box
+does not replace, plus the nodes of every box; its edges join
+6-neighbours (4-neighbours in 2-D) of one grid, and each fine node on a box's
+open faces to the coarse nodes of that face within ``(H + h) / 2`` in every
+coordinate (*interface edges*; a coarse node on an open face is also a fine
+node, and the two are one vertex). A box replaces the coarse nodes in it but
+those on its open faces; a face on the grid's boundary is a wall, not open.
+
+Why this graph gives two-sided bounds (the basis of every escape figure).
+Let ``f`` be 1-Lipschitz and give each vertex ``p`` two weights
+``w-(p) = f(p) - a(p)`` and ``w+(p) = f(p) + b(p)``, where ``a(p)`` is half the
+longest edge at ``p`` and ``b(p)`` bounds the distance from ``p`` to the points
+that map to it below. For the bottleneck ``BN_w(p)`` of a graph (the largest
+``t`` such that ``p`` reaches a seed through vertices with ``w >= t``) and the
+continuum bottleneck ``esc(p)`` (the same over paths in space, with ``f``):
+
+* ``esc >= BN_{w-}``: a graph path is a polyline; a point of an edge of length
+  ``l`` is within ``l/2`` of an end, so ``f`` on it is at least the smaller end
+  value minus ``l/2``, and ``w-`` charges exactly that.
+* ``esc <= BN_{w+}``: map every point of a continuous path to its nearest node
+  (nearest coarse node outside the boxes, nearest fine node inside); where the
+  image changes, insert the nodes that share the crossing point (lattice
+  neighbours in one grid; at a box face the coarse and fine nodes nearest the
+  crossing point, which an interface edge joins). Every node used lies within
+  ``h sqrt(d) / 2`` (fine) or ``H sqrt(d) / 2`` (coarse) of a point of the path,
+  so its ``w+`` is at least the path's smallest ``f``.
+
+So ``a = H/2``, ``b = H sqrt(d)/2`` on coarse vertices, ``a = h/2``,
+``b = h sqrt(d)/2`` on fine ones, and ``a = (H + h) sqrt(d - 1) / 4`` on fine
+nodes of open faces (their longest interface edge). On a single grid this is the
+classical ``BN - h/2 <= esc <= BN + h sqrt(d)/2``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+from scipy import ndimage as ndi
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from cagegrasp.kinematics.grid import Grid, cross, interface_pairs, open_faces
+
+
+class Composite:
+    """A coarse grid with nested fine boxes, vertex weights and threshold connectivity.
+
+    Args:
+        coarse: the coarse grid; f_c the field on it; seeds_c its seed mask
+            (nodes whose escape value is their own field value: distant nodes).
+        boxes: fine boxes as ``(lo, hi, k)``: coarse node indices of two opposite
+            corners and the subdivision (fine spacing ``H / k``). Interiors must be
+            disjoint; boxes may share faces (a crossing then passes a coarse node).
+        field: evaluates the field on a grid's axes; seeds: the seed mask of a
+            grid from its field (same rule as ``seeds_c``).
+        anchor: coarse node index of the query point.
+        fp: floating-point allowance added to every weight's loss.
+    """
+
+    def __init__(self, coarse: Grid, f_c: np.ndarray, seeds_c: np.ndarray, boxes,
+                 field: Callable, seeds: Callable, anchor, fp: float):
+        self.coarse, self.f_c, self.seeds_c, self.fp = coarse, f_c, seeds_c, fp
+        self.field, self.seeds_rule = field, seeds
+        self.anchor = tuple(int(i) for i in anchor)
+        self.struct = cross(coarse.dim)
+        self.boxes = []
+        for lo, hi, k in boxes:
+            self.boxes.append(self._make_box(np.asarray(lo, int), np.asarray(hi, int), int(k)))
+        self._update()
+
+    def _make_box(self, lo, hi, k) -> dict:
+        g = self.coarse.box(lo, hi, k)
+        f = self.field(g.axes())
+        faces = open_faces(lo, hi, self.coarse.shape)
+        ci, fi = interface_pairs(g.shape, k, lo, faces)
+        cflat = np.ravel_multi_index(ci.T, self.coarse.shape)
+        fflat = np.ravel_multi_index(fi.T, g.shape)
+        key = np.unique(cflat * g.size + fflat)
+        cflat, fflat = key // g.size, key % g.size
+        # kinds: 0 interior or wall, 1 on an open face, 2 a coarse position on an open face
+        kind = np.zeros(g.size, np.int8)
+        kind[fflat] = 1
+        at_coarse = np.all(fi % k == 0, axis=1)
+        kind[np.ravel_multi_index(fi[at_coarse].T, g.shape)] = 2
+        # coarse nodes replaced by the box: all its nodes but those on open faces
+        inner = np.ones(tuple(hi - lo + 1), bool)
+        for ax, side in faces:
+            sl = [slice(None)] * len(lo)
+            sl[ax] = 0 if side == 0 else -1
+            inner[tuple(sl)] = False
+        return {"lo": lo, "hi": hi, "k": k, "grid": g, "f": f, "seeds": self.seeds_rule(g, f),
+                "pairs": (cflat, fflat), "kind": kind.reshape(g.shape), "inner": inner}
+
+    def refine_box(self, b: int, k: int) -> None:
+        """Re-sample box ``b`` with subdivision ``k``."""
+        box = self.boxes[b]
+        self.boxes[b] = self._make_box(box["lo"], box["hi"], k)
+        self._update()
+
+    def _update(self):
+        self.interior = np.zeros(self.coarse.shape, bool)
+        self.anchor_box = None
+        a = np.asarray(self.anchor)
+        for b, box in enumerate(self.boxes):
+            lo, hi, k = box["lo"], box["hi"], box["k"]
+            sl = tuple(slice(x, z + 1) for x, z in zip(lo, hi))
+            self.interior[sl] |= box["inner"]
+            if np.all(a >= lo) and np.all(a <= hi) and box["inner"][tuple(a - lo)]:
+                self.anchor_box = (b, tuple(int(v) for v in (a - lo) * k))
+        self.n_fine = sum(box["grid"].size for box in self.boxes)
+
+    @property
+    def fine(self):
+        return [box["grid"] for box in self.boxes]
+
+    @property
+    def f_f(self):
+        return [box["f"] for box in self.boxes]
+
+    def weights(self, side: str):
+        """``w-`` (``side="lower"``) or ``w+`` (``"upper"``) on every grid (module docstring)."""
+        H, d, fp = self.coarse.h, self.coarse.dim, self.fp
+        if side == "lower":
+            wc = self.f_c - np.float32(0.5 * H + fp)
+        else:
+            wc = self.f_c + np.float32(0.5 * H * math.sqrt(d) + fp)
+        out = []
+        for box in self.boxes:
+            f, kind, (ci, fi), h = box["f"], box["kind"], box["pairs"], box["grid"].h
+            if side == "lower":
+                surf = max(0.5 * h, 0.25 * (H + h) * math.sqrt(d - 1))
+                w = f - np.where(kind == 1, surf + fp, 0.5 * h + fp).astype(f.dtype)
+            else:
+                w = f + np.float32(0.5 * h * math.sqrt(d) + fp)
+            # a node at a coarse position on the surface is one vertex: coarse weights
+            shared = kind.ravel()[fi] == 2
+            w.ravel()[fi[shared]] = wc.ravel()[ci[shared]]
+            out.append(w)
+        return wc, out
+
+    def _labels(self, weights, t: float, strict: bool, blocked=None):
+        wc, wf = weights
+        okc = (wc > t) if strict else (wc >= t)
+        okc[self.interior] = False
+        lab_c, n = ndi.label(okc, self.struct)
+        labs, rows, cols, seeds = [], [], [], [lab_c[self.seeds_c & okc]]
+        for b, (w, box) in enumerate(zip(wf, self.boxes)):
+            okf = (w > t) if strict else (w >= t)
+            if b == blocked:
+                okf[:] = False
+            lab, m = ndi.label(okf, self.struct)
+            lab = np.where(lab > 0, lab + n, 0)
+            ci, fi = box["pairs"]
+            a, c = lab_c.ravel()[ci], lab.ravel()[fi]
+            keep = (a > 0) & (c > 0)
+            rows.append(a[keep])
+            cols.append(c[keep])
+            seeds.append(lab[box["seeds"] & okf])
+            labs.append(lab)
+            n += m
+        if self.anchor_box is not None:
+            b, idx = self.anchor_box
+            start = labs[b][idx]
+        else:
+            start = lab_c[self.anchor]
+        r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
+        c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
+        graph = coo_matrix((np.ones(r.size, np.int8), (r, c)), shape=(n + 1, n + 1))
+        _, comp = connected_components(graph, directed=False)
+        seed_labels = np.unique(np.concatenate(seeds))
+        return lab_c, labs, comp, int(start), seed_labels[seed_labels > 0]
+
+    def connected(self, weights, t: float, blocked=None) -> bool:
+        """Whether the anchor reaches a seed through vertices with weight ``>= t``.
+
+        ``blocked``: a box whose nodes are all taken as impassable (a diagnosis).
+        """
+        _, _, comp, start, seeds = self._labels(weights, t, False, blocked)
+        return bool(start > 0 and seeds.size and np.any(comp[seeds] == comp[start]))
+
+    def component(self, weights, t: float, strict: bool = False):
+        """The anchor's component of ``{w >= t}`` (``{w > t}`` if ``strict``).
+
+        Returns ``(coarse mask, [fine masks])``, all empty when the anchor is not in the set.
+        """
+        lab_c, labs, comp, start, _ = self._labels(weights, t, strict)
+        if start == 0:
+            return np.zeros(lab_c.shape, bool), [np.zeros(lab.shape, bool) for lab in labs]
+        good = comp == comp[start]
+        good[0] = False
+        return good[lab_c], [good[lab] for lab in labs]
+
+    def bottleneck(self, side: str, lo: float, hi: float, eps: float,
+                   weights=None) -> tuple[float, float]:
+        """Bracket ``[lo, hi)`` of the anchor's bottleneck value for weights ``side``.
+
+        ``lo`` is a level at which the anchor is connected to a seed, ``hi`` one at
+        which it is not, ``hi - lo <= eps``; so ``lo <= BN < hi``.
+        """
+        w = self.weights(side) if weights is None else weights
+        if self.anchor_box is not None:
+            b, idx = self.anchor_box
+            wa = float(w[1][b][idx])
+        else:
+            wa = float(w[0][self.anchor])
+        hi = min(hi, wa + 1e-6)
+        lo = min(lo, hi - eps)
+        step = max(hi - lo, eps)
+        while not self.connected(w, lo):
+            hi, lo = lo, lo - step
+            step *= 2.0
+            if lo < -1e6:
+                raise RuntimeError("the anchor never reaches a seed")
+        while hi - lo > eps:
+            mid = 0.5 * (lo + hi)
+            if self.connected(w, mid):
+                lo = mid
+            else:
+                hi = mid
+        return lo, hi
+
+    def limiting_boxes(self, weights, t: float) -> list[int]:
+        """The boxes that every connection at level ``t`` passes through."""
+        return [b for b in range(len(self.boxes)) if not self.connected(weights, t, blocked=b)]

@@ -1,0 +1,325 @@
+"""Exact signed distance fields of the hand's bodies and of disc robots (mm).
+
+A *field* is evaluated on the nodes of a grid given by its coordinate axes
+``axes = (x, y, z)`` (or ``(x, y)`` in 2-D): 1-D arrays in mm that broadcast to
+the grid's shape. Everything is vectorised numpy, in float32 (the default; the
+rounding error, below 1e-3 mm for coordinates up to a few hundred mm, is added
+to every error bound by the callers, see :data:`FP_SLACK`) or float64.
+
+Primitives, each with its exact signed distance (negative inside):
+
+* box: centre ``c``, rotation ``R`` (columns = the box's axes in the world),
+  half extents ``e``: with ``u = R^T (p - c)`` and ``q = |u| - e``,
+  ``sd = |max(q, 0)| + min(max_i q_i, 0)``;
+* finite cylinder: centre ``c``, rotation ``R`` whose third column is the axis,
+  radius ``rho``, half length ``l``: ``q = (sqrt(u_0^2 + u_1^2) - rho, |u_2| - l)``,
+  ``sd = |max(q, 0)| + min(max(q), 0)`` (the radial distance is taken from the two
+  transverse coordinates, not from ``|d|^2 - u_2^2``, which would cancel in float32);
+* disc (2-D): ``|p - c| - r``; the palm plate is a cylinder of axis ``z``.
+
+A body set is a union; its field is the minimum of the members' signed
+distances. Outside the union this is exactly the distance to the union, which
+is all the checker uses (it compares the field with positive radii), and the
+minimum of 1-Lipschitz functions is 1-Lipschitz everywhere, which is what the
+error bounds of :mod:`cagegrasp.kinematics.escape` rest on.
+
+:func:`hand_bodies` builds the three body sets of hand-geometry.md section 2 for
+a pose from the Pinocchio collision model (all three fingers and the palm). The
+model is in metres; the placements and sizes are converted to millimetres once,
+in :func:`_objects_mm`, and nothing downstream sees metres.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from cagegrasp.design.hand import HandDesign
+from cagegrasp.kinematics.hand_model import M_TO_MM, hand_model
+
+#: Allowance (mm) for float32 rounding of a field value, added to error bounds.
+FP_SLACK = {np.dtype(np.float32): 2e-3, np.dtype(np.float64): 1e-9}
+BLOCK = 40  #: grid nodes per axis in one evaluation block (for culling)
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """A box or finite cylinder (mm).
+
+    Attributes:
+        kind: ``"box"`` or ``"cylinder"``.
+        centre: (3,) centre.
+        rotation: (3, 3) rotation; columns are the local axes in the world (a
+            cylinder's axis is the third column).
+        half: (3,) half extents for a box; ``(rho, rho, l)`` for a cylinder.
+        role: a label (``"link"``, ``"knuckle"``, ``"palm"``, ``"effective"``, ``"soft"``).
+    """
+
+    kind: str
+    centre: np.ndarray
+    rotation: np.ndarray
+    half: np.ndarray
+    role: str = ""
+
+    @property
+    def bounding_radius(self) -> float:
+        """Radius of a sphere about ``centre`` that contains the primitive."""
+        if self.kind == "box":
+            return float(np.linalg.norm(self.half))
+        return float(math.hypot(self.half[0], self.half[2]))
+
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned bounding box (lower, upper corner), exact for both kinds."""
+        R = self.rotation
+        if self.kind == "box":
+            ext = np.abs(R) @ self.half
+        else:
+            a = R[:, 2]
+            ext = np.abs(a) * self.half[2] + self.half[0] * np.sqrt(np.maximum(0.0, 1.0 - a * a))
+        return self.centre - ext, self.centre + ext
+
+    def horizontal_radius(self) -> float:
+        """An upper bound of ``sqrt(x^2 + y^2)`` over the primitive (mm).
+
+        Exact for a box (its corners); for a cylinder, ``|c_xy| + rho`` over the
+        centres ``c`` of its two end discs (a disc's horizontal shadow lies within
+        ``rho`` of its centre's).
+        """
+        R, c = self.rotation, self.centre
+        if self.kind == "box":
+            signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+            corners = c + (signs * self.half) @ R.T
+            return float(np.max(np.hypot(corners[:, 0], corners[:, 1])))
+        ends = [c + s * self.half[2] * R[:, 2] for s in (-1.0, 1.0)]
+        return max(math.hypot(e[0], e[1]) for e in ends) + float(self.half[0])
+
+    def signed_distance(self, coords: Sequence[np.ndarray], dtype=np.float32) -> np.ndarray:
+        """Exact signed distance at broadcast coordinates ``coords`` (mm)."""
+        d = [np.asarray(x, dtype) - dtype(c) for x, c in zip(coords, self.centre)]
+        u = []
+        for i in range(3):
+            acc = 0
+            for j in range(3):
+                rji = self.rotation[j, i]
+                if abs(rji) > 1e-12:
+                    acc = acc + dtype(rji) * d[j]
+            u.append(acc)  # a rotation's column is never all zero
+        if self.kind == "box":
+            q = [np.abs(u[i]) - dtype(self.half[i]) for i in range(3)]
+        else:
+            q = [np.sqrt(u[0] * u[0] + u[1] * u[1]) - dtype(self.half[0]),
+                 np.abs(u[2]) - dtype(self.half[2])]
+        out2 = 0
+        for qi in q:
+            pos = np.maximum(qi, dtype(0))
+            out2 = out2 + pos * pos
+        inner = q[0]
+        for qi in q[1:]:
+            inner = np.maximum(inner, qi)
+        return np.sqrt(out2) + np.minimum(inner, dtype(0))
+
+
+def box(centre, rotation, half) -> Primitive:
+    """A box: centre (3,), rotation (3, 3) with the box's axes as columns, half extents (3,)."""
+    return Primitive("box", np.asarray(centre, float), np.asarray(rotation, float),
+                     np.asarray(half, float), "box")
+
+
+def cylinder(centre, axis, radius: float, half_length: float, role: str = "cylinder") -> Primitive:
+    """A finite cylinder: centre, axis direction (3,), radius and half length (mm)."""
+    a = np.asarray(axis, float)
+    a = a / np.linalg.norm(a)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(a, helper)
+    e1 /= np.linalg.norm(e1)
+    R = np.stack([e1, np.cross(a, e1), a], axis=1)
+    return Primitive("cylinder", np.asarray(centre, float), R,
+                     np.array([radius, radius, half_length], float), role)
+
+
+def palm_plate(radius: float, thickness: float) -> Primitive:
+    """The palm: the cylinder of axis ``z`` filling ``z in [-thickness, 0]``, ``r <= radius``."""
+    return cylinder([0.0, 0.0, -0.5 * thickness], [0.0, 0.0, 1.0], radius, 0.5 * thickness, "palm")
+
+
+@dataclass(frozen=True)
+class BodySet:
+    """A union of primitives; its field is the minimum of their signed distances."""
+
+    primitives: tuple[Primitive, ...]
+    _centres: np.ndarray = field(init=False, repr=False, compare=False)
+    _radii: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "_centres", np.array([p.centre for p in self.primitives]))
+        object.__setattr__(self, "_radii", np.array([p.bounding_radius for p in self.primitives]))
+
+    def __add__(self, other: "BodySet") -> "BodySet":
+        return BodySet(self.primitives + other.primitives)
+
+    def extent(self, exclude_roles=("palm",)) -> tuple[float, float, float]:
+        """``(r_max, z_min, z_max)``: largest horizontal radius and height range (mm).
+
+        ``r_max`` bounds ``sqrt(x^2 + y^2)`` over every primitive not in
+        ``exclude_roles`` (from the corners of their exact bounding boxes).
+        """
+        r_max, z_lo, z_hi = 0.0, math.inf, -math.inf
+        for p in self.primitives:
+            if p.role in exclude_roles:
+                continue
+            lo, hi = p.aabb()
+            z_lo, z_hi = min(z_lo, lo[2]), max(z_hi, hi[2])
+            r_max = max(r_max, p.horizontal_radius())
+        return r_max, z_lo, z_hi
+
+    def evaluate(self, axes: Sequence[np.ndarray], dtype=np.float32) -> np.ndarray:
+        """The field on the grid of ``axes`` (three 1-D arrays, mm), shape ``(nx, ny, nz)``.
+
+        The grid is cut into blocks; in each block a primitive is skipped when a
+        lower bound of its distance over the block (centre distance minus the
+        block's and the primitive's bounding radii) exceeds an upper bound of the
+        field there (the distance from the block to the nearest primitive's
+        centre, which lies inside it). The result is the same as without culling.
+        """
+        dtype = np.dtype(dtype).type
+        axes = [np.asarray(a, np.float64) for a in axes]
+        out = np.empty(tuple(len(a) for a in axes), dtype)
+        ranges = [range(0, len(a), BLOCK) for a in axes]
+        for i0 in ranges[0]:
+            for j0 in ranges[1]:
+                for k0 in ranges[2]:
+                    sl = (slice(i0, i0 + BLOCK), slice(j0, j0 + BLOCK), slice(k0, k0 + BLOCK))
+                    sub = [a[s] for a, s in zip(axes, sl)]
+                    out[sl] = self._block(sub, dtype)
+        return out
+
+    def _block(self, sub, dtype):
+        lo = np.array([s[0] for s in sub])
+        hi = np.array([s[-1] for s in sub])
+        mid, rad = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
+        dc = np.linalg.norm(self._centres - mid, axis=1)
+        upper = float(np.min(dc)) + rad
+        keep = np.nonzero(dc - rad - self._radii <= upper)[0]
+        shape = tuple(len(s) for s in sub)
+        coords = [s.reshape([-1 if k == i else 1 for k in range(3)]) for i, s in enumerate(sub)]
+        best = None
+        for idx in keep:
+            sd = self.primitives[idx].signed_distance(coords, dtype)
+            best = sd if best is None else np.minimum(best, sd)
+        return np.broadcast_to(best, shape)
+
+    def at_points(self, points: np.ndarray, dtype=np.float64) -> np.ndarray:
+        """The field at an array of points ``(n, 3)`` (mm), no culling."""
+        pts = np.asarray(points, np.float64)
+        coords = [pts[:, i] for i in range(3)]
+        return np.min([p.signed_distance(coords, np.dtype(dtype).type) for p in self.primitives],
+                      axis=0)
+
+
+@dataclass(frozen=True)
+class HandBodies:
+    """The three body sets of one pose (hand-geometry.md section 2), in mm.
+
+    Attributes:
+        rigid: the bare rigid bodies: nine cuboids, six knuckles and the palm plate
+            (the escape end of section 6 uses these).
+        effective: ``rigid`` plus, per link, the coaxial cylinder of radius
+            ``thickness/2 + (1 - max_strain) foam`` (the fit end).
+        soft: ``rigid`` plus, per link, the coaxial cylinder of radius
+            ``thickness/2 + foam``: the paper's A'_i, rigid and soft parts undeformed.
+        r_eff, r_soft: the two cylinder radii (mm).
+    """
+
+    rigid: BodySet
+    effective: BodySet
+    soft: BodySet
+    r_eff: float
+    r_soft: float
+
+
+def _objects_mm(design: HandDesign, q1_rad: float, q2_rad: float):
+    """Collision objects of the pose: ``(frame, order, geometry, R, p_mm)``; m -> mm here."""
+    hm = hand_model(design)
+    data = hm.model.createData()
+    gdata = hm.geom_model.createData()
+    pin.forwardKinematics(hm.model, data, hm.configuration(q1_rad, q2_rad))
+    pin.updateGeometryPlacements(hm.model, data, hm.geom_model, gdata)
+    out = []
+    for i, obj in enumerate(hm.geom_model.geometryObjects):
+        oMg = gdata.oMg[i]
+        frame = hm.model.frames[obj.parentFrame].name
+        order = int(obj.name.rsplit("_", 1)[1])
+        out.append((frame, order, obj.geometry, np.array(oMg.rotation),
+                    M_TO_MM * np.array(oMg.translation)))
+    return out
+
+
+def hand_bodies(design: HandDesign, q1_deg: float, q2_deg: float, foam: float | None = None,
+                max_strain: float | None = None) -> HandBodies:
+    """The rigid, effective and soft bodies of all three fingers and the palm (mm).
+
+    Built from the Pinocchio collision model of :func:`hand_model` after forward
+    kinematics and ``updateGeometryPlacements``. The URDF writes per link the
+    cuboid (Pinocchio object ``<link>_0``), the soft cylinder (``_1``) and, on
+    links 1 and 2, the knuckle (``_2``); the palm plate is the palm's object.
+    The model's soft cylinders carry the design's nominal foam, so only their
+    placement and length are taken from it: the radii come from ``foam`` and
+    ``max_strain`` (:meth:`HandDesign.soft_radius`, :meth:`HandDesign.effective_radius`).
+
+    Args:
+        design: the hand; q1_deg, q2_deg: the pose (deg, all fingers alike).
+        foam: foam thickness (mm), default ``design.foam``.
+        max_strain: compressible fraction of the foam, default ``design.max_strain``.
+    """
+    r_soft = design.soft_radius(foam)
+    r_eff = design.effective_radius(foam, max_strain)
+    rigid, eff, soft = [], [], []
+    for frame, order, geom, R, p in _objects_mm(design, q1_deg * math.pi / 180.0,
+                                                q2_deg * math.pi / 180.0):
+        kind = type(geom).__name__.lower()
+        if frame == "palm":
+            rigid.append(Primitive("cylinder", p, R, M_TO_MM * np.array(
+                [geom.radius, geom.radius, geom.halfLength]), "palm"))
+        elif order == 0:
+            assert kind == "box", kind
+            rigid.append(Primitive("box", p, R, M_TO_MM * np.array(geom.halfSide), "link"))
+        elif order == 1:
+            assert kind == "cylinder", kind
+            hl = M_TO_MM * geom.halfLength
+            eff.append(Primitive("cylinder", p, R, np.array([r_eff, r_eff, hl]), "effective"))
+            soft.append(Primitive("cylinder", p, R, np.array([r_soft, r_soft, hl]), "soft"))
+        else:
+            assert kind == "cylinder", kind
+            rigid.append(Primitive("cylinder", p, R, M_TO_MM * np.array(
+                [geom.radius, geom.radius, geom.halfLength]), "knuckle"))
+    base = BodySet(tuple(rigid))
+    return HandBodies(base, base + BodySet(tuple(eff)), base + BodySet(tuple(soft)), r_eff, r_soft)
+
+
+@dataclass(frozen=True)
+class DiscSet:
+    """Discs of one radius (2-D, mm): the robots of Section III grown or not."""
+
+    centres: np.ndarray  # (n, 2)
+    radius: float
+
+    def evaluate(self, axes: Sequence[np.ndarray], dtype=np.float32) -> np.ndarray:
+        """``min_i |p - c_i| - radius`` on the grid of ``axes`` (two 1-D arrays, mm)."""
+        dtype = np.dtype(dtype).type
+        x = np.asarray(axes[0], np.float64)[:, None]
+        y = np.asarray(axes[1], np.float64)[None, :]
+        best = None
+        for cx, cy in self.centres:
+            dx, dy = (x - cx).astype(dtype), (y - cy).astype(dtype)
+            d = np.sqrt(dx * dx + dy * dy)
+            best = d if best is None else np.minimum(best, d)
+        return best - dtype(self.radius)
+
+    def at_points(self, points: np.ndarray, dtype=np.float64) -> np.ndarray:
+        pts = np.asarray(points, np.float64)
+        d = np.linalg.norm(pts[:, None, :] - self.centres[None, :, :], axis=2)
+        return (d.min(axis=1) - self.radius).astype(dtype)

@@ -1,0 +1,259 @@
+"""Escape values, necks and pocket suprema on grids, with error bounds (mm).
+
+The three numerical steps of the exact checker (hand-geometry.md section 6):
+
+* :func:`escape_field`: the bottleneck value of every node of one grid by
+  grayscale morphological reconstruction (``skimage.morphology.reconstruction``,
+  ``method="dilation"``): the seed is the field on the distant nodes and the
+  lowest value elsewhere, the mask is the field, the footprint the
+  6-neighbourhood. Reconstruction by dilation is the largest function below the
+  mask that agrees with the seed where the seed is set and has no regional
+  maximum elsewhere, i.e. at node ``p`` the largest ``t`` such that ``p`` reaches
+  a distant node through nodes with field ``>= t``: the bottleneck value.
+* :func:`neck_boxes`: where the escape routes of the anchor cross the band of
+  levels that the coarse grid cannot resolve (the saddles), so that only there
+  a fine grid is laid (:class:`cagegrasp.kinematics.composite.Composite`).
+* :func:`pocket_sup`: the supremum of a field over the cage pocket, coarse, then
+  on fine boxes around the candidates for the maximum. If every point of the
+  pocket lies within ``b`` of a node that is kept as a candidate, the supremum
+  lies within ``[max over nodes known to be in the pocket, max over candidates + b]``
+  (1-Lipschitz field), with ``b = h sqrt(d)/2`` for fine and ``H sqrt(d)/2`` for
+  coarse nodes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage as ndi
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+from skimage.morphology import reconstruction
+
+from cagegrasp.kinematics.grid import Grid, cross, open_faces
+
+#: Neck detection: a node is on a route if its route length (coarse steps) is
+#: within NECK_SLACK of the route length at the nearest bisector node.
+NECK_SLACK = 4
+
+
+def escape_field(f: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """Bottleneck value of every node: reconstruction by dilation of the seeded field."""
+    low = f.min()
+    seed = np.where(seeds, f, low)
+    return reconstruction(seed, f, method="dilation", footprint=cross(f.ndim)).astype(f.dtype)
+
+
+def component_of(mask: np.ndarray, index, struct=None) -> np.ndarray:
+    """The 6-connected component of ``mask`` containing node ``index`` (empty if not in it)."""
+    lab, _ = ndi.label(mask, struct if struct is not None else cross(mask.ndim))
+    key = lab[tuple(index)]
+    return (lab == key) if key > 0 else np.zeros(mask.shape, bool)
+
+
+def seeded(mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
+    """The union of the 6-connected components of ``mask`` that contain a seed."""
+    lab, _ = ndi.label(mask, cross(mask.ndim))
+    keys = np.unique(lab[seeds & mask])
+    return np.isin(lab, keys[keys > 0])
+
+
+def _lattice_graph(nodes: np.ndarray, inner: np.ndarray):
+    """Unit-weight graph of the 6-neighbour edges between ``nodes`` with an end in ``inner``.
+
+    Returns ``(csr graph, index map flat node -> graph node or -1)``.
+    """
+    shape = nodes.shape
+    flat = np.flatnonzero(nodes)
+    index = -np.ones(nodes.size, np.int64)
+    index[flat] = np.arange(flat.size)
+    coords = np.array(np.unravel_index(flat, shape))
+    rows, cols = [], []
+    for ax in range(len(shape)):
+        nb = coords.copy()
+        nb[ax] += 1
+        ok = nb[ax] < shape[ax]
+        a = flat[ok]
+        b = np.ravel_multi_index(nb[:, ok], shape)
+        keep = nodes.ravel()[b] & (inner.ravel()[a] | inner.ravel()[b])
+        rows.append(index[a[keep]])
+        cols.append(index[b[keep]])
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    g = coo_matrix((np.ones(r.size), (r, c)), shape=(flat.size, flat.size)).tocsr()
+    return g, index
+
+
+def _distance(g, index, sources: np.ndarray, owners: bool = False):
+    """Steps from ``sources`` (inf where unreachable) and, if asked, the nearest source."""
+    shape = sources.shape
+    src = index[np.flatnonzero(sources)]
+    dist = np.full(sources.size, np.inf)
+    owner = np.full(sources.size, -1, np.int64)
+    flat = np.flatnonzero(index >= 0)
+    if src.size:
+        if owners:
+            d, _, s = dijkstra(g, directed=False, indices=src, min_only=True,
+                               return_predecessors=True)
+            owner[flat] = np.where(s >= 0, flat[np.maximum(s, 0)], -1)
+        else:
+            d = dijkstra(g, directed=False, indices=src, min_only=True)
+        dist[flat] = d
+    return dist.reshape(shape), owner.reshape(shape)
+
+
+def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor, t_lo: float, t_hi: float,
+               margin: int, max_boxes: int = 16) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Boxes (coarse node index ranges) around the anchor's escape routes in a band.
+
+    ``K`` is the anchor's component of ``{f >= t_hi}`` (the pocket above the band;
+    it reaches no seed), ``O`` the seeded components of ``{f >= t_hi}`` and the
+    seeds in the band, ``M`` the other nodes with ``f >= t_lo``. A route is a path
+    from ``K`` to ``O`` through ``M``. With ``dK``, ``dO`` the step distances to
+    ``K`` and ``O`` through ``M``, a route's middle lies on the *bisector*
+    ``|dK - dO| <= 1``, which meets ``M`` only across the necks (the shells of ``M``
+    along ``K`` or along ``O`` are far from the other side). A node belongs to a
+    route if ``dK + dO`` exceeds its value at the nearest bisector node by at most
+    NECK_SLACK steps. The boxes are the bounding boxes of those nodes' 26-connected
+    groups, grown by ``margin`` nodes and merged where they touch. Only the
+    efficiency of the refinement depends on this choice: the bounds of
+    :class:`~cagegrasp.kinematics.composite.Composite` hold for any boxes.
+
+    Returns:
+        ``[(lo, hi, sigma)]``, highest first: ``sigma`` is the largest field value
+        on the group's bisector nodes, the coarse estimate of its route's saddle.
+    """
+    shape = np.array(f.shape)
+    hi_set = f >= t_hi
+    K = component_of(hi_set, anchor)
+    if not K.any():
+        K = np.zeros(f.shape, bool)
+        K[tuple(anchor)] = True
+    O = (seeded(hi_set, seeds) | (seeds & (f >= t_lo))) & ~K
+    M = (f >= t_lo) & ~K & ~O
+    g, index = _lattice_graph(M | K | O, M)
+    dK, _ = _distance(g, index, K)
+    dO, _ = _distance(g, index, O)
+    D = np.where(M, dK + dO, np.inf)
+    route = np.isfinite(D)
+    bis = route.copy()
+    bis[route] = np.abs(dK[route] - dO[route]) <= 1.0
+    if not bis.any():
+        return []
+    gm, im = _lattice_graph(route, route)
+    _, owner = _distance(gm, im, bis, owners=True)
+    has = route & (owner >= 0)
+    ref = np.full(f.shape, np.inf)
+    ref[has] = D.ravel()[owner[has]]
+    N = has & (D <= ref + NECK_SLACK)
+    lab, _ = ndi.label(N, np.ones((3,) * f.ndim, bool))
+    boxes = []
+    for i, sl in enumerate(ndi.find_objects(lab)):
+        lo = np.array([s.start for s in sl]) - margin
+        hi = np.array([s.stop - 1 for s in sl]) + margin
+        part = (lab[sl] == i + 1) & bis[sl]
+        sigma = float(f[sl][part].max()) if part.any() else float(f[sl][lab[sl] == i + 1].max())
+        boxes.append((np.maximum(lo, 0), np.minimum(hi, shape - 1), sigma))
+    boxes.sort(key=lambda b: -b[2])
+    return boxes[:max_boxes]
+
+
+def merge_boxes(boxes):
+    """Merge boxes (inclusive node ranges) that overlap or touch, until none do."""
+    boxes = [(np.array(a), np.array(b)) for a, b in boxes]
+    changed = True
+    while changed:
+        changed = False
+        out = []
+        while boxes:
+            lo, hi = boxes.pop()
+            i = 0
+            while i < len(boxes):
+                lo2, hi2 = boxes[i]
+                if np.all(lo <= hi2 + 1) and np.all(lo2 <= hi + 1):
+                    lo, hi = np.minimum(lo, lo2), np.maximum(hi, hi2)
+                    boxes.pop(i)
+                    changed = True
+                else:
+                    i += 1
+            out.append((lo, hi))
+        boxes = out
+    # degenerate boxes (a single node along an axis) get one cell
+    fixed = []
+    for lo, hi in boxes:
+        hi = np.where(hi == lo, hi + 1, hi)
+        fixed.append((lo, hi))
+    return fixed
+
+
+def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndarray,
+               necks: list, g_field, f_field, k: int, escape_hi: float, fp: float,
+               max_nodes: int = 2_000_000) -> dict:
+    """Bounds of ``sup g`` over the cage pocket ``Q``, refined on fine boxes.
+
+    Args:
+        coarse: the coarse grid; g_c the field ``g`` (``g <= f``) on it.
+        zone: coarse nodes of the anchor's component of ``{w+ >= U}`` in the
+            composite graph; together with the fine nodes of that component in
+            the neck boxes (``necks``) they hold the nearest node of every point of
+            ``Q`` (a path inside ``Q`` maps to a path of such nodes).
+        certain: coarse nodes known to lie in ``Q``.
+        necks: ``[(grid, f on it, zone mask, certain mask)]`` for the neck boxes.
+        g_field, f_field: ``g`` and the pocket's own field ``f`` (``.evaluate(axes)``,
+            ``.at_points(points)``).
+        k: subdivision of the boxes laid around the candidates for the maximum.
+        escape_hi: ``U``; a fine node joined to a certain node through fine nodes with
+            ``f - h/2 > U`` lies in ``Q``.
+
+    Returns:
+        ``{"lo", "hi", "boxes", "nodes", "k"}`` with ``lo <= sup_Q g <= hi``:
+        ``lo`` is ``g`` at a node known to be in ``Q``; ``hi`` the largest ``g + b``
+        over the fine nodes of the boxes and the zone nodes outside them.
+    """
+    bH = coarse.cover
+    if not zone.any() and not any(z.any() for _, _, z, _ in necks):
+        return {"lo": -math.inf, "hi": -math.inf, "boxes": 0, "nodes": 0, "k": k}
+    lo = float(g_c[certain].max()) - fp if certain.any() else -math.inf  # fp: float32 values
+    for grid, f_n, _, c_n in necks:  # certain neck nodes where g (<= f) could raise lo
+        sel = c_n & (f_n > lo)
+        if sel.any():
+            pts = np.stack([a[i] for a, i in zip(grid.axes(), np.nonzero(sel))], axis=1)
+            lo = max(lo, float(g_field.at_points(pts).max()))
+    cand = zone & (g_c + bH + fp > lo)
+    lab, _ = ndi.label(cand, np.ones((3,) * g_c.ndim, bool))
+    top = np.array(g_c.shape) - 1
+    boxes = merge_boxes([(np.maximum(np.array([s.start for s in sl]) - 1, 0),
+                          np.minimum(np.array([s.stop for s in sl]), top))
+                         for sl in ndi.find_objects(lab)]) if cand.any() else []
+    while k > 1 and sum(np.prod((b[1] - b[0]) * k + 1) for b in boxes) > max_nodes:
+        k -= 1
+    inside = np.zeros(g_c.shape, bool)
+    hi, nodes = -math.inf, 0
+    for blo, bhi in boxes:
+        g = coarse.box(blo, bhi, k)
+        axes = g.axes()
+        gf, ff = g_field.evaluate(axes), f_field.evaluate(axes)
+        nodes += g.size
+        inner = np.ones(tuple(bhi - blo + 1), bool)  # coarse nodes the box covers
+        for axis, side in open_faces(blo, bhi, g_c.shape):
+            sl = [slice(None)] * g_c.ndim
+            sl[axis] = 0 if side == 0 else -1
+            inner[tuple(sl)] = False
+        inside[tuple(slice(a, z + 1) for a, z in zip(blo, bhi))] |= inner
+        hi = max(hi, float(gf.max()) + g.cover + fp)
+        ok = ff - np.float32(0.5 * g.h + fp) > escape_hi
+        flab, _ = ndi.label(ok, cross(g_c.ndim))
+        sub = certain[tuple(slice(a, z + 1) for a, z in zip(blo, bhi))]
+        keys = np.unique(flab[tuple(slice(None, None, k) for _ in range(g_c.ndim))][sub])
+        keys = keys[keys > 0]
+        if keys.size:
+            lo = max(lo, float(gf[np.isin(flab, keys)].max()) - fp)
+    rest = zone & ~inside
+    if rest.any():
+        hi = max(hi, float(g_c[rest].max()) + bH + fp)
+    for grid, f_n, z_n, _ in necks:  # g <= f; evaluate g only where f could raise hi
+        sel = z_n & (f_n + np.float32(grid.cover + fp) > hi)
+        if sel.any():
+            pts = np.stack([a[i] for a, i in zip(grid.axes(), np.nonzero(sel))], axis=1)
+            hi = max(hi, float(g_field.at_points(pts).max()) + grid.cover + fp)
+    return {"lo": lo, "hi": hi, "boxes": len(boxes), "nodes": nodes, "k": k}

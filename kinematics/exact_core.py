@@ -1,0 +1,264 @@
+"""The exact check on grids, dimension-free: escape, fit and soft ends with bounds (mm).
+
+This is hand-geometry.md section 6 (the paper's formulation (10)) for one cage,
+in 2-D or 3-D. The object is a ball of radius ``R``; with ``f`` the distance to
+the escape bodies, the ball at ``c`` is free iff ``f(c) >= R`` and
+``esc(c)`` is its bottleneck value. The cage is given by an *anchor* ``c*``,
+a point where the object is placed (condition (6)); with ``E = esc(c*)``:
+
+* the cage pocket ``Q`` is the component of ``{f > E}`` that holds ``c*`` (on it
+  ``esc = E``); it counts only if ``f(c*) > U``, the upper bound of ``E``, i.e. if
+  it is deeper at the anchor than the bound of ``E``; and ``Q`` is evaluated as
+  the anchor's component of ``{f >= U}`` (sub-pockets joined to it only through
+  levels within the bound of ``E`` are not included);
+* rigid-part caging (5)-(6) holds for ``R`` in ``(E, F]``, ``F = sup_Q f_fit``: the
+  largest ball in the pocket clear of the fit bodies (the effective rigid bodies);
+* the soft-part deformation condition holds for ``R > S``, ``S = sup_Q f_soft``
+  (rigid plus soft bodies): for ``c`` in ``Q``, ``esc'(c) <= esc(c) = E``, so where
+  ``f_soft(c) > E`` the point is in a soft pocket and radii in ``(E, f_soft(c)]``
+  violate (7); where ``f_soft <= E`` the radius is already not caged. So
+  ``max(E, S)`` is exactly the lower end of (10) for an object in ``Q``; it is the
+  paper's (14) with ``C_closed = Q``. Soft pockets outside ``Q`` cannot hold the
+  object, which is placed in ``Q`` (6), and are not searched for.
+* the grasp range is ``(max(E, S), F]``.
+
+Numerics: a coarse grid of spacing ``H`` (a fixed number of nodes over the
+domain), the escape field by reconstruction (:func:`escape_field`), fine boxes
+of spacing ``h`` at the necks (:func:`neck_boxes`) and the two-sided bottleneck
+bounds ``L <= E <= U`` of the composite graph (:mod:`cagegrasp.kinematics.composite`),
+then :func:`pocket_sup` for ``F`` and ``S``. With ``h`` chosen so that
+``h (1 + sqrt(d)) / 4`` (half the width of ``[L, U]``) and ``h sqrt(d) / 4``
+(half the width of a supremum's bracket) meet the tolerance, every figure is
+reported as the midpoint of its bracket and its bound is half the bracket's
+width. ``method="full"`` is the plain baseline: one uniform grid of spacing
+``h`` over the whole domain, no refinement.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from cagegrasp.kinematics.distance import FP_SLACK
+from cagegrasp.kinematics.escape import escape_field, neck_boxes, pocket_sup
+from cagegrasp.kinematics.composite import Composite
+from cagegrasp.kinematics.grid import Grid, subtract_box
+
+COARSE_NODES = 90_000   #: coarse grid size (3-D); 2-D uses COARSE_NODES_2D
+COARSE_NODES_2D = 120_000
+SAFETY = 0.95           #: spacing margin so that the bounds meet the tolerance
+BISECT_EPS = 2e-3       #: bisection width of the escape brackets (mm)
+MAX_FINE_NODES = 6_000_000   #: fine nodes of the neck boxes (their subdivision is lowered)
+MAX_COARSE_NODES = 1_500_000  #: no coarse halving beyond this
+
+
+@dataclass(frozen=True)
+class CageProblem:
+    """One cage to check (mm).
+
+    Attributes:
+        dim: 2 or 3.
+        rigid, fit, soft: the fields of the escape bodies, the fit bodies and the
+            rigid-plus-soft bodies (objects with ``evaluate(axes)`` and ``at_points``).
+        seeds: ``seeds(grid, f) -> bool mask`` of the distant nodes, where the
+            escape value equals the field (a rule on coordinates, valid on any grid).
+        anchor: the anchor ``c*`` (a node of every grid).
+        lower, upper: the box that holds the bodies' convex hull.
+        margin_low, margin_high: extra coarse spacings added below / above, per axis
+            (0 on a mirror plane of a symmetric domain).
+    """
+
+    dim: int
+    rigid: Any
+    fit: Any
+    soft: Any
+    seeds: Callable
+    anchor: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    margin_low: tuple
+    margin_high: tuple
+    dtype: Any = np.float32
+
+
+@dataclass
+class CageFigures:
+    """Brackets of the figures of one cage (mm) and how they were computed."""
+
+    escape: tuple[float, float]
+    anchor_value: float
+    pocket: bool
+    fit: tuple[float, float] | None = None
+    soft: tuple[float, float] | None = None
+    info: dict = field(default_factory=dict)
+
+
+def spacings(dim: int, tolerance: float) -> tuple[float, float]:
+    """``(h_E, h_S)``: spacings whose escape and supremum half-brackets meet ``tolerance``."""
+    return (SAFETY * 4.0 * tolerance / (1.0 + math.sqrt(dim)),
+            SAFETY * 4.0 * tolerance / math.sqrt(dim))
+
+
+def solve(problem: CageProblem, tolerance: float, method: str = "refined") -> CageFigures:
+    """The brackets of ``E``, ``F`` and ``S`` (module docstring) within ``tolerance`` if possible.
+
+    ``method="refined"`` (coarse-to-fine); if the half-bracket of a figure that
+    decides the range (``E``, ``F``, and ``S`` where it may exceed ``E``) still
+    exceeds the tolerance (a pocket shallow for the coarse spacing, a neck the
+    boxes did not resolve), the coarse spacing is halved, at most twice and while
+    the coarse grid stays below MAX_COARSE_NODES; the bound reported is then the
+    one reached. ``method="full"``: one uniform grid at the fine spacing.
+    """
+    t0 = time.perf_counter()
+    hE, hS = spacings(problem.dim, tolerance)
+    if method == "full":
+        out = _solve_at(problem, hE, hE, hS, "full", tolerance)
+    elif method == "refined":
+        nodes = COARSE_NODES if problem.dim == 3 else COARSE_NODES_2D
+        volume = float(np.prod(np.asarray(problem.upper) - np.asarray(problem.lower)))
+        H = max((volume / nodes) ** (1.0 / problem.dim), hE)
+        for attempt in range(3):
+            out = _solve_at(problem, H, hE, hS, "refined", tolerance)
+            if (_worst(out) <= tolerance * (1 + 1e-6) or H <= hE * 1.0001 or attempt == 2
+                    or out.info["coarse_nodes"] * 2 ** problem.dim > MAX_COARSE_NODES):
+                break
+            H = max(0.5 * H, hE)
+    else:
+        raise ValueError(f"unknown method {method!r}: 'refined' or 'full'")
+    out.info["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def _worst(fig: CageFigures) -> float:
+    """The widest half-bracket among the figures that decide the grasp range.
+
+    ``S`` decides it only if it may exceed ``E`` (the range starts at ``max(E, S)``).
+    """
+    brackets = [fig.escape]
+    if fig.pocket:
+        brackets.append(fig.fit)
+        if fig.soft[1] > fig.escape[0]:
+            brackets.append(fig.soft)
+    return max(0.5 * (b[1] - b[0]) for b in brackets)
+
+
+def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
+              tol: float) -> CageFigures:
+    d, fp = p.dim, FP_SLACK[np.dtype(p.dtype)]
+    lower = np.asarray(p.lower, float) - H * np.asarray(p.margin_low, float)
+    upper = np.asarray(p.upper, float) + H * np.asarray(p.margin_high, float)
+    coarse = Grid.aligned(p.anchor, lower, upper, H)
+    a = tuple(int(i) for i in np.rint((np.asarray(p.anchor) - coarse.origin) / H))
+    f_c = p.rigid.evaluate(coarse.axes(), p.dtype)
+    seeds_c = p.seeds(coarse, f_c)
+    e_c = escape_field(f_c, seeds_c)
+    e_star = float(e_c[a])
+    aH, bH = coarse.edge_loss, coarse.cover
+    kmax = max(1, math.ceil(H / hE - 1e-9))
+    comp, L, U = None, -math.inf, math.inf
+    # bands above e*: tight first (small boxes); wide if the route's ends limited L
+    for up, margin in ((aH + 0.1 * H, 1), (aH + bH + 0.25 * H, 2)):
+        c2, L2, U2 = _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp,
+                                     e_star - aH - bH - 0.25 * H, e_star + up, margin)
+        if U2 - L2 < U - L:
+            comp, L, U = c2, L2, U2
+        if kmax == 1 or 0.5 * (U - L) <= SAFETY * tol:
+            break
+    f_anchor = float(f_c[a])
+    info = {"method": method, "H": H, "h_escape": H / max([1] + [b["k"] for b in comp.boxes]),
+            "coarse_nodes": coarse.size, "neck_boxes": len(comp.boxes), "neck_nodes": comp.n_fine}
+    fig = CageFigures((L, U), f_anchor, f_anchor > U, info=info)
+    if not fig.pocket:
+        return fig
+    zone_c, zone_f = comp.component(comp.weights("upper"), U)
+    certain, certain_f = comp.component(comp.weights("lower"), U, strict=True)
+    necks = list(zip(comp.fine, comp.f_f, zone_f, certain_f))
+    kS = max(1, math.ceil(2.0 * H / hS - 1e-9))  # half the needed spacing: boxes are small
+    for name, body in (("fit", p.fit), ("soft", p.soft)):
+        g_c = body.evaluate(coarse.axes(), p.dtype)
+        r = pocket_sup(coarse, g_c, zone_c, certain, necks, _Typed(body, p.dtype), _Typed(p.rigid, p.dtype),
+                       kS, U, fp)
+        setattr(fig, name, (r["lo"], r["hi"]))
+        info[f"{name}_boxes"], info[f"{name}_nodes"] = r["boxes"], r["nodes"]
+        info[f"h_{name}"] = H / r["k"]
+    return fig
+
+
+def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo, t_hi, margin):
+    """``(composite, L, U)`` with neck boxes for the band ``[t_lo, t_hi)`` (``L <= E <= U``)."""
+    d, H = coarse.dim, coarse.h
+    aH, bH = coarse.edge_loss, coarse.cover
+    boxes = []
+    if kmax > 1:
+        raw = neck_boxes(f_c, seeds_c, a, t_lo, t_hi, margin=margin)
+        boxes = _fit_budget(_disjoint([(lo, hi, _subdivision(e_star - sigma, H, hE, d, kmax))
+                                       for lo, hi, sigma in raw]))
+    comp = Composite(coarse, f_c, seeds_c, boxes, lambda ax: p.rigid.evaluate(ax, p.dtype),
+                     p.seeds, a, fp)
+    if not boxes:  # one grid: BN(w-) = e* - H/2, BN(w+) = e* + b; U just above it
+        return comp, e_star - aH - fp, e_star + bH + fp + 1e-4
+    L = comp.bottleneck("lower", e_star - aH - bH - H, e_star + aH + H, BISECT_EPS)[0]
+    w_up = comp.weights("upper")
+    t_conn, U = comp.bottleneck("upper", L, L + 2.0 * (aH + bH) + H, BISECT_EPS, w_up)
+    for _ in range(3):  # refine the boxes that carry the upper bound's connection
+        if 0.5 * (U - L) <= SAFETY * tol or all(b["k"] >= kmax for b in comp.boxes):
+            break
+        lim = [b for b in comp.limiting_boxes(w_up, t_conn) if comp.boxes[b]["k"] < kmax]
+        lim = lim or [b for b, box in enumerate(comp.boxes) if box["k"] < kmax]
+        for b in lim:
+            comp.refine_box(b, kmax)
+        w_up = comp.weights("upper")
+        t_conn, U = comp.bottleneck("upper", L, U, BISECT_EPS, w_up)
+    return comp, L, U
+
+
+def _subdivision(drop: float, H: float, hE: float, d: int, kmax: int) -> int:
+    """Subdivision of a neck box whose route's saddle lies ``drop`` below the best one.
+
+    A route's upper-bound weight exceeds its saddle by at most ``a + b`` of its grid,
+    so it cannot raise the upper bound of ``E`` above ``E + b_fine`` if
+    ``h (1 + sqrt(d)) / 2 <= drop + b_fine`` (``drop`` estimated on the coarse grid;
+    :func:`_solve_at` refines further where the estimate was too optimistic).
+    """
+    allow = max(drop, 0.0) + 0.5 * hE * math.sqrt(d)
+    h = min(H, max(hE, 2.0 * allow / (1.0 + math.sqrt(d))))
+    return min(kmax, max(1, math.ceil(H / h - 1e-9)))
+
+
+def _disjoint(boxes):
+    """Make box interiors disjoint: finer boxes first, coarser ones lose their overlaps."""
+    out = []
+    for lo, hi, k in sorted(boxes, key=lambda b: -b[2]):
+        pieces = [(lo, hi)]
+        for alo, ahi, _ in out:
+            pieces = [q for piece in pieces for q in subtract_box(piece, (alo, ahi))]
+        out += [(plo, phi, k) for plo, phi in pieces]
+    return out
+
+
+def _fit_budget(boxes):
+    """Lower the subdivisions until the fine nodes fit MAX_FINE_NODES."""
+    boxes = list(boxes)
+    while sum(int(np.prod((hi - lo) * k + 1)) for lo, hi, k in boxes) > MAX_FINE_NODES:
+        kk = max(k for _, _, k in boxes)
+        if kk <= 1:
+            break
+        boxes = [(lo, hi, k - 1 if k == kk else k) for lo, hi, k in boxes]
+    return boxes
+
+
+class _Typed:
+    """A field evaluated in a fixed dtype."""
+
+    def __init__(self, body, dtype):
+        self.body, self.dtype = body, dtype
+
+    def evaluate(self, axes):
+        return self.body.evaluate(axes, self.dtype)
+
+    def at_points(self, pts):
+        return self.body.at_points(pts)

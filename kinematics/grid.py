@@ -1,0 +1,136 @@
+"""Grids and nested fine boxes of the exact checker (mm).
+
+A :class:`Grid` is a regular lattice of spacing ``h`` in ``d = 2`` or ``3``
+dimensions; its cells are cubes, so every point lies within ``h sqrt(d) / 2``
+of a node. A *fine box* is the closed box between two coarse nodes ``lo`` and
+``hi``, sampled with spacing ``h / k``, so every coarse node in it is also a
+fine node. A box face on the grid's boundary is a *wall* (the domain holds
+every point considered, nothing crosses it); the other faces are *open* and
+carry the interface edges of :class:`cagegrasp.kinematics.composite.Composite`,
+where the bounds are derived.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage as ndi
+
+
+def cross(dim: int) -> np.ndarray:
+    """The 6-neighbour (3-D) or 4-neighbour (2-D) structuring element."""
+    return ndi.generate_binary_structure(dim, 1)
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Nodes ``origin + h * index``, ``0 <= index < shape`` (mm)."""
+
+    origin: np.ndarray
+    h: float
+    shape: tuple[int, ...]
+
+    @property
+    def dim(self) -> int:
+        return len(self.shape)
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape))
+
+    @property
+    def edge_loss(self) -> float:
+        """``a = h/2``: half an edge."""
+        return 0.5 * self.h
+
+    @property
+    def cover(self) -> float:
+        """``b = h sqrt(d) / 2``: every point lies this close to a node (cube half-diagonal)."""
+        return 0.5 * self.h * math.sqrt(self.dim)
+
+    def axes(self) -> list[np.ndarray]:
+        return [o + self.h * np.arange(n) for o, n in zip(self.origin, self.shape)]
+
+    def point(self, index) -> np.ndarray:
+        return self.origin + self.h * np.asarray(index, float)
+
+    def box(self, lo, hi, k: int) -> "Grid":
+        """The fine grid of spacing ``h / k`` on the closed box between nodes ``lo`` and ``hi``."""
+        lo, hi = np.asarray(lo), np.asarray(hi)
+        return Grid(self.origin + self.h * lo, self.h / k, tuple(int(n) for n in (hi - lo) * k + 1))
+
+    @staticmethod
+    def aligned(anchor, lower, upper, h: float) -> "Grid":
+        """A grid of spacing ``h`` covering ``[lower, upper]`` with ``anchor`` on a node."""
+        anchor, lower, upper = (np.asarray(v, float) for v in (anchor, lower, upper))
+        below = np.ceil((anchor - lower) / h - 1e-9)
+        origin = anchor - below * h
+        shape = np.ceil((upper - origin) / h - 1e-9).astype(int) + 1
+        return Grid(origin, float(h), tuple(int(n) for n in shape))
+
+
+def open_faces(lo, hi, shape) -> list[tuple[int, int]]:
+    """The faces ``(axis, 0 | 1)`` of box ``[lo, hi]`` that do not lie on the grid's boundary.
+
+    A face on the grid's boundary is a wall: no point beyond it is ever mapped
+    (the domain holds every point considered), so nothing crosses it.
+    """
+    out = []
+    for ax in range(len(shape)):
+        if lo[ax] > 0:
+            out.append((ax, 0))
+        if hi[ax] < shape[ax] - 1:
+            out.append((ax, 1))
+    return out
+
+
+def interface_pairs(fine_shape, k: int, lo, faces) -> tuple[np.ndarray, np.ndarray]:
+    """Interface edges of a box: flat-free ``(coarse index (n, d), fine index (n, d))``.
+
+    Each fine node on an open face is joined to the coarse nodes within
+    ``(1 + 1/k) / 2`` coarse spacings in every coordinate (they lie on the same
+    face). A fine node at a coarse position is joined to that coarse node only.
+    """
+    fine_shape = np.asarray(fine_shape)
+    d = len(fine_shape)
+    tol = 0.5 * (1.0 + 1.0 / k) + 1e-9
+    pc, pf = [], []
+    for ax, side in faces:
+        sub = tuple(int(n) for i, n in enumerate(fine_shape) if i != ax)
+        idx = np.indices(sub).reshape(d - 1, -1)
+        f_idx = np.insert(idx, ax, 0 if side == 0 else fine_shape[ax] - 1, axis=0).T
+        c = f_idx / k
+        lo_c, hi_c = np.floor(c + 1e-9), np.ceil(c - 1e-9)
+        for choice in itertools.product((0, 1), repeat=d):
+            v = np.where(np.array(choice, bool), hi_c, lo_c)
+            ok = np.all(np.abs(c - v) <= tol, axis=1)
+            pc.append(v[ok].astype(np.int64) + np.asarray(lo))
+            pf.append(f_idx[ok])
+    if not pc:
+        return np.zeros((0, d), np.int64), np.zeros((0, d), np.int64)
+    return np.concatenate(pc), np.concatenate(pf)
+
+
+def subtract_box(b, a):
+    """``b`` minus the interior of ``a`` as disjoint boxes (inclusive node ranges) sharing faces."""
+    blo, bhi = np.array(b[0]), np.array(b[1])
+    alo, ahi = np.array(a[0]), np.array(a[1])
+    if np.any(alo >= bhi) or np.any(blo >= ahi):
+        return [(blo, bhi)]
+    out = []
+    lo, hi = blo.copy(), bhi.copy()
+    for ax in range(len(lo)):
+        if lo[ax] < alo[ax]:
+            h2 = hi.copy()
+            h2[ax] = alo[ax]
+            out.append((lo.copy(), h2))
+            lo[ax] = alo[ax]
+        if hi[ax] > ahi[ax]:
+            l2 = lo.copy()
+            l2[ax] = ahi[ax]
+            out.append((l2, hi.copy()))
+            hi[ax] = ahi[ax]
+    return [(x, y) for x, y in out if np.all(y > x)]
