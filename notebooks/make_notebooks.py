@@ -200,6 +200,96 @@ section_figure(design, r.q1, r.q2, radius=42.5)"""),
 ]
 
 
+EXACT = [
+    ("md", """# Exact against sufficient: how conservative is condition (25)?
+
+The paper's condition (25) is sufficient only; Section V calls the necessary and sufficient
+condition very difficult to derive. cagegrasp computes it numerically for a sphere
+(hand-geometry.md section 6): the exact grasp range `(lo, hi]` of a pose, every figure with
+an error bound derived from the grid spacing. Here we compare its lower end with the
+right-hand side of (25), `max(d_tip/sqrt(3), L/2, D/sqrt(3) - a)`, over the `(q1, q2)` plane
+of the bundled hand. Lengths in mm, angles in degrees."""),
+    ("code", """%matplotlib inline
+import time
+import numpy as np
+import matplotlib.pyplot as plt
+from cagegrasp.design.hand import load_design
+from cagegrasp.exceptions import CollisionError
+from cagegrasp.kinematics.exact import conservatism, exact_grasp_range
+from cagegrasp.kinematics.quantities import check_pose
+
+design = load_design("maeda2012")"""),
+    ("md", "## One pose: the softball of Section IV-C"),
+    ("code", """t0 = time.perf_counter()
+res = exact_grasp_range(design, 0.0, 30.0, tolerance=0.25)
+print(f"{time.perf_counter() - t0:.2f} s")
+print("rigid caging (E, F]:", np.round(res.rigid_range, 2), " soft pocket top:", round(res.soft_sup, 2))
+print("exact grasp range:", np.round(res.grasp_range, 2), "+-", round(res.bound, 2), "mm;",
+      "R = 42.5:", res.verdict(42.5))
+print(conservatism(design, 0.0, 30.0, tolerance=0.25, result=res))"""),
+    ("md", """At this pose the tip opening is the escape route and its saddle lies on the hand axis, so
+(22) is exact: (25) and the exact lower end agree within the bound.
+
+## Over the (q1, q2) plane
+
+The difference `(25) - exact lo` (positive: the paper's condition asks for that much more
+radius than the object needs), at a 0.5 mm bound to keep this notebook quick."""),
+    ("code", """q1s, q2s = np.arange(-15.0, 26.0, 5.0), np.arange(0.0, 61.0, 15.0)
+diff = np.full((q2s.size, q1s.size), np.nan)
+pairs = []
+t0 = time.perf_counter()
+for i, q2 in enumerate(q2s):
+    for j, q1 in enumerate(q1s):
+        try:
+            c = conservatism(design, q1, q2, tolerance=0.5)
+        except CollisionError:
+            continue
+        if c["exact_lo"] is not None and c["applicable"]:
+            diff[i, j] = c["difference"]
+            pairs.append((c["condition_25"], c["exact_lo"], c["bound"]))
+print(f"{np.isfinite(diff).sum()} poses with a cage in {time.perf_counter() - t0:.1f} s")"""),
+    ("code", """fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+im = ax1.imshow(diff, origin="lower", cmap="viridis", aspect="auto",
+                extent=(q1s[0] - 2.5, q1s[-1] + 2.5, q2s[0] - 7.5, q2s[-1] + 7.5))
+for i, q2 in enumerate(q2s):
+    for j, q1 in enumerate(q1s):
+        if np.isfinite(diff[i, j]):
+            ax1.text(q1, q2, f"{diff[i, j]:.1f}", ha="center", va="center", fontsize=8, color="w")
+ax1.set(xlabel="q1 (deg)", ylabel="q2 (deg)", title="(25) minus exact lower end (mm)")
+fig.colorbar(im, ax=ax1, label="mm")
+p = np.array(pairs)
+ax2.errorbar(p[:, 0], p[:, 1], yerr=p[:, 2], fmt="o", ms=4, capsize=2)
+lim = [p[:, :2].min() - 1, p[:, :2].max() + 1]
+ax2.plot(lim, lim, "k--", lw=1, label="exact = (25)")
+ax2.set(xlabel="(25): max(d_tip/sqrt3, L/2, D/sqrt3 - a) (mm)", ylabel="exact lower end (mm)",
+        title="exact against sufficient, with bounds")
+ax2.legend()
+fig.tight_layout()
+fig"""),
+    ("md", """Where the fingers close (`q1` above about 10 deg) (25) is limited by the side gap of the vertical
+base links, `L/2 = 38.41` mm, at every pose; yet the closing proximal and distal links block
+that gap higher up, so the exact escape threshold is lower: (25) is conservative there by up to
+about 2.7 mm. Where the tip opening limits, (25) is exact within the bound.
+
+## A finding: (24) at `h_star` alone is not sufficient
+
+The soft condition (24) is evaluated at one height, `h_star`, where the side gap is largest.
+The exact check found poses where all four margins are positive and yet the ball is *not*
+grasped: lower in the cage the soft parts leave more room than the ball needs, so it sits there
+free, caged but not held. One of the cases kept in the test suite:"""),
+    ("code", """bad = load_design("compact_gripper").replace(
+    name="counterexample", finger_base_radius=35.18788788895648, link_thickness=13.01691040330564,
+    link_lengths=(18.508065105257987, 22.448972353461812, 28.339480979771373),
+    link_width=12.246044604381328, foam=4.987863248303388, max_strain=0.7551516248693426)
+q1, q2, R = -2.7597556233630964, 50.97659671902995, 23.779932173627362
+chk = check_pose(bad, q1, q2, radius=R)
+ex = exact_grasp_range(bad, q1, q2, tolerance=0.25)
+print("margins:", {k: round(v, 2) for k, v in chk.margins.items()}, "-> (25) holds:", chk.holds)
+print(f"h_star = {chk.quantities.h_star:.1f} mm; exact soft pocket top {ex.soft_sup:.2f} +- "
+      f"{ex.soft_bound:.2f} mm > R = {R:.2f}: verdict {ex.verdict(R)}")"""),
+]
+
+
 def build(cells) -> nbformat.NotebookNode:
     nb = nbformat.v4.new_notebook()
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
@@ -212,7 +302,7 @@ def build(cells) -> nbformat.NotebookNode:
 
 
 NOTEBOOKS = {"01_reproducing_the_paper.ipynb": PAPER, "02_design_study.ipynb": STUDY,
-             "03_grasp_pose_selection.ipynb": SELECT}
+             "03_grasp_pose_selection.ipynb": SELECT, "04_exact_against_sufficient.ipynb": EXACT}
 
 
 def main() -> None:
