@@ -180,8 +180,13 @@ PAPER_IV = dict(d_tip=68.0, L=77.0, D=126.0, a=45.0, radius=42.5)
 PAPER_IV_POSE = (0.0, 30.0)  #: where the bundled maeda2012 reaches the figures of IV-C (deg)
 
 
-def paper_json(exact: bool = False) -> dict:
-    """Both examples of the paper (hand-geometry.md section 7), computed by the project."""
+def paper_json(exact: bool = True) -> dict:
+    """Both examples of the paper (hand-geometry.md section 7), computed by the project.
+
+    With ``exact`` (the default; about a second), the exact grasp ranges of
+    Section III-B (0.1 mm) and of the bundled hand at the Section IV pose (0.25 mm)
+    stand beside the closed-form figures.
+    """
     from cagegrasp.design.conditions import limiting, side_margin, soft_margin, tip_margin
     from cagegrasp.design.planar import equilateral
 
@@ -207,11 +212,15 @@ def paper_json(exact: bool = False) -> dict:
 
         s3["exact"] = exact_grasp_range_2d(with_foam, tolerance=0.1).to_json(p3["radius"], p3["radius"])
         s3n["exact"] = exact_grasp_range_2d(no_foam, tolerance=0.1).to_json(p3["radius"], p3["radius"])
+        from cagegrasp.kinematics.exact import exact_grasp_range
+
+        hand["exact"] = exact_grasp_range(design, *PAPER_IV_POSE, tolerance=0.25).to_json(
+            p4["radius"], p4["radius"])
     return out
 
 
 def cmd_paper(args) -> int:
-    out = paper_json(exact=args.exact)
+    out = paper_json(exact=not args.no_exact)
     s3, s3n, s4 = out["section3"], out["section3_no_foam"], out["section4"]
     lines = ["cagegrasp paper: the examples of Maeda et al. (2012)", "",
              "Section III-B: three disc robots, r_rigid 168, r_soft 198, R_obj 150, d_ij 600 mm",
@@ -234,6 +243,10 @@ def cmd_paper(args) -> int:
               f"{h['d_tip']:.1f}, L {h['L']:.1f}, D {h['D']:.1f}, a {h['a']:.1f}, R_fit "
               f"{h['R_fit']:.1f} mm; margin {h['margin']:.2f} mm ({h['limiting']}), "
               f"{'holds' if h['holds'] else 'fails'}"]
+    if "exact" in h:
+        ex = h["exact"]
+        lines.append(f"  exact grasp range there: {_range_text(ex['grasp_range'])} +- "
+                     f"{ex['bound']:.2f} mm, R_obj 42.5: {ex['verdict']}")
     emit(args, out, "\n".join(lines))
     return EXIT_OK
 
@@ -278,7 +291,7 @@ def _core_commands(sub) -> None:
     p.set_defaults(func=cmd_check2d)
 
     p = sub.add_parser("paper", help="reproduce both examples of the paper")
-    p.add_argument("--exact", action="store_true", help="add the exact ranges (slower)")
+    p.add_argument("--no-exact", action="store_true", help="leave out the exact ranges (about 1 s)")
     add_json_arg(p)
     p.set_defaults(func=cmd_paper)
 

@@ -15,7 +15,7 @@ def run(capsys, *argv):
 
 
 def test_paper_json(capsys):
-    code, out, _ = run(capsys, "paper", "--json")
+    code, out, _ = run(capsys, "paper", "--json", "--no-exact")
     assert code == 0
     p = json.loads(out)
     assert set(p) >= {"section3", "section3_no_foam", "section4"}
@@ -150,9 +150,10 @@ def test_check_exact_maeda(capsys):
 
 
 def test_paper_exact(capsys):
-    code, out, _ = run(capsys, "paper", "--exact", "--json")
+    code, out, _ = run(capsys, "paper", "--json")
     p = json.loads(out)
     assert code == 0
+    assert p["section4_design"]["exact"]["verdict"] == "holds"
     assert p["section3"]["exact"]["verdict"] == "holds"
     assert p["section3_no_foam"]["exact"]["grasp_range"] is None  # only caging without foam
     assert p["section3_no_foam"]["exact"]["rigid_range"] is not None

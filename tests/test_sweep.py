@@ -178,3 +178,20 @@ def test_cases_of_one_class_share_the_optimum(design, tmp_path):
         ref = check_pose(design, float(row["q1"]), float(row["q2"]), r_min=r_min, r_max=r_max,
                          foam=float(row["foam"]), max_strain=0.8)
         assert float(row["margin"]) == pytest.approx(ref.margin, abs=1e-5)
+
+
+def test_sweep_exact_columns(design, tmp_path):
+    """--exact: each row carries the exact range at its own optimum, as exact_grasp_range gives it."""
+    from cagegrasp.kinematics.exact import exact_grasp_range
+
+    cases = make_cases(None, (40.0,), (45.0,), [(0.0, 40.0)], (0.8,))
+    out = tmp_path / "x.csv"
+    run_sweep(design, cases, out, exact=True, tolerance=0.25)
+    (row,) = read_rows(out)
+    assert list(row) == list(columns(True))
+    ex = exact_grasp_range(design, float(row["q1"]), float(row["q2"]), float(row["foam"]), 0.8,
+                           tolerance=0.25).to_json(40.0, 45.0)
+    assert float(row["exact_grasp_lo"]) == pytest.approx(ex["grasp_range"][0], abs=1e-6)
+    assert float(row["exact_grasp_hi"]) == pytest.approx(ex["grasp_range"][1], abs=1e-6)
+    assert row["exact_verdict"] == ex["verdict"] == "holds"
+    assert float(row["exact_bound"]) <= 0.25
