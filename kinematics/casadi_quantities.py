@@ -23,6 +23,7 @@ import casadi as ca
 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics import geometry as geo
+from cagegrasp.kinematics.fit import fit_clearance
 from cagegrasp.kinematics.hand_model import Parts, hand_model
 
 OUTPUTS = ("d_tip", "h_open", "L", "h_star", "D", "a", "min_gap")
@@ -56,6 +57,6 @@ def fit_function(design: HandDesign) -> ca.Function:
     q, parts = symbolic_parts(design)
     foam, ms, z = ca.SX.sym("foam"), ca.SX.sym("max_strain"), ca.SX.sym("z")
     eff = parts.effective(design.half_thickness + (1.0 - ms) * foam)
-    val = geo.fit_clearance(z, eff, parts.knuckles, geo.CA)
+    val = fit_clearance(z, eff, parts.knuckles, geo.CA)
     return ca.Function("fit_clearance", [q, foam, ms, z], [val],
                        ["q", "foam", "max_strain", "z"], ["fit"])

@@ -1,9 +1,10 @@
 """The paper's quantities from the hand's parts in one finger's flexion plane.
 
 Written once, backend-neutral (in the manner of adam): every function takes an
-``ops`` backend, :data:`NP` (numpy, vectorised over any number of poses) or
-:data:`CA` (CasADi ``SX``), and never branches on data, so the numeric path and
-the symbolic path run the same lines.
+``ops`` backend from :mod:`cagegrasp.kinematics.backend`, ``NP`` (numpy,
+vectorised over any number of poses) or ``CA`` (CasADi ``SX``), and never
+branches on data, so the numeric path and the symbolic path run the same lines.
+The fit sphere (``R_fit``) is in :mod:`cagegrasp.kinematics.fit`.
 
 A finger's parts, cut by its flexion plane ``(r, z)`` (hand-geometry.md 1-3):
 
@@ -35,84 +36,12 @@ from dataclasses import dataclass
 from typing import Any, Sequence
 
 import casadi as ca
-import numpy as np
+
+from cagegrasp.kinematics.backend import BIG, CA, NP  # noqa: F401  (NP: re-exported)
 
 SQRT3 = math.sqrt(3.0)
-BIG = 1.0e9  #: stands for +infinity (mm); larger than any hand
 #: Two values of gap within this (mm) count as equal when choosing h_star.
 TIE_TOL = 1e-9
-
-
-class _NumpyOps:
-    """numpy backend: elementwise over arrays of poses."""
-
-    name = "numpy"
-    fmin = staticmethod(np.minimum)
-    fmax = staticmethod(np.maximum)
-    fabs = staticmethod(np.abs)
-    where = staticmethod(np.where)
-
-    @staticmethod
-    def sqrt(x):
-        return np.sqrt(np.maximum(x, 0.0))
-
-    @staticmethod
-    def stack(items):
-        """Stack per-pose values (scalars, ``(N,)`` or ``(C, N)`` arrays) along a new axis 0."""
-        arrs = [np.asarray(x, dtype=float) for x in items]
-        shape = np.broadcast_shapes(*(a.shape[1:] if a.ndim == 2 else a.shape for a in arrs))
-        return np.concatenate([np.broadcast_to(a, a.shape[:1] + shape) if a.ndim == 2
-                               else np.broadcast_to(a, shape)[None] for a in arrs])
-
-    @staticmethod
-    def max0(x):
-        return np.max(x, axis=0)
-
-    @staticmethod
-    def min0(x):
-        return np.min(x, axis=0)
-
-    @staticmethod
-    def safe_div(num, den):
-        den = np.asarray(den, dtype=float)
-        ok = np.abs(den) > 1e-12
-        return np.where(ok, num / np.where(ok, den, 1.0), 0.0), ok
-
-
-class _CasadiOps:
-    """CasADi backend: symbolic SX/MX expressions."""
-
-    name = "casadi"
-    fmin = staticmethod(ca.fmin)
-    fmax = staticmethod(ca.fmax)
-    fabs = staticmethod(ca.fabs)
-
-    @staticmethod
-    def where(c, a, b):
-        return ca.if_else(c, a, b)
-
-    @staticmethod
-    def sqrt(x):
-        # sqrt(max(x, 0)) with a derivative that is 0, not NaN, where x <= 0: SX
-        # if_else is arithmetic (both branches are evaluated and differentiated).
-        pos = x > 0.0
-        return ca.if_else(pos, ca.sqrt(ca.if_else(pos, x, 1.0)), 0.0)
-
-    @staticmethod
-    def stack(items):
-        return ca.vertcat(*items)
-
-    max0 = staticmethod(ca.mmax)
-    min0 = staticmethod(ca.mmin)
-
-    @staticmethod
-    def safe_div(num, den):
-        ok = ca.fabs(den) > 1e-12
-        return ca.if_else(ok, num / ca.if_else(ok, den, 1.0), 0.0), ok
-
-
-NP = _NumpyOps()
-CA = _CasadiOps()
 
 
 @dataclass(frozen=True)
@@ -423,75 +352,3 @@ def _in_interval(h, h_open, ops):
     lo = h >= -1e-9
     hi = h <= h_open + 1e-9
     return ca.logic_and(lo, hi) if ops is CA else (lo & hi)
-
-
-# ------------------------------------------------------------------ fit sphere
-def rect_signed_distance(pr, pz, rect: Rect, ops):
-    """Signed distance from ``(pr, pz)`` to the rectangle (mm; negative inside)."""
-    dr, dz = pr - rect.cr, pz - rect.cz
-    qs = ops.fabs(dr * rect.ar + dz * rect.az) - rect.hs
-    qt = ops.fabs(dr * rect.nr + dz * rect.nz) - rect.ht
-    outside = ops.sqrt(ops.fmax(qs, 0.0) ** 2 + ops.fmax(qt, 0.0) ** 2)
-    return outside + ops.fmin(ops.fmax(qs, qt), 0.0)
-
-
-def fit_clearance(z, effective: Sequence[Rect], knuckles: Sequence[Disc], ops):
-    """Radius of the largest sphere centred on the hand axis at height ``z``.
-
-    ``min(z, sd(effective rects), |c - knuckle| - radius)``: the palm (``z >= R``)
-    and every effective rigid body and knuckle of one finger; by the hand's
-    symmetry the other fingers give the same distances (hand-geometry.md 3).
-    """
-    out = z
-    for rc in effective:
-        out = ops.fmin(out, rect_signed_distance(0.0 * z, z, rc, ops))
-    for dc in knuckles:
-        out = ops.fmin(out, ops.sqrt(dc.cr ** 2 + (z - dc.cz) ** 2) - dc.radius)
-    return out
-
-
-def fit_radius_numeric(h_open, effective, knuckles, samples: int = 129, refine: int = 3,
-                       points: int = 33, levels: int = 9):
-    """``R_fit = max_{z in [0, h_open]} fit_clearance(z)`` on the numpy path.
-
-    ``fit_clearance`` is 1-Lipschitz in ``z`` and, piece by piece, the minimum of
-    convex functions of ``z`` (distances to convex sets along a line), so its local
-    maxima are isolated. It is sampled at ``samples`` heights; the ``refine`` best
-    local maxima of the samples are refined together by nested grids of ``points``
-    heights, each level keeping one spacing either side of its best point: the
-    bracket shrinks 16-fold a level, from ``2 h_open / 128`` to below 1e-10 mm
-    after 9 levels. Every evaluated height is a lower bound of ``R_fit``.
-
-    Returns:
-        ``(R_fit, z_fit)``, arrays of the poses' shape.
-    """
-    h_open = np.asarray(h_open, dtype=float)
-    u = np.linspace(0.0, 1.0, samples).reshape((samples,) + (1,) * h_open.ndim)
-    zs = u * h_open
-    f = np.broadcast_to(fit_clearance(zs, effective, knuckles, NP), zs.shape)
-    best = f.max(axis=0)
-    best_z = np.take_along_axis(zs, f.argmax(axis=0)[None], axis=0)[0]
-    # local maxima of the samples, best first
-    pad = np.full((1,) + f.shape[1:], -np.inf)
-    padded = np.concatenate([pad, f, pad])
-    is_peak = (padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:])
-    order = np.argsort(-np.where(is_peak, f, -np.inf), axis=0)[:refine]  # (refine, ...)
-    step = h_open / (samples - 1)
-    lo = np.maximum(order * step - step, 0.0)
-    hi = np.minimum(order * step + step, h_open)
-    v = np.linspace(0.0, 1.0, points).reshape((points,) + (1,) * lo.ndim)
-    for _ in range(levels):
-        zz = lo + v * (hi - lo)                        # (points, refine, ...)
-        ff = np.broadcast_to(fit_clearance(zz, effective, knuckles, NP), zz.shape)
-        k = ff.argmax(axis=0)[None]
-        zk = np.take_along_axis(zz, k, axis=0)[0]      # (refine, ...)
-        fk = np.take_along_axis(ff, k, axis=0)[0]
-        j = fk.argmax(axis=0)[None]
-        cand_f = np.take_along_axis(fk, j, axis=0)[0]
-        cand_z = np.take_along_axis(zk, j, axis=0)[0]
-        take = cand_f > best
-        best = np.where(take, cand_f, best)
-        best_z = np.where(take, cand_z, best_z)
-        spacing = (hi - lo) / (points - 1)
-        lo, hi = np.maximum(zk - spacing, lo), np.minimum(zk + spacing, hi)
-    return best, best_z

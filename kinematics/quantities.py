@@ -19,6 +19,7 @@ from cagegrasp.design.conditions import MARGIN_NAMES, limiting, margins
 from cagegrasp.design.hand import HandDesign, check_finite, check_max_strain, check_positive
 from cagegrasp.exceptions import CollisionError, InvalidParameterError, PoseOutOfLimitsError
 from cagegrasp.kinematics import geometry as geo
+from cagegrasp.kinematics.fit import fit_radius_numeric
 from cagegrasp.kinematics.hand_model import hand_model
 
 #: Largest link inclination |beta| (deg) for which the sufficient condition applies.
@@ -66,7 +67,7 @@ def batch_quantities(design: HandDesign, q1_deg, q2_deg, foam=None,
                         low_parts=(parts.rigid[1], parts.rigid[2]))
     kn_low = np.minimum(parts.knuckles[0].cz - parts.knuckles[0].radius,
                         parts.knuckles[1].cz - parts.knuckles[1].radius)
-    R_fit, z_fit = geo.fit_radius_numeric(qs.h_open, parts.effective(r_eff), parts.knuckles)
+    R_fit, z_fit = fit_radius_numeric(qs.h_open, parts.effective(r_eff), parts.knuckles)
     beta1, beta2 = q1b, q1b + q2b
     applicable = (np.abs(beta1) <= DOMAIN_BETA_DEG) & (np.abs(beta2) <= DOMAIN_BETA_DEG)
     min_z = np.minimum(qs.min_z, np.where(kn_low < 0, kn_low, np.inf))

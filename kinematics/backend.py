@@ -1,0 +1,86 @@
+"""The two backends of the backend-neutral geometry: numpy and CasADi.
+
+Every geometry function of :mod:`cagegrasp.kinematics.geometry` and
+:mod:`cagegrasp.kinematics.fit` takes one of these as ``ops`` and never
+branches on data, so the numeric path (numpy, vectorised over poses) and the
+symbolic path (CasADi ``SX``) run the same lines.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+BIG = 1.0e9  #: stands for +infinity (mm); larger than any hand
+
+
+class _NumpyOps:
+    """numpy backend: elementwise over arrays of poses."""
+
+    name = "numpy"
+    fmin = staticmethod(np.minimum)
+    fmax = staticmethod(np.maximum)
+    fabs = staticmethod(np.abs)
+    where = staticmethod(np.where)
+
+    @staticmethod
+    def sqrt(x):
+        return np.sqrt(np.maximum(x, 0.0))
+
+    @staticmethod
+    def stack(items):
+        """Stack per-pose values (scalars, ``(N,)`` or ``(C, N)`` arrays) along a new axis 0."""
+        arrs = [np.asarray(x, dtype=float) for x in items]
+        shape = np.broadcast_shapes(*(a.shape[1:] if a.ndim == 2 else a.shape for a in arrs))
+        return np.concatenate([np.broadcast_to(a, a.shape[:1] + shape) if a.ndim == 2
+                               else np.broadcast_to(a, shape)[None] for a in arrs])
+
+    @staticmethod
+    def max0(x):
+        return np.max(x, axis=0)
+
+    @staticmethod
+    def min0(x):
+        return np.min(x, axis=0)
+
+    @staticmethod
+    def safe_div(num, den):
+        den = np.asarray(den, dtype=float)
+        ok = np.abs(den) > 1e-12
+        return np.where(ok, num / np.where(ok, den, 1.0), 0.0), ok
+
+
+class _CasadiOps:
+    """CasADi backend: symbolic SX/MX expressions."""
+
+    name = "casadi"
+    fmin = staticmethod(ca.fmin)
+    fmax = staticmethod(ca.fmax)
+    fabs = staticmethod(ca.fabs)
+
+    @staticmethod
+    def where(c, a, b):
+        return ca.if_else(c, a, b)
+
+    @staticmethod
+    def sqrt(x):
+        # sqrt(max(x, 0)) with a derivative that is 0, not NaN, where x <= 0: SX
+        # if_else is arithmetic (both branches are evaluated and differentiated).
+        pos = x > 0.0
+        return ca.if_else(pos, ca.sqrt(ca.if_else(pos, x, 1.0)), 0.0)
+
+    @staticmethod
+    def stack(items):
+        return ca.vertcat(*items)
+
+    max0 = staticmethod(ca.mmax)
+    min0 = staticmethod(ca.mmin)
+
+    @staticmethod
+    def safe_div(num, den):
+        ok = ca.fabs(den) > 1e-12
+        return ca.if_else(ok, num / ca.if_else(ok, den, 1.0), 0.0), ok
+
+
+NP = _NumpyOps()
+CA = _CasadiOps()
