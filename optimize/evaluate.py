@@ -17,6 +17,7 @@ applicable, as the reference does.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -29,6 +30,13 @@ from cagegrasp.optimize.pieces import POINTS, REGIONS, numeric_parts
 SQRT3 = math.sqrt(3.0)
 DOMAIN_DEG = 80.0
 _R_TIE = geo.TIE_TOL / SQRT3  #: the reference's tie tolerance on gap, on r
+#: region signs of ``4 [q1 >= 0] + 2 [q2 >= 0] + [q1 + q2 > 0]`` (as :func:`~cagegrasp.optimize.pieces.region_signs`)
+_SIGNS = tuple(("+" if c & 4 else "-", "+" if c & 2 else "-", "+" if c & 1 else "-") for c in range(8))
+_NAMES = tuple(p for p in POINTS if p != "T2top")
+#: per region code, which of ``_NAMES`` bound ``L`` there (``REGIONS[...].side``; the
+#: code of ``('-', '-', '+')``, which no pose has, selects none)
+_SIDE_MASK = np.array([[p in REGIONS[_SIGNS[c]].side if _SIGNS[c] in REGIONS else False
+                        for p in _NAMES] for c in range(8)])
 
 
 @dataclass(frozen=True)
@@ -52,8 +60,15 @@ class FastQuantities:
     signs: list        #: region signs per pose
 
 
-def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float) -> FastQuantities:
-    """Quantities at 1-D arrays of poses (deg) and foam thicknesses (mm)."""
+def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float, *,
+                    fit_valid_only: bool = False) -> FastQuantities:
+    """Quantities at 1-D arrays of poses (deg) and foam thicknesses (mm).
+
+    ``fit_valid_only``: compute ``R_fit`` and ``z_fit`` (the costly part) at the
+    applicable, collision-free poses only and leave NaN at the others (the
+    coarse grid of :func:`~cagegrasp.optimize.global_search.grid_table`, whose
+    invalid cells are never used); the other poses' values are unchanged.
+    """
     q1 = np.atleast_1d(np.asarray(q1_deg, float)).ravel()
     q2 = np.atleast_1d(np.asarray(q2_deg, float)).ravel()
     q1, q2 = np.broadcast_arrays(q1, q2)
@@ -66,15 +81,12 @@ def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float)
     top = beta2 > 0.0
     r_tip = np.where(top, pts["T2top"][0], pts["T2bot"][0])
     h_open = np.where(top, pts["T2top"][1], pts["T2bot"][1])
-    signs = [("+" if a >= 0 else "-", "+" if b >= 0 else "-", "+" if a + b > 0 else "-")
-             for a, b in zip(q1, q2)]
-    names = [p for p in POINTS if p != "T2top"]
+    code = 4 * (q1 >= 0) + 2 * (q2 >= 0) + (q1 + q2 > 0)   # the region signs, as 3 bits
+    signs = [_SIGNS[c] for c in code.tolist()]
+    names = list(_NAMES)
     rmat = np.vstack([np.broadcast_to(pts[p][0], (n,)) for p in names])
     zmat = np.vstack([np.broadcast_to(pts[p][1], (n,)) for p in names])
-    mask = np.zeros_like(rmat, dtype=bool)
-    for j, s in enumerate(signs):
-        for p in REGIONS[s].side:
-            mask[names.index(p), j] = True
+    mask = _SIDE_MASK[code].T   # (names, n): the points of each pose's region
     r_side = np.where(mask, rmat, -np.inf)
     r_max = r_side.max(axis=0)
     L = SQRT3 * r_max - hw
@@ -99,7 +111,6 @@ def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float)
             soft_idx = np.where(take, np.argmin(np.vstack(los), axis=0), soft_idx)
     r_eff = ht + (1.0 - max_strain) * f
     eff = tuple(rc.with_half_thickness(np.maximum(ht, r_eff)) for rc in npp.soft_axes)
-    R_fit, z_fit = fit_radius(h_open, eff, npp.knuckles)
     min_r = np.min(np.vstack([c[0] * np.ones(n) for rc in npp.rigid for c in rc.corners()]
                              + [dc.cr - dc.radius + np.zeros(n) for dc in npp.knuckles]), axis=0)
     low = [c[1] for rc in npp.rigid[1:] for c in rc.corners()]
@@ -108,8 +119,22 @@ def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float)
     min_gap = SQRT3 * min_r - hw
     applicable = (np.abs(q1) <= DOMAIN_DEG) & (np.abs(beta2) <= DOMAIN_DEG)
     free = (min_gap >= 0.0) & (r_tip > 0.0) & (min_z >= -1e-9)
+    if fit_valid_only:  # the fit sphere of the valid poses only (each pose is computed alone)
+        R_fit, z_fit = np.full(n, np.nan), np.full(n, np.nan)
+        idx = np.flatnonzero(applicable & free)
+        if idx.size:
+            R_fit[idx], z_fit[idx] = fit_radius(h_open[idx], tuple(_take(rc, idx, n) for rc in eff),
+                                                tuple(_take(dc, idx, n) for dc in npp.knuckles))
+    else:
+        R_fit, z_fit = fit_radius(h_open, eff, npp.knuckles)
     return FastQuantities(SQRT3 * r_tip, h_open, L, h_star, D, a, R_fit, z_fit, min_gap, min_z,
                           applicable, free, peak, soft_idx, signs)
+
+
+def _take(part, idx, n):
+    """A part (:class:`~cagegrasp.kinematics.geometry.Rect` or ``Disc``) at poses ``idx`` of ``n``."""
+    return dataclasses.replace(part, **{f.name: np.broadcast_to(np.asarray(getattr(part, f.name), float), (n,))[idx]
+                                        for f in dataclasses.fields(part)})
 
 
 def _soft_room(h, soft, los):

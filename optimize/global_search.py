@@ -6,7 +6,10 @@ for a range its four margins are affine in ``R_min`` and ``R_max`` and cost
 microseconds. The grid is evaluated with
 :func:`~cagegrasp.optimize.evaluate.fast_quantities` (equal to the reference
 ``batch_quantities`` to 1e-9 mm, see the tests), which also labels each cell
-with its structure (:class:`~cagegrasp.optimize.pieces.Mode`).
+with its structure (:class:`~cagegrasp.optimize.pieces.Mode`). The fit sphere
+(the costly part) is computed at the valid cells only: ``R_fit`` and ``z_fit``
+are NaN at a cell that collides or is outside the domain, which no start and
+no bound uses.
 
 Starts: the best cell of every mode present on the grid, best first, then the
 next best cells overall; a cell is a start only if it is collision-free and
@@ -62,7 +65,12 @@ def _axis(lo: float, hi: float, step: float) -> np.ndarray:
 def mode_of(fq: FastQuantities, j: int) -> Mode:
     """The structure of pose ``j`` of a :class:`FastQuantities`."""
     peak = str(fq.peak[j])
-    return Mode(fq.signs[j], peak, None if peak == "B" else int(fq.soft[j]))
+    return _mode(fq.signs[j], peak, None if peak == "B" else int(fq.soft[j]))
+
+
+@functools.lru_cache(maxsize=None)
+def _mode(signs, peak, soft) -> Mode:
+    return Mode(signs, peak, soft)
 
 
 @functools.lru_cache(maxsize=32)
@@ -74,8 +82,10 @@ def grid_table(design: HandDesign, max_strain: float, foams: tuple[float, ...] |
     if foams is None:
         foams = tuple(np.linspace(*design.foam_bounds, FOAM_LEVELS))
     Q1, Q2, F = (a.ravel() for a in np.meshgrid(q1, q2, np.asarray(foams, float), indexing="ij"))
-    fq = fast_quantities(design, Q1, Q2, F, max_strain)
-    modes = tuple(mode_of(fq, j) for j in range(Q1.size))
+    fq = fast_quantities(design, Q1, Q2, F, max_strain, fit_valid_only=True)
+    peaks, softs = fq.peak.tolist(), fq.soft.tolist()
+    modes = tuple(_mode(sg, pk, None if pk == "B" else sf)
+                  for sg, pk, sf in zip(fq.signs, peaks, softs))
     return GridTable(Q1, Q2, F, fq, modes)
 
 

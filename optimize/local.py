@@ -5,7 +5,9 @@ margins whose constraints carry the multiplier mass (``sum |lambda| dg/dt_k >
 0``: they block ``m``) are fixed at the optimum, and ``m`` is maximised again
 over the remaining margins; repeated until every margin is fixed. The result
 maximises the smallest margin, then the next smallest, and so on
-(lexicographic max-min), within the mode.
+(lexicographic max-min), within the mode. A stage whose point is pinned (as
+many independent strongly active rows as variables: :func:`pinned`) ends the
+refinement: the later stages could not move the pose.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from cagegrasp.optimize.pieces import Mode, numeric_parts
 
 SHARE_TOL = 1e-6     #: multiplier share above which a margin blocks m
 LEX_SLACK = 1e-7     #: mm a fixed margin may give up in a later stage
+PIN_LAM = 1e-6       #: multiplier above which a row or bound is strongly active (:func:`pinned`)
 
 
 @dataclass(frozen=True)
@@ -117,6 +120,47 @@ def blocking(nlp: NLP, sol: LocalSolution, free: list[str]) -> list[str]:
     return out or [max(free, key=lambda k: shares[k])]
 
 
+def pinned(nlp: NLP, sol: LocalSolution, p, foam_bounds) -> bool:
+    """Whether a converged stage's point is pinned: no later stage can move the pose.
+
+    ``A``: the rows and bounds that are equalities or carry a multiplier above
+    :data:`PIN_LAM` (strongly active), ``Y``: the variables but ``m`` that enter
+    them. If the Jacobian of ``A`` over ``Y`` has full column rank and the pose
+    and foam are among ``Y``, the next stage cannot move the pose: it keeps
+    every row of ``A`` (a fixed margin's row loses ``m`` but keeps its gradient
+    over ``Y``, its floor the value reached minus :data:`LEX_SLACK`) and
+    maximises ``m``, which enters no row of ``A`` any more. At the KKT point
+    ``sum_A lambda_i grad_Y c_i = 0`` (the objective depends on ``m`` only), with
+    ``lambda_i`` of the sign of the active side, so a first-order feasible
+    direction ``d`` (``grad c_i . d >= 0`` into every active inequality, ``= 0``
+    along the equalities) has ``grad c_i . d = 0`` for every row of ``A``; full
+    column rank leaves ``d = 0``. So the feasible set of the next stage near
+    the point is within ``O(LEX_SLACK)`` of it (the variables outside ``Y``, fit
+    directions of inactive parts, do not move the pose), the next stage could
+    only change the margins by that much, and the stages are skipped. A
+    nearly singular Jacobian (relative singular value below 1e-9) counts as not
+    pinned: the stages run as before.
+    """
+    lbx, ubx, lbg, ubg = mode_bounds(nlp, sol.mode, foam_bounds)
+    g_rows = (lbg == ubg) | (np.abs(sol.lam_g) > PIN_LAM)
+    x_rows = (lbx == ubx) | (np.abs(sol.lam_x) > PIN_LAM)
+    jac = np.asarray(nlp.jac_g(sol.x, p)[1])[g_rows]
+    J = np.vstack([jac, np.eye(jac.shape[1])[x_rows]])
+    J[:, 3] = 0.0  # m
+    J[np.abs(J) < 1e-12] = 0.0
+    cols = np.flatnonzero(np.any(J != 0.0, axis=0))
+    if not {0, 1, 2} <= set(cols.tolist()):
+        return False
+    Jy = J[:, cols]
+    Jy = Jy / np.linalg.norm(Jy, axis=0)
+    rows = np.linalg.norm(Jy, axis=1)
+    Jy = Jy[rows > 0] / rows[rows > 0, None]
+    if Jy.shape[0] < Jy.shape[1]:
+        return False
+    sv = np.linalg.svd(Jy, compute_uv=False)
+    return bool(sv[-1] > 1e-9 * sv[0])
+
+
 def lexicographic(nlp: NLP, sol: LocalSolution, r_min: float, r_max: float, max_strain: float,
                   foam_bounds) -> tuple[LocalSolution, int]:
     """Refine a converged solution by the lexicographic tie-break (module docstring).
@@ -128,11 +172,12 @@ def lexicographic(nlp: NLP, sol: LocalSolution, r_min: float, r_max: float, max_
     free = list(MARGIN_NAMES)
     weights, floors = {k: 1.0 for k in free}, {k: 0.0 for k in free}
     current, its, m_star = sol, 0, sol.m
+    p = params(r_min, r_max, max_strain)  # the parameters ``current`` was solved with
     while True:
         for k in blocking(nlp, current, free):
             free.remove(k)
             weights[k], floors[k] = 0.0, current.m - LEX_SLACK
-        if not free:
+        if not free or pinned(nlp, current, p, foam_bounds):
             break
         p = params(r_min, r_max, max_strain, [weights[k] for k in MARGIN_NAMES],
                    [floors[k] for k in MARGIN_NAMES])

@@ -76,23 +76,25 @@ class NLP:
     n_g: int
     family: dict           # margin name -> list of (row index, |d row / d t_k|)
     lock: threading.Lock
+    jac_g: ca.Function     # (x, p) -> (g, dg/dx), the solver's own (for the pinned test)
 
 
-def _rows(design: HandDesign, x, p):
-    """The constraint rows as ``(name, expr, lb, ub)``; mode rows get neutral bounds."""
+def _rows(design: HandDesign, x, p, parts0):
+    """The constraint rows as ``(name, expr, lb, ub)``; mode rows get neutral bounds.
+
+    ``parts0``: the symbolic parts, expressions of ``x[0], x[1]`` (see :func:`_problem`).
+    """
     q1, q2, foam, m, u, eta, rho_s, z = (x[i] for i in range(8))
     phis, psis = [x[8], x[9], x[10]], [x[11], x[12]]
     r_min, r_max, ms = p[0], p[1], p[2]
     t = {k: p[3 + i] * m + (1 - p[3 + i]) * p[3 + len(MARGIN_NAMES) + i]
          for i, k in enumerate(MARGIN_NAMES)}
-    q, parts0 = symbolic_parts(design)
-    sub = lambda e: ca.substitute(ca.SX(e), q, ca.vertcat(q1, q2))  # noqa: E731
     ht, hw = design.half_thickness, 0.5 * design.link_width
-    pts = {k: (sub(r), sub(zz)) for k, (r, zz) in points(parts0, design).items()}
-    rect = lambda rc: {f: sub(getattr(rc, f)) for f in ("cr", "cz", "ar", "az", "nr", "nz", "hs")}  # noqa: E731
+    pts = {k: (ca.SX(r), ca.SX(zz)) for k, (r, zz) in points(parts0, design).items()}
+    rect = lambda rc: {f: ca.SX(getattr(rc, f)) for f in ("cr", "cz", "ar", "az", "nr", "nz", "hs")}  # noqa: E731
     rigid = [rect(rc) for rc in parts0.rigid]
     soft_axes = [rect(rc) for rc in parts0.soft_axes]
-    kn = [(sub(dc.cr), sub(dc.cz)) for dc in parts0.knuckles]
+    kn = [(ca.SX(dc.cr), ca.SX(dc.cz)) for dc in parts0.knuckles]
     rows = []
     add = lambda name, e, lb, ub: rows.append((name, e, lb, ub))  # noqa: E731
     # tip (22)
@@ -146,23 +148,37 @@ IPOPT_OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
               "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9, "ipopt.acceptable_iter": 0,
               "ipopt.bound_relax_factor": 0.0, "error_on_fail": False}
 @functools.lru_cache(maxsize=16)
+def _problem(design: HandDesign):
+    """``(nlp dict, rows)`` of a design, built once (shared by :func:`build_nlp` and
+    :func:`build_warm_nlp`).
+
+    The kinematics' own symbols ``q = (q1, q2)`` of
+    :func:`~cagegrasp.kinematics.casadi_quantities.symbolic_parts` are the first two
+    entries of ``x`` (``x = [q; aux]``, still purely symbolic as nlpsol requires), so
+    the parts' expressions enter the rows as they are, without a substitution per field.
+    """
+    q, parts0 = symbolic_parts(design)
+    x = ca.vertcat(q, ca.SX.sym("aux", len(X_NAMES) - 2))
+    p = ca.SX.sym("p", N_P)
+    rows = _rows(design, x, p, parts0)
+    g = ca.vertcat(*[e for _, e, _, _ in rows])
+    return {"x": x, "p": p, "f": -x[3], "g": g}, tuple((name, lb, ub) for name, _, lb, ub in rows)
+
+
+@functools.lru_cache(maxsize=16)
 def build_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     """Build (once per design and iteration limit) the IPOPT solver."""
-    x = ca.SX.sym("x", len(X_NAMES))
-    p = ca.SX.sym("p", N_P)
-    rows = _rows(design, x, p)
-    g = ca.vertcat(*[e for _, e, _, _ in rows])
-    nlp = {"x": x, "p": p, "f": -x[3], "g": g}
+    nlp, rows = _problem(design)
     ipopt = ca.nlpsol("cagegrasp_ipopt", "ipopt", nlp, dict(IPOPT_OPTS, **{"ipopt.max_iter": max_iter}))
     index: dict = {}
-    for i, (name, _, lb, ub) in enumerate(rows):
+    for i, (name, lb, ub) in enumerate(rows):
         index.setdefault(name, []).append((i, lb, ub))
     fam = {"tip": [(index[n][0][0], 1.0) for n in ("tip_top", "tip_bot")],
            "side": [(index["side"][0][0], 2.0)],
            "soft": [(index[n][0][0], 1.0) for n in ("soft_A", "soft_B")],
            "fit": [(i, 1.0) for n in ("fit_palm", "fit_E0", "fit_E1", "fit_E2", "fit_K0", "fit_K1")
                    for i, _, _ in index[n]]}
-    return NLP(design, ipopt, index, len(rows), fam, threading.Lock())
+    return NLP(design, ipopt, index, len(rows), fam, threading.Lock(), ipopt.get_function("nlp_jac_g"))
 
 
 #: IPOPT warm-start options for continuation (a start that is a neighbouring optimum
@@ -180,12 +196,10 @@ def build_warm_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     from the neighbour).
     """
     base = build_nlp(design, max_iter)
-    x = ca.SX.sym("x", len(X_NAMES))
-    p = ca.SX.sym("p", N_P)
-    g = ca.vertcat(*[e for _, e, _, _ in _rows(design, x, p)])
-    ipopt = ca.nlpsol("cagegrasp_ipopt_warm", "ipopt", {"x": x, "p": p, "f": -x[3], "g": g},
+    nlp, _ = _problem(design)
+    ipopt = ca.nlpsol("cagegrasp_ipopt_warm", "ipopt", nlp,
                       dict(IPOPT_OPTS, **WARM_OPTS, **{"ipopt.max_iter": max_iter}))
-    return NLP(design, ipopt, base.rows, base.n_g, base.family, threading.Lock())
+    return NLP(design, ipopt, base.rows, base.n_g, base.family, threading.Lock(), base.jac_g)
 
 
 def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float]):
@@ -199,6 +213,9 @@ def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float]):
     big = 1e4
     lbx = [q1lo, q2lo, foam[0], -big, -big, -big, -big, 0.0, -1.0, -1.0, -1.0, -1.0, -1.0]
     ubx = [q1hi, q2hi, foam[1], big, big, big, big, big, 7.3, 7.3, 7.3, 7.3, 7.3]
+    if mode.peak == "B":  # eta and rho_s enter no row of this mode: fixed, not left free
+        lbx[5] = ubx[5] = lbx[6] = ubx[6] = 0.0  # (a free, unused variable makes the KKT
+        #                                          matrix singular: huge steps, no convergence)
     lbg, ubg = np.empty(nlp.n_g), np.empty(nlp.n_g)
     for name, entries in nlp.rows.items():
         for i, lb, ub in entries:

@@ -55,10 +55,47 @@ def _evaluate(req: Request, sol: LocalSolution):
     return (min(m.values()) if ok else -math.inf), m, mode_of(fq, 0)
 
 
+def side_cap(req: Request) -> float:
+    """``R_min - L_base / 2`` (mm): an upper bound on the design margin at every pose.
+
+    The base face ``B`` is a candidate of ``L`` in every region
+    (:data:`~cagegrasp.optimize.pieces.REGIONS`), so ``L >= L_base =
+    sqrt(3) r(B) - w/2`` and ``side <= R_min - L_base / 2``. In the NLP a mode
+    whose peak is not ``B`` has ``r(B) <= u - STRICT``, so its ``m`` is at most
+    ``cap - sqrt(3) STRICT / 2``, more than :data:`TIE` below the cap: once a
+    solution reaches the cap (a flat, side-capped optimum) such a start could
+    never join the tie-break, and :func:`local_search` skips it.
+    """
+    d = req.design
+    l_base = SQRT3 * (d.finger_base_radius - d.half_thickness) - 0.5 * d.link_width
+    return req.r_min - 0.5 * l_base
+
+
+def _evaluate_many(req: Request, sols: list) -> list:
+    """:func:`_evaluate` of several solutions in ONE piece evaluation (same values)."""
+    if not sols:
+        return []
+    fq = fast_quantities(req.design, np.array([s.q1 for s in sols]), np.array([s.q2 for s in sols]),
+                         np.array([s.foam for s in sols]), req.max_strain)
+    out = []
+    for j in range(len(sols)):
+        ok = bool(fq.applicable[j] and fq.collision_free[j])
+        m = margins_of(fq, req.r_min, req.r_max, j)
+        out.append(((min(m.values()) if ok else -math.inf), m, mode_of(fq, j), float(fq.z_fit[j])))
+    return out
+
+
 def local_search(req: Request, max_iter: int = 150, first: list | None = None):
     """Steps 1-2: the converged, agreeing local optima, best first, and the iterations.
 
     ``first``: extra ``(mode, x0)`` starts tried before the grid's (warm starts).
+
+    The starts are solved in rounds: every queued start, then one piece
+    evaluation of the round's converged solutions (agreement and mode), then a
+    round of the re-solves in the modes found there. A start whose peak is not
+    ``B`` is put aside once a solution reaches :func:`side_cap` (it could not
+    join the tie-break); if no solution that agrees with its evaluation reaches
+    the cap, the starts put aside are solved after all.
     """
     nlp = build_nlp(req.design, max_iter)
     foams = (req.foam_bounds[0],) if req.foam_fixed else None
@@ -72,24 +109,34 @@ def local_search(req: Request, max_iter: int = 150, first: list | None = None):
         x0 = start_point(nlp, table.modes[j], table.q1[j], table.q2[j], foam,
                          req.max_strain, float(M[:, j].min()), z)
         queue.append((table.modes[j], x0))
+    cap = side_cap(req)
     found, tried, its, statuses = [], set(), 0, []
+    capped = False   # an agreeing solution reached the cap
     while queue and len(tried) < MAX_SOLVES:
-        mode, x0 = queue.pop(0)
-        key = (mode, tuple(np.round(x0[:3], 3)))
-        if key in tried:
-            continue
-        tried.add(key)
-        sol = solve_mode(nlp, mode, x0, p, req.foam_bounds)
-        its += sol.iterations
-        statuses.append(sol.status)
-        if not sol.converged:
-            continue
-        value, _, actual = _evaluate(req, sol)
-        if abs(value - sol.m) <= AGREE:
-            found.append((sol.m, sol))
-        elif actual != mode and math.isfinite(value):
-            queue.insert(0, (actual, start_point(nlp, actual, sol.q1, sol.q2, sol.foam,
-                                                 req.max_strain, value)))
+        batch, aside = [], []
+        while queue and len(tried) < MAX_SOLVES:
+            mode, x0 = queue.pop(0)
+            key = (mode, tuple(np.round(x0[:3], 3)))
+            if key in tried:
+                continue
+            if mode.peak != "B" and (capped or any(s.m >= cap - TIE for s in batch)):
+                aside.append((mode, x0))  # below the cap by STRICT (side_cap)
+                continue
+            tried.add(key)
+            sol = solve_mode(nlp, mode, x0, p, req.foam_bounds)
+            its += sol.iterations
+            statuses.append(sol.status)
+            if sol.converged:
+                batch.append(sol)
+        for sol, (value, _, actual, z) in zip(batch, _evaluate_many(req, batch)):
+            if abs(value - sol.m) <= AGREE:
+                found.append((sol.m, sol))
+                capped = capped or sol.m >= cap - TIE
+            elif actual != sol.mode and math.isfinite(value):
+                queue.append((actual, start_point(nlp, actual, sol.q1, sol.q2, sol.foam,
+                                                  req.max_strain, value, z)))
+        if not capped:
+            queue = aside + queue
     found.sort(key=lambda t: -t[0])
     unique, seen = [], set()
     for _, s in found:  # starts that reached the same optimum count once
@@ -111,15 +158,17 @@ def optimize_request(req: Request, max_iter: int = 150) -> Result:
     if not sols:
         raise NotConvergedError(statuses[-1] if statuses else "no start", its)
     best_m = sols[0].m
-    refined = []
-    for sol in [s for s in sols if s.m >= best_m - TIE][:2]:
+    top = [s for s in sols if s.m >= best_m - TIE][:2]
+    lexes = []
+    for sol in top:
         lex, n = lexicographic(nlp, sol, req.r_min, req.r_max, req.max_strain, req.foam_bounds)
         its += n
-        value, m, _ = _evaluate(req, lex)
-        if value >= best_m - AGREE:
-            refined.append((lex, m))
-        else:
-            refined.append((sol, _evaluate(req, sol)[1]))
+        lexes.append(lex)
+    evals = _evaluate_many(req, lexes + top)
+    refined = []
+    for j, (lex, sol) in enumerate(zip(lexes, top)):
+        value, m = evals[j][:2]
+        refined.append((lex, m) if value >= best_m - AGREE else (sol, evals[len(top) + j][1]))
     refined.sort(key=lambda t: _lex_key(t[1]), reverse=True)
     cands = [s for s, _ in refined] + [s for s in sols if s.m < best_m - TIE]
     ref = batch_quantities(req.design, np.array([s.q1 for s in cands]),

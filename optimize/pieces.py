@@ -160,7 +160,11 @@ def numeric_parts(design: HandDesign, q1_deg, q2_deg) -> NumericParts:
     q2 = np.atleast_1d(np.asarray(q2_deg, float)).ravel()
     q1, q2 = np.broadcast_arrays(q1, q2)
     fn = features_function(design)
-    vals = np.asarray(fn.map(q1.size)(np.radians(np.vstack([q1, q2]))))
+    if q1.size > 16:  # a grid repeats each pose once per foam level: evaluate each pose once
+        uq, inv = np.unique(np.vstack([q1, q2]), axis=1, return_inverse=True)
+        vals = fn.map(uq.shape[1])(np.radians(uq)).full()[:, inv.ravel()]
+    else:
+        vals = np.asarray(fn.map(q1.size)(np.radians(np.vstack([q1, q2]))))
     ht = design.half_thickness
     it = iter(range(vals.shape[0]))
     take = lambda: vals[next(it)]  # noqa: E731

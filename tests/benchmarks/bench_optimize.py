@@ -43,8 +43,8 @@ CASES = [("maeda2012", 40.0, 45.0), ("maeda2012", 42.5, 42.5), ("maeda2012", 50.
 
 
 def clear_caches() -> None:
-    for fn in (nlp.build_nlp, nlp.soft_half_lengths, global_search.grid_table,
-               pieces.features_function, casadi_quantities.symbolic_parts,
+    for fn in (nlp.build_nlp, nlp._problem, nlp.soft_half_lengths, global_search.grid_table,
+               global_search._mode, pieces.features_function, casadi_quantities.symbolic_parts,
                hm.hand_model):
         fn.cache_clear()
 
