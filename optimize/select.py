@@ -28,7 +28,8 @@ tolerance, by bisection down to :data:`H_MIN` mm; a refined node is the optimum
 multistart if neither converges), without the tie-break stages (refinement
 happens where ``phi`` slopes, i.e. two or more margins trade off and the
 optimum is a vertex, not flat). Build time: about 5-7 s per design and foam
-(the benchmark prints it; 7.3 s for maeda2012, 4.8 s for compact_gripper).
+(the benchmark prints it; 5.2-7.2 s for maeda2012, 3.5-4.2 s for compact_gripper
+over three runs on a 2-core machine).
 
 **Online** (no IPOPT): for ``c`` in ``[c_k, c_k+1]`` the candidates are the two
 nodes' poses and their linear interpolation, evaluated exactly by ONE
