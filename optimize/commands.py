@@ -82,7 +82,11 @@ def cmd_optimize(args) -> int:
             ("foam", f"{res.foam:.4f} mm")] + _margin_rows(res, ("tip", "side", "soft", "fit"))
     if args.certify:
         c = payload["certified"]
-        rows.append(("certified", f"verdict {c.get('verdict')}, bound +- {c.get('bound')} mm"))
+        gr = c.get("grasp_range")
+        rows.append(("requested range", f"[{r_lo:g}, {r_hi:g}] mm"))
+        rows.append(("certified range", "empty" if gr is None else
+                     f"({gr[0]:.3f}, {gr[1]:.3f}] mm +- {c['bound']:.3f} mm (exact check)"))
+        rows.append(("certified verdict", str(c.get("verdict"))))
     if args.out:
         rows.append(("written", f"{args.out}/result.json, hand.urdf, design.toml"))
     if plot_path is not None:
