@@ -43,6 +43,12 @@ def fit_clearance(z, effective: Sequence[Rect], knuckles: Sequence[Disc], ops):
     return out
 
 
+def _stacked(parts, fields, n):
+    """The parts' fields stacked on a leading axis, broadcast to ``(len(parts), 1, n)``."""
+    return {k: np.vstack([np.broadcast_to(np.asarray(getattr(p, k), float), (n,)) for p in parts])[:, None, :]
+            for k in fields}
+
+
 def fit_radius_numeric(h_open, effective, knuckles, samples: int = 129, refine: int = 3,
                        points: int = 33, levels: int = 9):
     """``R_fit = max_{z in [0, h_open]} fit_clearance(z)`` on the numpy path.
@@ -51,40 +57,54 @@ def fit_radius_numeric(h_open, effective, knuckles, samples: int = 129, refine: 
     convex functions of ``z`` (distances to convex sets along a line), so its local
     maxima are isolated. It is sampled at ``samples`` heights; the ``refine`` best
     local maxima of the samples are refined together by nested grids of ``points``
-    heights, each level keeping one spacing either side of its best point: the
-    bracket shrinks 16-fold a level, from ``2 h_open / 128`` to below 1e-10 mm
-    after 9 levels. Every evaluated height is a lower bound of ``R_fit``.
+    heights, each level keeping one spacing either side of its best point, so a
+    level shrinks the brackets ``(points - 1) / 2``-fold: with the defaults from
+    ``2 h_open / 128`` to below 1e-10 mm after 9 levels (the reference path); the
+    optimiser's fast evaluator uses fewer points and levels (~1e-7 mm). Every
+    evaluated height is a lower bound of ``R_fit``. The parts are stacked so that a
+    call costs a fixed number of numpy operations whatever the number of poses;
+    the distances are :func:`rect_signed_distance`'s.
+
+    Args:
+        h_open: the tip-opening heights (mm), the top of the centre's interval.
+        effective: the three effective rectangles of one finger.
+        knuckles: its knuckle discs.
 
     Returns:
-        ``(R_fit, z_fit)``, arrays of the poses' shape.
+        ``(R_fit, z_fit)``, arrays of ``h_open``'s shape (mm).
     """
-    h_open = np.asarray(h_open, dtype=float)
-    u = np.linspace(0.0, 1.0, samples).reshape((samples,) + (1,) * h_open.ndim)
-    zs = u * h_open
-    f = np.broadcast_to(fit_clearance(zs, effective, knuckles, NP), zs.shape)
-    best = f.max(axis=0)
-    best_z = np.take_along_axis(zs, f.argmax(axis=0)[None], axis=0)[0]
-    # local maxima of the samples, best first
-    pad = np.full((1,) + f.shape[1:], -np.inf)
-    padded = np.concatenate([pad, f, pad])
+    shape = np.shape(h_open)
+    h_open = np.atleast_1d(np.asarray(h_open, dtype=float)).ravel()
+    n = h_open.size
+    rect = Rect(**_stacked(effective, ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht"), n))
+    disc = _stacked(knuckles, ("cr", "cz", "radius"), n)
+
+    def clearance(z):  # (k, n) -> (k, n): fit_clearance with the parts stacked
+        sd = rect_signed_distance(0.0, z[None], rect, NP).min(axis=0)
+        kd = (NP.sqrt(disc["cr"] ** 2 + (z[None] - disc["cz"]) ** 2) - disc["radius"]).min(axis=0)
+        return np.minimum(z, np.minimum(sd, kd))
+
+    cols = np.arange(n)
+    zs = np.linspace(0.0, 1.0, samples)[:, None] * h_open[None, :]
+    f = clearance(zs)
+    best, best_z = f.max(axis=0), zs[f.argmax(axis=0), cols]
+    pad = np.full((1, n), -np.inf)
+    padded = np.vstack([pad, f, pad])
     is_peak = (padded[1:-1] >= padded[:-2]) & (padded[1:-1] >= padded[2:])
-    order = np.argsort(-np.where(is_peak, f, -np.inf), axis=0)[:refine]  # (refine, ...)
+    order = np.argsort(-np.where(is_peak, f, -np.inf), axis=0, kind="stable")[:refine]
+    kk = order.shape[0]
     step = h_open / (samples - 1)
-    lo = np.maximum(order * step - step, 0.0)
-    hi = np.minimum(order * step + step, h_open)
-    v = np.linspace(0.0, 1.0, points).reshape((points,) + (1,) * lo.ndim)
+    centre = (order * step[None, :]).ravel()           # (kk * n,) bracket centres
+    half, top, idx = np.tile(step, kk), np.tile(h_open, kk), np.arange(kk * n)
+    v = np.linspace(-1.0, 1.0, points)
     for _ in range(levels):
-        zz = lo + v * (hi - lo)                        # (points, refine, ...)
-        ff = np.broadcast_to(fit_clearance(zz, effective, knuckles, NP), zz.shape)
-        k = ff.argmax(axis=0)[None]
-        zk = np.take_along_axis(zz, k, axis=0)[0]      # (refine, ...)
-        fk = np.take_along_axis(ff, k, axis=0)[0]
-        j = fk.argmax(axis=0)[None]
-        cand_f = np.take_along_axis(fk, j, axis=0)[0]
-        cand_z = np.take_along_axis(zk, j, axis=0)[0]
-        take = cand_f > best
-        best = np.where(take, cand_f, best)
-        best_z = np.where(take, cand_z, best_z)
-        spacing = (hi - lo) / (points - 1)
-        lo, hi = np.maximum(zk - spacing, lo), np.minimum(zk + spacing, hi)
-    return best, best_z
+        z = np.clip(centre[None, :] + v[:, None] * half[None, :], 0.0, top[None, :])
+        fz = clearance(z.reshape(points * kk, n)).reshape(points, kk * n)
+        k = fz.argmax(axis=0)
+        centre, fk = z[k, idx], fz[k, idx]
+        fk2, c2 = fk.reshape(kk, n), centre.reshape(kk, n)
+        for j in range(kk):  # brackets in order of their samples: the first wins ties
+            take = fk2[j] > best
+            best, best_z = np.where(take, fk2[j], best), np.where(take, c2[j], best_z)
+        half = half * 2.0 / (points - 1)
+    return best.reshape(shape), best_z.reshape(shape)

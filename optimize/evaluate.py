@@ -25,6 +25,8 @@ import numpy as np
 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics import geometry as geo
+from cagegrasp.kinematics.fit import fit_radius_numeric
+from cagegrasp.kinematics.quantities import BatchQuantities
 from cagegrasp.optimize.pieces import POINTS, REGIONS, numeric_parts
 
 SQRT3 = math.sqrt(3.0)
@@ -40,24 +42,12 @@ _SIDE_MASK = np.array([[p in REGIONS[_SIGNS[c]].side if _SIGNS[c] in REGIONS els
 
 
 @dataclass(frozen=True)
-class FastQuantities:
-    """Quantities over poses (arrays, mm) plus the structure of each pose."""
+class FastQuantities(BatchQuantities):
+    """The reference's quantities over poses (arrays, mm) plus the structure of each pose."""
 
-    d_tip: np.ndarray
-    h_open: np.ndarray
-    L: np.ndarray
-    h_star: np.ndarray
-    D: np.ndarray
-    a: np.ndarray
-    R_fit: np.ndarray
-    z_fit: np.ndarray
-    min_gap: np.ndarray
-    min_z: np.ndarray
-    applicable: np.ndarray
-    collision_free: np.ndarray
-    peak: np.ndarray   #: name of the maximising point (``"B"`` for the base face)
-    soft: np.ndarray   #: index of the soft part bounding the room (-1 for the base face)
-    signs: list        #: region signs per pose
+    peak: np.ndarray = None   #: name of the maximising point (``"B"`` for the base face)
+    soft: np.ndarray = None   #: index of the soft part bounding the room (-1 for the base face)
+    signs: list = None        #: region signs per pose
 
 
 def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float, *,
@@ -149,70 +139,7 @@ def _soft_room(h, soft, los):
     return room, D, a
 
 
-def _stack(fields, n):
-    return np.vstack([np.broadcast_to(np.asarray(v, float), (n,)) for v in fields])
-
-
-def fit_radius(h_open, effective, knuckles, samples: int = 129, levels: int = 6, keep: int = 2):
-    """``R_fit = max_{z in [0, h_open]} fit_clearance(z)`` by nested sampling (mm).
-
-    The clearance (hand-geometry.md section 3, :func:`cagegrasp.kinematics.geometry.fit_clearance`)
-    ``c(z) = min(z, sd_i((0, z), E_i), |(0, z) - k_j| - t/2)`` is 1-Lipschitz in
-    ``z``; it is sampled at ``samples`` heights, then the brackets of the ``keep``
-    best local maxima are resampled ``levels`` times with 17 points each
-    (shrinking each bracket 8-fold), to below 1e-7 mm. The brackets are refined
-    together and the three rectangles and two knuckles are stacked into arrays,
-    so a call costs a handful of numpy operations whatever the number of poses.
-
-    Args:
-        h_open: ``(n,)`` the tip-opening heights (mm), the top of the centre's interval.
-        effective: the three effective rectangles (half thickness ``r_eff``).
-        knuckles: the two knuckle discs.
-
-    Returns:
-        ``(R_fit, z_fit)``: ``(n,)`` arrays (mm).
-    """
-    h_open = np.asarray(h_open, float)
-    n = h_open.size
-    R = {k: _stack([getattr(rc, k) for rc in effective], n)[:, None, :]
-         for k in ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht")}
-    kcr = _stack([dc.cr for dc in knuckles], n)[:, None, :]
-    kcz = _stack([dc.cz for dc in knuckles], n)[:, None, :]
-    krad = _stack([dc.radius for dc in knuckles], n)[:, None, :]
-
-    def clearance(z):  # z: (k, n) -> (k, n), geo.fit_clearance on stacked parts
-        dr, dz = -R["cr"], z[None] - R["cz"]
-        qs = np.abs(dr * R["ar"] + dz * R["az"]) - R["hs"]
-        qt = np.abs(dr * R["nr"] + dz * R["nz"]) - R["ht"]
-        sd = np.sqrt(np.maximum(qs, 0.0) ** 2 + np.maximum(qt, 0.0) ** 2) \
-            + np.minimum(np.maximum(qs, qt), 0.0)
-        kd = np.sqrt(np.maximum(kcr ** 2 + (z[None] - kcz) ** 2, 0.0)) - krad
-        return np.minimum(z, np.minimum(sd.min(axis=0), kd.min(axis=0)))
-
-    cols = np.arange(n)
-    u = np.linspace(0.0, 1.0, samples)[:, None]
-    zs = u * h_open[None, :]
-    fz = clearance(zs)
-    best = fz.max(axis=0)
-    best_z = zs[fz.argmax(axis=0), cols]
-    pad = np.vstack([np.full((1, n), -np.inf), fz, np.full((1, n), -np.inf)])
-    peak = (pad[1:-1] >= pad[:-2]) & (pad[1:-1] >= pad[2:])
-    order = np.argsort(-np.where(peak, fz, -np.inf), axis=0, kind="stable")[:keep]
-    kk = order.shape[0]
-    step = h_open / (samples - 1)
-    v = np.linspace(-1.0, 1.0, 17)
-    centre = (order * step[None, :]).ravel()            # (kk * n,) bracket centres
-    half = np.tile(step, kk)
-    top = np.tile(h_open, kk)
-    idx = np.arange(kk * n)
-    for _ in range(levels):
-        z = np.clip(centre[None, :] + v[:, None] * half[None, :], 0.0, top[None, :])
-        f = clearance(z.reshape(17 * kk, n)).reshape(17, kk * n)
-        k = f.argmax(axis=0)
-        centre, fk = z[k, idx], f[k, idx]
-        fk2, c2 = fk.reshape(kk, n), centre.reshape(kk, n)
-        for j in range(kk):  # bracket order as the sequential refinement: first wins ties
-            take = fk2[j] > best
-            best, best_z = np.where(take, fk2[j], best), np.where(take, c2[j], best_z)
-        half = half / 8.0
-    return best, best_z
+def fit_radius(h_open, effective, knuckles):
+    """``R_fit`` and its height (mm): :func:`cagegrasp.kinematics.fit.fit_radius_numeric`
+    at the fast evaluator's precision (2 brackets, 6 levels of 17 points: ~1e-7 mm)."""
+    return fit_radius_numeric(h_open, effective, knuckles, refine=2, points=17, levels=6)
