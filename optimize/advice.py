@@ -42,14 +42,20 @@ def advice(req: Request, margins: dict, limiting: str) -> str:
     if req.r_min <= l_base / 2.0:
         parts.append(f"R_min must exceed {l_base / 2.0:.2f} mm: the side gap of this hand is "
                      f"{l_base:.2f} mm at any pose; widen the links or move the fingers in")
-    lo_need = max(0.0, -min(margins["tip"], margins["side"], margins["soft"]))
-    hi_need = max(0.0, -margins["fit"])
-    change = []
-    if lo_need > 0.0:
-        change.append(f"R_min above {req.r_min + lo_need:.2f} mm")
-    if hi_need > 0.0:
-        change.append(f"R_max below {req.r_max - hi_need:.2f} mm")
+    change = range_change(req.r_min, req.r_max,
+                          -min(margins["tip"], margins["side"], margins["soft"]), -margins["fit"])
     if change and not (parts and limiting == "side"):
         parts.append(f"limited by {limiting} ({margins[limiting]:.2f} mm at the best pose, which "
                      f"becomes feasible with {' and '.join(change)}): {_FIX[limiting]}")
     return "; ".join(parts) + "."
+
+
+def range_change(r_min: float, r_max: float, lo_need: float, hi_need: float) -> list[str]:
+    """How the object range would have to change (mm): every lower-end margin grows
+    one-for-one with ``R_min`` and the fit margin with ``-R_max`` (hand-geometry.md 4)."""
+    change = []
+    if lo_need > 0.0:
+        change.append(f"R_min above {r_min + lo_need:.2f} mm")
+    if hi_need > 0.0:
+        change.append(f"R_max below {r_max - hi_need:.2f} mm")
+    return change

@@ -82,13 +82,9 @@ def optimize_planar(r_rigid: float, radius=None, r_min=None, r_max=None,
 def planar_advice(r: float, foam: float, lo: float, hi: float, m: dict, limiting: str,
                   d: float) -> str:
     """What would make an infeasible formation feasible (mm)."""
-    need_lo = max(0.0, -min(m["side"], m["soft"]))
-    need_hi = max(0.0, -m["fit"])
-    change = []
-    if need_lo > 0.0:
-        change.append(f"R_min above {lo + need_lo:.2f} mm")
-    if need_hi > 0.0:
-        change.append(f"R_max below {hi - need_hi:.2f} mm")
+    from cagegrasp.optimize.advice import range_change
+
+    change = range_change(lo, hi, -min(m["side"], m["soft"]), -m["fit"])
     why = {"side": "the object passes between two robots (16)",
            "soft": f"the foam ({foam:g} mm) is too thin to fill the cage (19)",
            "fit": "the largest object does not fit in the cage (17)"}[limiting]
