@@ -52,6 +52,17 @@ def new_figure(width_in: float = 6.4, height_in: float = 5.0) -> Figure:
     return fig
 
 
+def _finish(ax, xlabel: str, ylabel: str, title: str, legend_y: float) -> None:
+    """Equal axes, labels and title at print size, the legend below the axes."""
+    ax.set_aspect("equal")
+    ax.set_xlabel(xlabel, fontsize=FONT)
+    ax.set_ylabel(ylabel, fontsize=FONT)
+    ax.tick_params(labelsize=FONT - 1)
+    ax.set_title(title, fontsize=FONT + 1)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, legend_y), ncol=2, fontsize=FONT - 1,
+              frameon=False)
+
+
 def _dimension(ax, p0, p1, label: str, gid: str, offset=(0.0, 0.0), color: str = MARK):
     """A marked distance: a double-headed segment from p0 to p1 and its label; gid names it."""
     (line,) = ax.plot([p0[0], p1[0]], [p0[1], p1[1]], color=color, lw=1.4, gid=gid,
@@ -127,14 +138,8 @@ def section_figure(design: HandDesign, q1: float, q2: float, *, radius=None, r_m
     ax.plot([0], [0], "+", color="black", ms=8)
     ax.set_xlim(-ext, ext)
     ax.set_ylim(-ext, ext)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (mm)", fontsize=FONT)
-    ax.set_ylabel("y (mm)", fontsize=FONT)
-    ax.tick_params(labelsize=FONT - 1)
-    ax.set_title(f"{design.name}: section at z = h* = {h:.1f} mm "
-                 f"(q1 = {q.q1:g}\u00b0, q2 = {q.q2:g}\u00b0, foam {q.foam:g} mm)", fontsize=FONT + 1)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize=FONT - 1,
-              frameon=False)
+    _finish(ax, "x (mm)", "y (mm)", f"{design.name}: section at z = h* = {h:.1f} mm "
+            f"(q1 = {q.q1:g}\u00b0, q2 = {q.q2:g}\u00b0, foam {q.foam:g} mm)", -0.1)
     return fig
 
 
@@ -194,14 +199,9 @@ def finger_figure(design: HandDesign, q1: float, q2: float, *, radius=None, r_mi
     top = soft_pts[:, 1].max()
     ax.set_xlim(x_left, max(pr, soft_pts[:, 0].max()) + 5)
     ax.set_ylim(-pt - 12, max(top, q.h_open + 35) + 10)
-    ax.set_aspect("equal")
-    ax.set_xlabel("r (mm), along e_r of finger 0", fontsize=FONT)
-    ax.set_ylabel("z (mm)", fontsize=FONT)
-    ax.tick_params(labelsize=FONT - 1)
-    ax.set_title(f"{design.name}: finger 0 in its flexion plane\n(q1 = {q.q1:g}\u00b0, "
-                 f"q2 = {q.q2:g}\u00b0, foam {q.foam:g} mm)", fontsize=FONT + 1)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2, fontsize=FONT - 1,
-              frameon=False)
+    _finish(ax, "r (mm), along e_r of finger 0", "z (mm)",
+            f"{design.name}: finger 0 in its flexion plane\n(q1 = {q.q1:g}\u00b0, "
+            f"q2 = {q.q2:g}\u00b0, foam {q.foam:g} mm)", -0.09)
     return fig
 
 
