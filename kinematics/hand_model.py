@@ -20,6 +20,7 @@ import functools
 from dataclasses import dataclass
 from typing import Any, Sequence
 
+import casadi as ca
 import numpy as np
 import pinocchio as pin
 
@@ -66,12 +67,9 @@ class Parts:
 
 
 def _fmax(a, b):
-    try:
-        import casadi as ca
-        if isinstance(a, (ca.SX, ca.MX)) or isinstance(b, (ca.SX, ca.MX)):
-            return ca.fmax(a, b)
-    except ImportError:  # pragma: no cover
-        pass
+    """Elementwise max on the numeric (numpy) or the symbolic (CasADi) path."""
+    if isinstance(a, (ca.SX, ca.MX)) or isinstance(b, (ca.SX, ca.MX)):
+        return ca.fmax(a, b)
     return np.maximum(a, b)
 
 
@@ -162,8 +160,6 @@ class HandModel:
 
     def symbolic_parts(self, q1, q2) -> Parts:
         """Finger 0's parts as CasADi expressions of ``q1, q2`` (rad)."""
-        import casadi as ca
-
         from cagegrasp.kinematics.symbolic import joint_placements_function
 
         fk = joint_placements_function(self.model)
@@ -185,8 +181,6 @@ def _joint_output(outputs, joint_id):
 
     That function leaves out the universe (joint 0), whose placement is the identity.
     """
-    import casadi as ca
-
     if joint_id == 0:
         return ca.DM.eye(3), ca.DM.zeros(3)
     return outputs[2 * (joint_id - 1)], outputs[2 * (joint_id - 1) + 1]
