@@ -54,10 +54,12 @@ def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float,
                     fit_valid_only: bool = False) -> FastQuantities:
     """Quantities at 1-D arrays of poses (deg) and foam thicknesses (mm).
 
-    ``fit_valid_only``: compute ``R_fit`` and ``z_fit`` (the costly part) at the
-    applicable, collision-free poses only and leave NaN at the others (the
-    coarse grid of :func:`~cagegrasp.optimize.global_search.grid_table`, whose
-    invalid cells are never used); the other poses' values are unchanged.
+    ``fit_valid_only``: the coarse grid of
+    :func:`~cagegrasp.optimize.global_search.grid_table`: compute ``R_fit`` and
+    ``z_fit`` (the costly part) at the applicable, collision-free poses only,
+    NaN at the others (never used), and at the grid's precision
+    (:func:`grid_fit_radius`: a lower bound within ~5e-3 mm); the other
+    quantities are unchanged.
     """
     q1 = np.atleast_1d(np.asarray(q1_deg, float)).ravel()
     q2 = np.atleast_1d(np.asarray(q2_deg, float)).ravel()
@@ -113,7 +115,7 @@ def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float,
         R_fit, z_fit = np.full(n, np.nan), np.full(n, np.nan)
         idx = np.flatnonzero(applicable & free)
         if idx.size:
-            R_fit[idx], z_fit[idx] = fit_radius(h_open[idx], tuple(_take(rc, idx, n) for rc in eff),
+            R_fit[idx], z_fit[idx] = grid_fit_radius(h_open[idx], tuple(_take(rc, idx, n) for rc in eff),
                                                 tuple(_take(dc, idx, n) for dc in npp.knuckles))
     else:
         R_fit, z_fit = fit_radius(h_open, eff, npp.knuckles)
@@ -143,3 +145,16 @@ def fit_radius(h_open, effective, knuckles):
     """``R_fit`` and its height (mm): :func:`cagegrasp.kinematics.fit.fit_radius_numeric`
     at the fast evaluator's precision (2 brackets, 6 levels of 17 points: ~1e-7 mm)."""
     return fit_radius_numeric(h_open, effective, knuckles, refine=2, points=17, levels=6)
+
+
+def grid_fit_radius(h_open, effective, knuckles):
+    """``R_fit`` and its height (mm) for the coarse grid's ranking of starts.
+
+    :func:`~cagegrasp.kinematics.fit.fit_radius_numeric` with 33 samples and 4
+    levels of 9 points around the 2 best local maxima: every value is a lower
+    bound of ``R_fit`` (an evaluated height); the final brackets are
+    ``h_open / 32 / 4^4`` wide, below 5e-3 mm off on the bundled designs (the
+    NLP starts from these cells and finds the exact value itself). A third of
+    :func:`fit_radius`'s cost.
+    """
+    return fit_radius_numeric(h_open, effective, knuckles, samples=33, refine=2, points=9, levels=4)

@@ -90,14 +90,19 @@ def grid_table(design: HandDesign, max_strain: float, foams: tuple[float, ...] |
 
 
 def best_cells(table: GridTable, r_min: float, r_max: float, foam_bounds, n_extra: int = 1,
-               max_modes: int = 5, window: float = 3.0) -> list[int]:
+               max_modes: int = 5, window: float = 3.0, score: np.ndarray | None = None) -> list[int]:
     """Start cells: the best valid cell of each mode (best first), then the best overall.
 
     A mode whose best cell is more than ``window`` mm below the grid's best is not
     started (the NLP gains about 1 mm over its start cell on the bundled designs).
+    ``score``: rank by these values (mm, ``-inf`` = not a start) instead of the
+    design margin (the capped search of :mod:`~cagegrasp.optimize.optimizer`).
     """
-    M = table.margins(r_min, r_max)
-    m = np.where(table.valid(foam_bounds), M.min(axis=0), -np.inf)
+    if score is None:
+        M = table.margins(r_min, r_max)
+        m = np.where(table.valid(foam_bounds), M.min(axis=0), -np.inf)
+    else:
+        m = score
     order = np.argsort(-m, kind="stable")
     seen, starts = set(), []
     for j in order:

@@ -99,7 +99,7 @@ def solve_mode(nlp: NLP, mode: Mode, x0, p, foam_bounds, warm: "LocalSolution | 
     fn = nlp.ipopt
     extra = {} if warm is None else dict(lam_x0=warm.lam_x, lam_g0=warm.lam_g)
     with nlp.lock:
-        res = fn(x0=x0, p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **extra)
+        res = fn(x0=x0, p=nlp.full_p(p), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **extra)
         st = fn.stats()
     x = np.asarray(res["x"]).ravel()
     ok = bool(st.get("success", False))
@@ -144,7 +144,7 @@ def pinned(nlp: NLP, sol: LocalSolution, p, foam_bounds) -> bool:
     lbx, ubx, lbg, ubg = mode_bounds(nlp, sol.mode, foam_bounds)
     g_rows = (lbg == ubg) | (np.abs(sol.lam_g) > PIN_LAM)
     x_rows = (lbx == ubx) | (np.abs(sol.lam_x) > PIN_LAM)
-    jac = np.asarray(nlp.jac_g(sol.x, p)[1])[g_rows]
+    jac = np.asarray(nlp.jac_g(sol.x, nlp.full_p(p))[1])[g_rows]
     J = np.vstack([jac, np.eye(jac.shape[1])[x_rows]])
     J[:, 3] = 0.0  # m
     J[np.abs(J) < 1e-12] = 0.0
@@ -162,23 +162,45 @@ def pinned(nlp: NLP, sol: LocalSolution, p, foam_bounds) -> bool:
 
 
 def lexicographic(nlp: NLP, sol: LocalSolution, r_min: float, r_max: float, max_strain: float,
-                  foam_bounds) -> tuple[LocalSolution, int]:
+                  foam_bounds, *, fixed: dict | None = None, m_star: float | None = None,
+                  seen: set | None = None) -> tuple[LocalSolution | None, int]:
     """Refine a converged solution by the lexicographic tie-break (module docstring).
 
-    Returns the final stage's solution (its ``m`` is the first stage's optimum)
-    and the total iterations. A stage that fails to converge ends the refinement
-    with the last converged stage.
+    Args:
+        sol: the solution to refine: a stage-1 solution (``max m``), or with
+            ``fixed`` a later stage's.
+        fixed: margins already fixed when ``sol`` was solved, name -> floor (mm);
+            ``sol`` was solved with those weights 0 and floors.
+        m_star: the design margin of the chain (default ``sol.m``).
+        seen: states ``(mode, free margins, pose)`` already refined by another
+            chain of the same request; a chain that reaches one stops and
+            returns ``None`` (the other chain continues from the same point, to
+            the solver's tolerance, with the same stages).
+
+    Returns:
+        The final stage's solution (its ``m`` is ``m_star``) or ``None``, and the
+        total iterations. A stage that fails to converge ends the refinement
+        with the last converged stage.
     """
-    free = list(MARGIN_NAMES)
-    weights, floors = {k: 1.0 for k in free}, {k: 0.0 for k in free}
-    current, its, m_star = sol, 0, sol.m
-    p = params(r_min, r_max, max_strain)  # the parameters ``current`` was solved with
+    fixed = dict(fixed or {})
+    free = [k for k in MARGIN_NAMES if k not in fixed]
+    weights = {k: (0.0 if k in fixed else 1.0) for k in MARGIN_NAMES}
+    floors = {k: fixed.get(k, 0.0) for k in MARGIN_NAMES}
+    current, its = sol, 0
+    m_star = sol.m if m_star is None else m_star
+    p = params(r_min, r_max, max_strain, [weights[k] for k in MARGIN_NAMES],
+               [floors[k] for k in MARGIN_NAMES])  # the parameters ``current`` was solved with
     while True:
         for k in blocking(nlp, current, free):
             free.remove(k)
             weights[k], floors[k] = 0.0, current.m - LEX_SLACK
         if not free or pinned(nlp, current, p, foam_bounds):
             break
+        if seen is not None:
+            state = (current.mode, tuple(free), tuple(np.round(current.x[:3], 6)))
+            if state in seen:
+                return None, its
+            seen.add(state)
         p = params(r_min, r_max, max_strain, [weights[k] for k in MARGIN_NAMES],
                    [floors[k] for k in MARGIN_NAMES])
         nxt = solve_mode(nlp, current.mode, current.x, p, foam_bounds)

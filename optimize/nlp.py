@@ -37,7 +37,8 @@ point, soft part), chosen through the bounds only, so one solver serves all mode
   the domain ``|q1| <= 80``, ``|q1 + q2| <= 80`` deg.
 
 Derivatives are CasADi's exact ones of the symbolic Pinocchio kinematics
-(:func:`~cagegrasp.kinematics.casadi_quantities.symbolic_parts`).
+(:func:`~cagegrasp.kinematics.parametric.parametric_parts`, the design's
+lengths as parameters, so one solver serves every design of a hand structure).
 """
 
 from __future__ import annotations
@@ -52,7 +53,8 @@ import numpy as np
 
 from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.design.hand import HandDesign
-from cagegrasp.kinematics.casadi_quantities import symbolic_parts
+from cagegrasp.kinematics.hand_model import M_TO_MM, hand_model
+from cagegrasp.kinematics.parametric import design_vector, parametric_parts, template_key
 from cagegrasp.optimize.pieces import PEAK_POINTS, Mode, points
 
 SQRT3 = math.sqrt(3.0)
@@ -68,7 +70,12 @@ N_P = 3 + 2 * len(MARGIN_NAMES)
 
 @dataclass
 class NLP:
-    """One design's NLP: the solver and the row bookkeeping for the modes."""
+    """One design's NLP: the solver and the row bookkeeping for the modes.
+
+    The solver, the rows and the lock are shared by every design of one hand
+    structure (:mod:`cagegrasp.kinematics.parametric`); a design is its vector
+    ``dvec``, appended to the parameters by :meth:`full_p`.
+    """
 
     design: HandDesign
     ipopt: ca.Function
@@ -77,12 +84,19 @@ class NLP:
     family: dict           # margin name -> list of (row index, |d row / d t_k|)
     lock: threading.Lock
     jac_g: ca.Function     # (x, p) -> (g, dg/dx), the solver's own (for the pinned test)
+    dvec: np.ndarray = None
+    max_iter: int = 150
+
+    def full_p(self, p) -> np.ndarray:
+        """The solver's parameter vector: :func:`params` followed by the design vector."""
+        return np.concatenate([np.asarray(p, float), self.dvec])
 
 
-def _rows(design: HandDesign, x, p, parts0):
+def _rows(design, x, p, parts0):
     """The constraint rows as ``(name, expr, lb, ub)``; mode rows get neutral bounds.
 
-    ``parts0``: the symbolic parts, expressions of ``x[0], x[1]`` (see :func:`_problem`).
+    ``parts0``: the symbolic parts, expressions of ``x[0], x[1]`` and the design
+    vector; ``design``: the design scalars as symbols (see :func:`_problem`).
     """
     q1, q2, foam, m, u, eta, rho_s, z = (x[i] for i in range(8))
     phis, psis = [x[8], x[9], x[10]], [x[11], x[12]]
@@ -147,29 +161,32 @@ def _rows(design: HandDesign, x, p, parts0):
 IPOPT_OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
               "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9, "ipopt.acceptable_iter": 0,
               "ipopt.bound_relax_factor": 0.0, "error_on_fail": False}
-@functools.lru_cache(maxsize=16)
-def _problem(design: HandDesign):
-    """``(nlp dict, rows)`` of a design, built once (shared by :func:`build_nlp` and
-    :func:`build_warm_nlp`).
+@functools.lru_cache(maxsize=8)
+def _problem(st, design: HandDesign):
+    """``(nlp dict, rows)`` of a hand structure, built once (shared by :func:`build_nlp`
+    and :func:`build_warm_nlp`, and by every design of the structure).
 
-    The kinematics' own symbols ``q = (q1, q2)`` of
-    :func:`~cagegrasp.kinematics.casadi_quantities.symbolic_parts` are the first two
-    entries of ``x`` (``x = [q; aux]``, still purely symbolic as nlpsol requires), so
-    the parts' expressions enter the rows as they are, without a substitution per field.
+    The parametric kinematics' own symbols ``q = (q1, q2)`` of
+    :func:`~cagegrasp.kinematics.parametric.parametric_parts` are the first two
+    entries of ``x`` (``x = [q; aux]``, still purely symbolic as nlpsol requires),
+    and its design vector ``d`` the last entries of the parameters (``[p; d]``),
+    so the parts' expressions enter the rows as they are.
     """
-    q, parts0 = symbolic_parts(design)
+    q, dsym, parts0, scalars = parametric_parts(design)
     x = ca.vertcat(q, ca.SX.sym("aux", len(X_NAMES) - 2))
     p = ca.SX.sym("p", N_P)
-    rows = _rows(design, x, p, parts0)
+    rows = _rows(scalars, x, p, parts0)
     g = ca.vertcat(*[e for _, e, _, _ in rows])
-    return {"x": x, "p": p, "f": -x[3], "g": g}, tuple((name, lb, ub) for name, _, lb, ub in rows)
+    return ({"x": x, "p": ca.vertcat(p, dsym), "f": -x[3], "g": g},
+            tuple((name, lb, ub) for name, _, lb, ub in rows))
 
 
 @functools.lru_cache(maxsize=16)
-def build_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
-    """Build (once per design and iteration limit) the IPOPT solver."""
-    nlp, rows = _problem(design)
-    ipopt = ca.nlpsol("cagegrasp_ipopt", "ipopt", nlp, dict(IPOPT_OPTS, **{"ipopt.max_iter": max_iter}))
+def _solver(st, design: HandDesign, max_iter: int, warm: bool):
+    """``(ipopt, jac_g, rows index, n_g, family, lock)`` of a structure (built once)."""
+    nlp, rows = _problem(st, design)
+    opts = dict(IPOPT_OPTS, **(WARM_OPTS if warm else {}), **{"ipopt.max_iter": max_iter})
+    ipopt = ca.nlpsol("cagegrasp_ipopt_warm" if warm else "cagegrasp_ipopt", "ipopt", nlp, opts)
     index: dict = {}
     for i, (name, lb, ub) in enumerate(rows):
         index.setdefault(name, []).append((i, lb, ub))
@@ -178,7 +195,14 @@ def build_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
            "soft": [(index[n][0][0], 1.0) for n in ("soft_A", "soft_B")],
            "fit": [(i, 1.0) for n in ("fit_palm", "fit_E0", "fit_E1", "fit_E2", "fit_K0", "fit_K1")
                    for i, _, _ in index[n]]}
-    return NLP(design, ipopt, index, len(rows), fam, threading.Lock(), ipopt.get_function("nlp_jac_g"))
+    return ipopt, ipopt.get_function("nlp_jac_g"), index, len(rows), fam, threading.Lock()
+
+
+@functools.lru_cache(maxsize=32)
+def build_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
+    """The IPOPT solver of a design (built once per hand structure and iteration limit)."""
+    ipopt, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, False)
+    return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design), max_iter)
 
 
 #: IPOPT warm-start options for continuation (a start that is a neighbouring optimum
@@ -187,7 +211,7 @@ WARM_OPTS = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push"
              "ipopt.warm_start_mult_bound_push": 1e-6, "ipopt.mu_init": 1e-6}
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=32)
 def build_warm_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     """The same NLP as :func:`build_nlp` with IPOPT's warm-start options (:data:`WARM_OPTS`).
 
@@ -195,11 +219,8 @@ def build_warm_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     optimum from one object size to the next (``x0``, ``lam_x0`` and ``lam_g0``
     from the neighbour).
     """
-    base = build_nlp(design, max_iter)
-    nlp, _ = _problem(design)
-    ipopt = ca.nlpsol("cagegrasp_ipopt_warm", "ipopt", nlp,
-                      dict(IPOPT_OPTS, **WARM_OPTS, **{"ipopt.max_iter": max_iter}))
-    return NLP(design, ipopt, base.rows, base.n_g, base.family, threading.Lock(), base.jac_g)
+    ipopt, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, True)
+    return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design), max_iter)
 
 
 def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float]):
@@ -245,11 +266,11 @@ def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float]):
     return np.array(lbx), np.array(ubx), lbg, ubg
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=32)
 def soft_half_lengths(design: HandDesign) -> tuple[float, float, float]:
     """Half lengths of the soft cylinders along their axes (mm), from the model."""
-    _, parts = symbolic_parts(design)
-    return tuple(float(ca.DM(ca.SX(rc.hs))) for rc in parts.soft_axes)
+    refs = {ref.role: ref for ref in hand_model(design).refs}
+    return tuple(M_TO_MM * refs[f"soft{k}"].half_along for k in range(3))
 
 
 def params(r_min: float, r_max: float, max_strain: float, weights=(1, 1, 1, 1),

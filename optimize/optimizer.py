@@ -2,24 +2,32 @@
 
 1. The coarse grid (:mod:`~cagegrasp.optimize.global_search`, cached per design)
    gives the best cell of every structure (mode) and the best cells overall.
-2. IPOPT solves the smooth NLP (:mod:`~cagegrasp.optimize.nlp`) from each, in
-   that cell's mode. A converged solution is re-evaluated by the piece
-   formulas; if its structure changed (the NLP's ``m`` and the evaluated margin
-   disagree) it is solved again in the mode found there.
+2. IPOPT solves the smooth NLP (:mod:`~cagegrasp.optimize.nlp`, one solver per
+   hand structure, the design a parameter vector) from each, in that cell's
+   mode. A converged solution is re-evaluated by the piece formulas; if its
+   structure changed (the NLP's ``m`` and the evaluated margin disagree) it is
+   solved again in the mode found there.
 3. Among the best solutions (within :data:`TIE` of the best ``m``) the
    lexicographic tie-break (:func:`~cagegrasp.optimize.local.lexicographic`)
    refines each, and the lexicographically best sorted margins win.
+   *Capped shortcut* (:func:`_capped_search`): when a grid cell already attains
+   the side cap (:func:`side_cap`, an upper bound of the design margin at every
+   pose), the optimum value is known and step 2 is skipped: the tie-break
+   starts at its second stage from the best cells of every base-face mode.
 4. The winner is re-evaluated by the reference path
-   (:func:`cagegrasp.kinematics.quantities.batch_quantities`, one call); the
-   reported margins are the reference's, and they must agree with the NLP's
-   ``m`` to :data:`AGREE` mm, else the next candidate is taken. No converged,
-   agreeing solve: :class:`~cagegrasp.exceptions.NotConvergedError`.
+   (:func:`cagegrasp.kinematics.quantities.batch_quantities`, two candidates a
+   call); the reported margins are the reference's, and they must agree with
+   the NLP's ``m`` to :data:`AGREE` mm, else the next candidate is taken. No
+   converged, agreeing solve: :class:`~cagegrasp.exceptions.NotConvergedError`.
+
+Steps 1-3 are :func:`search`, shared with ``select_pose``'s exact path.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -29,8 +37,8 @@ from cagegrasp.exceptions import NotConvergedError
 from cagegrasp.kinematics.quantities import batch_quantities
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import best_cells, grid_table, mode_of
-from cagegrasp.optimize.local import LocalSolution, lexicographic, solve_mode, start_point
-from cagegrasp.optimize.nlp import build_nlp, params
+from cagegrasp.optimize.local import LEX_SLACK, LocalSolution, lexicographic, solve_mode, start_point
+from cagegrasp.optimize.nlp import NLP, build_nlp, params
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
 
@@ -85,6 +93,30 @@ def _evaluate_many(req: Request, sols: list) -> list:
     return out
 
 
+def _cell_starts(req: Request, nlp: NLP, table, cells: list, m0) -> list:
+    """``(mode, x0)`` starts at grid cells, ``m0[j]`` the start value of ``m`` (mm); the
+    foam clipped to the request's bounds (then the fit height is recomputed)."""
+    out = []
+    for j in cells:
+        foam = min(max(table.foam[j], req.foam_bounds[0]), req.foam_bounds[1])
+        z = float(table.fq.z_fit[j]) if foam == table.foam[j] else None
+        out.append((table.modes[j], start_point(nlp, table.modes[j], table.q1[j], table.q2[j],
+                                                foam, req.max_strain, float(m0[j]), z)))
+    return out
+
+
+def _solve_new(nlp: NLP, req: Request, p, mode, x0, tried: set, log: list):
+    """Solve a start unless an equal one (mode, pose to 1e-3) was tried; every solve goes
+    to ``log``; returns the solution if it converged, else ``None``."""
+    key = (mode, tuple(np.round(x0[:3], 3)))
+    if key in tried:
+        return None
+    tried.add(key)
+    sol = solve_mode(nlp, mode, x0, p, req.foam_bounds)
+    log.append(sol)
+    return sol if sol.converged else None
+
+
 def local_search(req: Request, max_iter: int = 150, first: list | None = None):
     """Steps 1-2: the converged, agreeing local optima, best first, and the iterations.
 
@@ -102,31 +134,20 @@ def local_search(req: Request, max_iter: int = 150, first: list | None = None):
     table = grid_table(req.design, req.max_strain, foams)
     p = params(req.r_min, req.r_max, req.max_strain)
     M = table.margins(req.r_min, req.r_max)
-    queue = list(first or [])
-    for j in best_cells(table, req.r_min, req.r_max, req.foam_bounds):
-        foam = min(max(table.foam[j], req.foam_bounds[0]), req.foam_bounds[1])
-        z = float(table.fq.z_fit[j]) if foam == table.foam[j] else None
-        x0 = start_point(nlp, table.modes[j], table.q1[j], table.q2[j], foam,
-                         req.max_strain, float(M[:, j].min()), z)
-        queue.append((table.modes[j], x0))
+    queue = list(first or []) + _cell_starts(req, nlp, table, best_cells(
+        table, req.r_min, req.r_max, req.foam_bounds), M.min(axis=0))
     cap = side_cap(req)
-    found, tried, its, statuses = [], set(), 0, []
+    found, tried, log = [], set(), []
     capped = False   # an agreeing solution reached the cap
     while queue and len(tried) < MAX_SOLVES:
         batch, aside = [], []
         while queue and len(tried) < MAX_SOLVES:
             mode, x0 = queue.pop(0)
-            key = (mode, tuple(np.round(x0[:3], 3)))
-            if key in tried:
-                continue
             if mode.peak != "B" and (capped or any(s.m >= cap - TIE for s in batch)):
                 aside.append((mode, x0))  # below the cap by STRICT (side_cap)
                 continue
-            tried.add(key)
-            sol = solve_mode(nlp, mode, x0, p, req.foam_bounds)
-            its += sol.iterations
-            statuses.append(sol.status)
-            if sol.converged:
+            sol = _solve_new(nlp, req, p, mode, x0, tried, log)
+            if sol is not None:
                 batch.append(sol)
         for sol, (value, _, actual, z) in zip(batch, _evaluate_many(req, batch)):
             if abs(value - sol.m) <= AGREE:
@@ -144,42 +165,149 @@ def local_search(req: Request, max_iter: int = 150, first: list | None = None):
         if key not in seen:
             seen.add(key)
             unique.append(s)
-    return nlp, unique, its, statuses
+    return nlp, unique, sum(s.iterations for s in log), [s.status for s in log]
 
 
 def _lex_key(m: dict) -> tuple:
     return tuple(round(v / 1e-6) for v in sorted(m.values()))
 
 
-def optimize_request(req: Request, max_iter: int = 150) -> Result:
-    """The global optimum of a validated request (module docstring)."""
-    t0 = time.perf_counter()
-    nlp, sols, its, statuses = local_search(req, max_iter)
+@dataclass(frozen=True)
+class Search:
+    """Steps 1-3 of a request: the candidates, best first, and the solver's record.
+
+    ``ranked``: ``(solution, fast margins)`` after the tie-break, best
+    lexicographic key first, then the remaining converged local optima (lower
+    ``m``); ``top``: the stage-1 optimum (a warm start for a neighbouring request).
+    """
+
+    nlp: NLP
+    ranked: list
+    top: LocalSolution
+    iterations: int
+    statuses: list
+
+
+def _refine(req: Request, nlp: NLP, chains: list, best_m: float, its: int):
+    """Tie-break chains ``[(solution, fixed)]``: ``[(chosen, fast margins)]`` sorted by the
+    lexicographic key, and the iterations.
+
+    A refined point whose evaluated margin falls below ``best_m - AGREE`` (its
+    structure changed in a later stage) is replaced by the chain's start.
+    """
+    seen: set = set()
+    lexes, starts = [], []
+    for sol, fixed in chains:
+        lex, n = lexicographic(nlp, sol, req.r_min, req.r_max, req.max_strain, req.foam_bounds,
+                               fixed=fixed, m_star=best_m, seen=seen)
+        its += n
+        if lex is not None:
+            lexes.append(lex)
+            starts.append(sol)
+    evals = _evaluate_many(req, lexes + starts)
+    out = []
+    for j, (lex, sol) in enumerate(zip(lexes, starts)):
+        value, m = evals[j][:2]
+        out.append((lex, m) if value >= best_m - AGREE else (sol, evals[len(lexes) + j][1]))
+    out.sort(key=lambda t: _lex_key(t[1]), reverse=True)
+    return out, its
+
+
+def _capped_search(req: Request, max_iter: int, first: list) -> Search | None:
+    """The search when a grid cell attains :func:`side_cap`; ``None`` otherwise.
+
+    ``side <= cap`` at every pose (:func:`side_cap`) and the grid's values are
+    lower bounds of the margins (exact but ``R_fit``, an evaluated height), so a
+    valid cell with design margin ``>= cap - TIE`` proves ``m* = cap`` (within
+    :data:`TIE`): stage 1 (``max m``) could only return some point of the flat
+    optimum, and the tie-break's first stage is solved directly instead: ``side``
+    fixed at its floor ``cap - LEX_SLACK`` (``L = L_base``, the base face ``B``
+    the peak), ``max m`` over ``tip, soft, fit`` from the best cells of the
+    base-face modes at the cap, ranked by ``min(tip, soft, fit)`` (the best cell
+    of each mode; ``first`` adds starts of base-face modes). This explores more
+    than the tie-break of the full search (which refines the two best stage-1
+    points): every mode at the cap gets a chain.
+    The later stages follow (:func:`~cagegrasp.optimize.local.lexicographic`).
+    A stage-2 solution counts only if its piece evaluation agrees (``side`` at
+    the cap, its ``m`` the smallest of the other three to :data:`AGREE`); if none
+    does, ``None``: the full search answers.
+    """
+    nlp = build_nlp(req.design, max_iter)
+    foams = (req.foam_bounds[0],) if req.foam_fixed else None
+    table = grid_table(req.design, req.max_strain, foams)
+    M = table.margins(req.r_min, req.r_max)
+    valid = table.valid(req.foam_bounds)
+    cap = side_cap(req)
+    mg = np.where(valid, M.min(axis=0), -np.inf)
+    if not float(mg.max(initial=-np.inf)) >= cap - TIE:
+        return None
+    rest = M[[0, 2, 3]].min(axis=0)   # tip, soft, fit
+    at_cap = (mg >= cap - TIE) & np.array([md.peak == "B" for md in table.modes])
+    score = np.where(at_cap, rest, -np.inf)
+    floor = cap - LEX_SLACK
+    p2 = params(req.r_min, req.r_max, req.max_strain, (1, 0, 1, 1), (0.0, floor, 0.0, 0.0))
+    queue = [(md, np.array(x0, float)) for md, x0 in first if md.peak == "B"]
+    queue += _cell_starts(req, nlp, table, best_cells(table, req.r_min, req.r_max, req.foam_bounds,
+                                                      n_extra=0, score=score), score)
+    tried, log = set(), []
+    sols = [s for s in (_solve_new(nlp, req, p2, md, x0, tried, log) for md, x0 in queue) if s]
+    its, statuses = sum(s.iterations for s in log), [s.status for s in log]
+    chains = []
+    for sol, (value, m, actual, _) in zip(sols, _evaluate_many(req, sols)):
+        others = min(m["tip"], m["soft"], m["fit"])
+        if actual == sol.mode and m["side"] >= cap - AGREE and abs(others - sol.m) <= AGREE:
+            chains.append(sol)
+    if not chains:
+        return None
+    chains.sort(key=lambda s: -s.m)
+    ranked, its = _refine(req, nlp, [(s, {"side": floor}) for s in chains], cap, its)
+    best = chains[0]
+    x_top = best.x.copy()
+    x_top[3] = cap
+    top = LocalSolution(x_top, best.lam_x, best.lam_g, cap, True, best.status, best.iterations,
+                        best.mode)
+    return Search(nlp, ranked, top, its, statuses)
+
+
+def search(req: Request, max_iter: int = 150, first: list | None = None) -> Search:
+    """Steps 1-3 (module docstring) for a validated request; shared by ``optimize`` and
+    ``select_pose``'s exact path, so both give the same answer.
+
+    Raises:
+        NotConvergedError: no start converged.
+    """
+    first = list(first or [])
+    found = _capped_search(req, max_iter, first)
+    if found is not None:
+        return found
+    nlp, sols, its, statuses = local_search(req, max_iter, first)
     if not sols:
         raise NotConvergedError(statuses[-1] if statuses else "no start", its)
     best_m = sols[0].m
     top = [s for s in sols if s.m >= best_m - TIE][:2]
-    lexes = []
-    for sol in top:
-        lex, n = lexicographic(nlp, sol, req.r_min, req.r_max, req.max_strain, req.foam_bounds)
-        its += n
-        lexes.append(lex)
-    evals = _evaluate_many(req, lexes + top)
-    refined = []
-    for j, (lex, sol) in enumerate(zip(lexes, top)):
-        value, m = evals[j][:2]
-        refined.append((lex, m) if value >= best_m - AGREE else (sol, evals[len(top) + j][1]))
-    refined.sort(key=lambda t: _lex_key(t[1]), reverse=True)
-    cands = [s for s, _ in refined] + [s for s in sols if s.m < best_m - TIE]
-    ref = batch_quantities(req.design, np.array([s.q1 for s in cands]),
-                           np.array([s.q2 for s in cands]), np.array([s.foam for s in cands]),
-                           req.max_strain)
-    for j, sol in enumerate(cands):
-        if not (ref.applicable.ravel()[j] and ref.collision_free.ravel()[j]):
-            continue
-        m = margins_of(ref, req.r_min, req.r_max, j)
-        if min(m.values()) >= sol.m - AGREE:
-            return _result(req, sol, m, its, time.perf_counter() - t0)
+    ranked, its = _refine(req, nlp, [(s, None) for s in top], best_m, its)
+    rest = [s for s in sols if s.m < best_m - TIE]
+    ranked += [(s, m) for s, (_, m, _, _) in zip(rest, _evaluate_many(req, rest))]
+    return Search(nlp, ranked, sols[0], its, statuses)
+
+
+def optimize_request(req: Request, max_iter: int = 150) -> Result:
+    """The global optimum of a validated request (module docstring)."""
+    t0 = time.perf_counter()
+    found = search(req, max_iter)
+    its = found.iterations
+    cands = [s for s, _ in found.ranked]
+    for lo in range(0, len(cands), 2):  # the reference path, two candidates at a time
+        chunk = cands[lo:lo + 2]
+        ref = batch_quantities(req.design, np.array([s.q1 for s in chunk]),
+                               np.array([s.q2 for s in chunk]), np.array([s.foam for s in chunk]),
+                               req.max_strain)
+        for j, sol in enumerate(chunk):
+            if not (ref.applicable.ravel()[j] and ref.collision_free.ravel()[j]):
+                continue
+            m = margins_of(ref, req.r_min, req.r_max, j)
+            if min(m.values()) >= sol.m - AGREE:
+                return _result(req, sol, m, its, time.perf_counter() - t0)
     raise NotConvergedError("no solution agreed with the reference quantities", its)
 
 

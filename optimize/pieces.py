@@ -44,8 +44,8 @@ import casadi as ca
 import numpy as np
 
 from cagegrasp.design.hand import HandDesign
-from cagegrasp.kinematics.casadi_quantities import symbolic_parts
 from cagegrasp.kinematics.geometry import Disc, Rect
+from cagegrasp.kinematics.parametric import Structure, design_vector, parametric_parts, template_key
 
 SQRT3 = math.sqrt(3.0)
 #: Named candidate points of the left boundary (see the module docstring).
@@ -112,8 +112,12 @@ def inner_corners(rect: Rect):
     return c[0], c[1]
 
 
-def points(parts, design: HandDesign) -> dict[str, tuple]:
-    """The named points of :data:`POINTS` as ``(r, z)`` expressions of the parts (mm)."""
+def points(parts, design) -> dict[str, tuple]:
+    """The named points of :data:`POINTS` as ``(r, z)`` expressions of the parts (mm).
+
+    ``design``: a :class:`HandDesign` or the design scalars as symbols
+    (:class:`~cagegrasp.kinematics.parametric.ScalarSymbols`).
+    """
     ht = design.half_thickness
     r1, r2 = parts.rigid[1], parts.rigid[2]
     k2 = parts.knuckles[1]
@@ -130,18 +134,26 @@ def points(parts, design: HandDesign) -> dict[str, tuple]:
 _RECT_FIELDS = ("cr", "cz", "ar", "az", "nr", "nz", "hs")
 
 
-@functools.lru_cache(maxsize=16)
-def features_function(design: HandDesign) -> ca.Function:
-    """``feat(q[2] rad) -> vector``: the parts' fields and the named points (mm), compiled once."""
-    q, parts = symbolic_parts(design)
+@functools.lru_cache(maxsize=8)
+def _features(st: Structure, design: HandDesign) -> ca.Function:
+    q, d, parts, sc = parametric_parts(design)
     outs = []
     for rc in tuple(parts.rigid) + tuple(parts.soft_axes):
         outs += [getattr(rc, k) for k in _RECT_FIELDS]
     for dc in parts.knuckles:
         outs += [dc.cr, dc.cz]
-    for name, (r, z) in points(parts, design).items():
+    for name, (r, z) in points(parts, sc).items():
         outs += [r, z]
-    return ca.Function("features", [q], [ca.vertcat(*[ca.SX(o) for o in outs])])
+    return ca.Function("features", [q, d], [ca.vertcat(*[ca.SX(o) for o in outs])])
+
+
+def features_function(design: HandDesign) -> ca.Function:
+    """``feat(q[2] rad, d) -> vector``: the parts' fields and the named points (mm).
+
+    Built once per hand structure (:mod:`cagegrasp.kinematics.parametric`): a
+    design enters as its numeric design vector ``d``.
+    """
+    return _features(*template_key(design))
 
 
 @dataclass(frozen=True)
@@ -159,12 +171,12 @@ def numeric_parts(design: HandDesign, q1_deg, q2_deg) -> NumericParts:
     q1 = np.atleast_1d(np.asarray(q1_deg, float)).ravel()
     q2 = np.atleast_1d(np.asarray(q2_deg, float)).ravel()
     q1, q2 = np.broadcast_arrays(q1, q2)
-    fn = features_function(design)
+    fn, dv = features_function(design), design_vector(design)
     if q1.size > 16:  # a grid repeats each pose once per foam level: evaluate each pose once
         uq, inv = np.unique(np.vstack([q1, q2]), axis=1, return_inverse=True)
-        vals = fn.map(uq.shape[1])(np.radians(uq)).full()[:, inv.ravel()]
+        vals = _mapped(fn, uq.shape[1])(np.radians(uq), dv).full()[:, inv.ravel()]
     else:
-        vals = np.asarray(fn.map(q1.size)(np.radians(np.vstack([q1, q2]))))
+        vals = np.asarray(_mapped(fn, q1.size)(np.radians(np.vstack([q1, q2])), dv))
     ht = design.half_thickness
     it = iter(range(vals.shape[0]))
     take = lambda: vals[next(it)]  # noqa: E731
@@ -175,6 +187,13 @@ def numeric_parts(design: HandDesign, q1_deg, q2_deg) -> NumericParts:
     discs = tuple(Disc(take(), take(), ht) for _ in range(2))
     pts = {name: (take(), take()) for name in POINTS}
     return NumericParts(tuple(rects[:3]), tuple(rects[3:]), discs, pts)
+
+
+@functools.lru_cache(maxsize=64)
+def _mapped(fn: ca.Function, n: int) -> ca.Function:
+    """``fn.map(n)`` (kept: building a map costs more than evaluating a small one); ``d``
+    is broadcast."""
+    return fn.map(n)
 
 
 def region_signs(q1_deg, q2_deg) -> tuple[str, str, str]:

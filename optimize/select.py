@@ -83,7 +83,7 @@ from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import grid_table
 from cagegrasp.optimize.local import LocalSolution, lexicographic, solve_mode
 from cagegrasp.optimize.nlp import build_nlp, build_warm_nlp, params
-from cagegrasp.optimize.optimizer import AGREE, TIE, _evaluate, _lex_key, local_search
+from cagegrasp.optimize.optimizer import AGREE, _lex_key, search
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
 
@@ -151,21 +151,11 @@ class Selector:
 
     # ------------------------------------------------------------ exact path
     def _exact(self, req: Request, first=None):
-        """``(chosen, margins, stage-1 best, iterations)`` of the exact path (under the lock)."""
-        _, sols, its, statuses = local_search(req, first=first)
-        if not sols:
-            raise NotConvergedError(statuses[-1] if statuses else "no start", its)
-        best = []
-        for s in [s for s in sols if s.m >= sols[0].m - TIE][:2]:
-            lex, n = lexicographic(self.nlp, s, req.r_min, req.r_max, req.max_strain,
-                                   req.foam_bounds)
-            its += n
-            value, m, _ = _evaluate(req, lex)
-            if value < s.m - AGREE:
-                lex, (value, m, _) = s, _evaluate(req, s)
-            best.append((lex, m))
-        best.sort(key=lambda t: _lex_key(t[1]), reverse=True)
-        return best[0][0], best[0][1], sols[0], its
+        """``(chosen, margins, stage-1 best, iterations)`` of the exact path (under the lock):
+        :func:`~cagegrasp.optimize.optimizer.search`, as ``optimize``."""
+        found = search(req, first=first)
+        chosen, m = found.ranked[0]
+        return chosen, m, found.top, found.iterations
 
     def select_exact(self, req: Request) -> Result:
         t0 = time.perf_counter()

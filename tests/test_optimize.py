@@ -83,6 +83,54 @@ def test_flat_optimum_tie_break_maximises_next_margin():
     assert others[0] >= second[ok].max() - GRID_TOL
 
 
+@pytest.mark.parametrize("name,r_min,r_max", [("maeda2012", 40.0, 45.0), ("compact_gripper", 20.0, 20.0),
+                                              ("maeda2012", 42.5, 42.5)])
+def test_capped_search_equals_full_search(name, r_min, r_max, monkeypatch):
+    """Where a grid cell attains the side cap, the capped search (stage 1 skipped) must
+    give the full search's design margin and a lexicographic key at least as good."""
+    from cagegrasp.optimize import optimizer as opt_mod
+
+    design = load_design(name)
+    req = opt_mod.make_request(design, None, r_min, r_max, None, None, None)
+    capped = opt_mod._capped_search(req, 150, [])
+    assert capped is not None  # these cases take the capped path
+    fast = optimize(design, r_min=r_min, r_max=r_max)
+    monkeypatch.setattr(opt_mod, "_capped_search", lambda *a: None)
+    full = optimize(design, r_min=r_min, r_max=r_max)
+    assert fast.margin == pytest.approx(full.margin, abs=1e-6)
+    key = lambda r: sorted(r.margins.values())  # noqa: E731
+    for a, b in zip(key(fast), key(full)):  # lexicographically >= (to 1e-6 mm)
+        if abs(a - b) > 1e-6:
+            assert a > b
+            break
+
+
+def test_capped_tie_break_against_a_grid_of_the_whole_box():
+    """compact_gripper at 20 mm (capped in two sign regions): no grid point at the cap
+    has a larger second-smallest margin than the answer (2 deg / 7 foam levels over the
+    box, then 0.25 deg / 0.25 mm around the best point)."""
+    design = load_design("compact_gripper")
+    res = optimize(design, radius=20.0)
+    others = sorted(v for k, v in res.margins.items() if k != "side")
+
+    def best_second(q1s, q2s, fs):
+        q1, q2, f = (a.ravel() for a in np.meshgrid(q1s, q2s, fs, indexing="ij"))
+        b = batch_quantities(design, q1, q2, f)
+        ms = np.vstack([20 - b.d_tip / SQRT3, 20 - b.L / 2, 20 - (b.D / SQRT3 - b.a), b.R_fit - 20])
+        ok = b.applicable & b.collision_free & (ms.min(axis=0) >= res.margin - 1e-6)
+        second = np.where(ok, np.sort(ms, axis=0)[1], -np.inf)
+        j = int(np.argmax(second))
+        return second[j], q1[j], q2[j], f[j], int(ok.sum())
+
+    lo, hi = design.q1_limits, design.q2_limits
+    v, a, b, c, n = best_second(np.arange(lo[0], lo[1] + 1e-9, 2.0), np.arange(hi[0], hi[1] + 1e-9, 2.0),
+                                np.linspace(*design.foam_bounds, 7))
+    assert n > 10
+    fine = lambda x, w, bounds: np.clip(np.linspace(x - w, x + w, 9), *bounds)  # noqa: E731
+    v2, *_ = best_second(fine(a, 1.0, lo), fine(b, 1.0, hi), fine(c, 1.0, design.foam_bounds))
+    assert others[0] >= max(v, v2) - GRID_TOL
+
+
 def test_infeasible_range_limiting_and_advice():
     design = load_design("maeda2012")
     res = optimize(design, r_min=20.0, r_max=60.0)

@@ -30,7 +30,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from cagegrasp.design.hand import load_design
-from cagegrasp.kinematics import casadi_quantities, hand_model as hm
+from cagegrasp.kinematics import casadi_quantities, hand_model as hm, parametric
 from cagegrasp.kinematics.quantities import batch_quantities
 from cagegrasp.optimize import global_search, nlp, pieces, select
 from cagegrasp.optimize.global_search import best_cells, grid_table
@@ -42,11 +42,18 @@ CASES = [("maeda2012", 40.0, 45.0), ("maeda2012", 42.5, 42.5), ("maeda2012", 50.
          ("maeda2012", 60.0, 60.0), ("compact_gripper", 20.0, 20.0), ("compact_gripper", 22.0, 26.0)]
 
 
-def clear_caches() -> None:
-    for fn in (nlp.build_nlp, nlp._problem, nlp.soft_half_lengths, global_search.grid_table,
-               global_search._mode, pieces.features_function, casadi_quantities.symbolic_parts,
-               hm.hand_model):
+def clear_caches(structure: bool = False) -> None:
+    """Clear every per-design cache (a new design); ``structure``: also the per-structure
+    ones (the symbolic kinematics, NLP and solvers shared by all designs of a hand
+    structure, :mod:`cagegrasp.kinematics.parametric`): the first call in a process."""
+    for fn in (nlp.build_nlp, nlp.build_warm_nlp, nlp.soft_half_lengths, global_search.grid_table,
+               global_search._mode, pieces._mapped, parametric.structure, parametric.design_vector,
+               casadi_quantities.symbolic_parts, hm.hand_model):
         fn.cache_clear()
+    if structure:
+        for fn in (nlp._problem, nlp._solver, pieces._features):
+            fn.cache_clear()
+        parametric.clear_cache()
 
 
 def margins_ref(design, q1, q2, f, r_min, r_max):
