@@ -56,13 +56,6 @@ def margins_of(q, r_min: float, r_max: float, j: int = 0) -> dict:
             "fit": float(q.R_fit.ravel()[j]) - r_max}
 
 
-def _evaluate(req: Request, sol: LocalSolution):
-    fq = fast_quantities(req.design, sol.q1, sol.q2, sol.foam, req.max_strain)
-    ok = bool(fq.applicable[0] and fq.collision_free[0])
-    m = margins_of(fq, req.r_min, req.r_max)
-    return (min(m.values()) if ok else -math.inf), m, mode_of(fq, 0)
-
-
 def side_cap(req: Request) -> float:
     """``R_min - L_base / 2`` (mm): an upper bound on the design margin at every pose.
 
@@ -80,7 +73,9 @@ def side_cap(req: Request) -> float:
 
 
 def _evaluate_many(req: Request, sols: list) -> list:
-    """:func:`_evaluate` of several solutions in ONE piece evaluation (same values)."""
+    """``(margin, margins, mode, z_fit)`` of solutions by ONE piece evaluation
+    (:func:`~cagegrasp.optimize.evaluate.fast_quantities`); margin ``-inf`` where the
+    pose collides or is outside the domain."""
     if not sols:
         return []
     fq = fast_quantities(req.design, np.array([s.q1 for s in sols]), np.array([s.q2 for s in sols]),

@@ -19,8 +19,9 @@ Every ``min(g(q), F(q) - c)`` is nonincreasing in ``c`` with slope in
 ``max_strain``): nodes ``c_k`` spanning the sums the hand can be feasible for,
 ``2 min_q (-g) - 1`` to ``2 max_q F + 1`` mm over the valid cells of the coarse
 grid. At *exact* nodes, 1 mm apart, ``q*(c_k)`` and ``phi(c_k)`` come from the
-exact path (``local_search``'s multistart from the grid's best cells, the last
-node's optimum added as a start, then the lexicographic tie-break). Between
+exact path (:func:`~cagegrasp.optimize.optimizer.search`: the multistart from
+the grid's best cells, the last node's optimum added as a start, then the
+lexicographic tie-break). Between
 them the table is refined where the certificate below would exceed half the
 tolerance, by bisection down to :data:`H_MIN` mm; a refined node is the optimum
 *continued* from its two neighbours (IPOPT warm-started with their multipliers,
@@ -81,7 +82,7 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError, NotConvergedError
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import grid_table
-from cagegrasp.optimize.local import LocalSolution, lexicographic, solve_mode
+from cagegrasp.optimize.local import LocalSolution, solve_mode
 from cagegrasp.optimize.nlp import build_nlp, build_warm_nlp, params
 from cagegrasp.optimize.optimizer import AGREE, _lex_key, search
 from cagegrasp.optimize.problem import Request, make_request

@@ -6,12 +6,17 @@ For the bundled designs and a fixed set of ranges, in one run:
   ``prepare``; its build time is printed) and exact mode (``exact=True``: the
   multistart IPOPT path, warm), medians over radii stepping through the range,
   with the largest certified gap of the fast answers and how many fell back;
-* ``optimize`` cold (every cache of the design cleared first: Pinocchio model,
-  symbolic kinematics, NLP build, grid table) and warm-design (caches kept,
-  only the range is new), medians;
+* ``optimize`` cold (every per-design cache cleared first: Pinocchio model,
+  design vector, grid table, the design's NLP record), first (also the
+  per-structure caches: the parametric symbolic kinematics, the NLP graph and
+  the IPOPT solvers shared by every design of the hand structure, i.e. the
+  first call in a process) and warm-design (caches kept, only the range is
+  new), medians;
 * (a) ``scipy.optimize.minimize`` SLSQP on the numeric Pinocchio path
   (``batch_quantities``) with finite differences, epigraph form, from the
-  same start cells as ``optimize``;
+  start cells of ``optimize``'s multistart (every one of them; where a grid
+  cell attains the side cap, ``optimize`` itself skips the multistart and
+  SLSQP's margin is its start's);
 * (b) a brute-force grid at 0.5 deg and 0.5 mm on the reference path.
 
 Each with the margin it reaches (reference path). ``--quick`` uses a 1 deg /
@@ -81,31 +86,74 @@ def brute_force(design, step, ranges):
     return best, (time.perf_counter() - t0) / len(ranges), Q1.size
 
 
-def slsqp(design, r_min, r_max, starts):
-    """SLSQP (finite differences) on the reference path from the given start cells."""
+def slsqp(design, r_min, r_max, starts, tie_break: bool = False):
+    """SLSQP (finite differences) on the reference path from the given start cells.
+
+    Returns ``(best design margin, time s, sorted margins of the answer)``. With
+    ``tie_break`` it does the same job as ``optimize``: after ``max m`` the two
+    best solutions are refined by the lexicographic stages (the margins within
+    1e-5 mm of ``m`` fixed at ``m - 1e-7``, ``m`` maximised over the others, until
+    every margin is fixed), each stage an SLSQP run from the last.
+    """
     cache = {}
 
-    def evalx(x):
-        key = tuple(np.round(x, 12))
+    def evalx(x, t):
+        key = tuple(np.round(x[:3], 12))
         if key not in cache:
             M, b = margins_ref(design, x[0], x[1], x[2], r_min, r_max)
             extra = [b.min_gap[0], b.min_z[0], 80 - abs(x[0] + x[1]), 80 - abs(x[0])]
-            cache[key] = np.concatenate([M[:, 0] - x[3], extra])
-        return cache[key]
+            cache[key] = (M[:, 0], np.array(extra))
+        M, extra = cache[key]
+        return np.concatenate([M - t(x[3]), extra])
 
     bounds = [(max(design.q1_limits[0], -80), min(design.q1_limits[1], 80)), design.q2_limits,
               design.foam_bounds, (-1e3, 1e3)]
-    best = -np.inf
+
+    def run(x0, free, floors):
+        t = lambda m: np.where(free, m, floors)  # noqa: E731
+        r = minimize(lambda x: -x[3], x0, method="SLSQP", bounds=bounds,
+                     constraints=[{"type": "ineq", "fun": lambda x: evalx(x, t)}], options={"maxiter": 60})
+        M, b = margins_ref(design, *r.x[:3], r_min, r_max)
+        ok = bool(b.applicable[0] and b.collision_free[0])
+        return r.x, M[:, 0], ok
+
     t0 = time.perf_counter()
+    sols = []
     for q1, q2, f in starts:
         M, _ = margins_ref(design, q1, q2, f, r_min, r_max)
-        x0 = np.array([q1, q2, f, float(M.min())])
-        r = minimize(lambda x: -x[3], x0, method="SLSQP", bounds=bounds,
-                     constraints=[{"type": "ineq", "fun": evalx}], options={"maxiter": 60})
-        M, b = margins_ref(design, *r.x[:3], r_min, r_max)
-        if b.applicable[0] and b.collision_free[0]:
-            best = max(best, float(M.min()))
-    return best, time.perf_counter() - t0
+        x, M, ok = run(np.array([q1, q2, f, float(M.min())]), np.ones(4, bool), np.zeros(4))
+        if ok:
+            sols.append((float(M.min()), x, M))
+    sols.sort(key=lambda t: -t[0])
+    best = sols[0][0] if sols else -np.inf
+    answers = [np.sort(M) for _, _, M in sols[:1]]
+    if tie_break and sols:
+        answers = []
+        for m0, x, M in [s for s in sols if s[0] >= best - 1e-6][:2]:
+            free, floors = np.ones(4, bool), np.zeros(4)
+            while True:
+                m = float(M[free].min())
+                newly = free & (M <= m + 1e-5)
+                free, floors = free & ~newly, np.where(newly, m - 1e-7, floors)
+                if not free.any():
+                    break
+                x2, M2, ok = run(np.append(x[:3], float(M[free].min())), free, floors)
+                if not ok or M2.min() < best - 1e-5:
+                    break
+                x, M = x2, M2
+            answers.append(np.sort(M))
+    key = max(answers, key=lambda v: tuple(np.round(v / 1e-6))) if answers else np.full(4, np.nan)
+    return best, time.perf_counter() - t0, key
+
+
+def lex_compare(ours, theirs) -> str:
+    """``>=`` or ``<`` by the optimiser's key (sorted margins at 1e-6 mm), with the first
+    sorted margin that differs: its index and ours minus theirs (mm)."""
+    a, b = (tuple(round(v / 1e-6) for v in x) for x in (ours, theirs))
+    for i, (u, v) in enumerate(zip(a, b)):
+        if u != v:
+            return f"{'>=' if a >= b else '<'} (#{i + 1}: {ours[i] - theirs[i]:+.2e})"
+    return ">= (equal)"
 
 
 def main(argv=None) -> int:
@@ -145,12 +193,16 @@ def main(argv=None) -> int:
             exact_t[(lo, hi)] = statistics.median(es)
         bf, bf_t, bf_n = brute_force(design, step, ranges)
         for lo, hi in ranges:
-            cold = []
+            cold, first = [], []
             for _ in range(reps):
                 clear_caches()
                 t = time.perf_counter()
                 res = optimize(design, r_min=lo, r_max=hi)
                 cold.append(time.perf_counter() - t)
+                clear_caches(structure=True)
+                t = time.perf_counter()
+                res = optimize(design, r_min=lo, r_max=hi)
+                first.append(time.perf_counter() - t)
             warm = []
             for _ in range(reps):
                 t = time.perf_counter()
@@ -158,20 +210,25 @@ def main(argv=None) -> int:
                 warm.append(time.perf_counter() - t)
             table = grid_table(design, design.max_strain)
             starts = [(table.q1[j], table.q2[j], table.foam[j])
-                      for j in best_cells(table, lo, hi, design.foam_bounds)][:3]
-            sl_m, sl_t = slsqp(design, lo, hi, starts)
+                      for j in best_cells(table, lo, hi, design.foam_bounds)]
+            sl_m, sl_t, _ = slsqp(design, lo, hi, starts)
+            _, lex_t, lex_key = slsqp(design, lo, hi, starts, tie_break=True)
             rows.append((name, lo, hi, fast_t[(lo, hi)], exact_t[(lo, hi)], statistics.median(cold),
-                         statistics.median(warm), res.margin, sl_t, sl_m, bf_t, bf[(lo, hi)], bf_n))
+                         statistics.median(first), statistics.median(warm), res.margin, sl_t, sl_m,
+                         len(starts), lex_t, lex_compare(sorted(res.margins.values()), lex_key),
+                         bf_t, bf[(lo, hi)], bf_n))
             print(f"done {name} {lo}-{hi}", file=sys.stderr)
     head = ("design", "range mm", "select ms", "max gap mm", "fallback", "select exact ms",
-            "opt cold ms", "opt warm ms", "margin",
-            "SLSQP s", "SLSQP margin", "grid s", "grid margin", "x SLSQP", "d vs best")
+            "opt cold ms", "opt first ms", "opt warm ms", "margin", "SLSQP s (starts)",
+            "SLSQP margin", "grid s", "grid margin", "x SLSQP cold", "x SLSQP warm", "d vs best",
+            "SLSQP+tie s", "x SLSQP+tie cold", "ours vs SLSQP+tie (lexicographic)")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
-    for (name, lo, hi, (s, gap, fb, nf), se, c, w, m, st, sm, gt, gm, gn) in rows:
+    for (name, lo, hi, (s, gap, fb, nf), se, c, f1, w, m, st, sm, ns, lt, l2, gt, gm, gn) in rows:
         rng = f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}"
-        print(f"| {name} | {rng} | {s * 1e3:.2f} | {gap:.4f} | {fb}/{nf} | {se * 1e3:.1f} | {c * 1e3:.0f} | {w * 1e3:.0f} | {m:.4f} | "
-              f"{st:.1f} | {sm:.4f} | {gt:.0f} | {gm:.4f} | {st / c:.0f} | {m - max(sm, gm):+.4f} |")
+        print(f"| {name} | {rng} | {s * 1e3:.2f} | {gap:.4f} | {fb}/{nf} | {se * 1e3:.1f} | {c * 1e3:.0f} | "
+              f"{f1 * 1e3:.0f} | {w * 1e3:.0f} | {m:.4f} | {st:.2f} ({ns}) | {sm:.4f} | {gt:.0f} | {gm:.4f} | "
+              f"{st / c:.1f} | {st / w:.1f} | {m - max(sm, gm):+.4f} | {lt:.2f} | {lt / c:.1f} | {l2} |")
     print(f"\nbrute-force grid: {step:g} deg / {step:g} mm ({rows[-1][-1]} poses for the last design; "
           "its time is shared by the design's ranges). Targets: select <= 2 ms, optimize <= 100 ms, "
           "margin >= both baselines - 0.01 mm, >= 10x faster than SLSQP.")
