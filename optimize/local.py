@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cagegrasp.design.conditions import MARGIN_NAMES
+from cagegrasp.kinematics import geometry as geo
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.nlp import DEG, NLP, X_NAMES, mode_bounds, params
 from cagegrasp.optimize.pieces import Mode, numeric_parts
@@ -67,8 +68,15 @@ def start_point(nlp: NLP, mode: Mode, q1_deg: float, q2_deg: float, foam: float,
     u, eta = pts[mode.peak][0], (0.0 if mode.peak == "B" else pts[mode.peak][1])
     rho_s = u
     if mode.soft is not None:
+        # inside the soft part at height eta, a quarter of the way from its inner boundary
+        # r_lo(eta) to its axis: the rows hold at the start, off their bounds (IPOPT's
+        # preference); the old start (rc.cr - ht - foam) broke them by up to 3.4 mm, and
+        # total iterations over the benchmark cases went 556 -> 492 (boundary: 519)
         rc = npp.soft_axes[mode.soft]
-        rho_s = float(rc.cr[0]) - d.half_thickness - foam
+        lo = float(np.asarray(geo.rect_r_lo(rc.with_half_thickness(d.half_thickness + foam),
+                                            eta, geo.NP)).ravel()[0])
+        ax = float(np.asarray(rc.axis_r_at(eta, geo.NP)).ravel()[0])
+        rho_s = (lo + 0.25 * (ax - lo)) if lo < geo.BIG else float(rc.cr[0]) - d.half_thickness - foam
     z = float(z_fit)
     r_eff = d.half_thickness + (1.0 - max_strain) * foam
     phis = []

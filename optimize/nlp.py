@@ -1,4 +1,4 @@
-"""The smooth NLP of hand-geometry.md section 5, built once per design (CasADi + IPOPT).
+"""The smooth NLP of hand-geometry.md section 5, built once per hand structure (CasADi + IPOPT).
 
 Variables ``x`` (radians inside; mm otherwise)::
 
@@ -8,7 +8,9 @@ Parameters ``p``: ``R_min, R_max, max_strain``, then per margin ``k`` in
 ``tip, side, soft, fit`` a weight ``w_k`` and a floor ``fl_k``; the margin ``k``
 is constrained to be at least ``t_k = w_k m + (1 - w_k) fl_k`` (``w = 1``: the
 epigraph of section 5; ``w = 0``: fixed at a floor, for the lexicographic
-tie-break). The objective is ``max m``.
+tie-break). The objective is ``max m``. The solver's own parameter vector is
+``[p; d]``, ``d`` the design vector of :mod:`cagegrasp.kinematics.parametric`
+(:meth:`NLP.full_p`): one solver serves every design of a hand structure.
 
 Every max/min of section 3 reaches IPOPT as smooth constraints. The discrete
 structure is a :class:`~cagegrasp.optimize.pieces.Mode` (region signs, peak
@@ -84,8 +86,8 @@ class NLP:
     family: dict           # margin name -> list of (row index, |d row / d t_k|)
     lock: threading.Lock
     jac_g: ca.Function     # (x, p) -> (g, dg/dx), the solver's own (for the pinned test)
-    dvec: np.ndarray = None
-    max_iter: int = 150
+    dvec: np.ndarray = None   # the design vector (parametric.design_vector)
+    max_iter: int = 150       # IPOPT's iteration limit of ``ipopt``
 
     def full_p(self, p) -> np.ndarray:
         """The solver's parameter vector: :func:`params` followed by the design vector."""

@@ -147,9 +147,9 @@ def slsqp(design, r_min, r_max, starts, tie_break: bool = False):
 
 
 def lex_compare(ours, theirs) -> str:
-    """``>=`` or ``<`` by the optimiser's key (sorted margins at 1e-6 mm), with the first
+    """``>=`` or ``<`` by the sorted margins (at 1e-9 mm: finer than the optimiser's tie tolerance), with the first
     sorted margin that differs: its index and ours minus theirs (mm)."""
-    a, b = (tuple(round(v / 1e-6) for v in x) for x in (ours, theirs))
+    a, b = (tuple(round(v / 1e-9) for v in x) for x in (ours, theirs))
     for i, (u, v) in enumerate(zip(a, b)):
         if u != v:
             return f"{'>=' if a >= b else '<'} (#{i + 1}: {ours[i] - theirs[i]:+.2e})"
