@@ -160,9 +160,15 @@ def _rows(design, x, p, parts0):
     return rows
 
 
+#: IPOPT options. ``mu_init`` 1e-2 (default 0.1): the starts are grid cells already
+#: close to a local optimum; over 42 ranges (the benchmark's and 36 random ones on three
+#: designs) it took 8% fewer iterations than the default, every optimum unchanged
+#: (to 1e-6 mm); the adaptive barrier strategies took 30-75% more and lost optima.
 IPOPT_OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
               "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9, "ipopt.acceptable_iter": 0,
-              "ipopt.bound_relax_factor": 0.0, "error_on_fail": False}
+              "ipopt.bound_relax_factor": 0.0, "ipopt.mu_init": 1e-2, "error_on_fail": False}
+
+
 @functools.lru_cache(maxsize=8)
 def _problem(st, design: HandDesign):
     """``(nlp dict, rows)`` of a hand structure, built once (shared by :func:`build_nlp`
