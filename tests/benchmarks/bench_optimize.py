@@ -17,9 +17,13 @@ For the bundled designs and a fixed set of ranges, in one run:
   start cells of ``optimize``'s multistart (every one of them; where a grid
   cell attains the side cap, ``optimize`` itself skips the multistart and
   SLSQP's margin is its start's);
+* (a') the same SLSQP doing ``optimize``'s whole job: ``max m``, then the
+  lexicographic tie-break stages from the two best solutions (SLSQP+tie), with
+  the lexicographic comparison of the answers (sorted margins at 1e-9 mm);
 * (b) a brute-force grid at 0.5 deg and 0.5 mm on the reference path.
 
-Each with the margin it reaches (reference path). ``--quick`` uses a 1 deg /
+Each with the margin it reaches (reference path). Medians: ``select_pose`` over
+50 calls, ``optimize`` over 9, SLSQP over 3 runs. ``--quick`` uses a 1 deg /
 1 mm brute-force grid and fewer repetitions. Not collected by pytest.
 """
 
@@ -161,6 +165,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="1 deg / 1 mm brute force, fewer repetitions")
     args = ap.parse_args(argv)
     reps = 3 if args.quick else 5
+    opt_reps = 5 if args.quick else 9  # optimize cold, first and warm: cheap, and noisy on a shared machine
+    sl_reps = 1 if args.quick else 3   # SLSQP runs (each from an empty evaluation cache)
     step = 1.0 if args.quick else 0.5
     rows, builds = [], {}
     for name in dict.fromkeys(n for n, _, _ in CASES):
@@ -194,7 +200,7 @@ def main(argv=None) -> int:
         bf, bf_t, bf_n = brute_force(design, step, ranges)
         for lo, hi in ranges:
             cold, first = [], []
-            for _ in range(reps):
+            for _ in range(opt_reps):
                 clear_caches()
                 t = time.perf_counter()
                 res = optimize(design, r_min=lo, r_max=hi)
@@ -204,15 +210,17 @@ def main(argv=None) -> int:
                 res = optimize(design, r_min=lo, r_max=hi)
                 first.append(time.perf_counter() - t)
             warm = []
-            for _ in range(reps):
+            for _ in range(opt_reps):
                 t = time.perf_counter()
                 res = optimize(design, r_min=lo, r_max=hi)
                 warm.append(time.perf_counter() - t)
             table = grid_table(design, design.max_strain)
             starts = [(table.q1[j], table.q2[j], table.foam[j])
                       for j in best_cells(table, lo, hi, design.foam_bounds)]
-            sl_m, sl_t, _ = slsqp(design, lo, hi, starts)
-            _, lex_t, lex_key = slsqp(design, lo, hi, starts, tie_break=True)
+            runs = [slsqp(design, lo, hi, starts) for _ in range(sl_reps)]
+            sl_m, sl_t = runs[0][0], statistics.median(r[1] for r in runs)
+            runs = [slsqp(design, lo, hi, starts, tie_break=True) for _ in range(sl_reps)]
+            lex_t, lex_key = statistics.median(r[1] for r in runs), runs[0][2]
             rows.append((name, lo, hi, fast_t[(lo, hi)], exact_t[(lo, hi)], statistics.median(cold),
                          statistics.median(first), statistics.median(warm), res.margin, sl_t, sl_m,
                          len(starts), lex_t, lex_compare(sorted(res.margins.values()), lex_key),
