@@ -33,7 +33,7 @@ import numpy as np
 
 from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.design.hand import HandDesign
-from cagegrasp.exceptions import NotConvergedError
+from cagegrasp.exceptions import InvalidParameterError, NotConvergedError
 from cagegrasp.kinematics.quantities import batch_quantities
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import best_cells, grid_table, mode_of
@@ -208,7 +208,7 @@ def _refine(req: Request, nlp: NLP, chains: list, best_m: float, its: int):
     return out, its
 
 
-def _capped_search(req: Request, max_iter: int, first: list) -> Search | None:
+def _capped_search(req: Request, max_iter: int, first: list, tie_break: bool = True) -> Search | None:
     """The search when a grid cell attains :func:`side_cap`; ``None`` otherwise.
 
     ``side <= cap`` at every pose (:func:`side_cap`) and the grid's values are
@@ -225,7 +225,9 @@ def _capped_search(req: Request, max_iter: int, first: list) -> Search | None:
     The later stages follow (:func:`~cagegrasp.optimize.local.lexicographic`).
     A stage-2 solution counts only if its piece evaluation agrees (``side`` at
     the cap, its ``m`` the smallest of the other three to :data:`AGREE`); if none
-    does, ``None``: the full search answers.
+    does, ``None``: the full search answers. Without ``tie_break`` the answer is
+    the cell itself (optimal: its margin is the cap), the one with the largest
+    ``min(tip, soft, fit)``; no solve.
     """
     nlp = build_nlp(req.design, max_iter)
     foams = (req.foam_bounds[0],) if req.foam_fixed else None
@@ -239,6 +241,13 @@ def _capped_search(req: Request, max_iter: int, first: list) -> Search | None:
     rest = M[[0, 2, 3]].min(axis=0)   # tip, soft, fit
     at_cap = (mg >= cap - TIE) & np.array([md.peak == "B" for md in table.modes])
     score = np.where(at_cap, rest, -np.inf)
+    if not tie_break:
+        j = int(np.argmax(score))
+        (mode, x0), = _cell_starts(req, nlp, table, [j], np.full(j + 1, cap))
+        sol = LocalSolution(x0, np.zeros_like(x0), np.zeros(nlp.n_g), cap, True,
+                            "grid cell at the side cap", 0, mode)
+        (_, m, _, _), = _evaluate_many(req, [sol])
+        return Search(nlp, [(sol, m)], sol, 0, [sol.status])
     floor = cap - LEX_SLACK
     p2 = params(req.r_min, req.r_max, req.max_strain, (1, 0, 1, 1), (0.0, floor, 0.0, 0.0))
     queue = [(md, np.array(x0, float)) for md, x0 in first if md.peak == "B"]
@@ -264,32 +273,34 @@ def _capped_search(req: Request, max_iter: int, first: list) -> Search | None:
     return Search(nlp, ranked, top, its, statuses)
 
 
-def search(req: Request, max_iter: int = 150, first: list | None = None) -> Search:
+def search(req: Request, max_iter: int = 150, first: list | None = None,
+           tie_break: bool = True) -> Search:
     """Steps 1-3 (module docstring) for a validated request; shared by ``optimize`` and
-    ``select_pose``'s exact path, so both give the same answer.
+    ``select_pose``'s exact path, so both give the same answer. Without ``tie_break``
+    step 3 is skipped: the answer has the same design margin, at some optimal point.
 
     Raises:
         NotConvergedError: no start converged.
     """
     first = list(first or [])
-    found = _capped_search(req, max_iter, first)
+    found = _capped_search(req, max_iter, first, tie_break)
     if found is not None:
         return found
     nlp, sols, its, statuses = local_search(req, max_iter, first)
     if not sols:
         raise NotConvergedError(statuses[-1] if statuses else "no start", its)
     best_m = sols[0].m
-    top = [s for s in sols if s.m >= best_m - TIE][:2]
+    top = [s for s in sols if s.m >= best_m - TIE][:2 if tie_break else 0]
     ranked, its = _refine(req, nlp, [(s, None) for s in top], best_m, its)
-    rest = [s for s in sols if s.m < best_m - TIE]
+    rest = [s for s in sols if s.m < best_m - TIE or not tie_break]
     ranked += [(s, m) for s, (_, m, _, _) in zip(rest, _evaluate_many(req, rest))]
     return Search(nlp, ranked, sols[0], its, statuses)
 
 
-def optimize_request(req: Request, max_iter: int = 150) -> Result:
+def optimize_request(req: Request, max_iter: int = 150, tie_break: bool = True) -> Result:
     """The global optimum of a validated request (module docstring)."""
     t0 = time.perf_counter()
-    found = search(req, max_iter)
+    found = search(req, max_iter, tie_break=tie_break)
     its = found.iterations
     cands = [s for s, _ in found.ranked]
     for lo in range(0, len(cands), 2):  # the reference path, two candidates at a time
@@ -317,7 +328,8 @@ def _result(req: Request, sol: LocalSolution, m: dict, its: int, dt: float) -> R
 
 
 def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
-             foam_bounds=None, max_strain=None, *, max_iter: int = 150) -> Result:
+             foam_bounds=None, max_strain=None, *, max_iter: int = 150,
+             tie_break: bool = True) -> Result:
     """The pose and foam that maximise the design margin over the joint limits and foam bounds.
 
     Args:
@@ -326,6 +338,10 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
         foam: fix the foam thickness (mm); or ``foam_bounds`` (mm) to narrow it.
         max_strain: override the design's compressible fraction.
         max_iter: IPOPT's iteration limit per solve.
+        tie_break: refine among the optimal points lexicographically (README,
+            hand-geometry.md section 5). ``False``: the same design margin at some
+            optimal point, faster (no tie-break solves; none at all when a grid
+            cell attains the side cap), for callers that need only the margin.
 
     Returns:
         A :class:`~cagegrasp.optimize.result.Result` whose margins are the
@@ -336,4 +352,6 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
         NotConvergedError: no solve converged to an optimum the reference confirms.
     """
     req = make_request(design, radius, r_min, r_max, foam, foam_bounds, max_strain)
-    return optimize_request(req, max_iter)
+    if not isinstance(tie_break, bool):
+        raise InvalidParameterError("tie_break", tie_break, "must be True or False")
+    return optimize_request(req, max_iter, tie_break)

@@ -131,6 +131,23 @@ def test_capped_tie_break_against_a_grid_of_the_whole_box():
     assert others[0] >= max(v, v2) - GRID_TOL
 
 
+@pytest.mark.parametrize("name,r_min,r_max", CASES)
+def test_without_tie_break_same_design_margin(name, r_min, r_max):
+    """``tie_break=False``: the same design margin (it only skips the refinement among
+    optimal points), confirmed by the reference; no solve at all where a grid cell
+    attains the side cap (compact_gripper at 20 mm, maeda2012 at 40-45 mm)."""
+    design = load_design(name)
+    full = optimize(design, r_min=r_min, r_max=r_max)
+    quick = optimize(design, r_min=r_min, r_max=r_max, tie_break=False)
+    assert quick.margin == pytest.approx(full.margin, abs=1e-6)
+    assert quick.iterations <= full.iterations
+    ref = check_pose(design, quick.q1, quick.q2, r_min=r_min, r_max=r_max, foam=quick.foam)
+    for k in ("tip", "side", "soft", "fit"):
+        assert quick.margins[k] == pytest.approx(ref.margins[k], abs=1e-9)
+    if (name, r_min) in {("compact_gripper", 20.0), ("maeda2012", 40.0)}:
+        assert quick.iterations == 0
+
+
 def test_infeasible_range_limiting_and_advice():
     design = load_design("maeda2012")
     res = optimize(design, r_min=20.0, r_max=60.0)
@@ -230,7 +247,8 @@ def test_select_pose_fast_falls_back_to_exact():
 @pytest.mark.parametrize("kwargs", [dict(radius=-1.0), dict(r_min=45.0, r_max=40.0),
                                     dict(radius=40.0, foam=99.0),
                                     dict(radius=40.0, foam_bounds=(10.0, 5.0)),
-                                    dict(radius=40.0, max_strain=1.5), dict()])
+                                    dict(radius=40.0, max_strain=1.5), dict(),
+                                    dict(radius=40.0, tie_break="no")])
 def test_bad_input_raises(kwargs):
     with pytest.raises(InvalidParameterError):
         optimize(load_design("maeda2012"), **kwargs)

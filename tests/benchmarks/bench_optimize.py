@@ -10,8 +10,8 @@ For the bundled designs and a fixed set of ranges, in one run:
   design vector, grid table, the design's NLP record), first (also the
   per-structure caches: the parametric symbolic kinematics, the NLP graph and
   the IPOPT solvers shared by every design of the hand structure, i.e. the
-  first call in a process) and warm-design (caches kept, only the range is
-  new), medians;
+  first call in a process), warm-design (caches kept, only the range is
+  new), and cold with ``tie_break=False`` (the design margin only, SLSQP's job);
 * (a) ``scipy.optimize.minimize`` SLSQP on the numeric Pinocchio path
   (``batch_quantities``) with finite differences, epigraph form, from the
   start cells of ``optimize``'s multistart (every one of them; where a grid
@@ -23,7 +23,9 @@ For the bundled designs and a fixed set of ranges, in one run:
 * (b) a brute-force grid at 0.5 deg and 0.5 mm on the reference path.
 
 Each with the margin it reaches (reference path). Medians: ``select_pose`` over
-50 calls, ``optimize`` over 9, SLSQP over 3 runs. ``--quick`` uses a 1 deg /
+50 calls, ``optimize`` over 9, SLSQP over 3 runs, each interleaved over the
+design's ranges round by round (the machine is shared: a median of
+consecutive calls would sample one moment). ``--quick`` uses a 1 deg /
 1 mm brute-force grid and fewer repetitions. Not collected by pytest.
 """
 
@@ -176,67 +178,83 @@ def main(argv=None) -> int:
         t = time.perf_counter()
         tab = prepare(design)
         builds[name] = (time.perf_counter() - t, tab.c.size, int(tab.exact.sum()))
-        fast_t, exact_t = {}, {}
-        for lo, hi in ranges:  # select_pose, warm: fast mode and exact mode
+        # every measurement is interleaved over the design's ranges, round by round, so
+        # that each range's median samples the whole (shared, noisy) measurement period
+        fs, es, gaps, fb = ({r: [] for r in ranges} for _ in range(4))
+        for lo, hi in ranges:  # select_pose warm-up: fast mode and exact mode
             select_pose(design, r_min=lo, r_max=hi)
             select_pose(design, r_min=lo, r_max=hi, exact=True)
-            fs, es, gaps, fb = [], [], [], 0
-            for k in range(10 * reps):
-                shift = 0.1 * (k % 5) + 0.013 * k
-                t = time.perf_counter()
-                r = select_pose(design, r_min=lo + shift, r_max=hi + shift)
-                fs.append(time.perf_counter() - t)
-                if r.gap is None:
-                    fb += 1
-                else:
-                    gaps.append(r.gap)
-            for k in range(2 * reps):
-                shift = 0.1 * (k % 5)
+        for rnd in range(2 * reps):
+            for lo, hi in ranges:
+                for k in range(5 * rnd, 5 * rnd + 5):
+                    shift = 0.1 * (k % 5) + 0.013 * k
+                    t = time.perf_counter()
+                    r = select_pose(design, r_min=lo + shift, r_max=hi + shift)
+                    fs[(lo, hi)].append(time.perf_counter() - t)
+                    (fb if r.gap is None else gaps)[(lo, hi)].append(r.gap)
+                shift = 0.1 * (rnd % 5)
                 t = time.perf_counter()
                 select_pose(design, r_min=lo + shift, r_max=hi + shift, exact=True)
-                es.append(time.perf_counter() - t)
-            fast_t[(lo, hi)] = (statistics.median(fs), max(gaps, default=float("nan")), fb, len(fs))
-            exact_t[(lo, hi)] = statistics.median(es)
+                es[(lo, hi)].append(time.perf_counter() - t)
         bf, bf_t, bf_n = brute_force(design, step, ranges)
-        for lo, hi in ranges:
-            cold, first = [], []
-            for _ in range(opt_reps):
+        cold, first, warm, sl, lex, mcold = ({r: [] for r in ranges} for _ in range(6))
+        results = {}
+        for _ in range(opt_reps):
+            for lo, hi in ranges:
                 clear_caches()
                 t = time.perf_counter()
-                res = optimize(design, r_min=lo, r_max=hi)
-                cold.append(time.perf_counter() - t)
+                optimize(design, r_min=lo, r_max=hi)
+                cold[(lo, hi)].append(time.perf_counter() - t)
                 clear_caches(structure=True)
                 t = time.perf_counter()
-                res = optimize(design, r_min=lo, r_max=hi)
-                first.append(time.perf_counter() - t)
-            warm = []
-            for _ in range(opt_reps):
+                optimize(design, r_min=lo, r_max=hi)
+                first[(lo, hi)].append(time.perf_counter() - t)
+                clear_caches()
                 t = time.perf_counter()
-                res = optimize(design, r_min=lo, r_max=hi)
-                warm.append(time.perf_counter() - t)
-            table = grid_table(design, design.max_strain)
-            starts = [(table.q1[j], table.q2[j], table.foam[j])
-                      for j in best_cells(table, lo, hi, design.foam_bounds)]
-            runs = [slsqp(design, lo, hi, starts) for _ in range(sl_reps)]
-            sl_m, sl_t = runs[0][0], statistics.median(r[1] for r in runs)
-            runs = [slsqp(design, lo, hi, starts, tie_break=True) for _ in range(sl_reps)]
-            lex_t, lex_key = statistics.median(r[1] for r in runs), runs[0][2]
-            rows.append((name, lo, hi, fast_t[(lo, hi)], exact_t[(lo, hi)], statistics.median(cold),
-                         statistics.median(first), statistics.median(warm), res.margin, sl_t, sl_m,
-                         len(starts), lex_t, lex_compare(sorted(res.margins.values()), lex_key),
-                         bf_t, bf[(lo, hi)], bf_n))
-            print(f"done {name} {lo}-{hi}", file=sys.stderr)
+                optimize(design, r_min=lo, r_max=hi, tie_break=False)
+                mcold[(lo, hi)].append(time.perf_counter() - t)
+        for _ in range(opt_reps):
+            for lo, hi in ranges:
+                t = time.perf_counter()
+                results[(lo, hi)] = optimize(design, r_min=lo, r_max=hi)
+                warm[(lo, hi)].append(time.perf_counter() - t)
+        table = grid_table(design, design.max_strain)
+        starts = {(lo, hi): [(table.q1[j], table.q2[j], table.foam[j])
+                             for j in best_cells(table, lo, hi, design.foam_bounds)] for lo, hi in ranges}
+        for _ in range(sl_reps):
+            for lo, hi in ranges:
+                sl[(lo, hi)].append(slsqp(design, lo, hi, starts[(lo, hi)]))
+                lex[(lo, hi)].append(slsqp(design, lo, hi, starts[(lo, hi)], tie_break=True))
+        med = statistics.median
+        for lo, hi in ranges:
+            key, res = (lo, hi), results[(lo, hi)]
+            rows.append((name, lo, hi, (med(fs[key]), max(gaps[key], default=float("nan")), len(fb[key]),
+                                        len(fs[key])),
+                         med(es[key]), med(cold[key]), med(first[key]), med(warm[key]), res.margin,
+                         med(r[1] for r in sl[key]), sl[key][0][0], len(starts[key]),
+                         med(r[1] for r in lex[key]),
+                         lex_compare(sorted(res.margins.values()), lex[key][0][2]), med(mcold[key]),
+                         bf_t, bf[key], bf_n))
+        print(f"done {name}", file=sys.stderr)
     head = ("design", "range mm", "select ms", "max gap mm", "fallback", "select exact ms",
-            "opt cold ms", "opt first ms", "opt warm ms", "margin", "SLSQP s (starts)",
-            "SLSQP margin", "grid s", "grid margin", "x SLSQP cold", "x SLSQP warm", "d vs best",
-            "SLSQP+tie s", "x SLSQP+tie cold", "ours vs SLSQP+tie (lexicographic)")
+            "opt cold ms", "opt first ms", "opt warm ms", "margin", "SLSQP margin", "grid margin",
+            "d vs best", "grid s")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
-    for (name, lo, hi, (s, gap, fb, nf), se, c, f1, w, m, st, sm, ns, lt, l2, gt, gm, gn) in rows:
+    for (name, lo, hi, (s, gap, fb, nf), se, c, f1, w, m, st, sm, ns, lt, l2, mc, gt, gm, gn) in rows:
         rng = f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}"
         print(f"| {name} | {rng} | {s * 1e3:.2f} | {gap:.4f} | {fb}/{nf} | {se * 1e3:.1f} | {c * 1e3:.0f} | "
-              f"{f1 * 1e3:.0f} | {w * 1e3:.0f} | {m:.4f} | {st:.2f} ({ns}) | {sm:.4f} | {gt:.0f} | {gm:.4f} | "
-              f"{st / c:.1f} | {st / w:.1f} | {m - max(sm, gm):+.4f} | {lt:.2f} | {lt / c:.1f} | {l2} |")
+              f"{f1 * 1e3:.0f} | {w * 1e3:.0f} | {m:.4f} | {sm:.4f} | {gm:.4f} | {m - max(sm, gm):+.4f} | {gt:.0f} |")
+    print("\nAgainst SLSQP, like for like: SLSQP (max m) against optimize(tie_break=False) cold, "
+          "SLSQP+tie against optimize cold; and SLSQP (max m) against optimize (default) cold.\n")
+    head = ("design", "range mm", "SLSQP s (starts)", "opt max-m cold ms", "x", "SLSQP+tie s",
+            "opt cold ms", "x", "ours vs SLSQP+tie (lexicographic)", "SLSQP / opt cold", "SLSQP / opt warm")
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    for (name, lo, hi, _, _, c, _, w, m, st, sm, ns, lt, l2, mc, _, _, _) in rows:
+        rng = f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}"
+        print(f"| {name} | {rng} | {st:.2f} ({ns}) | {mc * 1e3:.0f} | {st / mc:.1f} | {lt:.2f} | {c * 1e3:.0f} | "
+              f"{lt / c:.1f} | {l2} | {st / c:.1f} | {st / w:.1f} |")
     print(f"\nbrute-force grid: {step:g} deg / {step:g} mm ({rows[-1][-1]} poses for the last design; "
           "its time is shared by the design's ranges). Targets: select <= 2 ms, optimize <= 100 ms, "
           "margin >= both baselines - 0.01 mm, >= 10x faster than SLSQP.")
