@@ -6,8 +6,9 @@ margins whose constraints carry the multiplier mass (``sum |lambda| dg/dt_k >
 over the remaining margins; repeated until every margin is fixed. The result
 maximises the smallest margin, then the next smallest, and so on
 (lexicographic max-min), within the mode. A stage whose point is pinned (as
-many independent strongly active rows as variables: :func:`pinned`) ends the
-refinement: the later stages could not move the pose.
+many independent strongly active rows as variables: :func:`pinned`), or a
+strict optimum where a later stage could only spend the slack its fixed margins
+are given (second order: :func:`strict_optimum`), ends the refinement.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from cagegrasp.optimize.pieces import Mode, numeric_parts
 SHARE_TOL = 1e-6     #: multiplier share above which a margin blocks m
 LEX_SLACK = 1e-7     #: mm a fixed margin may give up in a later stage
 PIN_LAM = 1e-6       #: multiplier above which a row or bound is strongly active (:func:`pinned`)
+SKIP_TOL = 5e-3     #: mm: a later stage that could gain less (second order) is skipped (:func:`strict_optimum`)
 
 
 @dataclass(frozen=True)
@@ -149,13 +151,7 @@ def pinned(nlp: NLP, sol: LocalSolution, p, foam_bounds) -> bool:
     nearly singular Jacobian (relative singular value below 1e-9) counts as not
     pinned: the stages run as before.
     """
-    lbx, ubx, lbg, ubg = mode_bounds(nlp, sol.mode, foam_bounds)
-    g_rows = (lbg == ubg) | (np.abs(sol.lam_g) > PIN_LAM)
-    x_rows = (lbx == ubx) | (np.abs(sol.lam_x) > PIN_LAM)
-    jac = np.asarray(nlp.jac_g(sol.x, nlp.full_p(p))[1])[g_rows]
-    J = np.vstack([jac, np.eye(jac.shape[1])[x_rows]])
-    J[:, 3] = 0.0  # m
-    J[np.abs(J) < 1e-12] = 0.0
+    _, _, J = _active(nlp, sol, p, foam_bounds)
     cols = np.flatnonzero(np.any(J != 0.0, axis=0))
     if not {0, 1, 2} <= set(cols.tolist()):
         return False
@@ -167,6 +163,69 @@ def pinned(nlp: NLP, sol: LocalSolution, p, foam_bounds) -> bool:
         return False
     sv = np.linalg.svd(Jy, compute_uv=False)
     return bool(sv[-1] > 1e-9 * sv[0])
+
+
+def _active(nlp: NLP, sol: LocalSolution, p, foam_bounds):
+    """``(row mask, dg/dx, J)``: which rows are equalities or strongly active
+    (:data:`PIN_LAM`), the rows' Jacobian, and ``J``: the Jacobian of those rows and of
+    the active bounds over ``x``, the ``m`` column and entries below 1e-12 zeroed."""
+    lbx, ubx, lbg, ubg = mode_bounds(nlp, sol.mode, foam_bounds)
+    g_rows = (lbg == ubg) | (np.abs(sol.lam_g) > PIN_LAM)
+    x_rows = (lbx == ubx) | (np.abs(sol.lam_x) > PIN_LAM)
+    jac = np.asarray(nlp.jac_g(sol.x, nlp.full_p(p))[1])
+    J = np.vstack([jac[g_rows], np.eye(jac.shape[1])[x_rows]])
+    J[:, 3] = 0.0  # m
+    J[np.abs(J) < 1e-12] = 0.0
+    return g_rows, jac, J
+
+
+def strict_optimum(nlp: NLP, sol: LocalSolution, p, foam_bounds, free: list[str],
+                   fixed: list[str]) -> bool:
+    """Whether the next stage could gain at most :data:`SKIP_TOL` mm, to second order.
+
+    :func:`pinned` at second order. With the ``m`` column dropped, the active
+    rows' Jacobian ``J`` is singular at every optimum of ``max m`` (KKT: ``sum
+    lambda_i grad c_i = 0`` over the other variables), so a vertex where as many
+    rows as variables are active is never pinned at first order. Let ``Z`` span
+    its null space (the directions keeping every active row stationary). If the
+    second-order sufficient condition holds, ``Z^T (sum lambda_i Hess c_i) Z`` is
+    positive definite with smallest eigenvalue ``w`` (IPOPT's signs:
+    ``lambda_i <= 0`` on active lower bounds), the multiplier-weighted sum of the
+    active rows falls like ``-w t^2 / 2`` along a unit ``z`` in ``Z``. The next
+    stage lets each fixed margin's rows give up :data:`LEX_SLACK` (times the
+    row's ``|d row / d t_k|``), so it can move at most ``t^2 <= 2 LEX_SLACK
+    Lambda / w`` (``Lambda`` the sum of ``|lambda_i| |d row / d t_k|`` over those
+    rows), and a free margin gains at most ``t`` times the norm of its rows'
+    gradients projected on ``Z``. With zero slack the next stage could not move
+    the point (a strict local maximum of ``m``): skipping it returns the exact
+    lexicographic answer, whose fixed margins are higher than the stage's by up
+    to the slack; the stage would only trade that slack for a gain below the
+    bound in the free margins (maeda2012 at 50-55 and 60 mm: bounds 1.1e-3 and
+    1.3e-3 mm, gains 6e-4 and 1e-3 mm). :data:`SKIP_TOL` (half the optimiser's
+    0.01 mm tolerance) is the gain worth spending 1e-7 mm of the fixed margins
+    for: an optimum that is strict but nearly flat is still refined.
+    """
+    g_rows, jac, J = _active(nlp, sol, p, foam_bounds)
+    cols = np.flatnonzero(np.any(J != 0.0, axis=0))  # Y: the variables of the active rows
+    if not {0, 1, 2} <= set(cols.tolist()):
+        return False
+    Jy = J[:, cols]
+    _, sv, vt = np.linalg.svd(Jy)
+    rank = int(np.sum(sv > 1e-9 * max(sv[0], 1.0))) if sv.size else 0
+    Z = vt[rank:].T
+    if Z.shape[1] == 0:
+        return True
+    H = np.asarray(nlp.ipopt.get_function("nlp_hess_l")(sol.x, nlp.full_p(p), 0.0, sol.lam_g))
+    H = H + H.T - np.diag(np.diag(H))  # the upper triangle IPOPT is given
+    R = Z.T @ H[np.ix_(cols, cols)] @ Z
+    w = float(np.linalg.eigvalsh(0.5 * (R + R.T)).min())
+    if not w > 1e-9:
+        return False
+    lam = sum(abs(sol.lam_g[i]) * c for k in fixed for i, c in nlp.family[k] if g_rows[i])
+    t = math.sqrt(2.0 * LEX_SLACK * lam / w)
+    gain = max((np.linalg.norm(Z.T @ jac[i, cols]) / c for k in free for i, c in nlp.family[k]),
+               default=0.0)
+    return t * gain <= SKIP_TOL
 
 
 def lexicographic(nlp: NLP, sol: LocalSolution, r_min: float, r_max: float, max_strain: float,
@@ -202,7 +261,8 @@ def lexicographic(nlp: NLP, sol: LocalSolution, r_min: float, r_max: float, max_
         for k in blocking(nlp, current, free):
             free.remove(k)
             weights[k], floors[k] = 0.0, current.m - LEX_SLACK
-        if not free or pinned(nlp, current, p, foam_bounds):
+        if not free or pinned(nlp, current, p, foam_bounds) or strict_optimum(
+                nlp, current, p, foam_bounds, free, [k for k in MARGIN_NAMES if k not in free]):
             break
         if seen is not None:
             state = (current.mode, tuple(free), tuple(np.round(current.x[:3], 6)))

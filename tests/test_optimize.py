@@ -148,6 +148,25 @@ def test_without_tie_break_same_design_margin(name, r_min, r_max):
         assert quick.iterations == 0
 
 
+@pytest.mark.parametrize("r_min,r_max", [(50.0, 55.0), (60.0, 60.0)])
+def test_strict_vertex_skips_the_slack_stage(r_min, r_max, monkeypatch):
+    """maeda2012 at 50-55 and 60 mm: three margins meet at a strict vertex. The second-
+    order test skips the next stage; forcing it, the stage can only spend the slack:
+    its answer is within SKIP_TOL of ours margin by margin, and ours is at least as good
+    lexicographically at 1e-9 mm (its three smallest margins are lower)."""
+    from cagegrasp.optimize import local
+
+    design = load_design("maeda2012")
+    ours = optimize(design, r_min=r_min, r_max=r_max)
+    monkeypatch.setattr(local, "strict_optimum", lambda *a, **k: False)
+    forced = optimize(design, r_min=r_min, r_max=r_max)
+    assert forced.iterations > ours.iterations  # the stage ran only when forced
+    a, b = sorted(ours.margins.values()), sorted(forced.margins.values())
+    assert np.allclose(a, b, atol=local.SKIP_TOL)
+    ka, kb = (tuple(round(v / 1e-9) for v in x) for x in (a, b))
+    assert ka >= kb
+
+
 def test_infeasible_range_limiting_and_advice():
     design = load_design("maeda2012")
     res = optimize(design, r_min=20.0, r_max=60.0)
