@@ -87,7 +87,6 @@ class NLP:
     lock: threading.Lock
     jac_g: ca.Function     # (x, p) -> (g, dg/dx), the solver's own (for the pinned test)
     dvec: np.ndarray = None   # the design vector (parametric.design_vector)
-    max_iter: int = 150       # IPOPT's iteration limit of ``ipopt``
 
     def full_p(self, p) -> np.ndarray:
         """The solver's parameter vector: :func:`params` followed by the design vector."""
@@ -210,7 +209,7 @@ def _solver(st, design: HandDesign, max_iter: int, warm: bool):
 def build_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     """The IPOPT solver of a design (built once per hand structure and iteration limit)."""
     ipopt, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, False)
-    return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design), max_iter)
+    return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design))
 
 
 #: IPOPT warm-start options for continuation (a start that is a neighbouring optimum
@@ -228,7 +227,7 @@ def build_warm_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     from the neighbour).
     """
     ipopt, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, True)
-    return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design), max_iter)
+    return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design))
 
 
 def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float]):
