@@ -89,8 +89,9 @@ def _evaluate_many(req: Request, sols: list) -> list:
 
 
 def _cell_starts(req: Request, nlp: NLP, table, cells: list, m0) -> list:
-    """``(mode, x0)`` starts at grid cells, ``m0[j]`` the start value of ``m`` (mm); the
-    foam clipped to the request's bounds (then the fit height is recomputed)."""
+    """``(mode, x0)`` starts at grid cells, ``m0[j]`` the start value of ``m`` (mm; an array
+    over the cells or a mapping); the foam clipped to the request's bounds (then the
+    fit height is recomputed)."""
     out = []
     for j in cells:
         foam = min(max(table.foam[j], req.foam_bounds[0]), req.foam_bounds[1])
@@ -98,6 +99,14 @@ def _cell_starts(req: Request, nlp: NLP, table, cells: list, m0) -> list:
         out.append((table.modes[j], start_point(nlp, table.modes[j], table.q1[j], table.q2[j],
                                                 foam, req.max_strain, float(m0[j]), z)))
     return out
+
+
+def _setup(req: Request, max_iter: int):
+    """``(nlp, grid table, grid margins)`` of a request (all cached but the margins)."""
+    nlp = build_nlp(req.design, max_iter)
+    foams = (req.foam_bounds[0],) if req.foam_fixed else None
+    table = grid_table(req.design, req.max_strain, foams)
+    return nlp, table, table.margins(req.r_min, req.r_max)
 
 
 def _solve_new(nlp: NLP, req: Request, p, mode, x0, tried: set, log: list):
@@ -124,11 +133,8 @@ def local_search(req: Request, max_iter: int = 150, first: list | None = None):
     join the tie-break); if no solution that agrees with its evaluation reaches
     the cap, the starts put aside are solved after all.
     """
-    nlp = build_nlp(req.design, max_iter)
-    foams = (req.foam_bounds[0],) if req.foam_fixed else None
-    table = grid_table(req.design, req.max_strain, foams)
+    nlp, table, M = _setup(req, max_iter)
     p = params(req.r_min, req.r_max, req.max_strain)
-    M = table.margins(req.r_min, req.r_max)
     queue = list(first or []) + _cell_starts(req, nlp, table, best_cells(
         table, req.r_min, req.r_max, req.foam_bounds), M.min(axis=0))
     cap = side_cap(req)
@@ -229,21 +235,18 @@ def _capped_search(req: Request, max_iter: int, first: list, tie_break: bool = T
     the cell itself (optimal: its margin is the cap), the one with the largest
     ``min(tip, soft, fit)``; no solve.
     """
-    nlp = build_nlp(req.design, max_iter)
-    foams = (req.foam_bounds[0],) if req.foam_fixed else None
-    table = grid_table(req.design, req.max_strain, foams)
-    M = table.margins(req.r_min, req.r_max)
+    nlp, table, M = _setup(req, max_iter)
     valid = table.valid(req.foam_bounds)
     cap = side_cap(req)
     mg = np.where(valid, M.min(axis=0), -np.inf)
     if not float(mg.max(initial=-np.inf)) >= cap - TIE:
         return None
     rest = M[[0, 2, 3]].min(axis=0)   # tip, soft, fit
-    at_cap = (mg >= cap - TIE) & np.array([md.peak == "B" for md in table.modes])
+    at_cap = (mg >= cap - TIE) & (table.fq.peak == "B")
     score = np.where(at_cap, rest, -np.inf)
     if not tie_break:
         j = int(np.argmax(score))
-        (mode, x0), = _cell_starts(req, nlp, table, [j], np.full(j + 1, cap))
+        (mode, x0), = _cell_starts(req, nlp, table, [j], {j: cap})
         sol = LocalSolution(x0, np.zeros_like(x0), np.zeros(nlp.n_g), cap, True,
                             "grid cell at the side cap", 0, mode)
         (_, m, _, _), = _evaluate_many(req, [sol])
@@ -290,9 +293,12 @@ def search(req: Request, max_iter: int = 150, first: list | None = None,
     if not sols:
         raise NotConvergedError(statuses[-1] if statuses else "no start", its)
     best_m = sols[0].m
-    top = [s for s in sols if s.m >= best_m - TIE][:2 if tie_break else 0]
-    ranked, its = _refine(req, nlp, [(s, None) for s in top], best_m, its)
-    rest = [s for s in sols if s.m < best_m - TIE or not tie_break]
+    if tie_break:  # the two best tied solutions are refined; the others follow as they are
+        top = [s for s in sols if s.m >= best_m - TIE][:2]
+        ranked, its = _refine(req, nlp, [(s, None) for s in top], best_m, its)
+        rest = [s for s in sols if s.m < best_m - TIE]
+    else:
+        ranked, rest = [], sols
     ranked += [(s, m) for s, (_, m, _, _) in zip(rest, _evaluate_many(req, rest))]
     return Search(nlp, ranked, sols[0], its, statuses)
 
