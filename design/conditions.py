@@ -99,20 +99,48 @@ def condition_25_threshold(d_tip: float, L: float, D: float, a: float) -> float:
     return max(d_tip / SQRT3, 0.5 * L, D / SQRT3 - a)
 
 
+def soft_sound_margin(radius_min: float, S_axis: float) -> float:
+    """Margin of the sound soft condition: ``R_min - S_axis`` (mm).
+
+    ``S_axis`` is the largest ball on the hand axis, anywhere between the palm
+    and the tip opening, clear of every rigid and soft body
+    (:mod:`cagegrasp.kinematics.soft_sound`; docs/geometry.md section 4).
+    """
+    return radius_min - S_axis
+
+
+#: The optimiser's four margin slots, in the tie order; ``soft`` is the soft
+#: condition in force (:data:`CONDITIONS`).
 MARGIN_NAMES = ("tip", "side", "soft", "fit")
+#: Every margin a result reports (mm).
+ALL_MARGINS = ("tip", "side", "soft", "soft_sound", "fit")
+#: The margins that decide a condition: ``sound`` (the default: the soft part by
+#: ``soft_sound``, certified by the exact check) or ``paper`` (condition (25) with
+#: the fit condition, (24) at ``h_star``).
+CONDITIONS = {"sound": ("tip", "side", "soft_sound", "fit"), "paper": ("tip", "side", "soft", "fit")}
+DEFAULT_CONDITION = "sound"
 
 
-def margins(radius_min: float, radius_max: float, d_tip: float, L: float,
-            D: float, a: float, R_fit: float) -> dict[str, float]:
-    """The four margins of hand-geometry.md section 4 (mm), keyed tip, side, soft, fit."""
-    return {
+def margins(radius_min, radius_max, d_tip, L, D, a, R_fit, S_axis=None) -> dict:
+    """The margins of docs/geometry.md section 4 (mm), keyed tip, side, soft, fit and,
+    with ``S_axis``, soft_sound. Plain floats or numpy arrays (elementwise)."""
+    out = {
         "tip": tip_margin(radius_min, d_tip),
         "side": side_margin(radius_min, L),
         "soft": soft_margin(radius_min, D, a),
         "fit": fit_margin(radius_max, R_fit),
     }
+    if S_axis is not None:
+        out["soft_sound"] = soft_sound_margin(radius_min, S_axis)
+    return {k: out[k] for k in ALL_MARGINS if k in out}
 
 
-def limiting(margin_values: dict[str, float]) -> str:
-    """The name of the smallest margin (ties: the first in tip, side, soft, fit order)."""
-    return min(MARGIN_NAMES, key=lambda k: (margin_values[k], MARGIN_NAMES.index(k)))
+def slots(margin_values: dict, condition: str) -> dict:
+    """The four :data:`MARGIN_NAMES` slots of a condition: ``soft`` is its soft margin."""
+    names = CONDITIONS[condition]
+    return {slot: margin_values[name] for slot, name in zip(MARGIN_NAMES, names)}
+
+
+def limiting(margin_values: dict, names: tuple = MARGIN_NAMES) -> str:
+    """The name of the smallest of ``names`` (ties: the first in that order)."""
+    return min(names, key=lambda k: (margin_values[k], names.index(k)))

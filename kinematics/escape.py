@@ -206,19 +206,29 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
             ``f - h/2 > U`` lies in ``Q``.
 
     Returns:
-        ``{"lo", "hi", "boxes", "nodes", "k"}`` with ``lo <= sup_Q g <= hi``:
-        ``lo`` is ``g`` at a node known to be in ``Q``; ``hi`` the largest ``g + b``
-        over the fine nodes of the boxes and the zone nodes outside them.
+        ``{"lo", "hi", "boxes", "nodes", "k", "witness"}`` with ``lo <= sup_Q g <= hi``:
+        ``lo`` is ``g`` at a node known to be in ``Q`` (``witness``, its coordinates,
+        mm); ``hi`` the largest ``g + b`` over the fine nodes of the boxes and the
+        zone nodes outside them.
     """
     bH = coarse.cover
     if not zone.any() and not any(z.any() for _, _, z, _ in necks):
-        return {"lo": -math.inf, "hi": -math.inf, "boxes": 0, "nodes": 0, "k": k}
-    lo = float(g_c[certain].max()) - fp if certain.any() else -math.inf  # fp: float32 values
+        return {"lo": -math.inf, "hi": -math.inf, "boxes": 0, "nodes": 0, "k": k, "witness": None}
+    witness = None
+    if certain.any():
+        flat = np.where(certain, g_c, -np.inf)
+        idx = np.unravel_index(int(np.argmax(flat)), g_c.shape)
+        lo = float(g_c[idx]) - fp  # fp: float32 values
+        witness = coarse.point(idx)
+    else:
+        lo = -math.inf
     for grid, f_n, _, c_n in necks:  # certain neck nodes where g (<= f) could raise lo
         sel = c_n & (f_n > lo)
         if sel.any():
             pts = np.stack([a[i] for a, i in zip(grid.axes(), np.nonzero(sel))], axis=1)
-            lo = max(lo, float(g_field.at_points(pts).max()))
+            vals = g_field.at_points(pts)
+            if float(vals.max()) > lo:
+                lo, witness = float(vals.max()), pts[int(np.argmax(vals))]
     cand = zone & (g_c + bH + fp > lo)
     lab, _ = ndi.label(cand, np.ones((3,) * g_c.ndim, bool))
     top = np.array(g_c.shape) - 1
@@ -247,7 +257,10 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         keys = np.unique(flab[tuple(slice(None, None, k) for _ in range(g_c.ndim))][sub])
         keys = keys[keys > 0]
         if keys.size:
-            lo = max(lo, float(gf[np.isin(flab, keys)].max()) - fp)
+            masked = np.where(np.isin(flab, keys), gf, -np.inf)
+            j = np.unravel_index(int(np.argmax(masked)), masked.shape)
+            if float(masked[j]) - fp > lo:
+                lo, witness = float(masked[j]) - fp, g.point(j)
     rest = zone & ~inside
     if rest.any():
         hi = max(hi, float(g_c[rest].max()) + bH + fp)
@@ -256,4 +269,5 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         if sel.any():
             pts = np.stack([a[i] for a, i in zip(grid.axes(), np.nonzero(sel))], axis=1)
             hi = max(hi, float(g_field.at_points(pts).max()) + grid.cover + fp)
-    return {"lo": lo, "hi": hi, "boxes": len(boxes), "nodes": nodes, "k": k}
+    return {"lo": lo, "hi": hi, "boxes": len(boxes), "nodes": nodes, "k": k,
+            "witness": None if witness is None else tuple(float(v) for v in np.ravel(witness))}

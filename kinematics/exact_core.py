@@ -185,6 +185,7 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
         setattr(fig, name, (r["lo"], r["hi"]))
         info[f"{name}_boxes"], info[f"{name}_nodes"] = r["boxes"], r["nodes"]
         info[f"h_{name}"] = H / r["k"]
+        info[f"{name}_witness"] = r["witness"]  # the centre in Q where g reaches the lower end
     return fig
 
 

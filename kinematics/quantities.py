@@ -15,12 +15,13 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from cagegrasp.design.conditions import MARGIN_NAMES, limiting, margins
+from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, limiting, margins
 from cagegrasp.design.hand import HandDesign, check_finite, check_max_strain, check_positive
 from cagegrasp.exceptions import CollisionError, InvalidParameterError, PoseOutOfLimitsError
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.fit import fit_radius_numeric
 from cagegrasp.kinematics.hand_model import hand_model
+from cagegrasp.kinematics.soft_sound import axis_certificate, cut_distances
 
 #: Largest link inclination |beta| (deg) for which the sufficient condition applies.
 DOMAIN_BETA_DEG = 80.0
@@ -43,14 +44,21 @@ class BatchQuantities:
     min_z: np.ndarray
     applicable: np.ndarray
     collision_free: np.ndarray
+    #: the on-axis soft clearance (:mod:`~cagegrasp.kinematics.soft_sound`) and its height
+    S_axis: np.ndarray = None
+    z_soft: np.ndarray = None
+    #: the largest distance of the cuts asked for (``-inf`` without cuts)
+    cut_clear: np.ndarray = None
 
 
 def batch_quantities(design: HandDesign, q1_deg, q2_deg, foam=None,
-                     max_strain: float | None = None) -> BatchQuantities:
+                     max_strain: float | None = None, cuts=()) -> BatchQuantities:
     """The quantities at arrays of poses (deg) and foam thicknesses (mm), unchecked.
 
     Poses outside the joint limits are evaluated all the same; ``collision_free``
     and ``applicable`` flag the collision checks and the domain of section 3.
+    ``cuts``: :class:`~cagegrasp.kinematics.soft_sound.Cut` whose distances give
+    ``cut_clear``.
     """
     hm = hand_model(design)
     q1 = np.asarray(q1_deg, dtype=float)
@@ -68,6 +76,9 @@ def batch_quantities(design: HandDesign, q1_deg, q2_deg, foam=None,
     kn_low = np.minimum(parts.knuckles[0].cz - parts.knuckles[0].radius,
                         parts.knuckles[1].cz - parts.knuckles[1].radius)
     R_fit, z_fit = fit_radius_numeric(qs.h_open, parts.effective(r_eff), parts.knuckles)
+    cert = axis_certificate(qs.h_open, soft, parts.knuckles)
+    cut_clear = (cut_distances(cuts, parts.rigid, soft, parts.knuckles, 0.5 * design.link_width).max(axis=0)
+                 * np.ones(q1b.size) if cuts else np.full(q1b.size, -np.inf))
     beta1, beta2 = q1b, q1b + q2b
     applicable = (np.abs(beta1) <= DOMAIN_BETA_DEG) & (np.abs(beta2) <= DOMAIN_BETA_DEG)
     min_z = np.minimum(qs.min_z, np.where(kn_low < 0, kn_low, np.inf))
@@ -75,7 +86,8 @@ def batch_quantities(design: HandDesign, q1_deg, q2_deg, foam=None,
     out = {k: np.reshape(v, shape) for k, v in dict(
         d_tip=qs.d_tip, h_open=qs.h_open, L=qs.L, h_star=qs.h_star, D=qs.D, a=qs.a,
         R_fit=R_fit, z_fit=z_fit, min_gap=qs.min_gap, min_z=min_z,
-        applicable=applicable, collision_free=free).items()}
+        applicable=applicable, collision_free=free, S_axis=cert.value, z_soft=cert.height,
+        cut_clear=cut_clear).items()}
     return BatchQuantities(**out)
 
 
@@ -92,6 +104,8 @@ class PoseQuantities:
         D, a: centre distance and inner radius of the soft sections at ``h_star``.
         R_fit: the largest sphere on the axis clear of the palm and effective rigid bodies.
         z_fit: the height of that sphere's centre.
+        S_axis: the largest ball on the axis between the palm and ``h_open`` clear of
+            every rigid and soft body (the sound soft condition); z_soft its height.
         min_gap: the smallest gap over the finger's whole height (collision check).
         applicable: every link inclination within 80 deg; reason says why not.
     """
@@ -111,6 +125,8 @@ class PoseQuantities:
     min_gap: float
     applicable: bool
     reason: str
+    S_axis: float = math.nan
+    z_soft: float = math.nan
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -153,7 +169,7 @@ def pose_quantities(design: HandDesign, q1_deg: float, q2_deg: float,
     ms = design.max_strain if max_strain is None else check_max_strain(max_strain)
     b = batch_quantities(design, q1, q2, f, ms)
     val = {k: float(getattr(b, k)) for k in ("d_tip", "h_open", "L", "h_star", "D", "a",
-                                              "R_fit", "z_fit", "min_gap")}
+                                              "R_fit", "z_fit", "min_gap", "S_axis", "z_soft")}
     if check_collision:
         if val["d_tip"] <= 0.0:
             raise CollisionError(q1, q2, "the fingertips reach or cross the hand axis "
@@ -179,11 +195,14 @@ class CheckResult:
     Attributes:
         quantities: the pose's quantities.
         r_min, r_max: the object radius range.
-        margins: ``tip`` (22), ``side`` (23), ``soft`` (24) and ``fit`` (12)-(13).
-        margin: the design margin, the smallest of the four.
-        limiting: the name of the smallest margin.
-        holds: every margin positive and the condition applicable.
+        margins: ``tip`` (22), ``side`` (23), ``soft`` (24), ``soft_sound`` (the sound
+            soft condition) and ``fit`` (12)-(13).
+        margin: the design margin, the smallest of the condition's four.
+        limiting: the name of the smallest of them.
+        holds: the condition's margins all positive and the condition applicable.
         applicable: the pose lies in the domain of the sufficient condition.
+        condition: which margins decide: ``"sound"`` (tip, side, soft_sound, fit) or
+            ``"paper"`` (tip, side, soft, fit: condition (25) with the fit condition).
     """
 
     quantities: PoseQuantities
@@ -194,13 +213,15 @@ class CheckResult:
     limiting: str
     holds: bool
     applicable: bool
+    condition: str = DEFAULT_CONDITION
 
     def to_json(self) -> dict:
         """The JSON contract of ``cagegrasp check`` (README)."""
         q = self.quantities
-        out = {k: getattr(q, k) for k in ("d_tip", "L", "D", "a", "h_open", "h_star", "R_fit")}
+        out = {k: getattr(q, k) for k in ("d_tip", "L", "D", "a", "h_open", "h_star", "R_fit",
+                                          "S_axis", "z_soft")}
         out.update(margins=dict(self.margins), margin=self.margin, limiting=self.limiting,
-                   holds=self.holds, applicable=self.applicable)
+                   holds=self.holds, applicable=self.applicable, condition=self.condition)
         if not self.applicable:
             out["reason"] = q.reason
         return out
@@ -223,17 +244,29 @@ def validate_range(radius=None, r_min=None, r_max=None) -> tuple[float, float]:
     return lo, hi
 
 
+def check_condition(condition) -> str:
+    """A condition's name (:data:`~cagegrasp.design.conditions.CONDITIONS`), or the input error."""
+    if not isinstance(condition, str) or condition not in CONDITIONS:
+        raise InvalidParameterError("condition", condition, f"must be one of {', '.join(CONDITIONS)}")
+    return condition
+
+
 def check_pose(design: HandDesign, q1_deg: float, q2_deg: float, *, radius=None,
-               r_min=None, r_max=None, foam=None, max_strain=None) -> CheckResult:
-    """The paper's conditions (22)-(25) with the fit condition, at one pose.
+               r_min=None, r_max=None, foam=None, max_strain=None,
+               condition: str = DEFAULT_CONDITION) -> CheckResult:
+    """The conditions at one pose: (22)-(25), the sound soft condition and the fit condition.
 
     ``tip = R_min - d_tip/sqrt(3)``, ``side = R_min - L/2``,
-    ``soft = R_min - (D/sqrt(3) - a)``, ``fit = R_fit - R_max``; the design margin
-    is their minimum (hand-geometry.md section 4).
+    ``soft = R_min - (D/sqrt(3) - a)``, ``soft_sound = R_min - S_axis``,
+    ``fit = R_fit - R_max``; the design margin is the minimum over the
+    condition's four (docs/geometry.md section 4): ``soft_sound`` for
+    ``"sound"``, ``soft`` for ``"paper"``. Every margin is reported.
     """
+    condition = check_condition(condition)
     lo, hi = validate_range(radius, r_min, r_max)
     q = pose_quantities(design, q1_deg, q2_deg, foam, max_strain)
-    m = margins(lo, hi, q.d_tip, q.L, q.D, q.a, q.R_fit)
-    worst = limiting(m)
-    holds = q.applicable and all(m[k] > 0.0 for k in MARGIN_NAMES)
-    return CheckResult(q, lo, hi, m, m[worst], worst, holds, q.applicable)
+    m = margins(lo, hi, q.d_tip, q.L, q.D, q.a, q.R_fit, q.S_axis)
+    names = CONDITIONS[condition]
+    worst = limiting(m, names)
+    holds = q.applicable and all(m[k] > 0.0 for k in names)
+    return CheckResult(q, lo, hi, m, m[worst], worst, holds, q.applicable, condition)

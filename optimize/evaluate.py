@@ -27,6 +27,7 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.fit import fit_radius_numeric
 from cagegrasp.kinematics.quantities import BatchQuantities
+from cagegrasp.kinematics.soft_sound import axis_certificate, cut_distances
 from cagegrasp.optimize.pieces import POINTS, REGIONS, numeric_parts
 
 SQRT3 = math.sqrt(3.0)
@@ -48,10 +49,11 @@ class FastQuantities(BatchQuantities):
     peak: np.ndarray = None   #: name of the maximising point (``"B"`` for the base face)
     soft: np.ndarray = None   #: index of the soft part bounding the room (-1 for the base face)
     signs: list = None        #: region signs per pose
+    chain: list = None        #: per pose, the on-axis :class:`~cagegrasp.kinematics.soft_sound.Chain` (if asked)
 
 
 def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float, *,
-                    fit_valid_only: bool = False) -> FastQuantities:
+                    fit_valid_only: bool = False, chains: bool = False, cuts=()) -> FastQuantities:
     """Quantities at 1-D arrays of poses (deg) and foam thicknesses (mm).
 
     ``fit_valid_only``: the coarse grid of
@@ -59,7 +61,11 @@ def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float,
     ``z_fit`` (the costly part) at the applicable, collision-free poses only,
     NaN at the others (never used), and at the grid's precision
     (:func:`grid_fit_radius`: a lower bound within ~5e-3 mm); the other
-    quantities are unchanged.
+    quantities are unchanged. ``S_axis`` is the chain certificate of
+    :func:`~cagegrasp.kinematics.soft_sound.axis_certificate` (an upper bound, exact
+    up to 1e-9 mm where the chain is the envelope's), at the valid poses only with
+    ``fit_valid_only``; ``chains``: also each pose's chain; ``cuts``: the largest
+    distance of these cuts (``cut_clear``, ``-inf`` without).
     """
     q1 = np.atleast_1d(np.asarray(q1_deg, float)).ravel()
     q2 = np.atleast_1d(np.asarray(q2_deg, float)).ravel()
@@ -111,16 +117,32 @@ def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float,
     min_gap = SQRT3 * min_r - hw
     applicable = (np.abs(q1) <= DOMAIN_DEG) & (np.abs(beta2) <= DOMAIN_DEG)
     free = (min_gap >= 0.0) & (r_tip > 0.0) & (min_z >= -1e-9)
+    S_axis, z_soft = np.full(n, np.nan), np.full(n, np.nan)
+    chain = [None] * n if chains else None
     if fit_valid_only:  # the fit sphere of the valid poses only (each pose is computed alone)
         R_fit, z_fit = np.full(n, np.nan), np.full(n, np.nan)
         idx = np.flatnonzero(applicable & free)
         if idx.size:
             R_fit[idx], z_fit[idx] = grid_fit_radius(h_open[idx], tuple(_take(rc, idx, n) for rc in eff),
                                                 tuple(_take(dc, idx, n) for dc in npp.knuckles))
+            kn = tuple(_take(dc, idx, n) for dc in npp.knuckles)
+            cert = axis_certificate(h_open[idx], tuple(_take(rc, idx, n) for rc in soft), kn,
+                                    chains=chains)
+            S_axis[idx], z_soft[idx] = cert.value, cert.height
+            if chains:
+                for i, c in zip(idx, cert.chains):
+                    chain[i] = c
     else:
         R_fit, z_fit = fit_radius(h_open, eff, npp.knuckles)
-    return FastQuantities(SQRT3 * r_tip, h_open, L, h_star, D, a, R_fit, z_fit, min_gap, min_z,
-                          applicable, free, peak, soft_idx, signs)
+        cert = axis_certificate(h_open, soft, npp.knuckles, chains=chains)
+        S_axis, z_soft, chain = cert.value, cert.height, cert.chains
+    cut_clear = (cut_distances(cuts, npp.rigid, soft, npp.knuckles, hw).max(axis=0) * np.ones(n)
+                 if cuts else np.full(n, -np.inf))
+    return FastQuantities(d_tip=SQRT3 * r_tip, h_open=h_open, L=L, h_star=h_star, D=D, a=a,
+                          R_fit=R_fit, z_fit=z_fit, min_gap=min_gap, min_z=min_z,
+                          applicable=applicable, collision_free=free, S_axis=S_axis,
+                          z_soft=z_soft, cut_clear=cut_clear, peak=peak, soft=soft_idx,
+                          signs=signs, chain=chain)
 
 
 def _take(part, idx, n):

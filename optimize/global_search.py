@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cagegrasp.design.conditions import DEFAULT_CONDITION, margins, slots
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.optimize.evaluate import FastQuantities, fast_quantities
 from cagegrasp.optimize.pieces import Mode
@@ -42,12 +43,22 @@ class GridTable:
     foam: np.ndarray
     fq: FastQuantities
     modes: tuple
+    sound_modes: tuple = ()   #: the modes of the sound condition (no chain yet: read at a start)
 
-    def margins(self, r_min: float, r_max: float) -> np.ndarray:
-        """The four margins ``(4, n)``: tip, side, soft, fit (mm), section 4."""
+    def margins(self, r_min: float, r_max: float, condition: str = DEFAULT_CONDITION) -> np.ndarray:
+        """The four margin slots ``(4, n)``: tip, side, the condition's soft, fit (mm).
+
+        Every value is a lower bound of the margin at the cell: exact but ``R_fit``
+        (an evaluated height) and ``S_axis`` (an upper bound: the chain certificate).
+        """
         f = self.fq
-        return np.vstack([r_min - f.d_tip / SQRT3, r_min - f.L / 2.0,
-                          r_min - (f.D / SQRT3 - f.a), f.R_fit - r_max])
+        m = margins(r_min, r_max, f.d_tip, f.L, f.D, f.a, f.R_fit, f.S_axis)
+        return np.vstack(list(slots(m, condition).values()))
+
+    def modes_for(self, condition: str) -> tuple:
+        """The cells' modes for a condition: for ``sound`` the chain is read at a start
+        (:func:`~cagegrasp.optimize.optimizer`'s starts), so cells differ by region and peak."""
+        return self.modes if condition == "paper" else self.sound_modes
 
     def valid(self, foam_bounds: tuple[float, float]) -> np.ndarray:
         ok = self.fq.applicable & self.fq.collision_free
@@ -62,15 +73,18 @@ def _axis(lo: float, hi: float, step: float) -> np.ndarray:
     return ax
 
 
-def mode_of(fq: FastQuantities, j: int) -> Mode:
-    """The structure of pose ``j`` of a :class:`FastQuantities`."""
+def mode_of(fq: FastQuantities, j: int, condition: str = "paper") -> Mode:
+    """The structure of pose ``j`` of a :class:`FastQuantities` (for ``sound``, computed
+    with ``chains=True``)."""
     peak = str(fq.peak[j])
+    if condition == "sound":
+        return _mode(fq.signs[j], peak, None, fq.chain[j].bodies)
     return _mode(fq.signs[j], peak, None if peak == "B" else int(fq.soft[j]))
 
 
 @functools.lru_cache(maxsize=None)
-def _mode(signs, peak, soft) -> Mode:
-    return Mode(signs, peak, soft)
+def _mode(signs, peak, soft, chain=None) -> Mode:
+    return Mode(signs, peak, soft, chain)
 
 
 @functools.lru_cache(maxsize=32)
@@ -86,11 +100,12 @@ def grid_table(design: HandDesign, max_strain: float, foams: tuple[float, ...] |
     peaks, softs = fq.peak.tolist(), fq.soft.tolist()
     modes = tuple(_mode(sg, pk, None if pk == "B" else sf)
                   for sg, pk, sf in zip(fq.signs, peaks, softs))
-    return GridTable(Q1, Q2, F, fq, modes)
+    return GridTable(Q1, Q2, F, fq, modes, tuple(_mode(m.signs, m.peak, None, ()) for m in modes))
 
 
 def best_cells(table: GridTable, r_min: float, r_max: float, foam_bounds, n_extra: int = 1,
-               max_modes: int = 5, window: float = 3.0, score: np.ndarray | None = None) -> list[int]:
+               max_modes: int = 5, window: float = 3.0, score: np.ndarray | None = None,
+               condition: str = DEFAULT_CONDITION) -> list[int]:
     """Start cells: the best valid cell of each mode (best first), then the best overall.
 
     A mode whose best cell is more than ``window`` mm below the grid's best is not
@@ -99,16 +114,17 @@ def best_cells(table: GridTable, r_min: float, r_max: float, foam_bounds, n_extr
     design margin (the capped search of :mod:`~cagegrasp.optimize.optimizer`).
     """
     if score is None:
-        M = table.margins(r_min, r_max)
+        M = table.margins(r_min, r_max, condition)
         m = np.where(table.valid(foam_bounds), M.min(axis=0), -np.inf)
     else:
         m = score
     order = np.argsort(-m, kind="stable")
     seen, starts = set(), []
+    modes = table.modes_for(condition)
     for j in order:
         if not np.isfinite(m[j]):
             break
-        mode = table.modes[j]
+        mode = modes[j]
         if starts and m[j] < m[starts[0]] - window:
             break
         if mode not in seen:
@@ -120,9 +136,10 @@ def best_cells(table: GridTable, r_min: float, r_max: float, foam_bounds, n_extr
     return starts + extra[:n_extra]
 
 
-def grid_best(table: GridTable, r_min: float, r_max: float, foam_bounds) -> tuple[float, int]:
+def grid_best(table: GridTable, r_min: float, r_max: float, foam_bounds,
+              condition: str = DEFAULT_CONDITION) -> tuple[float, int]:
     """The best margin on the grid and its cell (``-inf, -1`` if no valid cell)."""
-    M = table.margins(r_min, r_max)
+    M = table.margins(r_min, r_max, condition)
     m = np.where(table.valid(foam_bounds), M.min(axis=0), -np.inf)
     j = int(np.argmax(m))
     return float(m[j]), (j if np.isfinite(m[j]) else -1)

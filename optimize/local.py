@@ -21,7 +21,8 @@ import numpy as np
 from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.optimize.evaluate import fast_quantities
-from cagegrasp.optimize.nlp import DEG, NLP, X_NAMES, mode_bounds, params
+from cagegrasp.kinematics.soft_sound import axis_certificate
+from cagegrasp.optimize.nlp import DEG, K_CHAIN, NLP, X_NAMES, mode_bounds, params
 from cagegrasp.optimize.pieces import Mode, numeric_parts
 
 SHARE_TOL = 1e-6     #: multiplier share above which a margin blocks m
@@ -92,7 +93,17 @@ def start_point(nlp: NLP, mode: Mode, q1_deg: float, q2_deg: float, foam: float,
             vr, vz = -nr, -nz
         phis.append(math.atan2(vz, vr) % (2.0 * math.pi))
     psis = [math.atan2(z - float(dc.cz[0]), -float(dc.cr[0])) % (2.0 * math.pi) for dc in npp.knuckles]
-    x0 = [q1_deg * DEG, q2_deg * DEG, foam, margin, u, eta, rho_s, z, *phis, *psis]
+    zc = [0.0] * K_CHAIN
+    if mode.chain:  # the crossings of the pose's own chain, if it is the mode's
+        top = mode.signs[2] == "+"
+        h_open = pts["T2top" if top else "T2bot"][1]
+        soft = tuple(rc.with_half_thickness(d.half_thickness + foam) for rc in npp.soft_axes)
+        own = axis_certificate(np.array([h_open]), soft, npp.knuckles, chains=True).chains[0]
+        k = len(mode.chain) - 1
+        hs = (list(own.heights) if own.bodies == mode.chain
+              else list(np.linspace(0.0, h_open, k + 2)[1:-1]))
+        zc[:k] = hs[:k]
+    x0 = [q1_deg * DEG, q2_deg * DEG, foam, margin, u, eta, rho_s, z, *phis, *psis, *zc]
     assert len(x0) == len(X_NAMES)
     return np.array(x0, dtype=float)
 
@@ -104,7 +115,7 @@ def solve_mode(nlp: NLP, mode: Mode, x0, p, foam_bounds, warm: "LocalSolution | 
     ``warm``: a neighbouring solution whose multipliers start the solver (with
     :func:`~cagegrasp.optimize.nlp.build_warm_nlp`'s solver).
     """
-    lbx, ubx, lbg, ubg = mode_bounds(nlp, mode, foam_bounds)
+    lbx, ubx, lbg, ubg = mode_bounds(nlp, mode, foam_bounds, p)
     x0 = np.clip(np.asarray(x0, float), lbx, ubx)
     fn = nlp.ipopt
     extra = {} if warm is None else dict(lam_x0=warm.lam_x, lam_g0=warm.lam_g)
@@ -169,7 +180,7 @@ def _active(nlp: NLP, sol: LocalSolution, p, foam_bounds):
     """``(row mask, dg/dx, J)``: which rows are equalities or strongly active
     (:data:`PIN_LAM`), the rows' Jacobian, and ``J``: the Jacobian of those rows and of
     the active bounds over ``x``, the ``m`` column and entries below 1e-12 zeroed."""
-    lbx, ubx, lbg, ubg = mode_bounds(nlp, sol.mode, foam_bounds)
+    lbx, ubx, lbg, ubg = mode_bounds(nlp, sol.mode, foam_bounds, p)
     g_rows = (lbg == ubg) | (np.abs(sol.lam_g) > PIN_LAM)
     x_rows = (lbx == ubx) | (np.abs(sol.lam_x) > PIN_LAM)
     jac = np.asarray(nlp.jac_g(sol.x, nlp.full_p(p))[1])
@@ -230,7 +241,7 @@ def strict_optimum(nlp: NLP, sol: LocalSolution, p, foam_bounds, free: list[str]
 
 def lexicographic(nlp: NLP, sol: LocalSolution, r_min: float, r_max: float, max_strain: float,
                   foam_bounds, *, fixed: dict | None = None, m_star: float | None = None,
-                  seen: set | None = None) -> tuple[LocalSolution | None, int]:
+                  seen: set | None = None, cuts=()) -> tuple[LocalSolution | None, int]:
     """Refine a converged solution by the lexicographic tie-break (module docstring).
 
     Args:
@@ -256,7 +267,7 @@ def lexicographic(nlp: NLP, sol: LocalSolution, r_min: float, r_max: float, max_
     current, its = sol, 0
     m_star = sol.m if m_star is None else m_star
     p = params(r_min, r_max, max_strain, [weights[k] for k in MARGIN_NAMES],
-               [floors[k] for k in MARGIN_NAMES])  # the parameters ``current`` was solved with
+               [floors[k] for k in MARGIN_NAMES], cuts)  # the parameters ``current`` was solved with
     while True:
         for k in blocking(nlp, current, free):
             free.remove(k)
@@ -270,7 +281,7 @@ def lexicographic(nlp: NLP, sol: LocalSolution, r_min: float, r_max: float, max_
                 return None, its
             seen.add(state)
         p = params(r_min, r_max, max_strain, [weights[k] for k in MARGIN_NAMES],
-                   [floors[k] for k in MARGIN_NAMES])
+                   [floors[k] for k in MARGIN_NAMES], cuts)
         nxt = solve_mode(nlp, current.mode, current.x, p, foam_bounds)
         its += nxt.iterations
         if not nxt.converged:

@@ -55,8 +55,12 @@ import numpy as np
 
 from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.design.hand import HandDesign
+from cagegrasp.kinematics.backend import CA
 from cagegrasp.kinematics.hand_model import M_TO_MM, hand_model
 from cagegrasp.kinematics.parametric import design_vector, parametric_parts, template_key
+from cagegrasp.kinematics.geometry import Disc, Rect
+from cagegrasp.kinematics.soft_sound import (AXIS_BODIES, BODIES_3D, MAX_CROSSINGS, axis_distances,
+                                             body_distances_3d)
 from cagegrasp.optimize.pieces import PEAK_POINTS, Mode, points
 
 SQRT3 = math.sqrt(3.0)
@@ -65,9 +69,14 @@ DOMAIN = 80.0 * DEG
 STRICT = 1e-5        #: mm, strictness of the peak point over the other points
 BETA_EPS = 1e-7      #: rad, beta2 > 0 in the '+' regions (ties go to the lower corner)
 INF = math.inf
+K_CHAIN = MAX_CROSSINGS  #: height variables of the sound soft row's chain
 X_NAMES = ("q1", "q2", "foam", "m", "u", "eta", "rho_s", "z",
-           "phi0", "phi1", "phi2", "psi1", "psi2")
-N_P = 3 + 2 * len(MARGIN_NAMES)
+           "phi0", "phi1", "phi2", "psi1", "psi2") + tuple(f"zc{i}" for i in range(1, K_CHAIN + 1))
+I_ZC = 13                #: index of zc1 in x
+N_CUTS = 3               #: cut slots (exact-check witnesses) of the sound soft row
+CUT_WIDTH = 4 + len(BODIES_3D)   #: per slot: point (3, mm), on/off flag, one-hot body
+N_P0 = 3 + 2 * len(MARGIN_NAMES)
+N_P = N_P0 + N_CUTS * CUT_WIDTH
 
 
 @dataclass
@@ -144,6 +153,29 @@ def _rows(design, x, p, parts0):
             add(f"fit_E{k}", vr * (0.0 - cr) + vz * (z - cz) - R, 0.0, INF)
     for j, (cr, cz) in enumerate(kn):
         add(f"fit_K{j}", ca.cos(psis[j]) * (0.0 - cr) + ca.sin(psis[j]) * (z - cz) - ht - R, 0.0, INF)
+    # soft_sound: the on-axis chain certificate and the cuts (kinematics.soft_sound)
+    X = r_min - t["soft"]
+    soft_rects = [Rect(rc["cr"], rc["cz"], rc["ar"], rc["az"], rc["nr"], rc["nz"], rc["hs"], ht + foam)
+                  for rc in soft_axes]
+    discs = [Disc(cr, cz, ht) for cr, cz in kn]
+    zcs = [x[I_ZC + i] for i in range(K_CHAIN)]
+    for b, dist in enumerate(axis_distances(0.0 * foam, soft_rects, discs, CA)):
+        add(f"ss_start_{b}", dist - X, -INF, INF)
+    for i, zc in enumerate(zcs, start=1):
+        for b, dist in enumerate(axis_distances(zc, soft_rects, discs, CA)):
+            add(f"ss_c{i}_{b}", dist - X, -INF, INF)
+        if i > 1:
+            add(f"ss_ord{i}", zc - zcs[i - 2], -INF, INF)
+    for tip in ("top", "bot"):
+        h_open = pts["T2top" if tip == "top" else "T2bot"][1]
+        for b, dist in enumerate(axis_distances(h_open, soft_rects, discs, CA)):
+            add(f"ss_{tip}_{b}", dist - X, -INF, INF)
+    rigid_rects = [Rect(rc["cr"], rc["cz"], rc["ar"], rc["az"], rc["nr"], rc["nz"], rc["hs"], ht)
+                   for rc in rigid]
+    for j in range(N_CUTS):
+        c = p[N_P0 + j * CUT_WIDTH: N_P0 + (j + 1) * CUT_WIDTH]
+        ds = body_distances_3d(c[0], c[1], c[2], rigid_rects, soft_rects, discs, hw, CA)
+        add(f"ss_cut{j}", sum(c[4 + b] * ds[b] for b in range(len(BODIES_3D))) - X, -INF, INF)
     # collisions and domain
     rmin_ok = hw / SQRT3
     for k in (1, 2):
@@ -199,7 +231,9 @@ def _solver(st, design: HandDesign, max_iter: int, warm: bool):
         index.setdefault(name, []).append((i, lb, ub))
     fam = {"tip": [(index[n][0][0], 1.0) for n in ("tip_top", "tip_bot")],
            "side": [(index["side"][0][0], 2.0)],
-           "soft": [(index[n][0][0], 1.0) for n in ("soft_A", "soft_B")],
+           "soft": [(index[n][0][0], 1.0) for n in ("soft_A", "soft_B")]
+                   + [(entries[0][0], 1.0) for n, entries in index.items() if n.startswith("ss_")
+                      and not n.startswith("ss_ord")],
            "fit": [(i, 1.0) for n in ("fit_palm", "fit_E0", "fit_E1", "fit_E2", "fit_K0", "fit_K1")
                    for i, _, _ in index[n]]}
     return ipopt, ipopt.get_function("nlp_jac_g"), index, len(rows), fam, threading.Lock()
@@ -230,8 +264,13 @@ def build_warm_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design))
 
 
-def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float]):
-    """``(lbx, ubx, lbg, ubg)`` for a mode and foam bounds (mm)."""
+def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float], p=None):
+    """``(lbx, ubx, lbg, ubg)`` for a mode and foam bounds (mm).
+
+    A mode with a ``chain`` is the sound soft condition: the chain's rows are
+    enforced and the paper's soft rows (24) left free; without one, the paper's.
+    ``p``: the parameters (:func:`params`), whose cut slots switch their rows on.
+    """
     d = nlp.design
     s1, s2, s3 = mode.signs
     q1lo, q1hi = (max(d.q1_limits[0], -80.0) * DEG, min(d.q1_limits[1], 80.0) * DEG)
@@ -239,9 +278,12 @@ def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float]):
     q1lo, q1hi = (max(q1lo, 0.0), q1hi) if s1 == "+" else (q1lo, min(q1hi, 0.0))
     q2lo, q2hi = (max(q2lo, 0.0), q2hi) if s2 == "+" else (q2lo, min(q2hi, 0.0))
     big = 1e4
+    sound = mode.chain is not None
     lbx = [q1lo, q2lo, foam[0], -big, -big, -big, -big, 0.0, -1.0, -1.0, -1.0, -1.0, -1.0]
     ubx = [q1hi, q2hi, foam[1], big, big, big, big, big, 7.3, 7.3, 7.3, 7.3, 7.3]
-    if mode.peak == "B":  # eta and rho_s enter no row of this mode: fixed, not left free
+    lbx += [0.0] * K_CHAIN
+    ubx += [0.0] * K_CHAIN   # unused heights are fixed (a free unused variable: see below)
+    if mode.peak == "B" or sound:  # eta and rho_s enter no row of this mode: fixed, not left free
         lbx[5] = ubx[5] = lbx[6] = ubx[6] = 0.0  # (a free, unused variable makes the KKT
         #                                          matrix singular: huge steps, no convergence)
     lbg, ubg = np.empty(nlp.n_g), np.empty(nlp.n_g)
@@ -260,7 +302,17 @@ def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float]):
     setb("beta2", BETA_EPS if top else -DOMAIN, DOMAIN if top else 0.0)
     for name in mode.region.side:
         setb(f"u_{name}", 0.0, 0.0) if name == mode.peak else setb(f"u_{name}", -INF, -STRICT)
-    if mode.peak == "B":
+    if sound:
+        chain = mode.chain
+        setb(f"ss_start_{chain[0]}", -INF, 0.0)
+        for i in range(1, len(chain)):
+            lbx[I_ZC + i - 1], ubx[I_ZC + i - 1] = 0.0, big
+            setb(f"ss_c{i}_{chain[i - 1]}", -INF, 0.0)
+            setb(f"ss_c{i}_{chain[i]}", -INF, 0.0)
+            if i > 1:
+                setb(f"ss_ord{i}", 0.0, INF)
+        setb(f"ss_{'top' if top else 'bot'}_{chain[-1]}", -INF, 0.0)
+    elif mode.peak == "B":
         setb("soft_A", 0.0, INF)
     else:
         setb(f"eta_{mode.peak}", 0.0, 0.0)
@@ -270,6 +322,10 @@ def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float]):
         setb(f"softpt_lo{k}", 0.0, INF)
         setb(f"softpt_hi{k}", 0.0, INF)
         setb("soft_B", 0.0, INF)
+    if p is not None:
+        for j in range(N_CUTS):
+            if p[N_P0 + j * CUT_WIDTH + 3] > 0.5:
+                setb(f"ss_cut{j}", -INF, 0.0)
     return np.array(lbx), np.array(ubx), lbg, ubg
 
 
@@ -281,6 +337,18 @@ def soft_half_lengths(design: HandDesign) -> tuple[float, float, float]:
 
 
 def params(r_min: float, r_max: float, max_strain: float, weights=(1, 1, 1, 1),
-           floors=(0, 0, 0, 0)) -> np.ndarray:
-    """The parameter vector (mm): radii, max_strain, weights and floors per margin."""
-    return np.array([r_min, r_max, max_strain, *weights, *floors], dtype=float)
+           floors=(0, 0, 0, 0), cuts=()) -> np.ndarray:
+    """The parameter vector (mm): radii, max_strain, weights and floors per margin, cut slots.
+
+    ``cuts``: at most :data:`N_CUTS` :class:`~cagegrasp.kinematics.soft_sound.Cut`
+    (point in its finger's frame, mm, and its body), each switching on its row.
+    """
+    if len(cuts) > N_CUTS:
+        raise ValueError(f"at most {N_CUTS} cuts, got {len(cuts)}")
+    slots = np.zeros(N_CUTS * CUT_WIDTH)
+    for j, c in enumerate(cuts):
+        base = j * CUT_WIDTH
+        slots[base:base + 3] = c.point
+        slots[base + 3] = 1.0
+        slots[base + 4 + c.body] = 1.0
+    return np.concatenate([np.array([r_min, r_max, max_strain, *weights, *floors], dtype=float), slots])

@@ -31,10 +31,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cagegrasp.design.conditions import MARGIN_NAMES
+from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, MARGIN_NAMES, margins, slots
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError, NotConvergedError
 from cagegrasp.kinematics.quantities import batch_quantities
+from cagegrasp.optimize.certify import certified_optimum
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import best_cells, grid_table, mode_of
 from cagegrasp.optimize.local import LEX_SLACK, LocalSolution, lexicographic, solve_mode, start_point
@@ -46,14 +47,23 @@ SQRT3 = math.sqrt(3.0)
 AGREE = 1e-5   #: mm, NLP margin versus the re-evaluated margin
 TIE = 1e-6     #: mm, solutions this close to the best m go to the tie-break
 MAX_SOLVES = 14
+CERTIFY_TOLERANCE = 0.25   #: mm, the exact check's default tolerance at an answer
 
 
-def margins_of(q, r_min: float, r_max: float, j: int = 0) -> dict:
-    """The four margins (mm) of pose ``j`` of a quantities object (section 4)."""
-    return {"tip": r_min - float(q.d_tip.ravel()[j]) / SQRT3,
-            "side": r_min - float(q.L.ravel()[j]) / 2.0,
-            "soft": r_min - (float(q.D.ravel()[j]) / SQRT3 - float(q.a.ravel()[j])),
-            "fit": float(q.R_fit.ravel()[j]) - r_max}
+def all_margins_of(q, req: Request, j: int = 0) -> dict:
+    """Every margin (mm) of pose ``j`` of a quantities object (docs/geometry.md section 4).
+
+    ``soft_sound`` includes the request's cuts: ``R_min - max(S_axis, cut distances)``.
+    """
+    pick = lambda v: float(np.ravel(v)[j])  # noqa: E731
+    s_axis = max(pick(q.S_axis), pick(q.cut_clear)) if req.cuts else pick(q.S_axis)
+    return margins(req.r_min, req.r_max, pick(q.d_tip), pick(q.L), pick(q.D), pick(q.a),
+                   pick(q.R_fit), s_axis)
+
+
+def margins_of(q, req: Request, j: int = 0) -> dict:
+    """The four margin slots (mm) of pose ``j``: tip, side, the condition's soft, fit."""
+    return slots(all_margins_of(q, req, j), req.condition)
 
 
 def side_cap(req: Request) -> float:
@@ -79,12 +89,14 @@ def _evaluate_many(req: Request, sols: list) -> list:
     if not sols:
         return []
     fq = fast_quantities(req.design, np.array([s.q1 for s in sols]), np.array([s.q2 for s in sols]),
-                         np.array([s.foam for s in sols]), req.max_strain)
+                         np.array([s.foam for s in sols]), req.max_strain,
+                         chains=req.condition == "sound", cuts=req.cuts)
     out = []
     for j in range(len(sols)):
         ok = bool(fq.applicable[j] and fq.collision_free[j])
-        m = margins_of(fq, req.r_min, req.r_max, j)
-        out.append(((min(m.values()) if ok else -math.inf), m, mode_of(fq, j), float(fq.z_fit[j])))
+        m = margins_of(fq, req, j)
+        out.append(((min(m.values()) if ok else -math.inf), m, mode_of(fq, j, req.condition),
+                    float(fq.z_fit[j])))
     return out
 
 
@@ -93,11 +105,17 @@ def _cell_starts(req: Request, nlp: NLP, table, cells: list, m0) -> list:
     over the cells or a mapping); the foam clipped to the request's bounds (then the
     fit height is recomputed)."""
     out = []
-    for j in cells:
-        foam = min(max(table.foam[j], req.foam_bounds[0]), req.foam_bounds[1])
+    foams = [min(max(table.foam[j], req.foam_bounds[0]), req.foam_bounds[1]) for j in cells]
+    if req.condition == "sound" and cells:  # the chain of each start (its mode)
+        fq = fast_quantities(req.design, table.q1[cells], table.q2[cells], np.array(foams),
+                             req.max_strain, chains=True)
+        modes = [mode_of(fq, i, "sound") for i in range(len(cells))]
+    else:
+        modes = [table.modes[j] for j in cells]
+    for j, foam, mode in zip(cells, foams, modes):
         z = float(table.fq.z_fit[j]) if foam == table.foam[j] else None
-        out.append((table.modes[j], start_point(nlp, table.modes[j], table.q1[j], table.q2[j],
-                                                foam, req.max_strain, float(m0[j]), z)))
+        out.append((mode, start_point(nlp, mode, table.q1[j], table.q2[j],
+                                      foam, req.max_strain, float(m0[j]), z)))
     return out
 
 
@@ -106,7 +124,7 @@ def _setup(req: Request, max_iter: int):
     nlp = build_nlp(req.design, max_iter)
     foams = (req.foam_bounds[0],) if req.foam_fixed else None
     table = grid_table(req.design, req.max_strain, foams)
-    return nlp, table, table.margins(req.r_min, req.r_max)
+    return nlp, table, table.margins(req.r_min, req.r_max, req.condition)
 
 
 def _solve_new(nlp: NLP, req: Request, p, mode, x0, tried: set, log: list):
@@ -134,9 +152,9 @@ def local_search(req: Request, max_iter: int = 150, first: list | None = None):
     the cap, the starts put aside are solved after all.
     """
     nlp, table, M = _setup(req, max_iter)
-    p = params(req.r_min, req.r_max, req.max_strain)
+    p = params(req.r_min, req.r_max, req.max_strain, cuts=req.cuts)
     queue = list(first or []) + _cell_starts(req, nlp, table, best_cells(
-        table, req.r_min, req.r_max, req.foam_bounds), M.min(axis=0))
+        table, req.r_min, req.r_max, req.foam_bounds, condition=req.condition), M.min(axis=0))
     cap = side_cap(req)
     found, tried, log = [], set(), []
     capped = False   # an agreeing solution reached the cap
@@ -200,7 +218,7 @@ def _refine(req: Request, nlp: NLP, chains: list, best_m: float, its: int):
     lexes, starts = [], []
     for sol, fixed in chains:
         lex, n = lexicographic(nlp, sol, req.r_min, req.r_max, req.max_strain, req.foam_bounds,
-                               fixed=fixed, m_star=best_m, seen=seen)
+                               fixed=fixed, m_star=best_m, seen=seen, cuts=req.cuts)
         its += n
         if lex is not None:
             lexes.append(lex)
@@ -235,6 +253,8 @@ def _capped_search(req: Request, max_iter: int, first: list, tie_break: bool = T
     the cell itself (optimal: its margin is the cap), the one with the largest
     ``min(tip, soft, fit)``; no solve.
     """
+    if req.cuts:  # the grid knows no cuts: its values are no longer lower bounds
+        return None
     nlp, table, M = _setup(req, max_iter)
     valid = table.valid(req.foam_bounds)
     cap = side_cap(req)
@@ -255,7 +275,8 @@ def _capped_search(req: Request, max_iter: int, first: list, tie_break: bool = T
     p2 = params(req.r_min, req.r_max, req.max_strain, (1, 0, 1, 1), (0.0, floor, 0.0, 0.0))
     queue = [(md, np.array(x0, float)) for md, x0 in first if md.peak == "B"]
     queue += _cell_starts(req, nlp, table, best_cells(table, req.r_min, req.r_max, req.foam_bounds,
-                                                      n_extra=0, score=score), score)
+                                                      n_extra=0, score=score, condition=req.condition),
+                          score)
     tried, log = set(), []
     sols = [s for s in (_solve_new(nlp, req, p2, md, x0, tried, log) for md, x0 in queue) if s]
     its, statuses = sum(s.iterations for s in log), [s.status for s in log]
@@ -313,12 +334,12 @@ def optimize_request(req: Request, max_iter: int = 150, tie_break: bool = True) 
         chunk = cands[lo:lo + 2]
         ref = batch_quantities(req.design, np.array([s.q1 for s in chunk]),
                                np.array([s.q2 for s in chunk]), np.array([s.foam for s in chunk]),
-                               req.max_strain)
+                               req.max_strain, req.cuts)
         for j, sol in enumerate(chunk):
             if not (ref.applicable.ravel()[j] and ref.collision_free.ravel()[j]):
                 continue
-            m = margins_of(ref, req.r_min, req.r_max, j)
-            if min(m.values()) >= sol.m - AGREE:
+            m = all_margins_of(ref, req, j)
+            if min(slots(m, req.condition).values()) >= sol.m - AGREE:
                 return _result(req, sol, m, its, time.perf_counter() - t0)
     raise NotConvergedError("no solution agreed with the reference quantities", its)
 
@@ -326,16 +347,18 @@ def optimize_request(req: Request, max_iter: int = 150, tie_break: bool = True) 
 def _result(req: Request, sol: LocalSolution, m: dict, its: int, dt: float) -> Result:
     from cagegrasp.optimize.advice import advice
 
-    margin, limiting, active = summarise(m, MARGIN_NAMES)
+    margin, limiting, active = summarise(m, CONDITIONS[req.condition])
     feasible = margin > 0.0
     text = None if feasible else advice(req, m, limiting)
     return Result(sol.q1, sol.q2, None, sol.foam, m, margin, active, feasible, limiting,
-                  "optimal", its, dt, req.r_min, req.r_max, text)
+                  "optimal", its, dt, req.r_min, req.r_max, text, condition=req.condition,
+                  cuts=tuple(c.to_json() for c in req.cuts))
 
 
 def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
              foam_bounds=None, max_strain=None, *, max_iter: int = 150,
-             tie_break: bool = True) -> Result:
+             tie_break: bool = True, condition: str = DEFAULT_CONDITION,
+             certify: bool | None = None, tolerance: float = CERTIFY_TOLERANCE) -> Result:
     """The pose and foam that maximise the design margin over the joint limits and foam bounds.
 
     Args:
@@ -345,19 +368,32 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
         max_strain: override the design's compressible fraction.
         max_iter: IPOPT's iteration limit per solve.
         tie_break: refine among the optimal points lexicographically (README,
-            hand-geometry.md section 5). ``False``: the same design margin at some
+            docs/geometry.md section 5). ``False``: the same design margin at some
             optimal point, faster (no tie-break solves; none at all when a grid
             cell attains the side cap), for callers that need only the margin.
+        condition: ``"sound"`` (default: tip, side, ``soft_sound``, fit) or
+            ``"paper"`` (tip, side, (24) at ``h_star``, fit: today's condition (25)).
+        certify: run the exact check at the answer (:mod:`cagegrasp.optimize.certify`:
+            tighten once where undecided, cut and solve again where it refutes);
+            default True for ``"sound"``, False for ``"paper"``.
+        tolerance: the exact check's tolerance (mm).
 
     Returns:
         A :class:`~cagegrasp.optimize.result.Result` whose margins are the
-        reference path's at the returned pose.
+        reference path's at the returned pose; with certification ``feasible``
+        means the exact check says ``holds``.
 
     Raises:
         InvalidParameterError: malformed input.
         NotConvergedError: no solve converged to an optimum the reference confirms.
     """
-    req = make_request(design, radius, r_min, r_max, foam, foam_bounds, max_strain)
+    req = make_request(design, radius, r_min, r_max, foam, foam_bounds, max_strain, condition)
     if not isinstance(tie_break, bool):
         raise InvalidParameterError("tie_break", tie_break, "must be True or False")
-    return optimize_request(req, max_iter, tie_break)
+    if certify is None:
+        certify = req.condition == "sound"
+    if not isinstance(certify, bool):
+        raise InvalidParameterError("certify", certify, "must be True or False")
+    if not certify:
+        return optimize_request(req, max_iter, tie_break)
+    return certified_optimum(req, tolerance, lambda r: optimize_request(r, max_iter, tie_break))

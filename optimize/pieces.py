@@ -85,12 +85,16 @@ class Mode:
     """A structure of the problem: region, peak point and the soft part bounding the room.
 
     ``soft`` is the index (0, 1, 2) of the soft cylinder whose section at
-    ``h_star`` is innermost (``None`` when the peak is the base face ``B``).
+    ``h_star`` is innermost (``None`` when the peak is the base face ``B``), for
+    the paper's soft condition (24). ``chain``: for the sound soft condition,
+    the bodies of the on-axis chain (:class:`~cagegrasp.kinematics.soft_sound.Chain`,
+    indices into ``AXIS_BODIES``; ``soft`` is then ``None``); ``None`` for (24).
     """
 
     signs: tuple[str, str, str]
     peak: str
     soft: int | None
+    chain: tuple[int, ...] | None = None
 
     @property
     def region(self) -> Region:

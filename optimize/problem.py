@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from cagegrasp.design.conditions import DEFAULT_CONDITION
 from cagegrasp.design.hand import HandDesign, check_finite, check_max_strain
 from cagegrasp.exceptions import InvalidParameterError
-from cagegrasp.kinematics.quantities import validate_range
+from cagegrasp.kinematics.quantities import check_condition, validate_range
 
 
 @dataclass(frozen=True)
@@ -19,6 +20,10 @@ class Request:
         foam_bounds: the foam thicknesses allowed (mm), inside the design's
             ``foam_bounds``; equal ends fix the foam (grasp pose selection).
         max_strain: compressible fraction of the foam, in (0, 1].
+        condition: the soft condition maximised: ``"sound"`` (``soft_sound``) or
+            ``"paper"`` ((24) at ``h_star``).
+        cuts: the exact check's witnesses turned into rows
+            (:class:`~cagegrasp.kinematics.soft_sound.Cut`; sound condition only).
     """
 
     design: HandDesign
@@ -26,6 +31,8 @@ class Request:
     r_max: float
     foam_bounds: tuple[float, float]
     max_strain: float
+    condition: str = DEFAULT_CONDITION
+    cuts: tuple = ()
 
     @property
     def foam_fixed(self) -> bool:
@@ -33,7 +40,7 @@ class Request:
 
 
 def make_request(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
-                 foam_bounds=None, max_strain=None) -> Request:
+                 foam_bounds=None, max_strain=None, condition: str = DEFAULT_CONDITION) -> Request:
     """Validate the inputs (raising :class:`InvalidParameterError`) into a :class:`Request`.
 
     ``foam`` fixes the foam; ``foam_bounds`` narrows the range it may take;
@@ -60,4 +67,4 @@ def make_request(design: HandDesign, radius=None, r_min=None, r_max=None, foam=N
     else:
         fb = (dlo, dhi)
     ms = design.max_strain if max_strain is None else check_max_strain(max_strain)
-    return Request(design, lo, hi, fb, ms)
+    return Request(design, lo, hi, fb, ms, check_condition(condition))

@@ -37,7 +37,11 @@ class Result:
         gap: for an answer of ``select_pose``'s pose table (status ``"certified"``),
             the certified suboptimality (mm): the optimum design margin is at most
             ``margin + gap`` (:mod:`~cagegrasp.optimize.select`); ``None`` otherwise.
-        certified: the exact check's JSON (``--certify``), if asked for.
+        certified: the exact check's JSON at the answer (``{"rigid_range", "soft_sup",
+            "grasp_range", "bound", "verdict", "tolerance"}``), if it was run.
+        condition: the soft condition maximised (``"sound"`` or ``"paper"``).
+        cuts: the exact check's witnesses the answer had to respect (JSON of
+            :class:`~cagegrasp.kinematics.soft_sound.Cut`; sound condition).
     """
 
     q1: float | None
@@ -57,6 +61,8 @@ class Result:
     advice: str | None = None
     gap: float | None = None
     certified: dict | None = field(default=None, compare=False)
+    condition: str | None = None
+    cuts: tuple = ()
 
     def __post_init__(self):
         object.__setattr__(self, "margins", MappingProxyType(dict(self.margins)))
@@ -76,6 +82,10 @@ class Result:
             out["advice"] = self.advice
         if self.gap is not None:
             out["gap"] = self.gap
+        if self.condition is not None:
+            out["condition"] = self.condition
+        if self.cuts:
+            out["cuts"] = [dict(c) for c in self.cuts]
         if self.certified is not None:
             out["certified"] = self.certified
         return out

@@ -1,0 +1,286 @@
+"""The sound soft condition ``soft_sound``: the room the soft parts leave, over the whole cage (mm).
+
+docs/geometry.md section 4, "A sound soft condition". A caged ball of radius
+``R`` is grasped exactly when no centre in the cage pocket is at a distance of at
+least ``R`` from every rigid and soft body (the exact check's ``soft_sup < R``).
+Condition (24) looks at one height, ``h_star``; elsewhere in the cage the soft
+parts can leave more room.
+
+**The on-axis clearance** ``S_axis = max_{0 <= z <= h_open} c(z)`` with
+``c(z) = min(z, sd((0, z), soft_k), |(0, z) - K_j| - t/2)``: the largest ball
+centred on the hand axis, anywhere between the palm and the tip opening, clear
+of the palm, of every soft part (the cylinder of radius ``t/2 + foam`` about a
+link's axis, which contains its cuboid's flexion-plane section) and of the
+knuckles. For a centre on the axis the nearest point of a finger lies in its
+flexion plane (each body is convex and symmetric about that plane), so these
+are 2-D distances, and by symmetry one finger gives all three. ``S_axis`` is at
+most the exact ``soft_sup`` wherever the axis segment lies in the cage pocket,
+so ``soft_sound = R_min - S_axis > 0`` is necessary for a grasp of ``R_min``;
+it is not sufficient by itself (a pocket may open off the axis), which is why
+the optimiser certifies its answer with the exact check and turns the check's
+witness into a cut (below). Numerically it is the fit sphere's maximiser
+(:func:`cagegrasp.kinematics.fit.fit_radius_numeric`) on the soft bodies.
+
+**A smooth, exact certificate for the NLP** (:func:`axis_distances`, the
+*chain*). Each ``d_b(z)`` is a distance to a convex set along a line, hence
+convex in ``z``, so ``{z : d_b(z) <= X}`` is an interval ``I_b``. Then
+``max_z c(z) <= X`` iff ``[0, h_open]`` is covered by the intervals. If a
+chain of bodies ``b_0 = palm, b_1, ..., b_k`` and heights ``0 <= z_1 <= ... <=
+z_k`` satisfy ``d_{b_{i-1}}(z_i) <= X``, ``d_{b_i}(z_i) <= X`` and
+``d_{b_k}(h_open) <= X``, consecutive intervals overlap at increasing points,
+so ``[0, z_1] in I_palm``, ``[z_i, z_{i+1}] in I_{b_i}`` and ``[z_k, h_open] in
+I_{b_k}``: every row is smooth (outside the bodies the distances are C1) and
+together they prove ``S_axis <= X``. With the chain of the lower envelope of
+the ``d_b`` (:func:`axis_chain`) and the ``z_i`` at its crossings the rows are
+also necessary: the certificate is exact.
+
+**Cuts from the exact check's witness.** Where the exact check refutes (or
+cannot decide) a grasp, it returns a centre ``p`` in the cage pocket clear of
+every body by ``soft_sup``. The row ``d_b(p) <= X`` for the body ``b`` nearest
+to ``p`` (a 3-D distance, :func:`body_distances_3d`, in the frame of the
+finger that owns ``b``) is sufficient for ``min_b d_b(p) <= X``: the ball at
+``p`` is pressed by a soft part. The optimiser solves again with the cut until
+the exact check certifies the answer (docs/geometry.md section 5).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from cagegrasp.kinematics.backend import NP
+from cagegrasp.kinematics.fit import fit_radius_numeric, rect_signed_distance
+from cagegrasp.kinematics.geometry import Disc, Rect
+
+#: The bodies an on-axis centre can be nearest to, in the order of :func:`axis_distances`.
+AXIS_BODIES = ("palm", "soft0", "soft1", "soft2", "knuckle1", "knuckle2")
+#: The bodies of one finger (and the palm) in the order of :func:`body_distances_3d`.
+BODIES_3D = ("palm", "soft0", "soft1", "soft2", "link0", "link1", "link2", "knuckle1", "knuckle2")
+#: Crossings a chain may have (the NLP has this many height variables).
+MAX_CROSSINGS = 8
+#: Heights sampled to read the lower envelope's chain (its pieces are found to
+#: about ``h_open / CHAIN_SAMPLES``; a missed short piece makes the chain
+#: conservative, never unsound).
+CHAIN_SAMPLES = 129
+FINGER_AZIMUTHS = tuple(2.0 * math.pi * i / 3.0 for i in range(3))
+
+
+def axis_distances(z, soft: Sequence[Rect], knuckles: Sequence[Disc], ops) -> list:
+    """``[d_b(z) for b in AXIS_BODIES]`` (mm): the clearance of the axis point ``(0, z)``.
+
+    ``soft``: the three soft rectangles (half thickness ``t/2 + foam``);
+    ``knuckles``: the knuckle discs (radius ``t/2``). Backend-neutral (``ops``).
+    """
+    out = [z]
+    for rc in soft:
+        out.append(rect_signed_distance(0.0 * z, z, rc, ops))
+    for dc in knuckles:
+        out.append(ops.sqrt(dc.cr ** 2 + (z - dc.cz) ** 2) - dc.radius)
+    return out
+
+
+def axis_clearance_lower(h_open, soft: Sequence[Rect], knuckles: Sequence[Disc], **precision):
+    """``(lower bound of S_axis, its height)`` (mm) by sampled maximisation.
+
+    The fit sphere's maximiser (:func:`~cagegrasp.kinematics.fit.fit_radius_numeric`)
+    on the soft bodies: every evaluated height is a lower bound. A second method
+    beside :func:`axis_certificate`'s upper bound (the tests compare them).
+    """
+    return fit_radius_numeric(h_open, soft, knuckles, **precision)
+
+
+@dataclass(frozen=True)
+class Chain:
+    """The lower envelope of the on-axis distances at one pose.
+
+    ``bodies``: indices into :data:`AXIS_BODIES`, from ``z = 0`` up (the palm, unless a
+    soft part reaches below the palm plane's level there);
+    ``heights``: the crossings between consecutive bodies (mm), one fewer.
+    """
+
+    bodies: tuple[int, ...]
+    heights: tuple[float, ...]
+
+
+def _index(part, idx, n: int):
+    """A numpy part (fields scalars or arrays of ``n`` poses) at the poses ``idx``."""
+    return dataclasses.replace(part, **{
+        f.name: np.broadcast_to(np.asarray(getattr(part, f.name), float).ravel()
+                                if np.ndim(getattr(part, f.name)) else
+                                np.asarray(getattr(part, f.name), float), (n,))[idx]
+        for f in dataclasses.fields(part)})
+
+
+@dataclass(frozen=True)
+class AxisCertificate:
+    """``S_axis`` at many poses (mm) with the chains that prove it (:func:`axis_certificate`).
+
+    ``value``: a rigorous upper bound of ``S_axis`` (equal to it up to the
+    bisection's 1e-9 mm where the chain is the envelope's); ``height``: where the
+    bound is reached; ``chains``: per pose, when asked for.
+    """
+
+    value: np.ndarray
+    height: np.ndarray
+    chains: list | None
+
+
+def axis_certificate(h_open, soft: Sequence[Rect], knuckles: Sequence[Disc], *,
+                     samples: int = CHAIN_SAMPLES, chains: bool = False) -> AxisCertificate:
+    """``S_axis`` from the lower envelope's chain (module docstring), vectorised over poses.
+
+    The envelope is read on ``samples`` heights of ``[0, h_open]``; every change of
+    the nearest body is a crossing, bracketed by two samples and located by
+    bisection of ``d_a - d_b``. The value ``max(d_{b_0}(0), max_i max(d_{b_{i-1}}(z_i),
+    d_{b_i}(z_i)), d_{b_k}(h_open))`` is an upper bound of ``S_axis`` whatever the
+    crossings' precision (the chain certificate), and equals it when the samples
+    saw every piece of the envelope.
+    """
+    h = np.atleast_1d(np.asarray(h_open, float)).ravel()
+    n = h.size
+    zs = np.linspace(0.0, 1.0, samples)[:, None] * h[None, :]
+    d = np.stack([np.broadcast_to(np.asarray(v, float), zs.shape)
+                  for v in axis_distances(zs, soft, knuckles, NP)])   # (bodies, samples, n)
+    lab = np.argmin(d, axis=0)
+    cols = np.arange(n)
+    first, last = lab[0], lab[-1]
+    value = d[first, 0, cols]
+    height = np.zeros(n)
+    top = d[last, -1, cols]
+    take = top > value
+    value, height = np.where(take, top, value), np.where(take, h, height)
+    si, sj = np.nonzero(lab[1:] != lab[:-1])
+    if si.size:
+        a, b = lab[si, sj], lab[si + 1, sj]
+        lo, hi = zs[si, sj], zs[si + 1, sj]
+        sp = tuple(_index(rc, sj, n) for rc in soft)
+        kp = tuple(_index(dc, sj, n) for dc in knuckles)
+        m = np.arange(si.size)
+
+        def diff(z):
+            dd = np.stack([np.broadcast_to(np.asarray(v, float), z.shape)
+                           for v in axis_distances(z, sp, kp, NP)])
+            return dd[a, m], dd[b, m]
+
+        da, db = diff(lo)
+        sign_lo = da - db            # <= 0: a is the nearer at lo
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            da, db = diff(mid)
+            left = (da - db) * sign_lo > 0.0   # same side as lo
+            lo, hi = np.where(left, mid, lo), np.where(left, hi, mid)
+        da, db = diff(lo)
+        da2, db2 = diff(hi)
+        cross = np.maximum(np.maximum(da, db), np.maximum(da2, db2))
+        zc = 0.5 * (lo + hi)
+        best = np.full(n, -np.inf)
+        np.maximum.at(best, sj, cross)
+        for k in np.flatnonzero(best > value):
+            sel = (sj == k) & (cross == best[k])
+            height[k] = zc[sel][0]
+        value = np.maximum(value, best)
+    out_chains = None
+    if chains:
+        out_chains = []
+        for j in range(n):
+            sel = sj == j
+            bodies = [int(first[j])] + [int(v) for v in (lab[si[sel] + 1, j])]
+            hs = [float(v) for v in (zc[sel] if si.size else [])]
+            out_chains.append(Chain(tuple(bodies[:MAX_CROSSINGS + 1]), tuple(hs[:MAX_CROSSINGS])))
+    return AxisCertificate(value, height, out_chains)
+
+
+# ------------------------------------------------------------------ 3-D distances (cuts)
+def _sd_box(qx, qy, qz, ops):
+    """Signed distance of a box from the per-axis excesses ``|p_i| - half_i``."""
+    out = ops.sqrt(ops.fmax(qx, 0.0) ** 2 + ops.fmax(qy, 0.0) ** 2 + ops.fmax(qz, 0.0) ** 2)
+    return out + ops.fmin(ops.fmax(qx, ops.fmax(qy, qz)), 0.0)
+
+
+def _sd_cylinder(radial_excess, along_excess, ops):
+    """Signed distance of a finite cylinder from ``radial - r`` and ``|s| - half_length``."""
+    out = ops.sqrt(ops.fmax(radial_excess, 0.0) ** 2 + ops.fmax(along_excess, 0.0) ** 2)
+    return out + ops.fmin(ops.fmax(radial_excess, along_excess), 0.0)
+
+
+def body_distances_3d(x, y, z, rigid: Sequence[Rect], soft: Sequence[Rect],
+                      knuckles: Sequence[Disc], half_width, ops) -> list:
+    """``[d_b(p) for b in BODIES_3D]`` (mm) of a point ``p = (x, y, z)`` in finger 0's frame.
+
+    Finger 0's frame: ``x`` along its radial direction ``e_r``, ``y`` along ``e_t``
+    (the joint axes), ``z`` the palm normal. A link's cuboid is its flexion-plane
+    rectangle extruded by ``+-half_width`` along ``y``; its soft part the cylinder
+    of radius ``soft[k].ht`` about the link axis; a knuckle the cylinder of
+    radius ``disc.radius`` and half length ``half_width`` along ``y``. The palm
+    term is ``z`` (the pocket lies within the palm plate's radius).
+    """
+    out = [z]
+    for rc in soft:
+        dr, dz = x - rc.cr, z - rc.cz
+        s = dr * rc.ar + dz * rc.az
+        t = dr * rc.nr + dz * rc.nz
+        out.append(_sd_cylinder(ops.sqrt(t * t + y * y) - rc.ht, ops.fabs(s) - rc.hs, ops))
+    for rc in rigid:
+        dr, dz = x - rc.cr, z - rc.cz
+        s = dr * rc.ar + dz * rc.az
+        t = dr * rc.nr + dz * rc.nz
+        out.append(_sd_box(ops.fabs(s) - rc.hs, ops.fabs(t) - rc.ht, ops.fabs(y) - half_width, ops))
+    for dc in knuckles:
+        radial = ops.sqrt((x - dc.cr) ** 2 + (z - dc.cz) ** 2)
+        out.append(_sd_cylinder(radial - dc.radius, ops.fabs(y) - half_width, ops))
+    return out
+
+
+def to_finger_frame(point, finger: int) -> np.ndarray:
+    """A hand-frame point (mm) in finger ``finger``'s frame ``(x along e_r, y along e_t, z)``."""
+    phi = FINGER_AZIMUTHS[finger]
+    px, py, pz = (float(v) for v in point)
+    c, s = math.cos(phi), math.sin(phi)
+    return np.array([c * px + s * py, -s * px + c * py, pz])
+
+
+@dataclass(frozen=True)
+class Cut:
+    """A cut from the exact check's witness: ``d_body(point) <= R_min - m`` (mm).
+
+    ``point``: the centre in the frame of the finger that owns ``body`` (an
+    index into :data:`BODIES_3D`); ``hand_point``: the same centre in the hand
+    frame, as the exact check reported it.
+    """
+
+    point: tuple[float, float, float]
+    body: int
+    hand_point: tuple[float, float, float]
+
+    def to_json(self) -> dict:
+        return {"point": list(self.hand_point), "body": BODIES_3D[self.body]}
+
+
+def nearest_cut(point, rigid, soft, knuckles, half_width) -> tuple[Cut, float]:
+    """The cut at a hand-frame point: its nearest body over the three fingers, and that distance.
+
+    The parts are finger 0's at one pose (numpy scalars or length-1 arrays).
+    """
+    best = None
+    for i in range(3):
+        p = to_finger_frame(point, i)
+        ds = [float(np.ravel(v)[0]) for v in body_distances_3d(p[0], p[1], p[2], rigid, soft,
+                                                                knuckles, half_width, NP)]
+        b = int(np.argmin(ds))
+        if best is None or ds[b] < best[1]:
+            best = (Cut(tuple(float(v) for v in p), b, tuple(float(v) for v in point)), ds[b])
+    return best
+
+
+def cut_distances(cuts: Sequence[Cut], rigid, soft, knuckles, half_width) -> np.ndarray:
+    """``d_body(point)`` of each cut at numpy parts of any number of poses: ``(len(cuts), n)``."""
+    rows = []
+    for c in cuts:
+        ds = body_distances_3d(c.point[0], c.point[1], c.point[2], rigid, soft, knuckles,
+                               half_width, NP)
+        rows.append(np.atleast_1d(np.asarray(ds[c.body], float)).ravel())
+    return np.vstack(rows) if rows else np.zeros((0, 1))
