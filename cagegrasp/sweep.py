@@ -26,10 +26,10 @@ from typing import Callable, Iterable, Sequence
 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
+from cagegrasp.sweep_case import KEY_COLUMNS, Case, fmt  # noqa: F401  (fmt: re-exported)
 
 MAX_VALUES = 100_000  #: values one flag may expand to
 MAX_CASES = 1_000_000  #: cases one sweep may have
-KEY_COLUMNS = ("r_min", "r_max", "foam_min", "foam_max", "max_strain")
 RESULT_COLUMNS = ("q1", "q2", "foam", "margin", "margin_tip", "margin_side", "margin_soft",
                   "margin_fit", "limiting", "feasible", "status")
 EXACT_COLUMNS = ("exact_rigid_lo", "exact_rigid_hi", "exact_soft_sup", "exact_grasp_lo",
@@ -72,32 +72,6 @@ def parse_spec(field: str, text: str) -> tuple[float, ...]:
             raise
         raise InvalidParameterError(field, text, allowed) from None
     return tuple(dict.fromkeys(values))  # unique, in the given order
-
-
-@dataclass(frozen=True)
-class Case:
-    """One sweep case: the object range, the foam bounds (mm) and max_strain."""
-
-    r_min: float
-    r_max: float
-    foam_min: float
-    foam_max: float
-    max_strain: float
-
-    def key(self) -> tuple[str, ...]:
-        """The case as it is written in the CSV (the resume key)."""
-        return tuple(fmt(getattr(self, k)) for k in KEY_COLUMNS)
-
-
-def fmt(x) -> str:
-    """A CSV cell: floats with 12 significant digits, booleans as true/false, None empty."""
-    if x is None:
-        return ""
-    if isinstance(x, bool):
-        return "true" if x else "false"
-    if isinstance(x, float):
-        return format(x, ".12g")
-    return str(x)
 
 
 def _check(field: str, values: Iterable[float], ok: Callable[[float], bool], allowed: str):

@@ -24,7 +24,7 @@ from cagegrasp.design.conditions import MARGIN_NAMES, margins
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import CagegraspError
 from cagegrasp.kinematics.quantities import BatchQuantities, batch_quantities, check_pose
-from cagegrasp.sweep import Case, fmt
+from cagegrasp.sweep_case import Case, fmt
 
 Q_STEP_DEG = 5.0  #: grid step of q1 and q2 (deg)
 N_FOAM = 9        #: foam values of the grid over the sweep's whole foam range

@@ -33,7 +33,7 @@ import numpy as np
 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.hand_model import Parts, hand_model, project_parts
-from cagegrasp.kinematics.symbolic import _SCREW, _UNBOUNDED, _compose, _identity, _joint_motion, _motion_subspace
+from cagegrasp.kinematics.symbolic import SCREW, UNBOUNDED, compose, identity, joint_motion, motion_subspace
 
 #: Design scalars at the end of ``d`` (mm), in this order.
 SCALARS = ("half_thickness", "link_width", "finger_base_radius", "l0")
@@ -96,11 +96,11 @@ def structure(design: HandDesign) -> Structure:
     for i in chain:
         jm = model.joints[i]
         kind = jm.shortname()
-        if kind not in _SCREW | _UNBOUNDED:  # no sharing: the structure is this model's own
+        if kind not in SCREW | UNBOUNDED:  # no sharing: the structure is this model's own
             mkey.append(("model", id(model)))
             axis = ()
         else:
-            axis = tuple(np.round(np.concatenate(_motion_subspace(model, jm)), _ROT_DIGITS).tolist())
+            axis = tuple(np.round(np.concatenate(motion_subspace(model, jm)), _ROT_DIGITS).tolist())
         mkey.append((kind, jm.idx_q, model.parents[i], axis))
     mkey = tuple(mkey)
     joints = tuple((i, model.parents[i], _rot(model.jointPlacements[i])) for i in chain)
@@ -138,15 +138,15 @@ def _parametric(st: Structure, model_of: HandDesign):
     model = hand_model(model_of).model
     qfull = ca.SX.zeros(model.nq)
     qfull[st.q_index[0]], qfull[st.q_index[1]] = q[0], q[1]
-    oMi, k = {0: _identity()}, 0
+    oMi, k = {0: identity()}, 0
     for i, parent, rot in st.joints:
-        local = _compose(_placement(rot, d[k:k + 3]),
-                         _joint_motion(model, model.joints[i], qfull, model.names[i]))
-        oMi[i] = _compose(oMi[parent], local)
+        local = compose(_placement(rot, d[k:k + 3]),
+                         joint_motion(model, model.joints[i], qfull, model.names[i]))
+        oMi[i] = compose(oMi[parent], local)
         k += 3
     placements, refs = [], []
     for role, parent, rot in st.refs:
-        placements.append(_compose(oMi[parent], _placement(rot, d[k:k + 3])))
+        placements.append(compose(oMi[parent], _placement(rot, d[k:k + 3])))
         refs.append(_Ref(role, d[k + 3], d[k + 4]))
         k += 5
     sc = ScalarSymbols(d[k], d[k + 1], d[k + 2], (d[k + 3],))

@@ -126,7 +126,7 @@ def load_erd_robot(name: str) -> pin.Model:
 _SE3 = tuple  # (R: SX 3x3, p: SX 3x1)
 
 
-def _identity() -> _SE3:
+def identity() -> _SE3:
     return ca.SX.eye(3), ca.SX.zeros(3, 1)
 
 
@@ -134,7 +134,7 @@ def _constant(M: pin.SE3) -> _SE3:
     return ca.SX(np.asarray(M.rotation)), ca.SX(np.asarray(M.translation).reshape(3, 1))
 
 
-def _compose(a: _SE3, b: _SE3) -> _SE3:
+def compose(a: _SE3, b: _SE3) -> _SE3:
     """``(R_a, p_a)(R_b, p_b) = (R_a R_b, p_a + R_a p_b)``."""
     return ca.mtimes(a[0], b[0]), a[1] + ca.mtimes(a[0], b[1])
 
@@ -166,15 +166,15 @@ def _quaternion_rotation(x, y, z, w) -> ca.SX:
 
 # Joints with one bounded coordinate theta (rad or m): M_J = (R(w, theta), v theta), where
 # S = [v; w] is the constant motion subspace (revolute: v = 0; prismatic: w = 0; helical: v = h w).
-_SCREW = {f"JointModel{k}" for k in ("RX", "RY", "RZ", "RevoluteUnaligned", "PX", "PY", "PZ",
+SCREW = {f"JointModel{k}" for k in ("RX", "RY", "RZ", "RevoluteUnaligned", "PX", "PY", "PZ",
                                      "PrismaticUnaligned", "HX", "HY", "HZ", "HelicalUnaligned")}
 # Unbounded revolute joints: two coordinates (cos theta, sin theta), used as given.
-_UNBOUNDED = {f"JointModel{k}" for k in ("RUBX", "RUBY", "RUBZ", "RevoluteUnboundedUnaligned")}
+UNBOUNDED = {f"JointModel{k}" for k in ("RUBX", "RUBY", "RUBZ", "RevoluteUnboundedUnaligned")}
 _OTHER = {"JointModelTranslation", "JointModelSpherical", "JointModelFreeFlyer", "JointModelComposite"}
-SUPPORTED_JOINTS = frozenset(_SCREW | _UNBOUNDED | _OTHER)
+SUPPORTED_JOINTS = frozenset(SCREW | UNBOUNDED | _OTHER)
 
 
-def _motion_subspace(model: pin.Model, jmodel) -> tuple[np.ndarray, np.ndarray]:
+def motion_subspace(model: pin.Model, jmodel) -> tuple[np.ndarray, np.ndarray]:
     """Angular and linear parts ``(w, v)`` of a 1-DoF joint's constant motion subspace ``S``.
 
     Read from joint data because the Python bindings do not expose every joint's axis
@@ -186,16 +186,16 @@ def _motion_subspace(model: pin.Model, jmodel) -> tuple[np.ndarray, np.ndarray]:
     return S[3:], S[:3]
 
 
-def _joint_motion(model: pin.Model, jmodel, q: ca.SX, name: str) -> _SE3:
+def joint_motion(model: pin.Model, jmodel, q: ca.SX, name: str) -> _SE3:
     """Placement ``M_J(q)`` of a joint's child frame in its parent frame (after ``jointPlacements``)."""
     kind, i = jmodel.shortname(), jmodel.idx_q
-    if kind in _SCREW:
-        w, v = _motion_subspace(model, jmodel)
+    if kind in SCREW:
+        w, v = motion_subspace(model, jmodel)
         theta = q[i]
         R = _axis_rotation(w, ca.cos(theta), ca.sin(theta)) if w.any() else ca.SX.eye(3)
         return R, ca.SX(v.reshape(3, 1)) * theta
-    if kind in _UNBOUNDED:
-        w, _ = _motion_subspace(model, jmodel)
+    if kind in UNBOUNDED:
+        w, _ = motion_subspace(model, jmodel)
         return _axis_rotation(w, q[i], q[i + 1]), ca.SX.zeros(3, 1)
     if kind == "JointModelTranslation":
         return ca.SX.eye(3), q[i : i + 3]
@@ -204,9 +204,9 @@ def _joint_motion(model: pin.Model, jmodel, q: ca.SX, name: str) -> _SE3:
     if kind == "JointModelFreeFlyer":
         return _quaternion_rotation(*(q[i + 3 + k] for k in range(4))), q[i : i + 3]
     if kind == "JointModelComposite":  # M = P_0 J_0 P_1 J_1 ... (sub-joints use absolute idx_q)
-        comp, M = jmodel.extract(), _identity()
+        comp, M = jmodel.extract(), identity()
         for sub, placement in zip(comp.joints, comp.jointPlacements):
-            M = _compose(M, _compose(_constant(placement), _joint_motion(model, sub, q, name)))
+            M = compose(M, compose(_constant(placement), joint_motion(model, sub, q, name)))
         return M
     raise InvalidParameterError(
         f"joint '{name}' type", kind,
@@ -216,11 +216,11 @@ def _joint_motion(model: pin.Model, jmodel, q: ca.SX, name: str) -> _SE3:
 
 def _joint_tree(model: pin.Model, q: ca.SX) -> list[_SE3]:
     """World placements ``oM_i`` of all joints (index 0 = universe = identity)."""
-    oMi = [_identity()]
+    oMi = [identity()]
     for i in range(1, model.njoints):
-        local = _compose(_constant(model.jointPlacements[i]),
-                         _joint_motion(model, model.joints[i], q, model.names[i]))
-        oMi.append(_compose(oMi[model.parents[i]], local))
+        local = compose(_constant(model.jointPlacements[i]),
+                         joint_motion(model, model.joints[i], q, model.names[i]))
+        oMi.append(compose(oMi[model.parents[i]], local))
     return oMi
 
 
@@ -294,7 +294,7 @@ def frame_placements_function(
         oMi, outputs, names = _joint_tree(model, q), [], []
         for n, fid in ids.items():
             frame = model.frames[fid]
-            outputs += _compose(oMi[frame.parentJoint], _constant(frame.placement))
+            outputs += compose(oMi[frame.parentJoint], _constant(frame.placement))
             names += [f"R_{n}", f"p_{n}"]
         return ca.Function("frame_placements", [q], outputs, ["q"], names)
 

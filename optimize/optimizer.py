@@ -169,7 +169,7 @@ def local_search(req: Request, max_iter: int = 150, first: list | None = None):
     return nlp, unique, sum(s.iterations for s in log), [s.status for s in log]
 
 
-def _lex_key(m: dict) -> tuple:
+def lex_key(m: dict) -> tuple:
     return tuple(round(v / 1e-6) for v in sorted(m.values()))
 
 
@@ -210,7 +210,7 @@ def _refine(req: Request, nlp: NLP, chains: list, best_m: float, its: int):
     for j, (lex, sol) in enumerate(zip(lexes, starts)):
         value, m = evals[j][:2]
         out.append((lex, m) if value >= best_m - AGREE else (sol, evals[len(lexes) + j][1]))
-    out.sort(key=lambda t: _lex_key(t[1]), reverse=True)
+    out.sort(key=lambda t: lex_key(t[1]), reverse=True)
     return out, its
 
 

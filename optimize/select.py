@@ -84,7 +84,7 @@ from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import grid_table
 from cagegrasp.optimize.local import LocalSolution, solve_mode
 from cagegrasp.optimize.nlp import build_nlp, build_warm_nlp, params
-from cagegrasp.optimize.optimizer import AGREE, _lex_key, search
+from cagegrasp.optimize.optimizer import AGREE, lex_key, search
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
 
@@ -300,7 +300,7 @@ class Selector:
         for j in range(3):
             if not ok[j]:
                 continue
-            kj = _lex_key(_margins(fq, req.r_min, req.r_max, j))
+            kj = lex_key(_margins(fq, req.r_min, req.r_max, j))
             if key is None or kj > key:
                 best, key = j, kj
         if best < 0:

@@ -76,13 +76,8 @@ def test_optimize2d_json(capsys):
 
 
 def test_certify_flag(capsys):
-    import importlib.util
-
     argv = ["optimize", "compact_gripper", "--radius", "20", "--foam", "8", "--certify", "--json"]
     code, out, err = run(capsys, argv)
-    if importlib.util.find_spec("cagegrasp.kinematics.exact") is None:
-        assert code == 2 and "issue 4" in err  # the exact check is not installed yet
-    else:
-        res = json.loads(out)
-        assert code in (0, 1)
-        assert {"rigid_range", "soft_sup", "grasp_range", "bound", "verdict"} <= set(res["certified"])
+    res = json.loads(out)
+    assert code in (0, 1)
+    assert {"rigid_range", "soft_sup", "grasp_range", "bound", "verdict"} <= set(res["certified"])

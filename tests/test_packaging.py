@@ -27,7 +27,7 @@ def test_wheel_has_one_namespace(wheel):
     assert top == {"cagegrasp"}, top
     for must in ("cagegrasp/design/hand.py", "cagegrasp/design/designs/maeda2012.toml",
                  "cagegrasp/kinematics/geometry.py", "cagegrasp/optimize/__init__.py",
-                 "cagegrasp/cli.py"):
+                 "cagegrasp/cli/__init__.py", "cagegrasp/kinematics/exact/__init__.py"):
         assert must in names
 
 

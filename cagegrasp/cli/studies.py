@@ -1,34 +1,23 @@
-"""CLI subcommands of the design studies: ``plot``, ``sweep`` and ``export-urdf``.
+"""The design studies' subcommands: ``plot``, ``sweep`` and ``export-urdf``.
 
-Registered by :mod:`cagegrasp.cli` (``register(sub)``); exit codes and error
-reporting as there (an :class:`~cagegrasp.exceptions.InputError` is exit 2 with
-a one-line message naming the field). Lengths in mm, angles in deg.
+Thin wrappers over the studies layer (:mod:`cagegrasp.figures`,
+:mod:`cagegrasp.sweep`, :mod:`cagegrasp.export`). Exit codes and error
+reporting as in :mod:`cagegrasp.cli.common` (an
+:class:`~cagegrasp.exceptions.InputError` is exit 2 with a one-line message
+naming the field). Lengths in mm, angles in deg.
 """
 
 from __future__ import annotations
 
 import sys
-from pathlib import Path
-
-from cagegrasp.cli import EXIT_OK, add_design_arg, add_json_arg, add_range_args, emit, range_from_args, table
+from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, add_design_arg, add_json_arg,
+                                  add_range_args, emit, plot_output_path, range_from_args, table)
 from cagegrasp.exceptions import InvalidParameterError
 
 PLOT_KINDS = ("section", "finger", "hand", "map")
-PLOT_FORMATS = (".png", ".svg", ".pdf")
-EXIT_INTERRUPTED = 130
 
 
 # ----------------------------------------------------------------- plot
-def plot_output_path(path: str, flag: str = "--out") -> Path:
-    """A figure file path: a .png, .svg or .pdf in an existing folder, else an error naming ``flag``."""
-    out = Path(path)
-    if out.suffix.lower() not in PLOT_FORMATS:
-        raise InvalidParameterError(flag, path, "must end in .png, .svg or .pdf")
-    if not out.parent.is_dir():
-        raise InvalidParameterError(flag, path, f"folder {out.parent} does not exist")
-    return out
-
-
 def cmd_plot(args) -> int:
     from cagegrasp.design.hand import load_design
 
@@ -92,11 +81,6 @@ def cmd_sweep(args) -> int:
     cases = make_cases(spec("--radius", args.radius), spec("--r-min", args.r_min),
                        spec("--r-max", args.r_max), foams,
                        spec("--max-strain", args.max_strain) or (design.max_strain,))
-    if args.exact:
-        import importlib.util
-
-        if importlib.util.find_spec("cagegrasp.kinematics.exact") is None:
-            raise InvalidParameterError("--exact", True, "the exact checker is not installed")
     progress = sys.stderr.isatty() and not args.json
     try:
         s = run_sweep(design, cases, args.out, jobs=args.jobs, exact=args.exact,

@@ -1,93 +1,17 @@
-"""The ``cagegrasp`` command line.
+"""The core subcommands: ``check``, ``check2d``, ``paper`` and ``designs``.
 
-``main(argv=None)`` is the entry point (tests call it directly). Subcommands:
-``check``, ``check2d``, ``paper`` and ``designs`` live here; the optimiser's
-and the design studies' subcommands register themselves from
-:mod:`cagegrasp.optimize.commands` and :mod:`cagegrasp.studies`.
-
-Exit codes: 0 the condition holds / the request is feasible; 1 it does not
-hold / is infeasible; 2 bad input (the message names the field, the value and
-what is allowed; never a traceback); 3 a solver failed.
-The JSON contract of every command is stated in the README and kept stable.
+Exit codes: 0 the condition holds; 1 it does not hold; 2 bad input (the
+message names the field, the value and what is allowed; never a traceback);
+3 a solver failed. The JSON contract of every command is stated in the README
+and kept stable. Lengths in mm, angles in degrees.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
-from typing import Any, Callable
 
-from cagegrasp.exceptions import CagegraspError, InputError, SolverError
-
-SQRT3 = math.sqrt(3.0)
-EXIT_OK, EXIT_NO, EXIT_INPUT, EXIT_SOLVER = 0, 1, 2, 3
-
-
-# ----------------------------------------------------------------- shared helpers
-class _Parser(argparse.ArgumentParser):
-    """argparse that reports errors with exit code 2 and no traceback (as argparse does)."""
-
-
-def add_design_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("design", help="a bundled design's name (see `cagegrasp designs`) or a TOML path")
-
-
-def add_range_args(p: argparse.ArgumentParser, required: bool = True) -> None:
-    p.add_argument("--radius", type=float, metavar="MM", help="object radius (mm)")
-    p.add_argument("--r-min", type=float, metavar="MM", help="smallest object radius (mm)")
-    p.add_argument("--r-max", type=float, metavar="MM", help="largest object radius (mm)")
-
-
-def range_from_args(args) -> tuple[float, float]:
-    from cagegrasp.kinematics.quantities import validate_range
-
-    if args.radius is None and args.r_min is None and args.r_max is None:
-        from cagegrasp.exceptions import InvalidParameterError
-
-        raise InvalidParameterError("--radius", None, "give --radius MM, or --r-min MM and --r-max MM")
-    return validate_range(args.radius, args.r_min, args.r_max)
-
-
-def add_json_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--json", action="store_true", help="print the result as JSON (README contract)")
-
-
-def emit(args, payload: dict, text: str) -> None:
-    """Print ``payload`` as JSON with ``--json``, else the readable ``text``."""
-    if getattr(args, "json", False):
-        print(json.dumps(payload, indent=2, allow_nan=False, default=_json_default))
-    else:
-        print(text)
-
-
-def _json_default(o: Any):
-    try:
-        import numpy as np
-
-        if isinstance(o, np.generic):
-            return o.item()
-    except ImportError:  # pragma: no cover
-        pass
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def table(rows: list[tuple[str, str]], title: str | None = None) -> str:
-    width = max(len(k) for k, _ in rows)
-    lines = [title] if title else []
-    lines += [f"  {k:<{width}}  {v}" for k, v in rows]
-    return "\n".join(lines)
-
-
-def mm(x: float | None) -> str:
-    return "-" if x is None else f"{x:.3f} mm"
-
-
-def _range_text(r) -> str:
-    """An exact range ``(lo, hi]`` (mm), or 'empty'."""
-    return "empty" if r is None else "(%.3f, %.3f] mm" % tuple(r)
-
+from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_range_args,
+                                  emit, mm, range_text, range_from_args, table)
 
 # ----------------------------------------------------------------- check
 def _check_exact_json(args, design, r_lo, r_hi):
@@ -127,9 +51,9 @@ def cmd_check(args) -> int:
     if args.exact:
         ex = payload["exact"]
         cons = ex["conservatism"]
-        rows += [("exact rigid range", _range_text(ex["rigid_range"])),
+        rows += [("exact rigid range", range_text(ex["rigid_range"])),
                  ("exact soft sup", mm(ex["soft_sup"])),
-                 ("exact grasp range", _range_text(ex["grasp_range"])),
+                 ("exact grasp range", range_text(ex["grasp_range"])),
                  ("exact bound", f"+- {ex['bound']:.3f} mm"),
                  ("exact verdict", str(ex["verdict"])),
                  ("(25) against exact", "no cage pocket" if cons["exact_lo"] is None else
@@ -155,7 +79,7 @@ def cmd_check2d(args) -> int:
     radius = check_positive("radius", args.radius)
     payload = check2d_json(system, radius)
     if args.exact:
-        from cagegrasp.kinematics.exact2d import exact_grasp_range_2d
+        from cagegrasp.kinematics.exact import exact_grasp_range_2d
 
         tol = 0.1 if args.tolerance is None else args.tolerance
         payload["exact"] = exact_grasp_range_2d(system, tolerance=tol).to_json(radius, radius)
@@ -167,8 +91,8 @@ def cmd_check2d(args) -> int:
             ("caging (16)-(17)", str(payload["caging"])), ("condition (21)", str(payload["holds"]))]
     if args.exact:
         ex = payload["exact"]
-        rows += [("exact grasp range", _range_text(ex["grasp_range"])),
-                 ("exact rigid range", _range_text(ex["rigid_range"])),
+        rows += [("exact grasp range", range_text(ex["grasp_range"])),
+                 ("exact rigid range", range_text(ex["rigid_range"])),
                  ("exact bound", f"+- {ex['bound']:.3f} mm"), ("exact verdict", str(ex["verdict"]))]
     emit(args, payload, table(rows, "cagegrasp check2d: condition (21), three disc robots"))
     return EXIT_OK if payload["holds"] else EXIT_NO
@@ -208,7 +132,7 @@ def paper_json(exact: bool = True) -> dict:
     hand.update(design="maeda2012", q1=PAPER_IV_POSE[0], q2=PAPER_IV_POSE[1])
     out = {"section3": s3, "section3_no_foam": s3n, "section4": s4, "section4_design": hand}
     if exact:
-        from cagegrasp.kinematics.exact2d import exact_grasp_range_2d
+        from cagegrasp.kinematics.exact import exact_grasp_range_2d
 
         s3["exact"] = exact_grasp_range_2d(with_foam, tolerance=0.1).to_json(p3["radius"], p3["radius"])
         s3n["exact"] = exact_grasp_range_2d(no_foam, tolerance=0.1).to_json(p3["radius"], p3["radius"])
@@ -230,8 +154,8 @@ def cmd_paper(args) -> int:
     for key, label in (("section3", "with foam"), ("section3_no_foam", "without foam")):
         ex = out[key].get("exact")
         if ex:
-            lines.append(f"  exact grasp range {label}: {_range_text(ex['grasp_range'])} "
-                         f"+- {ex['bound']:.2f} mm, rigid caging {_range_text(ex['rigid_range'])}")
+            lines.append(f"  exact grasp range {label}: {range_text(ex['grasp_range'])} "
+                         f"+- {ex['bound']:.2f} mm, rigid caging {range_text(ex['rigid_range'])}")
     p = s4["inputs"]
     lines += ["", f"Section IV-C: d_tip {p['d_tip']:g}, L {p['L']:g}, D {p['D']:g}, "
               f"a {p['a']:g}, R_obj {p['radius']:g} mm",
@@ -245,7 +169,7 @@ def cmd_paper(args) -> int:
               f"{'holds' if h['holds'] else 'fails'}"]
     if "exact" in h:
         ex = h["exact"]
-        lines.append(f"  exact grasp range there: {_range_text(ex['grasp_range'])} +- "
+        lines.append(f"  exact grasp range there: {range_text(ex['grasp_range'])} +- "
                      f"{ex['bound']:.2f} mm, R_obj 42.5: {ex['verdict']}")
     emit(args, out, "\n".join(lines))
     return EXIT_OK
@@ -267,7 +191,8 @@ def cmd_designs(args) -> int:
 
 
 # ----------------------------------------------------------------- parser
-def _core_commands(sub) -> None:
+def register(sub) -> None:
+    """Add ``check``, ``check2d``, ``paper`` and ``designs`` to the ``cagegrasp`` parser."""
     p = sub.add_parser("check", help="the paper's conditions at a pose")
     add_design_arg(p)
     p.add_argument("--q1", type=float, required=True, metavar="DEG", help="joint 1 angle (deg)")
@@ -298,47 +223,3 @@ def _core_commands(sub) -> None:
     p = sub.add_parser("designs", help="list the bundled designs")
     add_json_arg(p)
     p.set_defaults(func=cmd_designs)
-
-
-def _registrars() -> list[Callable]:
-    from cagegrasp import studies
-    from cagegrasp.optimize import commands
-
-    return [_core_commands, commands.register, studies.register]
-
-
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="cagegrasp", description="Caging-based grasping with rigid and soft "
-                     "parts (Maeda et al. 2012): conditions, optimiser, exact check. "
-                     "Lengths in mm, angles in degrees.")
-    from cagegrasp import __version__
-
-    parser.add_argument("--version", action="version", version=f"cagegrasp {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for register in _registrars():
-        register(sub)
-    return parser
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (0, 1, 2 or 3; see the module docstring)."""
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
-        return int(exc.code or 0)
-    try:
-        return int(args.func(args))
-    except InputError as exc:
-        print(f"cagegrasp {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-    except SolverError as exc:
-        print(f"cagegrasp {args.command}: solver failure: {exc}", file=sys.stderr)
-        return EXIT_SOLVER
-    except CagegraspError as exc:
-        print(f"cagegrasp {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

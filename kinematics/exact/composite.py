@@ -1,6 +1,6 @@
 """The composite graph of a coarse grid with fine boxes, and its two-sided bottlenecks (mm).
 
-Grids and fine boxes are those of :mod:`cagegrasp.kinematics.grid`. The
+Grids and fine boxes are those of :mod:`cagegrasp.kinematics.exact.grid`. The
 composite graph (:class:`Composite`) is the set of the coarse nodes that a box
 does not replace, plus the nodes of every box; its edges join
 6-neighbours (4-neighbours in 2-D) of one grid, and each fine node on a box's
@@ -44,7 +44,7 @@ from scipy import ndimage as ndi
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from cagegrasp.kinematics.grid import Grid, cross, interface_pairs, open_faces
+from cagegrasp.kinematics.exact.grid import Grid, cross, interface_pairs, open_faces
 
 
 class Composite:

@@ -18,8 +18,8 @@ The cage pocket ``Q`` is the pocket around the hand axis between the palm and
 the tip opening, where the object is placed (condition (6)): the anchor is the
 point of the axis segment ``0 <= z <= h_open`` farthest from the rigid bodies,
 and ``Q`` the component of ``{dist > E}`` that holds it. See
-:mod:`cagegrasp.kinematics.exact_core` for the argument and
-:mod:`cagegrasp.kinematics.composite` for the bounds.
+:mod:`cagegrasp.kinematics.exact.core` for the argument and
+:mod:`cagegrasp.kinematics.exact.composite` for the bounds.
 
 Symmetry: the hand is invariant under the rotations by 120 deg about the axis
 and the reflections in the planes through the axis at multiples of 60 deg, so a
@@ -43,8 +43,8 @@ import numpy as np
 from cagegrasp.design.conditions import condition_25_threshold
 from cagegrasp.design.hand import HandDesign, check_positive
 from cagegrasp.exceptions import InvalidParameterError
-from cagegrasp.kinematics.distance import hand_bodies
-from cagegrasp.kinematics.exact_core import CageFigures, CageProblem, solve
+from cagegrasp.kinematics.exact.distance import hand_bodies
+from cagegrasp.kinematics.exact.core import CageFigures, CageProblem, solve
 from cagegrasp.kinematics.quantities import pose_quantities
 
 AXIS_STEP = 0.02  #: spacing (mm) of the axis scan that picks the anchor
@@ -150,7 +150,7 @@ def result_from_figures(fig: CageFigures) -> ExactResult:
     return ExactResult(rigid, S, grasp, bound, E, bE, F, bF, bS, True, dict(fig.info))
 
 
-def _check_tolerance(tolerance: float) -> float:
+def check_tolerance(tolerance: float) -> float:
     t = check_positive("tolerance", tolerance)
     if t < 0.01:
         raise InvalidParameterError("tolerance", t, "must be at least 0.01 mm")
@@ -201,7 +201,7 @@ def exact_grasp_range(design: HandDesign, q1_deg: float, q2_deg: float, foam: fl
         PoseOutOfLimitsError, InvalidParameterError, CollisionError: as
             :func:`cagegrasp.kinematics.quantities.pose_quantities`.
     """
-    tolerance = _check_tolerance(tolerance)
+    tolerance = check_tolerance(tolerance)
     problem = hand_problem(design, q1_deg, q2_deg, foam, max_strain)
     out = result_from_figures(solve(problem, tolerance, method))
     out.info["tolerance"] = tolerance

@@ -12,7 +12,7 @@ The three numerical steps of the exact checker (hand-geometry.md section 6):
   a distant node through nodes with field ``>= t``: the bottleneck value.
 * :func:`neck_boxes`: where the escape routes of the anchor cross the band of
   levels that the coarse grid cannot resolve (the saddles), so that only there
-  a fine grid is laid (:class:`cagegrasp.kinematics.composite.Composite`).
+  a fine grid is laid (:class:`cagegrasp.kinematics.exact.composite.Composite`).
 * :func:`pocket_sup`: the supremum of a field over the cage pocket, coarse, then
   on fine boxes around the candidates for the maximum. If every point of the
   pocket lies within ``b`` of a node that is kept as a candidate, the supremum
@@ -31,7 +31,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from skimage.morphology import reconstruction
 
-from cagegrasp.kinematics.grid import Grid, cross, open_faces
+from cagegrasp.kinematics.exact.grid import Grid, cross, open_faces
 
 #: Neck detection: a node is on a route if its route length (coarse steps) is
 #: within NECK_SLACK of the route length at the nearest bisector node.
@@ -117,7 +117,7 @@ def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor, t_lo: float, t_hi: floa
     NECK_SLACK steps. The boxes are the bounding boxes of those nodes' 26-connected
     groups, grown by ``margin`` nodes and merged where they touch. Only the
     efficiency of the refinement depends on this choice: the bounds of
-    :class:`~cagegrasp.kinematics.composite.Composite` hold for any boxes.
+    :class:`~cagegrasp.kinematics.exact.composite.Composite` hold for any boxes.
 
     Returns:
         ``[(lo, hi, sigma)]``, highest first: ``sigma`` is the largest field value

@@ -6,7 +6,7 @@ soft disc of radius ``r_soft`` (Fig. 3a, 4). With ``f`` the distance to the
 rigid discs and ``f'`` the distance to the soft ones, the object is caged for
 ``R`` in ``(E, F]`` and grasped for ``R`` in ``(max(E, S), F]``, where ``E`` is the
 escape value of the anchor, ``F = sup_Q f`` and ``S = sup_Q f'`` over the cage
-pocket ``Q`` (:mod:`cagegrasp.kinematics.exact_core`). The anchor is the point
+pocket ``Q`` (:mod:`cagegrasp.kinematics.exact.core`). The anchor is the point
 of the triangle of centres farthest from the rigid discs: the object is placed
 between the robots (condition (6)). The paper's appendix shows that condition
 (21) is exact here; ``tests/test_exact.py`` checks the two against each other.
@@ -21,9 +21,9 @@ from __future__ import annotations
 import numpy as np
 
 from cagegrasp.design.planar import DiscSystem
-from cagegrasp.kinematics.distance import DiscSet
-from cagegrasp.kinematics.exact import ExactResult, _check_tolerance, result_from_figures
-from cagegrasp.kinematics.exact_core import CageProblem, solve
+from cagegrasp.kinematics.exact.distance import DiscSet
+from cagegrasp.kinematics.exact.hand import ExactResult, check_tolerance, result_from_figures
+from cagegrasp.kinematics.exact.core import CageProblem, solve
 
 ANCHOR_SAMPLES = 80  #: barycentric samples per side when searching the anchor
 
@@ -83,10 +83,10 @@ def exact_grasp_range_2d(system: DiscSystem, tolerance: float = 0.1, *,
             grid at the same fine spacing, the benchmark baseline).
 
     Returns:
-        An :class:`~cagegrasp.kinematics.exact.ExactResult`; the fit end uses the
+        An :class:`~cagegrasp.kinematics.exact.hand.ExactResult`; the fit end uses the
         rigid discs (the planar robots have no incompressible foam).
     """
-    tolerance = _check_tolerance(tolerance)
+    tolerance = check_tolerance(tolerance)
     out = result_from_figures(solve(disc_problem(system), tolerance, method))
     out.info["tolerance"] = tolerance
     return out

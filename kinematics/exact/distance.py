@@ -21,7 +21,7 @@ A body set is a union; its field is the minimum of the members' signed
 distances. Outside the union this is exactly the distance to the union, which
 is all the checker uses (it compares the field with positive radii), and the
 minimum of 1-Lipschitz functions is 1-Lipschitz everywhere, which is what the
-error bounds of :mod:`cagegrasp.kinematics.escape` rest on.
+error bounds of :mod:`cagegrasp.kinematics.exact.escape` rest on.
 
 :func:`hand_bodies` builds the three body sets of hand-geometry.md section 2 for
 a pose from the Pinocchio collision model (all three fingers and the palm). The

@@ -1,4 +1,4 @@
-"""CLI subcommands of the optimiser (``optimize``, ``optimize2d``): registered by cagegrasp.cli.
+"""The optimiser's subcommands: ``optimize`` and ``optimize2d``.
 
 Exit codes: 0 feasible, 1 infeasible (an answer, with advice), 2 bad input,
 3 solver failure (raised as :class:`~cagegrasp.exceptions.SolverError`).
@@ -10,9 +10,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from cagegrasp.cli import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_range_args, emit,
-                           mm, range_from_args, table)
-from cagegrasp.exceptions import InvalidParameterError, ResourceNotFoundError
+from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_range_args,
+                                  emit, mm, plot_output_path, range_from_args, table)
+from cagegrasp.exceptions import InvalidParameterError
 
 
 def _margin_rows(res, names) -> list[tuple[str, str]]:
@@ -30,12 +30,9 @@ def _margin_rows(res, names) -> list[tuple[str, str]]:
 
 
 def certify(design, res, tolerance) -> dict:
-    """The exact check at the optimum (issue 4's ``exact_grasp_range``), imported lazily."""
-    try:
-        from cagegrasp.kinematics.exact import exact_grasp_range
-    except ImportError:
-        raise ResourceNotFoundError("the exact check cagegrasp.kinematics.exact (issue 4)",
-                                    ["kinematics/exact.py"]) from None
+    """The exact check at the optimum (:func:`~cagegrasp.kinematics.exact.exact_grasp_range`)."""
+    from cagegrasp.kinematics.exact import exact_grasp_range
+
     tol = 0.25 if tolerance is None else tolerance
     out = exact_grasp_range(design, res.q1, res.q2, res.foam, None, tolerance=tol)
     return out.to_json(res.r_min, res.r_max)
@@ -65,8 +62,6 @@ def cmd_optimize(args) -> int:
         raise InvalidParameterError("--tolerance", args.tolerance, "is only used with --certify")
     plot_path = None
     if args.plot:
-        from cagegrasp.studies import plot_output_path
-
         plot_path = plot_output_path(args.plot, "--plot")  # checked before the solve
     res = optimize(design, r_min=r_lo, r_max=r_hi, foam=args.foam, foam_bounds=args.foam_bounds,
                    max_strain=args.max_strain)

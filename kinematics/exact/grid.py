@@ -6,7 +6,7 @@ of a node. A *fine box* is the closed box between two coarse nodes ``lo`` and
 ``hi``, sampled with spacing ``h / k``, so every coarse node in it is also a
 fine node. A box face on the grid's boundary is a *wall* (the domain holds
 every point considered, nothing crosses it); the other faces are *open* and
-carry the interface edges of :class:`cagegrasp.kinematics.composite.Composite`,
+carry the interface edges of :class:`cagegrasp.kinematics.exact.composite.Composite`,
 where the bounds are derived.
 """
 

@@ -25,7 +25,7 @@ a point where the object is placed (condition (6)); with ``E = esc(c*)``:
 Numerics: a coarse grid of spacing ``H`` (a fixed number of nodes over the
 domain), the escape field by reconstruction (:func:`escape_field`), fine boxes
 of spacing ``h`` at the necks (:func:`neck_boxes`) and the two-sided bottleneck
-bounds ``L <= E <= U`` of the composite graph (:mod:`cagegrasp.kinematics.composite`),
+bounds ``L <= E <= U`` of the composite graph (:mod:`cagegrasp.kinematics.exact.composite`),
 then :func:`pocket_sup` for ``F`` and ``S``. With ``h`` chosen so that
 ``h (1 + sqrt(d)) / 4`` (half the width of ``[L, U]``) and ``h sqrt(d) / 4``
 (half the width of a supremum's bracket) meet the tolerance, every figure is
@@ -43,10 +43,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from cagegrasp.kinematics.distance import FP_SLACK
-from cagegrasp.kinematics.escape import escape_field, neck_boxes, pocket_sup
-from cagegrasp.kinematics.composite import Composite
-from cagegrasp.kinematics.grid import Grid, subtract_box
+from cagegrasp.kinematics.exact.distance import FP_SLACK
+from cagegrasp.kinematics.exact.escape import escape_field, neck_boxes, pocket_sup
+from cagegrasp.kinematics.exact.composite import Composite
+from cagegrasp.kinematics.exact.grid import Grid, subtract_box
 
 COARSE_NODES = 90_000   #: coarse grid size (3-D); 2-D uses COARSE_NODES_2D
 COARSE_NODES_2D = 120_000

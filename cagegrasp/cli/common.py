@@ -1,0 +1,85 @@
+"""Helpers shared by every command group of the ``cagegrasp`` command line.
+
+The exit codes (0 holds/feasible, 1 does not hold/infeasible, 2 bad input,
+3 solver or resource failure), the common arguments (a design, an object
+radius or range, ``--json``), the output (JSON or a readable table) and the
+validation of an output figure path. Lengths in mm, angles in degrees.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cagegrasp.exceptions import InvalidParameterError
+from cagegrasp.kinematics.quantities import validate_range
+
+EXIT_OK, EXIT_NO, EXIT_INPUT, EXIT_SOLVER = 0, 1, 2, 3
+EXIT_INTERRUPTED = 130  #: a sweep stopped by Ctrl-C (its finished rows are kept)
+PLOT_FORMATS = (".png", ".svg", ".pdf")
+
+
+def add_design_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("design", help="a bundled design's name (see `cagegrasp designs`) or a TOML path")
+
+
+def add_range_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--radius", type=float, metavar="MM", help="object radius (mm)")
+    p.add_argument("--r-min", type=float, metavar="MM", help="smallest object radius (mm)")
+    p.add_argument("--r-max", type=float, metavar="MM", help="largest object radius (mm)")
+
+
+def range_from_args(args) -> tuple[float, float]:
+    """``(R_min, R_max)`` (mm) from ``--radius`` or ``--r-min``/``--r-max``."""
+    if args.radius is None and args.r_min is None and args.r_max is None:
+        raise InvalidParameterError("--radius", None, "give --radius MM, or --r-min MM and --r-max MM")
+    return validate_range(args.radius, args.r_min, args.r_max)
+
+
+def add_json_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print the result as JSON (README contract)")
+
+
+def emit(args, payload: dict, text: str) -> None:
+    """Print ``payload`` as JSON with ``--json``, else the readable ``text``."""
+    if getattr(args, "json", False):
+        print(json.dumps(payload, indent=2, allow_nan=False, default=_json_default))
+    else:
+        print(text)
+
+
+def _json_default(o: Any):
+    if isinstance(o, np.generic):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def table(rows: list[tuple[str, str]], title: str | None = None) -> str:
+    """Two aligned columns under an optional title."""
+    width = max(len(k) for k, _ in rows)
+    lines = [title] if title else []
+    lines += [f"  {k:<{width}}  {v}" for k, v in rows]
+    return "\n".join(lines)
+
+
+def mm(x: float | None) -> str:
+    return "-" if x is None else f"{x:.3f} mm"
+
+
+def range_text(r) -> str:
+    """An exact range ``(lo, hi]`` (mm), or 'empty'."""
+    return "empty" if r is None else "(%.3f, %.3f] mm" % tuple(r)
+
+
+def plot_output_path(path: str, flag: str = "--out") -> Path:
+    """A figure file path: a .png, .svg or .pdf in an existing folder, else an error naming ``flag``."""
+    out = Path(path)
+    if out.suffix.lower() not in PLOT_FORMATS:
+        raise InvalidParameterError(flag, path, "must end in .png, .svg or .pdf")
+    if not out.parent.is_dir():
+        raise InvalidParameterError(flag, path, f"folder {out.parent} does not exist")
+    return out

@@ -1,0 +1,128 @@
+"""The package layout: every module imports, no import cycles, the CLI on top.
+
+The import graph is read from the source (every ``import`` statement, at module
+level or inside a function, so a function-level import cannot hide a cycle) and
+its strongly connected components are computed by Tarjan's algorithm; a
+component with more than one module, or a module importing itself, is a cycle.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+#: the source folder of each top-level package (pyproject.toml's package-dir)
+PACKAGE_DIRS = {"cagegrasp": ROOT / "cagegrasp", "cagegrasp.design": ROOT / "design",
+                "cagegrasp.kinematics": ROOT / "kinematics", "cagegrasp.optimize": ROOT / "optimize"}
+
+
+def _modules() -> dict[str, Path]:
+    """Every module of the distribution: dotted name -> file."""
+    out = {}
+    for pkg, folder in PACKAGE_DIRS.items():
+        for f in folder.rglob("*.py"):
+            rel = f.relative_to(folder).with_suffix("")
+            parts = [p for p in rel.parts if p != "__init__"]
+            out[".".join([pkg, *parts])] = f
+    return out
+
+
+MODULES = _modules()
+
+
+def _imports(name: str, path: Path) -> set[str]:
+    """The project modules ``name`` imports (anywhere in its source)."""
+    is_pkg = path.name == "__init__.py"
+    here = name if is_pkg else name.rpartition(".")[0]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = here.split(".")
+                anchor = anchor[:len(anchor) - (node.level - 1)]
+                base = ".".join(anchor + ([base] if base else []))
+            targets = [f"{base}.{a.name}" if f"{base}.{a.name}" in MODULES else base
+                       for a in node.names]
+        else:
+            continue
+        found |= {t for t in targets if t in MODULES}
+    return found
+
+
+GRAPH = {name: _imports(name, path) for name, path in MODULES.items()}
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Tarjan's strongly connected components of size > 1, or with a self-loop."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+    counter = [0]
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1 or v in graph[v]:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_cycle_finder_finds_a_planted_cycle():
+    """The walk is able to fail: a graph with a known cycle is reported, a chain is not."""
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": set()}) == []
+    assert _cycles({"a": {"a"}}) == [["a"]]
+
+
+def test_graph_sees_function_level_imports():
+    """``cagegrasp.cli.core`` imports the exact check inside a function; the graph has the edge."""
+    assert "cagegrasp.kinematics.exact" in GRAPH["cagegrasp.cli.core"]
+
+
+def test_no_import_cycles():
+    assert _cycles(GRAPH) == []
+
+
+def test_nothing_below_the_cli_imports_it():
+    offenders = sorted(m for m, deps in GRAPH.items() if not m.startswith("cagegrasp.cli")
+                       and any(d == "cagegrasp.cli" or d.startswith("cagegrasp.cli.") for d in deps))
+    assert offenders == []
+
+
+def test_library_does_not_import_the_studies_layer():
+    """design, kinematics and optimize import only each other (and the exceptions)."""
+    studies = {m for m in MODULES if m.startswith("cagegrasp.") and m.count(".") == 1
+               and m.split(".")[1] not in ("design", "kinematics", "optimize", "cli", "exceptions")}
+    lib = [m for m in MODULES if m.split(".")[1:2] and m.split(".")[1] in ("design", "kinematics", "optimize")]
+    offenders = sorted((m, d) for m in lib for d in GRAPH[m] if d in studies)
+    assert offenders == []
+
+
+@pytest.mark.parametrize("name", sorted(n for n in MODULES if not n.endswith("__main__")))
+def test_every_module_imports(name):
+    importlib.import_module(name)
