@@ -1,6 +1,6 @@
 """The margin map over ``(q1, q2)`` at a foam thickness, and the optimiser's result figure.
 
-:func:`margin_map` evaluates the four margins of hand-geometry.md section 4 on a
+:func:`margin_map` evaluates the four margins of docs/geometry.md section 4 on a
 grid of poses (vectorised, :func:`cagegrasp.kinematics.quantities.batch_quantities`
 and :func:`cagegrasp.design.conditions.margins`); :func:`margin_map_figure` draws
 the design margin, the feasible region, the condition that limits each region

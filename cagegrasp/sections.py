@@ -3,7 +3,7 @@
 Everything here derives from finger 0's flexion-plane parts
 (:meth:`cagegrasp.kinematics.hand_model.HandModel.parts`, Pinocchio forward
 kinematics) and the hand's symmetry: finger ``i`` is finger 0 turned by
-``phi_i = 2 pi i / 3`` about the hand axis (hand-geometry.md section 1).
+``phi_i = 2 pi i / 3`` about the hand axis (docs/geometry.md section 1).
 Lengths in millimetres, angles in degrees at the public functions.
 
 Sections by ``z = h`` (Fig. 11b), in a finger's ``(e_r, e_t)`` frame:
@@ -15,7 +15,7 @@ Sections by ``z = h`` (Fig. 11b), in a finger's ``(e_r, e_t)`` frame:
   along ``e_r`` and ``r_s`` along ``e_t``, cut by the cylinder's end caps: the
   axial coordinate is linear in ``r`` on the plane, so the caps cut the ellipse
   along two lines ``r = const`` (:func:`soft_section`). Near a cap the section
-  is truncated, as in hand-geometry.md section 3.
+  is truncated, as in docs/geometry.md section 3.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Solving one sweep case: the optimiser, guarded by a coarse grid shared by every case.
 
 The quantities depend on the pose, the foam and max_strain, not on the object
-range, and the margins are affine in ``R_min`` and ``R_max`` (hand-geometry.md
+range, and the margins are affine in ``R_min`` and ``R_max`` (docs/geometry.md
 section 4). So one grid of poses and foam thicknesses per max_strain serves
 every case of a sweep: a case's best valid grid point within its foam bounds
 costs microseconds. It is the answer where the optimiser is not installed

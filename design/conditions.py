@@ -2,7 +2,7 @@
 
 Planar case, three disc robots (Section III, conditions (16)-(21)) and the
 spatial sufficient condition of the three-fingered hand (Section IV, (22)-(25)),
-with the fit condition of hand-geometry.md section 4. All lengths in millimetres,
+with the fit condition of docs/geometry.md section 4. All lengths in millimetres,
 angles in radians inside, degrees where reported.
 
 Every function takes plain floats and returns plain floats or booleans; the
@@ -104,7 +104,7 @@ MARGIN_NAMES = ("tip", "side", "soft", "fit")
 
 def margins(radius_min: float, radius_max: float, d_tip: float, L: float,
             D: float, a: float, R_fit: float) -> dict[str, float]:
-    """The four margins of hand-geometry.md section 4 (mm), keyed tip, side, soft, fit."""
+    """The four margins of docs/geometry.md section 4 (mm), keyed tip, side, soft, fit."""
     return {
         "tip": tip_margin(radius_min, d_tip),
         "side": side_margin(radius_min, L),

@@ -1,6 +1,6 @@
 """The symmetric three-fingered hand: its parameters, validation and design files.
 
-This is hand-geometry.md sections 1, 2 and 8. A :class:`HandDesign` is frozen and
+This is docs/geometry.md sections 1, 2 and 8. A :class:`HandDesign` is frozen and
 validated on construction; every length is in millimetres and every angle in
 degrees (the human-facing units). Conversion to metres and radians happens only
 in :mod:`cagegrasp.kinematics.urdf`.
@@ -89,7 +89,7 @@ def _check_pair(field: str, value: Any, lo_allowed: float, hi_allowed: float, un
 
 
 def check_max_strain(value: float) -> float:
-    """``max_strain`` must lie in (0, 1] (hand-geometry.md section 2)."""
+    """``max_strain`` must lie in (0, 1] (docs/geometry.md section 2)."""
     x = check_finite("max_strain", value)
     if not 0.0 < x <= 1.0:
         raise InvalidParameterError("max_strain", value, "must lie in (0, 1]")
@@ -98,7 +98,7 @@ def check_max_strain(value: float) -> float:
 
 @dataclass(frozen=True)
 class HandDesign:
-    """Parameters of the symmetric three-fingered hand (hand-geometry.md 1-2).
+    """Parameters of the symmetric three-fingered hand (docs/geometry.md sections 1-2).
 
     Attributes:
         name: a label for the design.

@@ -4,7 +4,7 @@ Built from the CasADi forward kinematics of the hand's Pinocchio model
 (:mod:`cagegrasp.kinematics.symbolic`) and the same backend-neutral geometry as
 the numeric path (:mod:`cagegrasp.kinematics.geometry`), so both run the same
 lines. Design parameters that vary (foam thickness, max_strain) are explicit
-inputs, in the manner of adam.
+inputs of the Function, not constants baked into its graph.
 
 Inputs are radians for the joint angles and millimetres for lengths: this is an
 internal, solver-facing interface (the optimiser's decision variables).

@@ -1,6 +1,6 @@
 """The fit sphere: the largest sphere on the hand axis clear of the effective bodies.
 
-hand-geometry.md section 3, ``R_fit``: the centre on the axis at a height
+docs/geometry.md section 3, ``R_fit``: the centre on the axis at a height
 ``z in [0, h_open]``, clear of the palm (``z >= R``) and of every effective rigid
 body and knuckle. For a centre on the axis the nearest point of a finger's body
 lies in its flexion plane, so this is a 2-D distance in ``(r, z)``; by symmetry
@@ -33,7 +33,7 @@ def fit_clearance(z, effective: Sequence[Rect], knuckles: Sequence[Disc], ops):
 
     ``min(z, sd(effective rects), |c - knuckle| - radius)``: the palm (``z >= R``)
     and every effective rigid body and knuckle of one finger; by the hand's
-    symmetry the other fingers give the same distances (hand-geometry.md 3).
+    symmetry the other fingers give the same distances (docs/geometry.md section 3).
     """
     out = z
     for rc in effective:

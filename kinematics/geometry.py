@@ -1,12 +1,12 @@
 """The paper's quantities from the hand's parts in one finger's flexion plane.
 
-Written once, backend-neutral (in the manner of adam): every function takes an
+Written once, backend-neutral: every function takes an
 ``ops`` backend from :mod:`cagegrasp.kinematics.backend`, ``NP`` (numpy,
 vectorised over any number of poses) or ``CA`` (CasADi ``SX``), and never
 branches on data, so the numeric path and the symbolic path run the same lines.
 The fit sphere (``R_fit``) is in :mod:`cagegrasp.kinematics.fit`.
 
-A finger's parts, cut by its flexion plane ``(r, z)`` (hand-geometry.md 1-3):
+A finger's parts, cut by its flexion plane ``(r, z)`` (docs/geometry.md sections 1-3):
 
 * :class:`Rect`: a link's cuboid, its soft cylinder or its effective rigid body,
   the rectangle ``{c + s a + t n : |s| <= hs, |t| <= ht}`` with the link axis
@@ -312,7 +312,7 @@ class Quantities:
 
 def quantities(rigid: Sequence[Rect], knuckles: Sequence[Disc], soft: Sequence[Rect],
                width, ops, *, low_parts: Sequence[Any] = ()) -> Quantities:
-    """All quantities of hand-geometry.md section 3 but ``R_fit``.
+    """All quantities of docs/geometry.md section 3 but ``R_fit``.
 
     The candidate heights are stacked into one vector per pose (numpy: an array
     ``(candidates, poses)``; CasADi: a column), and every section function is

@@ -1,6 +1,6 @@
 """Finger 0's parts as CasADi expressions of the joint angles AND the design's numbers.
 
-In the manner of adam, the design parameters are explicit inputs: the
+The design parameters are explicit inputs: the
 symbolic kinematics of the hand's Pinocchio model are built once per hand
 *structure* (its joint tree, joint types and axes, and the rotations of the
 joint and collision-object placements) with every length a symbol of a design

@@ -1,6 +1,6 @@
 """The paper's quantities and the condition check at a pose (mm, deg).
 
-This is the public, numeric face of hand-geometry.md sections 3-4:
+This is the public, numeric face of docs/geometry.md sections 3-4:
 :func:`pose_quantities` gives ``d_tip, h_open, L, h_star, D, a, R_fit`` and the
 collision and domain checks at one pose; :func:`batch_quantities` the same over
 arrays of poses (the optimiser's coarse global step); :func:`check_pose` the
@@ -81,7 +81,7 @@ def batch_quantities(design: HandDesign, q1_deg, q2_deg, foam=None,
 
 @dataclass(frozen=True)
 class PoseQuantities:
-    """The quantities of hand-geometry.md section 3 at one pose (mm, deg).
+    """The quantities of docs/geometry.md section 3 at one pose (mm, deg).
 
     Attributes:
         q1, q2: the pose (deg); foam (mm); max_strain.
@@ -229,7 +229,7 @@ def check_pose(design: HandDesign, q1_deg: float, q2_deg: float, *, radius=None,
 
     ``tip = R_min - d_tip/sqrt(3)``, ``side = R_min - L/2``,
     ``soft = R_min - (D/sqrt(3) - a)``, ``fit = R_fit - R_max``; the design margin
-    is their minimum (hand-geometry.md section 4).
+    is their minimum (docs/geometry.md section 4).
     """
     lo, hi = validate_range(radius, r_min, r_max)
     q = pose_quantities(design, q1_deg, q2_deg, foam, max_strain)

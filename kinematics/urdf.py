@@ -4,7 +4,7 @@ This module is the project's one unit boundary: a :class:`HandDesign` is in
 millimetres and degrees, the URDF (and so every Pinocchio model) in metres and
 radians. Nothing else converts.
 
-Structure (hand-geometry.md section 1), for finger ``i`` at azimuth
+Structure (docs/geometry.md section 1), for finger ``i`` at azimuth
 ``phi_i = 2 pi i / 3``::
 
     palm --(fixed f{i}_base: at rho0 e_r, rotated by Rz(phi_i))--> f{i}_link0

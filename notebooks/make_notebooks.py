@@ -50,7 +50,7 @@ m = margins(42.5, 42.5, 68.0, 77.0, 126.0, 45.0, R_fit=math.inf)
 print(f"threshold {threshold:.2f} mm, margin {42.5 - threshold:.2f} mm, limited by "
       f"{min(('tip', 'side', 'soft'), key=m.get)}")"""),
     ("md", """The paper does not give the hand's link dimensions. The bundled design `maeda2012` reaches its
-four figures at `q1 = 0`, `q2 = 30` deg (hand-geometry.md section 7), computed here from the
+four figures at `q1 = 0`, `q2 = 30` deg (docs/geometry.md section 7), computed here from the
 Pinocchio model of the hand:"""),
     ("code", """design = load_design("maeda2012")
 q = pose_quantities(design, 0.0, 30.0)
@@ -205,7 +205,7 @@ EXACT = [
 
 The paper's condition (25) is sufficient only; Section V calls the necessary and sufficient
 condition very difficult to derive. cagegrasp computes it numerically for a sphere
-(hand-geometry.md section 6): the exact grasp range `(lo, hi]` of a pose, every figure with
+(docs/geometry.md section 6): the exact grasp range `(lo, hi]` of a pose, every figure with
 an error bound derived from the grid spacing. Here we compare its lower end with the
 right-hand side of (25), `max(d_tip/sqrt(3), L/2, D/sqrt(3) - a)`, over the `(q1, q2)` plane
 of the bundled hand. Lengths in mm, angles in degrees."""),

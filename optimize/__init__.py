@@ -1,6 +1,6 @@
-"""The design optimiser and grasp pose selection (issue 3).
+"""The design optimiser and grasp pose selection.
 
-``optimize`` (global optimum of hand-geometry.md section 5), ``select_pose``
+``optimize`` (global optimum of docs/geometry.md section 5), ``select_pose``
 (the same with the foam fixed, solver cached per design) and
 ``optimize_planar`` (Section III, closed form) all return a
 :class:`~cagegrasp.optimize.result.Result`. Imports are lazy so that the CLI

@@ -1,6 +1,6 @@
 """What would make an infeasible request feasible, in the user's terms (mm).
 
-Each margin moves one for one with one end of the range (hand-geometry.md
+Each margin moves one for one with one end of the range (docs/geometry.md
 section 4): ``tip``, ``side`` and ``soft`` with ``R_min``, ``fit`` with ``R_max``.
 So at the optimiser's best pose, ``R_min > R_min - min(tip, side, soft)`` and
 ``R_max < R_max + fit`` make every margin positive; that is the advice, with the
@@ -52,7 +52,7 @@ def advice(req: Request, margins: dict, limiting: str) -> str:
 
 def range_change(r_min: float, r_max: float, lo_need: float, hi_need: float) -> list[str]:
     """How the object range would have to change (mm): every lower-end margin grows
-    one-for-one with ``R_min`` and the fit margin with ``-R_max`` (hand-geometry.md 4)."""
+    one-for-one with ``R_min`` and the fit margin with ``-R_max`` (docs/geometry.md section 4)."""
     change = []
     if lo_need > 0.0:
         change.append(f"R_min above {r_min + lo_need:.2f} mm")

@@ -1,7 +1,7 @@
 """Fast numeric quantities from the named pieces (:mod:`cagegrasp.optimize.pieces`).
 
 The same definitions as :func:`cagegrasp.kinematics.quantities.batch_quantities`
-(hand-geometry.md section 3), evaluated from the handful of points that can
+(docs/geometry.md section 3), evaluated from the handful of points that can
 carry the extrema instead of the full candidate-height enumeration, so that one
 pose costs microseconds rather than the reference path's ~90 ms floor per call.
 It is used to classify the structure (:class:`~cagegrasp.optimize.pieces.Mode`)

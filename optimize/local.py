@@ -1,6 +1,6 @@
 """Local solves of the NLP in one mode: start points, IPOPT/SQP calls, the lexicographic tie-break.
 
-Tie-break (flat optima, hand-geometry.md section 5): after ``max m`` the
+Tie-break (flat optima, docs/geometry.md section 5): after ``max m`` the
 margins whose constraints carry the multiplier mass (``sum |lambda| dg/dt_k >
 0``: they block ``m``) are fixed at the optimum, and ``m`` is maximised again
 over the remaining margins; repeated until every margin is fixed. The result

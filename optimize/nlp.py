@@ -1,4 +1,4 @@
-"""The smooth NLP of hand-geometry.md section 5, built once per hand structure (CasADi + IPOPT).
+"""The smooth NLP of docs/geometry.md section 5, built once per hand structure (CasADi + IPOPT).
 
 Variables ``x`` (radians inside; mm otherwise)::
 

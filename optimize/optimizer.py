@@ -1,4 +1,4 @@
-"""``optimize``: the global design optimum over the box (hand-geometry.md section 5).
+"""``optimize``: the global design optimum over the box (docs/geometry.md section 5).
 
 1. The coarse grid (:mod:`~cagegrasp.optimize.global_search`, cached per design)
    gives the best cell of every structure (mode) and the best cells overall.
@@ -345,7 +345,7 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
         max_strain: override the design's compressible fraction.
         max_iter: IPOPT's iteration limit per solve.
         tie_break: refine among the optimal points lexicographically (README,
-            hand-geometry.md section 5). ``False``: the same design margin at some
+            docs/geometry.md section 5). ``False``: the same design margin at some
             optimal point, faster (no tie-break solves; none at all when a grid
             cell attains the side cap), for callers that need only the margin.
 

@@ -1,6 +1,6 @@
 """The smooth pieces of the hand's quantities, and the regions where each is exact.
 
-hand-geometry.md section 3 defines ``L``, ``h_star``, ``r_tip`` and ``R_fit`` with
+docs/geometry.md section 3 defines ``L``, ``h_star``, ``r_tip`` and ``R_fit`` with
 maxima and minima over finitely many candidates. For this hand (base link
 vertical, every ``|beta| <= 80 deg``) the candidates are few and have names.
 

@@ -6,7 +6,7 @@ reads ``acos(.) <= pi/6``, i.e. ``d >= sqrt(3) (R + r_rigid)``; likewise (19)
 reads ``d < sqrt(3) (R + r_soft)``. With ``r_soft = r_rigid + foam`` and the
 object radius anywhere in ``[R_min, R_max]``, condition (21) becomes three
 margins, in mm of object radius (each is how far ``R`` may move before the
-condition fails, as the hand's margins of hand-geometry.md section 4):
+condition fails, as the hand's margins of docs/geometry.md section 4):
 
 * ``side = R_min - (d/2 - r_rigid)``: (16), the object cannot pass between two robots;
 * ``soft = R_min - (d/sqrt(3) - r_rigid - foam)``: (19), the soft parts fill the cage;

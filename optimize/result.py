@@ -1,7 +1,7 @@
 """The optimiser's answer: a frozen :class:`Result` and its JSON contract (README).
 
 Lengths in mm, angles in degrees. ``margins`` has the keys ``tip, side, soft,
-fit`` for the hand (hand-geometry.md section 4) and ``side, soft, fit`` for the
+fit`` for the hand (docs/geometry.md section 4) and ``side, soft, fit`` for the
 planar formation of Section III (conditions (16), (19), (17)).
 """
 

@@ -1,7 +1,7 @@
 """Grasp pose selection for robot code: ``select_pose``, the foam fixed, in about a millisecond.
 
 The same problem as :func:`~cagegrasp.optimize.optimizer.optimize` with the foam
-fixed (hand-geometry.md section 5).
+fixed (docs/geometry.md section 5).
 
 **One parameter.** With the foam fixed every margin is affine in the radii with
 the same sign pattern (section 4): ``tip, side, soft = R_min - t(q), R_min -

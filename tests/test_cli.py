@@ -41,7 +41,7 @@ def test_check_section_iv_figures(capsys):
     assert set(r) >= {"d_tip", "L", "D", "a", "h_open", "h_star", "R_fit", "margins", "margin",
                       "limiting", "holds", "applicable"}
     assert set(r["margins"]) == {"tip", "side", "soft", "fit"}
-    # hand-geometry.md section 7: d_tip about 68.7, L about 76.8, D 126.0, a 45.0
+    # docs/geometry.md section 7: d_tip about 68.7, L about 76.8, D 126.0, a 45.0
     assert r["d_tip"] == pytest.approx(68.7, abs=0.05)
     assert r["L"] == pytest.approx(76.8, abs=0.05)
     assert r["D"] == pytest.approx(126.0, abs=0.01)

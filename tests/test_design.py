@@ -1,4 +1,4 @@
-"""HandDesign, design files and their validation (hand-geometry.md sections 1, 2, 8)."""
+"""HandDesign, design files and their validation (docs/geometry.md sections 1, 2, 8)."""
 
 import math
 
@@ -21,7 +21,7 @@ def test_bundled_designs_load_and_match_section_7():
     names = set(bundled_designs())
     assert {"maeda2012", "compact_gripper"} <= names
     d = load_design("maeda2012")
-    # hand-geometry.md section 7, figure by figure
+    # docs/geometry.md section 7, figure by figure
     assert d.finger_base_radius == pytest.approx(126 / math.sqrt(3), abs=1e-3)
     assert d.link_lengths == (40.0, 45.0, 35.0)
     assert (d.link_thickness, d.link_width, d.foam, d.max_strain) == (36.0, 36.0, 27.0, 0.8)

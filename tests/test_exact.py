@@ -1,4 +1,4 @@
-"""The exact check (issue 4): distance fields, the 2-D and 3-D grasp ranges, their bounds.
+"""The exact check: distance fields, the 2-D and 3-D grasp ranges, their bounds.
 
 Numbers are derived independently of the checker: analytic distances, the
 paper's condition (21) (exact for three discs, appendix), the closed-form
@@ -77,7 +77,7 @@ def test_hand_bodies_agree_with_closed_form_axis_values(maeda):
     """On the hand axis, the 3-D fields give the flexion-plane figures of section 3/7.
 
     maeda2012 at (0, 30): the fit sphere on the axis is R_fit = 49.346 mm (table of
-    hand-geometry.md section 7) and the soft room along the vertical links is
+    docs/geometry.md section 7) and the soft room along the vertical links is
     D/sqrt(3) - a = 72.746 - 45 = 27.746 mm.
     """
     q = pose_quantities(maeda, 0.0, 30.0)
@@ -138,7 +138,7 @@ def test_section_IIIB_exact_range():
 
 
 def test_no_foam_only_caging_holds():
-    """r_soft = r_rigid (hand-geometry.md section 7): caged for (132, 178.4], never grasped."""
+    """r_soft = r_rigid (docs/geometry.md section 7): caged for (132, 178.4], never grasped."""
     res = exact_grasp_range_2d(equilateral(168.0, 168.0, 600.0), tolerance=0.2)
     assert res.rigid_range[0] == pytest.approx(132.0, abs=res.bound)
     assert res.grasp_range is None

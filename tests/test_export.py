@@ -38,7 +38,7 @@ def test_frames_match_the_source_model(design, tmp_path):
     assert [f.name for f in model.frames] == [f.name for f in src.model.frames]
     for k, frame in enumerate(model.frames):
         assert data.oMf[k].isApprox(sdata.oMf[src.model.getFrameId(frame.name)], 1e-12), frame.name
-    # independently (hand-geometry.md section 1): the fingertip of finger i, in mm
+    # independently (docs/geometry.md section 1): the fingertip of finger i, in mm
     b1, b2 = q1 * DEG, (q1 + q2) * DEG
     l0, l1, l2 = design.link_lengths
     r = design.finger_base_radius - l1 * math.sin(b1) - l2 * math.sin(b2)

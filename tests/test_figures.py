@@ -35,7 +35,7 @@ def _segment(fig: Figure, gid: str) -> float:
 
 
 @pytest.mark.parametrize("q1, q2, L, D, a", [
-    # hand-geometry.md section 7, the worked table (independent implementation), 1e-3 mm
+    # docs/geometry.md section 7, the worked table (independent implementation), 1e-3 mm
     (0.0, 30.0, 76.823, 126.000, 45.000),
     (-10.0, 20.0, 89.877, 139.535, 45.694),
     (-15.0, 40.0, 95.121, 147.521, 49.652),

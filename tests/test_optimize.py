@@ -1,4 +1,4 @@
-"""The design optimiser (issue 3): global optimality against a grid, the reference
+"""The design optimiser: global optimality against a grid, the reference
 margins, infeasible answers, non-convergence, determinism, select_pose."""
 
 from __future__ import annotations

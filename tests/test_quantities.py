@@ -1,12 +1,13 @@
-"""The paper's quantities from Pinocchio kinematics (hand-geometry.md section 3).
+"""The paper's quantities from Pinocchio kinematics (docs/geometry.md section 3).
 
 Three kinds of reference: cases worked by hand with the planar chain of
 section 1 (written out below, independent of the code's candidate-height
-construction), the worked table of hand-geometry.md section 7 (an independent
+construction), the worked table of docs/geometry.md section 7 (an independent
 implementation), and, for the collision boundary, a root of the hand formula.
 """
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -43,14 +44,27 @@ def chain(d, q1, q2):
     return J1, J2, T
 
 
-# hand-geometry.md section 7: q1, q2, d_tip, h_open, L, (h_star lo, hi), D, a, R_fit, min gap
+# docs/geometry.md section 7: q1, q2, d_tip, h_open, L, (h_star lo, hi), D, a, R_fit, min gap
 TABLE = [
     (0, 30, 68.689, 106.311, 76.823, (0.0, 80.177), 126.000, 45.000, 49.346, 50.689),
-    (20, 20, 36.492, 97.528, 76.823, (0.0, 36.826), 126.000, 45.000, 43.695, 18.497),
+    (20, 20, 36.492, 97.528, 76.823, (0.0, 36.826), 126.000, 45.000, 43.695, 18.492),
     (10, 0, 71.235, 115.659, 76.823, (0.0, 38.425), 126.000, 45.000, 47.022, 53.236),
     (-10, 20, 98.304, 115.659, 89.877, (84.316, 84.316), 139.535, 45.694, 55.936, 76.823),
     (-15, 40, 92.297, 107.580, 95.121, (81.797, 81.797), 147.521, 49.652, 56.206, 74.297),
 ]
+
+
+def test_docs_table_is_the_tested_table():
+    """docs/geometry.md section 7 states the same numbers this module tests."""
+    text = (Path(__file__).resolve().parents[1] / "docs" / "geometry.md").read_text()
+    rows = []
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 10 and cells[0].lstrip("-").isdigit():
+            hs = cells[5].split(" to ")
+            rows.append(tuple(float(c) for c in cells[:5]) + ((float(hs[0]), float(hs[-1])),)
+                        + tuple(float(c) for c in cells[6:]))
+    assert rows == [tuple(float(x) if not isinstance(x, tuple) else x for x in r) for r in TABLE]
 
 
 @pytest.mark.parametrize("row", TABLE, ids=[f"q1={r[0]},q2={r[1]}" for r in TABLE])
@@ -65,21 +79,20 @@ def test_worked_table_of_section_7(maeda_exact, row):
     assert q.D == pytest.approx(D, abs=tol)
     assert q.a == pytest.approx(a, abs=tol)
     assert q.R_fit == pytest.approx(R_fit, abs=tol)
-    if (q1, q2) != (20, 20):
-        assert q.min_gap == pytest.approx(min_gap, abs=tol)
+    assert q.min_gap == pytest.approx(min_gap, abs=tol)
 
 
 def test_min_gap_at_20_20_is_the_tip_corner(maeda_exact):
-    """The table's 18.497 mm is not the smallest gap at q1 = q2 = 20: the fingertip
-    corner nearest the axis is part of the finger, so min gap <= d_tip - width/2 =
-    36.492 - 18 = 18.492 mm (the table's independent implementation sampled heights)."""
+    """At q1 = q2 = 20 the smallest gap is at the fingertip corner nearest the axis
+    (docs/geometry.md section 7): min gap = sqrt(3) r_tip - width/2 = d_tip - width/2
+    = 36.492 - 18 = 18.492 mm, with r_tip worked by hand from the chain."""
     d = maeda_exact
     _, _, T = chain(d, 20, 20)
     b2 = 40 * RAD
     r_tip = T[0] - 18 * math.cos(b2)  # inner face corner at the tip
     q = pose_quantities(d, 20, 20)
     assert q.min_gap == pytest.approx(S3 * r_tip - 18, abs=1e-9)
-    assert q.min_gap < 18.497 - 4e-3
+    assert q.min_gap == pytest.approx(q.d_tip - d.link_width / 2, abs=1e-9)
 
 
 def test_vertical_base_with_inward_flexion(maeda):

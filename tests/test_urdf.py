@@ -1,4 +1,4 @@
-"""The generated URDF and its Pinocchio models (hand-geometry.md section 1)."""
+"""The generated URDF and its Pinocchio models (docs/geometry.md section 1)."""
 
 import math
 

@@ -105,7 +105,7 @@ PAPER_IV_POSE = (0.0, 30.0)  #: where the bundled maeda2012 reaches the figures 
 
 
 def paper_json(exact: bool = True) -> dict:
-    """Both examples of the paper (hand-geometry.md section 7), computed by the project.
+    """Both examples of the paper (docs/geometry.md section 7), computed by the project.
 
     With ``exact`` (the default; about a second), the exact grasp ranges of
     Section III-B (0.1 mm) and of the bundled hand at the Section IV pose (0.25 mm)

@@ -1,6 +1,6 @@
 """The exact check on grids, dimension-free: escape, fit and soft ends with bounds (mm).
 
-This is hand-geometry.md section 6 (the paper's formulation (10)) for one cage,
+This is docs/geometry.md section 6 (the paper's formulation (10)) for one cage,
 in 2-D or 3-D. The object is a ball of radius ``R``; with ``f`` the distance to
 the escape bodies, the ball at ``c`` is free iff ``f(c) >= R`` and
 ``esc(c)`` is its bottleneck value. The cage is given by an *anchor* ``c*``,

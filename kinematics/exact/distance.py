@@ -23,7 +23,7 @@ is all the checker uses (it compares the field with positive radii), and the
 minimum of 1-Lipschitz functions is 1-Lipschitz everywhere, which is what the
 error bounds of :mod:`cagegrasp.kinematics.exact.escape` rest on.
 
-:func:`hand_bodies` builds the three body sets of hand-geometry.md section 2 for
+:func:`hand_bodies` builds the three body sets of docs/geometry.md section 2 for
 a pose from the Pinocchio collision model (all three fingers and the palm). The
 model is in metres; the placements and sizes are converted to millimetres once,
 in :func:`_objects_mm`, and nothing downstream sees metres.
@@ -222,7 +222,7 @@ class BodySet:
 
 @dataclass(frozen=True)
 class HandBodies:
-    """The three body sets of one pose (hand-geometry.md section 2), in mm.
+    """The three body sets of one pose (docs/geometry.md section 2), in mm.
 
     Attributes:
         rigid: the bare rigid bodies: nine cuboids, six knuckles and the palm plate

@@ -1,6 +1,6 @@
 """Escape values, necks and pocket suprema on grids, with error bounds (mm).
 
-The three numerical steps of the exact checker (hand-geometry.md section 6):
+The three numerical steps of the exact checker (docs/geometry.md section 6):
 
 * :func:`escape_field`: the bottleneck value of every node of one grid by
   grayscale morphological reconstruction (``skimage.morphology.reconstruction``,

@@ -1,6 +1,6 @@
 """The exact grasp range of the three-fingered hand, with an error bound (mm, deg).
 
-The public face of the exact check (hand-geometry.md section 6; the paper's
+The public face of the exact check (docs/geometry.md section 6; the paper's
 formulation (10), which Section V calls very difficult to derive in closed
 form). For a sphere of radius ``R`` against the hand at one pose:
 

@@ -1,6 +1,6 @@
 """The exact grasp range of a disc against three disc robots (Section III), in mm.
 
-The planar case of hand-geometry.md section 6: a disc object of radius ``R``
+The planar case of docs/geometry.md section 6: a disc object of radius ``R``
 among three robots, each a rigid disc of radius ``r_rigid`` inside a concentric
 soft disc of radius ``r_soft`` (Fig. 3a, 4). With ``f`` the distance to the
 rigid discs and ``f'`` the distance to the soft ones, the object is caged for

@@ -1,4 +1,4 @@
-"""Benchmark of the exact check: coarse-to-fine against the plain full grid (issue 4).
+"""Benchmark of the exact check: coarse-to-fine against the plain full grid.
 
 Run with ``python tests/benchmarks/bench_exact.py [--runs N] [--baseline-runs M]``.
 Not collected by pytest. For each case the optimised checker (``method="refined"``)

@@ -1,4 +1,4 @@
-"""Benchmark of the optimiser (issue 3): run as ``python tests/benchmarks/bench_optimize.py``.
+"""Benchmark of the optimiser: run as ``python tests/benchmarks/bench_optimize.py``.
 
 For the bundled designs and a fixed set of ranges, in one run:
 

@@ -1,4 +1,4 @@
-"""Global optimality sweep (issue 3): ``optimize`` against a reference grid on random ranges.
+"""Global optimality sweep: ``optimize`` against a reference grid on random ranges.
 
 Run as ``python tests/benchmarks/check_global.py [--step DEG] [--ranges N]``. For
 maeda2012, compact_gripper and a non-bundled variant of maeda2012 (other
