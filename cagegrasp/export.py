@@ -15,7 +15,6 @@ written beside it, never baked into the kinematics:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,8 +22,8 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.quantities import pose_quantities, validate_foam
 from cagegrasp.kinematics.urdf import N_FINGERS, hand_urdf
+from cagegrasp.units import DEG
 
-DEG = math.pi / 180.0
 GROUP, STATE = "hand", "grasp"
 
 

@@ -24,6 +24,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon, Wedge
 
+from cagegrasp.design.conditions import sector_angle
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.design.planar import DiscSystem
 from cagegrasp.kinematics.quantities import pose_quantities, validate_range
@@ -35,6 +36,7 @@ from cagegrasp.sections import (
     rotate,
     soft_sections,
 )
+from cagegrasp.units import deg_to_rad, rad_to_deg
 
 SQRT3 = math.sqrt(3.0)
 RIGID = "#4a5568"   #: rigid parts
@@ -229,14 +231,13 @@ def _sectors(ax, centres: np.ndarray, grown: float, color: str, prefix: str) -> 
         ax.add_patch(Circle(centres[i], grown, fill=False, ec=color, lw=1.0, ls="--"))
     for i, j in ((0, 1), (1, 2), (2, 0)):
         d = float(np.linalg.norm(centres[j] - centres[i]))
-        c = d / (2.0 * grown)
-        theta = 2.0 * math.degrees(math.acos(c)) if c < 1.0 else 0.0
+        theta = rad_to_deg(sector_angle(d, grown, 0.0))  # (18)/(20) with the disc grown by R
         total += theta
-        toward = math.degrees(math.atan2(*(centres[j] - centres[i])[::-1]))
+        toward = rad_to_deg(math.atan2(*(centres[j] - centres[i])[::-1]))
         ax.add_patch(Wedge(centres[i], grown, toward - theta / 2, toward + theta / 2,
                            fc=color, alpha=0.3, ec=color, lw=0.8))
-        at = centres[i] + 0.6 * grown * np.array([math.cos(math.radians(toward)),
-                                                  math.sin(math.radians(toward))])
+        at = centres[i] + 0.6 * grown * np.array([math.cos(deg_to_rad(toward)),
+                                                  math.sin(deg_to_rad(toward))])
         ax.text(*at, f"{prefix}{i + 1}{j + 1} = {theta:.1f}\u00b0", fontsize=FONT - 1,
                 ha="center", va="center", color="black",
                 bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))

@@ -15,11 +15,11 @@ from matplotlib.patches import Patch
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from cagegrasp.design.hand import HandDesign
+from cagegrasp.units import DEG
 from cagegrasp.figures import FONT, OBJECT, RIGID, SOFT, new_figure
 from cagegrasp.kinematics.quantities import pose_quantities, validate_range
 from cagegrasp.sections import AZIMUTHS_DEG, Body3D, finger_bodies, finger_parts
 
-DEG = math.pi / 180.0
 
 
 def box_faces(body: Body3D, half_thickness: float, half_width: float) -> list[np.ndarray]:

@@ -26,10 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from cagegrasp.design.hand import HandDesign
+from cagegrasp.units import DEG
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.kinematics.hand_model import Parts, hand_model
 
-DEG = math.pi / 180.0
 AZIMUTHS_DEG = (0.0, 120.0, 240.0)  #: finger azimuths phi_i (deg)
 
 

@@ -38,10 +38,9 @@ from typing import Any, Sequence
 import casadi as ca
 
 from cagegrasp.kinematics.backend import BIG, CA, NP  # noqa: F401  (NP: re-exported)
+from cagegrasp.tolerances import DISC_EPS_MM2, SECTION_EPS, TIE_TOL  # noqa: F401  (TIE_TOL: re-exported)
 
 SQRT3 = math.sqrt(3.0)
-#: Two values of gap within this (mm) count as equal when choosing h_star.
-TIE_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -116,8 +115,8 @@ def _edge_r_at(edge, h, ops):
     """``r`` where the edge meets ``z = h``, or BIG where it does not (horizontal: BIG)."""
     (r0, z0), (r1, z1) = edge
     t, ok = ops.safe_div(h - z0, z1 - z0)
-    inside = ops.fmin(z0, z1) - 1e-9 <= h
-    inside2 = h <= ops.fmax(z0, z1) + 1e-9
+    inside = ops.fmin(z0, z1) - SECTION_EPS <= h
+    inside2 = h <= ops.fmax(z0, z1) + SECTION_EPS
     t = ops.fmin(ops.fmax(t, 0.0), 1.0)
     val = r0 + t * (r1 - r0)
     return ops.where(ok, ops.where(inside, ops.where(inside2, val, BIG), BIG), BIG)
@@ -134,7 +133,7 @@ def rect_r_lo(rect: Rect, h, ops):
 def disc_r_lo(disc: Disc, h, ops):
     """Innermost ``r`` of the disc's section by ``z = h``: ``cr - sqrt(rho^2 - (h-cz)^2)``."""
     d2 = disc.radius ** 2 - (h - disc.cz) ** 2
-    return ops.where(d2 >= -1e-12, disc.cr - ops.sqrt(d2), BIG)
+    return ops.where(d2 >= -DISC_EPS_MM2, disc.cr - ops.sqrt(d2), BIG)
 
 
 def r_in(h, rects: Sequence[Rect], discs: Sequence[Disc], ops):
@@ -237,8 +236,8 @@ def tip_opening(link2: Rect, ops):
     corners = link2.corners()
     best_r, best_z = corners[0]
     for r, z in corners[1:]:
-        better = (r < best_r - 1e-9)
-        tie = ops.fabs(r - best_r) <= 1e-9
+        better = (r < best_r - SECTION_EPS)
+        tie = ops.fabs(r - best_r) <= SECTION_EPS
         lower = z < best_z
         if ops is CA:
             take = ca.logic_or(better, ca.logic_and(tie, lower))
@@ -349,6 +348,6 @@ def quantities(rigid: Sequence[Rect], knuckles: Sequence[Disc], soft: Sequence[R
 
 
 def _in_interval(h, h_open, ops):
-    lo = h >= -1e-9
-    hi = h <= h_open + 1e-9
+    lo = h >= -SECTION_EPS
+    hi = h <= h_open + SECTION_EPS
     return ca.logic_and(lo, hi) if ops is CA else (lo & hi)

@@ -27,8 +27,8 @@ import pinocchio as pin
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.kinematics.urdf import N_FINGERS, hand_urdf
+from cagegrasp.units import M_TO_MM
 
-M_TO_MM = 1000.0
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,6 @@ the verdict. Joint angles are taken in degrees here and converted once.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -21,10 +20,11 @@ from cagegrasp.exceptions import CollisionError, InvalidParameterError, PoseOutO
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.fit import fit_radius_numeric
 from cagegrasp.kinematics.hand_model import hand_model
+from cagegrasp.tolerances import LIMIT_TOL_DEG, PALM_TOL
+from cagegrasp.units import deg_to_rad
 
 #: Largest link inclination |beta| (deg) for which the sufficient condition applies.
 DOMAIN_BETA_DEG = 80.0
-DEG = math.pi / 180.0
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,7 @@ def batch_quantities(design: HandDesign, q1_deg, q2_deg, foam=None,
     q1b, q2b = (np.broadcast_to(x, shape).ravel() for x in (q1, q2))
     foam_b = np.broadcast_to(design.foam if foam is None else np.asarray(foam, float), shape).ravel()
     ms = design.max_strain if max_strain is None else max_strain
-    parts = hm.parts(q1b * DEG, q2b * DEG)
+    parts = hm.parts(deg_to_rad(q1b), deg_to_rad(q2b))
     r_soft = design.half_thickness + foam_b
     r_eff = design.half_thickness + (1.0 - ms) * foam_b
     soft = parts.soft(r_soft)
@@ -121,7 +121,7 @@ def validate_pose(design: HandDesign, q1_deg: float, q2_deg: float) -> tuple[flo
     q1 = check_finite("q1", q1_deg)
     q2 = check_finite("q2", q2_deg)
     for name, value, lim in (("q1", q1, design.q1_limits), ("q2", q2, design.q2_limits)):
-        if not lim[0] - 1e-9 <= value <= lim[1] + 1e-9:
+        if not lim[0] - LIMIT_TOL_DEG <= value <= lim[1] + LIMIT_TOL_DEG:
             raise PoseOutOfLimitsError(name, value, lim)
     return q1, q2
 

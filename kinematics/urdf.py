@@ -28,9 +28,8 @@ import math
 from xml.sax.saxutils import quoteattr
 
 from cagegrasp.design.hand import HandDesign
+from cagegrasp.units import DEG, MM
 
-MM = 1e-3  #: metres per millimetre
-DEG = math.pi / 180.0  #: radians per degree
 N_FINGERS = 3
 
 

@@ -23,11 +23,7 @@ from cagegrasp.kinematics import geometry as geo
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.nlp import DEG, NLP, X_NAMES, mode_bounds, params
 from cagegrasp.optimize.pieces import Mode, numeric_parts
-
-SHARE_TOL = 1e-6     #: multiplier share above which a margin blocks m
-LEX_SLACK = 1e-7     #: mm a fixed margin may give up in a later stage
-PIN_LAM = 1e-6       #: multiplier above which a row or bound is strongly active (:func:`pinned`)
-SKIP_TOL = 5e-3     #: mm: a later stage that could gain less (second order) is skipped (:func:`strict_optimum`)
+from cagegrasp.tolerances import LEX_SLACK, PIN_LAM, SHARE_TOL, SKIP_TOL
 
 
 @dataclass(frozen=True)

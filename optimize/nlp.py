@@ -55,15 +55,14 @@ import numpy as np
 
 from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.design.hand import HandDesign
-from cagegrasp.kinematics.hand_model import M_TO_MM, hand_model
+from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.kinematics.parametric import design_vector, parametric_parts, template_key
 from cagegrasp.optimize.pieces import PEAK_POINTS, Mode, points
+from cagegrasp.tolerances import BETA_EPS, STRICT
+from cagegrasp.units import DEG, M_TO_MM
 
 SQRT3 = math.sqrt(3.0)
-DEG = math.pi / 180.0
 DOMAIN = 80.0 * DEG
-STRICT = 1e-5        #: mm, strictness of the peak point over the other points
-BETA_EPS = 1e-7      #: rad, beta2 > 0 in the '+' regions (ties go to the lower corner)
 INF = math.inf
 X_NAMES = ("q1", "q2", "foam", "m", "u", "eta", "rho_s", "z",
            "phi0", "phi1", "phi2", "psi1", "psi2")

@@ -41,10 +41,9 @@ from cagegrasp.optimize.local import LEX_SLACK, LocalSolution, lexicographic, so
 from cagegrasp.optimize.nlp import NLP, build_nlp, params
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
+from cagegrasp.tolerances import AGREE, TIE
 
 SQRT3 = math.sqrt(3.0)
-AGREE = 1e-5   #: mm, NLP margin versus the re-evaluated margin
-TIE = 1e-6     #: mm, solutions this close to the best m go to the tie-break
 MAX_SOLVES = 14
 
 

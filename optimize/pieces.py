@@ -46,6 +46,7 @@ import numpy as np
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.kinematics.parametric import Structure, design_vector, parametric_parts, template_key
+from cagegrasp.units import deg_to_rad
 
 SQRT3 = math.sqrt(3.0)
 #: Named candidate points of the left boundary (see the module docstring).
@@ -174,9 +175,9 @@ def numeric_parts(design: HandDesign, q1_deg, q2_deg) -> NumericParts:
     fn, dv = features_function(design), design_vector(design)
     if q1.size > 16:  # a grid repeats each pose once per foam level: evaluate each pose once
         uq, inv = np.unique(np.vstack([q1, q2]), axis=1, return_inverse=True)
-        vals = _mapped(fn, uq.shape[1])(np.radians(uq), dv).full()[:, inv.ravel()]
+        vals = _mapped(fn, uq.shape[1])(deg_to_rad(uq), dv).full()[:, inv.ravel()]
     else:
-        vals = np.asarray(_mapped(fn, q1.size)(np.radians(np.vstack([q1, q2])), dv))
+        vals = np.asarray(_mapped(fn, q1.size)(deg_to_rad(np.vstack([q1, q2])), dv))
     ht = design.half_thickness
     it = iter(range(vals.shape[0]))
     take = lambda: vals[next(it)]  # noqa: E731

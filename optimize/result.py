@@ -11,8 +11,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Mapping
 
-#: Margins within this of the design margin are *active* (mm).
-ACTIVE_TOL = 1e-4
+from cagegrasp.tolerances import ACTIVE_TOL
 
 
 @dataclass(frozen=True)

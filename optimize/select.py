@@ -87,9 +87,10 @@ from cagegrasp.optimize.nlp import build_nlp, build_warm_nlp, params
 from cagegrasp.optimize.optimizer import AGREE, lex_key, search
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
+from cagegrasp.tolerances import SELECT_TOL
 
 SQRT3 = math.sqrt(3.0)
-TOL = 0.01        #: mm, default certified suboptimality of the fast path
+TOL = SELECT_TOL  #: mm, default certified suboptimality of the fast path
 H_EXACT = 1.0     #: mm of c between exact (multistart) nodes
 H_MIN = 0.004     #: mm of c, the finest refinement
 PAD = 1.0         #: mm of c beyond the grid's feasible span

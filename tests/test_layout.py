@@ -114,13 +114,21 @@ def test_nothing_below_the_cli_imports_it():
     assert offenders == []
 
 
+#: modules of the cagegrasp/ folder that every layer may use: not part of the studies layer
+FOUNDATION = ("exceptions", "tolerances", "units")
+
+
 def test_library_does_not_import_the_studies_layer():
-    """design, kinematics and optimize import only each other (and the exceptions)."""
+    """design, kinematics and optimize import only each other and the foundation modules."""
     studies = {m for m in MODULES if m.startswith("cagegrasp.") and m.count(".") == 1
-               and m.split(".")[1] not in ("design", "kinematics", "optimize", "cli", "exceptions")}
+               and m.split(".")[1] not in ("design", "kinematics", "optimize", "cli") + FOUNDATION}
     lib = [m for m in MODULES if m.split(".")[1:2] and m.split(".")[1] in ("design", "kinematics", "optimize")]
     offenders = sorted((m, d) for m in lib for d in GRAPH[m] if d in studies)
     assert offenders == []
+
+
+def test_foundation_imports_no_other_project_module():
+    assert {m: GRAPH[f"cagegrasp.{m}"] for m in FOUNDATION} == {m: set() for m in FOUNDATION}
 
 
 @pytest.mark.parametrize("name", sorted(n for n in MODULES if not n.endswith("__main__")))

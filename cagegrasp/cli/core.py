@@ -8,16 +8,17 @@ and kept stable. Lengths in mm, angles in degrees.
 
 from __future__ import annotations
 
-import math
-
 from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_range_args,
-                                  emit, mm, range_text, range_from_args, table)
+                                  emit, mm, range_from_args, range_text, table)
+from cagegrasp.tolerances import EXACT_TOLERANCE, EXACT_TOLERANCE_2D
+from cagegrasp.units import rad_to_deg
+
 
 # ----------------------------------------------------------------- check
 def _check_exact_json(args, design, r_lo, r_hi):
     from cagegrasp.kinematics.exact import conservatism, exact_grasp_range
 
-    tol = 0.25 if args.tolerance is None else args.tolerance
+    tol = EXACT_TOLERANCE if args.tolerance is None else args.tolerance
     res = exact_grasp_range(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=tol)
     out = res.to_json(r_lo, r_hi)
     cons = conservatism(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=tol,
@@ -67,8 +68,8 @@ def cmd_check(args) -> int:
 def check2d_json(system, radius: float) -> dict:
     """The JSON contract of ``check2d``: angles in degrees."""
     r = system.condition_21(radius)
-    return {"caging": r.caging, "holds": r.holds, "theta": math.degrees(r.theta),
-            "theta_soft": math.degrees(r.theta_soft)}
+    return {"caging": r.caging, "holds": r.holds, "theta": rad_to_deg(r.theta),
+            "theta_soft": rad_to_deg(r.theta_soft)}
 
 
 def cmd_check2d(args) -> int:
@@ -81,7 +82,7 @@ def cmd_check2d(args) -> int:
     if args.exact:
         from cagegrasp.kinematics.exact import exact_grasp_range_2d
 
-        tol = 0.1 if args.tolerance is None else args.tolerance
+        tol = EXACT_TOLERANCE_2D if args.tolerance is None else args.tolerance
         payload["exact"] = exact_grasp_range_2d(system, tolerance=tol).to_json(radius, radius)
     rows = [("robots", f"r_rigid {system.r_rigid:g} mm, r_soft {system.r_soft:g} mm"),
             ("distances", f"d12 {system.d12:g}, d23 {system.d23:g}, d31 {system.d31:g} mm"),

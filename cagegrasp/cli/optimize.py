@@ -13,6 +13,7 @@ from pathlib import Path
 from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_range_args,
                                   emit, mm, plot_output_path, range_from_args, table)
 from cagegrasp.exceptions import InvalidParameterError
+from cagegrasp.tolerances import EXACT_TOLERANCE
 
 
 def _margin_rows(res, names) -> list[tuple[str, str]]:
@@ -33,7 +34,7 @@ def certify(design, res, tolerance) -> dict:
     """The exact check at the optimum (:func:`~cagegrasp.kinematics.exact.exact_grasp_range`)."""
     from cagegrasp.kinematics.exact import exact_grasp_range
 
-    tol = 0.25 if tolerance is None else tolerance
+    tol = EXACT_TOLERANCE if tolerance is None else tolerance
     out = exact_grasp_range(design, res.q1, res.q2, res.foam, None, tolerance=tol)
     return out.to_json(res.r_min, res.r_max)
 

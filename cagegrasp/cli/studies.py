@@ -10,9 +10,11 @@ naming the field). Lengths in mm, angles in deg.
 from __future__ import annotations
 
 import sys
+
 from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, add_design_arg, add_json_arg,
                                   add_range_args, emit, plot_output_path, range_from_args, table)
 from cagegrasp.exceptions import InvalidParameterError
+from cagegrasp.tolerances import EXACT_TOLERANCE
 
 PLOT_KINDS = ("section", "finger", "hand", "map")
 
@@ -132,7 +134,7 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, metavar="FILE.csv", help="the CSV (resumed if it exists)")
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")
     p.add_argument("--exact", action="store_true", help="add the exact grasp range of each optimum")
-    p.add_argument("--tolerance", type=float, default=0.25, metavar="MM",
+    p.add_argument("--tolerance", type=float, default=EXACT_TOLERANCE, metavar="MM",
                    help="error bound of the exact check (default 0.25)")
     add_json_arg(p)
     p.set_defaults(func=cmd_sweep)

@@ -43,15 +43,13 @@ from typing import Any, Callable
 
 import numpy as np
 
-from cagegrasp.kinematics.exact.distance import FP_SLACK
 from cagegrasp.kinematics.exact.escape import escape_field, neck_boxes, pocket_sup
 from cagegrasp.kinematics.exact.composite import Composite
 from cagegrasp.kinematics.exact.grid import Grid, subtract_box
+from cagegrasp.tolerances import BISECT_EPS, FP_SLACK, SAFETY
 
 COARSE_NODES = 90_000   #: coarse grid size (3-D); 2-D uses COARSE_NODES_2D
 COARSE_NODES_2D = 120_000
-SAFETY = 0.95           #: spacing margin so that the bounds meet the tolerance
-BISECT_EPS = 2e-3       #: bisection width of the escape brackets (mm)
 MAX_FINE_NODES = 6_000_000   #: fine nodes of the neck boxes (their subdivision is lowered)
 MAX_COARSE_NODES = 1_500_000  #: no coarse halving beyond this
 

@@ -39,10 +39,10 @@ import numpy as np
 import pinocchio as pin
 
 from cagegrasp.design.hand import HandDesign
-from cagegrasp.kinematics.hand_model import M_TO_MM, hand_model
+from cagegrasp.kinematics.hand_model import hand_model
+from cagegrasp.tolerances import FP_SLACK  # noqa: F401  (re-exported)
+from cagegrasp.units import M_TO_MM, deg_to_rad
 
-#: Allowance (mm) for float32 rounding of a field value, added to error bounds.
-FP_SLACK = {np.dtype(np.float32): 2e-3, np.dtype(np.float64): 1e-9}
 BLOCK = 40  #: grid nodes per axis in one evaluation block (for culling)
 
 
@@ -278,8 +278,7 @@ def hand_bodies(design: HandDesign, q1_deg: float, q2_deg: float, foam: float | 
     r_soft = design.soft_radius(foam)
     r_eff = design.effective_radius(foam, max_strain)
     rigid, eff, soft = [], [], []
-    for frame, order, geom, R, p in _objects_mm(design, q1_deg * math.pi / 180.0,
-                                                q2_deg * math.pi / 180.0):
+    for frame, order, geom, R, p in _objects_mm(design, deg_to_rad(q1_deg), deg_to_rad(q2_deg)):
         kind = type(geom).__name__.lower()
         if frame == "palm":
             rigid.append(Primitive("cylinder", p, R, M_TO_MM * np.array(

@@ -46,6 +46,7 @@ from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.distance import hand_bodies
 from cagegrasp.kinematics.exact.core import CageFigures, CageProblem, solve
 from cagegrasp.kinematics.quantities import pose_quantities
+from cagegrasp.tolerances import EXACT_TOLERANCE, EXACT_TOLERANCE_MIN
 
 AXIS_STEP = 0.02  #: spacing (mm) of the axis scan that picks the anchor
 VERDICTS = ("holds", "fails", "undecided")
@@ -152,8 +153,8 @@ def result_from_figures(fig: CageFigures) -> ExactResult:
 
 def check_tolerance(tolerance: float) -> float:
     t = check_positive("tolerance", tolerance)
-    if t < 0.01:
-        raise InvalidParameterError("tolerance", t, "must be at least 0.01 mm")
+    if t < EXACT_TOLERANCE_MIN:
+        raise InvalidParameterError("tolerance", t, f"must be at least {EXACT_TOLERANCE_MIN:g} mm")
     return t
 
 
@@ -186,7 +187,7 @@ def hand_problem(design: HandDesign, q1_deg: float, q2_deg: float, foam: float |
 
 
 def exact_grasp_range(design: HandDesign, q1_deg: float, q2_deg: float, foam: float | None = None,
-                      max_strain: float | None = None, tolerance: float = 0.25, *,
+                      max_strain: float | None = None, tolerance: float = EXACT_TOLERANCE, *,
                       method: str = "refined") -> ExactResult:
     """The exact grasp range of a sphere in the hand at pose ``(q1, q2)`` (deg).
 
@@ -209,7 +210,7 @@ def exact_grasp_range(design: HandDesign, q1_deg: float, q2_deg: float, foam: fl
 
 
 def conservatism(design: HandDesign, q1_deg: float, q2_deg: float, foam: float | None = None,
-                 max_strain: float | None = None, tolerance: float = 0.25, *,
+                 max_strain: float | None = None, tolerance: float = EXACT_TOLERANCE, *,
                  result: "ExactResult | None" = None) -> dict:
     """How far condition (25) is from exact at a pose (mm).
 

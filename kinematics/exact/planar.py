@@ -24,6 +24,7 @@ from cagegrasp.design.planar import DiscSystem
 from cagegrasp.kinematics.exact.distance import DiscSet
 from cagegrasp.kinematics.exact.hand import ExactResult, check_tolerance, result_from_figures
 from cagegrasp.kinematics.exact.core import CageProblem, solve
+from cagegrasp.tolerances import EXACT_TOLERANCE_2D
 
 ANCHOR_SAMPLES = 80  #: barycentric samples per side when searching the anchor
 
@@ -72,7 +73,7 @@ def disc_problem(system: DiscSystem) -> CageProblem:
                        (2, 2), (2, 2))
 
 
-def exact_grasp_range_2d(system: DiscSystem, tolerance: float = 0.1, *,
+def exact_grasp_range_2d(system: DiscSystem, tolerance: float = EXACT_TOLERANCE_2D, *,
                          method: str = "refined") -> ExactResult:
     """The exact grasp range of a disc object among the three robots of ``system`` (mm).
 

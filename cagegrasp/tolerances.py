@@ -1,0 +1,112 @@
+"""Every numerical tolerance of cagegrasp, named once, with its meaning and its value's reason.
+
+Lengths in mm, angles in degrees unless a name says otherwise. The modules that
+use a tolerance import it from here (docs/geometry.md section 12). Three groups:
+the geometry of the reference path, the optimiser, the exact check.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# ------------------------------------------------------------------ geometry
+#: Two values of ``gap`` (mm) within this count as equal when ``h_star`` is chosen
+#: (docs/geometry.md section 3.1). Far above the rounding error of a gap of a few
+#: hundred mm in double precision (~1e-13 mm), far below any length that matters.
+TIE_TOL = 1e-9
+
+#: A height or radius (mm) within this of an edge's end still counts as on the
+#: edge when a part is cut by ``z = h``, and two corners within it of the same
+#: ``r`` are a tie for the tip corner. Same scale argument as :data:`TIE_TOL`:
+#: it absorbs the rounding of the forward kinematics, nothing physical.
+SECTION_EPS = 1e-9
+
+#: A knuckle disc counts as cut by ``z = h`` while ``radius^2 - (h - c_z)^2`` is
+#: above ``-DISC_EPS_MM2`` (mm^2): the square of a rounding error of ~1e-6 mm.
+DISC_EPS_MM2 = 1e-12
+
+#: A part whose lowest point is above ``-PALM_TOL`` (mm) does not pass through the
+#: palm plane: a part resting exactly on the palm (``z = 0``, e.g. a vertical link
+#: at its base) must not be rejected for the rounding of its kinematics.
+PALM_TOL = 1e-9
+
+#: A joint angle (deg) within this of a joint limit is within the limit: a value
+#: printed and read back (or converted deg -> rad -> deg) is never rejected.
+LIMIT_TOL_DEG = 1e-9
+
+# ------------------------------------------------------------------ the optimiser
+#: Margins (mm) within this of the design margin are reported *active*. The
+#: optimiser's answers agree with the reference to :data:`AGREE`; 1e-4 mm is ten
+#: times that, and a hundredth of the smallest length a user states (0.01 mm).
+ACTIVE_TOL = 1e-4
+
+#: An NLP solution counts only if its margin and the reference path's margin at
+#: the same pose agree within this (mm). IPOPT's tolerance on the rows is ~1e-8;
+#: 1e-5 mm leaves room for the smooth rows' conservatism (STRICT) and the fit
+#: sphere's sampling on the reference path.
+AGREE = 1e-5
+
+#: Solutions within this (mm) of the best ``m`` are equally optimal and go to the
+#: tie-break. Below :data:`AGREE`, so a tie is never decided by evaluation noise.
+TIE = 1e-6
+
+#: How much (mm) a margin fixed in one stage of the tie-break may give up in a
+#: later stage: small enough to be invisible in any reported figure (3 decimals),
+#: large enough for IPOPT to keep the fixed rows feasible.
+LEX_SLACK = 1e-7
+
+#: A margin whose share of the constraint multipliers exceeds this blocks ``m``
+#: and is fixed in the next stage of the tie-break (a relative threshold: the
+#: shares sum to 1; IPOPT's multipliers of inactive rows are ~1e-9).
+SHARE_TOL = 1e-6
+
+#: A row or bound with a multiplier above this is strongly active: it pins the
+#: pose in the test whether a later stage can still move it. Same scale as
+#: :data:`SHARE_TOL`.
+PIN_LAM = 1e-6
+
+#: A later tie-break stage that could gain less than this (mm, to second order)
+#: is skipped: half the optimiser's default 0.01 mm tolerance, the gain worth
+#: spending :data:`LEX_SLACK` of the fixed margins for.
+SKIP_TOL = 5e-3
+
+#: The NLP's peak point of ``L`` is above every other candidate point by at least
+#: this (mm), so ``h_star`` cannot jump to another point between the NLP and the
+#: reference; it costs at most ``sqrt(3) STRICT / 2`` ~ 9e-6 mm of margin.
+STRICT = 1e-5
+
+#: In the regions where the fingertip's upper corner is nearest the axis the NLP
+#: asks ``beta2 >= BETA_EPS`` (rad): ``beta2 = 0`` is a tie that goes to the lower
+#: corner (docs/geometry.md section 3.1); 1e-7 rad moves a corner by ~1e-5 mm.
+BETA_EPS = 1e-7
+
+#: Default certified suboptimality (mm) of ``select_pose``'s fast path: the
+#: returned margin is within this of the optimum, or the exact path answers.
+SELECT_TOL = 0.01
+
+# ------------------------------------------------------------------ the exact check
+#: Default error bound (mm) of the exact check of the hand: a quarter millimetre
+#: resolves the conservatism of (25), typically several mm, in about a second.
+EXACT_TOLERANCE = 0.25
+
+#: Default error bound (mm) of the exact check of the three disc robots (2-D:
+#: grids are cheap, so the default is finer).
+EXACT_TOLERANCE_2D = 0.1
+
+#: The smallest error bound (mm) the exact check accepts: the fine nodes grow as
+#: the tolerance to the power -3 (3-D) and are capped (``MAX_FINE_NODES``), so a
+#: much finer request could not be met anyway.
+EXACT_TOLERANCE_MIN = 0.01
+
+#: Allowance (mm) for the rounding of a distance-field value, added to the exact
+#: check's error bounds: a float32 value of a few hundred mm rounds by ~2e-5 mm per
+#: operation, 2e-3 mm covers a chain of them with a wide margin; float64 ~1e-13.
+FP_SLACK = {np.dtype(np.float32): 2e-3, np.dtype(np.float64): 1e-9}
+
+#: Bisection width (mm) of the escape threshold's brackets: well below the
+#: smallest tolerance (:data:`EXACT_TOLERANCE_MIN`), so it never limits a bound.
+BISECT_EPS = 2e-3
+
+#: The fine spacing is chosen so that each bound reaches this fraction of the
+#: tolerance: the 5% left absorbs :data:`FP_SLACK` and the bisection width.
+SAFETY = 0.95
