@@ -2,7 +2,7 @@
 
 Planar case, three disc robots (Section III, conditions (16)-(21)) and the
 spatial sufficient condition of the three-fingered hand (Section IV, (22)-(25)),
-with the fit condition of hand-geometry.md section 4. All lengths in millimetres,
+with the fit condition of docs/geometry.md section 4. All lengths in millimetres,
 angles in radians inside, degrees where reported.
 
 Every function takes plain floats and returns plain floats or booleans; the

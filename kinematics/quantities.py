@@ -1,6 +1,6 @@
 """The paper's quantities and the condition check at a pose (mm, deg).
 
-This is the public, numeric face of hand-geometry.md sections 3-4:
+This is the public, numeric face of docs/geometry.md sections 3-4:
 :func:`pose_quantities` gives ``d_tip, h_open, L, h_star, D, a, R_fit`` and the
 collision and domain checks at one pose; :func:`batch_quantities` the same over
 arrays of poses (the optimiser's coarse global step); :func:`check_pose` the
@@ -10,7 +10,6 @@ the verdict. Joint angles are taken in degrees here and converted once.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -22,10 +21,11 @@ from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.fit import fit_radius_numeric
 from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.kinematics.soft_sound import axis_certificate, cut_distances
+from cagegrasp.tolerances import LIMIT_TOL_DEG, PALM_TOL
+from cagegrasp.units import deg_to_rad
 
 #: Largest link inclination |beta| (deg) for which the sufficient condition applies.
 DOMAIN_BETA_DEG = 80.0
-DEG = math.pi / 180.0
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,7 @@ def batch_quantities(design: HandDesign, q1_deg, q2_deg, foam=None,
     q1b, q2b = (np.broadcast_to(x, shape).ravel() for x in (q1, q2))
     foam_b = np.broadcast_to(design.foam if foam is None else np.asarray(foam, float), shape).ravel()
     ms = design.max_strain if max_strain is None else max_strain
-    parts = hm.parts(q1b * DEG, q2b * DEG)
+    parts = hm.parts(deg_to_rad(q1b), deg_to_rad(q2b))
     r_soft = design.half_thickness + foam_b
     r_eff = design.half_thickness + (1.0 - ms) * foam_b
     soft = parts.soft(r_soft)
@@ -93,7 +93,7 @@ def batch_quantities(design: HandDesign, q1_deg, q2_deg, foam=None,
 
 @dataclass(frozen=True)
 class PoseQuantities:
-    """The quantities of hand-geometry.md section 3 at one pose (mm, deg).
+    """The quantities of docs/geometry.md section 3 at one pose (mm, deg).
 
     Attributes:
         q1, q2: the pose (deg); foam (mm); max_strain.
@@ -137,7 +137,7 @@ def validate_pose(design: HandDesign, q1_deg: float, q2_deg: float) -> tuple[flo
     q1 = check_finite("q1", q1_deg)
     q2 = check_finite("q2", q2_deg)
     for name, value, lim in (("q1", q1, design.q1_limits), ("q2", q2, design.q2_limits)):
-        if not lim[0] - 1e-9 <= value <= lim[1] + 1e-9:
+        if not lim[0] - LIMIT_TOL_DEG <= value <= lim[1] + LIMIT_TOL_DEG:
             raise PoseOutOfLimitsError(name, value, lim)
     return q1, q2
 

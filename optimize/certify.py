@@ -33,7 +33,6 @@ soft condition and the pocket.
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Callable
 
 import numpy as np
@@ -44,10 +43,10 @@ from cagegrasp.kinematics.soft_sound import nearest_cut
 from cagegrasp.optimize.nlp import N_CUTS
 from cagegrasp.optimize.problem import Request
 from cagegrasp.optimize.result import Result
+from cagegrasp.units import DEG
 
 CERTIFY_FLOOR = 0.1   #: mm, the finest tolerance the automatic tightening goes to
 CUT_MIN = 1e-3        #: mm, a witness must beat the smooth row by this to become a cut
-DEG = math.pi / 180.0
 
 
 def _witness_cut(req: Request, res: Result, witness):

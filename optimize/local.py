@@ -1,6 +1,6 @@
 """Local solves of the NLP in one mode: start points, IPOPT/SQP calls, the lexicographic tie-break.
 
-Tie-break (flat optima, hand-geometry.md section 5): after ``max m`` the
+Tie-break (flat optima, docs/geometry.md section 5): after ``max m`` the
 margins whose constraints carry the multiplier mass (``sum |lambda| dg/dt_k >
 0``: they block ``m``) are fixed at the optimum, and ``m`` is maximised again
 over the remaining margins; repeated until every margin is fixed. The result
@@ -24,11 +24,7 @@ from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.kinematics.soft_sound import axis_certificate
 from cagegrasp.optimize.nlp import DEG, K_CHAIN, NLP, X_NAMES, mode_bounds, params
 from cagegrasp.optimize.pieces import Mode, numeric_parts
-
-SHARE_TOL = 1e-6     #: multiplier share above which a margin blocks m
-LEX_SLACK = 1e-7     #: mm a fixed margin may give up in a later stage
-PIN_LAM = 1e-6       #: multiplier above which a row or bound is strongly active (:func:`pinned`)
-SKIP_TOL = 5e-3     #: mm: a later stage that could gain less (second order) is skipped (:func:`strict_optimum`)
+from cagegrasp.tolerances import LEX_SLACK, PIN_LAM, SHARE_TOL, SKIP_TOL
 
 
 @dataclass(frozen=True)

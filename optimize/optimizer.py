@@ -1,4 +1,4 @@
-"""``optimize``: the global design optimum over the box (hand-geometry.md section 5).
+"""``optimize``: the global design optimum over the box (docs/geometry.md section 5).
 
 1. The coarse grid (:mod:`~cagegrasp.optimize.global_search`, cached per design)
    gives the best cell of every structure (mode) and the best cells overall.
@@ -42,10 +42,9 @@ from cagegrasp.optimize.local import LEX_SLACK, LocalSolution, lexicographic, so
 from cagegrasp.optimize.nlp import NLP, build_nlp, params
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
+from cagegrasp.tolerances import AGREE, TIE
 
 SQRT3 = math.sqrt(3.0)
-AGREE = 1e-5   #: mm, NLP margin versus the re-evaluated margin
-TIE = 1e-6     #: mm, solutions this close to the best m go to the tie-break
 MAX_SOLVES = 14
 CERTIFY_TOLERANCE = 0.25   #: mm, the exact check's default tolerance at an answer
 
@@ -187,7 +186,7 @@ def local_search(req: Request, max_iter: int = 150, first: list | None = None):
     return nlp, unique, sum(s.iterations for s in log), [s.status for s in log]
 
 
-def _lex_key(m: dict) -> tuple:
+def lex_key(m: dict) -> tuple:
     return tuple(round(v / 1e-6) for v in sorted(m.values()))
 
 
@@ -228,7 +227,7 @@ def _refine(req: Request, nlp: NLP, chains: list, best_m: float, its: int):
     for j, (lex, sol) in enumerate(zip(lexes, starts)):
         value, m = evals[j][:2]
         out.append((lex, m) if value >= best_m - AGREE else (sol, evals[len(lexes) + j][1]))
-    out.sort(key=lambda t: _lex_key(t[1]), reverse=True)
+    out.sort(key=lambda t: lex_key(t[1]), reverse=True)
     return out, its
 
 

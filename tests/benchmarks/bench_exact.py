@@ -1,4 +1,4 @@
-"""Benchmark of the exact check: coarse-to-fine against the plain full grid (issue 4).
+"""Benchmark of the exact check: coarse-to-fine against the plain full grid.
 
 Run with ``python tests/benchmarks/bench_exact.py [--runs N] [--baseline-runs M]``.
 Not collected by pytest. For each case the optimised checker (``method="refined"``)
@@ -24,7 +24,7 @@ import tracemalloc
 from cagegrasp.design.hand import load_design
 from cagegrasp.design.planar import equilateral
 from cagegrasp.kinematics.exact import exact_grasp_range
-from cagegrasp.kinematics.exact2d import exact_grasp_range_2d
+from cagegrasp.kinematics.exact import exact_grasp_range_2d
 
 MIB = 1024.0 * 1024.0
 
