@@ -10,6 +10,7 @@ the verdict. Joint angles are taken in degrees here and converted once.
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
