@@ -110,3 +110,13 @@ BISECT_EPS = 2e-3
 #: The fine spacing is chosen so that each bound reaches this fraction of the
 #: tolerance: the 5% left absorbs :data:`FP_SLACK` and the bisection width.
 SAFETY = 0.95
+
+# ------------------------------------------------------------------ certification
+#: mm: the finest tolerance the certification's one automatic tightening goes to
+#: (an undecided verdict at EXACT_TOLERANCE is checked once more at
+#: max(CERTIFY_FLOOR, tolerance / 2.5)); 0.1 mm keeps the check near a second.
+CERTIFY_FLOOR = 0.1
+#: mm: an exact-check witness becomes a cut only if its clearance beats the smooth
+#: sound row by this much (else the failure is the check's resolution, not a pocket
+#: the row misses, and a cut would repeat the row).
+CUT_MIN = 1e-3

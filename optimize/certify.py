@@ -33,6 +33,7 @@ soft condition and the pocket.
 from __future__ import annotations
 
 import dataclasses
+import time
 from typing import Callable
 
 import numpy as np
@@ -43,10 +44,9 @@ from cagegrasp.kinematics.soft_sound import nearest_cut
 from cagegrasp.optimize.nlp import N_CUTS
 from cagegrasp.optimize.problem import Request
 from cagegrasp.optimize.result import Result
+from cagegrasp.tolerances import CERTIFY_FLOOR, CUT_MIN
 from cagegrasp.units import DEG
 
-CERTIFY_FLOOR = 0.1   #: mm, the finest tolerance the automatic tightening goes to
-CUT_MIN = 1e-3        #: mm, a witness must beat the smooth row by this to become a cut
 
 
 def _witness_cut(req: Request, res: Result, witness):
@@ -58,7 +58,11 @@ def _witness_cut(req: Request, res: Result, witness):
 
 
 def certified_optimum(req: Request, tolerance: float, solve: Callable[[Request], Result]) -> Result:
-    """The certified answer of a request (module docstring); ``solve`` is the optimiser."""
+    """The certified answer of a request (module docstring); ``solve`` is the optimiser.
+
+    ``solve_time_s`` of the answer is the whole loop's wall time (solves and checks).
+    """
+    t0 = time.perf_counter()
     res = solve(req)
     tol = tolerance
     tightened = False
@@ -87,7 +91,8 @@ def certified_optimum(req: Request, tolerance: float, solve: Callable[[Request],
     advice = res.advice
     if res.feasible and not feasible:
         advice = _uncertified_advice(req, ex, verdict)
-    return dataclasses.replace(res, feasible=feasible, certified=cert, advice=advice)
+    return dataclasses.replace(res, feasible=feasible, certified=cert, advice=advice,
+                               solve_time_s=time.perf_counter() - t0)
 
 
 def _uncertified_advice(req: Request, ex, verdict: str) -> str:

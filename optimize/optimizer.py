@@ -42,11 +42,11 @@ from cagegrasp.optimize.local import LEX_SLACK, LocalSolution, lexicographic, so
 from cagegrasp.optimize.nlp import NLP, build_nlp, params
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
+from cagegrasp.tolerances import EXACT_TOLERANCE
 from cagegrasp.tolerances import AGREE, TIE
 
 SQRT3 = math.sqrt(3.0)
 MAX_SOLVES = 14
-CERTIFY_TOLERANCE = 0.25   #: mm, the exact check's default tolerance at an answer
 
 
 def all_margins_of(q, req: Request, j: int = 0) -> dict:
@@ -357,7 +357,7 @@ def _result(req: Request, sol: LocalSolution, m: dict, its: int, dt: float) -> R
 def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
              foam_bounds=None, max_strain=None, *, max_iter: int = 150,
              tie_break: bool = True, condition: str = DEFAULT_CONDITION,
-             certify: bool | None = None, tolerance: float = CERTIFY_TOLERANCE) -> Result:
+             certify: bool | None = None, tolerance: float = EXACT_TOLERANCE) -> Result:
     """The pose and foam that maximise the design margin over the joint limits and foam bounds.
 
     Args:

@@ -8,6 +8,7 @@ and kept stable. Lengths in mm, angles in degrees.
 
 from __future__ import annotations
 
+from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_range_args,
                                   emit, mm, range_from_args, range_text, table)
 from cagegrasp.tolerances import EXACT_TOLERANCE, EXACT_TOLERANCE_2D
@@ -34,7 +35,7 @@ def cmd_check(args) -> int:
     design = load_design(args.design)
     r_lo, r_hi = range_from_args(args)
     res = check_pose(design, args.q1, args.q2, r_min=r_lo, r_max=r_hi,
-                     foam=args.foam, max_strain=args.max_strain)
+                     foam=args.foam, max_strain=args.max_strain, condition=args.condition)
     payload = res.to_json()
     if args.exact:
         payload["exact"] = _check_exact_json(args, design, r_lo, r_hi)
@@ -43,10 +44,14 @@ def cmd_check(args) -> int:
             ("foam", f"{q.foam:g} mm (max_strain {q.max_strain:g})"),
             ("object radius", f"{r_lo:g} mm" if r_lo == r_hi else f"{r_lo:g} to {r_hi:g} mm"),
             ("d_tip", mm(q.d_tip)), ("h_open", mm(q.h_open)), ("L", mm(q.L)),
-            ("h_star", mm(q.h_star)), ("D", mm(q.D)), ("a", mm(q.a)), ("R_fit", mm(q.R_fit))]
-    for k, eq in (("tip", "(22)"), ("side", "(23)"), ("soft", "(24)"), ("fit", "(12)-(13)")):
-        rows.append((f"margin {k} {eq}", mm(res.margins[k])))
-    rows += [("design margin", f"{mm(res.margin)}, limited by {res.limiting}"),
+            ("h_star", mm(q.h_star)), ("D", mm(q.D)), ("a", mm(q.a)), ("R_fit", mm(q.R_fit)),
+            ("S_axis", f"{mm(q.S_axis)} at z = {mm(q.z_soft)}")]
+    deciding = CONDITIONS[res.condition]
+    for k, eq in (("tip", "(22)"), ("side", "(23)"), ("soft", "(24) at h_star"),
+                  ("soft_sound", "(whole cage)"), ("fit", "(12)-(13)")):
+        rows.append((f"margin {k} {eq}", mm(res.margins[k]) + ("" if k in deciding else "  (reported)")))
+    rows += [("design margin", f"{mm(res.margin)}, limited by {res.limiting} "
+                               f"({res.condition} condition decides)"),
              ("verdict", ("holds" if res.holds else "does not hold")
               + ("" if res.applicable else f" (not applicable: {q.reason})"))]
     if args.exact:
@@ -60,7 +65,8 @@ def cmd_check(args) -> int:
                  ("(25) against exact", "no cage pocket" if cons["exact_lo"] is None else
                   f"(25) asks R > {cons['condition_25']:.3f} mm, exact R > "
                   f"{cons['exact_lo']:.3f} mm: {cons['difference']:+.3f} mm")]
-    emit(args, payload, table(rows, "cagegrasp check: conditions (22)-(25) and the fit condition"))
+    emit(args, payload, table(rows, "cagegrasp check: conditions (22)-(25), the sound soft condition "
+                                    "and the fit condition"))
     return EXIT_OK if res.holds else EXIT_NO
 
 
@@ -201,6 +207,8 @@ def register(sub) -> None:
     p.add_argument("--foam", type=float, metavar="MM", help="foam thickness (default: the design's)")
     p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam, in (0, 1]")
     add_range_args(p)
+    p.add_argument("--condition", choices=tuple(CONDITIONS), default=DEFAULT_CONDITION,
+                   help="which soft margin decides 'holds': sound (default, soft_sound) or paper ((24))")
     p.add_argument("--exact", action="store_true", help="add the exact (necessary and sufficient) range")
     p.add_argument("--tolerance", type=float, metavar="MM", help="error bound of the exact check (default 0.25)")
     add_json_arg(p)

@@ -13,30 +13,29 @@ from pathlib import Path
 from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_range_args,
                                   emit, mm, plot_output_path, range_from_args, table)
 from cagegrasp.exceptions import InvalidParameterError
+from cagegrasp.design.conditions import ALL_MARGINS, CONDITIONS, DEFAULT_CONDITION
+from cagegrasp.kinematics.exact import check_tolerance
 from cagegrasp.tolerances import EXACT_TOLERANCE
 
 
+_EQ_HAND = {"tip": "(22)", "side": "(23)", "soft": "(24) at h_star", "soft_sound": "(whole cage)",
+            "fit": "(12)-(13)"}
+_EQ_PLANAR = {"side": "(16)", "soft": "(19)", "fit": "(17)"}
+
+
 def _margin_rows(res, names) -> list[tuple[str, str]]:
-    eq = {"tip": "(22)", "side": "(23)" if res.distance is None else "(16)",
-          "soft": "(24)" if res.distance is None else "(19)",
-          "fit": "(12)-(13)" if res.distance is None else "(17)"}
-    rows = [(f"margin {k} {eq[k]}", mm(res.margins[k])) for k in names]
-    rows += [("design margin", f"{mm(res.margin)}, limited by {res.limiting}"),
+    eq = _EQ_HAND if res.distance is None else _EQ_PLANAR
+    deciding = set(CONDITIONS[res.condition]) if res.condition else set(names)
+    rows = [(f"margin {k} {eq[k]}", mm(res.margins[k]) + ("" if k in deciding else "  (reported)"))
+            for k in names]
+    rows += [("design margin", f"{mm(res.margin)}, limited by {res.limiting}"
+              + (f" ({res.condition} condition)" if res.condition else "")),
              ("active", ", ".join(res.active)),
              ("feasible", str(res.feasible)),
              ("status", f"{res.status}, {res.iterations} iterations, {res.solve_time_s * 1e3:.1f} ms")]
     if res.advice and not res.feasible:
         rows.append(("advice", res.advice))
     return rows
-
-
-def certify(design, res, tolerance) -> dict:
-    """The exact check at the optimum (:func:`~cagegrasp.kinematics.exact.exact_grasp_range`)."""
-    from cagegrasp.kinematics.exact import exact_grasp_range
-
-    tol = EXACT_TOLERANCE if tolerance is None else tolerance
-    out = exact_grasp_range(design, res.q1, res.q2, res.foam, None, tolerance=tol)
-    return out.to_json(res.r_min, res.r_max)
 
 
 def write_out(folder: str, design, res, payload: dict) -> None:
@@ -59,29 +58,34 @@ def cmd_optimize(args) -> int:
 
     design = load_design(args.design)
     r_lo, r_hi = range_from_args(args)
-    if args.tolerance is not None and not args.certify:
-        raise InvalidParameterError("--tolerance", args.tolerance, "is only used with --certify")
+    certify = not args.no_certify
+    if args.tolerance is not None and not certify:
+        raise InvalidParameterError("--tolerance", args.tolerance, "is not used with --no-certify")
     plot_path = None
     if args.plot:
         plot_path = plot_output_path(args.plot, "--plot")  # checked before the solve
+    tol = EXACT_TOLERANCE if args.tolerance is None else args.tolerance
+    if certify:
+        check_tolerance(tol)  # before the solve: a bad tolerance is bad input, not a late failure
     res = optimize(design, r_min=r_lo, r_max=r_hi, foam=args.foam, foam_bounds=args.foam_bounds,
-                   max_strain=args.max_strain)
+                   max_strain=args.max_strain, condition=args.condition, certify=certify,
+                   tolerance=tol)
     payload = res.to_json()
-    if args.certify:
-        payload["certified"] = certify(design.replace(max_strain=args.max_strain)
-                                       if args.max_strain is not None else design, res, args.tolerance)
     if args.out:
         write_out(args.out, design, res, payload)
     rows = [("design", design.name),
             ("object radius", f"{r_lo:g} mm" if r_lo == r_hi else f"{r_lo:g} to {r_hi:g} mm"),
             ("pose", f"q1 = {res.q1:.4f} deg, q2 = {res.q2:.4f} deg"),
-            ("foam", f"{res.foam:.4f} mm")] + _margin_rows(res, ("tip", "side", "soft", "fit"))
-    if args.certify:
+            ("foam", f"{res.foam:.4f} mm")] + _margin_rows(res, ALL_MARGINS)
+    if res.cuts:
+        rows.append(("cuts", f"{len(res.cuts)} (exact-check witnesses the answer respects)"))
+    if certify:
         c = payload["certified"]
         gr = c.get("grasp_range")
         rows.append(("requested range", f"[{r_lo:g}, {r_hi:g}] mm"))
         rows.append(("certified range", "empty" if gr is None else
-                     f"({gr[0]:.3f}, {gr[1]:.3f}] mm +- {c['bound']:.3f} mm (exact check)"))
+                     f"({gr[0]:.3f}, {gr[1]:.3f}] mm +- {c['bound']:.3f} mm (exact check, "
+                     f"tolerance {c['tolerance']:g} mm)"))
         rows.append(("certified verdict", str(c.get("verdict"))))
     if args.out:
         rows.append(("written", f"{args.out}/result.json, hand.urdf, design.toml"))
@@ -120,9 +124,17 @@ def register(sub) -> None:
                       help="foam range to choose from (mm; default: the design's)")
     p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam, in (0, 1]")
     p.add_argument("--out", metavar="DIR", help="write result.json, hand.urdf and design.toml there")
-    p.add_argument("--certify", action="store_true", help="add the exact grasp range at the optimum")
+    p.add_argument("--condition", choices=tuple(CONDITIONS), default=DEFAULT_CONDITION,
+                   help="the soft condition to maximise: sound (default: soft_sound, over the whole "
+                        "cage) or paper ((24) at h_star)")
+    cert = p.add_mutually_exclusive_group()
+    cert.add_argument("--no-certify", action="store_true",
+                      help="skip the exact check at the answer (then feasible is not certified)")
+    cert.add_argument("--certify", action="store_true",
+                      help="run the exact check at the answer (the default; kept for scripts)")
     p.add_argument("--plot", metavar="FILE", help="write the margin map with the optimum (.png, .svg, .pdf)")
-    p.add_argument("--tolerance", type=float, metavar="MM", help="error bound of --certify (default 0.25)")
+    p.add_argument("--tolerance", type=float, metavar="MM",
+                   help=f"error bound of the exact check (default {EXACT_TOLERANCE:g})")
     add_json_arg(p)
     p.set_defaults(func=cmd_optimize)
 
