@@ -56,8 +56,8 @@ candidates only.
 
 **Fallbacks** (the exact path: status ``"optimal"``, ``gap`` ``None``): ``c``
 outside the table's span, a foam or ``max_strain`` with no table, a gap above
-``tol``, or ``exact=True``. The exact path is the former ``select_pose``: IPOPT
-from the last answer (a warm start in its mode), then from the grid's best
+``tol``, or ``exact=True``. The exact path is the former ``select_pose`` without its warm start from the
+previous call (an answer depends on its input only): IPOPT from the grid's best
 cells, exactly the starts ``optimize`` uses with the foam fixed, and the same
 tie-break; so both agree.
 
@@ -77,14 +77,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cagegrasp.design.conditions import MARGIN_NAMES
+from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, margins, slots
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError, NotConvergedError
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import grid_table
 from cagegrasp.optimize.local import LocalSolution, solve_mode
 from cagegrasp.optimize.nlp import build_nlp, build_warm_nlp, params
-from cagegrasp.optimize.optimizer import AGREE, lex_key, search
+from cagegrasp.optimize.optimizer import AGREE, all_margins_of, lex_key, margins_of, search
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
 from cagegrasp.tolerances import SELECT_TOL
@@ -132,21 +132,25 @@ def _candidates(tab_q1, tab_q2, k, c, c_nodes):
     return q1, q2
 
 
-def _phi_of(fq, c):
+def _lower_ends(fq, condition: str):
+    """``g = -max(t, s, o)`` (mm): the lower-end margins of each pose minus ``R_min``."""
+    m = slots(margins(0.0, 0.0, fq.d_tip, fq.L, fq.D, fq.a, fq.R_fit, fq.S_axis), condition)
+    return np.minimum(np.minimum(m["tip"], m["side"]), m["soft"])
+
+
+def _phi_of(fq, c, condition: str):
     """``min(g, F - c)`` of each pose of ``fq`` at sums ``c`` (mm); ``-inf`` where invalid."""
-    g = -np.maximum(np.maximum(fq.d_tip / SQRT3, fq.L / 2.0), fq.D / SQRT3 - fq.a)
-    v = np.minimum(g, fq.R_fit - c)
+    v = np.minimum(_lower_ends(fq, condition), fq.R_fit - c)
     return np.where(fq.applicable & fq.collision_free, v, -np.inf)
 
 
 class Selector:
     """The cached solver state and pose tables of one design (see the module docstring)."""
 
-    def __init__(self, design: HandDesign, max_strain: float):
-        self.design, self.max_strain = design, max_strain
+    def __init__(self, design: HandDesign, max_strain: float, condition: str = DEFAULT_CONDITION):
+        self.design, self.max_strain, self.condition = design, max_strain, condition
         self.nlp = build_nlp(design)
         self.table = grid_table(design, max_strain, (design.foam,))
-        self.last: tuple[float, LocalSolution] | None = None   # (foam, stage-1 solution)
         self.lock = threading.Lock()
         self.tables: dict[float, PoseTable] = {}
         self.prepare(design.foam)
@@ -160,15 +164,14 @@ class Selector:
         return chosen, m, found.top, found.iterations
 
     def select_exact(self, req: Request) -> Result:
+        """The exact path: a function of the request only (no warm start from an earlier
+        call), so the same input gives the same answer in any order and thread."""
         t0 = time.perf_counter()
         with self.lock:
-            first = []
-            if self.last is not None and self.last[0] == req.foam_bounds[0]:
-                first = [(self.last[1].mode, self.last[1].x)]
-            chosen, m, top, its = self._exact(req, first)
-            self.last = (req.foam_bounds[0], top)
-        return _make_result(req, chosen.q1, chosen.q2, chosen.foam, m, "optimal", its,
-                            time.perf_counter() - t0)
+            chosen, _, _, its = self._exact(req)
+        fq = fast_quantities(self.design, [chosen.q1], [chosen.q2], chosen.foam, req.max_strain)
+        return _make_result(req, chosen.q1, chosen.q2, chosen.foam, all_margins_of(fq, req, 0),
+                            "optimal", its, time.perf_counter() - t0)
 
     # ------------------------------------------------------------ the table
     def prepare(self, foam: float) -> PoseTable:
@@ -180,7 +183,7 @@ class Selector:
             return self.tables[foam]
 
     def _node_request(self, c: float, foam: float) -> Request:
-        return Request(self.design, 0.5 * c, 0.5 * c, (foam, foam), self.max_strain)
+        return Request(self.design, 0.5 * c, 0.5 * c, (foam, foam), self.max_strain, self.condition)
 
     def _build(self, foam: float) -> PoseTable:
         t0 = time.perf_counter()
@@ -190,7 +193,7 @@ class Selector:
         if not ok.any():
             return PoseTable(*(np.empty(0),) * 4, np.empty(0, bool), foam, ms, 0.0)
         f = grid.fq
-        g = -np.maximum(np.maximum(f.d_tip / SQRT3, f.L / 2.0), f.D / SQRT3 - f.a)
+        g = _lower_ends(f, self.condition)
         lo, hi = 2.0 * float(np.min(-g[ok])) - PAD, 2.0 * float(np.max(f.R_fit[ok])) + PAD
         n = max(2, int(math.ceil((hi - lo) / H_EXACT)) + 1)
         nodes: dict[float, tuple[float, float, float, bool, LocalSolution]] = {}
@@ -218,7 +221,7 @@ class Selector:
             Q2 = np.stack([np.broadcast_to(q1[2], ct.shape), np.broadcast_to(q1[3], ct.shape),
                            q1[2] + t * (q1[3] - q1[2])])
             fq = fast_quantities(d, Q1.ravel(), Q2.ravel(), foam, ms)
-            A = _phi_of(fq, np.tile(ct.ravel(), 3)).reshape(3, *ct.shape).max(axis=0)
+            A = _phi_of(fq, np.tile(ct.ravel(), 3), self.condition).reshape(3, *ct.shape).max(axis=0)
             G = (np.minimum(phi_a, phi_b + b - ct) - A).max(axis=0)
             nxt = []
             for i in np.flatnonzero((G > BUILD_TOL * TOL) & (b - a > 2.0 * H_MIN)):
@@ -266,7 +269,7 @@ class Selector:
             return []
         fq = fast_quantities(self.design, [s.q1 for _, s in flat], [s.q2 for _, s in flat],
                              foam, self.max_strain)
-        value = _phi_of(fq, np.array([c for c, _ in flat]))
+        value = _phi_of(fq, np.array([c for c, _ in flat]), self.condition)
         best: dict = {}
         for j, (c, s) in enumerate(flat):
             phi = s.m - 0.5 * c
@@ -301,24 +304,18 @@ class Selector:
         for j in range(3):
             if not ok[j]:
                 continue
-            kj = lex_key(_margins(fq, req.r_min, req.r_max, j))
+            kj = lex_key(margins_of(fq, req, j))
             if key is None or kj > key:
                 best, key = j, kj
         if best < 0:
             return self.select_exact(req)
-        m = _margins(fq, req.r_min, req.r_max, best)
+        m = all_margins_of(fq, req, best)
         upper = req.r_min + float(tab.bound(np.float64(c), k))
-        gap = max(0.0, upper - min(m.values()))
+        gap = max(0.0, upper - min(slots(m, req.condition).values()))
         if not gap <= tol:
             return self.select_exact(req)
         return _make_result(req, float(q1[best]), float(q2[best]), req.foam_bounds[0], m,
                             "certified", 0, time.perf_counter() - t0, gap)
-
-
-def _margins(fq, r_min: float, r_max: float, j: int) -> dict:
-    return {"tip": r_min - float(fq.d_tip[j]) / SQRT3, "side": r_min - float(fq.L[j]) / 2.0,
-            "soft": r_min - (float(fq.D[j]) / SQRT3 - float(fq.a[j])),
-            "fit": float(fq.R_fit[j]) - r_max}
 
 
 def left_of(nodes: dict, c: float) -> float:
@@ -328,35 +325,45 @@ def left_of(nodes: dict, c: float) -> float:
 
 def _make_result(req: Request, q1, q2, foam, m: dict, status: str, its: int, dt: float,
                  gap: float | None = None) -> Result:
-    margin, limiting, active = summarise(m, MARGIN_NAMES)
+    margin, limiting, active = summarise(m, CONDITIONS[req.condition])
     feasible = margin > 0.0
     text = None
     if not feasible:
         from cagegrasp.optimize.advice import advice
         text = advice(req, m, limiting)
     return Result(q1, q2, None, foam, m, margin, active, feasible, limiting, status, its, dt,
-                  req.r_min, req.r_max, text, gap)
+                  req.r_min, req.r_max, text, gap, condition=req.condition)
 
 
 @functools.lru_cache(maxsize=16)
-def selector(design: HandDesign, max_strain: float) -> Selector:
+def selector(design: HandDesign, max_strain: float, condition: str = DEFAULT_CONDITION) -> Selector:
     """The cached :class:`Selector` of a design (builds the nominal foam's table)."""
-    return Selector(design, max_strain)
+    return Selector(design, max_strain, condition)
+
+_SELECTOR_LOCK = threading.Lock()
 
 
-def prepare(design: HandDesign, foam=None, max_strain=None) -> PoseTable:
+def _selector(design: HandDesign, max_strain: float, condition: str) -> Selector:
+    """:func:`selector` under a lock: two threads asking first build one table, not two."""
+    with _SELECTOR_LOCK:
+        return selector(design, max_strain, condition)
+
+
+def prepare(design: HandDesign, foam=None, max_strain=None,
+            condition: str = DEFAULT_CONDITION) -> PoseTable:
     """Build ahead of time the pose table of a foam (mm; default the design's): no call builds one.
 
     Returns:
         The :class:`PoseTable` (its ``build_s`` is the build time, s).
     """
     req = make_request(design, radius=1.0, foam=design.foam if foam is None else foam,
-                       max_strain=max_strain)
-    return selector(design, req.max_strain).prepare(req.foam_bounds[0])
+                       max_strain=max_strain, condition=condition)
+    return _selector(design, req.max_strain, req.condition).prepare(req.foam_bounds[0])
 
 
 def select_pose(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
-                max_strain=None, *, exact: bool = False, tol: float = TOL) -> Result:
+                max_strain=None, *, exact: bool = False, tol: float = TOL,
+                condition: str = DEFAULT_CONDITION) -> Result:
     """The grasp pose for an object radius (or range), the foam fixed (default: the design's).
 
     Args:
@@ -368,6 +375,9 @@ def select_pose(design: HandDesign, radius=None, r_min=None, r_max=None, foam=No
         exact: the exact path (multistart IPOPT and tie-break, as ``optimize``).
         tol: the largest certified gap (mm) the fast path may return; above it
             the exact path answers.
+        condition: ``"sound"`` (default: the soft part by ``soft_sound``) or
+            ``"paper"`` ((24) at ``h_star``). No exact check runs in a call: the
+            returned pose's margins are the smooth condition's (README).
 
     Returns:
         A :class:`~cagegrasp.optimize.result.Result` (the same type as
@@ -375,8 +385,8 @@ def select_pose(design: HandDesign, radius=None, r_min=None, r_max=None, foam=No
         ``"optimal"`` from the exact path.
     """
     req = make_request(design, radius, r_min, r_max, design.foam if foam is None else foam,
-                       None, max_strain)
+                       None, max_strain, condition)
     if not (isinstance(tol, (int, float)) and tol >= 0.0):
         raise InvalidParameterError("tol", tol, "must be a number >= 0 (mm)")
-    sel = selector(design, req.max_strain)
+    sel = _selector(design, req.max_strain, req.condition)
     return sel.select_exact(req) if exact else sel.select_fast(req, tol)

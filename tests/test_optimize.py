@@ -11,21 +11,31 @@ import pytest
 from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import InvalidParameterError, NotConvergedError
 from cagegrasp.kinematics.quantities import batch_quantities, check_pose
-from cagegrasp.optimize.optimizer import optimize
+from cagegrasp.design.conditions import CONDITIONS
+from cagegrasp.optimize.optimizer import optimize as _optimize
 from cagegrasp.optimize.select import TOL, prepare, select_pose, selector
 
 SQRT3 = math.sqrt(3.0)
 GRID_TOL = 0.01  # mm: the optimum may be below the grid optimum by at most this
 
 
-def grid_optimum(design, r_min, r_max, foam=None):
+def optimize(design, **kw):
+    """The optimiser without certification; the paper's condition unless another is asked
+    for (these tests pin today's optima of (25); the sound condition has its own file)."""
+    kw.setdefault("condition", "paper")
+    kw.setdefault("certify", False)
+    return _optimize(design, **kw)
+
+
+def grid_optimum(design, r_min, r_max, foam=None, condition="paper"):
     """Best design margin on a coarse reference grid refined around its best cell (mm)."""
     fb = (foam, foam) if foam is not None else design.foam_bounds
 
     def best_on(q1s, q2s, fs):
         Q1, Q2, F = (a.ravel() for a in np.meshgrid(q1s, q2s, fs, indexing="ij"))
         b = batch_quantities(design, Q1, Q2, F)
-        m = np.min([r_min - b.d_tip / SQRT3, r_min - b.L / 2, r_min - (b.D / SQRT3 - b.a),
+        soft = b.D / SQRT3 - b.a if condition == "paper" else b.S_axis
+        m = np.min([r_min - b.d_tip / SQRT3, r_min - b.L / 2, r_min - soft,
                     b.R_fit - r_max], axis=0)
         m = np.where(b.applicable & b.collision_free, m, -np.inf)
         j = int(np.argmax(m))
@@ -49,19 +59,21 @@ CASES = [("maeda2012", 40.0, 45.0), ("maeda2012", 50.0, 55.0), ("maeda2012", 60.
          ("compact_gripper", 22.0, 26.0), ("compact_gripper", 20.0, 20.0)]
 
 
+@pytest.mark.parametrize("condition", ["paper", "sound"])
 @pytest.mark.parametrize("name,r_min,r_max", CASES)
-def test_optimum_beats_grid_and_matches_check(name, r_min, r_max):
+def test_optimum_beats_grid_and_matches_check(name, r_min, r_max, condition):
     design = load_design(name)
-    res = optimize(design, r_min=r_min, r_max=r_max)
-    assert res.status == "optimal"
-    assert res.margin >= grid_optimum(design, r_min, r_max) - GRID_TOL
-    ref = check_pose(design, res.q1, res.q2, r_min=r_min, r_max=r_max, foam=res.foam)
-    for k in ("tip", "side", "soft", "fit"):
+    res = optimize(design, r_min=r_min, r_max=r_max, condition=condition)
+    assert res.status == "optimal" and res.condition == condition
+    assert res.margin >= grid_optimum(design, r_min, r_max, condition=condition) - GRID_TOL
+    ref = check_pose(design, res.q1, res.q2, r_min=r_min, r_max=r_max, foam=res.foam,
+                     condition=condition)
+    for k in ("tip", "side", "soft", "soft_sound", "fit"):
         assert res.margins[k] == pytest.approx(ref.margins[k], abs=1e-9)
     assert res.margin == pytest.approx(ref.margin, abs=1e-9)
     assert res.limiting == ref.limiting or res.margins[res.limiting] == pytest.approx(ref.margin)
     assert res.feasible == ref.holds
-    assert set(res.active) <= {"tip", "side", "soft", "fit"} and res.limiting in res.active
+    assert set(res.active) <= set(CONDITIONS[condition]) and res.limiting in res.active
 
 
 def test_flat_optimum_tie_break_maximises_next_margin():
@@ -204,12 +216,12 @@ def test_select_pose_agrees_with_optimize_fixed_foam():
     design = load_design("maeda2012")
     for radius in (42.5, 44.0):
         sel = select_pose(design, radius=radius, exact=True)
-        opt = optimize(design, radius=radius, foam=design.foam)
+        opt = optimize(design, radius=radius, foam=design.foam, condition="sound")
         assert sel.foam == design.foam == opt.foam
         assert sel.margin == pytest.approx(opt.margin, abs=1e-5)
         assert (sel.q1, sel.q2) == pytest.approx((opt.q1, opt.q2), abs=1e-3)
         ref = check_pose(design, sel.q1, sel.q2, radius=radius)
-        for k in ("tip", "side", "soft", "fit"):
+        for k in ("tip", "side", "soft", "soft_sound", "fit"):
             assert sel.margins[k] == pytest.approx(ref.margins[k], abs=1e-5)
 
 
@@ -235,12 +247,12 @@ def test_select_pose_fast_is_certified_and_near_optimal(name):
         fast = select_pose(design, r_min=lo, r_max=hi)
         assert fast.status == "certified" and 0.0 <= fast.gap <= TOL
         assert fast.to_json()["gap"] == fast.gap and fast.foam == design.foam
-        opt = optimize(design, r_min=lo, r_max=hi, foam=design.foam)
+        opt = optimize(design, r_min=lo, r_max=hi, foam=design.foam, condition="sound")
         assert fast.margin >= opt.margin - TOL
         # the certificate is an upper bound on the optimum (optimize's, to its tolerance)
         assert opt.margin <= fast.margin + fast.gap + 1e-5
         ref = check_pose(design, fast.q1, fast.q2, r_min=lo, r_max=hi, foam=design.foam)
-        for k in ("tip", "side", "soft", "fit"):
+        for k in ("tip", "side", "soft", "soft_sound", "fit"):
             assert fast.margins[k] == pytest.approx(ref.margins[k], abs=1e-5)
         assert fast.feasible == ref.holds
 
