@@ -31,7 +31,7 @@ from cagegrasp.sweep_case import KEY_COLUMNS, Case, fmt  # noqa: F401  (fmt: re-
 MAX_VALUES = 100_000  #: values one flag may expand to
 MAX_CASES = 1_000_000  #: cases one sweep may have
 RESULT_COLUMNS = ("q1", "q2", "foam", "margin", "margin_tip", "margin_side", "margin_soft",
-                  "margin_fit", "limiting", "feasible", "status")
+                  "margin_soft_sound", "margin_fit", "limiting", "feasible", "status")
 EXACT_COLUMNS = ("exact_rigid_lo", "exact_rigid_hi", "exact_soft_sup", "exact_grasp_lo",
                  "exact_grasp_hi", "exact_bound", "exact_verdict")
 
@@ -197,7 +197,8 @@ class SweepSummary:
 
 
 def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, jobs: int = 1,
-              exact: bool = False, tolerance: float = 0.25, progress: bool = False) -> SweepSummary:
+              exact: bool = False, tolerance: float = 0.25, progress: bool = False,
+              condition: str = "sound") -> SweepSummary:
     """Solve the cases not yet in ``out`` and append one row each (flushed per row).
 
     Args:
@@ -208,6 +209,8 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
         exact: add the exact grasp range per case (columns ``exact_*``).
         tolerance: the exact check's error bound (mm).
         progress: show a tqdm progress bar (on stderr).
+        condition: ``"sound"`` (each class's optimum certified by the exact check at
+            ``tolerance``; a row is feasible only where its verdict holds) or ``"paper"``.
     """
     from tqdm import tqdm
 
@@ -230,7 +233,7 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
     feasible = written = 0
     # the grid depends on every case, not on those left: a resumed run gives the same rows
     solver = CaseSolver(sweep_design(design, cases), grid_foams(cases), exact=exact,
-                        tolerance=tolerance)
+                        tolerance=tolerance, condition=condition)
     solver.prepare(dict.fromkeys(c.max_strain for c in todo))  # shared by every case
     bar = tqdm(total=len(todo), disable=not progress, unit="case", dynamic_ncols=True)
     with open(out, "a", newline="") as f:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cagegrasp.design.conditions import MARGIN_NAMES, margins
+from cagegrasp.design.conditions import ALL_MARGINS, CONDITIONS, DEFAULT_CONDITION, margins
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import CagegraspError
 from cagegrasp.kinematics.quantities import BatchQuantities, batch_quantities, check_pose
@@ -68,19 +68,21 @@ class CaseResult:
     limiting: str
     feasible: bool
     status: str
+    exact: object = None   #: the class's exact check (the sound condition's certificate)
 
 
 class CaseSolver:
     """Solves sweep cases of one design; grids are built once per max_strain and reused."""
 
     def __init__(self, design: HandDesign, foam_values, *, exact: bool = False,
-                 tolerance: float = 0.25):
+                 tolerance: float = 0.25, condition: str = DEFAULT_CONDITION):
         self.design = design
+        self.condition = condition
         self.foam_values = np.asarray(foam_values, dtype=float)
         self.exact = exact
         self.tolerance = tolerance
         self._grids: dict[float, Grid] = {}
-        self._poses: dict[tuple, tuple | None] = {}  # case class -> (q1, q2, foam, status)
+        self._poses: dict[tuple, tuple | None] = {}  # class -> (q1, q2, foam, status, exact)
 
     def prepare(self, max_strains) -> None:
         """Build the grids of these max_strain values now (before worker processes fork)."""
@@ -100,8 +102,9 @@ class CaseSolver:
         if not ok.any():
             return None
         b = g.b
-        m = margins(case.r_min, case.r_max, b.d_tip, b.L, b.D, b.a, b.R_fit)
-        design_margin = np.where(ok, np.min([m[k] for k in MARGIN_NAMES], axis=0), -np.inf)
+        m = margins(case.r_min, case.r_max, b.d_tip, b.L, b.D, b.a, b.R_fit, b.S_axis)
+        design_margin = np.where(ok, np.min([m[k] for k in CONDITIONS[self.condition]], axis=0),
+                                 -np.inf)
         k = int(np.argmax(design_margin))
         return float(g.q1[k]), float(g.q2[k]), float(g.foam[k]), float(design_margin[k])
 
@@ -126,22 +129,27 @@ class CaseSolver:
             if start is None:
                 self._poses[key] = None
             else:
-                refined = refine(self.design, canon, start)
-                self._poses[key] = refined if refined is not None else (*start[:3], "grid")
+                self._poses[key] = refine(self.design, canon, start, self.condition, self.tolerance)
         pose = self._poses[key]
         if pose is None:
-            return CaseResult(None, None, None, dict.fromkeys(MARGIN_NAMES), None, "", False,
+            return CaseResult(None, None, None, dict.fromkeys(ALL_MARGINS), None, "", False,
                               "no valid pose")
-        q1, q2, foam, status = pose
+        q1, q2, foam, status, exact = pose
         res = check_pose(self.design, q1, q2, r_min=case.r_min, r_max=case.r_max, foam=foam,
-                         max_strain=case.max_strain)
-        return CaseResult(q1, q2, foam, res.margins, res.margin, res.limiting, res.holds, status)
+                         max_strain=case.max_strain, condition=self.condition)
+        # the sound condition's rows are certified: feasible needs the exact verdict 'holds'
+        # for the row's own radii (the class's exact check at its pose)
+        certified = exact is None or exact.verdict(case.r_min, case.r_max) == "holds"
+        if self.condition == "sound" and exact is None:
+            certified = False
+        return CaseResult(q1, q2, foam, res.margins, res.margin, res.limiting,
+                          res.holds and certified, status, exact)
 
     def row(self, case: Case) -> list[str]:
         """The case's CSV row (:func:`cagegrasp.sweep.columns` order)."""
         r = self.solve(case)
         cells = list(case.key()) + [fmt(r.q1), fmt(r.q2), fmt(r.foam), fmt(r.margin)]
-        cells += [fmt(r.margins[k]) for k in MARGIN_NAMES]
+        cells += [fmt(r.margins[k]) for k in ALL_MARGINS]
         cells += [r.limiting, fmt(r.feasible), r.status]
         if self.exact:
             cells += self._exact_cells(case, r)
@@ -153,8 +161,9 @@ class CaseSolver:
         from cagegrasp.kinematics.exact import exact_grasp_range
 
         try:
-            ex = exact_grasp_range(self.design, r.q1, r.q2, r.foam,
-                                   case.max_strain, tolerance=self.tolerance).to_json(case.r_min, case.r_max)
+            full = r.exact if r.exact is not None else exact_grasp_range(
+                self.design, r.q1, r.q2, r.foam, case.max_strain, tolerance=self.tolerance)
+            ex = full.to_json(case.r_min, case.r_max)
         except CagegraspError as exc:
             return [""] * 6 + [f"error: {exc}"]
         gr = ex["grasp_range"] or (None, None)
@@ -168,8 +177,12 @@ def case_class(case: Case) -> tuple[float, float, float, float]:
     return (case.max_strain, case.foam_min, case.foam_max, round(case.r_min + case.r_max, 9))
 
 
-def refine(design: HandDesign, case: Case, start) -> tuple[float, float, float, str] | None:
-    """The optimiser's ``(q1, q2, foam, status)`` for the case, or None if it is not installed.
+def refine(design: HandDesign, case: Case, start, condition: str = DEFAULT_CONDITION,
+           tolerance: float = 0.25) -> tuple:
+    """The optimiser's ``(q1, q2, foam, status, exact)`` for the case.
+
+    ``exact``: the exact check at the answer (the sound condition's certification, at
+    ``tolerance``), or None (the paper condition, or the grid point).
 
     ``optimize`` over the case's foam bounds (a fixed foam when they are equal:
     grasp pose selection). It is called without history (not ``select_pose``,
@@ -179,18 +192,16 @@ def refine(design: HandDesign, case: Case, start) -> tuple[float, float, float, 
     converge leaves the grid point, with the solver's status; so does an
     answer below the best grid point.
     """
-    try:
-        from cagegrasp.optimize.optimizer import optimize
-    except ImportError:
-        return None
     from cagegrasp.exceptions import SolverError
+    from cagegrasp.optimize.optimizer import optimize
 
     foam = dict(foam=case.foam_min) if case.foam_min == case.foam_max else \
         dict(foam_bounds=(case.foam_min, case.foam_max))
     try:
-        r = optimize(design, r_min=case.r_min, r_max=case.r_max, max_strain=case.max_strain, **foam)
+        r = optimize(design, r_min=case.r_min, r_max=case.r_max, max_strain=case.max_strain,
+                     condition=condition, tolerance=tolerance, **foam)
     except SolverError as exc:
-        return start[0], start[1], start[2], f"grid ({exc.status or 'solver failure'})"
-    if r.margin < start[3]:
-        return start[0], start[1], start[2], f"grid (above the optimiser's {r.status})"
-    return r.q1, r.q2, r.foam, r.status
+        return start[0], start[1], start[2], f"grid ({exc.status or 'solver failure'})", None
+    if r.margin < start[3] - 1e-9 and not r.cuts:
+        return start[0], start[1], start[2], f"grid (above the optimiser's {r.status})", None
+    return r.q1, r.q2, r.foam, r.status, r.exact

@@ -92,7 +92,7 @@ def certified_optimum(req: Request, tolerance: float, solve: Callable[[Request],
     if res.feasible and not feasible:
         advice = _uncertified_advice(req, ex, verdict)
     return dataclasses.replace(res, feasible=feasible, certified=cert, advice=advice,
-                               solve_time_s=time.perf_counter() - t0)
+                               solve_time_s=time.perf_counter() - t0, exact=ex)
 
 
 def _uncertified_advice(req: Request, ex, verdict: str) -> str:

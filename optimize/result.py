@@ -62,6 +62,8 @@ class Result:
     certified: dict | None = field(default=None, compare=False)
     condition: str | None = None
     cuts: tuple = ()
+    #: the :class:`~cagegrasp.kinematics.exact.ExactResult` behind ``certified`` (not in the JSON)
+    exact: object = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         object.__setattr__(self, "margins", MappingProxyType(dict(self.margins)))

@@ -234,11 +234,12 @@ class Selector:
                     if sols:
                         chain.append((float(c), sols))
                         prev = max(sols, key=lambda s: s.m)
-                for c, node in self._accept(chain, foam, nodes[lo_c][4], nodes[hi_c][4]):
+                added = self._accept(chain, foam, nodes[lo_c][4], nodes[hi_c][4])
+                for c, node in added:
                     nodes[c] = node
                     nxt.append((left_of(nodes, c), c))
-                left = max(x for x in nodes if x < hi_c)
-                nxt.append((left, hi_c))
+                if added:  # an interval that gained no node is left as it is (else: no end)
+                    nxt.append((max(x for x in nodes if x < hi_c), hi_c))
             queue = nxt
         cs = np.array(sorted(nodes))
         arr = lambda j: np.array([nodes[c][j] for c in cs])  # noqa: E731

@@ -17,6 +17,7 @@ import pytest
 
 from cagegrasp.cli import main
 from cagegrasp.design.hand import load_design
+from cagegrasp.kinematics.backend import NP
 from cagegrasp.kinematics.exact import exact_grasp_range, hand_bodies
 from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.kinematics.quantities import batch_quantities, check_pose, pose_quantities
@@ -96,9 +97,7 @@ def test_body_distances_3d_against_the_exact_fields():
         best = math.inf
         for i in range(3):
             x, y, z = to_finger_frame(p, i)
-            ds = body_distances_3d(x, y, z, parts.rigid, soft, parts.knuckles, 0.5 * d.link_width,
-                                   np.__class__ and __import__("cagegrasp.kinematics.backend",
-                                                               fromlist=["NP"]).NP)
+            ds = body_distances_3d(x, y, z, parts.rigid, soft, parts.knuckles, 0.5 * d.link_width, NP)
             best = min(best, min(float(np.ravel(v)[0]) for v in ds))
         ours.append(best)
     ref = field.at_points(pts)
@@ -111,7 +110,7 @@ def test_sound_optimum_of_the_refuted_case_is_certified():
     """compact_gripper 21.99-22.99 mm: the paper condition's answer is refuted by the exact
     check; the default (sound, certified) answer holds."""
     d = load_design("compact_gripper")
-    paper = optimize(d, r_min=21.99, r_max=22.99, condition="paper")
+    paper = optimize(d, r_min=21.99, r_max=22.99, condition="paper", certify=True)
     assert paper.certified["verdict"] == "fails" and not paper.feasible
     assert "soft_sound" in paper.advice
     sound = optimize(d, r_min=21.99, r_max=22.99)

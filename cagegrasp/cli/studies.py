@@ -86,7 +86,7 @@ def cmd_sweep(args) -> int:
     progress = sys.stderr.isatty() and not args.json
     try:
         s = run_sweep(design, cases, args.out, jobs=args.jobs, exact=args.exact,
-                      tolerance=args.tolerance, progress=progress)
+                      tolerance=args.tolerance, progress=progress, condition=args.condition)
     except KeyboardInterrupt:
         print(f"cagegrasp sweep: interrupted; every finished row is in {args.out}; run the same "
               "command again to resume", file=sys.stderr)
@@ -134,6 +134,8 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, metavar="FILE.csv", help="the CSV (resumed if it exists)")
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")
     p.add_argument("--exact", action="store_true", help="add the exact grasp range of each optimum")
+    p.add_argument("--condition", choices=("sound", "paper"), default="sound",
+                   help="the soft condition maximised (sound: certified per class; paper: (24))")
     p.add_argument("--tolerance", type=float, default=EXACT_TOLERANCE, metavar="MM",
                    help="error bound of the exact check (default 0.25)")
     add_json_arg(p)
