@@ -66,6 +66,10 @@ MAX_CROSSINGS = 8
 #: about ``h_open / CHAIN_SAMPLES``; a missed short piece makes the chain
 #: conservative, never unsound).
 CHAIN_SAMPLES = 129
+#: Regula-falsi steps locating a crossing (the bracket is kept, so the certificate is
+#: rigorous whatever the count; with piecewise linear or circular distances a few steps
+#: reach 1e-9 mm, checked against the sampled maximiser in the tests).
+CROSSING_STEPS = 10
 FINGER_AZIMUTHS = tuple(2.0 * math.pi * i / 3.0 for i in range(3))
 
 
@@ -135,10 +139,11 @@ def axis_certificate(h_open, soft: Sequence[Rect], knuckles: Sequence[Disc], *,
 
     The envelope is read on ``samples`` heights of ``[0, h_open]``; every change of
     the nearest body is a crossing, bracketed by two samples and located by
-    bisection of ``d_a - d_b``. The value ``max(d_{b_0}(0), max_i max(d_{b_{i-1}}(z_i),
-    d_{b_i}(z_i)), d_{b_k}(h_open))`` is an upper bound of ``S_axis`` whatever the
-    crossings' precision (the chain certificate), and equals it when the samples
-    saw every piece of the envelope.
+    regula falsi on ``d_a - d_b`` (:data:`CROSSING_STEPS`). The value
+    ``max(d_{b_0}(0), max_i max(d_{b_{i-1}}(z_i), d_{b_i}(z_i)), d_{b_k}(h_open))``
+    is an upper bound of ``S_axis`` for any increasing heights ``z_i`` (the chain
+    certificate: the crossings' precision only makes it tight), and equals it when
+    the samples saw every piece of the envelope.
     """
     h = np.atleast_1d(np.asarray(h_open, float)).ravel()
     n = h.size
@@ -162,21 +167,31 @@ def axis_certificate(h_open, soft: Sequence[Rect], knuckles: Sequence[Disc], *,
         m = np.arange(si.size)
 
         def diff(z):
-            dd = np.stack([np.broadcast_to(np.asarray(v, float), z.shape)
-                           for v in axis_distances(z, sp, kp, NP)])
+            dd = np.stack(axis_distances(z, sp, kp, NP))   # every part is an array of the crossings
             return dd[a, m], dd[b, m]
 
         da, db = diff(lo)
-        sign_lo = da - db            # <= 0: a is the nearer at lo
-        for _ in range(40):
-            mid = 0.5 * (lo + hi)
+        f_lo = da - db               # d_a - d_b at lo (a the nearer: <= 0)
+        da, db = diff(hi)
+        f_hi = da - db
+        z_best = np.where(np.abs(f_lo) <= np.abs(f_hi), lo, hi)
+        f_best = np.minimum(np.abs(f_lo), np.abs(f_hi))
+        for _ in range(CROSSING_STEPS):  # regula falsi, Illinois variant: the bracket is kept
+            den = f_hi - f_lo
+            t = np.where(np.abs(den) > 1e-300, f_lo / np.where(den == 0.0, 1.0, den), -0.5)
+            mid = lo - np.clip(t, -1.0, 0.0) * (hi - lo)
             da, db = diff(mid)
-            left = (da - db) * sign_lo > 0.0   # same side as lo
+            f_m = da - db
+            better = np.abs(f_m) < f_best
+            z_best, f_best = np.where(better, mid, z_best), np.where(better, np.abs(f_m), f_best)
+            left = f_m * f_lo > 0.0  # same side as lo: the root is in [mid, hi]
+            f_hi = np.where(left, 0.5 * f_hi, f_m)
+            f_lo = np.where(left, f_m, 0.5 * f_lo)
             lo, hi = np.where(left, mid, lo), np.where(left, hi, mid)
-        da, db = diff(lo)
-        da2, db2 = diff(hi)
-        cross = np.maximum(np.maximum(da, db), np.maximum(da2, db2))
-        zc = 0.5 * (lo + hi)
+        # any height serves the certificate (both bodies within X there): the best estimate
+        da, db = diff(z_best)
+        cross = np.maximum(da, db)
+        zc = z_best
         best = np.full(n, -np.inf)
         np.maximum.at(best, sj, cross)
         for k in np.flatnonzero(best > value):

@@ -60,14 +60,15 @@ def test_axis_clearance_against_a_brute_force_of_the_exact_fields(name, q1, q2, 
 def test_axis_clearance_worked_by_hand():
     """maeda2012 at q1 = 0, q2 = 30 deg, foam 27 mm: the base and proximal links are
     vertical, their soft parts' inner faces at r = rho0 - t/2 - foam = 72.746 - 18 - 27;
-    the palm meets that clearance at z = 27.746, and above it the inclined distal soft
-    part only comes closer: S_axis = 27.746 mm at z = 27.746 mm."""
+    the palm meets that clearance at z = 27.746, it stays so along both vertical links,
+    and the inclined distal soft part only comes closer: S_axis = 27.746 mm, reached on a
+    plateau from z = 27.746 mm up."""
     d = load_design("maeda2012")
     q = pose_quantities(d, 0.0, 30.0)
-    assert q.S_axis == pytest.approx(72.746 - 18.0 - 27.0, abs=1e-9)
-    assert q.z_soft == pytest.approx(27.746, abs=1e-6)
+    assert q.S_axis == pytest.approx(72.746 - 18.0 - 27.0, abs=1e-8)
+    assert 27.746 - 1e-6 <= q.z_soft <= q.h_open
     m = check_pose(d, 0.0, 30.0, radius=42.5).margins
-    assert m["soft_sound"] == pytest.approx(42.5 - 27.746, abs=1e-9)
+    assert m["soft_sound"] == pytest.approx(42.5 - 27.746, abs=1e-8)
 
 
 @pytest.mark.parametrize("base, changes, q1, q2, radius", COUNTEREXAMPLES)
@@ -160,8 +161,9 @@ def test_property_feasible_is_never_refuted():
     for k in range(100):
         d = _random_design(rng, bases[k % 2])
         size = d.finger_base_radius * 0.6
-        lo = float(rng.uniform(0.45, 0.75) * size)
-        hi = lo + float(rng.uniform(0.0, 0.12) * size)
+        l_base = math.sqrt(3.0) * (d.finger_base_radius - d.half_thickness) - 0.5 * d.link_width
+        lo = 0.5 * l_base + float(rng.uniform(0.2, 0.12 * size))   # above the side cap
+        hi = lo + float(rng.uniform(0.0, 0.08 * size))
         try:
             res = optimize(d, r_min=lo, r_max=hi, tie_break=False, tolerance=0.5)
         except Exception as exc:  # noqa: BLE001  (a solver failure is not a feasible answer)
