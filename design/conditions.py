@@ -5,8 +5,9 @@ spatial sufficient condition of the three-fingered hand (Section IV, (22)-(25)),
 with the fit condition of docs/geometry.md section 4. All lengths in millimetres,
 angles in radians inside, degrees where reported.
 
-Every function takes plain floats and returns plain floats or booleans; the
-input checks live in :mod:`cagegrasp.design.planar` and the CLI.
+Every function takes plain floats (or, :func:`base_side_gap`, a design's
+numbers) and returns plain floats or booleans; the input checks live in
+:mod:`cagegrasp.design.hand`, :mod:`cagegrasp.design.planar` and the CLI.
 """
 
 from __future__ import annotations
@@ -97,6 +98,17 @@ def fit_margin(radius_max: float, R_fit: float) -> float:
 def condition_25_threshold(d_tip: float, L: float, D: float, a: float) -> float:
     """The right-hand side of (25): ``max(d_tip / sqrt(3), L / 2, D / sqrt(3) - a)`` (mm)."""
     return max(d_tip / SQRT3, 0.5 * L, D / SQRT3 - a)
+
+
+def base_side_gap(design) -> float:
+    """``L_base = sqrt(3) (rho0 - thickness/2) - width/2`` (mm) of a :class:`~cagegrasp.design.hand.HandDesign`.
+
+    The side gap between the inner faces of the vertical base links. They are
+    vertical at every pose, so ``L >= L_base`` everywhere, the side margin is at
+    most ``R_min - L_base / 2`` (the side cap) and ``R_min <= L_base / 2`` is
+    infeasible at every pose (docs/geometry.md section 5).
+    """
+    return SQRT3 * (design.finger_base_radius - design.half_thickness) - 0.5 * design.link_width
 
 
 MARGIN_NAMES = ("tip", "side", "soft", "fit")

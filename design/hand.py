@@ -88,6 +88,19 @@ def _check_pair(field: str, value: Any, lo_allowed: float, hi_allowed: float, un
     return (lo, hi)
 
 
+def check_foam(field: str, value: float, bounds: tuple[float, float]) -> float:
+    """A finite foam thickness (mm) within ``bounds = (lo, hi)``, else an error naming ``field``.
+
+    The one foam check: design files, every library entry point that takes a
+    foam thickness, and the CLI all go through it.
+    """
+    f = check_finite(field, value)
+    lo, hi = bounds
+    if not lo <= f <= hi:
+        raise InvalidParameterError(field, f, f"must lie within foam_bounds [{lo:g}, {hi:g}] mm")
+    return f
+
+
 def check_max_strain(value: float) -> float:
     """``max_strain`` must lie in (0, 1] (docs/geometry.md section 2)."""
     x = check_finite("max_strain", value)
@@ -144,11 +157,7 @@ class HandDesign:
         set_("q2_limits", _check_pair("q2_limits", self.q2_limits, *ANGLE_RANGE_DEG, "deg"))
         fb = _check_pair("foam_bounds", self.foam_bounds, 0.0, math.inf, "mm (non-negative)")
         set_("foam_bounds", fb)
-        foam = check_finite("foam", self.foam)
-        if not fb[0] <= foam <= fb[1]:
-            raise InvalidParameterError(
-                "foam", foam, f"must lie within foam_bounds [{fb[0]:g}, {fb[1]:g}] mm")
-        set_("foam", foam)
+        set_("foam", check_foam("foam", self.foam, fb))
         set_("max_strain", check_max_strain(self.max_strain))
         if self.link_lengths[0] < self.half_thickness:
             raise InvalidParameterError(

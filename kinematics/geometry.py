@@ -264,6 +264,12 @@ def min_inner_radius(rects: Sequence[Rect], discs: Sequence[Disc], ops):
     return out
 
 
+def min_gap(rigid: Sequence[Rect], knuckles: Sequence[Disc], width, ops):
+    """The smallest ``gap(h)`` over the finger's whole height (mm): the collision check of
+    adjacent fingers, ``sqrt(3) min_h r_in(h) - width/2``."""
+    return SQRT3 * min_inner_radius(rigid, knuckles, ops) - 0.5 * width
+
+
 def min_height(rects: Sequence[Rect], discs: Sequence[Disc], ops):
     """The lowest point of the given parts (mm): below 0 they pass through the palm."""
     out = BIG
@@ -306,11 +312,10 @@ class Quantities:
     a: Any
     r_tip: Any
     min_gap: Any
-    min_z: Any
 
 
 def quantities(rigid: Sequence[Rect], knuckles: Sequence[Disc], soft: Sequence[Rect],
-               width, ops, *, low_parts: Sequence[Any] = ()) -> Quantities:
+               width, ops) -> Quantities:
     """All quantities of docs/geometry.md section 3 but ``R_fit``.
 
     The candidate heights are stacked into one vector per pose (numpy: an array
@@ -328,7 +333,6 @@ def quantities(rigid: Sequence[Rect], knuckles: Sequence[Disc], soft: Sequence[R
         soft: the three soft rectangles (half thickness ``r_soft``).
         width: the link width (mm).
         ops: :data:`NP` or :data:`CA`.
-        low_parts: parts whose lowest point must stay above the palm (``min_z``).
     """
     r_tip, h_open = tip_opening(rigid[2], ops)
     rigid_h = ops.stack(rigid_candidate_heights(rigid, knuckles, h_open, ops))
@@ -341,10 +345,8 @@ def quantities(rigid: Sequence[Rect], knuckles: Sequence[Disc], soft: Sequence[R
     best_room = ops.max0(score)
     h_star = ops.min0(ops.where(score >= best_room - TIE_TOL, H, BIG))
     _, D, a = soft_room_at(h_star, soft, ops)
-    min_r = min_inner_radius(list(rigid), list(knuckles), ops)
-    min_gap = SQRT3 * min_r - 0.5 * width
-    min_z = min_height(list(low_parts), [], ops) if low_parts else BIG + 0.0 * h_open
-    return Quantities(SQRT3 * r_tip, h_open, L, h_star, D, a, r_tip, min_gap, min_z)
+    return Quantities(SQRT3 * r_tip, h_open, L, h_star, D, a, r_tip,
+                      min_gap(list(rigid), list(knuckles), width, ops))
 
 
 def _in_interval(h, h_open, ops):

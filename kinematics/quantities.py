@@ -15,16 +15,16 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from cagegrasp.design.conditions import MARGIN_NAMES, limiting, margins
-from cagegrasp.design.hand import HandDesign, check_finite, check_max_strain, check_positive
+from cagegrasp.design.hand import HandDesign, check_finite, check_foam, check_max_strain, check_positive
 from cagegrasp.exceptions import CollisionError, InvalidParameterError, PoseOutOfLimitsError
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.fit import fit_radius_numeric
 from cagegrasp.kinematics.hand_model import hand_model
-from cagegrasp.tolerances import LIMIT_TOL_DEG, PALM_TOL
+from cagegrasp.kinematics.pose_checks import (DOMAIN_BETA_DEG, collision_free,  # noqa: F401
+                                               collision_reason, domain_reason, in_domain, palm_low)
+from cagegrasp.tolerances import LIMIT_TOL_DEG
 from cagegrasp.units import deg_to_rad
 
-#: Largest link inclination |beta| (deg) for which the sufficient condition applies.
-DOMAIN_BETA_DEG = 80.0
 
 
 @dataclass(frozen=True)
@@ -63,15 +63,11 @@ def batch_quantities(design: HandDesign, q1_deg, q2_deg, foam=None,
     r_soft = design.half_thickness + foam_b
     r_eff = design.half_thickness + (1.0 - ms) * foam_b
     soft = parts.soft(r_soft)
-    qs = geo.quantities(parts.rigid, parts.knuckles, soft, design.link_width, geo.NP,
-                        low_parts=(parts.rigid[1], parts.rigid[2]))
-    kn_low = np.minimum(parts.knuckles[0].cz - parts.knuckles[0].radius,
-                        parts.knuckles[1].cz - parts.knuckles[1].radius)
+    qs = geo.quantities(parts.rigid, parts.knuckles, soft, design.link_width, geo.NP)
     R_fit, z_fit = fit_radius_numeric(qs.h_open, parts.effective(r_eff), parts.knuckles)
-    beta1, beta2 = q1b, q1b + q2b
-    applicable = (np.abs(beta1) <= DOMAIN_BETA_DEG) & (np.abs(beta2) <= DOMAIN_BETA_DEG)
-    min_z = np.minimum(qs.min_z, np.where(kn_low < 0, kn_low, np.inf))
-    free = (qs.min_gap >= 0.0) & (qs.r_tip > 0.0) & (min_z >= -1e-9)
+    applicable = in_domain(q1b, q2b)
+    min_z = palm_low(parts.rigid, parts.knuckles, soft)
+    free = collision_free(qs.r_tip, qs.min_gap, min_z)
     out = {k: np.reshape(v, shape) for k, v in dict(
         d_tip=qs.d_tip, h_open=qs.h_open, L=qs.L, h_star=qs.h_star, D=qs.D, a=qs.a,
         R_fit=R_fit, z_fit=z_fit, min_gap=qs.min_gap, min_z=min_z,
@@ -128,13 +124,7 @@ def validate_pose(design: HandDesign, q1_deg: float, q2_deg: float) -> tuple[flo
 
 def validate_foam(design: HandDesign, foam: float | None, field: str = "foam") -> float:
     """A foam thickness within the design's foam bounds (mm)."""
-    if foam is None:
-        return design.foam
-    f = check_finite(field, foam)
-    lo, hi = design.foam_bounds
-    if not lo <= f <= hi:
-        raise InvalidParameterError(field, f, f"must lie within foam_bounds [{lo:g}, {hi:g}] mm")
-    return f
+    return design.foam if foam is None else check_foam(field, foam, design.foam_bounds)
 
 
 def pose_quantities(design: HandDesign, q1_deg: float, q2_deg: float,
@@ -154,22 +144,11 @@ def pose_quantities(design: HandDesign, q1_deg: float, q2_deg: float,
     b = batch_quantities(design, q1, q2, f, ms)
     val = {k: float(getattr(b, k)) for k in ("d_tip", "h_open", "L", "h_star", "D", "a",
                                               "R_fit", "z_fit", "min_gap")}
-    if check_collision:
-        if val["d_tip"] <= 0.0:
-            raise CollisionError(q1, q2, "the fingertips reach or cross the hand axis "
-                                 f"(d_tip = {val['d_tip']:.3f} mm)")
-        if val["min_gap"] < 0.0:
-            raise CollisionError(q1, q2, "adjacent fingers intersect (smallest gap "
-                                 f"{val['min_gap']:.3f} mm < 0)")
-        if float(b.min_z) < -1e-9:
-            raise CollisionError(q1, q2, f"a link passes through the palm plane "
-                                 f"(lowest point z = {float(b.min_z):.3f} mm)")
-    betas = {"beta1 = q1": q1, "beta2 = q1 + q2": q1 + q2}
-    bad = [f"{k} = {v:g} deg" for k, v in betas.items() if abs(v) > DOMAIN_BETA_DEG]
-    reason = ("" if not bad else
-              f"{', '.join(bad)} outside |beta| <= {DOMAIN_BETA_DEG:g} deg, where the "
-              "section formulas of (22)-(24) hold")
-    return PoseQuantities(q1, q2, f, ms, applicable=not bad, reason=reason, **val)
+    why = collision_reason(val["d_tip"], val["min_gap"], float(b.min_z))
+    if check_collision and why:
+        raise CollisionError(q1, q2, why)
+    reason = domain_reason(q1, q2)
+    return PoseQuantities(q1, q2, f, ms, applicable=not reason, reason=reason, **val)
 
 
 @dataclass(frozen=True)

@@ -7,16 +7,14 @@ So at the optimiser's best pose, ``R_min > R_min - min(tip, side, soft)`` and
 design change that moves the failing quantity. The side gap has a bound that
 holds at every pose: the vertical base links give ``gap(h) = L_base =
 sqrt(3) (rho0 - t/2) - w/2`` on ``[0, l0]`` whatever the joint angles, so
-``L >= L_base`` and ``R_min > L_base / 2`` is necessary.
+``L >= L_base`` and ``R_min > L_base / 2`` is necessary
+(:func:`cagegrasp.design.conditions.base_side_gap`).
 """
 
 from __future__ import annotations
 
-import math
-
+from cagegrasp.design.conditions import base_side_gap
 from cagegrasp.optimize.problem import Request
-
-SQRT3 = math.sqrt(3.0)
 
 _FIX = {
     "tip": "the tip opening d_tip/sqrt(3) is too wide: allow the fingers to close further "
@@ -28,11 +26,6 @@ _FIX = {
     "fit": "the largest sphere that fits in the cage (R_fit) is too small: allow thinner or "
            "more compressible foam (max_strain), open the joint limits or lengthen the links",
 }
-
-
-def base_side_gap(design) -> float:
-    """``L_base = sqrt(3) (rho0 - thickness/2) - width/2`` (mm): ``L`` at any pose is at least this."""
-    return SQRT3 * (design.finger_base_radius - design.half_thickness) - 0.5 * design.link_width
 
 
 def advice(req: Request, margins: dict, limiting: str) -> str:

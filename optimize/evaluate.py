@@ -26,11 +26,11 @@ import numpy as np
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.fit import fit_radius_numeric
+from cagegrasp.kinematics.pose_checks import collision_free, in_domain, palm_low
 from cagegrasp.kinematics.quantities import BatchQuantities
 from cagegrasp.optimize.pieces import POINTS, REGIONS, numeric_parts
 
 SQRT3 = math.sqrt(3.0)
-DOMAIN_DEG = 80.0
 _R_TIE = geo.TIE_TOL / SQRT3  #: the reference's tie tolerance on gap, on r
 #: region signs of ``4 [q1 >= 0] + 2 [q2 >= 0] + [q1 + q2 > 0]`` (as :func:`~cagegrasp.optimize.pieces.region_signs`)
 _SIGNS = tuple(("+" if c & 4 else "-", "+" if c & 2 else "-", "+" if c & 1 else "-") for c in range(8))
@@ -103,14 +103,10 @@ def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float,
             soft_idx = np.where(take, np.argmin(np.vstack(los), axis=0), soft_idx)
     r_eff = ht + (1.0 - max_strain) * f
     eff = tuple(rc.with_half_thickness(np.maximum(ht, r_eff)) for rc in npp.soft_axes)
-    min_r = np.min(np.vstack([c[0] * np.ones(n) for rc in npp.rigid for c in rc.corners()]
-                             + [dc.cr - dc.radius + np.zeros(n) for dc in npp.knuckles]), axis=0)
-    low = [c[1] for rc in npp.rigid[1:] for c in rc.corners()]
-    kn_low = np.minimum(*(dc.cz - dc.radius + np.zeros(n) for dc in npp.knuckles))
-    min_z = np.minimum(np.min(np.vstack(low), axis=0), np.where(kn_low < 0, kn_low, np.inf))
-    min_gap = SQRT3 * min_r - hw
-    applicable = (np.abs(q1) <= DOMAIN_DEG) & (np.abs(beta2) <= DOMAIN_DEG)
-    free = (min_gap >= 0.0) & (r_tip > 0.0) & (min_z >= -1e-9)
+    min_gap = geo.min_gap(npp.rigid, npp.knuckles, design.link_width, geo.NP) + np.zeros(n)
+    min_z = palm_low(npp.rigid, npp.knuckles, soft) + np.zeros(n)
+    applicable = in_domain(q1, q2)
+    free = collision_free(r_tip, min_gap, min_z)
     if fit_valid_only:  # the fit sphere of the valid poses only (each pose is computed alone)
         R_fit, z_fit = np.full(n, np.nan), np.full(n, np.nan)
         idx = np.flatnonzero(applicable & free)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cagegrasp.design.hand import HandDesign
+from cagegrasp.kinematics.pose_checks import DOMAIN_BETA_DEG
 from cagegrasp.optimize.evaluate import FastQuantities, fast_quantities
 from cagegrasp.optimize.pieces import Mode
 
@@ -77,7 +78,7 @@ def _mode(signs, peak, soft) -> Mode:
 def grid_table(design: HandDesign, max_strain: float, foams: tuple[float, ...] | None = None,
                step_deg: float = GRID_STEP_DEG) -> GridTable:
     """The coarse grid of a design (cached): joint limits at ``step_deg``, foam levels."""
-    q1 = _axis(max(design.q1_limits[0], -80.0), min(design.q1_limits[1], 80.0), step_deg)
+    q1 = _axis(max(design.q1_limits[0], -DOMAIN_BETA_DEG), min(design.q1_limits[1], DOMAIN_BETA_DEG), step_deg)
     q2 = _axis(design.q2_limits[0], design.q2_limits[1], step_deg)
     if foams is None:
         foams = tuple(np.linspace(*design.foam_bounds, FOAM_LEVELS))

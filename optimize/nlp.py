@@ -57,12 +57,13 @@ from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.kinematics.parametric import design_vector, parametric_parts, template_key
+from cagegrasp.kinematics.pose_checks import DOMAIN_BETA_DEG
 from cagegrasp.optimize.pieces import PEAK_POINTS, Mode, points
 from cagegrasp.tolerances import BETA_EPS, STRICT
-from cagegrasp.units import DEG, M_TO_MM
+from cagegrasp.units import DEG, M_TO_MM, deg_to_rad
 
 SQRT3 = math.sqrt(3.0)
-DOMAIN = 80.0 * DEG
+DOMAIN = deg_to_rad(DOMAIN_BETA_DEG)  #: rad
 INF = math.inf
 X_NAMES = ("q1", "q2", "foam", "m", "u", "eta", "rho_s", "z",
            "phi0", "phi1", "phi2", "psi1", "psi2")
@@ -151,7 +152,8 @@ def _rows(design, x, p, parts0):
             cr = rc["cr"] + ss * rc["hs"] * rc["ar"] + tt * ht * rc["nr"]
             cz = rc["cz"] + ss * rc["hs"] * rc["az"] + tt * ht * rc["nz"]
             add(f"col_r{k}", cr - rmin_ok, 0.0, INF)
-            add(f"col_z{k}", cz, 0.0, INF)
+            # palm (docs/geometry.md section 10): the soft part's corners, which contain the cuboid's
+            add(f"col_z{k}", rc["cz"] + ss * rc["hs"] * rc["az"] + tt * (ht + foam) * rc["nz"], 0.0, INF)
     add("col_rK", kn[1][0] - ht - rmin_ok, 0.0, INF)
     add("col_zK", kn[1][1] - ht, 0.0, INF)
     add("beta2", q1 + q2, -DOMAIN, DOMAIN)
@@ -233,7 +235,7 @@ def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float]):
     """``(lbx, ubx, lbg, ubg)`` for a mode and foam bounds (mm)."""
     d = nlp.design
     s1, s2, s3 = mode.signs
-    q1lo, q1hi = (max(d.q1_limits[0], -80.0) * DEG, min(d.q1_limits[1], 80.0) * DEG)
+    q1lo, q1hi = (max(d.q1_limits[0], -DOMAIN_BETA_DEG) * DEG, min(d.q1_limits[1], DOMAIN_BETA_DEG) * DEG)
     q2lo, q2hi = d.q2_limits[0] * DEG, d.q2_limits[1] * DEG
     q1lo, q1hi = (max(q1lo, 0.0), q1hi) if s1 == "+" else (q1lo, min(q1hi, 0.0))
     q2lo, q2hi = (max(q2lo, 0.0), q2hi) if s2 == "+" else (q2lo, min(q2hi, 0.0))

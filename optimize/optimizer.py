@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cagegrasp.design.conditions import MARGIN_NAMES
+from cagegrasp.design.conditions import MARGIN_NAMES, base_side_gap
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError, NotConvergedError
 from cagegrasp.kinematics.quantities import batch_quantities
@@ -66,9 +66,7 @@ def side_cap(req: Request) -> float:
     solution reaches the cap (a flat, side-capped optimum) such a start could
     never join the tie-break, and :func:`local_search` skips it.
     """
-    d = req.design
-    l_base = SQRT3 * (d.finger_base_radius - d.half_thickness) - 0.5 * d.link_width
-    return req.r_min - 0.5 * l_base
+    return req.r_min - 0.5 * base_side_gap(req.design)
 
 
 def _evaluate_many(req: Request, sols: list) -> list:

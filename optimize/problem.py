@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cagegrasp.design.hand import HandDesign, check_finite, check_max_strain
+from cagegrasp.design.hand import HandDesign, check_finite, check_foam, check_max_strain
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.quantities import validate_range
 
@@ -45,9 +45,7 @@ def make_request(design: HandDesign, radius=None, r_min=None, r_max=None, foam=N
     if foam is not None and foam_bounds is not None:
         raise InvalidParameterError("foam", foam, "give either foam or foam_bounds, not both")
     if foam is not None:
-        f = check_finite("foam", foam)
-        if not dlo <= f <= dhi:
-            raise InvalidParameterError("foam", f, allowed)
+        f = check_foam("foam", foam, design.foam_bounds)
         fb = (f, f)
     elif foam_bounds is not None:
         if len(foam_bounds) != 2:
