@@ -6,7 +6,9 @@ kinematics) and the hand's symmetry: finger ``i`` is finger 0 turned by
 ``phi_i = 2 pi i / 3`` about the hand axis (docs/geometry.md section 1).
 Lengths in millimetres, angles in degrees at the public functions.
 
-Sections by ``z = h`` (Fig. 11b), in a finger's ``(e_r, e_t)`` frame:
+Sections by ``z = h`` (Fig. 11b), in a finger's ``(e_r, e_t)`` frame, from the
+same section functions as the quantities (:mod:`cagegrasp.kinematics.geometry`),
+so a figure draws exactly what the conditions measure:
 
 * a cuboid or a knuckle gives the axis-aligned rectangle
   ``[r_lo, r_hi] x [-w/2, w/2]`` (:func:`rigid_sections`);
@@ -27,8 +29,10 @@ import numpy as np
 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.units import DEG
+from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.kinematics.hand_model import Parts, hand_model
+from cagegrasp.tolerances import DIV_EPS, SECTION_EPS
 
 AZIMUTHS_DEG = (0.0, 120.0, 240.0)  #: finger azimuths phi_i (deg)
 
@@ -55,27 +59,20 @@ def rotate(xy: np.ndarray, phi_deg: float) -> np.ndarray:
 
 # ----------------------------------------------------------------- sections by z = h
 def rect_interval(rect: Rect, h: float) -> tuple[float, float] | None:
-    """``[r_lo, r_hi]`` where the flexion-plane rectangle meets ``z = h``, or None."""
-    rs = []
-    corners = rect.corners()
-    for (r0, z0), (r1, z1) in zip(corners, corners[1:] + corners[:1]):
-        if abs(z1 - z0) < 1e-12:
-            if abs(h - z0) < 1e-9:
-                rs += [r0, r1]
-            continue
-        t = (h - z0) / (z1 - z0)
-        if -1e-9 <= t <= 1.0 + 1e-9:
-            rs.append(r0 + min(max(t, 0.0), 1.0) * (r1 - r0))
-    return (min(rs), max(rs)) if rs else None
+    """``[r_lo, r_hi]`` where the flexion-plane rectangle meets ``z = h``, or None.
+
+    The reference path's section functions
+    (:func:`~cagegrasp.kinematics.geometry.rect_r_lo`, ``rect_r_hi``), at one pose.
+    """
+    lo = float(geo.rect_r_lo(rect, h, geo.NP))
+    return None if lo >= geo.BIG else (lo, float(geo.rect_r_hi(rect, h, geo.NP)))
 
 
 def disc_interval(disc: Disc, h: float) -> tuple[float, float] | None:
-    """``[r_lo, r_hi]`` where a knuckle disc meets ``z = h``, or None."""
-    d2 = disc.radius ** 2 - (h - disc.cz) ** 2
-    if d2 < 0.0:
-        return None
-    s = math.sqrt(d2)
-    return (disc.cr - s, disc.cr + s)
+    """``[r_lo, r_hi]`` where a knuckle disc meets ``z = h``, or None (the reference's
+    :func:`~cagegrasp.kinematics.geometry.disc_r_lo`, ``disc_r_hi``)."""
+    lo = float(geo.disc_r_lo(disc, h, geo.NP))
+    return None if lo >= geo.BIG else (lo, float(geo.disc_r_hi(disc, h, geo.NP)))
 
 
 @dataclass(frozen=True)
@@ -142,26 +139,23 @@ def soft_section(axis: Rect, r_soft: float, h: float, link: int = 0) -> SoftSect
 
     ``axis`` is the link's flexion-plane rectangle (its centre, unit axis
     ``(ar, az)`` and half length ``hs``). On the plane the distance from the axis
-    is ``sqrt((xi cos beta)^2 + y^2)`` with ``xi = r - rho(h)``, and the axial
-    coordinate ``s0 + xi ar``: so the ellipse is cut where ``|s0 + xi ar| = hs``.
-    Returns None where the plane misses the cylinder.
+    is ``sqrt((xi cos beta)^2 + y^2)`` with ``xi = r - rho(h)``: an ellipse of
+    semi-axes ``r_soft / |cos beta|`` and ``r_soft``, cut by the end caps along
+    two lines ``r = const``. Its extent along ``e_r`` is that of the flexion
+    plane's soft rectangle, so ``r_lo``, ``r_hi`` and ``rho`` come from the
+    reference path's section functions (the same ``a = rho - r_lo`` as the
+    quantities). Returns None where the plane misses the cylinder.
     """
-    if abs(axis.az) < 1e-12:
+    if abs(axis.az) < DIV_EPS:
         return None  # a horizontal link: outside the domain of the section formulas
-    rho = axis.cr + (h - axis.cz) * axis.ar / axis.az
-    s0 = (rho - axis.cr) * axis.ar + (h - axis.cz) * axis.az
-    major = r_soft / abs(axis.az)
-    lo, hi = -major, major
-    if abs(axis.ar) < 1e-12:
-        if abs(s0) > axis.hs:
-            return None
-    else:
-        x1, x2 = sorted(((axis.hs - s0) / axis.ar, (-axis.hs - s0) / axis.ar))
-        lo, hi = max(lo, x1), min(hi, x2)
-    if hi <= lo:
+    rect = axis.with_half_thickness(r_soft)
+    cut = rect_interval(rect, h)
+    if cut is None or cut[1] <= cut[0]:
         return None
-    truncated = lo > -major + 1e-9 or hi < major - 1e-9
-    return SoftSection(link, rho, major, r_soft, rho + lo, rho + hi, truncated)
+    rho = float(rect.axis_r_at(h, geo.NP))
+    major = r_soft / abs(axis.az)
+    truncated = cut[0] > rho - major + SECTION_EPS or cut[1] < rho + major - SECTION_EPS
+    return SoftSection(link, rho, major, r_soft, cut[0], cut[1], truncated)
 
 
 def soft_sections(parts: Parts, r_soft: float, h: float) -> list[SoftSection]:

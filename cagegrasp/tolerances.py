@@ -21,6 +21,11 @@ TIE_TOL = 1e-9
 #: it absorbs the rounding of the forward kinematics, nothing physical.
 SECTION_EPS = 1e-9
 
+#: ``safe_div`` of the geometry backends treats a denominator below this as 0
+#: (an edge parallel to the plane ``z = h``, parallel lines): a direction
+#: component of a unit vector below 1e-12 is rounding, not a slope.
+DIV_EPS = 1e-12
+
 #: A knuckle disc counts as cut by ``z = h`` while ``radius^2 - (h - c_z)^2`` is
 #: above ``-DISC_EPS_MM2`` (mm^2): the square of a rounding error of ~1e-6 mm.
 DISC_EPS_MM2 = 1e-12

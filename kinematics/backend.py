@@ -11,6 +11,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from cagegrasp.tolerances import DIV_EPS
+
 BIG = 1.0e9  #: stands for +infinity (mm); larger than any hand
 
 
@@ -46,7 +48,7 @@ class _NumpyOps:
     @staticmethod
     def safe_div(num, den):
         den = np.asarray(den, dtype=float)
-        ok = np.abs(den) > 1e-12
+        ok = np.abs(den) > DIV_EPS
         return np.where(ok, num / np.where(ok, den, 1.0), 0.0), ok
 
 
@@ -78,7 +80,7 @@ class _CasadiOps:
 
     @staticmethod
     def safe_div(num, den):
-        ok = ca.fabs(den) > 1e-12
+        ok = ca.fabs(den) > DIV_EPS
         return ca.if_else(ok, num / ca.if_else(ok, den, 1.0), 0.0), ok
 
 

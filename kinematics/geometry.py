@@ -130,10 +130,25 @@ def rect_r_lo(rect: Rect, h, ops):
     return out
 
 
+def rect_r_hi(rect: Rect, h, ops):
+    """Outermost ``r`` of the rectangle's section by ``z = h``; -BIG if not cut."""
+    out = -BIG
+    for e in rect.edges():
+        r = _edge_r_at(e, h, ops)
+        out = ops.fmax(out, ops.where(r < BIG, r, -BIG))
+    return out
+
+
 def disc_r_lo(disc: Disc, h, ops):
     """Innermost ``r`` of the disc's section by ``z = h``: ``cr - sqrt(rho^2 - (h-cz)^2)``."""
     d2 = disc.radius ** 2 - (h - disc.cz) ** 2
     return ops.where(d2 >= -DISC_EPS_MM2, disc.cr - ops.sqrt(d2), BIG)
+
+
+def disc_r_hi(disc: Disc, h, ops):
+    """Outermost ``r`` of the disc's section by ``z = h``; -BIG if not cut."""
+    d2 = disc.radius ** 2 - (h - disc.cz) ** 2
+    return ops.where(d2 >= -DISC_EPS_MM2, disc.cr + ops.sqrt(d2), -BIG)
 
 
 def r_in(h, rects: Sequence[Rect], discs: Sequence[Disc], ops):
