@@ -8,6 +8,7 @@ import os
 import pytest
 
 from cagegrasp.cli import main
+from cagegrasp.design.hand import load_design
 
 KEYS = {"q1", "q2", "foam", "margin", "margins", "active", "feasible", "limiting", "status",
         "iterations", "solve_time_s"}
@@ -63,6 +64,26 @@ def test_optimize_out_writes_result_and_urdf(capsys, tmp_path):
     assert res["foam"] == 8.0
     assert (tmp_path / "hand.urdf").read_text().startswith("<?xml")
     assert sorted(os.listdir(tmp_path)) == ["design.toml", "hand.urdf", "result.json"]
+
+
+def test_optimize_out_saves_the_max_strain_override(capsys, tmp_path):
+    """``--out`` with ``--max-strain``: the saved design is the hand as optimised, so a
+    check of the saved file at the result's pose gives the result's margins; with the
+    bundled file's max_strain (0.7) the fit margin differs (the override matters)."""
+    code, out, _ = run(capsys, ["optimize", "compact_gripper", "--radius", "20", "--foam", "8",
+                                "--max-strain", "0.5", "--out", str(tmp_path), "--json"])
+    assert code in (0, 1)
+    res = json.loads(out)
+    saved = load_design(str(tmp_path / "design.toml"))
+    assert saved.max_strain == 0.5 and saved.foam == 8.0
+    pose = ["--q1", repr(res["q1"]), "--q2", repr(res["q2"]), "--radius", "20", "--json"]
+    _, out_saved, _ = run(capsys, ["check", str(tmp_path / "design.toml"), *pose])
+    _, out_bundled, _ = run(capsys, ["check", "compact_gripper", "--foam", "8", *pose])
+    for k, v in res["margins"].items():
+        assert json.loads(out_saved)["margins"][k] == pytest.approx(v, abs=1e-6), k
+    # less compressible foam (0.7 -> 0.5 of 8 mm) leaves a thicker effective body: 1.6 mm
+    # more rigid foam on every link, so the fit sphere is smaller with the override
+    assert json.loads(out_bundled)["margins"]["fit"] > res["margins"]["fit"] + 0.1
 
 
 def test_optimize2d_json(capsys):

@@ -13,7 +13,7 @@ from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.quantities import batch_quantities
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.nlp import build_nlp
-from cagegrasp.optimize.pieces import REGIONS, all_modes
+from cagegrasp.optimize.pieces import REGIONS, all_modes, numeric_parts
 from cagegrasp.optimize.planar import optimize_planar, planar_margins
 
 SQRT3 = math.sqrt(3.0)
@@ -41,9 +41,31 @@ def test_fast_quantities_equal_reference(name):
     assert np.allclose(ref.R_fit[ok], fast.R_fit[ok], atol=1e-5)
 
 
-def test_regions_cover_every_sign_pattern_that_exists():
-    assert set(REGIONS) == {("+", "+", "+"), ("+", "+", "-"), ("+", "-", "+"), ("+", "-", "-"),
-                            ("-", "+", "+"), ("-", "+", "-"), ("-", "-", "-")}
+@pytest.mark.parametrize("name, limits", [("maeda2012", (-80.0, 80.0, -80.0, 80.0)),
+                                          ("compact_gripper", (-15.0, 70.0, -10.0, 75.0))])
+def test_regions_hold_the_side_gap_of_every_sign_pattern(name, limits):
+    """Each region's named points attain the reference's ``L`` (every candidate height,
+    docs/geometry.md section 3) at every valid pose of a 2.5 deg grid, and the sign
+    patterns of those poses are exactly the regions' keys (``q1, q2 < 0`` with
+    ``q1 + q2 > 0`` cannot occur). maeda2012 over the whole domain; compact_gripper
+    over its joint limits (at ``q1 <= -73`` deg, outside them, its named points
+    overstate ``L`` by up to 3 mm: conservative, and never evaluated by the optimiser)."""
+    design = load_design(name).replace(q1_limits=limits[:2], q2_limits=limits[2:])
+    q1, q2 = (a.ravel() for a in np.meshgrid(
+        np.unique(np.append(np.arange(limits[0], limits[1] + 0.1, 2.5), 0.0)),
+        np.unique(np.append(np.arange(limits[2], limits[3] + 0.1, 2.5), 0.0))))
+    q1, q2 = np.append(q1, [10.0, -25.0]), np.append(q2, [-10.0, 25.0])  # beta2 = 0 exactly
+    ref = batch_quantities(design, q1, q2)
+    ok = ref.applicable & ref.collision_free
+    pts = numeric_parts(design, q1, q2).pts
+    seen = set()
+    for j in np.flatnonzero(ok):
+        signs = ("+" if q1[j] >= 0 else "-", "+" if q2[j] >= 0 else "-",
+                 "+" if q1[j] + q2[j] > 0 else "-")
+        seen.add(signs)
+        r = max(float(np.ravel(pts[p][0])[j]) for p in REGIONS[signs].side)
+        assert SQRT3 * r - design.link_width / 2 == pytest.approx(ref.L[j], abs=1e-9), (q1[j], q2[j])
+    assert seen == set(REGIONS)
     assert len(all_modes()) == len(set(all_modes()))
 
 

@@ -16,7 +16,8 @@ from scipy.optimize import brentq
 from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import CollisionError, InvalidParameterError, PoseOutOfLimitsError
 from cagegrasp.kinematics.hand_model import hand_model
-from cagegrasp.kinematics.quantities import check_pose, pose_quantities
+from cagegrasp.kinematics.quantities import batch_quantities, check_pose, pose_quantities
+from cagegrasp.optimize.evaluate import fast_quantities
 
 S3 = math.sqrt(3.0)
 RAD = math.pi / 180
@@ -198,6 +199,84 @@ def test_not_applicable_outside_80_deg(maeda):
     res = check_pose(maeda, 25, 58, radius=30)  # beta2 = 83 deg
     assert not res.applicable and not res.holds
     assert "beta2" in res.quantities.reason
+
+
+def test_domain_boundary_at_exactly_80_deg(maeda):
+    """|beta| <= 80 deg includes the boundary (docs/geometry.md section 3): beta2 = 25 + 55
+    = 80 exactly is applicable, 80.001 is not; the fast path flags the same."""
+    assert 25.0 + 55.0 == 80.0  # exact in binary floating point
+    on = check_pose(maeda, 25, 55, radius=30)
+    assert on.applicable and on.quantities.reason == ""
+    off = check_pose(maeda, 25, 55.001, radius=30)
+    assert not off.applicable and not off.holds and "beta2 = q1 + q2 = 80.001 deg" in off.quantities.reason
+    fast = fast_quantities(maeda, np.array([25.0, 25.0]), np.array([55.0, 55.001]), maeda.foam,
+                           maeda.max_strain)
+    assert fast.applicable.tolist() == [True, False]
+    wide = maeda.replace(q1_limits=(-85.0, 60.0))
+    assert pose_quantities(wide, -80, 0, foam=0.0).applicable  # beta1 = beta2 = -80 exactly
+    assert not pose_quantities(wide, -80.5, 0, foam=0.0).applicable
+
+
+def test_hand_worked_pose_with_negative_q2(maeda_exact):
+    """q1 = 20, q2 = -10 (beta1 = 20, beta2 = 10 deg): joint 2 opens, link 2 still leans in.
+
+    By hand, from the chain: the innermost point of link 2 is its inner tip corner
+    T - t/2 n2, so r_tip = T_r - t/2 cos(beta2) and h_open = T_z - t/2 sin(beta2); both
+    links lean inwards, so r_in falls with h above the base link and L is the base
+    links' gap sqrt3 (rho0 - t/2) - w/2 at every h in [0, l0]; at h = 0 only the base
+    link's soft part is cut (link 1's soft part starts at l0 - r_soft sin 20 > 0), so
+    the largest room is there: D = sqrt3 rho0, a = r_soft. The smallest gap is at the
+    tip corner: d_tip - w/2.
+    """
+    d = maeda_exact.replace(q2_limits=(-30.0, 60.0))
+    ht, rs = d.half_thickness, d.half_thickness + d.foam
+    _, _, T = chain(d, 20, -10)
+    b2 = 10 * RAD
+    r_tip, h_open = T[0] - ht * math.cos(b2), T[1] - ht * math.sin(b2)
+    q = pose_quantities(d, 20, -10)
+    assert q.d_tip == pytest.approx(S3 * r_tip, abs=1e-9)
+    assert q.h_open == pytest.approx(h_open, abs=1e-9)
+    assert q.L == pytest.approx(S3 * (d.finger_base_radius - ht) - d.link_width / 2, abs=1e-9)
+    assert d.link_lengths[0] - rs * math.sin(20 * RAD) > 0
+    assert q.D == pytest.approx(S3 * d.finger_base_radius, abs=1e-9)
+    assert q.a == pytest.approx(rs, abs=1e-9)
+    assert q.min_gap == pytest.approx(S3 * r_tip - d.link_width / 2, abs=1e-9)
+    assert q.applicable
+
+
+def test_fingertips_crossing_the_axis_is_a_collision(maeda):
+    """q1 = 60, q2 = 0: the straight finger reaches over the axis. By hand:
+    T_r = rho0 - (l1 + l2) sin 60 and the inner tip corner r_tip = T_r - t/2 cos 60 < 0."""
+    d = maeda
+    r_tip = d.finger_base_radius - 80 * math.sin(60 * RAD) - d.half_thickness * math.cos(60 * RAD)
+    assert r_tip < 0
+    b = batch_quantities(d, 60.0, 0.0)
+    assert float(b.d_tip) == pytest.approx(S3 * r_tip, abs=1e-9)
+    assert not bool(b.collision_free)
+    with pytest.raises(CollisionError, match="fingertips reach or cross the hand axis"):
+        pose_quantities(d, 60, 0)
+
+
+def test_foam_through_the_palm_is_a_collision(maeda):
+    """A short base link (20 mm) and thick foam (30 mm) at q1 = 30, q2 = 0: the bottom
+    cap of link 1's soft cylinder reaches l0 - (t/2 + foam) sin 30 = 20 - 48/2 = -4 mm,
+    below the palm plane, while the cuboid (20 - 18/2 = 11 mm) and the knuckle
+    (20 - 18 = 2 mm) stay above it. The reference path, the fast path and
+    pose_quantities agree; without the foam the pose is free."""
+    d = maeda.replace(link_lengths=(20.0, 45.0, 35.0))
+    low = 20.0 - (d.half_thickness + 30.0) * math.sin(30 * RAD)
+    b = batch_quantities(d, 30.0, 0.0, 30.0)
+    assert float(b.min_z) == pytest.approx(low, abs=1e-9) and low == pytest.approx(-4.0)
+    assert not bool(b.collision_free)
+    fast = fast_quantities(d, np.array([30.0]), np.array([0.0]), 30.0, d.max_strain)
+    assert not fast.collision_free[0] and fast.min_z[0] == pytest.approx(low, abs=1e-9)
+    with pytest.raises(CollisionError, match="foam passes through the palm"):
+        pose_quantities(d, 30, 0, foam=30)
+    q = pose_quantities(d, 30, 0, foam=0.0)  # the bare cuboids and knuckles are clear
+    assert q.applicable
+    # the palm check holds at the boundary: foam f with 20 = (18 + f) sin 30, f = 22
+    assert bool(batch_quantities(d, 30.0, 0.0, 22.0 - 1e-6).collision_free)
+    assert not bool(batch_quantities(d, 30.0, 0.0, 22.0 + 1e-6).collision_free)
 
 
 def test_invalid_pose_inputs(maeda):

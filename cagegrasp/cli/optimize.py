@@ -40,7 +40,11 @@ def certify(design, res, tolerance) -> dict:
 
 
 def write_out(folder: str, design, res, payload: dict) -> None:
-    """``--out DIR``: ``result.json``, the optimised hand's URDF and its design file."""
+    """``--out DIR``: ``result.json``, the optimised hand's URDF and its design file.
+
+    ``design`` is the hand as optimised: with the ``--max-strain`` override, if any,
+    so that the saved design file reproduces the result.
+    """
     from cagegrasp.kinematics.urdf import hand_urdf
 
     out = Path(folder)
@@ -66,12 +70,12 @@ def cmd_optimize(args) -> int:
         plot_path = plot_output_path(args.plot, "--plot")  # checked before the solve
     res = optimize(design, r_min=r_lo, r_max=r_hi, foam=args.foam, foam_bounds=args.foam_bounds,
                    max_strain=args.max_strain)
+    optimised = design if args.max_strain is None else design.replace(max_strain=args.max_strain)
     payload = res.to_json()
     if args.certify:
-        payload["certified"] = certify(design.replace(max_strain=args.max_strain)
-                                       if args.max_strain is not None else design, res, args.tolerance)
+        payload["certified"] = certify(optimised, res, args.tolerance)
     if args.out:
-        write_out(args.out, design, res, payload)
+        write_out(args.out, optimised, res, payload)
     rows = [("design", design.name),
             ("object radius", f"{r_lo:g} mm" if r_lo == r_hi else f"{r_lo:g} to {r_hi:g} mm"),
             ("pose", f"q1 = {res.q1:.4f} deg, q2 = {res.q2:.4f} deg"),
@@ -88,8 +92,7 @@ def cmd_optimize(args) -> int:
     if plot_path is not None:
         from cagegrasp.figures_maps import plot_result
 
-        ms = design if args.max_strain is None else design.replace(max_strain=args.max_strain)
-        plot_result(ms, res, plot_path)
+        plot_result(optimised, res, plot_path)
         rows.append(("plot", str(plot_path)))
     emit(args, payload, table(rows, "cagegrasp optimize: the pose and foam with the widest margin"))
     return EXIT_OK if res.feasible else EXIT_NO
