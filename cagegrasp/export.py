@@ -22,7 +22,7 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.quantities import pose_quantities, validate_foam
 from cagegrasp.kinematics.urdf import N_FINGERS, hand_urdf
-from cagegrasp.units import DEG
+from cagegrasp.units import deg_to_rad
 
 GROUP, STATE = "hand", "grasp"
 
@@ -42,16 +42,36 @@ def joint_names() -> list[str]:
     return [f"f{i}_q{k}" for i in range(N_FINGERS) for k in (1, 2)]
 
 
+def adjacent_links() -> list[tuple[str, str]]:
+    """The link pairs joined by a joint: the palm and each base link, consecutive links, the tip.
+
+    These always touch: a knuckle overlaps the link below it, each soft part
+    overlaps its own cuboid (in the same link) and the cuboids, knuckles and soft
+    parts of the neighbouring links, and the base links stand on the palm. Every
+    other pair is clear at some pose, so only these are disabled.
+    """
+    pairs = []
+    for i in range(N_FINGERS):
+        pairs += [("palm", f"f{i}_link0"), (f"f{i}_link0", f"f{i}_link1"),
+                  (f"f{i}_link1", f"f{i}_link2"), (f"f{i}_link2", f"f{i}_fingertip")]
+    return pairs
+
+
 def srdf(design: HandDesign, q1_deg: float, q2_deg: float) -> str:
-    """An SRDF with the group ``hand`` and its state ``grasp`` at ``(q1, q2)`` (deg in, rad out)."""
+    """An SRDF: the group ``hand``, its state ``grasp`` at ``(q1, q2)`` (deg in, rad out) and
+    ``disable_collisions`` for the pairs that always touch (:func:`adjacent_links`), so that
+    MoveIt-style checkers do not report a self-collision at every pose."""
     joints = "".join(f'    <joint name="{j}"/>\n' for j in joint_names())
-    values = {1: q1_deg * DEG, 2: q2_deg * DEG}
+    values = {1: deg_to_rad(q1_deg), 2: deg_to_rad(q2_deg)}
     state = "".join(f'    <joint name="{j}" value="{values[int(j[-1])]:.17g}"/>\n'
                     for j in joint_names())
+    disabled = "".join(f'  <disable_collisions link1="{a}" link2="{b}" reason="Adjacent"/>\n'
+                       for a, b in adjacent_links())
     return (f'<?xml version="1.0"?>\n<!-- cagegrasp: grasp pose q1 = {q1_deg:g} deg, '
             f'q2 = {q2_deg:g} deg of design {design.name} (radians below) -->\n'
             f'<robot name="{design.name}">\n  <group name="{GROUP}">\n{joints}  </group>\n'
-            f'  <group_state name="{STATE}" group="{GROUP}">\n{state}  </group_state>\n</robot>\n')
+            f'  <group_state name="{STATE}" group="{GROUP}">\n{state}  </group_state>\n'
+            f'{disabled}</robot>\n')
 
 
 def export_urdf(design: HandDesign, out: str | Path, *, foam: float | None = None,

@@ -4,9 +4,9 @@ The quantities depend on the pose, the foam and max_strain, not on the object
 range, and the margins are affine in ``R_min`` and ``R_max`` (docs/geometry.md
 section 4). So one grid of poses and foam thicknesses per max_strain serves
 every case of a sweep: a case's best valid grid point within its foam bounds
-costs microseconds. It is the answer where the optimiser is not installed
-(status ``grid``) or does not converge, and the floor its answer must reach
-(else the grid point is kept, and the status says so).
+costs microseconds. It is the answer where the optimiser does not converge,
+and the floor its answer must reach (else the grid point is kept, and the
+status says so).
 
 The row's margins are always recomputed by
 :func:`cagegrasp.kinematics.quantities.check_pose` at the reported pose, so a
@@ -22,8 +22,10 @@ import numpy as np
 
 from cagegrasp.design.conditions import MARGIN_NAMES, margins
 from cagegrasp.design.hand import HandDesign
-from cagegrasp.exceptions import CagegraspError
+from cagegrasp.exceptions import CagegraspError, SolverError
+from cagegrasp.kinematics.exact import exact_grasp_range
 from cagegrasp.kinematics.quantities import BatchQuantities, batch_quantities, check_pose
+from cagegrasp.optimize.optimizer import optimize
 from cagegrasp.sweep_case import Case, fmt
 
 Q_STEP_DEG = 5.0  #: grid step of q1 and q2 (deg)
@@ -126,8 +128,7 @@ class CaseSolver:
             if start is None:
                 self._poses[key] = None
             else:
-                refined = refine(self.design, canon, start)
-                self._poses[key] = refined if refined is not None else (*start[:3], "grid")
+                self._poses[key] = refine(self.design, canon, start)
         pose = self._poses[key]
         if pose is None:
             return CaseResult(None, None, None, dict.fromkeys(MARGIN_NAMES), None, "", False,
@@ -150,8 +151,6 @@ class CaseSolver:
     def _exact_cells(self, case: Case, r: CaseResult) -> list[str]:
         if r.q1 is None:
             return [""] * 7
-        from cagegrasp.kinematics.exact import exact_grasp_range
-
         try:
             ex = exact_grasp_range(self.design, r.q1, r.q2, r.foam,
                                    case.max_strain, tolerance=self.tolerance).to_json(case.r_min, case.r_max)
@@ -168,8 +167,8 @@ def case_class(case: Case) -> tuple[float, float, float, float]:
     return (case.max_strain, case.foam_min, case.foam_max, round(case.r_min + case.r_max, 9))
 
 
-def refine(design: HandDesign, case: Case, start) -> tuple[float, float, float, str] | None:
-    """The optimiser's ``(q1, q2, foam, status)`` for the case, or None if it is not installed.
+def refine(design: HandDesign, case: Case, start) -> tuple[float, float, float, str]:
+    """The optimiser's ``(q1, q2, foam, status)`` for the case.
 
     ``optimize`` over the case's foam bounds (a fixed foam when they are equal:
     grasp pose selection). It is called without history (not ``select_pose``,
@@ -179,12 +178,6 @@ def refine(design: HandDesign, case: Case, start) -> tuple[float, float, float, 
     converge leaves the grid point, with the solver's status; so does an
     answer below the best grid point.
     """
-    try:
-        from cagegrasp.optimize.optimizer import optimize
-    except ImportError:
-        return None
-    from cagegrasp.exceptions import SolverError
-
     foam = dict(foam=case.foam_min) if case.foam_min == case.foam_max else \
         dict(foam_bounds=(case.foam_min, case.foam_max))
     try:

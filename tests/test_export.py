@@ -86,3 +86,44 @@ def test_cli_export(tmp_path, capsys):
         assert code == 2 and field in capsys.readouterr().err
     code = main(["export-urdf", "maeda2012", "--out", str(tmp_path / "h.xml")])
     assert code == 2 and "--out" in capsys.readouterr().err
+
+
+def _colliding(model, geom, q) -> set[tuple[str, str]]:
+    """The link pairs whose collision geometries intersect at ``q`` (coal, through Pinocchio)."""
+    data, gdata = model.createData(), pin.GeometryData(geom)
+    pin.computeCollisions(model, data, geom, gdata, q, False)
+    link = lambda k: model.frames[geom.geometryObjects[k].parentFrame].name  # noqa: E731
+    return {tuple(sorted((link(p.first), link(p.second)))) for k, p in enumerate(geom.collisionPairs)
+            if gdata.collisionResults[k].isCollision()}
+
+
+def test_srdf_disables_exactly_the_pairs_that_always_touch(design, tmp_path):
+    """Pinocchio's collision model of the exported URDF (every pair of geometries of
+    different joints) reports self-collisions at every pose: the knuckles and soft parts
+    overlap the neighbouring links. Those pairs are the SRDF's disabled ones: each one
+    with geometry on both sides collides at every pose tried; with them removed, open
+    poses report nothing, and at a closed pose (q1 = q2 = 20 deg, where the distal foams
+    of adjacent fingers meet) the checker still reports those real contacts, and only
+    them (pairs of different fingers)."""
+    res = export_urdf(design, tmp_path / "hand.urdf", q1=0.0, q2=30.0)
+    disabled = {tuple(sorted((e.get("link1"), e.get("link2"))))
+                for e in ET.parse(res.srdf).getroot().iter("disable_collisions")}
+    assert ("f0_link0", "palm") in disabled and ("f1_link1", "f1_link2") in disabled
+    model = pin.buildModelFromUrdf(str(res.urdf))
+    geom = pin.buildGeomFromUrdf(model, str(res.urdf), pin.GeometryType.COLLISION)
+    geom.addAllCollisionPairs()
+    kept = geom.copy()
+    pin.removeCollisionPairs(model, kept, str(res.srdf))
+    assert 0 < len(kept.collisionPairs) < len(geom.collisionPairs)
+    src = hand_model(design)
+    movable = {p for p in disabled if "palm" not in p and not any("fingertip" in n for n in p)}
+    for q1, q2 in ((0.0, 30.0), (-20.0, 0.0), (10.0, 20.0), (-10.0, 50.0), (20.0, 20.0)):
+        q = src.configuration(q1 * DEG, q2 * DEG)
+        assert movable <= _colliding(model, geom, q), (q1, q2)  # they always touch
+        left = _colliding(model, kept, q)
+        if (q1, q2) == (20.0, 20.0):
+            assert left == {("f0_link2", "f1_link2"), ("f0_link2", "f2_link2"), ("f1_link2", "f2_link2")}
+        else:
+            assert left == set(), (q1, q2)
+    pin.loadReferenceConfigurations(model, str(res.srdf), False)
+    assert _colliding(model, kept, model.referenceConfigurations["grasp"]) == set()
