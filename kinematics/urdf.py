@@ -1,8 +1,8 @@
 """URDF of the symmetric three-fingered hand, generated from a :class:`HandDesign`.
 
-This module is the project's one unit boundary: a :class:`HandDesign` is in
-millimetres and degrees, the URDF (and so every Pinocchio model) in metres and
-radians. Nothing else converts.
+A :class:`HandDesign` is in millimetres and degrees, the URDF (and so every
+Pinocchio model) in metres and radians; the conversion uses
+:mod:`cagegrasp.units`, the one place that defines it.
 
 Structure (docs/geometry.md section 1), for finger ``i`` at azimuth
 ``phi_i = 2 pi i / 3``::

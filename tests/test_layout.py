@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ast
 import importlib
+import re
 from pathlib import Path
 
 import pytest
@@ -134,3 +135,13 @@ def test_foundation_imports_no_other_project_module():
 @pytest.mark.parametrize("name", sorted(n for n in MODULES if not n.endswith("__main__")))
 def test_every_module_imports(name):
     importlib.import_module(name)
+
+
+def test_readme_module_map_lists_the_tree():
+    """README's module map names every module of the distribution, and only those."""
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("### Module map"):text.index("## Design files")]
+    listed = set(re.findall(r"^\| `([\w/]+\.py)` \|", section, re.M))
+    tree = {str(p.relative_to(ROOT)) for p in MODULES.values()
+            if p.name not in ("__init__.py", "__main__.py")}
+    assert listed == tree, (sorted(tree - listed), sorted(listed - tree))
