@@ -13,7 +13,7 @@ the nearest valid key.
 from __future__ import annotations
 
 import dataclasses
-import math
+import os
 import sys
 from dataclasses import dataclass
 from importlib import resources
@@ -27,6 +27,7 @@ else:  # pragma: no cover
 
 import tomli_w
 
+from cagegrasp.design.validate import MAX_LENGTH_MM, finite, length
 from cagegrasp.exceptions import (
     InvalidParameterError,
     MissingKeyError,
@@ -56,22 +57,13 @@ ANGLE_RANGE_DEG = (-180.0, 180.0)
 
 
 def check_finite(field: str, value: float) -> float:
-    """Return ``float(value)`` or raise if it is not a finite real number."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(field, value, "must be a real number") from None
-    if isinstance(value, bool) or not math.isfinite(x):
-        raise InvalidParameterError(field, value, "must be a finite real number")
-    return x
+    """Return ``float(value)`` or raise unless it is a finite real number (not a string or bool)."""
+    return finite(field, value)
 
 
 def check_positive(field: str, value: float) -> float:
-    """Return ``value`` as a float, or raise unless it is finite and > 0."""
-    x = check_finite(field, value)
-    if x <= 0.0:
-        raise InvalidParameterError(field, value, "must be a positive length (mm)")
-    return x
+    """Return ``value`` as a float, or raise unless it is a length in (0, MAX_LENGTH_MM] mm."""
+    return length(field, value)
 
 
 def _check_pair(field: str, value: Any, lo_allowed: float, hi_allowed: float, unit: str):
@@ -142,7 +134,7 @@ class HandDesign:
                                    for i, v in enumerate(lengths)))
         set_("q1_limits", _check_pair("q1_limits", self.q1_limits, *ANGLE_RANGE_DEG, "deg"))
         set_("q2_limits", _check_pair("q2_limits", self.q2_limits, *ANGLE_RANGE_DEG, "deg"))
-        fb = _check_pair("foam_bounds", self.foam_bounds, 0.0, math.inf, "mm (non-negative)")
+        fb = _check_pair("foam_bounds", self.foam_bounds, 0.0, MAX_LENGTH_MM, "mm (non-negative)")
         set_("foam_bounds", fb)
         foam = check_finite("foam", self.foam)
         if not fb[0] <= foam <= fb[1]:
@@ -213,7 +205,17 @@ class HandDesign:
         """Read a TOML design file (mm, deg)."""
         path = Path(path)
         try:
-            data = tomllib.loads(path.read_text())
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise InvalidParameterError("design file", str(path),
+                                        f"cannot be read: {exc.strerror or exc}") from None
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise InvalidParameterError("design file", str(path), "is not UTF-8 text (byte "
+                                        f"0x{raw[exc.start]:02x} at offset {exc.start})") from None
+        try:
+            data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise InvalidParameterError("design file", str(path), f"is not valid TOML: {exc}") from None
         return cls.from_dict(data, source=f"design file {path}")
@@ -226,11 +228,24 @@ def bundled_designs() -> dict[str, Path]:
 
 
 def load_design(name_or_path: str | Path) -> HandDesign:
-    """A bundled design by name, or a design file by path."""
+    """A bundled design by name, or a design file by path.
+
+    Raises:
+        InvalidParameterError: ``name_or_path`` is not a ``str`` or ``os.PathLike``,
+            or the file cannot be read, is not UTF-8 or not TOML.
+        UnknownDesignError: neither a bundled name nor an existing file.
+    """
+    if not isinstance(name_or_path, (str, os.PathLike)):
+        raise InvalidParameterError("design", name_or_path, "must be a bundled design's name or "
+                                    f"the path of a design file, not {type(name_or_path).__name__}")
     bundled = bundled_designs()
     if str(name_or_path) in bundled:
         return HandDesign.load(bundled[str(name_or_path)])
     path = Path(name_or_path)
-    if path.is_file():
+    try:
+        is_file = path.is_file()
+    except (OSError, ValueError):  # a name too long, a NUL byte: not a file
+        is_file = False
+    if is_file:
         return HandDesign.load(path)
     raise UnknownDesignError(str(name_or_path), bundled)

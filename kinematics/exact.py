@@ -42,6 +42,7 @@ import numpy as np
 
 from cagegrasp.design.conditions import condition_25_threshold
 from cagegrasp.design.hand import HandDesign, check_positive
+from cagegrasp.design.validate import entry
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.distance import hand_bodies
 from cagegrasp.kinematics.exact_core import CageFigures, CageProblem, solve
@@ -201,6 +202,8 @@ def exact_grasp_range(design: HandDesign, q1_deg: float, q2_deg: float, foam: fl
         PoseOutOfLimitsError, InvalidParameterError, CollisionError: as
             :func:`cagegrasp.kinematics.quantities.pose_quantities`.
     """
+    design, q1_deg, q2_deg, foam, max_strain, tolerance = entry(
+        design, q1=q1_deg, q2=q2_deg, foam=foam, max_strain=max_strain, tolerance=tolerance)
     tolerance = _check_tolerance(tolerance)
     problem = hand_problem(design, q1_deg, q2_deg, foam, max_strain)
     out = result_from_figures(solve(problem, tolerance, method))
@@ -224,6 +227,8 @@ def conservatism(design: HandDesign, q1_deg: float, q2_deg: float, foam: float |
         bound of ``exact_lo``. ``exact_lo`` and ``difference`` are None without a
         cage pocket.
     """
+    design, q1_deg, q2_deg, foam, max_strain, tolerance = entry(
+        design, q1=q1_deg, q2=q2_deg, foam=foam, max_strain=max_strain, tolerance=tolerance)
     q = pose_quantities(design, q1_deg, q2_deg, foam, max_strain)
     c25 = condition_25_threshold(q.d_tip, q.L, q.D, q.a)
     res = result if result is not None else exact_grasp_range(

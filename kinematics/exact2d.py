@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from cagegrasp.design.planar import DiscSystem
+from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.distance import DiscSet
 from cagegrasp.kinematics.exact import ExactResult, _check_tolerance, result_from_figures
 from cagegrasp.kinematics.exact_core import CageProblem, solve
@@ -86,6 +87,8 @@ def exact_grasp_range_2d(system: DiscSystem, tolerance: float = 0.1, *,
         An :class:`~cagegrasp.kinematics.exact.ExactResult`; the fit end uses the
         rigid discs (the planar robots have no incompressible foam).
     """
+    if not isinstance(system, DiscSystem):
+        raise InvalidParameterError("system", system, f"must be a DiscSystem, not {type(system).__name__}")
     tolerance = _check_tolerance(tolerance)
     out = result_from_figures(solve(disc_problem(system), tolerance, method))
     out.info["tolerance"] = tolerance

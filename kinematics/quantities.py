@@ -17,6 +17,7 @@ import numpy as np
 
 from cagegrasp.design.conditions import MARGIN_NAMES, limiting, margins
 from cagegrasp.design.hand import HandDesign, check_finite, check_max_strain, check_positive
+from cagegrasp.design.validate import entry
 from cagegrasp.exceptions import CollisionError, InvalidParameterError, PoseOutOfLimitsError
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.fit import fit_radius_numeric
@@ -231,6 +232,9 @@ def check_pose(design: HandDesign, q1_deg: float, q2_deg: float, *, radius=None,
     ``soft = R_min - (D/sqrt(3) - a)``, ``fit = R_fit - R_max``; the design margin
     is their minimum (hand-geometry.md section 4).
     """
+    design, q1_deg, q2_deg, radius, r_min, r_max, foam, max_strain = entry(
+        design, q1=q1_deg, q2=q2_deg, radius=radius, r_min=r_min, r_max=r_max, foam=foam,
+        max_strain=max_strain)
     lo, hi = validate_range(radius, r_min, r_max)
     q = pose_quantities(design, q1_deg, q2_deg, foam, max_strain)
     m = margins(lo, hi, q.d_tip, q.L, q.D, q.a, q.R_fit)

@@ -33,6 +33,7 @@ import numpy as np
 
 from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.design.hand import HandDesign
+from cagegrasp.design.validate import entry
 from cagegrasp.exceptions import InvalidParameterError, NotConvergedError
 from cagegrasp.kinematics.quantities import batch_quantities
 from cagegrasp.optimize.evaluate import fast_quantities
@@ -357,6 +358,9 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
         InvalidParameterError: malformed input.
         NotConvergedError: no solve converged to an optimum the reference confirms.
     """
+    design, radius, r_min, r_max, foam, foam_bounds, max_strain = entry(
+        design, radius=radius, r_min=r_min, r_max=r_max, foam=foam, foam_bounds=foam_bounds,
+        max_strain=max_strain)
     req = make_request(design, radius, r_min, r_max, foam, foam_bounds, max_strain)
     if not isinstance(tie_break, bool):
         raise InvalidParameterError("tie_break", tie_break, "must be True or False")

@@ -30,6 +30,7 @@ import time
 
 from cagegrasp.design.conditions import condition_21
 from cagegrasp.design.hand import check_finite, check_positive
+from cagegrasp.design.validate import pair
 from cagegrasp.exceptions import InvalidParameterError, SolverError
 from cagegrasp.kinematics.quantities import validate_range
 from cagegrasp.optimize.result import Result, summarise
@@ -59,8 +60,7 @@ def optimize_planar(r_rigid: float, radius=None, r_min=None, r_max=None,
     lo, hi = validate_range(radius, r_min, r_max)
     if foam_bounds is None:
         foam_bounds = (0.0, r)
-    if len(foam_bounds) != 2:
-        raise InvalidParameterError("foam_bounds", foam_bounds, "must be two values MIN MAX (mm)")
+    foam_bounds = pair("foam_bounds", foam_bounds)
     f_lo, f_hi = (check_finite(f"foam_bounds[{i}]", v) for i, v in enumerate(foam_bounds))
     if f_lo < 0.0 or f_lo > f_hi:
         raise InvalidParameterError("foam_bounds", [f_lo, f_hi], "need 0 <= MIN <= MAX (mm)")

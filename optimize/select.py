@@ -79,6 +79,7 @@ import numpy as np
 
 from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.design.hand import HandDesign
+from cagegrasp.design.validate import entry
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError, NotConvergedError
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import grid_table
@@ -373,6 +374,7 @@ def select_pose(design: HandDesign, radius=None, r_min=None, r_max=None, foam=No
         ``optimize``): status ``"certified"`` with ``gap`` (mm) from the table,
         ``"optimal"`` from the exact path.
     """
+    design, radius, r_min, r_max, foam, max_strain, tol = entry(design, radius=radius, r_min=r_min, r_max=r_max, foam=foam, max_strain=max_strain, tol=tol)  # noqa: E501
     req = make_request(design, radius, r_min, r_max, design.foam if foam is None else foam,
                        None, max_strain)
     if not (isinstance(tol, (int, float)) and tol >= 0.0):
