@@ -4,11 +4,12 @@ Every public function that takes a design and numbers (``check_pose``,
 ``optimize``, ``select_pose``, ``exact_grasp_range``) calls :func:`entry` first,
 so that the same rules hold for the CLI, notebooks and robot code:
 
-* **Numbers** (:func:`real`) are real numbers: a Python ``int`` or ``float``, a
-  numpy integer or floating scalar, or a 0-d real numpy array. ``bool``, ``str``,
-  ``bytes``, ``None`` where a value is required, complex numbers and any other
-  type are an :class:`~cagegrasp.exceptions.InvalidParameterError` naming the
-  argument and the type (``"42.5"`` is not silently read as 42.5).
+* **Numbers** are real numbers (:func:`cagegrasp.design.scalars.real`): a Python
+  ``int`` or ``float``, a numpy integer or floating scalar, or a 0-d real numpy
+  array. ``bool``, ``str``, ``bytes``, ``None`` where a value is required, complex
+  numbers and any other type are an
+  :class:`~cagegrasp.exceptions.InvalidParameterError` naming the argument and
+  the type (``"42.5"`` is not silently read as 42.5).
 * **Designs** (:func:`as_design`) are a :class:`~cagegrasp.design.hand.HandDesign`,
   the name of a bundled design, or the path (``str`` or ``os.PathLike``) of a
   design file; anything else is the same error naming ``design``.
@@ -23,58 +24,20 @@ so that the same rules hold for the CLI, notebooks and robot code:
 from __future__ import annotations
 
 import math
-import numbers
 import os
 from typing import Any
 
 import numpy as np
 
+from cagegrasp.design.hand import HandDesign, load_design
+from cagegrasp.design.scalars import MAX_LENGTH_MM, length, real
 from cagegrasp.exceptions import InvalidParameterError
-
-#: The largest length (mm) any input may have: 1 km. Design lengths, foam,
-#: object radii, disc radii and distances, exact-check tolerances.
-MAX_LENGTH_MM = 1.0e6
 #: An object radius may be at most this many times :func:`hand_size`.
 RADIUS_FACTOR = 10.0
 #: The entry-point arguments that are object radii (bounded by the hand's size).
 RADIUS_FIELDS = ("radius", "r_min", "r_max")
 #: The entry-point arguments that are pairs (min, max).
 PAIR_FIELDS = ("foam_bounds",)
-
-
-def real(field: str, value: Any) -> float:
-    """``value`` as a float if it is a real number (module docstring), else an error naming ``field``.
-
-    Finiteness is not checked here (:func:`finite` does); NaN and inf pass as floats.
-    """
-    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
-        value = value[()]
-    if isinstance(value, (bool, np.bool_)) or not isinstance(
-            value, (numbers.Real, np.integer, np.floating)):
-        raise InvalidParameterError(field, value,
-                                    f"must be a real number, not {type(value).__name__}")
-    try:
-        return float(value)
-    except (TypeError, ValueError, OverflowError):  # an exotic Real subclass
-        raise InvalidParameterError(field, value, "must be a real number") from None
-
-
-def finite(field: str, value: Any) -> float:
-    """A finite real number as a float, else an error naming ``field``."""
-    x = real(field, value)
-    if not math.isfinite(x):
-        raise InvalidParameterError(field, value, "must be a finite real number")
-    return x
-
-
-def length(field: str, value: Any, maximum: float = MAX_LENGTH_MM, what: str = "1 km") -> float:
-    """A positive length (mm) of at most ``maximum``, else an error naming ``field``."""
-    x = finite(field, value)
-    if x <= 0.0:
-        raise InvalidParameterError(field, value, "must be a positive length (mm)")
-    if x > maximum:
-        raise InvalidParameterError(field, value, f"must be at most {maximum:g} mm ({what})")
-    return x
 
 
 def hand_size(design) -> float:
@@ -104,8 +67,6 @@ def object_radius(field: str, value: Any, design) -> float:
 
 def as_design(design: Any, field: str = "design"):
     """A :class:`HandDesign` from itself, a bundled design's name or a design file's path."""
-    from cagegrasp.design.hand import HandDesign, load_design
-
     if isinstance(design, HandDesign):
         return design
     if isinstance(design, (str, os.PathLike)):
