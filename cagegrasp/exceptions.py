@@ -10,6 +10,7 @@ Hierarchy::
     CagegraspError
     ├── InputError                 bad input: the user can fix it
     │   ├── InvalidParameterError  a field has a value outside what is allowed
+    │   │   └── ResourceLimitError a request the resource budget cannot hold (names one that fits)
     │   ├── UnknownKeyError        a design file has a key that does not exist
     │   ├── MissingKeyError        a design file lacks a required key
     │   ├── UnknownDesignError     a design name that is neither bundled nor a file
@@ -18,8 +19,10 @@ Hierarchy::
     │   └── CollisionError         a pose in which the hand collides with itself
     ├── NotApplicableError         the sufficient condition is not applicable (domain)
     ├── ResourceNotFoundError      an installed data resource (e.g. robot URDFs) is missing
+    ├── StorageError               an output file cannot be written (a full disk, permissions)
     └── SolverError                a numerical backend failed (wraps its message)
-        └── NotConvergedError      the solver did not converge: never an optimum
+        ├── NotConvergedError      the solver did not converge: never an optimum
+        └── BudgetExceededError    a computation ran over its time budget after all
 """
 
 from __future__ import annotations
@@ -50,6 +53,30 @@ class InvalidParameterError(InputError):
         self.value = value
         self.allowed = allowed
         super().__init__(f"{field} = {_fmt(value)} is invalid: {allowed}")
+
+
+class ResourceLimitError(InvalidParameterError):
+    """A request that the resource budget (memory, time) cannot hold, refused before it runs.
+
+    Attributes:
+        field, value: the request that does not fit (e.g. ``tolerance``, mm).
+        needed_bytes, needed_seconds: the estimate of what it would take.
+        max_bytes, max_seconds: the budget.
+        smallest: the smallest value of ``field`` estimated to fit the budget.
+    """
+
+    def __init__(self, field: str, value: float, needed_bytes: float, needed_seconds: float,
+                 max_bytes: float, max_seconds: float, smallest: float):
+        self.needed_bytes, self.needed_seconds = needed_bytes, needed_seconds
+        self.max_bytes, self.max_seconds = max_bytes, max_seconds
+        self.smallest = smallest
+        gib = 2.0 ** 30
+        super().__init__(
+            field, value,
+            f"the exact check would need about {needed_bytes / gib:.3g} GiB and "
+            f"{needed_seconds:.3g} s, over its budget of {max_bytes / gib:.3g} GiB and "
+            f"{max_seconds:.3g} s (max_memory, max_seconds); the smallest {field} that fits "
+            f"is about {smallest:.2g} mm")
 
 
 class UnknownKeyError(InputError):
@@ -154,6 +181,21 @@ class ResourceNotFoundError(CagegraspError):
         super().__init__(f"{resource} not found (searched: {where})")
 
 
+class StorageError(CagegraspError):
+    """An output file cannot be written; the file is left as it was before the failing write.
+
+    Attributes:
+        field: the flag or argument that names the file (e.g. ``--out``).
+        path: the file.
+        reason: the operating system's message (e.g. "No space left on device").
+    """
+
+    def __init__(self, field: str, path: str, reason: str):
+        self.field, self.path, self.reason = field, path, reason
+        super().__init__(f"{field} = {path!r} cannot be written: {reason} (the file is left as "
+                         "it was before the failing write)")
+
+
 class SolverError(CagegraspError):
     """A numerical backend (IPOPT, scipy) failed; the backend's message is kept."""
 
@@ -171,6 +213,15 @@ class NotConvergedError(SolverError):
             f"the solver did not converge (status {status} after {iterations} iterations)",
             status=status,
         )
+
+
+class BudgetExceededError(SolverError):
+    """A computation that fitted its estimate ran over its time budget all the same."""
+
+    def __init__(self, what: str, seconds: float, max_seconds: float):
+        self.seconds, self.max_seconds = seconds, max_seconds
+        super().__init__(f"{what} ran over its time budget: {seconds:.1f} s of {max_seconds:g} s "
+                         "(give a larger tolerance or a larger time budget)", status="budget")
 
 
 def _fmt(value: Any) -> str:

@@ -4,8 +4,9 @@
 comma list); :func:`make_cases` builds the grid; :func:`run_sweep` solves every
 case not yet in the output file and appends its row, flushed, as soon as it is
 solved, so an interrupted run loses no finished row and a rerun of the same
-command resumes where it stopped. A row that an interruption cut short (no
-final newline) is dropped on resume and solved again.
+command resumes where it stopped. On resume a row that does not parse
+completely or has a value outside its column's domain is dropped and solved
+again (:mod:`cagegrasp.sweep_file`: atomic rewrite, safe appends).
 
 Each case is solved by :mod:`cagegrasp.sweep_solver` (the optimiser, guarded
 by a grid shared by all cases of one max_strain). Lengths in mm, angles in deg.
@@ -14,7 +15,6 @@ by a grid shared by all cases of one max_strain). Lengths in mm, angles in deg.
 from __future__ import annotations
 
 import csv
-import io
 import itertools
 import math
 import multiprocessing
@@ -27,6 +27,7 @@ from typing import Callable, Iterable, Sequence
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.sweep_case import KEY_COLUMNS, Case, fmt  # noqa: F401  (fmt: re-exported)
+from cagegrasp.sweep_file import RowWriter, open_output  # noqa: F401  (open_output: re-exported)
 
 MAX_VALUES = 100_000  #: values one flag may expand to
 MAX_CASES = 1_000_000  #: cases one sweep may have
@@ -138,31 +139,6 @@ def columns(exact: bool) -> tuple[str, ...]:
     return KEY_COLUMNS + RESULT_COLUMNS + (EXACT_COLUMNS if exact else ())
 
 
-def open_output(path: Path, header: Sequence[str]) -> set[tuple[str, ...]]:
-    """Prepare ``path`` for appending and return the keys of the rows it already has.
-
-    A missing or empty file gets the header. A last line without its newline
-    (a write cut short) is removed. A file with another header is an error:
-    its rows belong to another kind of sweep.
-    """
-    if not path.exists() or path.stat().st_size == 0:
-        path.write_text(",".join(header) + "\n")
-        return set()
-    data = path.read_bytes()
-    if not data.endswith(b"\n"):
-        cut = data.rfind(b"\n") + 1
-        with open(path, "r+b") as f:
-            f.truncate(cut)
-        data = data[:cut]
-    rows = list(csv.reader(io.StringIO(data.decode())))
-    if not rows or tuple(rows[0]) != tuple(header):
-        raise InvalidParameterError("--out", str(path), "exists with other columns "
-                                    f"({','.join(rows[0]) if rows else 'none'}); use another file "
-                                    "or the flags it was written with")
-    n = len(KEY_COLUMNS)
-    return {tuple(r[:n]) for r in rows[1:] if len(r) == len(header)}
-
-
 def read_rows(path: str | Path) -> list[dict]:
     """The rows of a sweep CSV as dicts of strings."""
     with open(path, newline="") as f:
@@ -233,8 +209,7 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
                         tolerance=tolerance)
     solver.prepare(dict.fromkeys(c.max_strain for c in todo))  # shared by every case
     bar = tqdm(total=len(todo), disable=not progress, unit="case", dynamic_ncols=True)
-    with open(out, "a", newline="") as f:
-        writer = csv.writer(f, lineterminator="\n")
+    with RowWriter(out) as writer:
         pool = None
         if jobs == 1 or len(todo) < 2:
             results = map(solver.row, todo)
@@ -244,8 +219,7 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
             results = pool.imap(_solve, todo, chunksize=max(1, len(todo) // (jobs * 16)))
         try:
             for row in results:
-                writer.writerow(row)
-                f.flush()
+                writer.writerow(row)  # one write; a failure leaves the file as before it
                 written += 1
                 feasible += row[len(KEY_COLUMNS) + RESULT_COLUMNS.index("feasible")] == "true"
                 bar.update()

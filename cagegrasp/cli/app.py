@@ -7,7 +7,9 @@ the one list of them: a new group is one new module and one line there.
 
 Exit codes: 0 the condition holds / the request is feasible; 1 it does not
 hold / is infeasible; 2 bad input (the message names the field, the value and
-what is allowed; never a traceback); 3 a solver failed.
+what is allowed; never a traceback); 3 a solver or a resource failed (memory,
+time budget, a full disk, I/O). Usage errors are one line with a pointer to
+``--help``; :func:`main` turns every failure into its code (:func:`exit_code`).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import sys
 from cagegrasp import __version__
 from cagegrasp.cli import core, optimize, studies
 from cagegrasp.cli.common import EXIT_INPUT, EXIT_SOLVER
-from cagegrasp.exceptions import CagegraspError, InputError, SolverError
+from cagegrasp.exceptions import CagegraspError, SolverError, StorageError
 
 #: the command groups, in the order of ``cagegrasp --help``
 COMMAND_GROUPS = (
@@ -28,32 +30,75 @@ COMMAND_GROUPS = (
 )
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse whose usage errors are one line with a pointer to ``--help`` (exit 2)."""
+
+    def error(self, message: str):
+        one = " ".join(str(message).split())
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {one} (see `{self.prog} --help`)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="cagegrasp", description="Caging-based grasping with rigid "
-                                     "and soft parts (Maeda et al. 2012): conditions, optimiser, "
-                                     "exact check. Lengths in mm, angles in degrees.")
+    parser = _Parser(prog="cagegrasp", description="Caging-based grasping with rigid "
+                     "and soft parts (Maeda et al. 2012): conditions, optimiser, "
+                     "exact check. Lengths in mm, angles in degrees.")
     parser.add_argument("--version", action="version", version=f"cagegrasp {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
+                                parser_class=_Parser)
     for register in COMMAND_GROUPS:
         register(sub)
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; returns the exit code (0, 1, 2 or 3; see the module docstring)."""
+def exit_code(exc: BaseException) -> int:
+    """The exit code of a failure: 2 bad input, 3 solver or resource failure (module docstring).
+
+    Project errors by their class (:mod:`cagegrasp.exceptions`); the operating
+    system's (``OSError``: I/O, a full disk; ``MemoryError``) are resource
+    failures; an encoding error is bad input (a file or an argument that is not
+    UTF-8).
+    """
+    if isinstance(exc, (SolverError, StorageError, MemoryError, OSError)):
+        return EXIT_SOLVER
+    return EXIT_INPUT
+
+
+def _describe(exc: BaseException) -> str:
+    if isinstance(exc, SolverError):
+        return f"solver failure: {exc}"
+    if isinstance(exc, CagegraspError):
+        return f"error: {exc}"
+    if isinstance(exc, MemoryError):
+        return "resource failure: out of memory"
+    if isinstance(exc, OSError):
+        where = f" ({exc.filename!r})" if getattr(exc, "filename", None) else ""
+        return f"I/O error{where}: {exc.strerror or exc}"
+    if isinstance(exc, UnicodeError):
+        return f"error: text that is not valid UTF-8 or cannot be printed: {exc}"
+    return f"internal error: {type(exc).__name__}: {exc} (a bug: please report the command)"
+
+
+def main(argv: list[str] | None = None, *, reraise: bool = False) -> int:
+    """Run the CLI; returns the exit code (0, 1, 2 or 3; see the module docstring).
+
+    The one wrapper of every command: a project error (:mod:`cagegrasp.exceptions`),
+    an I/O or memory failure and an encoding error become their exit code
+    (:func:`exit_code`) and one line on stderr that names the command and the
+    field. Any other exception is a bug: one line and exit 3, or, with
+    ``reraise`` (the tests), the exception itself.
+    """
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
-    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
-        return int(exc.code or 0)
+    except SystemExit as exc:  # argparse: --help, --version (0) or a usage error (2)
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_INPUT)
     try:
         return int(args.func(args))
-    except InputError as exc:
-        print(f"cagegrasp {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
-    except SolverError as exc:
-        print(f"cagegrasp {args.command}: solver failure: {exc}", file=sys.stderr)
-        return EXIT_SOLVER
-    except CagegraspError as exc:
-        print(f"cagegrasp {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_INPUT
+    except (CagegraspError, OSError, MemoryError, UnicodeError) as exc:
+        code, line = exit_code(exc), _describe(exc)
+    except Exception as exc:  # noqa: BLE001 - the last line of defence (module docstring)
+        if reraise:
+            raise
+        code, line = EXIT_SOLVER, _describe(exc)
+    print(f"cagegrasp {args.command}: {' '.join(line.split())}", file=sys.stderr)
+    return code

@@ -43,6 +43,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from cagegrasp.exceptions import InvalidParameterError
+from cagegrasp.kinematics.exact.budget import Budget, Tracker
 from cagegrasp.kinematics.exact.distance import FP_SLACK
 from cagegrasp.kinematics.exact.escape import escape_field, neck_boxes, pocket_sup
 from cagegrasp.kinematics.exact.composite import Composite
@@ -53,7 +55,10 @@ COARSE_NODES_2D = 120_000
 SAFETY = 0.95           #: spacing margin so that the bounds meet the tolerance
 BISECT_EPS = 2e-3       #: bisection width of the escape brackets (mm)
 MAX_FINE_NODES = 6_000_000   #: fine nodes of the neck boxes (their subdivision is lowered)
+POCKET_NODES = 2_000_000     #: fine nodes of the pocket boxes of one supremum
 MAX_COARSE_NODES = 1_500_000  #: no coarse halving beyond this
+COARSE_WEIGHT = 2       #: a coarse node costs as much memory as this many fine nodes (graphs)
+MAX_TOLERANCE_FRACTION = 0.1  #: the tolerance is at most this fraction of the domain's size
 
 
 @dataclass(frozen=True)
@@ -103,7 +108,8 @@ def spacings(dim: int, tolerance: float) -> tuple[float, float]:
             SAFETY * 4.0 * tolerance / math.sqrt(dim))
 
 
-def solve(problem: CageProblem, tolerance: float, method: str = "refined") -> CageFigures:
+def solve(problem: CageProblem, tolerance: float, method: str = "refined",
+          budget: Budget | None = None) -> CageFigures:
     """The brackets of ``E``, ``F`` and ``S`` (module docstring) within ``tolerance`` if possible.
 
     ``method="refined"`` (coarse-to-fine); if the half-bracket of a figure that
@@ -112,24 +118,45 @@ def solve(problem: CageProblem, tolerance: float, method: str = "refined") -> Ca
     boxes did not resolve), the coarse spacing is halved, at most twice and while
     the coarse grid stays below MAX_COARSE_NODES; the bound reported is then the
     one reached. ``method="full"``: one uniform grid at the fine spacing.
+
+    ``budget`` (default :class:`~cagegrasp.kinematics.exact.budget.Budget`: 2 GiB,
+    60 s) bounds the fine nodes before they are laid; a tolerance it cannot meet
+    is refused with :class:`~cagegrasp.exceptions.ResourceLimitError` naming the
+    smallest tolerance estimated to fit (:mod:`cagegrasp.kinematics.exact.budget`).
+
+    Raises:
+        InvalidParameterError: ``tolerance`` above MAX_TOLERANCE_FRACTION of the
+            domain's size (the grids would have a node or two per axis).
+        ResourceLimitError: the tolerance does not fit the budget.
+        BudgetExceededError: the clock passed the time budget all the same.
     """
     t0 = time.perf_counter()
+    size = float(np.max(np.asarray(problem.upper) - np.asarray(problem.lower)))
+    if tolerance > MAX_TOLERANCE_FRACTION * size:
+        raise InvalidParameterError("tolerance", tolerance, "must be at most "
+                                    f"{MAX_TOLERANCE_FRACTION * size:.4g} mm, a tenth of the size of "
+                                    f"the checked domain ({size:.4g} mm)")
     hE, hS = spacings(problem.dim, tolerance)
+    tracker = Tracker(budget or Budget(), tolerance, problem.dim, hE / tolerance)
     if method == "full":
-        out = _solve_at(problem, hE, hE, hS, "full", tolerance)
+        out = _solve_at(problem, hE, hE, hS, "full", tolerance, tracker)
     elif method == "refined":
         nodes = COARSE_NODES if problem.dim == 3 else COARSE_NODES_2D
         volume = float(np.prod(np.asarray(problem.upper) - np.asarray(problem.lower)))
         H = max((volume / nodes) ** (1.0 / problem.dim), hE)
         for attempt in range(3):
-            out = _solve_at(problem, H, hE, hS, "refined", tolerance)
-            if (_worst(out) <= tolerance * (1 + 1e-6) or H <= hE * 1.0001 or attempt == 2
+            out = _solve_at(problem, H, hE, hS, "refined", tolerance, tracker)
+            worst = _worst(out)
+            if tracker.blocked and worst > tolerance * (1 + 1e-6):
+                raise tracker.refuse()
+            if (worst <= tolerance * (1 + 1e-6) or H <= hE * 1.0001 or attempt == 2
                     or out.info["coarse_nodes"] * 2 ** problem.dim > MAX_COARSE_NODES):
                 break
+            tracker.clock()
             H = max(0.5 * H, hE)
     else:
         raise ValueError(f"unknown method {method!r}: 'refined' or 'full'")
-    out.info["seconds"] = time.perf_counter() - t0
+    out.info.update(tracker.info(), seconds=time.perf_counter() - t0)
     return out
 
 
@@ -147,11 +174,19 @@ def _worst(fig: CageFigures) -> float:
 
 
 def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
-              tol: float) -> CageFigures:
+              tol: float, tracker: Tracker) -> CageFigures:
     d, fp = p.dim, FP_SLACK[np.dtype(p.dtype)]
     lower = np.asarray(p.lower, float) - H * np.asarray(p.margin_low, float)
     upper = np.asarray(p.upper, float) + H * np.asarray(p.margin_high, float)
-    coarse = Grid.aligned(p.anchor, lower, upper, H)
+    coarse = Grid.aligned(p.anchor, lower, upper, H)  # no allocation yet
+    base = COARSE_WEIGHT * coarse.size
+    if method == "full" and not tracker.fits(base, coarse.size):
+        tracker.needed_live, tracker.needed_laid = base, coarse.size
+        # nodes scale as tolerance^-d: the tolerance at which the grid fits
+        over = max(base / tracker.budget.live_nodes, coarse.size / tracker.budget.laid_nodes)
+        tracker.block(H * over ** (1.0 / d), 1)
+        raise tracker.refuse()
+    tracker.lay(base, coarse.size)
     a = tuple(int(i) for i in np.rint((np.asarray(p.anchor) - coarse.origin) / H))
     f_c = p.rigid.evaluate(coarse.axes(), p.dtype)
     seeds_c = p.seeds(coarse, f_c)
@@ -162,8 +197,10 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     comp, L, U = None, -math.inf, math.inf
     # bands above e*: tight first (small boxes); wide if the route's ends limited L
     for up, margin in ((aH + 0.1 * H, 1), (aH + bH + 0.25 * H, 2)):
+        held = base + (comp.n_fine if comp is not None else 0)
         c2, L2, U2 = _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp,
-                                     e_star - aH - bH - 0.25 * H, e_star + up, margin)
+                                     e_star - aH - bH - 0.25 * H, e_star + up, margin,
+                                     tracker, held)
         if U2 - L2 < U - L:
             comp, L, U = c2, L2, U2
         if kmax == 1 or 0.5 * (U - L) <= SAFETY * tol:
@@ -179,26 +216,41 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     necks = list(zip(comp.fine, comp.f_f, zone_f, certain_f))
     kS = max(1, math.ceil(2.0 * H / hS - 1e-9))  # half the needed spacing: boxes are small
     for name, body in (("fit", p.fit), ("soft", p.soft)):
+        tracker.clock()
         g_c = body.evaluate(coarse.axes(), p.dtype)
+        alive = base + comp.n_fine
+        room = max(0, min(tracker.budget.live_nodes - alive,
+                          tracker.budget.laid_nodes - tracker.laid))
         r = pocket_sup(coarse, g_c, zone_c, certain, necks, _Typed(body, p.dtype), _Typed(p.rigid, p.dtype),
-                       kS, U, fp)
+                       kS, U, fp, max_nodes=min(POCKET_NODES, room))
+        tracker.lay(alive + r["nodes"], r["nodes"])
+        if r["k"] < kS and room < POCKET_NODES:  # the budget, not POCKET_NODES, lowered k
+            tracker.need(2.0 * H / r["k"] * math.sqrt(d) / (4.0 * SAFETY))  # kS(t) <= k
         setattr(fig, name, (r["lo"], r["hi"]))
         info[f"{name}_boxes"], info[f"{name}_nodes"] = r["boxes"], r["nodes"]
         info[f"h_{name}"] = H / r["k"]
     return fig
 
 
-def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo, t_hi, margin):
-    """``(composite, L, U)`` with neck boxes for the band ``[t_lo, t_hi)`` (``L <= E <= U``)."""
+def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo, t_hi, margin,
+                    tracker: Tracker, held: int):
+    """``(composite, L, U)`` with neck boxes for the band ``[t_lo, t_hi)`` (``L <= E <= U``).
+
+    ``held``: nodes alive besides this composite's boxes (the budget's share).
+    """
     d, H = coarse.dim, coarse.h
     aH, bH = coarse.edge_loss, coarse.cover
     boxes = []
     if kmax > 1:
         raw = neck_boxes(f_c, seeds_c, a, t_lo, t_hi, margin=margin)
+        room = min(MAX_FINE_NODES, tracker.budget.live_nodes - held,
+                   tracker.budget.laid_nodes - tracker.laid)
         boxes = _fit_budget(_disjoint([(lo, hi, _subdivision(e_star - sigma, H, hE, d, kmax))
-                                       for lo, hi, sigma in raw]))
+                                       for lo, hi, sigma in raw]), max(room, 0))
+    tracker.clock()
     comp = Composite(coarse, f_c, seeds_c, boxes, lambda ax: p.rigid.evaluate(ax, p.dtype),
                      p.seeds, a, fp)
+    tracker.lay(held + comp.n_fine, comp.n_fine)
     if not boxes:  # one grid: BN(w-) = e* - H/2, BN(w+) = e* + b; U just above it
         return comp, e_star - aH - fp, e_star + bH + fp + 1e-4
     L = comp.bottleneck("lower", e_star - aH - bH - H, e_star + aH + H, BISECT_EPS)[0]
@@ -207,10 +259,22 @@ def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo,
     for _ in range(3):  # refine the boxes that carry the upper bound's connection
         if 0.5 * (U - L) <= SAFETY * tol or all(b["k"] >= kmax for b in comp.boxes):
             break
+        tracker.clock()
         lim = [b for b in comp.limiting_boxes(w_up, t_conn) if comp.boxes[b]["k"] < kmax]
         lim = lim or [b for b, box in enumerate(comp.boxes) if box["k"] < kmax]
+        refined = False
         for b in lim:
-            comp.refine_box(b, kmax)
+            box = comp.boxes[b]
+            span = box["hi"] - box["lo"]
+            at = lambda k, span=span: int(np.prod(span.astype(np.int64) * k + 1))  # noqa: E731
+            other = held + comp.n_fine  # the old box lives until the new one is laid
+            k = tracker.subdivision(at, box["k"], kmax, other, H)
+            if k > box["k"]:  # the budget may allow less than kmax (Tracker.subdivision)
+                comp.refine_box(b, k)
+                tracker.lay(held + comp.n_fine, at(k))
+                refined = True
+        if not refined:
+            break
         w_up = comp.weights("upper")
         t_conn, U = comp.bottleneck("upper", L, U, BISECT_EPS, w_up)
     return comp, L, U
@@ -240,14 +304,21 @@ def _disjoint(boxes):
     return out
 
 
-def _fit_budget(boxes):
-    """Lower the subdivisions until the fine nodes fit MAX_FINE_NODES."""
+def _fit_budget(boxes, max_nodes: int = MAX_FINE_NODES):
+    """Lower the subdivisions until the fine nodes fit ``max_nodes`` (at least one per box).
+
+    The largest subdivision is lowered first: by one when it is close to fitting,
+    else in proportion to the excess (so that a subdivision of thousands takes a
+    few steps).
+    """
     boxes = list(boxes)
-    while sum(int(np.prod((hi - lo) * k + 1)) for lo, hi, k in boxes) > MAX_FINE_NODES:
+    nodes = lambda bs: sum(int(np.prod((hi - lo).astype(np.int64) * k + 1)) for lo, hi, k in bs)  # noqa: E731
+    while (total := nodes(boxes)) > max_nodes:
         kk = max(k for _, _, k in boxes)
         if kk <= 1:
             break
-        boxes = [(lo, hi, k - 1 if k == kk else k) for lo, hi, k in boxes]
+        step = max(1, int(kk * (1.0 - (max_nodes / total) ** (1.0 / len(boxes[0][0])))) // 2)
+        boxes = [(lo, hi, max(1, k - step) if k == kk else k) for lo, hi, k in boxes]
     return boxes
 
 

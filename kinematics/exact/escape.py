@@ -225,8 +225,13 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     boxes = merge_boxes([(np.maximum(np.array([s.start for s in sl]) - 1, 0),
                           np.minimum(np.array([s.stop for s in sl]), top))
                          for sl in ndi.find_objects(lab)]) if cand.any() else []
-    while k > 1 and sum(np.prod((b[1] - b[0]) * k + 1) for b in boxes) > max_nodes:
-        k -= 1
+    size = lambda k: sum(int(np.prod((b[1] - b[0]).astype(np.int64) * k + 1)) for b in boxes)  # noqa: E731
+    if k > 1 and size(k) > max_nodes:  # the largest k that fits (bisection; size grows with k)
+        lo, hi = 1, k
+        while hi - lo > 1:
+            mid = (lo + hi) // 2
+            lo, hi = (mid, hi) if size(mid) <= max_nodes else (lo, mid)
+        k = lo
     inside = np.zeros(g_c.shape, bool)
     hi, nodes = -math.inf, 0
     for blo, bhi in boxes:

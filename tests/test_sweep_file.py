@@ -1,0 +1,145 @@
+"""The sweep's output file: corrupt rows dropped on resume, atomic rewrites, a full disk."""
+
+from __future__ import annotations
+
+import errno
+import os
+
+import pytest
+
+from cagegrasp import sweep_file
+from cagegrasp.cli import main
+from cagegrasp.design.hand import load_design
+from cagegrasp.exceptions import StorageError
+from cagegrasp.sweep import columns, make_cases, run_sweep
+from cagegrasp.sweep_file import row_is_valid
+
+RADII = (38.0, 40.0, 42.0, 44.0, 46.0, 48.0, 50.0, 52.0)
+
+
+@pytest.fixture(scope="module")
+def design():
+    return load_design("maeda2012")
+
+
+@pytest.fixture(scope="module")
+def cases():
+    return make_cases(RADII, None, None, [(27.0, 27.0)], (0.8,))  # 8 cases, fixed foam
+
+
+@pytest.fixture(scope="module")
+def reference(design, cases, tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "ref.csv"
+    s = run_sweep(design, cases, out)
+    assert (s.cases, s.written) == (8, 8)
+    return out.read_bytes()
+
+
+def _cells(line: bytes) -> list[str]:
+    return line.decode().rstrip("\n").split(",")
+
+
+def _join(cells) -> bytes:
+    return (",".join(cells) + "\n").encode()
+
+
+def test_row_domains():
+    header = columns(False)
+    good = ["40", "40", "27", "27", "0.8", "0", "30", "27", "1.5", "1.5", "2", "3", "4", "tip",
+            "true", "optimal"]
+    assert row_is_valid(good, header)
+    assert row_is_valid(good[:5] + [""] * 8 + ["", "false", "no valid pose"], header)
+    bad = {0: "garbage", 1: "-3", 4: "1.5", 4 + 0: "0", 5: "nan", 8: "inf", 13: "bottom",
+           14: "maybe", 15: "", 2: "1e-0"}  # "1e-0" is 1 but not as the sweep writes it
+    for i, text in bad.items():
+        row = list(good)
+        row[i] = text
+        assert not row_is_valid(row, header), (i, text)
+    assert not row_is_valid(good[:-1], header)  # a cell short
+    assert not row_is_valid(["50", "40"] + good[2:], header)  # r_min > r_max
+    assert not row_is_valid(good[:2] + ["30", "27"] + good[4:], header)  # foam_min > foam_max
+
+
+def test_corrupt_rows_are_dropped_and_solved_again(design, cases, reference, tmp_path):
+    lines = reference.splitlines(keepends=True)
+    head, rows = lines[0], lines[1:]
+    strain = columns(False).index("max_strain")
+    feas = columns(False).index("feasible")
+    bad_strain = _cells(rows[3])
+    bad_strain[strain] = "1.5"
+    bad_feasible = _cells(rows[4])
+    bad_feasible[feas] = "maybe"
+    corrupt = [head, rows[0], rows[1], rows[2],
+               b"garbage,,\n",                 # the issue's hand-cut row
+               _join(bad_strain),              # max_strain outside (0, 1]
+               _join(bad_feasible),            # feasible neither true nor false
+               rows[0],                        # a second copy of a row
+               b"\xff\xfe,40\n",               # not UTF-8
+               rows[5][: len(rows[5]) // 2] + b"\n",  # a row cut short, then a newline
+               rows[6]]
+    out = tmp_path / "s.csv"
+    out.write_bytes(b"".join(corrupt) + rows[7][:10])  # and a last line cut short
+    s = run_sweep(design, cases, out)
+    # kept: rows 0, 1, 2, 6; solved again: 3, 4, 5, 7
+    assert (s.skipped, s.written) == (4, 4)
+    got = out.read_bytes().splitlines(keepends=True)
+    assert got[0] == head and sorted(got[1:]) == sorted(rows)  # the uninterrupted run's rows
+    s = run_sweep(design, cases, out)  # a rerun counts each row once and writes nothing
+    assert (s.skipped, s.written) == (8, 0)
+    assert sorted(out.read_bytes().splitlines(keepends=True)[1:]) == sorted(rows)
+    assert [p.name for p in tmp_path.iterdir()] == ["s.csv"]  # no temporary file left
+
+
+def _full_disk_after(monkeypatch, n_ok: int):
+    """The n_ok+1-th write writes half its bytes, then the disk is full."""
+    calls = {"n": 0}
+    real = os.write
+
+    def write(fd, data):
+        calls["n"] += 1
+        if calls["n"] <= n_ok:
+            return real(fd, data)
+        if calls["n"] == n_ok + 1 and len(data) > 1:
+            return real(fd, bytes(data[: len(data) // 2]))
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(sweep_file, "_write", write)
+
+
+def test_full_disk_leaves_the_file_as_before_the_failing_row(design, cases, reference, tmp_path,
+                                                            monkeypatch):
+    lines = reference.splitlines(keepends=True)
+    out = tmp_path / "s.csv"
+    # the header (1 write), 3 rows, then the 4th row meets a full disk
+    _full_disk_after(monkeypatch, 4)
+    with pytest.raises(StorageError) as err:
+        run_sweep(design, cases, out)
+    assert err.value.field == "--out" and "No space left on device" in str(err.value)
+    assert out.read_bytes() == b"".join(lines[:4])  # header and 3 whole rows, nothing partial
+    monkeypatch.undo()
+    s = run_sweep(design, cases, out)  # free space again: resume
+    assert (s.skipped, s.written) == (3, 5) and out.read_bytes() == reference
+
+
+def test_full_disk_during_the_rewrite_keeps_the_old_file(design, cases, reference, tmp_path,
+                                                         monkeypatch):
+    lines = reference.splitlines(keepends=True)
+    out = tmp_path / "s.csv"
+    before = b"".join(lines[:3]) + b"garbage,,\n"  # a row to drop: a rewrite
+    out.write_bytes(before)
+    _full_disk_after(monkeypatch, 0)
+    with pytest.raises(StorageError):
+        run_sweep(design, cases, out)
+    assert out.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["s.csv"]
+
+
+def test_cli_full_disk_is_exit_3_with_one_line(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "s.csv"
+    _full_disk_after(monkeypatch, 1)
+    code = main(["sweep", "maeda2012", "--radius", "40,42", "--foam", "27", "--out", str(out)])
+    _, err = capsys.readouterr()
+    assert code == 3
+    assert err.count("\n") == 1 and "--out" in err and "No space left on device" in err
+    assert "Traceback" not in err
+    assert out.read_bytes() == (",".join(columns(False)) + "\n").encode()
