@@ -118,25 +118,60 @@ class Tracker:
         self.laid += new
         self.peak = max(self.peak, alive_after)
 
+    def _largest(self, ok, lo: int, hi: int) -> int:
+        """The largest ``k`` in ``[lo, hi]`` with ``ok(k)``, ``ok`` monotone; ``lo - 1`` if none."""
+        if not ok(lo):
+            return lo - 1
+        while hi > lo:
+            mid = (lo + hi + 1) // 2
+            lo, hi = (mid, hi) if ok(mid) else (lo, mid - 1)
+        return lo
+
+    def preflight(self, nodes_at, k_want: int, alive_other: int, H: float) -> None:
+        """Refuse now if boxes of ``nodes_at(k)`` nodes at ``k_want`` cannot fit a fresh budget.
+
+        The estimate of a check before its fine boxes are laid: the neck boxes of
+        the coarse grid at the subdivision the tolerance asks for, alive at once,
+        and about twice their nodes laid (the first subdivision, then the
+        refinement). Raises ResourceLimitError with the tolerance whose
+        subdivision fits.
+        """
+        ok = lambda k: (alive_other + nodes_at(k) <= self.budget.live_nodes  # noqa: E731
+                        and 2 * nodes_at(k) <= self.budget.laid_nodes - self.laid)
+        if ok(k_want):
+            return
+        self.needed_live = alive_other + nodes_at(k_want)
+        self.needed_laid = self.laid + 2 * nodes_at(k_want)
+        fresh = lambda k: (alive_other + nodes_at(k) <= self.budget.live_nodes  # noqa: E731
+                           and 2 * nodes_at(k) <= self.budget.laid_nodes)
+        self._suggest(fresh, k_want, nodes_at, alive_other, H)
+        raise self.refuse()
+
+    def _suggest(self, fresh, k_want: int, nodes_at, alive_other: int, H: float) -> None:
+        k_fit = self._largest(fresh, 1, k_want)
+        if k_fit >= 1:
+            self.block(H, k_fit)
+        else:  # even one fine node per coarse one is too many: a coarser grid, by the excess
+            over = (alive_other + nodes_at(1)) / max(self.budget.live_nodes, 1)
+            self.need(H * max(over, 1.0) ** (1.0 / self.dim) / self.escape_factor)
+
     def subdivision(self, nodes_at, k_now: int, k_want: int, alive_other: int, H: float) -> int:
-        """The largest subdivision in ``[k_now, k_want]`` whose boxes fit; records a block.
+        """The largest subdivision in ``[k_now, k_want]`` whose boxes fit now; records a block.
 
         ``nodes_at(k)``: the nodes the boxes would have at subdivision ``k``;
-        ``alive_other``: nodes alive besides them. Returns ``k_now`` if none larger fits.
+        ``alive_other``: nodes alive besides them. Returns ``k_now`` if none larger
+        fits. After a block, the tolerance suggested is the one whose subdivision
+        would fit a fresh budget with the same nodes alive besides.
         """
-        if self.fits(alive_other + nodes_at(k_want), nodes_at(k_want)):
+        ok = lambda k: self.fits(alive_other + nodes_at(k), nodes_at(k))  # noqa: E731
+        if ok(k_want):
             return k_want
         self.needed_live = max(self.needed_live, alive_other + nodes_at(k_want))
         self.needed_laid = max(self.needed_laid, self.laid + nodes_at(k_want))
-        lo, hi = k_now, k_want  # fits(lo) assumed (the boxes as they are); bisect the largest
-        while hi - lo > 1:
-            mid = (lo + hi) // 2
-            if self.fits(alive_other + nodes_at(mid), nodes_at(mid)):
-                lo = mid
-            else:
-                hi = mid
-        self.block(H, lo)
-        return lo
+        fresh = lambda k: (alive_other + nodes_at(k) <= self.budget.live_nodes  # noqa: E731
+                           and nodes_at(k) <= self.budget.laid_nodes)
+        self._suggest(fresh, k_want, nodes_at, alive_other, H)
+        return max(k_now, self._largest(ok, k_now, k_want))
 
     def block(self, H: float, k_fit: int) -> None:
         """A box could be laid only at ``k_fit``: the tolerance whose spacing is ``H / k_fit`` fits."""

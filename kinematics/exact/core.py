@@ -195,6 +195,10 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     aH, bH = coarse.edge_loss, coarse.cover
     kmax = max(1, math.ceil(H / hE - 1e-9))
     comp, L, U = None, -math.inf, math.inf
+    if kmax > 1 and method == "refined":  # the first band's boxes at kmax: refuse now if too many
+        raw = neck_boxes(f_c, seeds_c, a, e_star - aH - bH - 0.25 * H, e_star + aH + 0.1 * H, margin=1)
+        spans = [hi - lo for lo, hi, _ in _disjoint([(lo, hi, 1) for lo, hi, _ in raw])]
+        tracker.preflight(lambda k: _box_nodes(spans, k), kmax, base, H)
     # bands above e*: tight first (small boxes); wide if the route's ends limited L
     for up, margin in ((aH + 0.1 * H, 1), (aH + bH + 0.25 * H, 2)):
         held = base + (comp.n_fine if comp is not None else 0)
@@ -265,8 +269,7 @@ def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo,
         refined = False
         for b in lim:
             box = comp.boxes[b]
-            span = box["hi"] - box["lo"]
-            at = lambda k, span=span: int(np.prod(span.astype(np.int64) * k + 1))  # noqa: E731
+            at = lambda k, span=box["hi"] - box["lo"]: _box_nodes([span], k)  # noqa: E731
             other = held + comp.n_fine  # the old box lives until the new one is laid
             k = tracker.subdivision(at, box["k"], kmax, other, H)
             if k > box["k"]:  # the budget may allow less than kmax (Tracker.subdivision)
@@ -302,6 +305,11 @@ def _disjoint(boxes):
             pieces = [q for piece in pieces for q in subtract_box(piece, (alo, ahi))]
         out += [(plo, phi, k) for plo, phi in pieces]
     return out
+
+
+def _box_nodes(spans, k: int) -> int:
+    """Nodes of boxes of ``spans`` coarse cells per axis at subdivision ``k``."""
+    return sum(int(np.prod(np.asarray(span, np.int64) * k + 1)) for span in spans)
 
 
 def _fit_budget(boxes, max_nodes: int = MAX_FINE_NODES):
