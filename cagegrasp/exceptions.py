@@ -75,8 +75,8 @@ class ResourceLimitError(InvalidParameterError):
             field, value,
             f"the exact check would need about {needed_bytes / gib:.3g} GiB and "
             f"{needed_seconds:.3g} s, over its budget of {max_bytes / gib:.3g} GiB and "
-            f"{max_seconds:.3g} s (max_memory, max_seconds); the smallest {field} that fits "
-            f"is about {smallest:.2g} mm")
+            f"{max_seconds:.3g} s (max_memory and max_seconds; --max-memory and --max-time); "
+            f"the smallest {field} that fits is about {smallest:.2g} mm")
 
 
 class UnknownKeyError(InputError):

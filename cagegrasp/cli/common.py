@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +39,34 @@ def range_from_args(args) -> tuple[float, float]:
     if args.radius is None and args.r_min is None and args.r_max is None:
         raise InvalidParameterError("--radius", None, "give --radius MM, or --r-min MM and --r-max MM")
     return validate_range(args.radius, args.r_min, args.r_max)
+
+
+def add_budget_args(p: argparse.ArgumentParser) -> None:
+    """``--max-memory GIB`` and ``--max-time S``: the exact check's resource budget."""
+    p.add_argument("--max-memory", type=float, metavar="GIB",
+                   help="memory budget of the exact check (GiB, default 2)")
+    p.add_argument("--max-time", type=float, metavar="S",
+                   help="time budget of the exact check (s, default 60)")
+
+
+def budget_from_args(args) -> dict:
+    """``{"max_memory": bytes or None, "max_seconds": s or None}`` from the budget flags."""
+    from cagegrasp.kinematics.exact.budget import GIB, MAX_BYTES, MAX_SECONDS, MIN_BYTES, MIN_SECONDS
+
+    out = {"max_memory": None, "max_seconds": None}
+    gib = getattr(args, "max_memory", None)
+    if gib is not None:
+        if not (math.isfinite(gib) and MIN_BYTES / GIB <= gib <= MAX_BYTES / GIB):
+            raise InvalidParameterError("--max-memory", gib, f"must be a number of GiB in "
+                                        f"[{MIN_BYTES / GIB:g}, {MAX_BYTES / GIB:g}]")
+        out["max_memory"] = gib * GIB
+    s = getattr(args, "max_time", None)
+    if s is not None:
+        if not (math.isfinite(s) and MIN_SECONDS <= s <= MAX_SECONDS):
+            raise InvalidParameterError("--max-time", s, f"must be a number of seconds in "
+                                        f"[{MIN_SECONDS:g}, {MAX_SECONDS:g}]")
+        out["max_seconds"] = s
+    return out
 
 
 def add_json_arg(p: argparse.ArgumentParser) -> None:

@@ -10,15 +10,17 @@ from __future__ import annotations
 
 import math
 
-from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_range_args,
-                                  emit, mm, range_text, range_from_args, table)
+from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_budget_args, add_design_arg, add_json_arg,
+                                  add_range_args, budget_from_args, emit, mm, range_text,
+                                  range_from_args, table)
 
 # ----------------------------------------------------------------- check
 def _check_exact_json(args, design, r_lo, r_hi):
     from cagegrasp.kinematics.exact import conservatism, exact_grasp_range
 
     tol = 0.25 if args.tolerance is None else args.tolerance
-    res = exact_grasp_range(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=tol)
+    res = exact_grasp_range(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=tol,
+                            **budget_from_args(args))
     out = res.to_json(r_lo, r_hi)
     cons = conservatism(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=tol,
                         result=res)
@@ -82,7 +84,8 @@ def cmd_check2d(args) -> int:
         from cagegrasp.kinematics.exact import exact_grasp_range_2d
 
         tol = 0.1 if args.tolerance is None else args.tolerance
-        payload["exact"] = exact_grasp_range_2d(system, tolerance=tol).to_json(radius, radius)
+        payload["exact"] = exact_grasp_range_2d(system, tolerance=tol, **budget_from_args(args)).to_json(
+            radius, radius)
     rows = [("robots", f"r_rigid {system.r_rigid:g} mm, r_soft {system.r_soft:g} mm"),
             ("distances", f"d12 {system.d12:g}, d23 {system.d23:g}, d31 {system.d31:g} mm"),
             ("object radius", f"{radius:g} mm"),
@@ -202,6 +205,7 @@ def register(sub) -> None:
     add_range_args(p)
     p.add_argument("--exact", action="store_true", help="add the exact (necessary and sufficient) range")
     p.add_argument("--tolerance", type=float, metavar="MM", help="error bound of the exact check (default 0.25)")
+    add_budget_args(p)
     add_json_arg(p)
     p.set_defaults(func=cmd_check)
 
@@ -212,6 +216,7 @@ def register(sub) -> None:
         p.add_argument(flag, type=float, required=True, metavar="MM", help=f"{h} (mm)")
     p.add_argument("--exact", action="store_true", help="add the exact grasp range")
     p.add_argument("--tolerance", type=float, metavar="MM", help="error bound of the exact check (default 0.1)")
+    add_budget_args(p)
     add_json_arg(p)
     p.set_defaults(func=cmd_check2d)
 

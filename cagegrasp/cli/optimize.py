@@ -10,8 +10,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_range_args,
-                                  emit, mm, plot_output_path, range_from_args, table)
+from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_budget_args, add_design_arg, add_json_arg,
+                                  add_range_args, budget_from_args, emit, mm, plot_output_path,
+                                  range_from_args, table)
 from cagegrasp.exceptions import InvalidParameterError
 
 
@@ -29,12 +30,15 @@ def _margin_rows(res, names) -> list[tuple[str, str]]:
     return rows
 
 
-def certify(design, res, tolerance) -> dict:
-    """The exact check at the optimum (:func:`~cagegrasp.kinematics.exact.exact_grasp_range`)."""
+def certify(design, res, tolerance, budget: dict | None = None) -> dict:
+    """The exact check at the optimum (:func:`~cagegrasp.kinematics.exact.exact_grasp_range`).
+
+    ``budget``: ``{"max_memory", "max_seconds"}`` (:func:`budget_from_args`).
+    """
     from cagegrasp.kinematics.exact import exact_grasp_range
 
     tol = 0.25 if tolerance is None else tolerance
-    out = exact_grasp_range(design, res.q1, res.q2, res.foam, None, tolerance=tol)
+    out = exact_grasp_range(design, res.q1, res.q2, res.foam, None, tolerance=tol, **(budget or {}))
     return out.to_json(res.r_min, res.r_max)
 
 
@@ -68,7 +72,8 @@ def cmd_optimize(args) -> int:
     payload = res.to_json()
     if args.certify:
         payload["certified"] = certify(design.replace(max_strain=args.max_strain)
-                                       if args.max_strain is not None else design, res, args.tolerance)
+                                       if args.max_strain is not None else design, res, args.tolerance,
+                                       budget_from_args(args))
     if args.out:
         write_out(args.out, design, res, payload)
     rows = [("design", design.name),
@@ -122,6 +127,7 @@ def register(sub) -> None:
     p.add_argument("--certify", action="store_true", help="add the exact grasp range at the optimum")
     p.add_argument("--plot", metavar="FILE", help="write the margin map with the optimum (.png, .svg, .pdf)")
     p.add_argument("--tolerance", type=float, metavar="MM", help="error bound of --certify (default 0.25)")
+    add_budget_args(p)
     add_json_arg(p)
     p.set_defaults(func=cmd_optimize)
 

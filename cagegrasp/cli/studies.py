@@ -9,13 +9,15 @@ naming the field). Lengths in mm, angles in deg.
 
 from __future__ import annotations
 
+import math
 import sys
+
 from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, add_design_arg, add_json_arg,
                                   add_range_args, emit, plot_output_path, range_from_args, table)
 from cagegrasp.exceptions import InvalidParameterError
 
 PLOT_KINDS = ("section", "finger", "hand", "map")
-
+DPI_RANGE = (10.0, 1200.0)  #: resolutions --dpi accepts (dots per inch)
 
 # ----------------------------------------------------------------- plot
 def cmd_plot(args) -> int:
@@ -24,6 +26,10 @@ def cmd_plot(args) -> int:
     if args.kind not in PLOT_KINDS:
         raise InvalidParameterError("--kind", args.kind, f"must be one of {', '.join(PLOT_KINDS)}")
     out = plot_output_path(args.out)
+    lo_dpi, hi_dpi = DPI_RANGE
+    if not (math.isfinite(args.dpi) and lo_dpi <= args.dpi <= hi_dpi):
+        raise InvalidParameterError("--dpi", args.dpi, f"must be a resolution in [{lo_dpi:g}, {hi_dpi:g}] "
+                                    "dots per inch")
     design = load_design(args.design)
     lo, hi = range_from_args(args)
     common = dict(r_min=lo, r_max=hi, foam=args.foam, max_strain=args.max_strain)
@@ -115,7 +121,8 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, metavar="FILE", help="output file: .png, .svg or .pdf")
     p.add_argument("--foam", type=float, metavar="MM", help="foam thickness (default: the design's)")
     p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam")
-    p.add_argument("--dpi", type=float, default=200.0, help="resolution of a .png (default 200)")
+    p.add_argument("--dpi", type=float, default=200.0,
+                   help=f"resolution of a .png, {DPI_RANGE[0]:g} to {DPI_RANGE[1]:g} (default 200)")
     add_json_arg(p)
     p.set_defaults(func=cmd_plot)
 

@@ -44,6 +44,8 @@ BYTES_PER_NODE = 48.0           #: peak bytes per fine node alive (fields, label
 SECONDS_PER_NODE = 1.5e-6       #: seconds per fine node laid (evaluation, bisection)
 MIN_BYTES = 0.5 * GIB           #: the smallest memory budget accepted
 MIN_SECONDS = 1.0               #: the smallest time budget accepted
+MAX_BYTES = 1024.0 * GIB        #: the largest memory budget accepted (1 TiB)
+MAX_SECONDS = 1.0e6             #: the largest time budget accepted (about 11 days)
 
 
 @dataclass(frozen=True)
@@ -55,13 +57,13 @@ class Budget:
 
     def __post_init__(self):
         b = real("max_memory", self.max_bytes)
-        if not (math.isfinite(b) and b >= MIN_BYTES):
-            raise InvalidParameterError("max_memory", self.max_bytes,
-                                        f"must be a finite number of bytes >= {MIN_BYTES / GIB:g} GiB")
+        if not (math.isfinite(b) and MIN_BYTES <= b <= MAX_BYTES):
+            raise InvalidParameterError("max_memory", self.max_bytes, "must be a number of bytes "
+                                        f"from {MIN_BYTES / GIB:g} GiB to {MAX_BYTES / GIB:g} GiB")
         s = real("max_seconds", self.max_seconds)
-        if not (math.isfinite(s) and s >= MIN_SECONDS):
+        if not (math.isfinite(s) and MIN_SECONDS <= s <= MAX_SECONDS):
             raise InvalidParameterError("max_seconds", self.max_seconds,
-                                        f"must be a finite number of seconds >= {MIN_SECONDS:g}")
+                                        f"must be a number of seconds in [{MIN_SECONDS:g}, {MAX_SECONDS:g}]")
         object.__setattr__(self, "max_bytes", b)
         object.__setattr__(self, "max_seconds", s)
 

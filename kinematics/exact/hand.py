@@ -43,6 +43,7 @@ import numpy as np
 from cagegrasp.design.conditions import condition_25_threshold
 from cagegrasp.design.hand import HandDesign, check_positive
 from cagegrasp.design.validate import entry
+from cagegrasp.kinematics.exact.budget import make_budget
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.distance import hand_bodies
 from cagegrasp.kinematics.exact.core import CageFigures, CageProblem, solve
@@ -188,7 +189,8 @@ def hand_problem(design: HandDesign, q1_deg: float, q2_deg: float, foam: float |
 
 def exact_grasp_range(design: HandDesign, q1_deg: float, q2_deg: float, foam: float | None = None,
                       max_strain: float | None = None, tolerance: float = 0.25, *,
-                      method: str = "refined") -> ExactResult:
+                      method: str = "refined", max_memory: float | None = None,
+                      max_seconds: float | None = None) -> ExactResult:
     """The exact grasp range of a sphere in the hand at pose ``(q1, q2)`` (deg).
 
     Args:
@@ -197,27 +199,35 @@ def exact_grasp_range(design: HandDesign, q1_deg: float, q2_deg: float, foam: fl
             figure's bound meets it where the pocket allows (see ``bound``).
         method: ``"refined"`` (coarse-to-fine) or ``"full"`` (the plain uniform
             grid at the same fine spacing, the benchmark baseline).
+        max_memory, max_seconds: the resource budget (bytes, s; default 2 GiB
+            and 60 s; :mod:`cagegrasp.kinematics.exact.budget`).
 
     Raises:
         PoseOutOfLimitsError, InvalidParameterError, CollisionError: as
             :func:`cagegrasp.kinematics.quantities.pose_quantities`.
+        ResourceLimitError: the tolerance does not fit the budget (the message
+            names the smallest that does); BudgetExceededError: the clock passed
+            ``max_seconds`` all the same.
     """
     design, q1_deg, q2_deg, foam, max_strain, tolerance = entry(
         design, q1=q1_deg, q2=q2_deg, foam=foam, max_strain=max_strain, tolerance=tolerance)
     tolerance = check_tolerance(tolerance)
+    budget = make_budget(max_memory, max_seconds)
     problem = hand_problem(design, q1_deg, q2_deg, foam, max_strain)
-    out = result_from_figures(solve(problem, tolerance, method))
+    out = result_from_figures(solve(problem, tolerance, method, budget))
     out.info["tolerance"] = tolerance
     return out
 
 
 def conservatism(design: HandDesign, q1_deg: float, q2_deg: float, foam: float | None = None,
                  max_strain: float | None = None, tolerance: float = 0.25, *,
-                 result: "ExactResult | None" = None) -> dict:
+                 result: "ExactResult | None" = None, max_memory: float | None = None,
+                 max_seconds: float | None = None) -> dict:
     """How far condition (25) is from exact at a pose (mm).
 
     ``result``: the pose's :class:`ExactResult` if it is already computed (with
-    the same arguments), so that it is not computed twice.
+    the same arguments), so that it is not computed twice; ``max_memory``,
+    ``max_seconds``: the budget of computing it (:func:`exact_grasp_range`).
 
     Returns:
         ``{"exact_lo", "condition_25", "difference", "bound", "applicable"}``:
@@ -232,7 +242,8 @@ def conservatism(design: HandDesign, q1_deg: float, q2_deg: float, foam: float |
     q = pose_quantities(design, q1_deg, q2_deg, foam, max_strain)
     c25 = condition_25_threshold(q.d_tip, q.L, q.D, q.a)
     res = result if result is not None else exact_grasp_range(
-        design, q1_deg, q2_deg, foam, max_strain, tolerance)
+        design, q1_deg, q2_deg, foam, max_strain, tolerance, max_memory=max_memory,
+        max_seconds=max_seconds)
     lo = res.lo if res.pocket else None
     return {"exact_lo": lo, "condition_25": c25,
             "difference": None if lo is None else c25 - lo,

@@ -24,6 +24,7 @@ from cagegrasp.design.planar import DiscSystem
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.distance import DiscSet
 from cagegrasp.kinematics.exact.hand import ExactResult, check_tolerance, result_from_figures
+from cagegrasp.kinematics.exact.budget import make_budget
 from cagegrasp.kinematics.exact.core import CageProblem, solve
 
 ANCHOR_SAMPLES = 80  #: barycentric samples per side when searching the anchor
@@ -74,7 +75,8 @@ def disc_problem(system: DiscSystem) -> CageProblem:
 
 
 def exact_grasp_range_2d(system: DiscSystem, tolerance: float = 0.1, *,
-                         method: str = "refined") -> ExactResult:
+                         method: str = "refined", max_memory: float | None = None,
+                         max_seconds: float | None = None) -> ExactResult:
     """The exact grasp range of a disc object among the three robots of ``system`` (mm).
 
     Args:
@@ -82,6 +84,8 @@ def exact_grasp_range_2d(system: DiscSystem, tolerance: float = 0.1, *,
         tolerance: the wanted error bound (mm).
         method: ``"refined"`` (coarse-to-fine) or ``"full"`` (the plain uniform
             grid at the same fine spacing, the benchmark baseline).
+        max_memory, max_seconds: the resource budget (bytes, s; default 2 GiB
+            and 60 s; :mod:`cagegrasp.kinematics.exact.budget`).
 
     Returns:
         An :class:`~cagegrasp.kinematics.exact.hand.ExactResult`; the fit end uses the
@@ -90,6 +94,7 @@ def exact_grasp_range_2d(system: DiscSystem, tolerance: float = 0.1, *,
     if not isinstance(system, DiscSystem):
         raise InvalidParameterError("system", system, f"must be a DiscSystem, not {type(system).__name__}")
     tolerance = check_tolerance(tolerance)
-    out = result_from_figures(solve(disc_problem(system), tolerance, method))
+    budget = make_budget(max_memory, max_seconds)
+    out = result_from_figures(solve(disc_problem(system), tolerance, method, budget))
     out.info["tolerance"] = tolerance
     return out
