@@ -129,14 +129,14 @@ class Tracker:
             lo, hi = (mid, hi) if ok(mid) else (lo, mid - 1)
         return lo
 
-    def preflight(self, nodes_at, k_want: int, alive_other: int, H: float) -> None:
+    def preflight(self, nodes_at, k_want: int, alive_other: int, H: float, base_laid: int) -> None:
         """Refuse now if boxes of ``nodes_at(k)`` nodes at ``k_want`` cannot fit a fresh budget.
 
         The estimate of a check before its fine boxes are laid: the neck boxes of
         the coarse grid at the subdivision the tolerance asks for, alive at once,
         and about twice their nodes laid (the first subdivision, then the
         refinement). Raises ResourceLimitError with the tolerance whose
-        subdivision fits.
+        subdivision fits a fresh run (``base_laid``: the nodes its coarse stage lays).
         """
         ok = lambda k: (alive_other + nodes_at(k) <= self.budget.live_nodes  # noqa: E731
                         and 2 * nodes_at(k) <= self.budget.laid_nodes - self.laid)
@@ -145,7 +145,7 @@ class Tracker:
         self.needed_live = alive_other + nodes_at(k_want)
         self.needed_laid = self.laid + 2 * nodes_at(k_want)
         fresh = lambda k: (alive_other + nodes_at(k) <= self.budget.live_nodes  # noqa: E731
-                           and 2 * nodes_at(k) <= self.budget.laid_nodes)
+                           and base_laid + 2 * nodes_at(k) <= self.budget.laid_nodes)
         self._suggest(fresh, k_want, nodes_at, alive_other, H)
         raise self.refuse()
 

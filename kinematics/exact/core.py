@@ -198,7 +198,7 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     if kmax > 1 and method == "refined":  # the first band's boxes at kmax: refuse now if too many
         raw = neck_boxes(f_c, seeds_c, a, e_star - aH - bH - 0.25 * H, e_star + aH + 0.1 * H, margin=1)
         spans = [hi - lo for lo, hi, _ in _disjoint([(lo, hi, 1) for lo, hi, _ in raw])]
-        tracker.preflight(lambda k: _box_nodes(spans, k), kmax, base, H)
+        tracker.preflight(lambda k: _box_nodes(spans, k), kmax, base, H, coarse.size)
     # bands above e*: tight first (small boxes); wide if the route's ends limited L
     for up, margin in ((aH + 0.1 * H, 1), (aH + bH + 0.25 * H, 2)):
         held = base + (comp.n_fine if comp is not None else 0)
