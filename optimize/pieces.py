@@ -46,6 +46,7 @@ import numpy as np
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.kinematics.parametric import Structure, design_vector, parametric_parts, template_key
+from cagegrasp.units import deg_to_rad
 
 SQRT3 = math.sqrt(3.0)
 #: Named candidate points of the left boundary (see the module docstring).
@@ -85,12 +86,16 @@ class Mode:
     """A structure of the problem: region, peak point and the soft part bounding the room.
 
     ``soft`` is the index (0, 1, 2) of the soft cylinder whose section at
-    ``h_star`` is innermost (``None`` when the peak is the base face ``B``).
+    ``h_star`` is innermost (``None`` when the peak is the base face ``B``), for
+    the paper's soft condition (24). ``chain``: for the sound soft condition,
+    the bodies of the on-axis chain (:class:`~cagegrasp.kinematics.soft_sound.Chain`,
+    indices into ``AXIS_BODIES``; ``soft`` is then ``None``); ``None`` for (24).
     """
 
     signs: tuple[str, str, str]
     peak: str
     soft: int | None
+    chain: tuple[int, ...] | None = None
 
     @property
     def region(self) -> Region:
@@ -174,9 +179,9 @@ def numeric_parts(design: HandDesign, q1_deg, q2_deg) -> NumericParts:
     fn, dv = features_function(design), design_vector(design)
     if q1.size > 16:  # a grid repeats each pose once per foam level: evaluate each pose once
         uq, inv = np.unique(np.vstack([q1, q2]), axis=1, return_inverse=True)
-        vals = _mapped(fn, uq.shape[1])(np.radians(uq), dv).full()[:, inv.ravel()]
+        vals = _mapped(fn, uq.shape[1])(deg_to_rad(uq), dv).full()[:, inv.ravel()]
     else:
-        vals = np.asarray(_mapped(fn, q1.size)(np.radians(np.vstack([q1, q2])), dv))
+        vals = np.asarray(_mapped(fn, q1.size)(deg_to_rad(np.vstack([q1, q2])), dv))
     ht = design.half_thickness
     it = iter(range(vals.shape[0]))
     take = lambda: vals[next(it)]  # noqa: E731
