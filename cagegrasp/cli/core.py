@@ -9,8 +9,9 @@ and kept stable. Lengths in mm, angles in degrees.
 from __future__ import annotations
 
 from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
-from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_range_args,
-                                  emit, mm, range_from_args, range_text, table)
+from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_budget_args, add_design_arg, add_json_arg,
+                                  add_range_args, budget_from_args, emit, mm, range_from_args,
+                                  range_text, table)
 from cagegrasp.tolerances import EXACT_TOLERANCE, EXACT_TOLERANCE_2D
 from cagegrasp.units import rad_to_deg
 
@@ -20,7 +21,8 @@ def _check_exact_json(args, design, r_lo, r_hi):
     from cagegrasp.kinematics.exact import conservatism, exact_grasp_range
 
     tol = EXACT_TOLERANCE if args.tolerance is None else args.tolerance
-    res = exact_grasp_range(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=tol)
+    res = exact_grasp_range(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=tol,
+                            **budget_from_args(args))
     out = res.to_json(r_lo, r_hi)
     cons = conservatism(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=tol,
                         result=res)
@@ -89,7 +91,8 @@ def cmd_check2d(args) -> int:
         from cagegrasp.kinematics.exact import exact_grasp_range_2d
 
         tol = EXACT_TOLERANCE_2D if args.tolerance is None else args.tolerance
-        payload["exact"] = exact_grasp_range_2d(system, tolerance=tol).to_json(radius, radius)
+        payload["exact"] = exact_grasp_range_2d(system, tolerance=tol, **budget_from_args(args)).to_json(
+            radius, radius)
     rows = [("robots", f"r_rigid {system.r_rigid:g} mm, r_soft {system.r_soft:g} mm"),
             ("distances", f"d12 {system.d12:g}, d23 {system.d23:g}, d31 {system.d31:g} mm"),
             ("object radius", f"{radius:g} mm"),
@@ -211,6 +214,7 @@ def register(sub) -> None:
                    help="which soft margin decides 'holds': sound (default, soft_sound) or paper ((24))")
     p.add_argument("--exact", action="store_true", help="add the exact (necessary and sufficient) range")
     p.add_argument("--tolerance", type=float, metavar="MM", help="error bound of the exact check (default 0.25)")
+    add_budget_args(p)
     add_json_arg(p)
     p.set_defaults(func=cmd_check)
 
@@ -221,6 +225,7 @@ def register(sub) -> None:
         p.add_argument(flag, type=float, required=True, metavar="MM", help=f"{h} (mm)")
     p.add_argument("--exact", action="store_true", help="add the exact grasp range")
     p.add_argument("--tolerance", type=float, metavar="MM", help="error bound of the exact check (default 0.1)")
+    add_budget_args(p)
     add_json_arg(p)
     p.set_defaults(func=cmd_check2d)
 
