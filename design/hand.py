@@ -6,7 +6,8 @@ degrees (the human-facing units). Conversion to metres and radians happens only
 in :mod:`cagegrasp.kinematics.urdf`.
 
 Design files are flat TOML with exactly the keys of :data:`DESIGN_KEYS`
-(``max_strain`` optional, default 1.0); an unknown key is an error that suggests
+(``max_strain`` optional, default 1.0; ``foam_stiffness`` optional, default
+0.5 N/mm, used only by the physics check); an unknown key is an error that suggests
 the nearest valid key.
 """
 
@@ -48,8 +49,9 @@ DESIGN_KEYS = (
     "foam",
     "foam_bounds",
     "max_strain",
+    "foam_stiffness",
 )
-OPTIONAL_KEYS = {"max_strain": 1.0}
+OPTIONAL_KEYS = {"max_strain": 1.0, "foam_stiffness": 0.5}
 
 #: Physical joint-angle range the model accepts at all (degrees).
 ANGLE_RANGE_DEG = (-180.0, 180.0)
@@ -112,6 +114,8 @@ class HandDesign:
         foam: nominal foam thickness on the links' inner faces (mm).
         foam_bounds: the range the optimiser may choose the foam from (mm).
         max_strain: fraction of the foam that can be compressed, in (0, 1].
+        foam_stiffness: normal stiffness of the foam layer at small compression
+            (N/mm), used by the physics check only (docs/simulation.md).
     """
 
     name: str
@@ -126,6 +130,7 @@ class HandDesign:
     foam: float
     foam_bounds: tuple[float, float]
     max_strain: float = 1.0
+    foam_stiffness: float = 0.5
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen)
@@ -150,6 +155,10 @@ class HandDesign:
                 "foam", foam, f"must lie within foam_bounds [{fb[0]:g}, {fb[1]:g}] mm")
         set_("foam", foam)
         set_("max_strain", check_max_strain(self.max_strain))
+        k = check_finite("foam_stiffness", self.foam_stiffness)
+        if k <= 0.0:
+            raise InvalidParameterError("foam_stiffness", self.foam_stiffness, "must be a positive stiffness (N/mm)")
+        set_("foam_stiffness", k)
         if self.link_lengths[0] < self.half_thickness:
             raise InvalidParameterError(
                 "link_lengths", list(self.link_lengths),

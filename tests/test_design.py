@@ -102,4 +102,4 @@ def test_bad_toml_and_unknown_design(tmp_path):
 def test_design_keys_are_the_documented_ones():
     assert DESIGN_KEYS == ("name", "finger_base_radius", "palm_plate_radius", "palm_thickness",
                            "link_lengths", "link_thickness", "link_width", "q1_limits",
-                           "q2_limits", "foam", "foam_bounds", "max_strain")
+                           "q2_limits", "foam", "foam_bounds", "max_strain", "foam_stiffness")

@@ -1,0 +1,635 @@
+"""The physics check: caging and grasping of a ball simulated in MuJoCo (mm, deg, s, N).
+
+An independent check of the geometry the project computes: the hand's URDF in
+MuJoCo (:mod:`cagegrasp.mjcf`), a ball, and two tests (docs/simulation.md).
+
+**Caging test** (:func:`caging_test`, rigid parts only, fingers welded at the
+pose, frictionless contacts). The ball starts at the point of the hand axis
+``0 <= z <= h_open`` farthest from the rigid parts (MuJoCo's own distance), the
+place of the object in the cage; a ball that touches a rigid part there has no
+start and is reported as not fitting. It is then pushed by gravity (1 g) in
+``trials`` directions for ``seconds`` each: the tip opening (+z), the three side
+gaps (between adjacent fingers, at azimuths 60, 180 and 300 deg) horizontally
+and 45 deg upwards, one gap 30 deg downwards, then seeded random directions of
+the upper half space; on top of gravity, seeded random pulses (a Poisson
+process of :data:`PULSE_RATE` per second, each a force of :data:`PULSE_G` times
+the ball's weight in a random direction for :data:`PULSE_SECONDS`). A viscous
+drag gives the ball a terminal speed of :data:`CAGE_SPEED` under 1 g: the push
+is quasi-static, so the ball cannot squeeze through a gap by an impact (the
+stiff contacts' impact penetration is about ``v timeconst / e``, 0.04 mm at
+twice the terminal speed). The ball escapes when its centre leaves the hand's
+bounding cylinder. ``escapes: k/N``; caged iff ``k = 0``.
+
+**Grasp test** (:func:`grasp_test`, rigid and soft parts, position-controlled
+fingers). The ball floats (no gravity) at the axis point farthest from the
+rigid parts and cores of the target pose; the fingers start at the open pose
+(the design's lower joint limits) and close to the target in
+:data:`CLOSE_SECONDS`, then hold it for :data:`SETTLE_SECONDS`: the ball's
+rest position, the normal contact force on it at rest (N) and whether a soft
+part touches it. Then, from that rest state, gravity (1 g) along each of
+``+-x, +-y, +-z`` for :data:`HOLD_SECONDS`, followed by a shake of the palm
+along the same axis, ``x_p(t) = A sin(2 pi f t)`` with ``A`` =
+:data:`SHAKE_AMPLITUDE` mm and ``f`` = :data:`SHAKE_HZ` (peak 0.5 g), for
+:data:`SHAKE_SECONDS` (in the palm's frame the shake is the extra acceleration
+``A (2 pi f)^2 sin(2 pi f t)``). Held in a direction: the ball's displacement
+from its rest position stays within :data:`HOLD_TOLERANCE` mm. Grasped: the
+fingers reach the pose (within :data:`POSE_TOLERANCE` deg), a soft part
+touches the ball at rest, and it is held in every direction; a ball the soft
+parts do not touch at rest is "caged, not grasped" (the physical counterpart
+of the exact check's soft end ``S``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cagegrasp.design.hand import HandDesign
+from cagegrasp.exceptions import InvalidParameterError
+from cagegrasp.mjcf import DEG, MM, G, HandModel, build_hand, import_mujoco
+from cagegrasp.kinematics.quantities import pose_quantities
+
+CAGE_SECONDS = 4.0  #: simulated time per caging direction (s)
+CAGE_SPEED = 50.0  #: terminal speed of the ball under 1 g in the caging test (mm/s)
+PULSE_RATE = 2.0  #: random pulses per second
+PULSE_SECONDS = 0.02  #: duration of a pulse (s)
+PULSE_G = 1.0  #: a pulse's force in units of the ball's weight
+CLOSE_SECONDS, SETTLE_SECONDS = 1.0, 0.5  #: closing the fingers, then holding (s)
+RELAX_SECONDS = 0.5  #: then holding with the light drag of the trials, to the rest state (s)
+SETTLE_SPEED = 50.0  #: terminal speed (mm/s, the drag while closing: the ball comes to rest)
+HOLD_SPEED = 2000.0  #: terminal speed (mm/s) in the gravity and shake phases: air-like drag
+HOLD_SECONDS = 2.0  #: gravity per grasp direction (s)
+SHAKE_SECONDS, SHAKE_AMPLITUDE, SHAKE_HZ = 1.0, 5.0, 5.0  #: s, mm, Hz
+HOLD_TOLERANCE = 5.0  #: largest displacement from rest that counts as held (mm)
+POSE_TOLERANCE = 1.0  #: largest joint error at rest that counts as the pose reached (deg)
+CHUNK = 10  #: steps between records (10 ms at the 1 ms step)
+AXIS_STEP = 1.0  #: mm, the axis scan of the start (refined to 0.05 mm)
+MIN_TRIALS, MAX_TRIALS = 8, 256
+TESTS = ("cage", "grasp", "both")
+GRASP_DIRECTIONS = (("+x", (1, 0, 0)), ("-x", (-1, 0, 0)), ("+y", (0, 1, 0)),
+                    ("-y", (0, -1, 0)), ("+z", (0, 0, 1)), ("-z", (0, 0, -1)))
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One push of the ball (mm, s).
+
+    Attributes:
+        label: the direction's name; direction: the unit gravity direction.
+        escaped: the ball left the hand; escape_time: when (s), else None.
+        max_displacement: largest distance from the start (caging) or the rest
+            position (grasp) (mm); final: the last centre (mm).
+        pulses: how many random pulses were applied.
+        samples: ``(t, x, y, z)`` rows every 10 ms (s, mm), or None.
+    """
+
+    label: str
+    direction: tuple
+    escaped: bool
+    escape_time: float | None
+    max_displacement: float
+    final: tuple
+    pulses: int = 0
+    samples: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+    def to_json(self) -> dict:
+        return {"label": self.label, "direction": [round(float(v), 6) for v in self.direction],
+                "escaped": self.escaped, "escape_time": self.escape_time,
+                "max_displacement": self.max_displacement, "final": list(self.final),
+                "pulses": self.pulses}
+
+
+@dataclass(frozen=True)
+class CageTest:
+    """The caging test at one radius (mm, s).
+
+    Attributes:
+        radius: the ball (mm); fits: a start that touches no rigid part exists;
+        start: the start (mm) and clearance: its distance to the rigid parts (mm).
+        trials: the pushes; escapes: how many escaped (None if it does not fit).
+        rest_penetration: the largest penetration at rest under 1 g (the ball
+            dropped on the palm from the start), mm; max_penetration: the
+            largest over every trial (mm).
+        sim_seconds, wall_seconds: simulated and wall time.
+    """
+
+    radius: float
+    fits: bool
+    start: tuple | None
+    clearance: float
+    trials: tuple
+    escapes: int | None
+    rest_penetration: float | None
+    max_penetration: float | None
+    sim_seconds: float
+    wall_seconds: float
+
+    @property
+    def caged(self) -> bool:
+        """No push got the ball out (and it fits in the cage)."""
+        return self.fits and self.escapes == 0
+
+    @property
+    def escaping(self) -> list[str]:
+        return [t.label for t in self.trials if t.escaped]
+
+    def to_json(self) -> dict:
+        return {"radius": self.radius, "fits": self.fits, "caged": self.caged,
+                "start": None if self.start is None else list(self.start),
+                "clearance": self.clearance,
+                "escapes": None if self.escapes is None else f"{self.escapes}/{len(self.trials)}",
+                "escape_count": self.escapes, "n": len(self.trials),
+                "escaping_directions": self.escaping,
+                "rest_penetration": self.rest_penetration, "max_penetration": self.max_penetration,
+                "trials": [t.to_json() for t in self.trials],
+                "sim_seconds": self.sim_seconds, "wall_seconds": self.wall_seconds}
+
+
+@dataclass(frozen=True)
+class GraspTest:
+    """The grasp test at one radius (mm, deg, N, s).
+
+    Attributes:
+        radius: the ball (mm); start: where it floated before closing (mm).
+        pose_error: largest joint error at rest (deg); rest: the rest centre (mm).
+        rest_force: the sum of the normal contact forces on the ball at rest (N).
+        touching: a soft part touches the ball at rest.
+        trials: the six gravity directions (each followed by the shake).
+        sim_seconds, wall_seconds: simulated and wall time.
+    """
+
+    radius: float
+    start: tuple
+    pose_error: float
+    rest: tuple
+    rest_force: float
+    touching: bool
+    trials: tuple
+    sim_seconds: float
+    wall_seconds: float
+    samples: np.ndarray | None = field(default=None, compare=False, repr=False)
+
+    @property
+    def pose_reached(self) -> bool:
+        return self.pose_error <= POSE_TOLERANCE
+
+    @property
+    def held(self) -> bool:
+        """Held in every direction: never escaped, displacement within HOLD_TOLERANCE."""
+        return all(not t.escaped and t.max_displacement <= HOLD_TOLERANCE for t in self.trials)
+
+    @property
+    def max_displacement(self) -> float:
+        return max(t.max_displacement for t in self.trials)
+
+    @property
+    def status(self) -> str:
+        """``grasped``, ``caged, not grasped``, ``not held``, ``escaped`` or ``pose not reached``."""
+        if not self.pose_reached:
+            return "pose not reached"
+        if any(t.escaped for t in self.trials):
+            return "escaped"
+        if not self.touching:
+            return "caged, not grasped"
+        return "grasped" if self.held else "not held"
+
+    @property
+    def grasped(self) -> bool:
+        return self.status == "grasped"
+
+    def to_json(self) -> dict:
+        return {"radius": self.radius, "status": self.status, "grasped": self.grasped,
+                "held": self.held, "touching_at_rest": self.touching,
+                "rest_force": self.rest_force, "max_displacement": self.max_displacement,
+                "pose_error": self.pose_error, "pose_reached": self.pose_reached,
+                "start": list(self.start), "rest": list(self.rest),
+                "trials": [t.to_json() for t in self.trials],
+                "sim_seconds": self.sim_seconds, "wall_seconds": self.wall_seconds}
+
+
+# ----------------------------------------------------------------- the runner
+def _escaped(hm, p) -> bool:
+    r_ext, z_top = hm.extent
+    return math.hypot(p[0], p[1]) > r_ext + hm.radius or p[2] > z_top + hm.radius
+
+
+def _contact_depth(hm, data) -> float:
+    """The largest penetration (mm) of a contact of the ball with a stiff geom (rigid or core)."""
+    stiff = set(hm.rigid) | set(hm.core)
+    worst = 0.0
+    for i in range(data.ncon):
+        c = data.contact[i]
+        if (c.geom1 in stiff or c.geom2 in stiff) and -c.dist > worst:
+            worst = -c.dist
+    return worst / MM
+
+
+def _phase(mujoco, hm, data, seconds, origin, *, gravity=None, pulses=(), record=None,
+           t0=0.0, ctrl=None, check_escape=True):
+    """Step ``seconds``; ``gravity(t)`` (m/s^2 vector) and ``ctrl(t)`` per chunk.
+
+    Returns ``(escape_time or None, max displacement from origin (mm), max stiff penetration (mm))``.
+    """
+    m = hm.model
+    dt = m.opt.timestep
+    n_chunks = int(round(seconds / (dt * CHUNK)))
+    worst, pen = 0.0, 0.0
+    for k in range(n_chunks):
+        t = k * CHUNK * dt
+        if gravity is not None:
+            m.opt.gravity[:] = gravity(t)
+        if ctrl is not None:
+            ctrl(t)
+        data.xfrc_applied[hm.ball_body, :3] = 0.0
+        for (tp, force) in pulses:
+            if tp <= t < tp + PULSE_SECONDS:
+                data.xfrc_applied[hm.ball_body, :3] = force
+        mujoco.mj_step(m, data, nstep=CHUNK)
+        p = hm.ball_position(data)
+        worst = max(worst, float(np.linalg.norm(p - origin)))
+        pen = max(pen, _contact_depth(hm, data))
+        if record is not None:
+            record.append((t0 + t + CHUNK * dt, *p))
+        if check_escape and _escaped(hm, p):
+            return t + CHUNK * dt, worst, pen
+    data.xfrc_applied[hm.ball_body, :3] = 0.0
+    return None, worst, pen
+
+
+def cage_directions(n: int, rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
+    """The first 8 biased directions (module docstring), then seeded random ones with z >= 0."""
+    out = [("tip +z", np.array([0.0, 0.0, 1.0]))]
+    gaps = (60.0, 180.0, 300.0)
+    for elev, tag in ((0.0, ""), (45.0, " up45")):
+        for a in gaps:
+            e, az = elev * DEG, a * DEG
+            out.append((f"gap {a:g}{tag}", np.array([math.cos(e) * math.cos(az),
+                                                        math.cos(e) * math.sin(az), math.sin(e)])))
+    e, az = -30.0 * DEG, 60.0 * DEG
+    out.append(("gap 60 down30", np.array([math.cos(e) * math.cos(az), math.cos(e) * math.sin(az),
+                                            math.sin(e)])))
+    while len(out) < n:
+        v = rng.normal(size=3)
+        v[2] = abs(v[2])
+        out.append((f"random {len(out) - 7}", v / np.linalg.norm(v)))
+    return out[:n]
+
+
+def _pulses(rng: np.random.Generator, seconds: float, weight: float) -> list:
+    out, t = [], 0.25
+    while True:
+        t += rng.exponential(1.0 / PULSE_RATE)
+        if t > seconds - 0.25:
+            return out
+        v = rng.normal(size=3)
+        out.append((t, PULSE_G * weight * v / np.linalg.norm(v)))
+
+
+def _check_trials(trials) -> int:
+    if isinstance(trials, bool) or not isinstance(trials, (int, np.integer)) \
+            or not MIN_TRIALS <= trials <= MAX_TRIALS:
+        raise InvalidParameterError("trials", trials, f"must be an integer from {MIN_TRIALS} "
+                                    f"(the biased directions) to {MAX_TRIALS}")
+    return int(trials)
+
+
+def _check_seed(seed) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InvalidParameterError("seed", seed, "must be a non-negative integer")
+    return int(seed)
+
+
+def _check_seconds(seconds) -> float:
+    try:
+        s = float(seconds)
+    except (TypeError, ValueError):
+        s = math.nan
+    if not math.isfinite(s) or not 0.05 <= s <= 60.0:
+        raise InvalidParameterError("seconds", seconds, "must be from 0.05 to 60 s")
+    return s
+
+
+def find_start(hm: HandModel, data, h_open: float, geoms=None) -> tuple[np.ndarray, float]:
+    """The point of the axis ``0 <= z <= h_open`` (mm) farthest from ``geoms`` (default rigid + cores).
+
+    A scan at :data:`AXIS_STEP` refined to 0.05 mm; returns ``(centre, clearance)`` (mm),
+    the clearance being the ball's surface distance (negative: overlap).
+    """
+    def clear(z):
+        hm.set_ball(data, (0.0, 0.0, z))
+        return hm.clearance(data, geoms)
+
+    zs = np.arange(0.0, h_open + 1e-9, AXIS_STEP)
+    vals = [clear(z) for z in zs]
+    z0 = float(zs[int(np.argmax(vals))])
+    fine = np.arange(max(0.0, z0 - AXIS_STEP), min(h_open, z0 + AXIS_STEP) + 1e-9, 0.05)
+    vals = [clear(z) for z in fine]
+    k = int(np.argmax(vals))
+    return np.array([0.0, 0.0, float(fine[k])]), float(vals[k])
+
+
+# ----------------------------------------------------------------- caging
+def caging_test(design: HandDesign, q1: float, q2: float, radius: float, *,
+                foam: float | None = None, max_strain: float | None = None, trials: int = 8,
+                seed: int = 0, seconds: float = CAGE_SECONDS, record: bool = False) -> CageTest:
+    """The caging test (module docstring) of a ball of ``radius`` (mm) at ``(q1, q2)`` (deg).
+
+    Raises:
+        InvalidParameterError, PoseOutOfLimitsError, CollisionError: bad input.
+        MissingExtraError: MuJoCo is not installed.
+    """
+    mujoco = import_mujoco()
+    trials, seed, seconds = _check_trials(trials), _check_seed(seed), _check_seconds(seconds)
+    q = pose_quantities(design, q1, q2, foam, max_strain)
+    wall0 = time.perf_counter()
+    hm = build_hand(design, q.q1, q.q2, radius, foam=q.foam, max_strain=q.max_strain)
+    data = mujoco.MjData(hm.model)
+    start, clearance = find_start(hm, data, q.h_open, hm.rigid)
+    if clearance <= 0.0:
+        return CageTest(hm.radius, False, None, clearance, (), None, None, None, 0.0,
+                        time.perf_counter() - wall0)
+    hm.set_ball_damping(CAGE_SPEED)
+    rng = np.random.default_rng(seed)
+    weight = hm.mass * G
+    out, sim, pen = [], 0.0, 0.0
+    for label, direction in cage_directions(trials, rng):
+        pulses = _pulses(rng, seconds, weight)
+        mujoco.mj_resetData(hm.model, data)
+        hm.set_ball(data, start)
+        hm.set_gravity(direction)
+        rec = [] if record else None
+        if rec is not None:
+            rec.append((0.0, *start))
+        t_esc, disp, p = _phase(mujoco, hm, data, seconds, start, pulses=pulses, record=rec)
+        sim += data.time
+        pen = max(pen, p)
+        out.append(Trial(label, tuple(direction), t_esc is not None, t_esc, disp,
+                         tuple(hm.ball_position(data)), len(pulses),
+                         None if rec is None else np.array(rec)))
+    mujoco.mj_resetData(hm.model, data)  # rest under 1 g: dropped on the palm
+    hm.set_ball(data, start)
+    hm.set_gravity((0.0, 0.0, -1.0))
+    _phase(mujoco, hm, data, 1.5, start, check_escape=False)
+    rest = _contact_depth(hm, data)
+    sim += data.time
+    escapes = sum(t.escaped for t in out)
+    return CageTest(hm.radius, True, tuple(start), clearance, tuple(out), escapes, rest, pen, sim,
+                    time.perf_counter() - wall0)
+
+
+# ----------------------------------------------------------------- grasping
+def open_pose(design: HandDesign) -> tuple[float, float]:
+    """The pose the fingers close from: the lower joint limits (deg)."""
+    return design.q1_limits[0], design.q2_limits[0]
+
+
+def _normal_force(mujoco, hm, data) -> tuple[float, bool]:
+    """Sum of the normal forces on the ball (N) and whether a soft layer touches it."""
+    f6 = np.zeros(6)
+    total, soft = 0.0, False
+    soft_ids = set(hm.soft)
+    for i in range(data.ncon):
+        c = data.contact[i]
+        if hm.ball_geom not in (c.geom1, c.geom2):
+            continue
+        mujoco.mj_contactForce(hm.model, data, i, f6)
+        total += abs(f6[0])
+        soft = soft or c.geom1 in soft_ids or c.geom2 in soft_ids
+    return total, soft
+
+
+def grasp_test(design: HandDesign, q1: float, q2: float, radius: float, *,
+               foam: float | None = None, max_strain: float | None = None,
+               foam_stiffness: float | None = None, record: bool = False) -> GraspTest:
+    """The grasp test (module docstring) of a ball of ``radius`` (mm) at ``(q1, q2)`` (deg).
+
+    Deterministic (no random input). Raises as :func:`caging_test`.
+    """
+    mujoco = import_mujoco()
+    q = pose_quantities(design, q1, q2, foam, max_strain)
+    wall0 = time.perf_counter()
+    hm = build_hand(design, q.q1, q.q2, radius, foam=q.foam, max_strain=q.max_strain,
+                    foam_stiffness=foam_stiffness, welded=False, soft=True)
+    m = hm.model
+    data = mujoco.MjData(m)
+    qo = open_pose(design)
+    hm.set_pose(data, q.q1, q.q2)
+    start, _ = find_start(hm, data, q.h_open)
+    hm.set_pose(data, *qo)
+    if hm.clearance(data) <= 0.0:  # the open pose is in the way there: its own best point
+        start, _ = find_start(hm, data, q.h_open)
+    hm.set_ball(data, start)
+    hm.set_ball_damping(SETTLE_SPEED)
+    zero = np.zeros(3)
+    rec = [] if record else None
+
+    def closing(t):
+        u = min(1.0, t / CLOSE_SECONDS)
+        hm.set_targets(data, qo[0] + u * (q.q1 - qo[0]), qo[1] + u * (q.q2 - qo[1]))
+
+    _phase(mujoco, hm, data, CLOSE_SECONDS + SETTLE_SECONDS, start, gravity=lambda t: zero,
+           ctrl=closing, record=rec, check_escape=False)
+    hm.set_ball_damping(HOLD_SPEED)
+    _phase(mujoco, hm, data, RELAX_SECONDS, start, gravity=lambda t: zero, record=rec,
+           t0=CLOSE_SECONDS + SETTLE_SECONDS, check_escape=False)
+    rest = hm.ball_position(data)
+    pose_error = float(np.max(np.abs(hm.joint_angles(data) - np.array([q.q1, q.q2] * 3))))
+    force, touching = _normal_force(mujoco, hm, data)
+    state = _save(data)
+    sim = data.time
+    w = 2.0 * math.pi * SHAKE_HZ
+    out = []
+    for label, direction in GRASP_DIRECTIONS:
+        _restore(data, state)
+        g = G * np.asarray(direction, float)
+        tr = None if rec is None else [(0.0, *rest)]
+        t_esc, disp, _ = _phase(mujoco, hm, data, HOLD_SECONDS, rest, gravity=lambda t: g, record=tr)
+        if t_esc is None:
+            shake = lambda t: g * (1.0 + SHAKE_AMPLITUDE * MM * w * w * math.sin(w * t) / G)  # noqa: E731
+            t2, disp2, _ = _phase(mujoco, hm, data, SHAKE_SECONDS, rest, gravity=shake, record=tr,
+                                  t0=HOLD_SECONDS)
+            disp = max(disp, disp2)
+            t_esc = None if t2 is None else HOLD_SECONDS + t2
+        sim += data.time - state["time"]
+        out.append(Trial(label, tuple(direction), t_esc is not None, t_esc, disp,
+                         tuple(hm.ball_position(data)), 0, None if tr is None else np.array(tr)))
+    hm.set_gravity((0.0, 0.0, 0.0))
+    return GraspTest(hm.radius, tuple(start), pose_error, tuple(rest), force, touching, tuple(out),
+                     sim, time.perf_counter() - wall0, None if rec is None else np.array(rec))
+
+
+def _save(data) -> dict:
+    return {"time": data.time, "qpos": data.qpos.copy(), "qvel": data.qvel.copy(),
+            "act": data.act.copy(), "ctrl": data.ctrl.copy(),
+            "warm": data.qacc_warmstart.copy()}
+
+
+def _restore(data, s: dict) -> None:
+    data.time = s["time"]
+    data.qpos[:], data.qvel[:], data.ctrl[:] = s["qpos"], s["qvel"], s["ctrl"]
+    if data.act.size:
+        data.act[:] = s["act"]
+    data.qacc_warmstart[:] = s["warm"]
+    data.xfrc_applied[:] = 0.0
+
+
+# ----------------------------------------------------------------- bisection
+@dataclass(frozen=True)
+class EscapeBisection:
+    """The simulated lower end of the rigid caging range (mm).
+
+    ``lo`` escapes, ``hi`` is caged, ``hi - lo <= tolerance``; ``radius`` is the
+    midpoint and ``bound = (hi - lo) / 2``; ``tests`` caging tests were run.
+    """
+
+    lo: float
+    hi: float
+    tests: int
+    wall_seconds: float
+
+    @property
+    def radius(self) -> float:
+        return 0.5 * (self.lo + self.hi)
+
+    @property
+    def bound(self) -> float:
+        return 0.5 * (self.hi - self.lo)
+
+    def to_json(self) -> dict:
+        return {"escape_radius": self.radius, "bound": self.bound, "escapes_at": self.lo,
+                "caged_at": self.hi, "tests": self.tests, "wall_seconds": self.wall_seconds}
+
+
+def bisect_escape(design: HandDesign, q1: float, q2: float, lo: float, hi: float, *,
+                  tolerance: float = 0.1, foam: float | None = None,
+                  max_strain: float | None = None, trials: int = 8, seed: int = 0,
+                  seconds: float = CAGE_SECONDS, max_expand: int = 6) -> EscapeBisection:
+    """Bisect the caging test between ``lo`` (mm, should escape) and ``hi`` (should be caged).
+
+    A bracket end on the wrong side is moved outward by its width, doubling, at
+    most ``max_expand`` times (then :class:`InvalidParameterError` naming it).
+    A ball that does not fit counts as not caged.
+    """
+    for name, v in (("r_min", lo), ("r_max", hi), ("tolerance", tolerance)):
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
+            raise InvalidParameterError(name, v, "must be a positive length (mm)")
+    if lo >= hi:
+        raise InvalidParameterError("r_min", lo, f"must be below r_max ({hi:g} mm)")
+    wall0 = time.perf_counter()
+    n = 0
+
+    def caged(r):
+        nonlocal n
+        n += 1
+        return caging_test(design, q1, q2, r, foam=foam, max_strain=max_strain, trials=trials,
+                           seed=seed, seconds=seconds).caged
+
+    step = hi - lo
+    for _ in range(max_expand + 1):
+        if not caged(lo):
+            break
+        hi, lo, step = lo, max(lo - step, 0.5 * lo), 2 * step
+    else:
+        raise InvalidParameterError("r_min", lo, "the ball is caged even there: no escape found")
+    for _ in range(max_expand + 1):
+        if caged(hi):
+            break
+        lo, hi, step = hi, hi + step, 2 * step
+    else:
+        raise InvalidParameterError("r_max", hi, "the ball escapes (or does not fit) even there")
+    while hi - lo > tolerance:
+        mid = 0.5 * (lo + hi)
+        if caged(mid):
+            hi = mid
+        else:
+            lo = mid
+    return EscapeBisection(lo, hi, n, time.perf_counter() - wall0)
+
+
+# ----------------------------------------------------------------- simulate
+@dataclass(frozen=True)
+class SimulationResult:
+    """Everything :func:`simulate` measured (mm, deg, N, s).
+
+    Attributes:
+        design: its name; q1, q2: the pose (deg); foam, max_strain, foam_stiffness (N/mm).
+        test: "cage", "grasp" or "both"; trials, seed: of the caging test.
+        cage, grasp: per radius, the :class:`CageTest` / :class:`GraspTest` (empty if not run).
+        mujoco: MuJoCo's version; sim_seconds, wall_seconds: totals.
+    """
+
+    design: str
+    q1: float
+    q2: float
+    radii: tuple
+    foam: float
+    max_strain: float
+    foam_stiffness: float
+    test: str
+    trials: int
+    seed: int
+    cage: tuple
+    grasp: tuple
+    mujoco: str
+    sim_seconds: float
+    wall_seconds: float
+
+    @property
+    def caged(self) -> bool | None:
+        return None if not self.cage else all(c.caged for c in self.cage)
+
+    @property
+    def grasped(self) -> bool | None:
+        return None if not self.grasp else all(g.grasped for g in self.grasp)
+
+    @property
+    def holds(self) -> bool:
+        """The requested tests all passed at every radius."""
+        return all(v for v in (self.caged, self.grasped) if v is not None)
+
+    def to_json(self) -> dict:
+        return {"design": self.design, "q1": self.q1, "q2": self.q2, "radii": list(self.radii),
+                "foam": self.foam, "max_strain": self.max_strain,
+                "foam_stiffness": self.foam_stiffness, "test": self.test, "trials": self.trials,
+                "seed": self.seed, "caged": self.caged, "grasped": self.grasped,
+                "holds": self.holds, "cage": [c.to_json() for c in self.cage],
+                "grasp": [g.to_json() for g in self.grasp], "mujoco": self.mujoco,
+                "sim_seconds": self.sim_seconds, "wall_seconds": self.wall_seconds}
+
+
+def simulate(design: HandDesign, q1: float, q2: float, r_min: float, r_max: float | None = None, *,
+             foam: float | None = None, max_strain: float | None = None,
+             foam_stiffness: float | None = None, test: str = "both", trials: int = 8,
+             seed: int = 0, record: bool = False) -> SimulationResult:
+    """The caging and/or grasp test at both ends of ``[r_min, r_max]`` (mm), pose in deg.
+
+    Raises:
+        InvalidParameterError (naming the field), PoseOutOfLimitsError,
+        CollisionError: bad input; MissingExtraError: no MuJoCo.
+    """
+    mujoco = import_mujoco()
+    if test not in TESTS:
+        raise InvalidParameterError("test", test, "must be one of " + ", ".join(TESTS))
+    trials, seed = _check_trials(trials), _check_seed(seed)
+    r_max = r_min if r_max is None else r_max
+    from cagegrasp.kinematics.quantities import validate_range
+
+    r_min, r_max = validate_range(None, r_min, r_max)
+    q = pose_quantities(design, q1, q2, foam, max_strain)
+    k = design.foam_stiffness if foam_stiffness is None else foam_stiffness
+    k = design.replace(foam_stiffness=k).foam_stiffness  # validated (N/mm)
+    radii = (r_min,) if r_min == r_max else (r_min, r_max)
+    wall0 = time.perf_counter()
+    cage = tuple(caging_test(design, q.q1, q.q2, r, foam=q.foam, max_strain=q.max_strain,
+                             trials=trials, seed=seed, record=record)
+                 for r in radii) if test in ("cage", "both") else ()
+    grasp = tuple(grasp_test(design, q.q1, q.q2, r, foam=q.foam, max_strain=q.max_strain,
+                             foam_stiffness=k, record=record)
+                  for r in radii) if test in ("grasp", "both") else ()
+    sim = sum(c.sim_seconds for c in cage) + sum(g.sim_seconds for g in grasp)
+    return SimulationResult(design.name, q.q1, q.q2, radii, q.foam, q.max_strain, k, test, trials,
+                            seed, cage, grasp, mujoco.__version__, sim,
+                            time.perf_counter() - wall0)
