@@ -1,0 +1,158 @@
+"""What ``simulate --out DIR`` writes: the MJCF simulated, the ball's trajectory, a figure.
+
+* ``model.xml``: the MJCF of the grasp test's model (or of the caging test's
+  when only that ran), loadable in MuJoCo's viewer (``python -m mujoco.viewer
+  --mjcf model.xml``) and with ``mujoco.MjModel.from_xml_path``; the grasp
+  model has the keyframes ``open`` and ``grasp`` (the finger poses, and the
+  actuator targets). With both tests, ``model_cage.xml`` is the caging model.
+  The ball stands at its start, for the first radius.
+* ``trajectory.csv``: ``test, radius_mm, trial, t_s, x_mm, y_mm, z_mm,
+  displacement_mm`` every 10 ms (``trial`` is the direction's label) (displacement from the start, caging; from the
+  rest position, grasp; the grasp's closing phase is the trial ``close``).
+* ``displacement.png``: the ball's displacement against time, one line per
+  direction, one panel per test and radius (matplotlib, Agg: no display, no OpenGL).
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from cagegrasp.design.hand import HandDesign
+from cagegrasp.exceptions import InvalidParameterError
+from cagegrasp.mjcf import DEG, build_hand
+from cagegrasp.simulation import SimulationResult, open_pose
+
+
+def output_folder(path: str | Path, flag: str = "--out") -> Path:
+    """``path`` as a folder to write to: created if its parent exists, else an error naming ``flag``."""
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InvalidParameterError(flag, str(path), "is a file, not a folder")
+    if not out.exists():
+        if not out.parent.is_dir():
+            raise InvalidParameterError(flag, str(path), f"folder {out.parent} does not exist")
+        out.mkdir()
+    return out
+
+
+def model_xml(design: HandDesign, result: SimulationResult, test: str) -> str:
+    """The MJCF of ``test`` ("cage" or "grasp") for the first radius of ``result``."""
+    if test == "cage":
+        c = result.cage[0]
+        hm = build_hand(design, result.q1, result.q2, c.radius, foam=result.foam,
+                        max_strain=result.max_strain, start=c.start or (0.0, 0.0, 0.0))
+        return hm.to_xml()
+    g = result.grasp[0]
+    hm = build_hand(design, result.q1, result.q2, g.radius, foam=result.foam,
+                    max_strain=result.max_strain, foam_stiffness=result.foam_stiffness,
+                    welded=False, soft=True, start=g.start)
+    spec, model = hm.spec, hm.model
+    for name, (a, b) in (("open", open_pose(design)), ("grasp", (result.q1, result.q2))):
+        qpos = np.array(model.qpos0)
+        for adr in hm.joints_qpos:
+            qpos[adr] = 0.0
+        for k, adr in enumerate(hm.joints_qpos):
+            qpos[adr] = (a if k % 2 == 0 else b) * DEG
+        ctrl = [(a if k % 2 == 0 else b) * DEG for k in range(len(hm.actuators))]
+        spec.add_key(name=name, qpos=list(qpos), ctrl=ctrl)
+    spec.compile()
+    return spec.to_xml()
+
+
+def trajectory_rows(result: SimulationResult):
+    """The rows of ``trajectory.csv`` (see the module docstring)."""
+    for c in result.cage:
+        for t in c.trials:
+            if t.samples is not None:
+                yield from _rows("cage", c.radius, t.label, t.samples, np.asarray(c.start))
+    for g in result.grasp:
+        if g.samples is not None:
+            yield from _rows("grasp", g.radius, "close", g.samples, np.asarray(g.rest))
+        for t in g.trials:
+            if t.samples is not None:
+                yield from _rows("grasp", g.radius, t.label, t.samples, np.asarray(g.rest))
+
+
+def _rows(test, radius, label, samples, origin):
+    disp = np.linalg.norm(samples[:, 1:4] - origin, axis=1)
+    for (t, x, y, z), d in zip(samples, disp):
+        yield [test, f"{radius:g}", label, f"{t:.3f}", f"{x:.4f}", f"{y:.4f}", f"{z:.4f}", f"{d:.4f}"]
+
+
+def displacement_figure(result: SimulationResult):
+    """The ball's displacement against time per direction (one panel per test and radius)."""
+    from cagegrasp.figures import new_figure
+
+    panels = [("cage", c.radius, c.trials) for c in result.cage] + \
+             [("grasp", g.radius, g.trials) for g in result.grasp]
+    fig = new_figure(7.0, 2.6 * max(1, len(panels)))
+    for k, (test, radius, trials) in enumerate(panels):
+        ax = fig.add_subplot(len(panels), 1, k + 1)
+        for t in trials:
+            if t.samples is None:
+                continue
+            s = t.samples
+            origin = s[0, 1:4]
+            ax.plot(s[:, 0], np.linalg.norm(s[:, 1:4] - origin, axis=1), lw=1.0,
+                    label=t.label + (" (escaped)" if t.escaped else ""))
+        if max((t.max_displacement for t in trials), default=0.0) > 20.0:
+            ax.set_yscale("symlog", linthresh=1.0)
+        ax.set_xlabel("time (s)", fontsize=8)
+        ax.set_ylabel("displacement (mm)", fontsize=8)
+        ax.set_title(f"{result.design} q1 {result.q1:g} q2 {result.q2:g} deg: {test} test, "
+                     f"R = {radius:g} mm", fontsize=9)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=6, ncol=3)
+    return fig
+
+
+def write_outputs(design: HandDesign, result: SimulationResult, out: str | Path) -> dict:
+    """Write ``model.xml`` (and ``model_cage.xml``), ``trajectory.csv``, ``displacement.png``.
+
+    ``result`` must come from :func:`cagegrasp.simulation.simulate` with ``record=True``.
+    Returns the paths written, by name.
+    """
+    folder = output_folder(out)
+    paths = {}
+    main = "grasp" if result.grasp else "cage"
+    paths["model"] = folder / "model.xml"
+    paths["model"].write_text(model_xml(design, result, main))
+    if result.grasp and result.cage and result.cage[0].fits:
+        paths["model_cage"] = folder / "model_cage.xml"
+        paths["model_cage"].write_text(model_xml(design, result, "cage"))
+    paths["trajectory"] = folder / "trajectory.csv"
+    with open(paths["trajectory"], "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["test", "radius_mm", "trial", "t_s", "x_mm", "y_mm", "z_mm", "displacement_mm"])
+        w.writerows(trajectory_rows(result))
+    paths["figure"] = folder / "displacement.png"
+    displacement_figure(result).savefig(paths["figure"], dpi=120)
+    return {k: str(v) for k, v in paths.items()}
+
+
+def summary_lines(result: SimulationResult) -> list[str]:
+    """The readable report of :func:`cagegrasp.simulation.simulate` (mm, N, s)."""
+    lines = [f"cagegrasp simulate: {result.design} at q1 = {result.q1:g} deg, q2 = {result.q2:g} deg, "
+             f"foam {result.foam:g} mm (max_strain {result.max_strain:g}, foam_stiffness "
+             f"{result.foam_stiffness:g} N/mm); MuJoCo {result.mujoco}"]
+    for c in result.cage:
+        if not c.fits:
+            lines.append(f"  R = {c.radius:g} mm caging test: the ball does not fit (clearance "
+                         f"{c.clearance:.2f} mm at the best axis point)")
+            continue
+        esc = ", ".join(c.escaping) or "none"
+        lines.append(f"  R = {c.radius:g} mm caging test: escapes {c.escapes}/{len(c.trials)} "
+                     f"({esc}); {'caged' if c.caged else 'NOT caged'}; rest penetration "
+                     f"{c.rest_penetration:.4f} mm; {c.sim_seconds:.0f} s simulated in "
+                     f"{c.wall_seconds:.2f} s")
+    for g in result.grasp:
+        lines.append(f"  R = {g.radius:g} mm grasp test: {g.status}; contact force at rest "
+                     f"{g.rest_force:.2f} N; largest displacement {g.max_displacement:.2f} mm; "
+                     f"pose error {g.pose_error:.2f} deg; {g.sim_seconds:.0f} s simulated in "
+                     f"{g.wall_seconds:.2f} s")
+    verdict = {True: "holds", False: "does not hold"}[result.holds]
+    lines.append(f"  verdict: {verdict} (wall {result.wall_seconds:.2f} s)")
+    return lines
