@@ -157,6 +157,9 @@ class GraspTest:
         pose_error: largest joint error at rest (deg); rest: the rest centre (mm).
         rest_force: the sum of the normal contact forces on the ball at rest (N).
         touching: a soft part touches the ball at rest.
+        stiff_force: the part of ``rest_force`` on the rigid parts and the
+            incompressible cores (N): positive when the ball is squeezed
+            against the effective rigid bodies (it does not fit at the pose).
         trials: the six gravity directions (each followed by the shake).
         sim_seconds, wall_seconds: simulated and wall time.
     """
@@ -167,6 +170,7 @@ class GraspTest:
     rest: tuple
     rest_force: float
     touching: bool
+    stiff_force: float
     trials: tuple
     sim_seconds: float
     wall_seconds: float
@@ -203,7 +207,8 @@ class GraspTest:
     def to_json(self) -> dict:
         return {"radius": self.radius, "status": self.status, "grasped": self.grasped,
                 "held": self.held, "touching_at_rest": self.touching,
-                "rest_force": self.rest_force, "max_displacement": self.max_displacement,
+                "rest_force": self.rest_force, "stiff_force": self.stiff_force,
+                "max_displacement": self.max_displacement,
                 "pose_error": self.pose_error, "pose_reached": self.pose_reached,
                 "start": list(self.start), "rest": list(self.rest),
                 "trials": [t.to_json() for t in self.trials],
@@ -386,10 +391,11 @@ def open_pose(design: HandDesign) -> tuple[float, float]:
     return design.q1_limits[0], design.q2_limits[0]
 
 
-def _normal_force(mujoco, hm, data) -> tuple[float, bool]:
-    """Sum of the normal forces on the ball (N) and whether a soft layer touches it."""
+def _normal_force(mujoco, hm, data) -> tuple[float, bool, float]:
+    """Sum of the normal forces on the ball (N), whether a soft layer touches it, and the
+    part of the force carried by the stiff geoms (rigid parts and incompressible cores, N)."""
     f6 = np.zeros(6)
-    total, soft = 0.0, False
+    total, soft, stiff = 0.0, False, 0.0
     soft_ids = set(hm.soft)
     for i in range(data.ncon):
         c = data.contact[i]
@@ -397,8 +403,10 @@ def _normal_force(mujoco, hm, data) -> tuple[float, bool]:
             continue
         mujoco.mj_contactForce(hm.model, data, i, f6)
         total += abs(f6[0])
-        soft = soft or c.geom1 in soft_ids or c.geom2 in soft_ids
-    return total, soft
+        on_soft = c.geom1 in soft_ids or c.geom2 in soft_ids
+        soft = soft or on_soft
+        stiff += 0.0 if on_soft else abs(f6[0])
+    return total, soft, stiff
 
 
 def grasp_test(design: HandDesign, q1: float, q2: float, radius: float, *,
@@ -437,7 +445,7 @@ def grasp_test(design: HandDesign, q1: float, q2: float, radius: float, *,
            t0=CLOSE_SECONDS + SETTLE_SECONDS, check_escape=False)
     rest = hm.ball_position(data)
     pose_error = float(np.max(np.abs(hm.joint_angles(data) - np.array([q.q1, q.q2] * 3))))
-    force, touching = _normal_force(mujoco, hm, data)
+    force, touching, stiff_force = _normal_force(mujoco, hm, data)
     state = _save(data)
     sim = data.time
     w = 2.0 * math.pi * SHAKE_HZ
@@ -457,8 +465,8 @@ def grasp_test(design: HandDesign, q1: float, q2: float, radius: float, *,
         out.append(Trial(label, tuple(direction), t_esc is not None, t_esc, disp,
                          tuple(hm.ball_position(data)), 0, None if tr is None else np.array(tr)))
     hm.set_gravity((0.0, 0.0, 0.0))
-    return GraspTest(hm.radius, tuple(start), pose_error, tuple(rest), force, touching, tuple(out),
-                     sim, time.perf_counter() - wall0, None if rec is None else np.array(rec))
+    return GraspTest(hm.radius, tuple(start), pose_error, tuple(rest), force, touching, stiff_force,
+                     tuple(out), sim, time.perf_counter() - wall0, None if rec is None else np.array(rec))
 
 
 def _save(data) -> dict:
