@@ -290,6 +290,64 @@ print(f"h_star = {chk.quantities.h_star:.1f} mm; exact soft pocket top {ex.soft_
 ]
 
 
+SIMULATE = [
+    ("md", """# A physics check in MuJoCo
+
+Everything in the other notebooks is geometry that cagegrasp computes itself. Here the hand's
+URDF goes into MuJoCo, an independent physics engine, with a ball: does the ball stay in the cage
+of the rigid parts when gravity and random pulses push it (the caging test), and do the fingers,
+closed on it, hold it against gravity in six directions and a shake (the grasp test)? The model
+and its contact parameters are described in docs/simulation.md. Lengths in mm, angles in deg."""),
+    ("code", """%matplotlib inline
+import time
+import mujoco
+from cagegrasp.design.hand import load_design
+from cagegrasp.design.planar import equilateral
+from cagegrasp.kinematics.exact import exact_grasp_range
+from cagegrasp.simulation import bisect_escape, caging_test, grasp_test, simulate
+from cagegrasp.simulation2d import escape_threshold, planar_caging_test
+from cagegrasp.simulation_output import displacement_figure
+
+design = load_design("maeda2012")
+exact = exact_grasp_range(design, 0.0, 30.0, tolerance=0.25)
+print(f"MuJoCo {mujoco.__version__}; exact rigid range starts at E = {exact.escape:.2f} +- "
+      f"{exact.escape_bound:.2f} mm, soft end S = {exact.soft_sup:.2f}, fit end F = {exact.fit:.2f} mm")"""),
+    ("md", """## The caging test at the paper's pose, either side of the exact lower end
+
+The ball starts at the point of the axis farthest from the rigid parts; gravity pushes it towards
+the tip opening, the side gaps and below, with seeded random pulses, 4 s per direction."""),
+    ("code", """for r in (exact.escape - 0.5, exact.escape + 0.5):
+    c = caging_test(design, 0.0, 30.0, r)
+    print(f"R = {r:.2f} mm: escapes {c.escapes}/{len(c.trials)} {c.escaping}, rest penetration "
+          f"{c.rest_penetration:.4f} mm, {c.sim_seconds:.0f} s simulated in {c.wall_seconds:.2f} s")"""),
+    ("md", "Bisection finds the simulated lower end of the rigid range (to 0.1 mm):"),
+    ("code", """b = bisect_escape(design, 0.0, 30.0, exact.escape - 1.0, exact.escape + 1.0)
+print(f"simulated {b.radius:.2f} +- {b.bound:.2f} mm against exact {exact.escape:.2f} +- "
+      f"{exact.escape_bound:.2f} mm ({b.tests} caging tests, {b.wall_seconds:.1f} s)")"""),
+    ("md", """## Caging and grasping the softball, R = 42.5 mm
+
+The same as `cagegrasp simulate maeda2012 --q1 0 --q2 30 --radius 42.5`. The figure shows the
+ball's displacement in each caging direction (it moves to the wall of the cage and stays) and in
+each grasp direction (from its rest position between the foam layers)."""),
+    ("code", """res = simulate(design, 0.0, 30.0, 42.5, record=True)
+g = res.grasp[0]
+print(f"caged: {res.caged}, grasp test: {g.status}, contact force at rest {g.rest_force:.0f} N, "
+      f"largest displacement {g.max_displacement:.3f} mm, {res.wall_seconds:.1f} s")
+displacement_figure(res)"""),
+    ("md", """A ball below the soft end `S` is caged but the foam never touches it at rest, the physical
+counterpart of the exact check's soft end; one above the fit end `F` stops the fingers short."""),
+    ("code", """for r in (exact.soft_sup - 3.0, exact.fit + 2.0):
+    print(f"R = {r:.1f} mm: {grasp_test(design, 0.0, 30.0, r).status}")"""),
+    ("md", """## The harness on a known answer: Section III's disc robots
+
+Three fixed cylinders and a puck in their plane: it escapes iff `R < d/2 - r_rigid` = 132 mm."""),
+    ("code", """robots = equilateral(168.0, 198.0, 600.0)
+for r in (escape_threshold(robots) - 0.5, escape_threshold(robots) + 0.5):
+    c = planar_caging_test(robots, r)
+    print(f"R = {r:.1f} mm: escapes {c.escapes}/{len(c.trials)} {c.escaping}")"""),
+]
+
+
 def build(cells) -> nbformat.NotebookNode:
     nb = nbformat.v4.new_notebook()
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
@@ -302,7 +360,8 @@ def build(cells) -> nbformat.NotebookNode:
 
 
 NOTEBOOKS = {"01_reproducing_the_paper.ipynb": PAPER, "02_design_study.ipynb": STUDY,
-             "03_grasp_pose_selection.ipynb": SELECT, "04_exact_against_sufficient.ipynb": EXACT}
+             "03_grasp_pose_selection.ipynb": SELECT, "04_exact_against_sufficient.ipynb": EXACT,
+             "05_physics_check.ipynb": SIMULATE}
 
 
 def main() -> None:
