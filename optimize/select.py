@@ -1,7 +1,7 @@
 """Grasp pose selection for robot code: ``select_pose``, the foam fixed, in about a millisecond.
 
 The same problem as :func:`~cagegrasp.optimize.optimizer.optimize` with the foam
-fixed (hand-geometry.md section 5).
+fixed (docs/geometry.md section 5).
 
 **One parameter.** With the foam fixed every margin is affine in the radii with
 the same sign pattern (section 4): ``tip, side, soft = R_min - t(q), R_min -
@@ -84,12 +84,13 @@ from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import grid_table
 from cagegrasp.optimize.local import LocalSolution, solve_mode
 from cagegrasp.optimize.nlp import build_nlp, build_warm_nlp, params
-from cagegrasp.optimize.optimizer import AGREE, _lex_key, search
+from cagegrasp.optimize.optimizer import AGREE, lex_key, search
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
+from cagegrasp.tolerances import SELECT_TOL
 
 SQRT3 = math.sqrt(3.0)
-TOL = 0.01        #: mm, default certified suboptimality of the fast path
+TOL = SELECT_TOL  #: mm, default certified suboptimality of the fast path
 H_EXACT = 1.0     #: mm of c between exact (multistart) nodes
 H_MIN = 0.004     #: mm of c, the finest refinement
 PAD = 1.0         #: mm of c beyond the grid's feasible span
@@ -300,7 +301,7 @@ class Selector:
         for j in range(3):
             if not ok[j]:
                 continue
-            kj = _lex_key(_margins(fq, req.r_min, req.r_max, j))
+            kj = lex_key(_margins(fq, req.r_min, req.r_max, j))
             if key is None or kj > key:
                 best, key = j, kj
         if best < 0:

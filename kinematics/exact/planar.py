@@ -1,12 +1,12 @@
 """The exact grasp range of a disc against three disc robots (Section III), in mm.
 
-The planar case of hand-geometry.md section 6: a disc object of radius ``R``
+The planar case of docs/geometry.md section 6: a disc object of radius ``R``
 among three robots, each a rigid disc of radius ``r_rigid`` inside a concentric
 soft disc of radius ``r_soft`` (Fig. 3a, 4). With ``f`` the distance to the
 rigid discs and ``f'`` the distance to the soft ones, the object is caged for
 ``R`` in ``(E, F]`` and grasped for ``R`` in ``(max(E, S), F]``, where ``E`` is the
 escape value of the anchor, ``F = sup_Q f`` and ``S = sup_Q f'`` over the cage
-pocket ``Q`` (:mod:`cagegrasp.kinematics.exact_core`). The anchor is the point
+pocket ``Q`` (:mod:`cagegrasp.kinematics.exact.core`). The anchor is the point
 of the triangle of centres farthest from the rigid discs: the object is placed
 between the robots (condition (6)). The paper's appendix shows that condition
 (21) is exact here; ``tests/test_exact.py`` checks the two against each other.
@@ -21,9 +21,10 @@ from __future__ import annotations
 import numpy as np
 
 from cagegrasp.design.planar import DiscSystem
-from cagegrasp.kinematics.distance import DiscSet
-from cagegrasp.kinematics.exact import ExactResult, _check_tolerance, result_from_figures
-from cagegrasp.kinematics.exact_core import CageProblem, solve
+from cagegrasp.kinematics.exact.distance import DiscSet
+from cagegrasp.kinematics.exact.hand import ExactResult, check_tolerance, result_from_figures
+from cagegrasp.kinematics.exact.core import CageProblem, solve
+from cagegrasp.tolerances import EXACT_TOLERANCE_2D
 
 ANCHOR_SAMPLES = 80  #: barycentric samples per side when searching the anchor
 
@@ -72,7 +73,7 @@ def disc_problem(system: DiscSystem) -> CageProblem:
                        (2, 2), (2, 2))
 
 
-def exact_grasp_range_2d(system: DiscSystem, tolerance: float = 0.1, *,
+def exact_grasp_range_2d(system: DiscSystem, tolerance: float = EXACT_TOLERANCE_2D, *,
                          method: str = "refined") -> ExactResult:
     """The exact grasp range of a disc object among the three robots of ``system`` (mm).
 
@@ -83,10 +84,10 @@ def exact_grasp_range_2d(system: DiscSystem, tolerance: float = 0.1, *,
             grid at the same fine spacing, the benchmark baseline).
 
     Returns:
-        An :class:`~cagegrasp.kinematics.exact.ExactResult`; the fit end uses the
+        An :class:`~cagegrasp.kinematics.exact.hand.ExactResult`; the fit end uses the
         rigid discs (the planar robots have no incompressible foam).
     """
-    tolerance = _check_tolerance(tolerance)
+    tolerance = check_tolerance(tolerance)
     out = result_from_figures(solve(disc_problem(system), tolerance, method))
     out.info["tolerance"] = tolerance
     return out

@@ -1,6 +1,6 @@
 """Escape values, necks and pocket suprema on grids, with error bounds (mm).
 
-The three numerical steps of the exact checker (hand-geometry.md section 6):
+The three numerical steps of the exact checker (docs/geometry.md section 6):
 
 * :func:`escape_field`: the bottleneck value of every node of one grid by
   grayscale morphological reconstruction (``skimage.morphology.reconstruction``,
@@ -12,7 +12,7 @@ The three numerical steps of the exact checker (hand-geometry.md section 6):
   a distant node through nodes with field ``>= t``: the bottleneck value.
 * :func:`neck_boxes`: where the escape routes of the anchor cross the band of
   levels that the coarse grid cannot resolve (the saddles), so that only there
-  a fine grid is laid (:class:`cagegrasp.kinematics.composite.Composite`).
+  a fine grid is laid (:class:`cagegrasp.kinematics.exact.composite.Composite`).
 * :func:`pocket_sup`: the supremum of a field over the cage pocket, coarse, then
   on fine boxes around the candidates for the maximum. If every point of the
   pocket lies within ``b`` of a node that is kept as a candidate, the supremum
@@ -31,7 +31,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from skimage.morphology import reconstruction
 
-from cagegrasp.kinematics.grid import Grid, cross, open_faces
+from cagegrasp.kinematics.exact.grid import Grid, cross, open_faces
 
 #: Neck detection: a node is on a route if its route length (coarse steps) is
 #: within NECK_SLACK of the route length at the nearest bisector node.
@@ -117,7 +117,7 @@ def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor, t_lo: float, t_hi: floa
     NECK_SLACK steps. The boxes are the bounding boxes of those nodes' 26-connected
     groups, grown by ``margin`` nodes and merged where they touch. Only the
     efficiency of the refinement depends on this choice: the bounds of
-    :class:`~cagegrasp.kinematics.composite.Composite` hold for any boxes.
+    :class:`~cagegrasp.kinematics.exact.composite.Composite` hold for any boxes.
 
     Returns:
         ``[(lo, hi, sigma)]``, highest first: ``sigma`` is the largest field value
@@ -206,19 +206,29 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
             ``f - h/2 > U`` lies in ``Q``.
 
     Returns:
-        ``{"lo", "hi", "boxes", "nodes", "k"}`` with ``lo <= sup_Q g <= hi``:
-        ``lo`` is ``g`` at a node known to be in ``Q``; ``hi`` the largest ``g + b``
-        over the fine nodes of the boxes and the zone nodes outside them.
+        ``{"lo", "hi", "boxes", "nodes", "k", "witness"}`` with ``lo <= sup_Q g <= hi``:
+        ``lo`` is ``g`` at a node known to be in ``Q`` (``witness``, its coordinates,
+        mm); ``hi`` the largest ``g + b`` over the fine nodes of the boxes and the
+        zone nodes outside them.
     """
     bH = coarse.cover
     if not zone.any() and not any(z.any() for _, _, z, _ in necks):
-        return {"lo": -math.inf, "hi": -math.inf, "boxes": 0, "nodes": 0, "k": k}
-    lo = float(g_c[certain].max()) - fp if certain.any() else -math.inf  # fp: float32 values
+        return {"lo": -math.inf, "hi": -math.inf, "boxes": 0, "nodes": 0, "k": k, "witness": None}
+    witness = None
+    if certain.any():
+        flat = np.where(certain, g_c, -np.inf)
+        idx = np.unravel_index(int(np.argmax(flat)), g_c.shape)
+        lo = float(g_c[idx]) - fp  # fp: float32 values
+        witness = coarse.point(idx)
+    else:
+        lo = -math.inf
     for grid, f_n, _, c_n in necks:  # certain neck nodes where g (<= f) could raise lo
         sel = c_n & (f_n > lo)
         if sel.any():
             pts = np.stack([a[i] for a, i in zip(grid.axes(), np.nonzero(sel))], axis=1)
-            lo = max(lo, float(g_field.at_points(pts).max()))
+            vals = g_field.at_points(pts)
+            if float(vals.max()) > lo:
+                lo, witness = float(vals.max()), pts[int(np.argmax(vals))]
     cand = zone & (g_c + bH + fp > lo)
     lab, _ = ndi.label(cand, np.ones((3,) * g_c.ndim, bool))
     top = np.array(g_c.shape) - 1
@@ -247,7 +257,10 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         keys = np.unique(flab[tuple(slice(None, None, k) for _ in range(g_c.ndim))][sub])
         keys = keys[keys > 0]
         if keys.size:
-            lo = max(lo, float(gf[np.isin(flab, keys)].max()) - fp)
+            masked = np.where(np.isin(flab, keys), gf, -np.inf)
+            j = np.unravel_index(int(np.argmax(masked)), masked.shape)
+            if float(masked[j]) - fp > lo:
+                lo, witness = float(masked[j]) - fp, g.point(j)
     rest = zone & ~inside
     if rest.any():
         hi = max(hi, float(g_c[rest].max()) + bH + fp)
@@ -256,4 +269,5 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         if sel.any():
             pts = np.stack([a[i] for a, i in zip(grid.axes(), np.nonzero(sel))], axis=1)
             hi = max(hi, float(g_field.at_points(pts).max()) + grid.cover + fp)
-    return {"lo": lo, "hi": hi, "boxes": len(boxes), "nodes": nodes, "k": k}
+    return {"lo": lo, "hi": hi, "boxes": len(boxes), "nodes": nodes, "k": k,
+            "witness": None if witness is None else tuple(float(v) for v in np.ravel(witness))}
