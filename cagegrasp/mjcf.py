@@ -2,7 +2,7 @@
 
 This module is the MuJoCo boundary of the project: its functions take and
 return millimetres and degrees, MuJoCo works in metres and radians, and the
-conversion happens here only (``MM``, ``DEG``). The hand is never written by
+conversion happens here only (through :mod:`cagegrasp.units`). The hand is never written by
 hand: :func:`cagegrasp.kinematics.urdf.hand_urdf` gives the URDF (collision
 geometry only; MuJoCo's URDF importer discards visuals and fuses the fixed base
 links into the world), ``mujoco.MjSpec.from_string`` reads it, and the spec is
@@ -52,9 +52,8 @@ import numpy as np
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InputError, InvalidParameterError
 from cagegrasp.kinematics.urdf import hand_urdf
+from cagegrasp.units import DEG, MM
 
-MM = 1e-3  #: metres per millimetre (the one conversion of this module)
-DEG = math.pi / 180.0  #: radians per degree
 G = 9.81  #: gravity (m/s^2)
 
 TIMESTEP = 1e-3  #: s

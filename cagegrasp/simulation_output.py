@@ -154,5 +154,7 @@ def summary_lines(result: SimulationResult) -> list[str]:
                      f"pose error {g.pose_error:.2f} deg; {g.sim_seconds:.0f} s simulated in "
                      f"{g.wall_seconds:.2f} s")
     verdict = {True: "holds", False: "does not hold"}[result.holds]
+    if result.grasped and result.caged is False:
+        verdict += " (the foam holds the ball by friction, but the rigid parts do not cage it)"
     lines.append(f"  verdict: {verdict} (wall {result.wall_seconds:.2f} s)")
     return lines

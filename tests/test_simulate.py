@@ -148,3 +148,67 @@ def test_simulate_json_and_outputs_load_back(hand, tmp_path):
     assert rows[0].startswith("test,radius_mm,trial,t_s") and len(rows) > 1000
     assert (tmp_path / "run" / "displacement.png").stat().st_size > 10_000
     assert math.isfinite(float(rows[-1].split(",")[-1]))
+
+
+# ----------------------------------------------------------------- the command
+def _run(capsys, *argv):
+    from cagegrasp.cli import main
+
+    code = main(["simulate", *argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_cli_softball_is_caged_and_grasped(capsys):
+    code, out, _ = _run(capsys, "maeda2012", "--q1", "0", "--q2", "30", "--radius", "42.5", "--json")
+    payload = json.loads(out)
+    assert code == 0 and payload["caged"] is True and payload["grasped"] is True
+    assert payload["cage"][0]["escapes"] == "0/8" and payload["grasp"][0]["status"] == "grasped"
+    assert payload["mujoco"] == mujoco.__version__ and payload["wall_seconds"] > 0
+
+
+def test_cli_small_ball_escapes(capsys, tmp_path):
+    code, out, _ = _run(capsys, "maeda2012", "--q1", "0", "--q2", "30", "--radius", "39",
+                        "--test", "cage", "--out", str(tmp_path / "run"))
+    assert code == 1 and "escapes 1/8 (tip +z)" in out and "NOT caged" in out
+    model = mujoco.MjModel.from_xml_path(str(tmp_path / "run" / "model.xml"))
+    assert model.nu == 0 and model.nbody == 2  # welded: the world and the ball
+
+
+@pytest.mark.parametrize("argv, field", [
+    (["--radius", "-3"], "radius"),
+    (["--radius", "42.5", "--trials", "3"], "trials"),
+    (["--radius", "42.5", "--trials", "x"], "--trials"),
+    (["--radius", "42.5", "--test", "shake"], "--test"),
+    (["--radius", "42.5", "--seed", "-1"], "seed"),
+    (["--radius", "42.5", "--foam-stiffness", "0"], "foam_stiffness"),
+    (["--radius", "42.5", "--max-strain", "1.5"], "max_strain"),
+    (["--r-min", "45", "--r-max", "40"], "r_min"),
+    ([], "--radius"),
+    (["--radius", "42.5", "--out", "/nonexistent/folder/run"], "--out"),
+])
+def test_cli_bad_input_exits_2_naming_the_field(capsys, argv, field):
+    code, out, err = _run(capsys, "maeda2012", "--q1", "0", "--q2", "30", *argv)
+    assert code == 2 and "Traceback" not in err
+    assert field in err.strip().splitlines()[-1]  # one error line (argparse prints its usage above)
+
+
+def test_cli_pose_outside_the_limits_exits_2(capsys):
+    code, _, err = _run(capsys, "maeda2012", "--q1", "80", "--q2", "30", "--radius", "42.5")
+    assert code == 2 and "q1" in err
+
+
+def test_cli_without_mujoco_names_the_extra(capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # import mujoco raises ImportError
+    code, _, err = _run(capsys, "maeda2012", "--q1", "0", "--q2", "30", "--radius", "42.5")
+    assert code == 2 and "cagegrasp[sim]" in err and "'sim' extra" in err
+
+
+def test_cli_bisect_reports_the_exact_end_beside(capsys):
+    code, out, _ = _run(capsys, "maeda2012", "--q1", "0", "--q2", "30", "--bisect",
+                        "--tolerance", "0.25", "--json")
+    payload = json.loads(out)
+    assert code == 0 and payload["caged_at"] - payload["escapes_at"] <= 0.25
+    assert abs(payload["difference"]) <= payload["exact_bound"] + payload["bound"] + 0.5

@@ -1,0 +1,99 @@
+"""The ``simulate`` command: the physics check in MuJoCo (the ``sim`` extra).
+
+``cagegrasp simulate DESIGN --q1 DEG --q2 DEG (--radius MM | --r-min MM --r-max MM)
+[--foam MM] [--max-strain X] [--foam-stiffness N_PER_MM] [--test cage|grasp|both]
+[--trials N] [--seed S] [--bisect] [--tolerance MM] [--json] [--out DIR]``
+
+Runs :func:`cagegrasp.simulation.simulate` (both ends of a range) or, with
+``--bisect``, :func:`cagegrasp.simulation.bisect_escape` (the simulated lower
+end of the rigid range, bracketed by ``--r-min``/``--r-max`` or by the exact
+check's ``E +- 1 mm``). Exit 0: every requested test passed (``--bisect``:
+found); 1: a test failed; 2: bad input, or MuJoCo missing (the message names
+the extra).
+"""
+
+from __future__ import annotations
+
+from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_range_args,
+                                  emit, range_from_args)
+from cagegrasp.exceptions import InvalidParameterError
+
+
+def cmd_simulate(args) -> int:
+    from cagegrasp.design.hand import load_design
+    from cagegrasp.mjcf import import_mujoco
+
+    mujoco = import_mujoco()  # exit 2 naming the extra before any work
+    design = load_design(args.design)
+    if args.foam_stiffness is not None:
+        design = design.replace(foam_stiffness=args.foam_stiffness)
+    if args.bisect:
+        return _bisect(args, design, mujoco)
+    from cagegrasp.simulation import simulate
+    from cagegrasp.simulation_output import output_folder, summary_lines, write_outputs
+
+    lo, hi = range_from_args(args)
+    if args.out is not None:
+        output_folder(args.out)  # a bad --out fails before the simulation
+    res = simulate(design, args.q1, args.q2, lo, hi, foam=args.foam, max_strain=args.max_strain,
+                   test=args.test, trials=args.trials, seed=args.seed, record=args.out is not None)
+    payload = res.to_json()
+    lines = summary_lines(res)
+    if args.out is not None:
+        payload["out"] = write_outputs(design, res, args.out)
+        lines.append("  wrote " + ", ".join(payload["out"].values()))
+    emit(args, payload, "\n".join(lines))
+    return EXIT_OK if res.holds else EXIT_NO
+
+
+def _bisect(args, design, mujoco) -> int:
+    from cagegrasp.kinematics.exact import exact_grasp_range
+    from cagegrasp.simulation import bisect_escape
+
+    ex = exact_grasp_range(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=0.25)
+    if args.radius is not None:
+        raise InvalidParameterError("--radius", args.radius, "--bisect takes a bracket --r-min MM "
+                                    "--r-max MM (or none: the exact E +- 1 mm)")
+    if args.r_min is None and args.r_max is None:
+        lo, hi = ex.escape - 1.0, ex.escape + 1.0
+    else:
+        lo, hi = range_from_args(args)
+    b = bisect_escape(design, args.q1, args.q2, lo, hi, tolerance=args.tolerance, foam=args.foam,
+                      max_strain=args.max_strain, trials=args.trials, seed=args.seed)
+    payload = {"design": design.name, "q1": args.q1, "q2": args.q2, **b.to_json(),
+               "exact_escape": ex.escape, "exact_bound": ex.escape_bound,
+               "difference": b.radius - ex.escape, "mujoco": mujoco.__version__}
+    text = (f"cagegrasp simulate --bisect: {design.name} at q1 = {args.q1:g}, q2 = {args.q2:g} deg\n"
+            f"  simulated lower end of the rigid range: {b.radius:.2f} +- {b.bound:.2f} mm "
+            f"(escapes at {b.lo:.2f}, caged at {b.hi:.2f}; {b.tests} caging tests, "
+            f"{b.wall_seconds:.1f} s)\n"
+            f"  exact check: E = {ex.escape:.2f} +- {ex.escape_bound:.2f} mm; "
+            f"difference {b.radius - ex.escape:+.2f} mm")
+    emit(args, payload, text)
+    return EXIT_OK
+
+
+def register(sub) -> None:
+    from cagegrasp.simulation import CAGE_SECONDS, MIN_TRIALS, TESTS
+
+    p = sub.add_parser("simulate", help="caging and grasp tests in MuJoCo (needs the sim extra)")
+    add_design_arg(p)
+    p.add_argument("--q1", type=float, required=True, metavar="DEG", help="joint 1 angle (deg)")
+    p.add_argument("--q2", type=float, required=True, metavar="DEG", help="joint 2 angle (deg)")
+    add_range_args(p)
+    p.add_argument("--foam", type=float, metavar="MM", help="foam thickness (default: the design's)")
+    p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam")
+    p.add_argument("--foam-stiffness", type=float, metavar="N_PER_MM",
+                   help="the foam layer's stiffness at small compression (default: the design's)")
+    p.add_argument("--test", choices=TESTS, default="both", help="which test (default both)")
+    p.add_argument("--trials", type=int, default=MIN_TRIALS, metavar="N",
+                   help=f"caging directions, at least {MIN_TRIALS} (default {MIN_TRIALS}; "
+                   f"{CAGE_SECONDS:g} s each)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the random pulses")
+    p.add_argument("--bisect", action="store_true",
+                   help="bisect the caging test for the lower end of the rigid range")
+    p.add_argument("--tolerance", type=float, default=0.1, metavar="MM",
+                   help="width of the bisection's final bracket (default 0.1 mm)")
+    add_json_arg(p)
+    p.add_argument("--out", metavar="DIR", help="write model.xml, trajectory.csv, displacement.png")
+    p.set_defaults(func=cmd_simulate)
