@@ -51,6 +51,7 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.mjcf import DEG, MM, G, HandModel, build_hand, import_mujoco
 from cagegrasp.kinematics.quantities import pose_quantities
+from cagegrasp.tolerances import HOLD_TOLERANCE_MM, POSE_TOLERANCE_DEG
 
 CAGE_SECONDS = 4.0  #: simulated time per caging direction (s)
 CAGE_SPEED = 50.0  #: terminal speed of the ball under 1 g in the caging test (mm/s)
@@ -63,8 +64,8 @@ SETTLE_SPEED = 50.0  #: terminal speed (mm/s, the drag while closing: the ball c
 HOLD_SPEED = 2000.0  #: terminal speed (mm/s) in the gravity and shake phases: air-like drag
 HOLD_SECONDS = 2.0  #: gravity per grasp direction (s)
 SHAKE_SECONDS, SHAKE_AMPLITUDE, SHAKE_HZ = 1.0, 5.0, 5.0  #: s, mm, Hz
-HOLD_TOLERANCE = 5.0  #: largest displacement from rest that counts as held (mm)
-POSE_TOLERANCE = 1.0  #: largest joint error at rest that counts as the pose reached (deg)
+HOLD_TOLERANCE = HOLD_TOLERANCE_MM  #: largest displacement from rest that counts as held (mm)
+POSE_TOLERANCE = POSE_TOLERANCE_DEG  #: largest joint error at rest: the pose reached (deg)
 CHUNK = 10  #: steps between records (10 ms at the 1 ms step)
 AXIS_STEP = 1.0  #: mm, the axis scan of the start (refined to 0.05 mm)
 MIN_TRIALS, MAX_TRIALS = 8, 256
@@ -336,6 +337,31 @@ def find_start(hm: HandModel, data, h_open: float, geoms=None) -> tuple[np.ndarr
     return np.array([0.0, 0.0, float(fine[k])]), float(vals[k])
 
 
+def pushes(mujoco, hm, data, start, directions, seconds, rng, *, record=False, in_plane=False):
+    """Push the ball from ``start`` (mm) along each ``(label, direction)`` with seeded pulses.
+
+    Returns ``(trials, simulated seconds, largest stiff penetration in mm)``;
+    ``in_plane`` keeps the pulses in the plane ``z = 0``.
+    """
+    weight = hm.mass * G
+    out, sim, pen = [], 0.0, 0.0
+    for label, direction in directions:
+        pulses = _pulses(rng, seconds, weight)
+        if in_plane:
+            pulses = [(t, np.array([f[0], f[1], 0.0])) for t, f in pulses]
+        mujoco.mj_resetData(hm.model, data)
+        hm.set_ball(data, start)
+        hm.set_gravity(direction)
+        rec = [(0.0, *start)] if record else None
+        t_esc, disp, p = _phase(mujoco, hm, data, seconds, start, pulses=pulses, record=rec)
+        sim += data.time
+        pen = max(pen, p)
+        out.append(Trial(label, tuple(direction), t_esc is not None, t_esc, disp,
+                         tuple(hm.ball_position(data)), len(pulses),
+                         None if rec is None else np.array(rec)))
+    return out, sim, pen
+
+
 # ----------------------------------------------------------------- caging
 def caging_test(design: HandDesign, q1: float, q2: float, radius: float, *,
                 foam: float | None = None, max_strain: float | None = None, trials: int = 8,
@@ -358,22 +384,8 @@ def caging_test(design: HandDesign, q1: float, q2: float, radius: float, *,
                         time.perf_counter() - wall0)
     hm.set_ball_damping(CAGE_SPEED)
     rng = np.random.default_rng(seed)
-    weight = hm.mass * G
-    out, sim, pen = [], 0.0, 0.0
-    for label, direction in cage_directions(trials, rng):
-        pulses = _pulses(rng, seconds, weight)
-        mujoco.mj_resetData(hm.model, data)
-        hm.set_ball(data, start)
-        hm.set_gravity(direction)
-        rec = [] if record else None
-        if rec is not None:
-            rec.append((0.0, *start))
-        t_esc, disp, p = _phase(mujoco, hm, data, seconds, start, pulses=pulses, record=rec)
-        sim += data.time
-        pen = max(pen, p)
-        out.append(Trial(label, tuple(direction), t_esc is not None, t_esc, disp,
-                         tuple(hm.ball_position(data)), len(pulses),
-                         None if rec is None else np.array(rec)))
+    out, sim, pen = pushes(mujoco, hm, data, start, cage_directions(trials, rng), seconds, rng,
+                           record=record)
     mujoco.mj_resetData(hm.model, data)  # rest under 1 g: dropped on the palm
     hm.set_ball(data, start)
     hm.set_gravity((0.0, 0.0, -1.0))

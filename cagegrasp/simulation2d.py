@@ -22,9 +22,9 @@ import numpy as np
 
 from cagegrasp.design.planar import DiscSystem
 from cagegrasp.exceptions import InvalidParameterError
-from cagegrasp.mjcf import G, build_discs, import_mujoco
-from cagegrasp.simulation import (CAGE_SECONDS, CageTest, Trial, _check_seed, _check_trials,
-                                  _contact_depth, _phase, _pulses)
+from cagegrasp.mjcf import build_discs, import_mujoco
+from cagegrasp.simulation import (CAGE_SECONDS, CageTest, _check_seed, _check_trials,
+                                  _contact_depth, pushes)
 
 PLANAR_SPEED = 200.0  #: terminal speed of the puck under 1 g (mm/s): it crosses the cage in ~2 s
 START_GRID = 41  #: points per side of the start scan over the triangle's bounding box
@@ -77,18 +77,8 @@ def planar_caging_test(system: DiscSystem, radius: float, *, trials: int = 8, se
                         time.perf_counter() - wall0)
     dm.set_ball_damping(PLANAR_SPEED)
     rng = np.random.default_rng(seed)
-    weight = dm.mass * G
-    out, sim, pen = [], 0.0, 0.0
-    for label, direction in planar_directions(centres, trials, rng):
-        pulses = [(t, np.array([f[0], f[1], 0.0])) for t, f in _pulses(rng, seconds, weight)]
-        mujoco.mj_resetData(dm.model, data)
-        dm.set_ball(data, start)
-        dm.set_gravity(direction)
-        t_esc, disp, p = _phase(mujoco, dm, data, seconds, start, pulses=pulses)
-        sim += data.time
-        pen = max(pen, p)
-        out.append(Trial(label, tuple(direction), t_esc is not None, t_esc, disp,
-                         tuple(dm.ball_position(data)), len(pulses)))
+    out, sim, pen = pushes(mujoco, dm, data, start, planar_directions(centres, trials, rng),
+                           seconds, rng, in_plane=True)
     escapes = sum(t.escaped for t in out)
     rest = _contact_depth(dm, data) if escapes < len(out) else None
     return CageTest(dm.radius, True, tuple(start), best, tuple(out), escapes, rest, pen, sim,

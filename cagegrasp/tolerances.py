@@ -120,3 +120,17 @@ CERTIFY_FLOOR = 0.1
 #: sound row by this much (else the failure is the check's resolution, not a pocket
 #: the row misses, and a cut would repeat the row).
 CUT_MIN = 1e-3
+
+# ------------------------------------------------------------------ the physics check
+#: The grasp test holds a ball in a direction while its displacement from its rest
+#: position stays within this (mm): above the sag of a held ball under 1.5 g (the
+#: gravity plus the shake's peak; hundredths of a mm at the bundled designs), below
+#: the free room of a caged ball that the foam does not hold (several mm; it falls
+#: through its pocket). docs/simulation.md section 5.
+HOLD_TOLERANCE_MM = 5.0
+
+#: The grasp test's fingers reach the pose when every joint is within this of its
+#: target at rest (deg): the position servos (500 N m/rad, 10 N m) yield up to
+#: about 0.7 deg under the foam's forces on balls that fit; a ball that does not fit
+#: stops them degrees short. docs/simulation.md sections 5 and 7.
+POSE_TOLERANCE_DEG = 1.0
