@@ -49,8 +49,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cagegrasp.design.hand import HandDesign
-from cagegrasp.exceptions import InputError, InvalidParameterError
+from cagegrasp.design.hand import HandDesign, check_positive
+from cagegrasp.exceptions import InputError
 from cagegrasp.kinematics.urdf import hand_urdf
 from cagegrasp.units import DEG, MM
 
@@ -218,16 +218,6 @@ def _axis_angle_quat(mujoco, axis, angle):
     return q
 
 
-def _check_radius(radius: float) -> float:
-    try:
-        r = float(radius)
-    except (TypeError, ValueError):
-        raise InvalidParameterError("radius", radius, "must be a positive length (mm)") from None
-    if not math.isfinite(r) or r <= 0.0:
-        raise InvalidParameterError("radius", radius, "must be a positive length (mm)")
-    return r
-
-
 def build_hand(design: HandDesign, q1_deg: float, q2_deg: float, radius: float, *,
                foam: float | None = None, max_strain: float | None = None,
                foam_stiffness: float | None = None, welded: bool = True,
@@ -243,7 +233,7 @@ def build_hand(design: HandDesign, q1_deg: float, q2_deg: float, radius: float, 
     The pose is not validated here (see :func:`cagegrasp.kinematics.quantities.pose_quantities`).
     """
     mujoco = import_mujoco()
-    radius = _check_radius(radius)
+    radius = check_positive("radius", radius)
     f = design.foam if foam is None else float(foam)
     s = design.max_strain if max_strain is None else float(max_strain)
     k_foam = design.foam_stiffness if foam_stiffness is None else float(foam_stiffness)
@@ -375,7 +365,7 @@ def build_discs(centres_mm, r_rigid: float, radius: float) -> DiscModel:
     whose centre is outside it has passed between two robots.
     """
     mujoco = import_mujoco()
-    radius = _check_radius(radius)
+    radius = check_positive("radius", radius)
     centres = np.asarray(centres_mm, float)
     spec = mujoco.MjSpec()
     spec.modelname = "three_disc_robots"
