@@ -31,7 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, MARGIN_NAMES, margins, slots
+from cagegrasp.design.conditions import (CONDITIONS, DEFAULT_CONDITION, MARGIN_NAMES, base_side_gap,
+                                         margins, slots)
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError, NotConvergedError
 from cagegrasp.kinematics.quantities import batch_quantities
@@ -76,9 +77,7 @@ def side_cap(req: Request) -> float:
     solution reaches the cap (a flat, side-capped optimum) such a start could
     never join the tie-break, and :func:`local_search` skips it.
     """
-    d = req.design
-    l_base = SQRT3 * (d.finger_base_radius - d.half_thickness) - 0.5 * d.link_width
-    return req.r_min - 0.5 * l_base
+    return req.r_min - 0.5 * base_side_gap(req.design)
 
 
 def _evaluate_many(req: Request, sols: list) -> list:
