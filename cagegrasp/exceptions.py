@@ -19,7 +19,8 @@ Hierarchy::
     ├── NotApplicableError         the sufficient condition is not applicable (domain)
     ├── ResourceNotFoundError      an installed data resource (e.g. robot URDFs) is missing
     └── SolverError                a numerical backend failed (wraps its message)
-        └── NotConvergedError      the solver did not converge: never an optimum
+        ├── NotConvergedError      the solver did not converge: never an optimum
+        └── ExecutorError          a task or the Dask cluster failed (exit 3)
 """
 
 from __future__ import annotations
@@ -171,6 +172,14 @@ class NotConvergedError(SolverError):
             f"the solver did not converge (status {status} after {iterations} iterations)",
             status=status,
         )
+
+
+class ExecutorError(SolverError):
+    """A task of the executor failed (its workers kept dying, or it raised), or the cluster
+    cannot be reached; a resource failure (exit 3)."""
+
+    def __init__(self, message: str):
+        super().__init__(message, status="executor")
 
 
 def _fmt(value: Any) -> str:

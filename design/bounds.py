@@ -1,0 +1,153 @@
+"""Co-design bounds files: the min/max of each varied design key (mm), validated.
+
+A bounds file is flat TOML; every key is optional and names a design key that
+``codesign`` may vary (the others keep the base design's value)::
+
+    finger_base_radius = [60.0, 85.0]        # [min, max] (mm)
+    link_lengths = [[30, 50], [35, 60], 35]  # per link: [min, max], or one number: fixed
+    link_thickness = [24.0, 40.0]
+    link_width = [24.0, 44.0]
+    foam = [0.0, 40.0]                       # one foam shared by every object range
+
+``min == max`` fixes a key. The manufacturing constraints hold for every design
+``codesign`` returns (they are rows of its NLP, :data:`CONSTRAINTS`):
+
+* ``link_thickness <= finger_base_radius`` (the base link stands on the palm
+  clear of the axis);
+* ``link_lengths[0] >= link_thickness / 2`` (the first knuckle above the palm,
+  as :class:`~cagegrasp.design.hand.HandDesign` requires);
+* ``finger_base_radius <= palm_plate_radius`` (the fingers stand on the palm):
+  a bound, checked here.
+
+Errors (:class:`~cagegrasp.exceptions.InvalidParameterError`,
+:class:`~cagegrasp.exceptions.UnknownKeyError`) name the key: an unknown key,
+a malformed pair, ``min > max``, a length that is not positive, a negative
+foam, a ``finger_base_radius`` above the palm, or bounds whose constraints no
+design can meet.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from cagegrasp.design.hand import HandDesign
+from cagegrasp.exceptions import InvalidParameterError, UnknownKeyError
+
+#: The design vector of co-design, in this order (mm): ``rho0, l0, l1, l2, thickness, width, foam``.
+VECTOR_KEYS = ("finger_base_radius", "link_lengths[0]", "link_lengths[1]", "link_lengths[2]",
+               "link_thickness", "link_width", "foam")
+FILE_KEYS = ("finger_base_radius", "link_lengths", "link_thickness", "link_width", "foam")
+CONSTRAINTS = ("link_thickness <= finger_base_radius", "link_lengths[0] >= link_thickness / 2",
+               "finger_base_radius <= palm_plate_radius")
+
+
+def base_vector(design: HandDesign) -> tuple[float, ...]:
+    """The design's values of :data:`VECTOR_KEYS` (mm)."""
+    return (design.finger_base_radius, *design.link_lengths, design.link_thickness,
+            design.link_width, design.foam)
+
+
+def design_at(base: HandDesign, v, name: str | None = None) -> HandDesign:
+    """``base`` with the :data:`VECTOR_KEYS` values ``v`` (mm); the foam bounds widened to
+    contain the foam (validated by :class:`HandDesign`)."""
+    v = [float(x) for x in v]
+    lo, hi = base.foam_bounds
+    return base.replace(name=name or base.name, finger_base_radius=v[0], link_lengths=tuple(v[1:4]),
+                        link_thickness=v[4], link_width=v[5], foam=v[6],
+                        foam_bounds=(min(lo, v[6]), max(hi, v[6])))
+
+
+@dataclass(frozen=True)
+class DesignBounds:
+    """``lo``, ``hi``: per :data:`VECTOR_KEYS` entry (mm); equal ends: not varied."""
+
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+
+    @property
+    def varied(self) -> tuple[str, ...]:
+        """The keys with ``lo < hi``."""
+        return tuple(k for k, a, b in zip(VECTOR_KEYS, self.lo, self.hi) if a < b)
+
+    def to_dict(self) -> dict:
+        return {k: [a, b] for k, a, b in zip(VECTOR_KEYS, self.lo, self.hi)}
+
+
+def _number(key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise InvalidParameterError(key, value, "must be a finite number (mm)")
+    return float(value)
+
+
+def _pair(key: str, value: Any) -> tuple[float, float]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        x = _number(key, value)
+        return x, x
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise InvalidParameterError(key, value, "must be [min, max] (mm) or one number (fixed)")
+    lo, hi = _number(f"{key} min", value[0]), _number(f"{key} max", value[1])
+    if lo > hi:
+        raise InvalidParameterError(key, [lo, hi], "min must not exceed max")
+    return lo, hi
+
+
+def parse_bounds(data: Mapping[str, Any], base: HandDesign, source: str = "bounds") -> DesignBounds:
+    """Validate a bounds mapping (module docstring) against the base design."""
+    for key in data:
+        if key not in FILE_KEYS:
+            raise UnknownKeyError(key, FILE_KEYS, source)
+    vals = base_vector(base)
+    lo, hi = list(vals), list(vals)
+    for key in FILE_KEYS:
+        if key not in data:
+            continue
+        if key == "link_lengths":
+            ll = data[key]
+            if not isinstance(ll, (list, tuple)) or len(ll) != 3:
+                raise InvalidParameterError(key, ll, "must be three entries (base, proximal, "
+                                            "distal), each [min, max] or one number (mm)")
+            for i, entry in enumerate(ll):
+                lo[1 + i], hi[1 + i] = _pair(f"link_lengths[{i}]", entry)
+        else:
+            j = VECTOR_KEYS.index(key)
+            lo[j], hi[j] = _pair(key, data[key])
+    for j, key in enumerate(VECTOR_KEYS):
+        if key == "foam":
+            if lo[j] < 0.0:
+                raise InvalidParameterError(key, [lo[j], hi[j]], "must be >= 0 mm")
+        elif lo[j] <= 0.0:
+            raise InvalidParameterError(key, [lo[j], hi[j]], "must be a positive length (mm)")
+    if hi[0] > base.palm_plate_radius:
+        raise InvalidParameterError("finger_base_radius", [lo[0], hi[0]],
+                                    f"must not exceed the base design's palm_plate_radius "
+                                    f"({base.palm_plate_radius:g} mm)")
+    if lo[4] > hi[0]:
+        raise InvalidParameterError("link_thickness", [lo[4], hi[4]],
+                                    f"min exceeds the largest finger_base_radius ({hi[0]:g} mm): "
+                                    "no design has link_thickness <= finger_base_radius")
+    if hi[1] < lo[4] / 2.0:
+        raise InvalidParameterError("link_lengths[0]", [lo[1], hi[1]],
+                                    f"max is below link_thickness / 2 ({lo[4] / 2.0:g} mm) for "
+                                    "every thickness allowed")
+    return DesignBounds(tuple(lo), tuple(hi))
+
+
+def load_bounds(path: str | Path, base: HandDesign) -> DesignBounds:
+    """Read and validate a bounds file (TOML)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InvalidParameterError("--bounds", str(path), "must be an existing TOML file")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InvalidParameterError("--bounds", str(path), f"is not valid TOML: {exc}") from None
+    return parse_bounds(data, base, source=f"bounds file {path}")
