@@ -99,7 +99,8 @@ def cmd_sweep(args) -> int:
             raise InvalidParameterError("--exact", True, "the exact checker is not installed")
     progress = sys.stderr.isatty() and not args.json
     try:
-        s = run_sweep(design, cases, args.out, jobs=args.jobs, exact=args.exact,
+        s = run_sweep(design, cases, args.out, jobs=args.jobs, scheduler=args.scheduler,
+                      exact=args.exact,
                       tolerance=args.tolerance, progress=progress)
     except KeyboardInterrupt:
         print(f"cagegrasp sweep: interrupted; every finished row is in {args.out}; run the same "
@@ -114,6 +115,14 @@ def cmd_sweep(args) -> int:
 
 
 # ----------------------------------------------------------------- parser
+def add_executor_args(p) -> None:
+    """``--jobs N | --scheduler ADDRESS`` (:mod:`cagegrasp.optimize.executor`)."""
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="a Dask LocalCluster of N single-threaded worker processes (default: in process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on the Dask cluster at ADDRESS (default: $DASK_SCHEDULER_ADDRESS if set)")
+
+
 def _pose_args(p, required: bool) -> None:
     p.add_argument("--q1", type=float, required=required, metavar="DEG", help="joint 1 angle (deg)")
     p.add_argument("--q2", type=float, required=required, metavar="DEG", help="joint 2 angle (deg)")
@@ -146,7 +155,7 @@ def register(sub) -> None:
     p.add_argument("--foam", metavar=spec, help="fixed foam thicknesses (mm): grasp pose selection")
     p.add_argument("--max-strain", metavar=spec, help="max_strain values in (0, 1] (default the design's)")
     p.add_argument("--out", required=True, metavar="FILE.csv", help="the CSV (resumed if it exists)")
-    p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")
+    add_executor_args(p)
     p.add_argument("--exact", action="store_true", help="add the exact grasp range of each optimum")
     p.add_argument("--tolerance", type=float, default=0.25, metavar="MM",
                    help="error bound of the exact check (default 0.25)")

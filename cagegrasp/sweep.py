@@ -17,8 +17,6 @@ import csv
 import io
 import itertools
 import math
-import multiprocessing
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -196,15 +194,41 @@ def read_rows(path: str | Path) -> list[dict]:
 
 
 # ----------------------------------------------------------------- running
-_WORKER = {}
+@dataclass(frozen=True)
+class SolverSpec:
+    """What a worker needs to build its :class:`~cagegrasp.sweep_solver.CaseSolver` (numbers)."""
+
+    design: HandDesign
+    foam_values: tuple
+    exact: bool
+    tolerance: float
 
 
-def _init_worker(solver) -> None:
-    _WORKER["solver"] = solver
+@dataclass(frozen=True)
+class SweepTask:
+    """Cases solved together by one worker (consecutive, so of few classes)."""
+
+    spec: SolverSpec
+    cases: tuple
 
 
-def _solve(case: Case) -> list[str]:
-    return _WORKER["solver"].row(case)
+_SOLVERS: dict = {}   # per process: SolverSpec -> CaseSolver (built on the first task)
+
+
+def _solver(spec: SolverSpec):
+    from cagegrasp.sweep_solver import CaseSolver
+
+    if spec not in _SOLVERS:
+        _SOLVERS.clear()
+        _SOLVERS[spec] = CaseSolver(spec.design, spec.foam_values, exact=spec.exact,
+                                    tolerance=spec.tolerance)
+    return _SOLVERS[spec]
+
+
+def solve_task(task: SweepTask) -> list[list[str]]:
+    """The rows of a task's cases (runs on a worker; its solver is built once per process)."""
+    solver = _solver(task.spec)
+    return [solver.row(c) for c in task.cases]
 
 
 @dataclass(frozen=True)
@@ -222,25 +246,30 @@ class SweepSummary:
         return dict(self.__dict__)
 
 
-def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, jobs: int = 1,
-              exact: bool = False, tolerance: float = 0.25, progress: bool = False) -> SweepSummary:
+def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, jobs=None,
+              scheduler: str | None = None, exact: bool = False, tolerance: float = 0.25,
+              progress: bool = False) -> SweepSummary:
     """Solve the cases not yet in ``out`` and append one row each (flushed per row).
 
     Args:
         design: the hand; each case sets its foam bounds and max_strain.
         cases: from :func:`make_cases`.
         out: the CSV file (created, or resumed).
-        jobs: worker processes (1: in this process).
+        jobs, scheduler: where the cases run (:mod:`cagegrasp.optimize.executor`: in
+            process by default, a LocalCluster of ``jobs`` processes, or the Dask
+            cluster at ``scheduler`` / ``DASK_SCHEDULER_ADDRESS``). The rows are
+            written in the same order, with the same values, wherever they run; a
+            worker that dies loses no row (its tasks are run again elsewhere).
         exact: add the exact grasp range per case (columns ``exact_*``).
         tolerance: the exact check's error bound (mm).
         progress: show a tqdm progress bar (on stderr).
     """
     from tqdm import tqdm
 
-    from cagegrasp.sweep_solver import CaseSolver, grid_foams
+    from cagegrasp.optimize.executor import executor_spec, Executor
+    from cagegrasp.sweep_solver import case_class, grid_foams
 
-    if jobs < 1:
-        raise InvalidParameterError("--jobs", jobs, "must be at least 1")
+    spec_x = executor_spec(jobs, scheduler)
     out = Path(out)
     if out.suffix.lower() != ".csv":
         raise InvalidParameterError("--out", str(out), "must end in .csv")
@@ -248,37 +277,28 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
         raise InvalidParameterError("--out", str(out), f"folder {out.parent} does not exist")
     header = columns(exact)
     done = open_output(out, header)
-    from cagegrasp.sweep_solver import case_class
-
     # cases of one class share their pose: keep them together, so a worker solves a class once
     todo = sorted((c for c in cases if c.key() not in done), key=lambda c: (case_class(c), c.key()))
     t0 = time.perf_counter()
     feasible = written = 0
     # the grid depends on every case, not on those left: a resumed run gives the same rows
-    solver = CaseSolver(sweep_design(design, cases), grid_foams(cases), exact=exact,
-                        tolerance=tolerance)
-    solver.prepare(dict.fromkeys(c.max_strain for c in todo))  # shared by every case
+    spec = SolverSpec(sweep_design(design, cases), tuple(float(f) for f in grid_foams(cases)),
+                      bool(exact), float(tolerance))
     bar = tqdm(total=len(todo), disable=not progress, unit="case", dynamic_ncols=True)
-    with open(out, "a", newline="") as f:
+    with open(out, "a", newline="") as f, Executor(spec_x) as ex:
         writer = csv.writer(f, lineterminator="\n")
-        pool = None
-        if jobs == 1 or len(todo) < 2:
-            results = map(solver.row, todo)
-        else:
-            ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-            pool = ctx.Pool(min(jobs, len(todo)), _init_worker, (solver,))
-            results = pool.imap(_solve, todo, chunksize=max(1, len(todo) // (jobs * 16)))
+        size = 1 if ex.spec.in_process else max(1, min(64, len(todo) // (ex.workers * 16)))
+        tasks = [SweepTask(spec, tuple(todo[i:i + size])) for i in range(0, len(todo), size)]
+        label = lambda i: f"cases {i * size + 1}-{min((i + 1) * size, len(todo))}"  # noqa: E731
         try:
-            for row in results:
-                writer.writerow(row)
-                f.flush()
-                written += 1
-                feasible += row[len(KEY_COLUMNS) + RESULT_COLUMNS.index("feasible")] == "true"
-                bar.update()
+            for _, rows in ex.run(solve_task, tasks, label=label):
+                for row in rows:
+                    writer.writerow(row)
+                    f.flush()
+                    written += 1
+                    feasible += row[len(KEY_COLUMNS) + RESULT_COLUMNS.index("feasible")] == "true"
+                    bar.update()
         finally:
             bar.close()
-            if pool is not None:
-                pool.terminate()
-                pool.join()
     return SweepSummary(len(cases), len(cases) - len(todo), written, feasible,
                         time.perf_counter() - t0, str(out))

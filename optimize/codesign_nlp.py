@@ -151,8 +151,9 @@ def solve_joint(base: HandDesign, modes: tuple[Mode, ...], y0, lo, hi, r_lo, r_h
     """Solve the K-range NLP in fixed modes from ``y0``.
 
     ``lo``, ``hi``: the design vector's bounds; ``r_lo``, ``r_hi``: per range the
-    bounds of ``(R_min, R_max)`` (equal for given ranges; for a cover the ends fixed,
-    the break points within the cover); ``cover``: the contiguity rows are equalities.
+    bounds ``(min, max)`` of ``R_min`` and of ``R_max`` (equal for given ranges; for a
+    cover the ends fixed, the break points within the cover); ``cover``: the
+    contiguity rows are equalities.
     """
     k = len(modes)
     solver, lay = codesign_solver(base, k, max_iter)
@@ -161,7 +162,7 @@ def solve_joint(base: HandDesign, modes: tuple[Mode, ...], y0, lo, hi, r_lo, r_h
     lbx[:N_V], ubx[:N_V] = lo, hi
     for i in range(k):
         j = lay.r_index(i)
-        lbx[j:j + 2], ubx[j:j + 2] = r_lo[i], r_hi[i]
+        (lbx[j], ubx[j]), (lbx[j + 1], ubx[j + 1]) = r_lo[i], r_hi[i]
     lbg, ubg = [], []
     soft_rows = []
     for i, mode in enumerate(modes):

@@ -94,7 +94,7 @@ class Executor:
             else:
                 with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
                     self._cluster = LocalCluster(n_workers=self.spec.jobs, threads_per_worker=1,
-                                                 processes=True, dashboard_address=None,
+                                                 processes=True, dashboard_address=":0",
                                                  host="127.0.0.1")
                     self._client = Client(self._cluster)
         except (OSError, TimeoutError) as exc:
