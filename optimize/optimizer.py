@@ -1,4 +1,4 @@
-"""``optimize``: the global design optimum over the box (hand-geometry.md section 5).
+"""``optimize``: the global design optimum over the box (docs/geometry.md section 5).
 
 1. The coarse grid (:mod:`~cagegrasp.optimize.global_search`, cached per design)
    gives the best cell of every structure (mode) and the best cells overall.
@@ -169,7 +169,7 @@ def local_search(req: Request, max_iter: int = 150, first: list | None = None):
     return nlp, unique, sum(s.iterations for s in log), [s.status for s in log]
 
 
-def _lex_key(m: dict) -> tuple:
+def lex_key(m: dict) -> tuple:
     return tuple(round(v / 1e-6) for v in sorted(m.values()))
 
 
@@ -210,7 +210,7 @@ def _refine(req: Request, nlp: NLP, chains: list, best_m: float, its: int):
     for j, (lex, sol) in enumerate(zip(lexes, starts)):
         value, m = evals[j][:2]
         out.append((lex, m) if value >= best_m - AGREE else (sol, evals[len(lexes) + j][1]))
-    out.sort(key=lambda t: _lex_key(t[1]), reverse=True)
+    out.sort(key=lambda t: lex_key(t[1]), reverse=True)
     return out, its
 
 
@@ -345,7 +345,7 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
         max_strain: override the design's compressible fraction.
         max_iter: IPOPT's iteration limit per solve.
         tie_break: refine among the optimal points lexicographically (README,
-            hand-geometry.md section 5). ``False``: the same design margin at some
+            docs/geometry.md section 5). ``False``: the same design margin at some
             optimal point, faster (no tie-break solves; none at all when a grid
             cell attains the side cap), for callers that need only the margin.
 
