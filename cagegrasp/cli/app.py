@@ -16,7 +16,7 @@ import argparse
 import sys
 
 from cagegrasp import __version__
-from cagegrasp.cli import core, optimize, studies
+from cagegrasp.cli import codesign, core, optimize, studies
 from cagegrasp.cli.common import EXIT_INPUT, EXIT_SOLVER
 from cagegrasp.exceptions import CagegraspError, InputError, SolverError
 
@@ -25,6 +25,7 @@ COMMAND_GROUPS = (
     core.register,      # check, check2d, paper, designs
     optimize.register,  # optimize, optimize2d
     studies.register,   # plot, sweep, export-urdf
+    codesign.register,  # codesign
 )
 
 

@@ -40,6 +40,14 @@ def range_from_args(args) -> tuple[float, float]:
     return validate_range(args.radius, args.r_min, args.r_max)
 
 
+def add_executor_args(p: argparse.ArgumentParser) -> None:
+    """``--jobs N | --scheduler ADDRESS`` (:mod:`cagegrasp.optimize.executor`)."""
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="a Dask LocalCluster of N single-threaded worker processes (default: in process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on the Dask cluster at ADDRESS (default: $DASK_SCHEDULER_ADDRESS if set)")
+
+
 def add_json_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON (README contract)")
 

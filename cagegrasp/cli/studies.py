@@ -10,8 +10,9 @@ naming the field). Lengths in mm, angles in deg.
 from __future__ import annotations
 
 import sys
-from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, add_design_arg, add_json_arg,
-                                  add_range_args, emit, plot_output_path, range_from_args, table)
+from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, add_design_arg, add_executor_args,
+                                  add_json_arg, add_range_args, emit, plot_output_path,
+                                  range_from_args, table)
 from cagegrasp.exceptions import InvalidParameterError
 
 PLOT_KINDS = ("section", "finger", "hand", "map")
@@ -99,14 +100,6 @@ def cmd_sweep(args) -> int:
 
 
 # ----------------------------------------------------------------- parser
-def add_executor_args(p) -> None:
-    """``--jobs N | --scheduler ADDRESS`` (:mod:`cagegrasp.optimize.executor`)."""
-    p.add_argument("--jobs", type=int, default=None, metavar="N",
-                   help="a Dask LocalCluster of N single-threaded worker processes (default: in process)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on the Dask cluster at ADDRESS (default: $DASK_SCHEDULER_ADDRESS if set)")
-
-
 def _pose_args(p, required: bool) -> None:
     p.add_argument("--q1", type=float, required=required, metavar="DEG", help="joint 1 angle (deg)")
     p.add_argument("--q2", type=float, required=required, metavar="DEG", help="joint 2 angle (deg)")
