@@ -290,6 +290,72 @@ print(f"h_star = {chk.quantities.h_star:.1f} mm; exact soft pocket top {ex.soft_
 ]
 
 
+CODESIGN = [
+    ("md", """# Design study: co-designing the hand and one foam for a set of objects
+
+`optimize` takes the hand as given and picks a foam per object range, but the foam is hardware:
+the hand gets one foam for every object it handles. `codesign` chooses the finger base radius,
+the three link lengths, the link thickness and width and ONE foam, and a pose per object range,
+to maximise the worst margin over the ranges; every pose is then certified by the exact check.
+Lengths in mm, angles in degrees."""),
+    ("code", """%matplotlib inline
+from cagegrasp.codesign_output import coverage_figure
+from cagegrasp.design.bounds import load_bounds
+from cagegrasp.design.hand import load_design
+from cagegrasp.optimize.codesign import codesign
+from cagegrasp.optimize.optimizer import optimize
+
+base = load_design("maeda2012")
+bounds = load_bounds("../design/codesign-example.toml", base)
+print({k: (lo, hi) for k, lo, hi in zip(bounds.to_dict(), bounds.lo, bounds.hi)})"""),
+    ("md", """## Three objects: maeda2012 against the co-designed hand
+
+maeda2012 with its nominal foam, each object's pose by `optimize` with that foam fixed, and the
+best single foam for maeda2012 (a 2 mm scan), against `codesign` over the bounds above."""),
+    ("code", """objects = [(36.0, 40.0), (43.0, 47.0), (50.0, 54.0)]
+
+def worst_at(design, foam):
+    d = design.replace(foam=foam)
+    return min(optimize(d, r_min=lo, r_max=hi, foam=foam, tie_break=False).margin for lo, hi in objects)
+
+nominal = worst_at(base, base.foam)
+best_foam = max(range(0, 41, 2), key=lambda f: worst_at(base, float(f)))
+res = codesign(base, bounds, objects=objects, starts=8)
+print(f"maeda2012, foam {base.foam:g} mm: worst margin {nominal:.2f} mm")
+print(f"maeda2012, best single foam {best_foam} mm: worst margin {worst_at(base, float(best_foam)):.2f} mm")
+d = res.design
+print(f"co-designed: rho0 {d.finger_base_radius:.1f}, links {[round(x, 1) for x in d.link_lengths]}, "
+      f"thickness {d.link_thickness:.1f}, width {d.link_width:.1f}, foam {d.foam:.1f} mm: "
+      f"worst margin {res.margin:.2f} mm, certified {res.certified}")
+for r in res.ranges:
+    print(f"  {r.r_min:g}-{r.r_max:g} mm: q = ({r.q1:.1f}, {r.q2:.1f}) deg, margin {r.margin:.2f} mm "
+          f"({r.limiting}), exact grasp range {r.exact['grasp_range']} -> {r.exact['verdict']}")"""),
+    ("md", "Each pose's exact grasp range (colour) beside its object range (grey), and the finger at each pose:"),
+    ("code", "coverage_figure(res)"),
+    ("md", """## Covering every ball from 35 to 55 mm: the worst margin against the number of poses
+
+`--cover 35 55 --poses P`: P contiguous ranges whose break points are variables too. More poses
+split the cover into narrower ranges, each easier to grasp, so the worst margin grows with P."""),
+    ("code", """import matplotlib.pyplot as plt
+
+poses, margins = [1, 2, 3], []
+for P in poses:
+    r = codesign(base, bounds, cover=(35.0, 55.0), poses=P, starts=4, exact=False)
+    margins.append(r.margin)
+    print(f"P = {P}: worst margin {r.margin:.2f} mm, ranges "
+          f"{[(round(x.r_min, 1), round(x.r_max, 1)) for x in r.ranges]}")
+fig, ax = plt.subplots(figsize=(4.5, 3.2))
+ax.plot(poses, margins, "o-")
+ax.axhline(0.0, color="k", lw=0.8)
+ax.set(xlabel="poses P", ylabel="worst margin (mm)", title="cover [35, 55] mm", xticks=poses)
+fig.tight_layout()"""),
+    ("md", """The same from the command line, with the output folder (design.toml, result.json, hand.urdf,
+hand.srdf with one group state per pose, coverage.png):
+
+    cagegrasp codesign --base maeda2012 --bounds design/codesign-example.toml --cover 35 55 --poses 2 --out out/"""),
+]
+
+
 def build(cells) -> nbformat.NotebookNode:
     nb = nbformat.v4.new_notebook()
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
@@ -302,7 +368,8 @@ def build(cells) -> nbformat.NotebookNode:
 
 
 NOTEBOOKS = {"01_reproducing_the_paper.ipynb": PAPER, "02_design_study.ipynb": STUDY,
-             "03_grasp_pose_selection.ipynb": SELECT, "04_exact_against_sufficient.ipynb": EXACT}
+             "03_grasp_pose_selection.ipynb": SELECT, "04_exact_against_sufficient.ipynb": EXACT,
+             "06_codesign.ipynb": CODESIGN}
 
 
 def main() -> None:

@@ -26,6 +26,7 @@ a row (a task that kills its worker), or that raised, is reported as a
 from __future__ import annotations
 
 import os
+import uuid
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Sequence
 
@@ -34,6 +35,7 @@ from cagegrasp.exceptions import ExecutorError, InvalidParameterError
 ENV_ADDRESS = "DASK_SCHEDULER_ADDRESS"
 #: Worker deaths a task survives before it is reported: Dask resubmits it after each.
 ALLOWED_FAILURES = 2
+CONNECT_TIMEOUT_S = 10.0   #: how long to try to reach a scheduler
 
 
 @dataclass(frozen=True)
@@ -61,17 +63,32 @@ def executor_spec(jobs=None, scheduler: str | None = None) -> ExecutorSpec:
     if scheduler is None and jobs is None:
         scheduler = os.environ.get(ENV_ADDRESS) or None
     if scheduler is not None:
-        s = str(scheduler).strip()
-        if not s or any(c.isspace() for c in s):
-            raise InvalidParameterError("--scheduler", scheduler,
-                                        "must be an address such as tcp://127.0.0.1:8786")
-        return ExecutorSpec(1, s)
+        return ExecutorSpec(1, _check_address(scheduler))
     j = 1 if jobs is None else jobs
     if isinstance(j, bool) or not isinstance(j, int) or j < 1:
         raise InvalidParameterError("--jobs", jobs, "must be a whole number of at least 1")
     if j > 256:
         raise InvalidParameterError("--jobs", jobs, "at most 256 local worker processes")
     return ExecutorSpec(j, None)
+
+
+def _check_address(scheduler) -> str:
+    """A scheduler address Dask can parse (``tcp://HOST:PORT``, ``HOST:PORT``, ``tls://...``)."""
+    allowed = "must be a scheduler address such as tcp://127.0.0.1:8786"
+    s = str(scheduler).strip()
+    if not s or any(c.isspace() for c in s):
+        raise InvalidParameterError("--scheduler", scheduler, allowed)
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        scheme, loc = parse_address(s)
+        if scheme in ("tcp", "tls"):
+            host, port = parse_host_port(loc, default_port=8786)
+            if not host or not 0 < int(port) < 65536:
+                raise ValueError(s)
+    except (ValueError, TypeError):
+        raise InvalidParameterError("--scheduler", scheduler, allowed) from None
+    return s
 
 
 class Executor:
@@ -90,14 +107,14 @@ class Executor:
 
         try:
             if self.spec.scheduler:
-                self._client = Client(self.spec.scheduler, timeout="20s")
+                self._client = Client(self.spec.scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
             else:
                 with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
                     self._cluster = LocalCluster(n_workers=self.spec.jobs, threads_per_worker=1,
                                                  processes=True, dashboard_address=":0",
                                                  host="127.0.0.1")
                     self._client = Client(self._cluster)
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             self.__exit__(None, None, None)
             raise ExecutorError(f"cannot reach the {self.spec.describe()}: {exc}") from None
         return self
@@ -131,8 +148,9 @@ class Executor:
             return
         from distributed import as_completed
 
+        run = uuid.uuid4().hex  # keys unique per run: a key is never a finished task's of another run
         futures = self._client.map(fn, list(args), pure=False, key=[
-            f"{getattr(fn, '__name__', 'task')}-{os.getpid()}-{id(self)}-{i}" for i in range(len(args))])
+            f"{getattr(fn, '__name__', 'task')}-{run}-{i}" for i in range(len(args))])
         index = {f.key: i for i, f in enumerate(futures)}
         done: dict[int, Any] = {}
         nxt = 0

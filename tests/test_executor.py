@@ -164,3 +164,15 @@ def test_executor_spec_validation(monkeypatch):
             executor_spec(jobs=bad)
     with pytest.raises(Exception, match="--jobs"):
         executor_spec(jobs=2, scheduler="tcp://127.0.0.1:1")
+    for bad in ("foo:bar", "tcp://127.0.0.1:99999", "tcp://", "a b"):
+        with pytest.raises(Exception, match="--scheduler"):
+            executor_spec(scheduler=bad)
+
+
+def test_unreachable_scheduler_is_a_resource_failure(monkeypatch):
+    from cagegrasp.optimize import executor as ex_mod
+
+    monkeypatch.setattr(ex_mod, "CONNECT_TIMEOUT_S", 1.0)
+    with pytest.raises(ExecutorError, match="cannot reach"):
+        with Executor(executor_spec(scheduler=f"tcp://127.0.0.1:{_free_port()}")):
+            pass
