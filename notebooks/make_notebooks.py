@@ -311,12 +311,14 @@ print({k: (lo, hi) for k, lo, hi in zip(bounds.to_dict(), bounds.lo, bounds.hi)}
     ("md", """## Three objects: maeda2012 against the co-designed hand
 
 maeda2012 with its nominal foam, each object's pose by `optimize` with that foam fixed, and the
-best single foam for maeda2012 (a 2 mm scan), against `codesign` over the bounds above."""),
+best single foam for maeda2012 (a 2 mm scan; the sufficient condition's margins, not certified),
+against `codesign` over the bounds above (certified by the exact check at every pose)."""),
     ("code", """objects = [(36.0, 40.0), (43.0, 47.0), (50.0, 54.0)]
 
 def worst_at(design, foam):
     d = design.replace(foam=foam)
-    return min(optimize(d, r_min=lo, r_max=hi, foam=foam, tie_break=False).margin for lo, hi in objects)
+    return min(optimize(d, r_min=lo, r_max=hi, foam=foam, tie_break=False, certify=False).margin
+               for lo, hi in objects)
 
 nominal = worst_at(base, base.foam)
 best_foam = max(range(0, 41, 2), key=lambda f: worst_at(base, float(f)))
@@ -330,7 +332,10 @@ print(f"co-designed: rho0 {d.finger_base_radius:.1f}, links {[round(x, 1) for x 
 for r in res.ranges:
     print(f"  {r.r_min:g}-{r.r_max:g} mm: q = ({r.q1:.1f}, {r.q2:.1f}) deg, margin {r.margin:.2f} mm "
           f"({r.limiting}), exact grasp range {r.exact['grasp_range']} -> {r.exact['verdict']}")"""),
-    ("md", "Each pose's exact grasp range (colour) beside its object range (grey), and the finger at each pose:"),
+    ("md", """maeda2012's vertical base links leave a side gap `L_base = sqrt(3) (rho0 - t/2) - w/2` between
+the fingers at every pose, so no foam makes the 36-40 mm ball safe (`R_min` must exceed
+`L_base / 2 = 38.41` mm); the co-designed hand moves the fingers in and widens the links.
+Each pose's exact grasp range (colour) beside its object range (grey), and the finger at each pose:"""),
     ("code", "coverage_figure(res)"),
     ("md", """## Covering every ball from 35 to 55 mm: the worst margin against the number of poses
 

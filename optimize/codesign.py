@@ -45,7 +45,7 @@ from typing import Mapping
 import numpy as np
 
 from cagegrasp.design.bounds import VECTOR_KEYS, DesignBounds, base_vector, design_at
-from cagegrasp.design.conditions import MARGIN_NAMES
+from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, slots
 from cagegrasp.design.hand import HandDesign, check_finite, check_max_strain, check_positive
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError, NotConvergedError
 from cagegrasp.kinematics.quantities import check_pose
@@ -53,6 +53,7 @@ from cagegrasp.optimize.codesign_nlp import codesign_solver, pack_start, solve_j
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import mode_of
 from cagegrasp.optimize.optimizer import margins_of, optimize, search
+from cagegrasp.tolerances import EXACT_TOLERANCE
 from cagegrasp.optimize.problem import Request
 from cagegrasp.optimize.result import summarise
 
@@ -60,19 +61,6 @@ AGREE = 1e-5       #: mm, a candidate's value versus the reference margins
 ROUNDS = 3         #: joint solves per start (a re-solve per structure change)
 MAX_RANGES = 12    #: object ranges (or cover poses) one problem may have
 MAX_STARTS = 4096
-CONDITIONS = ("sound", "paper")
-
-
-def available_conditions() -> tuple[str, ...]:
-    """The conditions the optimiser's rows implement in this version."""
-    import inspect
-
-    return CONDITIONS if "condition" in inspect.signature(optimize).parameters else ("paper",)
-
-
-def default_condition() -> str:
-    """``optimize``'s default: ``"sound"`` where the optimiser has it."""
-    return available_conditions()[0]
 
 
 # ----------------------------------------------------------------- the problem
@@ -123,14 +111,14 @@ def parse_objects(spec: str, field_name: str = "--objects") -> tuple[tuple[float
 
 def make_problem(base: HandDesign, bounds: DesignBounds, *, objects=None, cover=None,
                  poses: int | None = None, max_strain=None, condition: str | None = None,
-                 starts: int = 32, seed: int = 0, tolerance: float = 0.25) -> CodesignProblem:
+                 starts: int = 32, seed: int = 0, tolerance: float = EXACT_TOLERANCE) -> CodesignProblem:
     """Validate the inputs into a :class:`CodesignProblem`.
 
     Args:
         objects: radius ranges ``[(R_min, R_max), ...]`` or a spec string (:func:`parse_objects`).
         cover: ``(R_lo, R_hi)``, with ``poses`` contiguous ranges.
-        condition: ``"sound"`` or ``"paper"`` (:func:`available_conditions`; default
-            :func:`default_condition`).
+        condition: ``"sound"`` (default, as ``optimize``: tip, side, ``soft_sound``, fit)
+            or ``"paper"`` (tip, side, (24) at ``h_star``, fit).
         starts: multistart size; seed: the Sobol scramble's seed.
         tolerance: the exact check's error bound (mm).
     """
@@ -161,12 +149,9 @@ def make_problem(base: HandDesign, bounds: DesignBounds, *, objects=None, cover=
     if not 1 <= len(ranges) <= MAX_RANGES:
         raise InvalidParameterError("objects", len(ranges), f"between 1 and {MAX_RANGES} ranges")
     ms = base.max_strain if max_strain is None else check_max_strain(max_strain)
-    cond = default_condition() if condition is None else condition
+    cond = DEFAULT_CONDITION if condition is None else condition
     if cond not in CONDITIONS:
         raise InvalidParameterError("--condition", cond, f"must be one of {', '.join(CONDITIONS)}")
-    if cond not in available_conditions():
-        raise InvalidParameterError("--condition", cond, "is not available in this version: "
-                                    f"use {', '.join(available_conditions())}")
     if isinstance(starts, bool) or not isinstance(starts, int) or not 1 <= starts <= MAX_STARTS:
         raise InvalidParameterError("--starts", starts, f"must be a whole number in [1, {MAX_STARTS}]")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -243,16 +228,23 @@ class StartOutcome:
     statuses: tuple
 
 
+def request(problem: CodesignProblem, design: HandDesign, lo: float, hi: float) -> Request:
+    """The single-range request of one object range at a design, the foam fixed."""
+    return Request(design, lo, hi, (design.foam, design.foam), problem.max_strain, problem.condition)
+
+
 def evaluate(problem: CodesignProblem, v, ranges, poses):
-    """``(worst margin, per-range margins, fast quantities)`` by the piece evaluation; the
-    worst margin ``-inf`` if a pose collides or is outside the domain."""
+    """``(worst margin, per-range margin slots, fast quantities)`` by the piece evaluation
+    (the condition's four margins); the worst margin ``-inf`` if a pose collides or is
+    outside the domain."""
     design = design_at(problem.base, v)
     q1 = np.array([p[0] for p in poses])
     q2 = np.array([p[1] for p in poses])
-    fq = fast_quantities(design, q1, q2, np.full(len(poses), design.foam), problem.max_strain)
+    fq = fast_quantities(design, q1, q2, np.full(len(poses), design.foam), problem.max_strain,
+                         chains=problem.condition == "sound")
     out, worst = [], math.inf
     for j, (lo, hi) in enumerate(ranges):
-        m = margins_of(fq, lo, hi, j)
+        m = margins_of(fq, request(problem, design, lo, hi), j)
         ok = bool(fq.applicable[j] and fq.collision_free[j])
         out.append(m)
         worst = min(worst, min(m.values()) if ok else -math.inf)
@@ -264,13 +256,12 @@ def run_start(task: StartTask) -> StartOutcome:
     solves. Runs on a worker; every solver it uses is built once per process."""
     pb = task.problem
     design = design_at(pb.base, task.v)
-    foam = design.foam
     sols = []
     cands, statuses = [], []
     solves = converged = its = 0
     for lo, hi in pb.ranges:
         try:
-            s = search(Request(design, lo, hi, (foam, foam), pb.max_strain), tie_break=False)
+            s = search(request(pb, design, lo, hi), tie_break=False)
         except CagegraspError as exc:
             return StartOutcome((), 0, 0, 0, (f"start {task.index}: {exc}",))
         sol = s.ranked[0][0]
@@ -301,7 +292,7 @@ def run_start(task: StartTask) -> StartOutcome:
             break
         if not math.isfinite(value):
             break
-        new = tuple(mode_of(fq, j) for j in range(pb.k))
+        new = tuple(mode_of(fq, j, pb.condition) for j in range(pb.k))
         if new == modes:
             break
         modes, y0 = new, np.array(js.x)
@@ -401,24 +392,53 @@ class CodesignResult:
                 "executor": self.executor}
 
 
+def _check(pb: CodesignProblem, design: HandDesign, q1: float, q2: float, lo: float, hi: float):
+    return check_pose(design, q1, q2, r_min=lo, r_max=hi, foam=design.foam,
+                      max_strain=pb.max_strain, condition=pb.condition)
+
+
 def _polish(pb: CodesignProblem, cand: Candidate, design: HandDesign):
-    """Per range ``optimize``'s pose at the candidate's design (foam fixed), falling back
-    to the candidate's pose where that is not better; the reference margins."""
+    """Per range ``(q1, q2, reference check)``: ``optimize``'s pose at the candidate's design
+    (foam fixed, no certification), or the candidate's pose where that is not better."""
     out = []
     for (lo, hi), (q1, q2) in zip(cand.ranges, cand.poses):
-        ref = check_pose(design, q1, q2, r_min=lo, r_max=hi, foam=design.foam,
-                         max_strain=pb.max_strain)
+        ref = _check(pb, design, q1, q2, lo, hi)
         best = (q1, q2, ref)
         try:
-            r = optimize(design, r_min=lo, r_max=hi, foam=design.foam, max_strain=pb.max_strain)
-            ref2 = check_pose(design, r.q1, r.q2, r_min=lo, r_max=hi, foam=design.foam,
-                              max_strain=pb.max_strain)
+            r = optimize(design, r_min=lo, r_max=hi, foam=design.foam, max_strain=pb.max_strain,
+                         condition=pb.condition, certify=False)
+            ref2 = _check(pb, design, r.q1, r.q2, lo, hi)
             if ref2.applicable and ref2.margin > (ref.margin if ref.applicable else -math.inf):
                 best = (r.q1, r.q2, ref2)
         except CagegraspError:
             pass
         out.append(best)
     return out
+
+
+def _certify(pb: CodesignProblem, design: HandDesign, lo: float, hi: float, q1: float, q2: float, ref):
+    """``(q1, q2, reference check, exact JSON)`` of one range: the exact check at the pose;
+    where it does not hold, ``optimize``'s certification loop at this design (witness cuts
+    for the sound condition, a tighter tolerance where undecided), whose pose is taken if
+    its verdict is ``holds``."""
+    from cagegrasp.kinematics.exact import exact_grasp_range
+
+    try:
+        ex = exact_grasp_range(design, q1, q2, design.foam, pb.max_strain,
+                               tolerance=pb.tolerance).to_json(lo, hi)
+        ex["tolerance"] = pb.tolerance
+    except CagegraspError as exc:
+        ex = {"verdict": "error", "error": str(exc), "grasp_range": None}
+    if ex["verdict"] == "holds":
+        return q1, q2, ref, ex
+    try:
+        r = optimize(design, r_min=lo, r_max=hi, foam=design.foam, max_strain=pb.max_strain,
+                     condition=pb.condition, certify=True, tolerance=pb.tolerance)
+    except CagegraspError:
+        return q1, q2, ref, ex
+    if r.certified and r.certified.get("verdict") == "holds":
+        return r.q1, r.q2, _check(pb, design, r.q1, r.q2, lo, hi), dict(r.certified)
+    return q1, q2, ref, ex
 
 
 def _at_bounds(pb: CodesignProblem, v) -> dict:
@@ -439,12 +459,12 @@ def _advice(pb: CodesignProblem, ranges: list, design: HandDesign, at_bounds: di
     from cagegrasp.optimize.advice import _FIX, base_side_gap, range_change
 
     worst = min(ranges, key=lambda r: r.margin)
-    m = worst.margins
+    m = slots(worst.margins, pb.condition)
     change = range_change(worst.r_min, worst.r_max,
                           -min(m["tip"], m["side"], m["soft"]), -m["fit"])
+    fix = _FIX[worst.limiting]
     parts = [f"infeasible: the worst margin is {worst.margin:.2f} mm, on the range "
-             f"{worst.r_min:g}-{worst.r_max:g} mm, limited by {worst.limiting} "
-             f"({_FIX[worst.limiting]})"]
+             f"{worst.r_min:g}-{worst.r_max:g} mm, limited by {worst.limiting} ({fix})"]
     if change:
         parts.append(f"that range becomes feasible at this hand with {' and '.join(change)}")
     l_base = base_side_gap(design)
@@ -507,13 +527,7 @@ def codesign_problem(pb: CodesignProblem, *, jobs=None, scheduler: str | None = 
         for (lo, hi), (q1, q2, ref) in zip(cand.ranges, pol):
             ex_json = None
             if exact:
-                from cagegrasp.kinematics.exact import exact_grasp_range
-
-                try:
-                    ex_json = exact_grasp_range(design, q1, q2, design.foam, pb.max_strain,
-                                                tolerance=pb.tolerance).to_json(lo, hi)
-                except CagegraspError as exc:
-                    ex_json = {"verdict": "error", "error": str(exc)}
+                q1, q2, ref, ex_json = _certify(pb, design, lo, hi, q1, q2, ref)
             ranges.append(RangeResult(lo, hi, q1, q2, ref.margins, ref.margin, ref.limiting, ex_json))
         margin, limiting, _ = summarise({i: r.margin for i, r in enumerate(ranges)},
                                         tuple(range(len(ranges))))
@@ -538,7 +552,7 @@ def codesign_problem(pb: CodesignProblem, *, jobs=None, scheduler: str | None = 
 
 def codesign(base: HandDesign, bounds: DesignBounds, *, objects=None, cover=None, poses=None,
              max_strain=None, condition: str | None = None, starts: int = 32, seed: int = 0,
-             tolerance: float = 0.25, jobs=None, scheduler: str | None = None,
+             tolerance: float = EXACT_TOLERANCE, jobs=None, scheduler: str | None = None,
              exact: bool = True) -> CodesignResult:
     """The hand's dimensions and one foam that maximise the worst margin over object ranges.
 

@@ -4,11 +4,12 @@ design vector as variables (CasADi + IPOPT, built once per hand structure and K)
 Variables ``y`` (mm; angles in rad)::
 
     V (7: rho0, l0, l1, l2, thickness, width, foam), t, R (2K: R_min_k, R_max_k),
-    then per range k: q1_k, q2_k and the 9 auxiliaries of the single-range NLP
+    then per range k: q1_k, q2_k and the auxiliaries of the single-range NLP (all but q, foam, m)
 
 Each range's rows are the single-range NLP's rows
 (:func:`cagegrasp.optimize.nlp._problem`, a CasADi Function of ``x`` and
-``[p; d]``) evaluated at ``x_k = (q1_k, q2_k, foam, t, aux_k)``, ``p_k = (R_min_k,
+``[p; d]``; the condition, ``sound`` or ``paper``, is the range's mode: which
+soft rows its bounds switch on) evaluated at ``x_k = (q1_k, q2_k, foam, t, aux_k)``, ``p_k = (R_min_k,
 R_max_k, max_strain, w = 1, floors 0)`` and ``d = A V + b``: every margin of
 every range is at least ``t``, and ``max t`` is the epigraph of
 ``max min_k margin_k``. The design vector ``d`` of
@@ -35,7 +36,7 @@ from cagegrasp.design.bounds import VECTOR_KEYS, base_vector, design_at
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import SolverError
 from cagegrasp.kinematics.parametric import design_vector, template_key
-from cagegrasp.optimize.nlp import IPOPT_OPTS, INF, X_NAMES, _problem, build_nlp, mode_bounds
+from cagegrasp.optimize.nlp import IPOPT_OPTS, INF, N_P, N_P0, X_NAMES, _problem, build_nlp, mode_bounds
 from cagegrasp.optimize.pieces import Mode
 
 N_V = len(VECTOR_KEYS)
@@ -104,7 +105,8 @@ def _codesign_solver(st, rep: HandDesign, base: HandDesign, k: int, max_iter: in
     g = []
     for i in range(k):
         x1 = ca.vertcat(xs[i][0], xs[i][1], V[6], t, xs[i][2:])
-        p1 = ca.vertcat(R[2 * i], R[2 * i + 1], ms, 1, 1, 1, 1, 0, 0, 0, 0, d)
+        p1 = ca.vertcat(R[2 * i], R[2 * i + 1], ms, 1, 1, 1, 1, 0, 0, 0, 0,
+                        ca.DM.zeros(N_P - N_P0), d)   # no cut slots
         gi = G(x1, p1)
         g.append(gi)
     for i in range(k):

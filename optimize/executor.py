@@ -20,12 +20,14 @@ same answer with any number of workers. A worker that dies mid-task (killed,
 out of memory) loses nothing: the scheduler resubmits its tasks to the other
 workers. A task whose workers died more than :data:`ALLOWED_FAILURES` times in
 a row (a task that kills its worker), or that raised, is reported as a
-:class:`~cagegrasp.exceptions.ExecutorError` naming the task.
+:class:`~cagegrasp.exceptions.ExecutorError` naming the task; so is a cluster
+left without any worker for :data:`NO_WORKERS_S` (never a silent hang).
 """
 
 from __future__ import annotations
 
 import os
+import time
 import uuid
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Sequence
@@ -36,6 +38,8 @@ ENV_ADDRESS = "DASK_SCHEDULER_ADDRESS"
 #: Worker deaths a task survives before it is reported: Dask resubmits it after each.
 ALLOWED_FAILURES = 2
 CONNECT_TIMEOUT_S = 10.0   #: how long to try to reach a scheduler
+NO_WORKERS_S = 60.0        #: a cluster without a worker this long is a failure, not a wait
+POLL_S = 2.0               #: how often a waiting run looks at the cluster
 
 
 @dataclass(frozen=True)
@@ -132,7 +136,7 @@ class Executor:
         """The number of worker processes (1 in process)."""
         if self._client is None:
             return 1
-        return max(1, len(self._client.scheduler_info().get("workers", {})))
+        return max(1, len(self._client.nthreads()))
 
     def run(self, fn: Callable, args: Sequence[Any], label: Callable[[int], str] = str
             ) -> Iterator[tuple[int, Any]]:
@@ -146,7 +150,7 @@ class Executor:
             for i, a in enumerate(args):
                 yield i, fn(a)
             return
-        from distributed import as_completed
+        from distributed import wait
 
         run = uuid.uuid4().hex  # keys unique per run: a key is never a finished task's of another run
         futures = self._client.map(fn, list(args), pure=False, key=[
@@ -154,14 +158,30 @@ class Executor:
         index = {f.key: i for i, f in enumerate(futures)}
         done: dict[int, Any] = {}
         nxt = 0
+        pending = set(futures)
+        idle_since = None
         try:
-            for fut in as_completed(futures):
-                i = index[fut.key]
+            while pending:
                 try:
-                    done[i] = fut.result()
-                except Exception as exc:  # KilledWorker, or the task raised
-                    raise ExecutorError(f"task {label(i)} failed on the {self.spec.describe()}: "
-                                        f"{type(exc).__name__}: {exc}") from None
+                    finished, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    finished = set()
+                if not finished:  # nothing finished: is anyone left to run it?
+                    if self._client.nthreads():
+                        idle_since = None
+                    elif idle_since is None:
+                        idle_since = time.monotonic()
+                    elif time.monotonic() - idle_since > NO_WORKERS_S:
+                        raise ExecutorError(f"no worker left on the {self.spec.describe()} for "
+                                            f"{NO_WORKERS_S:g} s; {len(pending)} tasks not run")
+                    continue
+                for fut in sorted(finished, key=lambda f: index[f.key]):
+                    i = index[fut.key]
+                    try:
+                        done[i] = fut.result()
+                    except Exception as exc:  # KilledWorker, or the task raised
+                        raise ExecutorError(f"task {label(i)} failed on the {self.spec.describe()}: "
+                                            f"{type(exc).__name__}: {exc}") from None
                 while nxt in done:
                     yield nxt, done.pop(nxt)
                     nxt += 1

@@ -41,7 +41,8 @@ def test_optimum_at_least_a_brute_force_grid_over_two_keys():
     grid = -np.inf
     for rho0, foam in itertools.product(np.linspace(68, 78, 6), np.linspace(15, 35, 6)):
         d = BASE.replace(finger_base_radius=float(rho0), foam=float(foam))
-        worst = min(optimize(d, r_min=lo, r_max=hi, foam=float(foam), tie_break=False).margin
+        worst = min(optimize(d, r_min=lo, r_max=hi, foam=float(foam), tie_break=False,
+                              certify=False).margin
                     for lo, hi in ranges)
         grid = max(grid, worst)
     assert res.margin >= grid - 1e-6, (res.margin, grid)
@@ -81,10 +82,14 @@ def test_margins_are_the_reference_at_the_written_design(tmp_path):
         assert b.lo[j] - 1e-7 <= v <= b.hi[j] + 1e-7, key
 
 
-def test_nothing_to_vary_equals_per_range_optimize():
+@pytest.mark.parametrize("condition", ["sound", "paper"])
+def test_nothing_to_vary_equals_per_range_optimize(condition):
     ranges = [(40.0, 45.0), (50.0, 52.0), (36.0, 38.0)]
-    res = codesign(BASE, parse_bounds({}, BASE), objects=ranges, starts=4, exact=False)
-    per = [optimize(BASE, r_min=lo, r_max=hi, foam=BASE.foam) for lo, hi in ranges]
+    res = codesign(BASE, parse_bounds({}, BASE), objects=ranges, starts=4, exact=False,
+                   condition=condition)
+    assert res.condition == condition
+    per = [optimize(BASE, r_min=lo, r_max=hi, foam=BASE.foam, certify=False, condition=condition)
+           for lo, hi in ranges]
     assert res.varied == ()
     assert res.design.foam == BASE.foam
     assert [(r.r_min, r.r_max) for r in res.ranges] == ranges

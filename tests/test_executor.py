@@ -92,16 +92,15 @@ def test_codesign_on_the_cluster_equals_in_process(cluster):
     address, _ = cluster
     base = load_design("maeda2012")
     b = parse_bounds(BOUNDS, base)
-    local = codesign(base, b, objects="40-45,50", starts=6, exact=False)
-    remote = codesign(base, b, objects="40-45,50", starts=6, exact=False, scheduler=address)
+    local = codesign(base, b, objects="40-45,50", starts=4, exact=False)
+    remote = codesign(base, b, objects="40-45,50", starts=4, exact=False, scheduler=address)
     assert remote.executor == f"dask cluster at {address}"
     assert _strip(remote) == _strip(local)
 
 
 def _cases():
-    # 36 object ranges, each its own class: one optimiser call per case
-    return make_cases(None, [38.0 + 0.5 * i for i in range(12)], [48.0, 50.0, 53.0],
-                      [(0.0, 40.0)], [0.8])
+    # 10 object ranges, each its own class: one certified optimiser call per case
+    return make_cases(None, [38.0 + 0.5 * i for i in range(10)], [50.0], [(0.0, 40.0)], [0.8])
 
 
 def test_sweep_on_the_cluster_equals_in_process_and_a_killed_worker_loses_no_row(cluster, tmp_path):
@@ -123,15 +122,15 @@ def test_sweep_on_the_cluster_equals_in_process_and_a_killed_worker_loses_no_row
     th.start()
     from distributed import Client
 
-    victim = workers[0]
     killed_rows = None
     with Client(address, timeout="30s") as c:
         t_end = time.monotonic() + 120
         while time.monotonic() < t_end and th.is_alive():
             rows = out.read_text().count("\n") - 1 if out.exists() else 0
             info, proc = c.scheduler_info()["workers"], c.processing()
-            busy = {str(w["name"]): len(proc.get(a, ())) for a, w in info.items()}
-            if rows >= 2 and busy.get("w0", 0) > 0:
+            busy = [int(str(w["name"])[1:]) for a, w in info.items() if proc.get(a)]
+            if rows >= 1 and busy and rows < len(cases) - 2:
+                victim = workers[busy[0]]   # a worker in the middle of a task
                 victim.send_signal(signal.SIGKILL)
                 victim.wait(timeout=20)
                 killed_rows = rows
@@ -145,12 +144,28 @@ def test_sweep_on_the_cluster_equals_in_process_and_a_killed_worker_loses_no_row
     assert out.read_text() == ref.read_text()
 
 
-def test_a_task_that_kills_its_workers_is_reported():
+def test_a_task_that_kills_its_workers_is_reported(monkeypatch):
     # a LocalCluster of two workers (their nannies restart a killed worker); os._exit is
     # a picklable builtin: the task kills whichever worker runs it
+    from cagegrasp.optimize import executor as ex_mod
+
+    monkeypatch.setattr(ex_mod, "NO_WORKERS_S", 20.0)  # should the nannies not restart them
     with Executor(ExecutorSpec(2)) as ex:
         with pytest.raises(ExecutorError, match="task the crash"):
             list(ex.run(os._exit, [3], label=lambda i: "the crash"))
+
+
+def test_a_cluster_without_workers_is_reported_not_waited_for(monkeypatch):
+    from distributed import LocalCluster
+
+    from cagegrasp.optimize import executor as ex_mod
+
+    monkeypatch.setattr(ex_mod, "NO_WORKERS_S", 1.0)
+    monkeypatch.setattr(ex_mod, "POLL_S", 0.5)
+    with LocalCluster(n_workers=0, processes=False, dashboard_address=":0") as lc:
+        with Executor(ExecutorSpec(1, lc.scheduler_address)) as ex:
+            with pytest.raises(ExecutorError, match="no worker left"):
+                list(ex.run(abs, [1, 2]))
 
 
 def test_executor_spec_validation(monkeypatch):

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from cagegrasp.design.conditions import DEFAULT_CONDITION
+from cagegrasp.tolerances import EXACT_TOLERANCE
 from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_executor_args, add_json_arg, emit, mm,
                                   table)
 
@@ -96,12 +98,12 @@ def register(sub) -> None:
                    help="cover every radius in [R_LO, R_HI] (mm) with --poses contiguous ranges")
     p.add_argument("--poses", type=int, metavar="P", help="the number of poses of --cover")
     p.add_argument("--condition", choices=("sound", "paper"), default=None,
-                   help="the sufficient condition (default: optimize's)")
+                   help=f"the soft condition (default {DEFAULT_CONDITION}, as optimize)")
     p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam")
     p.add_argument("--starts", type=int, default=32, metavar="N", help="multistart size (default 32)")
     p.add_argument("--seed", type=int, default=0, help="the Sobol sample's seed (default 0)")
-    p.add_argument("--tolerance", type=float, default=0.25, metavar="MM",
-                   help="error bound of the exact check (default 0.25)")
+    p.add_argument("--tolerance", type=float, default=EXACT_TOLERANCE, metavar="MM",
+                   help=f"error bound of the exact check (default {EXACT_TOLERANCE:g})")
     p.add_argument("--no-exact", action="store_true", help="skip the exact certification")
     add_executor_args(p)
     p.add_argument("--out", metavar="DIR", help="write design.toml, result.json, hand.urdf, "
