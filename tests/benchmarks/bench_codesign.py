@@ -10,13 +10,15 @@ For each case, in one run:
   median wall time of 3 runs; its worst margin (reference path);
 * (a) ``scipy.optimize.differential_evolution`` on the same variables (the varied
   design keys, every range's (q1, q2), the cover's break points) and objective
-  (the worst margin, numeric piece path ``fast_quantities``; a penalty below
+  (the worst margin, numeric piece path ``fast_quantities`` with the sound chains; a penalty below
   -1000 mm for a pose that collides or leaves the domain, or a design that breaks
-  a manufacturing constraint), ``seed=0``, ``polish=False``; its answer re-evaluated
+  a manufacturing constraint), ``seed=0``, ``polish=False``, :data:`DE_MAXITER` generations; its answer re-evaluated
   on the reference path (``check_pose``); one run (its wall time dwarfs the rest);
 * (b) the best bundled design whose values lie in the bounds, with one shared foam:
   for each foam of a 0.5 mm scan of the bounds' foam range, every range's pose by
-  ``optimize`` (foam fixed); the best worst margin.
+  ``optimize`` (foam fixed, not certified); the best worst margin.
+
+The condition is ``optimize``'s default (``sound``) throughout.
 
 Scale-out: ``codesign --starts 256`` and a 10,000-case sweep with ``--jobs 1``
 against ``--jobs 2`` (a LocalCluster), speed-up, and the executor's round-trip
@@ -39,11 +41,12 @@ from scipy.optimize import differential_evolution
 from cagegrasp.design.bounds import VECTOR_KEYS, base_vector, design_at, load_bounds, parse_bounds
 from cagegrasp.design.hand import bundled_designs, load_design
 from cagegrasp.kinematics.quantities import check_pose
-from cagegrasp.optimize.codesign import codesign, make_problem
+from cagegrasp.optimize.codesign import codesign, make_problem, request
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.optimizer import margins_of, optimize
 
 QUICK = "--quick" in sys.argv
+DE_MAXITER = 60   #: generations (population 15 x the variables): minutes per case
 ROOT = Path(__file__).resolve().parents[2]
 COMPACT_BOUNDS = {"finger_base_radius": [28.0, 42.0], "link_lengths": [[12.0, 24.0], [18.0, 34.0],
                   [16.0, 32.0]], "link_thickness": [10.0, 20.0], "link_width": [10.0, 20.0],
@@ -60,12 +63,13 @@ def cases():
              dict(objects="15-17,19-21,23-25"))]
 
 
-def reference_worst(base, v, ranges, poses, ms) -> float:
+def reference_worst(base, v, ranges, poses, ms, condition) -> float:
     d = design_at(base, v)
     worst = math.inf
     for (lo, hi), (q1, q2) in zip(ranges, poses):
         try:
-            r = check_pose(d, q1, q2, r_min=lo, r_max=hi, foam=d.foam, max_strain=ms)
+            r = check_pose(d, q1, q2, r_min=lo, r_max=hi, foam=d.foam, max_strain=ms,
+                           condition=condition)
         except Exception:
             return -math.inf
         worst = min(worst, r.margin if r.applicable else -math.inf)
@@ -104,19 +108,21 @@ def de_baseline(pb, maxiter: int):
         if viol > 0:
             return 1000.0 + viol
         d = design_at(base, v)
-        fq = fast_quantities(d, qs[:, 0], qs[:, 1], np.full(k, d.foam), pb.max_strain)
+        fq = fast_quantities(d, qs[:, 0], qs[:, 1], np.full(k, d.foam), pb.max_strain,
+                             chains=pb.condition == "sound")
         worst = math.inf
         for j, (a, b) in enumerate(ranges):
             if not (fq.applicable[j] and fq.collision_free[j]):
                 return 1000.0 + 1.0
-            worst = min(worst, min(margins_of(fq, a, b, j).values()))
+            worst = min(worst, min(margins_of(fq, request(pb, d, a, b), j).values()))
         return -worst
 
     t0 = time.perf_counter()
     res = differential_evolution(f, box, seed=0, maxiter=maxiter, polish=False, tol=1e-8)
     dt = time.perf_counter() - t0
     v, qs, ranges = unpack(res.x)
-    return reference_worst(base, v, ranges, [tuple(q) for q in qs], pb.max_strain), dt, count[0]
+    return (reference_worst(base, v, ranges, [tuple(q) for q in qs], pb.max_strain, pb.condition),
+            dt, count[0])
 
 
 def bundled_baseline(pb):
@@ -133,12 +139,9 @@ def bundled_baseline(pb):
         flo, fhi = max(lo[6], d.foam_bounds[0]), min(hi[6], d.foam_bounds[1])
         for foam in np.arange(flo, fhi + 1e-9, 0.5):
             dd = d.replace(foam=float(foam), foam_bounds=(float(foam), float(foam)))
-            if pb.cover is None:
-                worst = min(optimize(dd, r_min=a, r_max=b, foam=float(foam), max_strain=pb.max_strain,
-                                     tie_break=False).margin for a, b in pb.ranges)
-            else:  # the equal split of the cover (the break point is not a variable here)
-                worst = min(optimize(dd, r_min=a, r_max=b, foam=float(foam), max_strain=pb.max_strain,
-                                     tie_break=False).margin for a, b in pb.ranges)
+            # (a cover: its equal split; the break point is not a variable here)
+            worst = min(optimize(dd, r_min=a, r_max=b, foam=float(foam), max_strain=pb.max_strain,
+                                 tie_break=False, certify=False).margin for a, b in pb.ranges)
             if worst > best[2]:
                 best = (name, float(foam), worst)
     return best, time.perf_counter() - t0
@@ -161,7 +164,7 @@ def main():
         codesign(base, bounds, starts=2, exact=False, **kw)   # build the K-range solver once
         res, t_cd = timed(lambda: codesign(base, bounds, starts=32, exact=False, **kw), reps)
         resx, t_cdx = timed(lambda: codesign(base, bounds, starts=32, exact=True, **kw), 1)
-        de_m, t_de, n_de = de_baseline(pb, 30 if QUICK else 150)
+        de_m, t_de, n_de = de_baseline(pb, 20 if QUICK else DE_MAXITER)
         (bname, bfoam, bm), t_b = bundled_baseline(pb)
         rows.append((label, res.margin, t_cd, resx.certified, t_cdx, de_m, t_de, n_de, bname, bfoam, bm))
         print(f"{label}: codesign {res.margin:.4f} mm in {t_cd:.2f} s (certified {resx.certified}, "
