@@ -67,6 +67,12 @@ def budget_from_args(args) -> dict:
                                         f"[{MIN_SECONDS:g}, {MAX_SECONDS:g}]")
         out["max_seconds"] = s
     return out
+def add_executor_args(p: argparse.ArgumentParser) -> None:
+    """``--jobs N | --scheduler ADDRESS`` (:mod:`cagegrasp.optimize.executor`)."""
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="a Dask LocalCluster of N single-threaded worker processes (default: in process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on the Dask cluster at ADDRESS (default: $DASK_SCHEDULER_ADDRESS if set)")
 
 
 def add_json_arg(p: argparse.ArgumentParser) -> None:
