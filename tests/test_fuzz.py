@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import datetime
 import io
+import os
 import math
 import tempfile
 from pathlib import Path
@@ -178,7 +179,12 @@ def _fuzz(command: str, n: int):
         with tempfile.TemporaryDirectory() as tmp:
             _workspace(Path(tmp))
             argv = [a.replace("{tmp}", tmp) for a in argv]
-            code, _, err = run_cli(argv)
+            here = os.getcwd()
+            os.chdir(tmp)  # a relative --out (a drawn value such as "0") stays in the workspace
+            try:
+                code, _, err = run_cli(argv)
+            finally:
+                os.chdir(here)
             check_outcome(argv, code, err)
     return test
 
