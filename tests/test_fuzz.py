@@ -21,6 +21,7 @@ import contextlib
 import datetime
 import io
 import math
+import os
 import tempfile
 from pathlib import Path
 
@@ -46,6 +47,8 @@ def fuzz(n: int) -> settings:
 
 BAD_NUMBERS = ["0", "-0", "-1", "nan", "inf", "-inf", "1e308", "-1e308", "1e-308", "1e6", "1e-6",
                "abc", "", "1e", "0x10", "1_0", "NaN", "--", "3,5"]
+#: invalid values of a path flag: always inside the example's folder
+BAD_PATHS = ["{tmp}/none/x.csv", "{tmp}", "{tmp}/x.unknown", "{tmp}/latin1.toml/x.png", "{tmp}/nan"]
 COUNT = {"cases": 0}
 #: how an example draws its values: all valid, one flag invalid, or anything anywhere
 MODES = ["valid"] * 5 + ["one_bad"] * 3 + ["wild"] * 2
@@ -84,7 +87,8 @@ def flags(draw, spec: dict, required=(), switches=(), groups=(), p_optional=50):
         argv += choice
     for flag in present:
         bad = flag == bad_flag or (wild and chance(draw, 30))
-        argv += [flag, pick(draw, BAD_NUMBERS if bad else spec[flag])]
+        is_path = any("{tmp}" in v for v in spec[flag])
+        argv += [flag, pick(draw, (BAD_PATHS if is_path else BAD_NUMBERS) if bad else spec[flag])]
         if wild and chance(draw, 5):
             argv += [flag, pick(draw, spec[flag])]
     argv += [sw for sw in switches if chance(draw, 50)]
@@ -156,10 +160,16 @@ def _workspace(tmp: Path) -> None:
                                       .replace('"maeda2012"', '"Maeda à Yokohama"').encode("latin-1"))
 
 
-def run_cli(argv: list[str]) -> tuple[int, str, str]:
+def run_cli(argv: list[str], cwd: str) -> tuple[int, str, str]:
+    """``main(argv)`` in folder ``cwd`` (a relative path never lands in the repository)."""
     out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(argv, reraise=True)
+    here = os.getcwd()
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main(argv, reraise=True)
+    finally:
+        os.chdir(here)
     return code, out.getvalue(), err.getvalue()
 
 
@@ -178,7 +188,7 @@ def _fuzz(command: str, n: int):
         with tempfile.TemporaryDirectory() as tmp:
             _workspace(Path(tmp))
             argv = [a.replace("{tmp}", tmp) for a in argv]
-            code, _, err = run_cli(argv)
+            code, _, err = run_cli(argv, tmp)
             check_outcome(argv, code, err)
     return test
 
@@ -266,7 +276,7 @@ def test_fuzz_design_files(case):
             loaded, key = False, _named_key(exc)
             # the key named is a design key or one the mutation added
             assert key in set(DESIGN_KEYS) | set(touched), (data, exc)
-        code, _, err = run_cli(["check", str(path), "--q1", "0", "--q2", "30", "--radius", "42"])
+        code, _, err = run_cli(["check", str(path), "--q1", "0", "--q2", "30", "--radius", "42"], tmp)
         check_outcome(data, code, err)
         if not loaded:
             assert code == 2 and key in err, (data, err)
