@@ -22,7 +22,8 @@ Hierarchy::
     ├── StorageError               an output file cannot be written (a full disk, permissions)
     └── SolverError                a numerical backend failed (wraps its message)
         ├── NotConvergedError      the solver did not converge: never an optimum
-        └── BudgetExceededError    a computation ran over its time budget after all
+        ├── BudgetExceededError    a computation ran over its time budget after all
+        └── ExecutorError          a task or the Dask cluster failed (exit 3)
 """
 
 from __future__ import annotations
@@ -222,6 +223,12 @@ class BudgetExceededError(SolverError):
         self.seconds, self.max_seconds = seconds, max_seconds
         super().__init__(f"{what} ran over its time budget: {seconds:.1f} s of {max_seconds:g} s "
                          "(give a larger tolerance or a larger time budget)", status="budget")
+class ExecutorError(SolverError):
+    """A task of the executor failed (its workers kept dying, or it raised), or the cluster
+    cannot be reached; a resource failure (exit 3)."""
+
+    def __init__(self, message: str):
+        super().__init__(message, status="executor")
 
 
 def _fmt(value: Any) -> str:

@@ -6,7 +6,8 @@ degrees (the human-facing units). Conversion to metres and radians happens only
 in :mod:`cagegrasp.kinematics.urdf`.
 
 Design files are flat TOML with exactly the keys of :data:`DESIGN_KEYS`
-(``max_strain`` optional, default 1.0); an unknown key is an error that suggests
+(``max_strain`` optional, default 1.0; ``foam_stiffness`` optional, default
+0.5 N/mm, used only by the physics check); an unknown key is an error that suggests
 the nearest valid key.
 """
 
@@ -49,8 +50,9 @@ DESIGN_KEYS = (
     "foam",
     "foam_bounds",
     "max_strain",
+    "foam_stiffness",
 )
-OPTIONAL_KEYS = {"max_strain": 1.0}
+OPTIONAL_KEYS = {"max_strain": 1.0, "foam_stiffness": 0.5}
 
 #: Physical joint-angle range the model accepts at all (degrees).
 ANGLE_RANGE_DEG = (-180.0, 180.0)
@@ -80,6 +82,19 @@ def _check_pair(field: str, value: Any, lo_allowed: float, hi_allowed: float, un
     return (lo, hi)
 
 
+def check_foam(field: str, value: float, bounds: tuple[float, float]) -> float:
+    """A finite foam thickness (mm) within ``bounds = (lo, hi)``, else an error naming ``field``.
+
+    The one foam check: design files, every library entry point that takes a
+    foam thickness, and the CLI all go through it.
+    """
+    f = check_finite(field, value)
+    lo, hi = bounds
+    if not lo <= f <= hi:
+        raise InvalidParameterError(field, f, f"must lie within foam_bounds [{lo:g}, {hi:g}] mm")
+    return f
+
+
 def check_max_strain(value: float) -> float:
     """``max_strain`` must lie in (0, 1] (docs/geometry.md section 2)."""
     x = check_finite("max_strain", value)
@@ -104,6 +119,8 @@ class HandDesign:
         foam: nominal foam thickness on the links' inner faces (mm).
         foam_bounds: the range the optimiser may choose the foam from (mm).
         max_strain: fraction of the foam that can be compressed, in (0, 1].
+        foam_stiffness: normal stiffness of the foam layer at small compression
+            (N/mm), used by the physics check only (docs/simulation.md).
     """
 
     name: str
@@ -118,6 +135,7 @@ class HandDesign:
     foam: float
     foam_bounds: tuple[float, float]
     max_strain: float = 1.0
+    foam_stiffness: float = 0.5
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen)
@@ -136,12 +154,12 @@ class HandDesign:
         set_("q2_limits", _check_pair("q2_limits", self.q2_limits, *ANGLE_RANGE_DEG, "deg"))
         fb = _check_pair("foam_bounds", self.foam_bounds, 0.0, MAX_LENGTH_MM, "mm (non-negative)")
         set_("foam_bounds", fb)
-        foam = check_finite("foam", self.foam)
-        if not fb[0] <= foam <= fb[1]:
-            raise InvalidParameterError(
-                "foam", foam, f"must lie within foam_bounds [{fb[0]:g}, {fb[1]:g}] mm")
-        set_("foam", foam)
+        set_("foam", check_foam("foam", self.foam, fb))
         set_("max_strain", check_max_strain(self.max_strain))
+        k = check_finite("foam_stiffness", self.foam_stiffness)
+        if k <= 0.0:
+            raise InvalidParameterError("foam_stiffness", self.foam_stiffness, "must be a positive stiffness (N/mm)")
+        set_("foam_stiffness", k)
         if self.link_lengths[0] < self.half_thickness:
             raise InvalidParameterError(
                 "link_lengths", list(self.link_lengths),

@@ -290,6 +290,132 @@ print(f"h_star = {chk.quantities.h_star:.1f} mm; exact soft pocket top {ex.soft_
 ]
 
 
+SIMULATE = [
+    ("md", """# A physics check in MuJoCo
+
+Everything in the other notebooks is geometry that cagegrasp computes itself. Here the hand's
+URDF goes into MuJoCo, an independent physics engine, with a ball: does the ball stay in the cage
+of the rigid parts when gravity and random pulses push it (the caging test), and do the fingers,
+closed on it, hold it against gravity in six directions and a shake (the grasp test)? The model
+and its contact parameters are described in docs/simulation.md. Lengths in mm, angles in deg."""),
+    ("code", """%matplotlib inline
+import time
+import mujoco
+from cagegrasp.design.hand import load_design
+from cagegrasp.design.planar import equilateral
+from cagegrasp.kinematics.exact import exact_grasp_range
+from cagegrasp.simulation import bisect_escape, caging_test, grasp_test, simulate
+from cagegrasp.simulation2d import escape_threshold, planar_caging_test
+from cagegrasp.simulation_output import displacement_figure
+
+design = load_design("maeda2012")
+exact = exact_grasp_range(design, 0.0, 30.0, tolerance=0.25)
+print(f"MuJoCo {mujoco.__version__}; exact rigid range starts at E = {exact.escape:.2f} +- "
+      f"{exact.escape_bound:.2f} mm, soft end S = {exact.soft_sup:.2f}, fit end F = {exact.fit:.2f} mm")"""),
+    ("md", """## The caging test at the paper's pose, either side of the exact lower end
+
+The ball starts at the point of the axis farthest from the rigid parts; gravity pushes it towards
+the tip opening, the side gaps and below, with seeded random pulses, 4 s per direction."""),
+    ("code", """for r in (exact.escape - 0.5, exact.escape + 0.5):
+    c = caging_test(design, 0.0, 30.0, r)
+    print(f"R = {r:.2f} mm: escapes {c.escapes}/{len(c.trials)} {c.escaping}, rest penetration "
+          f"{c.rest_penetration:.4f} mm, {c.sim_seconds:.0f} s simulated in {c.wall_seconds:.2f} s")"""),
+    ("md", "Bisection finds the simulated lower end of the rigid range (to 0.1 mm):"),
+    ("code", """b = bisect_escape(design, 0.0, 30.0, exact.escape - 1.0, exact.escape + 1.0)
+print(f"simulated {b.radius:.2f} +- {b.bound:.2f} mm against exact {exact.escape:.2f} +- "
+      f"{exact.escape_bound:.2f} mm ({b.tests} caging tests, {b.wall_seconds:.1f} s)")"""),
+    ("md", """## Caging and grasping the softball, R = 42.5 mm
+
+The same as `cagegrasp simulate maeda2012 --q1 0 --q2 30 --radius 42.5`. The figure shows the
+ball's displacement in each caging direction (it moves to the wall of the cage and stays) and in
+each grasp direction (from its rest position between the foam layers)."""),
+    ("code", """res = simulate(design, 0.0, 30.0, 42.5, record=True)
+g = res.grasp[0]
+print(f"caged: {res.caged}, grasp test: {g.status}, contact force at rest {g.rest_force:.0f} N, "
+      f"largest displacement {g.max_displacement:.3f} mm, {res.wall_seconds:.1f} s")
+displacement_figure(res)"""),
+    ("md", """A ball below the soft end `S` is caged but the foam never touches it at rest, the physical
+counterpart of the exact check's soft end; one above the fit end `F` stops the fingers short."""),
+    ("code", """for r in (exact.soft_sup - 3.0, exact.fit + 2.0):
+    print(f"R = {r:.1f} mm: {grasp_test(design, 0.0, 30.0, r).status}")"""),
+    ("md", """## The harness on a known answer: Section III's disc robots
+
+Three fixed cylinders and a puck in their plane: it escapes iff `R < d/2 - r_rigid` = 132 mm."""),
+    ("code", """robots = equilateral(168.0, 198.0, 600.0)
+for r in (escape_threshold(robots) - 0.5, escape_threshold(robots) + 0.5):
+    c = planar_caging_test(robots, r)
+    print(f"R = {r:.1f} mm: escapes {c.escapes}/{len(c.trials)} {c.escaping}")"""),
+CODESIGN = [
+    ("md", """# Design study: co-designing the hand and one foam for a set of objects
+
+`optimize` takes the hand as given and picks a foam per object range, but the foam is hardware:
+the hand gets one foam for every object it handles. `codesign` chooses the finger base radius,
+the three link lengths, the link thickness and width and ONE foam, and a pose per object range,
+to maximise the worst margin over the ranges; every pose is then certified by the exact check.
+Lengths in mm, angles in degrees."""),
+    ("code", """%matplotlib inline
+from cagegrasp.codesign_output import coverage_figure
+from cagegrasp.design.bounds import load_bounds
+from cagegrasp.design.hand import load_design
+from cagegrasp.optimize.codesign import codesign
+from cagegrasp.optimize.optimizer import optimize
+
+base = load_design("maeda2012")
+bounds = load_bounds("../design/codesign-example.toml", base)
+print({k: (lo, hi) for k, lo, hi in zip(bounds.to_dict(), bounds.lo, bounds.hi)})"""),
+    ("md", """## Three objects: maeda2012 against the co-designed hand
+
+maeda2012 with its nominal foam, each object's pose by `optimize` with that foam fixed, and the
+best single foam for maeda2012 (a 2 mm scan; the sufficient condition's margins, not certified),
+against `codesign` over the bounds above (certified by the exact check at every pose)."""),
+    ("code", """objects = [(36.0, 40.0), (43.0, 47.0), (50.0, 54.0)]
+
+def worst_at(design, foam):
+    d = design.replace(foam=foam)
+    return min(optimize(d, r_min=lo, r_max=hi, foam=foam, tie_break=False, certify=False).margin
+               for lo, hi in objects)
+
+nominal = worst_at(base, base.foam)
+best_foam = max(range(0, 41, 2), key=lambda f: worst_at(base, float(f)))
+res = codesign(base, bounds, objects=objects, starts=8)
+print(f"maeda2012, foam {base.foam:g} mm: worst margin {nominal:.2f} mm")
+print(f"maeda2012, best single foam {best_foam} mm: worst margin {worst_at(base, float(best_foam)):.2f} mm")
+d = res.design
+print(f"co-designed: rho0 {d.finger_base_radius:.1f}, links {[round(x, 1) for x in d.link_lengths]}, "
+      f"thickness {d.link_thickness:.1f}, width {d.link_width:.1f}, foam {d.foam:.1f} mm: "
+      f"worst margin {res.margin:.2f} mm, certified {res.certified}")
+for r in res.ranges:
+    print(f"  {r.r_min:g}-{r.r_max:g} mm: q = ({r.q1:.1f}, {r.q2:.1f}) deg, margin {r.margin:.2f} mm "
+          f"({r.limiting}), exact grasp range {r.exact['grasp_range']} -> {r.exact['verdict']}")"""),
+    ("md", """maeda2012's vertical base links leave a side gap `L_base = sqrt(3) (rho0 - t/2) - w/2` between
+the fingers at every pose, so no foam makes the 36-40 mm ball safe (`R_min` must exceed
+`L_base / 2 = 38.41` mm); the co-designed hand moves the fingers in and widens the links.
+Each pose's exact grasp range (colour) beside its object range (grey), and the finger at each pose:"""),
+    ("code", "coverage_figure(res)"),
+    ("md", """## Covering every ball from 35 to 55 mm: the worst margin against the number of poses
+
+`--cover 35 55 --poses P`: P contiguous ranges whose break points are variables too. More poses
+split the cover into narrower ranges, each easier to grasp, so the worst margin grows with P."""),
+    ("code", """import matplotlib.pyplot as plt
+
+poses, margins = [1, 2, 3], []
+for P in poses:
+    r = codesign(base, bounds, cover=(35.0, 55.0), poses=P, starts=4, exact=False)
+    margins.append(r.margin)
+    print(f"P = {P}: worst margin {r.margin:.2f} mm, ranges "
+          f"{[(round(x.r_min, 1), round(x.r_max, 1)) for x in r.ranges]}")
+fig, ax = plt.subplots(figsize=(4.5, 3.2))
+ax.plot(poses, margins, "o-")
+ax.axhline(0.0, color="k", lw=0.8)
+ax.set(xlabel="poses P", ylabel="worst margin (mm)", title="cover [35, 55] mm", xticks=poses)
+fig.tight_layout()"""),
+    ("md", """The same from the command line, with the output folder (design.toml, result.json, hand.urdf,
+hand.srdf with one group state per pose, coverage.png):
+
+    cagegrasp codesign --base maeda2012 --bounds design/codesign-example.toml --cover 35 55 --poses 2 --out out/"""),
+]
+
+
 def build(cells) -> nbformat.NotebookNode:
     nb = nbformat.v4.new_notebook()
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
@@ -302,7 +428,8 @@ def build(cells) -> nbformat.NotebookNode:
 
 
 NOTEBOOKS = {"01_reproducing_the_paper.ipynb": PAPER, "02_design_study.ipynb": STUDY,
-             "03_grasp_pose_selection.ipynb": SELECT, "04_exact_against_sufficient.ipynb": EXACT}
+             "03_grasp_pose_selection.ipynb": SELECT, "04_exact_against_sufficient.ipynb": EXACT,
+             "05_physics_check.ipynb": SIMULATE, "06_codesign.ipynb": CODESIGN}
 
 
 def main() -> None:

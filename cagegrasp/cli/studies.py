@@ -12,8 +12,9 @@ from __future__ import annotations
 import math
 import sys
 
-from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, add_design_arg, add_json_arg,
-                                  add_range_args, emit, plot_output_path, range_from_args, table)
+from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, add_design_arg, add_executor_args,
+                                  add_json_arg, add_range_args, emit, plot_output_path,
+                                  range_from_args, table)
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.tolerances import EXACT_TOLERANCE
 
@@ -90,8 +91,9 @@ def cmd_sweep(args) -> int:
                        spec("--max-strain", args.max_strain) or (design.max_strain,))
     progress = sys.stderr.isatty() and not args.json
     try:
-        s = run_sweep(design, cases, args.out, jobs=args.jobs, exact=args.exact,
-                      tolerance=args.tolerance, progress=progress)
+        s = run_sweep(design, cases, args.out, jobs=args.jobs, scheduler=args.scheduler,
+                      exact=args.exact, tolerance=args.tolerance, progress=progress,
+                      condition=args.condition)
     except KeyboardInterrupt:
         print(f"cagegrasp sweep: interrupted; every finished row is in {args.out}; run the same "
               "command again to resume", file=sys.stderr)
@@ -138,8 +140,10 @@ def register(sub) -> None:
     p.add_argument("--foam", metavar=spec, help="fixed foam thicknesses (mm): grasp pose selection")
     p.add_argument("--max-strain", metavar=spec, help="max_strain values in (0, 1] (default the design's)")
     p.add_argument("--out", required=True, metavar="FILE.csv", help="the CSV (resumed if it exists)")
-    p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")
+    add_executor_args(p)
     p.add_argument("--exact", action="store_true", help="add the exact grasp range of each optimum")
+    p.add_argument("--condition", choices=("sound", "paper"), default="sound",
+                   help="the soft condition maximised (sound: certified per class; paper: (24))")
     p.add_argument("--tolerance", type=float, default=EXACT_TOLERANCE, metavar="MM",
                    help="error bound of the exact check (default 0.25)")
     add_json_arg(p)
