@@ -167,7 +167,8 @@ class CaseSolver:
         except CagegraspError as exc:
             return [""] * 6 + [f"error: {exc}"]
         gr = ex["grasp_range"] or (None, None)
-        return [fmt(ex["rigid_range"][0]), fmt(ex["rigid_range"][1]), fmt(ex["soft_sup"]),
+        rr = ex["rigid_range"] or (None, None)  # None: no cage pocket at this pose
+        return [fmt(rr[0]), fmt(rr[1]), fmt(ex["soft_sup"]),
                 fmt(gr[0]), fmt(gr[1]), fmt(ex["bound"]), str(ex["verdict"])]
 
 

@@ -11,7 +11,7 @@ from cagegrasp import sweep_file
 from cagegrasp.cli import main
 from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import StorageError
-from cagegrasp.sweep import columns, make_cases, run_sweep
+from cagegrasp.sweep import columns, make_cases, read_rows, run_sweep
 from cagegrasp.sweep_file import row_is_valid
 
 RADII = (38.0, 40.0, 42.0, 44.0, 46.0, 48.0, 50.0, 52.0)
@@ -143,3 +143,18 @@ def test_cli_full_disk_is_exit_3_with_one_line(tmp_path, monkeypatch, capsys):
     assert err.count("\n") == 1 and "--out" in err and "No space left on device" in err
     assert "Traceback" not in err
     assert out.read_bytes() == (",".join(columns(False)) + "\n").encode()
+
+
+def test_exact_row_without_a_cage_pocket(tmp_path, capsys):
+    """Found by the fuzz test: a case whose pose has no cage pocket (empty rigid range)."""
+    out = tmp_path / "s.csv"
+    code = main(["sweep", "compact_gripper", "--radius", "40", "--foam", "40", "--max-strain", "0.8",
+                 "--out", str(out), "--exact", "--tolerance", "0.5"], reraise=True)
+    capsys.readouterr()
+    assert code == 0
+    rows = read_rows(out)
+    assert len(rows) == 1 and row_is_valid(list(rows[0].values()), columns(True))
+    row = rows[0]
+    # the optimum of this case has no cage pocket: empty ranges, and an empty range never holds
+    assert row["exact_rigid_lo"] == row["exact_rigid_hi"] == row["exact_grasp_lo"] == ""
+    assert row["exact_verdict"] == "fails" and float(row["exact_bound"]) <= 0.5
