@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cagegrasp.design.hand import HandDesign
-from cagegrasp.exceptions import InvalidParameterError
+from cagegrasp.exceptions import InvalidParameterError, SolverError
 from cagegrasp.mjcf import DEG, MM, G, HandModel, build_hand, import_mujoco
 from cagegrasp.kinematics.quantities import pose_quantities
 from cagegrasp.tolerances import HOLD_TOLERANCE_MM, POSE_TOLERANCE_DEG
@@ -176,6 +176,7 @@ class GraspTest:
     sim_seconds: float
     wall_seconds: float
     samples: np.ndarray | None = field(default=None, compare=False, repr=False)
+    fits: bool = True
 
     @property
     def pose_reached(self) -> bool:
@@ -184,15 +185,19 @@ class GraspTest:
     @property
     def held(self) -> bool:
         """Held in every direction: never escaped, displacement within HOLD_TOLERANCE."""
-        return all(not t.escaped and t.max_displacement <= HOLD_TOLERANCE for t in self.trials)
+        return self.fits and all(not t.escaped and t.max_displacement <= HOLD_TOLERANCE
+                                 for t in self.trials)
 
     @property
     def max_displacement(self) -> float:
-        return max(t.max_displacement for t in self.trials)
+        return max((t.max_displacement for t in self.trials), default=0.0)
 
     @property
     def status(self) -> str:
-        """``grasped``, ``caged, not grasped``, ``not held``, ``escaped`` or ``pose not reached``."""
+        """``grasped``, ``caged, not grasped``, ``not held``, ``escaped``, ``pose not reached``
+        or ``does not fit`` (no start clear of the rigid parts and cores at the open pose)."""
+        if not self.fits:
+            return "does not fit"
         if not self.pose_reached:
             return "pose not reached"
         if any(t.escaped for t in self.trials):
@@ -208,7 +213,7 @@ class GraspTest:
     def to_json(self) -> dict:
         return {"radius": self.radius, "status": self.status, "grasped": self.grasped,
                 "held": self.held, "touching_at_rest": self.touching,
-                "rest_force": self.rest_force, "stiff_force": self.stiff_force,
+                "fits": self.fits, "rest_force": self.rest_force, "stiff_force": self.stiff_force,
                 "max_displacement": self.max_displacement,
                 "pose_error": self.pose_error, "pose_reached": self.pose_reached,
                 "start": list(self.start), "rest": list(self.rest),
@@ -255,6 +260,9 @@ def _phase(mujoco, hm, data, seconds, origin, *, gravity=None, pulses=(), record
                 data.xfrc_applied[hm.ball_body, :3] = force
         mujoco.mj_step(m, data, nstep=CHUNK)
         p = hm.ball_position(data)
+        if not np.all(np.isfinite(p)) or data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+            raise SolverError(f"MuJoCo's simulation diverged at t = {t0 + t:.2f} s (ball of "
+                              f"{hm.radius:g} mm)")
         worst = max(worst, float(np.linalg.norm(p - origin)))
         pen = max(pen, _contact_depth(hm, data))
         if record is not None:
@@ -440,7 +448,10 @@ def grasp_test(design: HandDesign, q1: float, q2: float, radius: float, *,
     start, _ = find_start(hm, data, q.h_open)
     hm.set_pose(data, *qo)
     if hm.clearance(data) <= 0.0:  # the open pose is in the way there: its own best point
-        start, _ = find_start(hm, data, q.h_open)
+        start, clear = find_start(hm, data, q.h_open)
+        if clear <= 0.0:
+            return GraspTest(hm.radius, tuple(start), 0.0, tuple(start), 0.0, False, 0.0, (), 0.0,
+                             time.perf_counter() - wall0, None, False)
     hm.set_ball(data, start)
     hm.set_ball_damping(SETTLE_SPEED)
     zero = np.zeros(3)

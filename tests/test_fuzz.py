@@ -145,6 +145,12 @@ def argv_of(draw, command: str):
         extra = {"--out": ["{tmp}/h.urdf", "{tmp}/none/h.urdf", "{tmp}"], "--foam": ["27", "41"]}
         pose = [["--q1", "0", "--q2", "30"], ["--q1", "10"], ["--q2", "90"]]
         return ["export-urdf"] + design + draw(flags(extra, ("--out",), ("--json",), [pose]))
+    if command == "simulate":
+        extra = {"--test": ["cage", "cage", "grasp", "both", "shake"], "--trials": ["8", "3", "300"],
+                 "--seed": ["0", "7", "-1"], "--foam-stiffness": ["0.5", "2", "0"],
+                 "--out": ["{tmp}/sim", "{tmp}/none/sim", "{tmp}/latin1.toml"], **FOAM}
+        return ["simulate"] + design + draw(flags({**POSE, **extra}, ("--q1", "--q2", "--test"),
+                                                  ("--json",), [RANGE], p_optional=30))
     if command == "paper":
         return ["paper", "--no-exact"] + draw(flags({}, (), ("--json",)))
     return ["designs"] + draw(flags({}, (), ("--json",)))
@@ -197,6 +203,7 @@ test_fuzz_optimize2d = _fuzz("optimize2d", 40)
 test_fuzz_plot = _fuzz("plot", 15)
 test_fuzz_sweep = _fuzz("sweep", 12)
 test_fuzz_export = _fuzz("export-urdf", 25)
+test_fuzz_simulate = _fuzz("simulate", 10)
 test_fuzz_paper_designs = _fuzz("paper", 3)
 test_fuzz_designs = _fuzz("designs", 3)
 

@@ -118,6 +118,9 @@ def test_grasp_test_against_the_exact_ends(hand, exact):
     assert small.status == "caged, not grasped" and not small.touching and small.rest_force == 0
     big = grasp_test(hand, *POSE, exact.fit + exact.fit_bound + 2.0)
     assert big.status == "pose not reached" and big.pose_error > 1.0
+    # wider than the hand's opening at z = 0: rho0 - thickness/2 = 54.7 mm beside the axis
+    huge = grasp_test(hand, *POSE, 80.0)
+    assert huge.status == "does not fit" and not huge.fits and huge.trials == ()
 
 
 def test_determinism_with_a_seed(hand):
