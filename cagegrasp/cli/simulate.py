@@ -9,7 +9,7 @@ Runs :func:`cagegrasp.simulation.simulate` (both ends of a range) or, with
 end of the rigid range, bracketed by ``--r-min``/``--r-max`` or by the exact
 check's ``E +- 1 mm``). Exit 0: every requested test passed (``--bisect``:
 found); 1: a test failed; 2: bad input, or MuJoCo missing (the message names
-the extra).
+the extra); 3: the simulation diverged.
 """
 
 from __future__ import annotations
