@@ -192,3 +192,29 @@ def test_cli_default_certifies_and_reports_both_soft_margins(capsys):
     out = json.loads(capsys.readouterr().out)
     assert code == 0 and "certified" not in out
     assert main(["optimize", "maeda2012", "--radius", "42.5", "--condition", "nope"]) == 2
+
+
+def test_decision_table_when_the_exact_check_cannot_decide(monkeypatch, capsys):
+    """docs/geometry.md 5.1: a positive sound margin whose exact verdict stays 'undecided'
+    (here an escape end within its bound of R_min at every tolerance) is not feasible,
+    keeps status 'optimal', is re-checked once at the 0.1 mm floor, and exits 1 with advice
+    naming the certified radii. The exact result is a stand-in: the table's logic, not the
+    check's numbers, is under test."""
+    import cagegrasp.optimize.certify as cert
+    from cagegrasp.kinematics.exact import ExactResult
+
+    tolerances = []
+
+    def undecided(design, q1, q2, foam, max_strain, tolerance):
+        tolerances.append(tolerance)
+        e, f = 42.45, 60.0   # E within its bound (0.1) of R_min = 42.5
+        return ExactResult((e, f), 20.0, (e, f), 0.1, e, 0.1, f, 0.1, 0.1, True, {})
+
+    monkeypatch.setattr(cert, "exact_grasp_range", undecided)
+    d = load_design("maeda2012")
+    res = optimize(d, radius=42.5)
+    assert res.margin > 0 and not res.feasible and res.status == "optimal"
+    assert res.certified["verdict"] == "undecided" and res.certified["tolerance"] == 0.1
+    assert tolerances == [0.25, 0.1]          # tightened once, to the documented floor
+    assert res.advice.startswith("not certified") and "R_min above 42.55 mm" in res.advice
+    assert main(["optimize", "maeda2012", "--radius", "42.5", "--json"]) == 1
