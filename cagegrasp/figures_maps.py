@@ -1,11 +1,14 @@
 """The margin map over ``(q1, q2)`` at a foam thickness, and the optimiser's result figure.
 
-:func:`margin_map` evaluates the four margins of docs/geometry.md section 4 on a
+:func:`margin_map` evaluates the margins of docs/geometry.md section 4 on a
 grid of poses (vectorised, :func:`cagegrasp.kinematics.quantities.batch_quantities`
 and :func:`cagegrasp.design.conditions.margins`); :func:`margin_map_figure` draws
 the design margin, the feasible region, the condition that limits each region
 and the optimum. :func:`plot_result` is the figure behind ``cagegrasp optimize
---plot``. Lengths in mm, angles in deg.
+--plot``. The design margin is that of a condition
+(:data:`~cagegrasp.design.conditions.CONDITIONS`): ``"sound"`` (the default: tip,
+side, ``soft_sound``, fit) or ``"paper"`` (condition (25) with the fit
+condition). Lengths in mm, angles in deg.
 """
 
 from __future__ import annotations
@@ -17,14 +20,17 @@ import numpy as np
 from matplotlib.colors import ListedColormap, TwoSlopeNorm
 from matplotlib.patches import Patch
 
-from cagegrasp.design.conditions import MARGIN_NAMES, margins
+from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, margins
 from cagegrasp.design.hand import HandDesign, check_max_strain
 from cagegrasp.figures import FONT, new_figure
-from cagegrasp.kinematics.quantities import batch_quantities, validate_foam, validate_range
+from cagegrasp.kinematics.quantities import (batch_quantities, check_condition, validate_foam,
+                                             validate_range)
 
-#: Colours of the limiting conditions, in MARGIN_NAMES order (tip, side, soft, fit).
-LIMIT_COLOURS = ("#4c78a8", "#f58518", "#54a24b", "#b279a2")
-LIMIT_LABELS = {"tip": "tip (22)", "side": "side (23)", "soft": "soft (24)", "fit": "fit (12)-(13)"}
+#: Colour of each limiting condition, by margin name.
+LIMIT_COLOURS = {"tip": "#4c78a8", "side": "#f58518", "soft": "#54a24b",
+                 "soft_sound": "#e45756", "fit": "#b279a2"}
+LIMIT_LABELS = {"tip": "tip (22)", "side": "side (23)", "soft": "soft (24)",
+                "soft_sound": "soft_sound (whole cage)", "fit": "fit (12)-(13)"}
 INVALID = "#d9d9d9"
 
 
@@ -34,12 +40,14 @@ class MarginMap:
 
     Attributes:
         q1, q2: the grid's axes (deg).
-        margins: the four margins by name.
-        margin: the design margin, their minimum.
-        limiting: index into MARGIN_NAMES of the smallest margin.
+        margins: every margin by name (tip, side, soft, soft_sound, fit).
+        margin: the design margin, the minimum of the condition's four.
+        limiting: index into :attr:`names` of the smallest of them (ties: the first).
         valid: collision-free and within the domain of the sufficient condition.
-        feasible: valid and every margin positive.
+        feasible: valid and every margin of the condition positive.
         r_min, r_max, foam, max_strain: the case.
+        condition: ``"sound"`` or ``"paper"``; ``names`` its four margins
+            (:data:`~cagegrasp.design.conditions.CONDITIONS`).
     """
 
     q1: np.ndarray
@@ -53,6 +61,11 @@ class MarginMap:
     r_max: float
     foam: float
     max_strain: float
+    condition: str = DEFAULT_CONDITION
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return CONDITIONS[self.condition]
 
     def best(self) -> tuple[float, float, float]:
         """``(q1, q2, margin)`` of the grid point with the largest design margin among valid poses."""
@@ -62,8 +75,10 @@ class MarginMap:
 
 
 def margin_map(design: HandDesign, *, radius=None, r_min=None, r_max=None, foam=None,
-               max_strain=None, n: int = 81) -> MarginMap:
-    """The margins on an ``n x n`` grid over the design's joint limits at one foam (mm)."""
+               max_strain=None, n: int = 81, condition: str = DEFAULT_CONDITION) -> MarginMap:
+    """The margins on an ``n x n`` grid over the design's joint limits at one foam (mm);
+    the design margin is the ``condition``'s (``"sound"`` or ``"paper"``)."""
+    condition = check_condition(condition)
     lo, hi = validate_range(radius, r_min, r_max)
     f = validate_foam(design, foam)
     ms = design.max_strain if max_strain is None else check_max_strain(max_strain)
@@ -71,12 +86,12 @@ def margin_map(design: HandDesign, *, radius=None, r_min=None, r_max=None, foam=
     q2 = np.linspace(*design.q2_limits, n)
     Q1, Q2 = np.meshgrid(q1, q2)
     b = batch_quantities(design, Q1, Q2, f, ms)
-    m = margins(lo, hi, b.d_tip, b.L, b.D, b.a, b.R_fit)
-    stack = np.stack([m[k] for k in MARGIN_NAMES])
+    m = margins(lo, hi, b.d_tip, b.L, b.D, b.a, b.R_fit, b.S_axis)
+    stack = np.stack([m[k] for k in CONDITIONS[condition]])
     valid = b.collision_free & b.applicable
     margin = stack.min(axis=0)
     return MarginMap(q1, q2, m, margin, stack.argmin(axis=0), valid, valid & (margin > 0.0),
-                     lo, hi, f, ms)
+                     lo, hi, f, ms, condition)
 
 
 def optimum(design: HandDesign, mmap: MarginMap) -> tuple[float, float, float, str]:
@@ -93,7 +108,7 @@ def optimum(design: HandDesign, mmap: MarginMap) -> tuple[float, float, float, s
     if select_pose is not None:
         try:
             res = select_pose(design, r_min=mmap.r_min, r_max=mmap.r_max, foam=mmap.foam,
-                              max_strain=mmap.max_strain)
+                              max_strain=mmap.max_strain, condition=mmap.condition)
             return float(res.q1), float(res.q2), float(res.margin), "optimum (select_pose)"
         except Exception:  # noqa: BLE001 (an infeasible or failed solve: fall back, say so)
             pass
@@ -110,17 +125,20 @@ def _style(ax, title: str) -> None:
 
 def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None, foam=None,
                       max_strain=None, n: int = 81, mark=None, mmap: MarginMap | None = None,
-                      pose: tuple[float, float] | None = None):
+                      pose: tuple[float, float] | None = None,
+                      condition: str = DEFAULT_CONDITION):
     """The design margin and the limiting condition over ``(q1, q2)`` at one foam thickness.
 
-    Left: the design margin (mm; blue positive, red negative), the feasible
+    ``condition``: whose design margin (``"sound"``, the default, limited by
+    ``soft_sound`` where the soft parts limit, or ``"paper"``, by (24)); a given
+    ``mmap`` carries its own. Left: the design margin (mm; blue positive, red negative), the feasible
     region's boundary (margin 0) and, grey, the poses in collision or outside
     the domain. Right: which of the four conditions limits each region. Both
     mark the optimum (``mark = (q1, q2, margin, label)``, default :func:`optimum`)
     and, if given, a ``pose = (q1, q2)`` (deg) as a white circle.
     """
     mm = mmap or margin_map(design, radius=radius, r_min=r_min, r_max=r_max, foam=foam,
-                            max_strain=max_strain, n=n)
+                            max_strain=max_strain, n=n, condition=condition)
     mark = mark or optimum(design, mm)
     fig = new_figure(10.0, 4.4)
     ax1, ax2 = fig.subplots(1, 2, sharey=True)
@@ -139,7 +157,7 @@ def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None
     cb.ax.tick_params(labelsize=FONT - 1)
     cats = np.ma.masked_where(~mm.valid, mm.limiting)
     ax2.imshow(cats, origin="lower", extent=extent, aspect="auto", interpolation="nearest",
-               cmap=ListedColormap(LIMIT_COLOURS), vmin=-0.5, vmax=3.5)
+               cmap=ListedColormap([LIMIT_COLOURS[k] for k in mm.names]), vmin=-0.5, vmax=3.5)
     for ax in (ax1, ax2):
         ax.imshow(grey, origin="lower", extent=extent, aspect="auto",
                   cmap=ListedColormap([INVALID]), interpolation="nearest")
@@ -156,24 +174,27 @@ def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None
     _style(ax1, "design margin; black line: feasible boundary")
     _style(ax2, "limiting condition")
     ax2.set_ylabel("")
-    handles = [Patch(fc=c, label=LIMIT_LABELS[k]) for k, c in zip(MARGIN_NAMES, LIMIT_COLOURS)]
+    handles = [Patch(fc=LIMIT_COLOURS[k], label=LIMIT_LABELS[k]) for k in mm.names]
     handles.append(Patch(fc=INVALID, label="collision or |beta| > 80\u00b0"))
     ax2.legend(handles=handles, loc="upper right", fontsize=FONT - 1, framealpha=0.9)
     fig.legend(*ax1.get_legend_handles_labels(), loc="outside lower center", fontsize=FONT - 1,
                frameon=False, ncol=2)
     fig.suptitle(f"{design.name}: margins over (q1, q2), {rng}, foam {mm.foam:g} mm, "
-                 f"max_strain {mm.max_strain:g}; feasible {100 * mm.feasible.mean():.0f}% of the grid",
+                 f"max_strain {mm.max_strain:g}, {mm.condition} condition; feasible {100 * mm.feasible.mean():.0f}% of the grid",
                  fontsize=FONT + 1)
     return fig
 
 
-def plot_result(design: HandDesign, result, path: str | Path, *, r_min=None, r_max=None):
+def plot_result(design: HandDesign, result, path: str | Path, *, r_min=None, r_max=None,
+                condition: str | None = None):
     """The figure of an optimiser result (``cagegrasp optimize --plot FILE``), saved to ``path``.
 
     The margin map at the result's foam thickness and max_strain with the
     result's pose marked as the optimum. ``result`` needs ``q1, q2, foam,
     margin`` and the object range ``r_min, r_max`` (attributes, or pass them).
-    The file type follows the extension (png, svg, pdf).
+    The map's condition is ``condition``, else the result's ``condition``
+    attribute, else the default (``"sound"``). The file type follows the
+    extension (png, svg, pdf).
 
     Returns:
         The Figure (also written to ``path``).
@@ -182,7 +203,8 @@ def plot_result(design: HandDesign, result, path: str | Path, *, r_min=None, r_m
     hi = getattr(result, "r_max", None) if r_max is None else r_max
     ms = getattr(result, "max_strain", None)
     d = design if ms is None else design.replace(max_strain=ms)
+    cond = condition or getattr(result, "condition", None) or DEFAULT_CONDITION
     mark = (float(result.q1), float(result.q2), float(result.margin), "optimum")
-    fig = margin_map_figure(d, r_min=lo, r_max=hi, foam=result.foam, mark=mark)
+    fig = margin_map_figure(d, r_min=lo, r_max=hi, foam=result.foam, mark=mark, condition=cond)
     fig.savefig(path, dpi=150)
     return fig

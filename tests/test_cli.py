@@ -35,20 +35,26 @@ def test_paper_text(capsys):
 
 
 def test_check_section_iv_figures(capsys):
-    code, out, _ = run(capsys, "check", "maeda2012", "--q1", "0", "--q2", "30", "--radius", "42.5", "--json")
+    code, out, _ = run(capsys, "check", "maeda2012", "--q1", "0", "--q2", "30", "--radius", "42.5",
+                       "--condition", "paper", "--json")
     assert code == 0
     r = json.loads(out)
-    assert set(r) >= {"d_tip", "L", "D", "a", "h_open", "h_star", "R_fit", "margins", "margin",
-                      "limiting", "holds", "applicable"}
-    assert set(r["margins"]) == {"tip", "side", "soft", "fit"}
+    assert set(r) >= {"d_tip", "L", "D", "a", "h_open", "h_star", "R_fit", "S_axis", "z_soft",
+                      "margins", "margin", "limiting", "holds", "applicable", "condition"}
+    assert r["condition"] == "paper"
+    assert set(r["margins"]) == {"tip", "side", "soft", "soft_sound", "fit"}
     # docs/geometry.md section 7: d_tip about 68.7, L about 76.8, D 126.0, a 45.0
     assert r["d_tip"] == pytest.approx(68.7, abs=0.05)
     assert r["L"] == pytest.approx(76.8, abs=0.05)
     assert r["D"] == pytest.approx(126.0, abs=0.01)
     assert r["a"] == pytest.approx(45.0, abs=1e-9)
-    assert r["margin"] == min(r["margins"].values())
-    assert r["limiting"] == min(r["margins"], key=r["margins"].get)
+    paper = {k: r["margins"][k] for k in ("tip", "side", "soft", "fit")}   # condition (25) + fit
+    assert r["margin"] == min(paper.values())
+    assert r["limiting"] == min(paper, key=paper.get)
     assert r["holds"] is True
+    # the vertical soft faces at rho0 - t/2 - foam = 72.746 - 18 - 27 mm bound the axis ball
+    assert r["S_axis"] == pytest.approx(27.746, abs=1e-8)
+    assert r["margins"]["soft_sound"] == pytest.approx(42.5 - 27.746, abs=1e-8)
 
 
 def test_check_range_and_text(capsys):

@@ -371,7 +371,7 @@ def test_condition_25_soundness_property(maeda):
         if not (q.applicable and threshold < q.R_fit):
             continue
         R = rng.uniform(threshold, q.R_fit)
-        if not check_pose(d, q1, q2, radius=R).holds:
+        if not check_pose(d, q1, q2, radius=R, condition="paper").holds:   # (25) + fit
             continue
         checked += 1
         res = exact_grasp_range(d, q1, q2, tolerance=0.25)
@@ -416,8 +416,8 @@ def test_condition_24_is_not_sufficient(base, changes, q1, q2, radius):
     which the ball cannot leave (E + bound < R).
     """
     d = load_design(base).replace(name="counterexample", **changes)
-    check = check_pose(d, q1, q2, radius=radius)
-    assert check.holds and min(check.margins.values()) > 0
+    check = check_pose(d, q1, q2, radius=radius, condition="paper")   # (25) + fit
+    assert check.holds and min(check.margins[k] for k in ("tip", "side", "soft", "fit")) > 0
     res = exact_grasp_range(d, q1, q2, tolerance=0.25)
     assert res.verdict(radius) == "fails"
     z = _axis_witness(d, q1, q2, radius, res)

@@ -109,6 +109,46 @@ def test_hand_figure(design):
     assert len(coll.get_facecolor()) == 50 + 3 * (18 + 36 + 84) + 288
 
 
+def test_margin_map_sound_condition_at_the_worked_pose(design):
+    """maeda2012 at q1 = 0, q2 = 30 deg, foam 27 mm (docs/geometry.md section 4, worked
+    by hand): the vertical base and proximal soft parts' inner faces are at
+    rho0 - t/2 - foam = 72.746 - 18 - 27 = 27.746 mm from the axis, so S_axis = 27.746 mm
+    and soft_sound = 42.5 - 27.746 mm; the paper's soft margin is (24) at h_star."""
+    sound = margin_map(design, radius=42.5, n=81)
+    paper = margin_map(design, radius=42.5, n=81, condition="paper")
+    assert sound.condition == "sound" and sound.names == ("tip", "side", "soft_sound", "fit")
+    i = int(np.argmin(np.abs(sound.q1 - 0.0)))
+    j = int(np.argmin(np.abs(sound.q2 - 30.0)))
+    assert (sound.q1[i], sound.q2[j]) == (0.0, 30.0)
+    assert sound.margins["soft_sound"][j, i] == pytest.approx(42.5 - 27.746, abs=1e-8)
+    q = pose_quantities(design, 0.0, 30.0)
+    assert paper.margins["soft"][j, i] == pytest.approx(42.5 - (q.D / SQRT3 - q.a), abs=1e-9)
+    # the design margins differ only in the soft slot: min over (tip, side, X, fit)
+    for mm, soft in ((sound, "soft_sound"), (paper, "soft")):
+        four = np.stack([mm.margins[k] for k in ("tip", "side", soft, "fit")])
+        np.testing.assert_array_equal(mm.margin, four.min(axis=0))
+        np.testing.assert_array_equal(mm.limiting, four.argmin(axis=0))
+
+
+def test_margin_map_names_soft_sound_where_the_paper_condition_is_refuted():
+    """A counterexample to (24) (tests/test_exact.py): (25) holds at the pose, the exact
+    check refutes the grasp. The paper map says feasible there, the sound map says
+    infeasible, limited by soft_sound (a 3 x 3 map centred on the pose)."""
+    from test_exact import COUNTEREXAMPLES
+
+    base, changes, q1, q2, radius = COUNTEREXAMPLES[0]
+    d = load_design(base).replace(name="counterexample", **changes)
+    d = d.replace(q1_limits=(q1 - 0.5, q1 + 0.5), q2_limits=(q2 - 0.5, q2 + 0.5))
+    sound = margin_map(d, radius=radius, n=3)
+    paper = margin_map(d, radius=radius, n=3, condition="paper")
+    assert sound.q1[1] == pytest.approx(q1, abs=1e-12) and sound.q2[1] == pytest.approx(q2, abs=1e-12)
+    assert paper.feasible[1, 1] and not sound.feasible[1, 1]
+    assert sound.names[sound.limiting[1, 1]] == "soft_sound"
+    fig = margin_map_figure(d, radius=radius, mmap=sound, mark=(q1, q2, 0.0, "pose"))
+    legend = [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
+    assert "soft_sound (whole cage)" in legend and "soft (24)" not in legend
+
+
 def test_margin_map_matches_check_pose(design):
     mm = margin_map(design, r_min=40.0, r_max=45.0, n=81)
     i = int(np.argmin(np.abs(mm.q1 - 0.0)))
@@ -125,8 +165,10 @@ def test_margin_map_matches_check_pose(design):
     assert m == pytest.approx(mm.margin[mm.valid].max())
 
 
-def test_margin_map_figure_and_plot_result(design, tmp_path):
-    mm = margin_map(design, radius=42.5, n=41)
+@pytest.mark.parametrize("condition, soft_label", [
+    ("paper", "soft (24)"), ("sound", "soft_sound (whole cage)")])
+def test_margin_map_figure_and_plot_result(design, tmp_path, condition, soft_label):
+    mm = margin_map(design, radius=42.5, n=41, condition=condition)
     mark = optimum(design, mm)
     fig = margin_map_figure(design, radius=42.5, mmap=mm, mark=mark, pose=(0.0, 30.0))
     ax1, ax2, cbar = fig.axes
@@ -135,7 +177,8 @@ def test_margin_map_figure_and_plot_result(design, tmp_path):
     stars = [ln for ln in ax1.get_lines() if ln.get_marker() == "*"]
     assert len(stars) == 1 and stars[0].get_xdata()[0] == pytest.approx(mark[0])
     legend = [t.get_text() for t in ax2.get_legend().get_texts()]
-    assert legend[:4] == ["tip (22)", "side (23)", "soft (24)", "fit (12)-(13)"]
+    assert legend[:4] == ["tip (22)", "side (23)", soft_label, "fit (12)-(13)"]
+    assert f"{condition} condition" in fig.get_suptitle()
 
     class Result:  # the attributes plot_result reads from an optimiser result
         q1, q2, foam, margin, r_min, r_max = 5.0, 20.0, 20.0, 1.0, 40.0, 48.0

@@ -11,7 +11,7 @@ from cagegrasp.cli import main
 from cagegrasp.design.hand import load_design
 
 KEYS = {"q1", "q2", "foam", "margin", "margins", "active", "feasible", "limiting", "status",
-        "iterations", "solve_time_s"}
+        "iterations", "solve_time_s", "condition", "certified"}
 
 
 def run(capsys, argv):
@@ -24,8 +24,9 @@ def test_optimize_json_feasible_confirmed_by_check(capsys):
     code, out, _ = run(capsys, ["optimize", "maeda2012", "--r-min", "40", "--r-max", "45", "--json"])
     assert code == 0
     res = json.loads(out)
-    assert set(res) == KEYS and set(res["margins"]) == {"tip", "side", "soft", "fit"}
-    assert res["feasible"] is True
+    assert set(res) == KEYS and set(res["margins"]) == {"tip", "side", "soft", "soft_sound", "fit"}
+    assert res["feasible"] is True and res["condition"] == "sound"
+    assert res["certified"]["verdict"] == "holds" and res["certified"]["tolerance"] <= 0.25
     code, out, _ = run(capsys, ["check", "maeda2012", "--q1", repr(res["q1"]), "--q2", repr(res["q2"]),
                                 "--foam", repr(res["foam"]), "--r-min", "40", "--r-max", "45", "--json"])
     chk = json.loads(out)

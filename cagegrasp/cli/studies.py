@@ -13,6 +13,7 @@ import sys
 
 from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, add_design_arg, add_json_arg,
                                   add_range_args, emit, plot_output_path, range_from_args, table)
+from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.tolerances import EXACT_TOLERANCE
 
@@ -32,7 +33,7 @@ def cmd_plot(args) -> int:
     if args.kind == "map":
         from cagegrasp.figures_maps import margin_map_figure
 
-        fig = margin_map_figure(design, pose=(args.q1, args.q2), **common)
+        fig = margin_map_figure(design, pose=(args.q1, args.q2), condition=args.condition, **common)
     else:
         from cagegrasp.figures import finger_figure, section_figure
         from cagegrasp.figures_hand import hand_figure
@@ -118,6 +119,9 @@ def register(sub) -> None:
     p.add_argument("--foam", type=float, metavar="MM", help="foam thickness (default: the design's)")
     p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam")
     p.add_argument("--dpi", type=float, default=200.0, help="resolution of a .png (default 200)")
+    p.add_argument("--condition", choices=tuple(CONDITIONS), default=DEFAULT_CONDITION,
+                   help="the map's design margin (--kind map): sound (default: soft_sound, over "
+                        "the whole cage) or paper (condition (25): (24) at h_star)")
     add_json_arg(p)
     p.set_defaults(func=cmd_plot)
 
