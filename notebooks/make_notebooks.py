@@ -257,15 +257,20 @@ for i, q2 in enumerate(q2s):
             diff_sound[i, j] = sound - c["exact_lo"]
             pairs.append((c["condition_25"], c["exact_lo"], c["bound"], sound, ex.soft_sup, q.S_axis))
 print(f"{np.isfinite(diff).sum()} poses with a cage in {time.perf_counter() - t0:.1f} s")"""),
-    ("code", """fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
-im = ax1.imshow(diff, origin="lower", cmap="viridis", aspect="auto",
-                extent=(q1s[0] - 2.5, q1s[-1] + 2.5, q2s[0] - 7.5, q2s[-1] + 7.5))
-for i, q2 in enumerate(q2s):
-    for j, q1 in enumerate(q1s):
-        if np.isfinite(diff[i, j]):
-            ax1.text(q1, q2, f"{diff[i, j]:.1f}", ha="center", va="center", fontsize=8, color="w")
-ax1.set(xlabel="q1 (deg)", ylabel="q2 (deg)", title="(25) minus exact lower end (mm)")
-fig.colorbar(im, ax=ax1, label="mm")
+    ("code", """def annotated_map(fig, ax, values, title):
+    \"\"\"A (q2, q1) grid of values (mm) as an image with each cell's value written in it.\"\"\"
+    im = ax.imshow(values, origin="lower", cmap="viridis", aspect="auto",
+                   extent=(q1s[0] - 2.5, q1s[-1] + 2.5, q2s[0] - 7.5, q2s[-1] + 7.5))
+    for i, q2 in enumerate(q2s):
+        for j, q1 in enumerate(q1s):
+            if np.isfinite(values[i, j]):
+                ax.text(q1, q2, f"{values[i, j]:.1f}", ha="center", va="center", fontsize=8, color="w")
+    ax.set(xlabel="q1 (deg)", ylabel="q2 (deg)", title=title)
+    fig.colorbar(im, ax=ax, label="mm")
+
+
+fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+annotated_map(fig, ax1, diff, "(25) minus exact lower end (mm)")
 p = np.array(pairs)
 ax2.errorbar(p[:, 0], p[:, 1], yerr=p[:, 2], fmt="o", ms=4, capsize=2)
 lim = [p[:, :2].min() - 1, p[:, :2].max() + 1]
@@ -293,14 +298,7 @@ with the exact check's bound."""),
     ("code", """p = np.array(pairs)
 c25, lo, bound, sound, soft_sup, s_axis = p.T
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
-im = ax1.imshow(diff_sound, origin="lower", cmap="viridis", aspect="auto",
-                extent=(q1s[0] - 2.5, q1s[-1] + 2.5, q2s[0] - 7.5, q2s[-1] + 7.5))
-for i, q2 in enumerate(q2s):
-    for j, q1 in enumerate(q1s):
-        if np.isfinite(diff_sound[i, j]):
-            ax1.text(q1, q2, f"{diff_sound[i, j]:.1f}", ha="center", va="center", fontsize=8, color="w")
-ax1.set(xlabel="q1 (deg)", ylabel="q2 (deg)", title="sound condition minus exact lower end (mm)")
-fig.colorbar(im, ax=ax1, label="mm")
+annotated_map(fig, ax1, diff_sound, "sound condition minus exact lower end (mm)")
 ax2.errorbar(lo, c25, xerr=bound, fmt="o", ms=4, capsize=2, label="(25)")
 ax2.errorbar(lo, sound, xerr=bound, fmt="s", ms=4, capsize=2, mfc="none", label="sound")
 lim = [p[:, [0, 1, 3]].min() - 1, p[:, [0, 1, 3]].max() + 1]
