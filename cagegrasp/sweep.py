@@ -4,8 +4,9 @@
 comma list); :func:`make_cases` builds the grid; :func:`run_sweep` solves every
 case not yet in the output file and appends its row, flushed, as soon as it is
 solved, so an interrupted run loses no finished row and a rerun of the same
-command resumes where it stopped. A row that an interruption cut short (no
-final newline) is dropped on resume and solved again.
+command resumes where it stopped. On resume a row that does not parse
+completely or has a value outside its column's domain is dropped and solved
+again (:mod:`cagegrasp.sweep_file`: atomic rewrite, safe appends).
 
 Each case is solved by :mod:`cagegrasp.sweep_solver` (the optimiser, guarded
 by a grid shared by all cases of one max_strain). Lengths in mm, angles in deg.
@@ -14,11 +15,8 @@ by a grid shared by all cases of one max_strain). Lengths in mm, angles in deg.
 from __future__ import annotations
 
 import csv
-import io
 import itertools
 import math
-import multiprocessing
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +25,7 @@ from typing import Callable, Iterable, Sequence
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.sweep_case import KEY_COLUMNS, Case, fmt  # noqa: F401  (fmt: re-exported)
+from cagegrasp.sweep_file import RowWriter, open_output  # noqa: F401  (open_output: re-exported)
 
 MAX_VALUES = 100_000  #: values one flag may expand to
 MAX_CASES = 1_000_000  #: cases one sweep may have
@@ -138,31 +137,6 @@ def columns(exact: bool) -> tuple[str, ...]:
     return KEY_COLUMNS + RESULT_COLUMNS + (EXACT_COLUMNS if exact else ())
 
 
-def open_output(path: Path, header: Sequence[str]) -> set[tuple[str, ...]]:
-    """Prepare ``path`` for appending and return the keys of the rows it already has.
-
-    A missing or empty file gets the header. A last line without its newline
-    (a write cut short) is removed. A file with another header is an error:
-    its rows belong to another kind of sweep.
-    """
-    if not path.exists() or path.stat().st_size == 0:
-        path.write_text(",".join(header) + "\n")
-        return set()
-    data = path.read_bytes()
-    if not data.endswith(b"\n"):
-        cut = data.rfind(b"\n") + 1
-        with open(path, "r+b") as f:
-            f.truncate(cut)
-        data = data[:cut]
-    rows = list(csv.reader(io.StringIO(data.decode())))
-    if not rows or tuple(rows[0]) != tuple(header):
-        raise InvalidParameterError("--out", str(path), "exists with other columns "
-                                    f"({','.join(rows[0]) if rows else 'none'}); use another file "
-                                    "or the flags it was written with")
-    n = len(KEY_COLUMNS)
-    return {tuple(r[:n]) for r in rows[1:] if len(r) == len(header)}
-
-
 def read_rows(path: str | Path) -> list[dict]:
     """The rows of a sweep CSV as dicts of strings."""
     with open(path, newline="") as f:
@@ -170,15 +144,42 @@ def read_rows(path: str | Path) -> list[dict]:
 
 
 # ----------------------------------------------------------------- running
-_WORKER = {}
+@dataclass(frozen=True)
+class SolverSpec:
+    """What a worker needs to build its :class:`~cagegrasp.sweep_solver.CaseSolver` (numbers)."""
+
+    design: HandDesign
+    foam_values: tuple
+    exact: bool
+    tolerance: float
+    condition: str = "sound"
 
 
-def _init_worker(solver) -> None:
-    _WORKER["solver"] = solver
+@dataclass(frozen=True)
+class SweepTask:
+    """Cases solved together by one worker (consecutive, so of few classes)."""
+
+    spec: SolverSpec
+    cases: tuple
 
 
-def _solve(case: Case) -> list[str]:
-    return _WORKER["solver"].row(case)
+_SOLVERS: dict = {}   # per process: SolverSpec -> CaseSolver (built on the first task)
+
+
+def _solver(spec: SolverSpec):
+    from cagegrasp.sweep_solver import CaseSolver
+
+    if spec not in _SOLVERS:
+        _SOLVERS.clear()
+        _SOLVERS[spec] = CaseSolver(spec.design, spec.foam_values, exact=spec.exact,
+                                    tolerance=spec.tolerance, condition=spec.condition)
+    return _SOLVERS[spec]
+
+
+def solve_task(task: SweepTask) -> list[list[str]]:
+    """The rows of a task's cases (runs on a worker; its solver is built once per process)."""
+    solver = _solver(task.spec)
+    return [solver.row(c) for c in task.cases]
 
 
 @dataclass(frozen=True)
@@ -196,16 +197,20 @@ class SweepSummary:
         return dict(self.__dict__)
 
 
-def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, jobs: int = 1,
-              exact: bool = False, tolerance: float = 0.25, progress: bool = False,
-              condition: str = "sound") -> SweepSummary:
+def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, jobs=None,
+              scheduler: str | None = None, exact: bool = False, tolerance: float = 0.25,
+              progress: bool = False, condition: str = "sound") -> SweepSummary:
     """Solve the cases not yet in ``out`` and append one row each (flushed per row).
 
     Args:
         design: the hand; each case sets its foam bounds and max_strain.
         cases: from :func:`make_cases`.
         out: the CSV file (created, or resumed).
-        jobs: worker processes (1: in this process).
+        jobs, scheduler: where the cases run (:mod:`cagegrasp.optimize.executor`: in
+            process by default, a LocalCluster of ``jobs`` processes, or the Dask
+            cluster at ``scheduler`` / ``DASK_SCHEDULER_ADDRESS``). The rows are
+            written in the same order, with the same values, wherever they run; a
+            worker that dies loses no row (its tasks are run again elsewhere).
         exact: add the exact grasp range per case (columns ``exact_*``).
         tolerance: the exact check's error bound (mm).
         progress: show a tqdm progress bar (on stderr).
@@ -214,10 +219,10 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
     """
     from tqdm import tqdm
 
-    from cagegrasp.sweep_solver import CaseSolver, grid_foams
+    from cagegrasp.optimize.executor import executor_spec, Executor
+    from cagegrasp.sweep_solver import case_class, grid_foams
 
-    if jobs < 1:
-        raise InvalidParameterError("--jobs", jobs, "must be at least 1")
+    spec_x = executor_spec(jobs, scheduler)
     out = Path(out)
     if out.suffix.lower() != ".csv":
         raise InvalidParameterError("--out", str(out), "must end in .csv")
@@ -225,37 +230,26 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
         raise InvalidParameterError("--out", str(out), f"folder {out.parent} does not exist")
     header = columns(exact)
     done = open_output(out, header)
-    from cagegrasp.sweep_solver import case_class
-
     # cases of one class share their pose: keep them together, so a worker solves a class once
     todo = sorted((c for c in cases if c.key() not in done), key=lambda c: (case_class(c), c.key()))
     t0 = time.perf_counter()
     feasible = written = 0
     # the grid depends on every case, not on those left: a resumed run gives the same rows
-    solver = CaseSolver(sweep_design(design, cases), grid_foams(cases), exact=exact,
-                        tolerance=tolerance, condition=condition)
-    solver.prepare(dict.fromkeys(c.max_strain for c in todo))  # shared by every case
+    spec = SolverSpec(sweep_design(design, cases), tuple(float(f) for f in grid_foams(cases)),
+                      bool(exact), float(tolerance), condition)
     bar = tqdm(total=len(todo), disable=not progress, unit="case", dynamic_ncols=True)
-    with open(out, "a", newline="") as f:
-        writer = csv.writer(f, lineterminator="\n")
-        pool = None
-        if jobs == 1 or len(todo) < 2:
-            results = map(solver.row, todo)
-        else:
-            ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-            pool = ctx.Pool(min(jobs, len(todo)), _init_worker, (solver,))
-            results = pool.imap(_solve, todo, chunksize=max(1, len(todo) // (jobs * 16)))
+    with RowWriter(out) as writer, Executor(spec_x) as ex:
+        size = 1 if ex.spec.in_process else max(1, min(64, len(todo) // (ex.workers * 16)))
+        tasks = [SweepTask(spec, tuple(todo[i:i + size])) for i in range(0, len(todo), size)]
+        label = lambda i: f"cases {i * size + 1}-{min((i + 1) * size, len(todo))}"  # noqa: E731
         try:
-            for row in results:
-                writer.writerow(row)
-                f.flush()
-                written += 1
-                feasible += row[len(KEY_COLUMNS) + RESULT_COLUMNS.index("feasible")] == "true"
-                bar.update()
+            for _, rows in ex.run(solve_task, tasks, label=label):
+                for row in rows:
+                    writer.writerow(row)  # one write; a failure leaves the file as before it
+                    written += 1
+                    feasible += row[len(KEY_COLUMNS) + RESULT_COLUMNS.index("feasible")] == "true"
+                    bar.update()
         finally:
             bar.close()
-            if pool is not None:
-                pool.terminate()
-                pool.join()
     return SweepSummary(len(cases), len(cases) - len(todo), written, feasible,
                         time.perf_counter() - t0, str(out))

@@ -23,6 +23,8 @@ _FIX = {
             "the fingers in",
     "soft": "the soft parts leave too much room (D/sqrt(3) - a): allow thicker foam "
             "(foam_bounds) or move the fingers in",
+    "soft_sound": "the soft parts leave too much room on the hand axis (S_axis): allow thicker "
+                  "foam (foam_bounds) or move the fingers in",
     "fit": "the largest sphere that fits in the cage (R_fit) is too small: allow thinner or "
            "more compressible foam (max_strain), open the joint limits or lengthen the links",
 }

@@ -38,6 +38,7 @@ from typing import Callable
 
 import numpy as np
 
+from cagegrasp.exceptions import ResourceLimitError
 from cagegrasp.kinematics.exact import exact_grasp_range
 from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.kinematics.soft_sound import nearest_cut
@@ -66,8 +67,16 @@ def certified_optimum(req: Request, tolerance: float, solve: Callable[[Request],
     res = solve(req)
     tol = tolerance
     tightened = False
+    coarser = None  # (tolerance, result) before the tightening
     while True:
-        ex = exact_grasp_range(req.design, res.q1, res.q2, res.foam, req.max_strain, tolerance=tol)
+        try:
+            ex = exact_grasp_range(req.design, res.q1, res.q2, res.foam, req.max_strain, tolerance=tol)
+        except ResourceLimitError:
+            if coarser is None:  # the requested tolerance itself does not fit: bad input
+                raise
+            tol, ex = coarser  # the finer check does not fit the budget: the verdict stands
+            verdict = ex.verdict(req.r_min, req.r_max)
+            break
         verdict = ex.verdict(req.r_min, req.r_max)
         if verdict == "holds":
             break
@@ -82,6 +91,7 @@ def certified_optimum(req: Request, tolerance: float, solve: Callable[[Request],
                 res = solve(req)
                 continue
         if verdict == "undecided" and not tightened and tol > CERTIFY_FLOOR:
+            coarser = (tol, ex)
             tol, tightened = max(CERTIFY_FLOOR, tol / 2.5), True
             continue
         break

@@ -9,16 +9,18 @@ naming the field). Lengths in mm, angles in deg.
 
 from __future__ import annotations
 
+import math
 import sys
 
-from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, add_design_arg, add_json_arg,
-                                  add_range_args, emit, plot_output_path, range_from_args, table)
+from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, add_design_arg, add_executor_args,
+                                  add_json_arg, add_range_args, emit, plot_output_path,
+                                  range_from_args, table)
 from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.tolerances import EXACT_TOLERANCE
 
 PLOT_KINDS = ("section", "finger", "hand", "map")
-
+DPI_RANGE = (10.0, 1200.0)  #: resolutions --dpi accepts (dots per inch)
 
 # ----------------------------------------------------------------- plot
 def cmd_plot(args) -> int:
@@ -27,6 +29,10 @@ def cmd_plot(args) -> int:
     if args.kind not in PLOT_KINDS:
         raise InvalidParameterError("--kind", args.kind, f"must be one of {', '.join(PLOT_KINDS)}")
     out = plot_output_path(args.out)
+    lo_dpi, hi_dpi = DPI_RANGE
+    if not (math.isfinite(args.dpi) and lo_dpi <= args.dpi <= hi_dpi):
+        raise InvalidParameterError("--dpi", args.dpi, f"must be a resolution in [{lo_dpi:g}, {hi_dpi:g}] "
+                                    "dots per inch")
     design = load_design(args.design)
     lo, hi = range_from_args(args)
     common = dict(r_min=lo, r_max=hi, foam=args.foam, max_strain=args.max_strain)
@@ -86,8 +92,9 @@ def cmd_sweep(args) -> int:
                        spec("--max-strain", args.max_strain) or (design.max_strain,))
     progress = sys.stderr.isatty() and not args.json
     try:
-        s = run_sweep(design, cases, args.out, jobs=args.jobs, exact=args.exact,
-                      tolerance=args.tolerance, progress=progress, condition=args.condition)
+        s = run_sweep(design, cases, args.out, jobs=args.jobs, scheduler=args.scheduler,
+                      exact=args.exact, tolerance=args.tolerance, progress=progress,
+                      condition=args.condition)
     except KeyboardInterrupt:
         print(f"cagegrasp sweep: interrupted; every finished row is in {args.out}; run the same "
               "command again to resume", file=sys.stderr)
@@ -118,7 +125,8 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, metavar="FILE", help="output file: .png, .svg or .pdf")
     p.add_argument("--foam", type=float, metavar="MM", help="foam thickness (default: the design's)")
     p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam")
-    p.add_argument("--dpi", type=float, default=200.0, help="resolution of a .png (default 200)")
+    p.add_argument("--dpi", type=float, default=200.0,
+                   help=f"resolution of a .png, {DPI_RANGE[0]:g} to {DPI_RANGE[1]:g} (default 200)")
     p.add_argument("--condition", choices=tuple(CONDITIONS), default=DEFAULT_CONDITION,
                    help="the map's design margin (--kind map): sound (default: soft_sound, over "
                         "the whole cage) or paper (condition (25): (24) at h_star)")
@@ -136,7 +144,7 @@ def register(sub) -> None:
     p.add_argument("--foam", metavar=spec, help="fixed foam thicknesses (mm): grasp pose selection")
     p.add_argument("--max-strain", metavar=spec, help="max_strain values in (0, 1] (default the design's)")
     p.add_argument("--out", required=True, metavar="FILE.csv", help="the CSV (resumed if it exists)")
-    p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (default 1)")
+    add_executor_args(p)
     p.add_argument("--exact", action="store_true", help="add the exact grasp range of each optimum")
     p.add_argument("--condition", choices=("sound", "paper"), default="sound",
                    help="the soft condition maximised (sound: certified per class; paper: (24))")

@@ -1,0 +1,59 @@
+"""Real numbers and lengths: the scalar checks of every input (mm).
+
+A real number is a Python ``int`` or ``float``, a numpy integer or floating
+scalar, or a 0-d real numpy array. ``bool``, ``str``, ``bytes``, ``None``, complex
+numbers and any other type are an
+:class:`~cagegrasp.exceptions.InvalidParameterError` naming the field and the
+type (``"42.5"`` is never read as 42.5). Every length is at most
+:data:`MAX_LENGTH_MM` (docs/limits.md). :mod:`cagegrasp.design.validate`
+builds the entry-point checks on these.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from typing import Any
+
+import numpy as np
+
+from cagegrasp.exceptions import InvalidParameterError
+
+#: The largest length (mm) any input may have: 1 km. Design lengths, foam,
+#: object radii, disc radii and distances, exact-check tolerances.
+MAX_LENGTH_MM = 1.0e6
+
+
+def real(field: str, value: Any) -> float:
+    """``value`` as a float if it is a real number (module docstring), else an error naming ``field``.
+
+    Finiteness is not checked here (:func:`finite` does); NaN and inf pass as floats.
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (numbers.Real, np.integer, np.floating)):
+        raise InvalidParameterError(field, value,
+                                    f"must be a real number, not {type(value).__name__}")
+    try:
+        return float(value)
+    except (TypeError, ValueError, OverflowError):  # an exotic Real subclass
+        raise InvalidParameterError(field, value, "must be a real number") from None
+
+
+def finite(field: str, value: Any) -> float:
+    """A finite real number as a float, else an error naming ``field``."""
+    x = real(field, value)
+    if not math.isfinite(x):
+        raise InvalidParameterError(field, value, "must be a finite real number")
+    return x
+
+
+def length(field: str, value: Any, maximum: float = MAX_LENGTH_MM, what: str = "1 km") -> float:
+    """A positive length (mm) of at most ``maximum``, else an error naming ``field``."""
+    x = finite(field, value)
+    if x <= 0.0:
+        raise InvalidParameterError(field, value, "must be a positive length (mm)")
+    if x > maximum:
+        raise InvalidParameterError(field, value, f"must be at most {maximum:g} mm ({what})")
+    return x
