@@ -402,6 +402,9 @@ Three fixed cylinders and a puck in their plane: it escapes iff `R < d/2 - r_rig
 for r in (escape_threshold(robots) - 0.5, escape_threshold(robots) + 0.5):
     c = planar_caging_test(robots, r)
     print(f"R = {r:.1f} mm: escapes {c.escapes}/{len(c.trials)} {c.escaping}")"""),
+]
+
+
 CODESIGN = [
     ("md", """# Design study: co-designing the hand and one foam for a set of objects
 
