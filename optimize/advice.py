@@ -13,6 +13,7 @@ sqrt(3) (rho0 - t/2) - w/2`` on ``[0, l0]`` whatever the joint angles, so
 
 from __future__ import annotations
 
+from cagegrasp.design.conditions import CONDITIONS
 from cagegrasp.design.conditions import base_side_gap
 from cagegrasp.optimize.problem import Request
 
@@ -38,7 +39,7 @@ def advice(req: Request, margins: dict, limiting: str) -> str:
         parts.append(f"R_min must exceed {l_base / 2.0:.2f} mm: the side gap of this hand is "
                      f"{l_base:.2f} mm at any pose; widen the links or move the fingers in")
     change = range_change(req.r_min, req.r_max,
-                          -min(margins["tip"], margins["side"], margins["soft"]), -margins["fit"])
+                          -min(margins["tip"], margins["side"], _soft(req, margins)), -margins["fit"])
     if change and not (parts and limiting == "side"):
         parts.append(f"limited by {limiting} ({margins[limiting]:.2f} mm at the best pose, which "
                      f"becomes feasible with {' and '.join(change)}): {_FIX[limiting]}")
@@ -54,3 +55,8 @@ def range_change(r_min: float, r_max: float, lo_need: float, hi_need: float) -> 
     if hi_need > 0.0:
         change.append(f"R_max below {r_max - hi_need:.2f} mm")
     return change
+
+
+def _soft(req: Request, margins: dict) -> float:
+    """The soft margin of the request's condition (``soft_sound`` or the paper's ``soft``)."""
+    return margins[CONDITIONS[req.condition][2]] if req.condition in CONDITIONS else margins["soft"]
