@@ -13,8 +13,7 @@ sqrt(3) (rho0 - t/2) - w/2`` on ``[0, l0]`` whatever the joint angles, so
 
 from __future__ import annotations
 
-from cagegrasp.design.conditions import CONDITIONS
-from cagegrasp.design.conditions import base_side_gap
+from cagegrasp.design.conditions import CONDITIONS, base_side_gap
 from cagegrasp.optimize.problem import Request
 
 _FIX = {
