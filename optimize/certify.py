@@ -58,11 +58,14 @@ def _witness_cut(req: Request, res: Result, witness):
     return nearest_cut(witness, parts.rigid, soft, parts.knuckles, 0.5 * d.link_width)
 
 
-def certified_optimum(req: Request, tolerance: float, solve: Callable[[Request], Result]) -> Result:
+def certified_optimum(req: Request, tolerance: float, solve: Callable[[Request], Result],
+                      budget: dict | None = None) -> Result:
     """The certified answer of a request (module docstring); ``solve`` is the optimiser.
 
-    ``solve_time_s`` of the answer is the whole loop's wall time (solves and checks).
+    ``budget``: the exact check's ``max_memory`` (bytes) and ``max_seconds`` (None: its
+    defaults). ``solve_time_s`` of the answer is the whole loop's wall time (solves and checks).
     """
+    budget = dict(budget or {})
     t0 = time.perf_counter()
     res = solve(req)
     tol = tolerance
@@ -70,7 +73,8 @@ def certified_optimum(req: Request, tolerance: float, solve: Callable[[Request],
     coarser = None  # (tolerance, result) before the tightening
     while True:
         try:
-            ex = exact_grasp_range(req.design, res.q1, res.q2, res.foam, req.max_strain, tolerance=tol)
+            ex = exact_grasp_range(req.design, res.q1, res.q2, res.foam, req.max_strain, tolerance=tol,
+                                   **budget)
         except ResourceLimitError:
             if coarser is None:  # the requested tolerance itself does not fit: bad input
                 raise

@@ -357,7 +357,8 @@ def _result(req: Request, sol: LocalSolution, m: dict, its: int, dt: float) -> R
 def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
              foam_bounds=None, max_strain=None, *, max_iter: int = 150,
              tie_break: bool = True, condition: str = DEFAULT_CONDITION,
-             certify: bool | None = None, tolerance: float = EXACT_TOLERANCE) -> Result:
+             certify: bool | None = None, tolerance: float = EXACT_TOLERANCE,
+             max_memory: float | None = None, max_seconds: float | None = None) -> Result:
     """The pose and foam that maximise the design margin over the joint limits and foam bounds.
 
     Args:
@@ -376,6 +377,8 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
             tighten once where undecided, cut and solve again where it refutes);
             default True for ``"sound"``, False for ``"paper"``.
         tolerance: the exact check's tolerance (mm).
+        max_memory, max_seconds: the exact check's budget (bytes, s; None: its defaults,
+            2 GiB and 60 s, docs/limits.md).
 
     Returns:
         A :class:`~cagegrasp.optimize.result.Result` whose margins are the
@@ -398,4 +401,5 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
         raise InvalidParameterError("certify", certify, "must be True or False")
     if not certify:
         return optimize_request(req, max_iter, tie_break)
-    return certified_optimum(req, tolerance, lambda r: optimize_request(r, max_iter, tie_break))
+    return certified_optimum(req, tolerance, lambda r: optimize_request(r, max_iter, tie_break),
+                             {"max_memory": max_memory, "max_seconds": max_seconds})

@@ -10,8 +10,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_range_args,
-                                  emit, mm, plot_output_path, range_from_args, table)
+from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_budget_args, add_design_arg, add_json_arg,
+                                  add_range_args, budget_from_args, emit, mm, plot_output_path,
+                                  range_from_args, table)
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.design.conditions import ALL_MARGINS, CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.kinematics.exact import check_tolerance
@@ -69,11 +70,15 @@ def cmd_optimize(args) -> int:
     if args.plot:
         plot_path = plot_output_path(args.plot, "--plot")  # checked before the solve
     tol = EXACT_TOLERANCE if args.tolerance is None else args.tolerance
+    budget = budget_from_args(args)
     if certify:
         check_tolerance(tol)  # before the solve: a bad tolerance is bad input, not a late failure
+    elif any(v is not None for v in budget.values()):
+        raise InvalidParameterError("--max-memory/--max-time", "given",
+                                    "is not used with --no-certify")
     res = optimize(design, r_min=r_lo, r_max=r_hi, foam=args.foam, foam_bounds=args.foam_bounds,
                    max_strain=args.max_strain, condition=args.condition, certify=certify,
-                   tolerance=tol)
+                   tolerance=tol, **budget)
     optimised = design if args.max_strain is None else design.replace(max_strain=args.max_strain)
     payload = res.to_json()
     if args.out:
@@ -139,6 +144,7 @@ def register(sub) -> None:
     p.add_argument("--plot", metavar="FILE", help="write the margin map with the optimum (.png, .svg, .pdf)")
     p.add_argument("--tolerance", type=float, metavar="MM",
                    help=f"error bound of the exact check (default {EXACT_TOLERANCE:g})")
+    add_budget_args(p)
     add_json_arg(p)
     p.set_defaults(func=cmd_optimize)
 
