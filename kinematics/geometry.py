@@ -296,17 +296,18 @@ def min_height(rects: Sequence[Rect], discs: Sequence[Disc], ops):
     return out
 
 
-def soft_room_at(h, soft: Sequence[Rect], ops):
+def soft_room_at(h, soft: Sequence[Rect], ops, los=None):
     """``(room, D, a)`` at height ``h`` from the soft rectangles cut by ``z = h``.
 
     ``room = min_k (D_k / sqrt(3) - a_k) = min_k r_lo_k(h)``, the innermost point
     of the soft sections; ``D = sqrt(3) rho(h)`` and ``a = rho(h) - r_lo(h)`` of
     the link that bounds it (the truncated section near an end cap gives the
-    smaller ``a`` automatically). BIG where no soft part is cut.
+    smaller ``a`` automatically). BIG where no soft part is cut. ``los``: the
+    sections' ``r_lo`` if the caller already has them (the fast path).
     """
     room, D, a = BIG, BIG, 0.0 * h
-    for rc in soft:
-        lo = rect_r_lo(rc, h, ops)
+    for k, rc in enumerate(soft):
+        lo = rect_r_lo(rc, h, ops) if los is None else los[k]
         rho = rc.axis_r_at(h, ops)
         take = lo < room
         D = ops.where(take, SQRT3 * rho, D)

@@ -99,7 +99,7 @@ def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float,
             continue
         h = np.zeros(n) if p == "B" else zmat[i]
         los = [geo.rect_r_lo(rc, h, geo.NP) for rc in soft]
-        room, Dp, ap = _soft_room(h, soft, los)
+        room, Dp, ap = geo.soft_room_at(h, soft, geo.NP, los)
         take = tied & ((room > best_room + geo.TIE_TOL)
                        | ((np.abs(room - best_room) <= geo.TIE_TOL) & (h < h_star)))
         best_room = np.where(take, room, best_room)
@@ -145,18 +145,6 @@ def _take(part, idx, n):
     """A part (:class:`~cagegrasp.kinematics.geometry.Rect` or ``Disc``) at poses ``idx`` of ``n``."""
     return dataclasses.replace(part, **{f.name: np.broadcast_to(np.asarray(getattr(part, f.name), float), (n,))[idx]
                                         for f in dataclasses.fields(part)})
-
-
-def _soft_room(h, soft, los):
-    """:func:`cagegrasp.kinematics.geometry.soft_room_at` from the sections' ``r_lo`` (mm)."""
-    room, D, a = geo.BIG, geo.BIG, 0.0 * h
-    for rc, lo in zip(soft, los):
-        rho = rc.axis_r_at(h, geo.NP)
-        take = lo < room
-        D = np.where(take, SQRT3 * rho, D)
-        a = np.where(take, rho - lo, a)
-        room = np.where(take, lo, room)
-    return room, D, a
 
 
 def fit_radius(h_open, effective, knuckles):
