@@ -205,7 +205,7 @@ def test_decision_table_when_the_exact_check_cannot_decide(monkeypatch, capsys):
 
     tolerances = []
 
-    def undecided(design, q1, q2, foam, max_strain, tolerance):
+    def undecided(design, q1, q2, foam, max_strain, tolerance, **budget):  # max_memory, max_seconds
         tolerances.append(tolerance)
         e, f = 42.45, 60.0   # E within its bound (0.1) of R_min = 42.5
         return ExactResult((e, f), 20.0, (e, f), 0.1, e, 0.1, f, 0.1, 0.1, True, {})
