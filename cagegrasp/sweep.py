@@ -4,8 +4,9 @@
 comma list); :func:`make_cases` builds the grid; :func:`run_sweep` solves every
 case not yet in the output file and appends its row, flushed, as soon as it is
 solved, so an interrupted run loses no finished row and a rerun of the same
-command resumes where it stopped. A row that an interruption cut short (no
-final newline) is dropped on resume and solved again.
+command resumes where it stopped. On resume a row that does not parse
+completely or has a value outside its column's domain is dropped and solved
+again (:mod:`cagegrasp.sweep_file`: atomic rewrite, safe appends).
 
 Each case is solved by :mod:`cagegrasp.sweep_solver` (the optimiser, guarded
 by a grid shared by all cases of one max_strain). Lengths in mm, angles in deg.
@@ -14,7 +15,6 @@ by a grid shared by all cases of one max_strain). Lengths in mm, angles in deg.
 from __future__ import annotations
 
 import csv
-import io
 import itertools
 import math
 import time
@@ -25,11 +25,12 @@ from typing import Callable, Iterable, Sequence
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.sweep_case import KEY_COLUMNS, Case, fmt  # noqa: F401  (fmt: re-exported)
+from cagegrasp.sweep_file import RowWriter, open_output  # noqa: F401  (open_output: re-exported)
 
 MAX_VALUES = 100_000  #: values one flag may expand to
 MAX_CASES = 1_000_000  #: cases one sweep may have
 RESULT_COLUMNS = ("q1", "q2", "foam", "margin", "margin_tip", "margin_side", "margin_soft",
-                  "margin_fit", "limiting", "feasible", "status")
+                  "margin_soft_sound", "margin_fit", "limiting", "feasible", "status")
 EXACT_COLUMNS = ("exact_rigid_lo", "exact_rigid_hi", "exact_soft_sup", "exact_grasp_lo",
                  "exact_grasp_hi", "exact_bound", "exact_verdict")
 
@@ -136,31 +137,6 @@ def columns(exact: bool) -> tuple[str, ...]:
     return KEY_COLUMNS + RESULT_COLUMNS + (EXACT_COLUMNS if exact else ())
 
 
-def open_output(path: Path, header: Sequence[str]) -> set[tuple[str, ...]]:
-    """Prepare ``path`` for appending and return the keys of the rows it already has.
-
-    A missing or empty file gets the header. A last line without its newline
-    (a write cut short) is removed. A file with another header is an error:
-    its rows belong to another kind of sweep.
-    """
-    if not path.exists() or path.stat().st_size == 0:
-        path.write_text(",".join(header) + "\n")
-        return set()
-    data = path.read_bytes()
-    if not data.endswith(b"\n"):
-        cut = data.rfind(b"\n") + 1
-        with open(path, "r+b") as f:
-            f.truncate(cut)
-        data = data[:cut]
-    rows = list(csv.reader(io.StringIO(data.decode())))
-    if not rows or tuple(rows[0]) != tuple(header):
-        raise InvalidParameterError("--out", str(path), "exists with other columns "
-                                    f"({','.join(rows[0]) if rows else 'none'}); use another file "
-                                    "or the flags it was written with")
-    n = len(KEY_COLUMNS)
-    return {tuple(r[:n]) for r in rows[1:] if len(r) == len(header)}
-
-
 def read_rows(path: str | Path) -> list[dict]:
     """The rows of a sweep CSV as dicts of strings."""
     with open(path, newline="") as f:
@@ -176,6 +152,7 @@ class SolverSpec:
     foam_values: tuple
     exact: bool
     tolerance: float
+    condition: str = "sound"
 
 
 @dataclass(frozen=True)
@@ -195,7 +172,7 @@ def _solver(spec: SolverSpec):
     if spec not in _SOLVERS:
         _SOLVERS.clear()
         _SOLVERS[spec] = CaseSolver(spec.design, spec.foam_values, exact=spec.exact,
-                                    tolerance=spec.tolerance)
+                                    tolerance=spec.tolerance, condition=spec.condition)
     return _SOLVERS[spec]
 
 
@@ -222,7 +199,7 @@ class SweepSummary:
 
 def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, jobs=None,
               scheduler: str | None = None, exact: bool = False, tolerance: float = 0.25,
-              progress: bool = False) -> SweepSummary:
+              progress: bool = False, condition: str = "sound") -> SweepSummary:
     """Solve the cases not yet in ``out`` and append one row each (flushed per row).
 
     Args:
@@ -237,6 +214,8 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
         exact: add the exact grasp range per case (columns ``exact_*``).
         tolerance: the exact check's error bound (mm).
         progress: show a tqdm progress bar (on stderr).
+        condition: ``"sound"`` (each class's optimum certified by the exact check at
+            ``tolerance``; a row is feasible only where its verdict holds) or ``"paper"``.
     """
     from tqdm import tqdm
 
@@ -257,18 +236,16 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
     feasible = written = 0
     # the grid depends on every case, not on those left: a resumed run gives the same rows
     spec = SolverSpec(sweep_design(design, cases), tuple(float(f) for f in grid_foams(cases)),
-                      bool(exact), float(tolerance))
+                      bool(exact), float(tolerance), condition)
     bar = tqdm(total=len(todo), disable=not progress, unit="case", dynamic_ncols=True)
-    with open(out, "a", newline="") as f, Executor(spec_x) as ex:
-        writer = csv.writer(f, lineterminator="\n")
+    with RowWriter(out) as writer, Executor(spec_x) as ex:
         size = 1 if ex.spec.in_process else max(1, min(64, len(todo) // (ex.workers * 16)))
         tasks = [SweepTask(spec, tuple(todo[i:i + size])) for i in range(0, len(todo), size)]
         label = lambda i: f"cases {i * size + 1}-{min((i + 1) * size, len(todo))}"  # noqa: E731
         try:
             for _, rows in ex.run(solve_task, tasks, label=label):
                 for row in rows:
-                    writer.writerow(row)
-                    f.flush()
+                    writer.writerow(row)  # one write; a failure leaves the file as before it
                     written += 1
                     feasible += row[len(KEY_COLUMNS) + RESULT_COLUMNS.index("feasible")] == "true"
                     bar.update()

@@ -21,6 +21,11 @@ TIE_TOL = 1e-9
 #: it absorbs the rounding of the forward kinematics, nothing physical.
 SECTION_EPS = 1e-9
 
+#: ``safe_div`` of the geometry backends treats a denominator below this as 0
+#: (an edge parallel to the plane ``z = h``, parallel lines): a direction
+#: component of a unit vector below 1e-12 is rounding, not a slope.
+DIV_EPS = 1e-12
+
 #: A knuckle disc counts as cut by ``z = h`` while ``radius^2 - (h - c_z)^2`` is
 #: above ``-DISC_EPS_MM2`` (mm^2): the square of a rounding error of ~1e-6 mm.
 DISC_EPS_MM2 = 1e-12
@@ -120,3 +125,17 @@ CERTIFY_FLOOR = 0.1
 #: sound row by this much (else the failure is the check's resolution, not a pocket
 #: the row misses, and a cut would repeat the row).
 CUT_MIN = 1e-3
+
+# ------------------------------------------------------------------ the physics check
+#: The grasp test holds a ball in a direction while its displacement from its rest
+#: position stays within this (mm): above the sag of a held ball under 1.5 g (the
+#: gravity plus the shake's peak; hundredths of a mm at the bundled designs), below
+#: the free room of a caged ball that the foam does not hold (several mm; it falls
+#: through its pocket). docs/simulation.md section 5.
+HOLD_TOLERANCE_MM = 5.0
+
+#: The grasp test's fingers reach the pose when every joint is within this of its
+#: target at rest (deg): the position servos (500 N m/rad, 10 N m) yield up to
+#: about 0.7 deg under the foam's forces on balls that fit; a ball that does not fit
+#: stops them degrees short. docs/simulation.md sections 5 and 7.
+POSE_TOLERANCE_DEG = 1.0

@@ -6,14 +6,15 @@ degrees (the human-facing units). Conversion to metres and radians happens only
 in :mod:`cagegrasp.kinematics.urdf`.
 
 Design files are flat TOML with exactly the keys of :data:`DESIGN_KEYS`
-(``max_strain`` optional, default 1.0); an unknown key is an error that suggests
+(``max_strain`` optional, default 1.0; ``foam_stiffness`` optional, default
+0.5 N/mm, used only by the physics check); an unknown key is an error that suggests
 the nearest valid key.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
+import os
 import sys
 from dataclasses import dataclass
 from importlib import resources
@@ -27,6 +28,7 @@ else:  # pragma: no cover
 
 import tomli_w
 
+from cagegrasp.design.scalars import MAX_LENGTH_MM, finite, length
 from cagegrasp.exceptions import (
     InvalidParameterError,
     MissingKeyError,
@@ -48,30 +50,22 @@ DESIGN_KEYS = (
     "foam",
     "foam_bounds",
     "max_strain",
+    "foam_stiffness",
 )
-OPTIONAL_KEYS = {"max_strain": 1.0}
+OPTIONAL_KEYS = {"max_strain": 1.0, "foam_stiffness": 0.5}
 
 #: Physical joint-angle range the model accepts at all (degrees).
 ANGLE_RANGE_DEG = (-180.0, 180.0)
 
 
 def check_finite(field: str, value: float) -> float:
-    """Return ``float(value)`` or raise if it is not a finite real number."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InvalidParameterError(field, value, "must be a real number") from None
-    if isinstance(value, bool) or not math.isfinite(x):
-        raise InvalidParameterError(field, value, "must be a finite real number")
-    return x
+    """Return ``float(value)`` or raise unless it is a finite real number (not a string or bool)."""
+    return finite(field, value)
 
 
 def check_positive(field: str, value: float) -> float:
-    """Return ``value`` as a float, or raise unless it is finite and > 0."""
-    x = check_finite(field, value)
-    if x <= 0.0:
-        raise InvalidParameterError(field, value, "must be a positive length (mm)")
-    return x
+    """Return ``value`` as a float, or raise unless it is a length in (0, MAX_LENGTH_MM] mm."""
+    return length(field, value)
 
 
 def _check_pair(field: str, value: Any, lo_allowed: float, hi_allowed: float, unit: str):
@@ -86,6 +80,19 @@ def _check_pair(field: str, value: Any, lo_allowed: float, hi_allowed: float, un
             field, [lo, hi], f"must lie within [{lo_allowed:g}, {hi_allowed:g}] {unit}"
         )
     return (lo, hi)
+
+
+def check_foam(field: str, value: float, bounds: tuple[float, float]) -> float:
+    """A finite foam thickness (mm) within ``bounds = (lo, hi)``, else an error naming ``field``.
+
+    The one foam check: design files, every library entry point that takes a
+    foam thickness, and the CLI all go through it.
+    """
+    f = check_finite(field, value)
+    lo, hi = bounds
+    if not lo <= f <= hi:
+        raise InvalidParameterError(field, f, f"must lie within foam_bounds [{lo:g}, {hi:g}] mm")
+    return f
 
 
 def check_max_strain(value: float) -> float:
@@ -112,6 +119,8 @@ class HandDesign:
         foam: nominal foam thickness on the links' inner faces (mm).
         foam_bounds: the range the optimiser may choose the foam from (mm).
         max_strain: fraction of the foam that can be compressed, in (0, 1].
+        foam_stiffness: normal stiffness of the foam layer at small compression
+            (N/mm), used by the physics check only (docs/simulation.md).
     """
 
     name: str
@@ -126,6 +135,7 @@ class HandDesign:
     foam: float
     foam_bounds: tuple[float, float]
     max_strain: float = 1.0
+    foam_stiffness: float = 0.5
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen)
@@ -142,14 +152,14 @@ class HandDesign:
                                    for i, v in enumerate(lengths)))
         set_("q1_limits", _check_pair("q1_limits", self.q1_limits, *ANGLE_RANGE_DEG, "deg"))
         set_("q2_limits", _check_pair("q2_limits", self.q2_limits, *ANGLE_RANGE_DEG, "deg"))
-        fb = _check_pair("foam_bounds", self.foam_bounds, 0.0, math.inf, "mm (non-negative)")
+        fb = _check_pair("foam_bounds", self.foam_bounds, 0.0, MAX_LENGTH_MM, "mm (non-negative)")
         set_("foam_bounds", fb)
-        foam = check_finite("foam", self.foam)
-        if not fb[0] <= foam <= fb[1]:
-            raise InvalidParameterError(
-                "foam", foam, f"must lie within foam_bounds [{fb[0]:g}, {fb[1]:g}] mm")
-        set_("foam", foam)
+        set_("foam", check_foam("foam", self.foam, fb))
         set_("max_strain", check_max_strain(self.max_strain))
+        k = check_finite("foam_stiffness", self.foam_stiffness)
+        if k <= 0.0:
+            raise InvalidParameterError("foam_stiffness", self.foam_stiffness, "must be a positive stiffness (N/mm)")
+        set_("foam_stiffness", k)
         if self.link_lengths[0] < self.half_thickness:
             raise InvalidParameterError(
                 "link_lengths", list(self.link_lengths),
@@ -213,7 +223,17 @@ class HandDesign:
         """Read a TOML design file (mm, deg)."""
         path = Path(path)
         try:
-            data = tomllib.loads(path.read_text())
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise InvalidParameterError("design file", str(path),
+                                        f"cannot be read: {exc.strerror or exc}") from None
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise InvalidParameterError("design file", str(path), "is not UTF-8 text (byte "
+                                        f"0x{raw[exc.start]:02x} at offset {exc.start})") from None
+        try:
+            data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise InvalidParameterError("design file", str(path), f"is not valid TOML: {exc}") from None
         return cls.from_dict(data, source=f"design file {path}")
@@ -226,11 +246,24 @@ def bundled_designs() -> dict[str, Path]:
 
 
 def load_design(name_or_path: str | Path) -> HandDesign:
-    """A bundled design by name, or a design file by path."""
+    """A bundled design by name, or a design file by path.
+
+    Raises:
+        InvalidParameterError: ``name_or_path`` is not a ``str`` or ``os.PathLike``,
+            or the file cannot be read, is not UTF-8 or not TOML.
+        UnknownDesignError: neither a bundled name nor an existing file.
+    """
+    if not isinstance(name_or_path, (str, os.PathLike)):
+        raise InvalidParameterError("design", name_or_path, "must be a bundled design's name or "
+                                    f"the path of a design file, not {type(name_or_path).__name__}")
     bundled = bundled_designs()
     if str(name_or_path) in bundled:
         return HandDesign.load(bundled[str(name_or_path)])
     path = Path(name_or_path)
-    if path.is_file():
+    try:
+        is_file = path.is_file()
+    except (OSError, ValueError):  # a name too long, a NUL byte: not a file
+        is_file = False
+    if is_file:
         return HandDesign.load(path)
     raise UnknownDesignError(str(name_or_path), bundled)

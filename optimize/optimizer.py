@@ -31,8 +31,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, MARGIN_NAMES, margins, slots
+from cagegrasp.design.conditions import (CONDITIONS, DEFAULT_CONDITION, MARGIN_NAMES, base_side_gap,
+                                         margins, slots)
 from cagegrasp.design.hand import HandDesign
+from cagegrasp.design.validate import entry
 from cagegrasp.exceptions import InvalidParameterError, NotConvergedError
 from cagegrasp.kinematics.quantities import batch_quantities
 from cagegrasp.optimize.certify import certified_optimum
@@ -76,9 +78,7 @@ def side_cap(req: Request) -> float:
     solution reaches the cap (a flat, side-capped optimum) such a start could
     never join the tie-break, and :func:`local_search` skips it.
     """
-    d = req.design
-    l_base = SQRT3 * (d.finger_base_radius - d.half_thickness) - 0.5 * d.link_width
-    return req.r_min - 0.5 * l_base
+    return req.r_min - 0.5 * base_side_gap(req.design)
 
 
 def _evaluate_many(req: Request, sols: list) -> list:
@@ -386,6 +386,9 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
         InvalidParameterError: malformed input.
         NotConvergedError: no solve converged to an optimum the reference confirms.
     """
+    design, radius, r_min, r_max, foam, foam_bounds, max_strain = entry(
+        design, radius=radius, r_min=r_min, r_max=r_max, foam=foam, foam_bounds=foam_bounds,
+        max_strain=max_strain)
     req = make_request(design, radius, r_min, r_max, foam, foam_bounds, max_strain, condition)
     if not isinstance(tie_break, bool):
         raise InvalidParameterError("tie_break", tie_break, "must be True or False")

@@ -79,6 +79,7 @@ import numpy as np
 
 from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, margins, slots
 from cagegrasp.design.hand import HandDesign
+from cagegrasp.design.validate import entry
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError, NotConvergedError
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import grid_table
@@ -234,11 +235,12 @@ class Selector:
                     if sols:
                         chain.append((float(c), sols))
                         prev = max(sols, key=lambda s: s.m)
-                for c, node in self._accept(chain, foam, nodes[lo_c][4], nodes[hi_c][4]):
+                added = self._accept(chain, foam, nodes[lo_c][4], nodes[hi_c][4])
+                for c, node in added:
                     nodes[c] = node
                     nxt.append((left_of(nodes, c), c))
-                left = max(x for x in nodes if x < hi_c)
-                nxt.append((left, hi_c))
+                if added:  # an interval that gained no node is left as it is (else: no end)
+                    nxt.append((max(x for x in nodes if x < hi_c), hi_c))
             queue = nxt
         cs = np.array(sorted(nodes))
         arr = lambda j: np.array([nodes[c][j] for c in cs])  # noqa: E731
@@ -384,6 +386,7 @@ def select_pose(design: HandDesign, radius=None, r_min=None, r_max=None, foam=No
         ``optimize``): status ``"certified"`` with ``gap`` (mm) from the table,
         ``"optimal"`` from the exact path.
     """
+    design, radius, r_min, r_max, foam, max_strain, tol = entry(design, radius=radius, r_min=r_min, r_max=r_max, foam=foam, max_strain=max_strain, tol=tol)  # noqa: E501
     req = make_request(design, radius, r_min, r_max, design.foam if foam is None else foam,
                        None, max_strain, condition)
     if not (isinstance(tol, (int, float)) and tol >= 0.0):

@@ -39,7 +39,11 @@ def _margin_rows(res, names) -> list[tuple[str, str]]:
 
 
 def write_out(folder: str, design, res, payload: dict) -> None:
-    """``--out DIR``: ``result.json``, the optimised hand's URDF and its design file."""
+    """``--out DIR``: ``result.json``, the optimised hand's URDF and its design file.
+
+    ``design`` is the hand as optimised: with the ``--max-strain`` override, if any,
+    so that the saved design file reproduces the result.
+    """
     from cagegrasp.kinematics.urdf import hand_urdf
 
     out = Path(folder)
@@ -70,9 +74,10 @@ def cmd_optimize(args) -> int:
     res = optimize(design, r_min=r_lo, r_max=r_hi, foam=args.foam, foam_bounds=args.foam_bounds,
                    max_strain=args.max_strain, condition=args.condition, certify=certify,
                    tolerance=tol)
+    optimised = design if args.max_strain is None else design.replace(max_strain=args.max_strain)
     payload = res.to_json()
     if args.out:
-        write_out(args.out, design, res, payload)
+        write_out(args.out, optimised, res, payload)
     rows = [("design", design.name),
             ("object radius", f"{r_lo:g} mm" if r_lo == r_hi else f"{r_lo:g} to {r_hi:g} mm"),
             ("pose", f"q1 = {res.q1:.4f} deg, q2 = {res.q2:.4f} deg"),
@@ -92,8 +97,7 @@ def cmd_optimize(args) -> int:
     if plot_path is not None:
         from cagegrasp.figures_maps import plot_result
 
-        ms = design if args.max_strain is None else design.replace(max_strain=args.max_strain)
-        plot_result(ms, res, plot_path)
+        plot_result(optimised, res, plot_path)
         rows.append(("plot", str(plot_path)))
     emit(args, payload, table(rows, "cagegrasp optimize: the pose and foam with the widest margin"))
     return EXIT_OK if res.feasible else EXIT_NO
