@@ -45,12 +45,13 @@ def _join(cells) -> bytes:
 
 def test_row_domains():
     header = columns(False)
-    good = ["40", "40", "27", "27", "0.8", "0", "30", "27", "1.5", "1.5", "2", "3", "4", "tip",
-            "true", "optimal"]
+    good = ["40", "40", "27", "27", "0.8", "0", "30", "27", "1.5", "1.5", "2", "3", "3.5", "4",
+            "tip", "true", "optimal"]   # margins: design, tip, side, soft, soft_sound, fit
+    assert len(good) == len(header)
     assert row_is_valid(good, header)
-    assert row_is_valid(good[:5] + [""] * 8 + ["", "false", "no valid pose"], header)
-    bad = {0: "garbage", 1: "-3", 4: "1.5", 4 + 0: "0", 5: "nan", 8: "inf", 13: "bottom",
-           14: "maybe", 15: "", 2: "1e-0"}  # "1e-0" is 1 but not as the sweep writes it
+    assert row_is_valid(good[:5] + [""] * 9 + ["", "false", "no valid pose"], header)
+    bad = {0: "garbage", 1: "-3", 4: "1.5", 4 + 0: "0", 5: "nan", 8: "inf", 14: "bottom",
+           15: "maybe", 16: "", 2: "1e-0"}  # "1e-0" is 1 but not as the sweep writes it
     for i, text in bad.items():
         row = list(good)
         row[i] = text
