@@ -207,8 +207,11 @@ The paper's condition (25) is sufficient only; Section V calls the necessary and
 condition very difficult to derive. cagegrasp computes it numerically for a sphere
 (docs/geometry.md section 6): the exact grasp range `(lo, hi]` of a pose, every figure with
 an error bound derived from the grid spacing. Here we compare its lower end with the
-right-hand side of (25), `max(d_tip/sqrt(3), L/2, D/sqrt(3) - a)`, over the `(q1, q2)` plane
-of the bundled hand. Lengths in mm, angles in degrees."""),
+right-hand side of (25), `max(d_tip/sqrt(3), L/2, D/sqrt(3) - a)`, and with the sound
+condition the optimiser uses by default, `max(d_tip/sqrt(3), L/2, S_axis)` (`S_axis`: the
+largest ball on the hand axis between the palm and the tip opening clear of every rigid and
+soft body, docs/geometry.md section 4), over the `(q1, q2)` plane of the bundled hand.
+Lengths in mm, angles in degrees."""),
     ("code", """%matplotlib inline
 import time
 import numpy as np
@@ -216,7 +219,7 @@ import matplotlib.pyplot as plt
 from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import CollisionError
 from cagegrasp.kinematics.exact import conservatism, exact_grasp_range
-from cagegrasp.kinematics.quantities import check_pose
+from cagegrasp.kinematics.quantities import check_pose, pose_quantities
 
 design = load_design("maeda2012")"""),
     ("md", "## One pose: the softball of Section IV-C"),
@@ -233,30 +236,41 @@ print(conservatism(design, 0.0, 30.0, tolerance=0.25, result=res))"""),
 ## Over the (q1, q2) plane
 
 The difference `(25) - exact lo` (positive: the paper's condition asks for that much more
-radius than the object needs), at a 0.5 mm bound to keep this notebook quick."""),
+radius than the object needs), at a 0.5 mm bound to keep this notebook quick. The same
+exact check gives the sound condition's difference `sound - exact lo` below."""),
     ("code", """q1s, q2s = np.arange(-15.0, 26.0, 5.0), np.arange(0.0, 61.0, 15.0)
 diff = np.full((q2s.size, q1s.size), np.nan)
-pairs = []
+diff_sound = np.full_like(diff, np.nan)
+pairs = []        # (25), exact lo, its bound, sound, the exact soft end max(0, soft_sup), S_axis
 t0 = time.perf_counter()
 for i, q2 in enumerate(q2s):
     for j, q1 in enumerate(q1s):
         try:
-            c = conservatism(design, q1, q2, tolerance=0.5)
+            ex = exact_grasp_range(design, q1, q2, tolerance=0.5)
         except CollisionError:
             continue
+        c = conservatism(design, q1, q2, tolerance=0.5, result=ex)
         if c["exact_lo"] is not None and c["applicable"]:
+            q = pose_quantities(design, q1, q2)
+            sound = max(q.d_tip / np.sqrt(3), q.L / 2, q.S_axis)
             diff[i, j] = c["difference"]
-            pairs.append((c["condition_25"], c["exact_lo"], c["bound"]))
+            diff_sound[i, j] = sound - c["exact_lo"]
+            pairs.append((c["condition_25"], c["exact_lo"], c["bound"], sound, ex.soft_sup, q.S_axis))
 print(f"{np.isfinite(diff).sum()} poses with a cage in {time.perf_counter() - t0:.1f} s")"""),
-    ("code", """fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
-im = ax1.imshow(diff, origin="lower", cmap="viridis", aspect="auto",
-                extent=(q1s[0] - 2.5, q1s[-1] + 2.5, q2s[0] - 7.5, q2s[-1] + 7.5))
-for i, q2 in enumerate(q2s):
-    for j, q1 in enumerate(q1s):
-        if np.isfinite(diff[i, j]):
-            ax1.text(q1, q2, f"{diff[i, j]:.1f}", ha="center", va="center", fontsize=8, color="w")
-ax1.set(xlabel="q1 (deg)", ylabel="q2 (deg)", title="(25) minus exact lower end (mm)")
-fig.colorbar(im, ax=ax1, label="mm")
+    ("code", """def annotated_map(fig, ax, values, title):
+    \"\"\"A (q2, q1) grid of values (mm) as an image with each cell's value written in it.\"\"\"
+    im = ax.imshow(values, origin="lower", cmap="viridis", aspect="auto",
+                   extent=(q1s[0] - 2.5, q1s[-1] + 2.5, q2s[0] - 7.5, q2s[-1] + 7.5))
+    for i, q2 in enumerate(q2s):
+        for j, q1 in enumerate(q1s):
+            if np.isfinite(values[i, j]):
+                ax.text(q1, q2, f"{values[i, j]:.1f}", ha="center", va="center", fontsize=8, color="w")
+    ax.set(xlabel="q1 (deg)", ylabel="q2 (deg)", title=title)
+    fig.colorbar(im, ax=ax, label="mm")
+
+
+fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+annotated_map(fig, ax1, diff, "(25) minus exact lower end (mm)")
 p = np.array(pairs)
 ax2.errorbar(p[:, 0], p[:, 1], yerr=p[:, 2], fmt="o", ms=4, capsize=2)
 lim = [p[:, :2].min() - 1, p[:, :2].max() + 1]
@@ -271,6 +285,42 @@ base links, `L/2 = 38.41` mm, at every pose; yet the closing proximal and distal
 that gap higher up, so the exact escape threshold is lower: (25) is conservative there by up to
 about 2.7 mm. Where the tip opening limits, (25) is exact within the bound.
 
+## The sound condition beside (25) and the exact range
+
+The sound condition replaces (24), `D/sqrt(3) - a` at `h_star`, by `S_axis`, the room the soft
+parts leave on the axis at every height. The exact lower end is `max(E, soft_sup)`: `E` the
+rigid escape threshold, `soft_sup` the largest ball anywhere in the cage pocket clear of the
+soft parts. Since the axis lies in the pocket, `S_axis <= soft_sup`; the sound condition is
+exact where the pocket's widest point is on the axis, and the optimiser's certification (the
+exact check at its answer, whose witness becomes a cut) covers the poses where it is not.
+Below: `sound - exact lo` over the same grid, and both thresholds against the exact end, each
+with the exact check's bound."""),
+    ("code", """p = np.array(pairs)
+c25, lo, bound, sound, soft_sup, s_axis = p.T
+fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
+annotated_map(fig, ax1, diff_sound, "sound condition minus exact lower end (mm)")
+ax2.errorbar(lo, c25, xerr=bound, fmt="o", ms=4, capsize=2, label="(25)")
+ax2.errorbar(lo, sound, xerr=bound, fmt="s", ms=4, capsize=2, mfc="none", label="sound")
+lim = [p[:, [0, 1, 3]].min() - 1, p[:, [0, 1, 3]].max() + 1]
+ax2.plot(lim, lim, "k--", lw=1, label="= exact")
+ax2.set(xlabel="exact lower end max(E, soft_sup) (mm)", ylabel="threshold (mm)",
+        title="the two conditions against the exact end")
+ax2.legend()
+fig.tight_layout()
+fig"""),
+    ("code", """d_sound, d25 = sound - lo, c25 - lo
+print(f"sound - exact lo: median {np.median(d_sound):.2f}, range [{d_sound.min():.2f}, "
+      f"{d_sound.max():.2f}] mm; (25) - exact lo: median {np.median(d25):.2f} mm")
+print(f"poses where sound is within the bound of exact: {np.sum(np.abs(d_sound) <= bound)} of {len(lo)}")
+print(f"poses where sound is below exact by more than the bound (the cut loop's job): "
+      f"{np.sum(d_sound < -bound)}; where (25) is: {np.sum(d25 < -bound)}")
+print(f"S_axis - soft_sup (<= bound wherever the axis is in the pocket): max "
+      f"{np.max(s_axis - soft_sup):.3f} mm, bound {bound.max():.2f} mm")"""),
+    ("md", """The two conditions differ only in their soft part, and only where the soft parts limit: at
+these poses of the bundled hand the rigid part (`d_tip/sqrt(3)` or `L/2`) sets both lower
+ends, so the sound condition costs nothing here. The cost shows on hands whose soft parts
+leave room below `h_star`, as in the next case.
+
 ## A finding: (24) at `h_star` alone is not sufficient
 
 The soft condition (24) is evaluated at one height, `h_star`, where the side gap is largest.
@@ -282,11 +332,18 @@ free, caged but not held. One of the cases kept in the test suite:"""),
     link_lengths=(18.508065105257987, 22.448972353461812, 28.339480979771373),
     link_width=12.246044604381328, foam=4.987863248303388, max_strain=0.7551516248693426)
 q1, q2, R = -2.7597556233630964, 50.97659671902995, 23.779932173627362
-chk = check_pose(bad, q1, q2, radius=R)
+chk = check_pose(bad, q1, q2, radius=R, condition="paper")
 ex = exact_grasp_range(bad, q1, q2, tolerance=0.25)
 print("margins:", {k: round(v, 2) for k, v in chk.margins.items()}, "-> (25) holds:", chk.holds)
 print(f"h_star = {chk.quantities.h_star:.1f} mm; exact soft pocket top {ex.soft_sup:.2f} +- "
       f"{ex.soft_bound:.2f} mm > R = {R:.2f}: verdict {ex.verdict(R)}")"""),
+    ("md", """The sound condition sees that pocket: `S_axis`, the room on the axis at every height, is
+larger than `R`, so `soft_sound` is negative and the sound condition refuses the pose, as the
+exact check does."""),
+    ("code", """snd = check_pose(bad, q1, q2, radius=R)   # the default, sound condition
+print(f"S_axis = {snd.quantities.S_axis:.2f} mm at z = {snd.quantities.z_soft:.1f} mm against the "
+      f"exact {ex.soft_sup:.2f} +- {ex.soft_bound:.2f} mm; soft_sound = {snd.margins['soft_sound']:.2f} mm, "
+      f"holds: {snd.holds}, limited by {snd.limiting}")"""),
 ]
 
 
@@ -345,6 +402,9 @@ Three fixed cylinders and a puck in their plane: it escapes iff `R < d/2 - r_rig
 for r in (escape_threshold(robots) - 0.5, escape_threshold(robots) + 0.5):
     c = planar_caging_test(robots, r)
     print(f"R = {r:.1f} mm: escapes {c.escapes}/{len(c.trials)} {c.escaping}")"""),
+]
+
+
 CODESIGN = [
     ("md", """# Design study: co-designing the hand and one foam for a set of objects
 
