@@ -174,6 +174,12 @@ def summarise(cases: list) -> None:
               f"quartiles {np.percentile(loss, 25):.3f} / {np.percentile(loss, 75):.3f}, "
               f"max {max(loss):.3f}; {sum(not q['feasible'] for _, q in pairs)} of them "
               "infeasible under sound")
+        soft = [p["margin"] - q["margin"] for p, q in pairs
+                if p["limiting"] in ("soft", "soft_sound") or q["limiting"] in ("soft", "soft_sound")]
+        if soft:
+            print(f"  of them, where a soft condition limits either answer ({len(soft)} cases): "
+                  f"median {statistics.median(soft):.3f}, quartiles {np.percentile(soft, 25):.3f} / "
+                  f"{np.percentile(soft, 75):.3f}, min {min(soft):.3f}, max {max(soft):.3f}")
     print("\n| condition | cases timed | optimize cold, certify=False (s) | optimize cold, "
           "certified (s) | ratio (median of per-case ratios) | certified within 0.5 s |")
     print("|---|---|---|---|---|---|")
@@ -195,21 +201,25 @@ def main(argv=None) -> int:
                     help="time the certified call cold on every K-th case (default 5)")
     ap.add_argument("--shard", default="0/1", metavar="I/N",
                     help="run the cases i with i %% N == I only (run N shards side by side)")
+    ap.add_argument("--reverse", action="store_true",
+                    help="run the shard's cases last first (a second process meeting the first "
+                         "half-way; --report keeps one row per case)")
     ap.add_argument("--out", metavar="FILE.jsonl", help="write the per-case rows here")
     ap.add_argument("--report", nargs="+", metavar="FILE.jsonl",
                     help="only summarise the rows of these files (the shards of one run)")
     ap.add_argument("--select-rounds", type=int, default=50, help="select_pose calls per median")
     args = ap.parse_args(argv)
     if args.report:
-        cases = [json.loads(line) for f in args.report for line in Path(f).read_text().splitlines()]
-        summarise(sorted(cases, key=lambda c: c["case"]))
+        rows = [json.loads(line) for f in args.report for line in Path(f).read_text().splitlines()]
+        summarise(sorted({c["case"]: c for c in rows}.values(), key=lambda c: c["case"]))
         return 0
     k, n_shards = (int(v) for v in args.shard.split("/"))
     cases = make_cases(args.cases, args.seed)
     out = open(args.out, "w") if args.out else None
     rows = []
     t0 = time.perf_counter()
-    for i, (d, lo, hi) in enumerate(cases):
+    order = list(enumerate(cases))
+    for i, (d, lo, hi) in (reversed(order) if args.reverse else order):
         if i % n_shards != k:
             continue
         timing = i % args.time_every == 0
@@ -222,7 +232,7 @@ def main(argv=None) -> int:
         if len(rows) % 10 == 0:
             print(f"  {len(rows)} cases, {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
     summarise(rows)
-    if k == 0:
+    if k == 0 and not args.reverse:
         print("\n| design | condition | select_pose median (ms) | fast_quantities of one pose (ms) "
               "| ratio |")
         print("|---|---|---|---|---|")
