@@ -241,7 +241,7 @@ exact check gives the sound condition's difference `sound - exact lo` below.""")
     ("code", """q1s, q2s = np.arange(-15.0, 26.0, 5.0), np.arange(0.0, 61.0, 15.0)
 diff = np.full((q2s.size, q1s.size), np.nan)
 diff_sound = np.full_like(diff, np.nan)
-pairs = []        # (25), exact lo, its bound, sound, the exact soft end max(0, soft_sup), S_axis
+pairs = []        # (25), exact lo, its bound, sound, the exact soft_sup, S_axis, the rigid part
 t0 = time.perf_counter()
 for i, q2 in enumerate(q2s):
     for j, q1 in enumerate(q1s):
@@ -252,10 +252,12 @@ for i, q2 in enumerate(q2s):
         c = conservatism(design, q1, q2, tolerance=0.5, result=ex)
         if c["exact_lo"] is not None and c["applicable"]:
             q = pose_quantities(design, q1, q2)
-            sound = max(q.d_tip / np.sqrt(3), q.L / 2, q.S_axis)
+            rigid = max(q.d_tip / np.sqrt(3), q.L / 2)
+            sound = max(rigid, q.S_axis)
             diff[i, j] = c["difference"]
             diff_sound[i, j] = sound - c["exact_lo"]
-            pairs.append((c["condition_25"], c["exact_lo"], c["bound"], sound, ex.soft_sup, q.S_axis))
+            pairs.append((c["condition_25"], c["exact_lo"], c["bound"], sound, ex.soft_sup, q.S_axis,
+                          rigid))
 print(f"{np.isfinite(diff).sum()} poses with a cage in {time.perf_counter() - t0:.1f} s")"""),
     ("code", """def annotated_map(fig, ax, values, title):
     \"\"\"A (q2, q1) grid of values (mm) as an image with each cell's value written in it.\"\"\"
@@ -296,7 +298,7 @@ exact check at its answer, whose witness becomes a cut) covers the poses where i
 Below: `sound - exact lo` over the same grid, and both thresholds against the exact end, each
 with the exact check's bound."""),
     ("code", """p = np.array(pairs)
-c25, lo, bound, sound, soft_sup, s_axis = p.T
+c25, lo, bound, sound, soft_sup, s_axis, rigid = p.T
 fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4.2))
 annotated_map(fig, ax1, diff_sound, "sound condition minus exact lower end (mm)")
 ax2.errorbar(lo, c25, xerr=bound, fmt="o", ms=4, capsize=2, label="(25)")
@@ -314,12 +316,19 @@ print(f"sound - exact lo: median {np.median(d_sound):.2f}, range [{d_sound.min()
 print(f"poses where sound is within the bound of exact: {np.sum(np.abs(d_sound) <= bound)} of {len(lo)}")
 print(f"poses where sound is below exact by more than the bound (the cut loop's job): "
       f"{np.sum(d_sound < -bound)}; where (25) is: {np.sum(d25 < -bound)}")
-print(f"S_axis - soft_sup (<= bound wherever the axis is in the pocket): max "
-      f"{np.max(s_axis - soft_sup):.3f} mm, bound {bound.max():.2f} mm")"""),
-    ("md", """The two conditions differ only in their soft part, and only where the soft parts limit: at
-these poses of the bundled hand the rigid part (`d_tip/sqrt(3)` or `L/2`) sets both lower
-ends, so the sound condition costs nothing here. The cost shows on hands whose soft parts
-leave room below `h_star`, as in the next case.
+print(f"the soft part sets the threshold at {np.sum(c25 > rigid)} poses for (25), "
+      f"{np.sum(sound > rigid)} for sound; the two thresholds are equal at "
+      f"{np.sum(np.isclose(sound, c25, atol=1e-9))} of {len(lo)}")
+over = s_axis - soft_sup
+print(f"S_axis above the exact soft_sup by more than the bound at {np.sum(over > bound)} poses "
+      f"(largest {over.max():.2f} mm): there S_axis counts axis points outside the cage pocket, "
+      f"which can only make soft_sound more cautious")"""),
+    ("md", """The two conditions differ only in their soft part, so only where a soft part sets the
+threshold (counted above); elsewhere the rigid part (`d_tip/sqrt(3)` or `L/2`) sets both.
+Where `S_axis` exceeds `soft_sup`, the axis point with that clearance is not in the cage
+pocket (the exact check's soft end only counts centres the rigid parts cage), so the sound
+condition asks for more than needed there. The case where the sound condition matters is a
+pocket the paper's (24) misses, as in the next one.
 
 ## A finding: (24) at `h_star` alone is not sufficient
 
