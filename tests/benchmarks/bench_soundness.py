@@ -204,6 +204,8 @@ def main(argv=None) -> int:
     ap.add_argument("--reverse", action="store_true",
                     help="run the shard's cases last first (a second process meeting the first "
                          "half-way; --report keeps one row per case)")
+    ap.add_argument("--from", dest="first", type=int, default=0, metavar="I",
+                    help="skip the cases before index I (another process's share)")
     ap.add_argument("--out", metavar="FILE.jsonl", help="write the per-case rows here")
     ap.add_argument("--report", nargs="+", metavar="FILE.jsonl",
                     help="only summarise the rows of these files (the shards of one run)")
@@ -220,7 +222,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     order = list(enumerate(cases))
     for i, (d, lo, hi) in (reversed(order) if args.reverse else order):
-        if i % n_shards != k:
+        if i % n_shards != k or i < args.first:
             continue
         timing = i % args.time_every == 0
         row = {"case": i, "design": d.name, "r_min": lo, "r_max": hi}
