@@ -311,7 +311,12 @@ def search(req: Request, max_iter: int = 150, first: list | None = None,
         return found
     nlp, sols, its, statuses = local_search(req, max_iter, first)
     if not sols:
-        raise NotConvergedError(statuses[-1] if statuses else "no start", its)
+        if not statuses:  # no start at all: no grid cell is collision-free and in the domain
+            raise InvalidParameterError(
+                "design", req.design.name, "has no collision-free pose inside the joint limits, "
+                "the 80 deg domain and the foam bounds (every start collides): widen the joint "
+                "limits or change the dimensions")
+        raise NotConvergedError(statuses[-1], its)
     best_m = sols[0].m
     if tie_break:  # the two best tied solutions are refined; the others follow as they are
         top = [s for s in sols if s.m >= best_m - TIE][:2]

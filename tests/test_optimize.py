@@ -283,3 +283,12 @@ def test_select_pose_fast_falls_back_to_exact():
 def test_bad_input_raises(kwargs):
     with pytest.raises(InvalidParameterError):
         optimize(load_design("maeda2012"), **kwargs)
+
+
+def test_a_design_that_collides_at_every_pose_is_bad_input():
+    """Links 100 m wide: adjacent fingers overlap at every pose (the gap sqrt(3) r_in - w/2 is
+    negative for any r_in below w / (2 sqrt 3) = 28.9 m, and no part of this hand is that far
+    out), so there is no start: an input error naming the design, not a solver failure."""
+    d = load_design("maeda2012").replace(name="wide", link_width=1e5)
+    with pytest.raises(InvalidParameterError, match="no collision-free pose"):
+        optimize(d, radius=42.0)
