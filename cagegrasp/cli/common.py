@@ -41,6 +41,14 @@ def range_from_args(args) -> tuple[float, float]:
     return validate_range(args.radius, args.r_min, args.r_max)
 
 
+def add_pose_args(p: argparse.ArgumentParser) -> None:
+    """``--q1 DEG --q2 DEG [--foam MM] [--max-strain X]``: a pose of the hand and its foam."""
+    p.add_argument("--q1", type=float, required=True, metavar="DEG", help="joint 1 angle (deg)")
+    p.add_argument("--q2", type=float, required=True, metavar="DEG", help="joint 2 angle (deg)")
+    p.add_argument("--foam", type=float, metavar="MM", help="foam thickness (default: the design's)")
+    p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam, in (0, 1]")
+
+
 def add_budget_args(p: argparse.ArgumentParser) -> None:
     """``--max-memory GIB`` and ``--max-time S``: the exact check's resource budget."""
     p.add_argument("--max-memory", type=float, metavar="GIB",

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_budget_args, add_design_arg, add_json_arg,
-                                  add_range_args, budget_from_args, emit, mm, range_from_args,
-                                  range_text, table)
+                                  add_pose_args, add_range_args, budget_from_args, emit, mm,
+                                  range_from_args, range_text, table)
 from cagegrasp.tolerances import EXACT_TOLERANCE, EXACT_TOLERANCE_2D
 from cagegrasp.units import rad_to_deg
 
@@ -205,10 +205,7 @@ def register(sub) -> None:
     """Add ``check``, ``check2d``, ``paper`` and ``designs`` to the ``cagegrasp`` parser."""
     p = sub.add_parser("check", help="the paper's conditions at a pose")
     add_design_arg(p)
-    p.add_argument("--q1", type=float, required=True, metavar="DEG", help="joint 1 angle (deg)")
-    p.add_argument("--q2", type=float, required=True, metavar="DEG", help="joint 2 angle (deg)")
-    p.add_argument("--foam", type=float, metavar="MM", help="foam thickness (default: the design's)")
-    p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam, in (0, 1]")
+    add_pose_args(p)
     add_range_args(p)
     p.add_argument("--condition", choices=tuple(CONDITIONS), default=DEFAULT_CONDITION,
                    help="which soft margin decides 'holds': sound (default, soft_sound) or paper ((24))")

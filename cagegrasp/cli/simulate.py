@@ -14,8 +14,8 @@ the extra); 3: the simulation diverged.
 
 from __future__ import annotations
 
-from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_range_args,
-                                  emit, range_from_args)
+from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_pose_args,
+                                  add_range_args, emit, range_from_args)
 from cagegrasp.exceptions import InvalidParameterError
 
 
@@ -78,11 +78,8 @@ def register(sub) -> None:
 
     p = sub.add_parser("simulate", help="caging and grasp tests in MuJoCo (needs the sim extra)")
     add_design_arg(p)
-    p.add_argument("--q1", type=float, required=True, metavar="DEG", help="joint 1 angle (deg)")
-    p.add_argument("--q2", type=float, required=True, metavar="DEG", help="joint 2 angle (deg)")
+    add_pose_args(p)
     add_range_args(p)
-    p.add_argument("--foam", type=float, metavar="MM", help="foam thickness (default: the design's)")
-    p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam")
     p.add_argument("--foam-stiffness", type=float, metavar="N_PER_MM",
                    help="the foam layer's stiffness at small compression (default: the design's)")
     p.add_argument("--test", choices=TESTS, default="both", help="which test (default both)")
