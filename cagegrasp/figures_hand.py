@@ -124,7 +124,10 @@ def hand_figure(design: HandDesign, q1: float, q2: float, *, radius=None, r_min=
                 add(cylinder_faces(body.centre, body.axis, r_soft, body.half_length, 28,
                                    caps=False), SOFT, 0.16)
     add(sphere_faces(np.array([0.0, 0.0, q.z_fit]), hi), OBJECT, 0.8)
-    ax.add_collection3d(Poly3DCollection(faces, facecolors=colours, edgecolors="none"))
+    # the limits are set below from the design: no autoscaling from the faces (it once
+    # overflowed in mplot3d during a full test run, not reproduced alone)
+    ax.add_collection3d(Poly3DCollection(faces, facecolors=colours, edgecolors="none"),
+                        autolim=False)
     handles = [Patch(fc=RIGID, label="rigid parts (cuboids, knuckles)"),
                Patch(fc=to_rgba(SOFT, 0.5), label=f"soft parts ({q.foam:g} mm foam)"),
                Patch(fc=OBJECT, label=f"object at z = {q.z_fit:.0f} mm")]
