@@ -49,6 +49,14 @@ def add_pose_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam, in (0, 1]")
 
 
+def add_exact_args(p: argparse.ArgumentParser, default_tolerance: float, what: str = "range") -> None:
+    """``--exact [--tolerance MM] [--max-memory GIB] [--max-time S]``: the exact check on request."""
+    p.add_argument("--exact", action="store_true", help=f"add the exact {what}")
+    p.add_argument("--tolerance", type=float, metavar="MM",
+                   help=f"error bound of the exact check (default {default_tolerance:g})")
+    add_budget_args(p)
+
+
 def add_budget_args(p: argparse.ArgumentParser) -> None:
     """``--max-memory GIB`` and ``--max-time S``: the exact check's resource budget."""
     p.add_argument("--max-memory", type=float, metavar="GIB",

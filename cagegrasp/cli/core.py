@@ -9,7 +9,7 @@ and kept stable. Lengths in mm, angles in degrees.
 from __future__ import annotations
 
 from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
-from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_budget_args, add_design_arg, add_json_arg,
+from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_exact_args, add_json_arg,
                                   add_pose_args, add_range_args, budget_from_args, emit, mm,
                                   range_from_args, range_text, table)
 from cagegrasp.tolerances import EXACT_TOLERANCE, EXACT_TOLERANCE_2D
@@ -209,9 +209,7 @@ def register(sub) -> None:
     add_range_args(p)
     p.add_argument("--condition", choices=tuple(CONDITIONS), default=DEFAULT_CONDITION,
                    help="which soft margin decides 'holds': sound (default, soft_sound) or paper ((24))")
-    p.add_argument("--exact", action="store_true", help="add the exact (necessary and sufficient) range")
-    p.add_argument("--tolerance", type=float, metavar="MM", help="error bound of the exact check (default 0.25)")
-    add_budget_args(p)
+    add_exact_args(p, EXACT_TOLERANCE, "(necessary and sufficient) range")
     add_json_arg(p)
     p.set_defaults(func=cmd_check)
 
@@ -220,9 +218,7 @@ def register(sub) -> None:
                     ("--radius", "object radius"), ("--d12", "distance 1-2"),
                     ("--d23", "distance 2-3"), ("--d31", "distance 3-1")):
         p.add_argument(flag, type=float, required=True, metavar="MM", help=f"{h} (mm)")
-    p.add_argument("--exact", action="store_true", help="add the exact grasp range")
-    p.add_argument("--tolerance", type=float, metavar="MM", help="error bound of the exact check (default 0.1)")
-    add_budget_args(p)
+    add_exact_args(p, EXACT_TOLERANCE_2D, "grasp range")
     add_json_arg(p)
     p.set_defaults(func=cmd_check2d)
 
