@@ -249,7 +249,7 @@ function onResize() {{
   controls.handleResize();
   render();
 }}
-function animate() {{ requestAnimationFrame(animate); controls.update(); render(); }}
+function animate() {{ requestAnimationFrame(animate); controls.update(); }}
 function render() {{
   light.position.copy(camera.position);
   renderer.render(scene, camera);
