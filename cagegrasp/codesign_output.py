@@ -7,7 +7,10 @@
   per object range (``range0``, ``range1``, ...), every finger at that range's pose;
 * ``coverage.png``: per pose its certified (exact) grasp range as a bar over the
   radius axis with the requested range beside it, and the design's finger
-  silhouettes at the poses.
+  silhouettes at the poses;
+* ``view_range0.html``, ``view_range1.html``, ...: the hand in 3-D at each range's
+  pose with the ball and its cage pocket at the range's ``R_min``
+  (:func:`cagegrasp.view.answer_view`).
 """
 
 from __future__ import annotations
@@ -114,4 +117,12 @@ def write_outputs(result, out: str | Path) -> dict:
     (out / "hand.urdf").write_text(f"{first}\n{head}\n{rest}")
     (out / "hand.srdf").write_text(multi_srdf(d, poses))
     coverage_figure(result).savefig(out / "coverage.png", dpi=120)
-    return {name: str(out / name) for name in FILES}
+    from cagegrasp.view import answer_view
+
+    views = []
+    for i, r in enumerate(result.ranges):
+        name = f"view_{state_name(i)}.html"
+        answer_view(d, r.q1, r.q2, r.r_min, r.r_max, out / name,
+                    title=f"{d.name} ({state_name(i)}): {r.r_min:g} to {r.r_max:g} mm")
+        views.append(name)
+    return {name: str(out / name) for name in FILES + tuple(views)}

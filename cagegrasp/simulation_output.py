@@ -11,6 +11,8 @@
   rest position, grasp; the grasp's closing phase is the trial ``close``).
 * ``displacement.png``: the ball's displacement against time, one line per
   direction, one panel per test and radius (matplotlib, Agg: no display, no OpenGL).
+* ``view.html``: the hand in 3-D with each trial's ball path, red where the ball
+  escaped, green where it stayed (:func:`cagegrasp.view.simulation_view`).
 """
 
 from __future__ import annotations
@@ -130,6 +132,9 @@ def write_outputs(design: HandDesign, result: SimulationResult, out: str | Path)
         w.writerows(trajectory_rows(result))
     paths["figure"] = folder / "displacement.png"
     displacement_figure(result).savefig(paths["figure"], dpi=120)
+    from cagegrasp.view import simulation_view
+
+    paths["view"] = Path(simulation_view(design, result, folder / "view.html").path)
     return {k: str(v) for k, v in paths.items()}
 
 

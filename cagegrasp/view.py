@@ -322,3 +322,49 @@ def hand_view(design: HandDesign, q1: float, q2: float, out: str | Path, *,
             "radius": 0.85 * math.hypot(reach, q.h_open)}
     path = write_scene(items, out, ttl, markers=markers, notes=notes, view=view)
     return ViewResult(str(path), path.stat().st_size, time.perf_counter() - t0, pk)
+
+
+def simulation_paths(result, reach: float) -> list[tuple[np.ndarray, bool, str]]:
+    """Each recorded trial's ball centres ``(n, 3)`` (mm), cut where they leave ``reach`` of the palm.
+
+    ``result`` is a :class:`cagegrasp.simulation.SimulationResult` with ``record=True``.
+    """
+    out = []
+    tests = [("cage", c.radius, c.trials) for c in result.cage] + \
+            [("grasp", g.radius, g.trials) for g in result.grasp]
+    for test, radius, trials in tests:
+        for t in trials:
+            if t.samples is None or len(t.samples) < 2:
+                continue
+            pts = np.asarray(t.samples, float)[:, 1:4]
+            far = np.nonzero(np.linalg.norm(pts, axis=1) > reach)[0]
+            pts = pts[: far[0] + 1] if far.size else pts
+            out.append((pts, bool(t.escaped), f"{test} R = {radius:g} mm, {t.label}"))
+    return out
+
+
+def simulation_view(design: HandDesign, result, out: str | Path) -> ViewResult:
+    """The simulated hand with each trial's ball path (red: escaped, green: stayed), ``view.html``."""
+    radius = result.radii[0] if result.radii else None
+    reach = 2.0 * max(design.palm_plate_radius, design.finger_base_radius + sum(design.link_lengths))
+    paths = simulation_paths(result, reach)
+    escaped = sum(e for _, e, _ in paths)
+    notes = [f"MuJoCo {result.mujoco}: {len(paths)} ball paths, {escaped} escaped (red), "
+             f"{len(paths) - escaped} stayed (green); the ball is drawn at R = {radius:g} mm"]
+    return hand_view(design, result.q1, result.q2, out, foam=result.foam,
+                     max_strain=result.max_strain, radius=radius, extra=trajectory_items(paths),
+                     notes=notes, title=f"{result.design} at q1 = {result.q1:g}\u00b0, "
+                     f"q2 = {result.q2:g}\u00b0: simulated ball paths")
+
+
+def answer_view(design: HandDesign, q1: float, q2: float, r_min: float, r_max: float,
+                out: str | Path, *, foam: float | None = None, max_strain: float | None = None,
+                title: str | None = None) -> ViewResult:
+    """The view of an optimised pose for the object range ``[r_min, r_max]`` (mm).
+
+    The ball and its cage pocket are drawn at ``r_min``, the radius closest to
+    escaping (the fit of ``r_max`` is in the answer's margins).
+    """
+    notes = [f"object range {r_min:g} to {r_max:g} mm: the ball and its pocket at R_min"]
+    return hand_view(design, q1, q2, out, foam=foam, max_strain=max_strain, radius=r_min,
+                     pocket=True, notes=notes, title=title)

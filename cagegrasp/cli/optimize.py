@@ -39,8 +39,8 @@ def _margin_rows(res, names) -> list[tuple[str, str]]:
     return rows
 
 
-def write_out(folder: str, design, res, payload: dict) -> None:
-    """``--out DIR``: ``result.json``, the optimised hand's URDF and its design file.
+def write_out(folder: str, design, res, payload: dict, r_range=None) -> None:
+    """``--out DIR``: ``result.json``, the optimised hand's URDF, its design file and ``view.html``.
 
     ``design`` is the hand as optimised: with the ``--max-strain`` override, if any,
     so that the saved design file reproduces the result.
@@ -53,6 +53,11 @@ def write_out(folder: str, design, res, payload: dict) -> None:
         (out / "result.json").write_text(json.dumps(payload, indent=2) + "\n")
         (out / "hand.urdf").write_text(hand_urdf(design, foam=res.foam))
         design.replace(foam=res.foam).save(out / "design.toml")
+        if r_range is not None:
+            from cagegrasp.view import answer_view
+
+            answer_view(design, res.q1, res.q2, *r_range, out / "view.html", foam=res.foam,
+                        title=f"{design.name}: the optimum for {r_range[0]:g} to {r_range[1]:g} mm")
     except OSError as exc:
         raise InvalidParameterError("--out", folder, f"cannot be written: {exc.strerror}") from None
 
@@ -82,7 +87,7 @@ def cmd_optimize(args) -> int:
     optimised = design if args.max_strain is None else design.replace(max_strain=args.max_strain)
     payload = res.to_json()
     if args.out:
-        write_out(args.out, optimised, res, payload)
+        write_out(args.out, optimised, res, payload, (r_lo, r_hi))
     rows = [("design", design.name),
             ("object radius", f"{r_lo:g} mm" if r_lo == r_hi else f"{r_lo:g} to {r_hi:g} mm"),
             ("pose", f"q1 = {res.q1:.4f} deg, q2 = {res.q2:.4f} deg"),
@@ -98,7 +103,7 @@ def cmd_optimize(args) -> int:
                      f"tolerance {c['tolerance']:g} mm)"))
         rows.append(("certified verdict", str(c.get("verdict"))))
     if args.out:
-        rows.append(("written", f"{args.out}/result.json, hand.urdf, design.toml"))
+        rows.append(("written", f"{args.out}/result.json, hand.urdf, design.toml, view.html"))
     if plot_path is not None:
         from cagegrasp.figures_maps import plot_result
 
@@ -132,7 +137,7 @@ def register(sub) -> None:
     foam.add_argument("--foam-bounds", type=float, nargs=2, metavar=("MIN", "MAX"),
                       help="foam range to choose from (mm; default: the design's)")
     p.add_argument("--max-strain", type=float, metavar="X", help="compressible fraction of the foam, in (0, 1]")
-    p.add_argument("--out", metavar="DIR", help="write result.json, hand.urdf and design.toml there")
+    p.add_argument("--out", metavar="DIR", help="write result.json, hand.urdf, design.toml and view.html (3-D) there")
     p.add_argument("--condition", choices=tuple(CONDITIONS), default=DEFAULT_CONDITION,
                    help="the soft condition to maximise: sound (default: soft_sound, over the whole "
                         "cage) or paper ((24) at h_star)")
