@@ -368,3 +368,19 @@ def answer_view(design: HandDesign, q1: float, q2: float, r_min: float, r_max: f
     notes = [f"object range {r_min:g} to {r_max:g} mm: the ball and its pocket at R_min"]
     return hand_view(design, q1, q2, out, foam=foam, max_strain=max_strain, radius=r_min,
                      pocket=True, notes=notes, title=title)
+
+
+def inline(view: ViewResult | str | Path, height: int = 520):
+    """A view page shown inside a notebook's output (an iframe holding the page itself).
+
+    The page is embedded (``srcdoc``), so the notebook carries it and shows it
+    without the file; needs IPython (the notebook's kernel).
+    """
+    import html as html_text
+
+    from IPython.display import HTML
+
+    path = Path(view.path if isinstance(view, ViewResult) else view)
+    page = path.read_text(encoding="utf-8")
+    return HTML(f'<iframe srcdoc="{html_text.escape(page, quote=True)}" style="width: 100%; '
+                f'height: {int(height)}px; border: 1px solid #ddd"></iframe>')

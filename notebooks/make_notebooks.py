@@ -1,12 +1,25 @@
-"""Write the notebooks of this folder from the cell sources below (outputs empty).
+"""Write the notebooks of this folder from the cell sources below; ``--execute`` runs them.
 
-Run ``python notebooks/make_notebooks.py`` after editing a notebook's cells here;
-the ``.ipynb`` files are what Jupyter opens and what the test suite executes
-(tests/test_notebooks.py), and they are kept in git without outputs.
+Each notebook is a list of cells ``(kind, source)`` and one entry of
+:data:`NOTEBOOKS` (file name -> cells); a new notebook is one more list and one
+more entry. ``python notebooks/make_notebooks.py`` writes them without outputs;
+``make notebooks`` (``--execute``) also runs every notebook in full, on a
+kernel of this interpreter, and stores its outputs (figures, 3-D views) so that
+a reader browsing the repository sees the results. Every notebook carries the
+hash of its cells (:func:`source_hash`) in its metadata
+(``metadata.cagegrasp.source_sha256``): tests/test_notebooks.py checks that each
+stored notebook was produced from the cells here, and runs each with
+``CAGEGRASP_QUICK=1`` (smaller grids and fewer cases, read by the notebooks).
 """
 
 from __future__ import annotations
 
+import argparse
+import hashlib
+import json
+import os
+import sys
+import tempfile
 from pathlib import Path
 
 import nbformat
@@ -20,14 +33,16 @@ Both worked examples of *Caging-Based Grasping by a Robot Hand with Rigid and So
 computed by cagegrasp: the three disc robots of Section III (condition (21)) and the
 three-fingered hand of Section IV (conditions (22)-(25)). Lengths in mm, angles in degrees."""),
     ("code", """%matplotlib inline
-import math
+import math, os
 from cagegrasp.design.planar import equilateral
 from cagegrasp.design.conditions import condition_25_threshold, margins
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics.quantities import check_pose, pose_quantities
 from cagegrasp.figures import formation_figure, section_figure, finger_figure
 from cagegrasp.figures_hand import hand_figure
-from cagegrasp.figures_maps import margin_map_figure"""),
+from cagegrasp.figures_maps import margin_map_figure
+from cagegrasp.view import hand_view, inline
+QUICK = os.environ.get("CAGEGRASP_QUICK") == "1"  # the test suite's quick run: smaller grids"""),
     ("md", """## Section III-B: three iRobot Create robots
 
 `r_rigid = 168`, foam of 30 mm (`r_soft = 198`), a pallet of `R_obj = 150`, robots `d_ij = 600` apart.
@@ -61,9 +76,15 @@ print({k: round(v, 2) for k, v in res.margins.items()}, "->", res.limiting, "hol
     ("code", "section_figure(design, 0.0, 30.0, radius=42.5)"),
     ("code", "finger_figure(design, 0.0, 30.0, radius=42.5)"),
     ("code", "hand_figure(design, 0.0, 30.0, radius=42.5)"),
+    ("md", """The same hand in 3-D (drag to turn it, wheel to zoom), with the cage pocket: the centres from
+which the 42.5 mm ball cannot escape, green where it presses the foam. `cagegrasp view maeda2012
+--q1 0 --q2 30 --radius 42.5 --pocket --out hand.html` writes this page; it opens offline in any
+browser."""),
+    ("code", """view = hand_view(design, 0.0, 30.0, "paper_view.html", radius=42.5, pocket=True)
+inline(view)"""),
     ("md", """Where else in the joint space the softball is grasped: the design margin over `(q1, q2)` at the
 nominal 27 mm foam, with the condition that limits each region (the white circle is the paper's pose)."""),
-    ("code", "margin_map_figure(design, radius=42.5, pose=(0.0, 30.0), n=61)"),
+    ("code", "margin_map_figure(design, radius=42.5, pose=(0.0, 30.0), n=7 if QUICK else 61)"),
 ]
 
 STUDY = [
@@ -74,7 +95,7 @@ does that depend on the foam thickness and on how far the foam compresses (`max_
 A sweep over object ranges, fixed foam thicknesses and max_strain answers it; each case is
 optimised over the pose. Lengths in mm."""),
     ("code", """%matplotlib inline
-import tempfile, time
+import os, tempfile, time
 from pathlib import Path
 import numpy as np
 from cagegrasp.design.hand import load_design
@@ -82,14 +103,17 @@ from cagegrasp.sweep import foam_pairs, make_cases, read_rows, run_sweep
 from cagegrasp.figures import new_figure
 
 design = load_design("maeda2012")
-foams = (10.0, 20.0, 30.0, 40.0)
-strains = (0.6, 1.0)
-cases = make_cases(None, (38.0, 40.0, 42.0), (46.0, 50.0, 54.0), [(f, f) for f in foams], strains)
+QUICK = os.environ.get("CAGEGRASP_QUICK") == "1"  # the test suite's quick run: smaller grids
+foams = (10.0, 30.0) if QUICK else (10.0, 20.0, 30.0, 40.0)
+strains = (1.0,) if QUICK else (0.6, 1.0)
+r_mins, r_maxs = ((40.0,), (46.0, 50.0)) if QUICK else ((38.0, 40.0, 42.0), (46.0, 50.0, 54.0))
+jobs = None if QUICK else 2  # the quick run stays in process (no worker start-up)
+cases = make_cases(None, r_mins, r_maxs, [(f, f) for f in foams], strains)
 print(len(cases), "cases")"""),
     ("md", "The same sweep as `cagegrasp sweep maeda2012 --r-min 38:42:2 --r-max 46:54:4 --foam 10:40:10 --max-strain 0.6,1 --jobs 2 --out study.csv`:"),
     ("code", """out = Path(tempfile.mkdtemp()) / "study.csv"
 t0 = time.perf_counter()
-summary = run_sweep(design, cases, out, jobs=2)
+summary = run_sweep(design, cases, out, jobs=jobs)
 print(f"{summary.written} rows in {time.perf_counter() - t0:.1f} s, {summary.feasible} feasible")
 rows = read_rows(out)
 rows[0]"""),
@@ -109,7 +133,8 @@ for s in strains:
     ("md", """A check without the sweep: at a pose the range is `(max(d_tip/sqrt3, L/2, D/sqrt3 - a), R_fit)`,
 so the widest width is the largest `R_fit - max(...)` over the valid poses (a fine grid, vectorised)."""),
     ("code", """from cagegrasp.kinematics.quantities import batch_quantities
-Q1, Q2 = np.meshgrid(np.arange(-20, 60.1, 2.5), np.arange(0, 60.1, 2.5))
+step = 10.0 if QUICK else 2.5
+Q1, Q2 = np.meshgrid(np.arange(-20, 60.1, step), np.arange(0, 60.1, step))
 direct = {}
 for s in strains:
     for f in foams:
@@ -146,11 +171,12 @@ largest margin at the hand's foam. The first call builds the solver; later calls
 warm-start from the previous answer, which is fastest when consecutive objects are alike.
 Lengths in mm, angles in degrees (radians only where the robot's joint interface wants them)."""),
     ("code", """%matplotlib inline
-import math, time
+import math, os, time
 from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import CagegraspError
 from cagegrasp.optimize.select import select_pose
 from cagegrasp.figures import new_figure, section_figure
+QUICK = os.environ.get("CAGEGRASP_QUICK") == "1"  # the test suite's quick run: smaller grids
 
 design = load_design("maeda2012")
 t0 = time.perf_counter()
@@ -169,7 +195,7 @@ for name, size in objects.items():
     print(f"{name:12s} q1 {res.q1:6.2f} q2 {res.q2:6.2f} deg  margin {res.margin:6.2f} mm "
           f"({res.limiting:4s})  {'grasp' if res.feasible else 'NO GRASP'}  {times[name]:5.1f} ms")"""),
     ("md", "A vision system re-estimating one ball's radius on every frame: consecutive calls are alike, so the warm start holds."),
-    ("code", """estimates = [42.5 + 0.1 * math.sin(k) for k in range(20)]
+    ("code", """estimates = [42.5 + 0.1 * math.sin(k) for k in range(5 if QUICK else 20)]
 t0 = time.perf_counter()
 poses = [select_pose(design, radius=r) for r in estimates]
 per_call = 1000 * (time.perf_counter() - t0) / len(estimates)
@@ -213,13 +239,14 @@ largest ball on the hand axis between the palm and the tip opening clear of ever
 soft body, docs/geometry.md section 4), over the `(q1, q2)` plane of the bundled hand.
 Lengths in mm, angles in degrees."""),
     ("code", """%matplotlib inline
-import time
+import os, time
 import numpy as np
 import matplotlib.pyplot as plt
 from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import CollisionError
 from cagegrasp.kinematics.exact import conservatism, exact_grasp_range
 from cagegrasp.kinematics.quantities import check_pose, pose_quantities
+QUICK = os.environ.get("CAGEGRASP_QUICK") == "1"  # the test suite's quick run: smaller grids
 
 design = load_design("maeda2012")"""),
     ("md", "## One pose: the softball of Section IV-C"),
@@ -238,7 +265,8 @@ print(conservatism(design, 0.0, 30.0, tolerance=0.25, result=res))"""),
 The difference `(25) - exact lo` (positive: the paper's condition asks for that much more
 radius than the object needs), at a 0.5 mm bound to keep this notebook quick. The same
 exact check gives the sound condition's difference `sound - exact lo` below."""),
-    ("code", """q1s, q2s = np.arange(-15.0, 26.0, 5.0), np.arange(0.0, 61.0, 15.0)
+    ("code", """q1s, q2s = (np.arange(-15.0, 26.0, 20.0), np.arange(0.0, 61.0, 30.0)) if QUICK else \\
+    (np.arange(-15.0, 26.0, 5.0), np.arange(0.0, 61.0, 15.0))
 diff = np.full((q2s.size, q1s.size), np.nan)
 diff_sound = np.full_like(diff, np.nan)
 pairs = []        # (25), exact lo, its bound, sound, the exact soft_sup, S_axis, the rigid part
@@ -365,7 +393,7 @@ of the rigid parts when gravity and random pulses push it (the caging test), and
 closed on it, hold it against gravity in six directions and a shake (the grasp test)? The model
 and its contact parameters are described in docs/simulation.md. Lengths in mm, angles in deg."""),
     ("code", """%matplotlib inline
-import time
+import os, time
 import mujoco
 from cagegrasp.design.hand import load_design
 from cagegrasp.design.planar import equilateral
@@ -373,6 +401,8 @@ from cagegrasp.kinematics.exact import exact_grasp_range
 from cagegrasp.simulation import bisect_escape, caging_test, grasp_test, simulate
 from cagegrasp.simulation2d import escape_threshold, planar_caging_test
 from cagegrasp.simulation_output import displacement_figure
+from cagegrasp.view import inline, simulation_view
+QUICK = os.environ.get("CAGEGRASP_QUICK") == "1"  # the test suite's quick run: smaller grids
 
 design = load_design("maeda2012")
 exact = exact_grasp_range(design, 0.0, 30.0, tolerance=0.25)
@@ -402,6 +432,10 @@ print(f"caged: {res.caged}, grasp test: {g.status}, contact force at rest {g.res
 displacement_figure(res)"""),
     ("md", """A ball below the soft end `S` is caged but the foam never touches it at rest, the physical
 counterpart of the exact check's soft end; one above the fit end `F` stops the fingers short."""),
+    ("md", """Where the ball went, in 3-D: a ball 0.5 mm below the exact lower end, each trial's path red
+where it escaped and green where it stayed (`simulate --out DIR` writes the same `view.html`)."""),
+    ("code", """small = simulate(design, 0.0, 30.0, exact.escape - 0.5, test="cage", record=True)
+inline(simulation_view(design, small, "escape_paths.html"))"""),
     ("code", """for r in (exact.soft_sup - 3.0, exact.fit + 2.0):
     print(f"R = {r:.1f} mm: {grasp_test(design, 0.0, 30.0, r).status}")"""),
     ("md", """## The harness on a known answer: Section III's disc robots
@@ -423,11 +457,14 @@ the three link lengths, the link thickness and width and ONE foam, and a pose pe
 to maximise the worst margin over the ranges; every pose is then certified by the exact check.
 Lengths in mm, angles in degrees."""),
     ("code", """%matplotlib inline
+import os
 from cagegrasp.codesign_output import coverage_figure
 from cagegrasp.design.bounds import load_bounds
 from cagegrasp.design.hand import load_design
 from cagegrasp.optimize.codesign import codesign
 from cagegrasp.optimize.optimizer import optimize
+from cagegrasp.view import answer_view, inline
+QUICK = os.environ.get("CAGEGRASP_QUICK") == "1"  # the test suite's quick run: smaller grids
 
 base = load_design("maeda2012")
 bounds = load_bounds("../design/codesign-example.toml", base)
@@ -445,8 +482,8 @@ def worst_at(design, foam):
                for lo, hi in objects)
 
 nominal = worst_at(base, base.foam)
-best_foam = max(range(0, 41, 2), key=lambda f: worst_at(base, float(f)))
-res = codesign(base, bounds, objects=objects, starts=8)
+best_foam = max(range(0, 41, 10 if QUICK else 2), key=lambda f: worst_at(base, float(f)))
+res = codesign(base, bounds, objects=objects, starts=2 if QUICK else 8)
 print(f"maeda2012, foam {base.foam:g} mm: worst margin {nominal:.2f} mm")
 print(f"maeda2012, best single foam {best_foam} mm: worst margin {worst_at(base, float(best_foam)):.2f} mm")
 d = res.design
@@ -461,15 +498,18 @@ the fingers at every pose, so no foam makes the 36-40 mm ball safe (`R_min` must
 `L_base / 2 = 38.41` mm); the co-designed hand moves the fingers in and widens the links.
 Each pose's exact grasp range (colour) beside its object range (grey), and the finger at each pose:"""),
     ("code", "coverage_figure(res)"),
+    ("md", "The co-designed hand at the middle object's pose, with the 43 mm ball's cage pocket:"),
+    ("code", """r = res.ranges[1]
+inline(answer_view(res.design, r.q1, r.q2, r.r_min, r.r_max, "codesign_view.html"))"""),
     ("md", """## Covering every ball from 35 to 55 mm: the worst margin against the number of poses
 
 `--cover 35 55 --poses P`: P contiguous ranges whose break points are variables too. More poses
 split the cover into narrower ranges, each easier to grasp, so the worst margin grows with P."""),
     ("code", """import matplotlib.pyplot as plt
 
-poses, margins = [1, 2, 3], []
+poses, margins = ([1, 2] if QUICK else [1, 2, 3]), []
 for P in poses:
-    r = codesign(base, bounds, cover=(35.0, 55.0), poses=P, starts=4, exact=False)
+    r = codesign(base, bounds, cover=(35.0, 55.0), poses=P, starts=1 if QUICK else 4, exact=False)
     margins.append(r.margin)
     print(f"P = {P}: worst margin {r.margin:.2f} mm, ranges "
           f"{[(round(x.r_min, 1), round(x.r_max, 1)) for x in r.ranges]}")
@@ -485,10 +525,17 @@ hand.srdf with one group state per pose, coverage.png):
 ]
 
 
+def source_hash(cells) -> str:
+    """The SHA-256 of a notebook's cells (kinds and sources, in order)."""
+    return hashlib.sha256(json.dumps([[k, src] for k, src in cells]).encode("utf-8")).hexdigest()
+
+
 def build(cells) -> nbformat.NotebookNode:
     nb = nbformat.v4.new_notebook()
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
     nb.metadata["language_info"] = {"name": "python"}
+    nb.metadata["cagegrasp"] = {"source_sha256": source_hash(cells),
+                                "generator": "notebooks/make_notebooks.py"}
     make = {"md": nbformat.v4.new_markdown_cell, "code": nbformat.v4.new_code_cell}
     nb.cells = [make[kind](src) for kind, src in cells]
     for i, cell in enumerate(nb.cells):
@@ -501,9 +548,43 @@ NOTEBOOKS = {"01_reproducing_the_paper.ipynb": PAPER, "02_design_study.ipynb": S
              "05_physics_check.ipynb": SIMULATE, "06_codesign.ipynb": CODESIGN}
 
 
-def main() -> None:
-    for name, cells in NOTEBOOKS.items():
-        nbformat.write(build(cells), HERE / name)
+def kernel_spec(base: Path) -> str:
+    """A ``python3`` kernelspec of this interpreter in ``base``, put first on JUPYTER_PATH."""
+    spec = base / "kernels" / "python3"
+    spec.mkdir(parents=True, exist_ok=True)
+    (spec / "kernel.json").write_text(json.dumps({
+        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+        "display_name": "cagegrasp kernel", "language": "python"}))
+    os.environ["JUPYTER_PATH"] = str(base)
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    return "python3"
+
+
+def execute(nb: nbformat.NotebookNode, kernel: str, timeout: int = 1800) -> nbformat.NotebookNode:
+    """Run ``nb`` in this folder (in place); raises on the first failing cell."""
+    from nbclient import NotebookClient
+
+    NotebookClient(nb, timeout=timeout, kernel_name=kernel,
+                   resources={"metadata": {"path": str(HERE)}}).execute()
+    return nb
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--execute", action="store_true",
+                    help="run every notebook in full and store its outputs (make notebooks)")
+    ap.add_argument("names", nargs="*", help="only these notebooks (default: all)")
+    args = ap.parse_args(argv)
+    names = args.names or list(NOTEBOOKS)
+    with tempfile.TemporaryDirectory() as tmp:
+        kernel = kernel_spec(Path(tmp)) if args.execute else None
+        for name in names:
+            nb = build(NOTEBOOKS[name])
+            if args.execute:
+                os.environ.pop("CAGEGRASP_QUICK", None)
+                print(f"executing {name}", flush=True)
+                execute(nb, kernel)
+            nbformat.write(nb, HERE / name)
 
 
 if __name__ == "__main__":

@@ -1,17 +1,20 @@
-"""The notebooks: stored without outputs, in step with their generator, and they all run.
+"""The notebooks: stored with their outputs, produced from the current generator, and they all run.
 
-Each notebook is executed with nbclient on a kernel of this very interpreter:
-a kernelspec written to a temporary folder put first on JUPYTER_PATH, so
-neither a manual ``ipykernel install`` nor a user-level ``python3`` spec that
-points elsewhere is involved. Their run times are measured by
-``tests/benchmarks/bench_notebooks.py``, not here (a shared machine makes any
-time limit flaky).
+``make notebooks`` runs every notebook in full and stores its outputs; each
+stored notebook carries the hash of the generator's cells it was made from
+(``metadata.cagegrasp.source_sha256``, recomputed here from
+``notebooks/make_notebooks.py``), so a notebook whose cells changed without a
+new run is caught. The suite itself runs each notebook's quick
+parameterisation (``CAGEGRASP_QUICK=1``: smaller grids, fewer cases; every cell
+still runs) with nbclient on a kernel of this very interpreter (a kernelspec
+in a temporary folder put first on JUPYTER_PATH). Run times are measured by
+``tests/benchmarks/bench_notebooks.py``, not here.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
-import subprocess
 import sys
 from pathlib import Path
 
@@ -23,38 +26,46 @@ FOLDER = ROOT / "notebooks"
 NOTEBOOKS = sorted(FOLDER.glob("*.ipynb"))
 
 
-def _tracked() -> list[Path]:
-    try:
-        out = subprocess.run(["git", "ls-files", "notebooks/*.ipynb"], cwd=ROOT, text=True,
-                             capture_output=True, check=True).stdout
-    except (OSError, subprocess.CalledProcessError):  # not a git checkout: every notebook
-        return NOTEBOOKS
-    return [ROOT / p for p in out.split()] or NOTEBOOKS  # none committed yet: those present
-
-
-@pytest.mark.parametrize("path", _tracked(), ids=lambda p: p.name)
-def test_stored_without_outputs(path):
-    nb = nbformat.read(path, as_version=4)
-    for cell in nb.cells:
-        if cell.cell_type == "code":
-            assert cell.outputs == [] and cell.execution_count is None, f"{path.name}: strip outputs"
-
-
-def test_in_step_with_the_generator():
+@pytest.fixture(scope="module")
+def generator():
     sys.path.insert(0, str(FOLDER))
     try:
         import make_notebooks
     finally:
         sys.path.remove(str(FOLDER))
-    assert sorted(make_notebooks.NOTEBOOKS) == [p.name for p in NOTEBOOKS]
-    for name, cells in make_notebooks.NOTEBOOKS.items():
-        stored = nbformat.read(FOLDER / name, as_version=4)
-        assert [c.source for c in stored.cells] == [src for _, src in cells], name
+    return make_notebooks
+
+
+def test_every_generated_notebook_is_stored(generator):
+    assert sorted(generator.NOTEBOOKS) == [p.name for p in NOTEBOOKS]
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_stored_from_the_current_generator(path, generator):
+    cells = generator.NOTEBOOKS[path.name]
+    stored = nbformat.read(path, as_version=4)
+    # the hash, recomputed here without the generator's function
+    digest = hashlib.sha256(json.dumps([[k, s] for k, s in cells]).encode("utf-8")).hexdigest()
+    meta = stored.metadata.get("cagegrasp", {})
+    assert meta.get("source_sha256") == digest, f"{path.name}: run `make notebooks`"
+    assert [c.source for c in stored.cells] == [src for _, src in cells], path.name
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_stored_with_outputs(path):
+    """Every code cell was run (in order, once) without error; the figures are stored."""
+    nb = nbformat.read(path, as_version=4)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    counts = [c.execution_count for c in code]
+    assert counts == list(range(1, len(code) + 1)), f"{path.name}: run `make notebooks`"
+    outputs = [o for c in code for o in c.outputs]
+    assert not [o for o in outputs if o.output_type == "error"], path.name
+    assert sum("image/png" in o.get("data", {}) for o in outputs) >= 1, path.name
 
 
 @pytest.fixture(scope="module")
 def kernel(tmp_path_factory):
-    """A ``python3`` kernelspec of ``sys.executable``, first on JUPYTER_PATH."""
+    """A ``python3`` kernelspec of ``sys.executable``, first on JUPYTER_PATH; the quick switch on."""
     base = tmp_path_factory.mktemp("jupyter")
     spec = base / "kernels" / "python3"
     spec.mkdir(parents=True)
@@ -64,21 +75,23 @@ def kernel(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     mp.setenv("JUPYTER_PATH", str(base))
     mp.setenv("MPLBACKEND", "Agg")
+    mp.setenv("CAGEGRASP_QUICK", "1")
     yield "python3"
     mp.undo()
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
-def test_notebook_runs(path, kernel):
+def test_notebook_runs_quick(path, kernel, generator):
     from nbclient import NotebookClient
 
-    nb = nbformat.read(path, as_version=4)
+    nb = generator.build(generator.NOTEBOOKS[path.name])  # the cells, no stored outputs
+    nb.cells.append(nbformat.v4.new_code_cell("assert QUICK, 'the quick switch was not read'"))
     NotebookClient(nb, timeout=600, kernel_name=kernel,
                    resources={"metadata": {"path": str(FOLDER)}}).execute()
-    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs
-              if o.output_type == "error"]
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert all(c.execution_count is not None for c in code), "every cell ran"
+    errors = [o for c in code for o in c.outputs if o.output_type == "error"]
     assert not errors
-    images = sum("image/png" in o.get("data", {}) for c in nb.cells if c.cell_type == "code"
-                 for o in c.outputs)
+    images = sum("image/png" in o.get("data", {}) for c in code for o in c.outputs)
     assert images >= 1, "every notebook shows at least one figure"
