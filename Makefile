@@ -27,6 +27,10 @@ browser:
 	  || echo "chromium could not be installed: the browser test will be skipped"; \
 	else echo "no chromium and not root: the browser test will be skipped"; fi
 
+# run every notebook in full and store its outputs (figures, 3-D views) in notebooks/*.ipynb
+notebooks: $(BIN)/.installed
+	$(BIN)/python notebooks/make_notebooks.py --execute
+
 bench: $(BIN)/.installed
 	$(BIN)/python tests/benchmarks/run_all.py
 

@@ -23,6 +23,7 @@ import base64
 import html
 import io
 import json
+import os
 import re
 import zipfile
 from dataclasses import dataclass
@@ -323,3 +324,47 @@ def write_scene(items: Sequence[SceneItem], path: str | Path, title: str, **page
     else:
         out.write_text(scene_html(items, title, **page), encoding="utf-8")
     return out
+
+
+#: headless Chromium with software WebGL (SwiftShader), no network, no profile state
+CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--use-angle=swiftshader",
+                  "--enable-unsafe-swiftshader", "--virtual-time-budget=5000", "--hide-scrollbars",
+                  "--disable-background-networking", "--disable-component-update",
+                  "--disable-sync", "--no-first-run", "--disable-default-apps", "--mute-audio")
+
+
+def chromium() -> str | None:
+    """The path of a Chromium executable on PATH, or None."""
+    import shutil
+
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def screenshot(page: str | Path, png: str | Path, width: int = 1024, height: int = 768,
+               timeout: float = 120.0) -> Path:
+    """Render ``page`` in headless Chromium (software WebGL) and save a ``width x height`` PNG.
+
+    Raises:
+        ResourceNotFoundError: no Chromium on PATH (Debian's package ``chromium``).
+        StorageError: Chromium wrote no screenshot (its last output lines in the message).
+    """
+    import subprocess
+    import tempfile
+
+    from cagegrasp.exceptions import StorageError
+
+    exe = chromium()
+    if exe is None:
+        raise ResourceNotFoundError("chromium (Debian package `chromium`)", ["PATH"])
+    png = Path(png).resolve()
+    if png.exists():
+        png.unlink()
+    with tempfile.TemporaryDirectory() as profile:
+        cmd = [exe, *CHROMIUM_FLAGS, f"--window-size={int(width)},{int(height)}",
+               f"--user-data-dir={profile}", f"--screenshot={png}", Path(page).resolve().as_uri()]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                              env=os.environ | {"HOME": profile})
+    if not png.exists():
+        tail = " | ".join(proc.stderr.strip().splitlines()[-3:])
+        raise StorageError("--screenshot", str(png), f"chromium exited {proc.returncode}: {tail}")
+    return png

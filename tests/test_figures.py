@@ -98,15 +98,28 @@ def test_finger_figure(design):
 
 
 def test_hand_figure(design):
+    from cagegrasp.figures_hand import MAX_EDGE, view_direction
+
     fig = hand_figure(design, 0.0, 30.0, radius=42.5)
     ax = fig.axes[0]
     assert ax.name == "3d"
     assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_zlabel()) == ("x (mm)", "y (mm)", "z (mm)")
     texts = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert any("soft parts (27 mm foam)" in t for t in texts) and any("object" in t for t in texts)
+    assert any("foam (27 mm" in t for t in texts) and any("ball R = 42.5 mm" in t for t in texts)
     (coll,) = ax.collections
-    # palm 48 + 2 caps; per finger 3 boxes x 6, 2 knuckles x (16 + 2), 3 soft x 28; sphere 24 x 12
-    assert len(coll.get_facecolor()) == 50 + 3 * (18 + 36 + 84) + 288
+    # the painter's order is only right for small faces: every triangle is short
+    from cagegrasp.figures_hand import scene_triangles
+    from cagegrasp.view import hand_items
+
+    items, _ = hand_items(design, 0.0, 30.0, radius=42.5)
+    eye = view_direction(22.0, -62.0)
+    t, c = scene_triangles(items, eye)
+    assert len(coll.get_facecolor()) == len(t)
+    edges = np.linalg.norm(t - np.roll(t, 1, axis=1), axis=2)
+    assert edges.max() <= MAX_EDGE + 1e-9
+    n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    opaque = c[:, 3] >= 1.0
+    assert np.all(n[opaque] @ eye > 0)  # no back face of an opaque body is painted
 
 
 def test_margin_map_sound_condition_at_the_worked_pose(design):

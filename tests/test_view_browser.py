@@ -17,37 +17,22 @@ dark teal (hue 150-205, saturated, dark).
 
 from __future__ import annotations
 
-import os
-import shutil
-import subprocess
-
 import numpy as np
 import pytest
 
 from cagegrasp.design.hand import load_design
 from cagegrasp.view import hand_view
+from cagegrasp.view_scene import chromium, screenshot
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="no chromium on PATH (Debian package "
+pytestmark = pytest.mark.skipif(chromium() is None, reason="no chromium on PATH (Debian package "
                                 "`chromium`; `make test` installs it when run as root)")
 
-FLAGS = ["--headless", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-         "--virtual-time-budget=5000", "--window-size=1024,768", "--hide-scrollbars",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--no-first-run", "--disable-default-apps", "--mute-audio"]
 
-
-def screenshot(page, png, tmp_path) -> np.ndarray:
-    """The page rendered by headless Chromium, as an ``(h, w, 3)`` array in [0, 1]."""
+def shot(page, png) -> np.ndarray:
+    """The page rendered by headless Chromium at 1024 x 768, as an ``(h, w, 3)`` array in [0, 1]."""
     from matplotlib.image import imread
 
-    profile = tmp_path / f"profile-{png.stem}"
-    cmd = [CHROMIUM, *FLAGS, f"--user-data-dir={profile}", f"--screenshot={png}",
-           page.resolve().as_uri()]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120,
-                          env=os.environ | {"HOME": str(tmp_path)})
-    assert png.exists(), f"chromium wrote no screenshot (exit {proc.returncode}): {proc.stderr[-800:]}"
-    return imread(png)[..., :3]
+    return imread(screenshot(page, png, 1024, 768))[..., :3]
 
 
 def classes(img: np.ndarray) -> dict[str, float]:
@@ -71,7 +56,7 @@ def shots(tmp_path_factory):
     hand_view(load_design("maeda2012"), 0.0, 30.0, m, radius=42.5, pocket=True)
     c = tmp / "compact.html"
     hand_view(load_design("compact_gripper"), 0.0, 30.0, c, radius=21.0, pocket=True)
-    return screenshot(m, tmp / "maeda.png", tmp), screenshot(c, tmp / "compact.png", tmp)
+    return shot(m, tmp / "maeda.png"), shot(c, tmp / "compact.png")
 
 
 def test_the_view_renders_every_part(shots):
