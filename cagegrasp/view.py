@@ -245,17 +245,36 @@ def pocket_items(pocket: Pocket) -> tuple[list, list[str]]:
     return items, notes
 
 
-def trajectory_items(paths: Sequence[tuple[np.ndarray, bool, str]]) -> list[SceneItem]:
-    """Polylines of ball centres ``(n, 3)`` (mm): red where the ball escaped, green where it stayed."""
+def tube(points: np.ndarray, radius: float, step: float = 0.5, sections: int = 6):
+    """A polyline as a tube of ``radius`` (mm): one cylinder per segment, the points
+    thinned so that consecutive ones are at least ``step`` mm apart (WebGL draws lines
+    one pixel wide)."""
     import trimesh
 
+    pts = np.asarray(points, float)
+    keep = [0]
+    for i in range(1, len(pts)):
+        if np.linalg.norm(pts[i] - pts[keep[-1]]) >= step:
+            keep.append(i)
+    if keep[-1] != len(pts) - 1:
+        keep.append(len(pts) - 1)
+    pts = pts[keep]
+    parts = [trimesh.creation.cylinder(radius=radius, segment=[a, b], sections=sections)
+             for a, b in zip(pts[:-1], pts[1:]) if np.linalg.norm(b - a) > 1e-9]
+    return trimesh.util.concatenate(parts) if parts else None
+
+
+TUBE_RADIUS = 0.8  #: mm, the drawn radius of a ball path
+
+
+def trajectory_items(paths: Sequence[tuple[np.ndarray, bool, str]]) -> list[SceneItem]:
+    """Ball centres ``(n, 3)`` (mm) as tubes: red where the ball escaped, green where it stayed."""
     items = []
     for pts, escaped, _label in paths:
-        pts = np.asarray(pts, float)
-        if len(pts) < 2:
+        mesh = tube(pts, TUBE_RADIUS) if len(pts) >= 2 else None
+        if mesh is None:
             continue
-        path = trimesh.load_path(pts)
-        items.append(placed(path, None, ESCAPED if escaped else STAYED,
+        items.append(placed(mesh, None, ESCAPED if escaped else STAYED,
                             "trajectory: escaped" if escaped else "trajectory: stayed"))
     return items
 

@@ -218,7 +218,12 @@ function init() {{
   }});
   new THREE.GLTFLoader().load("data:application/octet-stream;base64," + SCENE_GLB, function (gltf) {{
     gltf.scene.traverse(function (o) {{
-      if (o.material && o.material.transparent) {{ o.material.depthWrite = false; o.renderOrder = 1; }}
+      if (o.material && o.material.transparent) {{
+        // translucent parts: drawn after the opaque ones, and pulled towards the eye by a
+        // depth offset so that a face coplanar with an opaque one (a foam cap on the palm) wins
+        o.material.depthWrite = false; o.renderOrder = 1;
+        o.material.polygonOffset = true; o.material.polygonOffsetFactor = -1; o.material.polygonOffsetUnits = -4;
+      }}
     }});
     scene.add(gltf.scene);
     var box = new THREE.Box3().setFromObject(gltf.scene);
