@@ -66,7 +66,7 @@ H_OPEN = (0.10, 0.10, 0.10, 1.0)
 ESCAPED = (0.90, 0.10, 0.10, 1.0)
 STAYED = (0.10, 0.60, 0.15, 1.0)
 
-POCKET_NODES = 1_200_000   #: grid nodes of the pocket's field (its spacing follows the hand's size)
+POCKET_NODES = 3_000_000   #: grid nodes of the pocket's field (its spacing follows the hand's size)
 MIN_SPACING = 0.5          #: mm, the finest pocket grid
 KNUCKLE_INSET = 0.99       #: drawn knuckle length / true length (coplanar faces flicker)
 
