@@ -64,7 +64,7 @@ def test_optimize_out_writes_result_and_urdf(capsys, tmp_path):
     res = json.loads((tmp_path / "result.json").read_text())
     assert res["foam"] == 8.0
     assert (tmp_path / "hand.urdf").read_text().startswith("<?xml")
-    assert sorted(os.listdir(tmp_path)) == ["design.toml", "hand.urdf", "result.json"]
+    assert sorted(os.listdir(tmp_path)) == ["design.toml", "hand.urdf", "result.json", "view.html"]
 
 
 def test_optimize_out_saves_the_max_strain_override(capsys, tmp_path):
