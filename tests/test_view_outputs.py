@@ -60,3 +60,18 @@ def test_simulate_out_draws_each_trial_path(tmp_path, capsys):
     assert max(distance_to_path(p) for p in sample) <= TUBE_RADIUS + slack
     assert np.min(np.linalg.norm(v_mm - tip[0], axis=1)) <= TUBE_RADIUS + slack
     assert v_mm[:, 2].max() > tip[:, 2].max() - 1.0  # it climbs out through the tip opening
+
+
+def test_optimize_out_writes_the_answer_view(tmp_path, capsys):
+    from cagegrasp.cli import main
+
+    out = tmp_path / "opt"
+    code = main(["optimize", "maeda2012", "--r-min", "42", "--r-max", "45", "--no-certify",
+                 "--out", str(out), "--json"])
+    json.loads(capsys.readouterr().out)
+    assert code == 0
+    scene = page_scene(out / "view.html")
+    names = list(scene.geometry)
+    assert any("ball R = 42 mm" in n for n in names) and any("cage pocket" in n for n in names)
+    text = (out / "view.html").read_text(encoding="utf-8")
+    assert "maeda2012: the optimum for 42 to 45 mm" in text
