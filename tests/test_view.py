@@ -203,3 +203,31 @@ def test_cli_view_bad_out(tmp_path, capsys, name, why):
     code = main(["view", "maeda2012", "--q1", "0", "--q2", "30", "--out", str(tmp_path / name)])
     err = capsys.readouterr().err
     assert code == 2 and "--out" in err and why in err
+
+
+def test_soft_room_against_the_exact_soft_end():
+    """The soft room (pocket centres clear of the foam) exists where R < S and not where R > S.
+
+    The counterexample of notebook 04 (a pocket (24) misses): E = 22.27, S = 24.10 mm
+    (the exact check, tolerance 0.25); a 22.8 mm ball there sits free on the axis. At
+    maeda2012 (0, 30), S = 27.9 mm, far below 42.5: the ball presses the foam everywhere.
+    """
+    bad = load_design("compact_gripper").replace(
+        name="counterexample", finger_base_radius=35.18788788895648,
+        link_thickness=13.01691040330564,
+        link_lengths=(18.508065105257987, 22.448972353461812, 28.339480979771373),
+        link_width=12.246044604381328, foam=4.987863248303388, max_strain=0.7551516248693426)
+    q1, q2 = -2.7597556233630964, 50.97659671902995
+    ex = exact_grasp_range(bad, q1, q2, tolerance=0.25)
+    R = 22.8
+    pocket = cage_pocket(bad, q1, q2, R, soft_room=True)
+    assert ex.escape + ex.escape_bound + pocket.bound < ex.soft_sup - ex.soft_bound  # room to see
+    assert pocket.soft_room is not None and pocket.soft_room.is_watertight
+    soft = hand_bodies(bad, q1, q2).soft.at_points(pocket.soft_room.vertices)
+    assert np.all(np.abs(soft - R) <= pocket.bound)  # its surface is the foam's level R
+    assert not pocket.presses_foam.all()  # and the pocket shows where the ball sits free
+
+    maeda = cage_pocket(load_design("maeda2012"), 0.0, 30.0, R_BALL, soft_room=True)
+    ex2 = exact_grasp_range("maeda2012", 0.0, 30.0, tolerance=0.5)
+    assert ex2.soft_sup + ex2.soft_bound + maeda.bound < R_BALL
+    assert maeda.soft_room is None and maeda.presses_foam.all()
