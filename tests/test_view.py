@@ -231,3 +231,24 @@ def test_soft_room_against_the_exact_soft_end():
     ex2 = exact_grasp_range("maeda2012", 0.0, 30.0, tolerance=0.5)
     assert ex2.soft_sup + ex2.soft_bound + maeda.bound < R_BALL
     assert maeda.soft_room is None and maeda.presses_foam.all()
+
+
+def test_an_extra_mesh_is_placed_in_the_hand_frame(tmp_path):
+    """The hook for objects of any shape: a mesh and its 4x4 placement in the hand frame (mm)."""
+    import trimesh
+
+    from cagegrasp.view_scene import placed
+
+    pose = np.eye(4)
+    pose[:3, 3] = [5.0, -7.0, 60.0]
+    cube = placed(trimesh.creation.box(extents=(10.0, 20.0, 30.0)), pose, (0.2, 0.2, 0.9, 1.0),
+                  "object: a 10 x 20 x 30 mm box")
+    out = tmp_path / "object.glb"
+    hand_view(load_design("maeda2012"), 0.0, 30.0, out, extra=[cube])
+    scene = trimesh.load(out, file_type="glb")
+    node = next(n for n in scene.graph.nodes_geometry if "object" in n)
+    transform, geom = scene.graph[node]
+    m = scene.geometry[geom].copy().apply_transform(transform)
+    # metres, y up: (x, y, z) -> (x, z, -y)
+    assert m.bounds[0] == pytest.approx([0.0, 0.045, -0.003], abs=1e-9)
+    assert m.bounds[1] == pytest.approx([0.010, 0.075, 0.017], abs=1e-9)
