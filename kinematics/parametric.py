@@ -56,6 +56,53 @@ class Structure:
 
 
 @dataclass(frozen=True)
+class RefSlots:
+    """Where one collision object's numbers sit in ``d``: its placement's translation
+    (3 entries, metres) and its half sizes along and across (metres)."""
+
+    translation: slice
+    half_along: int
+    half_across: int
+
+
+@dataclass(frozen=True)
+class DesignLayout:
+    """The named layout of the design vector ``d`` (module docstring), the one source of
+    every index into it: per joint of :attr:`Structure.joints` its placement's
+    translation (metres), per collision object its :class:`RefSlots` by role
+    (``link0``.., ``knuckle1``.., ``soft0``..), then the :data:`SCALARS` (mm)."""
+
+    joints: tuple[slice, ...]
+    refs: tuple[tuple[str, RefSlots], ...]
+    scalars: tuple[tuple[str, int], ...]
+    size: int
+
+    def ref(self, role: str) -> RefSlots:
+        """The slots of the collision object ``role``."""
+        return dict(self.refs)[role]
+
+    def scalar(self, name: str) -> int:
+        """The index of the design scalar ``name`` (one of :data:`SCALARS`, mm)."""
+        return dict(self.scalars)[name]
+
+
+@functools.lru_cache(maxsize=64)
+def layout(st: Structure) -> DesignLayout:
+    """The :class:`DesignLayout` of a structure's design vector."""
+    k = 0
+    joints = []
+    for _ in st.joints:
+        joints.append(slice(k, k + 3))
+        k += 3
+    refs = []
+    for role, _, _ in st.refs:
+        refs.append((role, RefSlots(slice(k, k + 3), k + 3, k + 4)))
+        k += 5
+    scalars = tuple((name, k + i) for i, name in enumerate(SCALARS))
+    return DesignLayout(tuple(joints), tuple(refs), scalars, k + len(SCALARS))
+
+
+@dataclass(frozen=True)
 class ScalarSymbols:
     """The design scalars as symbols, duck-typing the few :class:`HandDesign` fields used."""
 
@@ -114,14 +161,18 @@ def design_vector(design: HandDesign) -> np.ndarray:
     metres, then :data:`SCALARS` in mm."""
     hm = hand_model(design)
     st = structure(design)
-    vals = []
-    for i, _, _ in st.joints:
-        vals += list(np.asarray(hm.model.jointPlacements[i].translation, float))
+    lay = layout(st)
+    out = np.empty(lay.size)
+    for (i, _, _), sl in zip(st.joints, lay.joints):
+        out[sl] = np.asarray(hm.model.jointPlacements[i].translation, float)
     for ref in hm.refs:
-        vals += list(np.asarray(ref.placement.translation, float)) + [ref.half_along, ref.half_across]
-    vals += [design.half_thickness, design.link_width, design.finger_base_radius,
-             design.link_lengths[0]]
-    out = np.array(vals, dtype=float)
+        slots = lay.ref(ref.role)
+        out[slots.translation] = np.asarray(ref.placement.translation, float)
+        out[slots.half_along], out[slots.half_across] = ref.half_along, ref.half_across
+    scalars = {"half_thickness": design.half_thickness, "link_width": design.link_width,
+               "finger_base_radius": design.finger_base_radius, "l0": design.link_lengths[0]}
+    for name, i in lay.scalars:
+        out[i] = scalars[name]
     out.setflags(write=False)
     return out
 
@@ -133,23 +184,23 @@ def _placement(rot: tuple, t) -> tuple:
 @functools.lru_cache(maxsize=8)
 def _parametric(st: Structure, model_of: HandDesign):
     q = ca.SX.sym("q", 2)
-    n_d = 3 * len(st.joints) + 5 * len(st.refs) + len(SCALARS)
-    d = ca.SX.sym("d", n_d)
+    lay = layout(st)
+    d = ca.SX.sym("d", lay.size)
     model = hand_model(model_of).model
     qfull = ca.SX.zeros(model.nq)
     qfull[st.q_index[0]], qfull[st.q_index[1]] = q[0], q[1]
-    oMi, k = {0: identity()}, 0
-    for i, parent, rot in st.joints:
-        local = compose(_placement(rot, d[k:k + 3]),
+    oMi = {0: identity()}
+    for (i, parent, rot), sl in zip(st.joints, lay.joints):
+        local = compose(_placement(rot, d[sl]),
                          joint_motion(model, model.joints[i], qfull, model.names[i]))
         oMi[i] = compose(oMi[parent], local)
-        k += 3
     placements, refs = [], []
     for role, parent, rot in st.refs:
-        placements.append(compose(oMi[parent], _placement(rot, d[k:k + 3])))
-        refs.append(_Ref(role, d[k + 3], d[k + 4]))
-        k += 5
-    sc = ScalarSymbols(d[k], d[k + 1], d[k + 2], (d[k + 3],))
+        slots = lay.ref(role)
+        placements.append(compose(oMi[parent], _placement(rot, d[slots.translation])))
+        refs.append(_Ref(role, d[slots.half_along], d[slots.half_across]))
+    sc = ScalarSymbols(d[lay.scalar("half_thickness")], d[lay.scalar("link_width")],
+                       d[lay.scalar("finger_base_radius")], (d[lay.scalar("l0")],))
     return q, d, project_parts(placements, refs), sc
 
 

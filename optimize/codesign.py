@@ -49,7 +49,7 @@ from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, slots
 from cagegrasp.design.hand import HandDesign, check_finite, check_max_strain, check_positive
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError, NotConvergedError
 from cagegrasp.kinematics.quantities import check_pose
-from cagegrasp.optimize.codesign_nlp import codesign_solver, pack_start, solve_joint
+from cagegrasp.optimize.codesign_nlp import pack_start, solve_joint
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import mode_of
 from cagegrasp.optimize.optimizer import margins_of, optimize, search
@@ -575,7 +575,3 @@ def codesign(base: HandDesign, bounds: DesignBounds, *, objects=None, cover=None
                       tolerance=tolerance)
     return codesign_problem(pb, jobs=jobs, scheduler=scheduler, exact=exact)
 
-
-def warm_up(base: HandDesign, k: int) -> None:
-    """Build the K-range solver now (a benchmark's first call)."""
-    codesign_solver(base, k)

@@ -35,13 +35,18 @@ import numpy as np
 from cagegrasp.design.bounds import VECTOR_KEYS, base_vector, design_at
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import SolverError
-from cagegrasp.kinematics.parametric import design_vector, template_key
-from cagegrasp.optimize.nlp import IPOPT_OPTS, INF, N_P, N_P0, X_NAMES, _problem, build_nlp, mode_bounds
+from cagegrasp.kinematics.parametric import design_vector, layout, template_key
+from cagegrasp.optimize.nlp import IPOPT_OPTS, INF, P_LAYOUT, X_INDEX, X_NAMES, _problem, build_nlp, mode_bounds
 from cagegrasp.optimize.pieces import Mode
+from cagegrasp.units import M_TO_MM
 
 N_V = len(VECTOR_KEYS)
-N_AUX = len(X_NAMES) - 4   #: the single-range auxiliaries after q1, q2, foam, m
-N_X = 2 + N_AUX            #: per-range variables
+V_INDEX = {key: i for i, key in enumerate(VECTOR_KEYS)}   #: the named layout of ``V``
+#: The single-range variables each range has of its own: all but the shared ``foam`` (a
+#: design key) and ``m`` (the common ``t``), in the single-range order.
+PER_RANGE = tuple(name for name in X_NAMES if name not in ("foam", "m"))
+N_X = len(PER_RANGE)       #: per-range variables
+X_OF_RANGE = np.array([X_INDEX[name] for name in PER_RANGE])   #: their indices in the single-range x
 
 
 @functools.lru_cache(maxsize=16)
@@ -68,15 +73,19 @@ def design_map(base: HandDesign) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass(frozen=True)
 class Layout:
-    """Where things are in ``y`` and ``g`` of the K-range NLP."""
+    """Where things are in ``y`` and ``g`` of the K-range NLP (module docstring):
+    ``y = (V, t, R, x_0 .. x_{K-1})``, ``x_k`` the :data:`PER_RANGE` variables of range
+    ``k``; ``g`` = K blocks of single-range rows, then per range the soft half-length
+    rows, then the design rows (:func:`_design_rows`), the cover and the order rows."""
 
     k: int
     n_y: int
     n_g1: int               # rows of one range's block (single-range rows)
     soft_s: tuple           # row index of softpt_s{j} within a block
-    block: int              # first row of range blocks
-    extra: int              # rows per range after the block: 6 (|s_j| <= hs_j)
-    design_rows: int        # first design row (2 rows), then the K - 1 cover rows, then K order rows
+
+    @property
+    def t_index(self) -> int:
+        return N_V
 
     def x_index(self, k: int) -> int:
         return N_V + 1 + 2 * self.k + N_X * k
@@ -85,46 +94,74 @@ class Layout:
         return N_V + 1 + 2 * k
 
 
+def _single_range_x(xk, foam, t) -> ca.SX:
+    """The single-range ``x`` of one range: its :data:`PER_RANGE` variables ``xk`` with the
+    shared ``foam`` and the common margin ``t`` in the places :data:`X_NAMES` gives them."""
+    shared = {"foam": foam, "m": t}
+    return ca.vertcat(*[shared[name] if name in shared else xk[PER_RANGE.index(name)]
+                        for name in X_NAMES])
+
+
+def _single_range_p(r_min, r_max, max_strain, d) -> ca.SX:
+    """The single-range solver's parameters ``[p; d]``: every margin in the epigraph
+    (weights 1, floors 0), no cut slot switched on."""
+    p = ca.SX.zeros(P_LAYOUT.size)
+    p[P_LAYOUT.r_min], p[P_LAYOUT.r_max], p[P_LAYOUT.max_strain] = r_min, r_max, max_strain
+    for i in range(P_LAYOUT.weights.start, P_LAYOUT.weights.stop):
+        p[i] = 1.0
+    return ca.vertcat(p, d)
+
+
+def _design_rows(V) -> ca.SX:
+    """The manufacturing constraints of :data:`~cagegrasp.design.bounds.CONSTRAINTS` that
+    are rows (each ``>= 0``; ``finger_base_radius <= palm_plate_radius`` is a bound)."""
+    rho0, l0, th = (V[V_INDEX[key]] for key in ("finger_base_radius", "link_lengths[0]", "link_thickness"))
+    return ca.vertcat(rho0 - th, l0 - 0.5 * th)
+
+
 @functools.lru_cache(maxsize=8)
-def _codesign_solver(st, rep: HandDesign, base: HandDesign, k: int, max_iter: int):
+def _codesign_problem(st, rep: HandDesign, base: HandDesign, k: int):
+    """``(nlp dict, layout)`` of K ranges (built once per structure, base and K)."""
     nlp1, rows = _problem(st, rep)
     G = ca.Function("g1", [nlp1["x"], nlp1["p"]], [nlp1["g"]])
     A, b = design_map(base)
     names = [name for name, _, _ in rows]
     soft_s = tuple(names.index(f"softpt_s{j}") for j in range(3))
-    n_d = A.shape[0]
-    n_refs_start = n_d - 4 - 5 * 8   # refs block (8 objects x 5), then 4 scalars
-    hs_rows = [n_refs_start + 5 * (5 + j) + 3 for j in range(3)]   # soft0..2 half_along (m)
+    dlay = layout(st)
     V = ca.SX.sym("V", N_V)
     t = ca.SX.sym("t")
     R = ca.SX.sym("R", 2 * k)
     xs = [ca.SX.sym(f"x{i}", N_X) for i in range(k)]
     ms = ca.SX.sym("ms")
     d = ca.mtimes(ca.DM(A), V) + ca.DM(b)
-    hs = [1000.0 * d[i] for i in hs_rows]
-    g = []
-    for i in range(k):
-        x1 = ca.vertcat(xs[i][0], xs[i][1], V[6], t, xs[i][2:])
-        p1 = ca.vertcat(R[2 * i], R[2 * i + 1], ms, 1, 1, 1, 1, 0, 0, 0, 0,
-                        ca.DM.zeros(N_P - N_P0), d)   # no cut slots
-        gi = G(x1, p1)
-        g.append(gi)
+    hs = [M_TO_MM * d[dlay.ref(f"soft{j}").half_along] for j in range(3)]   # mm
+    g = [G(_single_range_x(xs[i], V[V_INDEX["foam"]], t), _single_range_p(R[2 * i], R[2 * i + 1], ms, d))
+         for i in range(k)]
     for i in range(k):
         for j in range(3):
             s = g[i][soft_s[j]]
             g.append(ca.vertcat(hs[j] - s, hs[j] + s))
-    n_g1 = len(rows)
-    g.append(ca.vertcat(V[0] - V[4], V[1] - 0.5 * V[4]))
+    g.append(_design_rows(V))
     for i in range(k - 1):
         g.append(R[2 * i + 1] - R[2 * i + 2])
     for i in range(k):
         g.append(R[2 * i + 1] - R[2 * i])
     y = ca.vertcat(V, t, R, *xs)
     nlp = {"x": y, "p": ms, "f": -t, "g": ca.vertcat(*g)}
+    return nlp, Layout(k, int(y.numel()), len(rows), soft_s)
+
+
+@functools.lru_cache(maxsize=8)
+def _codesign_solver(st, rep: HandDesign, base: HandDesign, k: int, max_iter: int):
+    nlp, lay = _codesign_problem(st, rep, base, k)
     opts = dict(IPOPT_OPTS, **{"ipopt.max_iter": max_iter})
-    solver = ca.nlpsol("cagegrasp_codesign", "ipopt", nlp, opts)
-    lay = Layout(k, int(y.numel()), n_g1, soft_s, 0, 6, k * n_g1 + 6 * k)
-    return solver, lay
+    return ca.nlpsol("cagegrasp_codesign", "ipopt", nlp, opts), lay
+
+
+def codesign_rows(base: HandDesign, k: int) -> tuple[ca.Function, Layout]:
+    """``(g, layout)``: the K-range NLP's rows as a Function of ``(y, max_strain)``."""
+    nlp, lay = _codesign_problem(*template_key(base), base, k)
+    return ca.Function("codesign_g", [nlp["x"], nlp["p"]], [nlp["g"]]), lay
 
 
 def codesign_solver(base: HandDesign, k: int, max_iter: int = 300):
@@ -170,8 +207,7 @@ def solve_joint(base: HandDesign, modes: tuple[Mode, ...], y0, lo, hi, r_lo, r_h
     for i, mode in enumerate(modes):
         lbx1, ubx1, lbg1, ubg1 = mode_bounds(nlp1, mode, (lo[6], hi[6]))
         j = lay.x_index(i)
-        lbx[j:j + 2], ubx[j:j + 2] = lbx1[:2], ubx1[:2]
-        lbx[j + 2:j + N_X], ubx[j + 2:j + N_X] = lbx1[4:], ubx1[4:]
+        lbx[j:j + N_X], ubx[j:j + N_X] = lbx1[X_OF_RANGE], ubx1[X_OF_RANGE]
         for s in lay.soft_s:  # the half lengths are rows of V (below), not bounds
             lbg1[s], ubg1[s] = -INF, INF
         lbg.append(lbg1)
@@ -203,22 +239,14 @@ def solve_joint(base: HandDesign, modes: tuple[Mode, ...], y0, lo, hi, r_lo, r_h
     ranges = tuple((float(y[lay.r_index(i)]), float(y[lay.r_index(i) + 1])) for i in range(k))
     poses = tuple((float(np.degrees(y[lay.x_index(i)])), float(np.degrees(y[lay.x_index(i) + 1])))
                   for i in range(k))
-    return JointSolution(tuple(float(v) for v in y[:N_V]), float(y[N_V]), ranges, poses,
+    return JointSolution(tuple(float(v) for v in y[:N_V]), float(y[lay.t_index]), ranges, poses,
                          tuple(y.tolist()), ok, status, int(st.get("iter_count", 0)))
 
 
 def pack_start(v, t: float, ranges, xs) -> np.ndarray:
     """``y0`` from a design vector, ``t``, the ranges and per range the single-range ``x``
-    (13 entries; its foam and ``m`` are dropped)."""
+    (its foam and ``m`` are dropped: :data:`PER_RANGE`)."""
     parts = [np.asarray(v, float), [t], np.ravel(ranges)]
     for x in xs:
-        x = np.asarray(x, float)
-        parts.append(np.concatenate([x[:2], x[4:]]))
+        parts.append(np.asarray(x, float)[X_OF_RANGE])
     return np.concatenate(parts)
-
-
-def unpack_x(y, lay: Layout, i: int) -> np.ndarray:
-    """The single-range ``x`` (13 entries) of range ``i`` in ``y``."""
-    y = np.asarray(y, float)
-    j = lay.x_index(i)
-    return np.concatenate([y[j:j + 2], [y[6], y[N_V]], y[j + 2:j + N_X]])

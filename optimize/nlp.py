@@ -71,11 +71,42 @@ INF = math.inf
 K_CHAIN = MAX_CROSSINGS  #: height variables of the sound soft row's chain
 X_NAMES = ("q1", "q2", "foam", "m", "u", "eta", "rho_s", "z",
            "phi0", "phi1", "phi2", "psi1", "psi2") + tuple(f"zc{i}" for i in range(1, K_CHAIN + 1))
-I_ZC = 13                #: index of zc1 in x
+X_INDEX = {name: i for i, name in enumerate(X_NAMES)}   #: the named layout of ``x``
+I_ZC = X_INDEX["zc1"]    #: index of zc1 in x
 N_CUTS = 3               #: cut slots (exact-check witnesses) of the sound soft row
 CUT_WIDTH = 4 + len(BODIES_3D)   #: per slot: point (3, mm), on/off flag, one-hot body
 N_P0 = 3 + 2 * len(MARGIN_NAMES)
 N_P = N_P0 + N_CUTS * CUT_WIDTH
+
+
+@dataclass(frozen=True)
+class ParamLayout:
+    """The named layout of the parameter vector ``p`` (module docstring; before the design
+    vector ``d`` that the solver's own parameters append): the one source of every index
+    into it."""
+
+    r_min: int
+    r_max: int
+    max_strain: int
+    weights: slice          #: ``w_k`` per margin of MARGIN_NAMES
+    floors: slice           #: ``fl_k`` per margin
+    cuts: slice             #: N_CUTS slots of CUT_WIDTH
+    size: int
+
+    def weight(self, margin: str) -> int:
+        return self.weights.start + MARGIN_NAMES.index(margin)
+
+    def floor(self, margin: str) -> int:
+        return self.floors.start + MARGIN_NAMES.index(margin)
+
+    def cut(self, j: int) -> slice:
+        """Cut slot ``j``: point (3, mm), on/off flag, one-hot body (:data:`BODIES_3D`)."""
+        start = self.cuts.start + j * CUT_WIDTH
+        return slice(start, start + CUT_WIDTH)
+
+
+P_LAYOUT = ParamLayout(0, 1, 2, slice(3, 3 + len(MARGIN_NAMES)), slice(3 + len(MARGIN_NAMES), N_P0),
+                       slice(N_P0, N_P), N_P)
 
 
 @dataclass
@@ -107,11 +138,11 @@ def _rows(design, x, p, parts0):
     ``parts0``: the symbolic parts, expressions of ``x[0], x[1]`` and the design
     vector; ``design``: the design scalars as symbols (see :func:`_problem`).
     """
-    q1, q2, foam, m, u, eta, rho_s, z = (x[i] for i in range(8))
-    phis, psis = [x[8], x[9], x[10]], [x[11], x[12]]
-    r_min, r_max, ms = p[0], p[1], p[2]
-    t = {k: p[3 + i] * m + (1 - p[3 + i]) * p[3 + len(MARGIN_NAMES) + i]
-         for i, k in enumerate(MARGIN_NAMES)}
+    q1, q2, foam, m, u, eta, rho_s, z = (x[X_INDEX[n]] for n in X_NAMES[:8])
+    phis, psis = [x[X_INDEX[f"phi{i}"]] for i in range(3)], [x[X_INDEX[f"psi{i}"]] for i in (1, 2)]
+    r_min, r_max, ms = p[P_LAYOUT.r_min], p[P_LAYOUT.r_max], p[P_LAYOUT.max_strain]
+    t = {k: p[P_LAYOUT.weight(k)] * m + (1 - p[P_LAYOUT.weight(k)]) * p[P_LAYOUT.floor(k)]
+         for k in MARGIN_NAMES}
     ht, hw = design.half_thickness, 0.5 * design.link_width
     pts = {k: (ca.SX(r), ca.SX(zz)) for k, (r, zz) in points(parts0, design).items()}
     rect = lambda rc: {f: ca.SX(getattr(rc, f)) for f in ("cr", "cz", "ar", "az", "nr", "nz", "hs")}  # noqa: E731
@@ -172,7 +203,7 @@ def _rows(design, x, p, parts0):
     rigid_rects = [Rect(rc["cr"], rc["cz"], rc["ar"], rc["az"], rc["nr"], rc["nz"], rc["hs"], ht)
                    for rc in rigid]
     for j in range(N_CUTS):
-        c = p[N_P0 + j * CUT_WIDTH: N_P0 + (j + 1) * CUT_WIDTH]
+        c = p[P_LAYOUT.cut(j)]
         ds = body_distances_3d(c[0], c[1], c[2], rigid_rects, soft_rects, discs, hw, CA)
         add(f"ss_cut{j}", sum(c[4 + b] * ds[b] for b in range(len(BODIES_3D))) - X, -INF, INF)
     # collisions and domain
@@ -324,7 +355,7 @@ def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float], p=None):
         setb("soft_B", 0.0, INF)
     if p is not None:
         for j in range(N_CUTS):
-            if p[N_P0 + j * CUT_WIDTH + 3] > 0.5:
+            if p[P_LAYOUT.cut(j).start + 3] > 0.5:
                 setb(f"ss_cut{j}", -INF, 0.0)
     return np.array(lbx), np.array(ubx), lbg, ubg
 
@@ -345,10 +376,13 @@ def params(r_min: float, r_max: float, max_strain: float, weights=(1, 1, 1, 1),
     """
     if len(cuts) > N_CUTS:
         raise ValueError(f"at most {N_CUTS} cuts, got {len(cuts)}")
-    slots = np.zeros(N_CUTS * CUT_WIDTH)
+    lay = P_LAYOUT
+    p = np.zeros(lay.size)
+    p[lay.r_min], p[lay.r_max], p[lay.max_strain] = r_min, r_max, max_strain
+    p[lay.weights], p[lay.floors] = weights, floors
     for j, c in enumerate(cuts):
-        base = j * CUT_WIDTH
-        slots[base:base + 3] = c.point
-        slots[base + 3] = 1.0
-        slots[base + 4 + c.body] = 1.0
-    return np.concatenate([np.array([r_min, r_max, max_strain, *weights, *floors], dtype=float), slots])
+        slot = p[lay.cut(j)]   # a view: point (3), flag, one-hot body
+        slot[:3] = c.point
+        slot[3] = 1.0
+        slot[4 + c.body] = 1.0
+    return p
