@@ -61,6 +61,10 @@ AGREE = 1e-5       #: mm, a candidate's value versus the reference margins
 ROUNDS = 3         #: joint solves per start (a re-solve per structure change)
 MAX_RANGES = 12    #: object ranges (or cover poses) one problem may have
 MAX_STARTS = 4096
+#: Candidates polished at most, best first, before the search gives up: each polish is one
+#: ``optimize`` per range at the candidate's design, so this bounds the answer's cost when the
+#: reference path refutes the best candidates (a refuted candidate is skipped, the next tried).
+POLISH_CANDIDATES = 64
 
 
 # ----------------------------------------------------------------- the problem
@@ -513,7 +517,7 @@ def codesign_problem(pb: CodesignProblem, *, jobs=None, scheduler: str | None = 
     solves = sum(o.solves for o in outcomes)
     conv = sum(o.converged for o in outcomes)
     its = sum(o.iterations for o in outcomes)
-    for cand in cands[:8]:
+    for cand in cands[:POLISH_CANDIDATES]:
         design = design_at(pb.base, cand.v, name=f"{pb.base.name}_codesign")
         design = design.replace(foam_bounds=(design.foam, design.foam))
         pol = _polish(pb, cand, design)
@@ -547,7 +551,8 @@ def codesign_problem(pb: CodesignProblem, *, jobs=None, scheduler: str | None = 
                               len(tasks), solves, conv, its, time.perf_counter() - t0, pb.cover,
                               where)
     last = next((s for o in outcomes for s in o.statuses), "no start")
-    raise NotConvergedError(f"no candidate the reference path confirms ({last})", its)
+    raise NotConvergedError(f"none of the {min(len(cands), POLISH_CANDIDATES)} best candidates is one "
+                            f"the reference path confirms ({last})", its)
 
 
 def codesign(base: HandDesign, bounds: DesignBounds, *, objects=None, cover=None, poses=None,
