@@ -24,6 +24,12 @@ from cagegrasp.design.hand import load_design
 from cagegrasp.view import hand_view
 from cagegrasp.view_scene import chromium, screenshot
 
+import os
+
+if chromium() is None and os.environ.get("CI"):
+    # CI installs the browser (the Makefile's `browser` target): its absence there is a failure
+    raise RuntimeError("CI is set but there is no chromium on PATH: `make test` should have installed "
+                       "Debian's chromium (the Makefile's browser target)")
 pytestmark = pytest.mark.skipif(chromium() is None, reason="no chromium on PATH (Debian package "
                                 "`chromium`; `make test` installs it when run as root)")
 
