@@ -17,14 +17,14 @@ dark teal (hue 150-205, saturated, dark).
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
 from cagegrasp.design.hand import load_design
 from cagegrasp.view import hand_view
 from cagegrasp.view_scene import chromium, screenshot
-
-import os
 
 if chromium() is None and os.environ.get("CI"):
     # CI installs the browser (the Makefile's `browser` target): its absence there is a failure
