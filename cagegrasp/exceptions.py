@@ -16,7 +16,9 @@ Hierarchy::
     │   ├── UnknownDesignError     a design name that is neither bundled nor a file
     │   ├── TriangleInequalityError three distances that cannot form a triangle
     │   ├── PoseOutOfLimitsError   a joint angle outside the design's limits
-    │   └── CollisionError         a pose in which the hand collides with itself
+    │   ├── CollisionError         a pose in which the hand collides with itself
+    │   └── ObjectError            an object (spec, mesh or object file) that cannot be used
+    │       └── BadMeshError       a mesh that is unreadable, empty, open, flat or too large
     ├── NotApplicableError         the sufficient condition is not applicable (domain)
     ├── ResourceNotFoundError      an installed data resource (e.g. robot URDFs) is missing
     ├── StorageError               an output file cannot be written (a full disk, permissions)
@@ -157,6 +159,34 @@ class CollisionError(InputError):
         super().__init__(
             f"pose q1 = {_fmt(q1_deg)} deg, q2 = {_fmt(q2_deg)} deg is in collision: {reason}"
         )
+
+
+class ObjectError(InputError):
+    """An object argument (a primitive spec, a mesh or an object file) that cannot be used.
+
+    Attributes:
+        field: the argument (``object``, ``--object``, a key of an object file).
+        value: the offending value (the spec, the path).
+        allowed: what is allowed instead.
+    """
+
+    def __init__(self, field: str, value: Any, allowed: str):
+        self.field, self.value, self.allowed = field, value, allowed
+        super().__init__(f"{field} = {_fmt(value)} is invalid: {allowed}")
+
+
+class BadMeshError(ObjectError):
+    """A mesh that cannot be an object: unreadable, empty, not watertight, of zero volume, too large.
+
+    Attributes:
+        path: the mesh file (or ``"<mesh>"`` for one given as arrays).
+        reason: what is wrong, with the numbers (e.g. ``"not watertight: 12 open edges"``).
+        open_edges: the number of edges used by one face only (0 if not the reason).
+    """
+
+    def __init__(self, path: str, reason: str, open_edges: int = 0):
+        self.path, self.reason, self.open_edges = str(path), reason, int(open_edges)
+        ObjectError.__init__(self, "mesh", str(path), reason)
 
 
 class NotApplicableError(CagegraspError):
