@@ -51,6 +51,7 @@ import numpy as np
 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.design.objects import Inscribed, ObjectModel, Sphere
+from cagegrasp.design.objects.model import PrimitivePiece
 from cagegrasp.units import DEG, M_TO_MM
 
 #: A clearance (mm) at or below this is a contact on the closing path.
@@ -73,6 +74,8 @@ class Part:
     R: np.ndarray
     p: np.ndarray
     moving: bool
+    radius: float = math.inf        # of a ball about ``p`` that holds the part (mm)
+    tf: object = None               # the coal transform of (R, p)
 
 
 @dataclass(frozen=True)
@@ -189,6 +192,10 @@ def _coal_transform(R, p):
     return T
 
 
+def _part(name, shape, R, p, moving, radius):
+    return Part(name, shape, R, p, moving, radius, _coal_transform(R, p))
+
+
 def rigid_parts(design: HandDesign, q1: float, q2: float, foam: float | None = None,
                 max_strain: float | None = None) -> list[Part]:
     """The rigid parts at pose ``(q1, q2)`` (deg) as coal shapes in H (mm); module docstring."""
@@ -211,22 +218,25 @@ def rigid_parts(design: HandDesign, q1: float, q2: float, foam: float | None = N
         frame = hm.model.frames[obj.parentFrame].name
         g = obj.geometry
         if frame == "palm":
-            parts.append(Part("the palm", coal.Cylinder(g.radius * M_TO_MM, 2 * g.halfLength * M_TO_MM),
-                              R, p, False))
+            r, hl = g.radius * M_TO_MM, g.halfLength * M_TO_MM
+            parts.append(_part("the palm", coal.Cylinder(r, 2 * hl), R, p, False, math.hypot(r, hl)))
             continue
         finger, link = int(frame[1]), int(frame[-1])
         order = int(obj.name.rsplit("_", 1)[1])
         where = f"finger {finger}'s {LINK_NAMES[link]}"
         if order == 0:
-            parts.append(Part(where, coal.Box(*(2 * np.array(g.halfSide) * M_TO_MM)), R, p, link > 0))
+            half = np.array(g.halfSide) * M_TO_MM
+            parts.append(_part(where, coal.Box(*(2 * half)), R, p, link > 0,
+                               float(np.linalg.norm(half))))
         elif order == 1:
             if r_eff > half_t + 1e-9:
-                parts.append(Part(f"the incompressible foam core of {where}",
-                                  coal.Cylinder(r_eff, 2 * g.halfLength * M_TO_MM), R, p, link > 0))
+                hl = g.halfLength * M_TO_MM
+                parts.append(_part(f"the incompressible foam core of {where}",
+                                   coal.Cylinder(r_eff, 2 * hl), R, p, link > 0, math.hypot(r_eff, hl)))
         else:
-            parts.append(Part(f"finger {finger}'s knuckle {link}",
-                              coal.Cylinder(g.radius * M_TO_MM, 2 * g.halfLength * M_TO_MM), R, p,
-                              True))
+            r, hl = g.radius * M_TO_MM, g.halfLength * M_TO_MM
+            parts.append(_part(f"finger {finger}'s knuckle {link}", coal.Cylinder(r, 2 * hl), R, p,
+                               True, math.hypot(r, hl)))
     return parts
 
 
@@ -242,68 +252,84 @@ def motion_bound(design: HandDesign, foam: float, max_strain: float,
 
 # ----------------------------------------------------------------- the object in coal
 class ObjectGeometry:
-    """The object as coal geometry in its own frame (module docstring), built once."""
+    """The object as coal geometry in its own frame (module docstring), built once.
+
+    ``shapes`` are solids (a primitive, a convex hull, or the hulls of the object's
+    ``pieces``) unless ``bvh`` is set: then the one shape is the surface of a
+    non-convex mesh and containment is tested separately.
+    """
 
     def __init__(self, obj: ObjectModel):
         import coal
         self.obj = obj
-        self.convex = obj.is_convex
+        self.bvh = False
         self.v = self.f = None
-        p = obj.params
-        if obj.shape == "sphere":
-            self.shape = coal.Sphere(p[0])
-        elif obj.shape == "box":
-            self.shape = coal.Box(*p)
-        elif obj.shape == "cylinder":
-            self.shape = coal.Cylinder(p[0], p[1])
-        elif obj.shape == "capsule":
-            self.shape = coal.Capsule(p[0], p[1])
-        elif obj.shape == "ellipsoid":
-            self.shape = coal.Ellipsoid(*p)
+        if obj.is_primitive:
+            shapes = [_primitive(obj.shape, obj.params, (0.0, 0.0, 0.0))]
         else:
             mesh = obj.trimesh()
             self.v, self.f = np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)
-            if self.convex:
-                pts = coal.StdVec_Vec3s()
-                for x in mesh.convex_hull.vertices:
-                    pts.append(np.asarray(x, float))
-                self.shape = coal.Convex.convexHull(pts, False, "")
+            if mesh.is_convex:
+                shapes = [_hull(np.asarray(mesh.convex_hull.vertices))]
+            elif obj.pieces:
+                shapes = [_primitive(pc.shape, pc.params, pc.center) if isinstance(pc, PrimitivePiece)
+                          else _hull(pc) for pc in obj.pieces]
             else:
-                self.shape = coal.BVHModelOBBRSS()
-                self.shape.beginModel(len(self.f), len(self.v))
-                self.shape.addVertices(self.v)
-                self.shape.addTriangles(self.f.astype(np.int32))
-                self.shape.endModel()
+                bvh = coal.BVHModelOBBRSS()
+                bvh.beginModel(len(self.f), len(self.v))
+                bvh.addVertices(self.v)
+                bvh.addTriangles(self.f.astype(np.int32))
+                bvh.endModel()
+                shapes, self.bvh = [_Shape(bvh, None, None, None)], True
+        self.shapes = shapes
         self.lo, self.hi = self._aabb()
-        self.radius = obj.support_radius()
+        if self.bvh:
+            shapes[0] = _Shape(shapes[0].shape, None, 0.5 * (self.lo + self.hi),
+                               0.5 * float(np.linalg.norm(self.hi - self.lo)))
+        self.centers = np.array([sh.center for sh in shapes])
+        self.radii = np.array([sh.radius for sh in shapes])
         self._req, self._res = coal.DistanceRequest(), coal.DistanceResult()
 
     def _aabb(self):
         if self.v is not None:
             return self.v.min(axis=0), self.v.max(axis=0)
         m = self.obj.trimesh()
-        return m.bounds[0], m.bounds[1]
+        pad = 1e-3 * float(np.abs(m.bounds).max())          # the meshed primitive is inscribed
+        return m.bounds[0] - pad, m.bounds[1] + pad
 
-    def contacts(self, T: np.ndarray, parts: list[Part], stop_below: float | None = None) -> Contact:
-        """The smallest signed distance (mm) between the object at ``T`` and ``parts``."""
+    def contacts(self, T: np.ndarray, parts: list[Part]) -> Contact:
+        """The smallest signed distance (mm) between the object at ``T`` and ``parts``.
+
+        Parts are visited by the lower bound ``|c_part - c_object| - r_part - r_object``
+        of their distance; the visit stops once that bound reaches the smallest distance
+        found (every part left is at least as far).
+        """
         import coal
         R, t = T[:3, :3], T[:3, 3]
-        To = _coal_transform(R, t)
+        pc = self.centers @ R.T + t
+        pp, pr = _part_arrays(parts)
+        lb = (np.linalg.norm(pp[:, None, :] - pc[None], axis=2) - pr[:, None] - self.radii[None])
         best = (math.inf, "", (0.0, 0.0, 0.0))
         inside_check = []
-        for part in parts:
+        tfs = {}
+        n_sh = len(self.shapes)
+        for flat in np.argsort(lb, axis=None):
+            i, j = divmod(int(flat), n_sh)
+            if lb[i, j] >= best[0] and not self.bvh:
+                break
+            part, sh = parts[i], self.shapes[j]
+            if j not in tfs:
+                tfs[j] = _coal_transform(R @ sh.R, R @ sh.p + t) if sh.R is not None else \
+                    _coal_transform(R, t)
             self._res.clear()
-            d = coal.distance(self.shape, To, part.shape, _coal_transform(part.R, part.p),
-                              self._req, self._res)
-            if not self.convex and d > 0.0:
+            d = coal.distance(sh.shape, tfs[j], part.shape, part.tf, self._req, self._res)
+            if self.bvh and d > 0.0:
                 c = R.T @ (part.p - t)                       # the part's centre, object frame
                 if np.all(c >= self.lo) and np.all(c <= self.hi):
                     inside_check.append((part, c, d))
             if d < best[0]:
                 pt = R.T @ (np.asarray(self._res.getNearestPoint1()) - t)
                 best = (float(d), part.name, tuple(float(x) for x in pt))
-            if stop_below is not None and best[0] < stop_below:
-                break
         if inside_check:
             from cagegrasp.design.objects.inscribed import winding_number
             w = winding_number(np.array([c for _, c, _ in inside_check]), self.v, self.f)
@@ -314,10 +340,80 @@ class ObjectGeometry:
         return Contact(*best)
 
 
-@functools.lru_cache(maxsize=32)
+@dataclass(frozen=True)
+class _Shape:
+    """A convex coal shape placed in the object frame (``R``, ``p``; ``None``: the identity),
+    with a ball (``center``, ``radius``) that holds it."""
+
+    shape: object
+    R: np.ndarray | None
+    center: np.ndarray
+    radius: float
+
+    @property
+    def p(self):
+        return self.center if self.R is not None else np.zeros(3)
+
+
+def _primitive(shape: str, p: tuple, center) -> _Shape:
+    import coal
+    c = np.asarray(center, float)
+    if shape == "sphere":
+        g, r = coal.Sphere(p[0]), p[0]
+    elif shape == "box":
+        g, r = coal.Box(*p), 0.5 * float(np.linalg.norm(p))
+    elif shape == "cylinder":
+        g, r = coal.Cylinder(p[0], p[1]), math.hypot(p[0], p[1] / 2)
+    elif shape == "capsule":
+        g, r = coal.Capsule(p[0], p[1]), p[0] + p[1] / 2
+    elif shape == "ellipsoid":
+        g, r = coal.Ellipsoid(*p), max(p)
+    else:
+        raise ValueError(shape)
+    return _Shape(g, np.eye(3), c, float(r))
+
+
+def _hull(points: np.ndarray) -> _Shape:
+    import coal
+    points = np.asarray(points, float)
+    pts = coal.StdVec_Vec3s()
+    for x in points:
+        pts.append(x)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    c = 0.5 * (lo + hi)
+    return _Shape(coal.Convex.convexHull(pts, False, ""), None, c,
+                  float(np.linalg.norm(points - c, axis=1).max()))
+
+
+_ARRAYS: dict = {}
+
+
+def _part_arrays(parts: list[Part]) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (P, 3) and radii (P,) of the parts' bounding balls (cached per parts list)."""
+    hit = _ARRAYS.get(id(parts))
+    if hit is not None and hit[0] is parts:
+        return hit[1], hit[2]
+    out = (np.array([p.p for p in parts]), np.array([p.radius for p in parts]))
+    if len(_ARRAYS) > 512:
+        _ARRAYS.clear()
+    _ARRAYS[id(parts)] = (parts, *out)
+    return out
+
+
+_GEOMETRY: dict = {}
+
+
 def object_geometry(obj: ObjectModel) -> ObjectGeometry:
-    """The cached :class:`ObjectGeometry` of an object (objects are frozen; meshes by identity)."""
-    return ObjectGeometry(obj)
+    """The :class:`ObjectGeometry` of an object, cached by identity (the last 32)."""
+    key = id(obj)
+    hit = _GEOMETRY.get(key)
+    if hit is not None and hit[0] is obj:
+        return hit[1]
+    geo = ObjectGeometry(obj)
+    if len(_GEOMETRY) >= 32:
+        _GEOMETRY.pop(next(iter(_GEOMETRY)))
+    _GEOMETRY[key] = (obj, geo)
+    return geo
 
 
 # ----------------------------------------------------------------- fit, closing
@@ -401,7 +497,7 @@ def sphere_heights(design: HandDesign, radius: float, q1: float, q2: float,
     c = np.empty(len(zs))
     for k, z in enumerate(zs):
         Tb = _coal_transform(np.eye(3), (0.0, 0.0, z))
-        c[k] = min(coal.distance(ball, Tb, p.shape, _coal_transform(p.R, p.p), req, res)
+        c[k] = min(coal.distance(ball, Tb, p.shape, p.tf, req, res)
                    for p in parts)
     k = int(np.argmax(c))
     if c[k] < radius:
@@ -438,6 +534,27 @@ def orientation_grid(obj: ObjectModel) -> list[tuple[float, float, float]]:
     return out
 
 
+def ridge_offsets(obj: ObjectModel, radius: float) -> list[np.ndarray]:
+    """Offsets (object frame, mm) of the sphere centre that keep a ball of ``radius`` inside a
+    primitive: 0 and the ends of the segment of such centres along each axis where it has one
+    (a box's slack ``p_i / 2 - radius``, a cylinder's ``H / 2 - radius``, a capsule's ``H / 2``)."""
+    out = [np.zeros(3)]
+    slack = np.zeros(3)
+    if obj.shape == "box":
+        slack = np.asarray(obj.params) / 2.0 - radius
+    elif obj.shape == "cylinder":
+        slack[2] = obj.params[1] / 2.0 - radius
+    elif obj.shape == "capsule":
+        slack[2] = obj.params[1] / 2.0 + obj.params[0] - radius
+    for i in range(3):
+        if slack[i] > 1e-6:
+            for sgn in (1.0, -1.0):
+                e = np.zeros(3)
+                e[i] = sgn * slack[i]
+                out.append(e)
+    return out
+
+
 def _T(angles, z, center):
     R = euler_zyz(*angles)
     return transform(R, np.array([0.0, 0.0, z]) - R @ np.asarray(center, float))
@@ -463,25 +580,27 @@ def search_placement(design: HandDesign, obj: ObjectModel, inscribed: Inscribed,
             worst = worst or nb
             continue
         z0, zlo, zhi = hz
-        for ang in grid:
-            T = _T(ang, z0, sph.center)
-            c = geo.contacts(T, parts)
-            candidates.append((c.clearance, ang, z0, sph, (zlo, zhi), c))
+        offsets = ridge_offsets(obj, sph.certain) if obj.is_primitive else [np.zeros(3)]
+        heights = sorted({z0, 0.5 * (zlo + z0), 0.5 * (z0 + zhi)})
+        for off in offsets:
+            centre = np.asarray(sph.center) + off
+            for z in heights:
+                for ang in grid:
+                    c = geo.contacts(_T(ang, z, centre), parts)
+                    candidates.append((c.clearance, ang, z, centre, (zlo, zhi), c, sph))
     if not candidates:
         return worst
     candidates.sort(key=lambda x: -x[0])
     if refine:
-        refined = []
-        for cl, ang, z, sph, (zlo, zhi), c in candidates[:3]:
-            refined.append(_pattern_search(geo, parts, ang, z, sph, zlo, zhi, cl, c))
+        refined = [_pattern_search(geo, parts, *cand) for cand in candidates[:3]]
         candidates = sorted(refined + candidates[3:], key=lambda x: -x[0])
     best_fail = candidates[0]
     checks = 0
     found = []
-    for cl, ang, z, sph, zr, c in candidates:
+    for cl, ang, z, centre, zr, c, sph in candidates:
         if cl <= 0.0 or checks >= MAX_CLOSING_CHECKS:
             break
-        T = _T(ang, z, sph.center)
+        T = _T(ang, z, centre)
         cc = closing_clearance(design, obj, T, q1, q2, foam, max_strain)
         checks += 1
         if cc.clearance > CLOSING_MIN:
@@ -490,18 +609,19 @@ def search_placement(design: HandDesign, obj: ObjectModel, inscribed: Inscribed,
             if len(found) >= 2:
                 break
         elif checks == 1:
-            best_fail = (cc.clearance, ang, z, sph, zr, cc)
+            best_fail = (cc.clearance, ang, z, centre, zr, cc, sph)
     if found:
         return max(found, key=lambda p: p.clearance)
-    cl, ang, z, sph, zr, c = best_fail
+    cl, ang, z, centre, zr, c, sph = best_fail
     feature = _feature(obj, c.point_object)
     verb = "hits" if cl <= 0 else "comes within {:.3f} mm of".format(cl)
     return NoPlacement(f"the {obj.name}'s {feature} {verb} {c.part} at pose q1 = {q1:g} deg, "
                        f"q2 = {q2:g} deg (best of {len(candidates)} orientations, clearance "
-                       f"{cl:.3f} mm)", cl, c.part, _T(ang, z, sph.center))
+                       f"{cl:.3f} mm)", cl, c.part, _T(ang, z, centre))
 
 
-def _pattern_search(geo, parts, ang, z, sph, zlo, zhi, cl, c):
+def _pattern_search(geo, parts, cl, ang, z, centre, zr, c, sph):
+    zlo, zhi = zr
     steps = np.array([PHI_STEP / 2, THETA_STEP / 2, PSI_STEP / 2, Z_STEP])
     x = np.array([*ang, z])
     best = (cl, c)
@@ -515,11 +635,11 @@ def _pattern_search(geo, parts, ang, z, sph, zlo, zhi, cl, c):
                     y[i] += sgn * steps[i]
                     if i == 3 and not (zlo <= y[3] <= zhi):
                         continue
-                    cy = geo.contacts(_T(y[:3], y[3], sph.center), parts)
+                    cy = geo.contacts(_T(y[:3], y[3], centre), parts)
                     if cy.clearance > best[0] + 1e-9:
                         x, best, improved = y, (cy.clearance, cy), True
         steps /= 2.0
-    return (best[0], tuple(float(a) for a in x[:3]), float(x[3]), sph, (zlo, zhi), best[1])
+    return (best[0], tuple(float(a) for a in x[:3]), float(x[3]), centre, zr, best[1], sph)
 
 
 def _feature(obj: ObjectModel, p) -> str:

@@ -21,7 +21,7 @@ import functools
 
 import numpy as np
 
-from cagegrasp.design.objects.model import ObjectModel
+from cagegrasp.design.objects.model import ObjectModel, PrimitivePiece
 
 BUNDLED = ("can", "box", "bottle", "mug", "dumbbell")
 
@@ -39,12 +39,33 @@ def _bundled(name: str) -> ObjectModel:
     if name == "box":
         return ObjectModel("box", "box", (100.0, 90.0, 88.0), source="box")
     if name == "bottle":
-        return mesh_object(*_revolve(_bottle_profile()), name="bottle")
+        v, f = _revolve(_bottle_profile())
+        return _with_pieces(mesh_object(v, f, name="bottle"), _split_z(v, [60.0]))
     if name == "dumbbell":
-        return mesh_object(*_revolve(_dumbbell_profile()), name="dumbbell")
+        v, f = _revolve(_dumbbell_profile())
+        zj = 65.0 - np.sqrt(43.0 ** 2 - 12.0 ** 2)
+        # the mesh is inscribed in the two balls and the bar (its vertices lie on them)
+        pieces = [PrimitivePiece("sphere", (43.0,), (0.0, 0.0, -65.0)),
+                  PrimitivePiece("sphere", (43.0,), (0.0, 0.0, 65.0)),
+                  PrimitivePiece("cylinder", (12.0, 2 * zj), (0.0, 0.0, 0.0))]
+        return _with_pieces(mesh_object(v, f, name="dumbbell"), pieces)
     if name == "mug":
-        return mesh_object(*_mug(), name="mug")
+        v, f, pieces = _mug()
+        return _with_pieces(mesh_object(v, f, name="mug"), pieces)
     raise KeyError(name)
+
+
+def _with_pieces(obj: ObjectModel, pieces) -> ObjectModel:
+    return ObjectModel(obj.name, obj.shape, obj.params, obj.vertices, obj.faces, obj.source,
+                       tuple(p if isinstance(p, PrimitivePiece) else np.asarray(p, float)
+                             for p in pieces))
+
+
+def _split_z(v: np.ndarray, cuts: list[float], eps: float = 1e-6) -> list[np.ndarray]:
+    """The vertices of the slabs between the heights ``cuts`` (each cut is a ring of vertices of a
+    solid of revolution, shared by the two slabs): each slab's hull covers its part of the mesh."""
+    edges = [-np.inf] + list(cuts) + [np.inf]
+    return [v[(v[:, 2] >= a - eps) & (v[:, 2] <= b + eps)] for a, b in zip(edges[:-1], edges[1:])]
 
 
 def _revolve(profile: np.ndarray, sections: int = 64):
@@ -73,12 +94,31 @@ def _dumbbell_profile() -> np.ndarray:
     return np.vstack([up_bottom, down_top])
 
 
+def _torus_rings(R: float, r: float, n_major: int, n_minor: int) -> np.ndarray:
+    """Vertices (n_major, n_minor, 3) of a torus in the x-z plane centred at the origin."""
+    u = np.linspace(0.0, 2 * np.pi, n_major, endpoint=False)[:, None]
+    w = np.linspace(0.0, 2 * np.pi, n_minor, endpoint=False)[None, :]
+    rad = R + r * np.cos(w)
+    return np.stack([rad * np.cos(u), r * np.sin(w) + 0.0 * u, rad * np.sin(u)], axis=-1)
+
+
 def _mug():
+    """The mug's mesh (manifold3d union of a cylinder and a torus) and its convex pieces: the body
+    and the hulls of groups of four consecutive rings of the torus (overlapping by one ring)."""
     import trimesh
     body = trimesh.creation.cylinder(radius=43.0, height=95.0, sections=64)
-    handle = trimesh.creation.torus(major_radius=28.0, minor_radius=7.0,
-                                    major_sections=48, minor_sections=16)
-    handle.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
-    handle.apply_translation([53.0, 0.0, 0.0])
+    nM, nm = 48, 16
+    rings = _torus_rings(28.0, 7.0, nM, nm) + np.array([53.0, 0.0, 0.0])
+    idx = np.arange(nM * nm).reshape(nM, nm)
+    a, b = idx, np.roll(idx, -1, axis=0)
+    a2, b2 = np.roll(a, -1, axis=1), np.roll(b, -1, axis=1)
+    faces = np.concatenate([np.stack([a, b, b2], -1).reshape(-1, 3),
+                            np.stack([a, b2, a2], -1).reshape(-1, 3)])
+    handle = trimesh.Trimesh(rings.reshape(-1, 3), faces, process=True)
+    if handle.volume < 0:
+        handle.invert()
     mug = trimesh.boolean.union([body, handle], engine="manifold")
-    return np.asarray(mug.vertices), np.asarray(mug.faces)
+    pieces = [np.asarray(body.vertices)]
+    for k in range(0, nM, 3):
+        pieces.append(rings[[(k + j) % nM for j in range(4)]].reshape(-1, 3))
+    return np.asarray(mug.vertices), np.asarray(mug.faces), pieces

@@ -33,6 +33,19 @@ PRIMITIVES = {
 
 
 @dataclass(frozen=True)
+class PrimitivePiece:
+    """A convex piece given as a primitive (axes along the object frame's), centred at ``center``."""
+
+    shape: str
+    params: tuple[float, ...]
+    center: tuple[float, float, float]
+
+    def scaled(self, factor: float) -> "PrimitivePiece":
+        return PrimitivePiece(self.shape, tuple(p * factor for p in self.params),
+                              tuple(c * factor for c in self.center))
+
+
+@dataclass(frozen=True)
 class ObjectModel:
     """An object to grasp, in its own frame (mm).
 
@@ -43,6 +56,10 @@ class ObjectModel:
             ``()`` for a mesh.
         vertices, faces: the mesh (mm, int); ``None`` for a primitive.
         source: where it came from (the spec string or the file path), for output.
+        pieces: for a non-convex mesh, vertex sets (mm) whose convex hulls together cover the
+            object (each the vertices of a part of the mesh: a polyhedron lies in the hull of
+            its vertices); ``()`` if none is known. Collision checks on the hulls are
+            conservative: they can only report more contact than the mesh has.
     """
 
     name: str
@@ -51,6 +68,7 @@ class ObjectModel:
     vertices: np.ndarray | None = field(default=None, repr=False, compare=False)
     faces: np.ndarray | None = field(default=None, repr=False, compare=False)
     source: str = ""
+    pieces: tuple = field(default=(), repr=False, compare=False)
 
     @property
     def is_primitive(self) -> bool:
@@ -78,7 +96,9 @@ class ObjectModel:
             return ObjectModel(f"{self.name} x{factor:g}", self.shape,
                                tuple(p * factor for p in self.params), source=self.source)
         return ObjectModel(f"{self.name} x{factor:g}", "mesh", (),
-                           np.asarray(self.vertices) * factor, self.faces, self.source)
+                           np.asarray(self.vertices) * factor, self.faces, self.source,
+                           tuple(pc.scaled(factor) if isinstance(pc, PrimitivePiece)
+                                 else np.asarray(pc) * factor for pc in self.pieces))
 
     def support_radius(self) -> float:
         """The largest distance (mm) from the frame's origin to a point of the object."""
