@@ -18,7 +18,7 @@ import argparse
 import sys
 
 from cagegrasp import __version__
-from cagegrasp.cli import codesign, core, optimize, simulate, studies
+from cagegrasp.cli import codesign, core, objects, optimize, simulate, studies
 from cagegrasp.cli.common import EXIT_INPUT, EXIT_SOLVER
 from cagegrasp.exceptions import CagegraspError, SolverError, StorageError
 
@@ -29,6 +29,7 @@ COMMAND_GROUPS = (
     studies.register,   # plot, sweep, export-urdf
     simulate.register,  # simulate (MuJoCo, the sim extra)
     codesign.register,  # codesign
+    objects.register,   # object
 )
 
 
