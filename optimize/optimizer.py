@@ -363,7 +363,8 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
              foam_bounds=None, max_strain=None, *, max_iter: int = 150,
              tie_break: bool = True, condition: str = DEFAULT_CONDITION,
              certify: bool | None = None, tolerance: float = EXACT_TOLERANCE,
-             max_memory: float | None = None, max_seconds: float | None = None) -> Result:
+             max_memory: float | None = None, max_seconds: float | None = None,
+             object=None) -> Result:
     """The pose and foam that maximise the design margin over the joint limits and foam bounds.
 
     Args:
@@ -384,6 +385,10 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
         tolerance: the exact check's tolerance (mm).
         max_memory, max_seconds: the exact check's budget (bytes, s; None: its defaults,
             2 GiB and 60 s, docs/limits.md).
+        object: an object of any shape, or a list of them (a spec, a bundled name, a mesh or
+            object file, an :class:`~cagegrasp.design.objects.ObjectModel`), in place of the
+            radii: the answer is an :class:`~cagegrasp.optimize.objects.ObjectResult`
+            (docs/objects.md section 4).
 
     Returns:
         A :class:`~cagegrasp.optimize.result.Result` whose margins are the
@@ -394,6 +399,14 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
         InvalidParameterError: malformed input.
         NotConvergedError: no solve converged to an optimum the reference confirms.
     """
+    if object is not None:
+        from cagegrasp.optimize.objects import optimize_objects
+        if radius is not None or r_min is not None or r_max is not None:
+            raise InvalidParameterError("object", "with a radius", "give an object or radii, not both")
+        return optimize_objects(design, object, foam, foam_bounds, max_strain, max_iter=max_iter,
+                                tie_break=tie_break, condition=condition, certify=certify,
+                                tolerance=tolerance, max_memory=max_memory,
+                                max_seconds=max_seconds)
     design, radius, r_min, r_max, foam, foam_bounds, max_strain = entry(
         design, radius=radius, r_min=r_min, r_max=r_max, foam=foam, foam_bounds=foam_bounds,
         max_strain=max_strain)

@@ -365,7 +365,7 @@ def prepare(design: HandDesign, foam=None, max_strain=None,
 
 def select_pose(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
                 max_strain=None, *, exact: bool = False, tol: float = TOL,
-                condition: str = DEFAULT_CONDITION) -> Result:
+                condition: str = DEFAULT_CONDITION, object=None) -> Result:
     """The grasp pose for an object radius (or range), the foam fixed (default: the design's).
 
     Args:
@@ -380,12 +380,22 @@ def select_pose(design: HandDesign, radius=None, r_min=None, r_max=None, foam=No
         condition: ``"sound"`` (default: the soft part by ``soft_sound``) or
             ``"paper"`` ((24) at ``h_star``). No exact check runs in a call: the
             returned pose's margins are the smooth condition's (README).
+        object: an object of any shape or a list of them, in place of the radii: the answer
+            is an :class:`~cagegrasp.optimize.objects.ObjectResult` with the placements
+            (docs/objects.md section 4; prepare it once with
+            :func:`~cagegrasp.optimize.objects.prepare_object`).
 
     Returns:
         A :class:`~cagegrasp.optimize.result.Result` (the same type as
         ``optimize``): status ``"certified"`` with ``gap`` (mm) from the table,
         ``"optimal"`` from the exact path.
     """
+    if object is not None:
+        from cagegrasp.optimize.objects import select_objects
+        if radius is not None or r_min is not None or r_max is not None:
+            raise InvalidParameterError("object", "with a radius", "give an object or radii, not both")
+        return select_objects(design, object, foam, max_strain, exact=exact, tol=tol,
+                              condition=condition)
     design, radius, r_min, r_max, foam, max_strain, tol = entry(design, radius=radius, r_min=r_min, r_max=r_max, foam=foam, max_strain=max_strain, tol=tol)  # noqa: E501
     req = make_request(design, radius, r_min, r_max, design.foam if foam is None else foam,
                        None, max_strain, condition)

@@ -119,7 +119,7 @@ def _dumbbell_inside(p):
 
 
 def _mug_inside(p):
-    body = (np.hypot(p[:, 0], p[:, 1]) < 43) & (np.abs(p[:, 2]) < 47.5)
+    body = (np.hypot(p[:, 0], p[:, 1]) < 43) & (np.abs(p[:, 2]) < 40.0)
     q = p - [53.0, 0.0, 0.0]
     tube = np.hypot(np.hypot(q[:, 0], q[:, 2]) - 28.0, q[:, 1]) < 7.0
     return body | tube

@@ -2,11 +2,11 @@
 
 Sized for hands like the bundled ``maeda2012`` (a caged ball of about 40-48 mm):
 
-* ``can``: a food tin, the cylinder ``R = 42``, ``H = 100`` (axis z);
+* ``can``: a food tin, the cylinder ``R = 42``, ``H = 80`` (axis z);
 * ``box``: a carton ``100 x 90 x 88`` (x, y, z);
 * ``bottle``: a solid of revolution about z: a body of radius 44 (height 130), a
   shoulder, a neck of radius 14 (height 40); non-convex (the neck);
-* ``mug``: a cylinder of radius 43, height 95 (axis z) united with a torus handle in
+* ``mug``: a cylinder of radius 43, height 80 (axis z) united with a torus handle in
   the x-z plane (major radius 28, tube 7, centre at x = 53); non-convex (the hole);
 * ``dumbbell``: two balls of radius 43, centres at z = +-65, joined by a bar of
   radius 12; non-convex, two inscribed-sphere maxima.
@@ -35,7 +35,7 @@ def bundled(name: str) -> ObjectModel:
 def _bundled(name: str) -> ObjectModel:
     from cagegrasp.design.objects.spec import mesh_object
     if name == "can":
-        return ObjectModel("can", "cylinder", (42.0, 100.0), source="can")
+        return ObjectModel("can", "cylinder", (42.0, 80.0), source="can")
     if name == "box":
         return ObjectModel("box", "box", (100.0, 90.0, 88.0), source="box")
     if name == "bottle":
@@ -106,7 +106,7 @@ def _mug():
     """The mug's mesh (manifold3d union of a cylinder and a torus) and its convex pieces: the body
     and the hulls of groups of four consecutive rings of the torus (overlapping by one ring)."""
     import trimesh
-    body = trimesh.creation.cylinder(radius=43.0, height=95.0, sections=64)
+    body = trimesh.creation.cylinder(radius=43.0, height=80.0, sections=64)
     nM, nm = 48, 16
     rings = _torus_rings(28.0, 7.0, nM, nm) + np.array([53.0, 0.0, 0.0])
     idx = np.arange(nM * nm).reshape(nM, nm)
