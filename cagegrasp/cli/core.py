@@ -12,6 +12,7 @@ from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_exact_args, add_json_arg,
                                   add_pose_args, add_range_args, budget_from_args, emit, mm,
                                   range_from_args, range_text, table)
+from cagegrasp.cli.objects import add_object_args
 from cagegrasp.tolerances import EXACT_TOLERANCE, EXACT_TOLERANCE_2D
 from cagegrasp.units import rad_to_deg
 
@@ -33,6 +34,10 @@ def _check_exact_json(args, design, r_lo, r_hi):
 def cmd_check(args) -> int:
     from cagegrasp.design.hand import load_design
     from cagegrasp.kinematics.quantities import check_pose
+
+    if getattr(args, "object", None) is not None:
+        from cagegrasp.cli.objects import cmd_check_object
+        return cmd_check_object(args)
 
     design = load_design(args.design)
     r_lo, r_hi = range_from_args(args)
@@ -210,6 +215,7 @@ def register(sub) -> None:
     p.add_argument("--condition", choices=tuple(CONDITIONS), default=DEFAULT_CONDITION,
                    help="which soft margin decides 'holds': sound (default, soft_sound) or paper ((24))")
     add_exact_args(p, EXACT_TOLERANCE, "(necessary and sufficient) range")
+    add_object_args(p)
     add_json_arg(p)
     p.set_defaults(func=cmd_check)
 

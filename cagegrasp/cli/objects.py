@@ -13,9 +13,9 @@ import argparse
 from cagegrasp.cli.common import EXIT_OK, add_json_arg, emit, table
 
 
-def add_object_args(p: argparse.ArgumentParser, required: bool = False) -> None:
-    """``--object SPEC|FILE [--object-units mm|m]``."""
-    p.add_argument("--object", required=required, metavar="SPEC|FILE",
+def add_object_args(p: argparse.ArgumentParser, multiple: bool = False) -> None:
+    """``--object SPEC|FILE [--object-units mm|m]`` (``multiple``: the flag may be repeated)."""
+    p.add_argument("--object", action="append" if multiple else "store", metavar="SPEC|FILE",
                    help="the object: a primitive (sphere:R, box:X,Y,Z, cylinder:R,H, capsule:R,H, "
                         "ellipsoid:A,B,C in mm), a bundled object (can, box, bottle, mug, dumbbell), "
                         "a mesh (.stl .obj .ply .glb .gltf) or an object file (.toml)")
@@ -23,10 +23,116 @@ def add_object_args(p: argparse.ArgumentParser, required: bool = False) -> None:
                    help="the units of a mesh file (default mm)")
 
 
-def object_from_args(args, value=None):
+def objects_from_args(args) -> list:
+    """The objects of ``--object`` (loaded and validated), after checking that no radius is given."""
     from cagegrasp.design.objects import load_object
-    return load_object(args.object if value is None else value, args.object_units,
-                       field="--object")
+    from cagegrasp.exceptions import InvalidParameterError
+    for flag in ("radius", "r_min", "r_max"):
+        if getattr(args, flag, None) is not None:
+            raise InvalidParameterError("--object", args.object, "give --object or --radius/--r-min/"
+                                        "--r-max, not both")
+    values = args.object if isinstance(args.object, list) else [args.object]
+    return [load_object(v, args.object_units, field="--object") for v in values]
+
+
+def placement_rows(objects, inscribed, placements) -> list[tuple[str, str]]:
+    """The readable rows of each object's sphere and placement."""
+    from cagegrasp.kinematics.placement import Placement
+    rows = []
+    for obj, ins, pl in zip(objects, inscribed, placements):
+        b = ins.best
+        rows.append((f"object {obj.name}", f"{obj.spec}; inscribed sphere {b.radius:.3f} +- "
+                     f"{b.bound:.3f} mm, radius used {b.certain:.3f} mm"))
+        if isinstance(pl, Placement):
+            q = pl.quaternion_wxyz
+            p = pl.position
+            rows.append(("  placement", f"position ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) mm, "
+                         f"quaternion wxyz ({q[0]:.4f}, {q[1]:.4f}, {q[2]:.4f}, {q[3]:.4f})"))
+            rows.append(("  clearance", f"{pl.clearance:.3f} mm (grasp pose {pl.fit_clearance:.3f}, "
+                         f"closing path >= {pl.closing_clearance:.3f}; nearest: {pl.nearest})"))
+        else:
+            rows.append(("  placement", "none: " + pl.limiting))
+    return rows
+
+
+def cmd_check_object(args) -> int:
+    """``check --object``: the conditions for the object's sphere and its placement at the pose."""
+    from cagegrasp.cli.common import EXIT_NO
+    from cagegrasp.design.hand import load_design
+    from cagegrasp.kinematics.placement import Placement, search_placement
+    from cagegrasp.kinematics.quantities import check_pose
+    from cagegrasp.optimize.objects import object_entry, prepare_object
+
+    design = load_design(args.design)
+    prepared = [prepare_object(o) for o in objects_from_args(args)]
+    obj, ins = prepared[0]
+    r = ins.best.certain
+    res = check_pose(design, args.q1, args.q2, r_min=r, r_max=r, foam=args.foam,
+                     max_strain=args.max_strain, condition=args.condition)
+    pl = search_placement(design, obj, ins, args.q1, args.q2, args.foam, args.max_strain)
+    payload = res.to_json()
+    payload.update(object_entry(obj, ins, pl))
+    placed = isinstance(pl, Placement)
+    holds = bool(res.holds and placed)
+    if args.exact:
+        from cagegrasp.cli.core import _check_exact_json
+        payload["exact"] = _check_exact_json(args, design, r, r)
+        holds = holds and payload["exact"]["verdict"] == "holds"
+    payload["sphere_holds"] = bool(res.holds)
+    payload["holds"] = holds
+    if not placed:
+        payload["limiting"] = pl.limiting
+    rows = [("design", design.name), ("pose", f"q1 = {args.q1:g} deg, q2 = {args.q2:g} deg"),
+            ("sphere margin", f"{res.margin:.3f} mm, limited by {res.limiting}")]
+    rows += placement_rows([obj], [ins], [pl])
+    if args.exact:
+        rows.append(("exact verdict (sphere)", str(payload["exact"]["verdict"])))
+    rows.append(("verdict", "holds" if holds else "does not hold"))
+    emit(args, payload, table(rows, "cagegrasp check --object: the inscribed sphere's conditions "
+                                    "and the real shape's placement"))
+    return EXIT_OK if holds else EXIT_NO
+
+
+def cmd_optimize_object(args) -> int:
+    """``optimize --object``: the optimum for the objects' spheres with every placement."""
+    from cagegrasp.cli.common import EXIT_NO, budget_from_args
+    from cagegrasp.design.hand import load_design
+    from cagegrasp.exceptions import InvalidParameterError
+    from cagegrasp.kinematics.exact import check_tolerance
+    from cagegrasp.optimize.objects import optimize_objects
+    from cagegrasp.tolerances import EXACT_TOLERANCE
+
+    design = load_design(args.design)
+    objects = objects_from_args(args)
+    certify = not args.no_certify
+    if args.tolerance is not None and not certify:
+        raise InvalidParameterError("--tolerance", args.tolerance, "is not used with --no-certify")
+    tol = EXACT_TOLERANCE if args.tolerance is None else args.tolerance
+    if certify:
+        check_tolerance(tol)
+    for flag in ("plot", "out"):
+        if getattr(args, flag, None):
+            raise InvalidParameterError(f"--{flag}", getattr(args, flag),
+                                        "is not available with --object yet")
+    res = optimize_objects(design, objects, args.foam, args.foam_bounds, args.max_strain,
+                           condition=args.condition, certify=certify, tolerance=tol,
+                           **budget_from_args(args))
+    payload = res.to_json()
+    r = res.result
+    rows = [("design", design.name),
+            ("sphere radii", f"{r.r_min:.3f} mm" if r.r_min == r.r_max else
+             f"{r.r_min:.3f} to {r.r_max:.3f} mm"),
+            ("pose", f"q1 = {r.q1:.4f} deg, q2 = {r.q2:.4f} deg ({res.status}; "
+                     f"{res.tried_poses} pose(s) tried)"),
+            ("foam", f"{r.foam:.4f} mm"),
+            ("design margin", f"{r.margin:.3f} mm (sphere), limited by {r.limiting}")]
+    if r.certified is not None:
+        rows.append(("certified verdict", str(r.certified.get("verdict"))))
+    rows += placement_rows(res.objects, res.inscribed, res.placements)
+    rows.append(("feasible", str(res.feasible) + ("" if res.feasible else f": {res.limiting}")))
+    emit(args, payload, table(rows, "cagegrasp optimize --object: the sphere's optimum with the "
+                                    "real shapes placed"))
+    return EXIT_OK if res.feasible else EXIT_NO
 
 
 def object_json(obj, ins) -> dict:

@@ -13,6 +13,7 @@ from pathlib import Path
 from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_budget_args, add_design_arg, add_json_arg,
                                   add_range_args, budget_from_args, emit, mm, plot_output_path,
                                   range_from_args, table)
+from cagegrasp.cli.objects import add_object_args
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.design.conditions import ALL_MARGINS, CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.kinematics.exact import check_tolerance
@@ -61,6 +62,9 @@ def cmd_optimize(args) -> int:
     from cagegrasp.design.hand import load_design
     from cagegrasp.optimize.optimizer import optimize
 
+    if getattr(args, "object", None) is not None:
+        from cagegrasp.cli.objects import cmd_optimize_object
+        return cmd_optimize_object(args)
     design = load_design(args.design)
     r_lo, r_hi = range_from_args(args)
     certify = not args.no_certify
@@ -145,6 +149,7 @@ def register(sub) -> None:
     p.add_argument("--tolerance", type=float, metavar="MM",
                    help=f"error bound of the exact check (default {EXACT_TOLERANCE:g})")
     add_budget_args(p)
+    add_object_args(p, multiple=True)
     add_json_arg(p)
     p.set_defaults(func=cmd_optimize)
 
