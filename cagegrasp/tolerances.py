@@ -139,3 +139,11 @@ HOLD_TOLERANCE_MM = 5.0
 #: about 0.7 deg under the foam's forces on balls that fit; a ball that does not fit
 #: stops them degrees short. docs/simulation.md sections 5 and 7.
 POSE_TOLERANCE_DEG = 1.0
+
+# ------------------------------------------------------------------ objects
+#: Subtracted (mm) from every distance coal reports between an object and a rigid part
+#: (docs/objects.md section 3): GJK stops within its own tolerance (1e-6 of the shapes'
+#: scale, a few 1e-6 mm for a hand of 100 mm), so a reported clearance could exceed the
+#: true one by that much; 1e-4 mm makes the clearance a lower bound with a wide margin
+#: and is far below any length that matters for a grasp.
+COAL_DISTANCE_TOL = 1e-4

@@ -14,7 +14,8 @@ the knuckle cylinders, and the palm plate. The soft parts may overlap the object
 that is the grasp.
 
 **Fit** (:func:`fit`): the smallest signed distance between the object and a rigid
-part (coal's GJK/EPA, negative for a penetration). A primitive is a coal primitive
+part (coal's GJK/EPA, negative for a penetration, less
+:data:`~cagegrasp.tolerances.COAL_DISTANCE_TOL` so that it is a lower bound). A primitive is a coal primitive
 and a convex mesh its convex hull, both solids, so containment is a penetration.
 A non-convex mesh is a BVH of its triangles, a surface only: a part wholly inside
 it has a positive surface distance, so the centre of every part inside the
@@ -52,6 +53,7 @@ import numpy as np
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.design.objects import Inscribed, ObjectModel, Sphere
 from cagegrasp.design.objects.model import PrimitivePiece
+from cagegrasp.tolerances import COAL_DISTANCE_TOL
 from cagegrasp.units import DEG, M_TO_MM
 
 #: A clearance (mm) at or below this is a contact on the closing path.
@@ -322,7 +324,8 @@ class ObjectGeometry:
                 tfs[j] = _coal_transform(R @ sh.R, R @ sh.p + t) if sh.R is not None else \
                     _coal_transform(R, t)
             self._res.clear()
-            d = coal.distance(sh.shape, tfs[j], part.shape, part.tf, self._req, self._res)
+            d = coal.distance(sh.shape, tfs[j], part.shape, part.tf, self._req,
+                              self._res) - COAL_DISTANCE_TOL
             if self.bvh and d > 0.0:
                 c = R.T @ (part.p - t)                       # the part's centre, object frame
                 if np.all(c >= self.lo) and np.all(c <= self.hi):
@@ -498,7 +501,7 @@ def sphere_heights(design: HandDesign, radius: float, q1: float, q2: float,
     for k, z in enumerate(zs):
         Tb = _coal_transform(np.eye(3), (0.0, 0.0, z))
         c[k] = min(coal.distance(ball, Tb, p.shape, p.tf, req, res)
-                   for p in parts)
+                   for p in parts) - COAL_DISTANCE_TOL
     k = int(np.argmax(c))
     if c[k] < radius:
         return None
