@@ -231,12 +231,16 @@ def _answer(base, prepared, pls, tried, t0, status=None):
 
 def optimize_objects(design, object, foam=None, foam_bounds=None, max_strain=None, *,
                      condition=None, certify=None, tolerance=None, max_memory=None,
-                     max_seconds=None, **kw) -> ObjectResult:
-    """``optimize`` for objects of any shape (module docstring)."""
+                     max_seconds=None, solve=None, **kw) -> ObjectResult:
+    """``optimize`` for objects of any shape (module docstring).
+
+    ``solve``: the sphere's optimiser (``optimize`` with the radii; passed in by
+    ``optimize(design, object=...)``, so that this module does not import it).
+    """
     from cagegrasp.design.conditions import DEFAULT_CONDITION
     from cagegrasp.design.validate import as_design
-    from cagegrasp.optimize.optimizer import optimize
     from cagegrasp.tolerances import EXACT_TOLERANCE
+    optimize = solve
     t0 = time.perf_counter()
     design = as_design(design)
     prepared = _objects(object)
@@ -268,11 +272,14 @@ def optimize_objects(design, object, foam=None, foam_bounds=None, max_strain=Non
 
 
 def select_objects(design, object, foam=None, max_strain=None, *, condition=None,
-                   **kw) -> ObjectResult:
-    """``select_pose`` for objects of any shape (module docstring; no exact check)."""
+                   solve=None, **kw) -> ObjectResult:
+    """``select_pose`` for objects of any shape (module docstring; no exact check).
+
+    ``solve``: ``select_pose`` with the radii (passed in by ``select_pose(design, object=...)``).
+    """
     from cagegrasp.design.conditions import DEFAULT_CONDITION
     from cagegrasp.design.validate import as_design
-    from cagegrasp.optimize.select import select_pose
+    select_pose = solve
     t0 = time.perf_counter()
     design = as_design(design)
     prepared = _objects(object)

@@ -406,7 +406,7 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
         return optimize_objects(design, object, foam, foam_bounds, max_strain, max_iter=max_iter,
                                 tie_break=tie_break, condition=condition, certify=certify,
                                 tolerance=tolerance, max_memory=max_memory,
-                                max_seconds=max_seconds)
+                                max_seconds=max_seconds, solve=optimize)
     design, radius, r_min, r_max, foam, foam_bounds, max_strain = entry(
         design, radius=radius, r_min=r_min, r_max=r_max, foam=foam, foam_bounds=foam_bounds,
         max_strain=max_strain)

@@ -395,7 +395,7 @@ def select_pose(design: HandDesign, radius=None, r_min=None, r_max=None, foam=No
         if radius is not None or r_min is not None or r_max is not None:
             raise InvalidParameterError("object", "with a radius", "give an object or radii, not both")
         return select_objects(design, object, foam, max_strain, exact=exact, tol=tol,
-                              condition=condition)
+                              condition=condition, solve=select_pose)
     design, radius, r_min, r_max, foam, max_strain, tol = entry(design, radius=radius, r_min=r_min, r_max=r_max, foam=foam, max_strain=max_strain, tol=tol)  # noqa: E501
     req = make_request(design, radius, r_min, r_max, design.foam if foam is None else foam,
                        None, max_strain, condition)

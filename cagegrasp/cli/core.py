@@ -37,7 +37,7 @@ def cmd_check(args) -> int:
 
     if getattr(args, "object", None) is not None:
         from cagegrasp.cli.objects import cmd_check_object
-        return cmd_check_object(args)
+        return cmd_check_object(args, _check_exact_json)
 
     design = load_design(args.design)
     r_lo, r_hi = range_from_args(args)

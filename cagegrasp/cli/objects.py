@@ -55,8 +55,9 @@ def placement_rows(objects, inscribed, placements) -> list[tuple[str, str]]:
     return rows
 
 
-def cmd_check_object(args) -> int:
-    """``check --object``: the conditions for the object's sphere and its placement at the pose."""
+def cmd_check_object(args, exact_json) -> int:
+    """``check --object``: the conditions for the object's sphere and its placement at the pose
+    (``exact_json(args, design, r_lo, r_hi)``: the exact check's JSON, as ``check --exact``)."""
     from cagegrasp.cli.common import EXIT_NO
     from cagegrasp.design.hand import load_design
     from cagegrasp.kinematics.placement import Placement, search_placement
@@ -75,8 +76,7 @@ def cmd_check_object(args) -> int:
     placed = isinstance(pl, Placement)
     holds = bool(res.holds and placed)
     if args.exact:
-        from cagegrasp.cli.core import _check_exact_json
-        payload["exact"] = _check_exact_json(args, design, r, r)
+        payload["exact"] = exact_json(args, design, r, r)
         holds = holds and payload["exact"]["verdict"] == "holds"
     payload["sphere_holds"] = bool(res.holds)
     payload["holds"] = holds
@@ -99,7 +99,7 @@ def cmd_optimize_object(args) -> int:
     from cagegrasp.design.hand import load_design
     from cagegrasp.exceptions import InvalidParameterError
     from cagegrasp.kinematics.exact import check_tolerance
-    from cagegrasp.optimize.objects import optimize_objects
+    from cagegrasp.optimize.optimizer import optimize
     from cagegrasp.tolerances import EXACT_TOLERANCE
 
     design = load_design(args.design)
@@ -114,9 +114,9 @@ def cmd_optimize_object(args) -> int:
         if getattr(args, flag, None):
             raise InvalidParameterError(f"--{flag}", getattr(args, flag),
                                         "is not available with --object yet")
-    res = optimize_objects(design, objects, args.foam, args.foam_bounds, args.max_strain,
-                           condition=args.condition, certify=certify, tolerance=tol,
-                           **budget_from_args(args))
+    res = optimize(design, foam=args.foam, foam_bounds=args.foam_bounds,
+                   max_strain=args.max_strain, condition=args.condition, certify=certify,
+                   tolerance=tol, object=objects, **budget_from_args(args))
     payload = res.to_json()
     r = res.result
     rows = [("design", design.name),

@@ -33,7 +33,7 @@ def bundled(name: str) -> ObjectModel:
 
 @functools.lru_cache(maxsize=None)
 def _bundled(name: str) -> ObjectModel:
-    from cagegrasp.design.objects.spec import mesh_object
+    from cagegrasp.design.objects.mesh import mesh_object
     if name == "can":
         return ObjectModel("can", "cylinder", (42.0, 80.0), source="can")
     if name == "box":

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from cagegrasp.design.objects.mesh import MAX_FACES, check_mesh, mesh_object  # noqa: F401
 from cagegrasp.design.objects.model import PRIMITIVES, ObjectModel
 from cagegrasp.design.scalars import MAX_LENGTH_MM
 from cagegrasp.exceptions import BadMeshError, ObjectError, UnknownKeyError
@@ -35,16 +36,12 @@ from cagegrasp.units import m_to_mm
 
 #: Mesh file suffixes read by trimesh.
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".glb", ".gltf", ".off")
-#: The largest mesh accepted (faces): bounds the memory of every algorithm on it.
-MAX_FACES = 500_000
 #: The largest mesh file accepted (bytes).
 MAX_FILE_BYTES = 200 * 2 ** 20
 #: Units of a mesh file and their factor to mm.
 UNITS = {"mm": 1.0, "m": m_to_mm(1.0)}
 #: The keys of an object file.
 OBJECT_KEYS = ("name", "shape", "mesh", "units")
-#: A volume (mm^3) below this is zero: a flat mesh.
-MIN_VOLUME_MM3 = 1e-9
 
 _SPEC = re.compile(r"^\s*([A-Za-z]+)\s*:\s*(.*)$")
 
@@ -130,50 +127,6 @@ def load_mesh(path, units: str = "mm", name: str | None = None) -> ObjectModel:
     f = np.asarray(mesh.faces, dtype=np.int64)
     v, f = check_mesh(v, f, str(path))
     return ObjectModel(name or path.stem, "mesh", (), v, f, str(path))
-
-
-def mesh_object(vertices, faces, name: str = "mesh") -> ObjectModel:
-    """A mesh object from arrays (mm), validated (:func:`check_mesh`)."""
-    v, f = check_mesh(np.asarray(vertices, dtype=float), np.asarray(faces, dtype=np.int64),
-                      "<mesh>")
-    return ObjectModel(name, "mesh", (), v, f, name)
-
-
-def check_mesh(v: np.ndarray, f: np.ndarray, where: str) -> tuple[np.ndarray, np.ndarray]:
-    """The validated mesh (outward faces): empty, bounds, watertightness, volume, else BadMeshError."""
-    if f.ndim != 2 or f.shape[0] == 0 or v.ndim != 2 or v.shape[0] == 0:
-        raise BadMeshError(where, "the mesh is empty (no faces)")
-    if f.shape[1] != 3 or v.shape[1] != 3:
-        raise BadMeshError(where, "the mesh must be triangles in 3-D")
-    if f.shape[0] > MAX_FACES:
-        raise BadMeshError(where, f"the mesh has {f.shape[0]} faces, more than {MAX_FACES} allowed")
-    if not np.all(np.isfinite(v)):
-        raise BadMeshError(where, "the mesh has a vertex that is not finite")
-    if np.abs(v).max() > MAX_LENGTH_MM:
-        raise BadMeshError(where, f"a vertex is {np.abs(v).max():.6g} mm from the origin, more "
-                           f"than {MAX_LENGTH_MM:g} mm (1 km); is --object-units right?")
-    if f.min() < 0 or f.max() >= v.shape[0]:
-        raise BadMeshError(where, "a face refers to a vertex that does not exist")
-    import trimesh
-    mesh = trimesh.Trimesh(v, f, process=True)
-    if len(mesh.faces) == 0:
-        raise BadMeshError(where, "the mesh is empty (every face is degenerate)")
-    edges = np.sort(mesh.edges, axis=1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
-    open_edges = int(np.sum(counts == 1))
-    nonmanifold = int(np.sum(counts > 2))
-    if open_edges or nonmanifold:
-        raise BadMeshError(where, f"not watertight: {open_edges} open edges and {nonmanifold} "
-                           "edges shared by more than two faces", open_edges)
-    if not mesh.is_winding_consistent:
-        raise BadMeshError(where, "the faces' orientations are inconsistent (not an oriented surface)")
-    vol = float(mesh.volume)
-    if vol < 0.0:
-        mesh.invert()
-        vol = -vol
-    if vol <= MIN_VOLUME_MM3:
-        raise BadMeshError(where, f"the mesh encloses zero volume ({vol:.3g} mm^3)")
-    return np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64)
 
 
 def _load_toml(path: Path, field: str) -> ObjectModel:
