@@ -299,12 +299,14 @@ class ObjectGeometry:
         pad = 1e-3 * float(np.abs(m.bounds).max())          # the meshed primitive is inscribed
         return m.bounds[0] - pad, m.bounds[1] + pad
 
-    def contacts(self, T: np.ndarray, parts: list[Part]) -> Contact:
+    def contacts(self, T: np.ndarray, parts: list[Part], stop_below: float = -math.inf) -> Contact:
         """The smallest signed distance (mm) between the object at ``T`` and ``parts``.
 
         Parts are visited by the lower bound ``|c_part - c_object| - r_part - r_object``
         of their distance; the visit stops once that bound reaches the smallest distance
-        found (every part left is at least as far).
+        found (every part left is at least as far). With ``stop_below``, the visit also
+        stops as soon as a distance below it is found: the answer is then only an upper
+        bound of the clearance, below ``stop_below`` (the search's screening).
         """
         import coal
         R, t = T[:3, :3], T[:3, 3]
@@ -333,6 +335,8 @@ class ObjectGeometry:
             if d < best[0]:
                 pt = R.T @ (np.asarray(self._res.getNearestPoint1()) - t)
                 best = (float(d), part.name, tuple(float(x) for x in pt))
+                if best[0] < stop_below and not self.bvh:
+                    break
         if inside_check:
             from cagegrasp.design.objects.inscribed import winding_number
             w = winding_number(np.array([c for _, c, _ in inside_check]), self.v, self.f)
@@ -574,6 +578,7 @@ def search_placement(design: HandDesign, obj: ObjectModel, inscribed: Inscribed,
     grid = orientation_grid(obj)
     worst: NoPlacement | None = None
     candidates = []
+    top: list[float] = []
     for sph in spheres:
         hz = sphere_heights(design, max(sph.certain, 1e-6), q1, q2, foam, max_strain)
         if hz is None:
@@ -589,8 +594,10 @@ def search_placement(design: HandDesign, obj: ObjectModel, inscribed: Inscribed,
             centre = np.asarray(sph.center) + off
             for z in heights:
                 for ang in grid:
-                    c = geo.contacts(_T(ang, z, centre), parts)
+                    # screening: a candidate that cannot enter the best SCREEN_KEEP stops early
+                    c = geo.contacts(_T(ang, z, centre), parts, stop_below=_kth(top))
                     candidates.append((c.clearance, ang, z, centre, (zlo, zhi), c, sph))
+                    _push(top, c.clearance)
     if not candidates:
         return worst
     candidates.sort(key=lambda x: -x[0])
@@ -604,6 +611,10 @@ def search_placement(design: HandDesign, obj: ObjectModel, inscribed: Inscribed,
         if cl <= 0.0 or checks >= MAX_CLOSING_CHECKS:
             break
         T = _T(ang, z, centre)
+        c = geo.contacts(T, parts)                     # exact (the screening may have stopped)
+        cl = c.clearance
+        if cl <= 0.0:
+            continue
         cc = closing_clearance(design, obj, T, q1, q2, foam, max_strain)
         checks += 1
         if cc.clearance > CLOSING_MIN:
@@ -621,6 +632,23 @@ def search_placement(design: HandDesign, obj: ObjectModel, inscribed: Inscribed,
     return NoPlacement(f"the {obj.name}'s {feature} {verb} {c.part} at pose q1 = {q1:g} deg, "
                        f"q2 = {q2:g} deg (best of {len(candidates)} orientations, clearance "
                        f"{cl:.3f} mm)", cl, c.part, _T(ang, z, centre))
+
+
+#: Candidates kept exact by the screening of the orientation grid.
+SCREEN_KEEP = 8
+
+
+def _kth(top: list[float]) -> float:
+    """The SCREEN_KEEP-th best clearance so far (``-inf`` until there are that many)."""
+    return top[0] if len(top) >= SCREEN_KEEP else -math.inf
+
+
+def _push(top: list[float], value: float) -> None:
+    import heapq
+    if len(top) < SCREEN_KEEP:
+        heapq.heappush(top, value)
+    elif value > top[0]:
+        heapq.heapreplace(top, value)
 
 
 def _pattern_search(geo, parts, cl, ang, z, centre, zr, c, sph):

@@ -22,7 +22,7 @@ def test_select_pose_with_an_object():
     """The answer's sphere margins agree with the reference check at its pose, its radius is the
     closed form of the ellipsoid (44 mm), and its placement is clear by a fresh fit."""
     obj, ins = prepare_object("ellipsoid:60,45,44")
-    res = select_pose(DESIGN, object=obj)
+    res = select_pose(DESIGN, object=obj, exact=True)    # (no pose table to build in a test)
     assert res.result.r_min == res.result.r_max == 44.0
     chk = check_pose(DESIGN, res.q1, res.q2, radius=44.0, foam=res.foam)
     assert chk.margin == pytest.approx(res.result.margin, abs=1e-6)
