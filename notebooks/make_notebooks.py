@@ -485,6 +485,81 @@ hand.srdf with one group state per pose, coverage.png):
 ]
 
 
+OBJECTS = [
+    ("md", """# Objects of any shape
+
+The conditions are written for a ball. For another shape cagegrasp applies them to the largest
+sphere inscribed in the object (the paper's Section V: if the sphere is caged, so is the object;
+if the sphere presses into the soft parts, so does the object), with the radius that certainly
+fits, `radius - bound`. What the sphere does not cover is the **placement**: the real shape must
+clear the rigid parts at the grasp pose and while the fingers close. docs/objects.md has the
+argument, the algorithms and their bounds. Lengths in mm, angles in deg."""),
+    ("code", """%matplotlib inline
+import numpy as np
+import matplotlib.pyplot as plt
+from cagegrasp.design.hand import load_design
+from cagegrasp.design.objects import inscribed_sphere, load_object
+from cagegrasp.figures_hand import hand_figure
+from cagegrasp.kinematics.placement import Placement, search_placement
+from cagegrasp.optimize import optimize
+
+design = load_design("maeda2012")
+specs = ["box:100,90,88", "cylinder:42,80", "capsule:41,40", "ellipsoid:60,45,44", "mug", "dumbbell"]
+objects = [load_object(s) for s in specs]
+spheres = [inscribed_sphere(o) for o in objects]
+for o, ins in zip(objects, spheres):
+    b = ins.best
+    others = ", ".join(f"{x.radius:.2f}" for x in ins.others) or "-"
+    print(f"{o.name:20s} r_in {b.radius:7.3f} +- {b.bound:.3f} mm  ({ins.method}); other maxima: {others}")"""),
+    ("md", "Each object with its inscribed sphere (the dumbbell has two, one in each ball):"),
+    ("code", """fig = plt.figure(figsize=(12, 7))
+u, v = np.mgrid[0:2 * np.pi:24j, 0:np.pi:12j]
+for k, (o, ins) in enumerate(zip(objects, spheres)):
+    ax = fig.add_subplot(2, 3, k + 1, projection="3d")
+    m = o.trimesh()
+    ax.plot_trisurf(m.vertices[:, 0], m.vertices[:, 1], m.vertices[:, 2], triangles=m.faces,
+                    color="0.8", alpha=0.25, linewidth=0)
+    for s in ins.spheres[:2]:
+        c, r = np.array(s.center), s.radius
+        ax.plot_wireframe(c[0] + r * np.cos(u) * np.sin(v), c[1] + r * np.sin(u) * np.sin(v),
+                          c[2] + r * np.cos(v), color="tab:red", linewidth=0.4)
+    ax.set_title(o.name, fontsize=9)
+    ax.set_box_aspect(m.extents)
+    ax.set_axis_off()
+fig.tight_layout()"""),
+    ("md", """Placements at the pose `q1 = 0, q2 = 35` deg: the sphere's conditions are the same for all
+(each uses its own radius); the real shapes differ. The box's sphere is caged, but its edges hit a
+link at every orientation searched:"""),
+    ("code", """placements = {}
+for o, ins in zip(objects, spheres):
+    pl = search_placement(design, o, ins, 0.0, 35.0)
+    placements[o.name] = pl
+    if isinstance(pl, Placement):
+        print(f"{o.name:20s} clearance {pl.clearance:6.3f} mm, nearest: {pl.nearest}")
+    else:
+        print(f"{o.name:20s} no placement: {pl.limiting}")"""),
+    ("md", "The mug in the hand at its placement (`T_hand_object`, mm):"),
+    ("code", """pl = placements["mug"]
+fig = hand_figure(design, 0.0, 35.0)
+ax = fig.axes[0]
+m = objects[4].trimesh()
+pts = m.vertices @ pl.T_hand_object[:3, :3].T + pl.T_hand_object[:3, 3]
+ax.plot_trisurf(pts[:, 0], pts[:, 1], pts[:, 2], triangles=m.faces, color="tab:orange", alpha=0.5,
+                linewidth=0)
+print(np.round(pl.T_object_palm, 3))
+fig"""),
+    ("md", """The optimised poses, one object at a time (without the exact check here, for speed; the command
+line certifies by default). When the sphere's optimum has no placement, the best grid pose with one
+is returned (status `placement`):"""),
+    ("code", """for spec in ["can", "mug", "dumbbell"]:
+    r = optimize(design, object=spec, certify=False)
+    print(f"{spec:9s} q1 {r.q1:7.3f}, q2 {r.q2:7.3f} deg, foam {r.foam:6.3f} mm, sphere margin "
+          f"{r.result.margin:6.3f} mm, {r.status}, feasible {r.feasible}")"""),
+    ("md", """Not in this notebook yet: the MuJoCo check with the real shapes and the measured answer to "how
+conservative is the sphere?" (`simulate --object` is not implemented; docs/objects.md section 6)."""),
+]
+
+
 def build(cells) -> nbformat.NotebookNode:
     nb = nbformat.v4.new_notebook()
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
@@ -498,7 +573,8 @@ def build(cells) -> nbformat.NotebookNode:
 
 NOTEBOOKS = {"01_reproducing_the_paper.ipynb": PAPER, "02_design_study.ipynb": STUDY,
              "03_grasp_pose_selection.ipynb": SELECT, "04_exact_against_sufficient.ipynb": EXACT,
-             "05_physics_check.ipynb": SIMULATE, "06_codesign.ipynb": CODESIGN}
+             "05_physics_check.ipynb": SIMULATE, "06_codesign.ipynb": CODESIGN,
+             "07_objects.ipynb": OBJECTS}
 
 
 def main() -> None:

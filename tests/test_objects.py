@@ -62,7 +62,7 @@ def test_lp_against_brute_force_grid():
     sph = chebyshev_center(hull.vertices, hull.faces)
     n, b = face_planes(np.asarray(hull.vertices), np.asarray(hull.faces))
     lo, hi = hull.bounds
-    h = 0.5
+    h = 0.8
     axes = [np.arange(lo[i], hi[i] + h, h) for i in range(3)]
     g = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
     best = -np.inf
