@@ -517,14 +517,15 @@ u, v = np.mgrid[0:2 * np.pi:24j, 0:np.pi:12j]
 for k, (o, ins) in enumerate(zip(objects, spheres)):
     ax = fig.add_subplot(2, 3, k + 1, projection="3d")
     m = o.trimesh()
-    ax.plot_trisurf(m.vertices[:, 0], m.vertices[:, 1], m.vertices[:, 2], triangles=m.faces,
-                    color="0.8", alpha=0.25, linewidth=0)
+    vx, tri = np.array(m.vertices), np.array(m.faces)
+    ax.plot_trisurf(vx[:, 0], vx[:, 1], vx[:, 2], triangles=tri, color="0.8", alpha=0.25,
+                    linewidth=0)
     for s in ins.spheres[:2]:
         c, r = np.array(s.center), s.radius
         ax.plot_wireframe(c[0] + r * np.cos(u) * np.sin(v), c[1] + r * np.sin(u) * np.sin(v),
                           c[2] + r * np.cos(v), color="tab:red", linewidth=0.4)
     ax.set_title(o.name, fontsize=9)
-    ax.set_box_aspect(m.extents)
+    ax.set_box_aspect(np.array(m.extents, dtype=float))
     ax.set_axis_off()
 fig.tight_layout()"""),
     ("md", """Placements at the pose `q1 = 0, q2 = 35` deg: the sphere's conditions are the same for all
@@ -540,12 +541,12 @@ for o, ins in zip(objects, spheres):
         print(f"{o.name:20s} no placement: {pl.limiting}")"""),
     ("md", "The mug in the hand at its placement (`T_hand_object`, mm):"),
     ("code", """pl = placements["mug"]
-fig = hand_figure(design, 0.0, 35.0)
+fig = hand_figure(design, 0.0, 35.0, radius=pl.sphere.certain)   # with the inscribed sphere
 ax = fig.axes[0]
 m = objects[4].trimesh()
-pts = m.vertices @ pl.T_hand_object[:3, :3].T + pl.T_hand_object[:3, 3]
-ax.plot_trisurf(pts[:, 0], pts[:, 1], pts[:, 2], triangles=m.faces, color="tab:orange", alpha=0.5,
-                linewidth=0)
+pts = np.array(m.vertices) @ pl.T_hand_object[:3, :3].T + pl.T_hand_object[:3, 3]
+ax.plot_trisurf(pts[:, 0], pts[:, 1], pts[:, 2], triangles=np.array(m.faces), color="tab:orange",
+                alpha=0.5, linewidth=0)
 print(np.round(pl.T_object_palm, 3))
 fig"""),
     ("md", """The optimised poses, one object at a time (without the exact check here, for speed; the command
