@@ -217,7 +217,7 @@ def _fixed_pose_result(design, q1, q2, foam, max_strain, r_min, r_max, condition
 
 
 def _answer(base, prepared, pls, tried, t0, status=None):
-    ok = all(isinstance(p, Placement) for p in pls) and len(pls) == len(prepared)
+    ok = _all_placed(pls, prepared)
     pls = list(pls) + [NoPlacement("not searched: an earlier object has no placement", -math.inf,
                                    "")] * (len(prepared) - len(pls))
     feasible = bool(base.feasible and ok)
@@ -237,35 +237,48 @@ def optimize_objects(design, object, foam=None, foam_bounds=None, max_strain=Non
     ``solve``: the sphere's optimiser (``optimize`` with the radii; passed in by
     ``optimize(design, object=...)``, so that this module does not import it).
     """
-    from cagegrasp.design.conditions import DEFAULT_CONDITION
-    from cagegrasp.design.validate import as_design
     from cagegrasp.tolerances import EXACT_TOLERANCE
     optimize = solve
-    t0 = time.perf_counter()
-    design = as_design(design)
-    prepared = _objects(object)
-    r_min, r_max = _radii(prepared)
-    condition = DEFAULT_CONDITION if condition is None else condition
+    t0, design, prepared, r_min, r_max, condition = _start(design, object, condition)
     tolerance = EXACT_TOLERANCE if tolerance is None else tolerance
     base = optimize(design, r_min=r_min, r_max=r_max, foam=foam, foam_bounds=foam_bounds,
                     max_strain=max_strain, condition=condition, certify=certify,
                     tolerance=tolerance, max_memory=max_memory, max_seconds=max_seconds, **kw)
     s = design.max_strain if max_strain is None else max_strain
     pls = _place_all(design, prepared, base.q1, base.q2, base.foam, s)
-    if all(isinstance(p, Placement) for p in pls) and len(pls) == len(prepared) or not base.feasible:
+    if _all_placed(pls, prepared) or not base.feasible:
         return _answer(base, prepared, pls, 1, t0)
     if certify is None:
         certify = condition == "sound"
-    first = pls
+    return _fallback(design, prepared, base, pls, s, condition, certify, tolerance,
+                     {"max_memory": max_memory, "max_seconds": max_seconds}, t0)
+
+
+def _start(design, object, condition):
+    """The clock, the design, the prepared objects, their radii's range and the condition."""
+    from cagegrasp.design.conditions import DEFAULT_CONDITION
+    from cagegrasp.design.validate import as_design
+    t0 = time.perf_counter()
+    design = as_design(design)
+    prepared = _objects(object)
+    r_min, r_max = _radii(prepared)
+    return t0, design, prepared, r_min, r_max, DEFAULT_CONDITION if condition is None else condition
+
+
+def _all_placed(pls, prepared) -> bool:
+    return len(pls) == len(prepared) and all(isinstance(p, Placement) for p in pls)
+
+
+def _fallback(design, prepared, base, first, s, condition, certify, tolerance, budget, t0):
+    """Step 3 of the module docstring: the grid poses, best sphere margin first."""
+    r_min, r_max = base.r_min, base.r_max
     tried = 1
     for m, q1, q2 in _grid_poses(design, base.foam, s, r_min, r_max, condition)[:MAX_FALLBACK]:
         tried += 1
         cand = _place_all(design, prepared, q1, q2, base.foam, s)
-        if all(isinstance(p, Placement) for p in cand) and len(cand) == len(prepared):
+        if _all_placed(cand, prepared):
             res = _fixed_pose_result(design, q1, q2, base.foam, s, r_min, r_max, condition,
-                                     certify, tolerance, {"max_memory": max_memory,
-                                                          "max_seconds": max_seconds},
-                                     time.perf_counter() - t0)
+                                     certify, tolerance, budget, time.perf_counter() - t0)
             if res.feasible:
                 return _answer(res, prepared, cand, tried, t0)
     return _answer(base, prepared, first, tried, t0)
@@ -277,26 +290,12 @@ def select_objects(design, object, foam=None, max_strain=None, *, condition=None
 
     ``solve``: ``select_pose`` with the radii (passed in by ``select_pose(design, object=...)``).
     """
-    from cagegrasp.design.conditions import DEFAULT_CONDITION
-    from cagegrasp.design.validate import as_design
     select_pose = solve
-    t0 = time.perf_counter()
-    design = as_design(design)
-    prepared = _objects(object)
-    r_min, r_max = _radii(prepared)
-    condition = DEFAULT_CONDITION if condition is None else condition
+    t0, design, prepared, r_min, r_max, condition = _start(design, object, condition)
     base = select_pose(design, r_min=r_min, r_max=r_max, foam=foam, max_strain=max_strain,
                        condition=condition, **kw)
     s = design.max_strain if max_strain is None else max_strain
     pls = _place_all(design, prepared, base.q1, base.q2, base.foam, s)
-    if all(isinstance(p, Placement) for p in pls) and len(pls) == len(prepared) or not base.feasible:
+    if _all_placed(pls, prepared) or not base.feasible:
         return _answer(base, prepared, pls, 1, t0)
-    first, tried = pls, 1
-    for m, q1, q2 in _grid_poses(design, base.foam, s, r_min, r_max, condition)[:MAX_FALLBACK]:
-        tried += 1
-        cand = _place_all(design, prepared, q1, q2, base.foam, s)
-        if all(isinstance(p, Placement) for p in cand) and len(cand) == len(prepared):
-            res = _fixed_pose_result(design, q1, q2, base.foam, s, r_min, r_max, condition,
-                                     False, None, {}, time.perf_counter() - t0)
-            return _answer(res, prepared, cand, tried, t0)
-    return _answer(base, prepared, first, tried, t0)
+    return _fallback(design, prepared, base, pls, s, condition, False, None, {}, t0)
