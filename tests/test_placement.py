@@ -198,3 +198,25 @@ def test_closing_detects_a_sweep():
         assert cc.clearance <= 0.05 and "closing path" in cc.part and "finger 0" in cc.part
         found += 1
     assert found >= 1
+
+
+def test_mujoco_caging_with_the_real_shape(tmp_path):
+    """MuJoCo, an independent engine: the can and the mug (its convex pieces) at their placements
+    stay caged under pushes along every escape route; a ball of 20 mm (below the tip opening's
+    radius, about 39.7 mm at (0, 30)) and a thin bar (30 mm across, below the side gap's half
+    width) leave. The model written holds the mug's pieces."""
+    pytest.importorskip("mujoco")
+    from cagegrasp.simulation_objects import object_caging_test, object_model_xml
+    for spec, pose in (("can", (0.0, 35.0)), ("mug", (0.0, 35.0))):
+        obj = load_object(spec)
+        pl = search_placement(DESIGN, obj, inscribed_sphere(obj), *pose)
+        assert isinstance(pl, Placement)
+        assert object_caging_test(DESIGN, *pose, obj, pl.T_hand_object).caged
+    for spec, z in (("sphere:20", 50.0), ("box:30,30,200", 110.0)):
+        res = object_caging_test(DESIGN, *POSE, load_object(spec), transform(np.eye(3), (0, 0, z)))
+        assert not res.caged
+    mug = load_object("mug")
+    xml = object_model_xml(DESIGN, 0.0, 35.0, mug, transform(np.eye(3), (0, 0, 45.0)))
+    assert xml.count("object_piece_") >= len(mug.pieces)
+    with pytest.raises(Exception, match="convex pieces"):
+        object_caging_test(DESIGN, *POSE, _notched_block(), transform(np.eye(3), (0, 0, 500.0)))

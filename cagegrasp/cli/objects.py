@@ -198,3 +198,50 @@ def _primitive_volume(obj) -> float:
     if obj.shape == "capsule":
         return math.pi * p[0] ** 2 * p[1] + 4.0 / 3.0 * math.pi * p[0] ** 3
     return 4.0 / 3.0 * math.pi * p[0] * p[1] * p[2]
+
+
+def cmd_simulate_object(args) -> int:
+    """``simulate --object``: the object at its placement in MuJoCo, the caging test with the
+    real shape (cagegrasp.simulation_objects); ``--out DIR`` writes model.xml with its pieces."""
+    from pathlib import Path
+
+    from cagegrasp.cli.common import EXIT_NO
+    from cagegrasp.design.hand import load_design
+    from cagegrasp.exceptions import InvalidParameterError, StorageError
+    from cagegrasp.kinematics.placement import Placement, search_placement
+    from cagegrasp.optimize.objects import object_entry, prepare_object
+    from cagegrasp.simulation_objects import object_caging_test, object_model_xml
+
+    if getattr(args, "test", "both") == "grasp" or getattr(args, "bisect", False):
+        raise InvalidParameterError("--object", args.object, "runs the caging test only (not "
+                                    "--test grasp or --bisect)")
+    design = load_design(args.design)
+    obj, ins = prepare_object(objects_from_args(args)[0])
+    pl = search_placement(design, obj, ins, args.q1, args.q2, args.foam, args.max_strain)
+    payload = object_entry(obj, ins, pl)
+    rows = [("design", design.name), ("pose", f"q1 = {args.q1:g} deg, q2 = {args.q2:g} deg")]
+    rows += placement_rows([obj], [ins], [pl])
+    if not isinstance(pl, Placement):
+        payload.update(limiting=pl.limiting, caged=None)
+        rows.append(("caging test", "not run: no placement"))
+        emit(args, payload, table(rows, "cagegrasp simulate --object"))
+        return EXIT_NO
+    cage = object_caging_test(design, args.q1, args.q2, obj, pl.T_hand_object, args.foam,
+                              args.max_strain)
+    payload["caging"] = cage.to_json()
+    payload["caged"] = cage.caged
+    if args.out is not None:
+        out = Path(args.out)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "model.xml").write_text(object_model_xml(design, args.q1, args.q2, obj,
+                                                            pl.T_hand_object, args.foam,
+                                                            args.max_strain))
+        except OSError as e:
+            raise StorageError("--out", str(out), e.strerror or str(e)) from None
+        rows.append(("written", f"{out}/model.xml"))
+    rows.append(("caging test", ("caged" if cage.caged else "escaped") + " (pushes of 3 g along "
+                 f"{len(cage.directions)} directions; largest displacement "
+                 f"{max(cage.displacement):.1f} mm)"))
+    emit(args, payload, table(rows, "cagegrasp simulate --object: the real shape in MuJoCo"))
+    return EXIT_OK if cage.caged else EXIT_NO

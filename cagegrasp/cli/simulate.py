@@ -14,6 +14,7 @@ the extra); 3: the simulation diverged.
 
 from __future__ import annotations
 
+from cagegrasp.cli.objects import add_object_args
 from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_pose_args,
                                   add_range_args, emit, range_from_args)
 from cagegrasp.exceptions import InvalidParameterError
@@ -24,6 +25,9 @@ def cmd_simulate(args) -> int:
     from cagegrasp.mjcf import import_mujoco
 
     mujoco = import_mujoco()  # exit 2 naming the extra before any work
+    if getattr(args, "object", None) is not None:
+        from cagegrasp.cli.objects import cmd_simulate_object
+        return cmd_simulate_object(args)
     design = load_design(args.design)
     if args.foam_stiffness is not None:
         design = design.replace(foam_stiffness=args.foam_stiffness)
@@ -93,4 +97,5 @@ def register(sub) -> None:
                    help="width of the bisection's final bracket (default 0.1 mm)")
     add_json_arg(p)
     p.add_argument("--out", metavar="DIR", help="write model.xml, trajectory.csv, displacement.png")
+    add_object_args(p)
     p.set_defaults(func=cmd_simulate)
