@@ -129,7 +129,6 @@ def object_entry(obj: ObjectModel, ins: Inscribed, pl) -> dict:
 
 @functools.lru_cache(maxsize=64)
 def _prepared(obj: ObjectModel) -> Inscribed:
-    object_geometry(obj)
     return inscribed_sphere(obj)
 
 
@@ -137,7 +136,25 @@ def prepare_object(obj) -> tuple[ObjectModel, Inscribed]:
     """The object (from a spec, a file or itself) and its inscribed sphere, with its coal geometry
     built (cached per object: a second call costs nothing)."""
     obj = load_object(obj)
-    return obj, _prepared(obj)
+    ins = _prepared(obj) if obj.is_primitive else inscribed_sphere_of(obj)
+    object_geometry(obj)
+    return obj, ins
+
+
+_INSCRIBED: dict = {}
+
+
+def inscribed_sphere_of(obj: ObjectModel) -> Inscribed:
+    """The inscribed sphere of a mesh object, cached by identity (a mesh's arrays are not part of
+    its equality, so two meshes of one name must not share an answer)."""
+    hit = _INSCRIBED.get(id(obj))
+    if hit is not None and hit[0] is obj:
+        return hit[1]
+    ins = inscribed_sphere(obj)
+    if len(_INSCRIBED) >= 64:
+        _INSCRIBED.pop(next(iter(_INSCRIBED)))
+    _INSCRIBED[id(obj)] = (obj, ins)
+    return ins
 
 
 def _objects(object) -> list[tuple[ObjectModel, Inscribed]]:
@@ -158,10 +175,29 @@ def _radii(prepared) -> tuple[float, float]:
     return min(rs), max(rs)
 
 
-def _place_all(design, prepared, q1, q2, foam, max_strain, refine=True):
+#: Placements found, by (object identity, design, pose, foam, max_strain): the search is a
+#: deterministic function of them, so robot code asking again for a prepared object gets
+#: the same answer without searching (the last :data:`PLACEMENT_CACHE` of them).
+PLACEMENT_CACHE = 256
+_PLACEMENTS: dict = {}
+
+
+def _place(design, obj, ins, q1, q2, foam, max_strain):
+    key = (id(obj), design, float(q1), float(q2), float(foam), float(max_strain))
+    hit = _PLACEMENTS.get(key)
+    if hit is not None and hit[0] is obj:
+        return hit[1]
+    pl = search_placement(design, obj, ins, q1, q2, foam, max_strain)
+    if len(_PLACEMENTS) >= PLACEMENT_CACHE:
+        _PLACEMENTS.pop(next(iter(_PLACEMENTS)))
+    _PLACEMENTS[key] = (obj, pl)
+    return pl
+
+
+def _place_all(design, prepared, q1, q2, foam, max_strain):
     out = []
     for obj, ins in prepared:
-        out.append(search_placement(design, obj, ins, q1, q2, foam, max_strain, refine=refine))
+        out.append(_place(design, obj, ins, q1, q2, foam, max_strain))
         if not isinstance(out[-1], Placement):
             break
     return out

@@ -75,17 +75,55 @@ def main() -> None:
     optimize(design, radius=42.5)                              # build the NLP once (not counted)
     t = median_time(lambda: optimize(design, object="mug"), args.runs)
     rows.append(("optimize --object mug, certified", t, 3.0))
-    obj, _ = prepare_object(load_object("mug"))
     select_pose(design, radius=40.0)                           # the pose table (not counted)
-    res = select_pose(design, object=obj)
-    t = median_time(lambda: select_pose(design, object=obj), args.runs)
-    rows.append((f"select_pose(object=mug) prepared ({res.status})", t, 0.020))
+    for spec in ("can", "mug"):
+        objs = [prepare_object(load_object(spec))[0] for _ in range(args.runs)]
+        res = select_pose(design, object=objs[0])
+        t = median_time(lambda: select_pose(design, object=objs.pop()), args.runs)
+        rows.append((f"select_pose(object={spec}) prepared, first call ({res.status})", t, 0.020))
+        obj = prepare_object(load_object(spec))[0]
+        select_pose(design, object=obj)
+        t = median_time(lambda: select_pose(design, object=obj), args.runs)
+        rows.append((f"select_pose(object={spec}) prepared, asked again (placement cached)", t,
+                     0.020))
+    agreement = sphere_against_mujoco(design)
     print(f"speed unit: {u * 1e6:.2f} us (median of 3000 reps)\n")
     print("| what | median | in units | target | ok |")
     print("| --- | --- | --- | --- | --- |")
     for label, t, target in rows:
         print(f"| {label} | {t * 1e3:.2f} ms | {t / u:.0f} | {target * 1e3:g} ms | "
               f"{'yes' if t <= target else 'NO'} |")
+    print("\nThe sphere's verdict against MuJoCo (maeda2012 at q1 = 0, q2 = 35 deg; the caging "
+          "test with the real shape at its placement):\n")
+    print("| object | scale | r used (mm) | sphere holds | placement | MuJoCo caged |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for row in agreement:
+        print("| " + " | ".join(str(x) for x in row) + " |")
+
+
+SIX = ("box:100,90,88", "cylinder:42,80", "capsule:41,40", "ellipsoid:60,45,44", "mug", "dumbbell")
+
+
+def sphere_against_mujoco(design, pose=(0.0, 35.0), scales=(0.9, 1.0, 1.1)):
+    """Rows (object, scale, radius, sphere verdict, placement, MuJoCo caged) for the six objects."""
+    from cagegrasp.design.objects import inscribed_sphere, load_object
+    from cagegrasp.kinematics.placement import Placement, search_placement
+    from cagegrasp.kinematics.quantities import check_pose
+    from cagegrasp.simulation_objects import object_caging_test
+    rows = []
+    for spec in SIX:
+        for k in scales:
+            obj = load_object(spec).scaled(k)
+            ins = inscribed_sphere(obj)
+            r = ins.best.certain
+            holds = check_pose(design, *pose, radius=r).holds
+            pl = search_placement(design, obj, ins, *pose)
+            if isinstance(pl, Placement):
+                caged = object_caging_test(design, *pose, obj, pl.T_hand_object).caged
+                rows.append((spec, k, f"{r:.2f}", holds, f"{pl.clearance:.2f} mm", caged))
+            else:
+                rows.append((spec, k, f"{r:.2f}", holds, "none", "-"))
+    return rows
 
 
 if __name__ == "__main__":
