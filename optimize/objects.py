@@ -210,8 +210,10 @@ def _limiting_text(pls) -> str:
     return ""
 
 
+@functools.lru_cache(maxsize=64)
 def _grid_poses(design, foam, max_strain, r_min, r_max, condition):
-    """The grid poses with positive sphere margins, best first: ``[(margin, q1, q2)]``."""
+    """The grid poses with positive sphere margins, best first: ``((margin, q1, q2), ...)``
+    (cached: a function of its arguments)."""
     from cagegrasp.kinematics.quantities import batch_quantities
     q1s = np.arange(design.q1_limits[0], design.q1_limits[1] + 1e-9, GRID_STEP)
     q2s = np.arange(design.q2_limits[0], design.q2_limits[1] + 1e-9, GRID_STEP)
@@ -224,7 +226,7 @@ def _grid_poses(design, foam, max_strain, r_min, r_max, condition):
     ok = bq.collision_free & bq.applicable & (m > 0)
     idx = np.flatnonzero(ok)
     idx = idx[np.argsort(-m[idx], kind="stable")]
-    return [(float(m[k]), float(Q1.ravel()[k]), float(Q2.ravel()[k])) for k in idx]
+    return tuple((float(m[k]), float(Q1.ravel()[k]), float(Q2.ravel()[k])) for k in idx)
 
 
 def _fixed_pose_result(design, q1, q2, foam, max_strain, r_min, r_max, condition, certify,
@@ -309,7 +311,8 @@ def _fallback(design, prepared, base, first, s, condition, certify, tolerance, b
     """Step 3 of the module docstring: the grid poses, best sphere margin first."""
     r_min, r_max = base.r_min, base.r_max
     tried = 1
-    for m, q1, q2 in _grid_poses(design, base.foam, s, r_min, r_max, condition)[:MAX_FALLBACK]:
+    for m, q1, q2 in _grid_poses(design, float(base.foam), float(s), float(r_min), float(r_max),
+                                 condition)[:MAX_FALLBACK]:
         tried += 1
         cand = _place_all(design, prepared, q1, q2, base.foam, s)
         if _all_placed(cand, prepared):
