@@ -146,3 +146,13 @@ def hand_figure(design: HandDesign, q1: float, q2: float, *, radius=None, r_min=
     ax.set_title(f"{design.name} at q1 = {q.q1:g}\u00b0, q2 = {q.q2:g}\u00b0 ({rng})",
                  fontsize=FONT + 1)
     return fig
+
+
+def draw_object(ax, obj, T_hand_object: np.ndarray, colour: str = "tab:orange",
+                alpha: float = 0.45) -> None:
+    """Draw an object's surface (``ObjectModel.trimesh()``, mm) at its placement on a 3-D axis."""
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+    mesh = obj.trimesh()
+    v = np.asarray(mesh.vertices, float) @ T_hand_object[:3, :3].T + T_hand_object[:3, 3]
+    tris = v[np.asarray(mesh.faces)]
+    ax.add_collection3d(Poly3DCollection(tris, facecolor=colour, edgecolor="none", alpha=alpha))

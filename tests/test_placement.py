@@ -220,3 +220,20 @@ def test_mujoco_caging_with_the_real_shape(tmp_path):
     assert xml.count("object_piece_") >= len(mug.pieces)
     with pytest.raises(Exception, match="convex pieces"):
         object_caging_test(DESIGN, *POSE, _notched_block(), transform(np.eye(3), (0, 0, 500.0)))
+
+
+def test_plot_and_simulate_with_an_object(tmp_path, capsys):
+    pytest.importorskip("mujoco")
+    out = tmp_path / "mug.png"
+    assert main(["plot", "maeda2012", "--q1", "0", "--q2", "35", "--object", "mug", "--kind", "hand",
+                 "--out", str(out), "--json"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert out.stat().st_size > 0 and j["placement"]["clearance"] > 0
+    sim = tmp_path / "sim"
+    assert main(["simulate", "maeda2012", "--q1", "0", "--q2", "35", "--object", "can", "--out",
+                 str(sim), "--json"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert j["caged"] is True and (sim / "model.xml").is_file()
+    assert "object_0" in (sim / "model.xml").read_text()
+    assert main(["simulate", "maeda2012", "--q1", "0", "--q2", "35", "--object", "can",
+                 "--radius", "40"]) == 2

@@ -245,3 +245,19 @@ def cmd_simulate_object(args) -> int:
                  f"{max(cage.displacement):.1f} mm)"))
     emit(args, payload, table(rows, "cagegrasp simulate --object: the real shape in MuJoCo"))
     return EXIT_OK if cage.caged else EXIT_NO
+
+
+def draw_placement(fig, args, design, obj, ins) -> dict:
+    """``plot --object``: the object's placement at the pose, drawn on the hand figure
+    (``--kind hand``; the other kinds show its sphere); the JSON's object and placement."""
+    from cagegrasp.kinematics.placement import Placement, search_placement
+    from cagegrasp.optimize.objects import object_entry
+
+    pl = search_placement(design, obj, ins, args.q1, args.q2, args.foam, args.max_strain)
+    if args.kind == "hand" and isinstance(pl, Placement):
+        from cagegrasp.figures_hand import draw_object
+        draw_object(fig.axes[0], obj, pl.T_hand_object)
+    out = object_entry(obj, ins, pl)
+    if not isinstance(pl, Placement):
+        out["limiting"] = pl.limiting
+    return out

@@ -15,6 +15,7 @@ import sys
 from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, add_design_arg, add_executor_args,
                                   add_json_arg, add_range_args, emit, plot_output_path,
                                   range_from_args, table)
+from cagegrasp.cli.objects import add_object_args
 from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.tolerances import EXACT_TOLERANCE
@@ -34,7 +35,14 @@ def cmd_plot(args) -> int:
         raise InvalidParameterError("--dpi", args.dpi, f"must be a resolution in [{lo_dpi:g}, {hi_dpi:g}] "
                                     "dots per inch")
     design = load_design(args.design)
-    lo, hi = range_from_args(args)
+    obj = None
+    if getattr(args, "object", None) is not None:   # the object's sphere (docs/objects.md)
+        from cagegrasp.cli.objects import objects_from_args
+        from cagegrasp.optimize.objects import prepare_object
+        obj, ins = prepare_object(objects_from_args(args)[0])
+        lo = hi = ins.best.certain
+    else:
+        lo, hi = range_from_args(args)
     common = dict(r_min=lo, r_max=hi, foam=args.foam, max_strain=args.max_strain)
     if args.kind == "map":
         from cagegrasp.figures_maps import margin_map_figure
@@ -46,8 +54,12 @@ def cmd_plot(args) -> int:
 
         make = {"section": section_figure, "finger": finger_figure, "hand": hand_figure}[args.kind]
         fig = make(design, args.q1, args.q2, **common)
+    extra = {}
+    if obj is not None:
+        from cagegrasp.cli.objects import draw_placement
+        extra = draw_placement(fig, args, design, obj, ins)
     fig.savefig(out, dpi=args.dpi)
-    emit(args, {"out": str(out), "kind": args.kind},
+    emit(args, {"out": str(out), "kind": args.kind, **extra},
          f"cagegrasp plot: wrote the {args.kind} figure of {design.name} to {out}")
     return EXIT_OK
 
@@ -130,6 +142,7 @@ def register(sub) -> None:
     p.add_argument("--condition", choices=tuple(CONDITIONS), default=DEFAULT_CONDITION,
                    help="the map's design margin (--kind map): sound (default: soft_sound, over "
                         "the whole cage) or paper (condition (25): (24) at h_star)")
+    add_object_args(p)
     add_json_arg(p)
     p.set_defaults(func=cmd_plot)
 
