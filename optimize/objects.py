@@ -182,6 +182,12 @@ PLACEMENT_CACHE = 256
 _PLACEMENTS: dict = {}
 
 
+def clear_placements() -> None:
+    """Forget the cached placements and grid poses (benchmarks measure the search itself)."""
+    _PLACEMENTS.clear()
+    _grid_poses.cache_clear()
+
+
 def _place(design, obj, ins, q1, q2, foam, max_strain):
     key = (id(obj), design, float(q1), float(q2), float(foam), float(max_strain))
     hit = _PLACEMENTS.get(key)

@@ -49,7 +49,7 @@ def main() -> None:
     from cagegrasp.design.objects import inscribed_sphere, load_object, mesh_object
     from cagegrasp.kinematics.placement import euler_zyz, fit, object_geometry, transform
     from cagegrasp.optimize import optimize, select_pose
-    from cagegrasp.optimize.objects import prepare_object
+    from cagegrasp.optimize.objects import clear_placements, prepare_object
 
     u = unit()
     rows = []
@@ -73,15 +73,20 @@ def main() -> None:
         t = median_time(lambda: [fit(design, obj, T, 0.0, 30.0) for T in Ts], args.runs) / 200
         rows.append((f"one fit, {spec}", t, 0.005))
     optimize(design, radius=42.5)                              # build the NLP once (not counted)
-    t = median_time(lambda: optimize(design, object="mug"), args.runs)
-    rows.append(("optimize --object mug, certified", t, 3.0))
+    prepare_object("mug")                                      # (the mug's sphere and geometry)
+
+    def cold(fn):
+        clear_placements()                                     # the placement search counted
+        return fn()
+    t = median_time(lambda: cold(lambda: optimize(design, object="mug")), args.runs)
+    rows.append(("optimize --object mug, certified (placements searched)", t, 3.0))
     select_pose(design, radius=40.0)                           # the pose table (not counted)
     for spec in ("can", "mug"):
-        objs = [prepare_object(load_object(spec))[0] for _ in range(args.runs)]
-        res = select_pose(design, object=objs[0])
-        t = median_time(lambda: select_pose(design, object=objs.pop()), args.runs)
-        rows.append((f"select_pose(object={spec}) prepared, first call ({res.status})", t, 0.020))
         obj = prepare_object(load_object(spec))[0]
+        res = select_pose(design, object=obj)
+        t = median_time(lambda: cold(lambda: select_pose(design, object=obj)), args.runs)
+        rows.append((f"select_pose(object={spec}) prepared, placement searched ({res.status})",
+                     t, 0.020))
         select_pose(design, object=obj)
         t = median_time(lambda: select_pose(design, object=obj), args.runs)
         rows.append((f"select_pose(object={spec}) prepared, asked again (placement cached)", t,
