@@ -246,8 +246,9 @@ def motion_bound(design: HandDesign, foam: float, max_strain: float,
                  q_from: tuple[float, float], q_to: tuple[float, float]) -> float:
     """``V`` (mm per unit of the path parameter): no part point moves faster (module docstring)."""
     l0, l1, l2 = design.link_lengths
-    r_part = max(design.link_thickness / 2.0 + (1.0 - max_strain) * foam,
-                 0.5 * math.hypot(design.link_thickness, 0.0), design.link_thickness / 2.0)
+    # a part's largest distance from its link's axis: the effective cylinder (>= thickness/2,
+    # the cuboid's and the knuckle's)
+    r_part = design.link_thickness / 2.0 + (1.0 - max_strain) * foam
     d1, d2 = abs(q_to[0] - q_from[0]) * DEG, abs(q_to[1] - q_from[1]) * DEG
     return d1 * (l1 + l2 + r_part) + d2 * (l2 + r_part)
 
