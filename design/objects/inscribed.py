@@ -45,6 +45,8 @@ GRID_TOLERANCE = 0.05
 GRID_CELLS = 16
 #: The most signed-distance evaluations one branch and bound may spend.
 MAX_EVALUATIONS = 60_000
+#: Local maxima below this fraction of the largest inscribed radius are not kept (nor signed).
+OTHERS_FRACTION = 0.1
 #: Points x faces per chunk of the winding-number evaluation (memory bound).
 WINDING_CHUNK = 2_000_000
 
@@ -251,8 +253,22 @@ def _grid_signs(sd: SignedDistance, pts: np.ndarray, n: np.ndarray, h: float) ->
     rep = np.full(ncomp, -1)
     order = np.argsort(d)                      # the last write per label is its farthest point
     rep[label[order]] = order
-    ins = sd.inside(pts[rep])[label]
-    return np.where(ins, d, -d)
+    # components by their farthest point, deepest first; once the best inside so far, lo, is
+    # such that a component's cubes cannot reach OTHERS_FRACTION * lo (d_rep + h sqrt(3)/2
+    # below it), the rest are left unsigned (taken as outside): they can hold neither the
+    # largest sphere nor a kept local maximum, and the branch and bound prunes them either way
+    ins_c = np.zeros(ncomp, bool)
+    by_depth = np.argsort(-d[rep])
+    lo, reach = -np.inf, h * np.sqrt(3.0) / 2.0
+    for start in range(0, ncomp, 16):
+        chunk = by_depth[start:start + 16]
+        chunk = chunk[d[rep[chunk]] + reach >= OTHERS_FRACTION * lo]
+        if len(chunk) == 0:
+            break
+        ins_c[chunk] = sd.inside(pts[rep[chunk]])
+        if np.any(ins_c[chunk]):
+            lo = max(lo, float(d[rep[chunk]][ins_c[chunk]].max()))
+    return np.where(ins_c[label], d, -d)
 
 
 def grid_inscribed(v: np.ndarray, f: np.ndarray, tolerance: float = GRID_TOLERANCE,
