@@ -1,0 +1,263 @@
+"""The ``object`` subcommand and the ``--object`` flags shared by other commands.
+
+``cagegrasp object SPEC|FILE [--object-units mm|m] [--json]`` prints the object's
+largest inscribed sphere and its bound, the other spheres, its volume, bounding box
+and watertightness (docs/objects.md). Exit 0, or 2 for bad input (a mesh that is
+not watertight, empty, flat, too large or unreadable).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from cagegrasp.cli.common import EXIT_OK, add_json_arg, emit, table
+
+
+def add_object_args(p: argparse.ArgumentParser, multiple: bool = False) -> None:
+    """``--object SPEC|FILE [--object-units mm|m]`` (``multiple``: the flag may be repeated)."""
+    p.add_argument("--object", action="append" if multiple else "store", metavar="SPEC|FILE",
+                   help="the object: a primitive (sphere:R, box:X,Y,Z, cylinder:R,H, capsule:R,H, "
+                        "ellipsoid:A,B,C in mm), a bundled object (can, box, bottle, mug, dumbbell), "
+                        "a mesh (.stl .obj .ply .glb .gltf) or an object file (.toml)")
+    p.add_argument("--object-units", choices=("mm", "m"), default="mm",
+                   help="the units of a mesh file (default mm)")
+
+
+def objects_from_args(args) -> list:
+    """The objects of ``--object`` (loaded and validated), after checking that no radius is given."""
+    from cagegrasp.design.objects import load_object
+    from cagegrasp.exceptions import InvalidParameterError
+    for flag in ("radius", "r_min", "r_max"):
+        if getattr(args, flag, None) is not None:
+            raise InvalidParameterError("--object", args.object, "give --object or --radius/--r-min/"
+                                        "--r-max, not both")
+    values = args.object if isinstance(args.object, list) else [args.object]
+    return [load_object(v, args.object_units, field="--object") for v in values]
+
+
+def placement_rows(objects, inscribed, placements) -> list[tuple[str, str]]:
+    """The readable rows of each object's sphere and placement."""
+    from cagegrasp.kinematics.placement import Placement
+    rows = []
+    for obj, ins, pl in zip(objects, inscribed, placements):
+        b = ins.best
+        rows.append((f"object {obj.name}", f"{obj.spec}; inscribed sphere {b.radius:.3f} +- "
+                     f"{b.bound:.3f} mm, radius used {b.certain:.3f} mm"))
+        if isinstance(pl, Placement):
+            q = pl.quaternion_wxyz
+            p = pl.position
+            rows.append(("  placement", f"position ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) mm, "
+                         f"quaternion wxyz ({q[0]:.4f}, {q[1]:.4f}, {q[2]:.4f}, {q[3]:.4f})"))
+            rows.append(("  clearance", f"{pl.clearance:.3f} mm (grasp pose {pl.fit_clearance:.3f}, "
+                         f"closing path >= {pl.closing_clearance:.3f}; nearest: {pl.nearest})"))
+        else:
+            rows.append(("  placement", "none: " + pl.limiting))
+    return rows
+
+
+def cmd_check_object(args, exact_json) -> int:
+    """``check --object``: the conditions for the object's sphere and its placement at the pose
+    (``exact_json(args, design, r_lo, r_hi)``: the exact check's JSON, as ``check --exact``)."""
+    from cagegrasp.cli.common import EXIT_NO
+    from cagegrasp.design.hand import load_design
+    from cagegrasp.kinematics.placement import Placement, search_placement
+    from cagegrasp.kinematics.quantities import check_pose
+    from cagegrasp.optimize.objects import object_entry, prepare_object
+
+    design = load_design(args.design)
+    prepared = [prepare_object(o) for o in objects_from_args(args)]
+    obj, ins = prepared[0]
+    r = ins.best.certain
+    res = check_pose(design, args.q1, args.q2, r_min=r, r_max=r, foam=args.foam,
+                     max_strain=args.max_strain, condition=args.condition)
+    pl = search_placement(design, obj, ins, args.q1, args.q2, args.foam, args.max_strain)
+    payload = res.to_json()
+    payload.update(object_entry(obj, ins, pl))
+    placed = isinstance(pl, Placement)
+    holds = bool(res.holds and placed)
+    if args.exact:
+        payload["exact"] = exact_json(args, design, r, r)
+        holds = holds and payload["exact"]["verdict"] == "holds"
+    payload["sphere_holds"] = bool(res.holds)
+    payload["holds"] = holds
+    if not placed:
+        payload["limiting"] = pl.limiting
+    rows = [("design", design.name), ("pose", f"q1 = {args.q1:g} deg, q2 = {args.q2:g} deg"),
+            ("sphere margin", f"{res.margin:.3f} mm, limited by {res.limiting}")]
+    rows += placement_rows([obj], [ins], [pl])
+    if args.exact:
+        rows.append(("exact verdict (sphere)", str(payload["exact"]["verdict"])))
+    rows.append(("verdict", "holds" if holds else "does not hold"))
+    emit(args, payload, table(rows, "cagegrasp check --object: the inscribed sphere's conditions "
+                                    "and the real shape's placement"))
+    return EXIT_OK if holds else EXIT_NO
+
+
+def cmd_optimize_object(args) -> int:
+    """``optimize --object``: the optimum for the objects' spheres with every placement."""
+    from cagegrasp.cli.common import EXIT_NO, budget_from_args
+    from cagegrasp.design.hand import load_design
+    from cagegrasp.exceptions import InvalidParameterError
+    from cagegrasp.kinematics.exact import check_tolerance
+    from cagegrasp.optimize.optimizer import optimize
+    from cagegrasp.tolerances import EXACT_TOLERANCE
+
+    design = load_design(args.design)
+    objects = objects_from_args(args)
+    certify = not args.no_certify
+    if args.tolerance is not None and not certify:
+        raise InvalidParameterError("--tolerance", args.tolerance, "is not used with --no-certify")
+    tol = EXACT_TOLERANCE if args.tolerance is None else args.tolerance
+    if certify:
+        check_tolerance(tol)
+    for flag in ("plot", "out"):
+        if getattr(args, flag, None):
+            raise InvalidParameterError(f"--{flag}", getattr(args, flag),
+                                        "is not available with --object yet")
+    res = optimize(design, foam=args.foam, foam_bounds=args.foam_bounds,
+                   max_strain=args.max_strain, condition=args.condition, certify=certify,
+                   tolerance=tol, object=objects, **budget_from_args(args))
+    payload = res.to_json()
+    r = res.result
+    rows = [("design", design.name),
+            ("sphere radii", f"{r.r_min:.3f} mm" if r.r_min == r.r_max else
+             f"{r.r_min:.3f} to {r.r_max:.3f} mm"),
+            ("pose", f"q1 = {r.q1:.4f} deg, q2 = {r.q2:.4f} deg ({res.status}; "
+                     f"{res.tried_poses} pose(s) tried)"),
+            ("foam", f"{r.foam:.4f} mm"),
+            ("design margin", f"{r.margin:.3f} mm (sphere), limited by {r.limiting}")]
+    if r.certified is not None:
+        rows.append(("certified verdict", str(r.certified.get("verdict"))))
+    rows += placement_rows(res.objects, res.inscribed, res.placements)
+    rows.append(("feasible", str(res.feasible) + ("" if res.feasible else f": {res.limiting}")))
+    emit(args, payload, table(rows, "cagegrasp optimize --object: the sphere's optimum with the "
+                                    "real shapes placed"))
+    return EXIT_OK if res.feasible else EXIT_NO
+
+
+def object_json(obj, ins) -> dict:
+    """The JSON contract's ``object``: name, shape and the inscribed sphere (object frame, mm)."""
+    return {"name": obj.name, "shape": obj.spec, "inscribed": ins.best.to_json()}
+
+
+def register(sub) -> None:
+    p = sub.add_parser("object", help="an object's inscribed sphere, volume and bounding box",
+                       description="The largest inscribed sphere of an object with its error "
+                                   "bound (the conditions use radius - bound), the other local "
+                                   "maxima, the volume, the bounding box (mm).")
+    p.add_argument("object", metavar="SPEC|FILE", help="a primitive spec, a bundled object, a mesh "
+                   "or an object file (see --help of check for the forms)")
+    p.add_argument("--object-units", choices=("mm", "m"), default="mm",
+                   help="the units of a mesh file (default mm)")
+    add_json_arg(p)
+    p.set_defaults(func=cmd_object)
+
+
+def cmd_object(args) -> int:
+    from cagegrasp.design.objects import inscribed_sphere, load_object
+
+    obj = load_object(args.object, args.object_units, field="object")
+    ins = inscribed_sphere(obj)
+    mesh = obj.trimesh()
+    bounds = mesh.bounds.tolist()
+    volume = float(mesh.volume) if not obj.is_primitive else _primitive_volume(obj)
+    payload = {"object": object_json(obj, ins),
+               "other_spheres": [s.to_json() for s in ins.others],
+               "method": ins.method, "volume": volume, "bounding_box": bounds,
+               "watertight": True, "convex": bool(obj.is_convex),
+               "faces": None if obj.is_primitive else int(len(obj.faces)),
+               "convex_pieces": len(obj.pieces) if obj.pieces else None}
+    b = ins.best
+    rows = [("object", f"{obj.name} ({obj.spec})"),
+            ("inscribed sphere", f"radius {b.radius:.3f} mm +- {b.bound:.3f} mm at "
+                                 f"({b.center[0]:.3f}, {b.center[1]:.3f}, {b.center[2]:.3f}) mm"),
+            ("radius used", f"{b.certain:.3f} mm (radius - bound)"),
+            ("method", ins.method)]
+    for k, s in enumerate(ins.others):
+        rows.append((f"other sphere {k + 1}", f"radius {s.radius:.3f} mm +- {s.bound:.3f} mm at "
+                     f"({s.center[0]:.3f}, {s.center[1]:.3f}, {s.center[2]:.3f}) mm"))
+    rows += [("volume", f"{volume:.1f} mm^3"),
+             ("bounding box", "x [{:.3f}, {:.3f}], y [{:.3f}, {:.3f}], z [{:.3f}, {:.3f}] mm".format(
+                 bounds[0][0], bounds[1][0], bounds[0][1], bounds[1][1], bounds[0][2], bounds[1][2])),
+             ("watertight", "yes" + ("" if obj.is_primitive else f" ({len(obj.faces)} faces)")),
+             ("convex", "yes" if obj.is_convex else "no")]
+    emit(args, payload, table(rows, "cagegrasp object: the inscribed sphere (docs/objects.md)"))
+    return EXIT_OK
+
+
+def _primitive_volume(obj) -> float:
+    """The exact volume of a primitive (mm^3)."""
+    import math
+    p = obj.params
+    if obj.shape == "sphere":
+        return 4.0 / 3.0 * math.pi * p[0] ** 3
+    if obj.shape == "box":
+        return p[0] * p[1] * p[2]
+    if obj.shape == "cylinder":
+        return math.pi * p[0] ** 2 * p[1]
+    if obj.shape == "capsule":
+        return math.pi * p[0] ** 2 * p[1] + 4.0 / 3.0 * math.pi * p[0] ** 3
+    return 4.0 / 3.0 * math.pi * p[0] * p[1] * p[2]
+
+
+def cmd_simulate_object(args) -> int:
+    """``simulate --object``: the object at its placement in MuJoCo, the caging test with the
+    real shape (cagegrasp.simulation_objects); ``--out DIR`` writes model.xml with its pieces."""
+    from pathlib import Path
+
+    from cagegrasp.cli.common import EXIT_NO
+    from cagegrasp.design.hand import load_design
+    from cagegrasp.exceptions import InvalidParameterError, StorageError
+    from cagegrasp.kinematics.placement import Placement, search_placement
+    from cagegrasp.optimize.objects import object_entry, prepare_object
+    from cagegrasp.simulation_objects import object_caging_test, object_model_xml
+
+    if getattr(args, "test", "both") == "grasp" or getattr(args, "bisect", False):
+        raise InvalidParameterError("--object", args.object, "runs the caging test only (not "
+                                    "--test grasp or --bisect)")
+    design = load_design(args.design)
+    obj, ins = prepare_object(objects_from_args(args)[0])
+    pl = search_placement(design, obj, ins, args.q1, args.q2, args.foam, args.max_strain)
+    payload = object_entry(obj, ins, pl)
+    rows = [("design", design.name), ("pose", f"q1 = {args.q1:g} deg, q2 = {args.q2:g} deg")]
+    rows += placement_rows([obj], [ins], [pl])
+    if not isinstance(pl, Placement):
+        payload.update(limiting=pl.limiting, caged=None)
+        rows.append(("caging test", "not run: no placement"))
+        emit(args, payload, table(rows, "cagegrasp simulate --object"))
+        return EXIT_NO
+    cage = object_caging_test(design, args.q1, args.q2, obj, pl.T_hand_object, args.foam,
+                              args.max_strain)
+    payload["caging"] = cage.to_json()
+    payload["caged"] = cage.caged
+    if args.out is not None:
+        out = Path(args.out)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "model.xml").write_text(object_model_xml(design, args.q1, args.q2, obj,
+                                                            pl.T_hand_object, args.foam,
+                                                            args.max_strain))
+        except OSError as e:
+            raise StorageError("--out", str(out), e.strerror or str(e)) from None
+        rows.append(("written", f"{out}/model.xml"))
+    rows.append(("caging test", ("caged" if cage.caged else "escaped") + " (pushes of 3 g along "
+                 f"{len(cage.directions)} directions; largest displacement "
+                 f"{max(cage.displacement):.1f} mm)"))
+    emit(args, payload, table(rows, "cagegrasp simulate --object: the real shape in MuJoCo"))
+    return EXIT_OK if cage.caged else EXIT_NO
+
+
+def draw_placement(fig, args, design, obj, ins) -> dict:
+    """``plot --object``: the object's placement at the pose, drawn on the hand figure
+    (``--kind hand``; the other kinds show its sphere); the JSON's object and placement."""
+    from cagegrasp.kinematics.placement import Placement, search_placement
+    from cagegrasp.optimize.objects import object_entry
+
+    pl = search_placement(design, obj, ins, args.q1, args.q2, args.foam, args.max_strain)
+    if args.kind == "hand" and isinstance(pl, Placement):
+        from cagegrasp.figures_hand import draw_object
+        draw_object(fig.axes[0], obj, pl.T_hand_object)
+    out = object_entry(obj, ins, pl)
+    if not isinstance(pl, Placement):
+        out["limiting"] = pl.limiting
+    return out
