@@ -252,3 +252,28 @@ def test_an_extra_mesh_is_placed_in_the_hand_frame(tmp_path):
     # metres, y up: (x, y, z) -> (x, z, -y)
     assert m.bounds[0] == pytest.approx([0.0, 0.045, -0.003], abs=1e-9)
     assert m.bounds[1] == pytest.approx([0.010, 0.075, 0.017], abs=1e-9)
+
+
+def test_cli_view_object_at_its_placement(tmp_path, capsys):
+    """``view --object``: the object's mesh lands at ``T_hand_object`` (its volume is the closed
+    form's, its centroid the placement's translation, glTF metres with y up), the two poses are
+    inverses; an object without a placement is exit 1 with the blocking part named."""
+    import trimesh
+
+    out = tmp_path / "can.glb"
+    assert main(["view", "maeda2012", "--q1", "0", "--q2", "35", "--object", "cylinder:42,80",
+                 "--out", str(out), "--json"]) == 0
+    js = json.loads(capsys.readouterr().out)
+    T = np.array(js["placement"]["T_hand_object"])
+    assert np.array(js["placement"]["T_object_palm"]) @ T == pytest.approx(np.eye(4), abs=1e-9)
+    scene = trimesh.load(out, file_type="glb")
+    node = next(n for n in scene.graph.nodes_geometry if "object" in n)
+    transform, geom = scene.graph[node]
+    m = scene.geometry[geom].copy().apply_transform(transform)
+    assert m.volume == pytest.approx(math.pi * 42.0 ** 2 * 80.0 * 1e-9, rel=0.01)   # m^3, meshed
+    x, y, z = T[:3, 3] * 1e-3
+    assert m.center_mass == pytest.approx([x, z, -y], abs=1e-6)
+    assert main(["view", "maeda2012", "--q1", "0", "--q2", "30", "--object", "box:100,90,88",
+                 "--out", str(tmp_path / "box.html"), "--json"]) == 1
+    js = json.loads(capsys.readouterr().out)
+    assert js["placement"] is None and "finger" in js["limiting"]
