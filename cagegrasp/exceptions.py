@@ -33,7 +33,16 @@ from typing import Any, Iterable
 
 
 class CagegraspError(Exception):
-    """Base class of every error raised on purpose by cagegrasp."""
+    """Base class of every error raised on purpose by cagegrasp.
+
+    An error crosses a process boundary (a Dask worker) with its class and its
+    attributes: :meth:`__reduce__` rebuilds it without calling ``__init__``
+    (whose arguments differ per subclass), so an ``InputError`` raised on a
+    worker is still an ``InputError`` (exit 2) where the task was submitted.
+    """
+
+    def __reduce__(self):
+        return _rebuild, (type(self), self.args, dict(self.__dict__))
 
 
 class InputError(CagegraspError, ValueError):
@@ -231,9 +240,40 @@ class ExecutorError(SolverError):
         super().__init__(message, status="executor")
 
 
+def _rebuild(cls, args, state):
+    """An error of class ``cls`` with ``args`` and attributes ``state`` (unpickling)."""
+    exc = cls.__new__(cls)
+    exc.args = args
+    exc.__dict__.update(state)
+    return exc
+
+
+#: Significant digits of a number echoed in a message: enough to show why
+#: -20.000001 is outside [-20, 60], never a 400-digit echo.
+ECHO_DIGITS = 12
+ECHO_CHARS = 80  #: longest text (a string, a sequence) echoed in a message
+
+
 def _fmt(value: Any) -> str:
+    """``value`` for a message: numbers with at most :data:`ECHO_DIGITS` significant digits."""
+    try:
+        import numpy as np
+
+        if isinstance(value, np.generic) and value.dtype.kind in "iuf":
+            value = value.item()
+    except ImportError:  # pragma: no cover - numpy is a dependency
+        pass
+    if isinstance(value, bool):
+        return str(value)
     if isinstance(value, float):
-        return f"{value:.6g}"
+        return f"{value:.{ECHO_DIGITS}g}"
+    if isinstance(value, int):
+        if abs(value) < 10 ** 15:
+            return str(value)
+        if abs(value) < 10 ** 308:
+            return f"{float(value):.{ECHO_DIGITS}g}"
+        return f"an integer of {len(str(abs(value)))} digits"
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_fmt(v) for v in value) + "]"
-    return repr(value) if isinstance(value, str) else str(value)
+        return "[" + ", ".join(_fmt(v) for v in value[:8]) + (", ...]" if len(value) > 8 else "]")
+    text = repr(value) if isinstance(value, str) else str(value)
+    return text if len(text) <= ECHO_CHARS else text[:ECHO_CHARS - 3] + "..."

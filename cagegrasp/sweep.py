@@ -14,9 +14,11 @@ by a grid shared by all cases of one max_strain). Lengths in mm, angles in deg.
 
 from __future__ import annotations
 
+import bisect
 import csv
 import itertools
 import math
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +27,8 @@ from typing import Callable, Iterable, Sequence
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.sweep_case import KEY_COLUMNS, Case, fmt  # noqa: F401  (fmt: re-exported)
-from cagegrasp.sweep_file import RowWriter, open_output  # noqa: F401  (open_output: re-exported)
+from cagegrasp.sweep_file import (OutputLock, RowWriter, open_output,  # noqa: F401  (re-exported)
+                                  provenance)
 
 MAX_VALUES = 100_000  #: values one flag may expand to
 MAX_CASES = 1_000_000  #: cases one sweep may have
@@ -79,15 +82,34 @@ def _check(field: str, values: Iterable[float], ok: Callable[[float], bool], all
             raise InvalidParameterError(field, v, allowed)
 
 
+def ordered_pairs(lows: Sequence[float], highs: Sequence[float]) -> int:
+    """How many pairs ``(lo, hi)`` of the product have ``lo <= hi``, counted without building them."""
+    his = sorted(highs)
+    return sum(len(his) - bisect.bisect_left(his, lo) for lo in lows)
+
+
+def _check_count(n: int) -> None:
+    if n > MAX_CASES:
+        raise InvalidParameterError("sweep", n, f"has {n} cases; at most {MAX_CASES} (counted "
+                                    "before they are built)")
+
+
 def foam_pairs(foam_min: Sequence[float], foam_max: Sequence[float],
                fields: tuple[str, str] = ("--foam-min", "--foam-max")) -> list[tuple[float, float]]:
     """The foam bounds ``(lo, hi)`` of the product with ``lo <= hi`` (mm); ``fields`` name the flags."""
     _check(fields[0], foam_min, lambda v: v >= 0, "foam thicknesses must be >= 0 (mm)")
     _check(fields[1], foam_max, lambda v: v >= 0, "foam thicknesses must be >= 0 (mm)")
+    _check_count(ordered_pairs(foam_min, foam_max))
     pairs = [(lo, hi) for lo in foam_min for hi in foam_max if lo <= hi]
     if not pairs:
         raise InvalidParameterError(fields[0], foam_min, f"no value is at most any {fields[1]} value")
     return pairs
+
+
+def fixed_foams(values: Sequence[float], field: str = "--foam") -> list[tuple[float, float]]:
+    """Foam bounds ``(f, f)`` that fix the foam at each of ``values`` (mm)."""
+    _check(field, values, lambda v: v >= 0, "foam thicknesses must be >= 0 (mm)")
+    return [(f, f) for f in values]
 
 
 def make_cases(radius: Sequence[float] | None, r_min: Sequence[float] | None,
@@ -109,13 +131,13 @@ def make_cases(radius: Sequence[float] | None, r_min: Sequence[float] | None,
                                         "give --radius, or both --r-min and --r-max")
         _check("--r-min", r_min, lambda v: v > 0, "radii must be positive (mm)")
         _check("--r-max", r_max, lambda v: v > 0, "radii must be positive (mm)")
+        _check("--max-strain", max_strain, lambda v: 0 < v <= 1, "max_strain must lie in (0, 1]")
+        _check_count(ordered_pairs(r_min, r_max) * max(1, len(foams)) * len(max_strain))
         ranges = [(lo, hi) for lo in r_min for hi in r_max if lo <= hi]
         if not ranges:
             raise InvalidParameterError("--r-min", r_min, "no value is at most any --r-max value")
     _check("--max-strain", max_strain, lambda v: 0 < v <= 1, "max_strain must lie in (0, 1]")
-    n = len(ranges) * len(foams) * len(max_strain)
-    if n > MAX_CASES:
-        raise InvalidParameterError("sweep", n, f"at most {MAX_CASES} cases")
+    _check_count(len(ranges) * len(foams) * len(max_strain))
     return [Case(lo, hi, flo, fhi, ms) for ms, (flo, fhi), (lo, hi)
             in itertools.product(max_strain, foams, ranges)]
 
@@ -138,9 +160,25 @@ def columns(exact: bool) -> tuple[str, ...]:
 
 
 def read_rows(path: str | Path) -> list[dict]:
-    """The rows of a sweep CSV as dicts of strings."""
+    """The rows of a sweep CSV as dicts of strings (after its provenance line)."""
     with open(path, newline="") as f:
+        first = f.readline()
+        if not first.startswith("#"):
+            f.seek(0)
         return list(csv.DictReader(f))
+
+
+def read_provenance(path: str | Path) -> dict | None:
+    """The provenance of a sweep CSV (:func:`cagegrasp.sweep_file.provenance`), or None."""
+    import json
+
+    from cagegrasp.sweep_file import PROVENANCE_PREFIX
+
+    with open(path, "rb") as f:
+        first = f.readline()
+    if not first.startswith(PROVENANCE_PREFIX):
+        return None
+    return json.loads(first[len(PROVENANCE_PREFIX):])
 
 
 # ----------------------------------------------------------------- running
@@ -192,6 +230,7 @@ class SweepSummary:
     feasible: int
     seconds: float
     out: str
+    provenance: dict | None = None
 
     def to_json(self) -> dict:
         return dict(self.__dict__)
@@ -216,20 +255,56 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
         progress: show a tqdm progress bar (on stderr).
         condition: ``"sound"`` (each class's optimum certified by the exact check at
             ``tolerance``; a row is feasible only where its verdict holds) or ``"paper"``.
+
+    The file's provenance (:func:`cagegrasp.sweep_file.provenance`) must match a
+    resumed file's; the file is locked while the sweep runs (a second sweep on
+    it is refused); a run that writes no row leaves no file it created; a
+    symlink ``out`` is followed (its target is written, the link kept).
     """
+    from cagegrasp.design.validate import as_design, boolean, choice
+    from cagegrasp.kinematics.exact.hand import check_tolerance
+    from cagegrasp.optimize.executor import executor_spec
+
+    design = as_design(design)
+    exact, progress = boolean("exact", exact), boolean("progress", progress)
+    condition = choice("condition", condition, ("sound", "paper"))
+    tolerance = check_tolerance(tolerance)
+    if not cases or not all(isinstance(c, Case) for c in cases):
+        raise InvalidParameterError("cases", type(cases).__name__, "must be a non-empty sequence "
+                                    "of Case (make_cases)")
+    spec_x = executor_spec(jobs, scheduler)
+    given = Path(out)
+    if given.suffix.lower() != ".csv":
+        raise InvalidParameterError("--out", str(given), "must end in .csv")
+    out = Path(os.path.realpath(given))  # a symlink is followed: its target is the file
+    if not out.parent.is_dir():
+        raise InvalidParameterError("--out", str(given), f"folder {out.parent} does not exist")
+    prov = provenance(design, condition, tolerance, exact)
+    with OutputLock(out):
+        existed = out.exists() and out.stat().st_size > 0
+        written = [0]
+        try:
+            return _run_locked(design, cases, out, given, prov, spec_x, exact, tolerance, progress,
+                               condition, written)
+        except BaseException:
+            if not existed and written[0] == 0:  # nothing of this run is worth keeping
+                try:
+                    out.unlink()
+                except OSError:
+                    pass
+            raise
+
+
+def _run_locked(design, cases, out, given, prov, spec_x, exact, tolerance, progress, condition,
+                count) -> SweepSummary:
+    """:func:`run_sweep` once the file is locked; ``count[0]`` counts the rows written."""
     from tqdm import tqdm
 
-    from cagegrasp.optimize.executor import executor_spec, Executor
+    from cagegrasp.optimize.executor import Executor
     from cagegrasp.sweep_solver import case_class, grid_foams
 
-    spec_x = executor_spec(jobs, scheduler)
-    out = Path(out)
-    if out.suffix.lower() != ".csv":
-        raise InvalidParameterError("--out", str(out), "must end in .csv")
-    if not out.parent.is_dir():
-        raise InvalidParameterError("--out", str(out), f"folder {out.parent} does not exist")
     header = columns(exact)
-    done = open_output(out, header)
+    done = open_output(out, header, prov)
     # cases of one class share their pose: keep them together, so a worker solves a class once
     todo = sorted((c for c in cases if c.key() not in done), key=lambda c: (case_class(c), c.key()))
     t0 = time.perf_counter()
@@ -247,9 +322,10 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
                 for row in rows:
                     writer.writerow(row)  # one write; a failure leaves the file as before it
                     written += 1
+                    count[0] = written
                     feasible += row[len(KEY_COLUMNS) + RESULT_COLUMNS.index("feasible")] == "true"
                     bar.update()
         finally:
             bar.close()
     return SweepSummary(len(cases), len(cases) - len(todo), written, feasible,
-                        time.perf_counter() - t0, str(out))
+                        time.perf_counter() - t0, str(given), prov)

@@ -1,6 +1,20 @@
-"""The output file of a sweep: rows checked on resume, rewritten atomically, appended safely.
+"""The output file of a sweep: its provenance, a lock, rows checked on resume, rewritten atomically.
 
-A sweep CSV holds a header and one row per solved case. On resume
+A sweep CSV holds a provenance line, a header and one row per solved case. The
+provenance line (:func:`provenance_line`) is a comment, ``# cagegrasp sweep``
+followed by a JSON object: the design's name and the SHA-256 of its content,
+the condition, the design's ``max_strain``, the exact check's tolerance and
+``exact`` (read the file with ``csv`` after skipping it, or
+``pandas.read_csv(path, skiprows=1)``; :func:`cagegrasp.sweep.read_rows` does).
+A resume whose configuration differs is refused before anything is touched
+(:class:`~cagegrasp.exceptions.InvalidParameterError` naming the first field
+that differs and both values): rows of another design or condition never mix.
+
+While a sweep runs, :class:`OutputLock` holds an exclusive ``fcntl`` lock on
+``.NAME.lock`` beside the file (it holds the PID of the holder): a second
+sweep on the same file is refused at once, naming that PID.
+
+ On resume
 (:func:`open_output`) every row is checked: it must parse completely (as many
 cells as the header, UTF-8, one line) and each cell must lie in its column's
 domain (:data:`RULES`: the key's radii positive with ``r_min <= r_max``, foam
@@ -21,7 +35,11 @@ file is as it was before the failing row. Lengths in mm, angles in deg.
 from __future__ import annotations
 
 import csv
+import errno
+import fcntl
+import hashlib
 import io
+import json
 import math
 import os
 from pathlib import Path
@@ -108,18 +126,67 @@ def _parse_line(line: bytes) -> list[str] | None:
     return rows[0] if len(rows) == 1 else None
 
 
-def open_output(path: Path, header: Sequence[str]) -> set[tuple[str, ...]]:
+PROVENANCE_PREFIX = b"# cagegrasp sweep "
+#: The provenance fields, in the order a resume compares them.
+PROVENANCE_FIELDS = ("design", "design_sha256", "condition", "max_strain", "tolerance", "exact")
+
+
+def design_digest(design) -> str:
+    """The SHA-256 of a design's content (its design-file mapping as canonical JSON)."""
+    text = json.dumps(design.to_dict(), sort_keys=True, allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def provenance(design, condition: str, tolerance: float, exact: bool) -> dict:
+    """What a sweep file's rows depend on besides their keys (module docstring).
+
+    ``tolerance`` is recorded as None when it has no effect (no exact column and
+    the paper's condition, which is not certified).
+    """
+    used = exact or condition == "sound"
+    return {"design": design.name, "design_sha256": design_digest(design), "condition": condition,
+            "max_strain": float(design.max_strain),
+            "tolerance": float(tolerance) if used else None, "exact": bool(exact)}
+
+
+def provenance_line(prov: dict) -> bytes:
+    return PROVENANCE_PREFIX + json.dumps(prov, allow_nan=False).encode("utf-8") + b"\n"
+
+
+def _check_provenance(path: Path, line: bytes | None, prov: dict) -> None:
+    """Refuse a file written with another configuration (module docstring)."""
+    old = None
+    if line is not None and line.startswith(PROVENANCE_PREFIX):
+        try:
+            old = json.loads(line[len(PROVENANCE_PREFIX):].decode("utf-8"))
+        except (UnicodeDecodeError, ValueError):
+            old = None
+    if not isinstance(old, dict):
+        raise InvalidParameterError("--out", str(path), "has no provenance line (its first line "
+                                    "must be '# cagegrasp sweep {...}', as this version writes): "
+                                    "its rows cannot be matched to this configuration; use "
+                                    "another file")
+    for key in PROVENANCE_FIELDS:
+        if old.get(key) != prov[key]:
+            raise InvalidParameterError(key, prov[key], f"{path} was written with {key} = "
+                                        f"{old.get(key)!r}; resume it with the same "
+                                        "configuration, or use another --out")
+
+
+def open_output(path: Path, header: Sequence[str], prov: dict | None = None) -> set[tuple[str, ...]]:
     """Prepare ``path`` for appending and return the keys of the valid rows it has (module docstring).
 
-    A missing or empty file gets the header. A file with another header is an
-    error naming ``--out``: its rows belong to another kind of sweep.
+    A missing or empty file gets the provenance line ``prov`` and the header. A
+    file of another configuration (:func:`_check_provenance`) or with another
+    header is an error, and the file is left untouched.
 
     Raises:
-        InvalidParameterError: another header, or the file cannot be read.
+        InvalidParameterError: another provenance or header, or the file cannot be read.
         StorageError: the file cannot be written (the old file is left as it was).
     """
     path = Path(path)
-    head = (",".join(header) + "\n").encode()
+    prefix = b"" if prov is None else provenance_line(prov)
+    head = prefix + (",".join(header) + "\n").encode()
     try:
         if not path.exists() or path.stat().st_size == 0:
             replace_atomically(path, head)
@@ -128,6 +195,9 @@ def open_output(path: Path, header: Sequence[str]) -> set[tuple[str, ...]]:
     except OSError as exc:
         raise InvalidParameterError("--out", str(path), f"cannot be read: {exc.strerror or exc}") from None
     lines = data.split(b"\n")
+    if prov is not None:
+        _check_provenance(path, lines[0] if len(lines) > 1 else None, prov)
+        prefix, lines = lines[0] + b"\n", lines[1:]
     complete, tail = lines[:-1], lines[-1]  # tail: after the last newline (a cut write if any)
     first = _parse_line(complete[0]) if complete else None
     if first is None or tuple(first) != tuple(header):
@@ -144,8 +214,58 @@ def open_output(path: Path, header: Sequence[str]) -> set[tuple[str, ...]]:
         keys.add(tuple(cells[:n]))
         kept.append(line)
     if dropped:
-        replace_atomically(path, b"\n".join(kept) + b"\n")
+        replace_atomically(path, prefix + b"\n".join(kept) + b"\n")
     return keys
+
+
+class OutputLock:
+    """An exclusive lock on a sweep file while it is written (module docstring).
+
+    ``with OutputLock(path): ...``; a second holder gets an
+    :class:`~cagegrasp.exceptions.InvalidParameterError` naming ``--out`` and the
+    first holder's PID, at once (no waiting). The lock file is removed on exit.
+    """
+
+    def __init__(self, path: str | Path):
+        path = Path(path)
+        self.path = path.with_name(f".{path.name}.lock")
+        self.fd = None
+
+    def __enter__(self) -> "OutputLock":
+        for _ in range(5):  # the holder may remove the file between our open and our lock
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise StorageError("--out", str(self.path), exc.strerror or str(exc)) from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                holder = os.read(fd, 32).decode("ascii", "replace").strip() or "unknown"
+                os.close(fd)
+                if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                    raise StorageError("--out", str(self.path), exc.strerror or str(exc)) from None
+                raise InvalidParameterError("--out", str(self.path.with_name(self.path.name[1:-5])),
+                                            f"is being written by another sweep (PID {holder}); "
+                                            "wait for it to finish, or use another file") from None
+            try:
+                same = os.stat(self.path).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                os.ftruncate(fd, 0)
+                os.write(fd, f"{os.getpid()}\n".encode())
+                self.fd = fd
+                return self
+            os.close(fd)
+        raise StorageError("--out", str(self.path), "the lock file keeps being replaced")
+
+    def __exit__(self, *exc) -> None:
+        try:
+            os.unlink(self.path)
+        except OSError:
+            pass
+        os.close(self.fd)  # releases the lock
+        self.fd = None
 
 
 def replace_atomically(path: Path, data: bytes) -> None:

@@ -28,18 +28,12 @@ design can meet.
 
 from __future__ import annotations
 
-import math
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
-
-from cagegrasp.design.hand import HandDesign
+from cagegrasp.design.hand import HandDesign, read_toml
+from cagegrasp.design.scalars import MAX_LENGTH_MM, finite
 from cagegrasp.exceptions import InvalidParameterError, UnknownKeyError
 
 #: The design vector of co-design, in this order (mm): ``rho0, l0, l1, l2, thickness, width, foam``.
@@ -83,13 +77,14 @@ class DesignBounds:
 
 
 def _number(key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise InvalidParameterError(key, value, "must be a finite number (mm)")
-    return float(value)
+    x = finite(key, value)  # numpy numbers too; never a bool or a string
+    if abs(x) > MAX_LENGTH_MM:
+        raise InvalidParameterError(key, value, f"must be at most {MAX_LENGTH_MM:g} mm (1 km)")
+    return x
 
 
 def _pair(key: str, value: Any) -> tuple[float, float]:
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
+    if not isinstance(value, (list, tuple, str, bytes, dict)) and value is not None:
         x = _number(key, value)
         return x, x
     if not isinstance(value, (list, tuple)) or len(value) != 2:
@@ -101,7 +96,16 @@ def _pair(key: str, value: Any) -> tuple[float, float]:
 
 
 def parse_bounds(data: Mapping[str, Any], base: HandDesign, source: str = "bounds") -> DesignBounds:
-    """Validate a bounds mapping (module docstring) against the base design."""
+    """Validate a bounds mapping (module docstring) against the base design.
+
+    ``data`` is a mapping (a bounds file's TOML); ``base`` a
+    :class:`~cagegrasp.design.hand.HandDesign`; anything else is an error naming them.
+    """
+    if not isinstance(data, Mapping):
+        raise InvalidParameterError("bounds", data, "must be a mapping of design keys to [min, max] "
+                                    f"(a bounds file's TOML), not {type(data).__name__}")
+    if not isinstance(base, HandDesign):
+        raise InvalidParameterError("base", base, f"must be a HandDesign, not {type(base).__name__}")
     for key in data:
         if key not in FILE_KEYS:
             raise UnknownKeyError(key, FILE_KEYS, source)
@@ -146,8 +150,5 @@ def load_bounds(path: str | Path, base: HandDesign) -> DesignBounds:
     path = Path(path)
     if not path.is_file():
         raise InvalidParameterError("--bounds", str(path), "must be an existing TOML file")
-    try:
-        data = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InvalidParameterError("--bounds", str(path), f"is not valid TOML: {exc}") from None
+    data = read_toml(path, "--bounds")
     return parse_bounds(data, base, source=f"bounds file {path}")

@@ -141,6 +141,9 @@ class HandDesign:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen)
         if not isinstance(self.name, str) or not self.name.strip():
             raise InvalidParameterError("name", self.name, "must be a non-empty string")
+        if not self.name.isprintable() or len(self.name) > MAX_NAME_CHARS:
+            raise InvalidParameterError("name", self.name, "must be printable text (no control "
+                                        f"characters such as NUL), at most {MAX_NAME_CHARS} characters")
         for key in ("finger_base_radius", "palm_plate_radius", "palm_thickness",
                     "link_thickness", "link_width"):
             set_(key, check_positive(key, getattr(self, key)))
@@ -220,23 +223,68 @@ class HandDesign:
 
     @classmethod
     def load(cls, path: str | Path) -> "HandDesign":
-        """Read a TOML design file (mm, deg)."""
+        """Read a TOML design file (mm, deg); bounded as :func:`read_toml`."""
         path = Path(path)
-        try:
-            raw = path.read_bytes()
-        except OSError as exc:
-            raise InvalidParameterError("design file", str(path),
-                                        f"cannot be read: {exc.strerror or exc}") from None
-        try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise InvalidParameterError("design file", str(path), "is not UTF-8 text (byte "
-                                        f"0x{raw[exc.start]:02x} at offset {exc.start})") from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise InvalidParameterError("design file", str(path), f"is not valid TOML: {exc}") from None
+        data = read_toml(path, "design file")
         return cls.from_dict(data, source=f"design file {path}")
+
+
+#: The largest design or bounds file read (bytes): checked before reading.
+MAX_FILE_BYTES = 1 << 20
+#: The deepest nesting of tables and arrays a design or bounds file may have
+#: (``link_lengths = [[min, max], ...]`` in a bounds file is 2).
+MAX_NESTING = 4
+#: The longest design name (characters).
+MAX_NAME_CHARS = 200
+
+
+def _depth(value: Any, limit: int, level: int = 0) -> int:
+    """The nesting depth of a parsed TOML value, counting no further than ``limit + 1``."""
+    if level > limit or not isinstance(value, (dict, list)):
+        return level
+    items = value.values() if isinstance(value, dict) else value
+    return max((_depth(v, limit, level + 1) for v in items), default=level + 1)
+
+
+def read_toml(path: str | Path, field: str) -> dict:
+    """A TOML file's mapping, read only if it is at most :data:`MAX_FILE_BYTES` (mm, deg).
+
+    The size is checked before the file is read (an 8 GB file is never loaded),
+    and at most ``MAX_FILE_BYTES + 1`` bytes are read (a file that grows while
+    read); the text must be UTF-8 and TOML, nested at most :data:`MAX_NESTING`
+    levels (a deeply nested file is refused, never a ``RecursionError``).
+
+    Raises:
+        InvalidParameterError: naming ``field`` and the file, for each of these.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            if size > MAX_FILE_BYTES:
+                raise InvalidParameterError(field, str(path), f"is {size} bytes; a design or bounds "
+                                            f"file is at most {MAX_FILE_BYTES} bytes (1 MiB)")
+            raw = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise InvalidParameterError(field, str(path),
+                                    f"cannot be read: {exc.strerror or exc}") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise InvalidParameterError(field, str(path), f"is over {MAX_FILE_BYTES} bytes (1 MiB)")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InvalidParameterError(field, str(path), "is not UTF-8 text (byte "
+                                    f"0x{raw[exc.start]:02x} at offset {exc.start})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidParameterError(field, str(path), f"is not valid TOML: {exc}") from None
+    except RecursionError:
+        data = None
+    if data is None or _depth(data, MAX_NESTING) > MAX_NESTING:
+        raise InvalidParameterError(field, str(path), f"is nested deeper than {MAX_NESTING} levels "
+                                    "(tables and arrays)")
+    return data
 
 
 def bundled_designs() -> dict[str, Path]:

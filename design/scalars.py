@@ -57,3 +57,43 @@ def length(field: str, value: Any, maximum: float = MAX_LENGTH_MM, what: str = "
     if x > maximum:
         raise InvalidParameterError(field, value, f"must be at most {maximum:g} mm ({what})")
     return x
+
+
+def integer(field: str, value: Any, lo: int | None = None, hi: int | None = None) -> int:
+    """A whole number (a Python ``int`` or a numpy integer) in ``[lo, hi]``, else an error naming ``field``.
+
+    ``bool``, floats (``2.5``, and ``2.0`` too: a count is not a measurement),
+    strings and ``None`` are refused by type.
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iu":
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise InvalidParameterError(field, value, f"must be a whole number, not {type(value).__name__}")
+    n = int(value)
+    if (lo is not None and n < lo) or (hi is not None and n > hi):
+        where = (f"from {lo} to {hi}" if lo is not None and hi is not None
+                 else f"at least {lo}" if lo is not None else f"at most {hi}")
+        raise InvalidParameterError(field, n, f"must be a whole number {where}")
+    return n
+
+
+def boolean(field: str, value: Any) -> bool:
+    """``True`` or ``False`` (a numpy bool too), else an error naming ``field`` (no truthy strings)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise InvalidParameterError(field, value, f"must be True or False, not {type(value).__name__}")
+
+
+def choice(field: str, value: Any, options) -> str:
+    """One of the strings ``options`` (case-sensitive), else an error naming ``field`` and them."""
+    if not isinstance(value, str) or value not in options:
+        raise InvalidParameterError(field, value, "must be one of " + ", ".join(map(str, options)))
+    return value
+
+
+def bounded(field: str, value: Any, lo: float, hi: float, unit: str = "") -> float:
+    """A finite real number in ``[lo, hi]``, else an error naming ``field`` and the interval."""
+    x = finite(field, value)
+    if not lo <= x <= hi:
+        raise InvalidParameterError(field, value, f"must lie within [{lo:g}, {hi:g}]{' ' + unit if unit else ''}")
+    return x

@@ -10,6 +10,11 @@ so that the same rules hold for the CLI, notebooks and robot code:
   numbers and any other type are an
   :class:`~cagegrasp.exceptions.InvalidParameterError` naming the argument and
   the type (``"42.5"`` is not silently read as 42.5).
+* **Counts, switches and choices** (:func:`~cagegrasp.design.scalars.integer`,
+  :func:`~cagegrasp.design.scalars.boolean`, :func:`~cagegrasp.design.scalars.choice`):
+  an integer is a Python or numpy integer (never ``2.5``, ``"3"`` or ``True``), a
+  boolean is ``True`` or ``False`` (never the truthy ``"no"``), a choice is one
+  of its strings exactly.
 * **Designs** (:func:`as_design`) are a :class:`~cagegrasp.design.hand.HandDesign`,
   the name of a bundled design, or the path (``str`` or ``os.PathLike``) of a
   design file; anything else is the same error naming ``design``.
@@ -30,7 +35,8 @@ from typing import Any
 import numpy as np
 
 from cagegrasp.design.hand import HandDesign, load_design
-from cagegrasp.design.scalars import MAX_LENGTH_MM, length, real
+from cagegrasp.design.scalars import (MAX_LENGTH_MM, boolean, bounded, choice, finite,  # noqa: F401
+                                      integer, length, real)
 from cagegrasp.exceptions import InvalidParameterError
 #: An object radius may be at most this many times :func:`hand_size`.
 RADIUS_FACTOR = 10.0

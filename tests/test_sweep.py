@@ -102,7 +102,7 @@ def test_rows(design, cases, reference, tmp_path):
 def test_resume_after_truncation(design, cases, reference, tmp_path):
     out = tmp_path / "s.csv"
     lines = reference.splitlines(keepends=True)
-    out.write_text("".join(lines[:6]) + lines[6][:17])  # 5 rows and a row cut short
+    out.write_text("".join(lines[:7]) + lines[7][:17])  # provenance, header, 5 rows, a row cut short
     s = run_sweep(design, cases, out)
     assert (s.skipped, s.written) == (5, 7)
     assert out.read_text() == reference

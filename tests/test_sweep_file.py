@@ -63,7 +63,7 @@ def test_row_domains():
 
 def test_corrupt_rows_are_dropped_and_solved_again(design, cases, reference, tmp_path):
     lines = reference.splitlines(keepends=True)
-    head, rows = lines[0], lines[1:]
+    head, rows = lines[0] + lines[1], lines[2:]  # the provenance line and the header
     strain = columns(False).index("max_strain")
     feas = columns(False).index("feasible")
     bad_strain = _cells(rows[3])
@@ -84,10 +84,10 @@ def test_corrupt_rows_are_dropped_and_solved_again(design, cases, reference, tmp
     # kept: rows 0, 1, 2, 6; solved again: 3, 4, 5, 7
     assert (s.skipped, s.written) == (4, 4)
     got = out.read_bytes().splitlines(keepends=True)
-    assert got[0] == head and sorted(got[1:]) == sorted(rows)  # the uninterrupted run's rows
+    assert got[0] + got[1] == head and sorted(got[2:]) == sorted(rows)  # the uninterrupted run's rows
     s = run_sweep(design, cases, out)  # a rerun counts each row once and writes nothing
     assert (s.skipped, s.written) == (8, 0)
-    assert sorted(out.read_bytes().splitlines(keepends=True)[1:]) == sorted(rows)
+    assert sorted(out.read_bytes().splitlines(keepends=True)[2:]) == sorted(rows)
     assert [p.name for p in tmp_path.iterdir()] == ["s.csv"]  # no temporary file left
 
 
@@ -111,12 +111,12 @@ def test_full_disk_leaves_the_file_as_before_the_failing_row(design, cases, refe
                                                             monkeypatch):
     lines = reference.splitlines(keepends=True)
     out = tmp_path / "s.csv"
-    # the header (1 write), 3 rows, then the 4th row meets a full disk
+    # the provenance line and the header (1 write), 3 rows, then the 4th row meets a full disk
     _full_disk_after(monkeypatch, 4)
     with pytest.raises(StorageError) as err:
         run_sweep(design, cases, out)
     assert err.value.field == "--out" and "No space left on device" in str(err.value)
-    assert out.read_bytes() == b"".join(lines[:4])  # header and 3 whole rows, nothing partial
+    assert out.read_bytes() == b"".join(lines[:5])  # head and 3 whole rows, nothing partial
     monkeypatch.undo()
     s = run_sweep(design, cases, out)  # free space again: resume
     assert (s.skipped, s.written) == (3, 5) and out.read_bytes() == reference
@@ -126,7 +126,7 @@ def test_full_disk_during_the_rewrite_keeps_the_old_file(design, cases, referenc
                                                          monkeypatch):
     lines = reference.splitlines(keepends=True)
     out = tmp_path / "s.csv"
-    before = b"".join(lines[:3]) + b"garbage,,\n"  # a row to drop: a rewrite
+    before = b"".join(lines[:4]) + b"garbage,,\n"  # a row to drop: a rewrite
     out.write_bytes(before)
     _full_disk_after(monkeypatch, 0)
     with pytest.raises(StorageError):
@@ -143,7 +143,7 @@ def test_cli_full_disk_is_exit_3_with_one_line(tmp_path, monkeypatch, capsys):
     assert code == 3
     assert err.count("\n") == 1 and "--out" in err and "No space left on device" in err
     assert "Traceback" not in err
-    assert out.read_bytes() == (",".join(columns(False)) + "\n").encode()
+    assert not out.exists()  # no row written: the file this run created is removed
 
 
 def test_exact_row_without_a_cage_pocket(tmp_path, capsys):

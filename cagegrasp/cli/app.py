@@ -8,19 +8,23 @@ the one list of them: a new group is one new module and one line there.
 Exit codes: 0 the condition holds / the request is feasible; 1 it does not
 hold / is infeasible; 2 bad input (the message names the field, the value and
 what is allowed; never a traceback); 3 a solver or a resource failed (memory,
-time budget, a full disk, I/O). Usage errors are one line with a pointer to
+time budget, a full disk, I/O); 130 interrupted by Ctrl-C and 143 stopped by
+SIGTERM (one line; files are closed on the way out: a sweep keeps its rows). Usage errors are one line with a pointer to
 ``--help``; :func:`main` turns every failure into its code (:func:`exit_code`).
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 
 from cagegrasp import __version__
 from cagegrasp.cli import codesign, core, optimize, simulate, studies
-from cagegrasp.cli.common import EXIT_INPUT, EXIT_SOLVER
-from cagegrasp.exceptions import CagegraspError, SolverError, StorageError
+from cagegrasp.cli.common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_SOLVER
+from cagegrasp.exceptions import CagegraspError, InvalidParameterError, SolverError, StorageError
+
+EXIT_TERMINATED = 143  #: stopped by SIGTERM (128 + 15)
 
 #: the command groups, in the order of ``cagegrasp --help``
 COMMAND_GROUPS = (
@@ -80,6 +84,41 @@ def _describe(exc: BaseException) -> str:
     return f"internal error: {type(exc).__name__}: {exc} (a bug: please report the command)"
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C so that files are closed on the way out."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _flags(parser: argparse.ArgumentParser, command: str) -> dict[str, str]:
+    """The command's option flags by argparse destination (``max_iter`` -> ``--max-iter``)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction) and command in action.choices:
+            return {a.dest: max(a.option_strings, key=len)
+                    for a in action.choices[command]._actions if a.option_strings}
+    return {}
+
+
+def _in_flags(exc: BaseException, parser, command: str) -> BaseException:
+    """A library error that names an argument (``max_iter``) re-named by its flag (``--max-iter``).
+
+    The library names its own arguments; on the command line the user typed a
+    flag, so the message names the flag.
+    """
+    field = getattr(exc, "field", None)
+    if not isinstance(exc, InvalidParameterError) or not isinstance(field, str):
+        return exc
+    flag = _flags(parser, command).get(field)
+    text = str(exc)
+    if flag is None or not text.startswith(field):
+        return exc
+    new = InvalidParameterError(flag, exc.value, exc.allowed)
+    new.args = (flag + text[len(field):],)
+    return new
+
+
 def main(argv: list[str] | None = None, *, reraise: bool = False) -> int:
     """Run the CLI; returns the exit code (0, 1, 2 or 3; see the module docstring).
 
@@ -94,13 +133,26 @@ def main(argv: list[str] | None = None, *, reraise: bool = False) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help, --version (0) or a usage error (2)
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_INPUT)
+    previous = None
+    try:  # SIGTERM stops a command the way Ctrl-C does (files closed, one line, its code)
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread: leave the signal alone
+        previous = None
     try:
         return int(args.func(args))
     except (CagegraspError, OSError, MemoryError, UnicodeError) as exc:
+        exc = _in_flags(exc, parser, args.command)
         code, line = exit_code(exc), _describe(exc)
+    except KeyboardInterrupt as exc:
+        term = isinstance(exc, Terminated)
+        code = EXIT_TERMINATED if term else EXIT_INTERRUPTED
+        line = ("terminated (SIGTERM)" if term else "interrupted (Ctrl-C)") + "; nothing more written"
     except Exception as exc:  # noqa: BLE001 - the last line of defence (module docstring)
         if reraise:
             raise
         code, line = EXIT_SOLVER, _describe(exc)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     print(f"cagegrasp {args.command}: {' '.join(line.split())}", file=sys.stderr)
     return code

@@ -75,15 +75,14 @@ def cmd_export(args) -> int:
 # ----------------------------------------------------------------- sweep
 def cmd_sweep(args) -> int:
     from cagegrasp.design.hand import load_design
-    from cagegrasp.sweep import foam_pairs, make_cases, parse_spec, run_sweep
+    from cagegrasp.sweep import fixed_foams, foam_pairs, make_cases, parse_spec, run_sweep
 
     design = load_design(args.design)
     spec = lambda flag, value: None if value is None else parse_spec(flag, value)  # noqa: E731
     if args.foam is not None:
         if args.foam_min is not None or args.foam_max is not None:
             raise InvalidParameterError("--foam", args.foam, "give --foam or --foam-min/--foam-max, not both")
-        fixed = spec("--foam", args.foam)
-        foams = [(lo, hi) for lo, hi in foam_pairs(fixed, fixed, ("--foam", "--foam")) if lo == hi]
+        foams = fixed_foams(spec("--foam", args.foam))
     else:
         foams = foam_pairs(spec("--foam-min", args.foam_min) or (design.foam_bounds[0],),
                            spec("--foam-max", args.foam_max) or (design.foam_bounds[1],))
@@ -99,7 +98,11 @@ def cmd_sweep(args) -> int:
         print(f"cagegrasp sweep: interrupted; every finished row is in {args.out}; run the same "
               "command again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
-    rows = [("design", design.name), ("cases", str(s.cases)),
+    prov = s.provenance or {}
+    rows = [("design", f"{design.name} (sha256 {prov.get('design_sha256', '?')[:12]})"),
+            ("configuration", f"condition {prov.get('condition')}, tolerance "
+                              f"{prov.get('tolerance')}, exact {prov.get('exact')}"),
+            ("cases", str(s.cases)),
             ("already in the file", str(s.skipped)), ("written", str(s.written)),
             ("feasible (written)", str(s.feasible)), ("time", f"{s.seconds:.1f} s"),
             ("output", s.out)]
