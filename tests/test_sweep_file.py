@@ -1,16 +1,22 @@
-"""The sweep's output file: corrupt rows dropped on resume, atomic rewrites, a full disk."""
+"""The sweep's output file: corrupt rows dropped on resume, atomic rewrites, a full disk,
+its provenance checked on resume, its lock, a rejected run, a symlink."""
 
 from __future__ import annotations
 
 import errno
+import hashlib
+import json
 import os
+import subprocess
+import sys
+import time
 
 import pytest
 
 from cagegrasp import sweep_file
 from cagegrasp.cli import main
 from cagegrasp.design.hand import load_design
-from cagegrasp.exceptions import StorageError
+from cagegrasp.exceptions import InvalidParameterError, StorageError
 from cagegrasp.sweep import columns, make_cases, read_rows, run_sweep
 from cagegrasp.sweep_file import row_is_valid
 
@@ -159,3 +165,109 @@ def test_exact_row_without_a_cage_pocket(tmp_path, capsys):
     # the optimum of this case has no cage pocket: empty ranges, and an empty range never holds
     assert row["exact_rigid_lo"] == row["exact_rigid_hi"] == row["exact_grasp_lo"] == ""
     assert row["exact_verdict"] == "fails" and float(row["exact_bound"]) <= 0.5
+
+
+# ----------------------------------------------------------------- provenance, lock, symlink
+def test_the_file_records_its_configuration(design, reference, tmp_path):
+    from cagegrasp.sweep import read_provenance
+    from cagegrasp.sweep_file import design_digest
+
+    out = tmp_path / "s.csv"
+    out.write_bytes(reference)
+    prov = read_provenance(out)
+    # an independent digest: the design file's mapping as canonical JSON, hashed here
+    text = json.dumps(design.to_dict(), sort_keys=True)
+    assert prov == {"design": "maeda2012", "design_sha256": hashlib.sha256(text.encode()).hexdigest(),
+                    "condition": "sound", "max_strain": design.max_strain, "tolerance": 0.25,
+                    "exact": False}
+    assert design_digest(design.replace(link_width=design.link_width + 1e-9)) != prov["design_sha256"]
+
+
+@pytest.mark.parametrize("change, field, old, new", [
+    (dict(design="compact_gripper"), "design", "'maeda2012'", "'compact_gripper'"),
+    (dict(condition="paper"), "condition", "'sound'", "'paper'"),
+    (dict(tolerance=5.0), "tolerance", "0.25", "5"),
+    (dict(exact=True), "exact", "False", "True"),
+])
+def test_a_resume_with_another_configuration_is_refused_and_touches_nothing(
+        design, cases, reference, tmp_path, change, field, old, new):
+    out = tmp_path / "s.csv"
+    out.write_bytes(reference)
+    kwargs = dict(change)
+    d = load_design(kwargs.pop("design")) if "design" in kwargs else design
+    with pytest.raises(InvalidParameterError) as err:
+        run_sweep(d, cases, out, **kwargs)
+    assert err.value.field == field
+    assert f"written with {field} = {old}" in str(err.value) and f"= {new} is invalid" in str(err.value)
+    assert out.read_bytes() == reference
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.csv"]  # no lock or temporary file left
+
+
+def test_cli_resume_with_another_condition_is_exit_2_naming_the_flag(reference, tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    out.write_bytes(reference)
+    code = main(["sweep", "maeda2012", "--radius", "38:52:2", "--foam", "27", "--max-strain", "0.8",
+                 "--condition", "paper", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1
+    assert err.startswith("cagegrasp sweep: error: --condition = 'paper' is invalid")
+    assert "written with condition = 'sound'" in err
+    assert out.read_bytes() == reference
+
+
+def test_a_file_without_provenance_is_refused(design, cases, reference, tmp_path):
+    out = tmp_path / "s.csv"
+    old = b"".join(reference.splitlines(keepends=True)[1:])  # an older version's file: header first
+    out.write_bytes(old)
+    with pytest.raises(InvalidParameterError) as err:
+        run_sweep(design, cases, out)
+    assert err.value.field == "--out" and "no provenance line" in str(err.value)
+    assert out.read_bytes() == old
+
+
+def test_a_second_writer_is_refused_at_once_with_the_holders_pid(tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time\nfrom cagegrasp.sweep_file import OutputLock\n"
+         f"with OutputLock({str(out)!r}):\n    print('locked', flush=True)\n    sys.stdin.readline()"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        t0 = time.monotonic()
+        code = main(["sweep", "maeda2012", "--radius", "40", "--foam", "27", "--out", str(out)])
+        waited = time.monotonic() - t0
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1
+        assert f"PID {holder.pid}" in err and "another sweep" in err
+        assert waited < 30.0  # refused, not queued behind the holder (a sweep case takes longer)
+        assert not out.exists()  # the refused run wrote nothing
+    finally:
+        holder.communicate("\n", timeout=30)
+    assert holder.returncode == 0
+    assert not (tmp_path / ".s.csv.lock").exists()  # the holder removed its lock file
+
+
+def test_a_rejected_run_leaves_no_file(design, cases, tmp_path, monkeypatch):
+    from cagegrasp import sweep_solver
+
+    def refuse(self, case):
+        raise InvalidParameterError("tolerance", 1e-9, "a stand-in for a case the worker refuses")
+
+    monkeypatch.setattr(sweep_solver.CaseSolver, "row", refuse)
+    out = tmp_path / "s.csv"
+    with pytest.raises(InvalidParameterError):
+        run_sweep(design, cases, out)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_symlink_out_is_followed_not_replaced(design, cases, reference, tmp_path):
+    target = tmp_path / "data" / "real.csv"
+    target.parent.mkdir()
+    link = tmp_path / "link.csv"
+    link.symlink_to(target)
+    s = run_sweep(design, cases, link)
+    assert s.written == 8 and s.out == str(link)
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    assert target.read_bytes() == reference
+    s = run_sweep(design, cases, link)  # resumed through the link
+    assert (s.skipped, s.written) == (8, 0) and link.is_symlink()
