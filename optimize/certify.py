@@ -19,6 +19,11 @@ looks at every centre of the cage pocket and is the guarantee. The loop:
    tighter tolerance ``max(CERTIFY_FLOOR, tolerance / 2.5)``;
 6. what is left is reported as it is.
 
+Whatever the loop carries (the tolerance, whether it was tightened, the coarser
+check kept in case the finer one does not fit the budget) belongs to one answer:
+it is reset when a cut gives a new answer, so the certificate reported always
+describes the pose reported.
+
 What the answer says (the README's table): ``feasible`` is true only when every
 margin of the condition is positive AND the verdict is ``holds``; ``status``
 stays the solver's (``"optimal"``), and ``certified`` carries the verdict, the
@@ -93,6 +98,8 @@ def certified_optimum(req: Request, tolerance: float, solve: Callable[[Request],
             if clearance > req.r_min - res.margins["soft_sound"] + CUT_MIN:
                 req = dataclasses.replace(req, cuts=req.cuts + (cut,))
                 res = solve(req)
+                # a new answer (a new pose): nothing the loop carries belongs to it any more
+                tol, tightened, coarser = tolerance, False, None
                 continue
         if verdict == "undecided" and not tightened and tol > CERTIFY_FLOOR:
             coarser = (tol, ex)
