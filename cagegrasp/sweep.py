@@ -238,7 +238,8 @@ class SweepSummary:
 
 def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, jobs=None,
               scheduler: str | None = None, exact: bool = False, tolerance: float = 0.25,
-              progress: bool = False, condition: str = "sound") -> SweepSummary:
+              progress: bool = False, condition: str = "sound",
+              scheduler_timeout: float | None = None) -> SweepSummary:
     """Solve the cases not yet in ``out`` and append one row each (flushed per row).
 
     Args:
@@ -250,6 +251,7 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
             cluster at ``scheduler`` / ``DASK_SCHEDULER_ADDRESS``). The rows are
             written in the same order, with the same values, wherever they run; a
             worker that dies loses no row (its tasks are run again elsewhere).
+        scheduler_timeout: how long to wait for a worker on a cluster (s, default 30).
         exact: add the exact grasp range per case (columns ``exact_*``).
         tolerance: the exact check's error bound (mm).
         progress: show a tqdm progress bar (on stderr).
@@ -272,7 +274,7 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
     if not cases or not all(isinstance(c, Case) for c in cases):
         raise InvalidParameterError("cases", type(cases).__name__, "must be a non-empty sequence "
                                     "of Case (make_cases)")
-    spec_x = executor_spec(jobs, scheduler)
+    spec_x = executor_spec(jobs, scheduler, scheduler_timeout)
     given = Path(out)
     if given.suffix.lower() != ".csv":
         raise InvalidParameterError("--out", str(given), "must end in .csv")

@@ -46,7 +46,9 @@ import numpy as np
 
 from cagegrasp.design.bounds import VECTOR_KEYS, DesignBounds, base_vector, design_at
 from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, slots
-from cagegrasp.design.hand import HandDesign, check_finite, check_max_strain, check_positive
+from cagegrasp.design.hand import HandDesign, check_max_strain
+from cagegrasp.design.validate import (MAX_LENGTH_MM, RADIUS_FACTOR, as_design, boolean, choice,
+                                       integer, length, real)
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError, NotConvergedError
 from cagegrasp.kinematics.quantities import check_pose
 from cagegrasp.optimize.codesign_nlp import codesign_solver, pack_start, solve_joint
@@ -122,44 +124,77 @@ def make_problem(base: HandDesign, bounds: DesignBounds, *, objects=None, cover=
         starts: multistart size; seed: the Sobol scramble's seed.
         tolerance: the exact check's error bound (mm).
     """
+    base = as_design(base, "base")
+    if isinstance(bounds, Mapping):
+        from cagegrasp.design.bounds import parse_bounds
+
+        bounds = parse_bounds(bounds, base)
+    if not isinstance(bounds, DesignBounds):
+        raise InvalidParameterError("bounds", bounds, "must be DesignBounds (load_bounds, "
+                                    f"parse_bounds) or a mapping of them, not {type(bounds).__name__}")
     if (objects is None) == (cover is None):
         raise InvalidParameterError("objects", objects, "give the objects or a cover, not both or neither")
+    limit = _max_radius(base, bounds)
+    radius = lambda f, v: length(f, v, limit, f"{RADIUS_FACTOR:g} times the largest hand the "  # noqa: E731
+                                 "bounds allow")
     if objects is not None:
         if poses is not None:
-            raise InvalidParameterError("--poses", poses, "only with --cover")
-        ranges = parse_objects(objects) if isinstance(objects, str) else tuple(
-            (check_positive("objects", lo), check_positive("objects", hi)) for lo, hi in objects)
+            raise InvalidParameterError("poses", poses, "only with a cover")
+        ranges = parse_objects(objects, "objects") if isinstance(objects, str) else _ranges(objects)
+        ranges = tuple((radius("objects", lo), radius("objects", hi)) for lo, hi in ranges)
         for lo, hi in ranges:
             if lo > hi:
                 raise InvalidParameterError("objects", [lo, hi], "a range's min must not exceed its max")
         cov = None
     else:
-        if not isinstance(cover, (list, tuple)) or len(cover) != 2:
-            raise InvalidParameterError("--cover", cover, "must be R_LO R_HI (mm)")
-        lo, hi = check_positive("--cover R_LO", cover[0]), check_positive("--cover R_HI", cover[1])
+        if not isinstance(cover, (list, tuple, np.ndarray)) or len(cover) != 2:
+            raise InvalidParameterError("cover", cover, "must be (R_LO, R_HI) (mm)")
+        lo, hi = radius("cover", cover[0]), radius("cover", cover[1])
         if lo >= hi:
-            raise InvalidParameterError("--cover", [lo, hi], "R_LO must be below R_HI")
-        if isinstance(poses, bool) or not isinstance(poses, int) or poses < 1:
-            raise InvalidParameterError("--poses", poses, "must be a whole number of at least 1")
-        if poses > MAX_RANGES:
-            raise InvalidParameterError("--poses", poses, f"at most {MAX_RANGES}")
+            raise InvalidParameterError("cover", [lo, hi], "R_LO must be below R_HI")
+        poses = integer("poses", poses, 1, MAX_RANGES)
         cuts = np.linspace(lo, hi, poses + 1)
         ranges = tuple((float(a), float(b)) for a, b in zip(cuts[:-1], cuts[1:]))
         cov = (lo, hi)
     if not 1 <= len(ranges) <= MAX_RANGES:
         raise InvalidParameterError("objects", len(ranges), f"between 1 and {MAX_RANGES} ranges")
     ms = base.max_strain if max_strain is None else check_max_strain(max_strain)
-    cond = DEFAULT_CONDITION if condition is None else condition
-    if cond not in CONDITIONS:
-        raise InvalidParameterError("--condition", cond, f"must be one of {', '.join(CONDITIONS)}")
-    if isinstance(starts, bool) or not isinstance(starts, int) or not 1 <= starts <= MAX_STARTS:
-        raise InvalidParameterError("--starts", starts, f"must be a whole number in [1, {MAX_STARTS}]")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise InvalidParameterError("seed", seed, "must be a non-negative whole number")
-    tol = check_finite("tolerance", tolerance)
-    if tol < 0.01:
-        raise InvalidParameterError("--tolerance", tol, "must be at least 0.01 mm")
+    cond = choice("condition", DEFAULT_CONDITION if condition is None else condition,
+                  tuple(CONDITIONS))
+    starts = integer("starts", starts, 1, MAX_STARTS)
+    seed = integer("seed", seed, 0, 2 ** 63 - 1)
+    from cagegrasp.kinematics.exact.hand import check_tolerance
+
+    tol = check_tolerance(tolerance)  # the exact check's own bounds, before any search
     return CodesignProblem(base, bounds, ranges, cov, ms, cond, starts, seed, tol)
+
+
+def _max_radius(base: HandDesign, bounds: DesignBounds) -> float:
+    """The largest object radius (mm) a problem accepts: RADIUS_FACTOR x the largest hand
+    the bounds allow (:func:`cagegrasp.design.validate.hand_size` at every upper bound)."""
+    hi = dict(zip(VECTOR_KEYS, bounds.hi))
+    reach = (hi["finger_base_radius"] + hi["link_lengths[0]"] + hi["link_lengths[1]"]
+             + hi["link_lengths[2]"] + hi["link_thickness"] + max(hi["foam"], base.foam_bounds[1]))
+    return min(MAX_LENGTH_MM, RADIUS_FACTOR * max(base.palm_plate_radius, reach))
+
+
+def _ranges(objects) -> tuple:
+    """Object ranges from a sequence of pairs ``(R_min, R_max)`` or single radii (mm)."""
+    allowed = "must be a sequence of radius ranges (R_min, R_max) or radii (mm), or a spec string"
+    if not isinstance(objects, (list, tuple, np.ndarray)):
+        raise InvalidParameterError("objects", objects, f"{allowed}, not {type(objects).__name__}")
+    out = []
+    for item in objects:
+        if isinstance(item, (list, tuple, np.ndarray)):
+            if len(item) != 2:
+                raise InvalidParameterError("objects", item, "a range is a pair (R_min, R_max) (mm)")
+            out.append((real("objects", item[0]), real("objects", item[1])))
+        else:
+            r = real("objects", item)
+            out.append((r, r))
+    if len(out) > MAX_RANGES:
+        raise InvalidParameterError("objects", len(out), f"between 1 and {MAX_RANGES} ranges")
+    return tuple(out)
 
 
 def start_vectors(problem: CodesignProblem) -> list[tuple[float, ...]]:
@@ -490,7 +525,8 @@ def _bound(pb: CodesignProblem, key: str, side: str) -> float:
 
 
 def codesign_problem(pb: CodesignProblem, *, jobs=None, scheduler: str | None = None,
-                     exact: bool = True, progress=None) -> CodesignResult:
+                     exact: bool = True, progress=None,
+                     scheduler_timeout: float | None = None) -> CodesignResult:
     """Solve a validated problem (module docstring) on the executor of ``jobs`` / ``scheduler``.
 
     Raises:
@@ -502,7 +538,8 @@ def codesign_problem(pb: CodesignProblem, *, jobs=None, scheduler: str | None = 
     t0 = time.perf_counter()
     tasks = [StartTask(pb, i, v) for i, v in enumerate(start_vectors(pb))]
     outcomes = []
-    with executor(jobs, scheduler) as ex:
+    exact = boolean("exact", exact)
+    with executor(jobs, scheduler, scheduler_timeout) as ex:
         where = ex.spec.describe()
         for i, out in ex.run(run_start, tasks, label=lambda i: f"start {i}"):
             outcomes.append(out)
@@ -553,7 +590,7 @@ def codesign_problem(pb: CodesignProblem, *, jobs=None, scheduler: str | None = 
 def codesign(base: HandDesign, bounds: DesignBounds, *, objects=None, cover=None, poses=None,
              max_strain=None, condition: str | None = None, starts: int = 32, seed: int = 0,
              tolerance: float = EXACT_TOLERANCE, jobs=None, scheduler: str | None = None,
-             exact: bool = True) -> CodesignResult:
+             exact: bool = True, scheduler_timeout: float | None = None) -> CodesignResult:
     """The hand's dimensions and one foam that maximise the worst margin over object ranges.
 
     Args:
@@ -573,7 +610,8 @@ def codesign(base: HandDesign, bounds: DesignBounds, *, objects=None, cover=None
     pb = make_problem(base, bounds, objects=objects, cover=cover, poses=poses,
                       max_strain=max_strain, condition=condition, starts=starts, seed=seed,
                       tolerance=tolerance)
-    return codesign_problem(pb, jobs=jobs, scheduler=scheduler, exact=exact)
+    return codesign_problem(pb, jobs=jobs, scheduler=scheduler, exact=exact,
+                            scheduler_timeout=scheduler_timeout)
 
 
 def warm_up(base: HandDesign, k: int) -> None:

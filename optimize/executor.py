@@ -19,27 +19,52 @@ order of completion, so a caller that reduces or writes in that order gets the
 same answer with any number of workers. A worker that dies mid-task (killed,
 out of memory) loses nothing: the scheduler resubmits its tasks to the other
 workers. A task whose workers died more than :data:`ALLOWED_FAILURES` times in
-a row (a task that kills its worker), or that raised, is reported as a
+a row (a task that kills its worker) is reported as a
 :class:`~cagegrasp.exceptions.ExecutorError` naming the task; so is a cluster
-left without any worker for :data:`NO_WORKERS_S` (never a silent hang).
+without any worker for ``timeout`` seconds (``--scheduler-timeout``, default
+:data:`SCHEDULER_TIMEOUT_S`; never a silent hang). A task that raised a project
+error re-raises it with its class wherever it ran: an
+:class:`~cagegrasp.exceptions.InputError` on a worker is bad input (exit 2) as
+it is in process.
+
+A scheduler address is validated before any connection: ``tcp://HOST:PORT`` or
+``HOST:PORT`` (port 1-65535, default 8786; HOST an IPv4 address, a bracketed
+IPv6 address or a host name). Other schemes (``tls://`` needs security
+settings these commands do not take, ``ucx://`` needs ucx-py) are bad input.
+Reaching it has two deadlines of :data:`CONNECT_TIMEOUT_S` each: the TCP
+connection, then the scheduler's handshake (a port that accepts and never
+answers is not a Dask scheduler), and the client's registration is bounded
+too. Timeouts are caught as both ``TimeoutError`` and ``asyncio.TimeoutError``
+(distinct classes before Python 3.11, which ``requires-python >= 3.10`` allows).
 """
 
 from __future__ import annotations
 
+import asyncio
+import ipaddress
 import os
+import re
+import socket
+import threading
 import time
 import uuid
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Sequence
 
-from cagegrasp.exceptions import ExecutorError, InvalidParameterError
+from cagegrasp.design.scalars import bounded, integer
+from cagegrasp.exceptions import CagegraspError, ExecutorError, InvalidParameterError
 
 ENV_ADDRESS = "DASK_SCHEDULER_ADDRESS"
 #: Worker deaths a task survives before it is reported: Dask resubmits it after each.
 ALLOWED_FAILURES = 2
-CONNECT_TIMEOUT_S = 10.0   #: how long to try to reach a scheduler
-NO_WORKERS_S = 60.0        #: a cluster without a worker this long is a failure, not a wait
+CONNECT_TIMEOUT_S = 10.0   #: each of: the TCP connection, the scheduler's handshake, registration
+SCHEDULER_TIMEOUT_S = 30.0  #: default wait for a worker on a cluster (``--scheduler-timeout``)
+TIMEOUT_RANGE_S = (1.0, 3600.0)  #: the waits ``--scheduler-timeout`` accepts (s)
+NO_WORKERS_S = SCHEDULER_TIMEOUT_S  #: a LocalCluster without a worker this long is a failure
 POLL_S = 2.0               #: how often a waiting run looks at the cluster
+#: The timeout classes of the asyncio world (one class from Python 3.11 on).
+TIMEOUTS = (TimeoutError, asyncio.TimeoutError)
+DEFAULT_PORT = 8786
 
 
 @dataclass(frozen=True)
@@ -48,6 +73,7 @@ class ExecutorSpec:
 
     jobs: int = 1
     scheduler: str | None = None
+    timeout: float = SCHEDULER_TIMEOUT_S
 
     @property
     def in_process(self) -> bool:
@@ -59,40 +85,117 @@ class ExecutorSpec:
         return "in process" if self.jobs == 1 else f"LocalCluster of {self.jobs} worker processes"
 
 
-def executor_spec(jobs=None, scheduler: str | None = None) -> ExecutorSpec:
-    """Validate ``jobs`` / ``scheduler`` (``--jobs``, ``--scheduler``); the environment's
-    :data:`ENV_ADDRESS` is used when neither is given."""
-    if jobs is not None and scheduler:
-        raise InvalidParameterError("--jobs", jobs, "give --jobs or --scheduler, not both")
-    if scheduler is None and jobs is None:
-        scheduler = os.environ.get(ENV_ADDRESS) or None
+def executor_spec(jobs=None, scheduler: str | None = None, timeout=None) -> ExecutorSpec:
+    """Validate ``jobs`` / ``scheduler`` / ``timeout`` (``--jobs``, ``--scheduler``,
+    ``--scheduler-timeout``, s); the environment's :data:`ENV_ADDRESS` is used when
+    neither ``jobs`` nor ``scheduler`` is given (and named in its errors)."""
+    t = SCHEDULER_TIMEOUT_S if timeout is None else bounded("scheduler_timeout", timeout,
+                                                            *TIMEOUT_RANGE_S, "s")
+    if jobs is not None and scheduler is not None:
+        raise InvalidParameterError("jobs", jobs, "give jobs or scheduler, not both")
+    field = "scheduler"
+    if scheduler is None and jobs is None and os.environ.get(ENV_ADDRESS):
+        scheduler, field = os.environ[ENV_ADDRESS], ENV_ADDRESS
     if scheduler is not None:
-        return ExecutorSpec(1, _check_address(scheduler))
-    j = 1 if jobs is None else jobs
-    if isinstance(j, bool) or not isinstance(j, int) or j < 1:
-        raise InvalidParameterError("--jobs", jobs, "must be a whole number of at least 1")
-    if j > 256:
-        raise InvalidParameterError("--jobs", jobs, "at most 256 local worker processes")
-    return ExecutorSpec(j, None)
+        return ExecutorSpec(1, check_address(scheduler, field), t)
+    j = 1 if jobs is None else integer("jobs", jobs, 1, 256)
+    return ExecutorSpec(j, None, t)
 
 
-def _check_address(scheduler) -> str:
-    """A scheduler address Dask can parse (``tcp://HOST:PORT``, ``HOST:PORT``, ``tls://...``)."""
-    allowed = "must be a scheduler address such as tcp://127.0.0.1:8786"
-    s = str(scheduler).strip()
-    if not s or any(c.isspace() for c in s):
-        raise InvalidParameterError("--scheduler", scheduler, allowed)
-    from distributed.comm.addressing import parse_address, parse_host_port
+_HOST_LABEL = re.compile(r"(?!-)[A-Za-z0-9-]{1,63}(?<!-)$")
 
+
+def _host_ok(host: str) -> bool:
+    if host.startswith("[") and host.endswith("]"):
+        try:
+            return ipaddress.ip_address(host[1:-1]).version == 6
+        except ValueError:
+            return False
+    if re.fullmatch(r"[0-9.]+", host):  # digits and dots: an IPv4 address or nothing
+        try:
+            ipaddress.IPv4Address(host)
+            return True
+        except ValueError:
+            return False
+    labels = host.rstrip(".").split(".")
+    return len(host) <= 253 and all(_HOST_LABEL.match(x) for x in labels)
+
+
+def check_address(scheduler, field: str = "scheduler") -> str:
+    """``tcp://HOST:PORT`` of a scheduler address (module docstring), else an error naming ``field``."""
+    allowed = "must be a scheduler address tcp://HOST:PORT (or HOST:PORT), e.g. tcp://127.0.0.1:8786"
+    if not isinstance(scheduler, str):
+        raise InvalidParameterError(field, scheduler, f"{allowed}; not {type(scheduler).__name__}")
+    s = scheduler.strip()
+    if not s or len(s) > 300 or not s.isprintable() or any(c.isspace() for c in s):
+        raise InvalidParameterError(field, scheduler, allowed)
+    scheme, sep, loc = s.partition("://")
+    if not sep:
+        scheme, loc = "tcp", s
+    if scheme.lower() != "tcp":
+        raise InvalidParameterError(field, scheduler, f"scheme {scheme}:// is not supported: only "
+                                    "tcp:// (tls:// needs security settings, ucx:// needs ucx-py)")
+    host, colon, port = loc.rpartition(":") if not loc.endswith("]") else (loc, "", "")
+    if not colon:
+        host, port = loc, str(DEFAULT_PORT)
+    if not host or not _host_ok(host) or not port.isdigit() or not 0 < int(port) < 65536:
+        raise InvalidParameterError(field, scheduler, allowed + " (port 1-65535)")
+    return f"tcp://{host}:{int(port)}"
+
+
+def _probe(address: str, timeout: float) -> None:
+    """Connect to ``address`` and wait for the first byte of the scheduler's handshake.
+
+    A Dask scheduler writes its handshake as soon as a connection is accepted;
+    a port that accepts and stays silent is not one. Each step has ``timeout`` s.
+    """
+    loc = address[len("tcp://"):]
+    host, _, port = loc.rpartition(":")
+    host = host.strip("[]")
     try:
-        scheme, loc = parse_address(s)
-        if scheme in ("tcp", "tls"):
-            host, port = parse_host_port(loc, default_port=8786)
-            if not host or not 0 < int(port) < 65536:
-                raise ValueError(s)
-    except (ValueError, TypeError):
-        raise InvalidParameterError("--scheduler", scheduler, allowed) from None
-    return s
+        sock = socket.create_connection((host, int(port)), timeout=timeout)
+    except OSError as exc:
+        raise ExecutorError(f"cannot reach the dask cluster at {address}: "
+                            f"{exc.strerror or exc or 'timed out'}") from None
+    try:
+        sock.settimeout(timeout)
+        first = sock.recv(1)
+    except OSError:  # socket.timeout is an OSError
+        first = None
+    finally:
+        sock.close()
+    if not first:
+        raise ExecutorError(f"cannot reach the dask cluster at {address}: it accepted the "
+                            "connection but " + ("sent no handshake within "
+                                                 f"{timeout:g} s" if first is None else
+                                                 "closed it") + " (not a Dask scheduler?)")
+
+
+def _client_within(address: str, timeout: float):
+    """A ``distributed.Client`` of ``address``, or ExecutorError if it is not made within ``timeout``."""
+    from distributed import Client
+
+    box: dict = {}
+
+    def make():
+        try:
+            box["client"] = Client(address, timeout=f"{timeout}s")
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            box["error"] = exc
+
+    th = threading.Thread(target=make, name="cagegrasp-connect", daemon=True)
+    th.start()
+    th.join(2.0 * timeout + 1.0)
+    if th.is_alive():
+        raise ExecutorError(f"cannot reach the dask cluster at {address}: the scheduler did not "
+                            f"register this client within {2 * timeout:g} s")
+    if "error" in box:
+        exc = box["error"]
+        if isinstance(exc, (OSError, ValueError) + TIMEOUTS):
+            raise ExecutorError(f"cannot reach the dask cluster at {address}: "
+                                f"{type(exc).__name__}: {exc}") from None
+        raise exc
+    return box["client"]
 
 
 class Executor:
@@ -111,14 +214,24 @@ class Executor:
 
         try:
             if self.spec.scheduler:
-                self._client = Client(self.spec.scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+                _probe(self.spec.scheduler, CONNECT_TIMEOUT_S)
+                self._client = _client_within(self.spec.scheduler, CONNECT_TIMEOUT_S)
+                try:
+                    self._client.wait_for_workers(1, timeout=self.spec.timeout)
+                except TIMEOUTS:
+                    raise ExecutorError(f"no worker joined the {self.spec.describe()} within "
+                                        f"{self.spec.timeout:g} s (scheduler_timeout, "
+                                        "--scheduler-timeout)") from None
             else:
                 with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
                     self._cluster = LocalCluster(n_workers=self.spec.jobs, threads_per_worker=1,
                                                  processes=True, dashboard_address=":0",
                                                  host="127.0.0.1")
                     self._client = Client(self._cluster)
-        except (OSError, TimeoutError, ValueError) as exc:
+        except ExecutorError:
+            self.__exit__(None, None, None)
+            raise
+        except (OSError, ValueError) + TIMEOUTS as exc:
             self.__exit__(None, None, None)
             raise ExecutorError(f"cannot reach the {self.spec.describe()}: {exc}") from None
         return self
@@ -130,6 +243,11 @@ class Executor:
         if self._cluster is not None:
             self._cluster.close()
             self._cluster = None
+
+    @property
+    def _no_workers_s(self) -> float:
+        """How long a run waits without any worker: the spec's timeout (module docstring)."""
+        return self.spec.timeout if self.spec.scheduler else min(self.spec.timeout, NO_WORKERS_S)
 
     @property
     def workers(self) -> int:
@@ -164,21 +282,24 @@ class Executor:
             while pending:
                 try:
                     finished, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
-                except TimeoutError:
+                except TIMEOUTS:
                     finished = set()
                 if not finished:  # nothing finished: is anyone left to run it?
                     if self._client.nthreads():
                         idle_since = None
                     elif idle_since is None:
                         idle_since = time.monotonic()
-                    elif time.monotonic() - idle_since > NO_WORKERS_S:
+                    elif time.monotonic() - idle_since > self._no_workers_s:
                         raise ExecutorError(f"no worker left on the {self.spec.describe()} for "
-                                            f"{NO_WORKERS_S:g} s; {len(pending)} tasks not run")
+                                            f"{self._no_workers_s:g} s; {len(pending)} tasks "
+                                            "not run (scheduler_timeout, --scheduler-timeout)")
                     continue
                 for fut in sorted(finished, key=lambda f: index[f.key]):
                     i = index[fut.key]
                     try:
                         done[i] = fut.result()
+                    except CagegraspError:  # the task's own error, with its class (exit 2 or 3)
+                        raise
                     except Exception as exc:  # KilledWorker, or the task raised
                         raise ExecutorError(f"task {label(i)} failed on the {self.spec.describe()}: "
                                             f"{type(exc).__name__}: {exc}") from None
@@ -191,6 +312,6 @@ class Executor:
                 f.release()
 
 
-def executor(jobs=None, scheduler: str | None = None) -> Executor:
-    """An :class:`Executor` from ``--jobs`` / ``--scheduler`` values (validated)."""
-    return Executor(executor_spec(jobs, scheduler))
+def executor(jobs=None, scheduler: str | None = None, timeout=None) -> Executor:
+    """An :class:`Executor` from ``--jobs`` / ``--scheduler`` / ``--scheduler-timeout`` values (validated)."""
+    return Executor(executor_spec(jobs, scheduler, timeout))

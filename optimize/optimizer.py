@@ -359,6 +359,9 @@ def _result(req: Request, sol: LocalSolution, m: dict, its: int, dt: float) -> R
                   cuts=tuple(c.to_json() for c in req.cuts))
 
 
+MAX_ITER = 10_000  #: the largest IPOPT iteration limit ``optimize`` accepts
+
+
 def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
              foam_bounds=None, max_strain=None, *, max_iter: int = 150,
              tie_break: bool = True, condition: str = DEFAULT_CONDITION,
@@ -371,7 +374,7 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
         radius: a single object radius (mm), or ``r_min`` and ``r_max``.
         foam: fix the foam thickness (mm); or ``foam_bounds`` (mm) to narrow it.
         max_strain: override the design's compressible fraction.
-        max_iter: IPOPT's iteration limit per solve.
+        max_iter: IPOPT's iteration limit per solve (a whole number, 1 to :data:`MAX_ITER`).
         tie_break: refine among the optimal points lexicographically (README,
             docs/geometry.md section 5). ``False``: the same design margin at some
             optimal point, faster (no tie-break solves; none at all when a grid
@@ -398,6 +401,9 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
         design, radius=radius, r_min=r_min, r_max=r_max, foam=foam, foam_bounds=foam_bounds,
         max_strain=max_strain)
     req = make_request(design, radius, r_min, r_max, foam, foam_bounds, max_strain, condition)
+    from cagegrasp.design.validate import integer
+
+    max_iter = integer("max_iter", max_iter, 1, MAX_ITER)
     if not isinstance(tie_break, bool):
         raise InvalidParameterError("tie_break", tie_break, "must be True or False")
     if certify is None:

@@ -19,11 +19,12 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from cagegrasp.design.bounds import parse_bounds
 from cagegrasp.design.hand import load_design
-from cagegrasp.exceptions import ExecutorError
+from cagegrasp.exceptions import ExecutorError, InvalidParameterError
 from cagegrasp.optimize.codesign import codesign
 from cagegrasp.optimize.executor import ALLOWED_FAILURES, Executor, ExecutorSpec, executor_spec
 from cagegrasp.sweep import make_cases, run_sweep
@@ -122,26 +123,38 @@ def test_sweep_on_the_cluster_equals_in_process_and_a_killed_worker_loses_no_row
     th.start()
     from distributed import Client
 
-    killed_rows = None
+    killed = None  # (task index, rows in the file when it was killed)
     with Client(address, timeout="30s") as c:
+        names = {a: int(str(w["name"])[1:]) for a, w in c.scheduler_info()["workers"].items()}
         t_end = time.monotonic() + 120
         while time.monotonic() < t_end and th.is_alive():
-            rows = out.read_text().count("\n") - 1 if out.exists() else 0
-            info, proc = c.scheduler_info()["workers"], c.processing()
-            busy = [int(str(w["name"])[1:]) for a, w in info.items() if proc.get(a)]
-            if rows >= 1 and busy and rows < len(cases) - 2:
-                victim = workers[busy[0]]   # a worker in the middle of a task
+            rows = out.read_text().count("\n") - 2 if out.exists() else 0
+            # the worker's own state: the task it is executing right now (it has started)
+            running = {a: k for a, k in c.run(_executing).items() if k}
+            if rows >= 1 and running and rows < len(cases) - 2:
+                addr, key = sorted(running.items())[0]
+                victim = workers[names[addr]]
                 victim.send_signal(signal.SIGKILL)
                 victim.wait(timeout=20)
-                killed_rows = rows
+                killed = (int(key.rsplit("-", 1)[1]), out.read_text().count("\n") - 2)
                 break
-            time.sleep(0.05)
+            time.sleep(0.02)
     th.join(timeout=300)
     assert not th.is_alive()
     assert "error" not in box, box.get("error")
-    assert killed_rows is not None and killed_rows < len(cases), "the worker was not killed mid-sweep"
+    assert killed is not None, "no worker was seen executing a task"
+    task, rows_then = killed
+    # rows are written in task order (one case per task here): the killed task's row was not
+    # in the file when its worker died, so it was run again elsewhere
+    assert rows_then <= task < len(cases), killed
     assert box["summary"].written == len(cases)
     assert out.read_text() == ref.read_text()
+
+
+def _executing(dask_worker=None) -> str | None:
+    """On a worker: the key of the task it is executing, if any (Client.run)."""
+    keys = [str(ts.key) for ts in dask_worker.state.tasks.values() if ts.state == "executing"]
+    return keys[0] if keys else None
 
 
 def test_a_task_that_kills_its_workers_is_reported(monkeypatch):
@@ -160,12 +173,14 @@ def test_a_cluster_without_workers_is_reported_not_waited_for(monkeypatch):
 
     from cagegrasp.optimize import executor as ex_mod
 
-    monkeypatch.setattr(ex_mod, "NO_WORKERS_S", 1.0)
     monkeypatch.setattr(ex_mod, "POLL_S", 0.5)
-    with LocalCluster(n_workers=0, processes=False, dashboard_address=":0") as lc:
-        with Executor(ExecutorSpec(1, lc.scheduler_address)) as ex:
-            with pytest.raises(ExecutorError, match="no worker left"):
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp://", host="127.0.0.1",
+                      dashboard_address=":0") as lc:
+        t0 = time.monotonic()
+        with pytest.raises(ExecutorError, match="no worker joined .* within 1.5 s"):
+            with Executor(executor_spec(scheduler=lc.scheduler_address, timeout=1.5)) as ex:
                 list(ex.run(abs, [1, 2]))
+        assert 1.5 <= time.monotonic() - t0 < 20.0  # the documented wait, not 60-71 s
 
 
 def test_executor_spec_validation(monkeypatch):
@@ -174,14 +189,54 @@ def test_executor_spec_validation(monkeypatch):
     assert executor_spec(jobs=1).in_process
     monkeypatch.delenv("DASK_SCHEDULER_ADDRESS")
     assert executor_spec().in_process
-    for bad in (0, -1, 1.5, True):
-        with pytest.raises(Exception, match="--jobs"):
+    for bad in (0, -1, 1.5, True, "2"):
+        with pytest.raises(InvalidParameterError, match="^jobs = "):
             executor_spec(jobs=bad)
-    with pytest.raises(Exception, match="--jobs"):
+    assert executor_spec(jobs=np.int64(2)).jobs == 2  # numpy integers are integers
+    with pytest.raises(InvalidParameterError, match="^jobs = "):
         executor_spec(jobs=2, scheduler="tcp://127.0.0.1:1")
-    for bad in ("foo:bar", "tcp://127.0.0.1:99999", "tcp://", "a b"):
-        with pytest.raises(Exception, match="--scheduler"):
+    for bad in ("foo:bar", "tcp://127.0.0.1:99999", "tcp://", "a b", "123", 123,
+                "ucx://127.0.0.1:8786", "tls://127.0.0.1:8786", "tcp://1.2.3:8786",
+                "tcp://-bad-.example:1", "tcp://127.0.0.1:0"):
+        with pytest.raises(InvalidParameterError, match="^scheduler = "):
             executor_spec(scheduler=bad)
+    for good, norm in (("127.0.0.1:8786", "tcp://127.0.0.1:8786"), ("tcp://localhost", "tcp://localhost:8786"),
+                       ("tcp://[::1]:9000", "tcp://[::1]:9000"), ("TCP://node-3.cluster:1", "tcp://node-3.cluster:1")):
+        assert executor_spec(scheduler=good).scheduler == norm
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "ucx://127.0.0.1:1")  # named as itself
+    with pytest.raises(InvalidParameterError, match="^DASK_SCHEDULER_ADDRESS = 'ucx://"):
+        executor_spec()
+    for bad in (0.5, 1e9, float("nan"), "30"):
+        with pytest.raises(InvalidParameterError, match="^scheduler_timeout = "):
+            executor_spec(timeout=bad)
+
+
+def test_a_port_that_never_answers_fails_within_the_handshake_timeout(monkeypatch):
+    """A socket that accepts and stays silent (not a scheduler): one error, not a hang."""
+    from cagegrasp.optimize import executor as ex_mod
+
+    monkeypatch.setattr(ex_mod, "CONNECT_TIMEOUT_S", 1.0)
+    with socket.socket() as srv:
+        srv.bind(("127.0.0.1", 0))
+        srv.listen(4)
+        address = f"tcp://127.0.0.1:{srv.getsockname()[1]}"
+        t0 = time.monotonic()
+        with pytest.raises(ExecutorError, match="sent no handshake within 1 s"):
+            with Executor(executor_spec(scheduler=address)):
+                pass
+        assert time.monotonic() - t0 < 10.0
+
+
+def test_an_input_error_on_a_worker_keeps_its_class(cluster):
+    """An InputError raised by a task on a worker process is the same InputError here (exit 2)."""
+    from cagegrasp.exceptions import UnknownDesignError
+
+    address, _ = cluster
+    with Executor(executor_spec(scheduler=address)) as ex:
+        with pytest.raises(UnknownDesignError) as err:
+            list(ex.run(load_design, ["maeda2O12"]))
+    assert err.value.name == "maeda2O12" and "maeda2012" in err.value.bundled
+    assert "did you mean 'maeda2012'" in str(err.value)
 
 
 def test_unreachable_scheduler_is_a_resource_failure(monkeypatch):

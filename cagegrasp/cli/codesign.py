@@ -44,7 +44,8 @@ def cmd_codesign(args) -> int:
     try:
         res = codesign_problem(pb, jobs=args.jobs, scheduler=args.scheduler,
                                exact=not args.no_exact,
-                               progress=None if bar is None else (lambda i: bar.update()))
+                               progress=None if bar is None else (lambda i: bar.update()),
+                               scheduler_timeout=args.scheduler_timeout)
     finally:
         if bar is not None:
             bar.close()

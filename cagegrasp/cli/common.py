@@ -89,6 +89,8 @@ def add_executor_args(p: argparse.ArgumentParser) -> None:
                    help="a Dask LocalCluster of N single-threaded worker processes (default: in process)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on the Dask cluster at ADDRESS (default: $DASK_SCHEDULER_ADDRESS if set)")
+    p.add_argument("--scheduler-timeout", type=float, default=None, metavar="S",
+                   help="how long to wait for a worker on the cluster before failing (s, default 30)")
 
 
 def add_json_arg(p: argparse.ArgumentParser) -> None:

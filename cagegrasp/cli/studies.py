@@ -93,7 +93,7 @@ def cmd_sweep(args) -> int:
     try:
         s = run_sweep(design, cases, args.out, jobs=args.jobs, scheduler=args.scheduler,
                       exact=args.exact, tolerance=args.tolerance, progress=progress,
-                      condition=args.condition)
+                      condition=args.condition, scheduler_timeout=args.scheduler_timeout)
     except KeyboardInterrupt:
         print(f"cagegrasp sweep: interrupted; every finished row is in {args.out}; run the same "
               "command again to resume", file=sys.stderr)

@@ -42,7 +42,7 @@ import numpy as np
 
 from cagegrasp.design.conditions import condition_25_threshold
 from cagegrasp.design.hand import HandDesign, check_positive
-from cagegrasp.design.validate import entry
+from cagegrasp.design.validate import choice, entry
 from cagegrasp.kinematics.exact.budget import make_budget
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.distance import hand_bodies
@@ -213,6 +213,7 @@ def exact_grasp_range(design: HandDesign, q1_deg: float, q2_deg: float, foam: fl
     design, q1_deg, q2_deg, foam, max_strain, tolerance = entry(
         design, q1=q1_deg, q2=q2_deg, foam=foam, max_strain=max_strain, tolerance=tolerance)
     tolerance = check_tolerance(tolerance)
+    method = choice("method", method, ("refined", "full"))
     budget = make_budget(max_memory, max_seconds)
     problem = hand_problem(design, q1_deg, q2_deg, foam, max_strain)
     out = result_from_figures(solve(problem, tolerance, method, budget))
