@@ -34,9 +34,22 @@ edited:
   ``K(r) = stiffness d(r)^2 / (d_w^2 (1 - d(r)) w)`` with ``w`` the contact's
   inverse weight (:func:`foam_stiffness_at`).
 * **ball.** A free body with a sphere of the given radius, density
-  :data:`BALL_DENSITY`; it has the lowest priority, so every contact takes the
+  :data:`BALL_DENSITY`, raised for a small ball so that its moment of inertia
+  ``0.4 m r^2`` is at least :data:`BALL_MIN_INERTIA` (MuJoCo refuses a moving
+  body below ``mjMINVAL = 1e-15``; below about 0.26 mm a ball of
+  :data:`BALL_DENSITY` would be one). The tests are independent of the ball's
+  mass: gravity is an acceleration, the drag and the pulses are set from the
+  ball's weight, and the contacts' ``solref``/``solimp`` act on accelerations.
+  It has the lowest priority, so every contact takes the
   hand geom's parameters. Its free joint has a viscous damping set by
   :func:`set_ball_damping` (a terminal speed under 1 g).
+
+* **inertias.** The URDF's link inertias (of a cuboid) are kept, with every
+  principal moment raised to at least :data:`INERTIA_FLOOR` times the largest
+  one: the moment about the long axis of a very thin link (``m (t^2 + w^2) /
+  12``) is otherwise below what MuJoCo's eigenvalue check accepts. The fingers
+  are welded or position-controlled (their drive's armature :data:`ARMATURE`
+  dominates), so the change has no effect on the tests.
 
 Only the ball collides with the hand (hand geoms: contype 0, conaffinity 1;
 ball: contype 1, conaffinity 1).
@@ -64,6 +77,8 @@ FOAM_MIDPOINT, FOAM_POWER = 0.5, 2.0  #: MuJoCo's default sigmoid shape
 FOAM_FRICTION = 1.0  #: urethane foam on a ball (tangential coefficient)
 RIGID_FRICTION = 0.5  #: rigid links on a ball in the grasp test (the caging test is frictionless)
 BALL_DENSITY = 500.0  #: kg/m^3: a light ball (a softball of 42.5 mm is about 0.16 kg)
+BALL_MIN_INERTIA = 1e-13  #: kg m^2: the smallest ball inertia (100 x MuJoCo's mjMINVAL)
+INERTIA_FLOOR = 1e-6  #: a link's smallest principal moment, relative to its largest
 KP = 500.0  #: N m / rad, position gain of the finger actuators
 KV = 5.0  #: N m s / rad, their damping (about critical with the armature below)
 ARMATURE = 0.01  #: kg m^2, reflected inertia of each finger joint's drive
@@ -218,6 +233,13 @@ def _axis_angle_quat(mujoco, axis, angle):
     return q
 
 
+def ball_density(radius_mm: float) -> float:
+    """The ball's density (kg/m^3): :data:`BALL_DENSITY`, or more for a ball so small that its
+    inertia ``0.4 m r^2`` would be below :data:`BALL_MIN_INERTIA` (module docstring)."""
+    r = radius_mm * MM
+    return max(BALL_DENSITY, BALL_MIN_INERTIA / (0.4 * (4.0 / 3.0) * math.pi * r ** 5))
+
+
 def build_hand(design: HandDesign, q1_deg: float, q2_deg: float, radius: float, *,
                foam: float | None = None, max_strain: float | None = None,
                foam_stiffness: float | None = None, welded: bool = True,
@@ -238,6 +260,11 @@ def build_hand(design: HandDesign, q1_deg: float, q2_deg: float, radius: float, 
     s = design.max_strain if max_strain is None else float(max_strain)
     k_foam = design.foam_stiffness if foam_stiffness is None else float(foam_stiffness)
     spec = mujoco.MjSpec.from_string(hand_urdf(design, f, visuals=False))
+    for body in spec.bodies:  # thin links: moments MuJoCo accepts (module docstring)
+        full = np.array(body.fullinertia, float)
+        if body.mass > 0.0 and full[:3].max() > 0.0 and not np.any(full[3:]):
+            full[:3] = np.maximum(full[:3], INERTIA_FLOOR * full[:3].max())
+            body.fullinertia = list(full)
     spec.option.timestep = TIMESTEP
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
@@ -301,7 +328,7 @@ def build_hand(design: HandDesign, q1_deg: float, q2_deg: float, radius: float, 
     ball = spec.worldbody.add_body(name="ball", pos=list(np.asarray(start, float) * MM))
     ball.add_freejoint(name="ball")
     ball.add_geom(name="ball", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius * MM, 0, 0],
-                  density=BALL_DENSITY, priority=0, contype=1, conaffinity=1, condim=1,
+                  density=ball_density(radius), priority=0, contype=1, conaffinity=1, condim=1,
                   friction=[0.0, 0.0, 0.0], rgba=[0.2, 0.55, 0.9, 1.0])
     model = spec.compile()
     if soft:  # the direct stiffness needs the contacts' inverse weights (body_invweight0)
@@ -383,7 +410,7 @@ def build_discs(centres_mm, r_rigid: float, radius: float) -> DiscModel:
     for axis, name in (((1, 0, 0), "ball_x"), ((0, 1, 0), "ball_y")):
         puck.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=list(axis))
     puck.add_geom(name="ball", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius * MM, 0, 0],
-                  density=BALL_DENSITY, priority=0, contype=1, conaffinity=1, condim=1,
+                  density=ball_density(radius), priority=0, contype=1, conaffinity=1, condim=1,
                   rgba=[0.2, 0.55, 0.9, 1.0])
     model = spec.compile()
     jnt = model.joint("ball_x").id

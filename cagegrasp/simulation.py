@@ -48,6 +48,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cagegrasp.design.hand import HandDesign
+from cagegrasp.design.validate import (as_design, boolean, bounded, choice, integer,
+                                       object_radius, real)
 from cagegrasp.exceptions import InvalidParameterError, SolverError
 from cagegrasp.mjcf import DEG, MM, G, HandModel, build_hand, import_mujoco
 from cagegrasp.kinematics.quantities import pose_quantities
@@ -67,7 +69,15 @@ SHAKE_SECONDS, SHAKE_AMPLITUDE, SHAKE_HZ = 1.0, 5.0, 5.0  #: s, mm, Hz
 HOLD_TOLERANCE = HOLD_TOLERANCE_MM  #: largest displacement from rest that counts as held (mm)
 POSE_TOLERANCE = POSE_TOLERANCE_DEG  #: largest joint error at rest: the pose reached (deg)
 CHUNK = 10  #: steps between records (10 ms at the 1 ms step)
-AXIS_STEP = 1.0  #: mm, the axis scan of the start (refined to 0.05 mm)
+AXIS_STEP = 1.0  #: mm, the axis scan of the start (refined to 1/20 of its step)
+AXIS_SAMPLES = 200  #: at most this many scan points: the step grows with the hand (size-free)
+SIM_MIN_RADIUS = 0.01  #: mm: the smallest ball simulated (rest penetration 0.0004 mm is 4 %)
+#: The foam stiffnesses the grasp test takes (N/mm): soft urethane to stiff rubber; above,
+#: the direct soft contact at the 1 ms step is no longer stable (the ball is thrown out).
+FOAM_STIFFNESS_RANGE = (1e-3, 1e2)
+#: --bisect stops at a bracket of this fraction of the radius (a few float steps above
+#: 2.2e-16): a smaller tolerance is refused, never an endless loop.
+BISECT_FLOOR = 1e-9
 MIN_TRIALS, MAX_TRIALS = 8, 256
 TESTS = ("cage", "grasp", "both")
 GRASP_DIRECTIONS = (("+x", (1, 0, 0)), ("-x", (-1, 0, 0)), ("+y", (0, 1, 0)),
@@ -303,43 +313,61 @@ def _pulses(rng: np.random.Generator, seconds: float, weight: float) -> list:
 
 
 def _check_trials(trials) -> int:
-    if isinstance(trials, bool) or not isinstance(trials, (int, np.integer)) \
-            or not MIN_TRIALS <= trials <= MAX_TRIALS:
-        raise InvalidParameterError("trials", trials, f"must be an integer from {MIN_TRIALS} "
-                                    f"(the biased directions) to {MAX_TRIALS}")
-    return int(trials)
+    """From :data:`MIN_TRIALS` (the biased directions) to :data:`MAX_TRIALS`."""
+    return integer("trials", trials, MIN_TRIALS, MAX_TRIALS)
 
 
 def _check_seed(seed) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InvalidParameterError("seed", seed, "must be a non-negative integer")
-    return int(seed)
+    return integer("seed", seed, 0, 2 ** 63 - 1)
 
 
 def _check_seconds(seconds) -> float:
-    try:
-        s = float(seconds)
-    except (TypeError, ValueError):
-        s = math.nan
-    if not math.isfinite(s) or not 0.05 <= s <= 60.0:
-        raise InvalidParameterError("seconds", seconds, "must be from 0.05 to 60 s")
-    return s
+    return bounded("seconds", seconds, 0.05, 60.0, "s")
+
+
+def sim_radius(field: str, value, design: HandDesign) -> float:
+    """A ball radius the simulation takes (mm): the bound every command applies
+    (:func:`cagegrasp.design.validate.object_radius`) and at least :data:`SIM_MIN_RADIUS`."""
+    r = object_radius(field, value, design)
+    if r < SIM_MIN_RADIUS:
+        raise InvalidParameterError(field, value, f"must be at least {SIM_MIN_RADIUS:g} mm, the "
+                                    "smallest ball the simulation takes (the contacts' rest "
+                                    "penetration of 0.0004 mm must stay small beside it)")
+    return r
+
+
+def sim_foam_stiffness(value) -> float:
+    """A foam stiffness (N/mm) within :data:`FOAM_STIFFNESS_RANGE`."""
+    return bounded("foam_stiffness", value, *FOAM_STIFFNESS_RANGE, "N/mm")
+
+
+def _inputs(design, q1, q2, radius, foam, max_strain, record):
+    """The common validation of :func:`caging_test` and :func:`grasp_test`."""
+    design = as_design(design)
+    q1, q2 = real("q1", q1), real("q2", q2)
+    radius = sim_radius("radius", radius, design)
+    foam = None if foam is None else real("foam", foam)
+    max_strain = None if max_strain is None else real("max_strain", max_strain)
+    return design, q1, q2, radius, foam, max_strain, boolean("record", record)
 
 
 def find_start(hm: HandModel, data, h_open: float, geoms=None) -> tuple[np.ndarray, float]:
     """The point of the axis ``0 <= z <= h_open`` (mm) farthest from ``geoms`` (default rigid + cores).
 
-    A scan at :data:`AXIS_STEP` refined to 0.05 mm; returns ``(centre, clearance)`` (mm),
+    A scan at :data:`AXIS_STEP` (or ``h_open / AXIS_SAMPLES`` for a large hand: the
+    number of distance queries does not grow with the hand's size) refined to
+    1/20 of the step; returns ``(centre, clearance)`` (mm),
     the clearance being the ball's surface distance (negative: overlap).
     """
     def clear(z):
         hm.set_ball(data, (0.0, 0.0, z))
         return hm.clearance(data, geoms)
 
-    zs = np.arange(0.0, h_open + 1e-9, AXIS_STEP)
+    step = max(AXIS_STEP, h_open / AXIS_SAMPLES)  # at most AXIS_SAMPLES + 1 points, any size
+    zs = np.arange(0.0, h_open + 1e-9 * step, step)
     vals = [clear(z) for z in zs]
     z0 = float(zs[int(np.argmax(vals))])
-    fine = np.arange(max(0.0, z0 - AXIS_STEP), min(h_open, z0 + AXIS_STEP) + 1e-9, 0.05)
+    fine = np.arange(max(0.0, z0 - step), min(h_open, z0 + step) + 1e-9 * step, step / 20.0)
     vals = [clear(z) for z in fine]
     k = int(np.argmax(vals))
     return np.array([0.0, 0.0, float(fine[k])]), float(vals[k])
@@ -381,6 +409,8 @@ def caging_test(design: HandDesign, q1: float, q2: float, radius: float, *,
         MissingExtraError: MuJoCo is not installed.
     """
     mujoco = import_mujoco()
+    design, q1, q2, radius, foam, max_strain, record = _inputs(design, q1, q2, radius, foam,
+                                                               max_strain, record)
     trials, seed, seconds = _check_trials(trials), _check_seed(seed), _check_seconds(seconds)
     q = pose_quantities(design, q1, q2, foam, max_strain)
     wall0 = time.perf_counter()
@@ -437,6 +467,9 @@ def grasp_test(design: HandDesign, q1: float, q2: float, radius: float, *,
     Deterministic (no random input). Raises as :func:`caging_test`.
     """
     mujoco = import_mujoco()
+    design, q1, q2, radius, foam, max_strain, record = _inputs(design, q1, q2, radius, foam,
+                                                               max_strain, record)
+    foam_stiffness = None if foam_stiffness is None else sim_foam_stiffness(foam_stiffness)
     q = pose_quantities(design, q1, q2, foam, max_strain)
     wall0 = time.perf_counter()
     hm = build_hand(design, q.q1, q.q2, radius, foam=q.foam, max_strain=q.max_strain,
@@ -534,6 +567,25 @@ class EscapeBisection:
                 "caged_at": self.hi, "tests": self.tests, "wall_seconds": self.wall_seconds}
 
 
+def bisect_inputs(design, lo, hi, tolerance) -> tuple:
+    """The validated ``(design, lo, hi, tolerance)`` of :func:`bisect_escape` (mm).
+
+    The tolerance is at least :data:`BISECT_FLOOR` times ``hi``: a narrower
+    bracket cannot be resolved in floating point (the bisection would never end).
+    """
+    design = as_design(design)
+    lo, hi = sim_radius("r_min", lo, design), sim_radius("r_max", hi, design)
+    tolerance = object_radius("tolerance", tolerance, design)
+    if lo >= hi:
+        raise InvalidParameterError("r_min", lo, f"must be below r_max ({hi:.12g} mm)")
+    floor = BISECT_FLOOR * hi
+    if tolerance < floor:
+        raise InvalidParameterError("tolerance", tolerance, f"must be at least {floor:.3g} mm "
+                                    f"({BISECT_FLOOR:g} of the radius): the bracket cannot "
+                                    "shrink below a few float steps")
+    return design, lo, hi, tolerance
+
+
 def bisect_escape(design: HandDesign, q1: float, q2: float, lo: float, hi: float, *,
                   tolerance: float = 0.1, foam: float | None = None,
                   max_strain: float | None = None, trials: int = 8, seed: int = 0,
@@ -544,11 +596,9 @@ def bisect_escape(design: HandDesign, q1: float, q2: float, lo: float, hi: float
     most ``max_expand`` times (then :class:`InvalidParameterError` naming it).
     A ball that does not fit counts as not caged.
     """
-    for name, v in (("r_min", lo), ("r_max", hi), ("tolerance", tolerance)):
-        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
-            raise InvalidParameterError(name, v, "must be a positive length (mm)")
-    if lo >= hi:
-        raise InvalidParameterError("r_min", lo, f"must be below r_max ({hi:g} mm)")
+    design, lo, hi, tolerance = bisect_inputs(design, lo, hi, tolerance)
+    max_expand = integer("max_expand", max_expand, 0, 20)
+    trials, seed, seconds = _check_trials(trials), _check_seed(seed), _check_seconds(seconds)
     wall0 = time.perf_counter()
     n = 0
 
@@ -562,7 +612,10 @@ def bisect_escape(design: HandDesign, q1: float, q2: float, lo: float, hi: float
     for _ in range(max_expand + 1):
         if not caged(lo):
             break
-        hi, lo, step = lo, max(lo - step, 0.5 * lo), 2 * step
+        if lo <= SIM_MIN_RADIUS:
+            raise InvalidParameterError("r_min", lo, "the ball is caged even at the smallest "
+                                        f"radius simulated ({SIM_MIN_RADIUS:g} mm)")
+        hi, lo, step = lo, max(lo - step, 0.5 * lo, SIM_MIN_RADIUS), 2 * step
     else:
         raise InvalidParameterError("r_min", lo, "the ball is caged even there: no escape found")
     for _ in range(max_expand + 1):
@@ -571,8 +624,10 @@ def bisect_escape(design: HandDesign, q1: float, q2: float, lo: float, hi: float
         lo, hi, step = hi, hi + step, 2 * step
     else:
         raise InvalidParameterError("r_max", hi, "the ball escapes (or does not fit) even there")
-    while hi - lo > tolerance:
+    while hi - lo > max(tolerance, BISECT_FLOOR * hi):
         mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:  # no float between them: the bracket is as narrow as it gets
+            break
         if caged(mid):
             hi = mid
         else:
@@ -642,16 +697,18 @@ def simulate(design: HandDesign, q1: float, q2: float, r_min: float, r_max: floa
         CollisionError: bad input; MissingExtraError: no MuJoCo.
     """
     mujoco = import_mujoco()
-    if test not in TESTS:
-        raise InvalidParameterError("test", test, "must be one of " + ", ".join(TESTS))
-    trials, seed = _check_trials(trials), _check_seed(seed)
-    r_max = r_min if r_max is None else r_max
-    from cagegrasp.kinematics.quantities import validate_range
-
-    r_min, r_max = validate_range(None, r_min, r_max)
+    design = as_design(design)
+    test = choice("test", test, TESTS)
+    trials, seed, record = _check_trials(trials), _check_seed(seed), boolean("record", record)
+    q1, q2 = real("q1", q1), real("q2", q2)
+    r_min = sim_radius("r_min", r_min, design)
+    r_max = r_min if r_max is None else sim_radius("r_max", r_max, design)
+    if r_min > r_max:
+        raise InvalidParameterError("r_min", r_min, f"must not exceed r_max ({r_max:.12g} mm)")
+    foam = None if foam is None else real("foam", foam)
+    max_strain = None if max_strain is None else real("max_strain", max_strain)
     q = pose_quantities(design, q1, q2, foam, max_strain)
-    k = design.foam_stiffness if foam_stiffness is None else foam_stiffness
-    k = design.replace(foam_stiffness=k).foam_stiffness  # validated (N/mm)
+    k = sim_foam_stiffness(design.foam_stiffness if foam_stiffness is None else foam_stiffness)
     radii = (r_min,) if r_min == r_max else (r_min, r_max)
     wall0 = time.perf_counter()
     cage = tuple(caging_test(design, q.q1, q.q2, r, foam=q.foam, max_strain=q.max_strain,

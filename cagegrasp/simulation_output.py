@@ -26,14 +26,26 @@ from cagegrasp.mjcf import DEG, build_hand
 from cagegrasp.simulation import SimulationResult, open_pose
 
 
-def output_folder(path: str | Path, flag: str = "--out") -> Path:
-    """``path`` as a folder to write to: created if its parent exists, else an error naming ``flag``."""
+#: Every file ``write_outputs`` may write: those a run does not write are removed, so
+#: that no file of an earlier run (``model_cage.xml`` of a ``--test both`` run) sits
+#: beside the new ones.
+OUTPUT_FILES = ("model.xml", "model_cage.xml", "trajectory.csv", "displacement.png")
+
+
+def check_output_folder(path: str | Path, flag: str = "--out") -> Path:
+    """``path`` as a folder to write to later (not created yet), else an error naming ``flag``."""
     out = Path(path)
     if out.exists() and not out.is_dir():
         raise InvalidParameterError(flag, str(path), "is a file, not a folder")
+    if not out.exists() and not out.parent.is_dir():
+        raise InvalidParameterError(flag, str(path), f"folder {out.parent} does not exist")
+    return out
+
+
+def output_folder(path: str | Path, flag: str = "--out") -> Path:
+    """``path`` as a folder to write to: created if its parent exists, else an error naming ``flag``."""
+    out = check_output_folder(path, flag)
     if not out.exists():
-        if not out.parent.is_dir():
-            raise InvalidParameterError(flag, str(path), f"folder {out.parent} does not exist")
         out.mkdir()
     return out
 
@@ -130,6 +142,10 @@ def write_outputs(design: HandDesign, result: SimulationResult, out: str | Path)
         w.writerows(trajectory_rows(result))
     paths["figure"] = folder / "displacement.png"
     displacement_figure(result).savefig(paths["figure"], dpi=120)
+    written = {p.name for p in paths.values()}
+    for name in OUTPUT_FILES:  # a file of an earlier run that this one did not write
+        if name not in written and (folder / name).is_file():
+            (folder / name).unlink()
     return {k: str(v) for k, v in paths.items()}
 
 

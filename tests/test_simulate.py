@@ -179,21 +179,23 @@ def test_cli_small_ball_escapes(capsys, tmp_path):
 
 
 @pytest.mark.parametrize("argv, field", [
-    (["--radius", "-3"], "radius"),
-    (["--radius", "42.5", "--trials", "3"], "trials"),
+    (["--radius", "-3"], "--radius"),
+    (["--radius", "42.5", "--trials", "3"], "--trials"),
     (["--radius", "42.5", "--trials", "x"], "--trials"),
     (["--radius", "42.5", "--test", "shake"], "--test"),
-    (["--radius", "42.5", "--seed", "-1"], "seed"),
-    (["--radius", "42.5", "--foam-stiffness", "0"], "foam_stiffness"),
-    (["--radius", "42.5", "--max-strain", "1.5"], "max_strain"),
-    (["--r-min", "45", "--r-max", "40"], "r_min"),
+    (["--radius", "42.5", "--seed", "-1"], "--seed"),
+    (["--radius", "42.5", "--foam-stiffness", "0"], "--foam-stiffness"),
+    (["--radius", "42.5", "--max-strain", "1.5"], "--max-strain"),
+    (["--r-min", "45", "--r-max", "40"], "--r-min"),
     ([], "--radius"),
     (["--radius", "42.5", "--out", "/nonexistent/folder/run"], "--out"),
 ])
 def test_cli_bad_input_exits_2_naming_the_field(capsys, argv, field):
     code, out, err = _run(capsys, "maeda2012", "--q1", "0", "--q2", "30", *argv)
     assert code == 2 and "Traceback" not in err
-    assert field in err.strip().splitlines()[-1]  # one error line (argparse prints its usage above)
+    # one error line (argparse prints its usage above) naming the flag typed
+    assert err.strip().splitlines()[-1].startswith(f"cagegrasp simulate: error: {field}") or \
+        f"argument {field}" in err
 
 
 def test_cli_pose_outside_the_limits_exits_2(capsys):

@@ -30,11 +30,11 @@ def cmd_simulate(args) -> int:
     if args.bisect:
         return _bisect(args, design, mujoco)
     from cagegrasp.simulation import simulate
-    from cagegrasp.simulation_output import output_folder, summary_lines, write_outputs
+    from cagegrasp.simulation_output import check_output_folder, summary_lines, write_outputs
 
     lo, hi = range_from_args(args)
     if args.out is not None:
-        output_folder(args.out)  # a bad --out fails before the simulation
+        check_output_folder(args.out)  # a bad --out fails before the simulation (created after)
     res = simulate(design, args.q1, args.q2, lo, hi, foam=args.foam, max_strain=args.max_strain,
                    test=args.test, trials=args.trials, seed=args.seed, record=args.out is not None)
     payload = res.to_json()
@@ -48,16 +48,20 @@ def cmd_simulate(args) -> int:
 
 def _bisect(args, design, mujoco) -> int:
     from cagegrasp.kinematics.exact import exact_grasp_range
-    from cagegrasp.simulation import bisect_escape
+    from cagegrasp.simulation import bisect_escape, bisect_inputs
 
-    ex = exact_grasp_range(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=0.25)
     if args.radius is not None:
         raise InvalidParameterError("--radius", args.radius, "--bisect takes a bracket --r-min MM "
                                     "--r-max MM (or none: the exact E +- 1 mm)")
-    if args.r_min is None and args.r_max is None:
-        lo, hi = ex.escape - 1.0, ex.escape + 1.0
-    else:
+    if args.out is not None:
+        raise InvalidParameterError("--out", args.out, "is not written by --bisect")
+    given = args.r_min is not None or args.r_max is not None
+    if given:  # every input checked before the exact check runs
         lo, hi = range_from_args(args)
+        bisect_inputs(design, lo, hi, args.tolerance)
+    ex = exact_grasp_range(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=0.25)
+    if not given:
+        lo, hi = ex.escape - 1.0, ex.escape + 1.0
     b = bisect_escape(design, args.q1, args.q2, lo, hi, tolerance=args.tolerance, foam=args.foam,
                       max_strain=args.max_strain, trials=args.trials, seed=args.seed)
     payload = {"design": design.name, "q1": args.q1, "q2": args.q2, **b.to_json(),
