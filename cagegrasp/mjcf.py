@@ -212,14 +212,16 @@ class HandModel:
     def clearance(self, data, geoms=None) -> float:
         """The ball's smallest surface distance to the given hand geoms (mm; < 0: overlap).
 
-        Uses MuJoCo's own distance (``mj_geomDistance``) after ``mj_kinematics``.
+        Uses MuJoCo's own distance (``mj_geomDistance``) after ``mj_kinematics``; its
+        search distance covers the hand and the ball whatever their size (at least 1 m).
         """
         import mujoco
 
         mujoco.mj_kinematics(self.model, data)
         geoms = self.rigid + self.core if geoms is None else geoms
         fromto = np.zeros(6)
-        return min(mujoco.mj_geomDistance(self.model, data, self.ball_geom, g, 1.0, fromto)
+        distmax = max(1.0, 4.0 * (max(self.extent) + self.radius) * MM)
+        return min(mujoco.mj_geomDistance(self.model, data, self.ball_geom, g, distmax, fromto)
                    for g in geoms) / MM
 
     def to_xml(self) -> str:

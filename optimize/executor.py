@@ -65,6 +65,10 @@ POLL_S = 2.0               #: how often a waiting run looks at the cluster
 #: The timeout classes of the asyncio world (one class from Python 3.11 on).
 TIMEOUTS = (TimeoutError, asyncio.TimeoutError)
 DEFAULT_PORT = 8786
+#: Set by the command line's Ctrl-C / SIGTERM handler. A solver that catches the
+#: interrupt itself (CasADi stops IPOPT and carries on) cannot swallow it here:
+#: :meth:`Executor.run` raises ``KeyboardInterrupt`` before its next task.
+STOP = threading.Event()
 
 
 @dataclass(frozen=True)
@@ -266,6 +270,8 @@ class Executor:
         """
         if self._client is None:
             for i, a in enumerate(args):
+                if STOP.is_set():
+                    raise KeyboardInterrupt
                 yield i, fn(a)
             return
         from distributed import wait
@@ -280,6 +286,8 @@ class Executor:
         idle_since = None
         try:
             while pending:
+                if STOP.is_set():
+                    raise KeyboardInterrupt
                 try:
                     finished, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
                 except TIMEOUTS:

@@ -391,5 +391,8 @@ def select_pose(design: HandDesign, radius=None, r_min=None, r_max=None, foam=No
                        None, max_strain, condition)
     if not (isinstance(tol, (int, float)) and tol >= 0.0):
         raise InvalidParameterError("tol", tol, "must be a number >= 0 (mm)")
+    from cagegrasp.design.validate import boolean
+
+    exact = boolean("exact", exact)
     sel = _selector(design, req.max_strain, req.condition)
     return sel.select_exact(req) if exact else sel.select_fast(req, tol)

@@ -88,8 +88,29 @@ class Terminated(KeyboardInterrupt):
     """SIGTERM, raised in the main thread like Ctrl-C so that files are closed on the way out."""
 
 
-def _on_sigterm(signum, frame):
-    raise Terminated()
+_SEEN: list = []  #: the signals received while a command runs
+
+
+def _stopped() -> bool:
+    """Whether a signal arrived (the executor's flag, if the executor was ever imported)."""
+    ex = sys.modules.get("cagegrasp.optimize.executor")
+    return bool(_SEEN) or (ex is not None and ex.STOP.is_set())
+
+
+def _on_signal(signum, frame):
+    """Ctrl-C and SIGTERM: remember it (a solver may swallow the exception) and raise."""
+    from cagegrasp.optimize.executor import STOP
+
+    _SEEN.append(signum)
+    STOP.set()
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _reset() -> None:
+    _SEEN.clear()
+    ex = sys.modules.get("cagegrasp.optimize.executor")
+    if ex is not None:
+        ex.STOP.clear()
 
 
 def _flags(parser: argparse.ArgumentParser, command: str) -> dict[str, str]:
@@ -133,18 +154,24 @@ def main(argv: list[str] | None = None, *, reraise: bool = False) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help, --version (0) or a usage error (2)
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_INPUT)
-    previous = None
+    previous = {}
     try:  # SIGTERM stops a command the way Ctrl-C does (files closed, one line, its code)
-        previous = signal.signal(signal.SIGTERM, _on_sigterm)
-    except ValueError:  # not the main thread: leave the signal alone
-        previous = None
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(sig) in (signal.default_int_handler, signal.SIG_DFL):
+                previous[sig] = signal.signal(sig, _on_signal)
+    except ValueError:  # not the main thread: leave the signals alone
+        previous = {}
+    _reset()
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        if not _stopped():
+            return code
+        raise KeyboardInterrupt  # swallowed by a solver on the way: the answer is not whole
     except (CagegraspError, OSError, MemoryError, UnicodeError) as exc:
         exc = _in_flags(exc, parser, args.command)
         code, line = exit_code(exc), _describe(exc)
     except KeyboardInterrupt as exc:
-        term = isinstance(exc, Terminated)
+        term = isinstance(exc, Terminated) or signal.SIGTERM in _SEEN
         code = EXIT_TERMINATED if term else EXIT_INTERRUPTED
         line = ("terminated (SIGTERM)" if term else "interrupted (Ctrl-C)") + "; nothing more written"
     except Exception as exc:  # noqa: BLE001 - the last line of defence (module docstring)
@@ -152,7 +179,8 @@ def main(argv: list[str] | None = None, *, reraise: bool = False) -> int:
             raise
         code, line = EXIT_SOLVER, _describe(exc)
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        _reset()
     print(f"cagegrasp {args.command}: {' '.join(line.split())}", file=sys.stderr)
     return code

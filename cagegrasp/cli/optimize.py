@@ -47,14 +47,18 @@ def write_out(folder: str, design, res, payload: dict) -> None:
     """
     from cagegrasp.kinematics.urdf import hand_urdf
 
+    from cagegrasp.exceptions import StorageError
+
     out = Path(folder)
+    if out.exists() and not out.is_dir():
+        raise InvalidParameterError("--out", folder, "is a file, not a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / "result.json").write_text(json.dumps(payload, indent=2) + "\n")
         (out / "hand.urdf").write_text(hand_urdf(design, foam=res.foam))
         design.replace(foam=res.foam).save(out / "design.toml")
-    except OSError as exc:
-        raise InvalidParameterError("--out", folder, f"cannot be written: {exc.strerror}") from None
+    except OSError as exc:  # a resource failure (permissions, a full disk): exit 3
+        raise StorageError("--out", folder, exc.strerror or str(exc)) from None
 
 
 def cmd_optimize(args) -> int:

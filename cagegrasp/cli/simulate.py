@@ -35,8 +35,14 @@ def cmd_simulate(args) -> int:
     lo, hi = range_from_args(args)
     if args.out is not None:
         check_output_folder(args.out)  # a bad --out fails before the simulation (created after)
-    res = simulate(design, args.q1, args.q2, lo, hi, foam=args.foam, max_strain=args.max_strain,
-                   test=args.test, trials=args.trials, seed=args.seed, record=args.out is not None)
+    try:
+        res = simulate(design, args.q1, args.q2, lo, hi, foam=args.foam, max_strain=args.max_strain,
+                       test=args.test, trials=args.trials, seed=args.seed,
+                       record=args.out is not None)
+    except InvalidParameterError as exc:  # both ends are --radius when it was given
+        if args.radius is None or exc.field not in ("r_min", "r_max"):
+            raise
+        raise InvalidParameterError("--radius", exc.value, exc.allowed) from None
     payload = res.to_json()
     lines = summary_lines(res)
     if args.out is not None:
