@@ -141,7 +141,9 @@ def test_readme_module_map_lists_the_tree():
     """README's module map names every module of the distribution, and only those."""
     text = (ROOT / "README.md").read_text()
     section = text[text.index("### Module map"):text.index("## Design files")]
-    listed = set(re.findall(r"^\| `([\w/]+\.py)` \|", section, re.M))
+    rows = re.findall(r"^\| `([\w/]+\.py)` \|", section, re.M)  # in order, duplicates kept
     tree = {str(p.relative_to(ROOT)) for p in MODULES.values()
             if p.name not in ("__init__.py", "__main__.py")}
-    assert listed == tree, (sorted(tree - listed), sorted(listed - tree))
+    twice = sorted({r for r in rows if rows.count(r) > 1})
+    assert twice == [], f"rows listed more than once: {twice}"
+    assert sorted(rows) == sorted(tree), (sorted(tree - set(rows)), sorted(set(rows) - tree))
