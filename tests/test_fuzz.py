@@ -1,10 +1,18 @@
-"""Fuzzing the command line and design files (Hypothesis, derandomized, bounded in time).
+"""Fuzzing the command line and design files (Hypothesis, bounded in time).
 
-* Random argument vectors for every command, each flag drawn from valid,
-  boundary and invalid values (or left out, or repeated), must end in exit 0,
-  1, 2 or 3, print no traceback, and on exit 2 or 3 print exactly one stderr
-  line that starts with ``cagegrasp``. ``main(..., reraise=True)``: any exception
-  that is not a project, I/O, memory or encoding error escapes and fails the test.
+* Random argument vectors for every command (``simulate`` and ``codesign``
+  with small budgets), each flag drawn from valid, boundary and invalid values
+  (or left out, or repeated), must keep the contract of each outcome
+  (:func:`check_outcome`): exit 2 is one stderr line that names a field or a
+  flag; exit 0 or 1 with ``--json`` is valid JSON whose verdict matches the exit
+  code (and commands without a verdict never exit 1); exit 3 only for a time
+  budget the flags set, never otherwise on finite input; no traceback, no
+  other exit code. ``main(..., reraise=True)``: any exception that is not a
+  project, I/O, memory or encoding error escapes and fails the test.
+* Two phases: the derandomized regression set (the same cases on every run)
+  and a seeded random phase whose seed is printed (``CAGEGRASP_FUZZ_SEED=N``
+  replays it). Hypothesis keeps its files in a temporary folder, never in the
+  checkout.
 * Random design files, built from a bundled one by deleting keys, adding
   unknown ones and replacing values by values of random TOML types, must load or
   fail with an input error naming a key; the CLI then exits 2 with that key in
@@ -20,15 +28,23 @@ from __future__ import annotations
 import contextlib
 import datetime
 import io
+import json
 import math
 import os
+import random
+import re
 import tempfile
 from pathlib import Path
 
+import hypothesis.configuration
 import pytest
 import tomli_w
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, given, seed, settings
 from hypothesis import strategies as st
+
+# Hypothesis writes a cache (.hypothesis/) in the working folder even without a database:
+# it goes to a temporary folder instead (test_no_hypothesis_folder_in_the_checkout)
+hypothesis.configuration.set_hypothesis_home_dir(tempfile.mkdtemp(prefix="cagegrasp-hypothesis-"))
 
 from cagegrasp.cli import main
 from cagegrasp.design.hand import DESIGN_KEYS, load_design
@@ -39,11 +55,19 @@ pytestmark = pytest.mark.slow
 FUZZ = settings(derandomize=True, deadline=None, database=None, print_blob=False,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.filter_too_much])
+#: The random phase's seed: printed, and replayed with CAGEGRASP_FUZZ_SEED=N.
+SEED = int(os.environ.get("CAGEGRASP_FUZZ_SEED") or random.SystemRandom().randrange(2 ** 32))
+print(f"\ntests/test_fuzz.py random phase seed: {SEED} (replay: CAGEGRASP_FUZZ_SEED={SEED})")
 
 
 def fuzz(n: int) -> settings:
-    """The fuzz settings with ``n`` examples."""
+    """The fuzz settings with ``n`` examples (the derandomized regression set)."""
     return settings(FUZZ, max_examples=n)
+
+
+def fuzz_random(n: int) -> settings:
+    """``n`` examples of the seeded random phase."""
+    return settings(FUZZ, derandomize=False, max_examples=n)
 
 BAD_NUMBERS = ["0", "-0", "-1", "nan", "inf", "-inf", "1e308", "-1e308", "1e-308", "1e6", "1e-6",
                "abc", "", "1e", "0x10", "1_0", "NaN", "--", "3,5"]
@@ -150,10 +174,32 @@ def argv_of(draw, command: str):
         return ["export-urdf"] + design + draw(flags(extra, ("--out",), ("--json",), [pose]))
     if command == "simulate":
         extra = {"--test": ["cage", "cage", "grasp", "both", "shake"], "--trials": ["8", "3", "300"],
-                 "--seed": ["0", "7", "-1"], "--foam-stiffness": ["0.5", "2", "0"],
+                 "--seed": ["0", "7", "-1"], "--foam-stiffness": ["0.5", "2", "0", "1e300", "1e3"],
                  "--out": ["{tmp}/sim", "{tmp}/none/sim", "{tmp}/latin1.toml"], **FOAM}
+        ranges = RANGE + [["--radius", r] for r in ("0.1", "0.005", "1e7")] + [
+            ["--bisect", "--r-min", "39", "--r-max", "40", "--tolerance", t] for t in ("1e-15", "0")] + [
+            ["--bisect", "--radius", "40"]]
         return ["simulate"] + design + draw(flags({**POSE, **extra}, ("--q1", "--q2", "--test"),
-                                                  ("--json",), [RANGE], p_optional=30))
+                                                  ("--json",), [ranges], p_optional=30))
+    if command == "codesign":
+        extra = {"--bounds": ["{tmp}/bounds.toml"] * 4 + ["{tmp}/deep.toml", "{tmp}/none.toml",
+                                                           "{tmp}/latin1.toml", "{tmp}/badkey.toml"],
+                 "--starts": ["1", "2", "1", "0", "5000", "1.5"],
+                 "--tolerance": ["0.5", "1", "1e300", "0.001"], "--max-strain": ["0.8", "1.5"],
+                 "--condition": ["sound", "paper", "x"], "--seed": ["0", "3", "-1"],
+                 "--scheduler-timeout": ["5", "0"],
+                 "--scheduler": ["123", "ucx://127.0.0.1:8786", "tls://127.0.0.1:1", "tcp://"],
+                 "--out": ["{tmp}/cd", "{tmp}/none/cd", "{tmp}/copy.toml"]}
+        objects = [["--objects", v] for v in ("40", "40-45", "40-45,50", "1e7", "45-40", "a", "0")] \
+            + [["--cover", "35", "55", "--poses", p] for p in ("1", "2", "99")] + [["--poses", "2"]]
+        no_exact = [["--no-exact"]] * 5 + [[]]
+        base = ["--base", pick(draw, ["maeda2012"] * 4 + ["{tmp}/copy.toml", "nope", "{tmp}/deep.toml"])]
+        argv = draw(flags(extra, ("--bounds", "--starts"), ("--json",), [objects, no_exact],
+                          p_optional=15))
+        if "--scheduler" in argv and chance(draw, 90):  # only the invalid addresses: no network
+            i = argv.index("--scheduler")
+            argv = argv[:i] + argv[i + 2:]
+        return ["codesign"] + base + argv
     if command == "paper":
         return ["paper", "--no-exact"] + draw(flags({}, (), ("--json",)))
     return ["designs"] + draw(flags({}, (), ("--json",)))
@@ -162,6 +208,10 @@ def argv_of(draw, command: str):
 def _workspace(tmp: Path) -> None:
     maeda = load_design("maeda2012")
     maeda.save(tmp / "copy.toml")
+    # a small co-design: two keys varied (cheap), a nested file, an unknown key
+    (tmp / "bounds.toml").write_text("finger_base_radius = [66.0, 78.0]\nfoam = [10.0, 35.0]\n")
+    (tmp / "deep.toml").write_text("foam = " + "[" * 3000 + "]" * 3000 + "\n")
+    (tmp / "badkey.toml").write_text("foam_max = [0, 1]\n")
     (tmp / "latin1.toml").write_bytes((tmp / "copy.toml").read_text()
                                       .replace('"maeda2012"', '"Maeda à Yokohama"').encode("latin-1"))
 
@@ -179,24 +229,52 @@ def run_cli(argv: list[str], cwd: str) -> tuple[int, str, str]:
     return code, out.getvalue(), err.getvalue()
 
 
-def check_outcome(argv, code: int, err: str) -> None:
+#: Each command's verdict in its JSON (exit 0 when true, 1 when false); the others never exit 1.
+VERDICTS = {
+    "check": lambda p, argv: p["holds"], "check2d": lambda p, argv: p["holds"],
+    "optimize": lambda p, argv: p["feasible"], "optimize2d": lambda p, argv: p["feasible"],
+    "simulate": lambda p, argv: p.get("holds", True),
+    "codesign": lambda p, argv: p["feasible"] and ("--no-exact" in argv or p["certified"]),
+}
+#: Exit 2 names what is wrong: a flag, a key or field (``name = value``), or the argument.
+NAMES_A_FIELD = re.compile(r"--[a-z]|\w+ = |key '|design|argument|required|unrecognized|choose from")
+NOT_FINITE = ("nan", "inf", "-inf", "1e308", "-1e308", "NaN", "1e300")
+
+
+def check_outcome(argv, code: int, err: str, out: str = "") -> None:
+    """The contract of each outcome (module docstring)."""
     assert code in (0, 1, 2, 3), (argv, code, err)
     assert "Traceback" not in err, (argv, err)
+    command = argv[0]
     if code in (2, 3):
         assert err.count("\n") == 1 and err.startswith("cagegrasp"), (argv, err)
+    if code == 2:
+        assert NAMES_A_FIELD.search(err), (argv, err)
+    if code == 3:
+        finite = not any(a in NOT_FINITE for a in argv)
+        budget = "time budget" in err or "--max-time" in argv
+        assert budget or not finite, ("exit 3 on finite input", argv, err)
+    if code in (0, 1):
+        verdict = VERDICTS.get(command)
+        if verdict is None:
+            assert code == 0, (argv, code, err)
+        if "--json" in argv:
+            payload = json.loads(out)  # valid JSON, or the test fails here
+            if verdict is not None:
+                assert code == (0 if verdict(payload, argv) else 1), (argv, code, payload)
 
 
-def _fuzz(command: str, n: int):
-    @fuzz(n)
+def _fuzz(command: str, n: int, random_phase: bool = False):
+    @fuzz_random(n) if random_phase else fuzz(n)
     @given(argv_of(command))
     def test(argv):
         COUNT["cases"] += 1
         with tempfile.TemporaryDirectory() as tmp:
             _workspace(Path(tmp))
             argv = [a.replace("{tmp}", tmp) for a in argv]
-            code, _, err = run_cli(argv, tmp)
-            check_outcome(argv, code, err)
-    return test
+            code, out, err = run_cli(argv, tmp)
+            check_outcome(argv, code, err, out)
+    return seed(SEED)(test) if random_phase else test
 
 
 # examples per command: the costly ones (optimiser, exact check, figures, sweeps) fewer
@@ -208,8 +286,18 @@ test_fuzz_plot = _fuzz("plot", 15)
 test_fuzz_sweep = _fuzz("sweep", 12)
 test_fuzz_export = _fuzz("export-urdf", 25)
 test_fuzz_simulate = _fuzz("simulate", 10)
+test_fuzz_codesign = _fuzz("codesign", 10)
 test_fuzz_paper_designs = _fuzz("paper", 3)
 test_fuzz_designs = _fuzz("designs", 3)
+
+# the seeded random phase (module docstring): fewer examples, new ones on every run
+test_random_check = _fuzz("check", 15, random_phase=True)
+test_random_check2d = _fuzz("check2d", 10, random_phase=True)
+test_random_optimize2d = _fuzz("optimize2d", 8, random_phase=True)
+test_random_sweep = _fuzz("sweep", 3, random_phase=True)
+test_random_export = _fuzz("export-urdf", 5, random_phase=True)
+test_random_simulate = _fuzz("simulate", 3, random_phase=True)
+test_random_codesign = _fuzz("codesign", 3, random_phase=True)
 
 
 # ----------------------------------------------------------------- design files
@@ -283,10 +371,18 @@ def test_fuzz_design_files(case):
             loaded, key = False, _named_key(exc)
             # the key named is a design key or one the mutation added
             assert key in set(DESIGN_KEYS) | set(touched), (data, exc)
-        code, _, err = run_cli(["check", str(path), "--q1", "0", "--q2", "30", "--radius", "42"], tmp)
-        check_outcome(data, code, err)
+        argv = ["check", str(path), "--q1", "0", "--q2", "30", "--radius", "42"]
+        code, out, err = run_cli(argv, tmp)
+        check_outcome(argv, code, err, out)
         if not loaded:
             assert code == 2 and key in err, (data, err)
+
+
+def test_no_hypothesis_folder_in_the_checkout():
+    root = Path(__file__).resolve().parents[1]
+    home = hypothesis.configuration.storage_directory()
+    home = Path(getattr(home, "home_directory", home)).resolve()  # a StorageDirectory, or a path
+    assert root not in home.parents and home != root / ".hypothesis", home
 
 
 def teardown_module():

@@ -122,18 +122,29 @@ def _flags(parser: argparse.ArgumentParser, command: str) -> dict[str, str]:
     return {}
 
 
-def _in_flags(exc: BaseException, parser, command: str) -> BaseException:
+def _same(a, b) -> bool:
+    try:
+        return bool(a == b) or (isinstance(a, float) and isinstance(b, float) and a != a and b != b)
+    except Exception:  # noqa: BLE001 - values that do not compare are not the same
+        return False
+
+
+def _in_flags(exc: BaseException, parser, args) -> BaseException:
     """A library error that names an argument (``max_iter``) re-named by its flag (``--max-iter``).
 
     The library names its own arguments; on the command line the user typed a
-    flag, so the message names the flag.
+    flag, so the message names the flag -- when the value is the flag's (a
+    design file's ``max_strain`` stays ``max_strain``).
     """
     field = getattr(exc, "field", None)
     if not isinstance(exc, InvalidParameterError) or not isinstance(field, str):
         return exc
-    flag = _flags(parser, command).get(field)
+    flag = _flags(parser, args.command).get(field)
     text = str(exc)
-    if flag is None or not text.startswith(field):
+    given = getattr(args, field, None)
+    if flag is None or not text.startswith(field) or given is None:
+        return exc
+    if not isinstance(given, str) and not _same(given, exc.value):  # a str: a spec the library parsed
         return exc
     new = InvalidParameterError(flag, exc.value, exc.allowed)
     new.args = (flag + text[len(field):],)
@@ -168,7 +179,7 @@ def main(argv: list[str] | None = None, *, reraise: bool = False) -> int:
             return code
         raise KeyboardInterrupt  # swallowed by a solver on the way: the answer is not whole
     except (CagegraspError, OSError, MemoryError, UnicodeError) as exc:
-        exc = _in_flags(exc, parser, args.command)
+        exc = _in_flags(exc, parser, args)
         code, line = exit_code(exc), _describe(exc)
     except KeyboardInterrupt as exc:
         term = isinstance(exc, Terminated) or signal.SIGTERM in _SEEN
