@@ -1,9 +1,10 @@
 """codesign: the hand's dimensions and one foam for a set of object ranges (mm, deg).
 
 Independent figures: a brute-force grid over two varied keys (``optimize`` per range at
-each grid design, foam fixed); ``optimize`` per range when nothing is varied; the
-reference path (``check_pose``) at the returned design read back from its file; the
-exact check's grasp ranges for the cover.
+each grid design, foam fixed); when nothing is varied, a 1-degree grid of poses (below)
+and the closed-form side cap (above); the optimiser's
+piece evaluation (the second path, not the reference codesign reports) at the returned
+design read back from its file; the exact check run by the test at the cover's poses.
 """
 
 from __future__ import annotations
@@ -17,10 +18,14 @@ from cagegrasp.design.bounds import VECTOR_KEYS, design_at, load_bounds, parse_b
 from cagegrasp.design.hand import HandDesign, load_design
 from cagegrasp.exceptions import InvalidParameterError, UnknownKeyError
 from cagegrasp.kinematics.parametric import design_vector
-from cagegrasp.kinematics.quantities import check_pose
+from cagegrasp.kinematics.quantities import batch_quantities, check_pose
 from cagegrasp.optimize.codesign import AGREE, codesign, parse_objects
 from cagegrasp.optimize.codesign_nlp import design_map
-from cagegrasp.optimize.optimizer import optimize
+from cagegrasp.design.conditions import base_side_gap, margins, slots
+from cagegrasp.kinematics.exact import exact_grasp_range
+from cagegrasp.optimize.evaluate import fast_quantities
+from cagegrasp.optimize.optimizer import all_margins_of, optimize
+from cagegrasp.optimize.problem import Request
 
 BASE = load_design("maeda2012")
 
@@ -60,20 +65,25 @@ def test_margins_are_the_reference_at_the_written_design(tmp_path):
     d = HandDesign.load(path)
     worst = np.inf
     for r in res.ranges:
-        ref = check_pose(d, r.q1, r.q2, r_min=r.r_min, r_max=r.r_max)
-        for k in ref.margins:
-            assert r.margins[k] == pytest.approx(ref.margins[k], abs=1e-9)
-        worst = min(worst, ref.margin)
-    # the joint NLP's value (CasADi rows) against the reference margins
-    assert res.nlp_margin == pytest.approx(worst, abs=1e-4) or worst > res.nlp_margin
-    assert res.margin == pytest.approx(worst, abs=1e-12)
+        # the second path (the optimiser's piece evaluation, not the reference codesign reports)
+        # at the design read back from its file
+        fq = fast_quantities(d, np.array([r.q1]), np.array([r.q2]), np.array([d.foam]), d.max_strain)
+        fast = all_margins_of(fq, Request(d, r.r_min, r.r_max, (d.foam, d.foam), d.max_strain, "sound"))
+        for k, v in fast.items():
+            assert r.margins[k] == pytest.approx(v, abs=1e-6), k
+        worst = min(worst, min(v for k, v in fast.items() if k != "soft"))  # the sound slots
+    # the joint NLP's value (CasADi rows) and the margins at the answer agree both ways
+    assert abs(res.nlp_margin - worst) <= AGREE + 1e-6, (res.nlp_margin, worst)
+    assert res.margin == pytest.approx(worst, abs=1e-6)
     # the cover: contiguous ranges from 35 to 55 mm, each certified by the exact check
     assert res.ranges[0].r_min == 35.0 and res.ranges[-1].r_max == 55.0
     assert res.ranges[0].r_max == pytest.approx(res.ranges[1].r_min, abs=1e-6)
-    if res.certified:
-        for r in res.ranges:
-            lo, hi = r.exact["grasp_range"]
-            assert lo - r.exact["bound"] < r.r_min and r.r_max <= hi + r.exact["bound"]
+    assert res.feasible and res.certified  # this cover is feasible: its checks always run
+    for r in res.ranges:  # the exact check run here, at the written design and pose
+        ex = exact_grasp_range(d, r.q1, r.q2, d.foam, d.max_strain, tolerance=0.25)
+        assert ex.verdict(r.r_min, r.r_max) == "holds", (r, ex.to_json(r.r_min, r.r_max))
+        lo, hi = ex.to_json(r.r_min, r.r_max)["grasp_range"]
+        assert lo - ex.bound < r.r_min and r.r_max <= hi + ex.bound
     # every manufacturing constraint and bound
     assert d.link_thickness <= d.finger_base_radius + 1e-9
     assert d.link_lengths[0] >= d.link_thickness / 2 - 1e-9
@@ -83,19 +93,28 @@ def test_margins_are_the_reference_at_the_written_design(tmp_path):
 
 
 @pytest.mark.parametrize("condition", ["sound", "paper"])
-def test_nothing_to_vary_equals_per_range_optimize(condition):
+def test_nothing_to_vary_lies_between_a_pose_grid_and_the_side_cap(condition):
     ranges = [(40.0, 45.0), (50.0, 52.0), (36.0, 38.0)]
     res = codesign(BASE, parse_bounds({}, BASE), objects=ranges, starts=4, exact=False,
                    condition=condition)
     assert res.condition == condition
-    per = [optimize(BASE, r_min=lo, r_max=hi, foam=BASE.foam, certify=False, condition=condition)
-           for lo, hi in ranges]
     assert res.varied == ()
     assert res.design.foam == BASE.foam
     assert [(r.r_min, r.r_max) for r in res.ranges] == ranges
-    assert res.nlp_margin == pytest.approx(min(p.margin for p in per), abs=1e-6)
-    for r, p in zip(res.ranges, per):
-        assert r.margin == pytest.approx(p.margin, abs=1e-6)
+    # a second method: the margins on a 1-degree grid of poses over the joint limits
+    # (vectorised reference quantities), whose best applicable, collision-free pose bounds the
+    # optimum from below; the closed-form side cap R_min - L_base / 2 bounds it from above
+    q1, q2 = np.meshgrid(np.arange(BASE.q1_limits[0], BASE.q1_limits[1] + 0.5, 1.0),
+                         np.arange(BASE.q2_limits[0], BASE.q2_limits[1] + 0.5, 1.0))
+    bq = batch_quantities(BASE, q1.ravel(), q2.ravel())
+    ok = bq.applicable & bq.collision_free
+    for r in res.ranges:
+        m = slots(margins(r.r_min, r.r_max, bq.d_tip, bq.L, bq.D, bq.a, bq.R_fit, bq.S_axis),
+                  condition)
+        grid = np.max(np.where(ok, np.min(np.stack(list(m.values())), axis=0), -np.inf))
+        cap = r.r_min - 0.5 * base_side_gap(BASE)
+        assert grid - 1e-6 <= r.margin <= cap + 1e-6, (r, grid, cap)
+    assert res.nlp_margin == pytest.approx(min(r.margin for r in res.ranges), abs=1e-5)
 
 
 def test_infeasible_cover_gets_advice_naming_what_limits_it():

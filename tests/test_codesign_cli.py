@@ -7,6 +7,7 @@ import json
 import pytest
 
 from cagegrasp.cli import main
+from cagegrasp.kinematics.exact import exact_grasp_range
 from cagegrasp.kinematics.quantities import check_pose
 from cagegrasp.design.hand import HandDesign
 
@@ -16,7 +17,8 @@ def test_cover_writes_files_that_check_agrees_with(tmp_path, capsys):
     rc = main(["codesign", "--base", "maeda2012", "--bounds", "design/codesign-example.toml",
                "--cover", "35", "55", "--poses", "2", "--starts", "6", "--out", str(out), "--json"])
     res = json.loads(capsys.readouterr().out)
-    assert rc == (0 if res["feasible"] and res["certified"] else 1)
+    # this cover is feasible and certified (the exact check below, run here, says so): exit 0
+    assert rc == 0 and res["feasible"] is True and res["certified"] is True
     for name in ("design.toml", "result.json", "hand.urdf", "hand.srdf", "coverage.png"):
         assert (out / name).stat().st_size > 0
     assert json.loads((out / "result.json").read_text())["margin"] == res["margin"]
@@ -27,9 +29,12 @@ def test_cover_writes_files_that_check_agrees_with(tmp_path, capsys):
         rc = main(["check", str(out / "design.toml"), f"--q1={r['q1']!r}", f"--q2={r['q2']!r}",
                    f"--r-min={r['r_min']!r}", f"--r-max={r['r_max']!r}", "--json"])
         chk = json.loads(capsys.readouterr().out)
-        assert rc == (0 if r["margin"] > 0 else 1)
+        assert rc == 0 and chk["holds"] is True and chk["margin"] > 0
         for k, v in r["margins"].items():
             assert chk["margins"][k] == pytest.approx(v, abs=1e-9)
+        d = HandDesign.load(out / "design.toml")
+        ex = exact_grasp_range(d, r["q1"], r["q2"], d.foam, d.max_strain, tolerance=0.25)
+        assert ex.verdict(r["r_min"], r["r_max"]) == "holds"
     # the URDF carries the shared foam: soft cylinders of radius thickness/2 + foam (metres)
     d = HandDesign.load(out / "design.toml")
     import re
