@@ -89,7 +89,7 @@ class CodesignProblem:
         return len(self.ranges)
 
 
-def parse_objects(spec: str, field_name: str = "--objects") -> tuple[tuple[float, float], ...]:
+def parse_objects(spec: str, field_name: str = "objects") -> tuple[tuple[float, float], ...]:
     """``"20-25,30,40-45"`` -> ``((20, 25), (30, 30), (40, 45))`` (mm)."""
     allowed = "must be radius ranges such as 20-25,30,40-45 (mm)"
     out = []

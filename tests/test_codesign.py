@@ -150,5 +150,5 @@ def test_bad_bounds_name_the_key(data, key):
 def test_objects_spec():
     assert parse_objects("20-25,30,40-45") == ((20.0, 25.0), (30.0, 30.0), (40.0, 45.0))
     for bad in ("20-", "a", "25-20", "0", "20,,30"):
-        with pytest.raises(InvalidParameterError, match="--objects"):
+        with pytest.raises(InvalidParameterError, match="^objects = "):  # the library's name
             parse_objects(bad)
