@@ -63,7 +63,7 @@ CASES = [
      "tolerance = 1e+308"),
     (("optimize", "maeda2012", "--radius", "1e308"), 2, "radius = 1e+308"),
     (("optimize", "maeda2012", "--radius", "3000"), 2, "10 times the size of the hand"),
-    (("optimize2d", "--r-rigid", "1e308", "--radius", "40"), 2, "r_rigid = 1e+308"),
+    (("optimize2d", "--r-rigid", "1e308", "--radius", "40"), 2, "--r-rigid = 1e+308"),
     (("optimize2d", "--r-rigid", "40", "--radius", "1e308"), 2, "radius = 1e+308"),
     (("plot", "maeda2012", *POSE, "--radius", "1e308", "--kind", "map", "--out", "{tmp}/m.png"), 2,
      "radius = 1e+308"),
