@@ -450,3 +450,18 @@ def test_optimize_out_that_cannot_be_written_is_exit_3(tmp_path, capsys, monkeyp
     assert code == 3
     _one_line(err, "cagegrasp optimize: error: --out = ")
     assert "No space left on device" in err
+
+
+def test_a_sweep_stopped_by_sigterm_keeps_its_rows(tmp_path):
+    out = tmp_path / "s.csv"
+    code, err = _signalled(["sweep", "maeda2012", "--radius", "38:52:1", "--foam", "27", "--out",
+                            str(out)], signal.SIGTERM, 6.0)
+    assert code == 143, err
+    lines = err.splitlines()
+    assert lines[-1] == "cagegrasp sweep: terminated (SIGTERM); nothing more written", err
+    from cagegrasp.sweep import read_rows
+    from cagegrasp.sweep_file import row_is_valid
+
+    rows = read_rows(out) if out.exists() else []
+    assert all(row_is_valid(list(r.values()), list(r)) for r in rows)  # whole rows only
+    assert not (tmp_path / ".s.csv.lock").exists()  # the lock is released on the way out

@@ -21,7 +21,7 @@ import sys
 
 from cagegrasp import __version__
 from cagegrasp.cli import codesign, core, optimize, simulate, studies
-from cagegrasp.cli.common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_SOLVER
+from cagegrasp.cli.common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_SOLVER, Terminated
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError, SolverError, StorageError
 
 EXIT_TERMINATED = 143  #: stopped by SIGTERM (128 + 15)
@@ -82,10 +82,6 @@ def _describe(exc: BaseException) -> str:
     if isinstance(exc, UnicodeError):
         return f"error: text that is not valid UTF-8 or cannot be printed: {exc}"
     return f"internal error: {type(exc).__name__}: {exc} (a bug: please report the command)"
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread like Ctrl-C so that files are closed on the way out."""
 
 
 _SEEN: list = []  #: the signals received while a command runs

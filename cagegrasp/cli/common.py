@@ -21,6 +21,10 @@ from cagegrasp.kinematics.quantities import validate_range
 
 EXIT_OK, EXIT_NO, EXIT_INPUT, EXIT_SOLVER = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  #: a sweep stopped by Ctrl-C (its finished rows are kept)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C so that files are closed on the way out."""
 PLOT_FORMATS = (".png", ".svg", ".pdf")
 
 

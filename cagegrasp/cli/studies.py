@@ -12,9 +12,9 @@ from __future__ import annotations
 import math
 import sys
 
-from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, add_design_arg, add_executor_args,
-                                  add_json_arg, add_range_args, emit, plot_output_path,
-                                  range_from_args, table)
+from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, Terminated, add_design_arg,
+                                  add_executor_args, add_json_arg, add_range_args, emit,
+                                  plot_output_path, range_from_args, table)
 from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.tolerances import EXACT_TOLERANCE
@@ -94,7 +94,9 @@ def cmd_sweep(args) -> int:
         s = run_sweep(design, cases, args.out, jobs=args.jobs, scheduler=args.scheduler,
                       exact=args.exact, tolerance=args.tolerance, progress=progress,
                       condition=args.condition, scheduler_timeout=args.scheduler_timeout)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        if isinstance(exc, Terminated):  # SIGTERM: exit 143 (cagegrasp.cli.app)
+            raise
         print(f"cagegrasp sweep: interrupted; every finished row is in {args.out}; run the same "
               "command again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
