@@ -455,7 +455,7 @@ def test_optimize_out_that_cannot_be_written_is_exit_3(tmp_path, capsys, monkeyp
 def test_a_sweep_stopped_by_sigterm_keeps_its_rows(tmp_path):
     out = tmp_path / "s.csv"
     code, err = _signalled(["sweep", "maeda2012", "--radius", "38:52:1", "--foam", "27", "--out",
-                            str(out)], signal.SIGTERM, 6.0)
+                            str(out)], signal.SIGTERM, 4.0)
     assert code == 143, err
     lines = err.splitlines()
     assert lines[-1] == "cagegrasp sweep: terminated (SIGTERM); nothing more written", err
