@@ -8,19 +8,23 @@ the one list of them: a new group is one new module and one line there.
 Exit codes: 0 the condition holds / the request is feasible; 1 it does not
 hold / is infeasible; 2 bad input (the message names the field, the value and
 what is allowed; never a traceback); 3 a solver or a resource failed (memory,
-time budget, a full disk, I/O). Usage errors are one line with a pointer to
+time budget, a full disk, I/O); 130 interrupted by Ctrl-C and 143 stopped by
+SIGTERM (one line; files are closed on the way out: a sweep keeps its rows). Usage errors are one line with a pointer to
 ``--help``; :func:`main` turns every failure into its code (:func:`exit_code`).
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 
 from cagegrasp import __version__
 from cagegrasp.cli import codesign, core, objects, optimize, simulate, studies, view
-from cagegrasp.cli.common import EXIT_INPUT, EXIT_SOLVER
-from cagegrasp.exceptions import CagegraspError, SolverError, StorageError
+from cagegrasp.cli.common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_SOLVER, Terminated
+from cagegrasp.exceptions import CagegraspError, InvalidParameterError, SolverError, StorageError
+
+EXIT_TERMINATED = 143  #: stopped by SIGTERM (128 + 15)
 
 #: the command groups, in the order of ``cagegrasp --help``
 COMMAND_GROUPS = (
@@ -82,6 +86,69 @@ def _describe(exc: BaseException) -> str:
     return f"internal error: {type(exc).__name__}: {exc} (a bug: please report the command)"
 
 
+_SEEN: list = []  #: the signals received while a command runs
+
+
+def _stopped() -> bool:
+    """Whether a signal arrived (the executor's flag, if the executor was ever imported)."""
+    ex = sys.modules.get("cagegrasp.optimize.executor")
+    return bool(_SEEN) or (ex is not None and ex.STOP.is_set())
+
+
+def _on_signal(signum, frame):
+    """Ctrl-C and SIGTERM: remember it (a solver may swallow the exception) and raise."""
+    from cagegrasp.optimize.executor import STOP
+
+    _SEEN.append(signum)
+    STOP.set()
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _reset() -> None:
+    _SEEN.clear()
+    ex = sys.modules.get("cagegrasp.optimize.executor")
+    if ex is not None:
+        ex.STOP.clear()
+
+
+def _flags(parser: argparse.ArgumentParser, command: str) -> dict[str, str]:
+    """The command's option flags by argparse destination (``max_iter`` -> ``--max-iter``)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction) and command in action.choices:
+            return {a.dest: max(a.option_strings, key=len)
+                    for a in action.choices[command]._actions if a.option_strings}
+    return {}
+
+
+def _same(a, b) -> bool:
+    try:
+        return bool(a == b) or (isinstance(a, float) and isinstance(b, float) and a != a and b != b)
+    except Exception:  # noqa: BLE001 - values that do not compare are not the same
+        return False
+
+
+def _in_flags(exc: BaseException, parser, args) -> BaseException:
+    """A library error that names an argument (``max_iter``) re-named by its flag (``--max-iter``).
+
+    The library names its own arguments; on the command line the user typed a
+    flag, so the message names the flag -- when the value is the flag's (a
+    design file's ``max_strain`` stays ``max_strain``).
+    """
+    field = getattr(exc, "field", None)
+    if not isinstance(exc, InvalidParameterError) or not isinstance(field, str):
+        return exc
+    flag = _flags(parser, args.command).get(field)
+    text = str(exc)
+    given = getattr(args, field, None)
+    if flag is None or not text.startswith(field) or given is None:
+        return exc
+    if not isinstance(given, str) and not _same(given, exc.value):  # a str: a spec the library parsed
+        return exc
+    new = InvalidParameterError(flag, exc.value, exc.allowed)
+    new.args = (flag + text[len(field):],)
+    return new
+
+
 def main(argv: list[str] | None = None, *, reraise: bool = False) -> int:
     """Run the CLI; returns the exit code (0, 1, 2 or 3; see the module docstring).
 
@@ -96,13 +163,33 @@ def main(argv: list[str] | None = None, *, reraise: bool = False) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help, --version (0) or a usage error (2)
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_INPUT)
+    previous = {}
+    try:  # SIGTERM stops a command the way Ctrl-C does (files closed, one line, its code)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            if signal.getsignal(sig) in (signal.default_int_handler, signal.SIG_DFL):
+                previous[sig] = signal.signal(sig, _on_signal)
+    except ValueError:  # not the main thread: leave the signals alone
+        previous = {}
+    _reset()
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        if not _stopped():
+            return code
+        raise KeyboardInterrupt  # swallowed by a solver on the way: the answer is not whole
     except (CagegraspError, OSError, MemoryError, UnicodeError) as exc:
+        exc = _in_flags(exc, parser, args)
         code, line = exit_code(exc), _describe(exc)
+    except KeyboardInterrupt as exc:
+        term = isinstance(exc, Terminated) or signal.SIGTERM in _SEEN
+        code = EXIT_TERMINATED if term else EXIT_INTERRUPTED
+        line = ("terminated (SIGTERM)" if term else "interrupted (Ctrl-C)") + "; nothing more written"
     except Exception as exc:  # noqa: BLE001 - the last line of defence (module docstring)
         if reraise:
             raise
         code, line = EXIT_SOLVER, _describe(exc)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        _reset()
     print(f"cagegrasp {args.command}: {' '.join(line.split())}", file=sys.stderr)
     return code

@@ -21,6 +21,10 @@ from cagegrasp.kinematics.quantities import validate_range
 
 EXIT_OK, EXIT_NO, EXIT_INPUT, EXIT_SOLVER = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  #: a sweep stopped by Ctrl-C (its finished rows are kept)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread like Ctrl-C so that files are closed on the way out."""
 PLOT_FORMATS = (".png", ".svg", ".pdf")
 
 
@@ -89,6 +93,8 @@ def add_executor_args(p: argparse.ArgumentParser) -> None:
                    help="a Dask LocalCluster of N single-threaded worker processes (default: in process)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on the Dask cluster at ADDRESS (default: $DASK_SCHEDULER_ADDRESS if set)")
+    p.add_argument("--scheduler-timeout", type=float, default=None, metavar="S",
+                   help="how long to wait for a worker on the cluster before failing (s, default 30)")
 
 
 def add_json_arg(p: argparse.ArgumentParser) -> None:

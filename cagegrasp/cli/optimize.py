@@ -48,7 +48,11 @@ def write_out(folder: str, design, res, payload: dict, r_range=None) -> None:
     """
     from cagegrasp.kinematics.urdf import hand_urdf
 
+    from cagegrasp.exceptions import StorageError
+
     out = Path(folder)
+    if out.exists() and not out.is_dir():
+        raise InvalidParameterError("--out", folder, "is a file, not a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / "result.json").write_text(json.dumps(payload, indent=2) + "\n")
@@ -59,8 +63,8 @@ def write_out(folder: str, design, res, payload: dict, r_range=None) -> None:
 
             answer_view(design, res.q1, res.q2, *r_range, out / "view.html", foam=res.foam,
                         title=f"{design.name}: the optimum for {r_range[0]:g} to {r_range[1]:g} mm")
-    except OSError as exc:
-        raise InvalidParameterError("--out", folder, f"cannot be written: {exc.strerror}") from None
+    except OSError as exc:  # a resource failure (permissions, a full disk): exit 3
+        raise StorageError("--out", folder, exc.strerror or str(exc)) from None
 
 
 def cmd_optimize(args) -> int:

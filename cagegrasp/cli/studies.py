@@ -12,9 +12,9 @@ from __future__ import annotations
 import math
 import sys
 
-from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, add_design_arg, add_executor_args,
-                                  add_json_arg, add_range_args, emit, plot_output_path,
-                                  range_from_args, table)
+from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, Terminated, add_design_arg,
+                                  add_executor_args, add_json_arg, add_range_args, emit,
+                                  plot_output_path, range_from_args, table)
 from cagegrasp.cli.objects import add_object_args
 from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.exceptions import InvalidParameterError
@@ -87,15 +87,14 @@ def cmd_export(args) -> int:
 # ----------------------------------------------------------------- sweep
 def cmd_sweep(args) -> int:
     from cagegrasp.design.hand import load_design
-    from cagegrasp.sweep import foam_pairs, make_cases, parse_spec, run_sweep
+    from cagegrasp.sweep import fixed_foams, foam_pairs, make_cases, parse_spec, run_sweep
 
     design = load_design(args.design)
     spec = lambda flag, value: None if value is None else parse_spec(flag, value)  # noqa: E731
     if args.foam is not None:
         if args.foam_min is not None or args.foam_max is not None:
             raise InvalidParameterError("--foam", args.foam, "give --foam or --foam-min/--foam-max, not both")
-        fixed = spec("--foam", args.foam)
-        foams = [(lo, hi) for lo, hi in foam_pairs(fixed, fixed, ("--foam", "--foam")) if lo == hi]
+        foams = fixed_foams(spec("--foam", args.foam))
     else:
         foams = foam_pairs(spec("--foam-min", args.foam_min) or (design.foam_bounds[0],),
                            spec("--foam-max", args.foam_max) or (design.foam_bounds[1],))
@@ -106,12 +105,18 @@ def cmd_sweep(args) -> int:
     try:
         s = run_sweep(design, cases, args.out, jobs=args.jobs, scheduler=args.scheduler,
                       exact=args.exact, tolerance=args.tolerance, progress=progress,
-                      condition=args.condition)
-    except KeyboardInterrupt:
+                      condition=args.condition, scheduler_timeout=args.scheduler_timeout)
+    except KeyboardInterrupt as exc:
+        if isinstance(exc, Terminated):  # SIGTERM: exit 143 (cagegrasp.cli.app)
+            raise
         print(f"cagegrasp sweep: interrupted; every finished row is in {args.out}; run the same "
               "command again to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
-    rows = [("design", design.name), ("cases", str(s.cases)),
+    prov = s.provenance or {}
+    rows = [("design", f"{design.name} (sha256 {prov.get('design_sha256', '?')[:12]})"),
+            ("configuration", f"condition {prov.get('condition')}, tolerance "
+                              f"{prov.get('tolerance')}, exact {prov.get('exact')}"),
+            ("cases", str(s.cases)),
             ("already in the file", str(s.skipped)), ("written", str(s.written)),
             ("feasible (written)", str(s.feasible)), ("time", f"{s.seconds:.1f} s"),
             ("output", s.out)]
