@@ -67,17 +67,22 @@ def coverage_figure(result):
         if gr:
             ok = r.certified
             ax.barh(y - 0.18, gr[1] - gr[0], left=gr[0], height=0.3, color=colors[i],
-                    hatch=None if ok else "//", label=None)
+                    hatch=None if ok else "//", label="exact grasp range" if i == 0 else None)
             ax.text(gr[1], y - 0.18, f" {r.exact['verdict']}", va="center", fontsize=8)
     if result.cover is not None:
         for x in result.cover:
             ax.axvline(x, color="k", lw=0.8, ls="--")
+    # the axis holds every bar whole, and the verdicts written after the exact ranges' ends
+    ends = [e for r in result.ranges for e in ((r.r_min, r.r_max) + tuple((r.exact or {}).get("grasp_range") or ()))
+            if e is not None and np.isfinite(e)]
+    span = max(ends) - min(ends) or 1.0
+    ax.set_xlim(min(ends) - 0.04 * span, max(ends) + 0.16 * span)
     ax.set_yticks(range(n), [f"pose {n - 1 - j}\nq=({result.ranges[n - 1 - j].q1:.1f}, "
                              f"{result.ranges[n - 1 - j].q2:.1f})" for j in range(n)])
     ax.set_xlabel("object radius (mm)")
     ax.set_title(f"exact grasp range per pose (colour) and requested range (grey)\n"
                  f"worst margin {result.margin:.2f} mm, foam {result.design.foam:.1f} mm", fontsize=9)
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="upper right", fontsize=8)
     d = result.design
     hm = hand_model(d)
     for i, r in enumerate(result.ranges):

@@ -25,7 +25,7 @@ import numpy as np
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.mjcf import DEG, build_hand
-from cagegrasp.simulation import SimulationResult, open_pose
+from cagegrasp.simulation import HOLD_TOLERANCE, SimulationResult, open_pose
 
 
 #: Every file ``write_outputs`` may write: those a run does not write are removed, so
@@ -112,7 +112,12 @@ def displacement_figure(result: SimulationResult):
             origin = s[0, 1:4]
             ax.plot(s[:, 0], np.linalg.norm(s[:, 1:4] - origin, axis=1), lw=1.0,
                     label=t.label + (" (escaped)" if t.escaped else ""))
-        if max((t.max_displacement for t in trials), default=0.0) > 20.0:
+        if test == "grasp":  # the tolerance the grasp test holds against, on a log scale to show both
+            ax.axhline(HOLD_TOLERANCE, color="k", ls="--", lw=0.8,
+                       label=f"hold tolerance {HOLD_TOLERANCE:g} mm")
+            small = min((t.max_displacement for t in trials if t.max_displacement > 0), default=1.0)
+            ax.set_yscale("symlog", linthresh=max(1e-6, min(1.0, small / 10)))
+        elif max((t.max_displacement for t in trials), default=0.0) > 20.0:
             ax.set_yscale("symlog", linthresh=1.0)
         ax.set_xlabel("time (s)", fontsize=8)
         ax.set_ylabel("displacement (mm)", fontsize=8)
