@@ -51,9 +51,9 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError, SolverError
 from cagegrasp.mjcf import DEG, MM, G, HandModel, build_hand, import_mujoco
 from cagegrasp.kinematics.quantities import pose_quantities
+from cagegrasp.simulation_settings import CAGE_SECONDS, MAX_TRIALS, MIN_TRIALS, TESTS  # noqa: F401
 from cagegrasp.tolerances import HOLD_TOLERANCE_MM, POSE_TOLERANCE_DEG
 
-CAGE_SECONDS = 4.0  #: simulated time per caging direction (s)
 CAGE_SPEED = 50.0  #: terminal speed of the ball under 1 g in the caging test (mm/s)
 PULSE_RATE = 2.0  #: random pulses per second
 PULSE_SECONDS = 0.02  #: duration of a pulse (s)
@@ -68,8 +68,6 @@ HOLD_TOLERANCE = HOLD_TOLERANCE_MM  #: largest displacement from rest that count
 POSE_TOLERANCE = POSE_TOLERANCE_DEG  #: largest joint error at rest: the pose reached (deg)
 CHUNK = 10  #: steps between records (10 ms at the 1 ms step)
 AXIS_STEP = 1.0  #: mm, the axis scan of the start (refined to 0.05 mm)
-MIN_TRIALS, MAX_TRIALS = 8, 256
-TESTS = ("cage", "grasp", "both")
 GRASP_DIRECTIONS = (("+x", (1, 0, 0)), ("-x", (-1, 0, 0)), ("+y", (0, 1, 0)),
                     ("-y", (0, -1, 0)), ("+z", (0, 0, 1)), ("-z", (0, 0, -1)))
 

@@ -7,8 +7,6 @@ the geometry of the reference path, the optimiser, the exact check.
 
 from __future__ import annotations
 
-import numpy as np
-
 # ------------------------------------------------------------------ geometry
 #: Two values of ``gap`` (mm) within this count as equal when ``h_star`` is chosen
 #: (docs/geometry.md section 3.1). Far above the rounding error of a gap of a few
@@ -106,7 +104,8 @@ EXACT_TOLERANCE_MIN = 0.01
 #: Allowance (mm) for the rounding of a distance-field value, added to the exact
 #: check's error bounds: a float32 value of a few hundred mm rounds by ~2e-5 mm per
 #: operation, 2e-3 mm covers a chain of them with a wide margin; float64 ~1e-13.
-FP_SLACK = {np.dtype(np.float32): 2e-3, np.dtype(np.float64): 1e-9}
+#: Keyed by the dtype's name (``numpy.dtype(x).name``: the foundation imports no numpy).
+FP_SLACK = {"float32": 2e-3, "float64": 1e-9}
 
 #: Bisection width (mm) of the escape threshold's brackets: well below the
 #: smallest tolerance (:data:`EXACT_TOLERANCE_MIN`), so it never limits a bound.

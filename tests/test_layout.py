@@ -109,8 +109,13 @@ def test_no_import_cycles():
     assert _cycles(GRAPH) == []
 
 
+#: entry points above the CLI (``python -m cagegrasp`` runs it): not below it
+ENTRY_POINTS = ("cagegrasp.__main__",)
+
+
 def test_nothing_below_the_cli_imports_it():
     offenders = sorted(m for m, deps in GRAPH.items() if not m.startswith("cagegrasp.cli")
+                       and m not in ENTRY_POINTS
                        and any(d == "cagegrasp.cli" or d.startswith("cagegrasp.cli.") for d in deps))
     assert offenders == []
 

@@ -14,10 +14,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from cagegrasp.exceptions import InvalidParameterError
-from cagegrasp.kinematics.quantities import validate_range
 
 EXIT_OK, EXIT_NO, EXIT_INPUT, EXIT_SOLVER = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  #: a sweep stopped by Ctrl-C (its finished rows are kept)
@@ -36,6 +33,8 @@ def add_range_args(p: argparse.ArgumentParser) -> None:
 
 def range_from_args(args) -> tuple[float, float]:
     """``(R_min, R_max)`` (mm) from ``--radius`` or ``--r-min``/``--r-max``."""
+    from cagegrasp.kinematics.quantities import validate_range
+
     if args.radius is None and args.r_min is None and args.r_max is None:
         raise InvalidParameterError("--radius", None, "give --radius MM, or --r-min MM and --r-max MM")
     return validate_range(args.radius, args.r_min, args.r_max)
@@ -104,6 +103,8 @@ def emit(args, payload: dict, text: str) -> None:
 
 
 def _json_default(o: Any):
+    import numpy as np  # loaded already if a value is numpy's (the CLI starts without it)
+
     if isinstance(o, np.generic):
         return o.item()
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")

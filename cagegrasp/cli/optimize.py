@@ -15,7 +15,6 @@ from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_budget_args, add_design_
                                   range_from_args, table)
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.design.conditions import ALL_MARGINS, CONDITIONS, DEFAULT_CONDITION
-from cagegrasp.kinematics.exact import check_tolerance
 from cagegrasp.tolerances import EXACT_TOLERANCE
 
 
@@ -59,6 +58,7 @@ def write_out(folder: str, design, res, payload: dict) -> None:
 
 def cmd_optimize(args) -> int:
     from cagegrasp.design.hand import load_design
+    from cagegrasp.kinematics.exact import check_tolerance
     from cagegrasp.optimize.optimizer import optimize
 
     design = load_design(args.design)

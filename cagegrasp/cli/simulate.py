@@ -74,7 +74,7 @@ def _bisect(args, design, mujoco) -> int:
 
 
 def register(sub) -> None:
-    from cagegrasp.simulation import CAGE_SECONDS, MIN_TRIALS, TESTS
+    from cagegrasp.simulation_settings import CAGE_SECONDS, MIN_TRIALS, TESTS
 
     p = sub.add_parser("simulate", help="caging and grasp tests in MuJoCo (needs the sim extra)")
     add_design_arg(p)

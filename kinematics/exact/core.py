@@ -173,7 +173,7 @@ def _worst(fig: CageFigures) -> float:
 
 def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
               tol: float, tracker: Tracker) -> CageFigures:
-    d, fp = p.dim, FP_SLACK[np.dtype(p.dtype)]
+    d, fp = p.dim, FP_SLACK[np.dtype(p.dtype).name]
     lower = np.asarray(p.lower, float) - H * np.asarray(p.margin_low, float)
     upper = np.asarray(p.upper, float) + H * np.asarray(p.margin_high, float)
     coarse = Grid.aligned(p.anchor, lower, upper, H)  # no allocation yet

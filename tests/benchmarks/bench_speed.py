@@ -1,0 +1,123 @@
+"""Speed in machine units: ``select_pose`` and certified ``optimize`` (``python tests/benchmarks/bench_speed.py``).
+
+Every figure is a median, in seconds and in *units*: the median time, over
+3000 repetitions, of ``np.linalg.norm(np.broadcast_to(v, (64, 3)) - w,
+axis=1).max()`` with ``v = np.arange(3.0)``, ``w = np.ones((64, 3))``, measured
+in this process and run (:func:`unit`; it is re-measured between the sections
+and the median of those measurements is used, the machine being shared).
+
+* ``select_pose`` fast mode (the pose table built first by ``prepare``), over
+  radii stepping through each case's range (the cases of bench_optimize.py);
+* certified ``optimize`` (the default, ``condition="sound"``): *cold* (every
+  per-design cache cleared, as bench_optimize.py's ``clear_caches``), and
+  *first* (the per-structure caches too: the first call in a process), with the
+  ratio first / cold of the same case.
+
+``--reps N`` (default 5) optimize repetitions per case, ``--calls N`` (default 50)
+select_pose calls per case. ``main`` returns the rows (run_all.py's table).
+Not collected by pytest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_optimize import CASES, clear_caches  # noqa: E402
+
+from cagegrasp.design.hand import load_design  # noqa: E402
+from cagegrasp.optimize import select  # noqa: E402
+from cagegrasp.optimize.optimizer import optimize  # noqa: E402
+from cagegrasp.optimize.select import prepare, select_pose  # noqa: E402
+
+
+def unit(n: int = 3000) -> float:
+    """The speed unit (s): see the module docstring."""
+    v, w = np.arange(3.0), np.ones((64, 3))
+    ts = []
+    for _ in range(n):
+        t = time.perf_counter()
+        np.linalg.norm(np.broadcast_to(v, (64, 3)) - w, axis=1).max()
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts)
+
+
+def select_times(calls: int) -> dict:
+    """Median fast-mode ``select_pose`` time (s) per case."""
+    out = {}
+    for name in dict.fromkeys(n for n, _, _ in CASES):
+        design = load_design(name)
+        select.selector.cache_clear()
+        prepare(design)
+        for _, lo, hi in (c for c in CASES if c[0] == name):
+            select_pose(design, r_min=lo, r_max=hi)
+            ts = []
+            for k in range(calls):
+                shift = 0.1 * (k % 5) + 0.013 * k
+                t = time.perf_counter()
+                select_pose(design, r_min=lo + shift, r_max=hi + shift)
+                ts.append(time.perf_counter() - t)
+            out[(name, lo, hi)] = statistics.median(ts)
+    return out
+
+
+def optimize_times(reps: int) -> dict:
+    """``(cold, first)`` median certified ``optimize`` times (s) per case, interleaved."""
+    cold = {c: [] for c in CASES}
+    first = {c: [] for c in CASES}
+    designs = {n: load_design(n) for n, _, _ in CASES}
+    for c in CASES:  # warm the process (imports, the first build of the structure)
+        optimize(designs[c[0]], r_min=c[1], r_max=c[2])
+    for _ in range(reps):
+        for c in CASES:
+            d = designs[c[0]]
+            clear_caches()
+            t = time.perf_counter()
+            optimize(d, r_min=c[1], r_max=c[2])
+            cold[c].append(time.perf_counter() - t)
+            clear_caches(structure=True)
+            t = time.perf_counter()
+            optimize(d, r_min=c[1], r_max=c[2])
+            first[c].append(time.perf_counter() - t)
+    med = statistics.median
+    return {c: (med(cold[c]), med(first[c])) for c in CASES}
+
+
+def main(argv=None) -> list:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--calls", type=int, default=50)
+    args = ap.parse_args(argv)
+    units = [unit()]
+    sel = select_times(args.calls)
+    units.append(unit())
+    opt = optimize_times(args.reps)
+    units.append(unit())
+    u = statistics.median(units)
+    print(f"unit: {u * 1e6:.2f} us (median of {len(units)} measurements: "
+          f"{', '.join(f'{x * 1e6:.2f}' for x in units)}); OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}")
+    head = ("design", "range mm", "select ms", "select units", "opt cold ms", "opt cold units",
+            "opt first ms", "first / cold")
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    rows = []
+    for c in CASES:
+        s = sel[c]
+        oc, of = opt[c]
+        rng = f"{c[1]:g}" if c[1] == c[2] else f"{c[1]:g}-{c[2]:g}"
+        print(f"| {c[0]} | {rng} | {s * 1e3:.2f} | {s / u:.0f} | {oc * 1e3:.0f} | {oc / u:.0f} | "
+              f"{of * 1e3:.0f} | {of / oc:.2f} |")
+        rows.append({"case": c, "select_s": s, "cold_s": oc, "first_s": of, "unit_s": u})
+    return rows
+
+
+if __name__ == "__main__":
+    main()
