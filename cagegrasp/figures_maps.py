@@ -13,8 +13,10 @@ condition). Lengths in mm, angles in deg.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from matplotlib.colors import ListedColormap, TwoSlopeNorm
@@ -94,26 +96,48 @@ def margin_map(design: HandDesign, *, radius=None, r_min=None, r_max=None, foam=
                      lo, hi, f, ms, condition)
 
 
-def optimum(design: HandDesign, mmap: MarginMap) -> tuple[float, float, float, str]:
-    """``(q1, q2, margin, label)``: the optimiser's pose at the map's case, or the grid argmax.
+class Mark(NamedTuple):
+    """The map's optimum (deg, mm) and what placed it (``mark[:4]`` is ``(q1, q2, margin, label)``).
 
-    The optimiser (``cagegrasp.optimize.select.select_pose``, grasp pose selection with
-    the foam fixed) is used where it is installed and converges; otherwise the
-    best grid point, labelled as such.
+    ``note``: why the optimiser did not place it (its error, one line), ``None`` if it did.
     """
+
+    q1: float
+    q2: float
+    margin: float
+    label: str
+    note: str | None = None
+
+    def to_json(self) -> dict:
+        """The JSON of ``plot --kind map --json`` (``margin_mm`` null where no pose is valid)."""
+        return {"q1_deg": self.q1, "q2_deg": self.q2,
+                "margin_mm": self.margin if math.isfinite(self.margin) else None,
+                "label": self.label, "note": self.note}
+
+
+def optimum(design: HandDesign, mmap: MarginMap) -> Mark:
+    """The optimiser's pose at the map's case (the foam fixed at the map's), or the grid argmax.
+
+    :func:`cagegrasp.optimize.optimizer.optimize` with ``foam`` fixed at the map's
+    foam, the map's range, ``max_strain`` and condition, the smooth condition only
+    (``certify=False``: the map shows the smooth margins; about 0.1 s, no table is
+    built). An infeasible case is still an optimum (its margin is negative). If
+    the optimiser fails (it did not converge, or no pose is collision-free) the
+    best grid point is marked instead and :attr:`Mark.note` says why; the figure
+    shows that note and ``plot --json`` reports it.
+    """
+    from cagegrasp.exceptions import CagegraspError
+    from cagegrasp.optimize.optimizer import optimize
+
     try:
-        from cagegrasp.optimize.select import select_pose
-    except ImportError:
-        select_pose = None
-    if select_pose is not None:
-        try:
-            res = select_pose(design, r_min=mmap.r_min, r_max=mmap.r_max, foam=mmap.foam,
-                              max_strain=mmap.max_strain, condition=mmap.condition)
-            return float(res.q1), float(res.q2), float(res.margin), "optimum (select_pose)"
-        except Exception:  # noqa: BLE001 (an infeasible or failed solve: fall back, say so)
-            pass
-    q1, q2, m = mmap.best()
-    return q1, q2, m, "grid argmax (optimiser not used)"
+        res = optimize(design, r_min=mmap.r_min, r_max=mmap.r_max, foam=mmap.foam,
+                       max_strain=mmap.max_strain, condition=mmap.condition, certify=False)
+    except CagegraspError as exc:
+        q1, q2, m = mmap.best()
+        note = " ".join(f"the optimiser failed ({type(exc).__name__}: {exc}); marked: the best "
+                        "grid point".split())
+        return Mark(q1, q2, m, "grid argmax (optimiser failed)", note)
+    return Mark(float(res.q1), float(res.q2), float(res.margin), "optimum (optimize, foam fixed)")
 
 
 def _style(ax, title: str) -> None:
@@ -135,11 +159,13 @@ def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None
     region's boundary (margin 0) and, grey, the poses in collision or outside
     the domain. Right: which of the four conditions limits each region. Both
     mark the optimum (``mark = (q1, q2, margin, label)``, default :func:`optimum`)
-    and, if given, a ``pose = (q1, q2)`` (deg) as a white circle.
+    and, if given, a ``pose = (q1, q2)`` (deg) as a white circle. A mark with a
+    ``note`` (:class:`Mark`: the optimiser failed) shows it in red at the bottom.
     """
     mm = mmap or margin_map(design, radius=radius, r_min=r_min, r_max=r_max, foam=foam,
                             max_strain=max_strain, n=n, condition=condition)
     mark = mark or optimum(design, mm)
+    note = mark[4] if len(mark) > 4 else None
     fig = new_figure(10.0, 4.4)
     ax1, ax2 = fig.subplots(1, 2, sharey=True)
     extent = (mm.q1[0], mm.q1[-1], mm.q2[0], mm.q2[-1])
@@ -182,6 +208,9 @@ def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None
     fig.suptitle(f"{design.name}: margins over (q1, q2), {rng}, foam {mm.foam:g} mm, "
                  f"max_strain {mm.max_strain:g}, {mm.condition} condition; feasible {100 * mm.feasible.mean():.0f}% of the grid",
                  fontsize=FONT + 1)
+    if note:
+        fig.text(0.01, 0.005, note, fontsize=FONT - 2, color="#b00000", ha="left", va="bottom",
+                 wrap=True)
     return fig
 
 

@@ -36,10 +36,15 @@ def cmd_plot(args) -> int:
     design = load_design(args.design)
     lo, hi = range_from_args(args)
     common = dict(r_min=lo, r_max=hi, foam=args.foam, max_strain=args.max_strain)
+    extra, said = {}, ""
     if args.kind == "map":
-        from cagegrasp.figures_maps import margin_map_figure
+        from cagegrasp.figures_maps import margin_map, margin_map_figure, optimum
 
-        fig = margin_map_figure(design, pose=(args.q1, args.q2), condition=args.condition, **common)
+        mmap = margin_map(design, condition=args.condition, **common)
+        mark = optimum(design, mmap)
+        fig = margin_map_figure(design, pose=(args.q1, args.q2), mmap=mmap, mark=mark)
+        extra = {"optimum": mark.to_json()}
+        said = f" ({mark.note})" if mark.note else ""
     else:
         from cagegrasp.figures import finger_figure, section_figure
         from cagegrasp.figures_hand import hand_figure
@@ -47,8 +52,8 @@ def cmd_plot(args) -> int:
         make = {"section": section_figure, "finger": finger_figure, "hand": hand_figure}[args.kind]
         fig = make(design, args.q1, args.q2, **common)
     fig.savefig(out, dpi=args.dpi)
-    emit(args, {"out": str(out), "kind": args.kind},
-         f"cagegrasp plot: wrote the {args.kind} figure of {design.name} to {out}")
+    emit(args, {"out": str(out), "kind": args.kind, **extra},
+         f"cagegrasp plot: wrote the {args.kind} figure of {design.name} to {out}{said}")
     return EXIT_OK
 
 
