@@ -33,9 +33,13 @@ optimum is a vertex, not flat). Build time: about 5-7 s per design and foam
 over three runs on a 2-core machine).
 
 **Online** (no IPOPT): for ``c`` in ``[c_k, c_k+1]`` the candidates are the two
-nodes' poses and their linear interpolation, evaluated exactly by ONE
-:func:`~cagegrasp.optimize.evaluate.fast_quantities` call; the valid candidate
-with the best lexicographic key (optimize's) is returned with its margins.
+nodes' poses and their linear interpolation; the nodes' quantities were
+evaluated once when the table was built (:attr:`PoseTable.quantities`: a pose's
+quantities do not depend on ``c``), the interpolation by ONE
+:func:`~cagegrasp.optimize.evaluate.fast_quantities` call of one pose (each pose
+of a batch is computed alone, so the numbers are those of evaluating the three
+together); the valid candidate with the best lexicographic key (optimize's) is
+returned with its margins.
 
 **Certificate.** Each ``min(g(q), F(q) - c)`` is nonincreasing with slope
 ``>= -1``, hence so is ``phi``, and::
@@ -109,6 +113,8 @@ class PoseTable:
         exact: ``(n,)`` True at the multistart nodes.
         foam, max_strain: what the table is for (mm, -).
         build_s: wall time of the build (s).
+        quantities: the nodes' :class:`Quantities` (the poses' quantities do not
+            depend on ``c``: an answer reuses them and evaluates only the interpolation).
     """
 
     c: np.ndarray
@@ -119,6 +125,7 @@ class PoseTable:
     foam: float
     max_strain: float
     build_s: float
+    quantities: "Quantities | None" = None
 
     def bound(self, c: np.ndarray, k: np.ndarray) -> np.ndarray:
         """``U(c) = min(phi_k, phi_k+1 + c_k+1 - c)`` for ``c`` in ``[c_k, c_k+1]`` (mm)."""
@@ -131,6 +138,35 @@ def _candidates(tab_q1, tab_q2, k, c, c_nodes):
     q1 = np.stack([tab_q1[k], tab_q1[k + 1], tab_q1[k] + t * (tab_q1[k + 1] - tab_q1[k])])
     q2 = np.stack([tab_q2[k], tab_q2[k + 1], tab_q2[k] + t * (tab_q2[k + 1] - tab_q2[k])])
     return q1, q2
+
+
+#: the fields of the quantities a margin reads (:func:`~cagegrasp.optimize.optimizer.all_margins_of`)
+_MARGIN_FIELDS = ("d_tip", "L", "D", "a", "R_fit", "S_axis", "cut_clear", "applicable",
+                  "collision_free")
+
+
+@dataclass(frozen=True)
+class Quantities:
+    """The quantities of some poses that their margins read (arrays, mm; :data:`_MARGIN_FIELDS`)."""
+
+    d_tip: np.ndarray
+    L: np.ndarray
+    D: np.ndarray
+    a: np.ndarray
+    R_fit: np.ndarray
+    S_axis: np.ndarray
+    cut_clear: np.ndarray
+    applicable: np.ndarray
+    collision_free: np.ndarray
+
+    @classmethod
+    def of(cls, fq) -> "Quantities":
+        return cls(*(np.asarray(getattr(fq, f)) for f in _MARGIN_FIELDS))
+
+    def rows(self, k: int, fq) -> "Quantities":
+        """Nodes ``k`` and ``k + 1`` of this table's quantities, then the poses of ``fq``."""
+        return Quantities(*(np.concatenate([getattr(self, f)[k:k + 2], np.asarray(getattr(fq, f))])
+                            for f in _MARGIN_FIELDS))
 
 
 def _lower_ends(fq, condition: str):
@@ -244,8 +280,12 @@ class Selector:
             queue = nxt
         cs = np.array(sorted(nodes))
         arr = lambda j: np.array([nodes[c][j] for c in cs])  # noqa: E731
-        return PoseTable(cs, arr(0), arr(1), arr(2), arr(3).astype(bool), foam, ms,
-                         time.perf_counter() - t0)
+        q1, q2 = arr(1), arr(2)
+        # the nodes' quantities, once (each pose is evaluated alone: the same numbers as
+        # in any batch of fast_quantities)
+        nq = Quantities.of(fast_quantities(d, q1, q2, foam, ms))
+        return PoseTable(cs, arr(0), q1, q2, arr(3).astype(bool), foam, ms,
+                         time.perf_counter() - t0, nq)
 
     def _continue(self, c: float, foam: float, left: LocalSolution, right: LocalSolution, warm):
         """The converged solves at ``c`` continued from the neighbours (warm IPOPT)."""
@@ -300,7 +340,9 @@ class Selector:
             return self.select_exact(req)
         k = min(int(np.searchsorted(tab.c, c, side="right")) - 1, tab.c.size - 2)
         q1, q2 = _candidates(tab.q1, tab.q2, k, c, tab.c)
-        fq = fast_quantities(self.design, q1, q2, req.foam_bounds[0], req.max_strain)
+        # the nodes' quantities are the table's: only the interpolation is evaluated
+        fq = tab.quantities.rows(k, fast_quantities(self.design, q1[2:], q2[2:],
+                                                    req.foam_bounds[0], req.max_strain))
         ok = fq.applicable & fq.collision_free
         best, key = -1, None
         for j in range(3):
