@@ -15,10 +15,10 @@ run: $(BIN)/.installed
 	$(BIN)/cagegrasp optimize maeda2012 --r-min 40 --r-max 45
 
 test: $(BIN)/.installed
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=10
 
 bench: $(BIN)/.installed
-	$(BIN)/python tests/benchmarks/run_all.py
+	OMP_NUM_THREADS=1 $(BIN)/python tests/benchmarks/run_all.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import math
 import numbers
+import sys
 from typing import Any
-
-import numpy as np
 
 from cagegrasp.exceptions import InvalidParameterError
 
@@ -29,10 +28,14 @@ def real(field: str, value: Any) -> float:
 
     Finiteness is not checked here (:func:`finite` does); NaN and inf pass as floats.
     """
-    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
-        value = value[()]
-    if isinstance(value, (bool, np.bool_)) or not isinstance(
-            value, (numbers.Real, np.integer, np.floating)):
+    np = sys.modules.get("numpy")  # a numpy value means numpy is loaded: none imported here
+    reals: tuple = (numbers.Real,)
+    bools: tuple = (bool,)
+    if np is not None:
+        if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+            value = value[()]
+        reals, bools = (numbers.Real, np.integer, np.floating), (bool, np.bool_)
+    if isinstance(value, bools) or not isinstance(value, reals):
         raise InvalidParameterError(field, value,
                                     f"must be a real number, not {type(value).__name__}")
     try:

@@ -44,10 +44,10 @@ def test_the_foundation_imports_nothing_heavy(module):
 
 
 def test_designs_needs_no_solver():
-    """``cagegrasp designs`` reads the bundled TOML files: no CasADi, Pinocchio or SciPy."""
+    """``cagegrasp designs`` reads the bundled TOML files: no numpy, CasADi, Pinocchio or SciPy."""
     loaded = _loaded("import contextlib, io\nfrom cagegrasp.cli import main\n"
                      "with contextlib.redirect_stdout(io.StringIO()):\n    assert main(['designs']) == 0")
-    assert not {"casadi", "pinocchio", "scipy", "matplotlib", "distributed"} & set(loaded), loaded
+    assert loaded == [], loaded
 
 
 def test_python_dash_m_cagegrasp_runs_the_cli():

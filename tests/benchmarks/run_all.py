@@ -1,19 +1,190 @@
-"""Run every benchmark script of this folder (``make bench``); not part of the test suite.
+"""``make bench``: every speed goal of the README measured quickly, in one table (not part of the test suite).
 
-Each ``bench_*.py`` prints its own table of medians and ratios against a baseline
-measured in the same run.
+Each row is a goal, its figure measured in this run, the baseline it is compared
+with (measured in the same run) and pass/fail. Timings are medians of at least 5
+(the CLI, select_pose, optimize, the exact check, the caging test); figures in
+*units* are divided by the speed unit of :func:`bench_speed.unit` (the median of
+one small numpy step, measured in this process); relative figures are ratios.
+The scale-out row runs one sweep per mode (``--scale-cases``, default 10 cases).
+
+``--full`` runs every ``bench_*.py`` script of this folder with its own defaults
+instead (their 500-case runs, brute-force grids and baselines: tens of minutes).
+``--skip scale`` (or ``cli``, ``optimize``, ``exact``, ``simulate``) leaves a group out.
 """
 
+from __future__ import annotations
+
+import argparse
+import os
+import platform
 import runpy
+import statistics
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+GROUPS = ("cli", "optimize", "exact", "simulate", "scale")
 
-if __name__ == "__main__":
-    scripts = sorted(HERE.glob("bench_*.py"))
-    if not scripts:
-        sys.exit("no benchmark scripts found")
-    for script in scripts:
+
+def _cli() -> list[str]:
+    exe = Path(sys.executable).with_name("cagegrasp")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "cagegrasp"]
+
+
+def _wall(cmd: list[str], runs: int) -> float:
+    """Median wall time (s) of a command run ``runs`` times (its output discarded)."""
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    ts = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        done = subprocess.run(cmd, capture_output=True, env=env, cwd="/", timeout=600)
+        ts.append(time.perf_counter() - t0)
+        if done.returncode not in (0, 1):
+            raise SystemExit(f"{' '.join(cmd)} exited {done.returncode}: {done.stderr.decode()[-400:]}")
+    return statistics.median(ts)
+
+
+def cli_rows(runs: int) -> list:
+    py = _wall([sys.executable, "-c", "pass"], runs)
+    base = f"python -c pass: {py:.2f} s"
+    cli = _cli()
+    rows = []
+    for what, args, goal in (("cagegrasp --help", ["--help"], 0.3),
+                             ("cagegrasp designs", ["designs"], 0.3),
+                             ("cagegrasp check (one pose)", ["check", "maeda2012", "--q1", "0", "--q2",
+                                                             "30", "--radius", "42"], 1.0)):
+        t = _wall(cli + args, runs)
+        rows.append((f"{what} <= {goal:g} s", f"{t:.2f} s", base, t <= goal))
+    t = _wall(cli + ["plot", "maeda2012", "--kind", "map", "--r-min", "40", "--r-max", "45", "--q1",
+                     "0", "--q2", "30", "--out", "/tmp/cagegrasp-bench-map.png"], runs)
+    rows.append(("plot --kind map <= 15 s", f"{t:.1f} s", base, t <= 15.0))
+    return rows
+
+
+def optimize_rows(reps: int) -> list:
+    import bench_speed
+
+    units = [bench_speed.unit()]
+    sel = bench_speed.select_times(50)
+    units.append(bench_speed.unit())
+    opt = bench_speed.optimize_times(reps)
+    units.append(bench_speed.unit())
+    u = statistics.median(units)
+    base = f"unit {u * 1e6:.2f} us"
+    worst_sel = max(sel, key=sel.get)
+    worst_cold = max(opt, key=lambda c: opt[c][0])
+    worst_ratio = max(opt, key=lambda c: opt[c][1] / opt[c][0])
+    name = lambda c: f"{c[0]} {c[1]:g}-{c[2]:g}"  # noqa: E731
+    s, (oc, _), (rc, rf) = sel[worst_sel], opt[worst_cold], opt[worst_ratio]
+    return [
+        (f"select_pose <= 50 units (slowest of {len(sel)} cases, median of 50 calls)",
+         f"{s / u:.0f} units ({s * 1e3:.2f} ms, {name(worst_sel)})", base, s / u <= 50),
+        (f"certified optimize cold <= 15,000 units (slowest of {len(opt)} cases, median of {reps})",
+         f"{oc / u:.0f} units ({oc:.2f} s, {name(worst_cold)})", base, oc / u <= 15000),
+        ("optimize: first call in a process <= 2x a later cold call (worst case)",
+         f"{rf / rc:.2f}x ({name(worst_ratio)})", f"cold {rc:.2f} s", rf / rc <= 2.0),
+    ]
+
+
+def exact_rows(runs: int) -> list:
+    import bench_exact
+
+    out = []
+    for (name, fn), goal in zip(bench_exact._cases(), (1.0, 0.2)):
+        t, mib, res = bench_exact._measure(fn, "refined", runs)
+        ok = t <= goal and (goal != 1.0 or mib <= 1024.0)
+        out.append((f"exact check {name} <= {goal:g} s" + (", <= 1 GiB" if goal == 1.0 else ""),
+                    f"{t:.2f} s, {mib:.0f} MiB, bound {res.bound:.3f} mm", "-", ok))
+    return out
+
+
+def simulate_rows(runs: int) -> list:
+    try:
+        import mujoco
+    except ImportError:
+        return [("caging test <= 3 s", "mujoco not installed", "-", False)]
+    from cagegrasp.design.hand import load_design
+    from cagegrasp.kinematics.quantities import pose_quantities
+    from cagegrasp.mjcf import build_hand
+    from cagegrasp.simulation import caging_test, find_start
+
+    hand = load_design("maeda2012")
+    caging_test(hand, 0.0, 30.0, 42.5)
+    ts = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        c = caging_test(hand, 0.0, 30.0, 42.5)
+        ts.append(time.perf_counter() - t0)
+    hm = build_hand(hand, 0.0, 30.0, 42.5)
+    data = mujoco.MjData(hm.model)
+    start, _ = find_start(hm, data, pose_quantities(hand, 0.0, 30.0).h_open, hm.rigid)
+    hm.set_ball_damping(50.0)
+    raw = []
+    for _ in range(runs):
+        mujoco.mj_resetData(hm.model, data)
+        hm.set_ball(data, start)
+        hm.set_gravity((0.0, 0.0, 1.0))
+        t0 = time.perf_counter()
+        mujoco.mj_step(hm.model, data, nstep=int(round(32.0 / hm.model.opt.timestep)))
+        raw.append(time.perf_counter() - t0)
+    t, r = statistics.median(ts), statistics.median(raw)
+    return [("caging test, 8 directions x 4 s, <= 3 s", f"{t:.2f} s ({'caged' if c.caged else 'NOT caged'})",
+             f"physics alone {r:.2f} s ({t / r:.2f}x)", t <= 3.0)]
+
+
+def scale_rows(cases: int) -> list:
+    import bench_scale
+
+    rows = {r["mode"]: r for r in bench_scale.main(["--cases", str(cases)])}
+    j2, ip = rows["--jobs 2"], rows["in process"]
+    return [
+        (f"sweep, {cases} cases: --jobs 2 >= 1.8x --jobs 1 (wall; rows equal)",
+         f"{j2['speedup_vs_jobs1']:.2f}x ({j2['wall_s']:.1f} s)",
+         f"--jobs 1 {rows['--jobs 1']['wall_s']:.1f} s", j2["speedup_vs_jobs1"] >= 1.8),
+        (f"sweep, {cases} cases: CPU of --jobs 2 <= 1.1x in process",
+         f"{j2['cpu_ratio']:.2f}x ({j2['cpu_s']:.1f} s)", f"in process {ip['cpu_s']:.1f} s CPU",
+         j2["cpu_ratio"] <= 1.1),
+    ]
+
+
+def full() -> None:
+    for script in sorted(HERE.glob("bench_*.py")):
         print(f"\n=== {script.name} ===", flush=True)
         runpy.run_path(str(script), run_name="__main__")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--full", action="store_true", help="run every bench_*.py with its own defaults")
+    ap.add_argument("--runs", type=int, default=5, help="timed runs per figure (at least 5)")
+    ap.add_argument("--scale-cases", type=int, default=10)
+    ap.add_argument("--skip", action="append", choices=GROUPS, default=[])
+    args = ap.parse_args(argv)
+    if args.full:
+        full()
+        return 0
+    runs = max(5, args.runs)
+    load0 = os.getloadavg()
+    rows = []
+    makers = {"cli": lambda: cli_rows(runs), "optimize": lambda: optimize_rows(runs),
+              "exact": lambda: exact_rows(runs), "simulate": lambda: simulate_rows(runs),
+              "scale": lambda: scale_rows(args.scale_cases)}
+    for g in GROUPS:
+        if g not in args.skip:
+            print(f"measuring: {g}", file=sys.stderr, flush=True)
+            rows += makers[g]()
+    load1 = os.getloadavg()
+    print(f"\nmachine: {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
+          f"load average {load0[0]:.2f} at the start, {load1[0]:.2f} at the end; medians of {runs}")
+    print("| goal | measured | baseline (same run) | pass |")
+    print("|---|---|---|---|")
+    for goal, got, base, ok in rows:
+        print(f"| {goal} | {got} | {base} | {'pass' if ok else 'FAIL'} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,92 @@
+"""Scale-out of a sweep: in process, 1 and 2 Dask workers on the same cases (``python tests/benchmarks/bench_scale.py``).
+
+Each mode runs ``cagegrasp sweep maeda2012 --r-min A:B:0.1 --r-max 48`` as a
+fresh process (the certified sound condition: one optimisation and one exact
+check per pose class), and the table gives its wall time, the CPU seconds of
+the process and every process it started (its Dask workers included: the
+children's ``getrusage`` once they are reaped), the rows written, and the ratios
+against the in-process run of the same run. The rows of every mode must be
+equal (the same cases, values and order): asserted.
+
+``--cases N`` (default 20; the README's scale-out figure uses 100), ``--runs N``
+(default 1: each mode is a whole sweep). ``main`` returns the rows (run_all.py's
+table). Not collected by pytest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+MODES = (("in process", []), ("--jobs 1", ["--jobs", "1"]), ("--jobs 2", ["--jobs", "2"]))
+
+
+def _cli() -> list[str]:
+    exe = Path(sys.executable).with_name("cagegrasp")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "cagegrasp"]
+
+
+def _cpu_children() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def run_mode(flags: list[str], cases: int, folder: Path, tag: str) -> tuple[float, float, list[str]]:
+    """``(wall s, CPU s, rows)`` of one sweep."""
+    out = folder / f"{tag}.csv"
+    stop = 38.0 + 0.1 * (cases - 1)
+    cmd = _cli() + ["sweep", "maeda2012", "--r-min", f"38:{stop:.4f}:0.1", "--r-max", "48",
+                    "--out", str(out)] + flags
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    env.pop("DASK_SCHEDULER_ADDRESS", None)
+    c0, t0 = _cpu_children(), time.perf_counter()
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=3600)
+    wall, cpu = time.perf_counter() - t0, _cpu_children() - c0
+    if done.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({done.returncode}): {done.stderr.strip()}")
+    rows = out.read_text().splitlines()
+    return wall, cpu, rows
+
+
+def main(argv=None) -> list:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=20)
+    ap.add_argument("--runs", type=int, default=1)
+    args = ap.parse_args(argv)
+    res = {m: [] for m, _ in MODES}
+    with tempfile.TemporaryDirectory() as tmp:
+        for r in range(args.runs):
+            for m, flags in MODES:
+                res[m].append(run_mode(flags, args.cases, Path(tmp), f"{r}-{len(res[m])}-{m[-1]}"))
+    ref_rows = res["in process"][0][2]
+    for m, runs in res.items():
+        for _, _, rows in runs:
+            assert rows == ref_rows, f"{m}: the rows differ from the in-process run's"
+    med = statistics.median
+    w0, c0 = med(x[0] for x in res["in process"]), med(x[1] for x in res["in process"])
+    w1 = med(x[0] for x in res["--jobs 1"])
+    print(f"sweep maeda2012, {args.cases} cases (r_min 38 mm up by 0.1 mm, r_max 48 mm), "
+          f"{args.runs} run(s) per mode, {os.cpu_count()} CPUs; rows equal in every mode: yes")
+    head = ("mode", "wall s", "CPU s", "rows", "wall / in process", "CPU / in process",
+            "speed-up vs --jobs 1")
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    out = []
+    for m, runs in res.items():
+        w, c = med(x[0] for x in runs), med(x[1] for x in runs)
+        print(f"| {m} | {w:.1f} | {c:.1f} | {len(runs[0][2]) - 1} | {w / w0:.2f} | {c / c0:.2f} | "
+              f"{w1 / w:.2f} |")
+        out.append({"mode": m, "wall_s": w, "cpu_s": c, "rows": len(runs[0][2]) - 1,
+                    "cpu_ratio": c / c0, "speedup_vs_jobs1": w1 / w})
+    return out
+
+
+if __name__ == "__main__":
+    main()
