@@ -152,13 +152,15 @@ def test_paper_condition_reproduces_todays_optimum():
 
 
 def test_property_feasible_is_never_refuted():
-    """Seeded: 100 random designs around both bundled designs and random object ranges.
+    """Seeded: 30 random designs around both bundled designs and random object ranges.
     Whenever optimize (default: sound condition, certified at 0.5 mm) says feasible, an
-    independent exact check at 0.2 mm does not say 'fails'."""
+    independent exact check at 0.2 mm does not say 'fails'. (Nearly every seeded case is
+    feasible, so 30 cases check the claim at 20 or more answers; the 500-case run is
+    tests/benchmarks/bench_soundness.py.)"""
     rng = np.random.default_rng(91)
     bases = [load_design("maeda2012"), load_design("compact_gripper")]
     feasible = refuted = 0
-    for k in range(100):
+    for k in range(30):
         d = _random_design(rng, bases[k % 2])
         size = d.finger_base_radius * 0.6
         l_base = math.sqrt(3.0) * (d.finger_base_radius - d.half_thickness) - 0.5 * d.link_width

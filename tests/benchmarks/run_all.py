@@ -9,7 +9,7 @@ The scale-out row runs one sweep per mode (``--scale-cases``, default 10 cases).
 
 ``--full`` runs every ``bench_*.py`` script of this folder with its own defaults
 instead (their 500-case runs, brute-force grids and baselines: tens of minutes).
-``--skip scale`` (or ``cli``, ``optimize``, ``exact``, ``simulate``) leaves a group out.
+``--skip scale`` (or ``cli``, ``optimize``, ``exact``, ``simulate``, ``codesign``) leaves a group out.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-GROUPS = ("cli", "optimize", "exact", "simulate", "scale")
+GROUPS = ("cli", "optimize", "exact", "simulate", "codesign", "scale")
 
 
 def _cli() -> list[str]:
@@ -135,6 +135,23 @@ def simulate_rows(runs: int) -> list:
              f"physics alone {r:.2f} s ({t / r:.2f}x)", t <= 3.0)]
 
 
+def codesign_rows(runs: int) -> list:
+    """The README's codesign figure: three separate ranges, ``--starts 32``, in process."""
+    import bench_codesign
+    from cagegrasp.optimize.codesign import codesign
+
+    label, base, bounds, kw = bench_codesign.cases()[0]
+    codesign(base, bounds, starts=2, exact=False, **kw)   # the K-range solver, built once
+    ts, res = [], None
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        res = codesign(base, bounds, starts=32, exact=False, **kw)
+        ts.append(time.perf_counter() - t0)
+    t = statistics.median(ts)
+    return [(f"codesign {label}, 32 starts, in process (README figure; no goal)",
+             f"{t:.1f} s, worst margin {res.margin:.3f} mm", "-", None)]
+
+
 def scale_rows(cases: int) -> list:
     import bench_scale
 
@@ -171,6 +188,7 @@ def main(argv=None) -> int:
     rows = []
     makers = {"cli": lambda: cli_rows(runs), "optimize": lambda: optimize_rows(runs),
               "exact": lambda: exact_rows(runs), "simulate": lambda: simulate_rows(runs),
+              "codesign": lambda: codesign_rows(runs),
               "scale": lambda: scale_rows(args.scale_cases)}
     for g in GROUPS:
         if g not in args.skip:
@@ -182,7 +200,7 @@ def main(argv=None) -> int:
     print("| goal | measured | baseline (same run) | pass |")
     print("|---|---|---|---|")
     for goal, got, base, ok in rows:
-        print(f"| {goal} | {got} | {base} | {'pass' if ok else 'FAIL'} |")
+        print(f"| {goal} | {got} | {base} | {'-' if ok is None else 'pass' if ok else 'FAIL'} |")
     return 0
 
 
