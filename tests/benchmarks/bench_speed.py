@@ -7,7 +7,9 @@ in this process and run (:func:`unit`; it is re-measured between the sections
 and the median of those measurements is used, the machine being shared).
 
 * ``select_pose`` fast mode (the pose table built first by ``prepare``), over
-  radii stepping through each case's range (the cases of bench_optimize.py);
+  radii stepping through each case's range (the cases of bench_optimize.py),
+  against the evaluation an answer cost before the table kept its nodes'
+  quantities (one ``fast_quantities`` call of three candidate poses), interleaved;
 * certified ``optimize`` (the default, ``condition="sound"``): *cold* (every
   per-design cache cleared, as bench_optimize.py's ``clear_caches``), and
   *first* (the per-structure caches too: the first call in a process), with the
@@ -35,6 +37,7 @@ from bench_optimize import CASES, clear_caches  # noqa: E402
 
 from cagegrasp.design.hand import load_design  # noqa: E402
 from cagegrasp.optimize import select  # noqa: E402
+from cagegrasp.optimize.evaluate import fast_quantities  # noqa: E402
 from cagegrasp.optimize.optimizer import optimize  # noqa: E402
 from cagegrasp.optimize.select import prepare, select_pose  # noqa: E402
 
@@ -50,22 +53,36 @@ def unit(n: int = 3000) -> float:
     return statistics.median(ts)
 
 
-def select_times(calls: int) -> dict:
-    """Median fast-mode ``select_pose`` time (s) per case."""
+def select_times(calls: int, baseline: dict | None = None) -> dict:
+    """Median fast-mode ``select_pose`` time (s) per case.
+
+    ``baseline``: filled with the median time (s) of the evaluation the fast path
+    did before the table kept its nodes' quantities, ONE ``fast_quantities`` call of
+    the three candidate poses, timed interleaved with the calls.
+    """
     out = {}
     for name in dict.fromkeys(n for n, _, _ in CASES):
         design = load_design(name)
         select.selector.cache_clear()
-        prepare(design)
+        tab = prepare(design)
         for _, lo, hi in (c for c in CASES if c[0] == name):
             select_pose(design, r_min=lo, r_max=hi)
-            ts = []
+            ts, bs = [], []
             for k in range(calls):
                 shift = 0.1 * (k % 5) + 0.013 * k
                 t = time.perf_counter()
                 select_pose(design, r_min=lo + shift, r_max=hi + shift)
                 ts.append(time.perf_counter() - t)
+                c = lo + hi + 2.0 * shift
+                j = min(max(int(np.searchsorted(tab.c, c, side="right")) - 1, 0), tab.c.size - 2)
+                q1 = np.array([tab.q1[j], tab.q1[j + 1], 0.5 * (tab.q1[j] + tab.q1[j + 1])])
+                q2 = np.array([tab.q2[j], tab.q2[j + 1], 0.5 * (tab.q2[j] + tab.q2[j + 1])])
+                t = time.perf_counter()
+                fast_quantities(design, q1, q2, design.foam, design.max_strain)
+                bs.append(time.perf_counter() - t)
             out[(name, lo, hi)] = statistics.median(ts)
+            if baseline is not None:
+                baseline[(name, lo, hi)] = statistics.median(bs)
     return out
 
 
@@ -97,15 +114,17 @@ def main(argv=None) -> list:
     ap.add_argument("--calls", type=int, default=50)
     args = ap.parse_args(argv)
     units = [unit()]
-    sel = select_times(args.calls)
+    base: dict = {}
+    sel = select_times(args.calls, base)
     units.append(unit())
     opt = optimize_times(args.reps)
     units.append(unit())
     u = statistics.median(units)
     print(f"unit: {u * 1e6:.2f} us (median of {len(units)} measurements: "
           f"{', '.join(f'{x * 1e6:.2f}' for x in units)}); OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}")
-    head = ("design", "range mm", "select ms", "select units", "opt cold ms", "opt cold units",
-            "opt first ms", "first / cold")
+    head = ("design", "range mm", "select ms", "select units", "3-pose evaluation ms",
+            "select / 3-pose evaluation", "opt cold ms", "opt cold units", "opt first ms",
+            "first / cold")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     rows = []
@@ -113,9 +132,10 @@ def main(argv=None) -> list:
         s = sel[c]
         oc, of = opt[c]
         rng = f"{c[1]:g}" if c[1] == c[2] else f"{c[1]:g}-{c[2]:g}"
-        print(f"| {c[0]} | {rng} | {s * 1e3:.2f} | {s / u:.0f} | {oc * 1e3:.0f} | {oc / u:.0f} | "
-              f"{of * 1e3:.0f} | {of / oc:.2f} |")
-        rows.append({"case": c, "select_s": s, "cold_s": oc, "first_s": of, "unit_s": u})
+        print(f"| {c[0]} | {rng} | {s * 1e3:.2f} | {s / u:.0f} | {base[c] * 1e3:.2f} | "
+              f"{s / base[c]:.2f} | {oc * 1e3:.0f} | {oc / u:.0f} | {of * 1e3:.0f} | {of / oc:.2f} |")
+        rows.append({"case": c, "select_s": s, "cold_s": oc, "first_s": of, "unit_s": u,
+                     "three_pose_s": base[c]})
     return rows
 
 

@@ -68,7 +68,8 @@ def optimize_rows(reps: int) -> list:
     import bench_speed
 
     units = [bench_speed.unit()]
-    sel = bench_speed.select_times(50)
+    three: dict = {}
+    sel = bench_speed.select_times(50, three)
     units.append(bench_speed.unit())
     opt = bench_speed.optimize_times(reps)
     units.append(bench_speed.unit())
@@ -81,7 +82,9 @@ def optimize_rows(reps: int) -> list:
     s, (oc, _), (rc, rf) = sel[worst_sel], opt[worst_cold], opt[worst_ratio]
     return [
         (f"select_pose <= 50 units (slowest of {len(sel)} cases, median of 50 calls)",
-         f"{s / u:.0f} units ({s * 1e3:.2f} ms, {name(worst_sel)})", base, s / u <= 50),
+         f"{s / u:.0f} units ({s * 1e3:.2f} ms, {name(worst_sel)})",
+         f"{base}; the former 3-pose evaluation {three[worst_sel] * 1e3:.2f} ms "
+         f"({s / three[worst_sel]:.2f}x)", s / u <= 50),
         (f"certified optimize cold <= 15,000 units (slowest of {len(opt)} cases, median of {reps})",
          f"{oc / u:.0f} units ({oc:.2f} s, {name(worst_cold)})", base, oc / u <= 15000),
         ("optimize: first call in a process <= 2x a later cold call (worst case)",
