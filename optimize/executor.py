@@ -40,6 +40,11 @@ ALLOWED_FAILURES = 2
 CONNECT_TIMEOUT_S = 10.0   #: how long to try to reach a scheduler
 NO_WORKERS_S = 60.0        #: a cluster without a worker this long is a failure, not a wait
 POLL_S = 2.0               #: how often a waiting run looks at the cluster
+#: The LocalCluster's workers start without Dask's default ``MALLOC_TRIM_THRESHOLD_=65536``
+#: (None unsets it; the one-thread BLAS/OpenMP defaults stay). A fixed trim threshold turns
+#: off glibc's dynamic mmap threshold, so every array above 128 KiB is mapped and unmapped
+#: on each use: a 5-case sweep in one process took 4.1 s of system time with it, 0.4 s without.
+WORKER_ENVIRON = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 
 
 @dataclass(frozen=True)
@@ -113,7 +118,8 @@ class Executor:
             if self.spec.scheduler:
                 self._client = Client(self.spec.scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
             else:
-                with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+                with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+                                      **WORKER_ENVIRON}):
                     self._cluster = LocalCluster(n_workers=self.spec.jobs, threads_per_worker=1,
                                                  processes=True, dashboard_address=":0",
                                                  host="127.0.0.1")
