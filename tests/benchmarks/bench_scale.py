@@ -6,7 +6,9 @@ check per pose class), and the table gives its wall time, the CPU seconds of
 the process and every process it started (its Dask workers included: the
 children's ``getrusage`` once they are reaped), the rows written, and the ratios
 against the in-process run of the same run. The rows of every mode must be
-equal (the same cases, values and order): asserted.
+equal (the same cases, values and order): asserted. ``--jobs 1`` is the executor's
+in-process mode (:mod:`cagegrasp.optimize.executor`: one job is no cluster), so its row
+repeats the in-process one; ``--jobs 2`` is a LocalCluster of two worker processes.
 
 ``--cases N`` (default 20; the README's scale-out figure uses 100), ``--runs N``
 (default 1: each mode is a whole sweep). ``main`` returns the rows (run_all.py's
