@@ -15,7 +15,7 @@ run: $(BIN)/.installed
 	$(BIN)/cagegrasp optimize maeda2012 --r-min 40 --r-max 45
 
 test: $(BIN)/.installed browser
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=10
 
 # Debian's chromium for the browser test of the 3-D view (tests/test_view_browser.py):
 # installed with apt-get when absent and running as root; otherwise that test is skipped.
@@ -32,7 +32,7 @@ notebooks: $(BIN)/.installed
 	$(BIN)/python notebooks/make_notebooks.py --execute
 
 bench: $(BIN)/.installed
-	$(BIN)/python tests/benchmarks/run_all.py
+	OMP_NUM_THREADS=1 $(BIN)/python tests/benchmarks/run_all.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info

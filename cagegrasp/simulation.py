@@ -53,9 +53,9 @@ from cagegrasp.design.validate import (as_design, boolean, bounded, choice, inte
 from cagegrasp.exceptions import InvalidParameterError, SolverError
 from cagegrasp.mjcf import DEG, MM, G, HandModel, build_hand, import_mujoco
 from cagegrasp.kinematics.quantities import pose_quantities
+from cagegrasp.simulation_settings import CAGE_SECONDS, MAX_TRIALS, MIN_TRIALS, TESTS  # noqa: F401
 from cagegrasp.tolerances import HOLD_TOLERANCE_MM, POSE_TOLERANCE_DEG
 
-CAGE_SECONDS = 4.0  #: simulated time per caging direction (s)
 CAGE_SPEED = 50.0  #: terminal speed of the ball under 1 g in the caging test (mm/s)
 PULSE_RATE = 2.0  #: random pulses per second
 PULSE_SECONDS = 0.02  #: duration of a pulse (s)
@@ -78,8 +78,6 @@ FOAM_STIFFNESS_RANGE = (1e-3, 1e2)
 #: --bisect stops at a bracket of this fraction of the radius (a few float steps above
 #: 2.2e-16): a smaller tolerance is refused, never an endless loop.
 BISECT_FLOOR = 1e-9
-MIN_TRIALS, MAX_TRIALS = 8, 256
-TESTS = ("cage", "grasp", "both")
 GRASP_DIRECTIONS = (("+x", (1, 0, 0)), ("-x", (-1, 0, 0)), ("+y", (0, 1, 0)),
                     ("-y", (0, -1, 0)), ("+z", (0, 0, 1)), ("-z", (0, 0, -1)))
 

@@ -69,6 +69,11 @@ DEFAULT_PORT = 8786
 #: interrupt itself (CasADi stops IPOPT and carries on) cannot swallow it here:
 #: :meth:`Executor.run` raises ``KeyboardInterrupt`` before its next task.
 STOP = threading.Event()
+#: The LocalCluster's workers start without Dask's default ``MALLOC_TRIM_THRESHOLD_=65536``
+#: (None unsets it; the one-thread BLAS/OpenMP defaults stay). A fixed trim threshold turns
+#: off glibc's dynamic mmap threshold, so every array above 128 KiB is mapped and unmapped
+#: on each use: a 5-case sweep in one process took 4.1 s of system time with it, 0.4 s without.
+WORKER_ENVIRON = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 
 
 @dataclass(frozen=True)
@@ -227,7 +232,8 @@ class Executor:
                                         f"{self.spec.timeout:g} s (scheduler_timeout, "
                                         "--scheduler-timeout)") from None
             else:
-                with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES}):
+                with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+                                      **WORKER_ENVIRON}):
                     self._cluster = LocalCluster(n_workers=self.spec.jobs, threads_per_worker=1,
                                                  processes=True, dashboard_address=":0",
                                                  host="127.0.0.1")

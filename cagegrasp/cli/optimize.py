@@ -16,7 +16,6 @@ from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_budget_args, add_design_
 from cagegrasp.cli.objects import add_object_args
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.design.conditions import ALL_MARGINS, CONDITIONS, DEFAULT_CONDITION
-from cagegrasp.kinematics.exact import check_tolerance
 from cagegrasp.tolerances import EXACT_TOLERANCE
 
 
@@ -69,6 +68,7 @@ def write_out(folder: str, design, res, payload: dict, r_range=None) -> None:
 
 def cmd_optimize(args) -> int:
     from cagegrasp.design.hand import load_design
+    from cagegrasp.kinematics.exact import check_tolerance
     from cagegrasp.optimize.optimizer import optimize
 
     if getattr(args, "object", None) is not None:
