@@ -68,9 +68,14 @@ def integer(field: str, value: Any, lo: int | None = None, hi: int | None = None
     ``bool``, floats (``2.5``, and ``2.0`` too: a count is not a measurement),
     strings and ``None`` are refused by type.
     """
-    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iu":
-        value = value[()]
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+    np = sys.modules.get("numpy")  # a numpy value means numpy is loaded: none imported here
+    ints: tuple = (int,)
+    bools: tuple = (bool,)
+    if np is not None:
+        if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iu":
+            value = value[()]
+        ints, bools = (int, np.integer), (bool, np.bool_)
+    if isinstance(value, bools) or not isinstance(value, ints):
         raise InvalidParameterError(field, value, f"must be a whole number, not {type(value).__name__}")
     n = int(value)
     if (lo is not None and n < lo) or (hi is not None and n > hi):
@@ -82,7 +87,8 @@ def integer(field: str, value: Any, lo: int | None = None, hi: int | None = None
 
 def boolean(field: str, value: Any) -> bool:
     """``True`` or ``False`` (a numpy bool too), else an error naming ``field`` (no truthy strings)."""
-    if isinstance(value, (bool, np.bool_)):
+    np = sys.modules.get("numpy")
+    if isinstance(value, (bool,) if np is None else (bool, np.bool_)):
         return bool(value)
     raise InvalidParameterError(field, value, f"must be True or False, not {type(value).__name__}")
 

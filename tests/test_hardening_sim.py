@@ -275,7 +275,7 @@ def test_out_folders_hold_only_this_runs_files(tmp_path, capsys, monkeypatch):
     assert _cli(capsys, *base, "--test", "both")[0] in (0, 1)
     assert (out / "model_cage.xml").exists()
     assert _cli(capsys, *base, "--test", "cage")[0] in (0, 1)
-    assert sorted(p.name for p in out.iterdir()) == ["displacement.png", "model.xml", "trajectory.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["displacement.png", "model.xml", "trajectory.csv", "view.html"]
     # a diverged simulation leaves no folder behind
     from cagegrasp.exceptions import SolverError
 
