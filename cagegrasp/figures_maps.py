@@ -147,6 +147,32 @@ def _style(ax, title: str) -> None:
     ax.set_title(title, fontsize=FONT + 1)
 
 
+#: Cells within this of the map's largest margin (mm) form its plateau: where one bound of the
+#: margin (the side cap ``L_base``, docs/geometry.md section 3) holds it constant.
+PLATEAU_MM = 1e-6
+
+
+def _feasible_contours(ax, mm: MarginMap, top: float) -> None:
+    """Thin contours of the design margin at every whole mm inside the feasible band, labelled,
+    so its gradient reads even where the colour is dark; the plateau at the largest margin
+    (a bound such as the side cap, not a colour map's saturation) is outlined and hatched."""
+    inside = np.where(mm.valid, mm.margin, -1.0)
+    levels = np.arange(1.0, np.floor(top - PLATEAU_MM) + 1.0)
+    if levels.size:
+        cs = ax.contour(mm.q1, mm.q2, inside, levels=levels, colors="0.15", linewidths=0.5)
+        ax.clabel(cs, fmt="%g", fontsize=FONT - 3, inline=True)
+    plateau = mm.valid & (mm.margin >= top - PLATEAU_MM)
+    if top > 0.0 and plateau.sum() > 1:
+        ax.contourf(mm.q1, mm.q2, plateau.astype(float), levels=[0.5, 1.5], colors="none",
+                    hatches=["...."])
+        ax.contour(mm.q1, mm.q2, plateau.astype(float), levels=[0.5], colors="0.15",
+                   linewidths=0.8, linestyles="--")
+        which = mm.names[int(np.bincount(mm.limiting[plateau].astype(int)).argmax())]
+        ax.plot([], [], ls="--", color="0.15", lw=0.8,
+                label=f"plateau at the largest margin {top:.2f} mm, {which} limiting "
+                      f"({100 * plateau.sum() / mm.valid.sum():.0f}% of the valid poses)")
+
+
 def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None, foam=None,
                       max_strain=None, n: int = 81, mark=None, mmap: MarginMap | None = None,
                       pose: tuple[float, float] | None = None,
@@ -181,6 +207,7 @@ def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None
     cb.ax.yaxis.set_major_formatter("{x:.1f}")
     cb.set_label("design margin (mm)", fontsize=FONT)
     cb.ax.tick_params(labelsize=FONT - 1)
+    _feasible_contours(ax1, mm, hi_v)
     cats = np.ma.masked_where(~mm.valid, mm.limiting)
     ax2.imshow(cats, origin="lower", extent=extent, aspect="auto", interpolation="nearest",
                cmap=ListedColormap([LIMIT_COLOURS[k] for k in mm.names]), vmin=-0.5, vmax=3.5)
@@ -197,7 +224,7 @@ def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None
             ax.plot([pose[0]], [pose[1]], marker="o", ms=8, color="white", mec="black", mew=1.0,
                     ls="none", label=f"given pose: q1 {pose[0]:g}\u00b0, q2 {pose[1]:g}\u00b0")
     rng = f"R = {mm.r_min:g} mm" if mm.r_min == mm.r_max else f"R = {mm.r_min:g} to {mm.r_max:g} mm"
-    _style(ax1, "design margin; black line: feasible boundary")
+    _style(ax1, "design margin; black line: feasible boundary, thin: every mm")
     _style(ax2, "limiting condition")
     ax2.set_ylabel("")
     handles = [Patch(fc=LIMIT_COLOURS[k], label=LIMIT_LABELS[k]) for k in mm.names]

@@ -211,3 +211,19 @@ def test_formation_figure_section_iii():
     assert "condition (21): holds" in fig.get_suptitle()
     radii = sorted({round(p.get_radius(), 6) for p in fig.axes[0].patches if isinstance(p, Circle)})
     assert radii == [150.0, 168.0, 198.0]
+
+
+def test_margin_map_plateau_is_the_side_cap():
+    """The map's flat dark band is a bound of the margin, not a saturated colour bar: its value
+    is the side cap ``R - L_base / 2``, ``L_base = sqrt(3) (rho0 - thickness / 2) - width / 2``
+    worked from the design's fields (docs/geometry.md section 5), outlined and named."""
+    design = load_design("maeda2012")
+    L_base = math.sqrt(3.0) * (design.finger_base_radius - design.link_thickness / 2) - design.link_width / 2
+    cap = 42.5 - L_base / 2
+    mm = margin_map(design, radius=42.5, n=41)
+    assert mm.margin[mm.valid].max() == pytest.approx(cap, abs=1e-6)
+    fig = margin_map_figure(design, radius=42.5, mmap=mm, mark=optimum(design, mm))
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert any(f"plateau at the largest margin {cap:.2f} mm, side limiting" in s for s in labels), labels
+    ax1 = fig.axes[0]
+    assert len(ax1.collections) >= 3   # the whole-mm contours, the plateau's hatch and its outline
