@@ -215,7 +215,7 @@ def cage_pocket(design: HandDesign, q1: float, q2: float, radius: float, foam: f
         if soft_room:
             fs = bodies.soft.evaluate(axes)
             room = _surface(np.minimum(g, fs), radius, origin, h)
-    bound = h * math.sqrt(3.0) + FP_SLACK[np.dtype(np.float32)]
+    bound = h * math.sqrt(3.0) + FP_SLACK["float32"]
     return Pocket(radius, mesh, presses, room, h, bound, int(inside.sum()), (origin, h, shape),
                   time.perf_counter() - t0)
 
