@@ -48,6 +48,11 @@ def multi_srdf(design, poses) -> str:
             f'  <group name="{GROUP}">\n{joints}  </group>\n{states}</robot>\n')
 
 
+def _corners(rc) -> list[tuple[float, float]]:
+    """A rectangle's corners ``(r, z)`` (mm) for one pose."""
+    return [(float(np.ravel(a)[0]), float(np.ravel(b)[0])) for a, b in rc.corners()]
+
+
 def coverage_figure(result):
     """The coverage figure (module docstring) as a matplotlib Figure."""
     from matplotlib.figure import Figure
@@ -88,11 +93,9 @@ def coverage_figure(result):
     for i, r in enumerate(result.ranges):
         parts = hm.parts(r.q1 * DEG, r.q2 * DEG)
         for rc in parts.soft(d.half_thickness + d.foam):
-            ax2.add_patch(Polygon([(float(np.ravel(a)[0]), float(np.ravel(b)[0])) for a, b in rc.corners()], closed=True,
-                                  fc=colors[i], alpha=0.15, ec="none"))
+            ax2.add_patch(Polygon(_corners(rc), closed=True, fc=colors[i], alpha=0.15, ec="none"))
         for rc in parts.rigid:
-            ax2.add_patch(Polygon([(float(np.ravel(a)[0]), float(np.ravel(b)[0])) for a, b in rc.corners()], closed=True,
-                                  fc="none", ec=colors[i], lw=1.2))
+            ax2.add_patch(Polygon(_corners(rc), closed=True, fc="none", ec=colors[i], lw=1.2))
     ax2.axvline(0.0, color="k", lw=0.6, ls=":")
     ax2.axhline(0.0, color="k", lw=0.6)
     ax2.set_aspect("equal")

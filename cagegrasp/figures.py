@@ -217,7 +217,7 @@ def _free_pocket(ax, centres: np.ndarray, grown: float, color: str, label: str) 
     inside = np.ones_like(f, dtype=bool)
     for i in range(3):
         a, b, c = centres[i], centres[(i + 1) % 3], centres[(i + 2) % 3]
-        side = lambda p: (b[0] - a[0]) * (p[..., 1] - a[1]) - (b[1] - a[1]) * (p[..., 0] - a[0])  # noqa: E731
+        side = lambda p, a=a, b=b: (b[0] - a[0]) * (p[..., 1] - a[1]) - (b[1] - a[1]) * (p[..., 0] - a[0])  # noqa: E731
         inside &= np.sign(side(pts)) == np.sign(side(c))
     if np.any(inside & (f > 0)):
         ax.contourf(x, y, np.where(inside, f, -1.0), levels=[0.0, np.inf], colors=[color], alpha=0.8)

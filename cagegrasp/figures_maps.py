@@ -25,8 +25,7 @@ from matplotlib.patches import Patch
 from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, margins
 from cagegrasp.design.hand import HandDesign, check_max_strain
 from cagegrasp.figures import FONT, new_figure
-from cagegrasp.kinematics.quantities import (batch_quantities, check_condition, validate_foam,
-                                             validate_range)
+from cagegrasp.kinematics.quantities import batch_quantities, check_condition, validate_foam, validate_range
 
 #: Colour of each limiting condition, by margin name.
 LIMIT_COLOURS = {"tip": "#4c78a8", "side": "#f58518", "soft": "#54a24b",
@@ -233,7 +232,8 @@ def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None
     fig.legend(*ax1.get_legend_handles_labels(), loc="outside lower center", fontsize=FONT - 1,
                frameon=False, ncol=2)
     fig.suptitle(f"{design.name}: margins over (q1, q2), {rng}, foam {mm.foam:g} mm, "
-                 f"max_strain {mm.max_strain:g}, {mm.condition} condition; feasible {100 * mm.feasible.mean():.0f}% of the grid",
+                 f"max_strain {mm.max_strain:g}, {mm.condition} condition; "
+                 f"feasible {100 * mm.feasible.mean():.0f}% of the grid",
                  fontsize=FONT + 1)
     if note:
         fig.text(0.01, 0.005, note, fontsize=FONT - 2, color="#b00000", ha="left", va="bottom",

@@ -28,11 +28,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from cagegrasp.design.hand import HandDesign
-from cagegrasp.units import DEG
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.kinematics.hand_model import Parts, hand_model
 from cagegrasp.tolerances import DIV_EPS, SECTION_EPS
+from cagegrasp.units import DEG
 
 AZIMUTHS_DEG = (0.0, 120.0, 240.0)  #: finger azimuths phi_i (deg)
 

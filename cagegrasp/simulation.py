@@ -48,11 +48,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cagegrasp.design.hand import HandDesign
-from cagegrasp.design.validate import (as_design, boolean, bounded, choice, integer,
-                                       object_radius, real)
+from cagegrasp.design.validate import as_design, boolean, bounded, choice, integer, object_radius, real
 from cagegrasp.exceptions import InvalidParameterError, SolverError
-from cagegrasp.mjcf import DEG, MM, G, HandModel, build_hand, import_mujoco
 from cagegrasp.kinematics.quantities import pose_quantities
+from cagegrasp.mjcf import DEG, MM, G, HandModel, build_hand, import_mujoco
 from cagegrasp.simulation_settings import CAGE_SECONDS, MAX_TRIALS, MIN_TRIALS, TESTS  # noqa: F401
 from cagegrasp.tolerances import HOLD_TOLERANCE_MM, POSE_TOLERANCE_DEG
 
@@ -508,9 +507,9 @@ def grasp_test(design: HandDesign, q1: float, q2: float, radius: float, *,
         _restore(data, state)
         g = G * np.asarray(direction, float)
         tr = None if rec is None else [(0.0, *rest)]
-        t_esc, disp, _ = _phase(mujoco, hm, data, HOLD_SECONDS, rest, gravity=lambda t: g, record=tr)
+        t_esc, disp, _ = _phase(mujoco, hm, data, HOLD_SECONDS, rest, gravity=lambda t, g=g: g, record=tr)
         if t_esc is None:
-            shake = lambda t: g * (1.0 + SHAKE_AMPLITUDE * MM * w * w * math.sin(w * t) / G)  # noqa: E731
+            shake = lambda t, g=g: g * (1.0 + SHAKE_AMPLITUDE * MM * w * w * math.sin(w * t) / G)  # noqa: E731
             t2, disp2, _ = _phase(mujoco, hm, data, SHAKE_SECONDS, rest, gravity=shake, record=tr,
                                   t0=HOLD_SECONDS)
             disp = max(disp, disp2)

@@ -23,8 +23,7 @@ import numpy as np
 from cagegrasp.design.planar import DiscSystem
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.mjcf import build_discs, import_mujoco
-from cagegrasp.simulation import (CAGE_SECONDS, CageTest, _check_seed, _check_trials,
-                                  _contact_depth, pushes)
+from cagegrasp.simulation import CAGE_SECONDS, CageTest, _check_seed, _check_trials, _contact_depth, pushes
 
 PLANAR_SPEED = 200.0  #: terminal speed of the puck under 1 g (mm/s): it crosses the cage in ~2 s
 START_GRID = 41  #: points per side of the start scan over the triangle's bounding box

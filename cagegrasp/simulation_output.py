@@ -27,7 +27,6 @@ from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.mjcf import DEG, build_hand
 from cagegrasp.simulation import HOLD_TOLERANCE, SimulationResult, open_pose
 
-
 #: Every file ``write_outputs`` may write: those a run does not write are removed, so
 #: that no file of an earlier run (``model_cage.xml`` of a ``--test both`` run) sits
 #: beside the new ones.

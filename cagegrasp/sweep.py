@@ -27,8 +27,7 @@ from typing import Callable, Iterable, Sequence
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.sweep_case import KEY_COLUMNS, Case, fmt  # noqa: F401  (fmt: re-exported)
-from cagegrasp.sweep_file import (OutputLock, RowWriter, open_output,  # noqa: F401  (re-exported)
-                                  provenance)
+from cagegrasp.sweep_file import OutputLock, RowWriter, open_output, provenance  # noqa: F401  (re-exported)
 
 MAX_VALUES = 100_000  #: values one flag may expand to
 MAX_CASES = 1_000_000  #: cases one sweep may have

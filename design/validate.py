@@ -35,9 +35,9 @@ from typing import Any
 import numpy as np
 
 from cagegrasp.design.hand import HandDesign, load_design
-from cagegrasp.design.scalars import (MAX_LENGTH_MM, boolean, bounded, choice, finite,  # noqa: F401
-                                      integer, length, real)
+from cagegrasp.design.scalars import MAX_LENGTH_MM, boolean, bounded, choice, finite, integer, length, real  # noqa: F401
 from cagegrasp.exceptions import InvalidParameterError
+
 #: An object radius may be at most this many times :func:`hand_size`.
 RADIUS_FACTOR = 10.0
 #: The entry-point arguments that are object radii (bounded by the hand's size).

@@ -23,11 +23,11 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 
 def main() -> None:
     from matplotlib.image import imread
+    from test_view_browser import classes
 
     from cagegrasp.design.hand import load_design
     from cagegrasp.view import hand_view, simulation_view
     from cagegrasp.view_scene import screenshot
-    from test_view_browser import classes
 
     design = load_design("maeda2012")
     with tempfile.TemporaryDirectory() as tmp:

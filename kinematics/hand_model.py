@@ -30,7 +30,6 @@ from cagegrasp.kinematics.urdf import N_FINGERS, hand_urdf
 from cagegrasp.units import M_TO_MM
 
 
-
 @dataclass(frozen=True)
 class GeomRef:
     """One collision object of finger 0: its parent joint, placement and size (m)."""

@@ -203,6 +203,7 @@ def rigid_parts(design: HandDesign, q1: float, q2: float, foam: float | None = N
     """The rigid parts at pose ``(q1, q2)`` (deg) as coal shapes in H (mm); module docstring."""
     import coal
     import pinocchio as pin
+
     from cagegrasp.kinematics.hand_model import hand_model
     hm = hand_model(design)
     foam = design.foam if foam is None else foam
@@ -496,6 +497,7 @@ def sphere_heights(design: HandDesign, radius: float, q1: float, q2: float,
     rigid parts (effective bodies and palm), the stretch holding the best height; ``None`` if none.
     """
     import coal
+
     from cagegrasp.kinematics.quantities import pose_quantities
     qq = pose_quantities(design, q1, q2, foam, max_strain)
     parts = _parts(design, q1, q2, foam, max_strain)

@@ -22,12 +22,17 @@ from cagegrasp.exceptions import CollisionError, InvalidParameterError, PoseOutO
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.fit import fit_radius_numeric
 from cagegrasp.kinematics.hand_model import hand_model
-from cagegrasp.kinematics.pose_checks import (DOMAIN_BETA_DEG, collision_free,  # noqa: F401
-                                               collision_reason, domain_reason, in_domain, palm_low)
+from cagegrasp.kinematics.pose_checks import (  # noqa: F401
+    DOMAIN_BETA_DEG,
+    collision_free,
+    collision_reason,
+    domain_reason,
+    in_domain,
+    palm_low,
+)
 from cagegrasp.kinematics.soft_sound import axis_certificate, cut_distances
 from cagegrasp.tolerances import LIMIT_TOL_DEG
 from cagegrasp.units import deg_to_rad
-
 
 
 @dataclass(frozen=True)

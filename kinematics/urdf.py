@@ -71,7 +71,7 @@ def hand_urdf(design: HandDesign, foam: float | None = None, *, visuals: bool = 
     foam_mm = design.foam if foam is None else float(foam)
     th, w = design.link_thickness * MM, design.link_width * MM
     rho0 = design.finger_base_radius * MM
-    lengths = [l * MM for l in design.link_lengths]
+    lengths = [length * MM for length in design.link_lengths]
     r_soft = design.soft_radius(foam_mm) * MM
     q_limits = [design.q1_limits, design.q2_limits]
 

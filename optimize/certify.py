@@ -54,7 +54,6 @@ from cagegrasp.tolerances import CERTIFY_FLOOR, CUT_MIN
 from cagegrasp.units import DEG
 
 
-
 def _witness_cut(req: Request, res: Result, witness):
     """The cut at the witness and its clearance at the answer's pose (mm)."""
     d = req.design

@@ -47,17 +47,16 @@ import numpy as np
 from cagegrasp.design.bounds import VECTOR_KEYS, DesignBounds, base_vector, design_at
 from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, slots
 from cagegrasp.design.hand import HandDesign, check_max_strain
-from cagegrasp.design.validate import (MAX_LENGTH_MM, RADIUS_FACTOR, as_design, boolean, choice,
-                                       integer, length, real)
+from cagegrasp.design.validate import MAX_LENGTH_MM, RADIUS_FACTOR, as_design, boolean, choice, integer, length, real
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError, NotConvergedError
 from cagegrasp.kinematics.quantities import check_pose
 from cagegrasp.optimize.codesign_nlp import pack_start, solve_joint
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import mode_of
 from cagegrasp.optimize.optimizer import margins_of, optimize, search
-from cagegrasp.tolerances import EXACT_TOLERANCE
 from cagegrasp.optimize.problem import Request
 from cagegrasp.optimize.result import summarise
+from cagegrasp.tolerances import EXACT_TOLERANCE
 
 AGREE = 1e-5       #: mm, a candidate's value versus the reference margins
 ROUNDS = 3         #: joint solves per start (a re-solve per structure change)

@@ -36,7 +36,7 @@ from cagegrasp.design.bounds import VECTOR_KEYS, base_vector, design_at
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import SolverError
 from cagegrasp.kinematics.parametric import design_vector, layout, template_key
-from cagegrasp.optimize.nlp import IPOPT_OPTS, INF, P_LAYOUT, X_INDEX, X_NAMES, _problem, build_nlp, mode_bounds
+from cagegrasp.optimize.nlp import INF, IPOPT_OPTS, P_LAYOUT, X_INDEX, X_NAMES, _problem, build_nlp, mode_bounds
 from cagegrasp.optimize.pieces import Mode
 from cagegrasp.units import M_TO_MM
 

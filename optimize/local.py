@@ -20,8 +20,8 @@ import numpy as np
 
 from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.kinematics import geometry as geo
-from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.kinematics.soft_sound import axis_certificate
+from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.nlp import DEG, K_CHAIN, NLP, X_NAMES, mode_bounds, params
 from cagegrasp.optimize.pieces import Mode, numeric_parts
 from cagegrasp.tolerances import LEX_SLACK, PIN_LAM, SHARE_TOL, SKIP_TOL

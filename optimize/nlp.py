@@ -56,9 +56,9 @@ import numpy as np
 from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.backend import CA
+from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.kinematics.parametric import design_vector, parametric_parts, template_key
-from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.kinematics.pose_checks import DOMAIN_BETA_DEG
 from cagegrasp.kinematics.soft_sound import BODIES_3D, MAX_CROSSINGS, axis_distances, body_distances_3d
 from cagegrasp.optimize.pieces import PEAK_POINTS, Mode, points
@@ -318,7 +318,7 @@ def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float], p=None):
         lbx[5] = ubx[5] = lbx[6] = ubx[6] = 0.0  # (a free, unused variable makes the KKT
         #                                          matrix singular: huge steps, no convergence)
     lbg, ubg = np.empty(nlp.n_g), np.empty(nlp.n_g)
-    for name, entries in nlp.rows.items():
+    for entries in nlp.rows.values():
         for i, lb, ub in entries:
             lbg[i], ubg[i] = lb, ub
 

@@ -37,7 +37,7 @@ from __future__ import annotations
 import functools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -317,7 +317,7 @@ def _fallback(design, prepared, base, first, s, condition, certify, tolerance, b
     """Step 3 of the module docstring: the grid poses, best sphere margin first."""
     r_min, r_max = base.r_min, base.r_max
     tried = 1
-    for m, q1, q2 in _grid_poses(design, float(base.foam), float(s), float(r_min), float(r_max),
+    for _m, q1, q2 in _grid_poses(design, float(base.foam), float(s), float(r_min), float(r_max),
                                  condition)[:MAX_FALLBACK]:
         tried += 1
         cand = _place_all(design, prepared, q1, q2, base.foam, s)

@@ -31,8 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cagegrasp.design.conditions import (CONDITIONS, DEFAULT_CONDITION, MARGIN_NAMES, base_side_gap,
-                                         margins, slots)
+from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, base_side_gap, margins, slots
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.design.validate import entry
 from cagegrasp.exceptions import InvalidParameterError, NotConvergedError
@@ -44,8 +43,7 @@ from cagegrasp.optimize.local import LEX_SLACK, LocalSolution, lexicographic, so
 from cagegrasp.optimize.nlp import NLP, build_nlp, params
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
-from cagegrasp.tolerances import EXACT_TOLERANCE
-from cagegrasp.tolerances import AGREE, TIE
+from cagegrasp.tolerances import AGREE, EXACT_TOLERANCE, TIE
 
 SQRT3 = math.sqrt(3.0)
 MAX_SOLVES = 14
@@ -280,7 +278,7 @@ def _capped_search(req: Request, max_iter: int, first: list, tie_break: bool = T
     sols = [s for s in (_solve_new(nlp, req, p2, md, x0, tried, log) for md, x0 in queue) if s]
     its, statuses = sum(s.iterations for s in log), [s.status for s in log]
     chains = []
-    for sol, (value, m, actual, _) in zip(sols, _evaluate_many(req, sols)):
+    for sol, (_value, m, actual, _) in zip(sols, _evaluate_many(req, sols)):
         others = min(m["tip"], m["soft"], m["fit"])
         if actual == sol.mode and m["side"] >= cap - AGREE and abs(others - sol.m) <= AGREE:
             chains.append(sol)

@@ -147,7 +147,7 @@ def _features(st: Structure, design: HandDesign) -> ca.Function:
         outs += [getattr(rc, k) for k in _RECT_FIELDS]
     for dc in parts.knuckles:
         outs += [dc.cr, dc.cz]
-    for name, (r, z) in points(parts, sc).items():
+    for _name, (r, z) in points(parts, sc).items():
         outs += [r, z]
     return ca.Function("features", [q, d], [ca.vertcat(*[ca.SX(o) for o in outs])])
 

@@ -84,7 +84,7 @@ import numpy as np
 from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, margins, slots
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.design.validate import entry
-from cagegrasp.exceptions import CagegraspError, InvalidParameterError, NotConvergedError
+from cagegrasp.exceptions import CagegraspError, InvalidParameterError
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import grid_table
 from cagegrasp.optimize.local import LocalSolution, solve_mode

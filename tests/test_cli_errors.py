@@ -12,8 +12,7 @@ import os
 
 import pytest
 
-from cagegrasp.cli import main
-from cagegrasp.cli import app
+from cagegrasp.cli import app, main
 from cagegrasp.design.hand import load_design
 
 
@@ -136,8 +135,13 @@ def test_reraise_lets_a_bug_through(monkeypatch):
 
 
 def test_exit_code_by_class():
-    from cagegrasp.exceptions import (BudgetExceededError, InvalidParameterError, NotConvergedError,
-                                      ResourceLimitError, StorageError)
+    from cagegrasp.exceptions import (
+        BudgetExceededError,
+        InvalidParameterError,
+        NotConvergedError,
+        ResourceLimitError,
+        StorageError,
+    )
 
     assert app.exit_code(InvalidParameterError("x", 1, "no")) == 2
     assert app.exit_code(ResourceLimitError("tolerance", 0.01, 1e12, 1e4, 2e9, 60.0, 0.07)) == 2

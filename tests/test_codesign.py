@@ -15,14 +15,14 @@ import numpy as np
 import pytest
 
 from cagegrasp.design.bounds import VECTOR_KEYS, design_at, load_bounds, parse_bounds
+from cagegrasp.design.conditions import base_side_gap, margins, slots
 from cagegrasp.design.hand import HandDesign, load_design
 from cagegrasp.exceptions import InvalidParameterError, UnknownKeyError
+from cagegrasp.kinematics.exact import exact_grasp_range
 from cagegrasp.kinematics.parametric import design_vector
 from cagegrasp.kinematics.quantities import batch_quantities, check_pose
 from cagegrasp.optimize.codesign import AGREE, codesign, parse_objects
 from cagegrasp.optimize.codesign_nlp import design_map
-from cagegrasp.design.conditions import base_side_gap, margins, slots
-from cagegrasp.kinematics.exact import exact_grasp_range
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.optimizer import all_margins_of, optimize
 from cagegrasp.optimize.problem import Request

@@ -7,9 +7,9 @@ import json
 import pytest
 
 from cagegrasp.cli import main
+from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.exact import exact_grasp_range
 from cagegrasp.kinematics.quantities import check_pose
-from cagegrasp.design.hand import HandDesign
 
 
 def test_cover_writes_files_that_check_agrees_with(tmp_path, capsys):

@@ -16,10 +16,17 @@ from cagegrasp.design.conditions import condition_21, condition_25_threshold
 from cagegrasp.design.hand import load_design
 from cagegrasp.design.planar import DiscSystem, equilateral
 from cagegrasp.exceptions import CagegraspError, CollisionError, InvalidParameterError
-from cagegrasp.kinematics.exact import Primitive, cylinder, hand_bodies, palm_plate
-from cagegrasp.kinematics.exact import (ExactResult, conservatism, exact_grasp_range,
-                                        hand_problem)
-from cagegrasp.kinematics.exact import exact_grasp_range_2d
+from cagegrasp.kinematics.exact import (
+    ExactResult,
+    Primitive,
+    conservatism,
+    cylinder,
+    exact_grasp_range,
+    exact_grasp_range_2d,
+    hand_bodies,
+    hand_problem,
+    palm_plate,
+)
 from cagegrasp.kinematics.quantities import check_pose, pose_quantities
 
 SQRT3 = math.sqrt(3.0)

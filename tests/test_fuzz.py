@@ -46,9 +46,9 @@ from hypothesis import strategies as st
 # it goes to a temporary folder instead (test_no_hypothesis_folder_in_the_checkout)
 hypothesis.configuration.set_hypothesis_home_dir(tempfile.mkdtemp(prefix="cagegrasp-hypothesis-"))
 
-from cagegrasp.cli import main
-from cagegrasp.design.hand import DESIGN_KEYS, load_design
-from cagegrasp.exceptions import InputError
+from cagegrasp.cli import main  # noqa: E402  (after the Hypothesis home is set)
+from cagegrasp.design.hand import DESIGN_KEYS, load_design  # noqa: E402
+from cagegrasp.exceptions import InputError  # noqa: E402
 
 pytestmark = pytest.mark.slow
 

@@ -18,10 +18,9 @@ import pytest
 from cagegrasp.design.bounds import VECTOR_KEYS, base_vector, design_at
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics.hand_model import hand_model
-from cagegrasp.kinematics.parametric import design_vector, layout, structure
+from cagegrasp.kinematics.parametric import design_vector, layout, structure, template_key
 from cagegrasp.optimize.codesign_nlp import PER_RANGE, V_INDEX, codesign_rows, pack_start
 from cagegrasp.optimize.nlp import P_LAYOUT, X_INDEX, X_NAMES, _problem, params, soft_half_lengths
-from cagegrasp.kinematics.parametric import template_key
 
 BASE = load_design("maeda2012")
 

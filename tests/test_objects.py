@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 
 from cagegrasp.cli import main
-from cagegrasp.design.objects import (BUNDLED, inscribed_sphere, load_object, mesh_object,
-                                      parse_spec)
+from cagegrasp.design.objects import BUNDLED, inscribed_sphere, load_object, mesh_object, parse_spec
 from cagegrasp.design.objects.inscribed import chebyshev_center, face_planes, winding_number
 from cagegrasp.exceptions import BadMeshError, ObjectError, UnknownKeyError
 

@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
+from cagegrasp.design.conditions import CONDITIONS
 from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import InvalidParameterError, NotConvergedError
 from cagegrasp.kinematics.quantities import batch_quantities, check_pose
-from cagegrasp.design.conditions import CONDITIONS
 from cagegrasp.optimize.optimizer import optimize as _optimize
 from cagegrasp.optimize.select import TOL, prepare, select_pose, selector
 

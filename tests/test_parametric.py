@@ -14,6 +14,7 @@ import dataclasses
 import casadi as ca
 import numpy as np
 import pytest
+from test_optimize import GRID_TOL, grid_optimum
 
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics import casadi_quantities as cq
@@ -21,7 +22,6 @@ from cagegrasp.kinematics import parametric as par
 from cagegrasp.kinematics.quantities import check_pose
 from cagegrasp.optimize.nlp import build_nlp
 from cagegrasp.optimize.optimizer import optimize
-from test_optimize import GRID_TOL, grid_optimum
 
 
 def _flat(parts):

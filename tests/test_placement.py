@@ -4,7 +4,6 @@ brute-force point sampling of the volumes."""
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
@@ -12,9 +11,18 @@ import pytest
 from cagegrasp.cli import main
 from cagegrasp.design.hand import load_design
 from cagegrasp.design.objects import inscribed_sphere, load_object, mesh_object
-from cagegrasp.kinematics.placement import (NoPlacement, Placement, closing_clearance, euler_zyz,
-                                            fit, open_pose, rigid_parts, search_placement,
-                                            sphere_heights, transform)
+from cagegrasp.kinematics.placement import (
+    NoPlacement,
+    Placement,
+    closing_clearance,
+    euler_zyz,
+    fit,
+    open_pose,
+    rigid_parts,
+    search_placement,
+    sphere_heights,
+    transform,
+)
 from cagegrasp.kinematics.quantities import check_pose
 
 DESIGN = load_design("maeda2012")

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 import pytest
+from test_exact import COUNTEREXAMPLES, _random_design
 
 from cagegrasp.cli import main
 from cagegrasp.design.hand import load_design
@@ -21,12 +22,16 @@ from cagegrasp.kinematics.backend import NP
 from cagegrasp.kinematics.exact import exact_grasp_range, hand_bodies
 from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.kinematics.quantities import batch_quantities, check_pose, pose_quantities
-from cagegrasp.kinematics.soft_sound import (BODIES_3D, axis_certificate, axis_clearance_lower,
-                                             body_distances_3d, cut_distances, nearest_cut,
-                                             to_finger_frame)
+from cagegrasp.kinematics.soft_sound import (
+    BODIES_3D,
+    axis_clearance_lower,
+    body_distances_3d,
+    cut_distances,
+    nearest_cut,
+    to_finger_frame,
+)
 from cagegrasp.optimize.optimizer import optimize, optimize_request
 from cagegrasp.optimize.problem import make_request
-from test_exact import COUNTEREXAMPLES, _random_design
 
 DEG = math.pi / 180.0
 COMPACT_CASE = dict(q1=-2.447, q2=61.243, foam=3.68)   # the paper condition's refuted answer

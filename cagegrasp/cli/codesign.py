@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import sys
 
+from cagegrasp.cli.common import EXIT_NO, EXIT_OK, add_executor_args, add_json_arg, emit, mm, table
 from cagegrasp.design.conditions import DEFAULT_CONDITION
 from cagegrasp.tolerances import EXACT_TOLERANCE
-from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_executor_args, add_json_arg, emit, mm,
-                                  table)
 
 
 def cmd_codesign(args) -> int:

@@ -8,11 +8,23 @@ and kept stable. Lengths in mm, angles in degrees.
 
 from __future__ import annotations
 
-from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
-from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_exact_args, add_json_arg,
-                                  add_pose_args, add_range_args, budget_from_args, emit, mm,
-                                  range_from_args, range_text, table)
+from cagegrasp.cli.common import (
+    EXIT_NO,
+    EXIT_OK,
+    add_design_arg,
+    add_exact_args,
+    add_json_arg,
+    add_pose_args,
+    add_range_args,
+    budget_from_args,
+    emit,
+    mm,
+    range_from_args,
+    range_text,
+    table,
+)
 from cagegrasp.cli.objects import add_object_args
+from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.tolerances import EXACT_TOLERANCE, EXACT_TOLERANCE_2D
 from cagegrasp.units import rad_to_deg
 
@@ -126,7 +138,7 @@ def paper_json(exact: bool = True) -> dict:
     Section III-B (0.1 mm) and of the bundled hand at the Section IV pose (0.25 mm)
     stand beside the closed-form figures.
     """
-    from cagegrasp.design.conditions import limiting, side_margin, soft_margin, tip_margin
+    from cagegrasp.design.conditions import side_margin, soft_margin, tip_margin
     from cagegrasp.design.planar import equilateral
 
     p3 = PAPER_III

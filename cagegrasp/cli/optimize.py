@@ -10,14 +10,24 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_budget_args, add_design_arg, add_json_arg,
-                                  add_range_args, budget_from_args, emit, mm, plot_output_path,
-                                  range_from_args, table)
+from cagegrasp.cli.common import (
+    EXIT_NO,
+    EXIT_OK,
+    add_budget_args,
+    add_design_arg,
+    add_json_arg,
+    add_range_args,
+    budget_from_args,
+    emit,
+    mm,
+    plot_output_path,
+    range_from_args,
+    table,
+)
 from cagegrasp.cli.objects import add_object_args
-from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.design.conditions import ALL_MARGINS, CONDITIONS, DEFAULT_CONDITION
+from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.tolerances import EXACT_TOLERANCE
-
 
 _EQ_HAND = {"tip": "(22)", "side": "(23)", "soft": "(24) at h_star", "soft_sound": "(whole cage)",
             "fit": "(12)-(13)"}
@@ -45,9 +55,8 @@ def write_out(folder: str, design, res, payload: dict, r_range=None) -> None:
     ``design`` is the hand as optimised: with the ``--max-strain`` override, if any,
     so that the saved design file reproduces the result.
     """
-    from cagegrasp.kinematics.urdf import hand_urdf
-
     from cagegrasp.exceptions import StorageError
+    from cagegrasp.kinematics.urdf import hand_urdf
 
     out = Path(folder)
     if out.exists() and not out.is_dir():

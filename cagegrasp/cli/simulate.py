@@ -14,9 +14,17 @@ the extra); 3: the simulation diverged.
 
 from __future__ import annotations
 
+from cagegrasp.cli.common import (
+    EXIT_NO,
+    EXIT_OK,
+    add_design_arg,
+    add_json_arg,
+    add_pose_args,
+    add_range_args,
+    emit,
+    range_from_args,
+)
 from cagegrasp.cli.objects import add_object_args
-from cagegrasp.cli.common import (EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_pose_args,
-                                  add_range_args, emit, range_from_args)
 from cagegrasp.exceptions import InvalidParameterError
 
 

@@ -12,9 +12,19 @@ from __future__ import annotations
 import math
 import sys
 
-from cagegrasp.cli.common import (EXIT_INTERRUPTED, EXIT_OK, Terminated, add_design_arg,
-                                  add_executor_args, add_json_arg, add_range_args, emit,
-                                  plot_output_path, range_from_args, table)
+from cagegrasp.cli.common import (
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    Terminated,
+    add_design_arg,
+    add_executor_args,
+    add_json_arg,
+    add_range_args,
+    emit,
+    plot_output_path,
+    range_from_args,
+    table,
+)
 from cagegrasp.cli.objects import add_object_args
 from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.exceptions import InvalidParameterError

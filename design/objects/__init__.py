@@ -8,8 +8,8 @@ local maxima).
 
 from cagegrasp.design.objects.bundled import BUNDLED, bundled
 from cagegrasp.design.objects.inscribed import Inscribed, Sphere, inscribed_sphere
-from cagegrasp.design.objects.model import PRIMITIVES, ObjectModel
 from cagegrasp.design.objects.mesh import mesh_object
+from cagegrasp.design.objects.model import PRIMITIVES, ObjectModel
 from cagegrasp.design.objects.spec import load_mesh, load_object, parse_spec
 
 __all__ = ["BUNDLED", "bundled", "Inscribed", "Sphere", "inscribed_sphere", "PRIMITIVES",

@@ -120,6 +120,7 @@ def face_planes(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def chebyshev_center(v: np.ndarray, f: np.ndarray) -> Sphere:
     """The Chebyshev centre of a convex closed mesh (LP; module docstring)."""
     from scipy.optimize import linprog
+
     from cagegrasp.exceptions import SolverError
     v, f = np.asarray(v, float), np.asarray(f)
     n, b = face_planes(v, f)
@@ -201,7 +202,7 @@ def _branch_and_bound(sd: SignedDistance, c: np.ndarray, a: float, s: np.ndarray
     root3 = math.sqrt(3.0)
     k = int(np.argmax(s))
     best_c, lo = c[k].copy(), float(s[k])
-    offsets = np.array([[i, j, l] for i in (-1, 1) for j in (-1, 1) for l in (-1, 1)], float)
+    offsets = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
     start = sd.evaluations
     while True:
         up = s + a * root3

@@ -23,10 +23,25 @@ the bottom up:
 Lengths in mm, angles in degrees.
 """
 
-from cagegrasp.kinematics.exact.distance import (BodySet, DiscSet, HandBodies, Primitive, box,
-                                                 cylinder, hand_bodies, palm_plate)
-from cagegrasp.kinematics.exact.hand import (VERDICTS, ExactResult, check_tolerance, conservatism,
-                                             exact_grasp_range, hand_problem, result_from_figures)
+from cagegrasp.kinematics.exact.distance import (
+                                                 BodySet,
+                                                 DiscSet,
+                                                 HandBodies,
+                                                 Primitive,
+                                                 box,
+                                                 cylinder,
+                                                 hand_bodies,
+                                                 palm_plate,
+)
+from cagegrasp.kinematics.exact.hand import (
+                                                 VERDICTS,
+                                                 ExactResult,
+                                                 check_tolerance,
+                                                 conservatism,
+                                                 exact_grasp_range,
+                                                 hand_problem,
+                                                 result_from_figures,
+)
 from cagegrasp.kinematics.exact.planar import disc_problem, exact_grasp_range_2d
 
 __all__ = ["BodySet", "DiscSet", "ExactResult", "HandBodies", "Primitive", "VERDICTS", "box",

@@ -45,8 +45,8 @@ import numpy as np
 
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.budget import Budget, Tracker
-from cagegrasp.kinematics.exact.escape import escape_field, neck_boxes, pocket_sup
 from cagegrasp.kinematics.exact.composite import Composite
+from cagegrasp.kinematics.exact.escape import escape_field, neck_boxes, pocket_sup
 from cagegrasp.kinematics.exact.grid import Grid, subtract_box
 from cagegrasp.tolerances import BISECT_EPS, FP_SLACK, SAFETY
 

@@ -129,11 +129,11 @@ def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor, t_lo: float, t_hi: floa
     if not K.any():
         K = np.zeros(f.shape, bool)
         K[tuple(anchor)] = True
-    O = (seeded(hi_set, seeds) | (seeds & (f >= t_lo))) & ~K
-    M = (f >= t_lo) & ~K & ~O
-    g, index = _lattice_graph(M | K | O, M)
+    outer = (seeded(hi_set, seeds) | (seeds & (f >= t_lo))) & ~K
+    M = (f >= t_lo) & ~K & ~outer
+    g, index = _lattice_graph(M | K | outer, M)
     dK, _ = _distance(g, index, K)
-    dO, _ = _distance(g, index, O)
+    dO, _ = _distance(g, index, outer)
     D = np.where(M, dK + dO, np.inf)
     route = np.isfinite(D)
     bis = route.copy()

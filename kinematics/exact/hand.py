@@ -43,10 +43,10 @@ import numpy as np
 from cagegrasp.design.conditions import condition_25_threshold
 from cagegrasp.design.hand import HandDesign, check_positive
 from cagegrasp.design.validate import choice, entry
-from cagegrasp.kinematics.exact.budget import make_budget
 from cagegrasp.exceptions import InvalidParameterError
-from cagegrasp.kinematics.exact.distance import hand_bodies
+from cagegrasp.kinematics.exact.budget import make_budget
 from cagegrasp.kinematics.exact.core import CageFigures, CageProblem, solve
+from cagegrasp.kinematics.exact.distance import hand_bodies
 from cagegrasp.kinematics.quantities import pose_quantities
 from cagegrasp.tolerances import EXACT_TOLERANCE, EXACT_TOLERANCE_MIN
 

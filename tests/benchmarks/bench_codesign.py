@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import differential_evolution
 
-from cagegrasp.design.bounds import VECTOR_KEYS, base_vector, design_at, load_bounds, parse_bounds
+from cagegrasp.design.bounds import base_vector, design_at, load_bounds, parse_bounds
 from cagegrasp.design.hand import bundled_designs, load_design
 from cagegrasp.kinematics.quantities import check_pose
 from cagegrasp.optimize.codesign import codesign, make_problem, request
@@ -172,7 +172,7 @@ def main():
               f"bundled {bname} foam {bfoam} -> {bm:.4f} mm", flush=True)
     print("\n| case | codesign worst margin (mm) | time (s) | certified (time with it, s) | DE worst margin (mm) | DE time (s) | DE / codesign time | best bundled, one foam (mm) |")
     print("|---|---|---|---|---|---|---|---|")
-    for (label, m, t, cert, tx, dm, td, nd, bn, bf, bm) in rows:
+    for (label, m, t, cert, tx, dm, td, _nd, bn, bf, bm) in rows:
         print(f"| {label} | {m:.3f} | {t:.2f} | {'yes' if cert else 'no'} ({tx:.2f}) | {dm:.3f} | {td:.1f} | "
               f"{td / t:.0f}x | {bm:.3f} ({bn}, foam {bf:g}) |")
     scale_out()

@@ -23,8 +23,7 @@ import tracemalloc
 
 from cagegrasp.design.hand import load_design
 from cagegrasp.design.planar import equilateral
-from cagegrasp.kinematics.exact import exact_grasp_range
-from cagegrasp.kinematics.exact import exact_grasp_range_2d
+from cagegrasp.kinematics.exact import exact_grasp_range, exact_grasp_range_2d
 
 MIB = 1024.0 * 1024.0
 

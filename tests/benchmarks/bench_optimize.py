@@ -41,7 +41,8 @@ import numpy as np
 from scipy.optimize import minimize
 
 from cagegrasp.design.hand import load_design
-from cagegrasp.kinematics import casadi_quantities, hand_model as hm, parametric
+from cagegrasp.kinematics import casadi_quantities, parametric
+from cagegrasp.kinematics import hand_model as hm
 from cagegrasp.kinematics.quantities import batch_quantities
 from cagegrasp.optimize import global_search, nlp, pieces, select
 from cagegrasp.optimize.global_search import best_cells, grid_table
@@ -135,7 +136,7 @@ def slsqp(design, r_min, r_max, starts, tie_break: bool = False):
     answers = [np.sort(M) for _, _, M in sols[:1]]
     if tie_break and sols:
         answers = []
-        for m0, x, M in [s for s in sols if s[0] >= best - 1e-6][:2]:
+        for _m0, x, M in [s for s in sols if s[0] >= best - 1e-6][:2]:
             free, floors = np.ones(4, bool), np.zeros(4)
             while True:
                 m = float(M[free].min())
@@ -241,7 +242,7 @@ def main(argv=None) -> int:
             "d vs best", "grid s")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
-    for (name, lo, hi, (s, gap, fb, nf), se, c, f1, w, m, st, sm, ns, lt, l2, mc, gt, gm, gn) in rows:
+    for (name, lo, hi, (s, gap, fb, nf), se, c, f1, w, m, st, sm, ns, lt, l2, mc, gt, gm, _gn) in rows:
         rng = f"{lo:g}" if lo == hi else f"{lo:g}-{hi:g}"
         print(f"| {name} | {rng} | {s * 1e3:.2f} | {gap:.4f} | {fb}/{nf} | {se * 1e3:.1f} | {c * 1e3:.0f} | "
               f"{f1 * 1e3:.0f} | {w * 1e3:.0f} | {m:.4f} | {sm:.4f} | {gm:.4f} | {m - max(sm, gm):+.4f} | {gt:.0f} |")

@@ -141,6 +141,7 @@ def simulate_rows(runs: int) -> list:
 def codesign_rows(runs: int) -> list:
     """The README's codesign figure: three separate ranges, ``--starts 32``, in process."""
     import bench_codesign
+
     from cagegrasp.optimize.codesign import codesign
 
     label, base, bounds, kw = bench_codesign.cases()[0]
