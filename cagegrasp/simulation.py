@@ -234,7 +234,7 @@ def _escaped(hm, p) -> bool:
     return math.hypot(p[0], p[1]) > r_ext + hm.radius or p[2] > z_top + hm.radius
 
 
-def _contact_depth(hm, data) -> float:
+def contact_depth(hm, data) -> float:
     """The largest penetration (mm) of a contact of the ball with a stiff geom (rigid or core)."""
     stiff = set(hm.rigid) | set(hm.core)
     worst = 0.0
@@ -271,7 +271,7 @@ def _phase(mujoco, hm, data, seconds, origin, *, gravity=None, pulses=(), record
             raise SolverError(f"MuJoCo's simulation diverged at t = {t0 + t:.2f} s (ball of "
                               f"{hm.radius:g} mm)")
         worst = max(worst, float(np.linalg.norm(p - origin)))
-        pen = max(pen, _contact_depth(hm, data))
+        pen = max(pen, contact_depth(hm, data))
         if record is not None:
             record.append((t0 + t + CHUNK * dt, *p))
         if check_escape and _escaped(hm, p):
@@ -309,12 +309,12 @@ def _pulses(rng: np.random.Generator, seconds: float, weight: float) -> list:
         out.append((t, PULSE_G * weight * v / np.linalg.norm(v)))
 
 
-def _check_trials(trials) -> int:
+def check_trials(trials) -> int:
     """From :data:`MIN_TRIALS` (the biased directions) to :data:`MAX_TRIALS`."""
     return integer("trials", trials, MIN_TRIALS, MAX_TRIALS)
 
 
-def _check_seed(seed) -> int:
+def check_seed(seed) -> int:
     return integer("seed", seed, 0, 2 ** 63 - 1)
 
 
@@ -408,7 +408,7 @@ def caging_test(design: HandDesign, q1: float, q2: float, radius: float, *,
     mujoco = import_mujoco()
     design, q1, q2, radius, foam, max_strain, record = _inputs(design, q1, q2, radius, foam,
                                                                max_strain, record)
-    trials, seed, seconds = _check_trials(trials), _check_seed(seed), _check_seconds(seconds)
+    trials, seed, seconds = check_trials(trials), check_seed(seed), _check_seconds(seconds)
     q = pose_quantities(design, q1, q2, foam, max_strain)
     wall0 = time.perf_counter()
     hm = build_hand(design, q.q1, q.q2, radius, foam=q.foam, max_strain=q.max_strain)
@@ -425,7 +425,7 @@ def caging_test(design: HandDesign, q1: float, q2: float, radius: float, *,
     hm.set_ball(data, start)
     hm.set_gravity((0.0, 0.0, -1.0))
     _phase(mujoco, hm, data, 1.5, start, check_escape=False)
-    rest = _contact_depth(hm, data)
+    rest = contact_depth(hm, data)
     sim += data.time
     escapes = sum(t.escaped for t in out)
     return CageTest(hm.radius, True, tuple(start), clearance, tuple(out), escapes, rest, pen, sim,
@@ -595,7 +595,7 @@ def bisect_escape(design: HandDesign, q1: float, q2: float, lo: float, hi: float
     """
     design, lo, hi, tolerance = bisect_inputs(design, lo, hi, tolerance)
     max_expand = integer("max_expand", max_expand, 0, 20)
-    trials, seed, seconds = _check_trials(trials), _check_seed(seed), _check_seconds(seconds)
+    trials, seed, seconds = check_trials(trials), check_seed(seed), _check_seconds(seconds)
     wall0 = time.perf_counter()
     n = 0
 
@@ -696,7 +696,7 @@ def simulate(design: HandDesign, q1: float, q2: float, r_min: float, r_max: floa
     mujoco = import_mujoco()
     design = as_design(design)
     test = choice("test", test, TESTS)
-    trials, seed, record = _check_trials(trials), _check_seed(seed), boolean("record", record)
+    trials, seed, record = check_trials(trials), check_seed(seed), boolean("record", record)
     q1, q2 = real("q1", q1), real("q2", q2)
     r_min = sim_radius("r_min", r_min, design)
     r_max = r_min if r_max is None else sim_radius("r_max", r_max, design)

@@ -23,7 +23,7 @@ import numpy as np
 from cagegrasp.design.planar import DiscSystem
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.mjcf import build_discs, import_mujoco
-from cagegrasp.simulation import CAGE_SECONDS, CageTest, _check_seed, _check_trials, _contact_depth, pushes
+from cagegrasp.simulation import CAGE_SECONDS, CageTest, check_seed, check_trials, contact_depth, pushes
 
 PLANAR_SPEED = 200.0  #: terminal speed of the puck under 1 g (mm/s): it crosses the cage in ~2 s
 START_GRID = 41  #: points per side of the start scan over the triangle's bounding box
@@ -52,7 +52,7 @@ def planar_caging_test(system: DiscSystem, radius: float, *, trials: int = 8, se
                        seconds: float = CAGE_SECONDS) -> CageTest:
     """The caging test of a disc of ``radius`` (mm) among the robots of ``system``."""
     mujoco = import_mujoco()
-    trials, seed = _check_trials(trials), _check_seed(seed)
+    trials, seed = check_trials(trials), check_seed(seed)
     if not isinstance(system, DiscSystem):
         raise InvalidParameterError("system", system, "must be a DiscSystem")
     wall0 = time.perf_counter()
@@ -79,6 +79,6 @@ def planar_caging_test(system: DiscSystem, radius: float, *, trials: int = 8, se
     out, sim, pen = pushes(mujoco, dm, data, start, planar_directions(centres, trials, rng),
                            seconds, rng, in_plane=True)
     escapes = sum(t.escaped for t in out)
-    rest = _contact_depth(dm, data) if escapes < len(out) else None
+    rest = contact_depth(dm, data) if escapes < len(out) else None
     return CageTest(dm.radius, True, tuple(start), best, tuple(out), escapes, rest, pen, sim,
                     time.perf_counter() - wall0)

@@ -16,7 +16,8 @@ from __future__ import annotations
 from cagegrasp.design.conditions import CONDITIONS, base_side_gap
 from cagegrasp.optimize.problem import Request
 
-_FIX = {
+#: What changes a limiting condition, per margin (the advice of infeasible answers).
+FIXES = {
     "tip": "the tip opening d_tip/sqrt(3) is too wide: allow the fingers to close further "
            "(raise the q1/q2 limits) or lengthen the distal link",
     "side": "the side gap L/2 between adjacent fingers is too wide: widen the links or move "
@@ -41,7 +42,7 @@ def advice(req: Request, margins: dict, limiting: str) -> str:
                           -min(margins["tip"], margins["side"], _soft(req, margins)), -margins["fit"])
     if change and not (parts and limiting == "side"):
         parts.append(f"limited by {limiting} ({margins[limiting]:.2f} mm at the best pose, which "
-                     f"becomes feasible with {' and '.join(change)}): {_FIX[limiting]}")
+                     f"becomes feasible with {' and '.join(change)}): {FIXES[limiting]}")
     return "; ".join(parts) + "."
 
 

@@ -494,13 +494,13 @@ def _at_bounds(pb: CodesignProblem, v) -> dict:
 def _advice(pb: CodesignProblem, ranges: list, design: HandDesign, at_bounds: dict) -> str:
     """What limits an infeasible answer: the worst range's limiting condition, how its range
     would have to change, and the varied keys at their bounds."""
-    from cagegrasp.optimize.advice import _FIX, base_side_gap, range_change
+    from cagegrasp.optimize.advice import FIXES, base_side_gap, range_change
 
     worst = min(ranges, key=lambda r: r.margin)
     m = slots(worst.margins, pb.condition)
     change = range_change(worst.r_min, worst.r_max,
                           -min(m["tip"], m["side"], m["soft"]), -m["fit"])
-    fix = _FIX[worst.limiting]
+    fix = FIXES[worst.limiting]
     parts = [f"infeasible: the worst margin is {worst.margin:.2f} mm, on the range "
              f"{worst.r_min:g}-{worst.r_max:g} mm, limited by {worst.limiting} ({fix})"]
     if change:

@@ -7,7 +7,7 @@ Variables ``y`` (mm; angles in rad)::
     then per range k: q1_k, q2_k and the auxiliaries of the single-range NLP (all but q, foam, m)
 
 Each range's rows are the single-range NLP's rows
-(:func:`cagegrasp.optimize.nlp._problem`, a CasADi Function of ``x`` and
+(:func:`cagegrasp.optimize.nlp.nlp_problem`, a CasADi Function of ``x`` and
 ``[p; d]``; the condition, ``sound`` or ``paper``, is the range's mode: which
 soft rows its bounds switch on) evaluated at ``x_k = (q1_k, q2_k, foam, t, aux_k)``, ``p_k = (R_min_k,
 R_max_k, max_strain, w = 1, floors 0)`` and ``d = A V + b``: every margin of
@@ -36,7 +36,7 @@ from cagegrasp.design.bounds import VECTOR_KEYS, base_vector, design_at
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import SolverError
 from cagegrasp.kinematics.parametric import design_vector, layout, template_key
-from cagegrasp.optimize.nlp import INF, IPOPT_OPTS, P_LAYOUT, X_INDEX, X_NAMES, _problem, build_nlp, mode_bounds
+from cagegrasp.optimize.nlp import INF, IPOPT_OPTS, P_LAYOUT, X_INDEX, X_NAMES, build_nlp, mode_bounds, nlp_problem
 from cagegrasp.optimize.pieces import Mode
 from cagegrasp.units import M_TO_MM
 
@@ -122,7 +122,7 @@ def _design_rows(V) -> ca.SX:
 @functools.lru_cache(maxsize=8)
 def _codesign_problem(st, rep: HandDesign, base: HandDesign, k: int):
     """``(nlp dict, layout)`` of K ranges (built once per structure, base and K)."""
-    nlp1, rows = _problem(st, rep)
+    nlp1, rows = nlp_problem(st, rep)
     G = ca.Function("g1", [nlp1["x"], nlp1["p"]], [nlp1["g"]])
     A, b = design_map(base)
     names = [name for name, _, _ in rows]

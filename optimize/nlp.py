@@ -136,7 +136,7 @@ def _rows(design, x, p, parts0):
     """The constraint rows as ``(name, expr, lb, ub)``; mode rows get neutral bounds.
 
     ``parts0``: the symbolic parts, expressions of ``x[0], x[1]`` and the design
-    vector; ``design``: the design scalars as symbols (see :func:`_problem`).
+    vector; ``design``: the design scalars as symbols (see :func:`nlp_problem`).
     """
     q1, q2, foam, m, u, eta, rho_s, z = (x[X_INDEX[n]] for n in X_NAMES[:8])
     phis, psis = [x[X_INDEX[f"phi{i}"]] for i in range(3)], [x[X_INDEX[f"psi{i}"]] for i in (1, 2)]
@@ -232,7 +232,7 @@ IPOPT_OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
 
 
 @functools.lru_cache(maxsize=8)
-def _problem(st, design: HandDesign):
+def nlp_problem(st, design: HandDesign):
     """``(nlp dict, rows)`` of a hand structure, built once (shared by :func:`build_nlp`
     and :func:`build_warm_nlp`, and by every design of the structure).
 
@@ -254,7 +254,7 @@ def _problem(st, design: HandDesign):
 @functools.lru_cache(maxsize=16)
 def _solver(st, design: HandDesign, max_iter: int, warm: bool):
     """``(ipopt, jac_g, rows index, n_g, family, lock)`` of a structure (built once)."""
-    nlp, rows = _problem(st, design)
+    nlp, rows = nlp_problem(st, design)
     opts = dict(IPOPT_OPTS, **(WARM_OPTS if warm else {}), **{"ipopt.max_iter": max_iter})
     ipopt = ca.nlpsol("cagegrasp_ipopt_warm" if warm else "cagegrasp_ipopt", "ipopt", nlp, opts)
     index: dict = {}

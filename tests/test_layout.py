@@ -152,3 +152,26 @@ def test_readme_module_map_lists_the_tree():
     twice = sorted({r for r in rows if rows.count(r) > 1})
     assert twice == [], f"rows listed more than once: {twice}"
     assert sorted(rows) == sorted(tree), (sorted(tree - set(rows)), sorted(set(rows) - tree))
+
+
+def _private_imports(path: Path) -> list[str]:
+    """``from cagegrasp... import _name`` anywhere in a module (function level too)."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("cagegrasp"):
+            found += [f"{node.module}.{a.name}" for a in node.names
+                      if a.name.startswith("_") and not a.name.startswith("__")]
+    return found
+
+
+def test_private_import_finder_sees_one(tmp_path):
+    planted = tmp_path / "m.py"
+    planted.write_text("def f():\n    from cagegrasp.simulation import _phase\n")
+    assert _private_imports(planted) == ["cagegrasp.simulation._phase"]
+
+
+def test_no_private_names_cross_modules():
+    """A module's ``_names`` are its own: no other module of the library imports one (the
+    tests may, to test them)."""
+    bad = {name: _private_imports(path) for name, path in MODULES.items()}
+    assert not {k: v for k, v in bad.items() if v}

@@ -20,7 +20,7 @@ from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.kinematics.parametric import design_vector, layout, structure, template_key
 from cagegrasp.optimize.codesign_nlp import PER_RANGE, V_INDEX, codesign_rows, pack_start
-from cagegrasp.optimize.nlp import P_LAYOUT, X_INDEX, X_NAMES, _problem, params, soft_half_lengths
+from cagegrasp.optimize.nlp import P_LAYOUT, X_INDEX, X_NAMES, nlp_problem, params, soft_half_lengths
 
 BASE = load_design("maeda2012")
 
@@ -70,7 +70,7 @@ def _rows_at(v, pose_deg, aux, t, r, max_strain=0.6):
     g, lay = codesign_rows(BASE, 1)
     y = pack_start(v, t, [r], [x1])
     rows = np.asarray(g(y, max_strain)).ravel()
-    nlp1, _ = _problem(*template_key(design))
+    nlp1, _ = nlp_problem(*template_key(design))
     g1 = ca.Function("g1", [nlp1["x"], nlp1["p"]], [nlp1["g"]])
     ref = np.asarray(g1(x1, np.concatenate([params(r[0], r[1], max_strain), design_vector(design)]))).ravel()
     return rows, ref, design, lay
