@@ -202,7 +202,7 @@ class CheckResult:
     condition: str = DEFAULT_CONDITION
 
     def to_json(self) -> dict:
-        """The JSON contract of ``cagegrasp check`` (README)."""
+        """The JSON contract of ``cagegrasp check`` (docs/cli.md)."""
         q = self.quantities
         out = {k: getattr(q, k) for k in ("d_tip", "L", "D", "a", "h_open", "h_star", "R_fit",
                                           "S_axis", "z_soft")}

@@ -24,7 +24,7 @@ check kept in case the finer one does not fit the budget) belongs to one answer:
 it is reset when a cut gives a new answer, so the certificate reported always
 describes the pose reported.
 
-What the answer says (the README's table): ``feasible`` is true only when every
+What the answer says (docs/cli.md's table): ``feasible`` is true only when every
 margin of the condition is positive AND the verdict is ``holds``; ``status``
 stays the solver's (``"optimal"``), and ``certified`` carries the verdict, the
 exact ranges and the tolerance used. A positive sound margin whose verdict is

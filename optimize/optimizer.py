@@ -374,7 +374,7 @@ def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
         foam: fix the foam thickness (mm); or ``foam_bounds`` (mm) to narrow it.
         max_strain: override the design's compressible fraction.
         max_iter: IPOPT's iteration limit per solve (a whole number, 1 to :data:`MAX_ITER`).
-        tie_break: refine among the optimal points lexicographically (README,
+        tie_break: refine among the optimal points lexicographically (docs/library.md,
             docs/geometry.md section 5). ``False``: the same design margin at some
             optimal point, faster (no tie-break solves; none at all when a grid
             cell attains the side cap), for callers that need only the margin.

@@ -1,4 +1,4 @@
-"""The optimiser's answer: a frozen :class:`Result` and its JSON contract (README).
+"""The optimiser's answer: a frozen :class:`Result` and its JSON contract (docs/cli.md).
 
 Lengths in mm, angles in degrees. ``margins`` has the keys ``tip, side, soft,
 fit`` for the hand (docs/geometry.md section 4) and ``side, soft, fit`` for the

@@ -421,7 +421,7 @@ def select_pose(design: HandDesign, radius=None, r_min=None, r_max=None, foam=No
             the exact path answers.
         condition: ``"sound"`` (default: the soft part by ``soft_sound``) or
             ``"paper"`` ((24) at ``h_star``). No exact check runs in a call: the
-            returned pose's margins are the smooth condition's (README).
+            returned pose's margins are the smooth condition's (docs/library.md).
         object: an object of any shape or a list of them, in place of the radii: the answer
             is an :class:`~cagegrasp.optimize.objects.ObjectResult` with the placements
             (docs/objects.md section 4; prepare it once with

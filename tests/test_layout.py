@@ -142,10 +142,10 @@ def test_every_module_imports(name):
     importlib.import_module(name)
 
 
-def test_readme_module_map_lists_the_tree():
-    """README's module map names every module of the distribution, and only those."""
-    text = (ROOT / "README.md").read_text()
-    section = text[text.index("### Module map"):text.index("## Design files")]
+def test_module_map_lists_the_tree():
+    """docs/architecture.md's module map names every module of the distribution once, and only those."""
+    text = (ROOT / "docs" / "architecture.md").read_text()
+    section = text[text.index("## Module map"):]
     rows = re.findall(r"^\| `([\w/]+\.py)` \|", section, re.M)  # in order, duplicates kept
     tree = {str(p.relative_to(ROOT)) for p in MODULES.values()
             if p.name not in ("__init__.py", "__main__.py")}

@@ -97,7 +97,7 @@ def add_executor_args(p: argparse.ArgumentParser) -> None:
 
 
 def add_json_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--json", action="store_true", help="print the result as JSON (README contract)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON (the contract of docs/cli.md)")
 
 
 def emit(args, payload: dict, text: str) -> None:

@@ -2,7 +2,7 @@
 
 Exit codes: 0 the condition holds; 1 it does not hold; 2 bad input (the
 message names the field, the value and what is allowed; never a traceback);
-3 a solver failed. The JSON contract of every command is stated in the README
+3 a solver failed. The JSON contract of every command is stated in docs/cli.md
 and kept stable. Lengths in mm, angles in degrees.
 """
 

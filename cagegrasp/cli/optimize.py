@@ -2,7 +2,7 @@
 
 Exit codes: 0 feasible, 1 infeasible (an answer, with advice), 2 bad input,
 3 solver failure (raised as :class:`~cagegrasp.exceptions.SolverError`).
-The JSON contract is in the README.
+The JSON contract is in docs/cli.md.
 """
 
 from __future__ import annotations
