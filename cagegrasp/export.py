@@ -21,7 +21,7 @@ from pathlib import Path
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.quantities import pose_quantities, validate_foam
-from cagegrasp.kinematics.urdf import N_FINGERS, hand_urdf
+from cagegrasp.kinematics.urdf import JOINT_ROLES, N_FINGERS, hand_urdf
 from cagegrasp.units import deg_to_rad
 
 GROUP, STATE = "hand", "grasp"
@@ -39,7 +39,7 @@ class Export:
 
 def joint_names() -> list[str]:
     """The hand's revolute joints, ``f{i}_q{k}``, in URDF order."""
-    return [f"f{i}_q{k}" for i in range(N_FINGERS) for k in (1, 2)]
+    return list(JOINT_ROLES)
 
 
 def adjacent_links() -> list[tuple[str, str]]:

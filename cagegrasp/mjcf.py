@@ -64,7 +64,7 @@ import numpy as np
 
 from cagegrasp.design.hand import HandDesign, check_positive
 from cagegrasp.exceptions import InputError
-from cagegrasp.kinematics.urdf import hand_urdf
+from cagegrasp.kinematics.urdf import JOINT_ROLES, hand_urdf
 from cagegrasp.units import DEG, MM
 
 G = 9.81  #: gravity (m/s^2)
@@ -139,8 +139,9 @@ def foam_stiffness_at(r_mm: float, k_foam: float, usable_mm: float) -> float:
 
 
 @dataclass(frozen=True)
-class HandModel:
-    """A compiled hand-and-ball model and the indices the simulation needs.
+class MjHand:
+    """A compiled MuJoCo hand-and-ball model and the indices the simulation needs (the
+    Pinocchio model of the same hand is :class:`cagegrasp.kinematics.hand_model.HandModel`).
 
     Attributes:
         model: the ``mujoco.MjModel``; spec: the ``mujoco.MjSpec`` it came from.
@@ -245,7 +246,7 @@ def ball_density(radius_mm: float) -> float:
 def build_hand(design: HandDesign, q1_deg: float, q2_deg: float, radius: float, *,
                foam: float | None = None, max_strain: float | None = None,
                foam_stiffness: float | None = None, welded: bool = True,
-               soft: bool = False, start=(0.0, 0.0, 0.0)) -> HandModel:
+               soft: bool = False, start=(0.0, 0.0, 0.0)) -> MjHand:
     """The hand at pose ``(q1, q2)`` (deg) and a ball of ``radius`` (mm) at ``start`` (mm).
 
     Args:
@@ -254,14 +255,35 @@ def build_hand(design: HandDesign, q1_deg: float, q2_deg: float, radius: float, 
             with targets at the pose (grasp test); see the module docstring.
         soft: the soft layers and their incompressible cores collide.
 
-    The pose is not validated here (see :func:`cagegrasp.kinematics.quantities.pose_quantities`).
+    Built in four steps from the URDF: the pose (:func:`_pose`), the actuators
+    (:func:`_actuators`), the contacts (:func:`_contacts`) and the ball. The pose is not
+    validated here (see :func:`cagegrasp.kinematics.quantities.pose_quantities`).
     """
     mujoco = import_mujoco()
     radius = check_positive("radius", radius)
     f = design.foam if foam is None else float(foam)
     s = design.max_strain if max_strain is None else float(max_strain)
     k_foam = design.foam_stiffness if foam_stiffness is None else float(foam_stiffness)
-    spec = mujoco.MjSpec.from_string(hand_urdf(design, f, visuals=False))
+    spec = _hand_spec(mujoco, design, f)
+    _pose(mujoco, spec, q1_deg, q2_deg, welded)
+    if not welded:
+        _actuators(mujoco, spec)
+    _contacts(spec, design, f, s, soft)
+    ball = spec.worldbody.add_body(name="ball", pos=list(np.asarray(start, float) * MM))
+    ball.add_freejoint(name="ball")
+    ball.add_geom(name="ball", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius * MM, 0, 0],
+                  density=ball_density(radius), priority=0, contype=1, conaffinity=1, condim=1,
+                  friction=[0.0, 0.0, 0.0], rgba=[0.2, 0.55, 0.9, 1.0])
+    model = spec.compile()
+    if soft:  # the direct stiffness needs the contacts' inverse weights (body_invweight0)
+        _foam_stiffness(spec, model, model.body("ball").id, k_foam)
+        model = spec.compile()
+    return _hand_indices(mujoco, model, spec, radius, welded, soft)
+
+
+def _hand_spec(mujoco, design: HandDesign, foam: float):
+    """The MjSpec of the design's URDF (collision geometry only) with the solver options."""
+    spec = mujoco.MjSpec.from_string(hand_urdf(design, foam, visuals=False))
     for body in spec.bodies:  # thin links: moments MuJoCo accepts (module docstring)
         full = np.array(body.fullinertia, float)
         if body.mass > 0.0 and full[:3].max() > 0.0 and not np.any(full[3:]):
@@ -273,10 +295,15 @@ def build_hand(design: HandDesign, q1_deg: float, q2_deg: float, radius: float, 
     spec.option.impratio = IMPRATIO
     spec.option.noslip_iterations = NOSLIP_ITERATIONS
     spec.option.gravity = [0.0, 0.0, -G]
-    pose = {1: q1_deg * DEG, 2: q2_deg * DEG}
+    return spec
 
+
+def _pose(mujoco, spec, q1_deg: float, q2_deg: float, welded: bool) -> None:
+    """Each finger joint (by its role, :data:`~cagegrasp.kinematics.urdf.JOINT_ROLES`) welded at
+    the pose, or kept free with its armature and gravity compensation."""
+    pose = {1: q1_deg * DEG, 2: q2_deg * DEG}
     for joint in list(spec.joints):
-        k = int(joint.name[-1])
+        _, k = JOINT_ROLES[joint.name]
         if welded:
             body = joint.parent
             body.quat = _mul(mujoco, np.array(body.quat), _axis_angle_quat(mujoco, joint.axis, pose[k]))
@@ -284,21 +311,26 @@ def build_hand(design: HandDesign, q1_deg: float, q2_deg: float, radius: float, 
         else:
             joint.armature = ARMATURE
             joint.parent.gravcomp = 1.0
-    if not welded:
-        effort = 10.0
-        for joint in spec.joints:
-            act = spec.add_actuator(name=joint.name, target=joint.name,
-                                    trntype=mujoco.mjtTrn.mjTRN_JOINT)
-            act.set_to_position(kp=KP, kv=KV)
-            act.ctrllimited = 1
-            act.ctrlrange = list(joint.range)
-            act.forcelimited = 1
-            act.forcerange = [-effort, effort]
 
+
+def _actuators(mujoco, spec) -> None:
+    """A position servo per finger joint within its limits; its force range is the joint's
+    effort limit as MuJoCo read it from the URDF (``actfrcrange``)."""
+    for joint in spec.joints:
+        act = spec.add_actuator(name=joint.name, target=joint.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_position(kp=KP, kv=KV)
+        act.ctrllimited = 1
+        act.ctrlrange = list(joint.range)
+        act.forcelimited = 1
+        act.forcerange = list(joint.actfrcrange)
+
+
+def _contacts(spec, design: HandDesign, foam: float, max_strain: float, soft: bool) -> None:
+    """The contact parameters of every hand geom (module docstring): the soft layers (off, or
+    soft contacts over ``foam * max_strain`` with an incompressible core), the rigid parts."""
     rigid_rgba, soft_rgba, core_rgba = [0.35, 0.38, 0.45, 1.0], [0.95, 0.75, 0.3, 0.35], [0.8, 0.5, 0.2, 0.6]
-    width = s * f * MM
-    core_radius = design.effective_radius(f, s) * MM
-    cores = []
+    width = max_strain * foam * MM
+    core_radius = design.effective_radius(foam, max_strain) * MM
     for g in list(spec.geoms):
         g.priority = 1
         g.contype, g.conaffinity = 0, 1
@@ -311,11 +343,10 @@ def build_hand(design: HandDesign, q1_deg: float, q2_deg: float, radius: float, 
                 g.contype = g.conaffinity = 0
             else:
                 g.solimp = [FOAM_D0, FOAM_DW, max(width, 1e-6), FOAM_MIDPOINT, FOAM_POWER]
-                if (1.0 - s) * f > 1e-9:
-                    core = g.parent.add_geom(name=g.name[:-5] + "_core", type=g.type,
-                                             size=[core_radius, g.size[1], 0.0], pos=list(g.pos),
-                                             quat=list(g.quat), rgba=core_rgba)
-                    cores.append(core)
+                if (1.0 - max_strain) * foam > 1e-9:
+                    g.parent.add_geom(name=g.name[:-5] + "_core", type=g.type,
+                                      size=[core_radius, g.size[1], 0.0], pos=list(g.pos),
+                                      quat=list(g.quat), rgba=core_rgba)
         else:
             g.rgba = rigid_rgba
     for g in list(spec.geoms):
@@ -327,39 +358,37 @@ def build_hand(design: HandDesign, q1_deg: float, q2_deg: float, radius: float, 
         g.condim = 3 if soft else 1
         g.group = 0 if not g.name.endswith("_core") else 2
         g.density = 0.0
-    ball = spec.worldbody.add_body(name="ball", pos=list(np.asarray(start, float) * MM))
-    ball.add_freejoint(name="ball")
-    ball.add_geom(name="ball", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius * MM, 0, 0],
-                  density=ball_density(radius), priority=0, contype=1, conaffinity=1, condim=1,
-                  friction=[0.0, 0.0, 0.0], rgba=[0.2, 0.55, 0.9, 1.0])
-    model = spec.compile()
-    if soft:  # the direct stiffness needs the contacts' inverse weights (body_invweight0)
-        ball_id = model.body("ball").id
-        for g in spec.geoms:
-            if g.name.endswith("_soft"):
-                gid = model.geom(g.name).id
-                w = model.body_invweight0[ball_id, 0] + model.body_invweight0[model.geom_bodyid[gid], 0]
-                stiff = foam_direct_stiffness(k_foam, w)
-                g.solref = [-stiff, -2.0 * math.sqrt(stiff)]
-        model = spec.compile()
+
+
+def _foam_stiffness(spec, model, ball_id: int, k_foam: float) -> None:
+    """Each soft layer's direct stiffness against the ball (:func:`foam_direct_stiffness`)."""
+    for g in spec.geoms:
+        if g.name.endswith("_soft"):
+            gid = model.geom(g.name).id
+            w = model.body_invweight0[ball_id, 0] + model.body_invweight0[model.geom_bodyid[gid], 0]
+            stiff = foam_direct_stiffness(k_foam, w)
+            g.solref = [-stiff, -2.0 * math.sqrt(stiff)]
+
+
+def _hand_indices(mujoco, model, spec, radius: float, welded: bool, soft: bool) -> MjHand:
+    """The :class:`MjHand` of a compiled model: its ids, addresses and extent."""
     ids = lambda pred: tuple(i for i in range(model.ngeom) if pred(model.geom(i).name))  # noqa: E731
     ball_body = model.body("ball").id
     jnt = model.joint("ball").id
-    rigid = ids(lambda n: n != "ball" and not n.endswith("_soft") and not n.endswith("_core"))
-    soft_ids = ids(lambda n: n.endswith("_soft"))
-    core_ids = ids(lambda n: n.endswith("_core"))
     hand = [i for i in range(model.ngeom) if model.geom(i).name != "ball"]
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     r_ext = max(np.hypot(*data.geom_xpos[i][:2]) + model.geom_rbound[i] for i in hand) / MM
     z_top = max(data.geom_xpos[i][2] + model.geom_rbound[i] for i in hand) / MM
-    acts = tuple(range(model.nu))
-    jq = tuple(model.jnt_qposadr[model.joint(f"f{i}_q{k}").id] for i in range(3) for k in (1, 2)) \
-        if not welded else ()
-    out = HandModel(model, spec, radius, float(model.body_mass[ball_body]), ball_body,
-                    model.geom("ball").id, int(model.jnt_qposadr[jnt]), int(model.jnt_dofadr[jnt]),
-                    rigid, soft_ids if soft else (), core_ids, acts, jq, (r_ext, z_top), welded, soft)
-    return out
+    return MjHand(
+        model=model, spec=spec, radius=radius, mass=float(model.body_mass[ball_body]),
+        ball_body=ball_body, ball_geom=model.geom("ball").id, qpos=int(model.jnt_qposadr[jnt]),
+        dof=int(model.jnt_dofadr[jnt]),
+        rigid=ids(lambda n: n != "ball" and not n.endswith("_soft") and not n.endswith("_core")),
+        soft=ids(lambda n: n.endswith("_soft")) if soft else (), core=ids(lambda n: n.endswith("_core")),
+        actuators=tuple(range(model.nu)),
+        joints_qpos=() if welded else tuple(model.jnt_qposadr[model.joint(name).id] for name in JOINT_ROLES),
+        extent=(r_ext, z_top), welded=welded, soft_on=soft)
 
 
 def _mul(mujoco, a, b):
@@ -370,7 +399,7 @@ def _mul(mujoco, a, b):
 
 # ----------------------------------------------------------------- the planar check
 @dataclass(frozen=True)
-class DiscModel(HandModel):
+class DiscModel(MjHand):
     """Three fixed vertical cylinders and a puck kept in the plane ``z = 0`` (two slides)."""
 
     def ball_position(self, data) -> np.ndarray:
@@ -419,6 +448,7 @@ def build_discs(centres_mm, r_rigid: float, radius: float) -> DiscModel:
     rigid = tuple(model.geom(f"robot{i + 1}").id for i in range(len(centres)))
     circum = float(np.max(np.linalg.norm(centres, axis=1)))
     body = model.body("ball").id
-    return DiscModel(model, spec, radius, float(model.body_mass[body]), body, model.geom("ball").id,
-                     int(model.jnt_qposadr[jnt]), int(model.jnt_dofadr[jnt]), rigid, (), (), (), (),
-                     (circum - radius, math.inf), True, False)
+    return DiscModel(model=model, spec=spec, radius=radius, mass=float(model.body_mass[body]),
+                     ball_body=body, ball_geom=model.geom("ball").id, qpos=int(model.jnt_qposadr[jnt]),
+                     dof=int(model.jnt_dofadr[jnt]), rigid=rigid, soft=(), core=(), actuators=(),
+                     joints_qpos=(), extent=(circum - radius, math.inf), welded=True, soft_on=False)

@@ -51,7 +51,7 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.design.validate import as_design, boolean, bounded, choice, integer, object_radius, real
 from cagegrasp.exceptions import InvalidParameterError, SolverError
 from cagegrasp.kinematics.quantities import pose_quantities
-from cagegrasp.mjcf import DEG, MM, G, HandModel, build_hand, import_mujoco
+from cagegrasp.mjcf import DEG, MM, G, MjHand, build_hand, import_mujoco
 from cagegrasp.simulation_settings import CAGE_SECONDS, MAX_TRIALS, MIN_TRIALS, TESTS  # noqa: F401
 from cagegrasp.tolerances import HOLD_TOLERANCE_MM, POSE_TOLERANCE_DEG
 
@@ -348,7 +348,7 @@ def _inputs(design, q1, q2, radius, foam, max_strain, record):
     return design, q1, q2, radius, foam, max_strain, boolean("record", record)
 
 
-def find_start(hm: HandModel, data, h_open: float, geoms=None) -> tuple[np.ndarray, float]:
+def find_start(hm: MjHand, data, h_open: float, geoms=None) -> tuple[np.ndarray, float]:
     """The point of the axis ``0 <= z <= h_open`` (mm) farthest from ``geoms`` (default rigid + cores).
 
     A scan at :data:`AXIS_STEP` (or ``h_open / AXIS_SAMPLES`` for a large hand: the

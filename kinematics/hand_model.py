@@ -26,7 +26,7 @@ import pinocchio as pin
 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.geometry import Disc, Rect
-from cagegrasp.kinematics.urdf import N_FINGERS, hand_urdf
+from cagegrasp.kinematics.urdf import N_FINGERS, hand_urdf, joint_name
 from cagegrasp.units import M_TO_MM
 
 
@@ -85,7 +85,7 @@ class HandModel:
         # index of (q1, q2) of each finger in the configuration vector
         self.q_index = []
         for i in range(N_FINGERS):
-            idx = [self.model.idx_qs[self.model.getJointId(f"f{i}_q{k}")] for k in (1, 2)]
+            idx = [self.model.idx_qs[self.model.getJointId(joint_name(i, k))] for k in (1, 2)]
             self.q_index.append(idx)
         self.refs = self._finger0_refs()
 

@@ -31,6 +31,16 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.units import DEG, MM
 
 N_FINGERS = 3
+JOINT_EFFORT_NM = 10.0  #: each finger joint's effort limit (N m), the URDF's ``<limit effort>``
+
+
+def joint_name(finger: int, k: int) -> str:
+    """The URDF name of finger ``finger``'s joint ``k`` (1: the base joint, 2: the distal one)."""
+    return f"f{finger}_q{k}"
+
+
+#: ``(finger, k)`` of every finger joint, in the URDF's order, by its name.
+JOINT_ROLES = {joint_name(i, k): (i, k) for i in range(N_FINGERS) for k in (1, 2)}
 
 
 def finger_azimuth(i: int) -> float:
@@ -112,11 +122,11 @@ def hand_urdf(design: HandDesign, foam: float | None = None, *, visuals: bool = 
                    + '</joint>')
         for k in (1, 2):
             lo, hi = q_limits[k - 1]
-            out.append(f'<joint name="f{i}_q{k}" type="revolute"><parent link="f{i}_link{k - 1}"/>'
+            out.append(f'<joint name="{joint_name(i, k)}" type="revolute"><parent link="f{i}_link{k - 1}"/>'
                        f'<child link="f{i}_link{k}"/>' + _origin((0.0, 0.0, lengths[k - 1]))
                        + '<axis xyz="0 -1 0"/>'
-                       f'<limit lower="{lo * DEG:.17g}" upper="{hi * DEG:.17g}" effort="10" velocity="5"/>'
-                       '</joint>')
+                       f'<limit lower="{lo * DEG:.17g}" upper="{hi * DEG:.17g}" effort="{JOINT_EFFORT_NM:g}" '
+                       'velocity="5"/></joint>')
         out.append(f'<joint name="f{i}_tip" type="fixed"><parent link="f{i}_link2"/>'
                    f'<child link="f{i}_fingertip"/>' + _origin((0.0, 0.0, lengths[2])) + '</joint>')
     out.append('</robot>')

@@ -167,13 +167,13 @@ def test_start_search_is_independent_of_the_hand_size():
 
     big = scaled(BASE, 1e4, "maeda_x1e4")
     calls = []
-    real = mjcf.HandModel.clearance
+    real = mjcf.MjHand.clearance
 
     def counted(self, data, geoms=None):
         calls.append(1)
         return real(self, data, geoms)
 
-    mjcf.HandModel.clearance = counted
+    mjcf.MjHand.clearance = counted
     try:
         small = caging_test(BASE, 0.0, 30.0, 42.5, trials=8, seconds=0.05)
         n_small = len(calls)
@@ -182,7 +182,7 @@ def test_start_search_is_independent_of_the_hand_size():
         large = caging_test(big, 0.0, 30.0, 42.5e4, trials=8, seconds=0.05)
         wall = time.monotonic() - t0
     finally:
-        mjcf.HandModel.clearance = real
+        mjcf.MjHand.clearance = real
     assert len(calls) <= 260 and len(calls) <= 2 * n_small + 60
     h_open_step = 1e4 * 1.0 / 20.0  # the fine step at 10^4 x is at most 1/20 of h_open/200
     assert large.start[2] == pytest.approx(1e4 * small.start[2], abs=1e4 * 0.05 + h_open_step)

@@ -54,3 +54,21 @@ def test_foam_sets_the_soft_cylinders(design):
     radii = sorted({round(o.geometry.radius * 1000, 9) for o in g.geometryObjects
                     if type(o.geometry).__name__ == "Cylinder"})
     assert radii == [18.0, 30.0, 100.0]  # knuckles, soft parts (18 + 12), palm
+
+
+def test_joint_effort_reaches_the_mujoco_servos():
+    """One effort limit: the URDF's ``<limit effort="10">`` (N m) is what MuJoCo reads and what
+    the grasp test's position servos may exert; the servos follow the joints by role, not name."""
+    pytest.importorskip("mujoco")
+    from cagegrasp.mjcf import build_hand
+
+    design = load_design("maeda2012")
+    assert 'effort="10"' in hand_urdf(design)
+    hm = build_hand(design, 0.0, 30.0, 42.5, welded=False, start=(0.0, 0.0, 60.0))
+    m = hm.model
+    assert m.nu == 6
+    for a in range(m.nu):
+        assert list(m.actuator_forcerange[a]) == [-10.0, 10.0]
+        assert m.actuator(a).name == m.joint(int(m.actuator_trnid[a, 0])).name
+    assert [m.joint(j).name for j in range(m.njnt) if m.joint(j).name != "ball"] == [
+        f"f{i}_q{k}" for i in range(3) for k in (1, 2)]
