@@ -194,7 +194,7 @@ for name, size in objects.items():
     results[name] = res
     print(f"{name:12s} q1 {res.q1:6.2f} q2 {res.q2:6.2f} deg  margin {res.margin:6.2f} mm "
           f"({res.limiting:4s})  {'grasp' if res.feasible else 'NO GRASP'}  {times[name]:5.1f} ms")"""),
-    ("md", "A vision system re-estimating one ball's radius on every frame: consecutive calls are alike, so the warm start holds."),
+    ("md", "A vision system re-estimating one ball's radius on every frame. There is no warm start: each answer is a function of its arguments only, so the same estimates give the same poses in any order and from any thread."),
     ("code", """estimates = [42.5 + 0.1 * math.sin(k) for k in range(5 if QUICK else 20)]
 t0 = time.perf_counter()
 poses = [select_pose(design, radius=r) for r in estimates]
