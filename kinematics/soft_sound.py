@@ -53,7 +53,7 @@ from typing import Sequence
 import numpy as np
 
 from cagegrasp.kinematics.backend import NP
-from cagegrasp.kinematics.fit import fit_radius_numeric, rect_signed_distance
+from cagegrasp.kinematics.fit import rect_signed_distance
 from cagegrasp.kinematics.geometry import Disc, Rect
 
 #: The bodies an on-axis centre can be nearest to, in the order of :func:`axis_distances`.
@@ -85,16 +85,6 @@ def axis_distances(z, soft: Sequence[Rect], knuckles: Sequence[Disc], ops) -> li
     for dc in knuckles:
         out.append(ops.sqrt(dc.cr ** 2 + (z - dc.cz) ** 2) - dc.radius)
     return out
-
-
-def axis_clearance_lower(h_open, soft: Sequence[Rect], knuckles: Sequence[Disc], **precision):
-    """``(lower bound of S_axis, its height)`` (mm) by sampled maximisation.
-
-    The fit sphere's maximiser (:func:`~cagegrasp.kinematics.fit.fit_radius_numeric`)
-    on the soft bodies: every evaluated height is a lower bound. A second method
-    beside :func:`axis_certificate`'s upper bound (the tests compare them).
-    """
-    return fit_radius_numeric(h_open, soft, knuckles, **precision)
 
 
 @dataclass(frozen=True)

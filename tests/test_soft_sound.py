@@ -20,11 +20,11 @@ from cagegrasp.cli import main
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics.backend import NP
 from cagegrasp.kinematics.exact import exact_grasp_range, hand_bodies
+from cagegrasp.kinematics.fit import fit_radius_numeric
 from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.kinematics.quantities import batch_quantities, check_pose, pose_quantities
 from cagegrasp.kinematics.soft_sound import (
     BODIES_3D,
-    axis_clearance_lower,
     body_distances_3d,
     cut_distances,
     nearest_cut,
@@ -58,7 +58,7 @@ def test_axis_clearance_against_a_brute_force_of_the_exact_fields(name, q1, q2, 
     # the certificate is an upper bound; the brute force misses at most half a step (1-Lipschitz)
     assert brute - 1e-9 <= cert <= brute + 0.5 * h_open / 10_000 + 1e-9
     parts, soft = _soft_parts(d, q1, q2, foam)
-    lower, _ = axis_clearance_lower(b.h_open, soft, parts.knuckles)
+    lower, _ = fit_radius_numeric(b.h_open, soft, parts.knuckles)  # a sampled lower bound of S_axis
     assert float(lower) == pytest.approx(cert, abs=1e-8)   # a second method: sampled maximiser
 
 
