@@ -26,8 +26,8 @@ def main() -> None:
     from test_view_browser import classes
 
     from cagegrasp.design.hand import load_design
-    from cagegrasp.view import hand_view, simulation_view
-    from cagegrasp.view_scene import screenshot
+    from cagegrasp.studies.view import hand_view, simulation_view
+    from cagegrasp.studies.view_scene import screenshot
 
     design = load_design("maeda2012")
     with tempfile.TemporaryDirectory() as tmp:
@@ -35,7 +35,7 @@ def main() -> None:
         hand_view(design, 0.0, 30.0, page, radius=42.5, pocket=True)
         out = screenshot(page, HERE / "hand.png", 1200, 800)
         print(out, {k: round(v, 4) for k, v in classes(imread(out)[..., :3]).items()})
-        from cagegrasp.simulation import simulate
+        from cagegrasp.sim.simulation import simulate
 
         res = simulate(design, 0.0, 30.0, 39.0, test="cage", record=True)
         page = Path(tmp) / "escape.html"

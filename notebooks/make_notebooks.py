@@ -38,10 +38,10 @@ from cagegrasp.design.planar import equilateral
 from cagegrasp.design.conditions import condition_25_threshold, margins
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics.quantities import check_pose, pose_quantities
-from cagegrasp.figures import formation_figure, section_figure, finger_figure
-from cagegrasp.figures_hand import hand_figure
-from cagegrasp.figures_maps import margin_map_figure
-from cagegrasp.view import hand_view, inline
+from cagegrasp.studies.figures import formation_figure, section_figure, finger_figure
+from cagegrasp.studies.figures_hand import hand_figure
+from cagegrasp.studies.figures_maps import margin_map_figure
+from cagegrasp.studies.view import hand_view, inline
 QUICK = os.environ.get("CAGEGRASP_QUICK") == "1"  # the test suite's quick run: smaller grids"""),
     ("md", """## Section III-B: three iRobot Create robots
 
@@ -99,8 +99,8 @@ import os, tempfile, time
 from pathlib import Path
 import numpy as np
 from cagegrasp.design.hand import load_design
-from cagegrasp.sweep import foam_pairs, make_cases, read_rows, run_sweep
-from cagegrasp.figures import new_figure
+from cagegrasp.studies.sweep import foam_pairs, make_cases, read_rows, run_sweep
+from cagegrasp.studies.figures import new_figure
 
 design = load_design("maeda2012")
 QUICK = os.environ.get("CAGEGRASP_QUICK") == "1"  # the test suite's quick run: smaller grids
@@ -175,7 +175,7 @@ import math, os, time
 from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import CagegraspError
 from cagegrasp.optimize.select import select_pose
-from cagegrasp.figures import new_figure, section_figure
+from cagegrasp.studies.figures import new_figure, section_figure
 QUICK = os.environ.get("CAGEGRASP_QUICK") == "1"  # the test suite's quick run: smaller grids
 
 design = load_design("maeda2012")
@@ -398,10 +398,10 @@ import mujoco
 from cagegrasp.design.hand import load_design
 from cagegrasp.design.planar import equilateral
 from cagegrasp.kinematics.exact import exact_grasp_range
-from cagegrasp.simulation import bisect_escape, caging_test, grasp_test, simulate
-from cagegrasp.simulation2d import escape_threshold, planar_caging_test
-from cagegrasp.simulation_output import displacement_figure
-from cagegrasp.view import inline, simulation_view
+from cagegrasp.sim.simulation import bisect_escape, caging_test, grasp_test, simulate
+from cagegrasp.sim.simulation2d import escape_threshold, planar_caging_test
+from cagegrasp.studies.simulation_output import displacement_figure
+from cagegrasp.studies.view import inline, simulation_view
 QUICK = os.environ.get("CAGEGRASP_QUICK") == "1"  # the test suite's quick run: smaller grids
 
 design = load_design("maeda2012")
@@ -458,12 +458,12 @@ to maximise the worst margin over the ranges; every pose is then certified by th
 Lengths in mm, angles in degrees."""),
     ("code", """%matplotlib inline
 import os
-from cagegrasp.codesign_output import coverage_figure
+from cagegrasp.studies.codesign_output import coverage_figure
 from cagegrasp.design.bounds import load_bounds
 from cagegrasp.design.hand import load_design
 from cagegrasp.optimize.codesign import codesign
 from cagegrasp.optimize.optimizer import optimize
-from cagegrasp.view import answer_view, inline
+from cagegrasp.studies.view import answer_view, inline
 QUICK = os.environ.get("CAGEGRASP_QUICK") == "1"  # the test suite's quick run: smaller grids
 
 base = load_design("maeda2012")
@@ -540,7 +540,7 @@ import numpy as np
 import matplotlib.pyplot as plt
 from cagegrasp.design.hand import load_design
 from cagegrasp.design.objects import inscribed_sphere, load_object
-from cagegrasp.figures_hand import hand_figure
+from cagegrasp.studies.figures_hand import hand_figure
 from cagegrasp.kinematics.placement import Placement, search_placement
 from cagegrasp.optimize import optimize
 
@@ -602,7 +602,7 @@ is returned (status `placement`):"""),
 in turn along a set of directions, with the hand's joints welded at the pose and frictionless contacts,
 and reports whether it leaves the hand. The measured agreement over three scales of the six objects is
 `tests/benchmarks/bench_objects.py`'s table (docs/objects.md)."""),
-    ("code", """from cagegrasp.simulation_objects import object_caging_test
+    ("code", """from cagegrasp.sim.simulation_objects import object_caging_test
 for o in objects[4:] if QUICK else objects:
     pl = placements[o.name]
     if not isinstance(pl, Placement):

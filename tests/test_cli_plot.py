@@ -46,8 +46,8 @@ def test_plot_map_places_the_optimum_of_the_fixed_foam(tmp_path, capsys):
     path's at that pose (check_pose, 1e-9 mm) and at least the best of the map's grid
     (the grid is a subset of the poses the optimiser searches; 1e-6 mm)."""
     from cagegrasp.design.hand import load_design
-    from cagegrasp.figures_maps import margin_map
     from cagegrasp.kinematics.quantities import check_pose
+    from cagegrasp.studies.figures_maps import margin_map
 
     out = tmp_path / "map.png"
     assert main(["plot", "maeda2012", "--q1", "0", "--q2", "30", "--r-min", "40", "--r-max", "45",

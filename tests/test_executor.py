@@ -26,7 +26,7 @@ from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import ExecutorError, InvalidParameterError
 from cagegrasp.optimize.codesign import codesign
 from cagegrasp.optimize.executor import ALLOWED_FAILURES, Executor, ExecutorSpec, executor_spec
-from cagegrasp.sweep import make_cases, run_sweep
+from cagegrasp.studies.sweep import make_cases, run_sweep
 
 pytestmark = pytest.mark.slow
 

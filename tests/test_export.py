@@ -12,8 +12,8 @@ import pytest
 
 from cagegrasp.cli import main
 from cagegrasp.design.hand import load_design
-from cagegrasp.export import export_urdf
 from cagegrasp.kinematics.hand_model import hand_model
+from cagegrasp.studies.export import export_urdf
 
 DEG = math.pi / 180.0
 

@@ -12,12 +12,12 @@ from matplotlib.patches import Circle, Polygon
 
 from cagegrasp.design.hand import load_design
 from cagegrasp.design.planar import equilateral
-from cagegrasp.figures import finger_figure, formation_figure, section_figure
-from cagegrasp.figures_hand import hand_figure
-from cagegrasp.figures_maps import margin_map, margin_map_figure, optimum, plot_result
 from cagegrasp.kinematics.geometry import Rect
 from cagegrasp.kinematics.quantities import check_pose, pose_quantities
-from cagegrasp.sections import soft_section
+from cagegrasp.studies.figures import finger_figure, formation_figure, section_figure
+from cagegrasp.studies.figures_hand import hand_figure
+from cagegrasp.studies.figures_maps import margin_map, margin_map_figure, optimum, plot_result
+from cagegrasp.studies.sections import soft_section
 
 SQRT3 = math.sqrt(3.0)
 
@@ -98,7 +98,7 @@ def test_finger_figure(design):
 
 
 def test_hand_figure(design):
-    from cagegrasp.figures_hand import MAX_EDGE, view_direction
+    from cagegrasp.studies.figures_hand import MAX_EDGE, view_direction
 
     fig = hand_figure(design, 0.0, 30.0, radius=42.5)
     ax = fig.axes[0]
@@ -108,8 +108,8 @@ def test_hand_figure(design):
     assert any("foam (27 mm" in t for t in texts) and any("ball R = 42.5 mm" in t for t in texts)
     (coll,) = ax.collections
     # the painter's order is only right for small faces: every triangle is short
-    from cagegrasp.figures_hand import scene_triangles
-    from cagegrasp.view import hand_items
+    from cagegrasp.studies.figures_hand import scene_triangles
+    from cagegrasp.studies.view import hand_items
 
     items, _ = hand_items(design, 0.0, 30.0, radius=42.5)
     eye = view_direction(22.0, -62.0)

@@ -163,7 +163,7 @@ def test_start_search_is_independent_of_the_hand_size():
     """Geometric similarity: the hand and the ball times 10^4 put the start and its clearance
     at 10^4 times the original's, with the same number of distance queries."""
     from cagegrasp import mjcf
-    from cagegrasp.simulation import caging_test
+    from cagegrasp.sim.simulation import caging_test
 
     big = scaled(BASE, 1e4, "maeda_x1e4")
     calls = []
@@ -240,7 +240,7 @@ def tomli_dump(d):
 
 
 #: Runs the command line once its heavy imports are done, saying so on stdout first.
-READY = ("import sys, mujoco, pinocchio, casadi, cagegrasp.simulation, cagegrasp.optimize.codesign\n"
+READY = ("import sys, mujoco, pinocchio, casadi, cagegrasp.sim.simulation, cagegrasp.optimize.codesign\n"
          "from cagegrasp.cli import main\n"
          "print('ready', flush=True)\n"
          "sys.exit(main(sys.argv[1:]))")
@@ -269,9 +269,9 @@ def test_simulate_ctrl_c_and_sigterm_are_one_line():
 def test_out_folders_hold_only_this_runs_files(tmp_path, capsys, monkeypatch):
     out = tmp_path / "run"
     base = ("simulate", "maeda2012", *POSE, "--radius", "42.5", "--out", str(out))
-    monkeypatch.setattr("cagegrasp.simulation.CAGE_SECONDS", 0.05)
-    monkeypatch.setattr("cagegrasp.simulation.HOLD_SECONDS", 0.05)
-    monkeypatch.setattr("cagegrasp.simulation.SHAKE_SECONDS", 0.05)
+    monkeypatch.setattr("cagegrasp.sim.simulation.CAGE_SECONDS", 0.05)
+    monkeypatch.setattr("cagegrasp.sim.simulation.HOLD_SECONDS", 0.05)
+    monkeypatch.setattr("cagegrasp.sim.simulation.SHAKE_SECONDS", 0.05)
     assert _cli(capsys, *base, "--test", "both")[0] in (0, 1)
     assert (out / "model_cage.xml").exists()
     assert _cli(capsys, *base, "--test", "cage")[0] in (0, 1)
@@ -282,7 +282,7 @@ def test_out_folders_hold_only_this_runs_files(tmp_path, capsys, monkeypatch):
     def diverge(*a, **k):
         raise SolverError("MuJoCo's simulation diverged at t = 0.01 s (a stand-in)")
 
-    monkeypatch.setattr("cagegrasp.simulation.simulate", diverge)
+    monkeypatch.setattr("cagegrasp.sim.simulation.simulate", diverge)
     code, _, err = _cli(capsys, "simulate", "maeda2012", *POSE, "--radius", "42.5", "--out",
                         str(tmp_path / "new"))
     assert code == 3 and not (tmp_path / "new").exists()
@@ -386,7 +386,7 @@ def test_library_entry_points_validate_their_arguments():
     from cagegrasp.optimize.codesign import make_problem
     from cagegrasp.optimize.optimizer import optimize
     from cagegrasp.optimize.select import select_pose
-    from cagegrasp.simulation import bisect_escape, caging_test, grasp_test, simulate
+    from cagegrasp.sim.simulation import bisect_escape, caging_test, grasp_test, simulate
 
     _refused(simulate, None, 0, 30, 42.5, field="design")
     _refused(caging_test, 3.5, 0, 30, 42.5, field="design")
@@ -461,8 +461,8 @@ def test_a_sweep_stopped_by_sigterm_keeps_its_rows(tmp_path):
     assert code == 143, err
     lines = err.splitlines()
     assert lines[-1] == "cagegrasp sweep: terminated (SIGTERM); nothing more written", err
-    from cagegrasp.sweep import read_rows
-    from cagegrasp.sweep_file import row_is_valid
+    from cagegrasp.studies.sweep import read_rows
+    from cagegrasp.studies.sweep_file import row_is_valid
 
     rows = read_rows(out) if out.exists() else []
     assert all(row_is_valid(list(r.values()), list(r)) for r in rows)  # whole rows only

@@ -16,7 +16,7 @@ import pytest
 #: modules a command's own work needs, never the parser (``cagegrasp --help``)
 HEAVY = ("casadi", "pinocchio", "scipy", "mujoco", "distributed", "dask", "matplotlib", "skimage",
          "tqdm", "numpy", "cagegrasp.kinematics.exact", "cagegrasp.kinematics.quantities",
-         "cagegrasp.optimize", "cagegrasp.simulation", "cagegrasp.mjcf")
+         "cagegrasp.optimize", "cagegrasp.sim.simulation", "cagegrasp.sim.mjcf")
 
 
 def _loaded(code: str) -> list[str]:

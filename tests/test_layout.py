@@ -122,15 +122,48 @@ def test_nothing_below_the_cli_imports_it():
 
 #: modules of the cagegrasp/ folder that every layer may use: not part of the studies layer
 FOUNDATION = ("exceptions", "tolerances", "units")
+#: the rooms of cagegrasp/ (docs/architecture.md): the foundation's modules and these packages
+ROOMS = ("cli", "sim", "studies")
+
+
+def _in(room: str) -> set[str]:
+    return {m for m in MODULES if m == f"cagegrasp.{room}" or m.startswith(f"cagegrasp.{room}.")}
+
+
+def test_the_cagegrasp_folder_holds_the_foundation_and_the_rooms():
+    top = {m.split(".")[1] for m in MODULES if m.startswith("cagegrasp.") and m.count(".") >= 1}
+    assert top - {"design", "kinematics", "optimize"} == set(FOUNDATION) | set(ROOMS) | {"__main__"}
 
 
 def test_library_does_not_import_the_studies_layer():
-    """design, kinematics and optimize import only each other and the foundation modules."""
-    studies = {m for m in MODULES if m.startswith("cagegrasp.") and m.count(".") == 1
-               and m.split(".")[1] not in ("design", "kinematics", "optimize", "cli") + FOUNDATION}
+    """design, kinematics and optimize import only each other and the foundation modules:
+    neither the studies nor the physics check."""
+    above = _in("studies") | _in("sim") | _in("cli")
     lib = [m for m in MODULES if m.split(".")[1:2] and m.split(".")[1] in ("design", "kinematics", "optimize")]
-    offenders = sorted((m, d) for m in lib for d in GRAPH[m] if d in studies)
+    offenders = sorted((m, d) for m in lib for d in GRAPH[m] if d in above)
     assert offenders == []
+
+
+def test_sim_imports_nothing_from_the_studies():
+    offenders = sorted((m, d) for m in _in("sim") for d in GRAPH[m] if d in _in("studies"))
+    assert offenders == []
+
+
+def _top_level_imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    out = set()
+    for node in tree.body:
+        if isinstance(node, ast.Import):
+            out |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            out.add(node.module.split(".")[0])
+    return out
+
+
+def test_mujoco_is_optional():
+    """MuJoCo (the ``sim`` extra) is imported inside functions only: every module imports
+    without it, and a command that does not simulate never loads it."""
+    assert sorted(m for m, path in MODULES.items() if "mujoco" in _top_level_imports(path)) == []
 
 
 def test_foundation_imports_no_other_project_module():
@@ -166,8 +199,8 @@ def _private_imports(path: Path) -> list[str]:
 
 def test_private_import_finder_sees_one(tmp_path):
     planted = tmp_path / "m.py"
-    planted.write_text("def f():\n    from cagegrasp.simulation import _phase\n")
-    assert _private_imports(planted) == ["cagegrasp.simulation._phase"]
+    planted.write_text("def f():\n    from cagegrasp.sim.simulation import _phase\n")
+    assert _private_imports(planted) == ["cagegrasp.sim.simulation._phase"]
 
 
 def test_no_private_names_cross_modules():

@@ -214,7 +214,7 @@ def test_mujoco_caging_with_the_real_shape(tmp_path):
     radius, about 39.7 mm at (0, 30)) and a thin bar (30 mm across, below the side gap's half
     width) leave. The model written holds the mug's pieces."""
     pytest.importorskip("mujoco")
-    from cagegrasp.simulation_objects import object_caging_test, object_model_xml
+    from cagegrasp.sim.simulation_objects import object_caging_test, object_model_xml
     for spec, pose in (("can", (0.0, 35.0)), ("mug", (0.0, 35.0))):
         obj = load_object(spec)
         pl = search_placement(DESIGN, obj, inscribed_sphere(obj), *pose)

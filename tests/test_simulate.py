@@ -18,9 +18,9 @@ mujoco = pytest.importorskip("mujoco")
 
 from cagegrasp.design.hand import load_design  # noqa: E402
 from cagegrasp.kinematics.exact import exact_grasp_range  # noqa: E402
-from cagegrasp.mjcf import build_hand  # noqa: E402
-from cagegrasp.simulation import _phase, bisect_escape, caging_test, find_start, grasp_test, simulate  # noqa: E402
-from cagegrasp.simulation_output import write_outputs  # noqa: E402
+from cagegrasp.sim.mjcf import build_hand  # noqa: E402
+from cagegrasp.sim.simulation import _phase, bisect_escape, caging_test, find_start, grasp_test, simulate  # noqa: E402
+from cagegrasp.studies.simulation_output import write_outputs  # noqa: E402
 
 POSE = (0.0, 30.0)
 

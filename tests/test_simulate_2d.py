@@ -12,7 +12,7 @@ import pytest
 pytest.importorskip("mujoco")
 
 from cagegrasp.design.planar import DiscSystem, equilateral  # noqa: E402
-from cagegrasp.simulation2d import planar_caging_test  # noqa: E402
+from cagegrasp.sim.simulation2d import planar_caging_test  # noqa: E402
 
 
 @pytest.mark.parametrize("system, threshold, widest", [

@@ -10,8 +10,8 @@ from cagegrasp.cli import main
 from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.quantities import check_pose
-from cagegrasp.sweep import columns, foam_pairs, make_cases, parse_spec, read_rows, run_sweep
-from cagegrasp.sweep_solver import CaseSolver
+from cagegrasp.studies.sweep import columns, foam_pairs, make_cases, parse_spec, read_rows, run_sweep
+from cagegrasp.studies.sweep_solver import CaseSolver
 
 
 @pytest.mark.parametrize("text, values", [

@@ -17,8 +17,8 @@ from cagegrasp import sweep_file
 from cagegrasp.cli import main
 from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import InvalidParameterError, StorageError
-from cagegrasp.sweep import columns, make_cases, read_rows, run_sweep
-from cagegrasp.sweep_file import row_is_valid
+from cagegrasp.studies.sweep import columns, make_cases, read_rows, run_sweep
+from cagegrasp.studies.sweep_file import row_is_valid
 
 RADII = (38.0, 40.0, 42.0, 44.0, 46.0, 48.0, 50.0, 52.0)
 
@@ -169,8 +169,8 @@ def test_exact_row_without_a_cage_pocket(tmp_path, capsys):
 
 # ----------------------------------------------------------------- provenance, lock, symlink
 def test_the_file_records_its_configuration(design, reference, tmp_path):
-    from cagegrasp.sweep import read_provenance
-    from cagegrasp.sweep_file import design_digest
+    from cagegrasp.studies.sweep import read_provenance
+    from cagegrasp.studies.sweep_file import design_digest
 
     out = tmp_path / "s.csv"
     out.write_bytes(reference)
@@ -228,7 +228,7 @@ def test_a_file_without_provenance_is_refused(design, cases, reference, tmp_path
 def test_a_second_writer_is_refused_at_once_with_the_holders_pid(tmp_path, capsys):
     out = tmp_path / "s.csv"
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time\nfrom cagegrasp.sweep_file import OutputLock\n"
+        [sys.executable, "-c", "import sys, time\nfrom cagegrasp.studies.sweep_file import OutputLock\n"
          f"with OutputLock({str(out)!r}):\n    print('locked', flush=True)\n    sys.stdin.readline()"],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:

@@ -60,7 +60,7 @@ def test_joint_effort_reaches_the_mujoco_servos():
     """One effort limit: the URDF's ``<limit effort="10">`` (N m) is what MuJoCo reads and what
     the grasp test's position servos may exert; the servos follow the joints by role, not name."""
     pytest.importorskip("mujoco")
-    from cagegrasp.mjcf import build_hand
+    from cagegrasp.sim.mjcf import build_hand
 
     design = load_design("maeda2012")
     assert 'effort="10"' in hand_urdf(design)

@@ -24,7 +24,7 @@ import pytest
 from cagegrasp.cli import main
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics.exact import exact_grasp_range, hand_bodies, hand_problem
-from cagegrasp.view import cage_pocket, hand_view
+from cagegrasp.studies.view import cage_pocket, hand_view
 
 R_BALL = 42.5
 
@@ -154,7 +154,7 @@ def test_pocket_is_the_escape_field_below_the_radius():
     """The components without a distant node (the pocket's rule) equal ``{f >= R, esc < R}``."""
     from cagegrasp.kinematics.exact.escape import escape_field, seeded
     from cagegrasp.kinematics.quantities import pose_quantities
-    from cagegrasp.view import pocket_grid
+    from cagegrasp.studies.view import pocket_grid
 
     design = load_design("maeda2012")
     q = pose_quantities(design, 0.0, 30.0)
@@ -237,7 +237,7 @@ def test_an_extra_mesh_is_placed_in_the_hand_frame(tmp_path):
     """The hook for objects of any shape: a mesh and its 4x4 placement in the hand frame (mm)."""
     import trimesh
 
-    from cagegrasp.view_scene import placed
+    from cagegrasp.studies.view_scene import placed
 
     pose = np.eye(4)
     pose[:3, 3] = [5.0, -7.0, 60.0]

@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 from cagegrasp.design.hand import load_design
-from cagegrasp.view import hand_view
-from cagegrasp.view_scene import chromium, screenshot
+from cagegrasp.studies.view import hand_view
+from cagegrasp.studies.view_scene import chromium, screenshot
 
 if chromium() is None and os.environ.get("CI"):
     # CI installs the browser (the Makefile's `browser` target): its absence there is a failure

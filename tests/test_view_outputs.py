@@ -53,7 +53,7 @@ def test_simulate_out_draws_each_trial_path(tmp_path, capsys):
         t = np.clip(np.einsum("ij,ij->i", p - seg_a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0, 1)
         return np.min(np.linalg.norm(seg_a + t[:, None] * d - p, axis=1))
 
-    from cagegrasp.view import TUBE_RADIUS
+    from cagegrasp.studies.view import TUBE_RADIUS
 
     slack = 1e-3  # mm: trajectory.csv rounds to 1e-4 mm, the glTF stores float32 metres
     sample = v_mm[:: max(1, len(v_mm) // 300)]

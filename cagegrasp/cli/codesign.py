@@ -50,7 +50,7 @@ def cmd_codesign(args) -> int:
             bar.close()
     files = None
     if out is not None:
-        from cagegrasp.codesign_output import write_outputs
+        from cagegrasp.studies.codesign_output import write_outputs
 
         files = write_outputs(res, out)
     payload = res.to_json()

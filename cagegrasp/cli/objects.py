@@ -202,7 +202,7 @@ def _primitive_volume(obj) -> float:
 
 def cmd_simulate_object(args) -> int:
     """``simulate --object``: the object at its placement in MuJoCo, the caging test with the
-    real shape (cagegrasp.simulation_objects); ``--out DIR`` writes model.xml with its pieces."""
+    real shape (cagegrasp.sim.simulation_objects); ``--out DIR`` writes model.xml with its pieces."""
     from pathlib import Path
 
     from cagegrasp.cli.common import EXIT_NO
@@ -210,7 +210,7 @@ def cmd_simulate_object(args) -> int:
     from cagegrasp.exceptions import InvalidParameterError, StorageError
     from cagegrasp.kinematics.placement import Placement, search_placement
     from cagegrasp.optimize.objects import object_entry, prepare_object
-    from cagegrasp.simulation_objects import object_caging_test, object_model_xml
+    from cagegrasp.sim.simulation_objects import object_caging_test, object_model_xml
 
     if getattr(args, "test", "both") == "grasp" or getattr(args, "bisect", False):
         raise InvalidParameterError("--object", args.object, "runs the caging test only (not "
@@ -255,7 +255,7 @@ def draw_placement(fig, args, design, obj, ins) -> dict:
 
     pl = search_placement(design, obj, ins, args.q1, args.q2, args.foam, args.max_strain)
     if args.kind == "hand" and isinstance(pl, Placement):
-        from cagegrasp.figures_hand import draw_object
+        from cagegrasp.studies.figures_hand import draw_object
         draw_object(fig.axes[0], obj, pl.T_hand_object)
     out = object_entry(obj, ins, pl)
     if not isinstance(pl, Placement):

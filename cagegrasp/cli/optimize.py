@@ -67,7 +67,7 @@ def write_out(folder: str, design, res, payload: dict, r_range=None) -> None:
         (out / "hand.urdf").write_text(hand_urdf(design, foam=res.foam))
         design.replace(foam=res.foam).save(out / "design.toml")
         if r_range is not None:
-            from cagegrasp.view import answer_view
+            from cagegrasp.studies.view import answer_view
 
             answer_view(design, res.q1, res.q2, *r_range, out / "view.html", foam=res.foam,
                         title=f"{design.name}: the optimum for {r_range[0]:g} to {r_range[1]:g} mm")
@@ -122,7 +122,7 @@ def cmd_optimize(args) -> int:
     if args.out:
         rows.append(("written", f"{args.out}/result.json, hand.urdf, design.toml, view.html"))
     if plot_path is not None:
-        from cagegrasp.figures_maps import plot_result
+        from cagegrasp.studies.figures_maps import plot_result
 
         plot_result(optimised, res, plot_path)
         rows.append(("plot", str(plot_path)))

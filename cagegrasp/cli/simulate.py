@@ -4,8 +4,8 @@
 [--foam MM] [--max-strain X] [--foam-stiffness N_PER_MM] [--test cage|grasp|both]
 [--trials N] [--seed S] [--bisect] [--tolerance MM] [--json] [--out DIR]``
 
-Runs :func:`cagegrasp.simulation.simulate` (both ends of a range) or, with
-``--bisect``, :func:`cagegrasp.simulation.bisect_escape` (the simulated lower
+Runs :func:`cagegrasp.sim.simulation.simulate` (both ends of a range) or, with
+``--bisect``, :func:`cagegrasp.sim.simulation.bisect_escape` (the simulated lower
 end of the rigid range, bracketed by ``--r-min``/``--r-max`` or by the exact
 check's ``E +- 1 mm``). Exit 0: every requested test passed (``--bisect``:
 found); 1: a test failed; 2: bad input, or MuJoCo missing (the message names
@@ -30,7 +30,7 @@ from cagegrasp.exceptions import InvalidParameterError
 
 def cmd_simulate(args) -> int:
     from cagegrasp.design.hand import load_design
-    from cagegrasp.mjcf import import_mujoco
+    from cagegrasp.sim.mjcf import import_mujoco
 
     mujoco = import_mujoco()  # exit 2 naming the extra before any work
     if getattr(args, "object", None) is not None:
@@ -41,8 +41,8 @@ def cmd_simulate(args) -> int:
         design = design.replace(foam_stiffness=args.foam_stiffness)
     if args.bisect:
         return _bisect(args, design, mujoco)
-    from cagegrasp.simulation import simulate
-    from cagegrasp.simulation_output import check_output_folder, summary_lines, write_outputs
+    from cagegrasp.sim.simulation import simulate
+    from cagegrasp.studies.simulation_output import check_output_folder, summary_lines, write_outputs
 
     lo, hi = range_from_args(args)
     if args.out is not None:
@@ -66,7 +66,7 @@ def cmd_simulate(args) -> int:
 
 def _bisect(args, design, mujoco) -> int:
     from cagegrasp.kinematics.exact import exact_grasp_range
-    from cagegrasp.simulation import bisect_escape, bisect_inputs
+    from cagegrasp.sim.simulation import bisect_escape, bisect_inputs
 
     if args.radius is not None:
         raise InvalidParameterError("--radius", args.radius, "--bisect takes a bracket --r-min MM "
@@ -96,7 +96,7 @@ def _bisect(args, design, mujoco) -> int:
 
 
 def register(sub) -> None:
-    from cagegrasp.simulation_settings import CAGE_SECONDS, MIN_TRIALS, TESTS
+    from cagegrasp.sim.simulation_settings import CAGE_SECONDS, MIN_TRIALS, TESTS
 
     p = sub.add_parser("simulate", help="caging and grasp tests in MuJoCo (needs the sim extra)")
     add_design_arg(p)

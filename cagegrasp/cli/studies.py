@@ -1,7 +1,7 @@
 """The design studies' subcommands: ``plot``, ``sweep`` and ``export-urdf``.
 
-Thin wrappers over the studies layer (:mod:`cagegrasp.figures`,
-:mod:`cagegrasp.sweep`, :mod:`cagegrasp.export`). Exit codes and error
+Thin wrappers over the studies layer (:mod:`cagegrasp.studies.figures`,
+:mod:`cagegrasp.studies.sweep`, :mod:`cagegrasp.studies.export`). Exit codes and error
 reporting as in :mod:`cagegrasp.cli.common` (an
 :class:`~cagegrasp.exceptions.InputError` is exit 2 with a one-line message
 naming the field). Lengths in mm, angles in deg.
@@ -56,7 +56,7 @@ def cmd_plot(args) -> int:
     common = dict(r_min=lo, r_max=hi, foam=args.foam, max_strain=args.max_strain)
     extra, said = {}, ""
     if args.kind == "map":
-        from cagegrasp.figures_maps import margin_map, margin_map_figure, optimum
+        from cagegrasp.studies.figures_maps import margin_map, margin_map_figure, optimum
 
         mmap = margin_map(design, condition=args.condition, **common)
         mark = optimum(design, mmap)
@@ -64,8 +64,8 @@ def cmd_plot(args) -> int:
         extra = {"optimum": mark.to_json()}
         said = f" ({mark.note})" if mark.note else ""
     else:
-        from cagegrasp.figures import finger_figure, section_figure
-        from cagegrasp.figures_hand import hand_figure
+        from cagegrasp.studies.figures import finger_figure, section_figure
+        from cagegrasp.studies.figures_hand import hand_figure
 
         make = {"section": section_figure, "finger": finger_figure, "hand": hand_figure}[args.kind]
         fig = make(design, args.q1, args.q2, **common)
@@ -81,7 +81,7 @@ def cmd_plot(args) -> int:
 # ----------------------------------------------------------------- export-urdf
 def cmd_export(args) -> int:
     from cagegrasp.design.hand import load_design
-    from cagegrasp.export import export_urdf
+    from cagegrasp.studies.export import export_urdf
 
     design = load_design(args.design)
     res = export_urdf(design, args.out, foam=args.foam, q1=args.q1, q2=args.q2)
@@ -101,7 +101,7 @@ def cmd_export(args) -> int:
 # ----------------------------------------------------------------- sweep
 def cmd_sweep(args) -> int:
     from cagegrasp.design.hand import load_design
-    from cagegrasp.sweep import fixed_foams, foam_pairs, make_cases, parse_spec, run_sweep
+    from cagegrasp.studies.sweep import fixed_foams, foam_pairs, make_cases, parse_spec, run_sweep
 
     design = load_design(args.design)
     spec = lambda flag, value: None if value is None else parse_spec(flag, value)  # noqa: E731

@@ -3,7 +3,7 @@
 ``cagegrasp view DESIGN --q1 DEG --q2 DEG [--foam MM] [--max-strain X] [--radius MM]
 [--object SPEC|FILE] [--pocket] [--soft-room] --out FILE.html|FILE.glb [--json]``
 
-Writes :func:`cagegrasp.view.hand_view`: the palm, the cuboid links, the
+Writes :func:`cagegrasp.studies.view.hand_view`: the palm, the cuboid links, the
 knuckles, the translucent foam, the ball, the hand axis with ``h_star`` and
 ``h_open`` marked and, with ``--pocket``, the cage pocket of the ball coloured by
 whether the ball presses the foam there; ``--soft-room`` adds the pocket's
@@ -20,8 +20,8 @@ from cagegrasp.cli.objects import add_object_args
 
 def cmd_view(args) -> int:
     from cagegrasp.design.hand import load_design
-    from cagegrasp.view import hand_view
-    from cagegrasp.view_scene import output_path
+    from cagegrasp.studies.view import hand_view
+    from cagegrasp.studies.view_scene import output_path
 
     output_path(args.out)  # a bad --out fails before any work
     design = load_design(args.design)
@@ -54,7 +54,7 @@ def _object_items(args, design):
     from cagegrasp.design.objects import inscribed_sphere
     from cagegrasp.exceptions import InvalidParameterError
     from cagegrasp.kinematics.placement import Placement, search_placement
-    from cagegrasp.view_scene import placed
+    from cagegrasp.studies.view_scene import placed
 
     if args.pocket or args.soft_room:
         raise InvalidParameterError("--pocket", True, "the pocket is drawn for a ball: give --radius, "

@@ -180,7 +180,7 @@ def main():
 
 def scale_out():
     from cagegrasp.optimize.executor import Executor, ExecutorSpec
-    from cagegrasp.sweep import make_cases, run_sweep
+    from cagegrasp.studies.sweep import make_cases, run_sweep
 
     base = load_design("maeda2012")
     bounds = load_bounds(ROOT / "design" / "codesign-example.toml", base)

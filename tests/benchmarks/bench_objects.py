@@ -114,7 +114,7 @@ def sphere_against_mujoco(design, pose=(0.0, 35.0), scales=(0.9, 1.0, 1.1)):
     from cagegrasp.design.objects import inscribed_sphere, load_object
     from cagegrasp.kinematics.placement import Placement, search_placement
     from cagegrasp.kinematics.quantities import check_pose
-    from cagegrasp.simulation_objects import object_caging_test
+    from cagegrasp.sim.simulation_objects import object_caging_test
     rows = []
     for spec in SIX:
         for k in scales:

@@ -8,7 +8,7 @@ Markdown (the README shows them):
    compact_gripper, and random designs: every length of a bundled design
    scaled by a seeded factor in [0.85, 1.15]; random poses within the limits;
    kept if collision-free with a cage pocket), the simulated escape radius
-   (:func:`cagegrasp.simulation.bisect_escape` to 0.1 mm, from the bracket
+   (:func:`cagegrasp.sim.simulation.bisect_escape` to 0.1 mm, from the bracket
    ``E +- 1 mm``) against the exact check's lower end ``E`` of the rigid range and
    its bound (tolerance 0.25 mm). Target: ``|sim - E| <= bound + 0.5 mm``.
 2. **Grasp test.** On ``--cases`` random (pose, radius) cases from the same poses,
@@ -38,8 +38,8 @@ from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import InputError
 from cagegrasp.kinematics.exact import exact_grasp_range
 from cagegrasp.kinematics.quantities import pose_quantities
-from cagegrasp.mjcf import build_hand
-from cagegrasp.simulation import bisect_escape, caging_test, find_start, grasp_test
+from cagegrasp.sim.mjcf import build_hand
+from cagegrasp.sim.simulation import bisect_escape, caging_test, find_start, grasp_test
 
 SCALED = ("finger_base_radius", "link_thickness", "link_width", "foam")
 

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from cagegrasp.design.hand import load_design
-from cagegrasp.view import hand_view
+from cagegrasp.studies.view import hand_view
 
 CASES = (("maeda2012", 42.5), ("compact_gripper", 21.0))
 MAX_BYTES, MAX_SECONDS = 2_000_000, 5.0

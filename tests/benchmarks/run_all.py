@@ -111,8 +111,8 @@ def simulate_rows(runs: int) -> list:
         return [("caging test <= 3 s", "mujoco not installed", "-", False)]
     from cagegrasp.design.hand import load_design
     from cagegrasp.kinematics.quantities import pose_quantities
-    from cagegrasp.mjcf import build_hand
-    from cagegrasp.simulation import caging_test, find_start
+    from cagegrasp.sim.mjcf import build_hand
+    from cagegrasp.sim.simulation import caging_test, find_start
 
     hand = load_design("maeda2012")
     caging_test(hand, 0.0, 30.0, 42.5)

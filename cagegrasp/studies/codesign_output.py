@@ -10,7 +10,7 @@
   silhouettes at the poses;
 * ``view_range0.html``, ``view_range1.html``, ...: the hand in 3-D at each range's
   pose with the ball and its cage pocket at the range's ``R_min``
-  (:func:`cagegrasp.view.answer_view`).
+  (:func:`cagegrasp.studies.view.answer_view`).
 """
 
 from __future__ import annotations
@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from cagegrasp.exceptions import InvalidParameterError
-from cagegrasp.export import GROUP, joint_names
 from cagegrasp.kinematics.urdf import hand_urdf
+from cagegrasp.studies.export import GROUP, joint_names
 
 DEG = math.pi / 180.0
 FILES = ("design.toml", "result.json", "hand.urdf", "hand.srdf", "coverage.png")
@@ -125,7 +125,7 @@ def write_outputs(result, out: str | Path) -> dict:
     (out / "hand.urdf").write_text(f"{first}\n{head}\n{rest}")
     (out / "hand.srdf").write_text(multi_srdf(d, poses))
     coverage_figure(result).savefig(out / "coverage.png", dpi=120)
-    from cagegrasp.view import answer_view
+    from cagegrasp.studies.view import answer_view
 
     views = []
     for i, r in enumerate(result.ranges):

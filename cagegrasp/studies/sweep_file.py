@@ -5,7 +5,7 @@ provenance line (:func:`provenance_line`) is a comment, ``# cagegrasp sweep``
 followed by a JSON object: the design's name and the SHA-256 of its content,
 the condition, the design's ``max_strain``, the exact check's tolerance and
 ``exact`` (read the file with ``csv`` after skipping it, or
-``pandas.read_csv(path, skiprows=1)``; :func:`cagegrasp.sweep.read_rows` does).
+``pandas.read_csv(path, skiprows=1)``; :func:`cagegrasp.studies.sweep.read_rows` does).
 A resume whose configuration differs is refused before anything is touched
 (:class:`~cagegrasp.exceptions.InvalidParameterError` naming the first field
 that differs and both values): rows of another design or condition never mix.
@@ -47,7 +47,7 @@ from typing import Callable, Sequence
 
 from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.exceptions import InvalidParameterError, StorageError
-from cagegrasp.sweep_case import KEY_COLUMNS, fmt
+from cagegrasp.studies.sweep_case import KEY_COLUMNS, fmt
 
 _write = os.write  #: the one low-level write (a test replaces it to simulate a full disk)
 

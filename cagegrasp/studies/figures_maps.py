@@ -24,8 +24,8 @@ from matplotlib.patches import Patch
 
 from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, margins
 from cagegrasp.design.hand import HandDesign, check_max_strain
-from cagegrasp.figures import FONT, new_figure
 from cagegrasp.kinematics.quantities import batch_quantities, check_condition, validate_foam, validate_range
+from cagegrasp.studies.figures import FONT, new_figure
 
 #: Colour of each limiting condition, by margin name.
 LIMIT_COLOURS = {"tip": "#4c78a8", "side": "#f58518", "soft": "#54a24b",

@@ -26,7 +26,7 @@ from cagegrasp.exceptions import CagegraspError, SolverError
 from cagegrasp.kinematics.exact import exact_grasp_range
 from cagegrasp.kinematics.quantities import BatchQuantities, batch_quantities, check_pose
 from cagegrasp.optimize.optimizer import optimize
-from cagegrasp.sweep_case import Case, fmt
+from cagegrasp.studies.sweep_case import Case, fmt
 
 Q_STEP_DEG = 5.0  #: grid step of q1 and q2 (deg)
 N_FOAM = 9        #: foam values of the grid over the sweep's whole foam range
@@ -148,7 +148,7 @@ class CaseSolver:
                           res.holds and certified, status, exact)
 
     def row(self, case: Case) -> list[str]:
-        """The case's CSV row (:func:`cagegrasp.sweep.columns` order)."""
+        """The case's CSV row (:func:`cagegrasp.studies.sweep.columns` order)."""
         r = self.solve(case)
         cells = list(case.key()) + [fmt(r.q1), fmt(r.q2), fmt(r.foam), fmt(r.margin)]
         cells += [fmt(r.margins[k]) for k in ALL_MARGINS]

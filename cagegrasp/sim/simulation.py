@@ -1,7 +1,7 @@
 """The physics check: caging and grasping of a ball simulated in MuJoCo (mm, deg, s, N).
 
 An independent check of the geometry the project computes: the hand's URDF in
-MuJoCo (:mod:`cagegrasp.mjcf`), a ball, and two tests (docs/simulation.md).
+MuJoCo (:mod:`cagegrasp.sim.mjcf`), a ball, and two tests (docs/simulation.md).
 
 **Caging test** (:func:`caging_test`, rigid parts only, fingers welded at the
 pose, frictionless contacts). The ball starts at the point of the hand axis
@@ -51,8 +51,8 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.design.validate import as_design, boolean, bounded, choice, integer, object_radius, real
 from cagegrasp.exceptions import InvalidParameterError, SolverError
 from cagegrasp.kinematics.quantities import pose_quantities
-from cagegrasp.mjcf import DEG, MM, G, MjHand, build_hand, import_mujoco
-from cagegrasp.simulation_settings import CAGE_SECONDS, MAX_TRIALS, MIN_TRIALS, TESTS  # noqa: F401
+from cagegrasp.sim.mjcf import DEG, MM, G, MjHand, build_hand, import_mujoco
+from cagegrasp.sim.simulation_settings import CAGE_SECONDS, MAX_TRIALS, MIN_TRIALS, TESTS  # noqa: F401
 from cagegrasp.tolerances import HOLD_TOLERANCE_MM, POSE_TOLERANCE_DEG
 
 CAGE_SPEED = 50.0  #: terminal speed of the ball under 1 g in the caging test (mm/s)

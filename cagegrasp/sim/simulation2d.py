@@ -2,11 +2,11 @@
 
 Three disc robots (rigid radius ``r_rigid``, centres at the triangle of
 :class:`~cagegrasp.design.planar.DiscSystem`) and a disc object of radius ``R``
-that moves in their plane (:func:`cagegrasp.mjcf.build_discs`). The object can
+that moves in their plane (:func:`cagegrasp.sim.mjcf.build_discs`). The object can
 pass between robots ``i`` and ``j`` iff ``2 R < d_ij - 2 r_rigid``, so it
 escapes iff ``R < max_ij d_ij / 2 - r_rigid`` (conditions (16)-(17) of the
 paper for the rigid parts). :func:`planar_caging_test` runs the same pushes as
-the hand's caging test (:func:`cagegrasp.simulation.caging_test`): gravity in
+the hand's caging test (:func:`cagegrasp.sim.simulation.caging_test`): gravity in
 the plane towards each gap (the outward normal of each side of the triangle),
 towards each robot, then seeded random directions, with the seeded random
 pulses, from the point of the triangle farthest from the robots (a scan with
@@ -22,8 +22,8 @@ import numpy as np
 
 from cagegrasp.design.planar import DiscSystem
 from cagegrasp.exceptions import InvalidParameterError
-from cagegrasp.mjcf import build_discs, import_mujoco
-from cagegrasp.simulation import CAGE_SECONDS, CageTest, check_seed, check_trials, contact_depth, pushes
+from cagegrasp.sim.mjcf import build_discs, import_mujoco
+from cagegrasp.sim.simulation import CAGE_SECONDS, CageTest, check_seed, check_trials, contact_depth, pushes
 
 PLANAR_SPEED = 200.0  #: terminal speed of the puck under 1 g (mm/s): it crosses the cage in ~2 s
 START_GRID = 41  #: points per side of the start scan over the triangle's bounding box

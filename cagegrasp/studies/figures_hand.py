@@ -1,7 +1,7 @@
 """A 3-D view of the hand for print (matplotlib mplot3d, Agg; PNG, SVG, PDF).
 
 The figure draws the same meshes as the interactive view
-(:func:`cagegrasp.view.hand_items`: the exact check's bodies from Pinocchio
+(:func:`cagegrasp.studies.view.hand_items`: the exact check's bodies from Pinocchio
 forward kinematics, the ball at ``(0, 0, z_fit)``, the axis marks). mplot3d
 paints polygons far to near by the depth of their centres (the painter's
 algorithm); that order is right for polygons small against the gaps between
@@ -20,8 +20,8 @@ from matplotlib.patches import Patch
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from cagegrasp.design.hand import HandDesign
-from cagegrasp.figures import FONT, new_figure
 from cagegrasp.kinematics.quantities import pose_quantities, validate_range
+from cagegrasp.studies.figures import FONT, new_figure
 from cagegrasp.units import DEG
 
 LIGHT = np.array([-0.4, -0.6, 0.7]) / np.linalg.norm([-0.4, -0.6, 0.7])
@@ -99,7 +99,7 @@ def hand_figure(design: HandDesign, q1: float, q2: float, *, radius=None, r_min=
     Returns:
         The Figure (one 3-D axes; soft parts in translucent orange).
     """
-    from cagegrasp.view import hand_items
+    from cagegrasp.studies.view import hand_items
 
     lo, hi = validate_range(radius, r_min, r_max)
     q = pose_quantities(design, q1, q2, foam, max_strain)

@@ -6,9 +6,9 @@ case not yet in the output file and appends its row, flushed, as soon as it is
 solved, so an interrupted run loses no finished row and a rerun of the same
 command resumes where it stopped. On resume a row that does not parse
 completely or has a value outside its column's domain is dropped and solved
-again (:mod:`cagegrasp.sweep_file`: atomic rewrite, safe appends).
+again (:mod:`cagegrasp.studies.sweep_file`: atomic rewrite, safe appends).
 
-Each case is solved by :mod:`cagegrasp.sweep_solver` (the optimiser, guarded
+Each case is solved by :mod:`cagegrasp.studies.sweep_solver` (the optimiser, guarded
 by a grid shared by all cases of one max_strain). Lengths in mm, angles in deg.
 """
 
@@ -26,8 +26,8 @@ from typing import Callable, Iterable, Sequence
 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
-from cagegrasp.sweep_case import KEY_COLUMNS, Case, fmt  # noqa: F401  (fmt: re-exported)
-from cagegrasp.sweep_file import OutputLock, RowWriter, open_output, provenance  # noqa: F401  (re-exported)
+from cagegrasp.studies.sweep_case import KEY_COLUMNS, Case, fmt  # noqa: F401  (fmt: re-exported)
+from cagegrasp.studies.sweep_file import OutputLock, RowWriter, open_output, provenance  # noqa: F401  (re-exported)
 
 MAX_VALUES = 100_000  #: values one flag may expand to
 MAX_CASES = 1_000_000  #: cases one sweep may have
@@ -168,10 +168,10 @@ def read_rows(path: str | Path) -> list[dict]:
 
 
 def read_provenance(path: str | Path) -> dict | None:
-    """The provenance of a sweep CSV (:func:`cagegrasp.sweep_file.provenance`), or None."""
+    """The provenance of a sweep CSV (:func:`cagegrasp.studies.sweep_file.provenance`), or None."""
     import json
 
-    from cagegrasp.sweep_file import PROVENANCE_PREFIX
+    from cagegrasp.studies.sweep_file import PROVENANCE_PREFIX
 
     with open(path, "rb") as f:
         first = f.readline()
@@ -183,7 +183,7 @@ def read_provenance(path: str | Path) -> dict | None:
 # ----------------------------------------------------------------- running
 @dataclass(frozen=True)
 class SolverSpec:
-    """What a worker needs to build its :class:`~cagegrasp.sweep_solver.CaseSolver` (numbers)."""
+    """What a worker needs to build its :class:`~cagegrasp.studies.sweep_solver.CaseSolver` (numbers)."""
 
     design: HandDesign
     foam_values: tuple
@@ -204,7 +204,7 @@ _SOLVERS: dict = {}   # per process: SolverSpec -> CaseSolver (built on the firs
 
 
 def _solver(spec: SolverSpec):
-    from cagegrasp.sweep_solver import CaseSolver
+    from cagegrasp.studies.sweep_solver import CaseSolver
 
     if spec not in _SOLVERS:
         _SOLVERS.clear()
@@ -257,7 +257,7 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
         condition: ``"sound"`` (each class's optimum certified by the exact check at
             ``tolerance``; a row is feasible only where its verdict holds) or ``"paper"``.
 
-    The file's provenance (:func:`cagegrasp.sweep_file.provenance`) must match a
+    The file's provenance (:func:`cagegrasp.studies.sweep_file.provenance`) must match a
     resumed file's; the file is locked while the sweep runs (a second sweep on
     it is refused); a run that writes no row leaves no file it created; a
     symlink ``out`` is followed (its target is written, the link kept).
@@ -302,7 +302,7 @@ def _run_locked(design, cases, out, given, prov, spec_x, exact, tolerance, progr
     from tqdm import tqdm
 
     from cagegrasp.optimize.executor import Executor
-    from cagegrasp.sweep_solver import case_class, grid_foams
+    from cagegrasp.studies.sweep_solver import case_class, grid_foams
 
     header = columns(exact)
     done = open_output(out, header, prov)

@@ -3,7 +3,7 @@
 The tests a run can ask for, the trial counts it accepts and the simulated time
 of one caging direction (docs/simulation.md). Plain numbers and names only: the
 ``simulate`` parser builds its help from them without importing the simulation
-(:mod:`cagegrasp.simulation` re-exports them).
+(:mod:`cagegrasp.sim.simulation` re-exports them).
 """
 
 CAGE_SECONDS = 4.0  #: simulated time per caging direction (s)

@@ -28,7 +28,7 @@ is where the ball sits free (the soft end ``S`` is the largest ``R`` with such a
 part). The soft room is the level ``R`` of ``min(g, f_soft)``: the centres in the
 pocket where the ball touches no foam.
 
-An object of another shape enters as one more :class:`~cagegrasp.view_scene.SceneItem`
+An object of another shape enters as one more :class:`~cagegrasp.studies.view_scene.SceneItem`
 (``extra`` of :func:`hand_view`): a mesh and its placement in the hand frame.
 """
 
@@ -48,8 +48,8 @@ from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact import hand_bodies
 from cagegrasp.kinematics.exact.escape import seeded
 from cagegrasp.kinematics.quantities import pose_quantities
+from cagegrasp.studies.view_scene import Marker, SceneItem, placed, write_scene
 from cagegrasp.tolerances import FP_SLACK
-from cagegrasp.view_scene import Marker, SceneItem, placed, write_scene
 
 #: colours (RGBA); the pocket's two colours tell whether the ball presses the foam there
 PALM = (0.80, 0.83, 0.87, 1.0)
@@ -346,7 +346,7 @@ def hand_view(design: HandDesign, q1: float, q2: float, out: str | Path, *,
 def simulation_paths(result, reach: float) -> list[tuple[np.ndarray, bool, str]]:
     """Each recorded trial's ball centres ``(n, 3)`` (mm), cut where they leave ``reach`` of the palm.
 
-    ``result`` is a :class:`cagegrasp.simulation.SimulationResult` with ``record=True``.
+    ``result`` is a :class:`cagegrasp.sim.simulation.SimulationResult` with ``record=True``.
     """
     out = []
     tests = [("cage", c.radius, c.trials) for c in result.cage] + \

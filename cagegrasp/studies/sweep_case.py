@@ -1,7 +1,7 @@
 """One case of a design sweep and the way its cells are written in the CSV.
 
-Shared by :mod:`cagegrasp.sweep` (the grid of cases and the output file) and
-:mod:`cagegrasp.sweep_solver` (solving one case). Lengths in mm.
+Shared by :mod:`cagegrasp.studies.sweep` (the grid of cases and the output file) and
+:mod:`cagegrasp.studies.sweep_solver` (solving one case). Lengths in mm.
 """
 
 from __future__ import annotations

@@ -8,8 +8,8 @@
 * :func:`formation_figure`: the planar formation of Figs. 3a and 4: the disc
   robots, their soft rings, the object and the sector angles of (18) and (20).
 
-The 3-D view is :func:`cagegrasp.figures_hand.hand_figure`, the margin map
-:func:`cagegrasp.figures_maps.margin_map_figure`. Figures are built on
+The 3-D view is :func:`cagegrasp.studies.figures_hand.hand_figure`, the margin map
+:func:`cagegrasp.studies.figures_maps.margin_map_figure`. Figures are built on
 ``matplotlib.figure.Figure`` with the Agg canvas, never through pyplot, so they
 neither need a display nor touch global state; save with ``fig.savefig(path)``.
 Lengths in mm, angles in deg.
@@ -28,7 +28,7 @@ from cagegrasp.design.conditions import sector_angle
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.design.planar import DiscSystem
 from cagegrasp.kinematics.quantities import pose_quantities, validate_range
-from cagegrasp.sections import (
+from cagegrasp.studies.sections import (
     AZIMUTHS_DEG,
     bounding_soft_section,
     finger_parts,

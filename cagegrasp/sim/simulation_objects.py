@@ -1,6 +1,6 @@
 """The physics check with the real shape: an object at its placement in MuJoCo (mm, deg, s, N).
 
-:func:`build_object_hand` takes the hand of :func:`cagegrasp.mjcf.build_hand`
+:func:`build_object_hand` takes the hand of :func:`cagegrasp.sim.mjcf.build_hand`
 (fingers welded at the pose, rigid parts only, frictionless) and puts the object
 in place of the ball, at its placement (docs/objects.md section 3), as a free body:
 
@@ -100,7 +100,7 @@ def build_object_hand(design, q1: float, q2: float, obj: ObjectModel, T_hand_obj
                       foam: float | None = None, max_strain: float | None = None):
     """``(model, spec, body id)``: the welded hand at ``(q1, q2)`` and ``obj`` at its placement."""
     from cagegrasp.kinematics.placement import quaternion_wxyz
-    from cagegrasp.mjcf import build_hand, import_mujoco
+    from cagegrasp.sim.mjcf import build_hand, import_mujoco
     mujoco = import_mujoco()
     hm = build_hand(design, q1, q2, 1.0, foam=foam, max_strain=max_strain, welded=True,
                     soft=False)
@@ -134,7 +134,7 @@ def object_model_xml(design, q1, q2, obj, T_hand_object, foam=None, max_strain=N
 def object_caging_test(design, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
                        foam: float | None = None, max_strain: float | None = None) -> ObjectCaging:
     """The caging test of the module docstring."""
-    from cagegrasp.mjcf import import_mujoco
+    from cagegrasp.sim.mjcf import import_mujoco
     mujoco = import_mujoco()
     model, _, bid = build_object_hand(design, q1, q2, obj, T_hand_object, foam, max_strain)
     model.opt.gravity[:] = 0.0

@@ -12,7 +12,7 @@
 * ``displacement.png``: the ball's displacement against time, one line per
   direction, one panel per test and radius (matplotlib, Agg: no display, no OpenGL).
 * ``view.html``: the hand in 3-D with each trial's ball path, red where the ball
-  escaped, green where it stayed (:func:`cagegrasp.view.simulation_view`).
+  escaped, green where it stayed (:func:`cagegrasp.studies.view.simulation_view`).
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ import numpy as np
 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
-from cagegrasp.mjcf import DEG, build_hand
-from cagegrasp.simulation import HOLD_TOLERANCE, SimulationResult, open_pose
+from cagegrasp.sim.mjcf import DEG, build_hand
+from cagegrasp.sim.simulation import HOLD_TOLERANCE, SimulationResult, open_pose
 
 #: Every file ``write_outputs`` may write: those a run does not write are removed, so
 #: that no file of an earlier run (``model_cage.xml`` of a ``--test both`` run) sits
@@ -97,7 +97,7 @@ def _rows(test, radius, label, samples, origin):
 
 def displacement_figure(result: SimulationResult):
     """The ball's displacement against time per direction (one panel per test and radius)."""
-    from cagegrasp.figures import new_figure
+    from cagegrasp.studies.figures import new_figure
 
     panels = [("cage", c.radius, c.trials) for c in result.cage] + \
              [("grasp", g.radius, g.trials) for g in result.grasp]
@@ -130,7 +130,7 @@ def displacement_figure(result: SimulationResult):
 def write_outputs(design: HandDesign, result: SimulationResult, out: str | Path) -> dict:
     """Write ``model.xml`` (and ``model_cage.xml``), ``trajectory.csv``, ``displacement.png``.
 
-    ``result`` must come from :func:`cagegrasp.simulation.simulate` with ``record=True``.
+    ``result`` must come from :func:`cagegrasp.sim.simulation.simulate` with ``record=True``.
     Returns the paths written, by name.
     """
     folder = output_folder(out)
@@ -148,7 +148,7 @@ def write_outputs(design: HandDesign, result: SimulationResult, out: str | Path)
         w.writerows(trajectory_rows(result))
     paths["figure"] = folder / "displacement.png"
     displacement_figure(result).savefig(paths["figure"], dpi=120)
-    from cagegrasp.view import simulation_view
+    from cagegrasp.studies.view import simulation_view
 
     paths["view"] = Path(simulation_view(design, result, folder / "view.html").path)
     written = {p.name for p in paths.values()}
@@ -159,7 +159,7 @@ def write_outputs(design: HandDesign, result: SimulationResult, out: str | Path)
 
 
 def summary_lines(result: SimulationResult) -> list[str]:
-    """The readable report of :func:`cagegrasp.simulation.simulate` (mm, N, s)."""
+    """The readable report of :func:`cagegrasp.sim.simulation.simulate` (mm, N, s)."""
     lines = [f"cagegrasp simulate: {result.design} at q1 = {result.q1:g} deg, q2 = {result.q2:g} deg, "
              f"foam {result.foam:g} mm (max_strain {result.max_strain:g}, foam_stiffness "
              f"{result.foam_stiffness:g} N/mm); MuJoCo {result.mujoco}"]
