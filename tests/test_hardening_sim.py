@@ -149,7 +149,7 @@ def test_bisect_below_the_float_floor_is_refused_at_once(capsys):
 def test_bisect_stops_at_the_floor(monkeypatch):
     """A stand-in caging test whose answer flips at an irrational radius: the bracket stops at
     BISECT_FLOOR x the radius, in about log2(1 / 1e-9) = 30 steps (not forever)."""
-    from cagegrasp import simulation
+    from cagegrasp.sim import simulation
 
     edge = 39.0 + math.pi / 10.0
     monkeypatch.setattr(simulation, "caging_test", lambda *a, **k: type(
@@ -162,7 +162,7 @@ def test_bisect_stops_at_the_floor(monkeypatch):
 def test_start_search_is_independent_of_the_hand_size():
     """Geometric similarity: the hand and the ball times 10^4 put the start and its clearance
     at 10^4 times the original's, with the same number of distance queries."""
-    from cagegrasp import mjcf
+    from cagegrasp.sim import mjcf
     from cagegrasp.sim.simulation import caging_test
 
     big = scaled(BASE, 1e4, "maeda_x1e4")

@@ -13,10 +13,10 @@ import time
 
 import pytest
 
-from cagegrasp import sweep_file
 from cagegrasp.cli import main
 from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import InvalidParameterError, StorageError
+from cagegrasp.studies import sweep_file
 from cagegrasp.studies.sweep import columns, make_cases, read_rows, run_sweep
 from cagegrasp.studies.sweep_file import row_is_valid
 
@@ -248,7 +248,7 @@ def test_a_second_writer_is_refused_at_once_with_the_holders_pid(tmp_path, capsy
 
 
 def test_a_rejected_run_leaves_no_file(design, cases, tmp_path, monkeypatch):
-    from cagegrasp import sweep_solver
+    from cagegrasp.studies import sweep_solver
 
     def refuse(self, case):
         raise InvalidParameterError("tolerance", 1e-9, "a stand-in for a case the worker refuses")
