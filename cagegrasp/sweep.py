@@ -26,7 +26,7 @@ from typing import Callable, Iterable, Sequence
 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
-from cagegrasp.sweep_case import KEY_COLUMNS, Case, fmt  # noqa: F401  (fmt: re-exported)
+from cagegrasp.sweep_case import KEY_COLUMNS, OBJECT_COLUMNS, Case, fmt  # noqa: F401  (fmt: re-exported)
 from cagegrasp.sweep_file import (OutputLock, RowWriter, open_output,  # noqa: F401  (re-exported)
                                   provenance)
 
@@ -154,9 +154,32 @@ def sweep_design(design: HandDesign, cases: Sequence[Case]) -> HandDesign:
 
 
 # ----------------------------------------------------------------- the output file
-def columns(exact: bool) -> tuple[str, ...]:
-    """The CSV header."""
-    return KEY_COLUMNS + RESULT_COLUMNS + (EXACT_COLUMNS if exact else ())
+def columns(exact: bool, objects: bool = False) -> tuple[str, ...]:
+    """The CSV header (``objects``: a sweep over objects, with :data:`OBJECT_COLUMNS`)."""
+    return (KEY_COLUMNS + RESULT_COLUMNS + (EXACT_COLUMNS if exact else ())
+            + (OBJECT_COLUMNS if objects else ()))
+
+
+def object_radii(objects) -> tuple[float, ...]:
+    """The radius each object of ``sweep --object`` is swept at: its inscribed sphere's certain
+    radius ``r - bound`` (mm; ``objects``: ``(ObjectModel, Inscribed)`` pairs).
+
+    The radius is the row's key, so two objects whose radii print alike in the CSV are
+    refused (sweep them into separate files).
+    """
+    seen: dict = {}
+    for obj, ins in objects:
+        r = float(ins.best.certain)
+        if not r > 0:
+            raise InvalidParameterError("--object", obj.name, "its inscribed sphere has no "
+                                        f"certain radius ({ins.best.radius:.3g} +- "
+                                        f"{ins.best.bound:.3g} mm)")
+        if fmt(r) in seen:
+            raise InvalidParameterError("--object", obj.name, f"has the radius {fmt(r)} mm of "
+                                        f"{seen[fmt(r)]}, the row's key: sweep them into "
+                                        "separate files")
+        seen[fmt(r)] = obj.name
+    return tuple(float(ins.best.certain) for _, ins in objects)
 
 
 def read_rows(path: str | Path) -> list[dict]:
@@ -191,6 +214,7 @@ class SolverSpec:
     exact: bool
     tolerance: float
     condition: str = "sound"
+    objects: tuple = ()   #: the ObjectModels of ``sweep --object`` (empty: a sweep of radii)
 
 
 @dataclass(frozen=True)
@@ -210,7 +234,8 @@ def _solver(spec: SolverSpec):
     if spec not in _SOLVERS:
         _SOLVERS.clear()
         _SOLVERS[spec] = CaseSolver(spec.design, spec.foam_values, exact=spec.exact,
-                                    tolerance=spec.tolerance, condition=spec.condition)
+                                    tolerance=spec.tolerance, condition=spec.condition,
+                                    objects=spec.objects)
     return _SOLVERS[spec]
 
 
@@ -239,7 +264,7 @@ class SweepSummary:
 def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, jobs=None,
               scheduler: str | None = None, exact: bool = False, tolerance: float = 0.25,
               progress: bool = False, condition: str = "sound",
-              scheduler_timeout: float | None = None) -> SweepSummary:
+              scheduler_timeout: float | None = None, objects=None) -> SweepSummary:
     """Solve the cases not yet in ``out`` and append one row each (flushed per row).
 
     Args:
@@ -257,6 +282,11 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
         progress: show a tqdm progress bar (on stderr).
         condition: ``"sound"`` (each class's optimum certified by the exact check at
             ``tolerance``; a row is feasible only where its verdict holds) or ``"paper"``.
+        objects: objects of any shape (specs, files or ObjectModels; docs/objects.md), one
+            per radius of ``cases`` (:func:`object_radii`, in that order). Each row then
+            also has the object's placement at its pose (:data:`OBJECT_COLUMNS`) and is
+            feasible only where the placement exists; when the sphere's optimum has none,
+            the row is ``optimize(design, object=...)``'s answer (status ``placement``).
 
     The file's provenance (:func:`cagegrasp.sweep_file.provenance`) must match a
     resumed file's; the file is locked while the sweep runs (a second sweep on
@@ -281,13 +311,22 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
     out = Path(os.path.realpath(given))  # a symlink is followed: its target is the file
     if not out.parent.is_dir():
         raise InvalidParameterError("--out", str(given), f"folder {out.parent} does not exist")
-    prov = provenance(design, condition, tolerance, exact)
+    prepared = ()
+    if objects is not None:
+        from cagegrasp.optimize.objects import prepare_object
+
+        prepared = tuple(prepare_object(o) for o in objects)
+        radii = {fmt(r) for r in object_radii(prepared)}
+        if not prepared or {fmt(c.r_min) for c in cases} | {fmt(c.r_max) for c in cases} != radii:
+            raise InvalidParameterError("objects", [o.name for o, _ in prepared], "the cases' "
+                                        "radii must be the objects' certain radii (object_radii)")
+    prov = provenance(design, condition, tolerance, exact, prepared)
     with OutputLock(out):
         existed = out.exists() and out.stat().st_size > 0
         written = [0]
         try:
             return _run_locked(design, cases, out, given, prov, spec_x, exact, tolerance, progress,
-                               condition, written)
+                               condition, written, tuple(o for o, _ in prepared))
         except BaseException:
             if not existed and written[0] == 0:  # nothing of this run is worth keeping
                 try:
@@ -298,14 +337,14 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
 
 
 def _run_locked(design, cases, out, given, prov, spec_x, exact, tolerance, progress, condition,
-                count) -> SweepSummary:
+                count, objects=()) -> SweepSummary:
     """:func:`run_sweep` once the file is locked; ``count[0]`` counts the rows written."""
     from tqdm import tqdm
 
     from cagegrasp.optimize.executor import Executor
     from cagegrasp.sweep_solver import case_class, grid_foams
 
-    header = columns(exact)
+    header = columns(exact, bool(objects))
     done = open_output(out, header, prov)
     # cases of one class share their pose: keep them together, so a worker solves a class once
     todo = sorted((c for c in cases if c.key() not in done), key=lambda c: (case_class(c), c.key()))
@@ -313,7 +352,7 @@ def _run_locked(design, cases, out, given, prov, spec_x, exact, tolerance, progr
     feasible = written = 0
     # the grid depends on every case, not on those left: a resumed run gives the same rows
     spec = SolverSpec(sweep_design(design, cases), tuple(float(f) for f in grid_foams(cases)),
-                      bool(exact), float(tolerance), condition)
+                      bool(exact), float(tolerance), condition, objects)
     bar = tqdm(total=len(todo), disable=not progress, unit="case", dynamic_ncols=True)
     with RowWriter(out) as writer, Executor(spec_x) as ex:
         size = 1 if ex.spec.in_process else max(1, min(64, len(todo) // (ex.workers * 16)))

@@ -9,6 +9,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 KEY_COLUMNS = ("r_min", "r_max", "foam_min", "foam_max", "max_strain")
+#: The columns a sweep over objects (``sweep --object``) adds after the others: the
+#: object, its inscribed sphere (radius and bound, mm) and its placement at the row's
+#: pose (the clearance in mm, or what blocks it; docs/objects.md).
+OBJECT_COLUMNS = ("object", "inscribed_radius", "inscribed_bound", "placement_clearance",
+                  "placement_limiting")
 
 
 @dataclass(frozen=True)

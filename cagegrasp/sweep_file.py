@@ -3,8 +3,8 @@
 A sweep CSV holds a provenance line, a header and one row per solved case. The
 provenance line (:func:`provenance_line`) is a comment, ``# cagegrasp sweep``
 followed by a JSON object: the design's name and the SHA-256 of its content,
-the condition, the design's ``max_strain``, the exact check's tolerance and
-``exact`` (read the file with ``csv`` after skipping it, or
+the condition, the design's ``max_strain``, the exact check's tolerance,
+``exact`` and the objects of ``sweep --object`` (read the file with ``csv`` after skipping it, or
 ``pandas.read_csv(path, skiprows=1)``; :func:`cagegrasp.sweep.read_rows` does).
 A resume whose configuration differs is refused before anything is touched
 (:class:`~cagegrasp.exceptions.InvalidParameterError` naming the first field
@@ -99,6 +99,9 @@ RULES: dict[str, Callable[[str], bool]] = {
     "exact_soft_sup": _optional_number, "exact_grasp_lo": _optional_number,
     "exact_grasp_hi": _optional_number, "exact_bound": _optional_nonneg,
     "exact_verdict": _verdict,
+    "object": lambda t: t.strip() != "",
+    "inscribed_radius": _optional_nonneg, "inscribed_bound": _optional_nonneg,
+    "placement_clearance": _optional_number, "placement_limiting": lambda t: True,
 }
 
 
@@ -128,7 +131,8 @@ def _parse_line(line: bytes) -> list[str] | None:
 
 PROVENANCE_PREFIX = b"# cagegrasp sweep "
 #: The provenance fields, in the order a resume compares them.
-PROVENANCE_FIELDS = ("design", "design_sha256", "condition", "max_strain", "tolerance", "exact")
+PROVENANCE_FIELDS = ("design", "design_sha256", "condition", "max_strain", "tolerance", "exact",
+                     "objects")
 
 
 def design_digest(design) -> str:
@@ -137,16 +141,33 @@ def design_digest(design) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def provenance(design, condition: str, tolerance: float, exact: bool) -> dict:
+def provenance(design, condition: str, tolerance: float, exact: bool, objects=None) -> dict:
     """What a sweep file's rows depend on besides their keys (module docstring).
 
     ``tolerance`` is recorded as None when it has no effect (no exact column and
-    the paper's condition, which is not certified).
+    the paper's condition, which is not certified). ``objects``: the prepared
+    objects of ``sweep --object`` (``(ObjectModel, Inscribed)`` pairs), recorded by
+    name, shape, radius used and, for a mesh, the SHA-256 of its vertices and faces
+    (None for a sweep of radii), so a resume with other objects is refused.
     """
     used = exact or condition == "sound"
     return {"design": design.name, "design_sha256": design_digest(design), "condition": condition,
             "max_strain": float(design.max_strain),
-            "tolerance": float(tolerance) if used else None, "exact": bool(exact)}
+            "tolerance": float(tolerance) if used else None, "exact": bool(exact),
+            "objects": None if not objects else [object_record(o, i) for o, i in objects]}
+
+
+def object_record(obj, ins) -> dict:
+    """An object as a sweep's provenance records it (name, shape, radius used, mesh digest)."""
+    import numpy as np
+
+    rec = {"name": obj.name, "shape": obj.spec, "radius": float(ins.best.certain)}
+    if not obj.is_primitive:
+        h = hashlib.sha256()
+        for a in (obj.vertices, obj.faces):
+            h.update(memoryview(np.ascontiguousarray(a)).cast("B"))
+        rec["sha256"] = h.hexdigest()
+    return rec
 
 
 def provenance_line(prov: dict) -> bytes:

@@ -77,8 +77,10 @@ class CaseSolver:
     """Solves sweep cases of one design; grids are built once per max_strain and reused."""
 
     def __init__(self, design: HandDesign, foam_values, *, exact: bool = False,
-                 tolerance: float = 0.25, condition: str = DEFAULT_CONDITION):
+                 tolerance: float = 0.25, condition: str = DEFAULT_CONDITION, objects=()):
         self.design = design
+        self.objects = tuple(objects)   # sweep --object: the ObjectModels, one per radius
+        self._prepared: dict | None = None  # fmt(radius used) -> (ObjectModel, Inscribed)
         self.condition = condition
         self.foam_values = np.asarray(foam_values, dtype=float)
         self.exact = exact
@@ -150,12 +152,59 @@ class CaseSolver:
     def row(self, case: Case) -> list[str]:
         """The case's CSV row (:func:`cagegrasp.sweep.columns` order)."""
         r = self.solve(case)
+        if self.objects:
+            obj, ins = self.object_of(case)
+            r, pl = self.place(case, r, obj, ins)
         cells = list(case.key()) + [fmt(r.q1), fmt(r.q2), fmt(r.foam), fmt(r.margin)]
         cells += [fmt(r.margins[k]) for k in ALL_MARGINS]
         cells += [r.limiting, fmt(r.feasible), r.status]
         if self.exact:
             cells += self._exact_cells(case, r)
+        if self.objects:
+            from cagegrasp.kinematics.placement import Placement
+
+            placed = isinstance(pl, Placement)
+            cells += [obj.name, fmt(float(ins.best.radius)), fmt(float(ins.best.bound)),
+                      fmt(float(pl.clearance)) if placed else "",
+                      "" if placed or pl is None else pl.limiting]
         return cells
+
+    def object_of(self, case: Case):
+        """The prepared object whose certain inscribed radius is the case's (``sweep --object``)."""
+        from cagegrasp.optimize.objects import prepare_object
+
+        if self._prepared is None:
+            pairs = [prepare_object(o) for o in self.objects]
+            self._prepared = {fmt(float(i.best.certain)): (o, i) for o, i in pairs}
+        return self._prepared[fmt(case.r_min)]
+
+    def place(self, case: Case, r: CaseResult, obj, ins):
+        """``(row result, placement)``: the object's placement at the sphere's answer; a row is
+        feasible only with one. Where the sphere's feasible answer has none, the row becomes
+        ``optimize(design, object=obj)``'s answer over the case's foam bounds (it tries the
+        grid poses, best sphere margin first, and certifies the one it returns), its margins
+        recomputed at its pose; ``placement`` None: no pose to place at."""
+        from cagegrasp.kinematics.placement import Placement
+        from cagegrasp.optimize.objects import placement_at
+
+        if r.q1 is None:
+            return r, None
+        pl = placement_at(self.design, obj, ins, r.q1, r.q2, r.foam, case.max_strain)
+        if isinstance(pl, Placement) or not r.feasible:
+            return dataclasses.replace(r, feasible=bool(r.feasible and isinstance(pl, Placement))), pl
+        foam = dict(foam=case.foam_min) if case.foam_min == case.foam_max else \
+            dict(foam_bounds=(case.foam_min, case.foam_max))
+        try:
+            res = optimize(self.design, object=obj, max_strain=case.max_strain,
+                           condition=self.condition, tolerance=self.tolerance, **foam)
+        except SolverError:
+            return dataclasses.replace(r, feasible=False), pl
+        if not res.feasible:
+            return dataclasses.replace(r, feasible=False), pl
+        chk = check_pose(self.design, res.q1, res.q2, r_min=case.r_min, r_max=case.r_max,
+                         foam=res.foam, max_strain=case.max_strain, condition=self.condition)
+        return CaseResult(res.q1, res.q2, res.foam, chk.margins, chk.margin, chk.limiting,
+                          bool(chk.holds), res.status, None), res.placement
 
     def _exact_cells(self, case: Case, r: CaseResult) -> list[str]:
         if r.q1 is None:

@@ -200,6 +200,12 @@ def _place(design, obj, ins, q1, q2, foam, max_strain):
     return pl
 
 
+def placement_at(design, obj, ins, q1, q2, foam, max_strain):
+    """The object's placement at the pose (:func:`cagegrasp.kinematics.placement.search_placement`,
+    cached as :func:`select_pose` caches it): a Placement, or a NoPlacement naming the blocker."""
+    return _place(design, obj, ins, q1, q2, foam, max_strain)
+
+
 def _place_all(design, prepared, q1, q2, foam, max_strain):
     out = []
     for obj, ins in prepared:

@@ -237,3 +237,56 @@ def test_plot_and_simulate_with_an_object(tmp_path, capsys):
     assert "object_0" in (sim / "model.xml").read_text()
     assert main(["simulate", "maeda2012", "--q1", "0", "--q2", "35", "--object", "can",
                  "--radius", "40"]) == 2
+
+
+def _cylinder_samples(radius, height, step):
+    """Points of a z-axis cylinder's volume and of its surface (object frame, mm)."""
+    vol = _grid_in_box((radius, radius, height / 2), step)
+    vol = vol[np.hypot(vol[:, 0], vol[:, 1]) <= radius]
+    t = np.linspace(0, 2 * np.pi, 180, endpoint=False)
+    z = np.linspace(-height / 2, height / 2, 41)
+    side = np.stack([np.repeat(radius * np.cos(t)[None], len(z), 0),
+                     np.repeat(radius * np.sin(t)[None], len(z), 0),
+                     np.repeat(z[:, None], len(t), 1)], -1).reshape(-1, 3)
+    caps = vol[np.isclose(np.abs(vol[:, 2]), height / 2)]
+    return vol, np.concatenate([side, caps])
+
+
+def test_sweep_over_objects(tmp_path, capsys):
+    """``sweep --object``: the can's row is at its inscribed radius (40 mm, by hand: min(R, H/2)
+    of cylinder:42,80) and feasible only with a placement, which sampling of the can's volume
+    confirms at the row's pose; the box's sphere holds but its corners hit (placement_limiting
+    names the part); a resume with another object list is refused (exit 2) and leaves the file."""
+    out = tmp_path / "objects.csv"
+    argv = ["sweep", "maeda2012", "--object", "can", "--object", "box", "--out", str(out), "--json"]
+    assert main(argv) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["written"] == 2 and [o["name"] for o in s["provenance"]["objects"]] == ["can", "box"]
+    from cagegrasp.sweep import read_rows
+    rows = {r["object"]: r for r in read_rows(out)}
+    can, box = rows["can"], rows["box"]
+    assert float(can["r_min"]) == float(can["r_max"]) == 40.0
+    assert float(box["r_min"]) == 44.0                       # box:100,90,88: half its least edge
+    assert can["feasible"] == "true" and float(can["placement_clearance"]) > 0
+    q1, q2, foam = (float(can[k]) for k in ("q1", "q2", "foam"))
+    res = check_pose(DESIGN, q1, q2, radius=40.0, foam=foam)
+    assert res.margin > 0
+    obj = load_object("can")
+    pl = search_placement(DESIGN, obj, inscribed_sphere(obj), q1, q2, foam)
+    assert pl.clearance == pytest.approx(float(can["placement_clearance"]), abs=1e-6)
+    vol, surf = _cylinder_samples(42.0, 80.0, 4.0)
+    T = pl.T_hand_object
+    to_h = lambda p: p @ T[:3, :3].T + T[:3, 3]              # noqa: E731
+    parts = rigid_parts(DESIGN, q1, q2, foam)
+    assert not any(_inside_part(p, to_h(vol)).any() for p in parts)
+    nearest = min(_distance_to_part(p, to_h(surf)).min() for p in parts)
+    assert nearest >= pl.fit_clearance - 1e-6               # samples lie on the surface
+    assert nearest <= pl.fit_clearance + 1.5                # the side's sample spacing ~1.5 mm
+    assert box["feasible"] == "false" and float(box["margin"]) > 0
+    assert box["placement_clearance"] == "" and "hits" in box["placement_limiting"]
+    before = out.read_bytes()
+    assert main(["sweep", "maeda2012", "--object", "can", "--out", str(out)]) == 2
+    assert "objects" in capsys.readouterr().err
+    assert out.read_bytes() == before
+    assert main(["sweep", "maeda2012", "--object", "can", "--radius", "40", "--out",
+                 str(tmp_path / "x.csv")]) == 2

@@ -98,14 +98,24 @@ def cmd_sweep(args) -> int:
     else:
         foams = foam_pairs(spec("--foam-min", args.foam_min) or (design.foam_bounds[0],),
                            spec("--foam-max", args.foam_max) or (design.foam_bounds[1],))
-    cases = make_cases(spec("--radius", args.radius), spec("--r-min", args.r_min),
+    objects = None
+    radius = spec("--radius", args.radius)
+    if args.object:  # one case per object at its certain inscribed radius (docs/objects.md)
+        from cagegrasp.cli.objects import objects_from_args
+        from cagegrasp.optimize.objects import prepare_object
+        from cagegrasp.sweep import object_radii
+
+        prepared = [prepare_object(o) for o in objects_from_args(args)]
+        radius, objects = object_radii(prepared), [o for o, _ in prepared]
+    cases = make_cases(radius, spec("--r-min", args.r_min),
                        spec("--r-max", args.r_max), foams,
                        spec("--max-strain", args.max_strain) or (design.max_strain,))
     progress = sys.stderr.isatty() and not args.json
     try:
         s = run_sweep(design, cases, args.out, jobs=args.jobs, scheduler=args.scheduler,
                       exact=args.exact, tolerance=args.tolerance, progress=progress,
-                      condition=args.condition, scheduler_timeout=args.scheduler_timeout)
+                      condition=args.condition, scheduler_timeout=args.scheduler_timeout,
+                      objects=objects)
     except KeyboardInterrupt as exc:
         if isinstance(exc, Terminated):  # SIGTERM: exit 143 (cagegrasp.cli.app)
             raise
@@ -168,6 +178,7 @@ def register(sub) -> None:
                    help="the soft condition maximised (sound: certified per class; paper: (24))")
     p.add_argument("--tolerance", type=float, default=EXACT_TOLERANCE, metavar="MM",
                    help="error bound of the exact check (default 0.25)")
+    add_object_args(p, multiple=True)
     add_json_arg(p)
     p.set_defaults(func=cmd_sweep)
 
