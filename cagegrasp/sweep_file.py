@@ -148,13 +148,15 @@ def provenance(design, condition: str, tolerance: float, exact: bool, objects=No
     the paper's condition, which is not certified). ``objects``: the prepared
     objects of ``sweep --object`` (``(ObjectModel, Inscribed)`` pairs), recorded by
     name, shape, radius used and, for a mesh, the SHA-256 of its vertices and faces
-    (None for a sweep of radii), so a resume with other objects is refused.
+    (absent for a sweep of radii), so a resume with other objects is refused.
     """
     used = exact or condition == "sound"
-    return {"design": design.name, "design_sha256": design_digest(design), "condition": condition,
+    prov = {"design": design.name, "design_sha256": design_digest(design), "condition": condition,
             "max_strain": float(design.max_strain),
-            "tolerance": float(tolerance) if used else None, "exact": bool(exact),
-            "objects": None if not objects else [object_record(o, i) for o, i in objects]}
+            "tolerance": float(tolerance) if used else None, "exact": bool(exact)}
+    if objects:
+        prov["objects"] = [object_record(o, i) for o, i in objects]
+    return prov
 
 
 def object_record(obj, ins) -> dict:
@@ -188,8 +190,8 @@ def _check_provenance(path: Path, line: bytes | None, prov: dict) -> None:
                                     "its rows cannot be matched to this configuration; use "
                                     "another file")
     for key in PROVENANCE_FIELDS:
-        if old.get(key) != prov[key]:
-            raise InvalidParameterError(key, prov[key], f"{path} was written with {key} = "
+        if old.get(key) != prov.get(key):
+            raise InvalidParameterError(key, prov.get(key), f"{path} was written with {key} = "
                                         f"{old.get(key)!r}; resume it with the same "
                                         "configuration, or use another --out")
 
