@@ -290,3 +290,34 @@ def test_sweep_over_objects(tmp_path, capsys):
     assert out.read_bytes() == before
     assert main(["sweep", "maeda2012", "--object", "can", "--radius", "40", "--out",
                  str(tmp_path / "x.csv")]) == 2
+
+
+def test_codesign_with_objects(capsys):
+    """``codesign --objects`` with objects: each contributes its certain inscribed radius (40 mm
+    for sphere:40, by hand) and is placed at its range's pose on the co-designed hand; a ball's
+    clearance is, independently, the distance from its centre to the nearest rigid part minus
+    its radius. The can has no placement there (exit 1, naming the part); a bad spec is exit 2."""
+    base = ["codesign", "--base", "maeda2012", "--bounds", "design/codesign-example.toml",
+            "--starts", "4", "--json"]
+    assert main(base + ["--objects", "sphere:40", "--objects", "dumbbell"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    r0, r1 = d["ranges"]
+    dumbbell = inscribed_sphere(load_object("dumbbell")).best
+    assert r0["r_min"] == r0["r_max"] == 40.0
+    assert r1["r_min"] == pytest.approx(dumbbell.radius - dumbbell.bound, abs=1e-12)
+    assert d["feasible"] and d["certified"] and r0["object"]["name"] == "sphere:40"
+    from cagegrasp.design.hand import HandDesign
+    hand = HandDesign.from_dict(d["design"])
+    pl = r0["placement"]
+    centre = np.asarray(pl["position"], float)[None]
+    parts = rigid_parts(hand, r0["q1"], r0["q2"], d["foam"])
+    gap = min(_distance_to_part(p, centre)[0] for p in parts) - 40.0
+    assert pl["fit_clearance"] == pytest.approx(gap, abs=1e-3)   # coal's tolerance is 1e-4 mm
+    assert pl["clearance"] <= pl["fit_clearance"] + 1e-9     # clearance: grasp pose and path
+    assert r1["placement"]["clearance"] > 0
+    assert main(base + ["--objects", "can", "--objects", "30"]) == 1
+    d = json.loads(capsys.readouterr().out)
+    assert not d["feasible"] and d["sphere_feasible"] and d["ranges"][0]["placement"] is None
+    assert "can's" in d["ranges"][0]["placement_limiting"] and "can's" in d["limiting"]
+    assert main(base + ["--objects", "box:1"]) == 2
+    assert "--objects" in capsys.readouterr().err

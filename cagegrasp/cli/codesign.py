@@ -24,7 +24,12 @@ def cmd_codesign(args) -> int:
         raise InvalidParameterError("--poses", None, "give --poses P with --cover")
     if (args.objects is None) == (args.cover is None):
         raise InvalidParameterError("--objects", args.objects, "give --objects SPEC or --cover R_LO R_HI --poses P")
-    pb = make_problem(base, bounds, objects=args.objects, cover=args.cover, poses=args.poses,
+    objects, placed = args.objects, {}
+    if objects is not None:  # radius ranges and objects of any shape (docs/objects.md)
+        from cagegrasp.cli.objects import codesign_objects
+
+        objects, placed = codesign_objects(args.objects, args.object_units)
+    pb = make_problem(base, bounds, objects=objects, cover=args.cover, poses=args.poses,
                       max_strain=args.max_strain, condition=args.condition, starts=args.starts,
                       seed=args.seed, tolerance=args.tolerance)
     out = None
@@ -55,6 +60,11 @@ def cmd_codesign(args) -> int:
 
         files = write_outputs(res, out)
     payload = res.to_json()
+    blocked = None
+    if placed:
+        from cagegrasp.cli.objects import codesign_placements
+
+        blocked = codesign_placements(res, pb, placed, payload, certify=not args.no_exact)
     if files:
         payload["files"] = files
     d = res.design
@@ -63,16 +73,27 @@ def cmd_codesign(args) -> int:
             ("link_lengths", ", ".join(f"{x:.3f}" for x in d.link_lengths) + " mm"),
             ("link_thickness", mm(d.link_thickness)), ("link_width", mm(d.link_width)),
             ("foam (shared)", mm(d.foam))]
-    for i, r in enumerate(res.ranges):
-        ex = r.exact or {}
+    for i, r in enumerate(payload["ranges"]):
+        ex = r["exact"] or {}
         gr = ex.get("grasp_range")
         cert = "" if not ex else (f"; exact ({gr[0]:.2f}, {gr[1]:.2f}] mm, {ex.get('verdict')}"
                                   if gr else f"; exact: {ex.get('verdict')}")
-        rows.append((f"range {i}: {r.r_min:.3f}-{r.r_max:.3f} mm",
-                     f"q1 {r.q1:.3f}, q2 {r.q2:.3f} deg; margin {r.margin:.3f} mm ({r.limiting}){cert}"))
-    rows += [("worst margin", f"{res.margin:.4f} mm ({res.limiting})"),
-             ("feasible", "yes" if res.feasible else "no"),
-             ("certified", "skipped" if args.no_exact else ("yes" if res.certified else "no")),
+        rows.append((f"range {i}: {r['r_min']:.3f}-{r['r_max']:.3f} mm",
+                     f"q1 {r['q1']:.3f}, q2 {r['q2']:.3f} deg; margin {r['margin']:.3f} mm "
+                     f"({r['limiting']}){cert}"))
+        if i in placed:
+            obj, ins = placed[i]
+            pl = r.get("placement")
+            rows.append((f"  object {obj.name}", f"{obj.spec}; radius used {ins.best.certain:.3f} "
+                         "mm; " + (f"placement clearance {pl['clearance']:.3f} mm" if pl else
+                                   "no placement: " + r["placement_limiting"])
+                         + (f" (pose of {r['pose_source']})" if r.get("pose_source") else "")))
+    feasible, certified = payload["feasible"], payload["certified"]
+    low = min(payload["ranges"], key=lambda r: r["margin"])
+    rows += [("worst margin", f"{payload['margin']:.4f} mm ({low['limiting']})"),
+             ("feasible", "yes" if feasible else "no" + ("" if blocked is None else
+                                                         f": no placement ({blocked})")),
+             ("certified", "skipped" if args.no_exact else ("yes" if certified else "no")),
              ("status", f"{res.status}; {res.starts} starts, {res.converged}/{res.solves} joint "
                         f"solves converged, {res.seconds:.1f} s, {res.executor}")]
     if res.at_bounds:
@@ -82,7 +103,7 @@ def cmd_codesign(args) -> int:
     if files:
         rows.append(("output", str(out)))
     emit(args, payload, table(rows, f"cagegrasp codesign ({res.condition} condition)"))
-    ok = res.feasible and (args.no_exact or res.certified)
+    ok = feasible and (args.no_exact or certified) and blocked is None
     return EXIT_OK if ok else EXIT_NO
 
 
@@ -94,7 +115,12 @@ def register(sub) -> None:
                    help="a bundled design or a design file: every key that is not varied")
     p.add_argument("--bounds", required=True, metavar="FILE.toml",
                    help="min/max per varied key (see design/codesign-example.toml)")
-    p.add_argument("--objects", metavar="SPEC", help="object radius ranges (mm), e.g. 20-25,30,40-45")
+    p.add_argument("--objects", action="append", metavar="SPEC|FILE",
+                   help="object radius ranges (mm), e.g. 20-25,30,40-45, or an object (a primitive "
+                        "such as box:70,50,40, a bundled object, a mesh or an object file: its "
+                        "certain inscribed radius, and its placement at the answer); repeatable")
+    p.add_argument("--object-units", choices=("mm", "m"), default="mm",
+                   help="the units of a mesh file in --objects (default mm)")
     p.add_argument("--cover", nargs=2, type=float, metavar=("R_LO", "R_HI"),
                    help="cover every radius in [R_LO, R_HI] (mm) with --poses contiguous ranges")
     p.add_argument("--poses", type=int, metavar="P", help="the number of poses of --cover")

@@ -135,6 +135,83 @@ def cmd_optimize_object(args) -> int:
     return EXIT_OK if res.feasible else EXIT_NO
 
 
+def codesign_objects(values, units: str = "mm"):
+    """``codesign --objects`` (repeatable): ``(ranges, placed)``.
+
+    A value made of numbers, commas and dashes is a list of radius ranges
+    (``20-25,30``, mm); any other value is an object (a primitive spec, a bundled
+    object, a mesh or an object file), which contributes the range
+    ``[r - bound, r - bound]`` of its certain inscribed radius (docs/objects.md).
+    ``ranges``: every range in the order given; ``placed``: range index ->
+    ``(ObjectModel, Inscribed)`` for the ranges that come from objects.
+    """
+    import re
+
+    from cagegrasp.exceptions import InvalidParameterError
+    from cagegrasp.optimize.codesign import parse_objects
+    from cagegrasp.optimize.objects import prepare_object
+
+    ranges, placed = [], {}
+    for v in values:
+        if re.fullmatch(r"[\d.eE+\-,\s]+", v):
+            ranges.extend(parse_objects(v, "--objects"))
+            continue
+        from cagegrasp.design.objects import load_object
+
+        obj, ins = prepare_object(load_object(v, units, field="--objects"))
+        r = float(ins.best.certain)
+        if not r > 0:
+            raise InvalidParameterError("--objects", v, "its inscribed sphere has no certain "
+                                        f"radius ({ins.best.radius:.3g} +- {ins.best.bound:.3g} mm)")
+        placed[len(ranges)] = (obj, ins)
+        ranges.append((r, r))
+    return ranges, placed
+
+
+def codesign_placements(res, pb, placed, payload, certify: bool = True) -> str | None:
+    """Each object's placement on the co-designed hand, added to ``payload["ranges"][i]``
+    (the JSON contract's ``object`` and ``placement``; null with ``placement_limiting``).
+
+    At the range's own pose first. Where the object has none there, its pose on the
+    co-designed hand (its dimensions and shared foam fixed) is chosen again by
+    ``optimize(design, object=...)``, which tries the grid poses best sphere margin first
+    and certifies the one it returns: the range entry then carries that pose, its margins
+    and exact check, and ``pose_source`` ``"optimize --object"``; the worst margin and the
+    verdicts are recomputed over the ranges. Returns the first blocking part, or None
+    when every object is placed (only then can the answer be feasible).
+    """
+    from cagegrasp.kinematics.placement import Placement
+    from cagegrasp.optimize.objects import object_entry, placement_at
+    from cagegrasp.optimize.optimizer import optimize
+
+    d, blocked = res.design, None
+    for i, (obj, ins) in placed.items():
+        entry = payload["ranges"][i]
+        pl = placement_at(d, obj, ins, entry["q1"], entry["q2"], d.foam, pb.max_strain)
+        if not isinstance(pl, Placement):
+            alt = optimize(d, object=obj, foam=d.foam, max_strain=pb.max_strain,
+                           condition=pb.condition, certify=certify, tolerance=pb.tolerance)
+            if alt.feasible:
+                r = alt.result
+                cert = r.certified
+                entry.update(q1=r.q1, q2=r.q2, margins=dict(r.margins), margin=r.margin,
+                             limiting=r.limiting, exact=cert, pose_source="optimize --object",
+                             certified=bool(cert is not None and cert.get("verdict") == "holds"))
+                pl = alt.placement
+        entry.update(object_entry(obj, ins, pl))
+        if not isinstance(pl, Placement) and blocked is None:
+            blocked = pl.limiting
+    ranges = payload["ranges"]
+    worst = min(range(len(ranges)), key=lambda k: ranges[k]["margin"])
+    payload["sphere_feasible"] = bool(res.feasible)
+    payload.update(margin=ranges[worst]["margin"], limiting=ranges[worst]["limiting"],
+                   certified=bool(certify and all(r["certified"] for r in ranges)))
+    payload["feasible"] = bool(payload["margin"] > 0 and blocked is None)
+    if blocked is not None:
+        payload["limiting"] = blocked
+    return blocked
+
+
 def object_json(obj, ins) -> dict:
     """The JSON contract's ``object``: name, shape and the inscribed sphere (object frame, mm)."""
     return {"name": obj.name, "shape": obj.spec, "inscribed": ins.best.to_json()}
