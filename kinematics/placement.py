@@ -199,47 +199,64 @@ def _part(name, shape, R, p, moving, radius):
 
 
 def rigid_parts(design: HandDesign, q1: float, q2: float, foam: float | None = None,
-                max_strain: float | None = None) -> list[Part]:
-    """The rigid parts at pose ``(q1, q2)`` (deg) as coal shapes in H (mm); module docstring."""
-    import coal
+                max_strain: float | None = None, moving_only: bool = False) -> list[Part]:
+    """The rigid parts at pose ``(q1, q2)`` (deg) as coal shapes in H (mm); module docstring.
+
+    ``moving_only``: only the parts that move with the joints (the closing path's). The
+    shapes depend on the design, the foam and ``max_strain`` only (:func:`_part_shapes`,
+    built once); a pose costs the forward kinematics and the placements.
+    """
     import pinocchio as pin
     from cagegrasp.kinematics.hand_model import hand_model
     hm = hand_model(design)
-    foam = design.foam if foam is None else foam
-    s = design.max_strain if max_strain is None else max_strain
-    half_t = design.link_thickness / 2.0
-    r_eff = half_t + (1.0 - s) * foam
+    foam = float(design.foam if foam is None else foam)
+    s = float(design.max_strain if max_strain is None else max_strain)
     q = hm.configuration(q1 * DEG, q2 * DEG)
     gdata = pin.GeometryData(hm.geom_model)
     pin.framesForwardKinematics(hm.model, hm.data, q)
     pin.updateGeometryPlacements(hm.model, hm.data, hm.geom_model, gdata, q)
     parts = []
-    for k, obj in enumerate(hm.geom_model.geometryObjects):
+    for k, name, shape, moving, radius in _part_shapes(design, foam, s):
+        if moving_only and not moving:
+            continue
         M = gdata.oMg[k]
-        R, p = np.array(M.rotation), np.array(M.translation) * M_TO_MM
+        parts.append(_part(name, shape, np.array(M.rotation), np.array(M.translation) * M_TO_MM,
+                           moving, radius))
+    return parts
+
+
+@functools.lru_cache(maxsize=64)
+def _part_shapes(design: HandDesign, foam: float, s: float) -> tuple:
+    """``(geometry index, name, coal shape, moving, bounding radius)`` of each rigid part (mm)."""
+    import coal
+    from cagegrasp.kinematics.hand_model import hand_model
+    hm = hand_model(design)
+    half_t = design.link_thickness / 2.0
+    r_eff = half_t + (1.0 - s) * foam
+    out = []
+    for k, obj in enumerate(hm.geom_model.geometryObjects):
         frame = hm.model.frames[obj.parentFrame].name
         g = obj.geometry
         if frame == "palm":
             r, hl = g.radius * M_TO_MM, g.halfLength * M_TO_MM
-            parts.append(_part("the palm", coal.Cylinder(r, 2 * hl), R, p, False, math.hypot(r, hl)))
+            out.append((k, "the palm", coal.Cylinder(r, 2 * hl), False, math.hypot(r, hl)))
             continue
         finger, link = int(frame[1]), int(frame[-1])
         order = int(obj.name.rsplit("_", 1)[1])
         where = f"finger {finger}'s {LINK_NAMES[link]}"
         if order == 0:
             half = np.array(g.halfSide) * M_TO_MM
-            parts.append(_part(where, coal.Box(*(2 * half)), R, p, link > 0,
-                               float(np.linalg.norm(half))))
+            out.append((k, where, coal.Box(*(2 * half)), link > 0, float(np.linalg.norm(half))))
         elif order == 1:
             if r_eff > half_t + 1e-9:
                 hl = g.halfLength * M_TO_MM
-                parts.append(_part(f"the incompressible foam core of {where}",
-                                   coal.Cylinder(r_eff, 2 * hl), R, p, link > 0, math.hypot(r_eff, hl)))
+                out.append((k, f"the incompressible foam core of {where}",
+                            coal.Cylinder(r_eff, 2 * hl), link > 0, math.hypot(r_eff, hl)))
         else:
             r, hl = g.radius * M_TO_MM, g.halfLength * M_TO_MM
-            parts.append(_part(f"finger {finger}'s knuckle {link}", coal.Cylinder(r, 2 * hl), R, p,
-                               True, math.hypot(r, hl)))
-    return parts
+            out.append((k, f"finger {finger}'s knuckle {link}", coal.Cylinder(r, 2 * hl), True,
+                        math.hypot(r, hl)))
+    return tuple(out)
 
 
 def motion_bound(design: HandDesign, foam: float, max_strain: float,
@@ -291,7 +308,7 @@ class ObjectGeometry:
                                0.5 * float(np.linalg.norm(self.hi - self.lo)))
         self.centers = np.array([sh.center for sh in shapes])
         self.radii = np.array([sh.radius for sh in shapes])
-        self._req, self._res = coal.DistanceRequest(), coal.DistanceResult()
+        self._req = coal.DistanceRequest()   # read only
 
     def _aabb(self):
         if self.v is not None:
@@ -310,6 +327,7 @@ class ObjectGeometry:
         bound of the clearance, below ``stop_below`` (the search's screening).
         """
         import coal
+        res = coal.DistanceResult()      # per call: the geometry is shared by every thread
         R, t = T[:3, :3], T[:3, 3]
         pc = self.centers @ R.T + t
         pp, pr = _part_arrays(parts)
@@ -326,15 +344,15 @@ class ObjectGeometry:
             if j not in tfs:
                 tfs[j] = _coal_transform(R @ sh.R, R @ sh.p + t) if sh.R is not None else \
                     _coal_transform(R, t)
-            self._res.clear()
+            res.clear()
             d = coal.distance(sh.shape, tfs[j], part.shape, part.tf, self._req,
-                              self._res) - COAL_DISTANCE_TOL
+                              res) - COAL_DISTANCE_TOL
             if self.bvh and d > 0.0:
                 c = R.T @ (part.p - t)                       # the part's centre, object frame
                 if np.all(c >= self.lo) and np.all(c <= self.hi):
                     inside_check.append((part, c, d))
             if d < best[0]:
-                pt = R.T @ (np.asarray(self._res.getNearestPoint1()) - t)
+                pt = R.T @ (np.asarray(res.getNearestPoint1()) - t)
                 best = (float(d), part.name, tuple(float(x) for x in pt))
                 if best[0] < stop_below and not self.bvh:
                     break
@@ -466,7 +484,7 @@ def closing_clearance(design: HandDesign, obj: ObjectModel, T_hand_object: np.nd
 
     def at(s):
         qa = (qo[0] + s * (q1 - qo[0]), qo[1] + s * (q2 - qo[1]))
-        parts = [p for p in rigid_parts(design, qa[0], qa[1], foam, s_max) if p.moving]
+        parts = rigid_parts(design, qa[0], qa[1], foam, s_max, moving_only=True)
         return geo.contacts(T_hand_object, parts)
 
     s, c = 0.0, at(0.0)

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -132,12 +133,24 @@ def _prepared(obj: ObjectModel) -> Inscribed:
     return inscribed_sphere(obj)
 
 
-def prepare_object(obj) -> tuple[ObjectModel, Inscribed]:
+def prepare_object(obj, design=None, foam=None, max_strain=None,
+                   condition=None) -> tuple[ObjectModel, Inscribed]:
     """The object (from a spec, a file or itself) and its inscribed sphere, with its coal geometry
-    built (cached per object: a second call costs nothing)."""
+    built (cached per object: a second call costs nothing).
+
+    With a ``design`` (and optionally the foam, ``max_strain`` and condition robot code will
+    ask ``select_pose`` with), the placement searches that ``select_pose(design, object=obj)``
+    needs are run now (the sphere's pose, and the grid poses tried after it), so that the
+    call itself costs the pose table's look-up and the re-check of the found placement at
+    its pose (the fit and the closing path, about a millisecond): the answer is the same
+    with or without this step, only its cost moves here.
+    """
     obj = load_object(obj)
     ins = _prepared(obj) if obj.is_primitive else inscribed_sphere_of(obj)
     object_geometry(obj)
+    if design is not None:
+        from cagegrasp.optimize.select import select_pose
+        select_objects(design, obj, foam, max_strain, condition=condition, solve=select_pose)
     return obj, ins
 
 
@@ -151,9 +164,10 @@ def inscribed_sphere_of(obj: ObjectModel) -> Inscribed:
     if hit is not None and hit[0] is obj:
         return hit[1]
     ins = inscribed_sphere(obj)
-    if len(_INSCRIBED) >= 64:
-        _INSCRIBED.pop(next(iter(_INSCRIBED)))
-    _INSCRIBED[id(obj)] = (obj, ins)
+    with _LOCK:
+        if len(_INSCRIBED) >= 64:
+            _INSCRIBED.pop(next(iter(_INSCRIBED)), None)
+        _INSCRIBED[id(obj)] = (obj, ins)
     return ins
 
 
@@ -184,20 +198,54 @@ _PLACEMENTS: dict = {}
 
 def clear_placements() -> None:
     """Forget the cached placements and grid poses (benchmarks measure the search itself)."""
-    _PLACEMENTS.clear()
+    with _LOCK:
+        _PLACEMENTS.clear()
     _grid_poses.cache_clear()
+    _check_at.cache_clear()
+
+
+_LOCK = threading.Lock()   # the caches are shared by every thread (the searches run outside it)
 
 
 def _place(design, obj, ins, q1, q2, foam, max_strain):
+    """The placement at the pose: the search's answer, found before or searched now.
+
+    A placement found before is re-checked at the pose (:func:`recheck`: the fit and the
+    closing path computed again for its transform), so no placement is returned that was
+    not checked at the returned pose; a failed re-check (which a deterministic search
+    cannot produce) searches again."""
     key = (id(obj), design, float(q1), float(q2), float(foam), float(max_strain))
-    hit = _PLACEMENTS.get(key)
+    with _LOCK:
+        hit = _PLACEMENTS.get(key)
     if hit is not None and hit[0] is obj:
-        return hit[1]
+        pl = hit[1]
+        if not isinstance(pl, Placement):
+            return pl
+        checked = recheck(design, obj, pl, foam, max_strain)
+        if checked is not None:
+            return checked
     pl = search_placement(design, obj, ins, q1, q2, foam, max_strain)
-    if len(_PLACEMENTS) >= PLACEMENT_CACHE:
-        _PLACEMENTS.pop(next(iter(_PLACEMENTS)))
-    _PLACEMENTS[key] = (obj, pl)
+    with _LOCK:
+        if len(_PLACEMENTS) >= PLACEMENT_CACHE:
+            _PLACEMENTS.pop(next(iter(_PLACEMENTS)), None)
+        _PLACEMENTS[key] = (obj, pl)
     return pl
+
+
+def recheck(design, obj, pl: Placement, foam, max_strain) -> Placement | None:
+    """``pl`` with its fit and closing clearances computed again at its pose and transform
+    (:func:`~cagegrasp.kinematics.placement.fit`, :func:`~cagegrasp.kinematics.placement.closing_clearance`),
+    or None when either is not positive."""
+    import dataclasses
+    from cagegrasp.kinematics.placement import closing_clearance, fit
+    q1, q2 = pl.pose
+    f = fit(design, obj, pl.T_hand_object, q1, q2, foam, max_strain)
+    if not f.clearance > 0:
+        return None
+    c = closing_clearance(design, obj, pl.T_hand_object, q1, q2, foam, max_strain)
+    if not c.clearance > 0:
+        return None
+    return dataclasses.replace(pl, fit_clearance=f.clearance, closing_clearance=c.clearance)
 
 
 def placement_at(design, obj, ins, q1, q2, foam, max_strain):
@@ -241,14 +289,21 @@ def _grid_poses(design, foam, max_strain, r_min, r_max, condition):
     return tuple((float(m[k]), float(Q1.ravel()[k]), float(Q2.ravel()[k])) for k in idx)
 
 
+@functools.lru_cache(maxsize=256)
+def _check_at(design, q1, q2, foam, max_strain, r_min, r_max, condition):
+    """``check_pose`` at a grid pose (cached: a function of its arguments; the result is frozen)."""
+    from cagegrasp.kinematics.quantities import check_pose
+    return check_pose(design, q1, q2, r_min=r_min, r_max=r_max, foam=foam, max_strain=max_strain,
+                      condition=condition)
+
+
 def _fixed_pose_result(design, q1, q2, foam, max_strain, r_min, r_max, condition, certify,
                        tolerance, budget, dt):
     """The sphere's answer at a fixed pose: the reference margins, and the exact check."""
     from cagegrasp.design.conditions import CONDITIONS
-    from cagegrasp.kinematics.quantities import check_pose
     from cagegrasp.optimize.result import Result, summarise
-    res = check_pose(design, q1, q2, r_min=r_min, r_max=r_max, foam=foam, max_strain=max_strain,
-                     condition=condition)
+    res = _check_at(design, float(q1), float(q2), float(foam), float(max_strain), float(r_min),
+                    float(r_max), condition)
     m = dict(res.margins)
     margin, limiting, active = summarise(m, CONDITIONS[condition])
     feasible = margin > 0.0

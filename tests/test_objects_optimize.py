@@ -77,3 +77,59 @@ def test_optimize_object_cli_json(capsys):
     assert main(["optimize", "maeda2012", "--object", "box:1,2"]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err
+
+
+def _answer(res) -> tuple:
+    """Everything select_pose(object=) says but its wall time (bit-identical floats)."""
+    pl = res.placement
+    return (res.q1, res.q2, res.foam, res.status, res.feasible, res.limiting,
+            None if not isinstance(pl, Placement) else
+            (pl.T_hand_object.tobytes(), pl.fit_clearance, pl.closing_clearance, pl.nearest))
+
+
+def test_select_pose_object_is_a_function_of_its_input():
+    """The same answer searched cold, after prepare_object(obj, design) and from 4 threads at once;
+    a cached placement that no longer clears (a corrupted cache) is never returned: the re-check
+    at the pose fails and the search runs again, and a fresh fit confirms the answer."""
+    import dataclasses
+    import threading
+
+    from cagegrasp.optimize import objects as mod
+
+    obj, _ = prepare_object("can")
+    mod.clear_placements()
+    cold = _answer(select_pose(DESIGN, object=obj, exact=True))
+    mod.clear_placements()
+    prepare_object(obj, DESIGN)
+    assert _answer(select_pose(DESIGN, object=obj, exact=True)) == cold
+    out, errors = [], []
+
+    def run():
+        try:
+            for _ in range(2):
+                out.append(_answer(select_pose(DESIGN, object=obj, exact=True)))
+        except Exception as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+    threads = [threading.Thread(target=run) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors and len(out) == 8 and all(a == cold for a in out)
+    res = select_pose(DESIGN, object=obj, exact=True)
+    pl = res.placement
+    assert isinstance(pl, Placement)
+    bad = pl.T_hand_object.copy()
+    bad[2, 3] -= 60.0                                       # into the palm
+    replaced = 0
+    with mod._LOCK:
+        for key, (o, p) in list(mod._PLACEMENTS.items()):
+            if o is obj and isinstance(p, Placement) and p.pose == pl.pose:
+                mod._PLACEMENTS[key] = (o, dataclasses.replace(p, T_hand_object=bad))
+                replaced += 1
+    assert replaced == 1
+    assert fit(DESIGN, obj, bad, *pl.pose, res.foam).clearance < 0
+    again = select_pose(DESIGN, object=obj, exact=True)
+    assert _answer(again) == cold
+    assert fit(DESIGN, obj, again.placement.T_hand_object, again.q1, again.q2,
+               again.foam).clearance > 0
