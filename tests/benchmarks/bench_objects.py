@@ -87,10 +87,11 @@ def main() -> None:
         t = median_time(lambda: cold(lambda: select_pose(design, object=obj)), args.runs)
         rows.append((f"select_pose(object={spec}) prepared, placement searched ({res.status})",
                      t, 0.020))
-        select_pose(design, object=obj)
+        clear_placements()
+        prepare_object(obj, design)          # the searches run here (not counted)
         t = median_time(lambda: select_pose(design, object=obj), args.runs)
-        rows.append((f"select_pose(object={spec}) prepared, asked again (placement cached)", t,
-                     0.020))
+        rows.append((f"select_pose(object={spec}) after prepare_object(obj, design) "
+                     "(placement re-checked at the pose)", t, 0.020))
     agreement = sphere_against_mujoco(design)
     print(f"speed unit: {u * 1e6:.2f} us (median of 3000 reps)\n")
     print("| what | median | in units | target | ok |")
