@@ -441,15 +441,17 @@ def open_pose(design: HandDesign) -> tuple[float, float]:
     return design.q1_limits[0], design.q2_limits[0]
 
 
-def _normal_force(mujoco, hm, data) -> tuple[float, bool, float]:
+def _normal_force(mujoco, hm, data, body_geoms=None) -> tuple[float, bool, float]:
     """Sum of the normal forces on the ball (N), whether a soft layer touches it, and the
-    part of the force carried by the stiff geoms (rigid parts and incompressible cores, N)."""
+    part of the force carried by the stiff geoms (rigid parts and incompressible cores, N).
+    ``body_geoms``: the geoms of the grasped body (default: the ball's one geom)."""
     f6 = np.zeros(6)
     total, soft, stiff = 0.0, False, 0.0
     soft_ids = set(hm.soft)
+    mine = {hm.ball_geom} if body_geoms is None else set(body_geoms)
     for i in range(data.ncon):
         c = data.contact[i]
-        if hm.ball_geom not in (c.geom1, c.geom2):
+        if c.geom1 not in mine and c.geom2 not in mine:
             continue
         mujoco.mj_contactForce(hm.model, data, i, f6)
         total += abs(f6[0])
@@ -485,6 +487,17 @@ def grasp_test(design: HandDesign, q1: float, q2: float, radius: float, *,
         if clear <= 0.0:
             return GraspTest(hm.radius, tuple(start), 0.0, tuple(start), 0.0, False, 0.0, (), 0.0,
                              time.perf_counter() - wall0, None, False)
+    return close_and_hold(mujoco, hm, data, (q.q1, q.q2), qo, start, record, wall0)
+
+
+def close_and_hold(mujoco, hm, data, pose, qo, start, record: bool, wall0: float,
+                   body_geoms=None) -> GraspTest:
+    """The grasp test's phases (module docstring) once the body floats at ``start`` (mm) with
+    the fingers open at ``qo``: close to ``pose`` (deg) and settle, relax, then hold and shake
+    along :data:`GRASP_DIRECTIONS`. ``hm`` may carry another body in the ball's place (its
+    body, free joint and mass; :mod:`cagegrasp.simulation_objects`), whose geoms are
+    ``body_geoms``."""
+    q1, q2 = pose
     hm.set_ball(data, start)
     hm.set_ball_damping(SETTLE_SPEED)
     zero = np.zeros(3)
@@ -492,7 +505,7 @@ def grasp_test(design: HandDesign, q1: float, q2: float, radius: float, *,
 
     def closing(t):
         u = min(1.0, t / CLOSE_SECONDS)
-        hm.set_targets(data, qo[0] + u * (q.q1 - qo[0]), qo[1] + u * (q.q2 - qo[1]))
+        hm.set_targets(data, qo[0] + u * (q1 - qo[0]), qo[1] + u * (q2 - qo[1]))
 
     _phase(mujoco, hm, data, CLOSE_SECONDS + SETTLE_SECONDS, start, gravity=lambda t: zero,
            ctrl=closing, record=rec, check_escape=False)
@@ -500,8 +513,8 @@ def grasp_test(design: HandDesign, q1: float, q2: float, radius: float, *,
     _phase(mujoco, hm, data, RELAX_SECONDS, start, gravity=lambda t: zero, record=rec,
            t0=CLOSE_SECONDS + SETTLE_SECONDS, check_escape=False)
     rest = hm.ball_position(data)
-    pose_error = float(np.max(np.abs(hm.joint_angles(data) - np.array([q.q1, q.q2] * 3))))
-    force, touching, stiff_force = _normal_force(mujoco, hm, data)
+    pose_error = float(np.max(np.abs(hm.joint_angles(data) - np.array([q1, q2] * 3))))
+    force, touching, stiff_force = _normal_force(mujoco, hm, data, body_geoms)
     state = _save(data)
     sim = data.time
     w = 2.0 * math.pi * SHAKE_HZ

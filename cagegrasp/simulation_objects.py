@@ -96,33 +96,118 @@ def _primitive(shape, p, center):
     return shape, np.asarray(half, float) * MM, c
 
 
+def _add_object(mujoco, spec, obj: ObjectModel, T_hand_object: np.ndarray, rotate_geoms: bool):
+    """Add ``obj`` at its placement to ``spec`` as the free body ``object``. ``rotate_geoms``:
+    the body is unrotated and its geoms carry the rotation (so a free joint set to the
+    identity quaternion, as the ball's, keeps the placement); else the body is rotated."""
+    from cagegrasp.kinematics.placement import quaternion_wxyz
+    R = np.asarray(T_hand_object[:3, :3], float)
+    q = list(quaternion_wxyz(R))
+    body = spec.worldbody.add_body(name="object", pos=list(T_hand_object[:3, 3] * MM),
+                                   quat=[1.0, 0.0, 0.0, 0.0] if rotate_geoms else q)
+    body.add_freejoint(name="object")
+    types = {"sphere": mujoco.mjtGeom.mjGEOM_SPHERE, "box": mujoco.mjtGeom.mjGEOM_BOX,
+             "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+             "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID, "mesh": mujoco.mjtGeom.mjGEOM_MESH}
+    for k, (kind, size, centre) in enumerate(_geoms(obj)):
+        pos = R @ np.asarray(centre, float) if rotate_geoms else np.asarray(centre, float)
+        common = dict(name=f"object_{k}", type=types[kind], pos=list(pos), density=OBJECT_DENSITY,
+                      contype=1, conaffinity=1, condim=1, friction=[0.0, 0.0, 0.0],
+                      rgba=[0.2, 0.55, 0.9, 1.0])
+        if kind == "mesh":
+            v = np.asarray(size, float).reshape(-1, 3)
+            spec.add_mesh(name=f"object_piece_{k}",
+                          uservert=list((v @ R.T if rotate_geoms else v).ravel()))
+            body.add_geom(meshname=f"object_piece_{k}", **common)
+        else:
+            if rotate_geoms:
+                common["quat"] = q
+            body.add_geom(size=list(size), **common)
+    return body
+
+
 def build_object_hand(design, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
                       foam: float | None = None, max_strain: float | None = None):
     """``(model, spec, body id)``: the welded hand at ``(q1, q2)`` and ``obj`` at its placement."""
-    from cagegrasp.kinematics.placement import quaternion_wxyz
     from cagegrasp.mjcf import build_hand, import_mujoco
     mujoco = import_mujoco()
     hm = build_hand(design, q1, q2, 1.0, foam=foam, max_strain=max_strain, welded=True,
                     soft=False)
     spec = hm.spec
     spec.delete(spec.body("ball"))
-    body = spec.worldbody.add_body(name="object", pos=list(T_hand_object[:3, 3] * MM),
-                                   quat=list(quaternion_wxyz(T_hand_object[:3, :3])))
-    body.add_freejoint(name="object")
-    types = {"sphere": mujoco.mjtGeom.mjGEOM_SPHERE, "box": mujoco.mjtGeom.mjGEOM_BOX,
-             "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
-             "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID, "mesh": mujoco.mjtGeom.mjGEOM_MESH}
-    for k, (kind, size, centre) in enumerate(_geoms(obj)):
-        common = dict(name=f"object_{k}", type=types[kind], pos=list(centre), density=OBJECT_DENSITY,
-                      contype=1, conaffinity=1, condim=1, friction=[0.0, 0.0, 0.0],
-                      rgba=[0.2, 0.55, 0.9, 1.0])
-        if kind == "mesh":
-            spec.add_mesh(name=f"object_piece_{k}", uservert=list(np.asarray(size).ravel()))
-            body.add_geom(meshname=f"object_piece_{k}", **common)
-        else:
-            body.add_geom(size=list(size), **common)
+    _add_object(mujoco, spec, obj, T_hand_object, rotate_geoms=False)
     model = spec.compile()
     return model, spec, model.body("object").id
+
+
+def object_grasp_hand(design, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
+                      foam: float | None = None, max_strain: float | None = None,
+                      foam_stiffness: float | None = None):
+    """``(HandModel, object geom ids)``: the grasp test's hand (position-controlled fingers,
+    soft layers) of :func:`cagegrasp.mjcf.build_hand` with ``obj`` in the ball's place at its
+    placement; the soft layers' contact stiffness is set for the object's mass as
+    ``build_hand`` sets it for the ball's (:func:`cagegrasp.mjcf.foam_direct_stiffness`)."""
+    import dataclasses
+
+    from cagegrasp.mjcf import build_hand, foam_direct_stiffness, import_mujoco
+    mujoco = import_mujoco()
+    hm = build_hand(design, q1, q2, 1.0, foam=foam, max_strain=max_strain,
+                    foam_stiffness=foam_stiffness, welded=False, soft=True)
+    spec = hm.spec
+    spec.delete(spec.body("ball"))
+    _add_object(mujoco, spec, obj, T_hand_object, rotate_geoms=True)
+    model = spec.compile()
+    bid = model.body("object").id
+    k_foam = design.foam_stiffness if foam_stiffness is None else float(foam_stiffness)
+    for g in spec.geoms:
+        if g.name.endswith("_soft"):
+            gid = model.geom(g.name).id
+            w = model.body_invweight0[bid, 0] + model.body_invweight0[model.geom_bodyid[gid], 0]
+            stiff = foam_direct_stiffness(k_foam, w)
+            g.solref = [-stiff, -2.0 * math.sqrt(stiff)]
+    model = spec.compile()
+    name = lambda i: model.geom(i).name  # noqa: E731
+    ids = lambda pred: tuple(i for i in range(model.ngeom) if pred(name(i)))  # noqa: E731
+    mine = ids(lambda n: n.startswith("object_"))
+    jnt = model.joint("object").id
+    jq = tuple(int(model.jnt_qposadr[model.joint(f"f{i}_q{k}").id]) for i in range(3)
+               for k in (1, 2))
+    rigid = ids(lambda n: not n.startswith("object_") and not n.endswith("_soft")
+                and not n.endswith("_core"))
+    out = dataclasses.replace(
+        hm, model=model, spec=spec, radius=float(obj.support_radius()),
+        mass=float(model.body_subtreemass[bid]), ball_body=bid, ball_geom=mine[0],
+        qpos=int(model.jnt_qposadr[jnt]), dof=int(model.jnt_dofadr[jnt]), rigid=rigid,
+        soft=ids(lambda n: n.endswith("_soft")), core=ids(lambda n: n.endswith("_core")),
+        actuators=tuple(range(model.nu)), joints_qpos=jq)
+    return out, mine
+
+
+def object_grasp_test(design, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
+                      foam: float | None = None, max_strain: float | None = None,
+                      foam_stiffness: float | None = None, record: bool = False):
+    """The ball's grasp test (:func:`cagegrasp.simulation.close_and_hold`) with the real shape:
+    the object floats at its placement, the fingers close from the open pose (the lower
+    limits) to ``(q1, q2)``, and the object is held and shaken along each direction; the
+    outcome is a :class:`cagegrasp.simulation.GraspTest` (``grasped``, ``caged, not
+    grasped``, ``not held``, ...). The placement's closing check says the rigid parts do not
+    pass through the object on the way."""
+    import time
+
+    from cagegrasp.kinematics.quantities import pose_quantities
+    from cagegrasp.mjcf import import_mujoco
+    from cagegrasp.simulation import close_and_hold, open_pose
+    mujoco = import_mujoco()
+    q = pose_quantities(design, q1, q2, foam, max_strain)
+    wall0 = time.perf_counter()
+    hm, mine = object_grasp_hand(design, q.q1, q.q2, obj, T_hand_object, q.foam, q.max_strain,
+                                 foam_stiffness)
+    data = mujoco.MjData(hm.model)
+    qo = open_pose(design)
+    hm.set_pose(data, *qo)
+    start = np.asarray(T_hand_object[:3, 3], float)
+    return close_and_hold(mujoco, hm, data, (q.q1, q.q2), qo, start, record, wall0,
+                          body_geoms=mine)
 
 
 def object_model_xml(design, q1, q2, obj, T_hand_object, foam=None, max_strain=None) -> str:

@@ -321,3 +321,26 @@ def test_codesign_with_objects(capsys):
     assert "can's" in d["ranges"][0]["placement_limiting"] and "can's" in d["limiting"]
     assert main(base + ["--objects", "box:1"]) == 2
     assert "--objects" in capsys.readouterr().err
+
+
+def test_mujoco_grasp_with_the_real_shape(capsys):
+    """The grasp test with the real shape: a sphere object agrees with the ball's own grasp test
+    (a second model builder: the ball of cagegrasp.mjcf) at 40 mm (grasped: the soft condition
+    holds at (0, 35)) and at 25 mm (caged, not grasped: below the soft reach, the sphere
+    conditions fail); the can, closed from the open pose around its placement, is grasped with
+    the pose reached and the soft parts touching, from the command line (exit 0)."""
+    pytest.importorskip("mujoco")
+    from cagegrasp.simulation import grasp_test
+    from cagegrasp.simulation_objects import object_grasp_test
+    pose = (0.0, 35.0)
+    for r, expect in ((40.0, "grasped"), (25.0, "caged, not grasped")):
+        assert check_pose(DESIGN, *pose, radius=r).holds == (expect == "grasped")
+        obj = load_object(f"sphere:{r:g}")
+        pl = search_placement(DESIGN, obj, inscribed_sphere(obj), *pose)
+        g = object_grasp_test(DESIGN, *pose, obj, pl.T_hand_object)
+        assert g.status == grasp_test(DESIGN, *pose, r).status == expect
+    assert main(["simulate", "maeda2012", "--q1", "0", "--q2", "35", "--object", "can",
+                 "--test", "grasp", "--json"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert j["grasped"] and j["grasp"]["status"] == "grasped" and "caging" not in j
+    assert j["grasp"]["touching_at_rest"] and j["grasp"]["pose_error"] < 1.0

@@ -278,8 +278,9 @@ def _primitive_volume(obj) -> float:
 
 
 def cmd_simulate_object(args) -> int:
-    """``simulate --object``: the object at its placement in MuJoCo, the caging test with the
-    real shape (cagegrasp.simulation_objects); ``--out DIR`` writes model.xml with its pieces."""
+    """``simulate --object``: the object at its placement in MuJoCo, the caging and grasp tests
+    with the real shape (``--test cage|grasp|both``, cagegrasp.simulation_objects); ``--out DIR``
+    writes model.xml (the caging model) with its pieces."""
     from pathlib import Path
 
     from cagegrasp.cli.common import EXIT_NO
@@ -289,9 +290,10 @@ def cmd_simulate_object(args) -> int:
     from cagegrasp.optimize.objects import object_entry, prepare_object
     from cagegrasp.simulation_objects import object_caging_test, object_model_xml
 
-    if getattr(args, "test", "both") == "grasp" or getattr(args, "bisect", False):
-        raise InvalidParameterError("--object", args.object, "runs the caging test only (not "
-                                    "--test grasp or --bisect)")
+    if getattr(args, "bisect", False):
+        raise InvalidParameterError("--object", args.object, "is not available with --bisect "
+                                    "(it bisects a ball's radius)")
+    test = getattr(args, "test", None) or "both"
     design = load_design(args.design)
     obj, ins = prepare_object(objects_from_args(args)[0])
     pl = search_placement(design, obj, ins, args.q1, args.q2, args.foam, args.max_strain)
@@ -303,10 +305,27 @@ def cmd_simulate_object(args) -> int:
         rows.append(("caging test", "not run: no placement"))
         emit(args, payload, table(rows, "cagegrasp simulate --object"))
         return EXIT_NO
-    cage = object_caging_test(design, args.q1, args.q2, obj, pl.T_hand_object, args.foam,
-                              args.max_strain)
-    payload["caging"] = cage.to_json()
-    payload["caged"] = cage.caged
+    ok = True
+    if test in ("cage", "both"):
+        cage = object_caging_test(design, args.q1, args.q2, obj, pl.T_hand_object, args.foam,
+                                  args.max_strain)
+        payload["caging"] = cage.to_json()
+        payload["caged"] = cage.caged
+        ok = ok and cage.caged
+        rows.append(("caging test", ("caged" if cage.caged else "escaped") + " (pushes of 3 g "
+                     f"along {len(cage.directions)} directions; largest displacement "
+                     f"{max(cage.displacement):.1f} mm)"))
+    if test in ("grasp", "both"):
+        from cagegrasp.simulation_objects import object_grasp_test
+        g = object_grasp_test(design, args.q1, args.q2, obj, pl.T_hand_object, args.foam,
+                              args.max_strain, getattr(args, "foam_stiffness", None))
+        payload["grasp"] = g.to_json()
+        payload["grasp"]["support_radius"] = payload["grasp"].pop("radius")  # not a ball's
+        payload["grasped"] = g.grasped
+        ok = ok and g.grasped
+        rows.append(("grasp test", f"{g.status} (closed from the open pose; pose error "
+                     f"{g.pose_error:.2f} deg, normal force at rest {g.rest_force:.2f} N, "
+                     f"largest displacement {g.max_displacement:.1f} mm)"))
     if args.out is not None:
         out = Path(args.out)
         try:
@@ -317,11 +336,8 @@ def cmd_simulate_object(args) -> int:
         except OSError as e:
             raise StorageError("--out", str(out), e.strerror or str(e)) from None
         rows.append(("written", f"{out}/model.xml"))
-    rows.append(("caging test", ("caged" if cage.caged else "escaped") + " (pushes of 3 g along "
-                 f"{len(cage.directions)} directions; largest displacement "
-                 f"{max(cage.displacement):.1f} mm)"))
     emit(args, payload, table(rows, "cagegrasp simulate --object: the real shape in MuJoCo"))
-    return EXIT_OK if cage.caged else EXIT_NO
+    return EXIT_OK if ok else EXIT_NO
 
 
 def draw_placement(fig, args, design, obj, ins) -> dict:
