@@ -210,10 +210,10 @@ _LOCK = threading.Lock()   # the caches are shared by every thread (the searches
 def _place(design, obj, ins, q1, q2, foam, max_strain):
     """The placement at the pose: the search's answer, found before or searched now.
 
-    A placement found before is re-checked at the pose (:func:`recheck`: the fit and the
-    closing path computed again for its transform), so no placement is returned that was
-    not checked at the returned pose; a failed re-check (which a deterministic search
-    cannot produce) searches again."""
+    A placement found before was found by the search at this very pose (the key), its fit
+    and closing path checked there; its fit is re-checked (:func:`recheck` without the path,
+    a fraction of a millisecond), so a cached transform that no longer clears is never
+    returned: a failed re-check (which a deterministic search cannot produce) searches again."""
     key = (id(obj), design, float(q1), float(q2), float(foam), float(max_strain))
     with _LOCK:
         hit = _PLACEMENTS.get(key)
@@ -221,7 +221,7 @@ def _place(design, obj, ins, q1, q2, foam, max_strain):
         pl = hit[1]
         if not isinstance(pl, Placement):
             return pl
-        checked = recheck(design, obj, pl, foam, max_strain)
+        checked = recheck(design, obj, pl, foam, max_strain, path=False)
         if checked is not None:
             return checked
     pl = search_placement(design, obj, ins, q1, q2, foam, max_strain)
@@ -232,16 +232,19 @@ def _place(design, obj, ins, q1, q2, foam, max_strain):
     return pl
 
 
-def recheck(design, obj, pl: Placement, foam, max_strain) -> Placement | None:
-    """``pl`` with its fit and closing clearances computed again at its pose and transform
-    (:func:`~cagegrasp.kinematics.placement.fit`, :func:`~cagegrasp.kinematics.placement.closing_clearance`),
-    or None when either is not positive."""
+def recheck(design, obj, pl: Placement, foam, max_strain, path: bool = True) -> Placement | None:
+    """``pl`` with its fit (and, with ``path``, its closing) clearance computed again at its
+    pose and transform (:func:`~cagegrasp.kinematics.placement.fit`,
+    :func:`~cagegrasp.kinematics.placement.closing_clearance`), or None when one is not
+    positive."""
     import dataclasses
     from cagegrasp.kinematics.placement import closing_clearance, fit
     q1, q2 = pl.pose
     f = fit(design, obj, pl.T_hand_object, q1, q2, foam, max_strain)
     if not f.clearance > 0:
         return None
+    if not path:
+        return dataclasses.replace(pl, fit_clearance=f.clearance)
     c = closing_clearance(design, obj, pl.T_hand_object, q1, q2, foam, max_strain)
     if not c.clearance > 0:
         return None
