@@ -47,8 +47,9 @@ GRID_CELLS = 16
 MAX_EVALUATIONS = 60_000
 #: Local maxima below this fraction of the largest inscribed radius are not kept (nor signed).
 OTHERS_FRACTION = 0.1
-#: Points x faces per chunk of the winding-number evaluation (memory bound).
-WINDING_CHUNK = 2_000_000
+#: Points x faces per chunk of the winding-number evaluation: small enough that a chunk's
+#: arrays stay in the processor's cache (measured 5x faster than 2e6 on the dumbbell).
+WINDING_CHUNK = 65_536
 
 
 @dataclass(frozen=True)
@@ -146,16 +147,23 @@ def winding_number(points: np.ndarray, v: np.ndarray, f: np.ndarray) -> np.ndarr
     ``a, b, c`` the vertices relative to ``p``. ``w`` is 1 inside, 0 outside.
     """
     points = np.atleast_2d(np.asarray(points, float))
-    A, B, C = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    A, B, C = (np.ascontiguousarray(v[f[:, k]].T) for k in range(3))   # (3, F) each
     out = np.empty(len(points))
     step = max(1, WINDING_CHUNK // max(1, len(f)))
     for i in range(0, len(points), step):
-        p = points[i:i + step, None, :]
-        a, b, c = A[None] - p, B[None] - p, C[None] - p
-        la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
-        det = np.einsum("ijk,ijk->ij", a, np.cross(b, c))
-        den = (la * lb * lc + np.einsum("ijk,ijk->ij", a, b) * lc
-               + np.einsum("ijk,ijk->ij", b, c) * la + np.einsum("ijk,ijk->ij", c, a) * lb)
+        p = points[i:i + step]
+        # the vertices relative to p, by component: (n, F) arrays (elementwise, cache-friendly)
+        ax, ay, az = (A[k][None] - p[:, k, None] for k in range(3))
+        bx, by, bz = (B[k][None] - p[:, k, None] for k in range(3))
+        cx, cy, cz = (C[k][None] - p[:, k, None] for k in range(3))
+        la = np.sqrt(ax * ax + ay * ay + az * az)
+        lb = np.sqrt(bx * bx + by * by + bz * bz)
+        lc = np.sqrt(cx * cx + cy * cy + cz * cz)
+        det = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
+        den = la * lb * lc
+        den += (ax * bx + ay * by + az * bz) * lc
+        den += (bx * cx + by * cy + bz * cz) * la
+        den += (cx * ax + cy * ay + cz * az) * lb
         out[i:i + step] = np.arctan2(det, den).sum(axis=1) / (2.0 * math.pi)
     return out
 
