@@ -248,3 +248,54 @@ def object_caging_test(design, q1: float, q2: float, obj: ObjectModel, T_hand_ob
         esc.append(out)
         disp.append(far / MM)
     return ObjectCaging(not any(esc), tuple(dirs), tuple(esc), tuple(disp))
+
+
+@dataclass(frozen=True)
+class SphereVerdict:
+    """The sphere's verdict for a scaled object against MuJoCo's outcome with the real shape.
+
+    ``radius``: the certain inscribed radius (mm); ``sphere_holds``: the conditions at the
+    pose for that radius; ``clearance``: the placement's (mm), None without one; ``caged``,
+    ``grasp``: the caging test and the grasp test's status (None: not simulated).
+    """
+
+    name: str
+    scale: float
+    radius: float
+    sphere_holds: bool
+    clearance: float | None
+    caged: bool | None
+    grasp: str | None
+
+    @property
+    def agrees(self) -> bool | None:
+        """Whether the sphere's verdict matches the grasp test (None: not simulated)."""
+        return None if self.grasp is None else self.sphere_holds == (self.grasp == "grasped")
+
+
+def sphere_against_mujoco(design, specs, scales, pose=(0.0, 35.0), grasp: bool = True,
+                          foam=None, max_strain=None) -> list[SphereVerdict]:
+    """How conservative the sphere is (docs/objects.md): for each object of ``specs`` scaled
+    by each of ``scales`` about its frame's origin, the sphere's verdict at ``pose`` (deg)
+    against the caging test and (``grasp``) the grasp test with the real shape at its
+    placement. Where there is no placement nothing is simulated."""
+    from cagegrasp.design.objects import inscribed_sphere, load_object
+    from cagegrasp.kinematics.placement import Placement, search_placement
+    from cagegrasp.kinematics.quantities import check_pose
+    rows = []
+    for spec in specs:
+        base = load_object(spec)
+        for k in scales:
+            obj = base.scaled(float(k))
+            ins = inscribed_sphere(obj)
+            r = float(ins.best.certain)
+            holds = bool(check_pose(design, *pose, radius=r, foam=foam, max_strain=max_strain).holds)
+            pl = search_placement(design, obj, ins, *pose, foam, max_strain)
+            if not isinstance(pl, Placement):
+                rows.append(SphereVerdict(base.name, float(k), r, holds, None, None, None))
+                continue
+            caged = object_caging_test(design, *pose, obj, pl.T_hand_object, foam, max_strain).caged
+            g = (object_grasp_test(design, *pose, obj, pl.T_hand_object, foam, max_strain).status
+                 if grasp else None)
+            rows.append(SphereVerdict(base.name, float(k), r, holds, float(pl.clearance), caged, g))
+    return rows

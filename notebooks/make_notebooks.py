@@ -598,18 +598,28 @@ is returned (status `placement`):"""),
     r = optimize(design, object=spec, certify=False)
     print(f"{spec:9s} q1 {r.q1:7.3f}, q2 {r.q2:7.3f} deg, foam {r.foam:6.3f} mm, sphere margin "
           f"{r.result.margin:6.3f} mm, {r.status}, feasible {r.feasible}")"""),
-    ("md", """The physics check with the real shapes (`simulate --object`): MuJoCo pushes each placed object
-in turn along a set of directions, with the hand's joints welded at the pose and frictionless contacts,
-and reports whether it leaves the hand. The measured agreement over three scales of the six objects is
-`tests/benchmarks/bench_objects.py`'s table (docs/objects.md)."""),
-    ("code", """from cagegrasp.simulation_objects import object_caging_test
-for o in objects[4:] if QUICK else objects:
-    pl = placements[o.name]
-    if not isinstance(pl, Placement):
-        print(f"{o.name:20s} no placement: not simulated")
-        continue
-    out = object_caging_test(design, 0.0, 35.0, o, pl.T_hand_object)
-    print(f"{o.name:20s} caged in MuJoCo: {out.caged}")"""),
+    ("md", """**How conservative is the sphere?** The physics check with the real shapes (`simulate
+--object`) answers it by measurement. Each object is scaled about its frame's origin; at each scale
+the sphere's verdict (the conditions for its certain inscribed radius at `q1 = 0, q2 = 35` deg) is
+set against MuJoCo with the real shape at its placement: the caging test (pushes along the tip
+opening and the side gaps, joints welded, frictionless) and the grasp test (the fingers close from
+the open pose around the object, which is then held and shaken in six directions). Where the
+search finds no placement nothing is simulated. (The quick run of the test suite takes two objects
+and two scales.)"""),
+    ("code", """from cagegrasp.simulation_objects import sphere_against_mujoco
+scales = (0.9, 1.0) if QUICK else (0.8, 0.9, 1.0, 1.1)
+rows = sphere_against_mujoco(design, ["cylinder:42,80", "mug"] if QUICK else specs, scales)
+print(f"{'object':20s} {'scale':>5s} {'r used':>7s}  sphere  placement  caged  grasp test")
+for v in rows:
+    pl = "none" if v.clearance is None else f"{v.clearance:5.2f} mm"
+    print(f"{v.name:20s} {v.scale:5.2f} {v.radius:7.2f}  {str(v.sphere_holds):6s}  {pl:9s}  "
+          f"{'-' if v.caged is None else str(v.caged):5s}  {v.grasp or '-'}")
+sim = [v for v in rows if v.grasp is not None]
+safe = [v for v in sim if v.sphere_holds]
+conservative = [v for v in sim if not v.sphere_holds and v.grasp == "grasped"]
+print(f"\\nsimulated: {len(sim)} of {len(rows)}; the sphere holds in {len(safe)}, of which "
+      f"{sum(v.grasp == 'grasped' for v in safe)} grasped in MuJoCo; the sphere fails but MuJoCo "
+      f"grasps (conservative): {len(conservative)}; unplaced: {len(rows) - len(sim)}")"""),
 ]
 
 

@@ -100,9 +100,9 @@ def main() -> None:
         print(f"| {label} | {t * 1e3:.2f} ms | {t / u:.0f} | {target * 1e3:g} ms | "
               f"{'yes' if t <= target else 'NO'} |")
     print("\nThe sphere's verdict against MuJoCo (maeda2012 at q1 = 0, q2 = 35 deg; the caging "
-          "test with the real shape at its placement):\n")
-    print("| object | scale | r used (mm) | sphere holds | placement | MuJoCo caged |")
-    print("| --- | --- | --- | --- | --- | --- |")
+          "and grasp tests with the real shape at its placement):\n")
+    print("| object | scale | r used (mm) | sphere holds | placement | MuJoCo caged | grasp test |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
     for row in agreement:
         print("| " + " | ".join(str(x) for x in row) + " |")
 
@@ -111,25 +111,13 @@ SIX = ("box:100,90,88", "cylinder:42,80", "capsule:41,40", "ellipsoid:60,45,44",
 
 
 def sphere_against_mujoco(design, pose=(0.0, 35.0), scales=(0.9, 1.0, 1.1)):
-    """Rows (object, scale, radius, sphere verdict, placement, MuJoCo caged) for the six objects."""
-    from cagegrasp.design.objects import inscribed_sphere, load_object
-    from cagegrasp.kinematics.placement import Placement, search_placement
-    from cagegrasp.kinematics.quantities import check_pose
-    from cagegrasp.simulation_objects import object_caging_test
-    rows = []
-    for spec in SIX:
-        for k in scales:
-            obj = load_object(spec).scaled(k)
-            ins = inscribed_sphere(obj)
-            r = ins.best.certain
-            holds = check_pose(design, *pose, radius=r).holds
-            pl = search_placement(design, obj, ins, *pose)
-            if isinstance(pl, Placement):
-                caged = object_caging_test(design, *pose, obj, pl.T_hand_object).caged
-                rows.append((spec, k, f"{r:.2f}", holds, f"{pl.clearance:.2f} mm", caged))
-            else:
-                rows.append((spec, k, f"{r:.2f}", holds, "none", "-"))
-    return rows
+    """Rows (object, scale, radius, sphere verdict, placement, MuJoCo caged, grasp test) for the
+    six objects (cagegrasp.simulation_objects.sphere_against_mujoco)."""
+    from cagegrasp.simulation_objects import sphere_against_mujoco as verdicts
+    return [(v.name, v.scale, f"{v.radius:.2f}", v.sphere_holds,
+             "none" if v.clearance is None else f"{v.clearance:.2f} mm",
+             "-" if v.caged is None else v.caged, v.grasp or "-")
+            for v in verdicts(design, SIX, scales, pose)]
 
 
 if __name__ == "__main__":
