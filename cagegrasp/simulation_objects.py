@@ -268,9 +268,15 @@ class SphereVerdict:
     grasp: str | None
 
     @property
+    def held(self) -> bool | None:
+        """MuJoCo's counterpart of the sphere's claim: caged by the rigid parts (the caging
+        test) and grasped by the soft parts (the grasp test); None: not simulated."""
+        return None if self.grasp is None else bool(self.caged and self.grasp == "grasped")
+
+    @property
     def agrees(self) -> bool | None:
-        """Whether the sphere's verdict matches the grasp test (None: not simulated)."""
-        return None if self.grasp is None else self.sphere_holds == (self.grasp == "grasped")
+        """Whether the sphere's verdict matches :attr:`held` (None: not simulated)."""
+        return None if self.held is None else self.sphere_holds == self.held
 
 
 def sphere_against_mujoco(design, specs, scales, pose=(0.0, 35.0), grasp: bool = True,

@@ -133,24 +133,14 @@ def _prepared(obj: ObjectModel) -> Inscribed:
     return inscribed_sphere(obj)
 
 
-def prepare_object(obj, design=None, foam=None, max_strain=None,
-                   condition=None) -> tuple[ObjectModel, Inscribed]:
+def prepare_object(obj) -> tuple[ObjectModel, Inscribed]:
     """The object (from a spec, a file or itself) and its inscribed sphere, with its coal geometry
-    built (cached per object: a second call costs nothing).
-
-    With a ``design`` (and optionally the foam, ``max_strain`` and condition robot code will
-    ask ``select_pose`` with), the placement searches that ``select_pose(design, object=obj)``
-    needs are run now (the sphere's pose, and the grid poses tried after it), so that the
-    call itself costs the pose table's look-up and the re-check of the found placement at
-    its pose (the fit and the closing path, about a millisecond): the answer is the same
-    with or without this step, only its cost moves here.
-    """
+    built (cached per object: a second call costs nothing). For robot code,
+    :func:`cagegrasp.optimize.select.prepare` with ``object=`` then runs the placement
+    searches ``select_pose(design, object=obj)`` needs, once (module docstring)."""
     obj = load_object(obj)
     ins = _prepared(obj) if obj.is_primitive else inscribed_sphere_of(obj)
     object_geometry(obj)
-    if design is not None:
-        from cagegrasp.optimize.select import select_pose
-        select_objects(design, obj, foam, max_strain, condition=condition, solve=select_pose)
     return obj, ins
 
 

@@ -352,15 +352,23 @@ def _selector(design: HandDesign, max_strain: float, condition: str) -> Selector
 
 
 def prepare(design: HandDesign, foam=None, max_strain=None,
-            condition: str = DEFAULT_CONDITION) -> PoseTable:
+            condition: str = DEFAULT_CONDITION, object=None) -> PoseTable:
     """Build ahead of time the pose table of a foam (mm; default the design's): no call builds one.
+
+    ``object``: an object of any shape or a list of them (prepared with
+    :func:`~cagegrasp.optimize.objects.prepare_object` for the cheapest calls): their
+    placement searches for this foam run now too, so that ``select_pose(design,
+    object=...)`` costs the look-up and a re-check (docs/objects.md section 4).
 
     Returns:
         The :class:`PoseTable` (its ``build_s`` is the build time, s).
     """
     req = make_request(design, radius=1.0, foam=design.foam if foam is None else foam,
                        max_strain=max_strain, condition=condition)
-    return _selector(design, req.max_strain, req.condition).prepare(req.foam_bounds[0])
+    table = _selector(design, req.max_strain, req.condition).prepare(req.foam_bounds[0])
+    if object is not None:
+        select_pose(design, foam=foam, max_strain=max_strain, condition=condition, object=object)
+    return table
 
 
 def select_pose(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,

@@ -88,7 +88,7 @@ def _answer(res) -> tuple:
 
 
 def test_select_pose_object_is_a_function_of_its_input():
-    """The same answer searched cold, after prepare_object(obj, design) and from 4 threads at once;
+    """The same answer searched cold, after select.prepare(design, object=obj) and from 4 threads at once;
     a cached placement that no longer clears (a corrupted cache) is never returned: the re-check
     at the pose fails and the search runs again, and a fresh fit confirms the answer."""
     import dataclasses
@@ -100,7 +100,8 @@ def test_select_pose_object_is_a_function_of_its_input():
     mod.clear_placements()
     cold = _answer(select_pose(DESIGN, object=obj, exact=True))
     mod.clear_placements()
-    prepare_object(obj, DESIGN)
+    from cagegrasp.optimize.select import prepare
+    prepare(DESIGN, object=obj)
     assert _answer(select_pose(DESIGN, object=obj, exact=True)) == cold
     out, errors = [], []
 

@@ -50,6 +50,7 @@ def main() -> None:
     from cagegrasp.kinematics.placement import euler_zyz, fit, object_geometry, transform
     from cagegrasp.optimize import optimize, select_pose
     from cagegrasp.optimize.objects import clear_placements, prepare_object
+    from cagegrasp.optimize.select import prepare
 
     u = unit()
     rows = []
@@ -88,9 +89,9 @@ def main() -> None:
         rows.append((f"select_pose(object={spec}) prepared, placement searched ({res.status})",
                      t, 0.020))
         clear_placements()
-        prepare_object(obj, design)          # the searches run here (not counted)
+        prepare(design, object=obj)          # the searches run here (not counted)
         t = median_time(lambda: select_pose(design, object=obj), args.runs)
-        rows.append((f"select_pose(object={spec}) after prepare_object(obj, design) "
+        rows.append((f"select_pose(object={spec}) after prepare(design, object=obj) "
                      "(placement re-checked at the pose)", t, 0.020))
     agreement = sphere_against_mujoco(design)
     print(f"speed unit: {u * 1e6:.2f} us (median of 3000 reps)\n")
