@@ -605,7 +605,9 @@ set against MuJoCo with the real shape at its placement: the caging test (pushes
 opening and the side gaps, joints welded, frictionless) and the grasp test (the fingers close from
 the open pose around the object, which is then held and shaken in six directions). Where the
 search finds no placement nothing is simulated. (The quick run of the test suite takes two objects
-and two scales.)"""),
+and two scales.) The sphere's claim is both at once, caged by the rigid parts and grasped by the
+soft ones, so MuJoCo's counterpart is "caged and grasped"; a shape the foam holds under 1 g while a
+3 g push takes it out of the rigid cage is grasped but not caged."""),
     ("code", """from cagegrasp.simulation_objects import sphere_against_mujoco
 scales = (0.9, 1.0) if QUICK else (0.8, 0.9, 1.0, 1.1)
 rows = sphere_against_mujoco(design, ["cylinder:42,80", "mug"] if QUICK else specs, scales)
@@ -614,12 +616,14 @@ for v in rows:
     pl = "none" if v.clearance is None else f"{v.clearance:5.2f} mm"
     print(f"{v.name:20s} {v.scale:5.2f} {v.radius:7.2f}  {str(v.sphere_holds):6s}  {pl:9s}  "
           f"{'-' if v.caged is None else str(v.caged):5s}  {v.grasp or '-'}")
-sim = [v for v in rows if v.grasp is not None]
+sim = [v for v in rows if v.held is not None]
 safe = [v for v in sim if v.sphere_holds]
-conservative = [v for v in sim if not v.sphere_holds and v.grasp == "grasped"]
-print(f"\\nsimulated: {len(sim)} of {len(rows)}; the sphere holds in {len(safe)}, of which "
-      f"{sum(v.grasp == 'grasped' for v in safe)} grasped in MuJoCo; the sphere fails but MuJoCo "
-      f"grasps (conservative): {len(conservative)}; unplaced: {len(rows) - len(sim)}")"""),
+conservative = [v for v in sim if not v.sphere_holds and v.held]
+print(f"\\nsimulated: {len(sim)} of {len(rows)} (unplaced: {len(rows) - len(sim)}); the sphere "
+      f"holds in {len(safe)}, of which {sum(v.held for v in safe)} caged and grasped in MuJoCo; "
+      f"the sphere fails but MuJoCo cages and grasps (conservative): {len(conservative)}; "
+      f"grasped by the foam but not caged by the rigid parts: "
+      f"{sum(v.grasp == 'grasped' and not v.caged for v in sim)}")"""),
 ]
 
 
