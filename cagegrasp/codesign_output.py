@@ -98,8 +98,12 @@ def coverage_figure(result):
     return fig
 
 
-def write_outputs(result, out: str | Path) -> dict:
-    """Write :data:`FILES` into the folder ``out`` (created if its parent exists)."""
+def write_outputs(result, out: str | Path, payload: dict | None = None) -> dict:
+    """Write :data:`FILES` into the folder ``out`` (created if its parent exists).
+
+    ``payload``: the answer's JSON when it says more than ``result.to_json()`` (``codesign
+    --objects``: each object's placement, and a range's pose re-chosen for it); result.json
+    is then that, and the ranges' poses are its own."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InvalidParameterError("--out", str(out), "must be a folder")
@@ -108,8 +112,9 @@ def write_outputs(result, out: str | Path) -> dict:
     out.mkdir(exist_ok=True)
     d = result.design
     d.save(out / "design.toml")
-    (out / "result.json").write_text(json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n")
-    poses = [(r.q1, r.q2) for r in result.ranges]
+    data = result.to_json() if payload is None else payload
+    (out / "result.json").write_text(json.dumps(data, indent=2, allow_nan=False) + "\n")
+    poses = [(r["q1"], r["q2"]) for r in data["ranges"]]
     text = hand_urdf(d, d.foam)
     first, rest = text.split("\n", 1)
     head = (f"<!-- cagegrasp codesign: design {d.name}, foam {d.foam:g} mm; metres and radians; "
@@ -120,9 +125,9 @@ def write_outputs(result, out: str | Path) -> dict:
     from cagegrasp.view import answer_view
 
     views = []
-    for i, r in enumerate(result.ranges):
+    for i, (r, (q1, q2)) in enumerate(zip(result.ranges, poses)):
         name = f"view_{state_name(i)}.html"
-        answer_view(d, r.q1, r.q2, r.r_min, r.r_max, out / name,
+        answer_view(d, q1, q2, r.r_min, r.r_max, out / name,
                     title=f"{d.name} ({state_name(i)}): {r.r_min:g} to {r.r_max:g} mm")
         views.append(name)
     return {name: str(out / name) for name in FILES + tuple(views)}

@@ -292,15 +292,18 @@ def test_sweep_over_objects(tmp_path, capsys):
                  str(tmp_path / "x.csv")]) == 2
 
 
-def test_codesign_with_objects(capsys):
+def test_codesign_with_objects(tmp_path, capsys):
     """``codesign --objects`` with objects: each contributes its certain inscribed radius (40 mm
     for sphere:40, by hand) and is placed at its range's pose on the co-designed hand; a ball's
     clearance is, independently, the distance from its centre to the nearest rigid part minus
     its radius. The can has no placement there (exit 1, naming the part); a bad spec is exit 2."""
     base = ["codesign", "--base", "maeda2012", "--bounds", "design/codesign-example.toml",
             "--starts", "4", "--json"]
-    assert main(base + ["--objects", "sphere:40", "--objects", "dumbbell"]) == 0
+    assert main(base + ["--objects", "sphere:40", "--objects", "dumbbell", "--out",
+                        str(tmp_path / "cd")]) == 0
     d = json.loads(capsys.readouterr().out)
+    stored = json.loads((tmp_path / "cd" / "result.json").read_text())
+    assert stored["ranges"][1]["placement"] == d["ranges"][1]["placement"]
     r0, r1 = d["ranges"]
     dumbbell = inscribed_sphere(load_object("dumbbell")).best
     assert r0["r_min"] == r0["r_max"] == 40.0

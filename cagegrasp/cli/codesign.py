@@ -54,17 +54,17 @@ def cmd_codesign(args) -> int:
     finally:
         if bar is not None:
             bar.close()
-    files = None
-    if out is not None:
-        from cagegrasp.codesign_output import write_outputs
-
-        files = write_outputs(res, out)
     payload = res.to_json()
     blocked = None
     if placed:
         from cagegrasp.cli.objects import codesign_placements
 
         blocked = codesign_placements(res, pb, placed, payload, certify=not args.no_exact)
+    files = None
+    if out is not None:
+        from cagegrasp.codesign_output import write_outputs
+
+        files = write_outputs(res, out, payload if placed else None)
     if files:
         payload["files"] = files
     d = res.design
