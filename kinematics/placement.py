@@ -207,6 +207,7 @@ def rigid_parts(design: HandDesign, q1: float, q2: float, foam: float | None = N
     built once); a pose costs the forward kinematics and the placements.
     """
     import pinocchio as pin
+
     from cagegrasp.kinematics.hand_model import hand_model
     hm = hand_model(design)
     foam = float(design.foam if foam is None else foam)
@@ -229,6 +230,7 @@ def rigid_parts(design: HandDesign, q1: float, q2: float, foam: float | None = N
 def _part_shapes(design: HandDesign, foam: float, s: float) -> tuple:
     """``(geometry index, name, coal shape, moving, bounding radius)`` of each rigid part (mm)."""
     import coal
+
     from cagegrasp.kinematics.hand_model import hand_model
     hm = hand_model(design)
     half_t = design.link_thickness / 2.0

@@ -228,6 +228,7 @@ def recheck(design, obj, pl: Placement, foam, max_strain, path: bool = True) -> 
     :func:`~cagegrasp.kinematics.placement.closing_clearance`), or None when one is not
     positive."""
     import dataclasses
+
     from cagegrasp.kinematics.placement import closing_clearance, fit
     q1, q2 = pl.pose
     f = fit(design, obj, pl.T_hand_object, q1, q2, foam, max_strain)
