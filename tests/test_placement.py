@@ -245,3 +245,113 @@ def test_plot_and_simulate_with_an_object(tmp_path, capsys):
     assert "object_0" in (sim / "model.xml").read_text()
     assert main(["simulate", "maeda2012", "--q1", "0", "--q2", "35", "--object", "can",
                  "--radius", "40"]) == 2
+
+
+def _cylinder_samples(radius, height, step):
+    """Points of a z-axis cylinder's volume and of its surface (object frame, mm)."""
+    vol = _grid_in_box((radius, radius, height / 2), step)
+    vol = vol[np.hypot(vol[:, 0], vol[:, 1]) <= radius]
+    t = np.linspace(0, 2 * np.pi, 180, endpoint=False)
+    z = np.linspace(-height / 2, height / 2, 41)
+    side = np.stack([np.repeat(radius * np.cos(t)[None], len(z), 0),
+                     np.repeat(radius * np.sin(t)[None], len(z), 0),
+                     np.repeat(z[:, None], len(t), 1)], -1).reshape(-1, 3)
+    caps = vol[np.isclose(np.abs(vol[:, 2]), height / 2)]
+    return vol, np.concatenate([side, caps])
+
+
+def test_sweep_over_objects(tmp_path, capsys):
+    """``sweep --object``: the can's row is at its inscribed radius (40 mm, by hand: min(R, H/2)
+    of cylinder:42,80) and feasible only with a placement, which sampling of the can's volume
+    confirms at the row's pose; the box's sphere holds but its corners hit (placement_limiting
+    names the part); a resume with another object list is refused (exit 2) and leaves the file."""
+    out = tmp_path / "objects.csv"
+    argv = ["sweep", "maeda2012", "--object", "can", "--object", "box", "--out", str(out), "--json"]
+    assert main(argv) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s["written"] == 2 and [o["name"] for o in s["provenance"]["objects"]] == ["can", "box"]
+    from cagegrasp.studies.sweep import read_rows
+    rows = {r["object"]: r for r in read_rows(out)}
+    can, box = rows["can"], rows["box"]
+    assert float(can["r_min"]) == float(can["r_max"]) == 40.0
+    assert float(box["r_min"]) == 44.0                       # box:100,90,88: half its least edge
+    assert can["feasible"] == "true" and float(can["placement_clearance"]) > 0
+    q1, q2, foam = (float(can[k]) for k in ("q1", "q2", "foam"))
+    res = check_pose(DESIGN, q1, q2, radius=40.0, foam=foam)
+    assert res.margin > 0
+    obj = load_object("can")
+    pl = search_placement(DESIGN, obj, inscribed_sphere(obj), q1, q2, foam)
+    assert pl.clearance == pytest.approx(float(can["placement_clearance"]), abs=1e-6)
+    vol, surf = _cylinder_samples(42.0, 80.0, 4.0)
+    T = pl.T_hand_object
+    to_h = lambda p: p @ T[:3, :3].T + T[:3, 3]              # noqa: E731
+    parts = rigid_parts(DESIGN, q1, q2, foam)
+    assert not any(_inside_part(p, to_h(vol)).any() for p in parts)
+    nearest = min(_distance_to_part(p, to_h(surf)).min() for p in parts)
+    assert nearest >= pl.fit_clearance - 1e-6               # samples lie on the surface
+    assert nearest <= pl.fit_clearance + 1.5                # the side's sample spacing ~1.5 mm
+    assert box["feasible"] == "false" and float(box["margin"]) > 0
+    assert box["placement_clearance"] == "" and "hits" in box["placement_limiting"]
+    before = out.read_bytes()
+    assert main(["sweep", "maeda2012", "--object", "can", "--out", str(out)]) == 2
+    assert "objects" in capsys.readouterr().err
+    assert out.read_bytes() == before
+    assert main(["sweep", "maeda2012", "--object", "can", "--radius", "40", "--out",
+                 str(tmp_path / "x.csv")]) == 2
+
+
+def test_codesign_with_objects(tmp_path, capsys):
+    """``codesign --objects`` with objects: each contributes its certain inscribed radius (40 mm
+    for sphere:40, by hand) and is placed at its range's pose on the co-designed hand; a ball's
+    clearance is, independently, the distance from its centre to the nearest rigid part minus
+    its radius. The can has no placement there (exit 1, naming the part); a bad spec is exit 2."""
+    base = ["codesign", "--base", "maeda2012", "--bounds", "design/codesign-example.toml",
+            "--starts", "4", "--json"]
+    assert main(base + ["--objects", "sphere:40", "--objects", "dumbbell", "--out",
+                        str(tmp_path / "cd")]) == 0
+    d = json.loads(capsys.readouterr().out)
+    stored = json.loads((tmp_path / "cd" / "result.json").read_text())
+    assert stored["ranges"][1]["placement"] == d["ranges"][1]["placement"]
+    r0, r1 = d["ranges"]
+    dumbbell = inscribed_sphere(load_object("dumbbell")).best
+    assert r0["r_min"] == r0["r_max"] == 40.0
+    assert r1["r_min"] == pytest.approx(dumbbell.radius - dumbbell.bound, abs=1e-12)
+    assert d["feasible"] and d["certified"] and r0["object"]["name"] == "sphere:40"
+    from cagegrasp.design.hand import HandDesign
+    hand = HandDesign.from_dict(d["design"])
+    pl = r0["placement"]
+    centre = np.asarray(pl["position"], float)[None]
+    parts = rigid_parts(hand, r0["q1"], r0["q2"], d["foam"])
+    gap = min(_distance_to_part(p, centre)[0] for p in parts) - 40.0
+    assert pl["fit_clearance"] == pytest.approx(gap, abs=1e-3)   # coal's tolerance is 1e-4 mm
+    assert pl["clearance"] <= pl["fit_clearance"] + 1e-9     # clearance: grasp pose and path
+    assert r1["placement"]["clearance"] > 0
+    assert main(base + ["--objects", "can", "--objects", "30"]) == 1
+    d = json.loads(capsys.readouterr().out)
+    assert not d["feasible"] and d["sphere_feasible"] and d["ranges"][0]["placement"] is None
+    assert "can's" in d["ranges"][0]["placement_limiting"] and "can's" in d["limiting"]
+    assert main(base + ["--objects", "box:1"]) == 2
+    assert "--objects" in capsys.readouterr().err
+
+
+def test_mujoco_grasp_with_the_real_shape(capsys):
+    """The grasp test with the real shape: a sphere object agrees with the ball's own grasp test
+    (a second model builder: the ball of cagegrasp.sim.mjcf) at 40 mm (grasped: the soft condition
+    holds at (0, 35)) and at 25 mm (caged, not grasped: below the soft reach, the sphere
+    conditions fail); the can, closed from the open pose around its placement, is grasped with
+    the pose reached and the soft parts touching, from the command line (exit 0)."""
+    pytest.importorskip("mujoco")
+    from cagegrasp.sim.simulation import grasp_test
+    from cagegrasp.sim.simulation_objects import object_grasp_test
+    pose = (0.0, 35.0)
+    for r, expect in ((40.0, "grasped"), (25.0, "caged, not grasped")):
+        assert check_pose(DESIGN, *pose, radius=r).holds == (expect == "grasped")
+        obj = load_object(f"sphere:{r:g}")
+        pl = search_placement(DESIGN, obj, inscribed_sphere(obj), *pose)
+        g = object_grasp_test(DESIGN, *pose, obj, pl.T_hand_object)
+        assert g.status == grasp_test(DESIGN, *pose, r).status == expect
+    assert main(["simulate", "maeda2012", "--q1", "0", "--q2", "35", "--object", "can",
+                 "--test", "grasp", "--json"]) == 0
+    j = json.loads(capsys.readouterr().out)
+    assert j["grasped"] and j["grasp"]["status"] == "grasped" and "caging" not in j
+    assert j["grasp"]["touching_at_rest"] and j["grasp"]["pose_error"] < 1.0

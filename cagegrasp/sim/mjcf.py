@@ -276,7 +276,7 @@ def build_hand(design: HandDesign, q1_deg: float, q2_deg: float, radius: float, 
                   friction=[0.0, 0.0, 0.0], rgba=[0.2, 0.55, 0.9, 1.0])
     model = spec.compile()
     if soft:  # the direct stiffness needs the contacts' inverse weights (body_invweight0)
-        _foam_stiffness(spec, model, model.body("ball").id, k_foam)
+        set_foam_stiffness(spec, model, model.body("ball").id, k_foam)
         model = spec.compile()
     return _hand_indices(mujoco, model, spec, radius, welded, soft)
 
@@ -360,12 +360,14 @@ def _contacts(spec, design: HandDesign, foam: float, max_strain: float, soft: bo
         g.density = 0.0
 
 
-def _foam_stiffness(spec, model, ball_id: int, k_foam: float) -> None:
-    """Each soft layer's direct stiffness against the ball (:func:`foam_direct_stiffness`)."""
+def set_foam_stiffness(spec, model, body_id: int, k_foam: float) -> None:
+    """Each soft layer's direct stiffness against the body ``body_id`` (the ball, or an object in
+    its place), from the contacts' inverse weights of the compiled ``model``
+    (:func:`foam_direct_stiffness`); compile ``spec`` again to apply it."""
     for g in spec.geoms:
         if g.name.endswith("_soft"):
             gid = model.geom(g.name).id
-            w = model.body_invweight0[ball_id, 0] + model.body_invweight0[model.geom_bodyid[gid], 0]
+            w = model.body_invweight0[body_id, 0] + model.body_invweight0[model.geom_bodyid[gid], 0]
             stiff = foam_direct_stiffness(k_foam, w)
             g.solref = [-stiff, -2.0 * math.sqrt(stiff)]
 

@@ -96,33 +96,113 @@ def _primitive(shape, p, center):
     return shape, np.asarray(half, float) * MM, c
 
 
+def _add_object(mujoco, spec, obj: ObjectModel, T_hand_object: np.ndarray, rotate_geoms: bool):
+    """Add ``obj`` at its placement to ``spec`` as the free body ``object``. ``rotate_geoms``:
+    the body is unrotated and its geoms carry the rotation (so a free joint set to the
+    identity quaternion, as the ball's, keeps the placement); else the body is rotated."""
+    from cagegrasp.kinematics.placement import quaternion_wxyz
+    R = np.asarray(T_hand_object[:3, :3], float)
+    q = list(quaternion_wxyz(R))
+    body = spec.worldbody.add_body(name="object", pos=list(T_hand_object[:3, 3] * MM),
+                                   quat=[1.0, 0.0, 0.0, 0.0] if rotate_geoms else q)
+    body.add_freejoint(name="object")
+    types = {"sphere": mujoco.mjtGeom.mjGEOM_SPHERE, "box": mujoco.mjtGeom.mjGEOM_BOX,
+             "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+             "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID, "mesh": mujoco.mjtGeom.mjGEOM_MESH}
+    for k, (kind, size, centre) in enumerate(_geoms(obj)):
+        pos = R @ np.asarray(centre, float) if rotate_geoms else np.asarray(centre, float)
+        common = dict(name=f"object_{k}", type=types[kind], pos=list(pos), density=OBJECT_DENSITY,
+                      contype=1, conaffinity=1, condim=1, friction=[0.0, 0.0, 0.0],
+                      rgba=[0.2, 0.55, 0.9, 1.0])
+        if kind == "mesh":
+            v = np.asarray(size, float).reshape(-1, 3)
+            spec.add_mesh(name=f"object_piece_{k}",
+                          uservert=list((v @ R.T if rotate_geoms else v).ravel()))
+            body.add_geom(meshname=f"object_piece_{k}", **common)
+        else:
+            if rotate_geoms:
+                common["quat"] = q
+            body.add_geom(size=list(size), **common)
+    return body
+
+
 def build_object_hand(design, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
                       foam: float | None = None, max_strain: float | None = None):
     """``(model, spec, body id)``: the welded hand at ``(q1, q2)`` and ``obj`` at its placement."""
-    from cagegrasp.kinematics.placement import quaternion_wxyz
     from cagegrasp.sim.mjcf import build_hand, import_mujoco
     mujoco = import_mujoco()
     hm = build_hand(design, q1, q2, 1.0, foam=foam, max_strain=max_strain, welded=True,
                     soft=False)
     spec = hm.spec
     spec.delete(spec.body("ball"))
-    body = spec.worldbody.add_body(name="object", pos=list(T_hand_object[:3, 3] * MM),
-                                   quat=list(quaternion_wxyz(T_hand_object[:3, :3])))
-    body.add_freejoint(name="object")
-    types = {"sphere": mujoco.mjtGeom.mjGEOM_SPHERE, "box": mujoco.mjtGeom.mjGEOM_BOX,
-             "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
-             "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID, "mesh": mujoco.mjtGeom.mjGEOM_MESH}
-    for k, (kind, size, centre) in enumerate(_geoms(obj)):
-        common = dict(name=f"object_{k}", type=types[kind], pos=list(centre), density=OBJECT_DENSITY,
-                      contype=1, conaffinity=1, condim=1, friction=[0.0, 0.0, 0.0],
-                      rgba=[0.2, 0.55, 0.9, 1.0])
-        if kind == "mesh":
-            spec.add_mesh(name=f"object_piece_{k}", uservert=list(np.asarray(size).ravel()))
-            body.add_geom(meshname=f"object_piece_{k}", **common)
-        else:
-            body.add_geom(size=list(size), **common)
+    _add_object(mujoco, spec, obj, T_hand_object, rotate_geoms=False)
     model = spec.compile()
     return model, spec, model.body("object").id
+
+
+def object_grasp_hand(design, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
+                      foam: float | None = None, max_strain: float | None = None,
+                      foam_stiffness: float | None = None):
+    """``(MjHand, object geom ids)``: the grasp test's hand (position-controlled fingers,
+    soft layers) of :func:`cagegrasp.sim.mjcf.build_hand` with ``obj`` in the ball's place at its
+    placement; the soft layers' contact stiffness is set for the object's mass as
+    ``build_hand`` sets it for the ball's (:func:`cagegrasp.sim.mjcf.set_foam_stiffness`)."""
+    import dataclasses
+
+    from cagegrasp.kinematics.urdf import JOINT_ROLES
+    from cagegrasp.sim.mjcf import build_hand, import_mujoco, set_foam_stiffness
+    mujoco = import_mujoco()
+    hm = build_hand(design, q1, q2, 1.0, foam=foam, max_strain=max_strain,
+                    foam_stiffness=foam_stiffness, welded=False, soft=True)
+    spec = hm.spec
+    spec.delete(spec.body("ball"))
+    _add_object(mujoco, spec, obj, T_hand_object, rotate_geoms=True)
+    model = spec.compile()
+    bid = model.body("object").id
+    k_foam = design.foam_stiffness if foam_stiffness is None else float(foam_stiffness)
+    set_foam_stiffness(spec, model, bid, k_foam)
+    model = spec.compile()
+    name = lambda i: model.geom(i).name  # noqa: E731
+    ids = lambda pred: tuple(i for i in range(model.ngeom) if pred(name(i)))  # noqa: E731
+    mine = ids(lambda n: n.startswith("object_"))
+    jnt = model.joint("object").id
+    jq = tuple(int(model.jnt_qposadr[model.joint(joint).id]) for joint in JOINT_ROLES)
+    rigid = ids(lambda n: not n.startswith("object_") and not n.endswith("_soft")
+                and not n.endswith("_core"))
+    out = dataclasses.replace(
+        hm, model=model, spec=spec, radius=float(obj.support_radius()),
+        mass=float(model.body_subtreemass[bid]), ball_body=bid, ball_geom=mine[0],
+        qpos=int(model.jnt_qposadr[jnt]), dof=int(model.jnt_dofadr[jnt]), rigid=rigid,
+        soft=ids(lambda n: n.endswith("_soft")), core=ids(lambda n: n.endswith("_core")),
+        actuators=tuple(range(model.nu)), joints_qpos=jq)
+    return out, mine
+
+
+def object_grasp_test(design, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
+                      foam: float | None = None, max_strain: float | None = None,
+                      foam_stiffness: float | None = None, record: bool = False):
+    """The ball's grasp test (:func:`cagegrasp.sim.simulation.close_and_hold`) with the real shape:
+    the object floats at its placement, the fingers close from the open pose (the lower
+    limits) to ``(q1, q2)``, and the object is held and shaken along each direction; the
+    outcome is a :class:`cagegrasp.sim.simulation.GraspTest` (``grasped``, ``caged, not
+    grasped``, ``not held``, ...). The placement's closing check says the rigid parts do not
+    pass through the object on the way."""
+    import time
+
+    from cagegrasp.kinematics.quantities import pose_quantities
+    from cagegrasp.sim.mjcf import import_mujoco
+    from cagegrasp.sim.simulation import close_and_hold, open_pose
+    mujoco = import_mujoco()
+    q = pose_quantities(design, q1, q2, foam, max_strain)
+    wall0 = time.perf_counter()
+    hm, mine = object_grasp_hand(design, q.q1, q.q2, obj, T_hand_object, q.foam, q.max_strain,
+                                 foam_stiffness)
+    data = mujoco.MjData(hm.model)
+    qo = open_pose(design)
+    hm.set_pose(data, *qo)
+    start = np.asarray(T_hand_object[:3, 3], float)
+    return close_and_hold(mujoco, hm, data, (q.q1, q.q2), qo, start, record, wall0,
+                          body_geoms=mine)
 
 
 def object_model_xml(design, q1, q2, obj, T_hand_object, foam=None, max_strain=None) -> str:
@@ -163,3 +243,60 @@ def object_caging_test(design, q1: float, q2: float, obj: ObjectModel, T_hand_ob
         esc.append(out)
         disp.append(far / MM)
     return ObjectCaging(not any(esc), tuple(dirs), tuple(esc), tuple(disp))
+
+
+@dataclass(frozen=True)
+class SphereVerdict:
+    """The sphere's verdict for a scaled object against MuJoCo's outcome with the real shape.
+
+    ``radius``: the certain inscribed radius (mm); ``sphere_holds``: the conditions at the
+    pose for that radius; ``clearance``: the placement's (mm), None without one; ``caged``,
+    ``grasp``: the caging test and the grasp test's status (None: not simulated).
+    """
+
+    name: str
+    scale: float
+    radius: float
+    sphere_holds: bool
+    clearance: float | None
+    caged: bool | None
+    grasp: str | None
+
+    @property
+    def held(self) -> bool | None:
+        """MuJoCo's counterpart of the sphere's claim: caged by the rigid parts (the caging
+        test) and grasped by the soft parts (the grasp test); None: not simulated."""
+        return None if self.grasp is None else bool(self.caged and self.grasp == "grasped")
+
+    @property
+    def agrees(self) -> bool | None:
+        """Whether the sphere's verdict matches :attr:`held` (None: not simulated)."""
+        return None if self.held is None else self.sphere_holds == self.held
+
+
+def sphere_against_mujoco(design, specs, scales, pose=(0.0, 35.0), grasp: bool = True,
+                          foam=None, max_strain=None) -> list[SphereVerdict]:
+    """How conservative the sphere is (docs/objects.md): for each object of ``specs`` scaled
+    by each of ``scales`` about its frame's origin, the sphere's verdict at ``pose`` (deg)
+    against the caging test and (``grasp``) the grasp test with the real shape at its
+    placement. Where there is no placement nothing is simulated."""
+    from cagegrasp.design.objects import inscribed_sphere, load_object
+    from cagegrasp.kinematics.placement import Placement, search_placement
+    from cagegrasp.kinematics.quantities import check_pose
+    rows = []
+    for spec in specs:
+        base = load_object(spec)
+        for k in scales:
+            obj = base.scaled(float(k))
+            ins = inscribed_sphere(obj)
+            r = float(ins.best.certain)
+            holds = bool(check_pose(design, *pose, radius=r, foam=foam, max_strain=max_strain).holds)
+            pl = search_placement(design, obj, ins, *pose, foam, max_strain)
+            if not isinstance(pl, Placement):
+                rows.append(SphereVerdict(base.name, float(k), r, holds, None, None, None))
+                continue
+            caged = object_caging_test(design, *pose, obj, pl.T_hand_object, foam, max_strain).caged
+            g = (object_grasp_test(design, *pose, obj, pl.T_hand_object, foam, max_strain).status
+                 if grasp else None)
+            rows.append(SphereVerdict(base.name, float(k), r, holds, float(pl.clearance), caged, g))
+    return rows
