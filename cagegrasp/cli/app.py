@@ -142,7 +142,9 @@ def _in_flags(exc: BaseException, parser, args) -> BaseException:
     given = getattr(args, field, None)
     if flag is None or not text.startswith(field) or given is None:
         return exc
-    if not isinstance(given, str) and not _same(given, exc.value):  # a str: a spec the library parsed
+    # a str (or the strings of a repeated flag): a spec the library parsed
+    spec = isinstance(given, str) or (isinstance(given, list) and all(isinstance(g, str) for g in given))
+    if not spec and not _same(given, exc.value):
         return exc
     new = InvalidParameterError(flag, exc.value, exc.allowed)
     new.args = (flag + text[len(field):],)
