@@ -17,17 +17,7 @@ import statistics
 import time
 
 import numpy as np
-
-
-def unit(n: int = 3000) -> float:
-    v = np.arange(3.0)
-    w = np.ones((64, 3))
-    ts = []
-    for _ in range(n):
-        t = time.perf_counter()
-        np.linalg.norm(np.broadcast_to(v, (64, 3)) - w, axis=1).max()
-        ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
+from speed_unit import unit  # noqa: E402  (the benchmarks' shared speed unit)
 
 
 def median_time(fn, runs: int) -> float:

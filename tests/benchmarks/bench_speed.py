@@ -34,23 +34,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_optimize import CASES, clear_caches  # noqa: E402
+from speed_unit import unit  # noqa: E402  (the benchmarks' shared speed unit)
 
 from cagegrasp.design.hand import load_design  # noqa: E402
 from cagegrasp.optimize import select  # noqa: E402
 from cagegrasp.optimize.evaluate import fast_quantities  # noqa: E402
 from cagegrasp.optimize.optimizer import optimize  # noqa: E402
 from cagegrasp.optimize.select import prepare, select_pose  # noqa: E402
-
-
-def unit(n: int = 3000) -> float:
-    """The speed unit (s): see the module docstring."""
-    v, w = np.arange(3.0), np.ones((64, 3))
-    ts = []
-    for _ in range(n):
-        t = time.perf_counter()
-        np.linalg.norm(np.broadcast_to(v, (64, 3)) - w, axis=1).max()
-        ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
 
 
 def select_times(calls: int, baseline: dict | None = None) -> dict:

@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+from speed_unit import unit as speed_unit  # noqa: E402  (the benchmarks' shared speed unit)
 
 from cagegrasp.design.hand import load_design
 from cagegrasp.studies.view import hand_view
@@ -29,14 +29,6 @@ CASES = (("maeda2012", 42.5), ("compact_gripper", 21.0))
 MAX_BYTES, MAX_SECONDS = 2_000_000, 5.0
 
 
-def speed_unit(n: int = 3000) -> float:
-    v, w = np.arange(3.0), np.ones((64, 3))
-    ts = []
-    for _ in range(n):
-        t = time.perf_counter()
-        np.linalg.norm(np.broadcast_to(v, (64, 3)) - w, axis=1).max()
-        ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
 
 
 def main(argv=None) -> int:
