@@ -14,8 +14,9 @@ $(BIN)/.installed: pyproject.toml
 run: $(BIN)/.installed
 	$(BIN)/cagegrasp optimize maeda2012 --r-min 40 --r-max 45
 
+# the suite on every CPU (pytest-xdist; one file per worker, so a module's fixtures are built once)
 test: $(BIN)/.installed browser
-	$(BIN)/python -m pytest -q --durations=10
+	$(BIN)/python -m pytest -q -n auto --dist loadfile --durations=10
 
 # Debian's chromium for the browser test of the 3-D view (tests/test_view_browser.py):
 # installed with apt-get when absent and running as root; otherwise that test is skipped.
