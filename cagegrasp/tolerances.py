@@ -115,6 +115,27 @@ BISECT_EPS = 2e-3
 #: tolerance: the 5% left absorbs :data:`FP_SLACK` and the bisection width.
 SAFETY = 0.95
 
+#: A ratio of lengths (a spacing over a spacing, a fine index over the
+#: subdivision) within this of an integer is that integer when it is rounded to a
+#: node count or a grid index: the float error of such a ratio is ~1e-15, and a
+#: ratio that is an integer on paper must not gain a node (or lose one).
+INDEX_ROUND = 1e-9
+
+#: Relative: an error bound within ``tolerance * (1 + BOUND_RTOL)`` meets the
+#: tolerance (the bound and the tolerance are computed by different float
+#: expressions of the same spacing; a real miss is percents, not 1e-6).
+BOUND_RTOL = 1e-6
+
+#: mm: the escape threshold's bracket starts this far above the anchor's own
+#: weight, so the anchor is not connected at the bracket's open end; far below
+#: :data:`BISECT_EPS`, so it never widens a bound.
+ANCHOR_ABOVE = 1e-6
+
+#: mm: with one grid (no neck box) the upper end of ``E``'s bracket is this far
+#: above its bound ``e* + b + FP_SLACK``: the bracket is half-open, and 1e-4 mm is
+#: well inside the 5 % of the tolerance that :data:`SAFETY` leaves.
+OPEN_END = 1e-4
+
 # ------------------------------------------------------------------ certification
 #: mm: the finest tolerance the certification's one automatic tightening goes to
 #: (an undecided verdict at EXACT_TOLERANCE is checked once more at

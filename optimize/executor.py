@@ -94,7 +94,8 @@ class ExecutorSpec:
         return "in process" if self.jobs == 1 else f"LocalCluster of {self.jobs} worker processes"
 
 
-def executor_spec(jobs=None, scheduler: str | None = None, timeout=None) -> ExecutorSpec:
+def executor_spec(jobs: int | None = None, scheduler: str | None = None,
+                  timeout: float | None = None) -> ExecutorSpec:
     """Validate ``jobs`` / ``scheduler`` / ``timeout`` (``--jobs``, ``--scheduler``,
     ``--scheduler-timeout``, s); the environment's :data:`ENV_ADDRESS` is used when
     neither ``jobs`` nor ``scheduler`` is given (and named in its errors)."""
@@ -130,7 +131,7 @@ def _host_ok(host: str) -> bool:
     return len(host) <= 253 and all(_HOST_LABEL.match(x) for x in labels)
 
 
-def check_address(scheduler, field: str = "scheduler") -> str:
+def check_address(scheduler: str, field: str = "scheduler") -> str:
     """``tcp://HOST:PORT`` of a scheduler address (module docstring), else an error naming ``field``."""
     allowed = "must be a scheduler address tcp://HOST:PORT (or HOST:PORT), e.g. tcp://127.0.0.1:8786"
     if not isinstance(scheduler, str):
@@ -326,6 +327,7 @@ class Executor:
                 f.release()
 
 
-def executor(jobs=None, scheduler: str | None = None, timeout=None) -> Executor:
+def executor(jobs: int | None = None, scheduler: str | None = None,
+             timeout: float | None = None) -> Executor:
     """An :class:`Executor` from ``--jobs`` / ``--scheduler`` / ``--scheduler-timeout`` values (validated)."""
     return Executor(executor_spec(jobs, scheduler, timeout))

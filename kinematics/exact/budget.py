@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 from cagegrasp.design.scalars import real
 from cagegrasp.exceptions import BudgetExceededError, InvalidParameterError, ResourceLimitError
@@ -41,7 +42,7 @@ DEFAULT_MAX_BYTES = 2.0 * GIB   #: default memory budget of one exact check
 DEFAULT_MAX_SECONDS = 60.0      #: default time budget of one exact check
 BASE_BYTES = 0.3 * GIB          #: the process, the coarse grid and its graphs
 BYTES_PER_NODE = 48.0           #: peak bytes per fine node alive (fields, labels, weights)
-SECONDS_PER_NODE = 1.5e-6       #: seconds per fine node laid (evaluation, bisection)
+SECONDS_PER_NODE = 1.5e-6       #: seconds per fine node laid (evaluation, bisection)  # tol-ok: a measured cost
 MIN_BYTES = 0.5 * GIB           #: the smallest memory budget accepted
 MIN_SECONDS = 1.0               #: the smallest time budget accepted
 MAX_BYTES = 1024.0 * GIB        #: the largest memory budget accepted (1 TiB)
@@ -89,7 +90,7 @@ def _round_up(x: float, digits: int = 2) -> float:
     if x <= 0 or not math.isfinite(x):
         return x
     e = math.floor(math.log10(x)) - digits + 1
-    return math.ceil(x / 10.0 ** e * (1 - 1e-12)) * 10.0 ** e
+    return math.ceil(x / 10.0 ** e * (1 - 1e-12)) * 10.0 ** e  # tol-ok: a value already round stays
 
 
 class Tracker:
@@ -129,7 +130,8 @@ class Tracker:
             lo, hi = (mid, hi) if ok(mid) else (lo, mid - 1)
         return lo
 
-    def preflight(self, nodes_at, k_want: int, alive_other: int, H: float, base_laid: int) -> None:
+    def preflight(self, nodes_at: Callable[[int], int], k_want: int, alive_other: int, H: float,
+                  base_laid: int) -> None:
         """Refuse now if boxes of ``nodes_at(k)`` nodes at ``k_want`` cannot fit a fresh budget.
 
         The estimate of a check before its fine boxes are laid: the neck boxes of
@@ -157,7 +159,7 @@ class Tracker:
             over = (alive_other + nodes_at(1)) / max(self.budget.live_nodes, 1)
             self.need(H * max(over, 1.0) ** (1.0 / self.dim) / self.escape_factor)
 
-    def subdivision(self, nodes_at, k_now: int, k_want: int, alive_other: int, H: float) -> int:
+    def subdivision(self, nodes_at: Callable[[int], int], k_now: int, k_want: int, alive_other: int, H: float) -> int:
         """The largest subdivision in ``[k_now, k_want]`` whose boxes fit now; records a block.
 
         ``nodes_at(k)``: the nodes the boxes would have at subdivision ``k``;

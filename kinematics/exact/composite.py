@@ -45,6 +45,10 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from cagegrasp.kinematics.exact.grid import Grid, cross, interface_pairs, open_faces
+from cagegrasp.tolerances import ANCHOR_ABOVE
+
+#: The weights of the composite graph: the coarse grid's and each neck box's (mm).
+Weights = tuple[np.ndarray, list[np.ndarray]]
 
 
 class Composite:
@@ -115,14 +119,14 @@ class Composite:
         self.n_fine = sum(box["grid"].size for box in self.boxes)
 
     @property
-    def fine(self):
+    def fine(self) -> list[Grid]:
         return [box["grid"] for box in self.boxes]
 
     @property
-    def f_f(self):
+    def f_f(self) -> list[np.ndarray]:
         return [box["f"] for box in self.boxes]
 
-    def weights(self, side: str):
+    def weights(self, side: str) -> Weights:
         """``w-`` (``side="lower"``) or ``w+`` (``"upper"``) on every grid (module docstring)."""
         H, d, fp = self.coarse.h, self.coarse.dim, self.fp
         if side == "lower":
@@ -175,7 +179,7 @@ class Composite:
         seed_labels = np.unique(np.concatenate(seeds))
         return lab_c, labs, comp, int(start), seed_labels[seed_labels > 0]
 
-    def connected(self, weights, t: float, blocked=None) -> bool:
+    def connected(self, weights: Weights, t: float, blocked: int | None = None) -> bool:
         """Whether the anchor reaches a seed through vertices with weight ``>= t``.
 
         ``blocked``: a box whose nodes are all taken as impassable (a diagnosis).
@@ -183,7 +187,8 @@ class Composite:
         _, _, comp, start, seeds = self._labels(weights, t, False, blocked)
         return bool(start > 0 and seeds.size and np.any(comp[seeds] == comp[start]))
 
-    def component(self, weights, t: float, strict: bool = False):
+    def component(self, weights: Weights, t: float, strict: bool = False
+                  ) -> tuple[np.ndarray, list[np.ndarray]]:
         """The anchor's component of ``{w >= t}`` (``{w > t}`` if ``strict``).
 
         Returns ``(coarse mask, [fine masks])``, all empty when the anchor is not in the set.
@@ -196,7 +201,7 @@ class Composite:
         return good[lab_c], [good[lab] for lab in labs]
 
     def bottleneck(self, side: str, lo: float, hi: float, eps: float,
-                   weights=None) -> tuple[float, float]:
+                   weights: Weights | None = None) -> tuple[float, float]:
         """Bracket ``[lo, hi)`` of the anchor's bottleneck value for weights ``side``.
 
         ``lo`` is a level at which the anchor is connected to a seed, ``hi`` one at
@@ -208,7 +213,7 @@ class Composite:
             wa = float(w[1][b][idx])
         else:
             wa = float(w[0][self.anchor])
-        hi = min(hi, wa + 1e-6)
+        hi = min(hi, wa + ANCHOR_ABOVE)
         lo = min(lo, hi - eps)
         step = max(hi - lo, eps)
         while not self.connected(w, lo):
@@ -224,6 +229,6 @@ class Composite:
                 hi = mid
         return lo, hi
 
-    def limiting_boxes(self, weights, t: float) -> list[int]:
+    def limiting_boxes(self, weights: Weights, t: float) -> list[int]:
         """The boxes that every connection at level ``t`` passes through."""
         return [b for b in range(len(self.boxes)) if not self.connected(weights, t, blocked=b)]

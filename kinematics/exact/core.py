@@ -48,7 +48,14 @@ from cagegrasp.kinematics.exact.budget import Budget, Tracker
 from cagegrasp.kinematics.exact.composite import Composite
 from cagegrasp.kinematics.exact.escape import escape_field, neck_boxes, pocket_sup
 from cagegrasp.kinematics.exact.grid import Grid, subtract_box
-from cagegrasp.tolerances import BISECT_EPS, FP_SLACK, SAFETY
+from cagegrasp.tolerances import (
+    BISECT_EPS,
+    BOUND_RTOL,
+    FP_SLACK,
+    INDEX_ROUND,
+    OPEN_END,
+    SAFETY,
+)
 
 COARSE_NODES = 90_000   #: coarse grid size (3-D); 2-D uses COARSE_NODES_2D
 COARSE_NODES_2D = 120_000
@@ -145,9 +152,9 @@ def solve(problem: CageProblem, tolerance: float, method: str = "refined",
         for attempt in range(3):
             out = _solve_at(problem, H, hE, hS, "refined", tolerance, tracker)
             worst = _worst(out)
-            if tracker.blocked and worst > tolerance * (1 + 1e-6):
+            if tracker.blocked and worst > tolerance * (1 + BOUND_RTOL):
                 raise tracker.refuse()
-            if (worst <= tolerance * (1 + 1e-6) or H <= hE * 1.0001 or attempt == 2
+            if (worst <= tolerance * (1 + BOUND_RTOL) or H <= hE * 1.0001 or attempt == 2
                     or out.info["coarse_nodes"] * 2 ** problem.dim > MAX_COARSE_NODES):
                 break
             tracker.clock()
@@ -191,7 +198,7 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     e_c = escape_field(f_c, seeds_c)
     e_star = float(e_c[a])
     aH, bH = coarse.edge_loss, coarse.cover
-    kmax = max(1, math.ceil(H / hE - 1e-9))
+    kmax = max(1, math.ceil(H / hE - INDEX_ROUND))
     comp, L, U = None, -math.inf, math.inf
     if kmax > 1 and method == "refined":  # the first band's boxes at kmax: refuse now if too many
         raw = neck_boxes(f_c, seeds_c, a, e_star - aH - bH - 0.25 * H, e_star + aH + 0.1 * H, margin=1)
@@ -216,7 +223,7 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     zone_c, zone_f = comp.component(comp.weights("upper"), U)
     certain, certain_f = comp.component(comp.weights("lower"), U, strict=True)
     necks = list(zip(comp.fine, comp.f_f, zone_f, certain_f))
-    kS = max(1, math.ceil(2.0 * H / hS - 1e-9))  # half the needed spacing: boxes are small
+    kS = max(1, math.ceil(2.0 * H / hS - INDEX_ROUND))  # half the needed spacing: boxes are small
     for name, body in (("fit", p.fit), ("soft", p.soft)):
         tracker.clock()
         g_c = body.evaluate(coarse.axes(), p.dtype)
@@ -255,7 +262,7 @@ def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo,
                      p.seeds, a, fp)
     tracker.lay(held + comp.n_fine, comp.n_fine)
     if not boxes:  # one grid: BN(w-) = e* - H/2, BN(w+) = e* + b; U just above it
-        return comp, e_star - aH - fp, e_star + bH + fp + 1e-4
+        return comp, e_star - aH - fp, e_star + bH + fp + OPEN_END
     L = comp.bottleneck("lower", e_star - aH - bH - H, e_star + aH + H, BISECT_EPS)[0]
     w_up = comp.weights("upper")
     t_conn, U = comp.bottleneck("upper", L, L + 2.0 * (aH + bH) + H, BISECT_EPS, w_up)
@@ -292,7 +299,7 @@ def _subdivision(drop: float, H: float, hE: float, d: int, kmax: int) -> int:
     """
     allow = max(drop, 0.0) + 0.5 * hE * math.sqrt(d)
     h = min(H, max(hE, 2.0 * allow / (1.0 + math.sqrt(d))))
-    return min(kmax, max(1, math.ceil(H / h - 1e-9)))
+    return min(kmax, max(1, math.ceil(H / h - INDEX_ROUND)))
 
 
 def _disjoint(boxes):

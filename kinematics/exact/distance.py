@@ -37,6 +37,7 @@ from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.hand_model import hand_model
@@ -97,7 +98,7 @@ class Primitive:
         ends = [c + s * self.half[2] * R[:, 2] for s in (-1.0, 1.0)]
         return max(math.hypot(e[0], e[1]) for e in ends) + float(self.half[0])
 
-    def signed_distance(self, coords: Sequence[np.ndarray], dtype=np.float32) -> np.ndarray:
+    def signed_distance(self, coords: Sequence[np.ndarray], dtype: type = np.float32) -> np.ndarray:
         """Exact signed distance at broadcast coordinates ``coords`` (mm)."""
         d = [np.asarray(x, dtype) - dtype(c) for x, c in zip(coords, self.centre)]
         u = []
@@ -105,7 +106,7 @@ class Primitive:
             acc = 0
             for j in range(3):
                 rji = self.rotation[j, i]
-                if abs(rji) > 1e-12:
+                if abs(rji) > 1e-12:  # tol-ok: a rounding zero of a rotation, skipped (< 1e-9 mm)
                     acc = acc + dtype(rji) * d[j]
             u.append(acc)  # a rotation's column is never all zero
         if self.kind == "box":
@@ -123,13 +124,14 @@ class Primitive:
         return np.sqrt(out2) + np.minimum(inner, dtype(0))
 
 
-def box(centre, rotation, half) -> Primitive:
+def box(centre: ArrayLike, rotation: ArrayLike, half: ArrayLike) -> Primitive:
     """A box: centre (3,), rotation (3, 3) with the box's axes as columns, half extents (3,)."""
     return Primitive("box", np.asarray(centre, float), np.asarray(rotation, float),
                      np.asarray(half, float), "box")
 
 
-def cylinder(centre, axis, radius: float, half_length: float, role: str = "cylinder") -> Primitive:
+def cylinder(centre: ArrayLike, axis: ArrayLike, radius: float, half_length: float,
+             role: str = "cylinder") -> Primitive:
     """A finite cylinder: centre, axis direction (3,), radius and half length (mm)."""
     a = np.asarray(axis, float)
     a = a / np.linalg.norm(a)
@@ -161,7 +163,7 @@ class BodySet:
     def __add__(self, other: "BodySet") -> "BodySet":
         return BodySet(self.primitives + other.primitives)
 
-    def extent(self, exclude_roles=("palm",)) -> tuple[float, float, float]:
+    def extent(self, exclude_roles: tuple[str, ...] = ("palm",)) -> tuple[float, float, float]:
         """``(r_max, z_min, z_max)``: largest horizontal radius and height range (mm).
 
         ``r_max`` bounds ``sqrt(x^2 + y^2)`` over every primitive not in
@@ -176,7 +178,7 @@ class BodySet:
             r_max = max(r_max, p.horizontal_radius())
         return r_max, z_lo, z_hi
 
-    def evaluate(self, axes: Sequence[np.ndarray], dtype=np.float32) -> np.ndarray:
+    def evaluate(self, axes: Sequence[np.ndarray], dtype: type = np.float32) -> np.ndarray:
         """The field on the grid of ``axes`` (three 1-D arrays, mm), shape ``(nx, ny, nz)``.
 
         The grid is cut into blocks; in each block a primitive is skipped when a
@@ -212,7 +214,7 @@ class BodySet:
             best = sd if best is None else np.minimum(best, sd)
         return np.broadcast_to(best, shape)
 
-    def at_points(self, points: np.ndarray, dtype=np.float64) -> np.ndarray:
+    def at_points(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
         """The field at an array of points ``(n, 3)`` (mm), no culling."""
         pts = np.asarray(points, np.float64)
         coords = [pts[:, i] for i in range(3)]
@@ -306,7 +308,7 @@ class DiscSet:
     centres: np.ndarray  # (n, 2)
     radius: float
 
-    def evaluate(self, axes: Sequence[np.ndarray], dtype=np.float32) -> np.ndarray:
+    def evaluate(self, axes: Sequence[np.ndarray], dtype: type = np.float32) -> np.ndarray:
         """``min_i |p - c_i| - radius`` on the grid of ``axes`` (two 1-D arrays, mm)."""
         dtype = np.dtype(dtype).type
         x = np.asarray(axes[0], np.float64)[:, None]
@@ -318,7 +320,7 @@ class DiscSet:
             best = d if best is None else np.minimum(best, d)
         return best - dtype(self.radius)
 
-    def at_points(self, points: np.ndarray, dtype=np.float64) -> np.ndarray:
+    def at_points(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
         pts = np.asarray(points, np.float64)
         d = np.linalg.norm(pts[:, None, :] - self.centres[None, :, :], axis=2)
         return (d.min(axis=1) - self.radius).astype(dtype)

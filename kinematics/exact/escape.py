@@ -24,14 +24,24 @@ The three numerical steps of the exact checker (docs/geometry.md section 6):
 from __future__ import annotations
 
 import math
+from typing import Protocol, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import ndimage as ndi
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from skimage.morphology import reconstruction
 
 from cagegrasp.kinematics.exact.grid import Grid, cross, open_faces
+
+
+class Field(Protocol):
+    """A distance field (mm): on the grid of ``axes`` and at points ``(n, 3)``."""
+
+    def evaluate(self, axes: Sequence[np.ndarray]) -> np.ndarray: ...
+
+    def at_points(self, points: np.ndarray) -> np.ndarray: ...
 
 #: Neck detection: a node is on a route if its route length (coarse steps) is
 #: within NECK_SLACK of the route length at the nearest bisector node.
@@ -45,7 +55,7 @@ def escape_field(f: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     return reconstruction(seed, f, method="dilation", footprint=cross(f.ndim)).astype(f.dtype)
 
 
-def component_of(mask: np.ndarray, index, struct=None) -> np.ndarray:
+def component_of(mask: np.ndarray, index: tuple[int, ...], struct: np.ndarray | None = None) -> np.ndarray:
     """The 6-connected component of ``mask`` containing node ``index`` (empty if not in it)."""
     lab, _ = ndi.label(mask, struct if struct is not None else cross(mask.ndim))
     key = lab[tuple(index)]
@@ -102,7 +112,7 @@ def _distance(g, index, sources: np.ndarray, owners: bool = False):
     return dist.reshape(shape), owner.reshape(shape)
 
 
-def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor, t_lo: float, t_hi: float,
+def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor: tuple[int, ...], t_lo: float, t_hi: float,
                margin: int, max_boxes: int = 16) -> list[tuple[np.ndarray, np.ndarray]]:
     """Boxes (coarse node index ranges) around the anchor's escape routes in a band.
 
@@ -158,7 +168,7 @@ def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor, t_lo: float, t_hi: floa
     return boxes[:max_boxes]
 
 
-def merge_boxes(boxes):
+def merge_boxes(boxes: Sequence[tuple[ArrayLike, ArrayLike]]) -> list[tuple[np.ndarray, np.ndarray]]:
     """Merge boxes (inclusive node ranges) that overlap or touch, until none do."""
     boxes = [(np.array(a), np.array(b)) for a, b in boxes]
     changed = True
@@ -187,7 +197,7 @@ def merge_boxes(boxes):
 
 
 def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndarray,
-               necks: list, g_field, f_field, k: int, escape_hi: float, fp: float,
+               necks: list, g_field: Field, f_field: Field, k: int, escape_hi: float, fp: float,
                max_nodes: int = 2_000_000) -> dict:
     """Bounds of ``sup g`` over the cage pocket ``Q``, refined on fine boxes.
 

@@ -15,9 +15,13 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import ndimage as ndi
+
+from cagegrasp.tolerances import INDEX_ROUND
 
 
 def cross(dim: int) -> np.ndarray:
@@ -54,25 +58,25 @@ class Grid:
     def axes(self) -> list[np.ndarray]:
         return [o + self.h * np.arange(n) for o, n in zip(self.origin, self.shape)]
 
-    def point(self, index) -> np.ndarray:
+    def point(self, index: Sequence[int]) -> np.ndarray:
         return self.origin + self.h * np.asarray(index, float)
 
-    def box(self, lo, hi, k: int) -> "Grid":
+    def box(self, lo: ArrayLike, hi: ArrayLike, k: int) -> "Grid":
         """The fine grid of spacing ``h / k`` on the closed box between nodes ``lo`` and ``hi``."""
         lo, hi = np.asarray(lo), np.asarray(hi)
         return Grid(self.origin + self.h * lo, self.h / k, tuple(int(n) for n in (hi - lo) * k + 1))
 
     @staticmethod
-    def aligned(anchor, lower, upper, h: float) -> "Grid":
+    def aligned(anchor: ArrayLike, lower: ArrayLike, upper: ArrayLike, h: float) -> "Grid":
         """A grid of spacing ``h`` covering ``[lower, upper]`` with ``anchor`` on a node."""
         anchor, lower, upper = (np.asarray(v, float) for v in (anchor, lower, upper))
-        below = np.ceil((anchor - lower) / h - 1e-9)
+        below = np.ceil((anchor - lower) / h - INDEX_ROUND)
         origin = anchor - below * h
-        shape = np.ceil((upper - origin) / h - 1e-9).astype(int) + 1
+        shape = np.ceil((upper - origin) / h - INDEX_ROUND).astype(int) + 1
         return Grid(origin, float(h), tuple(int(n) for n in shape))
 
 
-def open_faces(lo, hi, shape) -> list[tuple[int, int]]:
+def open_faces(lo: np.ndarray, hi: np.ndarray, shape: Sequence[int]) -> list[tuple[int, int]]:
     """The faces ``(axis, 0 | 1)`` of box ``[lo, hi]`` that do not lie on the grid's boundary.
 
     A face on the grid's boundary is a wall: no point beyond it is ever mapped
@@ -87,7 +91,8 @@ def open_faces(lo, hi, shape) -> list[tuple[int, int]]:
     return out
 
 
-def interface_pairs(fine_shape, k: int, lo, faces) -> tuple[np.ndarray, np.ndarray]:
+def interface_pairs(fine_shape: Sequence[int], k: int, lo: np.ndarray,
+                    faces: Sequence[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
     """Interface edges of a box: flat-free ``(coarse index (n, d), fine index (n, d))``.
 
     Each fine node on an open face is joined to the coarse nodes within
@@ -96,14 +101,14 @@ def interface_pairs(fine_shape, k: int, lo, faces) -> tuple[np.ndarray, np.ndarr
     """
     fine_shape = np.asarray(fine_shape)
     d = len(fine_shape)
-    tol = 0.5 * (1.0 + 1.0 / k) + 1e-9
+    tol = 0.5 * (1.0 + 1.0 / k) + INDEX_ROUND
     pc, pf = [], []
     for ax, side in faces:
         sub = tuple(int(n) for i, n in enumerate(fine_shape) if i != ax)
         idx = np.indices(sub).reshape(d - 1, -1)
         f_idx = np.insert(idx, ax, 0 if side == 0 else fine_shape[ax] - 1, axis=0).T
         c = f_idx / k
-        lo_c, hi_c = np.floor(c + 1e-9), np.ceil(c - 1e-9)
+        lo_c, hi_c = np.floor(c + INDEX_ROUND), np.ceil(c - INDEX_ROUND)
         for choice in itertools.product((0, 1), repeat=d):
             v = np.where(np.array(choice, bool), hi_c, lo_c)
             ok = np.all(np.abs(c - v) <= tol, axis=1)
@@ -114,7 +119,8 @@ def interface_pairs(fine_shape, k: int, lo, faces) -> tuple[np.ndarray, np.ndarr
     return np.concatenate(pc), np.concatenate(pf)
 
 
-def subtract_box(b, a):
+def subtract_box(b: tuple[ArrayLike, ArrayLike], a: tuple[ArrayLike, ArrayLike]
+                 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """``b`` minus the interior of ``a`` as disjoint boxes (inclusive node ranges) sharing faces."""
     blo, bhi = np.array(b[0]), np.array(b[1])
     alo, ahi = np.array(a[0]), np.array(a[1])

@@ -48,11 +48,11 @@ def _anchor(centres: np.ndarray, rigid: DiscSet) -> np.ndarray:
         bary = (cand - centres[0]) @ inv.T
         cand = cand[(bary >= 0).all(axis=1) & (bary.sum(axis=1) <= 1)]
         vals = rigid.at_points(cand)
-        if vals.max() > value + 1e-12:
+        if vals.max() > value + 1e-12:  # tol-ok: an improvement above float64 rounding (mm)
             best, value = cand[np.argmax(vals)], float(vals.max())
         else:
             span /= 4.0
-        if span < 1e-6:
+        if span < 1e-6:  # tol-ok: mm, the search step below any tolerance the check takes
             break
     return best
 
