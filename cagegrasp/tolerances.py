@@ -37,6 +37,21 @@ PALM_TOL = 1e-9
 #: printed and read back (or converted deg -> rad -> deg) is never rejected.
 LIMIT_TOL_DEG = 1e-9
 
+#: Two lengths (mm) within this are equal, and a length below it is zero (a foam
+#: core of no thickness, a zero-length direction, a clearance that did not grow):
+#: the rounding of lengths of a few hundred mm (~1e-13 mm), nothing physical.
+LENGTH_EPS = 1e-9
+
+#: Added to a grid's stop so that ``numpy.arange`` keeps its end point, and taken
+#: off a periodic end (120 deg is 0 deg) so that it is dropped; a grid value within
+#: it of an end is that end. In the grid's own unit (mm or deg), or times the step
+#: where the grid's step varies: a sum of steps rounds by ~1e-13 of the span.
+GRID_END_EPS = 1e-9
+
+#: A grid cell's foam thickness (mm) within this of a foam bound is inside it: the
+#: cell's value and the bound are the same number after different arithmetic.
+BOUND_EPS = 1e-12
+
 # ------------------------------------------------------------------ the optimiser
 #: Margins (mm) within this of the design margin are reported *active*. The
 #: optimiser's answers agree with the reference to :data:`AGREE`; 1e-4 mm is ten
@@ -86,6 +101,39 @@ BETA_EPS = 1e-7
 #: Default certified suboptimality (mm) of ``select_pose``'s fast path: the
 #: returned margin is within this of the optimum, or the exact path answers.
 SELECT_TOL = 0.01
+
+#: A solution IPOPT calls successful counts only if its rows and bounds hold within
+#: this (mm, or the row's unit): a thousand times IPOPT's ``constr_viol_tol``
+#: (1e-9), far below the 0.001 mm any figure prints.
+ROW_VIOL = 1e-6
+
+#: A design key within this fraction of its range (at least 1 unit) of a bound is
+#: reported at that bound: an interior-point solution ends a rounding-sized distance
+#: inside an active bound, and a millionth of the range is invisible in the report.
+AT_BOUND_REL = 1e-6
+
+#: The parametric design vector is affine in the design keys when a test point's
+#: prediction agrees to this, relative to the vector's largest entry: a few hundred
+#: float steps, far below any nonlinearity (the check's error is ~1e-15 relative).
+AFFINE_REL = 1e-12
+
+#: Margins (mm) compared for the lexicographic order are rounded to this: the
+#: tie-break's :data:`TIE`, so two solutions equal to within noise share a key.
+LEX_KEY_MM = 1e-6
+
+#: A singular value below this fraction of the largest one is zero (the rank of an
+#: active-row Jacobian, a nearly singular one counts as singular): far above the
+#: ~1e-16 relative rounding of an SVD.
+RANK_REL = 1e-9
+
+#: Jacobian entries below this (mm per unit of the variable) are structurally zero:
+#: casadi's derivatives of an inactive term round to ~1e-16.
+JAC_ZERO = 1e-12
+
+#: A reduced Hessian counts as positive definite when its smallest eigenvalue is
+#: above this (mm per unit^2): the second-order test of a later tie-break stage;
+#: same scale argument as :data:`RANK_REL`.
+CURVATURE_MIN = 1e-9
 
 # ------------------------------------------------------------------ the exact check
 #: Default error bound (mm) of the exact check of the hand: a quarter millimetre
@@ -139,6 +187,15 @@ HOLD_TOLERANCE_MM = 5.0
 #: stops them degrees short. docs/simulation.md sections 5 and 7.
 POSE_TOLERANCE_DEG = 1.0
 
+#: Default width (mm) of the caging test's bisection's final bracket (``simulate
+#: --bisect``): a tenth of a millimetre, far below the ball sizes the test tells
+#: apart, at about log2(range / 0.1) simulations.
+BISECT_TOLERANCE_MM = 0.1
+
+#: The bisection stops at a bracket of this fraction of the radius (a few float
+#: steps above 2.2e-16): a smaller tolerance is refused, never an endless loop.
+BISECT_FLOOR = 1e-9
+
 # ------------------------------------------------------------------ objects
 #: Subtracted (mm) from every distance coal reports between an object and a rigid part
 #: (docs/objects.md section 3): GJK stops within its own tolerance (1e-6 of the shapes'
@@ -146,3 +203,45 @@ POSE_TOLERANCE_DEG = 1.0
 #: true one by that much; 1e-4 mm makes the clearance a lower bound with a wide margin
 #: and is far below any length that matters for a grasp.
 COAL_DISTANCE_TOL = 1e-4
+
+#: A vertex (mm) within this of a cut height belongs to both slabs of a bundled solid
+#: of revolution (its ring of vertices is shared): the rounding of ``cos``/``sin`` of
+#: the revolved profile (~1e-14 mm), with a wide margin.
+SLAB_EPS = 1e-6
+
+#: A mesh volume (mm^3) below this is zero: a flat mesh.
+MIN_VOLUME_MM3 = 1e-9
+
+#: A mesh face whose doubled area is below this times the squared largest coordinate
+#: (at least 1 mm^2) is degenerate and has no normal: a few float steps of the cross product.
+DEGENERATE_FACE_REL = 1e-12
+
+#: The linear programme's optimality tolerance (mm), taken as the error bound of a
+#: convex mesh's inscribed radius: ten times HiGHS's default primal and dual
+#: feasibility tolerances (1e-7).
+LP_BOUND = 1e-6
+
+#: Default target error bound (mm) of the branch and bound on a non-convex mesh: a
+#: twentieth of a millimetre, below any size a user states to 0.1 mm, and reached
+#: within the evaluation budget on the bundled meshes.
+GRID_TOLERANCE = 0.05
+
+#: An object's room (mm) along an axis inside its sphere (the slack of a box's or
+#: cylinder's half side) below this is none, and a certain sphere's radius is floored
+#: to it: a micron, far below any size a user states (0.01 mm).
+ROOM_EPS = 1e-6
+
+#: A box's contact point lies on a face plane (for its corner, edge or face label)
+#: within this fraction of the box's largest half side plus :data:`ROOM_EPS`: a label
+#: in the report only, generous beside coal's own tolerance (~1e-6 of the scale).
+FEATURE_REL = 1e-3
+
+#: The axis-aligned bounds of a meshed primitive are padded by this fraction of their
+#: largest coordinate: the mesh is inscribed in the primitive, so its bounds may lie
+#: inside the primitive's by its chord error.
+MESH_BOUNDS_PAD = 1e-3
+
+#: A clearance (mm) at or below this is a contact on the closing path
+#: (kinematics/placement.py): the steps ``c / (2 V)`` shrink with the clearance, and
+#: 0.05 mm ends them after a bounded number while far below any grasp's room.
+CLOSING_MIN = 0.05

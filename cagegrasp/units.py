@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 DEG = math.pi / 180.0  #: radians per degree
-MM = 1e-3              #: metres per millimetre
+MM = 1e-3              #: metres per millimetre  # tol-ok: a unit factor
 M_TO_MM = 1000.0       #: millimetres per metre
 
 

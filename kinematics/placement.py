@@ -53,11 +53,17 @@ import numpy as np
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.design.objects import Inscribed, ObjectModel, Sphere
 from cagegrasp.design.objects.model import PrimitivePiece
-from cagegrasp.tolerances import COAL_DISTANCE_TOL
+from cagegrasp.tolerances import (
+    CLOSING_MIN,
+    COAL_DISTANCE_TOL,
+    FEATURE_REL,
+    GRID_END_EPS,
+    LENGTH_EPS,
+    MESH_BOUNDS_PAD,
+    ROOM_EPS,
+)
 from cagegrasp.units import DEG, M_TO_MM
 
-#: A clearance (mm) at or below this is a contact on the closing path.
-CLOSING_MIN = 0.05
 #: Orientation grid (deg): phi in [0, 120), theta in [0, 180], psi in [0, 360).
 PHI_STEP, THETA_STEP, PSI_STEP = 30.0, 22.5, 30.0
 #: Heights (on-axis) tried per orientation in the refinement, and their first step (mm).
@@ -250,7 +256,7 @@ def _part_shapes(design: HandDesign, foam: float, s: float) -> tuple:
             half = np.array(g.halfSide) * M_TO_MM
             out.append((k, where, coal.Box(*(2 * half)), link > 0, float(np.linalg.norm(half))))
         elif order == 1:
-            if r_eff > half_t + 1e-9:
+            if r_eff > half_t + LENGTH_EPS:
                 hl = g.halfLength * M_TO_MM
                 out.append((k, f"the incompressible foam core of {where}",
                             coal.Cylinder(r_eff, 2 * hl), link > 0, math.hypot(r_eff, hl)))
@@ -316,7 +322,7 @@ class ObjectGeometry:
         if self.v is not None:
             return self.v.min(axis=0), self.v.max(axis=0)
         m = self.obj.trimesh()
-        pad = 1e-3 * float(np.abs(m.bounds).max())          # the meshed primitive is inscribed
+        pad = MESH_BOUNDS_PAD * float(np.abs(m.bounds).max())          # the meshed primitive is inscribed
         return m.bounds[0] - pad, m.bounds[1] + pad
 
     def contacts(self, T: np.ndarray, parts: list[Part], stop_below: float = -math.inf) -> Contact:
@@ -520,9 +526,9 @@ def sphere_heights(design: HandDesign, radius: float, q1: float, q2: float,
     from cagegrasp.kinematics.quantities import pose_quantities
     qq = pose_quantities(design, q1, q2, foam, max_strain)
     parts = _parts(design, q1, q2, foam, max_strain)
-    ball = coal.Sphere(1e-9)
+    ball = coal.Sphere(1e-9)  # tol-ok: a point probe (coal needs a shape), radius below rounding
     req, res = coal.DistanceRequest(), coal.DistanceResult()
-    zs = np.arange(0.0, qq.h_open + 1e-9, step)
+    zs = np.arange(0.0, qq.h_open + GRID_END_EPS, step)
     c = np.empty(len(zs))
     for k, z in enumerate(zs):
         Tb = _coal_transform(np.eye(3), (0.0, 0.0, z))
@@ -548,15 +554,15 @@ def orientation_grid(obj: ObjectModel) -> list[tuple[float, float, float]]:
     axial = obj.shape in ("cylinder", "capsule")
     psi_max = 360.0 if obj.shape == "mesh" else 180.0
     out = []
-    thetas = np.arange(0.0, 180.0 + 1e-9, THETA_STEP)
+    thetas = np.arange(0.0, 180.0 + GRID_END_EPS, THETA_STEP)
     if obj.shape in ("box", "ellipsoid", "cylinder", "capsule"):
-        thetas = thetas[thetas <= 90.0 + 1e-9]         # centrally symmetric: theta ~ 180 - theta
+        thetas = thetas[thetas <= 90.0 + GRID_END_EPS]         # centrally symmetric: theta ~ 180 - theta
     for theta in thetas:
-        pole = theta < 1e-9 or theta > 180.0 - 1e-9
-        phis = [0.0] if pole else list(np.arange(0.0, 120.0 - 1e-9, PHI_STEP))
-        psis = [0.0] if axial else list(np.arange(0.0, psi_max - 1e-9, PSI_STEP))
+        pole = theta < GRID_END_EPS or theta > 180.0 - GRID_END_EPS
+        phis = [0.0] if pole else list(np.arange(0.0, 120.0 - GRID_END_EPS, PHI_STEP))
+        psis = [0.0] if axial else list(np.arange(0.0, psi_max - GRID_END_EPS, PSI_STEP))
         if pole and not axial:
-            psis = list(np.arange(0.0, 120.0 - 1e-9, PSI_STEP / 2))  # phi + psi mod 120
+            psis = list(np.arange(0.0, 120.0 - GRID_END_EPS, PSI_STEP / 2))  # phi + psi mod 120
         for phi in phis:
             for psi in psis:
                 out.append((float(phi), float(theta), float(psi)))
@@ -576,7 +582,7 @@ def ridge_offsets(obj: ObjectModel, radius: float) -> list[np.ndarray]:
     elif obj.shape == "capsule":
         slack[2] = obj.params[1] / 2.0 + obj.params[0] - radius
     for i in range(3):
-        if slack[i] > 1e-6:
+        if slack[i] > ROOM_EPS:
             for sgn in (1.0, -1.0):
                 e = np.zeros(3)
                 e[i] = sgn * slack[i]
@@ -602,7 +608,7 @@ def search_placement(design: HandDesign, obj: ObjectModel, inscribed: Inscribed,
     candidates = []
     top: list[float] = []
     for sph in spheres:
-        hz = sphere_heights(design, max(sph.certain, 1e-6), q1, q2, foam, max_strain)
+        hz = sphere_heights(design, max(sph.certain, ROOM_EPS), q1, q2, foam, max_strain)
         if hz is None:
             nb = NoPlacement(f"the {obj.name}'s inscribed sphere (radius {sph.certain:.3f} mm) "
                              f"does not fit on the hand axis at pose q1 = {q1:g} deg, q2 = {q2:g} deg",
@@ -689,7 +695,7 @@ def _pattern_search(geo, parts, cl, ang, z, centre, zr, c, sph):
                     if i == 3 and not (zlo <= y[3] <= zhi):
                         continue
                     cy = geo.contacts(_T(y[:3], y[3], centre), parts)
-                    if cy.clearance > best[0] + 1e-9:
+                    if cy.clearance > best[0] + LENGTH_EPS:
                         x, best, improved = y, (cy.clearance, cy), True
         steps /= 2.0
     return (best[0], tuple(float(a) for a in x[:3]), float(x[3]), centre, zr, best[1], sph)
@@ -700,5 +706,5 @@ def _feature(obj: ObjectModel, p) -> str:
     if obj.shape != "box":
         return "surface"
     half = np.asarray(obj.params) / 2.0
-    near = np.sum(np.abs(np.abs(np.asarray(p)) - half) < 1e-3 * max(half) + 1e-6)
+    near = np.sum(np.abs(np.abs(np.asarray(p)) - half) < FEATURE_REL * max(half) + ROOM_EPS)
     return {3: "corner", 2: "edge"}.get(int(near), "face")

@@ -56,9 +56,8 @@ from cagegrasp.optimize.global_search import mode_of
 from cagegrasp.optimize.optimizer import margins_of, optimize, search
 from cagegrasp.optimize.problem import Request
 from cagegrasp.optimize.result import summarise
-from cagegrasp.tolerances import EXACT_TOLERANCE
+from cagegrasp.tolerances import AGREE, AT_BOUND_REL, EXACT_TOLERANCE
 
-AGREE = 1e-5       #: mm, a candidate's value versus the reference margins
 ROUNDS = 3         #: joint solves per start (a re-solve per structure change)
 MAX_RANGES = 12    #: object ranges (or cover poses) one problem may have
 MAX_STARTS = 4096
@@ -483,7 +482,7 @@ def _at_bounds(pb: CodesignProblem, v) -> dict:
     out = {}
     for key, x, lo, hi in zip(VECTOR_KEYS, v, pb.bounds.lo, pb.bounds.hi):
         if lo < hi:
-            tol = 1e-6 * max(1.0, hi - lo)
+            tol = AT_BOUND_REL * max(1.0, hi - lo)
             if x <= lo + tol:
                 out[key] = "min"
             elif x >= hi - tol:

@@ -38,6 +38,7 @@ from cagegrasp.exceptions import SolverError
 from cagegrasp.kinematics.parametric import design_vector, layout, template_key
 from cagegrasp.optimize.nlp import INF, IPOPT_OPTS, P_LAYOUT, X_INDEX, X_NAMES, build_nlp, mode_bounds, nlp_problem
 from cagegrasp.optimize.pieces import Mode
+from cagegrasp.tolerances import AFFINE_REL, ROW_VIOL
 from cagegrasp.units import M_TO_MM
 
 N_V = len(VECTOR_KEYS)
@@ -66,7 +67,7 @@ def design_map(base: HandDesign) -> tuple[np.ndarray, np.ndarray]:
     b = d0 - A @ v0
     v1 = v0 * np.array([0.9, 1.2, 0.8, 1.1, 0.95, 1.05, 1.0]) + np.array([0, 0, 0, 0, 0, 0, 1.5])
     err = np.abs(design_vector(design_at(base, v1)) - (A @ v1 + b)).max()
-    if not err <= 1e-12 * max(1.0, float(np.abs(d0).max())):
+    if not err <= AFFINE_REL * max(1.0, float(np.abs(d0).max())):
         raise SolverError(f"the design vector is not affine in the design keys ({err:.3g})")
     return A, b
 
@@ -234,7 +235,7 @@ def solve_joint(base: HandDesign, modes: tuple[Mode, ...], y0, lo, hi, r_lo, r_h
     if ok:  # the solver's claim is checked: rows within tolerance
         gv = np.asarray(res["g"]).ravel()
         viol = max(float(np.max(lbg - gv, initial=0.0)), float(np.max(gv - ubg, initial=0.0)))
-        ok = viol <= 1e-6
+        ok = viol <= ROW_VIOL
         status = status if ok else f"{status} (constraint violation {viol:.2e})"
     ranges = tuple((float(y[lay.r_index(i)]), float(y[lay.r_index(i) + 1])) for i in range(k))
     poses = tuple((float(np.degrees(y[lay.x_index(i)])), float(np.degrees(y[lay.x_index(i) + 1])))

@@ -29,6 +29,7 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.pose_checks import DOMAIN_BETA_DEG
 from cagegrasp.optimize.evaluate import FastQuantities, fast_quantities
 from cagegrasp.optimize.pieces import Mode
+from cagegrasp.tolerances import BOUND_EPS
 
 SQRT3 = math.sqrt(3.0)
 GRID_STEP_DEG = 5.0   #: coarse grid step of the joint angles (deg)
@@ -63,7 +64,7 @@ class GridTable:
 
     def valid(self, foam_bounds: tuple[float, float]) -> np.ndarray:
         ok = self.fq.applicable & self.fq.collision_free
-        return ok & (self.foam >= foam_bounds[0] - 1e-12) & (self.foam <= foam_bounds[1] + 1e-12)
+        return ok & (self.foam >= foam_bounds[0] - BOUND_EPS) & (self.foam <= foam_bounds[1] + BOUND_EPS)
 
 
 def _axis(lo: float, hi: float, step: float) -> np.ndarray:

@@ -24,7 +24,17 @@ from cagegrasp.kinematics.soft_sound import axis_certificate
 from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.nlp import DEG, K_CHAIN, NLP, X_NAMES, mode_bounds, params
 from cagegrasp.optimize.pieces import Mode, numeric_parts
-from cagegrasp.tolerances import LEX_SLACK, PIN_LAM, SHARE_TOL, SKIP_TOL
+from cagegrasp.tolerances import (
+    CURVATURE_MIN,
+    JAC_ZERO,
+    LENGTH_EPS,
+    LEX_SLACK,
+    PIN_LAM,
+    RANK_REL,
+    ROW_VIOL,
+    SHARE_TOL,
+    SKIP_TOL,
+)
 
 
 @dataclass(frozen=True)
@@ -85,7 +95,7 @@ def start_point(nlp: NLP, mode: Mode, q1_deg: float, q2_deg: float, foam: float,
         s = min(max(dr * ar + dz * az, -float(rc.hs[0])), float(rc.hs[0]))
         t = min(max(dr * nr + dz * nz, -r_eff), r_eff)
         vr, vz = -cr - s * ar - t * nr, z - cz - s * az - t * nz
-        if math.hypot(vr, vz) < 1e-9:
+        if math.hypot(vr, vz) < LENGTH_EPS:
             vr, vz = -nr, -nz
         phis.append(math.atan2(vz, vr) % (2.0 * math.pi))
     psis = [math.atan2(z - float(dc.cz[0]), -float(dc.cr[0])) % (2.0 * math.pi) for dc in npp.knuckles]
@@ -124,7 +134,7 @@ def solve_mode(nlp: NLP, mode: Mode, x0, p, foam_bounds, warm: "LocalSolution | 
     if ok:  # the solver's claim is checked: bounds and rows within tolerance
         g = np.asarray(res["g"]).ravel()
         viol = max(float(np.max(lbg - g, initial=0.0)), float(np.max(g - ubg, initial=0.0)))
-        ok = viol <= 1e-6
+        ok = viol <= ROW_VIOL
         status = status if ok else f"{status} (constraint violation {viol:.2e})"
     return LocalSolution(x, np.asarray(res["lam_x"]).ravel(), np.asarray(res["lam_g"]).ravel(),
                          float(x[3]), ok, status, int(st.get("iter_count", 0)), mode)
@@ -169,7 +179,7 @@ def pinned(nlp: NLP, sol: LocalSolution, p, foam_bounds) -> bool:
     if Jy.shape[0] < Jy.shape[1]:
         return False
     sv = np.linalg.svd(Jy, compute_uv=False)
-    return bool(sv[-1] > 1e-9 * sv[0])
+    return bool(sv[-1] > RANK_REL * sv[0])
 
 
 def _active(nlp: NLP, sol: LocalSolution, p, foam_bounds):
@@ -182,7 +192,7 @@ def _active(nlp: NLP, sol: LocalSolution, p, foam_bounds):
     jac = np.asarray(nlp.jac_g(sol.x, nlp.full_p(p))[1])
     J = np.vstack([jac[g_rows], np.eye(jac.shape[1])[x_rows]])
     J[:, 3] = 0.0  # m
-    J[np.abs(J) < 1e-12] = 0.0
+    J[np.abs(J) < JAC_ZERO] = 0.0
     return g_rows, jac, J
 
 
@@ -218,7 +228,7 @@ def strict_optimum(nlp: NLP, sol: LocalSolution, p, foam_bounds, free: list[str]
         return False
     Jy = J[:, cols]
     _, sv, vt = np.linalg.svd(Jy)
-    rank = int(np.sum(sv > 1e-9 * max(sv[0], 1.0))) if sv.size else 0
+    rank = int(np.sum(sv > RANK_REL * max(sv[0], 1.0))) if sv.size else 0
     Z = vt[rank:].T
     if Z.shape[1] == 0:
         return True
@@ -226,7 +236,7 @@ def strict_optimum(nlp: NLP, sol: LocalSolution, p, foam_bounds, free: list[str]
     H = H + H.T - np.diag(np.diag(H))  # the upper triangle IPOPT is given
     R = Z.T @ H[np.ix_(cols, cols)] @ Z
     w = float(np.linalg.eigvalsh(0.5 * (R + R.T)).min())
-    if not w > 1e-9:
+    if not w > CURVATURE_MIN:
         return False
     lam = sum(abs(sol.lam_g[i]) * c for k in fixed for i, c in nlp.family[k] if g_rows[i])
     t = math.sqrt(2.0 * LEX_SLACK * lam / w)

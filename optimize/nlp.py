@@ -227,8 +227,10 @@ def _rows(design, x, p, parts0):
 #: designs) it took 8% fewer iterations than the default, every optimum unchanged
 #: (to 1e-6 mm); the adaptive barrier strategies took 30-75% more and lost optima.
 IPOPT_OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-              "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9, "ipopt.acceptable_iter": 0,
-              "ipopt.bound_relax_factor": 0.0, "ipopt.mu_init": 1e-2, "error_on_fail": False}
+              "ipopt.tol": 1e-9, "ipopt.constr_viol_tol": 1e-9,  # tol-ok: IPOPT options, documented above
+              "ipopt.acceptable_iter": 0,
+              "ipopt.bound_relax_factor": 0.0, "ipopt.mu_init": 1e-2,  # tol-ok: IPOPT option, documented above
+              "error_on_fail": False}
 
 
 @functools.lru_cache(maxsize=8)
@@ -279,8 +281,8 @@ def build_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
 
 #: IPOPT warm-start options for continuation (a start that is a neighbouring optimum
 #: with its multipliers): few iterations instead of a fresh interior-point path.
-WARM_OPTS = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-6,
-             "ipopt.warm_start_mult_bound_push": 1e-6, "ipopt.mu_init": 1e-6}
+WARM_OPTS = {"ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-6,  # tol-ok: IPOPT options
+             "ipopt.warm_start_mult_bound_push": 1e-6, "ipopt.mu_init": 1e-6}  # tol-ok: IPOPT options
 
 
 @functools.lru_cache(maxsize=32)

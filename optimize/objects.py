@@ -44,6 +44,7 @@ import numpy as np
 
 from cagegrasp.design.objects import Inscribed, ObjectModel, inscribed_sphere, load_object
 from cagegrasp.kinematics.placement import NoPlacement, Placement, object_geometry, search_placement
+from cagegrasp.tolerances import GRID_END_EPS
 
 #: Step (deg) of the pose grid searched when the optimum has no placement.
 GRID_STEP = 2.5
@@ -269,8 +270,8 @@ def _grid_poses(design, foam, max_strain, r_min, r_max, condition):
     """The grid poses with positive sphere margins, best first: ``((margin, q1, q2), ...)``
     (cached: a function of its arguments)."""
     from cagegrasp.kinematics.quantities import batch_quantities
-    q1s = np.arange(design.q1_limits[0], design.q1_limits[1] + 1e-9, GRID_STEP)
-    q2s = np.arange(design.q2_limits[0], design.q2_limits[1] + 1e-9, GRID_STEP)
+    q1s = np.arange(design.q1_limits[0], design.q1_limits[1] + GRID_END_EPS, GRID_STEP)
+    q2s = np.arange(design.q2_limits[0], design.q2_limits[1] + GRID_END_EPS, GRID_STEP)
     Q1, Q2 = np.meshgrid(q1s, q2s, indexing="ij")
     bq = batch_quantities(design, Q1.ravel(), Q2.ravel(), foam, max_strain)
     soft = (r_min - bq.S_axis if condition == "sound"

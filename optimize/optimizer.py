@@ -43,7 +43,7 @@ from cagegrasp.optimize.local import LEX_SLACK, LocalSolution, lexicographic, so
 from cagegrasp.optimize.nlp import NLP, build_nlp, params
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
-from cagegrasp.tolerances import AGREE, EXACT_TOLERANCE, TIE
+from cagegrasp.tolerances import AGREE, EXACT_TOLERANCE, LEX_KEY_MM, TIE
 
 SQRT3 = math.sqrt(3.0)
 MAX_SOLVES = 14
@@ -185,7 +185,7 @@ def local_search(req: Request, max_iter: int = 150, first: list | None = None):
 
 
 def lex_key(m: dict) -> tuple:
-    return tuple(round(v / 1e-6) for v in sorted(m.values()))
+    return tuple(round(v / LEX_KEY_MM) for v in sorted(m.values()))
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import ast
 import importlib
+import io
+import math
 import re
+import tokenize
 from pathlib import Path
 
 import pytest
@@ -208,3 +211,143 @@ def test_no_private_names_cross_modules():
     tests may, to test them)."""
     bad = {name: _private_imports(path) for name, path in MODULES.items()}
     assert not {k: v for k, v in bad.items() if v}
+
+
+# ------------------------------------------------------------------ tolerances and annotations
+#: files being reworked in parallel; the lead removes this set after merging
+PENDING = {
+    "cagegrasp/studies/sweep.py", "cagegrasp/studies/sweep_solver.py",
+    "kinematics/exact/budget.py", "kinematics/exact/composite.py", "kinematics/exact/core.py",
+    "kinematics/exact/distance.py", "kinematics/exact/escape.py", "kinematics/exact/grid.py",
+    "kinematics/exact/planar.py",
+    "kinematics/fit.py", "kinematics/geometry.py", "kinematics/pose_checks.py", "kinematics/soft_sound.py",
+    "optimize/evaluate.py", "optimize/executor.py", "optimize/pieces.py", "optimize/select.py",
+}
+#: the library's modules under the house rules (path relative to the repository)
+LIBRARY = {str(p.relative_to(ROOT)): p for p in MODULES.values()}
+
+#: a name that says "tolerance" (a keyword argument, a parameter's default, an assignment)
+_TOL_NAME = re.compile(r"^[ar]?tol(erance)?$|^eps$|_(tol|tolerance|eps)$|^(tol|eps)_", re.I)
+#: the same-line justification of a literal tolerance kept in place
+_TOL_OK = re.compile(r"#.*\btol-ok:\s*\S")
+
+
+def _tolerance_literals(path: Path) -> list[tuple[int, str]]:
+    """``(line, literal)`` of every tolerance-like literal of a module without ``# tol-ok:``:
+    a number with a negative exponent (``1e-9``; strings and comments are not numbers), a
+    float of magnitude below 0.1 in a comparison (``< 0.02``), and a float given to a name
+    that says tolerance (``tol=0.25``, ``eps: float = 1e-3``, ``GRID_TOLERANCE = 0.05``)."""
+    src = path.read_text(encoding="utf-8")
+    lines = src.splitlines()
+    found = set()
+    for tok in tokenize.generate_tokens(io.StringIO(src).readline):
+        if tok.type == tokenize.NUMBER and re.search(r"[eE]-", tok.string):
+            found.add((tok.start[0], tok.string))
+
+    def floats(node, small):
+        """Small floats anywhere in a comparison; a name's value only if it is a float literal."""
+        if not small:
+            node = node.operand if isinstance(node, ast.UnaryOp) else node
+            nodes = [node] if isinstance(node, ast.Constant) else []
+        else:
+            nodes = ast.walk(node)
+        return [(n.lineno, ast.get_source_segment(src, n)) for n in nodes
+                if isinstance(n, ast.Constant) and type(n.value) is float
+                and 0.0 < abs(n.value) < (0.1 if small else math.inf)]
+
+    for node in ast.walk(ast.parse(src, str(path))):
+        if isinstance(node, ast.Compare):
+            for side in (node.left, *node.comparators):
+                found.update(floats(side, small=True))
+        elif isinstance(node, ast.keyword) and node.arg and _TOL_NAME.search(node.arg):
+            found.update(floats(node.value, small=False))
+        elif isinstance(node, (ast.Assign, ast.AnnAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            if node.value is not None and any(isinstance(t, ast.Name) and _TOL_NAME.search(t.id)
+                                              for t in targets):
+                found.update(floats(node.value, small=False))
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            a = node.args
+            pos = a.posonlyargs + a.args
+            pairs = list(zip(pos[len(pos) - len(a.defaults):], a.defaults))
+            pairs += [(k, d) for k, d in zip(a.kwonlyargs, a.kw_defaults) if d is not None]
+            for arg, default in pairs:
+                if _TOL_NAME.search(arg.arg):
+                    found.update(floats(default, small=False))
+    return sorted((line, text) for line, text in found if not _TOL_OK.search(lines[line - 1]))
+
+
+def _unannotated(path: Path) -> list[str]:
+    """The public functions of a module (module level, and the public methods of its public
+    classes) with a parameter (but ``self``/``cls``) or the return not annotated."""
+    out = []
+
+    def check(fn, owner):
+        a = fn.args
+        args = a.posonlyargs + a.args + a.kwonlyargs + [x for x in (a.vararg, a.kwarg) if x]
+        static = any(isinstance(d, ast.Name) and d.id == "staticmethod" for d in fn.decorator_list)
+        if owner and not static and args and args[0].arg in ("self", "cls"):
+            args = args[1:]
+        missing = [x.arg for x in args if x.annotation is None] + (["return"] if fn.returns is None else [])
+        if missing:
+            out.append(f"{owner}{fn.name}({', '.join(missing)})")
+
+    funcs = (ast.FunctionDef, ast.AsyncFunctionDef)
+    for node in ast.parse(path.read_text(encoding="utf-8"), str(path)).body:
+        if isinstance(node, funcs) and not node.name.startswith("_"):
+            check(node, "")
+        elif isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
+            for sub in node.body:
+                if isinstance(sub, funcs) and not sub.name.startswith("_"):
+                    check(sub, f"{node.name}.")
+    return out
+
+
+def test_tolerance_finder_sees_a_planted_literal(tmp_path):
+    planted = tmp_path / "m.py"
+    planted.write_text('"""Docstring: 1e-9 in prose is no literal."""\n'
+                       "x = 1.0  # nor is 1e-9 in a comment\n"
+                       "def f(a, tol=0.25, *, eps: float = 2.0):\n"
+                       "    if a < 0.02 or a > 1e-7:\n"
+                       "        return a + 1e-6  # tol-ok: a documented reason\n"
+                       "    b = 0.5 if a < 0.5 else 3e-3\n"
+                       "    GRID_TOLERANCE = 0.05\n"
+                       "    return g(a, atol=0.1, step=0.01, limit=1e2)\n")
+    assert _tolerance_literals(planted) == [(3, "0.25"), (3, "2.0"), (4, "0.02"), (4, "1e-7"),
+                                            (6, "3e-3"), (7, "0.05"), (8, "0.1")]
+
+
+def test_no_literal_tolerance_outside_the_tolerances_module():
+    """A numerical tolerance of the library is a named constant of cagegrasp/tolerances.py
+    (with its meaning, unit and reason), or justified on its line with ``# tol-ok: <reason>``."""
+    bad = {f: _tolerance_literals(p) for f, p in sorted(LIBRARY.items())
+           if f != "cagegrasp/tolerances.py" and f not in PENDING}
+    assert not {f: v for f, v in bad.items() if v}
+
+
+def test_annotation_finder_sees_a_missing_one(tmp_path):
+    planted = tmp_path / "m.py"
+    planted.write_text("class A:\n"
+                       "    def m(self, x: int) -> int: ...\n"
+                       "    def n(self, y): ...\n"
+                       "    @staticmethod\n"
+                       "    def s(self: int) -> None: ...\n"
+                       "    def _p(self, z): ...\n"
+                       "class _B:\n"
+                       "    def m(self, x): ...\n"
+                       "def f(a: int, *args, k: str = '', **kw: int): ...\n"
+                       "def _g(a): ...\n")
+    assert _unannotated(planted) == ["A.n(y, return)", "f(args, return)"]
+
+
+def test_every_public_function_is_annotated():
+    """Every parameter (but self/cls) and the return of every public function and public
+    method of a public class of the library and the cagegrasp package is annotated."""
+    bad = {f: _unannotated(p) for f, p in sorted(LIBRARY.items()) if f not in PENDING}
+    assert not {f: v for f, v in bad.items() if v}
+
+
+def test_pending_files_still_break_a_rule():
+    """An entry of :data:`PENDING` whose file obeys both rules is stale: remove it."""
+    stale = sorted(f for f in PENDING if not _tolerance_literals(LIBRARY[f]) and not _unannotated(LIBRARY[f]))
+    assert stale == []

@@ -161,11 +161,11 @@ def paper_json(exact: bool = True) -> dict:
     if exact:
         from cagegrasp.kinematics.exact import exact_grasp_range_2d
 
-        s3["exact"] = exact_grasp_range_2d(with_foam, tolerance=0.1).to_json(p3["radius"], p3["radius"])
-        s3n["exact"] = exact_grasp_range_2d(no_foam, tolerance=0.1).to_json(p3["radius"], p3["radius"])
+        s3["exact"] = exact_grasp_range_2d(with_foam, tolerance=EXACT_TOLERANCE_2D).to_json(p3["radius"], p3["radius"])
+        s3n["exact"] = exact_grasp_range_2d(no_foam, tolerance=EXACT_TOLERANCE_2D).to_json(p3["radius"], p3["radius"])
         from cagegrasp.kinematics.exact import exact_grasp_range
 
-        hand["exact"] = exact_grasp_range(design, *PAPER_IV_POSE, tolerance=0.25).to_json(
+        hand["exact"] = exact_grasp_range(design, *PAPER_IV_POSE, tolerance=EXACT_TOLERANCE).to_json(
             p4["radius"], p4["radius"])
     return out
 

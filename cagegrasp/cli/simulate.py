@@ -26,6 +26,7 @@ from cagegrasp.cli.common import (
 )
 from cagegrasp.cli.objects import add_object_args
 from cagegrasp.exceptions import InvalidParameterError
+from cagegrasp.tolerances import BISECT_TOLERANCE_MM, EXACT_TOLERANCE
 
 
 def cmd_simulate(args) -> int:
@@ -77,7 +78,7 @@ def _bisect(args, design, mujoco) -> int:
     if given:  # every input checked before the exact check runs
         lo, hi = range_from_args(args)
         bisect_inputs(design, lo, hi, args.tolerance)
-    ex = exact_grasp_range(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=0.25)
+    ex = exact_grasp_range(design, args.q1, args.q2, args.foam, args.max_strain, tolerance=EXACT_TOLERANCE)
     if not given:
         lo, hi = ex.escape - 1.0, ex.escape + 1.0
     b = bisect_escape(design, args.q1, args.q2, lo, hi, tolerance=args.tolerance, foam=args.foam,
@@ -111,8 +112,8 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the random pulses")
     p.add_argument("--bisect", action="store_true",
                    help="bisect the caging test for the lower end of the rigid range")
-    p.add_argument("--tolerance", type=float, default=0.1, metavar="MM",
-                   help="width of the bisection's final bracket (default 0.1 mm)")
+    p.add_argument("--tolerance", type=float, default=BISECT_TOLERANCE_MM, metavar="MM",
+                   help=f"width of the bisection's final bracket (default {BISECT_TOLERANCE_MM:g} mm)")
     add_json_arg(p)
     p.add_argument("--out", metavar="DIR", help="write model.xml, trajectory.csv, displacement.png")
     add_object_args(p)

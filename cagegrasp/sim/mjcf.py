@@ -65,11 +65,12 @@ import numpy as np
 from cagegrasp.design.hand import HandDesign, check_positive
 from cagegrasp.exceptions import InputError
 from cagegrasp.kinematics.urdf import JOINT_ROLES, hand_urdf
+from cagegrasp.tolerances import LENGTH_EPS
 from cagegrasp.units import DEG, MM
 
 G = 9.81  #: gravity (m/s^2)
 
-TIMESTEP = 1e-3  #: s
+TIMESTEP = 1e-3  #: s  # tol-ok: the integrator's step, a model setting
 RIGID_SOLREF = (0.002, 1.0)  #: (timeconst s, dampratio): 2 timesteps, critically damped
 RIGID_SOLIMP = (0.99, 0.99, 0.001, 0.5, 2.0)  #: constant impedance 0.99
 FOAM_D0, FOAM_DW = 0.9, 0.99  #: impedance of the soft layer at first touch / at its usable depth
@@ -77,8 +78,10 @@ FOAM_MIDPOINT, FOAM_POWER = 0.5, 2.0  #: MuJoCo's default sigmoid shape
 FOAM_FRICTION = 1.0  #: urethane foam on a ball (tangential coefficient)
 RIGID_FRICTION = 0.5  #: rigid links on a ball in the grasp test (the caging test is frictionless)
 BALL_DENSITY = 500.0  #: kg/m^3: a light ball (a softball of 42.5 mm is about 0.16 kg)
-BALL_MIN_INERTIA = 1e-13  #: kg m^2: the smallest ball inertia (100 x MuJoCo's mjMINVAL)
-INERTIA_FLOOR = 1e-6  #: a link's smallest principal moment, relative to its largest
+#: kg m^2: the smallest ball inertia (100 x MuJoCo's mjMINVAL)
+BALL_MIN_INERTIA = 1e-13  # tol-ok: a floor of the model, sized to MuJoCo's mjMINVAL
+#: a link's smallest principal moment, relative to its largest
+INERTIA_FLOOR = 1e-6  # tol-ok: a floor of the model (a thin link's inertia), not a tolerance
 KP = 500.0  #: N m / rad, position gain of the finger actuators
 KV = 5.0  #: N m s / rad, their damping (about critical with the armature below)
 ARMATURE = 0.01  #: kg m^2, reflected inertia of each finger joint's drive
@@ -342,8 +345,9 @@ def _contacts(spec, design: HandDesign, foam: float, max_strain: float, soft: bo
             if not soft:
                 g.contype = g.conaffinity = 0
             else:
-                g.solimp = [FOAM_D0, FOAM_DW, max(width, 1e-6), FOAM_MIDPOINT, FOAM_POWER]
-                if (1.0 - max_strain) * foam > 1e-9:
+                floor = 1e-6  # tol-ok: m, MuJoCo needs a positive solimp width
+                g.solimp = [FOAM_D0, FOAM_DW, max(width, floor), FOAM_MIDPOINT, FOAM_POWER]
+                if (1.0 - max_strain) * foam > LENGTH_EPS:
                     g.parent.add_geom(name=g.name[:-5] + "_core", type=g.type,
                                       size=[core_radius, g.size[1], 0.0], pos=list(g.pos),
                                       quat=list(g.quat), rgba=core_rgba)

@@ -53,7 +53,13 @@ from cagegrasp.exceptions import InvalidParameterError, SolverError
 from cagegrasp.kinematics.quantities import pose_quantities
 from cagegrasp.sim.mjcf import DEG, MM, G, MjHand, build_hand, import_mujoco
 from cagegrasp.sim.simulation_settings import CAGE_SECONDS, MAX_TRIALS, MIN_TRIALS, TESTS  # noqa: F401
-from cagegrasp.tolerances import HOLD_TOLERANCE_MM, POSE_TOLERANCE_DEG
+from cagegrasp.tolerances import (
+    BISECT_FLOOR,
+    BISECT_TOLERANCE_MM,
+    GRID_END_EPS,
+    HOLD_TOLERANCE_MM,
+    POSE_TOLERANCE_DEG,
+)
 
 CAGE_SPEED = 50.0  #: terminal speed of the ball under 1 g in the caging test (mm/s)
 PULSE_RATE = 2.0  #: random pulses per second
@@ -73,10 +79,7 @@ AXIS_SAMPLES = 200  #: at most this many scan points: the step grows with the ha
 SIM_MIN_RADIUS = 0.01  #: mm: the smallest ball simulated (rest penetration 0.0004 mm is 4 %)
 #: The foam stiffnesses the grasp test takes (N/mm): soft urethane to stiff rubber; above,
 #: the direct soft contact at the 1 ms step is no longer stable (the ball is thrown out).
-FOAM_STIFFNESS_RANGE = (1e-3, 1e2)
-#: --bisect stops at a bracket of this fraction of the radius (a few float steps above
-#: 2.2e-16): a smaller tolerance is refused, never an endless loop.
-BISECT_FLOOR = 1e-9
+FOAM_STIFFNESS_RANGE = (1e-3, 1e2)  # tol-ok: the accepted range of an input, not a tolerance
 GRASP_DIRECTIONS = (("+x", (1, 0, 0)), ("-x", (-1, 0, 0)), ("+y", (0, 1, 0)),
                     ("-y", (0, -1, 0)), ("+z", (0, 0, 1)), ("-z", (0, 0, -1)))
 
@@ -361,10 +364,10 @@ def find_start(hm: MjHand, data, h_open: float, geoms=None) -> tuple[np.ndarray,
         return hm.clearance(data, geoms)
 
     step = max(AXIS_STEP, h_open / AXIS_SAMPLES)  # at most AXIS_SAMPLES + 1 points, any size
-    zs = np.arange(0.0, h_open + 1e-9 * step, step)
+    zs = np.arange(0.0, h_open + GRID_END_EPS * step, step)
     vals = [clear(z) for z in zs]
     z0 = float(zs[int(np.argmax(vals))])
-    fine = np.arange(max(0.0, z0 - step), min(h_open, z0 + step) + 1e-9 * step, step / 20.0)
+    fine = np.arange(max(0.0, z0 - step), min(h_open, z0 + step) + GRID_END_EPS * step, step / 20.0)
     vals = [clear(z) for z in fine]
     k = int(np.argmax(vals))
     return np.array([0.0, 0.0, float(fine[k])]), float(vals[k])
@@ -597,7 +600,7 @@ def bisect_inputs(design, lo, hi, tolerance) -> tuple:
 
 
 def bisect_escape(design: HandDesign, q1: float, q2: float, lo: float, hi: float, *,
-                  tolerance: float = 0.1, foam: float | None = None,
+                  tolerance: float = BISECT_TOLERANCE_MM, foam: float | None = None,
                   max_strain: float | None = None, trials: int = 8, seed: int = 0,
                   seconds: float = CAGE_SECONDS, max_expand: int = 6) -> EscapeBisection:
     """Bisect the caging test between ``lo`` (mm, should escape) and ``hi`` (should be caged).

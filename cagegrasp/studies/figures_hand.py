@@ -34,7 +34,7 @@ def view_direction(elev: float, azim: float) -> np.ndarray:
     return np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
 
 
-def _inside(points: np.ndarray, mesh, eps: float = 1e-3) -> np.ndarray:
+def _inside(points: np.ndarray, mesh, eps: float = 1e-3) -> np.ndarray:  # tol-ok: a figure's shading only
     """Whether each point lies inside a convex mesh (below every face plane by ``eps`` mm)."""
     n = mesh.face_normals
     d = np.einsum("ij,ij->i", n, mesh.triangles[:, 0])
@@ -66,7 +66,7 @@ def scene_triangles(items, eye: np.ndarray, max_edge: float = MAX_EDGE):
         v, f = subdivide_to_size(m.vertices, m.faces, max_edge, max_iter=12)
         t = v[f]
         n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)  # tol-ok: division guard
         if rgba[3] >= 1.0:
             keep = n @ eye > 0.0
             centres = t.mean(axis=1)

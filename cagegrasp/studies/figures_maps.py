@@ -148,7 +148,7 @@ def _style(ax, title: str) -> None:
 
 #: Cells within this of the map's largest margin (mm) form its plateau: where one bound of the
 #: margin (the side cap ``L_base``, docs/geometry.md section 3) holds it constant.
-PLATEAU_MM = 1e-6
+PLATEAU_MM = 1e-6  # tol-ok: a figure's contour, documented above
 
 
 def _feasible_contours(ax, mm: MarginMap, top: float) -> None:
@@ -196,8 +196,8 @@ def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None
     extent = (mm.q1[0], mm.q1[-1], mm.q2[0], mm.q2[-1])
     grey = np.ma.masked_where(mm.valid, np.ones_like(mm.margin))
     vals = np.ma.masked_where(~mm.valid, mm.margin)
-    lo_v = min(float(vals.min()) if vals.count() else -1.0, -1e-6)
-    hi_v = max(float(vals.max()) if vals.count() else 1.0, 1e-6)
+    lo_v = min(float(vals.min()) if vals.count() else -1.0, -1e-6)  # tol-ok: the norm needs lo < 0 < hi
+    hi_v = max(float(vals.max()) if vals.count() else 1.0, 1e-6)  # tol-ok: the norm needs lo < 0 < hi
     norm = TwoSlopeNorm(0.0, lo_v, hi_v)  # each sign uses its whole half of the colour map
     im = ax1.imshow(vals, origin="lower", extent=extent, aspect="auto", cmap="RdBu", norm=norm,
                     interpolation="nearest")

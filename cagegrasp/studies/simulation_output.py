@@ -115,7 +115,7 @@ def displacement_figure(result: SimulationResult):
             ax.axhline(HOLD_TOLERANCE, color="k", ls="--", lw=0.8,
                        label=f"hold tolerance {HOLD_TOLERANCE:g} mm")
             small = min((t.max_displacement for t in trials if t.max_displacement > 0), default=1.0)
-            ax.set_yscale("symlog", linthresh=max(1e-6, min(1.0, small / 10)))
+            ax.set_yscale("symlog", linthresh=max(1e-6, min(1.0, small / 10)))  # tol-ok: axis scale
         elif max((t.max_displacement for t in trials), default=0.0) > 20.0:
             ax.set_yscale("symlog", linthresh=1.0)
         ax.set_xlabel("time (s)", fontsize=8)

@@ -260,7 +260,7 @@ def tube(points: np.ndarray, radius: float, step: float = 0.5, sections: int = 6
         keep.append(len(pts) - 1)
     pts = pts[keep]
     parts = [trimesh.creation.cylinder(radius=radius, segment=[a, b], sections=sections)
-             for a, b in zip(pts[:-1], pts[1:]) if np.linalg.norm(b - a) > 1e-9]
+             for a, b in zip(pts[:-1], pts[1:]) if np.linalg.norm(b - a) > 1e-9]  # tol-ok: drawing
     return trimesh.util.concatenate(parts) if parts else None
 
 

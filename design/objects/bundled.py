@@ -22,6 +22,7 @@ import functools
 import numpy as np
 
 from cagegrasp.design.objects.model import ObjectModel, PrimitivePiece
+from cagegrasp.tolerances import SLAB_EPS
 
 BUNDLED = ("can", "box", "bottle", "mug", "dumbbell")
 
@@ -61,7 +62,7 @@ def _with_pieces(obj: ObjectModel, pieces) -> ObjectModel:
                              for p in pieces))
 
 
-def _split_z(v: np.ndarray, cuts: list[float], eps: float = 1e-6) -> list[np.ndarray]:
+def _split_z(v: np.ndarray, cuts: list[float], eps: float = SLAB_EPS) -> list[np.ndarray]:
     """The vertices of the slabs between the heights ``cuts`` (each cut is a ring of vertices of a
     solid of revolution, shared by the two slabs): each slab's hull covers its part of the mesh."""
     edges = [-np.inf] + list(cuts) + [np.inf]

@@ -36,11 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from cagegrasp.design.objects.model import ObjectModel
+from cagegrasp.tolerances import DEGENERATE_FACE_REL, GRID_TOLERANCE, LP_BOUND
 
-#: The LP's optimality tolerance taken as the bound of a convex mesh's radius (mm).
-LP_BOUND = 1e-6
-#: Default target bound (mm) of the branch and bound on a non-convex mesh.
-GRID_TOLERANCE = 0.05
 #: Cells along the bounding box's longest side in the first grid.
 GRID_CELLS = 16
 #: The most signed-distance evaluations one branch and bound may spend.
@@ -113,7 +110,7 @@ def face_planes(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     n = np.cross(b - a, c - a)
     norm = np.linalg.norm(n, axis=1)
-    keep = norm > 1e-12 * max(1.0, float(np.abs(v).max())) ** 2
+    keep = norm > DEGENERATE_FACE_REL * max(1.0, float(np.abs(v).max())) ** 2
     n = n[keep] / norm[keep, None]
     return n, np.einsum("ij,ij->i", n, a[keep])
 

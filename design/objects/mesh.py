@@ -14,11 +14,10 @@ import numpy as np
 from cagegrasp.design.objects.model import ObjectModel
 from cagegrasp.design.scalars import MAX_LENGTH_MM
 from cagegrasp.exceptions import BadMeshError
+from cagegrasp.tolerances import MIN_VOLUME_MM3
 
 #: The largest mesh accepted (faces): bounds the memory of every algorithm on it.
 MAX_FACES = 500_000
-#: A volume (mm^3) below this is zero: a flat mesh.
-MIN_VOLUME_MM3 = 1e-9
 
 
 def mesh_object(vertices, faces, name: str = "mesh") -> ObjectModel:
