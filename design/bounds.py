@@ -30,11 +30,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 from cagegrasp.design.hand import HandDesign, read_toml
 from cagegrasp.design.scalars import MAX_LENGTH_MM, finite
 from cagegrasp.exceptions import InvalidParameterError, UnknownKeyError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    import numpy as np
 
 #: The design vector of co-design, in this order (mm): ``rho0, l0, l1, l2, thickness, width, foam``.
 VECTOR_KEYS = ("finger_base_radius", "link_lengths[0]", "link_lengths[1]", "link_lengths[2]",
@@ -50,7 +55,7 @@ def base_vector(design: HandDesign) -> tuple[float, ...]:
             design.link_width, design.foam)
 
 
-def design_at(base: HandDesign, v, name: str | None = None) -> HandDesign:
+def design_at(base: HandDesign, v: Sequence[float] | np.ndarray, name: str | None = None) -> HandDesign:
     """``base`` with the :data:`VECTOR_KEYS` values ``v`` (mm); the foam bounds widened to
     contain the foam (validated by :class:`HandDesign`)."""
     v = [float(x) for x in v]

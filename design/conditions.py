@@ -14,6 +14,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from cagegrasp.design.hand import HandDesign
+
+    #: a length (mm): a float, or a numpy array of them (elementwise)
+    Length = float | np.ndarray
 
 SQRT3 = math.sqrt(3.0)
 
@@ -100,7 +109,7 @@ def condition_25_threshold(d_tip: float, L: float, D: float, a: float) -> float:
     return max(d_tip / SQRT3, 0.5 * L, D / SQRT3 - a)
 
 
-def base_side_gap(design) -> float:
+def base_side_gap(design: HandDesign) -> float:
     """``L_base = sqrt(3) (rho0 - thickness/2) - width/2`` (mm) of a :class:`~cagegrasp.design.hand.HandDesign`.
 
     The side gap between the inner faces of the vertical base links. They are
@@ -133,7 +142,8 @@ CONDITIONS = {"sound": ("tip", "side", "soft_sound", "fit"), "paper": ("tip", "s
 DEFAULT_CONDITION = "sound"
 
 
-def margins(radius_min, radius_max, d_tip, L, D, a, R_fit, S_axis=None) -> dict:
+def margins(radius_min: Length, radius_max: Length, d_tip: Length, L: Length, D: Length, a: Length,
+            R_fit: Length, S_axis: Length | None = None) -> dict:
     """The margins of docs/geometry.md section 4 (mm), keyed tip, side, soft, fit and,
     with ``S_axis``, soft_sound. Plain floats or numpy arrays (elementwise)."""
     out = {

@@ -191,7 +191,7 @@ class HandDesign:
         s = self.max_strain if max_strain is None else max_strain
         return self.half_thickness + (1.0 - s) * f
 
-    def replace(self, **changes) -> "HandDesign":
+    def replace(self, **changes: Any) -> HandDesign:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 

@@ -14,9 +14,12 @@ from __future__ import annotations
 import math
 import numbers
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from cagegrasp.exceptions import InvalidParameterError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
 
 #: The largest length (mm) any input may have: 1 km. Design lengths, foam,
 #: object radii, disc radii and distances, exact-check tolerances.
@@ -93,7 +96,7 @@ def boolean(field: str, value: Any) -> bool:
     raise InvalidParameterError(field, value, f"must be True or False, not {type(value).__name__}")
 
 
-def choice(field: str, value: Any, options) -> str:
+def choice(field: str, value: Any, options: Sequence[str]) -> str:
     """One of the strings ``options`` (case-sensitive), else an error naming ``field`` and them."""
     if not isinstance(value, str) or value not in options:
         raise InvalidParameterError(field, value, "must be one of " + ", ".join(map(str, options)))

@@ -46,7 +46,7 @@ RADIUS_FIELDS = ("radius", "r_min", "r_max")
 PAIR_FIELDS = ("foam_bounds",)
 
 
-def hand_size(design) -> float:
+def hand_size(design: HandDesign) -> float:
     """The hand's size (mm): its largest horizontal reach with the fingers stretched out.
 
     ``max(palm_plate_radius, finger_base_radius + l0 + l1 + l2 + link_thickness
@@ -58,12 +58,12 @@ def hand_size(design) -> float:
     return max(design.palm_plate_radius, reach)
 
 
-def max_object_radius(design) -> float:
+def max_object_radius(design: HandDesign) -> float:
     """The largest object radius (mm) accepted for ``design``: RADIUS_FACTOR x :func:`hand_size`."""
     return RADIUS_FACTOR * hand_size(design)
 
 
-def object_radius(field: str, value: Any, design) -> float:
+def object_radius(field: str, value: Any, design: HandDesign) -> float:
     """An object radius (mm): positive and at most :func:`max_object_radius` of ``design``."""
     limit = max_object_radius(design)
     return length(field, value, min(limit, MAX_LENGTH_MM),
@@ -71,7 +71,7 @@ def object_radius(field: str, value: Any, design) -> float:
                   f"{hand_size(design):g} mm")
 
 
-def as_design(design: Any, field: str = "design"):
+def as_design(design: Any, field: str = "design") -> HandDesign:
     """A :class:`HandDesign` from itself, a bundled design's name or a design file's path."""
     if isinstance(design, HandDesign):
         return design

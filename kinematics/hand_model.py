@@ -49,11 +49,11 @@ class Parts:
     knuckles: tuple[Disc, Disc]
     soft_axes: tuple[Rect, Rect, Rect]  # the soft cylinders (half thickness to be set)
 
-    def soft(self, r_soft) -> tuple[Rect, ...]:
+    def soft(self, r_soft: float) -> tuple[Rect, ...]:
         """The soft rectangles with half thickness ``r_soft`` (mm)."""
         return tuple(r.with_half_thickness(r_soft) for r in self.soft_axes)
 
-    def effective(self, r_eff) -> tuple[Rect, ...]:
+    def effective(self, r_eff: float) -> tuple[Rect, ...]:
         """The effective rigid bodies: cuboid united with the cylinder of radius ``r_eff``.
 
         In the flexion plane both are rectangles about the same axis, so their
@@ -117,7 +117,7 @@ class HandModel:
             q[i1], q[i2] = q1, q2
         return q
 
-    def placements(self, q1, q2) -> list[tuple[np.ndarray, np.ndarray]]:
+    def placements(self, q1: float | np.ndarray, q2: float | np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """World placements of finger 0's objects, batched: ``R (3, 3, N)``, ``p (3, N)`` (m).
 
         Pinocchio computes the joint placements ``oMi`` pose by pose; the objects'
@@ -153,11 +153,11 @@ class HandModel:
             out.append((R, p))
         return out
 
-    def parts(self, q1, q2) -> Parts:
+    def parts(self, q1: float | np.ndarray, q2: float | np.ndarray) -> Parts:
         """Finger 0's parts (mm) at joint angles ``q1, q2`` (rad; arrays allowed)."""
         return project_parts(self.placements(q1, q2), self.refs)
 
-    def symbolic_parts(self, q1, q2) -> Parts:
+    def symbolic_parts(self, q1: ca.SX, q2: ca.SX) -> Parts:
         """Finger 0's parts as CasADi expressions of ``q1, q2`` (rad)."""
         from cagegrasp.kinematics.symbolic import joint_placements_function
 

@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -185,7 +186,7 @@ def euler_zyz(phi: float, theta: float, psi: float) -> np.ndarray:
     return rot_z(phi * DEG) @ rot_y(theta * DEG) @ rot_z(psi * DEG)
 
 
-def transform(R: np.ndarray, p) -> np.ndarray:
+def transform(R: np.ndarray, p: Sequence[float] | np.ndarray) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, p
     return T

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -33,6 +34,11 @@ from cagegrasp.kinematics.pose_checks import (  # noqa: F401
 from cagegrasp.kinematics.soft_sound import axis_certificate, cut_distances
 from cagegrasp.tolerances import LIMIT_TOL_DEG
 from cagegrasp.units import deg_to_rad
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from cagegrasp.kinematics.soft_sound import Cut
 
 
 @dataclass(frozen=True)
@@ -58,8 +64,9 @@ class BatchQuantities:
     cut_clear: np.ndarray = None
 
 
-def batch_quantities(design: HandDesign, q1_deg, q2_deg, foam=None,
-                     max_strain: float | None = None, cuts=()) -> BatchQuantities:
+def batch_quantities(design: HandDesign, q1_deg: float | np.ndarray, q2_deg: float | np.ndarray,
+                     foam: float | np.ndarray | None = None, max_strain: float | None = None,
+                     cuts: Sequence[Cut] = ()) -> BatchQuantities:
     """The quantities at arrays of poses (deg) and foam thicknesses (mm), unchecked.
 
     Poses outside the joint limits are evaluated all the same; ``collision_free``
@@ -213,7 +220,8 @@ class CheckResult:
         return out
 
 
-def validate_range(radius=None, r_min=None, r_max=None) -> tuple[float, float]:
+def validate_range(radius: float | None = None, r_min: float | None = None,
+                   r_max: float | None = None) -> tuple[float, float]:
     """``(R_min, R_max)`` from a single radius or a range (mm), validated."""
     if radius is not None:
         if r_min is not None or r_max is not None:
@@ -230,15 +238,16 @@ def validate_range(radius=None, r_min=None, r_max=None) -> tuple[float, float]:
     return lo, hi
 
 
-def check_condition(condition) -> str:
+def check_condition(condition: str) -> str:
     """A condition's name (:data:`~cagegrasp.design.conditions.CONDITIONS`), or the input error."""
     if not isinstance(condition, str) or condition not in CONDITIONS:
         raise InvalidParameterError("condition", condition, f"must be one of {', '.join(CONDITIONS)}")
     return condition
 
 
-def check_pose(design: HandDesign, q1_deg: float, q2_deg: float, *, radius=None,
-               r_min=None, r_max=None, foam=None, max_strain=None,
+def check_pose(design: HandDesign, q1_deg: float, q2_deg: float, *, radius: float | None = None,
+               r_min: float | None = None, r_max: float | None = None, foam: float | None = None,
+               max_strain: float | None = None,
                condition: str = DEFAULT_CONDITION) -> CheckResult:
     """The conditions at one pose: (22)-(25), the sound soft condition and the fit condition.
 

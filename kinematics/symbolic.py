@@ -174,7 +174,7 @@ _OTHER = {"JointModelTranslation", "JointModelSpherical", "JointModelFreeFlyer",
 SUPPORTED_JOINTS = frozenset(SCREW | UNBOUNDED | _OTHER)
 
 
-def motion_subspace(model: pin.Model, jmodel) -> tuple[np.ndarray, np.ndarray]:
+def motion_subspace(model: pin.Model, jmodel: pin.JointModel) -> tuple[np.ndarray, np.ndarray]:
     """Angular and linear parts ``(w, v)`` of a 1-DoF joint's constant motion subspace ``S``.
 
     Read from joint data because the Python bindings do not expose every joint's axis
@@ -186,7 +186,7 @@ def motion_subspace(model: pin.Model, jmodel) -> tuple[np.ndarray, np.ndarray]:
     return S[3:], S[:3]
 
 
-def joint_motion(model: pin.Model, jmodel, q: ca.SX, name: str) -> _SE3:
+def joint_motion(model: pin.Model, jmodel: pin.JointModel, q: ca.SX, name: str) -> _SE3:
     """Placement ``M_J(q)`` of a joint's child frame in its parent frame (after ``jointPlacements``)."""
     kind, i = jmodel.shortname(), jmodel.idx_q
     if kind in SCREW:

@@ -40,7 +40,7 @@ import time
 import warnings
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
 
@@ -57,6 +57,11 @@ from cagegrasp.optimize.optimizer import margins_of, optimize, search
 from cagegrasp.optimize.problem import Request
 from cagegrasp.optimize.result import summarise
 from cagegrasp.tolerances import AGREE, AT_BOUND_REL, EXACT_TOLERANCE
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+
+    from cagegrasp.optimize.evaluate import FastQuantities
 
 ROUNDS = 3         #: joint solves per start (a re-solve per structure change)
 MAX_RANGES = 12    #: object ranges (or cover poses) one problem may have
@@ -113,8 +118,10 @@ def parse_objects(spec: str, field_name: str = "objects") -> tuple[tuple[float, 
     return tuple(out)
 
 
-def make_problem(base: HandDesign, bounds: DesignBounds, *, objects=None, cover=None,
-                 poses: int | None = None, max_strain=None, condition: str | None = None,
+def make_problem(base: HandDesign, bounds: DesignBounds, *,
+                 objects: Sequence[tuple[float, float]] | str | None = None,
+                 cover: tuple[float, float] | None = None, poses: int | None = None,
+                 max_strain: float | None = None, condition: str | None = None,
                  starts: int = 32, seed: int = 0, tolerance: float = EXACT_TOLERANCE) -> CodesignProblem:
     """Validate the inputs into a :class:`CodesignProblem`.
 
@@ -220,7 +227,8 @@ def start_vectors(problem: CodesignProblem) -> list[tuple[float, ...]]:
     return out
 
 
-def feasible_vector(v, lo, hi) -> tuple[float, ...]:
+def feasible_vector(v: Sequence[float] | np.ndarray, lo: Sequence[float] | np.ndarray,
+                    hi: Sequence[float] | np.ndarray) -> tuple[float, ...]:
     """``v`` moved to meet ``thickness <= rho0`` and ``l0 >= thickness / 2`` within the bounds."""
     v = np.array(v, float)
     v[4] = min(v[4], v[0])
@@ -270,7 +278,8 @@ def request(problem: CodesignProblem, design: HandDesign, lo: float, hi: float) 
     return Request(design, lo, hi, (design.foam, design.foam), problem.max_strain, problem.condition)
 
 
-def evaluate(problem: CodesignProblem, v, ranges, poses):
+def evaluate(problem: CodesignProblem, v: Sequence[float] | np.ndarray, ranges: Sequence[tuple[float, float]],
+             poses: Sequence[tuple[float, float]]) -> tuple[float, list[dict], FastQuantities]:
     """``(worst margin, per-range margin slots, fast quantities)`` by the piece evaluation
     (the condition's four margins); the worst margin ``-inf`` if a pose collides or is
     outside the domain."""
@@ -526,8 +535,8 @@ def _bound(pb: CodesignProblem, key: str, side: str) -> float:
     return pb.bounds.lo[j] if side == "min" else pb.bounds.hi[j]
 
 
-def codesign_problem(pb: CodesignProblem, *, jobs=None, scheduler: str | None = None,
-                     exact: bool = True, progress=None,
+def codesign_problem(pb: CodesignProblem, *, jobs: int | None = None, scheduler: str | None = None,
+                     exact: bool = True, progress: Callable[[int], object] | None = None,
                      scheduler_timeout: float | None = None) -> CodesignResult:
     """Solve a validated problem (module docstring) on the executor of ``jobs`` / ``scheduler``.
 
@@ -590,9 +599,11 @@ def codesign_problem(pb: CodesignProblem, *, jobs=None, scheduler: str | None = 
                             f"the reference path confirms ({last})", its)
 
 
-def codesign(base: HandDesign, bounds: DesignBounds, *, objects=None, cover=None, poses=None,
-             max_strain=None, condition: str | None = None, starts: int = 32, seed: int = 0,
-             tolerance: float = EXACT_TOLERANCE, jobs=None, scheduler: str | None = None,
+def codesign(base: HandDesign, bounds: DesignBounds, *,
+             objects: Sequence[tuple[float, float]] | str | None = None,
+             cover: tuple[float, float] | None = None, poses: int | None = None,
+             max_strain: float | None = None, condition: str | None = None, starts: int = 32, seed: int = 0,
+             tolerance: float = EXACT_TOLERANCE, jobs: int | None = None, scheduler: str | None = None,
              exact: bool = True, scheduler_timeout: float | None = None) -> CodesignResult:
     """The hand's dimensions and one foam that maximise the worst margin over object ranges.
 

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -40,6 +41,9 @@ from cagegrasp.optimize.nlp import INF, IPOPT_OPTS, P_LAYOUT, X_INDEX, X_NAMES, 
 from cagegrasp.optimize.pieces import Mode
 from cagegrasp.tolerances import AFFINE_REL, ROW_VIOL
 from cagegrasp.units import M_TO_MM
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
 
 N_V = len(VECTOR_KEYS)
 V_INDEX = {key: i for i, key in enumerate(VECTOR_KEYS)}   #: the named layout of ``V``
@@ -165,7 +169,7 @@ def codesign_rows(base: HandDesign, k: int) -> tuple[ca.Function, Layout]:
     return ca.Function("codesign_g", [nlp["x"], nlp["p"]], [nlp["g"]]), lay
 
 
-def codesign_solver(base: HandDesign, k: int, max_iter: int = 300):
+def codesign_solver(base: HandDesign, k: int, max_iter: int = 300) -> tuple[ca.Function, Layout]:
     """``(solver, layout)`` of K ranges for the base design's structure (built once per
     process, structure, K and iteration limit)."""
     st, rep = template_key(base)
@@ -186,7 +190,8 @@ class JointSolution:
     iterations: int
 
 
-def solve_joint(base: HandDesign, modes: tuple[Mode, ...], y0, lo, hi, r_lo, r_hi, cover: bool,
+def solve_joint(base: HandDesign, modes: tuple[Mode, ...], y0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                r_lo: Sequence[float] | np.ndarray, r_hi: Sequence[float] | np.ndarray, cover: bool,
                 max_strain: float, max_iter: int = 300) -> JointSolution:
     """Solve the K-range NLP in fixed modes from ``y0``.
 
@@ -244,7 +249,8 @@ def solve_joint(base: HandDesign, modes: tuple[Mode, ...], y0, lo, hi, r_lo, r_h
                          tuple(y.tolist()), ok, status, int(st.get("iter_count", 0)))
 
 
-def pack_start(v, t: float, ranges, xs) -> np.ndarray:
+def pack_start(v: Sequence[float] | np.ndarray, t: float, ranges: Sequence[tuple[float, float]],
+               xs: Sequence[np.ndarray]) -> np.ndarray:
     """``y0`` from a design vector, ``t``, the ranges and per range the single-range ``x``
     (its foam and ``m`` are dropped: :data:`PER_RANGE`)."""
     parts = [np.asarray(v, float), [t], np.ravel(ranges)]

@@ -105,7 +105,7 @@ def grid_table(design: HandDesign, max_strain: float, foams: tuple[float, ...] |
     return GridTable(Q1, Q2, F, fq, modes, tuple(_mode(m.signs, m.peak, None, ()) for m in modes))
 
 
-def best_cells(table: GridTable, r_min: float, r_max: float, foam_bounds, n_extra: int = 1,
+def best_cells(table: GridTable, r_min: float, r_max: float, foam_bounds: tuple[float, float], n_extra: int = 1,
                max_modes: int = 5, window: float = 3.0, score: np.ndarray | None = None,
                condition: str = DEFAULT_CONDITION) -> list[int]:
     """Start cells: the best valid cell of each mode (best first), then the best overall.
@@ -138,7 +138,7 @@ def best_cells(table: GridTable, r_min: float, r_max: float, foam_bounds, n_extr
     return starts + extra[:n_extra]
 
 
-def grid_best(table: GridTable, r_min: float, r_max: float, foam_bounds,
+def grid_best(table: GridTable, r_min: float, r_max: float, foam_bounds: tuple[float, float],
               condition: str = DEFAULT_CONDITION) -> tuple[float, int]:
     """The best margin on the grid and its cell (``-inf, -1`` if no valid cell)."""
     M = table.margins(r_min, r_max, condition)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -35,6 +36,11 @@ from cagegrasp.tolerances import (
     SHARE_TOL,
     SKIP_TOL,
 )
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from cagegrasp.kinematics.soft_sound import Cut
 
 
 @dataclass(frozen=True)
@@ -114,8 +120,8 @@ def start_point(nlp: NLP, mode: Mode, q1_deg: float, q2_deg: float, foam: float,
     return np.array(x0, dtype=float)
 
 
-def solve_mode(nlp: NLP, mode: Mode, x0, p, foam_bounds, warm: "LocalSolution | None" = None
-               ) -> LocalSolution:
+def solve_mode(nlp: NLP, mode: Mode, x0: np.ndarray, p: np.ndarray, foam_bounds: tuple[float, float],
+               warm: LocalSolution | None = None) -> LocalSolution:
     """One solve in ``mode`` from ``x0``; ``converged`` only on the solver's success.
 
     ``warm``: a neighbouring solution whose multipliers start the solver (with
@@ -147,7 +153,7 @@ def blocking(nlp: NLP, sol: LocalSolution, free: list[str]) -> list[str]:
     return out or [max(free, key=lambda k: shares[k])]
 
 
-def pinned(nlp: NLP, sol: LocalSolution, p, foam_bounds) -> bool:
+def pinned(nlp: NLP, sol: LocalSolution, p: np.ndarray, foam_bounds: tuple[float, float]) -> bool:
     """Whether a converged stage's point is pinned: no later stage can move the pose.
 
     ``A``: the rows and bounds that are equalities or carry a multiplier above
@@ -196,7 +202,7 @@ def _active(nlp: NLP, sol: LocalSolution, p, foam_bounds):
     return g_rows, jac, J
 
 
-def strict_optimum(nlp: NLP, sol: LocalSolution, p, foam_bounds, free: list[str],
+def strict_optimum(nlp: NLP, sol: LocalSolution, p: np.ndarray, foam_bounds: tuple[float, float], free: list[str],
                    fixed: list[str]) -> bool:
     """Whether the next stage could gain at most :data:`SKIP_TOL` mm, to second order.
 
@@ -246,8 +252,8 @@ def strict_optimum(nlp: NLP, sol: LocalSolution, p, foam_bounds, free: list[str]
 
 
 def lexicographic(nlp: NLP, sol: LocalSolution, r_min: float, r_max: float, max_strain: float,
-                  foam_bounds, *, fixed: dict | None = None, m_star: float | None = None,
-                  seen: set | None = None, cuts=()) -> tuple[LocalSolution | None, int]:
+                  foam_bounds: tuple[float, float], *, fixed: dict | None = None, m_star: float | None = None,
+                  seen: set | None = None, cuts: Sequence[Cut] = ()) -> tuple[LocalSolution | None, int]:
     """Refine a converged solution by the lexicographic tie-break (module docstring).
 
     Args:

@@ -49,6 +49,7 @@ import functools
 import math
 import threading
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -64,6 +65,12 @@ from cagegrasp.kinematics.soft_sound import BODIES_3D, MAX_CROSSINGS, axis_dista
 from cagegrasp.optimize.pieces import PEAK_POINTS, Mode, points
 from cagegrasp.tolerances import BETA_EPS, STRICT
 from cagegrasp.units import DEG, M_TO_MM, deg_to_rad
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    from cagegrasp.kinematics.parametric import Structure
+    from cagegrasp.kinematics.soft_sound import Cut
 
 SQRT3 = math.sqrt(3.0)
 DOMAIN = deg_to_rad(DOMAIN_BETA_DEG)  #: rad
@@ -127,7 +134,7 @@ class NLP:
     jac_g: ca.Function     # (x, p) -> (g, dg/dx), the solver's own (for the pinned test)
     dvec: np.ndarray = None   # the design vector (parametric.design_vector)
 
-    def full_p(self, p) -> np.ndarray:
+    def full_p(self, p: Sequence[float] | np.ndarray) -> np.ndarray:
         """The solver's parameter vector: :func:`params` followed by the design vector."""
         return np.concatenate([np.asarray(p, float), self.dvec])
 
@@ -234,7 +241,7 @@ IPOPT_OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
 
 
 @functools.lru_cache(maxsize=8)
-def nlp_problem(st, design: HandDesign):
+def nlp_problem(st: Structure, design: HandDesign) -> tuple[dict, tuple[tuple[str, float, float], ...]]:
     """``(nlp dict, rows)`` of a hand structure, built once (shared by :func:`build_nlp`
     and :func:`build_warm_nlp`, and by every design of the structure).
 
@@ -297,7 +304,8 @@ def build_warm_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design))
 
 
-def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float], p=None):
+def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float], p: np.ndarray | None = None,
+                ) -> tuple[np.ndarray, np.ndarray, list[float], list[float]]:
     """``(lbx, ubx, lbg, ubg)`` for a mode and foam bounds (mm).
 
     A mode with a ``chain`` is the sound soft condition: the chain's rows are
@@ -369,8 +377,8 @@ def soft_half_lengths(design: HandDesign) -> tuple[float, float, float]:
     return tuple(M_TO_MM * refs[f"soft{k}"].half_along for k in range(3))
 
 
-def params(r_min: float, r_max: float, max_strain: float, weights=(1, 1, 1, 1),
-           floors=(0, 0, 0, 0), cuts=()) -> np.ndarray:
+def params(r_min: float, r_max: float, max_strain: float, weights: Sequence[float] = (1, 1, 1, 1),
+           floors: Sequence[float] = (0, 0, 0, 0), cuts: Sequence[Cut] = ()) -> np.ndarray:
     """The parameter vector (mm): radii, max_strain, weights and floors per margin, cut slots.
 
     ``cuts``: at most :data:`N_CUTS` :class:`~cagegrasp.kinematics.soft_sound.Cut`

@@ -38,7 +38,9 @@ import functools
 import math
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -46,10 +48,19 @@ from cagegrasp.design.objects import Inscribed, ObjectModel, inscribed_sphere, l
 from cagegrasp.kinematics.placement import NoPlacement, Placement, object_geometry, search_placement
 from cagegrasp.tolerances import GRID_END_EPS
 
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from cagegrasp.design.hand import HandDesign
+    from cagegrasp.optimize.result import Result
+
 #: Step (deg) of the pose grid searched when the optimum has no placement.
 GRID_STEP = 2.5
 #: The most grid poses tried by the placement search after the optimum.
 MAX_FALLBACK = 24
+
+#: an object as the optimisers take it: a model, a spec or file, or several of them
+ObjectSpec = ObjectModel | str | Sequence[ObjectModel | str]
 
 
 @dataclass(frozen=True)
@@ -80,19 +91,19 @@ class ObjectResult:
     advice: str | None = None
 
     @property
-    def q1(self):
+    def q1(self) -> float:
         return self.result.q1
 
     @property
-    def q2(self):
+    def q2(self) -> float:
         return self.result.q2
 
     @property
-    def foam(self):
+    def foam(self) -> float:
         return self.result.foam
 
     @property
-    def placement(self):
+    def placement(self) -> Placement | NoPlacement:
         return self.placements[0]
 
     def to_json(self) -> dict:
@@ -117,7 +128,7 @@ def object_json(obj: ObjectModel, ins: Inscribed) -> dict:
     return {"name": obj.name, "shape": obj.spec, "inscribed": ins.best.to_json()}
 
 
-def object_entry(obj: ObjectModel, ins: Inscribed, pl) -> dict:
+def object_entry(obj: ObjectModel, ins: Inscribed, pl: Placement | NoPlacement) -> dict:
     """``{"object", "placement"}`` (``placement`` null and ``limiting`` when there is none)."""
     out = {"object": object_json(obj, ins)}
     if isinstance(pl, Placement):
@@ -134,7 +145,7 @@ def _prepared(obj: ObjectModel) -> Inscribed:
     return inscribed_sphere(obj)
 
 
-def prepare_object(obj) -> tuple[ObjectModel, Inscribed]:
+def prepare_object(obj: ObjectModel | str) -> tuple[ObjectModel, Inscribed]:
     """The object (from a spec, a file or itself) and its inscribed sphere, with its coal geometry
     built (cached per object: a second call costs nothing). For robot code,
     :func:`cagegrasp.optimize.select.prepare` with ``object=`` then runs the placement
@@ -223,7 +234,8 @@ def _place(design, obj, ins, q1, q2, foam, max_strain):
     return pl
 
 
-def recheck(design, obj, pl: Placement, foam, max_strain, path: bool = True) -> Placement | None:
+def recheck(design: HandDesign, obj: ObjectModel, pl: Placement, foam: float, max_strain: float,
+            path: bool = True) -> Placement | None:
     """``pl`` with its fit (and, with ``path``, its closing) clearance computed again at its
     pose and transform (:func:`~cagegrasp.kinematics.placement.fit`,
     :func:`~cagegrasp.kinematics.placement.closing_clearance`), or None when one is not
@@ -243,7 +255,8 @@ def recheck(design, obj, pl: Placement, foam, max_strain, path: bool = True) -> 
     return dataclasses.replace(pl, fit_clearance=f.clearance, closing_clearance=c.clearance)
 
 
-def placement_at(design, obj, ins, q1, q2, foam, max_strain):
+def placement_at(design: HandDesign, obj: ObjectModel, ins: Inscribed, q1: float, q2: float, foam: float,
+                 max_strain: float) -> Placement | NoPlacement:
     """The object's placement at the pose (:func:`cagegrasp.kinematics.placement.search_placement`,
     cached as :func:`select_pose` caches it): a Placement, or a NoPlacement naming the blocker."""
     return _place(design, obj, ins, q1, q2, foam, max_strain)
@@ -329,9 +342,12 @@ def _answer(base, prepared, pls, tried, t0, status=None):
                         time.perf_counter() - t0, advice)
 
 
-def optimize_objects(design, object, foam=None, foam_bounds=None, max_strain=None, *,
-                     condition=None, certify=None, tolerance=None, max_memory=None,
-                     max_seconds=None, solve=None, **kw) -> ObjectResult:
+def optimize_objects(design: HandDesign | str, object: ObjectSpec, foam: float | None = None,
+                     foam_bounds: tuple[float, float] | None = None, max_strain: float | None = None, *,
+                     condition: str | None = None, certify: bool | None = None,
+                     tolerance: float | None = None, max_memory: float | None = None,
+                     max_seconds: float | None = None, solve: Callable[..., Result] | None = None,
+                     **kw: Any) -> ObjectResult:
     """``optimize`` for objects of any shape (module docstring).
 
     ``solve``: the sphere's optimiser (``optimize`` with the radii; passed in by
@@ -385,8 +401,9 @@ def _fallback(design, prepared, base, first, s, condition, certify, tolerance, b
     return _answer(base, prepared, first, tried, t0)
 
 
-def select_objects(design, object, foam=None, max_strain=None, *, condition=None,
-                   solve=None, **kw) -> ObjectResult:
+def select_objects(design: HandDesign | str, object: ObjectSpec, foam: float | None = None,
+                   max_strain: float | None = None, *, condition: str | None = None,
+                   solve: Callable[..., Result] | None = None, **kw: Any) -> ObjectResult:
     """``select_pose`` for objects of any shape (module docstring; no exact check).
 
     ``solve``: ``select_pose`` with the radii (passed in by ``select_pose(design, object=...)``).

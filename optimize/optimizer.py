@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -45,11 +46,15 @@ from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
 from cagegrasp.tolerances import AGREE, EXACT_TOLERANCE, LEX_KEY_MM, TIE
 
+if TYPE_CHECKING:
+    from cagegrasp.optimize.evaluate import FastQuantities
+    from cagegrasp.optimize.objects import ObjectResult, ObjectSpec
+
 SQRT3 = math.sqrt(3.0)
 MAX_SOLVES = 14
 
 
-def all_margins_of(q, req: Request, j: int = 0) -> dict:
+def all_margins_of(q: FastQuantities, req: Request, j: int = 0) -> dict:
     """Every margin (mm) of pose ``j`` of a quantities object (docs/geometry.md section 4).
 
     ``soft_sound`` includes the request's cuts: ``R_min - max(S_axis, cut distances)``.
@@ -60,7 +65,7 @@ def all_margins_of(q, req: Request, j: int = 0) -> dict:
                    pick(q.R_fit), s_axis)
 
 
-def margins_of(q, req: Request, j: int = 0) -> dict:
+def margins_of(q: FastQuantities, req: Request, j: int = 0) -> dict:
     """The four margin slots (mm) of pose ``j``: tip, side, the condition's soft, fit."""
     return slots(all_margins_of(q, req, j), req.condition)
 
@@ -136,7 +141,8 @@ def _solve_new(nlp: NLP, req: Request, p, mode, x0, tried: set, log: list):
     return sol if sol.converged else None
 
 
-def local_search(req: Request, max_iter: int = 150, first: list | None = None):
+def local_search(req: Request, max_iter: int = 150, first: list | None = None,
+                 ) -> tuple[NLP, list[LocalSolution], int, list[str]]:
     """Steps 1-2: the converged, agreeing local optima, best first, and the iterations.
 
     ``first``: extra ``(mode, x0)`` starts tried before the grid's (warm starts).
@@ -360,12 +366,13 @@ def _result(req: Request, sol: LocalSolution, m: dict, its: int, dt: float) -> R
 MAX_ITER = 10_000  #: the largest IPOPT iteration limit ``optimize`` accepts
 
 
-def optimize(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
-             foam_bounds=None, max_strain=None, *, max_iter: int = 150,
+def optimize(design: HandDesign, radius: float | None = None, r_min: float | None = None,
+             r_max: float | None = None, foam: float | None = None,
+             foam_bounds: tuple[float, float] | None = None, max_strain: float | None = None, *, max_iter: int = 150,
              tie_break: bool = True, condition: str = DEFAULT_CONDITION,
              certify: bool | None = None, tolerance: float = EXACT_TOLERANCE,
              max_memory: float | None = None, max_seconds: float | None = None,
-             object=None) -> Result:
+             object: ObjectSpec | None = None) -> Result | ObjectResult:
     """The pose and foam that maximise the design margin over the joint limits and foam bounds.
 
     Args:

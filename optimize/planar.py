@@ -46,7 +46,8 @@ def planar_margins(d: float, r_rigid: float, foam: float, r_min: float, r_max: f
             "fit": (d / SQRT3 - r_rigid) - r_max}
 
 
-def optimize_planar(r_rigid: float, radius=None, r_min=None, r_max=None,
+def optimize_planar(r_rigid: float, radius: float | None = None, r_min: float | None = None,
+                    r_max: float | None = None,
                     foam_bounds: tuple[float, float] | None = None) -> Result:
     """The equilateral distance and foam that maximise the margin of condition (21).
 

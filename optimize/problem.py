@@ -39,8 +39,10 @@ class Request:
         return self.foam_bounds[0] == self.foam_bounds[1]
 
 
-def make_request(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
-                 foam_bounds=None, max_strain=None, condition: str = DEFAULT_CONDITION) -> Request:
+def make_request(design: HandDesign, radius: float | None = None, r_min: float | None = None,
+                 r_max: float | None = None, foam: float | None = None,
+                 foam_bounds: tuple[float, float] | None = None, max_strain: float | None = None,
+                 condition: str = DEFAULT_CONDITION) -> Request:
     """Validate the inputs (raising :class:`InvalidParameterError`) into a :class:`Request`.
 
     ``foam`` fixes the foam; ``foam_bounds`` narrows the range it may take;

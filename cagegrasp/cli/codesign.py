@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import sys
+from typing import TYPE_CHECKING
 
 from cagegrasp.cli.common import EXIT_NO, EXIT_OK, add_executor_args, add_json_arg, emit, mm, table
 from cagegrasp.design.conditions import DEFAULT_CONDITION
 from cagegrasp.tolerances import EXACT_TOLERANCE
 
+if TYPE_CHECKING:
+    import argparse
 
-def cmd_codesign(args) -> int:
+
+def cmd_codesign(args: argparse.Namespace) -> int:
     from cagegrasp.design.bounds import load_bounds
     from cagegrasp.design.hand import load_design
     from cagegrasp.exceptions import InvalidParameterError
@@ -106,7 +110,7 @@ def cmd_codesign(args) -> int:
     return EXIT_OK if ok else EXIT_NO
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add ``codesign`` to the ``cagegrasp`` parser."""
     p = sub.add_parser("codesign", help="choose the hand's dimensions and one foam for a set of "
                        "object ranges (certified by the exact check)")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +36,7 @@ def add_range_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--r-max", type=float, metavar="MM", help="largest object radius (mm)")
 
 
-def range_from_args(args) -> tuple[float, float]:
+def range_from_args(args: argparse.Namespace) -> tuple[float, float]:
     """``(R_min, R_max)`` (mm) from ``--radius`` or ``--r-min``/``--r-max``."""
     from cagegrasp.kinematics.quantities import validate_range
 
@@ -68,7 +69,7 @@ def add_budget_args(p: argparse.ArgumentParser) -> None:
                    help="time budget of the exact check (s, default 60)")
 
 
-def budget_from_args(args) -> dict:
+def budget_from_args(args: argparse.Namespace) -> dict:
     """``{"max_memory": bytes or None, "max_seconds": s or None}`` from the budget flags."""
     from cagegrasp.kinematics.exact.budget import GIB, MAX_BYTES, MAX_SECONDS, MIN_BYTES, MIN_SECONDS
 
@@ -100,7 +101,7 @@ def add_json_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the result as JSON (the contract of docs/cli.md)")
 
 
-def emit(args, payload: dict, text: str) -> None:
+def emit(args: argparse.Namespace, payload: dict, text: str) -> None:
     """Print ``payload`` as JSON with ``--json``, else the readable ``text``."""
     if getattr(args, "json", False):
         print(json.dumps(payload, indent=2, allow_nan=False, default=_json_default))
@@ -128,7 +129,7 @@ def mm(x: float | None) -> str:
     return "-" if x is None else f"{x:.3f} mm"
 
 
-def range_text(r) -> str:
+def range_text(r: Sequence[float] | None) -> str:
     """An exact range ``(lo, hi]`` (mm), or 'empty'."""
     return "empty" if r is None else "(%.3f, %.3f] mm" % tuple(r)
 

@@ -8,6 +8,8 @@ and kept stable. Lengths in mm, angles in degrees.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from cagegrasp.cli.common import (
     EXIT_NO,
     EXIT_OK,
@@ -28,6 +30,11 @@ from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.tolerances import EXACT_TOLERANCE, EXACT_TOLERANCE_2D
 from cagegrasp.units import rad_to_deg
 
+if TYPE_CHECKING:
+    import argparse
+
+    from cagegrasp.design.planar import DiscSystem
+
 
 # ----------------------------------------------------------------- check
 def _check_exact_json(args, design, r_lo, r_hi):
@@ -43,7 +50,7 @@ def _check_exact_json(args, design, r_lo, r_hi):
     return out
 
 
-def cmd_check(args) -> int:
+def cmd_check(args: argparse.Namespace) -> int:
     from cagegrasp.design.hand import load_design
     from cagegrasp.kinematics.quantities import check_pose
 
@@ -90,14 +97,14 @@ def cmd_check(args) -> int:
 
 
 # ----------------------------------------------------------------- check2d
-def check2d_json(system, radius: float) -> dict:
+def check2d_json(system: DiscSystem, radius: float) -> dict:
     """The JSON contract of ``check2d``: angles in degrees."""
     r = system.condition_21(radius)
     return {"caging": r.caging, "holds": r.holds, "theta": rad_to_deg(r.theta),
             "theta_soft": rad_to_deg(r.theta_soft)}
 
 
-def cmd_check2d(args) -> int:
+def cmd_check2d(args: argparse.Namespace) -> int:
     from cagegrasp.design.hand import check_positive
     from cagegrasp.design.planar import DiscSystem
 
@@ -170,7 +177,7 @@ def paper_json(exact: bool = True) -> dict:
     return out
 
 
-def cmd_paper(args) -> int:
+def cmd_paper(args: argparse.Namespace) -> int:
     out = paper_json(exact=not args.no_exact)
     s3, s3n, s4 = out["section3"], out["section3_no_foam"], out["section4"]
     lines = ["cagegrasp paper: the examples of Maeda et al. (2012)", "",
@@ -203,7 +210,7 @@ def cmd_paper(args) -> int:
 
 
 # ----------------------------------------------------------------- designs
-def cmd_designs(args) -> int:
+def cmd_designs(args: argparse.Namespace) -> int:
     from cagegrasp.design.hand import bundled_designs, load_design
 
     designs = {name: load_design(name).to_dict() for name in sorted(bundled_designs())}
@@ -218,7 +225,7 @@ def cmd_designs(args) -> int:
 
 
 # ----------------------------------------------------------------- parser
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add ``check``, ``check2d``, ``paper`` and ``designs`` to the ``cagegrasp`` parser."""
     p = sub.add_parser("check", help="the paper's conditions at a pose")
     add_design_arg(p)

@@ -9,8 +9,19 @@ not watertight, empty, flat, too large or unreadable).
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from cagegrasp.cli.common import EXIT_OK, add_json_arg, emit, table
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+
+    from matplotlib.figure import Figure
+
+    from cagegrasp.design.hand import HandDesign
+    from cagegrasp.design.objects import Inscribed, ObjectModel
+    from cagegrasp.kinematics.placement import NoPlacement, Placement
+    from cagegrasp.optimize.codesign import CodesignProblem, CodesignResult
 
 
 def add_object_args(p: argparse.ArgumentParser, multiple: bool = False) -> None:
@@ -23,7 +34,7 @@ def add_object_args(p: argparse.ArgumentParser, multiple: bool = False) -> None:
                    help="the units of a mesh file (default mm)")
 
 
-def objects_from_args(args) -> list:
+def objects_from_args(args: argparse.Namespace) -> list[ObjectModel]:
     """The objects of ``--object`` (loaded and validated), after checking that no radius is given."""
     from cagegrasp.design.objects import load_object
     from cagegrasp.exceptions import InvalidParameterError
@@ -35,7 +46,8 @@ def objects_from_args(args) -> list:
     return [load_object(v, args.object_units, field="--object") for v in values]
 
 
-def placement_rows(objects, inscribed, placements) -> list[tuple[str, str]]:
+def placement_rows(objects: Sequence[ObjectModel], inscribed: Sequence[Inscribed],
+                   placements: Sequence[Placement | NoPlacement]) -> list[tuple[str, str]]:
     """The readable rows of each object's sphere and placement."""
     from cagegrasp.kinematics.placement import Placement
     rows = []
@@ -55,7 +67,7 @@ def placement_rows(objects, inscribed, placements) -> list[tuple[str, str]]:
     return rows
 
 
-def cmd_check_object(args, exact_json) -> int:
+def cmd_check_object(args: argparse.Namespace, exact_json: Callable[..., dict | None]) -> int:
     """``check --object``: the conditions for the object's sphere and its placement at the pose
     (``exact_json(args, design, r_lo, r_hi)``: the exact check's JSON, as ``check --exact``)."""
     from cagegrasp.cli.common import EXIT_NO
@@ -93,7 +105,7 @@ def cmd_check_object(args, exact_json) -> int:
     return EXIT_OK if holds else EXIT_NO
 
 
-def cmd_optimize_object(args) -> int:
+def cmd_optimize_object(args: argparse.Namespace) -> int:
     """``optimize --object``: the optimum for the objects' spheres with every placement."""
     from cagegrasp.cli.common import EXIT_NO, budget_from_args
     from cagegrasp.design.hand import load_design
@@ -135,7 +147,8 @@ def cmd_optimize_object(args) -> int:
     return EXIT_OK if res.feasible else EXIT_NO
 
 
-def codesign_objects(values, units: str = "mm"):
+def codesign_objects(values: Sequence[str], units: str = "mm",
+                     ) -> tuple[list[tuple[float, float]], dict[int, tuple[ObjectModel, Inscribed]]]:
     """``codesign --objects`` (repeatable): ``(ranges, placed)``.
 
     A value made of numbers, commas and dashes is a list of radius ranges
@@ -168,7 +181,9 @@ def codesign_objects(values, units: str = "mm"):
     return ranges, placed
 
 
-def codesign_placements(res, pb, placed, payload, certify: bool = True) -> str | None:
+def codesign_placements(res: CodesignResult, pb: CodesignProblem,
+                        placed: dict[int, tuple[ObjectModel, Inscribed]], payload: dict,
+                        certify: bool = True) -> str | None:
     """Each object's placement on the co-designed hand, added to ``payload["ranges"][i]``
     (the JSON contract's ``object`` and ``placement``; null with ``placement_limiting``).
 
@@ -212,12 +227,12 @@ def codesign_placements(res, pb, placed, payload, certify: bool = True) -> str |
     return blocked
 
 
-def object_json(obj, ins) -> dict:
+def object_json(obj: ObjectModel, ins: Inscribed) -> dict:
     """The JSON contract's ``object``: name, shape and the inscribed sphere (object frame, mm)."""
     return {"name": obj.name, "shape": obj.spec, "inscribed": ins.best.to_json()}
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("object", help="an object's inscribed sphere, volume and bounding box",
                        description="The largest inscribed sphere of an object with its error "
                                    "bound (the conditions use radius - bound), the other local "
@@ -230,7 +245,7 @@ def register(sub) -> None:
     p.set_defaults(func=cmd_object)
 
 
-def cmd_object(args) -> int:
+def cmd_object(args: argparse.Namespace) -> int:
     from cagegrasp.design.objects import inscribed_sphere, load_object
 
     obj = load_object(args.object, args.object_units, field="object")
@@ -277,7 +292,7 @@ def _primitive_volume(obj) -> float:
     return 4.0 / 3.0 * math.pi * p[0] * p[1] * p[2]
 
 
-def cmd_simulate_object(args) -> int:
+def cmd_simulate_object(args: argparse.Namespace) -> int:
     """``simulate --object``: the object at its placement in MuJoCo, the caging and grasp tests
     with the real shape (``--test cage|grasp|both``, cagegrasp.sim.simulation_objects); ``--out DIR``
     writes model.xml (the caging model) with its pieces."""
@@ -340,7 +355,7 @@ def cmd_simulate_object(args) -> int:
     return EXIT_OK if ok else EXIT_NO
 
 
-def draw_placement(fig, args, design, obj, ins) -> dict:
+def draw_placement(fig: Figure, args: argparse.Namespace, design: HandDesign, obj: ObjectModel, ins: Inscribed) -> dict:
     """``plot --object``: the object's placement at the pose, drawn on the hand figure
     (``--kind hand``; the other kinds show its sphere); the JSON's object and placement."""
     from cagegrasp.kinematics.placement import Placement, search_placement

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from cagegrasp.cli.common import (
     EXIT_NO,
@@ -28,6 +29,12 @@ from cagegrasp.cli.objects import add_object_args
 from cagegrasp.design.conditions import ALL_MARGINS, CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.tolerances import EXACT_TOLERANCE
+
+if TYPE_CHECKING:
+    import argparse
+
+    from cagegrasp.design.hand import HandDesign
+    from cagegrasp.optimize.result import Result
 
 _EQ_HAND = {"tip": "(22)", "side": "(23)", "soft": "(24) at h_star", "soft_sound": "(whole cage)",
             "fit": "(12)-(13)"}
@@ -49,7 +56,8 @@ def _margin_rows(res, names) -> list[tuple[str, str]]:
     return rows
 
 
-def write_out(folder: str, design, res, payload: dict, r_range=None) -> None:
+def write_out(folder: str, design: HandDesign, res: Result, payload: dict,
+              r_range: tuple[float, float] | None = None) -> None:
     """``--out DIR``: ``result.json``, the optimised hand's URDF, its design file and ``view.html``.
 
     ``design`` is the hand as optimised: with the ``--max-strain`` override, if any,
@@ -75,7 +83,7 @@ def write_out(folder: str, design, res, payload: dict, r_range=None) -> None:
         raise StorageError("--out", folder, exc.strerror or str(exc)) from None
 
 
-def cmd_optimize(args) -> int:
+def cmd_optimize(args: argparse.Namespace) -> int:
     from cagegrasp.design.hand import load_design
     from cagegrasp.kinematics.exact import check_tolerance
     from cagegrasp.optimize.optimizer import optimize
@@ -130,7 +138,7 @@ def cmd_optimize(args) -> int:
     return EXIT_OK if res.feasible else EXIT_NO
 
 
-def cmd_optimize2d(args) -> int:
+def cmd_optimize2d(args: argparse.Namespace) -> int:
     from cagegrasp.optimize.planar import PLANAR_MARGINS, optimize_planar
 
     r_lo, r_hi = range_from_args(args)
@@ -144,7 +152,7 @@ def cmd_optimize2d(args) -> int:
     return EXIT_OK if res.feasible else EXIT_NO
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add the optimiser's subcommands to the ``cagegrasp`` parser."""
     p = sub.add_parser("optimize", help="the pose and foam that maximise the design margin")
     add_design_arg(p)

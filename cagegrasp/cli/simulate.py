@@ -14,6 +14,8 @@ the extra); 3: the simulation diverged.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from cagegrasp.cli.common import (
     EXIT_NO,
     EXIT_OK,
@@ -28,8 +30,11 @@ from cagegrasp.cli.objects import add_object_args
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.tolerances import BISECT_TOLERANCE_MM, EXACT_TOLERANCE
 
+if TYPE_CHECKING:
+    import argparse
 
-def cmd_simulate(args) -> int:
+
+def cmd_simulate(args: argparse.Namespace) -> int:
     from cagegrasp.design.hand import load_design
     from cagegrasp.sim.mjcf import import_mujoco
 
@@ -96,7 +101,7 @@ def _bisect(args, design, mujoco) -> int:
     return EXIT_OK
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     from cagegrasp.sim.simulation_settings import CAGE_SECONDS, MIN_TRIALS, TESTS
 
     p = sub.add_parser("simulate", help="caging and grasp tests in MuJoCo (needs the sim extra)")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import sys
+from typing import TYPE_CHECKING
 
 from cagegrasp.cli.common import (
     EXIT_INTERRUPTED,
@@ -30,11 +31,14 @@ from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.tolerances import EXACT_TOLERANCE
 
+if TYPE_CHECKING:
+    import argparse
+
 PLOT_KINDS = ("section", "finger", "hand", "map")
 DPI_RANGE = (10.0, 1200.0)  #: resolutions --dpi accepts (dots per inch)
 
 # ----------------------------------------------------------------- plot
-def cmd_plot(args) -> int:
+def cmd_plot(args: argparse.Namespace) -> int:
     from cagegrasp.design.hand import load_design
 
     if args.kind not in PLOT_KINDS:
@@ -79,7 +83,7 @@ def cmd_plot(args) -> int:
 
 
 # ----------------------------------------------------------------- export-urdf
-def cmd_export(args) -> int:
+def cmd_export(args: argparse.Namespace) -> int:
     from cagegrasp.design.hand import load_design
     from cagegrasp.studies.export import export_urdf
 
@@ -99,7 +103,7 @@ def cmd_export(args) -> int:
 
 
 # ----------------------------------------------------------------- sweep
-def cmd_sweep(args) -> int:
+def cmd_sweep(args: argparse.Namespace) -> int:
     from cagegrasp.design.hand import load_design
     from cagegrasp.studies.sweep import fixed_foams, foam_pairs, make_cases, parse_spec, run_sweep
 
@@ -154,7 +158,7 @@ def _pose_args(p, required: bool) -> None:
     p.add_argument("--q2", type=float, required=required, metavar="DEG", help="joint 2 angle (deg)")
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add the design-study subcommands to the ``cagegrasp`` parser."""
     p = sub.add_parser("plot", help="draw the hand, its section, a finger or the margin map")
     add_design_arg(p)

@@ -14,11 +14,16 @@ hand is drawn alone and the blocking part named), 2 bad input.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from cagegrasp.cli.common import EXIT_NO, EXIT_OK, add_design_arg, add_json_arg, add_pose_args, emit
 from cagegrasp.cli.objects import add_object_args
 
+if TYPE_CHECKING:
+    import argparse
 
-def cmd_view(args) -> int:
+
+def cmd_view(args: argparse.Namespace) -> int:
     from cagegrasp.design.hand import load_design
     from cagegrasp.studies.view import hand_view
     from cagegrasp.studies.view_scene import output_path
@@ -73,7 +78,7 @@ def _object_items(args, design):
     return (), (f"{obj.name}: no placement ({pl.limiting})",), out
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("view", help="the hand in 3-D: an offline HTML page or a .glb")
     add_design_arg(p)
     add_pose_args(p)

@@ -58,7 +58,9 @@ ball: contype 1, conaffinity 1).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -67,6 +69,11 @@ from cagegrasp.exceptions import InputError
 from cagegrasp.kinematics.urdf import JOINT_ROLES, hand_urdf
 from cagegrasp.tolerances import LENGTH_EPS
 from cagegrasp.units import DEG, MM
+
+if TYPE_CHECKING:
+    from types import ModuleType
+
+    import mujoco
 
 G = 9.81  #: gravity (m/s^2)
 
@@ -97,7 +104,7 @@ class MissingExtraError(InputError):
                          "(the 'sim' extra)")
 
 
-def import_mujoco():
+def import_mujoco() -> ModuleType:
     """``mujoco``, or :class:`MissingExtraError` naming the extra."""
     try:
         import mujoco
@@ -176,18 +183,19 @@ class MjHand:
     soft_on: bool
 
     # -- mm accessors -----------------------------------------------------------
-    def ball_position(self, data) -> np.ndarray:
+    def ball_position(self, data: mujoco.MjData) -> np.ndarray:
         """The ball's centre (mm)."""
         return np.array(data.qpos[self.qpos:self.qpos + 3]) / MM
 
-    def set_ball(self, data, centre_mm, velocity_mm_s=(0.0, 0.0, 0.0)) -> None:
+    def set_ball(self, data: mujoco.MjData, centre_mm: Sequence[float],
+                 velocity_mm_s: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
         """Place the ball at ``centre_mm`` (mm), unrotated, with a velocity (mm/s)."""
         data.qpos[self.qpos:self.qpos + 3] = np.asarray(centre_mm, float) * MM
         data.qpos[self.qpos + 3:self.qpos + 7] = (1.0, 0.0, 0.0, 0.0)
         data.qvel[self.dof:self.dof + 6] = 0.0
         data.qvel[self.dof:self.dof + 3] = np.asarray(velocity_mm_s, float) * MM
 
-    def set_gravity(self, direction, g_multiple: float = 1.0) -> None:
+    def set_gravity(self, direction: Sequence[float], g_multiple: float = 1.0) -> None:
         """Gravity ``g_multiple * 9.81 m/s^2`` along the unit ``direction`` (palm frame)."""
         self.model.opt.gravity[:] = G * g_multiple * np.asarray(direction, float)
 
@@ -198,22 +206,22 @@ class MjHand:
         inertia = 0.4 * self.mass * (self.radius * MM) ** 2
         self.model.dof_damping[self.dof + 3:self.dof + 6] = c * inertia / self.mass
 
-    def set_pose(self, data, q1_deg: float, q2_deg: float, ctrl: bool = True) -> None:
+    def set_pose(self, data: mujoco.MjData, q1_deg: float, q2_deg: float, ctrl: bool = True) -> None:
         """Finger joints (and, with ``ctrl``, the actuator targets) at ``(q1, q2)`` (deg)."""
         for k, adr in enumerate(self.joints_qpos):
             data.qpos[adr] = (q1_deg if k % 2 == 0 else q2_deg) * DEG
         if ctrl:
             self.set_targets(data, q1_deg, q2_deg)
 
-    def set_targets(self, data, q1_deg: float, q2_deg: float) -> None:
+    def set_targets(self, data: mujoco.MjData, q1_deg: float, q2_deg: float) -> None:
         for k, a in enumerate(self.actuators):
             data.ctrl[a] = (q1_deg if k % 2 == 0 else q2_deg) * DEG
 
-    def joint_angles(self, data) -> np.ndarray:
+    def joint_angles(self, data: mujoco.MjData) -> np.ndarray:
         """The finger joint angles (deg), in joint order ``f0_q1, f0_q2, ...``."""
         return np.array([data.qpos[a] for a in self.joints_qpos]) / DEG
 
-    def clearance(self, data, geoms=None) -> float:
+    def clearance(self, data: mujoco.MjData, geoms: Sequence[int] | None = None) -> float:
         """The ball's smallest surface distance to the given hand geoms (mm; < 0: overlap).
 
         Uses MuJoCo's own distance (``mj_geomDistance``) after ``mj_kinematics``; its
@@ -249,7 +257,7 @@ def ball_density(radius_mm: float) -> float:
 def build_hand(design: HandDesign, q1_deg: float, q2_deg: float, radius: float, *,
                foam: float | None = None, max_strain: float | None = None,
                foam_stiffness: float | None = None, welded: bool = True,
-               soft: bool = False, start=(0.0, 0.0, 0.0)) -> MjHand:
+               soft: bool = False, start: Sequence[float] = (0.0, 0.0, 0.0)) -> MjHand:
     """The hand at pose ``(q1, q2)`` (deg) and a ball of ``radius`` (mm) at ``start`` (mm).
 
     Args:
@@ -364,7 +372,7 @@ def _contacts(spec, design: HandDesign, foam: float, max_strain: float, soft: bo
         g.density = 0.0
 
 
-def set_foam_stiffness(spec, model, body_id: int, k_foam: float) -> None:
+def set_foam_stiffness(spec: mujoco.MjSpec, model: mujoco.MjModel, body_id: int, k_foam: float) -> None:
     """Each soft layer's direct stiffness against the body ``body_id`` (the ball, or an object in
     its place), from the contacts' inverse weights of the compiled ``model``
     (:func:`foam_direct_stiffness`); compile ``spec`` again to apply it."""
@@ -408,10 +416,11 @@ def _mul(mujoco, a, b):
 class DiscModel(MjHand):
     """Three fixed vertical cylinders and a puck kept in the plane ``z = 0`` (two slides)."""
 
-    def ball_position(self, data) -> np.ndarray:
+    def ball_position(self, data: mujoco.MjData) -> np.ndarray:
         return np.array([data.qpos[self.qpos], data.qpos[self.qpos + 1], 0.0]) / MM
 
-    def set_ball(self, data, centre_mm, velocity_mm_s=(0.0, 0.0, 0.0)) -> None:
+    def set_ball(self, data: mujoco.MjData, centre_mm: Sequence[float],
+                 velocity_mm_s: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
         data.qpos[self.qpos:self.qpos + 2] = np.asarray(centre_mm, float)[:2] * MM
         data.qvel[self.dof:self.dof + 2] = np.asarray(velocity_mm_s, float)[:2] * MM
 
@@ -419,7 +428,7 @@ class DiscModel(MjHand):
         self.model.dof_damping[self.dof:self.dof + 2] = self.mass * G / (terminal_speed_mm_s * MM)
 
 
-def build_discs(centres_mm, r_rigid: float, radius: float) -> DiscModel:
+def build_discs(centres_mm: np.ndarray, r_rigid: float, radius: float) -> DiscModel:
     """Three vertical cylinders of radius ``r_rigid`` at ``centres_mm`` (3, 2) and a puck (mm).
 
     The puck is a sphere on two slide joints (x, y) in the plane of the

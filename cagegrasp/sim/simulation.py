@@ -43,7 +43,10 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -60,6 +63,10 @@ from cagegrasp.tolerances import (
     HOLD_TOLERANCE_MM,
     POSE_TOLERANCE_DEG,
 )
+
+if TYPE_CHECKING:
+    import mujoco
+
 
 CAGE_SPEED = 50.0  #: terminal speed of the ball under 1 g in the caging test (mm/s)
 PULSE_RATE = 2.0  #: random pulses per second
@@ -237,7 +244,7 @@ def _escaped(hm, p) -> bool:
     return math.hypot(p[0], p[1]) > r_ext + hm.radius or p[2] > z_top + hm.radius
 
 
-def contact_depth(hm, data) -> float:
+def contact_depth(hm: MjHand, data: mujoco.MjData) -> float:
     """The largest penetration (mm) of a contact of the ball with a stiff geom (rigid or core)."""
     stiff = set(hm.rigid) | set(hm.core)
     worst = 0.0
@@ -312,12 +319,12 @@ def _pulses(rng: np.random.Generator, seconds: float, weight: float) -> list:
         out.append((t, PULSE_G * weight * v / np.linalg.norm(v)))
 
 
-def check_trials(trials) -> int:
+def check_trials(trials: int) -> int:
     """From :data:`MIN_TRIALS` (the biased directions) to :data:`MAX_TRIALS`."""
     return integer("trials", trials, MIN_TRIALS, MAX_TRIALS)
 
 
-def check_seed(seed) -> int:
+def check_seed(seed: int) -> int:
     return integer("seed", seed, 0, 2 ** 63 - 1)
 
 
@@ -325,7 +332,7 @@ def _check_seconds(seconds) -> float:
     return bounded("seconds", seconds, 0.05, 60.0, "s")
 
 
-def sim_radius(field: str, value, design: HandDesign) -> float:
+def sim_radius(field: str, value: float, design: HandDesign) -> float:
     """A ball radius the simulation takes (mm): the bound every command applies
     (:func:`cagegrasp.design.validate.object_radius`) and at least :data:`SIM_MIN_RADIUS`."""
     r = object_radius(field, value, design)
@@ -336,7 +343,7 @@ def sim_radius(field: str, value, design: HandDesign) -> float:
     return r
 
 
-def sim_foam_stiffness(value) -> float:
+def sim_foam_stiffness(value: float) -> float:
     """A foam stiffness (N/mm) within :data:`FOAM_STIFFNESS_RANGE`."""
     return bounded("foam_stiffness", value, *FOAM_STIFFNESS_RANGE, "N/mm")
 
@@ -351,7 +358,8 @@ def _inputs(design, q1, q2, radius, foam, max_strain, record):
     return design, q1, q2, radius, foam, max_strain, boolean("record", record)
 
 
-def find_start(hm: MjHand, data, h_open: float, geoms=None) -> tuple[np.ndarray, float]:
+def find_start(hm: MjHand, data: mujoco.MjData, h_open: float,
+               geoms: Sequence[int] | None = None) -> tuple[np.ndarray, float]:
     """The point of the axis ``0 <= z <= h_open`` (mm) farthest from ``geoms`` (default rigid + cores).
 
     A scan at :data:`AXIS_STEP` (or ``h_open / AXIS_SAMPLES`` for a large hand: the
@@ -373,7 +381,9 @@ def find_start(hm: MjHand, data, h_open: float, geoms=None) -> tuple[np.ndarray,
     return np.array([0.0, 0.0, float(fine[k])]), float(vals[k])
 
 
-def pushes(mujoco, hm, data, start, directions, seconds, rng, *, record=False, in_plane=False):
+def pushes(mujoco: ModuleType, hm: MjHand, data: mujoco.MjData, start: Sequence[float],
+           directions: Sequence[tuple[str, np.ndarray]], seconds: float, rng: np.random.Generator, *,
+           record: bool = False, in_plane: bool = False) -> tuple[list[Trial], float, float]:
     """Push the ball from ``start`` (mm) along each ``(label, direction)`` with seeded pulses.
 
     Returns ``(trials, simulated seconds, largest stiff penetration in mm)``;
@@ -490,8 +500,9 @@ def grasp_test(design: HandDesign, q1: float, q2: float, radius: float, *,
     return close_and_hold(mujoco, hm, data, (q.q1, q.q2), qo, start, record, wall0)
 
 
-def close_and_hold(mujoco, hm, data, pose, qo, start, record: bool, wall0: float,
-                   body_geoms=None) -> GraspTest:
+def close_and_hold(mujoco: ModuleType, hm: MjHand, data: mujoco.MjData, pose: tuple[float, float],
+                   qo: tuple[float, float], start: Sequence[float], record: bool, wall0: float,
+                   body_geoms: Sequence[int] | None = None) -> GraspTest:
     """The grasp test's phases (module docstring) once the body floats at ``start`` (mm) with
     the fingers open at ``qo``: close to ``pose`` (deg) and settle, relax, then hold and shake
     along :data:`GRASP_DIRECTIONS`. ``hm`` may carry another body in the ball's place (its
@@ -580,7 +591,8 @@ class EscapeBisection:
                 "caged_at": self.hi, "tests": self.tests, "wall_seconds": self.wall_seconds}
 
 
-def bisect_inputs(design, lo, hi, tolerance) -> tuple:
+def bisect_inputs(design: HandDesign | str, lo: float, hi: float,
+                  tolerance: float) -> tuple[HandDesign, float, float, float]:
     """The validated ``(design, lo, hi, tolerance)`` of :func:`bisect_escape` (mm).
 
     The tolerance is at least :data:`BISECT_FLOOR` times ``hi``: a narrower

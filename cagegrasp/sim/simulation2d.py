@@ -34,7 +34,7 @@ def escape_threshold(system: DiscSystem) -> float:
     return max(system.distances) / 2.0 - system.r_rigid
 
 
-def planar_directions(centres: np.ndarray, n: int, rng: np.random.Generator):
+def planar_directions(centres: np.ndarray, n: int, rng: np.random.Generator) -> list[tuple[str, np.ndarray]]:
     """Outward normals of the three sides (the gaps), the robots' directions, then random."""
     out = []
     for i, j in ((0, 1), (1, 2), (2, 0)):

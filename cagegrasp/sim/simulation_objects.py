@@ -26,13 +26,22 @@ direction escapes.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cagegrasp.design.objects.model import ObjectModel, PrimitivePiece
 from cagegrasp.exceptions import ObjectError
 from cagegrasp.units import MM
+
+if TYPE_CHECKING:
+    import mujoco
+
+    from cagegrasp.design.hand import HandDesign
+    from cagegrasp.sim.mjcf import MjHand
+    from cagegrasp.sim.simulation import GraspTest
 
 #: The push, in multiples of the object's weight (1 g), and how long it lasts (s).
 PUSH_G, PUSH_SECONDS = 3.0, 1.5
@@ -126,8 +135,9 @@ def _add_object(mujoco, spec, obj: ObjectModel, T_hand_object: np.ndarray, rotat
     return body
 
 
-def build_object_hand(design, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
-                      foam: float | None = None, max_strain: float | None = None):
+def build_object_hand(design: HandDesign, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
+                      foam: float | None = None, max_strain: float | None = None,
+                      ) -> tuple[mujoco.MjModel, mujoco.MjSpec, int]:
     """``(model, spec, body id)``: the welded hand at ``(q1, q2)`` and ``obj`` at its placement."""
     from cagegrasp.sim.mjcf import build_hand, import_mujoco
     mujoco = import_mujoco()
@@ -140,9 +150,9 @@ def build_object_hand(design, q1: float, q2: float, obj: ObjectModel, T_hand_obj
     return model, spec, model.body("object").id
 
 
-def object_grasp_hand(design, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
+def object_grasp_hand(design: HandDesign, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
                       foam: float | None = None, max_strain: float | None = None,
-                      foam_stiffness: float | None = None):
+                      foam_stiffness: float | None = None) -> tuple[MjHand, tuple[int, ...]]:
     """``(MjHand, object geom ids)``: the grasp test's hand (position-controlled fingers,
     soft layers) of :func:`cagegrasp.sim.mjcf.build_hand` with ``obj`` in the ball's place at its
     placement; the soft layers' contact stiffness is set for the object's mass as
@@ -178,9 +188,9 @@ def object_grasp_hand(design, q1: float, q2: float, obj: ObjectModel, T_hand_obj
     return out, mine
 
 
-def object_grasp_test(design, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
+def object_grasp_test(design: HandDesign, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
                       foam: float | None = None, max_strain: float | None = None,
-                      foam_stiffness: float | None = None, record: bool = False):
+                      foam_stiffness: float | None = None, record: bool = False) -> GraspTest:
     """The ball's grasp test (:func:`cagegrasp.sim.simulation.close_and_hold`) with the real shape:
     the object floats at its placement, the fingers close from the open pose (the lower
     limits) to ``(q1, q2)``, and the object is held and shaken along each direction; the
@@ -205,13 +215,14 @@ def object_grasp_test(design, q1: float, q2: float, obj: ObjectModel, T_hand_obj
                           body_geoms=mine)
 
 
-def object_model_xml(design, q1, q2, obj, T_hand_object, foam=None, max_strain=None) -> str:
+def object_model_xml(design: HandDesign, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
+                     foam: float | None = None, max_strain: float | None = None) -> str:
     """The MJCF of :func:`build_object_hand` (the object's pieces included)."""
     _, spec, _ = build_object_hand(design, q1, q2, obj, T_hand_object, foam, max_strain)
     return spec.to_xml()
 
 
-def object_caging_test(design, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
+def object_caging_test(design: HandDesign, q1: float, q2: float, obj: ObjectModel, T_hand_object: np.ndarray,
                        foam: float | None = None, max_strain: float | None = None) -> ObjectCaging:
     """The caging test of the module docstring."""
     from cagegrasp.sim.mjcf import import_mujoco
@@ -274,8 +285,9 @@ class SphereVerdict:
         return None if self.held is None else self.sphere_holds == self.held
 
 
-def sphere_against_mujoco(design, specs, scales, pose=(0.0, 35.0), grasp: bool = True,
-                          foam=None, max_strain=None) -> list[SphereVerdict]:
+def sphere_against_mujoco(design: HandDesign, specs: Sequence[str], scales: Sequence[float],
+                          pose: tuple[float, float] = (0.0, 35.0), grasp: bool = True,
+                          foam: float | None = None, max_strain: float | None = None) -> list[SphereVerdict]:
     """How conservative the sphere is (docs/objects.md): for each object of ``specs`` scaled
     by each of ``scales`` about its frame's origin, the sphere's verdict at ``pose`` (deg)
     against the caging test and (``grasp``) the grasp test with the real shape at its

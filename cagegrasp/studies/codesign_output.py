@@ -17,13 +17,21 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.urdf import hand_urdf
 from cagegrasp.studies.export import GROUP, joint_names
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from cagegrasp.design.hand import HandDesign
+    from cagegrasp.optimize.codesign import CodesignResult
 
 DEG = math.pi / 180.0
 FILES = ("design.toml", "result.json", "hand.urdf", "hand.srdf", "coverage.png")
@@ -33,7 +41,7 @@ def state_name(i: int) -> str:
     return f"range{i}"
 
 
-def multi_srdf(design, poses) -> str:
+def multi_srdf(design: HandDesign, poses: Sequence[tuple[float, float]]) -> str:
     """An SRDF with the group ``hand`` and one group state per pose ``(q1, q2)`` (deg in, rad out)."""
     joints = "".join(f'    <joint name="{j}"/>\n' for j in joint_names())
     states = ""
@@ -53,7 +61,7 @@ def _corners(rc) -> list[tuple[float, float]]:
     return [(float(np.ravel(a)[0]), float(np.ravel(b)[0])) for a, b in rc.corners()]
 
 
-def coverage_figure(result):
+def coverage_figure(result: CodesignResult) -> Figure:
     """The coverage figure (module docstring) as a matplotlib Figure."""
     from matplotlib.figure import Figure
     from matplotlib.patches import Polygon
@@ -106,7 +114,7 @@ def coverage_figure(result):
     return fig
 
 
-def write_outputs(result, out: str | Path, payload: dict | None = None) -> dict:
+def write_outputs(result: CodesignResult, out: str | Path, payload: dict | None = None) -> dict:
     """Write :data:`FILES` into the folder ``out`` (created if its parent exists).
 
     ``payload``: the answer's JSON when it says more than ``result.to_json()`` (``codesign

@@ -78,8 +78,9 @@ def _dimension(ax, p0, p1, label: str, gid: str, offset=(0.0, 0.0), color: str =
 
 
 # ----------------------------------------------------------------- Fig. 11b
-def section_figure(design: HandDesign, q1: float, q2: float, *, radius=None, r_min=None,
-                   r_max=None, foam: float | None = None, max_strain: float | None = None,
+def section_figure(design: HandDesign, q1: float, q2: float, *, radius: float | None = None,
+                   r_min: float | None = None, r_max: float | None = None, foam: float | None = None,
+                   max_strain: float | None = None,
                    height: float | None = None) -> Figure:
     """The hand's cross-section by the plane ``z = h_star`` (Fig. 11b).
 
@@ -146,8 +147,8 @@ def section_figure(design: HandDesign, q1: float, q2: float, *, radius=None, r_m
 
 
 # ----------------------------------------------------------------- the finger
-def finger_figure(design: HandDesign, q1: float, q2: float, *, radius=None, r_min=None,
-                  r_max=None, foam: float | None = None,
+def finger_figure(design: HandDesign, q1: float, q2: float, *, radius: float | None = None,
+                  r_min: float | None = None, r_max: float | None = None, foam: float | None = None,
                   max_strain: float | None = None) -> Figure:
     """Finger 0 in its flexion plane ``(r, z)`` with the object and the fit sphere.
 

@@ -14,6 +14,8 @@ front). Lengths in mm.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.patches import Patch
@@ -23,6 +25,13 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.quantities import pose_quantities, validate_range
 from cagegrasp.studies.figures import FONT, new_figure
 from cagegrasp.units import DEG
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+    from mpl_toolkits.mplot3d import Axes3D
+
+    from cagegrasp.design.objects.model import ObjectModel
+    from cagegrasp.studies.view_scene import SceneItem
 
 LIGHT = np.array([-0.4, -0.6, 0.7]) / np.linalg.norm([-0.4, -0.6, 0.7])
 MAX_EDGE = 12.0  #: mm, the longest triangle edge drawn
@@ -41,7 +50,8 @@ def _inside(points: np.ndarray, mesh, eps: float = 1e-3) -> np.ndarray:  # tol-o
     return np.all(points @ n.T - d < -eps, axis=1)
 
 
-def scene_triangles(items, eye: np.ndarray, max_edge: float = MAX_EDGE):
+def scene_triangles(items: Sequence[SceneItem], eye: np.ndarray,
+                    max_edge: float = MAX_EDGE) -> tuple[np.ndarray, np.ndarray]:
     """``(triangles (n, 3, 3), RGBA (n, 4))`` of the scene's meshes in the hand frame (mm).
 
     Faces subdivided to ``max_edge``; the back faces of opaque meshes dropped, and
@@ -83,9 +93,10 @@ def scene_triangles(items, eye: np.ndarray, max_edge: float = MAX_EDGE):
     return np.concatenate(tris), np.concatenate(cols)
 
 
-def hand_figure(design: HandDesign, q1: float, q2: float, *, radius=None, r_min=None,
-                r_max=None, foam: float | None = None, max_strain: float | None = None,
-                elev: float = 22.0, azim: float = -62.0, max_edge: float = MAX_EDGE):
+def hand_figure(design: HandDesign, q1: float, q2: float, *, radius: float | None = None,
+                r_min: float | None = None, r_max: float | None = None, foam: float | None = None,
+                max_strain: float | None = None, elev: float = 22.0, azim: float = -62.0,
+                max_edge: float = MAX_EDGE) -> Figure:
     """The hand in 3-D at a pose: palm, cuboid links, knuckles, soft cylinders, object.
 
     Args:
@@ -137,7 +148,7 @@ def hand_figure(design: HandDesign, q1: float, q2: float, *, radius=None, r_min=
     return fig
 
 
-def draw_object(ax, obj, T_hand_object: np.ndarray, colour: str = "tab:orange",
+def draw_object(ax: Axes3D, obj: ObjectModel, T_hand_object: np.ndarray, colour: str = "tab:orange",
                 alpha: float = 0.45) -> None:
     """Draw an object's surface (``ObjectModel.trimesh()``, mm) at its placement on a 3-D axis."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection

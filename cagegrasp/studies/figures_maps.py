@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from matplotlib.colors import ListedColormap, TwoSlopeNorm
@@ -26,6 +26,12 @@ from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, margins
 from cagegrasp.design.hand import HandDesign, check_max_strain
 from cagegrasp.kinematics.quantities import batch_quantities, check_condition, validate_foam, validate_range
 from cagegrasp.studies.figures import FONT, new_figure
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from cagegrasp.optimize.objects import ObjectResult
+    from cagegrasp.optimize.result import Result
 
 #: Colour of each limiting condition, by margin name.
 LIMIT_COLOURS = {"tip": "#4c78a8", "side": "#f58518", "soft": "#54a24b",
@@ -75,8 +81,9 @@ class MarginMap:
         return float(self.q1[i]), float(self.q2[j]), float(m[j, i])
 
 
-def margin_map(design: HandDesign, *, radius=None, r_min=None, r_max=None, foam=None,
-               max_strain=None, n: int = 81, condition: str = DEFAULT_CONDITION) -> MarginMap:
+def margin_map(design: HandDesign, *, radius: float | None = None, r_min: float | None = None,
+               r_max: float | None = None, foam: float | None = None,
+               max_strain: float | None = None, n: int = 81, condition: str = DEFAULT_CONDITION) -> MarginMap:
     """The margins on an ``n x n`` grid over the design's joint limits at one foam (mm);
     the design margin is the ``condition``'s (``"sound"`` or ``"paper"``)."""
     condition = check_condition(condition)
@@ -172,10 +179,11 @@ def _feasible_contours(ax, mm: MarginMap, top: float) -> None:
                       f"({100 * plateau.sum() / mm.valid.sum():.0f}% of the valid poses)")
 
 
-def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None, foam=None,
-                      max_strain=None, n: int = 81, mark=None, mmap: MarginMap | None = None,
-                      pose: tuple[float, float] | None = None,
-                      condition: str = DEFAULT_CONDITION):
+def margin_map_figure(design: HandDesign, *, radius: float | None = None, r_min: float | None = None,
+                      r_max: float | None = None, foam: float | None = None,
+                      max_strain: float | None = None, n: int = 81, mark: tuple | None = None,
+                      mmap: MarginMap | None = None, pose: tuple[float, float] | None = None,
+                      condition: str = DEFAULT_CONDITION) -> Figure:
     """The design margin and the limiting condition over ``(q1, q2)`` at one foam thickness.
 
     ``condition``: whose design margin (``"sound"``, the default, limited by
@@ -241,8 +249,9 @@ def margin_map_figure(design: HandDesign, *, radius=None, r_min=None, r_max=None
     return fig
 
 
-def plot_result(design: HandDesign, result, path: str | Path, *, r_min=None, r_max=None,
-                condition: str | None = None):
+def plot_result(design: HandDesign, result: Result | ObjectResult, path: str | Path, *,
+                r_min: float | None = None, r_max: float | None = None,
+                condition: str | None = None) -> Figure:
     """The figure of an optimiser result (``cagegrasp optimize --plot FILE``), saved to ``path``.
 
     The margin map at the result's foam thickness and max_strain with the

@@ -23,6 +23,7 @@ so a figure draws exactly what the conditions measure:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -181,7 +182,7 @@ class Body3D:
     half_length: float
 
 
-def finger_bodies(rects, phi_deg: float) -> list[Body3D]:
+def finger_bodies(rects: Sequence[Rect], phi_deg: float) -> list[Body3D]:
     """Flexion-plane rectangles of finger 0 placed as 3-D bodies of the finger at ``phi``."""
     c, s = math.cos(phi_deg * DEG), math.sin(phi_deg * DEG)
     e_r, e_t, e_z = np.array([c, s, 0.0]), np.array([-s, c, 0.0]), np.array([0.0, 0.0, 1.0])

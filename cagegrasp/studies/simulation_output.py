@@ -18,7 +18,9 @@
 from __future__ import annotations
 
 import csv
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +28,9 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.sim.mjcf import DEG, build_hand
 from cagegrasp.sim.simulation import HOLD_TOLERANCE, SimulationResult, open_pose
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: Every file ``write_outputs`` may write: those a run does not write are removed, so
 #: that no file of an earlier run (``model_cage.xml`` of a ``--test both`` run) sits
@@ -75,7 +80,7 @@ def model_xml(design: HandDesign, result: SimulationResult, test: str) -> str:
     return spec.to_xml()
 
 
-def trajectory_rows(result: SimulationResult):
+def trajectory_rows(result: SimulationResult) -> Iterator[list[str]]:
     """The rows of ``trajectory.csv`` (see the module docstring)."""
     for c in result.cage:
         for t in c.trials:
@@ -95,7 +100,7 @@ def _rows(test, radius, label, samples, origin):
         yield [test, f"{radius:g}", label, f"{t:.3f}", f"{x:.4f}", f"{y:.4f}", f"{z:.4f}", f"{d:.4f}"]
 
 
-def displacement_figure(result: SimulationResult):
+def displacement_figure(result: SimulationResult) -> Figure:
     """The ball's displacement against time per direction (one panel per test and radius)."""
     from cagegrasp.studies.figures import new_figure
 

@@ -31,7 +31,7 @@ class Case:
         return tuple(fmt(getattr(self, k)) for k in KEY_COLUMNS)
 
 
-def fmt(x) -> str:
+def fmt(x: float | bool | str | None) -> str:
     """A CSV cell: floats with 12 significant digits, booleans as true/false, None empty."""
     if x is None:
         return ""

@@ -43,11 +43,15 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.exceptions import InvalidParameterError, StorageError
 from cagegrasp.studies.sweep_case import KEY_COLUMNS, fmt
+
+if TYPE_CHECKING:
+    from cagegrasp.design.hand import HandDesign
+    from cagegrasp.design.objects import Inscribed, ObjectModel
 
 _write = os.write  #: the one low-level write (a test replaces it to simulate a full disk)
 
@@ -135,13 +139,14 @@ PROVENANCE_FIELDS = ("design", "design_sha256", "condition", "max_strain", "tole
                      "objects")
 
 
-def design_digest(design) -> str:
+def design_digest(design: HandDesign) -> str:
     """The SHA-256 of a design's content (its design-file mapping as canonical JSON)."""
     text = json.dumps(design.to_dict(), sort_keys=True, allow_nan=False)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def provenance(design, condition: str, tolerance: float, exact: bool, objects=None) -> dict:
+def provenance(design: HandDesign, condition: str, tolerance: float, exact: bool,
+               objects: Sequence[tuple[ObjectModel, Inscribed]] | None = None) -> dict:
     """What a sweep file's rows depend on besides their keys (module docstring).
 
     ``tolerance`` is recorded as None when it has no effect (no exact column and
@@ -159,7 +164,7 @@ def provenance(design, condition: str, tolerance: float, exact: bool, objects=No
     return prov
 
 
-def object_record(obj, ins) -> dict:
+def object_record(obj: ObjectModel, ins: Inscribed) -> dict:
     """An object as a sweep's provenance records it (name, shape, radius used, mesh digest)."""
     import numpy as np
 

@@ -38,7 +38,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
@@ -50,6 +50,14 @@ from cagegrasp.kinematics.exact.escape import seeded
 from cagegrasp.kinematics.quantities import pose_quantities
 from cagegrasp.studies.view_scene import Marker, SceneItem, placed, write_scene
 from cagegrasp.tolerances import FP_SLACK
+
+if TYPE_CHECKING:
+    import trimesh
+    from IPython.display import HTML
+
+    from cagegrasp.kinematics.exact.distance import HandBodies, Primitive
+    from cagegrasp.kinematics.quantities import PoseQuantities
+    from cagegrasp.sim.simulation import SimulationResult
 
 #: colours (RGBA); the pocket's two colours tell whether the ball presses the foam there
 PALM = (0.80, 0.83, 0.87, 1.0)
@@ -78,7 +86,7 @@ def _pose(rotation, centre) -> np.ndarray:
     return t
 
 
-def primitive_mesh(p):
+def primitive_mesh(p: Primitive) -> tuple[trimesh.Trimesh, np.ndarray]:
     """The trimesh of an exact-check primitive in its own frame, and its placement (mm)."""
     import trimesh
 
@@ -171,7 +179,8 @@ def _surface(field_values: np.ndarray, level: float, origin: np.ndarray, h: floa
     return mesh
 
 
-def pocket_grid(design: HandDesign, q, bodies, nodes: int = POCKET_NODES):
+def pocket_grid(design: HandDesign, q: PoseQuantities, bodies: HandBodies, nodes: int = POCKET_NODES,
+                ) -> tuple[np.ndarray, float, tuple[int, ...], tuple[np.ndarray, ...], np.ndarray]:
     """``(origin, h, shape, seeds)``: the grid over the exact check's domain, and its distant nodes."""
     r_ext, z_min, z_top = bodies.rigid.extent()
     z_floor = min(0.0, z_min)
@@ -245,7 +254,7 @@ def pocket_items(pocket: Pocket) -> tuple[list, list[str]]:
     return items, notes
 
 
-def tube(points: np.ndarray, radius: float, step: float = 0.5, sections: int = 6):
+def tube(points: np.ndarray, radius: float, step: float = 0.5, sections: int = 6) -> trimesh.Trimesh | None:
     """A polyline as a tube of ``radius`` (mm): one cylinder per segment, the points
     thinned so that consecutive ones are at least ``step`` mm apart (WebGL draws lines
     one pixel wide)."""
@@ -343,7 +352,7 @@ def hand_view(design: HandDesign, q1: float, q2: float, out: str | Path, *,
     return ViewResult(str(path), path.stat().st_size, time.perf_counter() - t0, pk)
 
 
-def simulation_paths(result, reach: float) -> list[tuple[np.ndarray, bool, str]]:
+def simulation_paths(result: SimulationResult, reach: float) -> list[tuple[np.ndarray, bool, str]]:
     """Each recorded trial's ball centres ``(n, 3)`` (mm), cut where they leave ``reach`` of the palm.
 
     ``result`` is a :class:`cagegrasp.sim.simulation.SimulationResult` with ``record=True``.
@@ -362,7 +371,7 @@ def simulation_paths(result, reach: float) -> list[tuple[np.ndarray, bool, str]]
     return out
 
 
-def simulation_view(design: HandDesign, result, out: str | Path) -> ViewResult:
+def simulation_view(design: HandDesign, result: SimulationResult, out: str | Path) -> ViewResult:
     """The simulated hand with each trial's ball path (red: escaped, green: stayed), ``view.html``."""
     radius = result.radii[0] if result.radii else None
     reach = 2.0 * max(design.palm_plate_radius, design.finger_base_radius + sum(design.link_lengths))
@@ -389,7 +398,7 @@ def answer_view(design: HandDesign, q1: float, q2: float, r_min: float, r_max: f
                      pocket=True, notes=notes, title=title)
 
 
-def inline(view: ViewResult | str | Path, height: int = 520):
+def inline(view: ViewResult | str | Path, height: int = 520) -> HTML:
     """A view page shown inside a notebook's output (an iframe holding the page itself).
 
     The page is embedded (``srcdoc``), so the notebook carries it and shows it

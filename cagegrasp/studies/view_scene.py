@@ -29,12 +29,15 @@ import zipfile
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
 from cagegrasp.exceptions import InvalidParameterError, ResourceNotFoundError
 from cagegrasp.units import MM
+
+if TYPE_CHECKING:
+    import trimesh
 
 FORMATS = (".html", ".glb")
 
@@ -82,7 +85,8 @@ class Marker:
     text: str
 
 
-def placed(geometry, transform=None, colour=None, label: str = "", legend=None) -> SceneItem:
+def placed(geometry: Any, transform: np.ndarray | None = None, colour: Sequence[float] | None = None,
+           label: str = "", legend: Sequence[float] | None = None) -> SceneItem:
     """A :class:`SceneItem` (the identity placement by default)."""
     t = np.eye(4) if transform is None else np.asarray(transform, float)
     if t.shape != (4, 4) or not np.all(np.isfinite(t)):
@@ -114,7 +118,7 @@ def _coloured(item: SceneItem):
     return geom
 
 
-def build_scene(items: Sequence[SceneItem]):
+def build_scene(items: Sequence[SceneItem]) -> trimesh.Scene:
     """The ``trimesh.Scene`` of ``items`` in glTF's frame (:data:`TO_GLTF`)."""
     import trimesh
 
@@ -321,7 +325,7 @@ def output_path(path: str | Path, flag: str = "--out") -> Path:
     return out
 
 
-def write_scene(items: Sequence[SceneItem], path: str | Path, title: str, **page) -> Path:
+def write_scene(items: Sequence[SceneItem], path: str | Path, title: str, **page: Any) -> Path:
     """Write ``items`` to ``path``: ``.html`` (:func:`scene_html`) or ``.glb`` (:func:`scene_glb`)."""
     out = output_path(path)
     if out.suffix.lower() == ".glb":

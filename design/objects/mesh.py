@@ -20,7 +20,7 @@ from cagegrasp.tolerances import MIN_VOLUME_MM3
 MAX_FACES = 500_000
 
 
-def mesh_object(vertices, faces, name: str = "mesh") -> ObjectModel:
+def mesh_object(vertices: np.ndarray, faces: np.ndarray, name: str = "mesh") -> ObjectModel:
     """A mesh object from arrays (mm), validated (:func:`check_mesh`)."""
     v, f = check_mesh(np.asarray(vertices, dtype=float), np.asarray(faces, dtype=np.int64),
                       "<mesh>")

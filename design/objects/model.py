@@ -19,8 +19,12 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    import trimesh
 
 #: The primitives and the names of their parameters (mm), in the order of the spec.
 PRIMITIVES = {
@@ -81,7 +85,7 @@ class ObjectModel:
             return "mesh"
         return f"{self.shape}:" + ",".join(f"{p:g}" for p in self.params)
 
-    def trimesh(self):
+    def trimesh(self) -> trimesh.Trimesh:
         """The surface as a ``trimesh.Trimesh`` in the object frame (mm); cached."""
         return _mesh_of(self)
 

@@ -105,7 +105,7 @@ def parse_spec(text: str, field: str = "object") -> ObjectModel:
     return ObjectModel(text.strip(), shape, tuple(vals), source=text.strip())
 
 
-def load_mesh(path, units: str = "mm", name: str | None = None) -> ObjectModel:
+def load_mesh(path: str | os.PathLike, units: str = "mm", name: str | None = None) -> ObjectModel:
     """A mesh object from a file (trimesh), converted to mm and validated (:func:`check_mesh`)."""
     path = Path(path)
     if units not in UNITS:
