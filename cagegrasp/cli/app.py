@@ -9,13 +9,16 @@ Exit codes: 0 the condition holds / the request is feasible; 1 it does not
 hold / is infeasible; 2 bad input (the message names the field, the value and
 what is allowed; never a traceback); 3 a solver or a resource failed (memory,
 time budget, a full disk, I/O); 130 interrupted by Ctrl-C and 143 stopped by
-SIGTERM (one line; files are closed on the way out: a sweep keeps its rows). Usage errors are one line with a pointer to
+SIGTERM (one line; files are closed on the way out: a sweep keeps its rows); 141
+(128 + SIGPIPE) without a word when the reader of the output went away
+(``cagegrasp designs | head -1``). Usage errors are one line with a pointer to
 ``--help``; :func:`main` turns every failure into its code (:func:`exit_code`).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 
@@ -25,6 +28,7 @@ from cagegrasp.cli.common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_SOLVER, Term
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError, SolverError, StorageError
 
 EXIT_TERMINATED = 143  #: stopped by SIGTERM (128 + 15)
+EXIT_BROKEN_PIPE = 141  #: the output's reader went away (128 + SIGPIPE), as a shell pipeline expects
 
 #: the command groups, in the order of ``cagegrasp --help``
 COMMAND_GROUPS = (
@@ -151,6 +155,22 @@ def _in_flags(exc: BaseException, parser, args) -> BaseException:
     return new
 
 
+def _broken_pipe() -> int:
+    """The exit of a command whose output's reader went away (``... | head -1``): quietly.
+
+    As the Python documentation advises for SIGPIPE: the standard output is pointed at
+    the null device, so that the interpreter's own flush at exit cannot fail again (and
+    print a traceback); the code is the shell's for a process killed by SIGPIPE."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # no file descriptor (a replaced sys.stdout): nothing to redirect
+        pass
+    finally:
+        os.close(devnull)
+    return EXIT_BROKEN_PIPE
+
+
 def main(argv: list[str] | None = None, *, reraise: bool = False) -> int:
     """Run the CLI; returns the exit code (0, 1, 2 or 3; see the module docstring).
 
@@ -163,7 +183,14 @@ def main(argv: list[str] | None = None, *, reraise: bool = False) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        sys.stdout.flush()
+    except BrokenPipeError:  # --help | head -1
+        return _broken_pipe()
     except SystemExit as exc:  # argparse: --help, --version (0) or a usage error (2)
+        try:
+            sys.stdout.flush()
+        except BrokenPipeError:
+            return _broken_pipe()
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_INPUT)
     previous = {}
     try:  # SIGTERM stops a command the way Ctrl-C does (files closed, one line, its code)
@@ -175,9 +202,12 @@ def main(argv: list[str] | None = None, *, reraise: bool = False) -> int:
     _reset()
     try:
         code = int(args.func(args))
+        sys.stdout.flush()  # a reader that went away is told here, not at the interpreter's exit
         if not _stopped():
             return code
         raise KeyboardInterrupt  # swallowed by a solver on the way: the answer is not whole
+    except BrokenPipeError:
+        return _broken_pipe()
     except (CagegraspError, OSError, MemoryError, UnicodeError) as exc:
         exc = _in_flags(exc, parser, args)
         code, line = exit_code(exc), _describe(exc)
