@@ -24,7 +24,7 @@ import sys
 
 from cagegrasp import __version__
 from cagegrasp.cli import codesign, core, objects, optimize, simulate, studies, view
-from cagegrasp.cli.common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_SOLVER, Terminated
+from cagegrasp.cli.common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_SOLVER, Terminated, renamed
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError, SolverError, StorageError
 
 EXIT_TERMINATED = 143  #: stopped by SIGTERM (128 + 15)
@@ -131,28 +131,32 @@ def _same(a, b) -> bool:
         return False
 
 
-def _in_flags(exc: BaseException, parser, args) -> BaseException:
+def _in_flags(exc: BaseException, parser: argparse.ArgumentParser, args: argparse.Namespace) -> BaseException:
     """A library error that names an argument (``max_iter``) re-named by its flag (``--max-iter``).
 
     The library names its own arguments; on the command line the user typed a
     flag, so the message names the flag -- when the value is the flag's (a
-    design file's ``max_strain`` stays ``max_strain``).
+    design file's ``max_strain`` stays ``max_strain``). A field of several
+    arguments (``r_min/r_max``) is re-named when each is one of the command's flags.
     """
     field = getattr(exc, "field", None)
-    if not isinstance(exc, InvalidParameterError) or not isinstance(field, str):
+    if not isinstance(exc, (InvalidParameterError, StorageError)) or not isinstance(field, str):
         return exc
-    flag = _flags(parser, args.command).get(field)
-    text = str(exc)
+    flags = _flags(parser, args.command)
+    parts = field.split("/")
+    if len(parts) > 1:
+        if not all(p in flags for p in parts) or not str(exc).startswith(field):
+            return exc
+        return renamed(exc, "/".join(flags[p] for p in parts))
+    flag = flags.get(field)
     given = getattr(args, field, None)
-    if flag is None or not text.startswith(field) or given is None:
+    if flag is None or not str(exc).startswith(field) or given is None:
         return exc
     # a str (or the strings of a repeated flag): a spec the library parsed
     spec = isinstance(given, str) or (isinstance(given, list) and all(isinstance(g, str) for g in given))
-    if not spec and not _same(given, exc.value):
+    if not spec and not _same(given, getattr(exc, "value", getattr(exc, "path", None))):
         return exc
-    new = InvalidParameterError(flag, exc.value, exc.allowed)
-    new.args = (flag + text[len(field):],)
-    return new
+    return renamed(exc, flag)
 
 
 def _broken_pipe() -> int:

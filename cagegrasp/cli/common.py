@@ -15,10 +15,26 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from cagegrasp.exceptions import InvalidParameterError
+from cagegrasp.exceptions import CagegraspError, InvalidParameterError, StorageError
 
 EXIT_OK, EXIT_NO, EXIT_INPUT, EXIT_SOLVER = 0, 1, 2, 3
 EXIT_INTERRUPTED = 130  #: a sweep stopped by Ctrl-C (its finished rows are kept)
+
+
+def renamed(exc: CagegraspError, flag: str) -> CagegraspError:
+    """A library error that names its parameter (``out``) naming the command-line flag
+    (``--out``) instead, its message and values otherwise the same; ``exc`` itself when it
+    names no field (only an InvalidParameterError or a StorageError does)."""
+    field = getattr(exc, "field", None)
+    if not isinstance(exc, (InvalidParameterError, StorageError)) or not isinstance(field, str):
+        return exc
+    text = str(exc)
+    if isinstance(exc, StorageError):
+        new = StorageError(flag, exc.path, exc.reason)
+    else:
+        new = InvalidParameterError(flag, exc.value, exc.allowed)
+        new.args = ((flag + text[len(field):]) if text.startswith(field) else text,)
+    return new
 
 
 class Terminated(KeyboardInterrupt):

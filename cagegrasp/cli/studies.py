@@ -24,6 +24,7 @@ from cagegrasp.cli.common import (
     emit,
     plot_output_path,
     range_from_args,
+    renamed,
     table,
 )
 from cagegrasp.cli.objects import add_object_args
@@ -124,7 +125,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         from cagegrasp.studies.sweep import object_radii
 
         prepared = [prepare_object(o) for o in objects_from_args(args)]
-        radius, objects = object_radii(prepared), [o for o, _ in prepared]
+        try:
+            radius, objects = object_radii(prepared), [o for o, _ in prepared]
+        except InvalidParameterError as exc:  # the library's ``objects`` are --object's
+            raise renamed(exc, "--object") from None
     cases = make_cases(radius, spec("--r-min", args.r_min),
                        spec("--r-max", args.r_max), foams,
                        spec("--max-strain", args.max_strain) or (design.max_strain,))

@@ -94,8 +94,8 @@ def _check_count(n: int) -> None:
 
 
 def foam_pairs(foam_min: Sequence[float], foam_max: Sequence[float],
-               fields: tuple[str, str] = ("--foam-min", "--foam-max")) -> list[tuple[float, float]]:
-    """The foam bounds ``(lo, hi)`` of the product with ``lo <= hi`` (mm); ``fields`` name the flags."""
+               fields: tuple[str, str] = ("foam_min", "foam_max")) -> list[tuple[float, float]]:
+    """The foam bounds ``(lo, hi)`` of the product with ``lo <= hi`` (mm); ``fields`` name the two inputs."""
     _check(fields[0], foam_min, lambda v: v >= 0, "foam thicknesses must be >= 0 (mm)")
     _check(fields[1], foam_max, lambda v: v >= 0, "foam thicknesses must be >= 0 (mm)")
     _check_count(ordered_pairs(foam_min, foam_max))
@@ -105,7 +105,7 @@ def foam_pairs(foam_min: Sequence[float], foam_max: Sequence[float],
     return pairs
 
 
-def fixed_foams(values: Sequence[float], field: str = "--foam") -> list[tuple[float, float]]:
+def fixed_foams(values: Sequence[float], field: str = "foam") -> list[tuple[float, float]]:
     """Foam bounds ``(f, f)`` that fix the foam at each of ``values`` (mm)."""
     _check(field, values, lambda v: v >= 0, "foam thicknesses must be >= 0 (mm)")
     return [(f, f) for f in values]
@@ -121,21 +121,21 @@ def make_cases(radius: Sequence[float] | None, r_min: Sequence[float] | None,
     """
     if radius is not None:
         if r_min is not None or r_max is not None:
-            raise InvalidParameterError("--radius", radius, "give --radius or --r-min and --r-max, not both")
-        _check("--radius", radius, lambda v: v > 0, "radii must be positive (mm)")
+            raise InvalidParameterError("radius", radius, "give either radius or r_min and r_max, not both")
+        _check("radius", radius, lambda v: v > 0, "radii must be positive (mm)")
         ranges = [(r, r) for r in radius]
     else:
         if r_min is None or r_max is None:
-            raise InvalidParameterError("--r-min/--r-max", (r_min, r_max),
-                                        "give --radius, or both --r-min and --r-max")
-        _check("--r-min", r_min, lambda v: v > 0, "radii must be positive (mm)")
-        _check("--r-max", r_max, lambda v: v > 0, "radii must be positive (mm)")
-        _check("--max-strain", max_strain, lambda v: 0 < v <= 1, "max_strain must lie in (0, 1]")
+            raise InvalidParameterError("r_min/r_max", (r_min, r_max),
+                                        "give radius, or both r_min and r_max")
+        _check("r_min", r_min, lambda v: v > 0, "radii must be positive (mm)")
+        _check("r_max", r_max, lambda v: v > 0, "radii must be positive (mm)")
+        _check("max_strain", max_strain, lambda v: 0 < v <= 1, "max_strain must lie in (0, 1]")
         _check_count(ordered_pairs(r_min, r_max) * max(1, len(foams)) * len(max_strain))
         ranges = [(lo, hi) for lo in r_min for hi in r_max if lo <= hi]
         if not ranges:
-            raise InvalidParameterError("--r-min", r_min, "no value is at most any --r-max value")
-    _check("--max-strain", max_strain, lambda v: 0 < v <= 1, "max_strain must lie in (0, 1]")
+            raise InvalidParameterError("r_min", r_min, "no value is at most any r_max value")
+    _check("max_strain", max_strain, lambda v: 0 < v <= 1, "max_strain must lie in (0, 1]")
     _check_count(len(ranges) * len(foams) * len(max_strain))
     return [Case(lo, hi, flo, fhi, ms) for ms, (flo, fhi), (lo, hi)
             in itertools.product(max_strain, foams, ranges)]
@@ -170,11 +170,11 @@ def object_radii(objects) -> tuple[float, ...]:
     for obj, ins in objects:
         r = float(ins.best.certain)
         if not r > 0:
-            raise InvalidParameterError("--object", obj.name, "its inscribed sphere has no "
+            raise InvalidParameterError("objects", obj.name, "its inscribed sphere has no "
                                         f"certain radius ({ins.best.radius:.3g} +- "
                                         f"{ins.best.bound:.3g} mm)")
         if fmt(r) in seen:
-            raise InvalidParameterError("--object", obj.name, f"has the radius {fmt(r)} mm of "
+            raise InvalidParameterError("objects", obj.name, f"has the radius {fmt(r)} mm of "
                                         f"{seen[fmt(r)]}, the row's key: sweep them into "
                                         "separate files")
         seen[fmt(r)] = obj.name
@@ -306,10 +306,10 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
     spec_x = executor_spec(jobs, scheduler, scheduler_timeout)
     given = Path(out)
     if given.suffix.lower() != ".csv":
-        raise InvalidParameterError("--out", str(given), "must end in .csv")
+        raise InvalidParameterError("out", str(given), "must end in .csv")
     out = Path(os.path.realpath(given))  # a symlink is followed: its target is the file
     if not out.parent.is_dir():
-        raise InvalidParameterError("--out", str(given), f"folder {out.parent} does not exist")
+        raise InvalidParameterError("out", str(given), f"folder {out.parent} does not exist")
     prepared = ()
     if objects is not None:
         from cagegrasp.optimize.objects import prepare_object

@@ -190,7 +190,7 @@ def _check_provenance(path: Path, line: bytes | None, prov: dict) -> None:
         except (UnicodeDecodeError, ValueError):
             old = None
     if not isinstance(old, dict):
-        raise InvalidParameterError("--out", str(path), "has no provenance line (its first line "
+        raise InvalidParameterError("out", str(path), "has no provenance line (its first line "
                                     "must be '# cagegrasp sweep {...}', as this version writes): "
                                     "its rows cannot be matched to this configuration; use "
                                     "another file")
@@ -198,7 +198,7 @@ def _check_provenance(path: Path, line: bytes | None, prov: dict) -> None:
         if old.get(key) != prov.get(key):
             raise InvalidParameterError(key, prov.get(key), f"{path} was written with {key} = "
                                         f"{old.get(key)!r}; resume it with the same "
-                                        "configuration, or use another --out")
+                                        "configuration, or write to another file")
 
 
 def open_output(path: Path, header: Sequence[str], prov: dict | None = None) -> set[tuple[str, ...]]:
@@ -221,7 +221,7 @@ def open_output(path: Path, header: Sequence[str], prov: dict | None = None) -> 
             return set()
         data = path.read_bytes()
     except OSError as exc:
-        raise InvalidParameterError("--out", str(path), f"cannot be read: {exc.strerror or exc}") from None
+        raise InvalidParameterError("out", str(path), f"cannot be read: {exc.strerror or exc}") from None
     lines = data.split(b"\n")
     if prov is not None:
         _check_provenance(path, lines[0] if len(lines) > 1 else None, prov)
@@ -229,7 +229,7 @@ def open_output(path: Path, header: Sequence[str], prov: dict | None = None) -> 
     complete, tail = lines[:-1], lines[-1]  # tail: after the last newline (a cut write if any)
     first = _parse_line(complete[0]) if complete else None
     if first is None or tuple(first) != tuple(header):
-        raise InvalidParameterError("--out", str(path), "exists with other columns "
+        raise InvalidParameterError("out", str(path), "exists with other columns "
                                     f"({','.join(first) if first else 'none'}); use another file "
                                     "or the flags it was written with")
     n = len(KEY_COLUMNS)
@@ -250,7 +250,7 @@ class OutputLock:
     """An exclusive lock on a sweep file while it is written (module docstring).
 
     ``with OutputLock(path): ...``; a second holder gets an
-    :class:`~cagegrasp.exceptions.InvalidParameterError` naming ``--out`` and the
+    :class:`~cagegrasp.exceptions.InvalidParameterError` naming ``out`` and the
     first holder's PID, at once (no waiting). The lock file is removed on exit.
     """
 
@@ -264,15 +264,15 @@ class OutputLock:
             try:
                 fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
             except OSError as exc:
-                raise StorageError("--out", str(self.path), exc.strerror or str(exc)) from None
+                raise StorageError("out", str(self.path), exc.strerror or str(exc)) from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError as exc:
                 holder = os.read(fd, 32).decode("ascii", "replace").strip() or "unknown"
                 os.close(fd)
                 if exc.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
-                    raise StorageError("--out", str(self.path), exc.strerror or str(exc)) from None
-                raise InvalidParameterError("--out", str(self.path.with_name(self.path.name[1:-5])),
+                    raise StorageError("out", str(self.path), exc.strerror or str(exc)) from None
+                raise InvalidParameterError("out", str(self.path.with_name(self.path.name[1:-5])),
                                             f"is being written by another sweep (PID {holder}); "
                                             "wait for it to finish, or use another file") from None
             try:
@@ -285,7 +285,7 @@ class OutputLock:
                 self.fd = fd
                 return self
             os.close(fd)
-        raise StorageError("--out", str(self.path), "the lock file keeps being replaced")
+        raise StorageError("out", str(self.path), "the lock file keeps being replaced")
 
     def __exit__(self, *exc) -> None:
         try:
@@ -317,7 +317,7 @@ def replace_atomically(path: Path, data: bytes) -> None:
             os.unlink(tmp)
         except OSError:
             pass
-        raise StorageError("--out", str(path), exc.strerror or str(exc)) from None
+        raise StorageError("out", str(path), exc.strerror or str(exc)) from None
 
 
 def _write_all(fd: int, data: bytes) -> None:
@@ -340,7 +340,7 @@ class RowWriter:
         try:
             self.fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
         except OSError as exc:
-            raise StorageError("--out", str(self.path), exc.strerror or str(exc)) from None
+            raise StorageError("out", str(self.path), exc.strerror or str(exc)) from None
         return self
 
     def __exit__(self, *exc) -> None:
@@ -360,4 +360,4 @@ class RowWriter:
                 os.ftruncate(self.fd, size)
             except OSError:  # pragma: no cover - the disk refuses even to shrink the file
                 pass
-            raise StorageError("--out", str(self.path), exc.strerror or str(exc)) from None
+            raise StorageError("out", str(self.path), exc.strerror or str(exc)) from None
