@@ -1,8 +1,10 @@
 """Every numerical tolerance of cagegrasp, named once, with its meaning and its value's reason.
 
 Lengths in mm, angles in degrees unless a name says otherwise. The modules that
-use a tolerance import it from here (docs/geometry.md section 12). Three groups:
-the geometry of the reference path, the optimiser, the exact check.
+use a tolerance import it from here (docs/geometry.md section 12); a literal that
+stays in a module says why on its line (``# tol-ok: <reason>``, tests/test_layout.py
+checks both). Grouped by topic: the geometry of the reference path, the optimiser,
+the exact check, the certification, the physics check, the objects.
 """
 
 from __future__ import annotations
@@ -113,21 +115,21 @@ ROW_VIOL = 1e-6
 AT_BOUND_REL = 1e-6
 
 #: The parametric design vector is affine in the design keys when a test point's
-#: prediction agrees to this, relative to the vector's largest entry: a few hundred
-#: float steps, far below any nonlinearity (the check's error is ~1e-15 relative).
+#: prediction agrees to this, relative to the vector's largest entry: some thousands
+#: of float steps (2.2e-16 each), so rounding passes and any nonlinearity does not.
 AFFINE_REL = 1e-12
 
 #: Margins (mm) compared for the lexicographic order are rounded to this: the
 #: tie-break's :data:`TIE`, so two solutions equal to within noise share a key.
-LEX_KEY_MM = 1e-6
+LEX_KEY_MM = TIE
 
 #: A singular value below this fraction of the largest one is zero (the rank of an
 #: active-row Jacobian, a nearly singular one counts as singular): far above the
 #: ~1e-16 relative rounding of an SVD.
 RANK_REL = 1e-9
 
-#: Jacobian entries below this (mm per unit of the variable) are structurally zero:
-#: casadi's derivatives of an inactive term round to ~1e-16.
+#: Jacobian entries below this (mm per unit of the variable) are zero: the rounding
+#: of a derivative that vanishes, not a dependence of the row on the variable.
 JAC_ZERO = 1e-12
 
 #: A reduced Hessian counts as positive definite when its smallest eigenvalue is
@@ -206,14 +208,14 @@ COAL_DISTANCE_TOL = 1e-4
 
 #: A vertex (mm) within this of a cut height belongs to both slabs of a bundled solid
 #: of revolution (its ring of vertices is shared): the rounding of ``cos``/``sin`` of
-#: the revolved profile (~1e-14 mm), with a wide margin.
+#: the revolved profile (~1e-13 mm), with a wide margin.
 SLAB_EPS = 1e-6
 
 #: A mesh volume (mm^3) below this is zero: a flat mesh.
 MIN_VOLUME_MM3 = 1e-9
 
 #: A mesh face whose doubled area is below this times the squared largest coordinate
-#: (at least 1 mm^2) is degenerate and has no normal: a few float steps of the cross product.
+#: (at least 1 mm^2) is degenerate and has no normal: the cross product's rounding.
 DEGENERATE_FACE_REL = 1e-12
 
 #: The linear programme's optimality tolerance (mm), taken as the error bound of a
@@ -222,13 +224,12 @@ DEGENERATE_FACE_REL = 1e-12
 LP_BOUND = 1e-6
 
 #: Default target error bound (mm) of the branch and bound on a non-convex mesh: a
-#: twentieth of a millimetre, below any size a user states to 0.1 mm, and reached
-#: within the evaluation budget on the bundled meshes.
+#: twentieth of a millimetre, below any size a user states to 0.1 mm.
 GRID_TOLERANCE = 0.05
 
 #: An object's room (mm) along an axis inside its sphere (the slack of a box's or
 #: cylinder's half side) below this is none, and a certain sphere's radius is floored
-#: to it: a micron, far below any size a user states (0.01 mm).
+#: to it: a nanometre, far below any size a user states (0.01 mm).
 ROOM_EPS = 1e-6
 
 #: A box's contact point lies on a face plane (for its corner, edge or face label)
@@ -237,11 +238,11 @@ ROOM_EPS = 1e-6
 FEATURE_REL = 1e-3
 
 #: The axis-aligned bounds of a meshed primitive are padded by this fraction of their
-#: largest coordinate: the mesh is inscribed in the primitive, so its bounds may lie
-#: inside the primitive's by its chord error.
+#: largest coordinate: the mesh is inscribed in the primitive, so its box may be a
+#: little smaller than the primitive's.
 MESH_BOUNDS_PAD = 1e-3
 
 #: A clearance (mm) at or below this is a contact on the closing path
-#: (kinematics/placement.py): the steps ``c / (2 V)`` shrink with the clearance, and
-#: 0.05 mm ends them after a bounded number while far below any grasp's room.
+#: (kinematics/placement.py): the steps ``c / (2 V)`` shrink with the clearance ``c``,
+#: so a floor ends the walk in a bounded number of steps; 0.05 mm is a contact for a grasp.
 CLOSING_MIN = 0.05

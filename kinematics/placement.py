@@ -323,7 +323,7 @@ class ObjectGeometry:
         if self.v is not None:
             return self.v.min(axis=0), self.v.max(axis=0)
         m = self.obj.trimesh()
-        pad = MESH_BOUNDS_PAD * float(np.abs(m.bounds).max())          # the meshed primitive is inscribed
+        pad = MESH_BOUNDS_PAD * float(np.abs(m.bounds).max())  # the meshed primitive is inscribed
         return m.bounds[0] - pad, m.bounds[1] + pad
 
     def contacts(self, T: np.ndarray, parts: list[Part], stop_below: float = -math.inf) -> Contact:
@@ -557,7 +557,7 @@ def orientation_grid(obj: ObjectModel) -> list[tuple[float, float, float]]:
     out = []
     thetas = np.arange(0.0, 180.0 + GRID_END_EPS, THETA_STEP)
     if obj.shape in ("box", "ellipsoid", "cylinder", "capsule"):
-        thetas = thetas[thetas <= 90.0 + GRID_END_EPS]         # centrally symmetric: theta ~ 180 - theta
+        thetas = thetas[thetas <= 90.0 + GRID_END_EPS]  # centrally symmetric: theta ~ 180 - theta
     for theta in thetas:
         pole = theta < GRID_END_EPS or theta > 180.0 - GRID_END_EPS
         phis = [0.0] if pole else list(np.arange(0.0, 120.0 - GRID_END_EPS, PHI_STEP))
