@@ -150,10 +150,10 @@ def parse_bounds(data: Mapping[str, Any], base: HandDesign, source: str = "bound
     return DesignBounds(tuple(lo), tuple(hi))
 
 
-def load_bounds(path: str | Path, base: HandDesign) -> DesignBounds:
-    """Read and validate a bounds file (TOML)."""
+def load_bounds(path: str | Path, base: HandDesign, field: str = "path") -> DesignBounds:
+    """Read and validate a bounds file (TOML); ``field`` names the file in errors."""
     path = Path(path)
     if not path.is_file():
-        raise InvalidParameterError("--bounds", str(path), "must be an existing TOML file")
-    data = read_toml(path, "--bounds")
+        raise InvalidParameterError(field, str(path), "must be an existing TOML file")
+    data = read_toml(path, field)
     return parse_bounds(data, base, source=f"bounds file {path}")

@@ -1,4 +1,5 @@
-"""The sweep's errors on its two surfaces: the library names its own parameters (``out``,
+"""The library's errors name its parameters, the command line's its flags; first the sweep's,
+on its two surfaces: the library names its own parameters (``out``,
 ``radius``, ``r_min``...), the command line names the flag the user typed (``--out``,
 ``--radius``...) in the same one-line message, exit 2 (exit 3 for a file that cannot be
 written). Nothing here solves a case: every error is raised before the first solve."""
@@ -155,6 +156,10 @@ def test_flag_finder_sees_one(tmp_path):
     assert _flag_fields(planted) == ["--out"]
 
 
-def test_the_sweep_library_names_no_flag():
-    found = {p.name: _flag_fields(p) for p in sorted((ROOT / "cagegrasp" / "studies").glob("sweep*.py"))}
-    assert found and not {k: v for k, v in found.items() if v}
+def test_the_library_names_no_flag():
+    """Below the command line, an error's field is a parameter's name, never a flag: the
+    command line maps it (cagegrasp.cli.app, cagegrasp.cli.common.renamed)."""
+    folders = [ROOT / "design", ROOT / "kinematics", ROOT / "optimize", ROOT / "cagegrasp"]
+    files = [p for d in folders for p in d.rglob("*.py") if "cli" not in p.relative_to(ROOT).parts]
+    found = {str(p.relative_to(ROOT)): _flag_fields(p) for p in sorted(files)}
+    assert len(found) > 50 and not {k: v for k, v in found.items() if v}

@@ -20,7 +20,7 @@ def cmd_codesign(args: argparse.Namespace) -> int:
     from cagegrasp.optimize.codesign import codesign_problem, make_problem
 
     base = load_design(args.base)
-    bounds = load_bounds(args.bounds, base)
+    bounds = load_bounds(args.bounds, base, field="--bounds")
     if args.cover is None and args.poses is not None:
         raise InvalidParameterError("--poses", args.poses, "only with --cover R_LO R_HI")
     if args.cover is not None and args.poses is None:

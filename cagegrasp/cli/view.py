@@ -28,7 +28,7 @@ def cmd_view(args: argparse.Namespace) -> int:
     from cagegrasp.studies.view import hand_view
     from cagegrasp.studies.view_scene import output_path
 
-    output_path(args.out)  # a bad --out fails before any work
+    output_path(args.out, "--out")  # a bad --out fails before any work
     design = load_design(args.design)
     extra, notes, placement = (), (), None
     if args.object is not None:

@@ -122,9 +122,9 @@ def write_outputs(result: CodesignResult, out: str | Path, payload: dict | None 
     is then that, and the ranges' poses are its own."""
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise InvalidParameterError("--out", str(out), "must be a folder")
+        raise InvalidParameterError("out", str(out), "must be a folder")
     if not out.parent.is_dir():
-        raise InvalidParameterError("--out", str(out), f"folder {out.parent} does not exist")
+        raise InvalidParameterError("out", str(out), f"folder {out.parent} does not exist")
     out.mkdir(exist_ok=True)
     d = result.design
     d.save(out / "design.toml")

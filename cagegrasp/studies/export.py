@@ -91,9 +91,9 @@ def export_urdf(design: HandDesign, out: str | Path, *, foam: float | None = Non
     """
     out = Path(out)
     if out.suffix.lower() != ".urdf":
-        raise InvalidParameterError("--out", str(out), "must end in .urdf")
+        raise InvalidParameterError("out", str(out), "must end in .urdf")
     if not out.parent.is_dir():
-        raise InvalidParameterError("--out", str(out), f"folder {out.parent} does not exist")
+        raise InvalidParameterError("out", str(out), f"folder {out.parent} does not exist")
     f = validate_foam(design, foam)
     if (q1 is None) != (q2 is None):
         raise InvalidParameterError("q1/q2", (q1, q2), "give both joint angles or neither")

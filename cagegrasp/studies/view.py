@@ -325,8 +325,8 @@ def hand_view(design: HandDesign, q1: float, q2: float, out: str | Path, *,
     design, q1, q2, radius, foam, max_strain = entry(design, q1=q1, q2=q2, radius=radius,
                                                      foam=foam, max_strain=max_strain)
     if (pocket or soft_room) and radius is None:
-        raise InvalidParameterError("--pocket" if pocket else "--soft-room", True,
-                                    "needs a ball: give --radius MM")
+        raise InvalidParameterError("pocket" if pocket else "soft_room", True,
+                                    "needs a ball: give its radius (mm)")
     if radius is not None and not (math.isfinite(radius) and radius > 0):
         raise InvalidParameterError("radius", radius, "must be a positive number of mm")
     t0 = time.perf_counter()

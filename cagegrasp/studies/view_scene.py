@@ -313,15 +313,15 @@ def scene_html(items: Sequence[SceneItem], title: str, *, markers: Sequence[Mark
                                          for k, x in v.items()}))
 
 
-def output_path(path: str | Path, flag: str = "--out") -> Path:
-    """``path`` as a view file: ``.html`` or ``.glb`` in an existing folder, else an error naming ``flag``."""
+def output_path(path: str | Path, field: str = "path") -> Path:
+    """``path`` as a view file: ``.html`` or ``.glb`` in an existing folder, else an error naming ``field``."""
     out = Path(path)
     if out.suffix.lower() not in FORMATS:
-        raise InvalidParameterError(flag, str(path), "must end in .html or .glb")
+        raise InvalidParameterError(field, str(path), "must end in .html or .glb")
     if out.is_dir():
-        raise InvalidParameterError(flag, str(path), "is a folder, not a file")
+        raise InvalidParameterError(field, str(path), "is a folder, not a file")
     if not out.parent.is_dir():
-        raise InvalidParameterError(flag, str(path), f"folder {out.parent} does not exist")
+        raise InvalidParameterError(field, str(path), f"folder {out.parent} does not exist")
     return out
 
 
@@ -375,5 +375,5 @@ def screenshot(page: str | Path, png: str | Path, width: int = 1024, height: int
                               env=os.environ | {"HOME": profile})
     if not png.exists():
         tail = " | ".join(proc.stderr.strip().splitlines()[-3:])
-        raise StorageError("--screenshot", str(png), f"chromium exited {proc.returncode}: {tail}")
+        raise StorageError("png", str(png), f"chromium exited {proc.returncode}: {tail}")
     return png
