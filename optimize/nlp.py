@@ -305,7 +305,7 @@ def build_warm_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
 
 
 def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float], p: np.ndarray | None = None,
-                ) -> tuple[np.ndarray, np.ndarray, list[float], list[float]]:
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(lbx, ubx, lbg, ubg)`` for a mode and foam bounds (mm).
 
     A mode with a ``chain`` is the sound soft condition: the chain's rows are
