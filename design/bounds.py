@@ -30,11 +30,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 from cagegrasp.design.hand import HandDesign, read_toml
 from cagegrasp.design.scalars import MAX_LENGTH_MM, finite
 from cagegrasp.exceptions import InvalidParameterError, UnknownKeyError
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
+    import numpy as np
 
 #: The design vector of co-design, in this order (mm): ``rho0, l0, l1, l2, thickness, width, foam``.
 VECTOR_KEYS = ("finger_base_radius", "link_lengths[0]", "link_lengths[1]", "link_lengths[2]",
@@ -50,7 +55,7 @@ def base_vector(design: HandDesign) -> tuple[float, ...]:
             design.link_width, design.foam)
 
 
-def design_at(base: HandDesign, v, name: str | None = None) -> HandDesign:
+def design_at(base: HandDesign, v: Sequence[float] | np.ndarray, name: str | None = None) -> HandDesign:
     """``base`` with the :data:`VECTOR_KEYS` values ``v`` (mm); the foam bounds widened to
     contain the foam (validated by :class:`HandDesign`)."""
     v = [float(x) for x in v]
@@ -145,10 +150,10 @@ def parse_bounds(data: Mapping[str, Any], base: HandDesign, source: str = "bound
     return DesignBounds(tuple(lo), tuple(hi))
 
 
-def load_bounds(path: str | Path, base: HandDesign) -> DesignBounds:
-    """Read and validate a bounds file (TOML)."""
+def load_bounds(path: str | Path, base: HandDesign, field: str = "path") -> DesignBounds:
+    """Read and validate a bounds file (TOML); ``field`` names the file in errors."""
     path = Path(path)
     if not path.is_file():
-        raise InvalidParameterError("--bounds", str(path), "must be an existing TOML file")
-    data = read_toml(path, "--bounds")
+        raise InvalidParameterError(field, str(path), "must be an existing TOML file")
+    data = read_toml(path, field)
     return parse_bounds(data, base, source=f"bounds file {path}")

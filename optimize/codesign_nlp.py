@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -38,7 +39,11 @@ from cagegrasp.exceptions import SolverError
 from cagegrasp.kinematics.parametric import design_vector, layout, template_key
 from cagegrasp.optimize.nlp import INF, IPOPT_OPTS, P_LAYOUT, X_INDEX, X_NAMES, build_nlp, mode_bounds, nlp_problem
 from cagegrasp.optimize.pieces import Mode
+from cagegrasp.tolerances import AFFINE_REL, ROW_VIOL
 from cagegrasp.units import M_TO_MM
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
 
 N_V = len(VECTOR_KEYS)
 V_INDEX = {key: i for i, key in enumerate(VECTOR_KEYS)}   #: the named layout of ``V``
@@ -66,7 +71,7 @@ def design_map(base: HandDesign) -> tuple[np.ndarray, np.ndarray]:
     b = d0 - A @ v0
     v1 = v0 * np.array([0.9, 1.2, 0.8, 1.1, 0.95, 1.05, 1.0]) + np.array([0, 0, 0, 0, 0, 0, 1.5])
     err = np.abs(design_vector(design_at(base, v1)) - (A @ v1 + b)).max()
-    if not err <= 1e-12 * max(1.0, float(np.abs(d0).max())):
+    if not err <= AFFINE_REL * max(1.0, float(np.abs(d0).max())):
         raise SolverError(f"the design vector is not affine in the design keys ({err:.3g})")
     return A, b
 
@@ -164,7 +169,7 @@ def codesign_rows(base: HandDesign, k: int) -> tuple[ca.Function, Layout]:
     return ca.Function("codesign_g", [nlp["x"], nlp["p"]], [nlp["g"]]), lay
 
 
-def codesign_solver(base: HandDesign, k: int, max_iter: int = 300):
+def codesign_solver(base: HandDesign, k: int, max_iter: int = 300) -> tuple[ca.Function, Layout]:
     """``(solver, layout)`` of K ranges for the base design's structure (built once per
     process, structure, K and iteration limit)."""
     st, rep = template_key(base)
@@ -185,7 +190,8 @@ class JointSolution:
     iterations: int
 
 
-def solve_joint(base: HandDesign, modes: tuple[Mode, ...], y0, lo, hi, r_lo, r_hi, cover: bool,
+def solve_joint(base: HandDesign, modes: tuple[Mode, ...], y0: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                r_lo: Sequence[float] | np.ndarray, r_hi: Sequence[float] | np.ndarray, cover: bool,
                 max_strain: float, max_iter: int = 300) -> JointSolution:
     """Solve the K-range NLP in fixed modes from ``y0``.
 
@@ -234,7 +240,7 @@ def solve_joint(base: HandDesign, modes: tuple[Mode, ...], y0, lo, hi, r_lo, r_h
     if ok:  # the solver's claim is checked: rows within tolerance
         gv = np.asarray(res["g"]).ravel()
         viol = max(float(np.max(lbg - gv, initial=0.0)), float(np.max(gv - ubg, initial=0.0)))
-        ok = viol <= 1e-6
+        ok = viol <= ROW_VIOL
         status = status if ok else f"{status} (constraint violation {viol:.2e})"
     ranges = tuple((float(y[lay.r_index(i)]), float(y[lay.r_index(i) + 1])) for i in range(k))
     poses = tuple((float(np.degrees(y[lay.x_index(i)])), float(np.degrees(y[lay.x_index(i) + 1])))
@@ -243,7 +249,8 @@ def solve_joint(base: HandDesign, modes: tuple[Mode, ...], y0, lo, hi, r_lo, r_h
                          tuple(y.tolist()), ok, status, int(st.get("iter_count", 0)))
 
 
-def pack_start(v, t: float, ranges, xs) -> np.ndarray:
+def pack_start(v: Sequence[float] | np.ndarray, t: float, ranges: Sequence[tuple[float, float]],
+               xs: Sequence[np.ndarray]) -> np.ndarray:
     """``y0`` from a design vector, ``t``, the ranges and per range the single-range ``x``
     (its foam and ``m`` are dropped: :data:`PER_RANGE`)."""
     parts = [np.asarray(v, float), [t], np.ravel(ranges)]

@@ -9,22 +9,26 @@ Exit codes: 0 the condition holds / the request is feasible; 1 it does not
 hold / is infeasible; 2 bad input (the message names the field, the value and
 what is allowed; never a traceback); 3 a solver or a resource failed (memory,
 time budget, a full disk, I/O); 130 interrupted by Ctrl-C and 143 stopped by
-SIGTERM (one line; files are closed on the way out: a sweep keeps its rows). Usage errors are one line with a pointer to
+SIGTERM (one line; files are closed on the way out: a sweep keeps its rows); 141
+(128 + SIGPIPE) without a word when the reader of the output went away
+(``cagegrasp designs | head -1``). Usage errors are one line with a pointer to
 ``--help``; :func:`main` turns every failure into its code (:func:`exit_code`).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 
 from cagegrasp import __version__
 from cagegrasp.cli import codesign, core, objects, optimize, simulate, studies, view
-from cagegrasp.cli.common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_SOLVER, Terminated
+from cagegrasp.cli.common import EXIT_INPUT, EXIT_INTERRUPTED, EXIT_SOLVER, Terminated, renamed
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError, SolverError, StorageError
 
 EXIT_TERMINATED = 143  #: stopped by SIGTERM (128 + 15)
+EXIT_BROKEN_PIPE = 141  #: the output's reader went away (128 + SIGPIPE), as a shell pipeline expects
 
 #: the command groups, in the order of ``cagegrasp --help``
 COMMAND_GROUPS = (
@@ -127,28 +131,48 @@ def _same(a, b) -> bool:
         return False
 
 
-def _in_flags(exc: BaseException, parser, args) -> BaseException:
+def _in_flags(exc: BaseException, parser: argparse.ArgumentParser, args: argparse.Namespace) -> BaseException:
     """A library error that names an argument (``max_iter``) re-named by its flag (``--max-iter``).
 
     The library names its own arguments; on the command line the user typed a
     flag, so the message names the flag -- when the value is the flag's (a
-    design file's ``max_strain`` stays ``max_strain``).
+    design file's ``max_strain`` stays ``max_strain``). A field of several
+    arguments (``r_min/r_max``) is re-named when each is one of the command's flags.
     """
     field = getattr(exc, "field", None)
-    if not isinstance(exc, InvalidParameterError) or not isinstance(field, str):
+    if not isinstance(exc, (InvalidParameterError, StorageError)) or not isinstance(field, str):
         return exc
-    flag = _flags(parser, args.command).get(field)
-    text = str(exc)
+    flags = _flags(parser, args.command)
+    parts = field.split("/")
+    if len(parts) > 1:
+        if not all(p in flags for p in parts) or not str(exc).startswith(field):
+            return exc
+        return renamed(exc, "/".join(flags[p] for p in parts))
+    flag = flags.get(field)
     given = getattr(args, field, None)
-    if flag is None or not text.startswith(field) or given is None:
+    if flag is None or not str(exc).startswith(field) or given is None:
         return exc
     # a str (or the strings of a repeated flag): a spec the library parsed
     spec = isinstance(given, str) or (isinstance(given, list) and all(isinstance(g, str) for g in given))
-    if not spec and not _same(given, exc.value):
+    if not spec and not _same(given, getattr(exc, "value", getattr(exc, "path", None))):
         return exc
-    new = InvalidParameterError(flag, exc.value, exc.allowed)
-    new.args = (flag + text[len(field):],)
-    return new
+    return renamed(exc, flag)
+
+
+def _broken_pipe() -> int:
+    """The exit of a command whose output's reader went away (``... | head -1``): quietly.
+
+    As the Python documentation advises for SIGPIPE: the standard output is pointed at
+    the null device, so that the interpreter's own flush at exit cannot fail again (and
+    print a traceback); the code is the shell's for a process killed by SIGPIPE."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # no file descriptor (a replaced sys.stdout): nothing to redirect
+        pass
+    finally:
+        os.close(devnull)
+    return EXIT_BROKEN_PIPE
 
 
 def main(argv: list[str] | None = None, *, reraise: bool = False) -> int:
@@ -163,7 +187,14 @@ def main(argv: list[str] | None = None, *, reraise: bool = False) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
+        sys.stdout.flush()
+    except BrokenPipeError:  # --help | head -1
+        return _broken_pipe()
     except SystemExit as exc:  # argparse: --help, --version (0) or a usage error (2)
+        try:
+            sys.stdout.flush()
+        except BrokenPipeError:
+            return _broken_pipe()
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_INPUT)
     previous = {}
     try:  # SIGTERM stops a command the way Ctrl-C does (files closed, one line, its code)
@@ -175,9 +206,12 @@ def main(argv: list[str] | None = None, *, reraise: bool = False) -> int:
     _reset()
     try:
         code = int(args.func(args))
+        sys.stdout.flush()  # a reader that went away is told here, not at the interpreter's exit
         if not _stopped():
             return code
         raise KeyboardInterrupt  # swallowed by a solver on the way: the answer is not whole
+    except BrokenPipeError:
+        return _broken_pipe()
     except (CagegraspError, OSError, MemoryError, UnicodeError) as exc:
         exc = _in_flags(exc, parser, args)
         code, line = exit_code(exc), _describe(exc)

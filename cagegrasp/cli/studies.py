@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import sys
+from typing import TYPE_CHECKING
 
 from cagegrasp.cli.common import (
     EXIT_INTERRUPTED,
@@ -23,6 +24,7 @@ from cagegrasp.cli.common import (
     emit,
     plot_output_path,
     range_from_args,
+    renamed,
     table,
 )
 from cagegrasp.cli.objects import add_object_args
@@ -30,11 +32,14 @@ from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.tolerances import EXACT_TOLERANCE
 
+if TYPE_CHECKING:
+    import argparse
+
 PLOT_KINDS = ("section", "finger", "hand", "map")
 DPI_RANGE = (10.0, 1200.0)  #: resolutions --dpi accepts (dots per inch)
 
 # ----------------------------------------------------------------- plot
-def cmd_plot(args) -> int:
+def cmd_plot(args: argparse.Namespace) -> int:
     from cagegrasp.design.hand import load_design
 
     if args.kind not in PLOT_KINDS:
@@ -79,7 +84,7 @@ def cmd_plot(args) -> int:
 
 
 # ----------------------------------------------------------------- export-urdf
-def cmd_export(args) -> int:
+def cmd_export(args: argparse.Namespace) -> int:
     from cagegrasp.design.hand import load_design
     from cagegrasp.studies.export import export_urdf
 
@@ -99,7 +104,7 @@ def cmd_export(args) -> int:
 
 
 # ----------------------------------------------------------------- sweep
-def cmd_sweep(args) -> int:
+def cmd_sweep(args: argparse.Namespace) -> int:
     from cagegrasp.design.hand import load_design
     from cagegrasp.studies.sweep import fixed_foams, foam_pairs, make_cases, parse_spec, run_sweep
 
@@ -120,7 +125,10 @@ def cmd_sweep(args) -> int:
         from cagegrasp.studies.sweep import object_radii
 
         prepared = [prepare_object(o) for o in objects_from_args(args)]
-        radius, objects = object_radii(prepared), [o for o, _ in prepared]
+        try:
+            radius, objects = object_radii(prepared), [o for o, _ in prepared]
+        except InvalidParameterError as exc:  # the library's ``objects`` are --object's
+            raise renamed(exc, "--object") from None
     cases = make_cases(radius, spec("--r-min", args.r_min),
                        spec("--r-max", args.r_max), foams,
                        spec("--max-strain", args.max_strain) or (design.max_strain,))
@@ -154,7 +162,7 @@ def _pose_args(p, required: bool) -> None:
     p.add_argument("--q2", type=float, required=required, metavar="DEG", help="joint 2 angle (deg)")
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add the design-study subcommands to the ``cagegrasp`` parser."""
     p = sub.add_parser("plot", help="draw the hand, its section, a finger or the margin map")
     add_design_arg(p)

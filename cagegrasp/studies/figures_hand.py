@@ -14,6 +14,8 @@ front). Lengths in mm.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.patches import Patch
@@ -23,6 +25,13 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.quantities import pose_quantities, validate_range
 from cagegrasp.studies.figures import FONT, new_figure
 from cagegrasp.units import DEG
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+    from mpl_toolkits.mplot3d import Axes3D
+
+    from cagegrasp.design.objects.model import ObjectModel
+    from cagegrasp.studies.view_scene import SceneItem
 
 LIGHT = np.array([-0.4, -0.6, 0.7]) / np.linalg.norm([-0.4, -0.6, 0.7])
 MAX_EDGE = 12.0  #: mm, the longest triangle edge drawn
@@ -34,14 +43,15 @@ def view_direction(elev: float, azim: float) -> np.ndarray:
     return np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
 
 
-def _inside(points: np.ndarray, mesh, eps: float = 1e-3) -> np.ndarray:
+def _inside(points: np.ndarray, mesh, eps: float = 1e-3) -> np.ndarray:  # tol-ok: a figure's shading only
     """Whether each point lies inside a convex mesh (below every face plane by ``eps`` mm)."""
     n = mesh.face_normals
     d = np.einsum("ij,ij->i", n, mesh.triangles[:, 0])
     return np.all(points @ n.T - d < -eps, axis=1)
 
 
-def scene_triangles(items, eye: np.ndarray, max_edge: float = MAX_EDGE):
+def scene_triangles(items: Sequence[SceneItem], eye: np.ndarray,
+                    max_edge: float = MAX_EDGE) -> tuple[np.ndarray, np.ndarray]:
     """``(triangles (n, 3, 3), RGBA (n, 4))`` of the scene's meshes in the hand frame (mm).
 
     Faces subdivided to ``max_edge``; the back faces of opaque meshes dropped, and
@@ -66,7 +76,7 @@ def scene_triangles(items, eye: np.ndarray, max_edge: float = MAX_EDGE):
         v, f = subdivide_to_size(m.vertices, m.faces, max_edge, max_iter=12)
         t = v[f]
         n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)  # tol-ok: division guard
         if rgba[3] >= 1.0:
             keep = n @ eye > 0.0
             centres = t.mean(axis=1)
@@ -83,9 +93,10 @@ def scene_triangles(items, eye: np.ndarray, max_edge: float = MAX_EDGE):
     return np.concatenate(tris), np.concatenate(cols)
 
 
-def hand_figure(design: HandDesign, q1: float, q2: float, *, radius=None, r_min=None,
-                r_max=None, foam: float | None = None, max_strain: float | None = None,
-                elev: float = 22.0, azim: float = -62.0, max_edge: float = MAX_EDGE):
+def hand_figure(design: HandDesign, q1: float, q2: float, *, radius: float | None = None,
+                r_min: float | None = None, r_max: float | None = None, foam: float | None = None,
+                max_strain: float | None = None, elev: float = 22.0, azim: float = -62.0,
+                max_edge: float = MAX_EDGE) -> Figure:
     """The hand in 3-D at a pose: palm, cuboid links, knuckles, soft cylinders, object.
 
     Args:
@@ -137,7 +148,7 @@ def hand_figure(design: HandDesign, q1: float, q2: float, *, radius=None, r_min=
     return fig
 
 
-def draw_object(ax, obj, T_hand_object: np.ndarray, colour: str = "tab:orange",
+def draw_object(ax: Axes3D, obj: ObjectModel, T_hand_object: np.ndarray, colour: str = "tab:orange",
                 alpha: float = 0.45) -> None:
     """Draw an object's surface (``ObjectModel.trimesh()``, mm) at its placement on a 3-D axis."""
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection

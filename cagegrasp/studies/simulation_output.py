@@ -18,7 +18,9 @@
 from __future__ import annotations
 
 import csv
+from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +28,9 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.sim.mjcf import DEG, build_hand
 from cagegrasp.sim.simulation import HOLD_TOLERANCE, SimulationResult, open_pose
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: Every file ``write_outputs`` may write: those a run does not write are removed, so
 #: that no file of an earlier run (``model_cage.xml`` of a ``--test both`` run) sits
@@ -75,7 +80,7 @@ def model_xml(design: HandDesign, result: SimulationResult, test: str) -> str:
     return spec.to_xml()
 
 
-def trajectory_rows(result: SimulationResult):
+def trajectory_rows(result: SimulationResult) -> Iterator[list[str]]:
     """The rows of ``trajectory.csv`` (see the module docstring)."""
     for c in result.cage:
         for t in c.trials:
@@ -95,7 +100,7 @@ def _rows(test, radius, label, samples, origin):
         yield [test, f"{radius:g}", label, f"{t:.3f}", f"{x:.4f}", f"{y:.4f}", f"{z:.4f}", f"{d:.4f}"]
 
 
-def displacement_figure(result: SimulationResult):
+def displacement_figure(result: SimulationResult) -> Figure:
     """The ball's displacement against time per direction (one panel per test and radius)."""
     from cagegrasp.studies.figures import new_figure
 
@@ -115,7 +120,7 @@ def displacement_figure(result: SimulationResult):
             ax.axhline(HOLD_TOLERANCE, color="k", ls="--", lw=0.8,
                        label=f"hold tolerance {HOLD_TOLERANCE:g} mm")
             small = min((t.max_displacement for t in trials if t.max_displacement > 0), default=1.0)
-            ax.set_yscale("symlog", linthresh=max(1e-6, min(1.0, small / 10)))
+            ax.set_yscale("symlog", linthresh=max(1e-6, min(1.0, small / 10)))  # tol-ok: axis scale
         elif max((t.max_displacement for t in trials), default=0.0) > 20.0:
             ax.set_yscale("symlog", linthresh=1.0)
         ax.set_xlabel("time (s)", fontsize=8)

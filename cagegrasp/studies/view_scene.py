@@ -29,12 +29,15 @@ import zipfile
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
 from cagegrasp.exceptions import InvalidParameterError, ResourceNotFoundError
 from cagegrasp.units import MM
+
+if TYPE_CHECKING:
+    import trimesh
 
 FORMATS = (".html", ".glb")
 
@@ -82,7 +85,8 @@ class Marker:
     text: str
 
 
-def placed(geometry, transform=None, colour=None, label: str = "", legend=None) -> SceneItem:
+def placed(geometry: Any, transform: np.ndarray | None = None, colour: Sequence[float] | None = None,
+           label: str = "", legend: Sequence[float] | None = None) -> SceneItem:
     """A :class:`SceneItem` (the identity placement by default)."""
     t = np.eye(4) if transform is None else np.asarray(transform, float)
     if t.shape != (4, 4) or not np.all(np.isfinite(t)):
@@ -114,7 +118,7 @@ def _coloured(item: SceneItem):
     return geom
 
 
-def build_scene(items: Sequence[SceneItem]):
+def build_scene(items: Sequence[SceneItem]) -> trimesh.Scene:
     """The ``trimesh.Scene`` of ``items`` in glTF's frame (:data:`TO_GLTF`)."""
     import trimesh
 
@@ -309,19 +313,19 @@ def scene_html(items: Sequence[SceneItem], title: str, *, markers: Sequence[Mark
                                          for k, x in v.items()}))
 
 
-def output_path(path: str | Path, flag: str = "--out") -> Path:
-    """``path`` as a view file: ``.html`` or ``.glb`` in an existing folder, else an error naming ``flag``."""
+def output_path(path: str | Path, field: str = "path") -> Path:
+    """``path`` as a view file: ``.html`` or ``.glb`` in an existing folder, else an error naming ``field``."""
     out = Path(path)
     if out.suffix.lower() not in FORMATS:
-        raise InvalidParameterError(flag, str(path), "must end in .html or .glb")
+        raise InvalidParameterError(field, str(path), "must end in .html or .glb")
     if out.is_dir():
-        raise InvalidParameterError(flag, str(path), "is a folder, not a file")
+        raise InvalidParameterError(field, str(path), "is a folder, not a file")
     if not out.parent.is_dir():
-        raise InvalidParameterError(flag, str(path), f"folder {out.parent} does not exist")
+        raise InvalidParameterError(field, str(path), f"folder {out.parent} does not exist")
     return out
 
 
-def write_scene(items: Sequence[SceneItem], path: str | Path, title: str, **page) -> Path:
+def write_scene(items: Sequence[SceneItem], path: str | Path, title: str, **page: Any) -> Path:
     """Write ``items`` to ``path``: ``.html`` (:func:`scene_html`) or ``.glb`` (:func:`scene_glb`)."""
     out = output_path(path)
     if out.suffix.lower() == ".glb":
@@ -371,5 +375,5 @@ def screenshot(page: str | Path, png: str | Path, width: int = 1024, height: int
                               env=os.environ | {"HOME": profile})
     if not png.exists():
         tail = " | ".join(proc.stderr.strip().splitlines()[-3:])
-        raise StorageError("--screenshot", str(png), f"chromium exited {proc.returncode}: {tail}")
+        raise StorageError("png", str(png), f"chromium exited {proc.returncode}: {tail}")
     return png

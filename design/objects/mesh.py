@@ -14,14 +14,13 @@ import numpy as np
 from cagegrasp.design.objects.model import ObjectModel
 from cagegrasp.design.scalars import MAX_LENGTH_MM
 from cagegrasp.exceptions import BadMeshError
+from cagegrasp.tolerances import MIN_VOLUME_MM3
 
 #: The largest mesh accepted (faces): bounds the memory of every algorithm on it.
 MAX_FACES = 500_000
-#: A volume (mm^3) below this is zero: a flat mesh.
-MIN_VOLUME_MM3 = 1e-9
 
 
-def mesh_object(vertices, faces, name: str = "mesh") -> ObjectModel:
+def mesh_object(vertices: np.ndarray, faces: np.ndarray, name: str = "mesh") -> ObjectModel:
     """A mesh object from arrays (mm), validated (:func:`check_mesh`)."""
     v, f = check_mesh(np.asarray(vertices, dtype=float), np.asarray(faces, dtype=np.int64),
                       "<mesh>")
