@@ -80,7 +80,7 @@ def test_cli_export(tmp_path, capsys):
     payload = json.loads(capsys.readouterr().out)
     assert code == 0 and payload["pose"] == [0.0, 30.0] and payload["srdf"] == str(tmp_path / "h.srdf")
     assert "q1 = 0 deg, q2 = 30 deg" in out.read_text().splitlines()[1]
-    for argv, field in ((["--q1", "0"], "q1/q2"), (["--q1", "90", "--q2", "0"], "q1"),
+    for argv, field in ((["--q1", "0"], "--q1/--q2"), (["--q1", "90", "--q2", "0"], "q1"),
                         (["--foam", "99"], "foam")):
         code = main(["export-urdf", "maeda2012", *argv, "--out", str(out)])
         assert code == 2 and field in capsys.readouterr().err

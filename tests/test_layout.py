@@ -216,12 +216,8 @@ def test_no_private_names_cross_modules():
 # ------------------------------------------------------------------ tolerances and annotations
 #: files being reworked in parallel; the lead removes this set after merging
 PENDING = {
-    "cagegrasp/studies/sweep.py", "cagegrasp/studies/sweep_solver.py",
-    "kinematics/exact/budget.py", "kinematics/exact/composite.py", "kinematics/exact/core.py",
-    "kinematics/exact/distance.py", "kinematics/exact/escape.py", "kinematics/exact/grid.py",
-    "kinematics/exact/planar.py",
     "kinematics/fit.py", "kinematics/geometry.py", "kinematics/pose_checks.py", "kinematics/soft_sound.py",
-    "optimize/evaluate.py", "optimize/executor.py", "optimize/pieces.py", "optimize/select.py",
+    "optimize/evaluate.py", "optimize/pieces.py", "optimize/select.py",
 }
 #: the library's modules under the house rules (path relative to the repository)
 LIBRARY = {str(p.relative_to(ROOT)): p for p in MODULES.values()}

@@ -45,8 +45,8 @@ def test_make_cases():
     assert len(cases) == 3 * 3 * 2 and len({c.key() for c in cases}) == len(cases)
     assert all(c.r_min <= c.r_max and c.foam_min <= c.foam_max for c in cases)
     assert [(c.r_min, c.r_max) for c in make_cases((40.0,), None, None, [(0.0, 1.0)], (1.0,))] == [(40.0, 40.0)]
-    for args, field in (((None, (30.0,), None), "--r-min/--r-max"), (((-1.0,), None, None), "--radius"),
-                        ((None, (50.0,), (40.0,)), "--r-min")):
+    for args, field in (((None, (30.0,), None), "r_min/r_max"), (((-1.0,), None, None), "radius"),
+                        ((None, (50.0,), (40.0,)), "r_min")):
         with pytest.raises(InvalidParameterError) as err:
             make_cases(*args, [(0.0, 1.0)], (1.0,))
         assert err.value.field == field
@@ -54,7 +54,7 @@ def test_make_cases():
         make_cases((40.0,), None, None, [(0.0, 1.0)], (1.5,))
     with pytest.raises(InvalidParameterError) as err:
         foam_pairs((20.0,), (10.0,))
-    assert err.value.field == "--foam-min"
+    assert err.value.field == "foam_min"
 
 
 @pytest.fixture(scope="module")
@@ -136,7 +136,7 @@ def test_other_header_is_an_error(design, cases, tmp_path):
     out.write_text("a,b\n1,2\n")
     with pytest.raises(InvalidParameterError) as err:
         run_sweep(design, cases, out)
-    assert err.value.field == "--out"
+    assert err.value.field == "out"
 
 
 def test_cli_sweep(tmp_path, capsys):

@@ -121,7 +121,7 @@ def test_full_disk_leaves_the_file_as_before_the_failing_row(design, cases, refe
     _full_disk_after(monkeypatch, 4)
     with pytest.raises(StorageError) as err:
         run_sweep(design, cases, out)
-    assert err.value.field == "--out" and "No space left on device" in str(err.value)
+    assert err.value.field == "out" and "No space left on device" in str(err.value)
     assert out.read_bytes() == b"".join(lines[:5])  # head and 3 whole rows, nothing partial
     monkeypatch.undo()
     s = run_sweep(design, cases, out)  # free space again: resume
@@ -221,7 +221,7 @@ def test_a_file_without_provenance_is_refused(design, cases, reference, tmp_path
     out.write_bytes(old)
     with pytest.raises(InvalidParameterError) as err:
         run_sweep(design, cases, out)
-    assert err.value.field == "--out" and "no provenance line" in str(err.value)
+    assert err.value.field == "out" and "no provenance line" in str(err.value)
     assert out.read_bytes() == old
 
 

@@ -22,12 +22,17 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Callable, Iterable, Sequence
 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.studies.sweep_case import KEY_COLUMNS, OBJECT_COLUMNS, Case, fmt  # noqa: F401  (fmt: re-exported)
 from cagegrasp.studies.sweep_file import OutputLock, RowWriter, open_output, provenance  # noqa: F401  (re-exported)
+from cagegrasp.tolerances import EXACT_TOLERANCE, GRID_END_EPS
+
+if TYPE_CHECKING:
+    from cagegrasp.design.objects.inscribed import Inscribed
+    from cagegrasp.design.objects.model import ObjectModel
 
 MAX_VALUES = 100_000  #: values one flag may expand to
 MAX_CASES = 1_000_000  #: cases one sweep may have
@@ -58,7 +63,7 @@ def parse_spec(field: str, text: str) -> tuple[float, ...]:
                 raise InvalidParameterError(field, text, "step must be positive")
             if stop < start:
                 raise InvalidParameterError(field, text, "stop must not be less than start")
-            n = int(math.floor((stop - start) / step + 1e-9)) + 1
+            n = int(math.floor((stop - start) / step + GRID_END_EPS)) + 1
             if n > MAX_VALUES:
                 raise InvalidParameterError(field, text, f"expands to {n} values (at most {MAX_VALUES})")
             values = [round(start + k * step, 10) for k in range(n)]
@@ -159,7 +164,7 @@ def columns(exact: bool, objects: bool = False) -> tuple[str, ...]:
             + (OBJECT_COLUMNS if objects else ()))
 
 
-def object_radii(objects) -> tuple[float, ...]:
+def object_radii(objects: Iterable[tuple[ObjectModel, Inscribed]]) -> tuple[float, ...]:
     """The radius each object of ``sweep --object`` is swept at: its inscribed sphere's certain
     radius ``r - bound`` (mm; ``objects``: ``(ObjectModel, Inscribed)`` pairs).
 
@@ -260,10 +265,11 @@ class SweepSummary:
         return dict(self.__dict__)
 
 
-def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, jobs=None,
-              scheduler: str | None = None, exact: bool = False, tolerance: float = 0.25,
+def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, jobs: int | None = None,
+              scheduler: str | None = None, exact: bool = False, tolerance: float = EXACT_TOLERANCE,
               progress: bool = False, condition: str = "sound",
-              scheduler_timeout: float | None = None, objects=None) -> SweepSummary:
+              scheduler_timeout: float | None = None,
+              objects: Sequence[ObjectModel | str] | None = None) -> SweepSummary:
     """Solve the cases not yet in ``out`` and append one row each (flushed per row).
 
     Args:

@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Iterable, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from cagegrasp.design.conditions import ALL_MARGINS, CONDITIONS, DEFAULT_CONDITION, margins
 from cagegrasp.design.hand import HandDesign
@@ -27,6 +29,12 @@ from cagegrasp.kinematics.exact import exact_grasp_range
 from cagegrasp.kinematics.quantities import BatchQuantities, batch_quantities, check_pose
 from cagegrasp.optimize.optimizer import optimize
 from cagegrasp.studies.sweep_case import Case, fmt
+from cagegrasp.tolerances import BOUND_EPS, EXACT_TOLERANCE, LENGTH_EPS
+
+if TYPE_CHECKING:
+    from cagegrasp.design.objects.inscribed import Inscribed
+    from cagegrasp.design.objects.model import ObjectModel
+    from cagegrasp.kinematics.placement import NoPlacement, Placement
 
 Q_STEP_DEG = 5.0  #: grid step of q1 and q2 (deg)
 N_FOAM = 9        #: foam values of the grid over the sweep's whole foam range
@@ -43,7 +51,7 @@ class Grid:
     valid: np.ndarray
 
 
-def build_grid(design: HandDesign, foam_values, max_strain: float) -> Grid:
+def build_grid(design: HandDesign, foam_values: ArrayLike, max_strain: float) -> Grid:
     """Evaluate the quantities on the design's joint limits times ``foam_values`` (mm)."""
     axes = [np.unique(np.append(np.arange(lo, hi, Q_STEP_DEG), hi))
             for lo, hi in (design.q1_limits, design.q2_limits)]
@@ -52,7 +60,7 @@ def build_grid(design: HandDesign, foam_values, max_strain: float) -> Grid:
     return Grid(Q1, Q2, F, b, b.collision_free & b.applicable)
 
 
-def grid_foams(cases) -> np.ndarray:
+def grid_foams(cases: Sequence[Case]) -> np.ndarray:
     """Foam values for the grid (mm): N_FOAM over the cases' whole range and every bound itself."""
     ends = [v for c in cases for v in (c.foam_min, c.foam_max)]
     return np.unique(np.concatenate([np.linspace(min(ends), max(ends), N_FOAM), ends]))
@@ -77,7 +85,7 @@ class CaseSolver:
     """Solves sweep cases of one design; grids are built once per max_strain and reused."""
 
     def __init__(self, design: HandDesign, foam_values, *, exact: bool = False,
-                 tolerance: float = 0.25, condition: str = DEFAULT_CONDITION, objects=()):
+                 tolerance: float = EXACT_TOLERANCE, condition: str = DEFAULT_CONDITION, objects=()):
         self.design = design
         self.objects = tuple(objects)   # sweep --object: the ObjectModels, one per radius
         self._prepared: dict | None = None  # fmt(radius used) -> (ObjectModel, Inscribed)
@@ -88,7 +96,7 @@ class CaseSolver:
         self._grids: dict[float, Grid] = {}
         self._poses: dict[tuple, tuple | None] = {}  # class -> (q1, q2, foam, status, exact)
 
-    def prepare(self, max_strains) -> None:
+    def prepare(self, max_strains: Iterable[float]) -> None:
         """Build the grids of these max_strain values now (before worker processes fork)."""
         for ms in max_strains:
             if ms not in self._grids:
@@ -102,7 +110,7 @@ class CaseSolver:
     def grid_best(self, case: Case) -> tuple[float, float, float, float] | None:
         """``(q1, q2, foam, margin)`` of the best valid grid point within the case's foam bounds (or None)."""
         g = self.grid(case)
-        ok = g.valid & (g.foam >= case.foam_min - 1e-12) & (g.foam <= case.foam_max + 1e-12)
+        ok = g.valid & (g.foam >= case.foam_min - BOUND_EPS) & (g.foam <= case.foam_max + BOUND_EPS)
         if not ok.any():
             return None
         b = g.b
@@ -169,7 +177,7 @@ class CaseSolver:
                       "" if placed or pl is None else pl.limiting]
         return cells
 
-    def object_of(self, case: Case):
+    def object_of(self, case: Case) -> tuple[ObjectModel, Inscribed]:
         """The prepared object whose certain inscribed radius is the case's (``sweep --object``)."""
         from cagegrasp.optimize.objects import prepare_object
 
@@ -178,7 +186,8 @@ class CaseSolver:
             self._prepared = {fmt(float(i.best.certain)): (o, i) for o, i in pairs}
         return self._prepared[fmt(case.r_min)]
 
-    def place(self, case: Case, r: CaseResult, obj, ins):
+    def place(self, case: Case, r: CaseResult, obj: ObjectModel, ins: Inscribed
+              ) -> tuple[CaseResult, Placement | NoPlacement | None]:
         """``(row result, placement)``: the object's placement at the sphere's answer; a row is
         feasible only with one. Where the sphere's feasible answer has none, the row becomes
         ``optimize(design, object=obj)``'s answer over the case's foam bounds (it tries the
@@ -227,8 +236,8 @@ def case_class(case: Case) -> tuple[float, float, float, float]:
     return (case.max_strain, case.foam_min, case.foam_max, round(case.r_min + case.r_max, 9))
 
 
-def refine(design: HandDesign, case: Case, start, condition: str = DEFAULT_CONDITION,
-           tolerance: float = 0.25) -> tuple:
+def refine(design: HandDesign, case: Case, start: tuple[float, float, float, float], condition: str = DEFAULT_CONDITION,
+           tolerance: float = EXACT_TOLERANCE) -> tuple:
     """The optimiser's ``(q1, q2, foam, status, exact)`` for the case.
 
     ``exact``: the exact check at the answer (the sound condition's certification, at
@@ -249,6 +258,6 @@ def refine(design: HandDesign, case: Case, start, condition: str = DEFAULT_CONDI
                      condition=condition, tolerance=tolerance, **foam)
     except SolverError as exc:
         return start[0], start[1], start[2], f"grid ({exc.status or 'solver failure'})", None
-    if r.margin < start[3] - 1e-9 and not r.cuts:
+    if r.margin < start[3] - LENGTH_EPS and not r.cuts:
         return start[0], start[1], start[2], f"grid (above the optimiser's {r.status})", None
     return r.q1, r.q2, r.foam, r.status, r.exact
