@@ -146,3 +146,11 @@ POSE_TOLERANCE_DEG = 1.0
 #: true one by that much; 1e-4 mm makes the clearance a lower bound with a wide margin
 #: and is far below any length that matters for a grasp.
 COAL_DISTANCE_TOL = 1e-4
+
+# ------------------------------------------------------------------ select_pose / fast path
+#: The on-axis certificate's regula falsi (:func:`~cagegrasp.kinematics.soft_sound.axis_certificate`,
+#: and its compiled copy in :mod:`cagegrasp.optimize.pose_function`) takes a secant step only
+#: where ``|d_a - d_b|`` differs by more than this (mm) across the bracket, else it
+#: bisects: a guard against dividing by an underflowed difference, not a length; any
+#: value far below the distances' rounding (~1e-13 mm) gives the same steps.
+FALSI_DEN_EPS = 1e-300

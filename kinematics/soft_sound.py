@@ -55,6 +55,7 @@ import numpy as np
 from cagegrasp.kinematics.backend import NP
 from cagegrasp.kinematics.fit import rect_signed_distance
 from cagegrasp.kinematics.geometry import Disc, Rect
+from cagegrasp.tolerances import FALSI_DEN_EPS
 
 #: The bodies an on-axis centre can be nearest to, in the order of :func:`axis_distances`.
 AXIS_BODIES = ("palm", "soft0", "soft1", "soft2", "knuckle1", "knuckle2")
@@ -168,7 +169,7 @@ def axis_certificate(h_open, soft: Sequence[Rect], knuckles: Sequence[Disc], *,
         f_best = np.minimum(np.abs(f_lo), np.abs(f_hi))
         for _ in range(CROSSING_STEPS):  # regula falsi, Illinois variant: the bracket is kept
             den = f_hi - f_lo
-            t = np.where(np.abs(den) > 1e-300, f_lo / np.where(den == 0.0, 1.0, den), -0.5)
+            t = np.where(np.abs(den) > FALSI_DEN_EPS, f_lo / np.where(den == 0.0, 1.0, den), -0.5)
             mid = lo - np.clip(t, -1.0, 0.0) * (hi - lo)
             da, db = diff(mid)
             f_m = da - db

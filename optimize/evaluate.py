@@ -32,14 +32,14 @@ from cagegrasp.kinematics.soft_sound import axis_certificate, cut_distances
 from cagegrasp.optimize.pieces import POINTS, REGIONS, numeric_parts
 
 SQRT3 = math.sqrt(3.0)
-_R_TIE = geo.TIE_TOL / SQRT3  #: the reference's tie tolerance on gap, on r
+R_TIE = geo.TIE_TOL / SQRT3  #: the reference's tie tolerance on gap, on r
 #: region signs of ``4 [q1 >= 0] + 2 [q2 >= 0] + [q1 + q2 > 0]`` (as :func:`~cagegrasp.optimize.pieces.region_signs`)
 _SIGNS = tuple(("+" if c & 4 else "-", "+" if c & 2 else "-", "+" if c & 1 else "-") for c in range(8))
-_NAMES = tuple(p for p in POINTS if p != "T2top")
-#: per region code, which of ``_NAMES`` bound ``L`` there (``REGIONS[...].side``; the
+POINT_NAMES = tuple(p for p in POINTS if p != "T2top")
+#: per region code, which of ``POINT_NAMES`` bound ``L`` there (``REGIONS[...].side``; the
 #: code of ``('-', '-', '+')``, which no pose has, selects none)
-_SIDE_MASK = np.array([[p in REGIONS[_SIGNS[c]].side if _SIGNS[c] in REGIONS else False
-                        for p in _NAMES] for c in range(8)])
+SIDE_MASK = np.array([[p in REGIONS[_SIGNS[c]].side if _SIGNS[c] in REGIONS else False
+                        for p in POINT_NAMES] for c in range(8)])
 
 
 @dataclass(frozen=True)
@@ -81,10 +81,10 @@ def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float,
     h_open = np.where(top, pts["T2top"][1], pts["T2bot"][1])
     code = 4 * (q1 >= 0) + 2 * (q2 >= 0) + (q1 + q2 > 0)   # the region signs, as 3 bits
     signs = [_SIGNS[c] for c in code.tolist()]
-    names = list(_NAMES)
+    names = list(POINT_NAMES)
     rmat = np.vstack([np.broadcast_to(pts[p][0], (n,)) for p in names])
     zmat = np.vstack([np.broadcast_to(pts[p][1], (n,)) for p in names])
-    mask = _SIDE_MASK[code].T   # (names, n): the points of each pose's region
+    mask = SIDE_MASK[code].T   # (names, n): the points of each pose's region
     r_side = np.where(mask, rmat, -np.inf)
     r_max = r_side.max(axis=0)
     L = SQRT3 * r_max - hw
@@ -94,7 +94,7 @@ def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float,
     peak = np.full(n, "B", dtype=object)
     soft_idx = np.full(n, -1)
     for i, p in enumerate(names):
-        tied = mask[i] & (r_side[i] >= r_max - _R_TIE)
+        tied = mask[i] & (r_side[i] >= r_max - R_TIE)
         if not tied.any():
             continue
         h = np.zeros(n) if p == "B" else zmat[i]
@@ -147,10 +147,15 @@ def _take(part, idx, n):
                                         for f in dataclasses.fields(part)})
 
 
+#: the fast evaluator's settings of :func:`~cagegrasp.kinematics.fit.fit_radius_numeric`
+#: (also those of :mod:`cagegrasp.optimize.pose_function`'s unrolled copy)
+FIT_FAST = {"samples": 129, "refine": 2, "points": 17, "levels": 6}
+
+
 def fit_radius(h_open, effective, knuckles):
     """``R_fit`` and its height (mm): :func:`cagegrasp.kinematics.fit.fit_radius_numeric`
     at the fast evaluator's precision (2 brackets, 6 levels of 17 points: ~1e-7 mm)."""
-    return fit_radius_numeric(h_open, effective, knuckles, refine=2, points=17, levels=6)
+    return fit_radius_numeric(h_open, effective, knuckles, **FIT_FAST)
 
 
 def grid_fit_radius(h_open, effective, knuckles):
