@@ -3,7 +3,8 @@
 Every geometry function of :mod:`cagegrasp.kinematics.geometry` and
 :mod:`cagegrasp.kinematics.fit` takes one of these as ``ops`` and never
 branches on data, so the numeric path (numpy, vectorised over poses) and the
-symbolic path (CasADi ``SX``) run the same lines.
+symbolic path (CasADi ``SX``) run the same lines. ``CA_VALUE`` is ``CA`` for a graph
+that is evaluated only (no derivative guard in ``sqrt``).
 """
 
 from __future__ import annotations
@@ -84,5 +85,18 @@ class _CasadiOps:
         return ca.if_else(ok, num / ca.if_else(ok, den, 1.0), 0.0), ok
 
 
+class _CasadiValueOps(_CasadiOps):
+    """CasADi backend for graphs that are only evaluated, never differentiated: ``sqrt`` is
+    numpy's ``sqrt(max(x, 0))`` in two operations (the same values as :data:`NP` and
+    :data:`CA`; :data:`CA` guards the derivative at ``x <= 0`` at five more)."""
+
+    name = "casadi"
+
+    @staticmethod
+    def sqrt(x):
+        return ca.sqrt(ca.fmax(x, 0.0))
+
+
 NP = _NumpyOps()
 CA = _CasadiOps()
+CA_VALUE = _CasadiValueOps()  #: :data:`CA` for value-only graphs (:mod:`cagegrasp.optimize.pose_function`)

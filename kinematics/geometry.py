@@ -183,7 +183,7 @@ def _line_arc_cross(edge, disc: Disc, ops):
     qc = b0 * b0 + disc.cz ** 2 - disc.radius ** 2
     disc_ = qb * qb - 4.0 * qa * qc
     sq = ops.sqrt(disc_)
-    good = ops.where(ok, disc_ >= 0.0, 0.0 > 1.0) if ops is CA else (ok & (disc_ >= 0.0))
+    good = ops.where(ok, disc_ >= 0.0, 0.0 > 1.0) if ops.name == "casadi" else (ok & (disc_ >= 0.0))
     return [ops.where(good, (-qb + s * sq) / (2.0 * qa), -BIG) for s in (-1.0, 1.0)]
 
 
@@ -254,7 +254,7 @@ def tip_opening(link2: Rect, ops):
         better = (r < best_r - SECTION_EPS)
         tie = ops.fabs(r - best_r) <= SECTION_EPS
         lower = z < best_z
-        if ops is CA:
+        if ops.name == "casadi":
             take = ca.logic_or(better, ca.logic_and(tie, lower))
         else:
             take = better | (tie & lower)
@@ -368,4 +368,4 @@ def quantities(rigid: Sequence[Rect], knuckles: Sequence[Disc], soft: Sequence[R
 def _in_interval(h, h_open, ops):
     lo = h >= -SECTION_EPS
     hi = h <= h_open + SECTION_EPS
-    return ca.logic_and(lo, hi) if ops is CA else (lo & hi)
+    return ca.logic_and(lo, hi) if ops.name == "casadi" else (lo & hi)

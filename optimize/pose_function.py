@@ -8,7 +8,7 @@ SAME algorithm, step by step, as one CasADi ``SX`` graph of the pose
 (docs/geometry.md sections 3 and 4), evaluated by CasADi's virtual machine in
 one call: the backend-neutral geometry (:mod:`cagegrasp.kinematics.geometry`,
 :mod:`cagegrasp.kinematics.fit`, :func:`~cagegrasp.kinematics.soft_sound.axis_distances`)
-with ``ops = CA``, and every data-dependent choice of the numpy path unrolled
+with ``ops = CA_VALUE`` (:data:`~cagegrasp.kinematics.backend.CA` without the derivative guard), and every data-dependent choice of the numpy path unrolled
 into ``if_else`` selections at a fixed count:
 
 * the region's points (``L``): the mask of :data:`~cagegrasp.optimize.evaluate.SIDE_MASK`
@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import functools
 import math
+import threading
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -49,7 +50,7 @@ import casadi as ca
 import numpy as np
 
 from cagegrasp.kinematics import geometry as geo
-from cagegrasp.kinematics.backend import CA
+from cagegrasp.kinematics.backend import CA_VALUE
 from cagegrasp.kinematics.fit import fit_clearance
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.kinematics.parametric import design_vector, parametric_parts, template_key
@@ -67,88 +68,99 @@ SQRT3 = math.sqrt(3.0)
 #: Label changes of the on-axis envelope the Function locates (``S_axis``); a pose
 #: with more falls back to the numpy path. The bundled designs' table poses have at
 #: most 4 (counted in tests/test_pose_function.py).
-CROSSING_SLOTS = 6
+CROSSING_SLOTS = 4
 #: The outputs, in order (mm; ``overflow`` 1.0 when the crossings exceed the slots).
 OUTPUTS = ("d_tip", "L", "D", "a", "R_fit", "S_axis", "r_tip", "min_gap", "min_z", "overflow")
 
 
-def _argmax_first(values, payloads):
-    """``(max, payloads at the first maximiser)``: ``np.argmax``'s rule, unrolled."""
-    best = values[0]
-    out = list(payloads[0])
-    for v, p in zip(values[1:], payloads[1:]):
+def _argmax(values):
+    """``(max, index of the first maximiser)``: ``np.argmax``'s rule, unrolled.
+
+    The index is an SX integer, updated by ``idx + [take] (i - idx)`` (exact on small
+    integers); the maximum by ``fmax`` (``np.max``: no NaN arises here).
+    """
+    best, idx = values[0], ca.SX(0)
+    for i, v in enumerate(values[1:], 1):
         take = v > best
-        best = ca.if_else(take, v, best)
-        out = [ca.if_else(take, x, o) for x, o in zip(p, out)]
-    return best, out
+        best = ca.fmax(best, v)
+        idx = idx + ca.if_else(take, i - idx, 0.0)
+    return best, idx
 
 
 def _fit(h_open, eff, knuckles, samples: int, refine: int, points: int, levels: int):
-    """``R_fit``: :func:`cagegrasp.kinematics.fit.fit_radius_numeric`, unrolled for one pose."""
+    """``R_fit``: :func:`cagegrasp.kinematics.fit.fit_radius_numeric`, unrolled for one pose.
+
+    ``np.linspace(0, 1, samples)`` and ``np.linspace(-1, 1, points)`` are dyadic
+    here (``i / 128``, ``-1 + i / 8``), so a height is recomputed exactly from its index.
+    """
+    ops = CA_VALUE
     lin = np.linspace(0.0, 1.0, samples)
-    zs = [float(t) * h_open for t in lin]
-    f = [fit_clearance(z, eff, knuckles, CA) for z in zs]
-    best, (best_z,) = _argmax_first(f, [(z,) for z in zs])
+    v = np.linspace(-1.0, 1.0, points)
+    assert np.array_equal(lin, np.arange(samples) / (samples - 1))      # dyadic: exact indices
+    assert np.array_equal(v, -1.0 + np.arange(points) * (2.0 / (points - 1)))
+    f = [fit_clearance(float(t) * h_open, eff, knuckles, ops) for t in lin]
+    best, _ = _argmax(f)
     ninf = -ca.inf
     peaks = []
     for i in range(samples):
         left = f[i - 1] if i > 0 else ninf
         right = f[i + 1] if i < samples - 1 else ninf
         peaks.append(ca.if_else(ca.logic_and(f[i] >= left, f[i] >= right), f[i], ninf))
-    # the ``refine`` best peaks by a stable sort of -peak: the first index of the max,
-    # then the first index of the max among the others, ...
-    chosen = []
-    for _ in range(min(refine, samples)):
-        have, val, idx = ca.SX(0), ninf, ca.SX(0)
-        for i in range(samples):
-            cand = ca.SX(1)
-            for c in chosen:
-                cand = ca.logic_and(cand, c != i)
-            take = ca.logic_and(cand, ca.logic_or(ca.logic_not(have), peaks[i] > val))
-            val = ca.if_else(take, peaks[i], val)
-            idx = ca.if_else(take, float(i), idx)
-            have = ca.logic_or(have, cand)
-        chosen.append(idx)
+    # the ``refine`` best peaks by numpy's stable argsort of -peak: the first index of the
+    # maximum, then the first index of the maximum among the others (a non-peak, -inf,
+    # when there is one peak only: the lowest index other than the first)
+    assert refine == 2, "the unrolled stable sort takes the two best peaks"
+    _, i1 = _argmax(peaks)
+    _, j = _argmax([ca.if_else(i1 == i, ninf, p) for i, p in enumerate(peaks)])
+    chosen = (i1, ca.if_else(j == i1, i1 + 1.0, j))
     step = h_open / (samples - 1)
     centres = [c * step for c in chosen]
     half = step
-    v = np.linspace(-1.0, 1.0, points)
     for _ in range(levels):
         found = []
         for centre in centres:
-            zz = [ca.fmin(ca.fmax(centre + float(t) * half, 0.0), h_open) for t in v]
-            fz = [fit_clearance(z, eff, knuckles, CA) for z in zz]
-            fk, (ck,) = _argmax_first(fz, [(z,) for z in zz])
-            found.append((fk, ck))
+            fz = [fit_clearance(ops.fmin(ops.fmax(centre + float(t) * half, 0.0), h_open),
+                                eff, knuckles, ops) for t in v]
+            fk, k = _argmax(fz)
+            vk = k * (2.0 / (points - 1)) - 1.0                     # v[k], exactly
+            found.append((fk, ops.fmin(ops.fmax(centre + vk * half, 0.0), h_open)))
         centres = [ck for _, ck in found]
-        for fk, ck in found:  # brackets in order of their samples: the first wins ties
-            take = fk > best
-            best, best_z = ca.if_else(take, fk, best), ca.if_else(take, ck, best_z)
+        for fk, _ in found:  # brackets in order of their samples (np.maximum: the value only)
+            best = ca.fmax(best, fk)
         half = half * 2.0 / (points - 1)
     return best
 
 
-def _select(index, values):
-    """``values[index]`` for an SX ``index`` (exact: one term is taken)."""
-    out = values[0]
-    for b in range(1, len(values)):
-        out = ca.if_else(index == b, values[b], out)
+def _one_hot(index, n: int) -> list:
+    """``[index == b for b in range(n)]`` for an SX integer ``index``."""
+    return [index == b for b in range(n)]
+
+
+def _pick(hot, values):
+    """``values[index]`` from :func:`_one_hot` (exact: one term is nonzero)."""
+    out = ca.if_else(hot[0], values[0], 0.0)
+    for h, x in zip(hot[1:], values[1:]):
+        out = out + ca.if_else(h, x, 0.0)
     return out
 
 
 def _axis(h_open, soft, knuckles, samples: int, slots: int):
     """``(S_axis, overflow)``: :func:`~cagegrasp.kinematics.soft_sound.axis_certificate`
     unrolled for one pose (module docstring)."""
+    ops = CA_VALUE
     lin = np.linspace(0.0, 1.0, samples)
+    assert np.array_equal(lin, np.arange(samples) / (samples - 1))      # dyadic: exact indices
     labels, mins = [], []
     for t in lin:
-        ds = axis_distances(float(t) * h_open, soft, knuckles, CA)
+        ds = axis_distances(float(t) * h_open, soft, knuckles, ops)
         lv, lab = ds[0], ca.SX(0)
         for b in range(1, len(ds)):  # np.argmin: the first minimum
             take = ds[b] < lv
-            lv, lab = ca.if_else(take, ds[b], lv), ca.if_else(take, float(b), lab)
+            lv = ca.fmin(lv, ds[b])
+            lab = lab + ca.if_else(take, b - lab, 0.0)
         labels.append(lab)
         mins.append(lv)
+    nb = len(ds)
     value, top = mins[0], mins[-1]
     value = ca.if_else(top > value, top, value)
     change = [labels[i] != labels[i + 1] for i in range(samples - 1)]
@@ -157,23 +169,24 @@ def _axis(h_open, soft, knuckles, samples: int, slots: int):
         before.append(count)
         count = count + c
     best = -ca.inf
-
-    def diff(z, a, b):
-        ds = axis_distances(z, soft, knuckles, CA)
-        return _select(a, ds), _select(b, ds)
-
     for k in range(slots):
-        lo_t, hi_t, a, b = ca.SX(0), ca.SX(0), ca.SX(0), ca.SX(0)
+        idx, a, b = ca.SX(0), ca.SX(0), ca.SX(0)
         for i, c in enumerate(change):  # the k-th change (exact: one term is nonzero)
             at = ca.logic_and(c, before[i] == k)
-            lo_t = lo_t + ca.if_else(at, float(lin[i]), 0.0)
-            hi_t = hi_t + ca.if_else(at, float(lin[i + 1]), 0.0)
+            idx = idx + ca.if_else(at, float(i), 0.0)
             a = a + ca.if_else(at, labels[i], 0.0)
             b = b + ca.if_else(at, labels[i + 1], 0.0)
-        lo, hi = lo_t * h_open, hi_t * h_open
-        da, db = diff(lo, a, b)
+        ha, hb = _one_hot(a, nb), _one_hot(b, nb)
+
+        def diff(z):
+            ds = axis_distances(z, soft, knuckles, ops)
+            return _pick(ha, ds), _pick(hb, ds)
+
+        lo = (idx / (samples - 1)) * h_open            # lin[i] * h_open, exactly
+        hi = ((idx + 1.0) / (samples - 1)) * h_open
+        da, db = diff(lo)
         f_lo = da - db
-        da, db = diff(hi, a, b)
+        da, db = diff(hi)
         f_hi = da - db
         z_best = ca.if_else(ca.fabs(f_lo) <= ca.fabs(f_hi), lo, hi)
         f_best = ca.fmin(ca.fabs(f_lo), ca.fabs(f_hi))
@@ -182,18 +195,17 @@ def _axis(h_open, soft, knuckles, samples: int, slots: int):
             t = ca.if_else(ca.fabs(den) > FALSI_DEN_EPS,
                            f_lo / ca.if_else(den == 0.0, 1.0, den), -0.5)
             mid = lo - ca.fmin(ca.fmax(t, -1.0), 0.0) * (hi - lo)
-            da, db = diff(mid, a, b)
+            da, db = diff(mid)
             f_m = da - db
             better = ca.fabs(f_m) < f_best
             z_best = ca.if_else(better, mid, z_best)
-            f_best = ca.if_else(better, ca.fabs(f_m), f_best)
+            f_best = ca.fmin(f_best, ca.fabs(f_m))
             left = f_m * f_lo > 0.0
             f_hi, f_lo = ca.if_else(left, 0.5 * f_hi, f_m), ca.if_else(left, f_m, 0.5 * f_lo)
             lo, hi = ca.if_else(left, mid, lo), ca.if_else(left, hi, mid)
-        da, db = diff(z_best, a, b)
-        cross = ca.fmax(da, db)
-        best = ca.if_else(ca.logic_and(count > k, cross > best), cross, best)
-    value = ca.if_else(best > value, best, value)   # np.maximum (no NaN here)
+        da, db = diff(z_best)
+        best = ca.if_else(count > k, ca.fmax(best, ca.fmax(da, db)), best)
+    value = ca.fmax(value, best)   # np.maximum (no NaN here)
     return value, count > slots
 
 
@@ -218,8 +230,8 @@ def _build(st, design: HandDesign, slots: int) -> ca.Function:
     for i, p in enumerate(POINT_NAMES):  # the peak: evaluate.fast_quantities's loop
         tied = ca.logic_and(side[i], pts[p][0] >= r_max - R_TIE)
         h = ca.SX(0) if p == "B" else pts[p][1]
-        los = [geo.rect_r_lo(rc, h, CA) for rc in soft]
-        room, Dp, ap = geo.soft_room_at(h, soft, CA, los)
+        los = [geo.rect_r_lo(rc, h, CA_VALUE) for rc in soft]
+        room, Dp, ap = geo.soft_room_at(h, soft, CA_VALUE, los)
         take = ca.logic_and(tied, ca.logic_or(
             room > best_room + TIE_TOL,
             ca.logic_and(ca.fabs(room - best_room) <= TIE_TOL, h < h_star)))
@@ -227,12 +239,15 @@ def _build(st, design: HandDesign, slots: int) -> ca.Function:
         h_star, D, a = ca.if_else(take, h, h_star), ca.if_else(take, Dp, D), ca.if_else(take, ap, a)
     r_eff = ht + (1.0 - ms) * foam
     eff = tuple(rect(rc, ca.fmax(ht, r_eff)) for rc in parts.soft_axes)
-    min_gap = geo.min_gap(rigid, knuckles, sc.link_width, CA)
-    min_z = palm_low(rigid, knuckles, soft, CA)
+    min_gap = geo.min_gap(rigid, knuckles, sc.link_width, CA_VALUE)
+    min_z = palm_low(rigid, knuckles, soft, CA_VALUE)
     R_fit = _fit(h_open, eff, knuckles, **FIT_FAST)
     S_axis, overflow = _axis(h_open, soft, knuckles, CHAIN_SAMPLES, slots)
     out = ca.vertcat(SQRT3 * r_tip, L, D, a, R_fit, S_axis, r_tip, min_gap, min_z, overflow)
-    return ca.Function("pose_quantities", [q, d, x], [out])
+    # CasADi's common subexpression elimination: the fit and the axis share their heights'
+    # knuckle distances and the rectangles' along-axis terms (exact: each shared value is
+    # the same operation on the same operands); about 20 % fewer instructions
+    return ca.Function("pose_quantities", [q, d, x], [ca.cse(out)])
 
 
 def pose_function(design: HandDesign, slots: int = CROSSING_SLOTS) -> ca.Function:
@@ -259,24 +274,65 @@ class PoseQuantities:
     collision_free: np.ndarray
 
 
+class _Buffer:
+    """One thread's CasADi evaluation buffer of the Function, with its argument arrays."""
+
+    def __init__(self, fn: ca.Function, dv: np.ndarray):
+        self.q, self.d = np.zeros(2), np.array(dv, float)
+        self.x, self.out = np.zeros(3 + len(POINT_NAMES)), np.zeros(len(OUTPUTS))
+        self.buf, self.run = fn.buffer()
+        for i, arr in enumerate((self.q, self.d, self.x)):
+            self.buf.set_arg(i, memoryview(arr))
+        self.buf.set_res(0, memoryview(self.out))
+
+
+class PoseEvaluator:
+    """The compiled one-pose evaluation of a design (:func:`pose_function` at its ``d``).
+
+    Thread-safe: each thread evaluates in its own CasADi buffer (CasADi's
+    ``Function.buffer``, the low-overhead call), so a call converts no array.
+    """
+
+    def __init__(self, design: HandDesign):
+        self.design = design
+        self.fn = pose_function(design)
+        self.dv = design_vector(design)
+        self._local = threading.local()
+
+    def __call__(self, q1_deg: float, q2_deg: float, foam: float,
+                 max_strain: float) -> PoseQuantities | None:
+        """The margin quantities of one pose (deg, mm) by ONE evaluation of the Function.
+
+        ``None`` when the pose's on-axis envelope has more label changes than the
+        Function's slots (the caller then uses ``fast_quantities``).
+        """
+        b = getattr(self._local, "buffer", None)
+        if b is None:
+            b = self._local.buffer = _Buffer(self.fn, self.dv)
+        q1, q2 = float(q1_deg), float(q2_deg)
+        top = q1 + q2 > 0.0
+        b.q[:] = deg_to_rad(np.array([q1, q2]))
+        b.x[0], b.x[1], b.x[2] = foam, max_strain, top
+        b.x[3:] = SIDE_MASK[4 * (q1 >= 0.0) + 2 * (q2 >= 0.0) + top]
+        b.run()
+        v = b.out.copy()
+        if v[9] != 0.0:
+            return None
+        return PoseQuantities(v[0:1], v[1:2], v[2:3], v[3:4], v[4:5], v[5:6], _NO_CUT,
+                              np.atleast_1d(in_domain(q1, q2)),
+                              np.atleast_1d(collision_free(v[6:7], v[7:8], v[8:9])))
+
+
+_NO_CUT = np.array([-np.inf])
+_NO_CUT.setflags(write=False)
+
+
 def pose_quantities(design: HandDesign, q1_deg: float, q2_deg: float, foam: float,
                     max_strain: float) -> PoseQuantities | None:
-    """The margin quantities of one pose (deg, mm) by ONE call of :func:`pose_function`.
+    """:class:`PoseEvaluator`'s answer for a design (its evaluator cached per design)."""
+    return _evaluator(design)(q1_deg, q2_deg, foam, max_strain)
 
-    ``None`` when the pose's on-axis envelope has more label changes than the
-    Function's slots (the caller then uses ``fast_quantities``).
-    """
-    q1, q2 = float(q1_deg), float(q2_deg)
-    code = 4 * (q1 >= 0.0) + 2 * (q2 >= 0.0) + (q1 + q2 > 0.0)
-    x = np.empty(3 + len(POINT_NAMES))
-    x[0], x[1], x[2] = foam, max_strain, float(q1 + q2 > 0.0)
-    x[3:] = SIDE_MASK[code]
-    q = deg_to_rad(np.array([q1, q2]))
-    v = np.asarray(pose_function(design)(q, design_vector(design), x)).ravel()
-    if v[9] != 0.0:
-        return None
-    one = lambda i: v[i:i + 1]  # noqa: E731
-    r_tip, min_gap, min_z = one(6), one(7), one(8)
-    return PoseQuantities(one(0), one(1), one(2), one(3), one(4), one(5), np.array([-np.inf]),
-                          np.atleast_1d(in_domain(q1, q2)),
-                          np.atleast_1d(collision_free(r_tip, min_gap, min_z)))
+
+@functools.lru_cache(maxsize=16)
+def _evaluator(design: HandDesign) -> PoseEvaluator:
+    return PoseEvaluator(design)

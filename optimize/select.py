@@ -89,6 +89,7 @@ from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import grid_table
 from cagegrasp.optimize.local import LocalSolution, solve_mode
 from cagegrasp.optimize.nlp import build_nlp, build_warm_nlp, params
+from cagegrasp.optimize.pose_function import PoseEvaluator
 from cagegrasp.optimize.optimizer import AGREE, all_margins_of, lex_key, margins_of, search
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
@@ -190,6 +191,7 @@ class Selector:
         self.table = grid_table(design, max_strain, (design.foam,))
         self.lock = threading.Lock()
         self.tables: dict[float, PoseTable] = {}
+        self.evaluate = PoseEvaluator(design)  # the fast path's compiled evaluation (built now)
         self.prepare(design.foam)
 
     # ------------------------------------------------------------ exact path
@@ -341,8 +343,10 @@ class Selector:
         k = min(int(np.searchsorted(tab.c, c, side="right")) - 1, tab.c.size - 2)
         q1, q2 = _candidates(tab.q1, tab.q2, k, c, tab.c)
         # the nodes' quantities are the table's: only the interpolation is evaluated
-        fq = tab.quantities.rows(k, fast_quantities(self.design, q1[2:], q2[2:],
-                                                    req.foam_bounds[0], req.max_strain))
+        one = self.evaluate(q1[2], q2[2], req.foam_bounds[0], req.max_strain)
+        if one is None:  # more crossings than the compiled Function locates: the numpy path
+            one = fast_quantities(self.design, q1[2:], q2[2:], req.foam_bounds[0], req.max_strain)
+        fq = tab.quantities.rows(k, one)
         ok = fq.applicable & fq.collision_free
         best, key = -1, None
         for j in range(3):
