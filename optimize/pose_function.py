@@ -260,18 +260,26 @@ def pose_function(design: HandDesign, slots: int = CROSSING_SLOTS) -> ca.Functio
 
 @dataclass(frozen=True)
 class PoseQuantities:
-    """The quantities of one pose that its margins read (mm; :data:`OUTPUTS`), as
-    ``fast_quantities``'s fields (1-element arrays), ``cut_clear`` ``-inf`` (no cuts)."""
+    """The quantities of ONE pose that its margins read (floats, mm; the fields of
+    :data:`cagegrasp.optimize.select._MARGIN_FIELDS`)."""
 
-    d_tip: np.ndarray
-    L: np.ndarray
-    D: np.ndarray
-    a: np.ndarray
-    R_fit: np.ndarray
-    S_axis: np.ndarray
-    cut_clear: np.ndarray
-    applicable: np.ndarray
-    collision_free: np.ndarray
+    d_tip: float
+    L: float
+    D: float
+    a: float
+    R_fit: float
+    S_axis: float
+    cut_clear: float
+    applicable: bool
+    collision_free: bool
+
+    @classmethod
+    def at(cls, q, j: int) -> "PoseQuantities":
+        """Pose ``j`` of a quantities object of arrays (``fast_quantities``'s fields)."""
+        pick = lambda f: np.ravel(getattr(q, f))[j]  # noqa: E731
+        return cls(*(float(pick(f)) for f in ("d_tip", "L", "D", "a", "R_fit", "S_axis",
+                                              "cut_clear")),
+                   bool(pick("applicable")), bool(pick("collision_free")))
 
 
 class _Buffer:
@@ -311,20 +319,15 @@ class PoseEvaluator:
             b = self._local.buffer = _Buffer(self.fn, self.dv)
         q1, q2 = float(q1_deg), float(q2_deg)
         top = q1 + q2 > 0.0
-        b.q[:] = deg_to_rad(np.array([q1, q2]))
+        b.q[0], b.q[1] = deg_to_rad(q1), deg_to_rad(q2)
         b.x[0], b.x[1], b.x[2] = foam, max_strain, top
         b.x[3:] = SIDE_MASK[4 * (q1 >= 0.0) + 2 * (q2 >= 0.0) + top]
         b.run()
-        v = b.out.copy()
+        v = b.out.tolist()
         if v[9] != 0.0:
             return None
-        return PoseQuantities(v[0:1], v[1:2], v[2:3], v[3:4], v[4:5], v[5:6], _NO_CUT,
-                              np.atleast_1d(in_domain(q1, q2)),
-                              np.atleast_1d(collision_free(v[6:7], v[7:8], v[8:9])))
-
-
-_NO_CUT = np.array([-np.inf])
-_NO_CUT.setflags(write=False)
+        return PoseQuantities(v[0], v[1], v[2], v[3], v[4], v[5], -math.inf,
+                              bool(in_domain(q1, q2)), bool(collision_free(v[6], v[7], v[8])))
 
 
 def pose_quantities(design: HandDesign, q1_deg: float, q2_deg: float, foam: float,

@@ -89,8 +89,8 @@ from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import grid_table
 from cagegrasp.optimize.local import LocalSolution, solve_mode
 from cagegrasp.optimize.nlp import build_nlp, build_warm_nlp, params
-from cagegrasp.optimize.pose_function import PoseEvaluator
-from cagegrasp.optimize.optimizer import AGREE, all_margins_of, lex_key, margins_of, search
+from cagegrasp.optimize.pose_function import PoseEvaluator, PoseQuantities
+from cagegrasp.optimize.optimizer import AGREE, all_margins_of, lex_key, search
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
 from cagegrasp.tolerances import SELECT_TOL
@@ -116,6 +116,8 @@ class PoseTable:
         build_s: wall time of the build (s).
         quantities: the nodes' :class:`Quantities` (the poses' quantities do not
             depend on ``c``: an answer reuses them and evaluates only the interpolation).
+        rows: the same per node, as :class:`~cagegrasp.optimize.pose_function.PoseQuantities`
+            (floats: what an answer reads).
     """
 
     c: np.ndarray
@@ -127,6 +129,7 @@ class PoseTable:
     max_strain: float
     build_s: float
     quantities: "Quantities | None" = None
+    rows: tuple = ()
 
     def bound(self, c: np.ndarray, k: np.ndarray) -> np.ndarray:
         """``U(c) = min(phi_k, phi_k+1 + c_k+1 - c)`` for ``c`` in ``[c_k, c_k+1]`` (mm)."""
@@ -136,8 +139,8 @@ class PoseTable:
 def _candidates(tab_q1, tab_q2, k, c, c_nodes):
     """Poses ``(q1, q2)`` (deg) of the candidates for ``c`` in interval ``k``: nodes, interpolation."""
     t = (c - c_nodes[k]) / (c_nodes[k + 1] - c_nodes[k])
-    q1 = np.stack([tab_q1[k], tab_q1[k + 1], tab_q1[k] + t * (tab_q1[k + 1] - tab_q1[k])])
-    q2 = np.stack([tab_q2[k], tab_q2[k + 1], tab_q2[k] + t * (tab_q2[k + 1] - tab_q2[k])])
+    q1 = (tab_q1[k], tab_q1[k + 1], tab_q1[k] + t * (tab_q1[k + 1] - tab_q1[k]))
+    q2 = (tab_q2[k], tab_q2[k + 1], tab_q2[k] + t * (tab_q2[k + 1] - tab_q2[k]))
     return q1, q2
 
 
@@ -164,10 +167,12 @@ class Quantities:
     def of(cls, fq) -> "Quantities":
         return cls(*(np.asarray(getattr(fq, f)) for f in _MARGIN_FIELDS))
 
-    def rows(self, k: int, fq) -> "Quantities":
-        """Nodes ``k`` and ``k + 1`` of this table's quantities, then the poses of ``fq``."""
-        return Quantities(*(np.concatenate([getattr(self, f)[k:k + 2], np.asarray(getattr(fq, f))])
-                            for f in _MARGIN_FIELDS))
+
+def _row_margins(p: PoseQuantities, req: Request) -> dict:
+    """Every margin (mm) of one pose's quantities: :func:`~cagegrasp.optimize.optimizer.all_margins_of`
+    on floats (the same arithmetic, ``soft_sound`` with the request's cuts)."""
+    s_axis = max(p.S_axis, p.cut_clear) if req.cuts else p.S_axis
+    return margins(req.r_min, req.r_max, p.d_tip, p.L, p.D, p.a, p.R_fit, s_axis)
 
 
 def _lower_ends(fq, condition: str):
@@ -286,8 +291,9 @@ class Selector:
         # the nodes' quantities, once (each pose is evaluated alone: the same numbers as
         # in any batch of fast_quantities)
         nq = Quantities.of(fast_quantities(d, q1, q2, foam, ms))
+        rows = tuple(PoseQuantities.at(nq, j) for j in range(cs.size))
         return PoseTable(cs, arr(0), q1, q2, arr(3).astype(bool), foam, ms,
-                         time.perf_counter() - t0, nq)
+                         time.perf_counter() - t0, nq, rows)
 
     def _continue(self, c: float, foam: float, left: LocalSolution, right: LocalSolution, warm):
         """The converged solves at ``c`` continued from the neighbours (warm IPOPT)."""
@@ -342,22 +348,22 @@ class Selector:
             return self.select_exact(req)
         k = min(int(np.searchsorted(tab.c, c, side="right")) - 1, tab.c.size - 2)
         q1, q2 = _candidates(tab.q1, tab.q2, k, c, tab.c)
-        # the nodes' quantities are the table's: only the interpolation is evaluated
+        # the nodes' quantities are the table's: only the interpolation is evaluated, by the
+        # compiled Function (pose_function; the numpy path where it overflows)
         one = self.evaluate(q1[2], q2[2], req.foam_bounds[0], req.max_strain)
-        if one is None:  # more crossings than the compiled Function locates: the numpy path
-            one = fast_quantities(self.design, q1[2:], q2[2:], req.foam_bounds[0], req.max_strain)
-        fq = tab.quantities.rows(k, one)
-        ok = fq.applicable & fq.collision_free
-        best, key = -1, None
-        for j in range(3):
-            if not ok[j]:
+        if one is None:
+            one = PoseQuantities.at(fast_quantities(self.design, q1[2:], q2[2:],
+                                                    req.foam_bounds[0], req.max_strain), 0)
+        best, key, m = -1, None, None
+        for j, row in enumerate((tab.rows[k], tab.rows[k + 1], one)):
+            if not (row.applicable and row.collision_free):
                 continue
-            kj = lex_key(margins_of(fq, req, j))
+            mj = _row_margins(row, req)
+            kj = lex_key(slots(mj, req.condition))
             if key is None or kj > key:
-                best, key = j, kj
+                best, key, m = j, kj, mj
         if best < 0:
             return self.select_exact(req)
-        m = all_margins_of(fq, req, best)
         upper = req.r_min + float(tab.bound(np.float64(c), k))
         gap = max(0.0, upper - min(slots(m, req.condition).values()))
         if not gap <= tol:
