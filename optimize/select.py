@@ -389,10 +389,22 @@ def _make_result(req: Request, q1, q2, foam, m: dict, status: str, its: int, dt:
                   req.r_min, req.r_max, text, gap, condition=req.condition)
 
 
-@functools.lru_cache(maxsize=16)
 def selector(design: HandDesign, max_strain: float, condition: str = DEFAULT_CONDITION) -> Selector:
-    """The cached :class:`Selector` of a design (builds the nominal foam's table)."""
+    """The cached :class:`Selector` of a design (builds the nominal foam's table).
+
+    One cache entry per ``(design, max_strain, condition)`` however the arguments are
+    passed (``selector(d, s)`` is ``selector(d, s, DEFAULT_CONDITION)``, the one
+    ``select_pose`` uses); ``selector.cache_clear()`` empties it.
+    """
+    return _cached_selector(design, max_strain, condition)
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_selector(design: HandDesign, max_strain: float, condition: str) -> Selector:
     return Selector(design, max_strain, condition)
+
+
+selector.cache_clear = _cached_selector.cache_clear
 
 _SELECTOR_LOCK = threading.Lock()
 

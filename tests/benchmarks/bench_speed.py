@@ -8,15 +8,17 @@ and the median of those measurements is used, the machine being shared).
 
 * ``select_pose`` fast mode (the pose table built first by ``prepare``), over
   radii stepping through each case's range (the cases of bench_optimize.py),
-  against the evaluation an answer cost before the table kept its nodes'
-  quantities (one ``fast_quantities`` call of three candidate poses), interleaved;
+  against the same calls by today's numpy route (the interpolated pose evaluated
+  by ``fast_quantities`` instead of the compiled Function of
+  :mod:`cagegrasp.optimize.pose_function`), interleaved; both answers are checked
+  equal (pose, margins within 1e-9 mm). Also the compiled Function's build time;
 * certified ``optimize`` (the default, ``condition="sound"``): *cold* (every
   per-design cache cleared, as bench_optimize.py's ``clear_caches``), and
   *first* (the per-structure caches too: the first call in a process), with the
   ratio first / cold of the same case.
 
 ``--reps N`` (default 5) optimize repetitions per case, ``--calls N`` (default 50)
-select_pose calls per case. ``main`` returns the rows (run_all.py's table).
+select_pose calls per case, ``--select-only``: no optimize timings. ``main`` returns the rows (run_all.py's table).
 Not collected by pytest.
 """
 
@@ -38,42 +40,61 @@ from speed_unit import unit  # noqa: E402  (the benchmarks' shared speed unit)
 
 from cagegrasp.design.hand import load_design  # noqa: E402
 from cagegrasp.optimize import select  # noqa: E402
-from cagegrasp.optimize.evaluate import fast_quantities  # noqa: E402
+from cagegrasp.optimize import pose_function  # noqa: E402
 from cagegrasp.optimize.optimizer import optimize  # noqa: E402
 from cagegrasp.optimize.select import prepare, select_pose  # noqa: E402
+
+
+def _numpy_only(*_args):
+    """A stand-in for the compiled evaluation that declines every pose: the answer then
+    evaluates its interpolated pose by ``fast_quantities`` (numpy), today's route."""
+    return None
 
 
 def select_times(calls: int, baseline: dict | None = None) -> dict:
     """Median fast-mode ``select_pose`` time (s) per case.
 
-    ``baseline``: filled with the median time (s) of the evaluation the fast path
-    did before the table kept its nodes' quantities, ONE ``fast_quantities`` call of
-    the three candidate poses, timed interleaved with the calls.
+    ``baseline``: filled with the median time (s) of the same calls by today's route,
+    the interpolated pose evaluated by numpy (``fast_quantities``) instead of the
+    compiled Function, timed interleaved with the calls (same radii, same table).
     """
     out = {}
     for name in dict.fromkeys(n for n, _, _ in CASES):
         design = load_design(name)
         select.selector.cache_clear()
-        tab = prepare(design)
+        prepare(design)
+        sel = select.selector(design, design.max_strain)
+        compiled = sel.evaluate
         for _, lo, hi in (c for c in CASES if c[0] == name):
             select_pose(design, r_min=lo, r_max=hi)
             ts, bs = [], []
             for k in range(calls):
                 shift = 0.1 * (k % 5) + 0.013 * k
                 t = time.perf_counter()
-                select_pose(design, r_min=lo + shift, r_max=hi + shift)
+                a = select_pose(design, r_min=lo + shift, r_max=hi + shift)
                 ts.append(time.perf_counter() - t)
-                c = lo + hi + 2.0 * shift
-                j = min(max(int(np.searchsorted(tab.c, c, side="right")) - 1, 0), tab.c.size - 2)
-                q1 = np.array([tab.q1[j], tab.q1[j + 1], 0.5 * (tab.q1[j] + tab.q1[j + 1])])
-                q2 = np.array([tab.q2[j], tab.q2[j + 1], 0.5 * (tab.q2[j] + tab.q2[j + 1])])
-                t = time.perf_counter()
-                fast_quantities(design, q1, q2, design.foam, design.max_strain)
-                bs.append(time.perf_counter() - t)
+                sel.evaluate = _numpy_only
+                try:
+                    t = time.perf_counter()
+                    b = select_pose(design, r_min=lo + shift, r_max=hi + shift)
+                    bs.append(time.perf_counter() - t)
+                finally:
+                    sel.evaluate = compiled
+                if (a.q1, a.q2) != (b.q1, b.q2) or max(abs(a.margins[m] - b.margins[m])
+                                                       for m in a.margins) > 1e-9:
+                    raise AssertionError(f"{name} {lo}-{hi}: the two routes disagree")
             out[(name, lo, hi)] = statistics.median(ts)
             if baseline is not None:
                 baseline[(name, lo, hi)] = statistics.median(bs)
     return out
+
+
+def build_time(name: str = "maeda2012") -> float:
+    """Seconds to build the compiled one-pose Function (its cache cleared)."""
+    pose_function._build.cache_clear()
+    t = time.perf_counter()
+    pose_function.pose_function(load_design(name))
+    return time.perf_counter() - t
 
 
 def optimize_times(reps: int) -> dict:
@@ -102,30 +123,34 @@ def main(argv=None) -> list:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--calls", type=int, default=50)
+    ap.add_argument("--select-only", action="store_true", help="skip the optimize timings")
     args = ap.parse_args(argv)
     units = [unit()]
     base: dict = {}
     sel = select_times(args.calls, base)
     units.append(unit())
-    opt = optimize_times(args.reps)
+    build = build_time()
+    opt = {} if args.select_only else optimize_times(args.reps)
     units.append(unit())
     u = statistics.median(units)
     print(f"unit: {u * 1e6:.2f} us (median of {len(units)} measurements: "
-          f"{', '.join(f'{x * 1e6:.2f}' for x in units)}); OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}")
-    head = ("design", "range mm", "select ms", "select units", "3-pose evaluation ms",
-            "select / 3-pose evaluation", "opt cold ms", "opt cold units", "opt first ms",
-            "first / cold")
+          f"{', '.join(f'{x * 1e6:.2f}' for x in units)}); OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}; "
+          f"compiled one-pose Function built in {build:.2f} s")
+    head = ("design", "range mm", "select ms", "select units", "numpy-route ms",
+            "numpy-route units", "select / numpy route", "opt cold ms", "opt cold units",
+            "opt first ms", "first / cold")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     rows = []
     for c in CASES:
         s = sel[c]
-        oc, of = opt[c]
+        oc, of = opt.get(c, (float("nan"), float("nan")))
         rng = f"{c[1]:g}" if c[1] == c[2] else f"{c[1]:g}-{c[2]:g}"
-        print(f"| {c[0]} | {rng} | {s * 1e3:.2f} | {s / u:.0f} | {base[c] * 1e3:.2f} | "
-              f"{s / base[c]:.2f} | {oc * 1e3:.0f} | {oc / u:.0f} | {of * 1e3:.0f} | {of / oc:.2f} |")
+        print(f"| {c[0]} | {rng} | {s * 1e3:.3f} | {s / u:.1f} | {base[c] * 1e3:.2f} | "
+              f"{base[c] / u:.0f} | {s / base[c]:.3f} | {oc * 1e3:.0f} | {oc / u:.0f} | "
+              f"{of * 1e3:.0f} | {of / oc:.2f} |")
         rows.append({"case": c, "select_s": s, "cold_s": oc, "first_s": of, "unit_s": u,
-                     "three_pose_s": base[c]})
+                     "numpy_route_s": base[c]})
     return rows
 
 

@@ -68,8 +68,8 @@ def optimize_rows(reps: int) -> list:
     import bench_speed
 
     units = [bench_speed.unit()]
-    three: dict = {}
-    sel = bench_speed.select_times(50, three)
+    numpy_route: dict = {}
+    sel = bench_speed.select_times(50, numpy_route)
     units.append(bench_speed.unit())
     opt = bench_speed.optimize_times(reps)
     units.append(bench_speed.unit())
@@ -83,8 +83,8 @@ def optimize_rows(reps: int) -> list:
     return [
         (f"select_pose <= 50 units (slowest of {len(sel)} cases, median of 50 calls)",
          f"{s / u:.0f} units ({s * 1e3:.2f} ms, {name(worst_sel)})",
-         f"{base}; the former 3-pose evaluation {three[worst_sel] * 1e3:.2f} ms "
-         f"({s / three[worst_sel]:.2f}x)", s / u <= 50),
+         f"{base}; today's numpy route {numpy_route[worst_sel] * 1e3:.2f} ms "
+         f"({s / numpy_route[worst_sel]:.2f}x)", s / u <= 50),
         (f"certified optimize cold <= 15,000 units (slowest of {len(opt)} cases, median of {reps})",
          f"{oc / u:.0f} units ({oc:.2f} s, {name(worst_cold)})", base, oc / u <= 15000),
         ("optimize: first call in a process <= 2x a later cold call (worst case)",
