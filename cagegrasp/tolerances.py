@@ -154,3 +154,9 @@ COAL_DISTANCE_TOL = 1e-4
 #: bisects: a guard against dividing by an underflowed difference, not a length; any
 #: value far below the distances' rounding (~1e-13 mm) gives the same steps.
 FALSI_DEN_EPS = 1e-300
+
+#: Two neighbouring table nodes whose optima have the same mode and poses within this
+#: (deg, each angle) are one branch: a refined node between them is continued from the
+#: left one only (:meth:`cagegrasp.optimize.select.Selector._continue`). A fiftieth of a
+#: degree is far below the table's node spacing in pose and far above IPOPT's noise.
+SELECT_SAME_BRANCH_DEG = 0.02

@@ -9,6 +9,8 @@ that is evaluated only (no derivative guard in ``sqrt``).
 
 from __future__ import annotations
 
+from typing import Union
+
 import casadi as ca
 import numpy as np
 
@@ -96,6 +98,12 @@ class _CasadiValueOps(_CasadiOps):
     def sqrt(x):
         return ca.sqrt(ca.fmax(x, 0.0))
 
+
+#: A backend (the type of ``ops`` in the backend-neutral geometry).
+Ops = Union[_NumpyOps, _CasadiOps]
+#: A number of the backend-neutral geometry: a float, a numpy array over poses or a CasADi
+#: expression (genuinely one of these, whichever backend runs).
+Value = Union[float, np.ndarray, ca.SX, ca.MX]
 
 NP = _NumpyOps()
 CA = _CasadiOps()

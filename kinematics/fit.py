@@ -11,15 +11,20 @@ maximisation over ``z``.
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
 from cagegrasp.kinematics.backend import NP
 from cagegrasp.kinematics.geometry import Disc, Rect
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
-def rect_signed_distance(pr, pz, rect: Rect, ops):
+    from cagegrasp.kinematics.backend import Ops, Value
+
+
+def rect_signed_distance(pr: Value, pz: Value, rect: Rect, ops: Ops) -> Value:
     """Signed distance from ``(pr, pz)`` to the rectangle (mm; negative inside)."""
     dr, dz = pr - rect.cr, pz - rect.cz
     qs = ops.fabs(dr * rect.ar + dz * rect.az) - rect.hs
@@ -28,7 +33,7 @@ def rect_signed_distance(pr, pz, rect: Rect, ops):
     return outside + ops.fmin(ops.fmax(qs, qt), 0.0)
 
 
-def fit_clearance(z, effective: Sequence[Rect], knuckles: Sequence[Disc], ops):
+def fit_clearance(z: Value, effective: Sequence[Rect], knuckles: Sequence[Disc], ops: Ops) -> Value:
     """Radius of the largest sphere centred on the hand axis at height ``z``.
 
     ``min(z, sd(effective rects), |c - knuckle| - radius)``: the palm (``z >= R``)
@@ -49,8 +54,9 @@ def _stacked(parts, fields, n):
             for k in fields}
 
 
-def fit_radius_numeric(h_open, effective, knuckles, samples: int = 129, refine: int = 3,
-                       points: int = 33, levels: int = 9):
+def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: Sequence[Disc],
+                       samples: int = 129, refine: int = 3, points: int = 33,
+                       levels: int = 9) -> tuple[np.ndarray, np.ndarray]:
     """``R_fit = max_{z in [0, h_open]} fit_clearance(z)`` on the numpy path.
 
     ``fit_clearance`` is 1-Lipschitz in ``z`` and, piece by piece, the minimum of

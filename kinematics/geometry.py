@@ -33,12 +33,15 @@ import functools
 import itertools
 import math
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import casadi as ca
 
 from cagegrasp.kinematics.backend import BIG, CA, NP  # noqa: F401  (NP: re-exported)
 from cagegrasp.tolerances import DISC_EPS_MM2, SECTION_EPS, TIE_TOL  # noqa: F401  (TIE_TOL: re-exported)
+
+if TYPE_CHECKING:
+    from cagegrasp.kinematics.backend import Ops, Value
 
 SQRT3 = math.sqrt(3.0)
 
@@ -61,7 +64,7 @@ class Rect:
     hs: Any
     ht: Any
 
-    def with_half_thickness(self, ht) -> "Rect":
+    def with_half_thickness(self, ht: Value) -> "Rect":
         """The same rectangle with another half thickness (a soft or effective body)."""
         return Rect(self.cr, self.cz, self.ar, self.az, self.nr, self.nz, self.hs, ht)
 
@@ -95,7 +98,7 @@ class Rect:
         e = self.edges()
         return [e[0], e[1], e[3]]
 
-    def axis_r_at(self, h, ops):
+    def axis_r_at(self, h: Value, ops: Ops) -> Value:
         """``rho(h)``: the radial position of the axis line at height ``h`` (mm)."""
         slope, _ = ops.safe_div(self.ar, self.az)
         return self.cr + (h - self.cz) * slope
@@ -122,7 +125,7 @@ def _edge_r_at(edge, h, ops):
     return ops.where(ok, ops.where(inside, ops.where(inside2, val, BIG), BIG), BIG)
 
 
-def rect_r_lo(rect: Rect, h, ops):
+def rect_r_lo(rect: Rect, h: Value, ops: Ops) -> Value:
     """Innermost ``r`` of the rectangle's section by ``z = h``; BIG if not cut."""
     out = BIG
     for e in rect.edges():
@@ -130,7 +133,7 @@ def rect_r_lo(rect: Rect, h, ops):
     return out
 
 
-def rect_r_hi(rect: Rect, h, ops):
+def rect_r_hi(rect: Rect, h: Value, ops: Ops) -> Value:
     """Outermost ``r`` of the rectangle's section by ``z = h``; -BIG if not cut."""
     out = -BIG
     for e in rect.edges():
@@ -139,19 +142,19 @@ def rect_r_hi(rect: Rect, h, ops):
     return out
 
 
-def disc_r_lo(disc: Disc, h, ops):
+def disc_r_lo(disc: Disc, h: Value, ops: Ops) -> Value:
     """Innermost ``r`` of the disc's section by ``z = h``: ``cr - sqrt(rho^2 - (h-cz)^2)``."""
     d2 = disc.radius ** 2 - (h - disc.cz) ** 2
     return ops.where(d2 >= -DISC_EPS_MM2, disc.cr - ops.sqrt(d2), BIG)
 
 
-def disc_r_hi(disc: Disc, h, ops):
+def disc_r_hi(disc: Disc, h: Value, ops: Ops) -> Value:
     """Outermost ``r`` of the disc's section by ``z = h``; -BIG if not cut."""
     d2 = disc.radius ** 2 - (h - disc.cz) ** 2
     return ops.where(d2 >= -DISC_EPS_MM2, disc.cr + ops.sqrt(d2), -BIG)
 
 
-def r_in(h, rects: Sequence[Rect], discs: Sequence[Disc], ops):
+def r_in(h: Value, rects: Sequence[Rect], discs: Sequence[Disc], ops: Ops) -> Value:
     """``r_in(h)``: the innermost ``r`` of the union's section at height ``h`` (mm)."""
     out = BIG
     for rc in rects:
@@ -203,7 +206,8 @@ def _arc_arc_cross(d1: Disc, d2: Disc, ops):
     return out
 
 
-def rigid_candidate_heights(rects: Sequence[Rect], discs: Sequence[Disc], h_open, ops) -> list:
+def rigid_candidate_heights(rects: Sequence[Rect], discs: Sequence[Disc], h_open: Value,
+                            ops: Ops) -> list:
     """Finite candidate heights for ``max gap(h)`` over ``[0, h_open]`` (module docstring).
 
     Crossings are taken between the edges of :meth:`Rect.inner_edges`, which is
@@ -228,7 +232,7 @@ def rigid_candidate_heights(rects: Sequence[Rect], discs: Sequence[Disc], h_open
     return hs
 
 
-def soft_candidate_heights(soft: Sequence[Rect], ops) -> list:
+def soft_candidate_heights(soft: Sequence[Rect], ops: Ops) -> list:
     """Heights where the soft room (the soft rectangles' lower envelope) can peak."""
     hs: list = []
     for rc in soft:
@@ -241,7 +245,7 @@ def soft_candidate_heights(soft: Sequence[Rect], ops) -> list:
 
 
 # ------------------------------------------------------------------ quantities
-def tip_opening(link2: Rect, ops):
+def tip_opening(link2: Rect, ops: Ops) -> tuple[Value, Value]:
     """``(r_tip, h_open)``: the corner of link 2's cuboid nearest the hand axis.
 
     Ties (a vertical link 2) go to the lowest such corner: the smaller
@@ -263,12 +267,12 @@ def tip_opening(link2: Rect, ops):
     return best_r, best_z
 
 
-def gap(h, rects, discs, width, ops):
+def gap(h: Value, rects: Sequence[Rect], discs: Sequence[Disc], width: Value, ops: Ops) -> Value:
     """``gap(h) = sqrt(3) r_in(h) - width/2`` (mm): distance between adjacent sections."""
     return SQRT3 * r_in(h, rects, discs, ops) - 0.5 * width
 
 
-def min_inner_radius(rects: Sequence[Rect], discs: Sequence[Disc], ops):
+def min_inner_radius(rects: Sequence[Rect], discs: Sequence[Disc], ops: Ops) -> Value:
     """``min_h r_in(h)`` over the whole finger: its innermost corner or knuckle point."""
     out = BIG
     for rc in rects:
@@ -279,13 +283,13 @@ def min_inner_radius(rects: Sequence[Rect], discs: Sequence[Disc], ops):
     return out
 
 
-def min_gap(rigid: Sequence[Rect], knuckles: Sequence[Disc], width, ops):
+def min_gap(rigid: Sequence[Rect], knuckles: Sequence[Disc], width: Value, ops: Ops) -> Value:
     """The smallest ``gap(h)`` over the finger's whole height (mm): the collision check of
     adjacent fingers, ``sqrt(3) min_h r_in(h) - width/2``."""
     return SQRT3 * min_inner_radius(rigid, knuckles, ops) - 0.5 * width
 
 
-def min_height(rects: Sequence[Rect], discs: Sequence[Disc], ops):
+def min_height(rects: Sequence[Rect], discs: Sequence[Disc], ops: Ops) -> Value:
     """The lowest point of the given parts (mm): below 0 they pass through the palm."""
     out = BIG
     for rc in rects:
@@ -296,7 +300,8 @@ def min_height(rects: Sequence[Rect], discs: Sequence[Disc], ops):
     return out
 
 
-def soft_room_at(h, soft: Sequence[Rect], ops, los=None):
+def soft_room_at(h: Value, soft: Sequence[Rect], ops: Ops,
+                 los: Sequence[Value] | None = None) -> tuple[Value, Value, Value]:
     """``(room, D, a)`` at height ``h`` from the soft rectangles cut by ``z = h``.
 
     ``room = min_k (D_k / sqrt(3) - a_k) = min_k r_lo_k(h)``, the innermost point
@@ -331,7 +336,7 @@ class Quantities:
 
 
 def quantities(rigid: Sequence[Rect], knuckles: Sequence[Disc], soft: Sequence[Rect],
-               width, ops) -> Quantities:
+               width: Value, ops: Ops) -> Quantities:
     """All quantities of docs/geometry.md section 3 but ``R_fit``.
 
     The candidate heights are stacked into one vector per pose (numpy: an array

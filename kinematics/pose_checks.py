@@ -16,12 +16,17 @@ in mm, angles in degrees; every function works elementwise on numpy arrays.
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.tolerances import PALM_TOL
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from cagegrasp.kinematics.backend import Ops, Value
 
 #: Largest link inclination |beta| (deg) for which the sufficient condition applies.
 DOMAIN_BETA_DEG = 80.0
@@ -29,7 +34,7 @@ DOMAIN_BETA_DEG = 80.0
 COLLISIONS = ("tip", "fingers", "palm")
 
 
-def in_domain(q1_deg, q2_deg):
+def in_domain(q1_deg: ArrayLike, q2_deg: ArrayLike) -> np.ndarray:
     """``|q1| <= 80`` and ``|q1 + q2| <= 80`` (deg), elementwise: the section formulas apply."""
     q1 = np.asarray(q1_deg, dtype=float)
     beta2 = q1 + np.asarray(q2_deg, dtype=float)
@@ -46,7 +51,7 @@ def domain_reason(q1_deg: float, q2_deg: float) -> str:
 
 
 def palm_low(rigid: Sequence[geo.Rect], knuckles: Sequence[geo.Disc], soft: Sequence[geo.Rect],
-             ops=geo.NP):
+             ops: Ops = geo.NP) -> Value:
     """The lowest point (mm) of the moving parts: links 1 and 2, the knuckles, their soft parts.
 
     ``rigid`` and ``soft`` are finger 0's three cuboids and soft rectangles (half
@@ -57,13 +62,13 @@ def palm_low(rigid: Sequence[geo.Rect], knuckles: Sequence[geo.Disc], soft: Sequ
     return geo.min_height(list(rigid[1:]) + list(soft[1:]), list(knuckles), ops)
 
 
-def collisions(r_tip, min_gap, min_z) -> dict:
+def collisions(r_tip: ArrayLike, min_gap: ArrayLike, min_z: ArrayLike) -> dict:
     """Boolean arrays (True: in collision) keyed :data:`COLLISIONS`."""
     return {"tip": np.asarray(r_tip) <= 0.0, "fingers": np.asarray(min_gap) < 0.0,
             "palm": np.asarray(min_z) < -PALM_TOL}
 
 
-def collision_free(r_tip, min_gap, min_z):
+def collision_free(r_tip: ArrayLike, min_gap: ArrayLike, min_z: ArrayLike) -> np.ndarray:
     """No collision of :data:`COLLISIONS`, elementwise."""
     c = collisions(r_tip, min_gap, min_z)
     return ~(c["tip"] | c["fingers"] | c["palm"])

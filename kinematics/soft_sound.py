@@ -48,7 +48,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
@@ -56,6 +56,11 @@ from cagegrasp.kinematics.backend import NP
 from cagegrasp.kinematics.fit import rect_signed_distance
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.tolerances import FALSI_DEN_EPS
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from cagegrasp.kinematics.backend import Ops, Value
 
 #: The bodies an on-axis centre can be nearest to, in the order of :func:`axis_distances`.
 AXIS_BODIES = ("palm", "soft0", "soft1", "soft2", "knuckle1", "knuckle2")
@@ -74,7 +79,7 @@ CROSSING_STEPS = 10
 FINGER_AZIMUTHS = tuple(2.0 * math.pi * i / 3.0 for i in range(3))
 
 
-def axis_distances(z, soft: Sequence[Rect], knuckles: Sequence[Disc], ops) -> list:
+def axis_distances(z: Value, soft: Sequence[Rect], knuckles: Sequence[Disc], ops: Ops) -> list:
     """``[d_b(z) for b in AXIS_BODIES]`` (mm): the clearance of the axis point ``(0, z)``.
 
     ``soft``: the three soft rectangles (half thickness ``t/2 + foam``);
@@ -124,7 +129,7 @@ class AxisCertificate:
     chains: list | None
 
 
-def axis_certificate(h_open, soft: Sequence[Rect], knuckles: Sequence[Disc], *,
+def axis_certificate(h_open: ArrayLike, soft: Sequence[Rect], knuckles: Sequence[Disc], *,
                      samples: int = CHAIN_SAMPLES, chains: bool = False) -> AxisCertificate:
     """``S_axis`` from the lower envelope's chain (module docstring), vectorised over poses.
 
@@ -213,8 +218,8 @@ def _sd_cylinder(radial_excess, along_excess, ops):
     return out + ops.fmin(ops.fmax(radial_excess, along_excess), 0.0)
 
 
-def body_distances_3d(x, y, z, rigid: Sequence[Rect], soft: Sequence[Rect],
-                      knuckles: Sequence[Disc], half_width, ops) -> list:
+def body_distances_3d(x: Value, y: Value, z: Value, rigid: Sequence[Rect], soft: Sequence[Rect],
+                      knuckles: Sequence[Disc], half_width: Value, ops: Ops) -> list:
     """``[d_b(p) for b in BODIES_3D]`` (mm) of a point ``p = (x, y, z)`` in finger 0's frame.
 
     Finger 0's frame: ``x`` along its radial direction ``e_r``, ``y`` along ``e_t``
@@ -241,7 +246,7 @@ def body_distances_3d(x, y, z, rigid: Sequence[Rect], soft: Sequence[Rect],
     return out
 
 
-def to_finger_frame(point, finger: int) -> np.ndarray:
+def to_finger_frame(point: Sequence[float], finger: int) -> np.ndarray:
     """A hand-frame point (mm) in finger ``finger``'s frame ``(x along e_r, y along e_t, z)``."""
     phi = FINGER_AZIMUTHS[finger]
     px, py, pz = (float(v) for v in point)
@@ -266,7 +271,8 @@ class Cut:
         return {"point": list(self.hand_point), "body": BODIES_3D[self.body]}
 
 
-def nearest_cut(point, rigid, soft, knuckles, half_width) -> tuple[Cut, float]:
+def nearest_cut(point: Sequence[float], rigid: Sequence[Rect], soft: Sequence[Rect],
+                knuckles: Sequence[Disc], half_width: float) -> tuple[Cut, float]:
     """The cut at a hand-frame point: its nearest body over the three fingers, and that distance.
 
     The parts are finger 0's at one pose (numpy scalars or length-1 arrays).
@@ -282,7 +288,8 @@ def nearest_cut(point, rigid, soft, knuckles, half_width) -> tuple[Cut, float]:
     return best
 
 
-def cut_distances(cuts: Sequence[Cut], rigid, soft, knuckles, half_width) -> np.ndarray:
+def cut_distances(cuts: Sequence[Cut], rigid: Sequence[Rect], soft: Sequence[Rect],
+                  knuckles: Sequence[Disc], half_width: float) -> np.ndarray:
     """``d_body(point)`` of each cut at numpy parts of any number of poses: ``(len(cuts), n)``."""
     rows = []
     for c in cuts:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
@@ -30,6 +31,11 @@ from cagegrasp.kinematics.pose_checks import collision_free, in_domain, palm_low
 from cagegrasp.kinematics.quantities import BatchQuantities
 from cagegrasp.kinematics.soft_sound import axis_certificate, cut_distances
 from cagegrasp.optimize.pieces import POINTS, REGIONS, numeric_parts
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from cagegrasp.kinematics.soft_sound import Cut
 
 SQRT3 = math.sqrt(3.0)
 R_TIE = geo.TIE_TOL / SQRT3  #: the reference's tie tolerance on gap, on r
@@ -52,8 +58,9 @@ class FastQuantities(BatchQuantities):
     chain: list = None        #: per pose, the on-axis :class:`~cagegrasp.kinematics.soft_sound.Chain` (if asked)
 
 
-def fast_quantities(design: HandDesign, q1_deg, q2_deg, foam, max_strain: float, *,
-                    fit_valid_only: bool = False, chains: bool = False, cuts=()) -> FastQuantities:
+def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, foam: ArrayLike,
+                    max_strain: float, *, fit_valid_only: bool = False, chains: bool = False,
+                    cuts: Sequence[Cut] = ()) -> FastQuantities:
     """Quantities at 1-D arrays of poses (deg) and foam thicknesses (mm).
 
     ``fit_valid_only``: the coarse grid of
@@ -152,13 +159,15 @@ def _take(part, idx, n):
 FIT_FAST = {"samples": 129, "refine": 2, "points": 17, "levels": 6}
 
 
-def fit_radius(h_open, effective, knuckles):
+def fit_radius(h_open: np.ndarray, effective: Sequence[geo.Rect],
+               knuckles: Sequence[geo.Disc]) -> tuple[np.ndarray, np.ndarray]:
     """``R_fit`` and its height (mm): :func:`cagegrasp.kinematics.fit.fit_radius_numeric`
     at the fast evaluator's precision (2 brackets, 6 levels of 17 points: ~1e-7 mm)."""
     return fit_radius_numeric(h_open, effective, knuckles, **FIT_FAST)
 
 
-def grid_fit_radius(h_open, effective, knuckles):
+def grid_fit_radius(h_open: np.ndarray, effective: Sequence[geo.Rect],
+                    knuckles: Sequence[geo.Disc]) -> tuple[np.ndarray, np.ndarray]:
     """``R_fit`` and its height (mm) for the coarse grid's ranking of starts.
 
     :func:`~cagegrasp.kinematics.fit.fit_radius_numeric` with 33 samples and 4

@@ -39,6 +39,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -47,6 +48,13 @@ from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.kinematics.parametric import Structure, design_vector, parametric_parts, template_key
 from cagegrasp.units import deg_to_rad
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from cagegrasp.kinematics.backend import Value
+    from cagegrasp.kinematics.hand_model import Parts
+    from cagegrasp.kinematics.parametric import ScalarSymbols
 
 SQRT3 = math.sqrt(3.0)
 #: Named candidate points of the left boundary (see the module docstring).
@@ -111,13 +119,13 @@ def all_modes() -> list[Mode]:
     return out
 
 
-def inner_corners(rect: Rect):
+def inner_corners(rect: Rect) -> tuple[tuple[Value, Value], tuple[Value, Value]]:
     """``(T_bot, T_top)``: the inner-face corners ``c -+ hs a - ht n`` as ``(r, z)`` pairs."""
     c = rect.corners()
     return c[0], c[1]
 
 
-def points(parts, design) -> dict[str, tuple]:
+def points(parts: Parts | NumericParts, design: HandDesign | ScalarSymbols) -> dict[str, tuple]:
     """The named points of :data:`POINTS` as ``(r, z)`` expressions of the parts (mm).
 
     ``design``: a :class:`HandDesign` or the design scalars as symbols
@@ -171,7 +179,7 @@ class NumericParts:
     pts: dict[str, tuple[np.ndarray, np.ndarray]]
 
 
-def numeric_parts(design: HandDesign, q1_deg, q2_deg) -> NumericParts:
+def numeric_parts(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike) -> NumericParts:
     """Evaluate the features at arrays of poses (deg); fields are 1-D arrays."""
     q1 = np.atleast_1d(np.asarray(q1_deg, float)).ravel()
     q2 = np.atleast_1d(np.asarray(q2_deg, float)).ravel()
@@ -201,7 +209,7 @@ def _mapped(fn: ca.Function, n: int) -> ca.Function:
     return fn.map(n)
 
 
-def region_signs(q1_deg, q2_deg) -> tuple[str, str, str]:
+def region_signs(q1_deg: float, q2_deg: float) -> tuple[str, str, str]:
     """The region of a pose (deg): zero angles count as ``'+'``, ``beta2 = 0`` as ``'-'``."""
     return ("+" if q1_deg >= 0 else "-", "+" if q2_deg >= 0 else "-",
             "+" if q1_deg + q2_deg > 0 else "-")

@@ -8,7 +8,8 @@ SAME algorithm, step by step, as one CasADi ``SX`` graph of the pose
 (docs/geometry.md sections 3 and 4), evaluated by CasADi's virtual machine in
 one call: the backend-neutral geometry (:mod:`cagegrasp.kinematics.geometry`,
 :mod:`cagegrasp.kinematics.fit`, :func:`~cagegrasp.kinematics.soft_sound.axis_distances`)
-with ``ops = CA_VALUE`` (:data:`~cagegrasp.kinematics.backend.CA` without the derivative guard), and every data-dependent choice of the numpy path unrolled
+with ``ops = CA_VALUE`` (:data:`~cagegrasp.kinematics.backend.CA` without the
+derivative guard), and every data-dependent choice of the numpy path unrolled
 into ``if_else`` selections at a fixed count:
 
 * the region's points (``L``): the mask of :data:`~cagegrasp.optimize.evaluate.SIDE_MASK`
@@ -33,9 +34,14 @@ rounding: the tests assert 1e-9 mm over random poses of every bundled design.
 
 The Function is built once per hand structure (the design vector ``d`` of
 :mod:`cagegrasp.kinematics.parametric` is an input, as for
-:func:`~cagegrasp.optimize.pieces.features_function`) and cached; its inputs are
-packed into one vector and its outputs into one, so that a call converts one
-array each way.
+:func:`~cagegrasp.optimize.pieces.features_function`) and cached: about 1.4 s, once
+per process (:class:`~cagegrasp.optimize.select.Selector` builds it with its
+table). It has about 45,000 instructions after CasADi's common subexpression
+elimination (``R_fit`` 27,000, ``S_axis`` 22,000 of them); one evaluation takes
+about 0.11 ms on a 2-core Xeon, called through CasADi's buffer interface
+(:class:`PoseEvaluator`: one buffer per thread, no array conversion). C code
+generation of the same Function compiled with ``gcc -O1`` was measured no faster
+(0.11 ms) and takes 28 s to compile, so the virtual machine is used.
 """
 
 from __future__ import annotations
@@ -44,7 +50,7 @@ import functools
 import math
 import threading
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import casadi as ca
 import numpy as np
@@ -178,7 +184,7 @@ def _axis(h_open, soft, knuckles, samples: int, slots: int):
             b = b + ca.if_else(at, labels[i + 1], 0.0)
         ha, hb = _one_hot(a, nb), _one_hot(b, nb)
 
-        def diff(z):
+        def diff(z, ha=ha, hb=hb):
             ds = axis_distances(z, soft, knuckles, ops)
             return _pick(ha, ds), _pick(hb, ds)
 
@@ -258,6 +264,22 @@ def pose_function(design: HandDesign, slots: int = CROSSING_SLOTS) -> ca.Functio
     return _build(*template_key(design), slots)
 
 
+class MarginArrays(Protocol):
+    """Quantities of poses as arrays, one entry per pose (mm): what
+    :func:`~cagegrasp.optimize.evaluate.fast_quantities` returns and
+    :class:`cagegrasp.optimize.select.Quantities` keeps."""
+
+    d_tip: np.ndarray
+    L: np.ndarray
+    D: np.ndarray
+    a: np.ndarray
+    R_fit: np.ndarray
+    S_axis: np.ndarray
+    cut_clear: np.ndarray
+    applicable: np.ndarray
+    collision_free: np.ndarray
+
+
 @dataclass(frozen=True)
 class PoseQuantities:
     """The quantities of ONE pose that its margins read (floats, mm; the fields of
@@ -274,7 +296,7 @@ class PoseQuantities:
     collision_free: bool
 
     @classmethod
-    def at(cls, q, j: int) -> "PoseQuantities":
+    def at(cls, q: MarginArrays, j: int) -> "PoseQuantities":
         """Pose ``j`` of a quantities object of arrays (``fast_quantities``'s fields)."""
         pick = lambda f: np.ravel(getattr(q, f))[j]  # noqa: E731
         return cls(*(float(pick(f)) for f in ("d_tip", "L", "D", "a", "R_fit", "S_axis",

@@ -34,12 +34,15 @@ over three runs on a 2-core machine).
 
 **Online** (no IPOPT): for ``c`` in ``[c_k, c_k+1]`` the candidates are the two
 nodes' poses and their linear interpolation; the nodes' quantities were
-evaluated once when the table was built (:attr:`PoseTable.quantities`: a pose's
-quantities do not depend on ``c``), the interpolation by ONE
-:func:`~cagegrasp.optimize.evaluate.fast_quantities` call of one pose (each pose
-of a batch is computed alone, so the numbers are those of evaluating the three
-together); the valid candidate with the best lexicographic key (optimize's) is
-returned with its margins.
+evaluated once when the table was built (:attr:`PoseTable.rows`: a pose's
+quantities do not depend on ``c``), the interpolation by ONE evaluation of the
+compiled one-pose Function (:mod:`cagegrasp.optimize.pose_function`: the numpy
+path of :func:`~cagegrasp.optimize.evaluate.fast_quantities` unrolled into one
+CasADi graph, equal to it within 1e-9 mm; ``fast_quantities`` itself for the rare
+pose whose on-axis envelope has more crossings than the Function locates); the
+valid candidate with the best lexicographic key (optimize's) is returned with its
+margins. An answer costs about 0.2 ms, 0.11 ms of it the Function (about 20
+speed units on a 2-core Xeon, docs/benchmarks.md).
 
 **Certificate.** Each ``min(g(q), F(q) - c)`` is nonincreasing with slope
 ``>= -1``, hence so is ``phi``, and::
@@ -78,6 +81,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Sequence, Union
 
 import numpy as np
 
@@ -85,22 +89,32 @@ from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, margins, 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.design.validate import entry
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError
-from cagegrasp.optimize.evaluate import fast_quantities
+from cagegrasp.optimize.evaluate import FastQuantities, fast_quantities
 from cagegrasp.optimize.global_search import grid_table
 from cagegrasp.optimize.local import LocalSolution, solve_mode
 from cagegrasp.optimize.nlp import build_nlp, build_warm_nlp, params
-from cagegrasp.optimize.pose_function import PoseEvaluator, PoseQuantities
 from cagegrasp.optimize.optimizer import AGREE, all_margins_of, lex_key, search
+from cagegrasp.optimize.pose_function import PoseEvaluator, PoseQuantities
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
-from cagegrasp.tolerances import SELECT_TOL
+from cagegrasp.tolerances import SELECT_SAME_BRANCH_DEG, SELECT_TOL
+
+if TYPE_CHECKING:
+    from cagegrasp.design.objects.model import ObjectModel
+    from cagegrasp.optimize.objects import ObjectResult
+
+#: An object of any shape (a spec string, a file or an ObjectModel) or a list of them
+#: (docs/objects.md section 4).
+ObjectLike = Union[str, "ObjectModel", Sequence[Union[str, "ObjectModel"]]]
 
 SQRT3 = math.sqrt(3.0)
 TOL = SELECT_TOL  #: mm, default certified suboptimality of the fast path
 H_EXACT = 1.0     #: mm of c between exact (multistart) nodes
-H_MIN = 0.004     #: mm of c, the finest refinement
+#: mm of c, the finest refinement of the table (a resolution of the build, not a rounding)
+H_MIN = 0.004  # tol-ok: the table's finest node spacing, a build parameter (module docstring)
 PAD = 1.0         #: mm of c beyond the grid's feasible span
-BUILD_TOL = 0.7   #: refine until the test gaps are below this fraction of TOL
+#: refine until the test gaps are below this fraction of TOL
+BUILD_TOL = 0.7  # tol-ok: a fraction of TOL (the build's safety factor), not an absolute tolerance
 
 
 @dataclass(frozen=True)
@@ -164,7 +178,7 @@ class Quantities:
     collision_free: np.ndarray
 
     @classmethod
-    def of(cls, fq) -> "Quantities":
+    def of(cls, fq: FastQuantities) -> "Quantities":
         return cls(*(np.asarray(getattr(fq, f)) for f in _MARGIN_FIELDS))
 
 
@@ -299,7 +313,8 @@ class Selector:
         """The converged solves at ``c`` continued from the neighbours (warm IPOPT)."""
         req = self._node_request(c, foam)
         p = params(req.r_min, req.r_max, self.max_strain)
-        same = left.mode == right.mode and np.max(np.abs(left.x[:2] - right.x[:2])) < 0.02
+        same = (left.mode == right.mode
+                and np.max(np.abs(left.x[:2] - right.x[:2])) < SELECT_SAME_BRANCH_DEG)
         out = []
         for nb in (left,) if same else (left, right):  # one branch: continue it from the left
             sol = solve_mode(warm, nb.mode, nb.x, p, req.foam_bounds, warm=nb)
@@ -415,8 +430,8 @@ def _selector(design: HandDesign, max_strain: float, condition: str) -> Selector
         return selector(design, max_strain, condition)
 
 
-def prepare(design: HandDesign, foam=None, max_strain=None,
-            condition: str = DEFAULT_CONDITION, object=None) -> PoseTable:
+def prepare(design: HandDesign, foam: float | None = None, max_strain: float | None = None,
+            condition: str = DEFAULT_CONDITION, object: ObjectLike | None = None) -> PoseTable:
     """Build ahead of time the pose table of a foam (mm; default the design's): no call builds one.
 
     ``object``: an object of any shape or a list of them (prepared with
@@ -435,9 +450,11 @@ def prepare(design: HandDesign, foam=None, max_strain=None,
     return table
 
 
-def select_pose(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
-                max_strain=None, *, exact: bool = False, tol: float = TOL,
-                condition: str = DEFAULT_CONDITION, object=None) -> Result:
+def select_pose(design: HandDesign, radius: float | None = None, r_min: float | None = None,
+                r_max: float | None = None, foam: float | None = None,
+                max_strain: float | None = None, *, exact: bool = False, tol: float = TOL,
+                condition: str = DEFAULT_CONDITION,
+                object: ObjectLike | None = None) -> Result | ObjectResult:
     """The grasp pose for an object radius (or range), the foam fixed (default: the design's).
 
     Args:

@@ -22,8 +22,7 @@ import pytest
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics.parametric import design_vector
 from cagegrasp.kinematics.quantities import batch_quantities
-from cagegrasp.optimize.evaluate import fast_quantities
-from cagegrasp.optimize.evaluate import SIDE_MASK
+from cagegrasp.optimize.evaluate import SIDE_MASK, fast_quantities
 from cagegrasp.optimize.pose_function import OUTPUTS, PoseEvaluator, pose_function
 from cagegrasp.units import deg_to_rad
 

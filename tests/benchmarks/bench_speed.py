@@ -31,16 +31,16 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_optimize import CASES, clear_caches  # noqa: E402
 from speed_unit import unit  # noqa: E402  (the benchmarks' shared speed unit)
 
 from cagegrasp.design.hand import load_design  # noqa: E402
-from cagegrasp.optimize import select  # noqa: E402
-from cagegrasp.optimize import pose_function  # noqa: E402
+from cagegrasp.optimize import (
+    pose_function,  # noqa: E402
+    select,  # noqa: E402
+)
 from cagegrasp.optimize.optimizer import optimize  # noqa: E402
 from cagegrasp.optimize.select import prepare, select_pose  # noqa: E402
 
