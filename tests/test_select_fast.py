@@ -8,7 +8,11 @@
     R_min + R_max`` and their interpolation, evaluated together by ONE
     :func:`~cagegrasp.optimize.evaluate.fast_quantities` call, the best by
     optimize's lexicographic key: the fast path (which keeps the nodes'
-    quantities from the table's build) returns the same pose and margins to 1e-9 mm.
+    quantities from the table's build and evaluates the interpolation by the compiled
+    one-pose Function of :mod:`cagegrasp.optimize.pose_function`) returns the same
+    pose and margins to 1e-9 mm.
+(c) At every returned pose, the compiled Function's quantities equal
+    ``fast_quantities``' of that pose to 1e-9 mm.
 """
 
 from __future__ import annotations
@@ -45,7 +49,8 @@ def test_fast_answers_match_the_reference_and_todays_evaluation(name, lo, hi):
     design = load_design(name)
     rng = np.random.default_rng(3)
     checked = 0
-    for r_min, w in zip(rng.uniform(lo, hi, 8), rng.choice([0.0, 0.0, 2.0, 5.0], 8)):
+    ev = selector(design, design.max_strain).evaluate
+    for r_min, w in zip(rng.uniform(lo, hi, 12), rng.choice([0.0, 0.0, 2.0, 5.0], 12)):
         res = select_pose(design, r_min=float(r_min), r_max=float(r_min + w))
         if res.status != "certified":
             continue
@@ -61,4 +66,9 @@ def test_fast_answers_match_the_reference_and_todays_evaluation(name, lo, hi):
         for k, v in all_margins_of(ref, req, 0).items():
             assert abs(res.margins[k] - v) <= 1e-5, (k, res.margins[k], v)
         assert res.margins["fit"] <= all_margins_of(ref, req, 0)["fit"] + 1e-9  # a lower bound
-    assert checked >= 5
+        one = ev(res.q1, res.q2, design.foam, design.max_strain)
+        fq = fast_quantities(design, [res.q1], [res.q2], design.foam, design.max_strain)
+        assert one is not None
+        for k in ("d_tip", "L", "D", "a", "R_fit", "S_axis"):
+            assert abs(getattr(one, k) - float(getattr(fq, k)[0])) <= 1e-9, k
+    assert checked >= 8
