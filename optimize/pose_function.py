@@ -72,9 +72,9 @@ if TYPE_CHECKING:
 
 SQRT3 = math.sqrt(3.0)
 #: Label changes of the on-axis envelope the Function locates (``S_axis``); a pose
-#: with more falls back to the numpy path. The bundled designs' table poses have at
-#: most 4 (counted in tests/test_pose_function.py).
-CROSSING_SLOTS = 4
+#: with more falls back to the numpy path. Of 3,000 random poses of each bundled design,
+#: the valid ones had at most 4 changes, 4 at about 3 poses in 1000 (measured).
+CROSSING_SLOTS = 3
 #: The outputs, in order (mm; ``overflow`` 1.0 when the crossings exceed the slots).
 OUTPUTS = ("d_tip", "L", "D", "a", "R_fit", "S_axis", "r_tip", "min_gap", "min_z", "overflow")
 
@@ -120,17 +120,20 @@ def _fit(h_open, eff, knuckles, samples: int, refine: int, points: int, levels: 
     _, j = _argmax([ca.if_else(i1 == i, ninf, p) for i, p in enumerate(peaks)])
     chosen = (i1, ca.if_else(j == i1, i1 + 1.0, j))
     step = h_open / (samples - 1)
-    centres = [c * step for c in chosen]
+    centres = [(c * step, None) for c in chosen]
     half = step
+    mid = int(np.flatnonzero(v == 0.0)[0])
     for _ in range(levels):
         found = []
-        for centre in centres:
+        for centre, f_centre in centres:
             fz = [fit_clearance(ops.fmin(ops.fmax(centre + float(t) * half, 0.0), h_open),
-                                eff, knuckles, ops) for t in v]
+                                eff, knuckles, ops) if not (i == mid and f_centre is not None)
+                  else f_centre       # clip(centre + 0 half) is the centre: its value is known
+                  for i, t in enumerate(v)]
             fk, k = _argmax(fz)
             vk = k * (2.0 / (points - 1)) - 1.0                     # v[k], exactly
             found.append((fk, ops.fmin(ops.fmax(centre + vk * half, 0.0), h_open)))
-        centres = [ck for _, ck in found]
+        centres = [(ck, fk) for fk, ck in found]
         for fk, _ in found:  # brackets in order of their samples (np.maximum: the value only)
             best = ca.fmax(best, fk)
         half = half * 2.0 / (points - 1)

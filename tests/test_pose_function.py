@@ -23,7 +23,7 @@ from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics.parametric import design_vector
 from cagegrasp.kinematics.quantities import batch_quantities
 from cagegrasp.optimize.evaluate import SIDE_MASK, fast_quantities
-from cagegrasp.optimize.pose_function import OUTPUTS, PoseEvaluator, pose_function
+from cagegrasp.optimize.pose_function import CROSSING_SLOTS, OUTPUTS, PoseEvaluator, pose_function
 from cagegrasp.units import deg_to_rad
 
 DESIGNS = ("maeda2012", "compact_gripper")
@@ -130,5 +130,5 @@ def test_fewer_slots_than_crossings_is_flagged_not_wrong(design_and_evaluator):
         if changes <= 1:
             assert abs(out[OUTPUTS.index("S_axis")] - float(fq.S_axis[0])) <= 1e-9
         seen[int(over)] += 1
-        assert ev(a, b, c, s) is not None or changes > 4
+        assert (ev(a, b, c, s) is None) == (changes > CROSSING_SLOTS), (a, b, changes)
     assert seen[0] >= 5 and seen[1] >= 5, seen
