@@ -93,6 +93,25 @@ def _argmax(values):
     return best, idx
 
 
+_RECT_FIELDS = ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht")
+
+
+def _inlined(expr, rects, discs):
+    """``z -> expr(z, rects, discs)`` (a list of SX) through a small SX Function of ``z`` and
+    the parts' fields, called on the actual fields: CasADi copies its graph in C++ (the
+    same operations), where Python would build every node again at each height (the
+    build is about 3x faster)."""
+    z = ca.SX.sym("z")
+    p = ca.SX.sym("p", len(_RECT_FIELDS) * len(rects) + 3 * len(discs))
+    k = iter(range(p.numel()))
+    rs = [Rect(*[p[next(k)] for _ in _RECT_FIELDS]) for _ in rects]
+    ds = [Disc(*[p[next(k)] for _ in range(3)]) for _ in discs]
+    fn = ca.Function("piece", [z, p], [ca.vertcat(*expr(z, rs, ds))])
+    actual = ca.vertcat(*[getattr(r, f) for r in rects for f in _RECT_FIELDS],
+                        *[v for d in discs for v in (d.cr, d.cz, d.radius)])
+    return lambda zz: ca.vertsplit(fn(zz, actual))
+
+
 def _fit(h_open, eff, knuckles, samples: int, refine: int, points: int, levels: int):
     """``R_fit``: :func:`cagegrasp.kinematics.fit.fit_radius_numeric`, unrolled for one pose.
 
@@ -104,7 +123,8 @@ def _fit(h_open, eff, knuckles, samples: int, refine: int, points: int, levels: 
     v = np.linspace(-1.0, 1.0, points)
     assert np.array_equal(lin, np.arange(samples) / (samples - 1))      # dyadic: exact indices
     assert np.array_equal(v, -1.0 + np.arange(points) * (2.0 / (points - 1)))
-    f = [fit_clearance(float(t) * h_open, eff, knuckles, ops) for t in lin]
+    clear = _inlined(lambda z, r, d: [fit_clearance(z, r, d, ops)], eff, knuckles)
+    f = [clear(float(t) * h_open)[0] for t in lin]
     best, _ = _argmax(f)
     ninf = -ca.inf
     peaks = []
@@ -126,8 +146,8 @@ def _fit(h_open, eff, knuckles, samples: int, refine: int, points: int, levels: 
     for _ in range(levels):
         found = []
         for centre, f_centre in centres:
-            fz = [fit_clearance(ops.fmin(ops.fmax(centre + float(t) * half, 0.0), h_open),
-                                eff, knuckles, ops) if not (i == mid and f_centre is not None)
+            fz = [clear(ops.fmin(ops.fmax(centre + float(t) * half, 0.0), h_open))[0]
+                  if not (i == mid and f_centre is not None)
                   else f_centre       # clip(centre + 0 half) is the centre: its value is known
                   for i, t in enumerate(v)]
             fk, k = _argmax(fz)
@@ -159,9 +179,10 @@ def _axis(h_open, soft, knuckles, samples: int, slots: int):
     ops = CA_VALUE
     lin = np.linspace(0.0, 1.0, samples)
     assert np.array_equal(lin, np.arange(samples) / (samples - 1))      # dyadic: exact indices
+    dist = _inlined(lambda z, r, d: axis_distances(z, r, d, ops), soft, knuckles)
     labels, mins = [], []
     for t in lin:
-        ds = axis_distances(float(t) * h_open, soft, knuckles, ops)
+        ds = dist(float(t) * h_open)
         lv, lab = ds[0], ca.SX(0)
         for b in range(1, len(ds)):  # np.argmin: the first minimum
             take = ds[b] < lv
@@ -188,7 +209,7 @@ def _axis(h_open, soft, knuckles, samples: int, slots: int):
         ha, hb = _one_hot(a, nb), _one_hot(b, nb)
 
         def diff(z, ha=ha, hb=hb):
-            ds = axis_distances(z, soft, knuckles, ops)
+            ds = dist(z)
             return _pick(ha, ds), _pick(hb, ds)
 
         lo = (idx / (samples - 1)) * h_open            # lin[i] * h_open, exactly

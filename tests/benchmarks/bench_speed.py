@@ -3,8 +3,9 @@
 Every figure is a median, in seconds and in *units*: the median time, over
 3000 repetitions, of ``np.linalg.norm(np.broadcast_to(v, (64, 3)) - w,
 axis=1).max()`` with ``v = np.arange(3.0)``, ``w = np.ones((64, 3))``, measured
-in this process and run (:func:`unit`; it is re-measured between the sections
-and the median of those measurements is used, the machine being shared).
+in this process and run (:func:`unit`; it is re-measured after each select_pose
+case and between the sections, and the median of those measurements is used, the
+machine being shared).
 
 * ``select_pose`` fast mode (the pose table built first by ``prepare``), over
   radii stepping through each case's range (the cases of bench_optimize.py),
@@ -51,12 +52,14 @@ def _numpy_only(*_args):
     return None
 
 
-def select_times(calls: int, baseline: dict | None = None) -> dict:
+def select_times(calls: int, baseline: dict | None = None, units: list | None = None) -> dict:
     """Median fast-mode ``select_pose`` time (s) per case.
 
     ``baseline``: filled with the median time (s) of the same calls by today's route,
     the interpolated pose evaluated by numpy (``fast_quantities``) instead of the
     compiled Function, timed interleaved with the calls (same radii, same table).
+    ``units``: a speed unit is measured after each case and appended (the machine is
+    shared: the unit is sampled at the load the calls saw).
     """
     out = {}
     for name in dict.fromkeys(n for n, _, _ in CASES):
@@ -84,6 +87,8 @@ def select_times(calls: int, baseline: dict | None = None) -> dict:
                                                        for m in a.margins) > 1e-9:
                     raise AssertionError(f"{name} {lo}-{hi}: the two routes disagree")
             out[(name, lo, hi)] = statistics.median(ts)
+            if units is not None:
+                units.append(unit())
             if baseline is not None:
                 baseline[(name, lo, hi)] = statistics.median(bs)
     return out
@@ -127,8 +132,7 @@ def main(argv=None) -> list:
     args = ap.parse_args(argv)
     units = [unit()]
     base: dict = {}
-    sel = select_times(args.calls, base)
-    units.append(unit())
+    sel = select_times(args.calls, base, units)
     build = build_time()
     opt = {} if args.select_only else optimize_times(args.reps)
     units.append(unit())

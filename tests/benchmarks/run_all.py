@@ -69,8 +69,7 @@ def optimize_rows(reps: int) -> list:
 
     units = [bench_speed.unit()]
     numpy_route: dict = {}
-    sel = bench_speed.select_times(50, numpy_route)
-    units.append(bench_speed.unit())
+    sel = bench_speed.select_times(50, numpy_route, units)
     opt = bench_speed.optimize_times(reps)
     units.append(bench_speed.unit())
     u = statistics.median(units)
