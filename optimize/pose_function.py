@@ -34,14 +34,15 @@ rounding: the tests assert 1e-9 mm over random poses of every bundled design.
 
 The Function is built once per hand structure (the design vector ``d`` of
 :mod:`cagegrasp.kinematics.parametric` is an input, as for
-:func:`~cagegrasp.optimize.pieces.features_function`) and cached: about 1.4 s, once
+:func:`~cagegrasp.optimize.pieces.features_function`) and cached: 0.7-0.9 s, once
 per process (:class:`~cagegrasp.optimize.select.Selector` builds it with its
-table). It has about 45,000 instructions after CasADi's common subexpression
-elimination (``R_fit`` 27,000, ``S_axis`` 22,000 of them); one evaluation takes
-about 0.11 ms on a 2-core Xeon, called through CasADi's buffer interface
-(:class:`PoseEvaluator`: one buffer per thread, no array conversion). C code
-generation of the same Function compiled with ``gcc -O1`` was measured no faster
-(0.11 ms) and takes 28 s to compile, so the virtual machine is used.
+table; the per-height pieces are small SX Functions whose graphs CasADi copies,
+:func:`_inlined`). It has about 41,800 instructions after CasADi's common
+subexpression elimination (``R_fit`` 26,300, ``S_axis`` 19,100 of them); one
+evaluation takes about 0.1 ms on a 2-core Xeon, called through CasADi's buffer
+interface (:class:`PoseEvaluator`: one buffer per thread, no array conversion).
+C code generation of the same Function compiled with ``gcc -O1`` was measured no
+faster (0.11 ms) and takes 28 s to compile, so the virtual machine is used.
 """
 
 from __future__ import annotations

@@ -41,7 +41,7 @@ path of :func:`~cagegrasp.optimize.evaluate.fast_quantities` unrolled into one
 CasADi graph, equal to it within 1e-9 mm; ``fast_quantities`` itself for the rare
 pose whose on-axis envelope has more crossings than the Function locates); the
 valid candidate with the best lexicographic key (optimize's) is returned with its
-margins. An answer costs about 0.2 ms, 0.11 ms of it the Function (about 20
+margins. An answer costs 0.17-0.3 ms, about 0.1 ms of it the Function (20-36
 speed units on a 2-core Xeon, docs/benchmarks.md).
 
 **Certificate.** Each ``min(g(q), F(q) - c)`` is nonincreasing with slope
