@@ -32,6 +32,10 @@ class _NumpyOps:
     def sqrt(x):
         return np.sqrt(np.maximum(x, 0.0))
 
+    #: ``sqrt`` of an argument that is never negative by construction (a sum of squares):
+    #: the same values as :meth:`sqrt` there, without the clamp
+    sqrt_nonneg = staticmethod(np.sqrt)
+
     @staticmethod
     def stack(items):
         """Stack per-pose values (scalars, ``(N,)`` or ``(C, N)`` arrays) along a new axis 0."""
@@ -75,6 +79,11 @@ class _CasadiOps:
         return ca.if_else(pos, ca.sqrt(ca.if_else(pos, x, 1.0)), 0.0)
 
     @staticmethod
+    def sqrt_nonneg(x):
+        """:meth:`sqrt` (the derivative guard at ``x = 0`` is still needed)."""
+        return _CasadiOps.sqrt(x)
+
+    @staticmethod
     def stack(items):
         return ca.vertcat(*items)
 
@@ -90,13 +99,17 @@ class _CasadiOps:
 class _CasadiValueOps(_CasadiOps):
     """CasADi backend for graphs that are only evaluated, never differentiated: ``sqrt`` is
     numpy's ``sqrt(max(x, 0))`` in two operations (the same values as :data:`NP` and
-    :data:`CA`; :data:`CA` guards the derivative at ``x <= 0`` at five more)."""
+    :data:`CA`; :data:`CA` guards the derivative at ``x <= 0`` at five more), and
+    ``sqrt_nonneg`` (of a sum of squares) one."""
 
     name = "casadi"
 
     @staticmethod
     def sqrt(x):
         return ca.sqrt(ca.fmax(x, 0.0))
+
+    #: a sum of squares is never negative: plain ``sqrt``, one operation
+    sqrt_nonneg = staticmethod(ca.sqrt)
 
 
 #: A backend (the type of ``ops`` in the backend-neutral geometry).

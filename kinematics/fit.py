@@ -29,7 +29,7 @@ def rect_signed_distance(pr: Value, pz: Value, rect: Rect, ops: Ops) -> Value:
     dr, dz = pr - rect.cr, pz - rect.cz
     qs = ops.fabs(dr * rect.ar + dz * rect.az) - rect.hs
     qt = ops.fabs(dr * rect.nr + dz * rect.nz) - rect.ht
-    outside = ops.sqrt(ops.fmax(qs, 0.0) ** 2 + ops.fmax(qt, 0.0) ** 2)
+    outside = ops.sqrt_nonneg(ops.fmax(qs, 0.0) ** 2 + ops.fmax(qt, 0.0) ** 2)
     return outside + ops.fmin(ops.fmax(qs, qt), 0.0)
 
 
@@ -44,7 +44,7 @@ def fit_clearance(z: Value, effective: Sequence[Rect], knuckles: Sequence[Disc],
     for rc in effective:
         out = ops.fmin(out, rect_signed_distance(0.0 * z, z, rc, ops))
     for dc in knuckles:
-        out = ops.fmin(out, ops.sqrt(dc.cr ** 2 + (z - dc.cz) ** 2) - dc.radius)
+        out = ops.fmin(out, ops.sqrt_nonneg(dc.cr ** 2 + (z - dc.cz) ** 2) - dc.radius)
     return out
 
 
@@ -87,7 +87,7 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
 
     def clearance(z):  # (k, n) -> (k, n): fit_clearance with the parts stacked
         sd = rect_signed_distance(0.0, z[None], rect, NP).min(axis=0)
-        kd = (NP.sqrt(disc["cr"] ** 2 + (z[None] - disc["cz"]) ** 2) - disc["radius"]).min(axis=0)
+        kd = (NP.sqrt_nonneg(disc["cr"] ** 2 + (z[None] - disc["cz"]) ** 2) - disc["radius"]).min(axis=0)
         return np.minimum(z, np.minimum(sd, kd))
 
     cols = np.arange(n)

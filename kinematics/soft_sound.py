@@ -89,7 +89,7 @@ def axis_distances(z: Value, soft: Sequence[Rect], knuckles: Sequence[Disc], ops
     for rc in soft:
         out.append(rect_signed_distance(0.0 * z, z, rc, ops))
     for dc in knuckles:
-        out.append(ops.sqrt(dc.cr ** 2 + (z - dc.cz) ** 2) - dc.radius)
+        out.append(ops.sqrt_nonneg(dc.cr ** 2 + (z - dc.cz) ** 2) - dc.radius)
     return out
 
 

@@ -126,7 +126,7 @@ def _fit(h_open, eff, knuckles, samples: int, refine: int, points: int, levels: 
     assert np.array_equal(v, -1.0 + np.arange(points) * (2.0 / (points - 1)))
     clear = _inlined(lambda z, r, d: [fit_clearance(z, r, d, ops)], eff, knuckles)
     f = [clear(float(t) * h_open)[0] for t in lin]
-    best, _ = _argmax(f)
+    best, i1 = _argmax(f)
     ninf = -ca.inf
     peaks = []
     for i in range(samples):
@@ -134,10 +134,10 @@ def _fit(h_open, eff, knuckles, samples: int, refine: int, points: int, levels: 
         right = f[i + 1] if i < samples - 1 else ninf
         peaks.append(ca.if_else(ca.logic_and(f[i] >= left, f[i] >= right), f[i], ninf))
     # the ``refine`` best peaks by numpy's stable argsort of -peak: the first index of the
-    # maximum, then the first index of the maximum among the others (a non-peak, -inf,
-    # when there is one peak only: the lowest index other than the first)
+    # maximum (the samples' first maximiser, ``i1``: every maximiser is a peak), then the
+    # first index of the maximum among the others (a non-peak, -inf, when there is one
+    # peak only: the lowest index other than the first)
     assert refine == 2, "the unrolled stable sort takes the two best peaks"
-    _, i1 = _argmax(peaks)
     _, j = _argmax([ca.if_else(i1 == i, ninf, p) for i, p in enumerate(peaks)])
     chosen = (i1, ca.if_else(j == i1, i1 + 1.0, j))
     step = h_open / (samples - 1)
@@ -199,14 +199,19 @@ def _axis(h_open, soft, knuckles, samples: int, slots: int):
     for c in change:
         before.append(count)
         count = count + c
+    # each change packed into one exact integer: its index, the labels before and after
+    base_a = 2 ** math.ceil(math.log2(samples))
+    base_b = 2 ** math.ceil(math.log2(base_a * nb))
+    codes = [float(i) + base_a * labels[i] + base_b * labels[i + 1] for i in range(samples - 1)]
     best = -ca.inf
     for k in range(slots):
-        idx, a, b = ca.SX(0), ca.SX(0), ca.SX(0)
+        code = ca.SX(0)
         for i, c in enumerate(change):  # the k-th change (exact: one term is nonzero)
-            at = ca.logic_and(c, before[i] == k)
-            idx = idx + ca.if_else(at, float(i), 0.0)
-            a = a + ca.if_else(at, labels[i], 0.0)
-            b = b + ca.if_else(at, labels[i + 1], 0.0)
+            code = code + ca.if_else(ca.logic_and(c, before[i] == k), codes[i], 0.0)
+        b = ca.floor(code / base_b)           # exact: powers of two, small integers
+        rest = code - base_b * b
+        a = ca.floor(rest / base_a)
+        idx = rest - base_a * a
         ha, hb = _one_hot(a, nb), _one_hot(b, nb)
 
         def diff(z, ha=ha, hb=hb):
