@@ -37,9 +37,9 @@ The Function is built once per hand structure (the design vector ``d`` of
 :func:`~cagegrasp.optimize.pieces.features_function`) and cached: 0.7-0.9 s, once
 per process (:class:`~cagegrasp.optimize.select.Selector` builds it with its
 table; the per-height pieces are small SX Functions whose graphs CasADi copies,
-:func:`_inlined`). It has about 41,800 instructions after CasADi's common
-subexpression elimination (``R_fit`` 26,300, ``S_axis`` 19,100 of them); one
-evaluation takes about 0.1 ms on a 2-core Xeon, called through CasADi's buffer
+:func:`_inlined`). It has about 38,500 instructions after CasADi's common
+subexpression elimination (``R_fit`` 24,600, ``S_axis`` 17,300 of them); one
+evaluation takes about 0.09 ms on a 2-core Xeon, called through CasADi's buffer
 interface (:class:`PoseEvaluator`: one buffer per thread, no array conversion).
 C code generation of the same Function compiled with ``gcc -O1`` was measured no
 faster (0.11 ms) and takes 28 s to compile, so the virtual machine is used.
