@@ -37,8 +37,8 @@ The Function is built once per hand structure (the design vector ``d`` of
 :func:`~cagegrasp.optimize.pieces.features_function`) and cached: 0.7-0.9 s, once
 per process (:class:`~cagegrasp.optimize.select.Selector` builds it with its
 table; the per-height pieces are small SX Functions whose graphs CasADi copies,
-:func:`_inlined`). It has about 38,500 instructions after CasADi's common
-subexpression elimination (``R_fit`` 24,600, ``S_axis`` 17,300 of them); one
+:func:`_inlined`). It has about 37,700 instructions after CasADi's common
+subexpression elimination (``R_fit`` 24,200, ``S_axis`` 16,900 of them); one
 evaluation takes about 0.09 ms on a 2-core Xeon, called through CasADi's buffer
 interface (:class:`PoseEvaluator`: one buffer per thread, no array conversion).
 C code generation of the same Function compiled with ``gcc -O1`` was measured no
@@ -83,14 +83,14 @@ OUTPUTS = ("d_tip", "L", "D", "a", "R_fit", "S_axis", "r_tip", "min_gap", "min_z
 def _argmax(values):
     """``(max, index of the first maximiser)``: ``np.argmax``'s rule, unrolled.
 
-    The index is an SX integer, updated by ``idx + [take] (i - idx)`` (exact on small
-    integers); the maximum by ``fmax`` (``np.max``: no NaN arises here).
+    The index is the largest ``i`` at which the running maximum strictly rose (a
+    later rise has a larger ``i``): ``fmax(idx, [v_i > max_{j<i} v_j] i)``, exact on small
+    integers; the maximum by ``fmax`` (``np.max``: no NaN arises here).
     """
     best, idx = values[0], ca.SX(0)
     for i, v in enumerate(values[1:], 1):
-        take = v > best
+        idx = ca.fmax(idx, ca.if_else(v > best, float(i), 0.0))
         best = ca.fmax(best, v)
-        idx = idx + ca.if_else(take, i - idx, 0.0)
     return best, idx
 
 
@@ -185,10 +185,9 @@ def _axis(h_open, soft, knuckles, samples: int, slots: int):
     for t in lin:
         ds = dist(float(t) * h_open)
         lv, lab = ds[0], ca.SX(0)
-        for b in range(1, len(ds)):  # np.argmin: the first minimum
-            take = ds[b] < lv
+        for b in range(1, len(ds)):  # np.argmin: the first minimum (as _argmax)
+            lab = ca.fmax(lab, ca.if_else(ds[b] < lv, float(b), 0.0))
             lv = ca.fmin(lv, ds[b])
-            lab = lab + ca.if_else(take, b - lab, 0.0)
         labels.append(lab)
         mins.append(lv)
     nb = len(ds)
