@@ -267,3 +267,17 @@ MESH_BOUNDS_PAD = 1e-3
 #: (kinematics/placement.py): the steps ``c / (2 V)`` shrink with the clearance ``c``,
 #: so a floor ends the walk in a bounded number of steps; 0.05 mm is a contact for a grasp.
 CLOSING_MIN = 0.05
+
+# ------------------------------------------------------------------ select_pose / fast path
+#: The on-axis certificate's regula falsi (:func:`~cagegrasp.kinematics.soft_sound.axis_certificate`,
+#: and its compiled copy in :mod:`cagegrasp.optimize.pose_function`) takes a secant step only
+#: where ``|d_a - d_b|`` differs by more than this (mm) across the bracket, else it
+#: bisects: a guard against dividing by an underflowed difference, not a length; any
+#: value far below the distances' rounding (~1e-13 mm) gives the same steps.
+FALSI_DEN_EPS = 1e-300
+
+#: Two neighbouring table nodes whose optima have the same mode and poses within this
+#: (deg, each angle) are one branch: a refined node between them is continued from the
+#: left one only (:meth:`cagegrasp.optimize.select.Selector._continue`). A fiftieth of a
+#: degree is far below the table's node spacing in pose and far above IPOPT's noise.
+SELECT_SAME_BRANCH_DEG = 0.02

@@ -3,10 +3,13 @@
 Every geometry function of :mod:`cagegrasp.kinematics.geometry` and
 :mod:`cagegrasp.kinematics.fit` takes one of these as ``ops`` and never
 branches on data, so the numeric path (numpy, vectorised over poses) and the
-symbolic path (CasADi ``SX``) run the same lines.
+symbolic path (CasADi ``SX``) run the same lines. ``CA_VALUE`` is ``CA`` for a graph
+that is evaluated only (no derivative guard in ``sqrt``).
 """
 
 from __future__ import annotations
+
+from typing import Union
 
 import casadi as ca
 import numpy as np
@@ -28,6 +31,10 @@ class _NumpyOps:
     @staticmethod
     def sqrt(x):
         return np.sqrt(np.maximum(x, 0.0))
+
+    #: ``sqrt`` of an argument that is never negative by construction (a sum of squares):
+    #: the same values as :meth:`sqrt` there, without the clamp
+    sqrt_nonneg = staticmethod(np.sqrt)
 
     @staticmethod
     def stack(items):
@@ -72,6 +79,11 @@ class _CasadiOps:
         return ca.if_else(pos, ca.sqrt(ca.if_else(pos, x, 1.0)), 0.0)
 
     @staticmethod
+    def sqrt_nonneg(x):
+        """:meth:`sqrt` (the derivative guard at ``x = 0`` is still needed)."""
+        return _CasadiOps.sqrt(x)
+
+    @staticmethod
     def stack(items):
         return ca.vertcat(*items)
 
@@ -84,5 +96,28 @@ class _CasadiOps:
         return ca.if_else(ok, num / ca.if_else(ok, den, 1.0), 0.0), ok
 
 
+class _CasadiValueOps(_CasadiOps):
+    """CasADi backend for graphs that are only evaluated, never differentiated: ``sqrt`` is
+    numpy's ``sqrt(max(x, 0))`` in two operations (the same values as :data:`NP` and
+    :data:`CA`; :data:`CA` guards the derivative at ``x <= 0`` at five more), and
+    ``sqrt_nonneg`` (of a sum of squares) one."""
+
+    name = "casadi"
+
+    @staticmethod
+    def sqrt(x):
+        return ca.sqrt(ca.fmax(x, 0.0))
+
+    #: a sum of squares is never negative: plain ``sqrt``, one operation
+    sqrt_nonneg = staticmethod(ca.sqrt)
+
+
+#: A backend (the type of ``ops`` in the backend-neutral geometry).
+Ops = Union[_NumpyOps, _CasadiOps]
+#: A number of the backend-neutral geometry: a float, a numpy array over poses or a CasADi
+#: expression (genuinely one of these, whichever backend runs).
+Value = Union[float, np.ndarray, ca.SX, ca.MX]
+
 NP = _NumpyOps()
 CA = _CasadiOps()
+CA_VALUE = _CasadiValueOps()  #: :data:`CA` for value-only graphs (:mod:`cagegrasp.optimize.pose_function`)

@@ -34,12 +34,15 @@ over three runs on a 2-core machine).
 
 **Online** (no IPOPT): for ``c`` in ``[c_k, c_k+1]`` the candidates are the two
 nodes' poses and their linear interpolation; the nodes' quantities were
-evaluated once when the table was built (:attr:`PoseTable.quantities`: a pose's
-quantities do not depend on ``c``), the interpolation by ONE
-:func:`~cagegrasp.optimize.evaluate.fast_quantities` call of one pose (each pose
-of a batch is computed alone, so the numbers are those of evaluating the three
-together); the valid candidate with the best lexicographic key (optimize's) is
-returned with its margins.
+evaluated once when the table was built (:attr:`PoseTable.rows`: a pose's
+quantities do not depend on ``c``), the interpolation by ONE evaluation of the
+compiled one-pose Function (:mod:`cagegrasp.optimize.pose_function`: the numpy
+path of :func:`~cagegrasp.optimize.evaluate.fast_quantities` unrolled into one
+CasADi graph, equal to it within 1e-9 mm; ``fast_quantities`` itself for the rare
+pose whose on-axis envelope has more crossings than the Function locates); the
+valid candidate with the best lexicographic key (optimize's) is returned with its
+margins. An answer costs 0.17-0.3 ms, about 0.1 ms of it the Function (20-36
+speed units on a 2-core Xeon, docs/benchmarks.md).
 
 **Certificate.** Each ``min(g(q), F(q) - c)`` is nonincreasing with slope
 ``>= -1``, hence so is ``phi``, and::
@@ -78,6 +81,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Sequence, Union
 
 import numpy as np
 
@@ -85,21 +89,32 @@ from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, margins, 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.design.validate import entry
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError
-from cagegrasp.optimize.evaluate import fast_quantities
+from cagegrasp.optimize.evaluate import FastQuantities, fast_quantities
 from cagegrasp.optimize.global_search import grid_table
 from cagegrasp.optimize.local import LocalSolution, solve_mode
 from cagegrasp.optimize.nlp import build_nlp, build_warm_nlp, params
-from cagegrasp.optimize.optimizer import AGREE, all_margins_of, lex_key, margins_of, search
+from cagegrasp.optimize.optimizer import AGREE, all_margins_of, lex_key, search
+from cagegrasp.optimize.pose_function import PoseEvaluator, PoseQuantities
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
-from cagegrasp.tolerances import SELECT_TOL
+from cagegrasp.tolerances import SELECT_SAME_BRANCH_DEG, SELECT_TOL
+
+if TYPE_CHECKING:
+    from cagegrasp.design.objects.model import ObjectModel
+    from cagegrasp.optimize.objects import ObjectResult
+
+#: An object of any shape (a spec string, a file or an ObjectModel) or a list of them
+#: (docs/objects.md section 4).
+ObjectLike = Union[str, "ObjectModel", Sequence[Union[str, "ObjectModel"]]]
 
 SQRT3 = math.sqrt(3.0)
 TOL = SELECT_TOL  #: mm, default certified suboptimality of the fast path
 H_EXACT = 1.0     #: mm of c between exact (multistart) nodes
-H_MIN = 0.004     #: mm of c, the finest refinement
+#: mm of c, the finest refinement of the table (a resolution of the build, not a rounding)
+H_MIN = 0.004  # tol-ok: the table's finest node spacing, a build parameter (module docstring)
 PAD = 1.0         #: mm of c beyond the grid's feasible span
-BUILD_TOL = 0.7   #: refine until the test gaps are below this fraction of TOL
+#: refine until the test gaps are below this fraction of TOL
+BUILD_TOL = 0.7  # tol-ok: a fraction of TOL (the build's safety factor), not an absolute tolerance
 
 
 @dataclass(frozen=True)
@@ -115,6 +130,8 @@ class PoseTable:
         build_s: wall time of the build (s).
         quantities: the nodes' :class:`Quantities` (the poses' quantities do not
             depend on ``c``: an answer reuses them and evaluates only the interpolation).
+        rows: the same per node, as :class:`~cagegrasp.optimize.pose_function.PoseQuantities`
+            (floats: what an answer reads).
     """
 
     c: np.ndarray
@@ -126,6 +143,7 @@ class PoseTable:
     max_strain: float
     build_s: float
     quantities: "Quantities | None" = None
+    rows: tuple = ()
 
     def bound(self, c: np.ndarray, k: np.ndarray) -> np.ndarray:
         """``U(c) = min(phi_k, phi_k+1 + c_k+1 - c)`` for ``c`` in ``[c_k, c_k+1]`` (mm)."""
@@ -135,8 +153,8 @@ class PoseTable:
 def _candidates(tab_q1, tab_q2, k, c, c_nodes):
     """Poses ``(q1, q2)`` (deg) of the candidates for ``c`` in interval ``k``: nodes, interpolation."""
     t = (c - c_nodes[k]) / (c_nodes[k + 1] - c_nodes[k])
-    q1 = np.stack([tab_q1[k], tab_q1[k + 1], tab_q1[k] + t * (tab_q1[k + 1] - tab_q1[k])])
-    q2 = np.stack([tab_q2[k], tab_q2[k + 1], tab_q2[k] + t * (tab_q2[k + 1] - tab_q2[k])])
+    q1 = (tab_q1[k], tab_q1[k + 1], tab_q1[k] + t * (tab_q1[k + 1] - tab_q1[k]))
+    q2 = (tab_q2[k], tab_q2[k + 1], tab_q2[k] + t * (tab_q2[k + 1] - tab_q2[k]))
     return q1, q2
 
 
@@ -160,13 +178,15 @@ class Quantities:
     collision_free: np.ndarray
 
     @classmethod
-    def of(cls, fq) -> "Quantities":
+    def of(cls, fq: FastQuantities) -> "Quantities":
         return cls(*(np.asarray(getattr(fq, f)) for f in _MARGIN_FIELDS))
 
-    def rows(self, k: int, fq) -> "Quantities":
-        """Nodes ``k`` and ``k + 1`` of this table's quantities, then the poses of ``fq``."""
-        return Quantities(*(np.concatenate([getattr(self, f)[k:k + 2], np.asarray(getattr(fq, f))])
-                            for f in _MARGIN_FIELDS))
+
+def _row_margins(p: PoseQuantities, req: Request) -> dict:
+    """Every margin (mm) of one pose's quantities: :func:`~cagegrasp.optimize.optimizer.all_margins_of`
+    on floats (the same arithmetic, ``soft_sound`` with the request's cuts)."""
+    s_axis = max(p.S_axis, p.cut_clear) if req.cuts else p.S_axis
+    return margins(req.r_min, req.r_max, p.d_tip, p.L, p.D, p.a, p.R_fit, s_axis)
 
 
 def _lower_ends(fq, condition: str):
@@ -190,6 +210,7 @@ class Selector:
         self.table = grid_table(design, max_strain, (design.foam,))
         self.lock = threading.Lock()
         self.tables: dict[float, PoseTable] = {}
+        self.evaluate = PoseEvaluator(design)  # the fast path's compiled evaluation (built now)
         self.prepare(design.foam)
 
     # ------------------------------------------------------------ exact path
@@ -284,14 +305,16 @@ class Selector:
         # the nodes' quantities, once (each pose is evaluated alone: the same numbers as
         # in any batch of fast_quantities)
         nq = Quantities.of(fast_quantities(d, q1, q2, foam, ms))
+        rows = tuple(PoseQuantities.at(nq, j) for j in range(cs.size))
         return PoseTable(cs, arr(0), q1, q2, arr(3).astype(bool), foam, ms,
-                         time.perf_counter() - t0, nq)
+                         time.perf_counter() - t0, nq, rows)
 
     def _continue(self, c: float, foam: float, left: LocalSolution, right: LocalSolution, warm):
         """The converged solves at ``c`` continued from the neighbours (warm IPOPT)."""
         req = self._node_request(c, foam)
         p = params(req.r_min, req.r_max, self.max_strain)
-        same = left.mode == right.mode and np.max(np.abs(left.x[:2] - right.x[:2])) < 0.02
+        same = (left.mode == right.mode
+                and np.max(np.abs(left.x[:2] - right.x[:2])) < SELECT_SAME_BRANCH_DEG)
         out = []
         for nb in (left,) if same else (left, right):  # one branch: continue it from the left
             sol = solve_mode(warm, nb.mode, nb.x, p, req.foam_bounds, warm=nb)
@@ -340,20 +363,22 @@ class Selector:
             return self.select_exact(req)
         k = min(int(np.searchsorted(tab.c, c, side="right")) - 1, tab.c.size - 2)
         q1, q2 = _candidates(tab.q1, tab.q2, k, c, tab.c)
-        # the nodes' quantities are the table's: only the interpolation is evaluated
-        fq = tab.quantities.rows(k, fast_quantities(self.design, q1[2:], q2[2:],
-                                                    req.foam_bounds[0], req.max_strain))
-        ok = fq.applicable & fq.collision_free
-        best, key = -1, None
-        for j in range(3):
-            if not ok[j]:
+        # the nodes' quantities are the table's: only the interpolation is evaluated, by the
+        # compiled Function (pose_function; the numpy path where it overflows)
+        one = self.evaluate(q1[2], q2[2], req.foam_bounds[0], req.max_strain)
+        if one is None:
+            one = PoseQuantities.at(fast_quantities(self.design, q1[2:], q2[2:],
+                                                    req.foam_bounds[0], req.max_strain), 0)
+        best, key, m = -1, None, None
+        for j, row in enumerate((tab.rows[k], tab.rows[k + 1], one)):
+            if not (row.applicable and row.collision_free):
                 continue
-            kj = lex_key(margins_of(fq, req, j))
+            mj = _row_margins(row, req)
+            kj = lex_key(slots(mj, req.condition))
             if key is None or kj > key:
-                best, key = j, kj
+                best, key, m = j, kj, mj
         if best < 0:
             return self.select_exact(req)
-        m = all_margins_of(fq, req, best)
         upper = req.r_min + float(tab.bound(np.float64(c), k))
         gap = max(0.0, upper - min(slots(m, req.condition).values()))
         if not gap <= tol:
@@ -379,10 +404,22 @@ def _make_result(req: Request, q1, q2, foam, m: dict, status: str, its: int, dt:
                   req.r_min, req.r_max, text, gap, condition=req.condition)
 
 
-@functools.lru_cache(maxsize=16)
 def selector(design: HandDesign, max_strain: float, condition: str = DEFAULT_CONDITION) -> Selector:
-    """The cached :class:`Selector` of a design (builds the nominal foam's table)."""
+    """The cached :class:`Selector` of a design (builds the nominal foam's table).
+
+    One cache entry per ``(design, max_strain, condition)`` however the arguments are
+    passed (``selector(d, s)`` is ``selector(d, s, DEFAULT_CONDITION)``, the one
+    ``select_pose`` uses); ``selector.cache_clear()`` empties it.
+    """
+    return _cached_selector(design, max_strain, condition)
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_selector(design: HandDesign, max_strain: float, condition: str) -> Selector:
     return Selector(design, max_strain, condition)
+
+
+selector.cache_clear = _cached_selector.cache_clear
 
 _SELECTOR_LOCK = threading.Lock()
 
@@ -393,8 +430,8 @@ def _selector(design: HandDesign, max_strain: float, condition: str) -> Selector
         return selector(design, max_strain, condition)
 
 
-def prepare(design: HandDesign, foam=None, max_strain=None,
-            condition: str = DEFAULT_CONDITION, object=None) -> PoseTable:
+def prepare(design: HandDesign, foam: float | None = None, max_strain: float | None = None,
+            condition: str = DEFAULT_CONDITION, object: ObjectLike | None = None) -> PoseTable:
     """Build ahead of time the pose table of a foam (mm; default the design's): no call builds one.
 
     ``object``: an object of any shape or a list of them (prepared with
@@ -413,9 +450,11 @@ def prepare(design: HandDesign, foam=None, max_strain=None,
     return table
 
 
-def select_pose(design: HandDesign, radius=None, r_min=None, r_max=None, foam=None,
-                max_strain=None, *, exact: bool = False, tol: float = TOL,
-                condition: str = DEFAULT_CONDITION, object=None) -> Result:
+def select_pose(design: HandDesign, radius: float | None = None, r_min: float | None = None,
+                r_max: float | None = None, foam: float | None = None,
+                max_strain: float | None = None, *, exact: bool = False, tol: float = TOL,
+                condition: str = DEFAULT_CONDITION,
+                object: ObjectLike | None = None) -> Result | ObjectResult:
     """The grasp pose for an object radius (or range), the foam fixed (default: the design's).
 
     Args:

@@ -214,11 +214,6 @@ def test_no_private_names_cross_modules():
 
 
 # ------------------------------------------------------------------ tolerances and annotations
-#: files being reworked in parallel; the lead removes this set after merging
-PENDING = {
-    "kinematics/fit.py", "kinematics/geometry.py", "kinematics/pose_checks.py", "kinematics/soft_sound.py",
-    "optimize/evaluate.py", "optimize/pieces.py", "optimize/select.py",
-}
 #: the library's modules under the house rules (path relative to the repository)
 LIBRARY = {str(p.relative_to(ROOT)): p for p in MODULES.values()}
 
@@ -317,7 +312,7 @@ def test_no_literal_tolerance_outside_the_tolerances_module():
     """A numerical tolerance of the library is a named constant of cagegrasp/tolerances.py
     (with its meaning, unit and reason), or justified on its line with ``# tol-ok: <reason>``."""
     bad = {f: _tolerance_literals(p) for f, p in sorted(LIBRARY.items())
-           if f != "cagegrasp/tolerances.py" and f not in PENDING}
+           if f != "cagegrasp/tolerances.py"}
     assert not {f: v for f, v in bad.items() if v}
 
 
@@ -339,11 +334,7 @@ def test_annotation_finder_sees_a_missing_one(tmp_path):
 def test_every_public_function_is_annotated():
     """Every parameter (but self/cls) and the return of every public function and public
     method of a public class of the library and the cagegrasp package is annotated."""
-    bad = {f: _unannotated(p) for f, p in sorted(LIBRARY.items()) if f not in PENDING}
+    bad = {f: _unannotated(p) for f, p in sorted(LIBRARY.items())}
     assert not {f: v for f, v in bad.items() if v}
 
 
-def test_pending_files_still_break_a_rule():
-    """An entry of :data:`PENDING` whose file obeys both rules is stale: remove it."""
-    stale = sorted(f for f in PENDING if not _tolerance_literals(LIBRARY[f]) and not _unannotated(LIBRARY[f]))
-    assert stale == []
