@@ -33,7 +33,7 @@ notebooks: $(BIN)/.installed
 	$(BIN)/python notebooks/make_notebooks.py --execute
 
 bench: $(BIN)/.installed
-	OMP_NUM_THREADS=1 $(BIN)/python tests/benchmarks/run_all.py
+	OMP_NUM_THREADS=1 $(BIN)/python tests/benchmarks/run_all.py --doc docs/benchmarks.md
 
 clean:
 	rm -rf $(VENV) build *.egg-info

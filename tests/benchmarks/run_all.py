@@ -5,7 +5,12 @@ with (measured in the same run) and pass/fail. Timings are medians of at least 5
 (the CLI, select_pose, optimize, the exact check, the caging test); figures in
 *units* are divided by the speed unit of :func:`bench_speed.unit` (the median of
 one small numpy step, measured in this process); relative figures are ratios.
-The scale-out row runs one sweep per mode (``--scale-cases``, default 10 cases).
+The scale-out row runs one sweep per mode (``--scale-cases``, default 100 cases: the
+goal's own size; 10 gives a quick look dominated by the workers' start).
+
+``--doc PATH`` also writes the machine line and the table into ``PATH`` between the
+lines ``<!-- bench-table:begin -->`` and ``<!-- bench-table:end -->`` (``make bench``
+writes docs/benchmarks.md, so the table there is always a run's output).
 
 ``--full`` runs every ``bench_*.py`` script of this folder with its own defaults
 instead (their 500-case runs, brute-force grids and baselines: tens of minutes).
@@ -180,13 +185,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--full", action="store_true", help="run every bench_*.py with its own defaults")
     ap.add_argument("--runs", type=int, default=5, help="timed runs per figure (at least 5)")
-    ap.add_argument("--scale-cases", type=int, default=10)
+    ap.add_argument("--scale-cases", type=int, default=100)
+    ap.add_argument("--doc", type=Path, help="write the table into this markdown file too")
     ap.add_argument("--skip", action="append", choices=GROUPS, default=[])
     args = ap.parse_args(argv)
     if args.full:
         full()
         return 0
     runs = max(5, args.runs)
+    t_start = time.time()
     load0 = os.getloadavg()
     rows = []
     makers = {"cli": lambda: cli_rows(runs), "optimize": lambda: optimize_rows(runs),
@@ -198,13 +205,29 @@ def main(argv=None) -> int:
             print(f"measuring: {g}", file=sys.stderr, flush=True)
             rows += makers[g]()
     load1 = os.getloadavg()
-    print(f"\nmachine: {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
-          f"load average {load0[0]:.2f} at the start, {load1[0]:.2f} at the end; medians of {runs}")
-    print("| goal | measured | baseline (same run) | pass |")
-    print("|---|---|---|---|")
-    for goal, got, base, ok in rows:
-        print(f"| {goal} | {got} | {base} | {'-' if ok is None else 'pass' if ok else 'FAIL'} |")
+    lines = [f"machine: {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
+             f"load average {load0[0]:.2f} at the start, {load1[0]:.2f} at the end; medians of {runs}; "
+             f"{time.strftime('%Y-%m-%d', time.gmtime())}, {time.time() - t_start:.0f} s in all", "",
+             "| goal | measured | baseline (same run) | pass |", "|---|---|---|---|"]
+    lines += [f"| {goal} | {got} | {base} | {'-' if ok is None else 'pass' if ok else 'FAIL'} |"
+              for goal, got, base, ok in rows]
+    print("\n" + "\n".join(lines))
+    if args.doc is not None:
+        write_doc(args.doc, lines)
     return 0
+
+
+BEGIN, END = "<!-- bench-table:begin -->", "<!-- bench-table:end -->"
+
+
+def write_doc(path: Path, lines: list) -> None:
+    """Replace what lies between :data:`BEGIN` and :data:`END` in ``path`` with ``lines``."""
+    text = path.read_text(encoding="utf-8")
+    if text.count(BEGIN) != 1 or text.count(END) != 1 or text.index(BEGIN) > text.index(END):
+        raise SystemExit(f"{path}: needs one {BEGIN} line before one {END} line")
+    head, rest = text.split(BEGIN)
+    _, tail = rest.split(END)
+    path.write_text(head + BEGIN + "\n" + "\n".join(lines) + "\n" + END + tail, encoding="utf-8")
 
 
 if __name__ == "__main__":
