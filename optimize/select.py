@@ -28,9 +28,10 @@ tolerance, by bisection down to :data:`H_MIN` mm; a refined node is the optimum
 :func:`~cagegrasp.optimize.nlp.build_warm_nlp`; the better of the two; the
 multistart if neither converges), without the tie-break stages (refinement
 happens where ``phi`` slopes, i.e. two or more margins trade off and the
-optimum is a vertex, not flat). Build time: about 5-7 s per design and foam
-(the benchmark prints it; 5.2-7.2 s for maeda2012, 3.5-4.2 s for compact_gripper
-over three runs on a 2-core machine).
+optimum is a vertex, not flat). Build time: several seconds per design and foam
+(``PoseTable.build_s``; the benchmark prints it): 10.5 s for maeda2012 (1,047
+nodes) and 7.6 s for compact_gripper (551 nodes) in one run on a 2-core machine
+with one other process busy; earlier runs gave 5-7 s and 3.5-4.2 s.
 
 **Online** (no IPOPT): for ``c`` in ``[c_k, c_k+1]`` the candidates are the two
 nodes' poses and their linear interpolation; the nodes' quantities were
