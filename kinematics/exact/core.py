@@ -226,11 +226,12 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     kS = max(1, math.ceil(2.0 * H / hS - INDEX_ROUND))  # half the needed spacing: boxes are small
     for name, body in (("fit", p.fit), ("soft", p.soft)):
         tracker.clock()
-        g_c = body.evaluate(coarse.axes(), p.dtype)
+        g_field = _Typed(body, p.dtype, p.rigid)
+        g_c = g_field.evaluate_over(f_c, coarse.axes())
         alive = base + comp.n_fine
         room = max(0, min(tracker.budget.live_nodes - alive,
                           tracker.budget.laid_nodes - tracker.laid))
-        r = pocket_sup(coarse, g_c, zone_c, certain, necks, _Typed(body, p.dtype), _Typed(p.rigid, p.dtype),
+        r = pocket_sup(coarse, g_c, zone_c, certain, necks, g_field, _Typed(p.rigid, p.dtype),
                        kS, U, fp, max_nodes=min(POCKET_NODES, room))
         tracker.lay(alive + r["nodes"], r["nodes"])
         if r["k"] < kS and room < POCKET_NODES:  # the budget, not POCKET_NODES, lowered k
@@ -337,13 +338,28 @@ def _fit_budget(boxes, max_nodes: int = MAX_FINE_NODES):
 
 
 class _Typed:
-    """A field evaluated in a fixed dtype."""
+    """A field evaluated in a fixed dtype, reusing the values of a ``base`` field it contains.
 
-    def __init__(self, body, dtype):
+    If the bodies are ``base`` itself, or ``base`` plus more (a union:
+    ``field = min(field_base, field_rest)``), :meth:`evaluate_over` takes the base
+    field's values on the same grid and evaluates only the rest.
+    """
+
+    def __init__(self, body, dtype, base=None):
         self.body, self.dtype = body, dtype
+        self.same = base is not None and body is base
+        self.rest = body.beyond(base) if base is not None and hasattr(body, "beyond") else None
 
     def evaluate(self, axes):
         return self.body.evaluate(axes, self.dtype)
+
+    def evaluate_over(self, base_values, axes):
+        """The field on ``axes`` given the base field's values there (the same nodes)."""
+        if self.same:
+            return base_values
+        if self.rest is None:
+            return self.evaluate(axes)
+        return np.minimum(base_values, self.rest.evaluate(axes, self.dtype))
 
     def at_points(self, pts):
         return self.body.at_points(pts)

@@ -41,7 +41,7 @@ from numpy.typing import ArrayLike
 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.hand_model import hand_model
-from cagegrasp.tolerances import FP_SLACK  # noqa: F401  (re-exported)
+from cagegrasp.tolerances import FP_SLACK
 from cagegrasp.units import M_TO_MM, deg_to_rad
 
 BLOCK = 40  #: grid nodes per axis in one evaluation block (for culling)
@@ -99,29 +99,47 @@ class Primitive:
         return max(math.hypot(e[0], e[1]) for e in ends) + float(self.half[0])
 
     def signed_distance(self, coords: Sequence[np.ndarray], dtype: type = np.float32) -> np.ndarray:
-        """Exact signed distance at broadcast coordinates ``coords`` (mm)."""
+        """Exact signed distance at broadcast coordinates ``coords`` (mm).
+
+        The operations and their order are those of the formulas above; results
+        are written in place wherever an operand already has the broadcast shape
+        (the values are the same, the temporaries fewer).
+        """
         d = [np.asarray(x, dtype) - dtype(c) for x, c in zip(coords, self.centre)]
         u = []
         for i in range(3):
-            acc = 0
+            acc = None
             for j in range(3):
                 rji = self.rotation[j, i]
                 if abs(rji) > 1e-12:  # tol-ok: a rounding zero of a rotation, skipped (< 1e-9 mm)
-                    acc = acc + dtype(rji) * d[j]
+                    acc = dtype(rji) * d[j] if acc is None else _add(acc, dtype(rji) * d[j])
             u.append(acc)  # a rotation's column is never all zero
         if self.kind == "box":
-            q = [np.abs(u[i]) - dtype(self.half[i]) for i in range(3)]
+            q = [np.subtract(np.abs(u[i], out=u[i]), dtype(self.half[i]), out=u[i]) for i in range(3)]
         else:
-            q = [np.sqrt(u[0] * u[0] + u[1] * u[1]) - dtype(self.half[0]),
-                 np.abs(u[2]) - dtype(self.half[2])]
-        out2 = 0
+            radial = _add(u[0] * u[0], u[1] * u[1])
+            q = [np.subtract(np.sqrt(radial, out=radial), dtype(self.half[0]), out=radial),
+                 np.subtract(np.abs(u[2], out=u[2]), dtype(self.half[2]), out=u[2])]
+        out2 = None
         for qi in q:
             pos = np.maximum(qi, dtype(0))
-            out2 = out2 + pos * pos
+            pos *= pos
+            out2 = pos if out2 is None else _add(out2, pos)
         inner = q[0]
         for qi in q[1:]:
-            inner = np.maximum(inner, qi)
-        return np.sqrt(out2) + np.minimum(inner, dtype(0))
+            inner = _max(inner, qi)
+        inner = np.minimum(inner, dtype(0), out=inner)
+        return _add(np.sqrt(out2, out=out2), inner)
+
+
+def _add(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a + b``, into ``a`` when ``a`` (a temporary) has the broadcast shape."""
+    return np.add(a, b, out=a) if a.shape == np.broadcast_shapes(a.shape, b.shape) else a + b
+
+
+def _max(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``max(a, b)``, into ``a`` when ``a`` (a temporary) has the broadcast shape."""
+    return np.maximum(a, b, out=a) if a.shape == np.broadcast_shapes(a.shape, b.shape) else np.maximum(a, b)
 
 
 def box(centre: ArrayLike, rotation: ArrayLike, half: ArrayLike) -> Primitive:
@@ -178,14 +196,27 @@ class BodySet:
             r_max = max(r_max, p.horizontal_radius())
         return r_max, z_lo, z_hi
 
+    def beyond(self, base: "BodySet") -> "BodySet | None":
+        """The members of ``self`` that ``base`` lacks, if ``self`` is ``base + rest``, else None.
+
+        Then ``field_self = min(field_base, field_rest)`` (a union's field is the
+        minimum of its members'), so a field of ``base`` already evaluated is reused.
+        """
+        n = len(base.primitives)
+        if n > len(self.primitives) or not all(a is b for a, b in zip(self.primitives, base.primitives)):
+            return None
+        return BodySet(self.primitives[n:])
+
     def evaluate(self, axes: Sequence[np.ndarray], dtype: type = np.float32) -> np.ndarray:
         """The field on the grid of ``axes`` (three 1-D arrays, mm), shape ``(nx, ny, nz)``.
 
-        The grid is cut into blocks; in each block a primitive is skipped when a
-        lower bound of its distance over the block (centre distance minus the
-        block's and the primitive's bounding radii) exceeds an upper bound of the
-        field there (the distance from the block to the nearest primitive's
-        centre, which lies inside it). The result is the same as without culling.
+        The grid is cut into blocks of centre ``m`` and half-diagonal ``rho``; a
+        signed distance is 1-Lipschitz, so over the block primitive ``i`` lies in
+        ``[sd_i(m) - rho, sd_i(m) + rho]`` and the field is at most
+        ``u = min_i sd_i(m) + rho``. A primitive with ``sd_i(m) - rho > u + 2 FP_SLACK``
+        exceeds the field at every node of the block by more than the float32
+        rounding of either value and is skipped: the result is the same as
+        without culling, node by node.
         """
         dtype = np.dtype(dtype).type
         axes = [np.asarray(a, np.float64) for a in axes]
@@ -203,9 +234,10 @@ class BodySet:
         lo = np.array([s[0] for s in sub])
         hi = np.array([s[-1] for s in sub])
         mid, rad = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
-        dc = np.linalg.norm(self._centres - mid, axis=1)
-        upper = float(np.min(dc)) + rad
-        keep = np.nonzero(dc - rad - self._radii <= upper)[0]
+        at_mid = np.array([float(p.signed_distance([mid[i:i + 1] for i in range(3)], np.float64)[0])
+                           for p in self.primitives])
+        slack = 2.0 * FP_SLACK["float32"]
+        keep = np.nonzero(at_mid - rad <= float(at_mid.min()) + rad + slack)[0]
         shape = tuple(len(s) for s in sub)
         coords = [s.reshape([-1 if k == i else 1 for k in range(3)]) for i, s in enumerate(sub)]
         best = None

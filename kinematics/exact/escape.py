@@ -43,6 +43,8 @@ class Field(Protocol):
 
     def at_points(self, points: np.ndarray) -> np.ndarray: ...
 
+    def evaluate_over(self, base_values: np.ndarray, axes: Sequence[np.ndarray]) -> np.ndarray: ...
+
 #: Neck detection: a node is on a route if its route length (coarse steps) is
 #: within NECK_SLACK of the route length at the nearest bisector node.
 NECK_SLACK = 4
@@ -210,7 +212,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         certain: coarse nodes known to lie in ``Q``.
         necks: ``[(grid, f on it, zone mask, certain mask)]`` for the neck boxes.
         g_field, f_field: ``g`` and the pocket's own field ``f`` (``.evaluate(axes)``,
-            ``.at_points(points)``).
+            ``.at_points(points)``); ``g_field.evaluate_over(f_values, axes)`` gives ``g``
+            from ``f``'s values on the same nodes (``g``'s bodies contain ``f``'s).
         k: subdivision of the boxes laid around the candidates for the maximum.
         escape_hi: ``U``; a fine node joined to a certain node through fine nodes with
             ``f - h/2 > U`` lies in ``Q``.
@@ -257,7 +260,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     for blo, bhi in boxes:
         g = coarse.box(blo, bhi, k)
         axes = g.axes()
-        gf, ff = g_field.evaluate(axes), f_field.evaluate(axes)
+        ff = f_field.evaluate(axes)
+        gf = g_field.evaluate_over(ff, axes)  # g's bodies contain f's
         nodes += g.size
         inner = np.ones(tuple(bhi - blo + 1), bool)  # coarse nodes the box covers
         for axis, side in open_faces(blo, bhi, g_c.shape):
