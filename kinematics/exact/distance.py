@@ -102,10 +102,13 @@ class Primitive:
         """Exact signed distance at broadcast coordinates ``coords`` (mm).
 
         The operations and their order are those of the formulas above; results
-        are written in place wherever an operand already has the broadcast shape
-        (the values are the same, the temporaries fewer).
+        are written in place wherever an operand already has the full broadcast
+        shape (the values are the same, the temporaries fewer).
         """
         d = [np.asarray(x, dtype) - dtype(c) for x, c in zip(coords, self.centre)]
+        full = np.broadcast_shapes(*(x.shape for x in d))
+        _add = lambda a, b: np.add(a, b, out=a) if a.shape == full else a + b  # noqa: E731
+        _max = lambda a, b: np.maximum(a, b, out=a) if a.shape == full else np.maximum(a, b)  # noqa: E731
         u = []
         for i in range(3):
             acc = None
@@ -130,16 +133,6 @@ class Primitive:
             inner = _max(inner, qi)
         inner = np.minimum(inner, dtype(0), out=inner)
         return _add(np.sqrt(out2, out=out2), inner)
-
-
-def _add(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a + b``, into ``a`` when ``a`` (a temporary) has the broadcast shape."""
-    return np.add(a, b, out=a) if a.shape == np.broadcast_shapes(a.shape, b.shape) else a + b
-
-
-def _max(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``max(a, b)``, into ``a`` when ``a`` (a temporary) has the broadcast shape."""
-    return np.maximum(a, b, out=a) if a.shape == np.broadcast_shapes(a.shape, b.shape) else np.maximum(a, b)
 
 
 def box(centre: ArrayLike, rotation: ArrayLike, half: ArrayLike) -> Primitive:
@@ -173,10 +166,25 @@ class BodySet:
     primitives: tuple[Primitive, ...]
     _centres: np.ndarray = field(init=False, repr=False, compare=False)
     _radii: np.ndarray = field(init=False, repr=False, compare=False)
+    _rotations: np.ndarray = field(init=False, repr=False, compare=False)
+    _halves: np.ndarray = field(init=False, repr=False, compare=False)
+    _boxes: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "_centres", np.array([p.centre for p in self.primitives]))
         object.__setattr__(self, "_radii", np.array([p.bounding_radius for p in self.primitives]))
+        object.__setattr__(self, "_rotations", np.array([p.rotation for p in self.primitives]))
+        object.__setattr__(self, "_halves", np.array([p.half for p in self.primitives]))
+        object.__setattr__(self, "_boxes", np.array([p.kind == "box" for p in self.primitives]))
+
+    def distances_at(self, point: np.ndarray) -> np.ndarray:
+        """Every member's signed distance at one point (3,) (mm, float64): the culling test."""
+        u = np.einsum("nji,nj->ni", self._rotations, np.asarray(point, float) - self._centres)
+        q = np.abs(u) - self._halves
+        radial = np.hypot(u[:, 0], u[:, 1]) - self._halves[:, 0]
+        q[:, 0] = np.where(self._boxes, q[:, 0], radial)
+        q[:, 1] = np.where(self._boxes, q[:, 1], -np.inf)
+        return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
 
     def __add__(self, other: "BodySet") -> "BodySet":
         return BodySet(self.primitives + other.primitives)
@@ -234,8 +242,7 @@ class BodySet:
         lo = np.array([s[0] for s in sub])
         hi = np.array([s[-1] for s in sub])
         mid, rad = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
-        at_mid = np.array([float(p.signed_distance([mid[i:i + 1] for i in range(3)], np.float64)[0])
-                           for p in self.primitives])
+        at_mid = self.distances_at(mid)
         slack = 2.0 * FP_SLACK["float32"]
         keep = np.nonzero(at_mid - rad <= float(at_mid.min()) + rad + slack)[0]
         shape = tuple(len(s) for s in sub)
