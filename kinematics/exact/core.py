@@ -363,3 +363,7 @@ class _Typed:
 
     def at_points(self, pts):
         return self.body.at_points(pts)
+
+    def at_nodes(self, axes, mask):
+        """The field (float64) at the masked nodes of a grid (``body.at_nodes``)."""
+        return self.body.at_nodes(axes, mask)

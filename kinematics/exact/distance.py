@@ -253,6 +253,19 @@ class BodySet:
             best = sd if best is None else np.minimum(best, sd)
         return np.broadcast_to(best, shape)
 
+    def at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray) -> np.ndarray:
+        """The field (float64) at the nodes of the grid of ``axes`` where ``mask`` holds, C order.
+
+        Equal, value for value, to :meth:`at_points` of those nodes: each member's
+        signed distance is the same float64 expression of the same coordinates,
+        and the culled :meth:`evaluate` on the nodes' bounding box is the minimum
+        over all members. Only that box is evaluated (its blocks culled), and no
+        array of points or per-member values is formed.
+        """
+        box = tuple(slice(int(i.min()), int(i.max()) + 1) for i in np.nonzero(mask))
+        values = self.evaluate([np.asarray(a)[s] for a, s in zip(axes, box)], np.float64)
+        return values[mask[box]]
+
     def at_points(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
         """The field at an array of points ``(n, 3)`` (mm), no culling."""
         pts = np.asarray(points, np.float64)
@@ -359,7 +372,16 @@ class DiscSet:
             best = d if best is None else np.minimum(best, d)
         return best - dtype(self.radius)
 
+    def at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray) -> np.ndarray:
+        """The field (float64) at the nodes of the grid of ``axes`` where ``mask`` holds, C order."""
+        return self.at_points(_nodes(axes, mask))
+
     def at_points(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
         pts = np.asarray(points, np.float64)
         d = np.linalg.norm(pts[:, None, :] - self.centres[None, :, :], axis=2)
         return (d.min(axis=1) - self.radius).astype(dtype)
+
+
+def _nodes(axes: Sequence[np.ndarray], mask: np.ndarray) -> np.ndarray:
+    """The coordinates ``(n, d)`` of the nodes of the grid of ``axes`` where ``mask`` holds, C order."""
+    return np.stack([np.asarray(a)[i] for a, i in zip(axes, np.nonzero(mask))], axis=1)

@@ -43,6 +43,8 @@ class Field(Protocol):
 
     def at_points(self, points: np.ndarray) -> np.ndarray: ...
 
+    def at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray) -> np.ndarray: ...
+
     def evaluate_over(self, base_values: np.ndarray, axes: Sequence[np.ndarray]) -> np.ndarray: ...
 
 #: Neck detection: a node is on a route if its route length (coarse steps) is
@@ -212,7 +214,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         certain: coarse nodes known to lie in ``Q``.
         necks: ``[(grid, f on it, zone mask, certain mask)]`` for the neck boxes.
         g_field, f_field: ``g`` and the pocket's own field ``f`` (``.evaluate(axes)``,
-            ``.at_points(points)``); ``g_field.evaluate_over(f_values, axes)`` gives ``g``
+            ``.at_points(points)``, ``.at_nodes(axes, mask)``: at the masked nodes
+            of a grid, float64); ``g_field.evaluate_over(f_values, axes)`` gives ``g``
             from ``f``'s values on the same nodes (``g``'s bodies contain ``f``'s).
         k: subdivision of the boxes laid around the candidates for the maximum.
         escape_hi: ``U``; a fine node joined to a certain node through fine nodes with
@@ -238,10 +241,10 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     for grid, f_n, _, c_n in necks:  # certain neck nodes where g (<= f) could raise lo
         sel = c_n & (f_n > lo)
         if sel.any():
-            pts = np.stack([a[i] for a, i in zip(grid.axes(), np.nonzero(sel))], axis=1)
-            vals = g_field.at_points(pts)
+            vals = g_field.at_nodes(grid.axes(), sel)
             if float(vals.max()) > lo:
-                lo, witness = float(vals.max()), pts[int(np.argmax(vals))]
+                j = int(np.argmax(vals))
+                lo, witness = float(vals.max()), np.array([a[i[j]] for a, i in zip(grid.axes(), np.nonzero(sel))])
     cand = zone & (g_c + bH + fp > lo)
     lab, _ = ndi.label(cand, np.ones((3,) * g_c.ndim, bool))
     top = np.array(g_c.shape) - 1
@@ -286,7 +289,6 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     for grid, f_n, z_n, _ in necks:  # g <= f; evaluate g only where f could raise hi
         sel = z_n & (f_n + np.float32(grid.cover + fp) > hi)
         if sel.any():
-            pts = np.stack([a[i] for a, i in zip(grid.axes(), np.nonzero(sel))], axis=1)
-            hi = max(hi, float(g_field.at_points(pts).max()) + grid.cover + fp)
+            hi = max(hi, float(g_field.at_nodes(grid.axes(), sel).max()) + grid.cover + fp)
     return {"lo": lo, "hi": hi, "boxes": len(boxes), "nodes": nodes, "k": k,
             "witness": None if witness is None else tuple(float(v) for v in np.ravel(witness))}
