@@ -97,7 +97,12 @@ class Composite:
             sl = [slice(None)] * len(lo)
             sl[ax] = 0 if side == 0 else -1
             inner[tuple(sl)] = False
-        return {"lo": lo, "hi": hi, "k": k, "grid": g, "f": f, "seeds": self.seeds_rule(g, f),
+        # the seeds as flat indices (int32 where they fit: at most 4 bytes a node,
+        # less than the per-query masks they replace, so BYTES_PER_NODE still holds)
+        seed_flat = np.flatnonzero(self.seeds_rule(g, f))
+        if g.size < np.iinfo(np.int32).max:
+            seed_flat = seed_flat.astype(np.int32)
+        return {"lo": lo, "hi": hi, "k": k, "grid": g, "f": f, "seed_flat": seed_flat,
                 "pairs": (cflat, fflat), "kind": kind.reshape(g.shape), "inner": inner}
 
     def refine_box(self, b: int, k: int) -> None:
@@ -117,6 +122,8 @@ class Composite:
             if np.all(a >= lo) and np.all(a <= hi) and box["inner"][tuple(a - lo)]:
                 self.anchor_box = (b, tuple(int(v) for v in (a - lo) * k))
         self.n_fine = sum(box["grid"].size for box in self.boxes)
+        self._exterior = ~self.interior
+        self._seed_flat_c = np.flatnonzero(self.seeds_c & self._exterior)
 
     @property
     def fine(self) -> list[Grid]:
@@ -148,44 +155,55 @@ class Composite:
         return wc, out
 
     def _labels(self, weights, t: float, strict: bool, blocked=None):
+        """Labels of ``{w >= t}`` (``{w > t}`` if ``strict``) on every grid, joined into components.
+
+        Returns ``(lab_c, [(box labels, offset)], comp, start, is_seed)``: the coarse
+        labels; each box's own labels (label ``l > 0`` of box ``b`` is the global
+        label ``l + offset``); ``comp[global label]`` its component in the composite
+        graph; the anchor's global label (0: not in the set); and ``is_seed[global
+        label]``, whether the label holds a seed.
+        """
         wc, wf = weights
-        okc = (wc > t) if strict else (wc >= t)
-        okc[self.interior] = False
+        okc = np.greater(wc, t) if strict else np.greater_equal(wc, t)
+        okc &= self._exterior
         lab_c, n = ndi.label(okc, self.struct)
-        labs, rows, cols, seeds = [], [], [], [lab_c[self.seeds_c & okc]]
+        labs, rows, cols, seeds = [], [], [], [lab_c.ravel()[self._seed_flat_c]]
         for b, (w, box) in enumerate(zip(wf, self.boxes)):
-            okf = (w > t) if strict else (w >= t)
+            okf = np.greater(w, t) if strict else np.greater_equal(w, t)
             if b == blocked:
                 okf[:] = False
             lab, m = ndi.label(okf, self.struct)
-            lab = np.where(lab > 0, lab + n, 0)
             ci, fi = box["pairs"]
             a, c = lab_c.ravel()[ci], lab.ravel()[fi]
             keep = (a > 0) & (c > 0)
             rows.append(a[keep])
-            cols.append(c[keep])
-            seeds.append(lab[box["seeds"] & okf])
-            labs.append(lab)
+            cols.append(c[keep] + n)
+            box_seeds = lab.ravel()[box["seed_flat"]]
+            seeds.append(box_seeds[box_seeds > 0] + n)
+            labs.append((lab, n))
             n += m
         if self.anchor_box is not None:
             b, idx = self.anchor_box
-            start = labs[b][idx]
+            start = labs[b][0][idx]
+            start = start + labs[b][1] if start > 0 else 0
         else:
             start = lab_c[self.anchor]
         r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
         c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
         graph = coo_matrix((np.ones(r.size, np.int8), (r, c)), shape=(n + 1, n + 1))
         _, comp = connected_components(graph, directed=False)
-        seed_labels = np.unique(np.concatenate(seeds))
-        return lab_c, labs, comp, int(start), seed_labels[seed_labels > 0]
+        is_seed = np.zeros(n + 1, bool)
+        is_seed[np.concatenate(seeds)] = True
+        is_seed[0] = False
+        return lab_c, labs, comp, int(start), is_seed
 
     def connected(self, weights: Weights, t: float, blocked: int | None = None) -> bool:
         """Whether the anchor reaches a seed through vertices with weight ``>= t``.
 
         ``blocked``: a box whose nodes are all taken as impassable (a diagnosis).
         """
-        _, _, comp, start, seeds = self._labels(weights, t, False, blocked)
-        return bool(start > 0 and seeds.size and np.any(comp[seeds] == comp[start]))
+        _, _, comp, start, is_seed = self._labels(weights, t, False, blocked)
+        return bool(start > 0 and np.any(is_seed & (comp == comp[start])))
 
     def component(self, weights: Weights, t: float, strict: bool = False
                   ) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -195,10 +213,10 @@ class Composite:
         """
         lab_c, labs, comp, start, _ = self._labels(weights, t, strict)
         if start == 0:
-            return np.zeros(lab_c.shape, bool), [np.zeros(lab.shape, bool) for lab in labs]
+            return np.zeros(lab_c.shape, bool), [np.zeros(lab.shape, bool) for lab, _ in labs]
         good = comp == comp[start]
         good[0] = False
-        return good[lab_c], [good[lab] for lab in labs]
+        return good[lab_c], [_local(good, lab, off) for lab, off in labs]
 
     def bottleneck(self, side: str, lo: float, hi: float, eps: float,
                    weights: Weights | None = None) -> tuple[float, float]:
@@ -232,3 +250,10 @@ class Composite:
     def limiting_boxes(self, weights: Weights, t: float) -> list[int]:
         """The boxes that every connection at level ``t`` passes through."""
         return [b for b in range(len(self.boxes)) if not self.connected(weights, t, blocked=b)]
+
+
+def _local(good: np.ndarray, lab: np.ndarray, offset: int) -> np.ndarray:
+    """The mask of the nodes of one grid whose global label (``lab + offset``) is ``good``."""
+    sub = good[offset:offset + int(lab.max(initial=0)) + 1].copy()
+    sub[0] = False  # label 0: not in the set
+    return sub[lab]
