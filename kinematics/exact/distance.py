@@ -44,7 +44,7 @@ from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.tolerances import FP_SLACK
 from cagegrasp.units import M_TO_MM, deg_to_rad
 
-BLOCK = 40  #: grid nodes per axis in one evaluation block (for culling)
+BLOCK = 24  #: grid nodes per axis in one evaluation block (for culling)
 
 
 @dataclass(frozen=True)
