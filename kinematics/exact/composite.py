@@ -50,6 +50,11 @@ from cagegrasp.tolerances import ANCHOR_ABOVE
 #: The weights of the composite graph: the coarse grid's and each neck box's (mm).
 Weights = tuple[np.ndarray, list[np.ndarray]]
 
+#: A bisection of :meth:`Composite.bottleneck` moves to the band graph (:class:`_Band`)
+#: once its bracket is this many times narrower than at the start (the band then
+#: holds a small share of the nodes; before, labelling the grids is cheaper).
+BAND_NARROWING = 32
+
 
 class Composite:
     """A coarse grid with nested fine boxes, vertex weights and threshold connectivity.
@@ -202,7 +207,12 @@ class Composite:
 
         ``blocked``: a box whose nodes are all taken as impassable (a diagnosis).
         """
-        _, _, comp, start, is_seed = self._labels(weights, t, False, blocked)
+        return self._connected(self._labels(weights, t, False, blocked))
+
+    @staticmethod
+    def _connected(labels) -> bool:
+        """Whether the anchor's component holds a seed, from :meth:`_labels`'s answer."""
+        _, _, comp, start, is_seed = labels
         return bool(start > 0 and np.any(is_seed & (comp == comp[start])))
 
     def component(self, weights: Weights, t: float, strict: bool = False
@@ -239,9 +249,18 @@ class Composite:
             step *= 2.0
             if lo < -1e6:
                 raise RuntimeError("the anchor never reaches a seed")
+        width, band, at_hi = hi - lo, None, None  # at_hi: the labels at level hi, if known
         while hi - lo > eps:
+            if band is None and hi - lo <= width / BAND_NARROWING:
+                band = _Band(self, w, lo, hi, at_hi)  # the same answers, on the band's nodes only
             mid = 0.5 * (lo + hi)
-            if self.connected(w, mid):
+            if band is not None:
+                ok = band.connected(mid)
+            else:
+                labels = self._labels(w, mid, False)
+                ok = self._connected(labels)
+                at_hi = at_hi if ok else labels
+            if ok:
                 lo = mid
             else:
                 hi = mid
@@ -257,3 +276,89 @@ def _local(good: np.ndarray, lab: np.ndarray, offset: int) -> np.ndarray:
     sub = good[offset:offset + int(lab.max(initial=0)) + 1].copy()
     sub[0] = False  # label 0: not in the set
     return sub[lab]
+
+
+class _Band:
+    """The composite graph for the levels ``t`` in ``[lo, hi]``, reduced to its band.
+
+    For such ``t`` the set ``{w >= t}`` holds every vertex of ``A = {w >= hi}`` and
+    no vertex with ``w < lo``; so the components of ``{w >= t}`` are those of the
+    graph whose vertices are the components of ``A`` (always present, each
+    connected at every such level) and the band vertices ``lo <= w < hi`` (present
+    where ``w >= t``), with the edges of the composite graph between them. A
+    component of ``A`` is a seed if it holds one. :meth:`connected` answers
+    :meth:`Composite.connected` at every ``t`` in ``[lo, hi]`` exactly, at the
+    cost of the band's vertices and edges instead of every node of every grid.
+    """
+
+    def __init__(self, comp: Composite, weights: Weights, lo: float, hi: float, labels=None):
+        """``labels``: :meth:`Composite._labels` at level ``hi`` (computed if None)."""
+        labels = labels if labels is not None else comp._labels(weights, hi, False)
+        lab_c, labs, gcomp, start, is_seed = labels
+        wc, wf = weights
+        self.n_always = int(gcomp.max()) + 1
+        grids = [(wc, lab_c, 0, comp._exterior, comp._seed_flat_c)]
+        grids += [(w, lab, off, None, box["seed_flat"])
+                  for w, (lab, off), box in zip(wf, labs, comp.boxes)]
+        count, vids, values, seeds, rows, cols = self.n_always, [], [], [], [], []
+        for w, lab, off, exterior, seed_flat in grids:
+            flat, labels = w.ravel(), lab.ravel()
+            always = labels > 0
+            band = np.greater_equal(flat, lo) & ~always
+            if exterior is not None:
+                band &= exterior.ravel()
+            at = np.flatnonzero(band)
+            vid = np.full(flat.size, -1, np.int64)
+            vid[always] = gcomp[labels[always] + off]
+            vid[at] = count + np.arange(at.size)
+            count += at.size
+            values.append(flat[at])
+            seeds.append(vid[seed_flat[band[seed_flat]]])
+            for r, c in _lattice_edges(w.shape, at, vid):
+                rows.append(r)
+                cols.append(c)
+            vids.append(vid)
+        for box, vid in zip(comp.boxes, vids[1:]):  # interface edges with a band end
+            ci, fi = box["pairs"]
+            a, c = vids[0][ci], vid[fi]
+            keep = (a >= 0) & (c >= 0) & ((a >= self.n_always) | (c >= self.n_always))
+            rows.append(a[keep])
+            cols.append(c[keep])
+        seeds.append(gcomp[np.flatnonzero(is_seed)])
+        if start > 0:
+            self.anchor = int(gcomp[start])
+        elif comp.anchor_box is not None:
+            b, idx = comp.anchor_box
+            self.anchor = int(vids[1 + b][np.ravel_multi_index(idx, comp.boxes[b]["grid"].shape)])
+        else:
+            self.anchor = int(vids[0][np.ravel_multi_index(comp.anchor, comp.coarse.shape)])
+        self.n, self.values = count, np.concatenate(values)
+        self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
+        self.seeds = np.unique(np.concatenate(seeds))
+
+    def connected(self, t: float) -> bool:
+        """:meth:`Composite.connected` at level ``t`` (``lo <= t <= hi``)."""
+        if self.anchor < 0:
+            return False
+        active = np.ones(self.n, bool)
+        active[self.n_always:] = np.greater_equal(self.values, t)
+        if not active[self.anchor]:
+            return False
+        keep = active[self.rows] & active[self.cols]
+        graph = coo_matrix((np.ones(int(keep.sum()), np.int8), (self.rows[keep], self.cols[keep])),
+                           shape=(self.n, self.n))
+        _, lab = connected_components(graph, directed=False)
+        seeds = self.seeds[active[self.seeds]]
+        return bool(np.any(lab[seeds] == lab[self.anchor]))
+
+
+def _lattice_edges(shape: tuple[int, ...], at: np.ndarray, vid: np.ndarray):
+    """The lattice edges from the nodes ``at`` (flat) to their present neighbours (``vid >= 0``)."""
+    coords = np.unravel_index(at, shape)
+    stride = 1
+    for ax in range(len(shape) - 1, -1, -1):
+        for step, ok in ((stride, coords[ax] < shape[ax] - 1), (-stride, coords[ax] > 0)):
+            p = at[ok]
+            q = vid[p + step]
+            yield vid[p][q >= 0], q[q >= 0]
+        stride *= shape[ax]
