@@ -23,7 +23,7 @@ a point where the object is placed (condition (6)); with ``E = esc(c*)``:
 * the grasp range is ``(max(E, S), F]``.
 
 Numerics: a coarse grid of spacing ``H`` (a fixed number of nodes over the
-domain), the escape field by reconstruction (:func:`escape_field`), fine boxes
+domain), the escape field at the anchor (:func:`escape_value`), fine boxes
 of spacing ``h`` at the necks (:func:`neck_boxes`) and the two-sided bottleneck
 bounds ``L <= E <= U`` of the composite graph (:mod:`cagegrasp.kinematics.exact.composite`),
 then :func:`pocket_sup` for ``F`` and ``S``. With ``h`` chosen so that
@@ -46,7 +46,7 @@ import numpy as np
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.budget import Budget, Tracker
 from cagegrasp.kinematics.exact.composite import Composite
-from cagegrasp.kinematics.exact.escape import escape_field, neck_boxes, pocket_sup
+from cagegrasp.kinematics.exact.escape import escape_value, neck_boxes, pocket_sup
 from cagegrasp.kinematics.exact.grid import Grid, subtract_box
 from cagegrasp.tolerances import (
     BISECT_EPS,
@@ -195,8 +195,7 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     a = tuple(int(i) for i in np.rint((np.asarray(p.anchor) - coarse.origin) / H))
     f_c = p.rigid.evaluate(coarse.axes(), p.dtype)
     seeds_c = p.seeds(coarse, f_c)
-    e_c = escape_field(f_c, seeds_c)
-    e_star = float(e_c[a])
+    e_star = escape_value(f_c, seeds_c, a)  # the escape field at the anchor
     aH, bH = coarse.edge_loss, coarse.cover
     kmax = max(1, math.ceil(H / hE - INDEX_ROUND))
     comp, L, U = None, -math.inf, math.inf

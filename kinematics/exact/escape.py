@@ -10,6 +10,8 @@ The three numerical steps of the exact checker (docs/geometry.md section 6):
   mask that agrees with the seed where the seed is set and has no regional
   maximum elsewhere, i.e. at node ``p`` the largest ``t`` such that ``p`` reaches
   a distant node through nodes with field ``>= t``: the bottleneck value.
+  :func:`escape_value` gives it at one node (the cage's anchor) by a bisection
+  over the field's values, each step one labelling.
 * :func:`neck_boxes`: where the escape routes of the anchor cross the band of
   levels that the coarse grid cannot resolve (the saddles), so that only there
   a fine grid is laid (:class:`cagegrasp.kinematics.exact.composite.Composite`).
@@ -57,6 +59,33 @@ def escape_field(f: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     low = f.min()
     seed = np.where(seeds, f, low)
     return reconstruction(seed, f, method="dilation", footprint=cross(f.ndim)).astype(f.dtype)
+
+
+def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> float:
+    """The bottleneck value of one node: :func:`escape_field` at ``index``, without the field.
+
+    The value is the largest ``t`` such that the node reaches a seed through nodes
+    with ``f >= t``; it is one of the values of ``f`` (the path's lowest node), at
+    most ``f`` at the node, and connectivity only shrinks as ``t`` grows, so a
+    bisection over the sorted distinct values of ``f`` finds it exactly: about
+    ``log2(nodes)`` labellings instead of sorting and flooding the whole grid.
+    With no seed it is the lowest value, as the reconstruction gives.
+    """
+    values = np.unique(f[f <= f[tuple(index)]])
+    struct = cross(f.ndim)
+
+    def reaches(v) -> bool:
+        lab, _ = ndi.label(f >= v, struct)
+        key = lab[tuple(index)]
+        return bool(key > 0 and np.any(lab[seeds] == key))
+
+    lo, hi = 0, values.size  # reaches(values[lo]) unless there is no seed; not values[hi]
+    if not reaches(values[0]):
+        return float(values[0])
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if reaches(values[mid]) else (lo, mid)
+    return float(values[lo])
 
 
 def component_of(mask: np.ndarray, index: tuple[int, ...], struct: np.ndarray | None = None) -> np.ndarray:
