@@ -301,6 +301,10 @@ class _Band:
         grids += [(w, lab, off, None, box["seed_flat"])
                   for w, (lab, off), box in zip(wf, labs, comp.boxes)]
         count, vids, values, seeds, rows, cols = self.n_always, [], [], [], [], []
+        # vertex ids: int32 where they fit (4 bytes a node while the band is built,
+        # no more than the per-query masks of a labelling: BYTES_PER_NODE holds)
+        total = count + wc.size + sum(w.size for w in wf)
+        id_type = np.int32 if total < np.iinfo(np.int32).max else np.int64
         for w, lab, off, exterior, seed_flat in grids:
             flat, labels = w.ravel(), lab.ravel()
             always = labels > 0
@@ -308,9 +312,9 @@ class _Band:
             if exterior is not None:
                 band &= exterior.ravel()
             at = np.flatnonzero(band)
-            vid = np.full(flat.size, -1, np.int64)
+            vid = np.full(flat.size, -1, id_type)
             vid[always] = gcomp[labels[always] + off]
-            vid[at] = count + np.arange(at.size)
+            vid[at] = count + np.arange(at.size, dtype=id_type)
             count += at.size
             values.append(flat[at])
             seeds.append(vid[seed_flat[band[seed_flat]]])

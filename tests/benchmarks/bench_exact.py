@@ -5,7 +5,8 @@ Not collected by pytest. For each case the optimised checker (``method="refined"
 and the plain baseline (``method="full"``: one uniform grid at the fine spacing
 over the same domain, the same bound) are timed in the same run; the table gives
 the median wall time of the runs, the peak traced memory of one extra run
-(tracemalloc, numpy's arrays included), the bound reached and the ratios.
+(tracemalloc, numpy's arrays included), the bound reached and the ratios; below
+it, the refined times in speed units (measured before and after the runs).
 
 Cases: the bundled hand maeda2012 at q1 = 0, q2 = 30 deg within 0.25 mm (targets:
 <= 1 s, <= 1 GiB) and the planar Section III-B formation within 0.1 mm (<= 0.2 s).
@@ -20,12 +21,17 @@ import statistics
 import sys
 import time
 import tracemalloc
+from pathlib import Path
 
 from cagegrasp.design.hand import load_design
 from cagegrasp.design.planar import equilateral
 from cagegrasp.kinematics.exact import exact_grasp_range, exact_grasp_range_2d
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from speed_unit import unit as speed_unit  # noqa: E402  (the benchmarks' shared speed unit)
+
 MIB = 1024.0 * 1024.0
+
 
 
 def _cases():
@@ -60,6 +66,7 @@ def main(argv=None) -> int:
     ap.add_argument("--baseline-runs", type=int, default=1, help="timed runs of the baseline")
     ap.add_argument("--skip-baseline", action="store_true", help="time the optimised checker only")
     args = ap.parse_args(argv)
+    unit_before = speed_unit()
     rows = []
     for name, fn in _cases():
         t_opt, m_opt, r_opt = _measure(fn, "refined", args.runs)
@@ -80,8 +87,11 @@ def main(argv=None) -> int:
         else:
             print(f"{name:36s} {t:10.3f} {m:8.1f} {b:7.3f} | {tf:9.2f} {mf:8.1f} {bf:7.3f} | "
                   f"{tf / t:7.1f} {mf / m:7.1f}")
+    unit = statistics.median([unit_before, speed_unit()])
     print(f"\nmedian of {args.runs} runs (refined), {args.baseline_runs} (full); memory: "
           "tracemalloc peak of one run")
+    print(f"speed unit {unit * 1e6:.2f} us (before {unit_before * 1e6:.2f} us); refined in units: "
+          + ", ".join(f"{name.split(' at ')[0]} {t / unit:.0f}" for (name, t, *_), _ in rows))
     return 0
 
 
