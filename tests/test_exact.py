@@ -432,3 +432,57 @@ def test_condition_24_is_not_sufficient(base, changes, q1, q2, radius):
     z = _axis_witness(d, q1, q2, radius, res)
     assert z is not None and z < pose_quantities(d, q1, q2).h_star
     assert res.soft_sup - res.soft_bound > radius
+
+
+def test_escape_value_is_the_reconstruction_at_the_node():
+    """The anchor's escape value by bisection equals skimage's reconstruction (a second method)."""
+    from cagegrasp.kinematics.exact.escape import escape_field, escape_value
+    rng = np.random.default_rng(3)
+    for trial in range(12):
+        shape = (9, 8, 7) if trial % 2 else (13, 11)
+        f = rng.normal(0.0, 1.0, shape).astype(np.float32)
+        if trial % 3 == 0:  # ties
+            f = np.round(f, 1)
+        seeds = np.zeros(shape, bool)
+        if trial != 5:  # trial 5: no seed at all (the lowest value everywhere)
+            seeds[0] = True
+        e = escape_field(f, seeds)
+        for idx in [tuple(int(rng.integers(n)) for n in shape) for _ in range(6)]:
+            assert escape_value(f, seeds, idx) == float(e[idx])
+
+
+def test_band_graph_answers_as_the_full_labelling():
+    """The bisection's band graph gives the composite graph's connectivity at every level of its bracket."""
+    from cagegrasp.kinematics.exact import DiscSet
+    from cagegrasp.kinematics.exact.composite import Composite, _Band
+    from cagegrasp.kinematics.exact.escape import escape_value, neck_boxes
+    from cagegrasp.kinematics.exact.grid import Grid
+    turn = math.radians(35.0)  # escape routes oblique to the grid
+    rot = np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]])
+    centres = DiscSystem(100.0, 130.0, 400.0, 330.0, 370.0).centres() @ rot.T
+    rigid = DiscSet(centres, 100.0)
+    lower, upper = centres.min(axis=0) - 100.0, centres.max(axis=0) + 100.0
+
+    def seeds(grid, f):
+        x, y = grid.axes()
+        out = ((x < lower[0]) | (x > upper[0]))[:, None] | ((y < lower[1]) | (y > upper[1]))[None, :]
+        return np.broadcast_to(out, f.shape)
+
+    H = 8.0
+    coarse = Grid.aligned(centres.mean(axis=0), lower - 2 * H, upper + 2 * H, H)
+    f_c = rigid.evaluate(coarse.axes())
+    seeds_c = seeds(coarse, f_c)
+    a = tuple(int(i) for i in np.rint((centres.mean(axis=0) - coarse.origin) / H))
+    e = escape_value(f_c, seeds_c, a)
+    boxes = [(lo, hi, 3) for lo, hi, _ in neck_boxes(f_c, seeds_c, a, e - 2 * H, e + H, margin=1)]
+    comp = Composite(coarse, f_c, seeds_c, boxes, rigid.evaluate, seeds, a, 2e-3)
+    # the anchor lies in a box that holds no seed: every route leaves it by interface edges
+    assert comp.anchor_box is not None and all(box["seed_flat"].size == 0 for box in comp.boxes)
+    for side in ("lower", "upper"):
+        w = comp.weights(side)
+        lo, hi = comp.bottleneck(side, e - 2 * H, e + 2 * H, 1e-3)
+        for width in (0.5, 5.0, 40.0):
+            band = _Band(comp, w, lo - width, hi + width)
+            levels = np.linspace(lo - width, hi + width, 41).tolist() + [lo, hi]
+            assert [band.connected(t) for t in levels] == [comp.connected(w, t) for t in levels]
+            assert band.connected(lo)
