@@ -486,3 +486,28 @@ def test_band_graph_answers_as_the_full_labelling():
             levels = np.linspace(lo - width, hi + width, 41).tolist() + [lo, hi]
             assert [band.connected(t) for t in levels] == [comp.connected(w, t) for t in levels]
             assert band.connected(lo)
+
+
+def test_interface_pairs_match_the_definition_in_exact_arithmetic():
+    """Each fine node of an open face joins the nearest coarse nodes within (1 + 1/k)/2 (fractions)."""
+    import itertools
+    from fractions import Fraction
+
+    from cagegrasp.kinematics.exact.grid import interface_pairs, open_faces
+    for k, span, lo, cshape in [(1, (2, 3), (1, 0), (5, 4)), (2, (2, 2, 1), (1, 1, 0), (4, 4, 3)),
+                                (3, (1, 2, 2), (0, 1, 1), (3, 4, 4)), (4, (3, 2), (1, 2), (5, 4))]:
+        lo, span = np.array(lo), np.array(span)
+        faces = open_faces(lo, lo + span, cshape)
+        fine = tuple(int(n) for n in span * k + 1)
+        want = set()
+        for f in itertools.product(*[range(n) for n in fine]):
+            if not any(f[ax] == (0 if side == 0 else fine[ax] - 1) for ax, side in faces):
+                continue
+            c = [Fraction(i, k) for i in f]
+            near = [sorted({math.floor(x), math.ceil(x)}) for x in c]
+            for v in itertools.product(*near):
+                if all(abs(x - y) <= Fraction(k + 1, 2 * k) for x, y in zip(c, v)):
+                    want.add((tuple(int(y) + int(o) for y, o in zip(v, lo)), f))
+        ci, fi = interface_pairs(fine, k, lo, faces)
+        got = {(tuple(int(x) for x in a), tuple(int(x) for x in b)) for a, b in zip(ci, fi)}
+        assert got == want

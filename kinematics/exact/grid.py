@@ -12,7 +12,6 @@ where the bounds are derived.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -98,25 +97,37 @@ def interface_pairs(fine_shape: Sequence[int], k: int, lo: np.ndarray,
     Each fine node on an open face is joined to the coarse nodes within
     ``(1 + 1/k) / 2`` coarse spacings in every coordinate (they lie on the same
     face). A fine node at a coarse position is joined to that coarse node only.
+    The condition holds coordinate by coordinate, so a face's pairs are the
+    product of the pairs of its axes (:func:`_axis_pairs`); a node on two faces
+    appears once per face.
     """
-    fine_shape = np.asarray(fine_shape)
+    fine_shape = [int(n) for n in fine_shape]
     d = len(fine_shape)
-    tol = 0.5 * (1.0 + 1.0 / k) + INDEX_ROUND
     pc, pf = [], []
+    along = [_axis_pairs(n, k) for n in fine_shape]
     for ax, side in faces:
-        sub = tuple(int(n) for i, n in enumerate(fine_shape) if i != ax)
-        idx = np.indices(sub).reshape(d - 1, -1)
-        f_idx = np.insert(idx, ax, 0 if side == 0 else fine_shape[ax] - 1, axis=0).T
-        c = f_idx / k
-        lo_c, hi_c = np.floor(c + INDEX_ROUND), np.ceil(c - INDEX_ROUND)
-        for choice in itertools.product((0, 1), repeat=d):
-            v = np.where(np.array(choice, bool), hi_c, lo_c)
-            ok = np.all(np.abs(c - v) <= tol, axis=1)
-            pc.append(v[ok].astype(np.int64) + np.asarray(lo))
-            pf.append(f_idx[ok])
+        axes = list(along)
+        i = 0 if side == 0 else fine_shape[ax] - 1  # a coarse position: i = k * (i // k)
+        axes[ax] = (np.array([i]), np.array([i // k]))
+        pick = [g.ravel() for g in np.meshgrid(*[np.arange(f.size) for f, _ in axes], indexing="ij")]
+        pf.append(np.stack([f[p] for (f, _), p in zip(axes, pick)], axis=1))
+        pc.append(np.stack([c[p] for (_, c), p in zip(axes, pick)], axis=1) + np.asarray(lo))
     if not pc:
         return np.zeros((0, d), np.int64), np.zeros((0, d), np.int64)
     return np.concatenate(pc), np.concatenate(pf)
+
+
+def _axis_pairs(n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Along one axis of ``n`` fine nodes: ``(fine index, coarse index)`` within ``(1 + 1/k) / 2``.
+
+    Fine node ``i = q k + r`` lies ``r / k`` coarse spacings above coarse node ``q``
+    and ``(k - r) / k`` below ``q + 1``: within ``(k + 1) / (2k)`` of ``q`` iff
+    ``2 r <= k + 1``, of ``q + 1`` (for ``r > 0``) iff ``2 r >= k - 1``.
+    """
+    i = np.arange(n, dtype=np.int64)
+    q, r = np.divmod(i, k)
+    low, high = 2 * r <= k + 1, (r > 0) & (2 * r >= k - 1)
+    return np.concatenate([i[low], i[high]]), np.concatenate([q[low], q[high] + 1])
 
 
 def subtract_box(b: tuple[ArrayLike, ArrayLike], a: tuple[ArrayLike, ArrayLike]
