@@ -50,6 +50,11 @@ from cagegrasp.tolerances import ANCHOR_ABOVE
 #: The weights of the composite graph: the coarse grid's and each neck box's (mm).
 Weights = tuple[np.ndarray, list[np.ndarray]]
 
+#: A bisection of :meth:`Composite.bottleneck` moves to the band graph (:class:`_Band`)
+#: once its bracket is this many times narrower than at the start (the band then
+#: holds a small share of the nodes; before, labelling the grids is cheaper).
+BAND_NARROWING = 32
+
 
 class Composite:
     """A coarse grid with nested fine boxes, vertex weights and threshold connectivity.
@@ -97,7 +102,12 @@ class Composite:
             sl = [slice(None)] * len(lo)
             sl[ax] = 0 if side == 0 else -1
             inner[tuple(sl)] = False
-        return {"lo": lo, "hi": hi, "k": k, "grid": g, "f": f, "seeds": self.seeds_rule(g, f),
+        # the seeds as flat indices (int32 where they fit: at most 4 bytes a node,
+        # less than the per-query masks they replace, so BYTES_PER_NODE still holds)
+        seed_flat = np.flatnonzero(self.seeds_rule(g, f))
+        if g.size < np.iinfo(np.int32).max:
+            seed_flat = seed_flat.astype(np.int32)
+        return {"lo": lo, "hi": hi, "k": k, "grid": g, "f": f, "seed_flat": seed_flat,
                 "pairs": (cflat, fflat), "kind": kind.reshape(g.shape), "inner": inner}
 
     def refine_box(self, b: int, k: int) -> None:
@@ -117,6 +127,8 @@ class Composite:
             if np.all(a >= lo) and np.all(a <= hi) and box["inner"][tuple(a - lo)]:
                 self.anchor_box = (b, tuple(int(v) for v in (a - lo) * k))
         self.n_fine = sum(box["grid"].size for box in self.boxes)
+        self._exterior = ~self.interior
+        self._seed_flat_c = np.flatnonzero(self.seeds_c & self._exterior)
 
     @property
     def fine(self) -> list[Grid]:
@@ -148,44 +160,60 @@ class Composite:
         return wc, out
 
     def _labels(self, weights, t: float, strict: bool, blocked=None):
+        """Labels of ``{w >= t}`` (``{w > t}`` if ``strict``) on every grid, joined into components.
+
+        Returns ``(lab_c, [(box labels, offset)], comp, start, is_seed)``: the coarse
+        labels; each box's own labels (label ``l > 0`` of box ``b`` is the global
+        label ``l + offset``); ``comp[global label]`` its component in the composite
+        graph; the anchor's global label (0: not in the set); and ``is_seed[global
+        label]``, whether the label holds a seed.
+        """
         wc, wf = weights
-        okc = (wc > t) if strict else (wc >= t)
-        okc[self.interior] = False
+        okc = np.greater(wc, t) if strict else np.greater_equal(wc, t)
+        okc &= self._exterior
         lab_c, n = ndi.label(okc, self.struct)
-        labs, rows, cols, seeds = [], [], [], [lab_c[self.seeds_c & okc]]
+        labs, rows, cols, seeds = [], [], [], [lab_c.ravel()[self._seed_flat_c]]
         for b, (w, box) in enumerate(zip(wf, self.boxes)):
-            okf = (w > t) if strict else (w >= t)
+            okf = np.greater(w, t) if strict else np.greater_equal(w, t)
             if b == blocked:
                 okf[:] = False
             lab, m = ndi.label(okf, self.struct)
-            lab = np.where(lab > 0, lab + n, 0)
             ci, fi = box["pairs"]
             a, c = lab_c.ravel()[ci], lab.ravel()[fi]
             keep = (a > 0) & (c > 0)
             rows.append(a[keep])
-            cols.append(c[keep])
-            seeds.append(lab[box["seeds"] & okf])
-            labs.append(lab)
+            cols.append(c[keep] + n)
+            box_seeds = lab.ravel()[box["seed_flat"]]
+            seeds.append(box_seeds[box_seeds > 0] + n)
+            labs.append((lab, n))
             n += m
         if self.anchor_box is not None:
             b, idx = self.anchor_box
-            start = labs[b][idx]
+            start = labs[b][0][idx]
+            start = start + labs[b][1] if start > 0 else 0
         else:
             start = lab_c[self.anchor]
         r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
         c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
         graph = coo_matrix((np.ones(r.size, np.int8), (r, c)), shape=(n + 1, n + 1))
         _, comp = connected_components(graph, directed=False)
-        seed_labels = np.unique(np.concatenate(seeds))
-        return lab_c, labs, comp, int(start), seed_labels[seed_labels > 0]
+        is_seed = np.zeros(n + 1, bool)
+        is_seed[np.concatenate(seeds)] = True
+        is_seed[0] = False
+        return lab_c, labs, comp, int(start), is_seed
 
     def connected(self, weights: Weights, t: float, blocked: int | None = None) -> bool:
         """Whether the anchor reaches a seed through vertices with weight ``>= t``.
 
         ``blocked``: a box whose nodes are all taken as impassable (a diagnosis).
         """
-        _, _, comp, start, seeds = self._labels(weights, t, False, blocked)
-        return bool(start > 0 and seeds.size and np.any(comp[seeds] == comp[start]))
+        return self._connected(self._labels(weights, t, False, blocked))
+
+    @staticmethod
+    def _connected(labels) -> bool:
+        """Whether the anchor's component holds a seed, from :meth:`_labels`'s answer."""
+        _, _, comp, start, is_seed = labels
+        return bool(start > 0 and np.any(is_seed & (comp == comp[start])))
 
     def component(self, weights: Weights, t: float, strict: bool = False
                   ) -> tuple[np.ndarray, list[np.ndarray]]:
@@ -195,10 +223,10 @@ class Composite:
         """
         lab_c, labs, comp, start, _ = self._labels(weights, t, strict)
         if start == 0:
-            return np.zeros(lab_c.shape, bool), [np.zeros(lab.shape, bool) for lab in labs]
+            return np.zeros(lab_c.shape, bool), [np.zeros(lab.shape, bool) for lab, _ in labs]
         good = comp == comp[start]
         good[0] = False
-        return good[lab_c], [good[lab] for lab in labs]
+        return good[lab_c], [_local(good, lab, off) for lab, off in labs]
 
     def bottleneck(self, side: str, lo: float, hi: float, eps: float,
                    weights: Weights | None = None) -> tuple[float, float]:
@@ -221,9 +249,18 @@ class Composite:
             step *= 2.0
             if lo < -1e6:
                 raise RuntimeError("the anchor never reaches a seed")
+        width, band, at_hi = hi - lo, None, None  # at_hi: the labels at level hi, if known
         while hi - lo > eps:
+            if band is None and hi - lo <= width / BAND_NARROWING:
+                band = _Band(self, w, lo, hi, at_hi)  # the same answers, on the band's nodes only
             mid = 0.5 * (lo + hi)
-            if self.connected(w, mid):
+            if band is not None:
+                ok = band.connected(mid)
+            else:
+                labels = self._labels(w, mid, False)
+                ok = self._connected(labels)
+                at_hi = at_hi if ok else labels
+            if ok:
                 lo = mid
             else:
                 hi = mid
@@ -232,3 +269,100 @@ class Composite:
     def limiting_boxes(self, weights: Weights, t: float) -> list[int]:
         """The boxes that every connection at level ``t`` passes through."""
         return [b for b in range(len(self.boxes)) if not self.connected(weights, t, blocked=b)]
+
+
+def _local(good: np.ndarray, lab: np.ndarray, offset: int) -> np.ndarray:
+    """The mask of the nodes of one grid whose global label (``lab + offset``) is ``good``."""
+    sub = good[offset:offset + int(lab.max(initial=0)) + 1].copy()
+    sub[0] = False  # label 0: not in the set
+    return sub[lab]
+
+
+class _Band:
+    """The composite graph for the levels ``t`` in ``[lo, hi]``, reduced to its band.
+
+    For such ``t`` the set ``{w >= t}`` holds every vertex of ``A = {w >= hi}`` and
+    no vertex with ``w < lo``; so the components of ``{w >= t}`` are those of the
+    graph whose vertices are the components of ``A`` (always present, each
+    connected at every such level) and the band vertices ``lo <= w < hi`` (present
+    where ``w >= t``), with the edges of the composite graph between them. A
+    component of ``A`` is a seed if it holds one. :meth:`connected` answers
+    :meth:`Composite.connected` at every ``t`` in ``[lo, hi]`` exactly, at the
+    cost of the band's vertices and edges instead of every node of every grid.
+    """
+
+    def __init__(self, comp: Composite, weights: Weights, lo: float, hi: float, labels=None):
+        """``labels``: :meth:`Composite._labels` at level ``hi`` (computed if None)."""
+        labels = labels if labels is not None else comp._labels(weights, hi, False)
+        lab_c, labs, gcomp, start, is_seed = labels
+        wc, wf = weights
+        self.n_always = int(gcomp.max()) + 1
+        grids = [(wc, lab_c, 0, comp._exterior, comp._seed_flat_c)]
+        grids += [(w, lab, off, None, box["seed_flat"])
+                  for w, (lab, off), box in zip(wf, labs, comp.boxes)]
+        count, vids, values, seeds, rows, cols = self.n_always, [], [], [], [], []
+        # vertex ids: int32 where they fit (4 bytes a node while the band is built,
+        # no more than the per-query masks of a labelling: BYTES_PER_NODE holds)
+        total = count + wc.size + sum(w.size for w in wf)
+        id_type = np.int32 if total < np.iinfo(np.int32).max else np.int64
+        for w, lab, off, exterior, seed_flat in grids:
+            flat, labels = w.ravel(), lab.ravel()
+            always = labels > 0
+            band = np.greater_equal(flat, lo) & ~always
+            if exterior is not None:
+                band &= exterior.ravel()
+            at = np.flatnonzero(band)
+            vid = np.full(flat.size, -1, id_type)
+            vid[always] = gcomp[labels[always] + off]
+            vid[at] = count + np.arange(at.size, dtype=id_type)
+            count += at.size
+            values.append(flat[at])
+            seeds.append(vid[seed_flat[band[seed_flat]]])
+            for r, c in _lattice_edges(w.shape, at, vid):
+                rows.append(r)
+                cols.append(c)
+            vids.append(vid)
+        for box, vid in zip(comp.boxes, vids[1:]):  # interface edges with a band end
+            ci, fi = box["pairs"]
+            a, c = vids[0][ci], vid[fi]
+            keep = (a >= 0) & (c >= 0) & ((a >= self.n_always) | (c >= self.n_always))
+            rows.append(a[keep])
+            cols.append(c[keep])
+        seeds.append(gcomp[np.flatnonzero(is_seed)])
+        if start > 0:
+            self.anchor = int(gcomp[start])
+        elif comp.anchor_box is not None:
+            b, idx = comp.anchor_box
+            self.anchor = int(vids[1 + b][np.ravel_multi_index(idx, comp.boxes[b]["grid"].shape)])
+        else:
+            self.anchor = int(vids[0][np.ravel_multi_index(comp.anchor, comp.coarse.shape)])
+        self.n, self.values = count, np.concatenate(values)
+        self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
+        self.seeds = np.unique(np.concatenate(seeds))
+
+    def connected(self, t: float) -> bool:
+        """:meth:`Composite.connected` at level ``t`` (``lo <= t <= hi``)."""
+        if self.anchor < 0:
+            return False
+        active = np.ones(self.n, bool)
+        active[self.n_always:] = np.greater_equal(self.values, t)
+        if not active[self.anchor]:
+            return False
+        keep = active[self.rows] & active[self.cols]
+        graph = coo_matrix((np.ones(int(keep.sum()), np.int8), (self.rows[keep], self.cols[keep])),
+                           shape=(self.n, self.n))
+        _, lab = connected_components(graph, directed=False)
+        seeds = self.seeds[active[self.seeds]]
+        return bool(np.any(lab[seeds] == lab[self.anchor]))
+
+
+def _lattice_edges(shape: tuple[int, ...], at: np.ndarray, vid: np.ndarray):
+    """The lattice edges from the nodes ``at`` (flat) to their present neighbours (``vid >= 0``)."""
+    coords = np.unravel_index(at, shape)
+    stride = 1
+    for ax in range(len(shape) - 1, -1, -1):
+        for step, ok in ((stride, coords[ax] < shape[ax] - 1), (-stride, coords[ax] > 0)):
+            p = at[ok]
+            q = vid[p + step]
+            yield vid[p][q >= 0], q[q >= 0]
+        stride *= shape[ax]

@@ -23,7 +23,7 @@ a point where the object is placed (condition (6)); with ``E = esc(c*)``:
 * the grasp range is ``(max(E, S), F]``.
 
 Numerics: a coarse grid of spacing ``H`` (a fixed number of nodes over the
-domain), the escape field by reconstruction (:func:`escape_field`), fine boxes
+domain), the escape field at the anchor (:func:`escape_value`), fine boxes
 of spacing ``h`` at the necks (:func:`neck_boxes`) and the two-sided bottleneck
 bounds ``L <= E <= U`` of the composite graph (:mod:`cagegrasp.kinematics.exact.composite`),
 then :func:`pocket_sup` for ``F`` and ``S``. With ``h`` chosen so that
@@ -46,7 +46,7 @@ import numpy as np
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.budget import Budget, Tracker
 from cagegrasp.kinematics.exact.composite import Composite
-from cagegrasp.kinematics.exact.escape import escape_field, neck_boxes, pocket_sup
+from cagegrasp.kinematics.exact.escape import escape_value, neck_boxes, pocket_sup
 from cagegrasp.kinematics.exact.grid import Grid, subtract_box
 from cagegrasp.tolerances import (
     BISECT_EPS,
@@ -195,8 +195,7 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     a = tuple(int(i) for i in np.rint((np.asarray(p.anchor) - coarse.origin) / H))
     f_c = p.rigid.evaluate(coarse.axes(), p.dtype)
     seeds_c = p.seeds(coarse, f_c)
-    e_c = escape_field(f_c, seeds_c)
-    e_star = float(e_c[a])
+    e_star = escape_value(f_c, seeds_c, a)  # the escape field at the anchor
     aH, bH = coarse.edge_loss, coarse.cover
     kmax = max(1, math.ceil(H / hE - INDEX_ROUND))
     comp, L, U = None, -math.inf, math.inf
@@ -226,11 +225,12 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     kS = max(1, math.ceil(2.0 * H / hS - INDEX_ROUND))  # half the needed spacing: boxes are small
     for name, body in (("fit", p.fit), ("soft", p.soft)):
         tracker.clock()
-        g_c = body.evaluate(coarse.axes(), p.dtype)
+        g_field = _Typed(body, p.dtype, p.rigid)
+        g_c = g_field.evaluate_over(f_c, coarse.axes())
         alive = base + comp.n_fine
         room = max(0, min(tracker.budget.live_nodes - alive,
                           tracker.budget.laid_nodes - tracker.laid))
-        r = pocket_sup(coarse, g_c, zone_c, certain, necks, _Typed(body, p.dtype), _Typed(p.rigid, p.dtype),
+        r = pocket_sup(coarse, g_c, zone_c, certain, necks, g_field, _Typed(p.rigid, p.dtype),
                        kS, U, fp, max_nodes=min(POCKET_NODES, room))
         tracker.lay(alive + r["nodes"], r["nodes"])
         if r["k"] < kS and room < POCKET_NODES:  # the budget, not POCKET_NODES, lowered k
@@ -337,13 +337,32 @@ def _fit_budget(boxes, max_nodes: int = MAX_FINE_NODES):
 
 
 class _Typed:
-    """A field evaluated in a fixed dtype."""
+    """A field evaluated in a fixed dtype, reusing the values of a ``base`` field it contains.
 
-    def __init__(self, body, dtype):
+    If the bodies are ``base`` itself, or ``base`` plus more (a union:
+    ``field = min(field_base, field_rest)``), :meth:`evaluate_over` takes the base
+    field's values on the same grid and evaluates only the rest.
+    """
+
+    def __init__(self, body, dtype, base=None):
         self.body, self.dtype = body, dtype
+        self.same = base is not None and body is base
+        self.rest = body.beyond(base) if base is not None and hasattr(body, "beyond") else None
 
     def evaluate(self, axes):
         return self.body.evaluate(axes, self.dtype)
 
+    def evaluate_over(self, base_values, axes):
+        """The field on ``axes`` given the base field's values there (the same nodes)."""
+        if self.same:
+            return base_values
+        if self.rest is None:
+            return self.evaluate(axes)
+        return np.minimum(base_values, self.rest.evaluate(axes, self.dtype))
+
     def at_points(self, pts):
         return self.body.at_points(pts)
+
+    def at_nodes(self, axes, mask):
+        """The field (float64) at the masked nodes of a grid (``body.at_nodes``)."""
+        return self.body.at_nodes(axes, mask)

@@ -10,6 +10,8 @@ The three numerical steps of the exact checker (docs/geometry.md section 6):
   mask that agrees with the seed where the seed is set and has no regional
   maximum elsewhere, i.e. at node ``p`` the largest ``t`` such that ``p`` reaches
   a distant node through nodes with field ``>= t``: the bottleneck value.
+  :func:`escape_value` gives it at one node (the cage's anchor) by a bisection
+  over the field's values, each step one labelling.
 * :func:`neck_boxes`: where the escape routes of the anchor cross the band of
   levels that the coarse grid cannot resolve (the saddles), so that only there
   a fine grid is laid (:class:`cagegrasp.kinematics.exact.composite.Composite`).
@@ -43,6 +45,10 @@ class Field(Protocol):
 
     def at_points(self, points: np.ndarray) -> np.ndarray: ...
 
+    def at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray) -> np.ndarray: ...
+
+    def evaluate_over(self, base_values: np.ndarray, axes: Sequence[np.ndarray]) -> np.ndarray: ...
+
 #: Neck detection: a node is on a route if its route length (coarse steps) is
 #: within NECK_SLACK of the route length at the nearest bisector node.
 NECK_SLACK = 4
@@ -53,6 +59,33 @@ def escape_field(f: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     low = f.min()
     seed = np.where(seeds, f, low)
     return reconstruction(seed, f, method="dilation", footprint=cross(f.ndim)).astype(f.dtype)
+
+
+def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> float:
+    """The bottleneck value of one node: :func:`escape_field` at ``index``, without the field.
+
+    The value is the largest ``t`` such that the node reaches a seed through nodes
+    with ``f >= t``; it is one of the values of ``f`` (the path's lowest node), at
+    most ``f`` at the node, and connectivity only shrinks as ``t`` grows, so a
+    bisection over the sorted distinct values of ``f`` finds it exactly: about
+    ``log2(nodes)`` labellings instead of sorting and flooding the whole grid.
+    With no seed it is the lowest value, as the reconstruction gives.
+    """
+    values = np.unique(f[f <= f[tuple(index)]])
+    struct = cross(f.ndim)
+
+    def reaches(v) -> bool:
+        lab, _ = ndi.label(f >= v, struct)
+        key = lab[tuple(index)]
+        return bool(key > 0 and np.any(lab[seeds] == key))
+
+    lo, hi = 0, values.size  # reaches(values[lo]) unless there is no seed; not values[hi]
+    if not reaches(values[0]):
+        return float(values[0])
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (mid, hi) if reaches(values[mid]) else (lo, mid)
+    return float(values[lo])
 
 
 def component_of(mask: np.ndarray, index: tuple[int, ...], struct: np.ndarray | None = None) -> np.ndarray:
@@ -210,7 +243,9 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         certain: coarse nodes known to lie in ``Q``.
         necks: ``[(grid, f on it, zone mask, certain mask)]`` for the neck boxes.
         g_field, f_field: ``g`` and the pocket's own field ``f`` (``.evaluate(axes)``,
-            ``.at_points(points)``).
+            ``.at_points(points)``, ``.at_nodes(axes, mask)``: at the masked nodes
+            of a grid, float64); ``g_field.evaluate_over(f_values, axes)`` gives ``g``
+            from ``f``'s values on the same nodes (``g``'s bodies contain ``f``'s).
         k: subdivision of the boxes laid around the candidates for the maximum.
         escape_hi: ``U``; a fine node joined to a certain node through fine nodes with
             ``f - h/2 > U`` lies in ``Q``.
@@ -235,10 +270,10 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     for grid, f_n, _, c_n in necks:  # certain neck nodes where g (<= f) could raise lo
         sel = c_n & (f_n > lo)
         if sel.any():
-            pts = np.stack([a[i] for a, i in zip(grid.axes(), np.nonzero(sel))], axis=1)
-            vals = g_field.at_points(pts)
+            vals = g_field.at_nodes(grid.axes(), sel)
             if float(vals.max()) > lo:
-                lo, witness = float(vals.max()), pts[int(np.argmax(vals))]
+                j = int(np.argmax(vals))
+                lo, witness = float(vals.max()), np.array([a[i[j]] for a, i in zip(grid.axes(), np.nonzero(sel))])
     cand = zone & (g_c + bH + fp > lo)
     lab, _ = ndi.label(cand, np.ones((3,) * g_c.ndim, bool))
     top = np.array(g_c.shape) - 1
@@ -257,7 +292,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     for blo, bhi in boxes:
         g = coarse.box(blo, bhi, k)
         axes = g.axes()
-        gf, ff = g_field.evaluate(axes), f_field.evaluate(axes)
+        ff = f_field.evaluate(axes)
+        gf = g_field.evaluate_over(ff, axes)  # g's bodies contain f's
         nodes += g.size
         inner = np.ones(tuple(bhi - blo + 1), bool)  # coarse nodes the box covers
         for axis, side in open_faces(blo, bhi, g_c.shape):
@@ -282,7 +318,6 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     for grid, f_n, z_n, _ in necks:  # g <= f; evaluate g only where f could raise hi
         sel = z_n & (f_n + np.float32(grid.cover + fp) > hi)
         if sel.any():
-            pts = np.stack([a[i] for a, i in zip(grid.axes(), np.nonzero(sel))], axis=1)
-            hi = max(hi, float(g_field.at_points(pts).max()) + grid.cover + fp)
+            hi = max(hi, float(g_field.at_nodes(grid.axes(), sel).max()) + grid.cover + fp)
     return {"lo": lo, "hi": hi, "boxes": len(boxes), "nodes": nodes, "k": k,
             "witness": None if witness is None else tuple(float(v) for v in np.ravel(witness))}
