@@ -70,9 +70,9 @@ def cluster(tmp_path_factory):
         for p in reversed(procs):
             if p.poll() is None:
                 p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=20)
+        for p in procs:  # a worker still inside a cancelled task may not stop on SIGTERM:
+            try:             # nothing is asserted about the shutdown, so 5 s then SIGKILL
+                p.wait(timeout=5)
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
