@@ -51,7 +51,7 @@ import functools
 import math
 import threading
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
@@ -70,6 +70,7 @@ from cagegrasp.units import deg_to_rad
 
 if TYPE_CHECKING:
     from cagegrasp.design.hand import HandDesign
+    from cagegrasp.optimize.evaluate import FastQuantities
 
 SQRT3 = math.sqrt(3.0)
 #: Label changes of the on-axis envelope the Function locates (``S_axis``); a pose
@@ -293,26 +294,12 @@ def pose_function(design: HandDesign, slots: int = CROSSING_SLOTS) -> ca.Functio
     return _build(*template_key(design), slots)
 
 
-class MarginArrays(Protocol):
-    """Quantities of poses as arrays, one entry per pose (mm): what
-    :func:`~cagegrasp.optimize.evaluate.fast_quantities` returns and
-    :class:`cagegrasp.optimize.select.Quantities` keeps."""
-
-    d_tip: np.ndarray
-    L: np.ndarray
-    D: np.ndarray
-    a: np.ndarray
-    R_fit: np.ndarray
-    S_axis: np.ndarray
-    cut_clear: np.ndarray
-    applicable: np.ndarray
-    collision_free: np.ndarray
-
-
 @dataclass(frozen=True)
-class PoseQuantities:
-    """The quantities of ONE pose that its margins read (floats, mm; the fields of
-    :data:`cagegrasp.optimize.select._MARGIN_FIELDS`)."""
+class MarginRow:
+    """The quantities of ONE pose that its margins read (floats, mm): the fields of
+    :func:`~cagegrasp.optimize.optimizer.all_margins_of`'s quantities, as floats.
+    (Not :class:`cagegrasp.kinematics.quantities.PoseQuantities`, the reference path's
+    validated pose.)"""
 
     d_tip: float
     L: float
@@ -325,8 +312,8 @@ class PoseQuantities:
     collision_free: bool
 
     @classmethod
-    def at(cls, q: MarginArrays, j: int) -> "PoseQuantities":
-        """Pose ``j`` of a quantities object of arrays (``fast_quantities``'s fields)."""
+    def at(cls, q: FastQuantities, j: int) -> "MarginRow":
+        """Pose ``j`` of :func:`~cagegrasp.optimize.evaluate.fast_quantities`' arrays."""
         pick = lambda f: np.ravel(getattr(q, f))[j]  # noqa: E731
         return cls(*(float(pick(f)) for f in ("d_tip", "L", "D", "a", "R_fit", "S_axis",
                                               "cut_clear")),
@@ -359,7 +346,7 @@ class PoseEvaluator:
         self._local = threading.local()
 
     def __call__(self, q1_deg: float, q2_deg: float, foam: float,
-                 max_strain: float) -> PoseQuantities | None:
+                 max_strain: float) -> MarginRow | None:
         """The margin quantities of one pose (deg, mm) by ONE evaluation of the Function.
 
         ``None`` when the pose's on-axis envelope has more label changes than the
@@ -377,16 +364,5 @@ class PoseEvaluator:
         v = b.out.tolist()
         if v[9] != 0.0:
             return None
-        return PoseQuantities(v[0], v[1], v[2], v[3], v[4], v[5], -math.inf,
-                              bool(in_domain(q1, q2)), bool(collision_free(v[6], v[7], v[8])))
-
-
-def pose_quantities(design: HandDesign, q1_deg: float, q2_deg: float, foam: float,
-                    max_strain: float) -> PoseQuantities | None:
-    """:class:`PoseEvaluator`'s answer for a design (its evaluator cached per design)."""
-    return _evaluator(design)(q1_deg, q2_deg, foam, max_strain)
-
-
-@functools.lru_cache(maxsize=16)
-def _evaluator(design: HandDesign) -> PoseEvaluator:
-    return PoseEvaluator(design)
+        return MarginRow(v[0], v[1], v[2], v[3], v[4], v[5], -math.inf,
+                         bool(in_domain(q1, q2)), bool(collision_free(v[6], v[7], v[8])))

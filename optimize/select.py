@@ -90,12 +90,12 @@ from cagegrasp.design.conditions import CONDITIONS, DEFAULT_CONDITION, margins, 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.design.validate import entry
 from cagegrasp.exceptions import CagegraspError, InvalidParameterError
-from cagegrasp.optimize.evaluate import FastQuantities, fast_quantities
+from cagegrasp.optimize.evaluate import fast_quantities
 from cagegrasp.optimize.global_search import grid_table
 from cagegrasp.optimize.local import LocalSolution, solve_mode
 from cagegrasp.optimize.nlp import build_nlp, build_warm_nlp, params
 from cagegrasp.optimize.optimizer import AGREE, all_margins_of, lex_key, search
-from cagegrasp.optimize.pose_function import PoseEvaluator, PoseQuantities
+from cagegrasp.optimize.pose_function import MarginRow, PoseEvaluator
 from cagegrasp.optimize.problem import Request, make_request
 from cagegrasp.optimize.result import Result, summarise
 from cagegrasp.tolerances import SELECT_SAME_BRANCH_DEG, SELECT_TOL
@@ -129,10 +129,9 @@ class PoseTable:
         exact: ``(n,)`` True at the multistart nodes.
         foam, max_strain: what the table is for (mm, -).
         build_s: wall time of the build (s).
-        quantities: the nodes' :class:`Quantities` (the poses' quantities do not
-            depend on ``c``: an answer reuses them and evaluates only the interpolation).
-        rows: the same per node, as :class:`~cagegrasp.optimize.pose_function.PoseQuantities`
-            (floats: what an answer reads).
+        rows: the nodes' quantities, one :class:`~cagegrasp.optimize.pose_function.MarginRow`
+            per node (the poses' quantities do not depend on ``c``: an answer reuses them
+            and evaluates only the interpolation).
     """
 
     c: np.ndarray
@@ -143,8 +142,7 @@ class PoseTable:
     foam: float
     max_strain: float
     build_s: float
-    quantities: "Quantities | None" = None
-    rows: tuple = ()
+    rows: tuple[MarginRow, ...] = ()
 
     def bound(self, c: np.ndarray, k: np.ndarray) -> np.ndarray:
         """``U(c) = min(phi_k, phi_k+1 + c_k+1 - c)`` for ``c`` in ``[c_k, c_k+1]`` (mm)."""
@@ -159,31 +157,7 @@ def _candidates(tab_q1, tab_q2, k, c, c_nodes):
     return q1, q2
 
 
-#: the fields of the quantities a margin reads (:func:`~cagegrasp.optimize.optimizer.all_margins_of`)
-_MARGIN_FIELDS = ("d_tip", "L", "D", "a", "R_fit", "S_axis", "cut_clear", "applicable",
-                  "collision_free")
-
-
-@dataclass(frozen=True)
-class Quantities:
-    """The quantities of some poses that their margins read (arrays, mm; :data:`_MARGIN_FIELDS`)."""
-
-    d_tip: np.ndarray
-    L: np.ndarray
-    D: np.ndarray
-    a: np.ndarray
-    R_fit: np.ndarray
-    S_axis: np.ndarray
-    cut_clear: np.ndarray
-    applicable: np.ndarray
-    collision_free: np.ndarray
-
-    @classmethod
-    def of(cls, fq: FastQuantities) -> "Quantities":
-        return cls(*(np.asarray(getattr(fq, f)) for f in _MARGIN_FIELDS))
-
-
-def _row_margins(p: PoseQuantities, req: Request) -> dict:
+def _row_margins(p: MarginRow, req: Request) -> dict:
     """Every margin (mm) of one pose's quantities: :func:`~cagegrasp.optimize.optimizer.all_margins_of`
     on floats (the same arithmetic, ``soft_sound`` with the request's cuts)."""
     s_axis = max(p.S_axis, p.cut_clear) if req.cuts else p.S_axis
@@ -305,10 +279,10 @@ class Selector:
         q1, q2 = arr(1), arr(2)
         # the nodes' quantities, once (each pose is evaluated alone: the same numbers as
         # in any batch of fast_quantities)
-        nq = Quantities.of(fast_quantities(d, q1, q2, foam, ms))
-        rows = tuple(PoseQuantities.at(nq, j) for j in range(cs.size))
+        nq = fast_quantities(d, q1, q2, foam, ms)
+        rows = tuple(MarginRow.at(nq, j) for j in range(cs.size))
         return PoseTable(cs, arr(0), q1, q2, arr(3).astype(bool), foam, ms,
-                         time.perf_counter() - t0, nq, rows)
+                         time.perf_counter() - t0, rows)
 
     def _continue(self, c: float, foam: float, left: LocalSolution, right: LocalSolution, warm):
         """The converged solves at ``c`` continued from the neighbours (warm IPOPT)."""
@@ -368,7 +342,7 @@ class Selector:
         # compiled Function (pose_function; the numpy path where it overflows)
         one = self.evaluate(q1[2], q2[2], req.foam_bounds[0], req.max_strain)
         if one is None:
-            one = PoseQuantities.at(fast_quantities(self.design, q1[2:], q2[2:],
+            one = MarginRow.at(fast_quantities(self.design, q1[2:], q2[2:],
                                                     req.foam_bounds[0], req.max_strain), 0)
         best, key, m = -1, None, None
         for j, row in enumerate((tab.rows[k], tab.rows[k + 1], one)):
