@@ -456,7 +456,9 @@ def test_optimize_out_that_cannot_be_written_is_exit_3(tmp_path, capsys, monkeyp
 
 def test_a_sweep_stopped_by_sigterm_keeps_its_rows(tmp_path):
     out = tmp_path / "s.csv"
-    code, err = _signalled(["sweep", "maeda2012", "--radius", "38:52:1", "--foam", "27", "--out",
+    # 57 cases, about 22 s on an idle machine: still running when the signal comes at 4 s
+    # (15 cases took 6-7 s once the exact check got faster: too close to 4 s under load)
+    code, err = _signalled(["sweep", "maeda2012", "--radius", "38:52:0.25", "--foam", "27", "--out",
                             str(out)], signal.SIGTERM, 4.0)
     assert code == 143, err
     lines = err.splitlines()
