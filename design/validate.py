@@ -37,6 +37,7 @@ import numpy as np
 from cagegrasp.design.hand import HandDesign, load_design
 from cagegrasp.design.scalars import MAX_LENGTH_MM, boolean, bounded, choice, finite, integer, length, real  # noqa: F401
 from cagegrasp.exceptions import InvalidParameterError
+from cagegrasp.tolerances import EXACT_TOLERANCE_MIN
 
 #: An object radius may be at most this many times :func:`hand_size`.
 RADIUS_FACTOR = 10.0
@@ -116,3 +117,15 @@ def entry(design: Any, **values: Any) -> tuple:
     """
     d = as_design(design)
     return (d,) + tuple(_value(k, v, d) for k, v in values.items())
+
+
+def check_tolerance(tolerance: float) -> float:
+    """The exact check's tolerance (mm): a length of at least :data:`EXACT_TOLERANCE_MIN`.
+
+    Here, not in the exact check's package, so a process that only validates a
+    request (the client of a distributed sweep) does not import the check.
+    """
+    t = length("tolerance", tolerance)
+    if t < EXACT_TOLERANCE_MIN:
+        raise InvalidParameterError("tolerance", t, f"must be at least {EXACT_TOLERANCE_MIN:g} mm")
+    return t

@@ -172,7 +172,7 @@ def make_problem(base: HandDesign, bounds: DesignBounds, *,
                   tuple(CONDITIONS))
     starts = integer("starts", starts, 1, MAX_STARTS)
     seed = integer("seed", seed, 0, 2 ** 63 - 1)
-    from cagegrasp.kinematics.exact.hand import check_tolerance
+    from cagegrasp.design.validate import check_tolerance
 
     tol = check_tolerance(tolerance)  # the exact check's own bounds, before any search
     return CodesignProblem(base, bounds, ranges, cov, ms, cond, starts, seed, tol)
@@ -550,7 +550,7 @@ def codesign_problem(pb: CodesignProblem, *, jobs: int | None = None, scheduler:
     tasks = [StartTask(pb, i, v) for i, v in enumerate(start_vectors(pb))]
     outcomes = []
     exact = boolean("exact", exact)
-    with executor(jobs, scheduler, scheduler_timeout) as ex:
+    with executor(jobs, scheduler, scheduler_timeout, preload=(run_start.__module__,)) as ex:
         where = ex.spec.describe()
         for i, out in ex.run(run_start, tasks, label=lambda i: f"start {i}"):
             outcomes.append(out)

@@ -4,7 +4,8 @@
 
 * ``jobs=1`` (the default): every task in this process, in order;
 * ``jobs=N``: a :class:`dask.distributed.LocalCluster` of ``N`` worker processes
-  with one thread each (the solvers are not thread-safe and hold the GIL);
+  with one thread each (the solvers are not thread-safe and hold the GIL), tuned
+  for a short batch job (:data:`CLUSTER_CONFIG`, below);
 * ``scheduler=ADDRESS`` (or the environment variable ``DASK_SCHEDULER_ADDRESS``):
   connect to an existing cluster (``dask scheduler`` + ``dask worker``).
 
@@ -13,6 +14,30 @@ of floats, tuples, strings): no CasADi object crosses a process boundary. Each
 worker process builds its solvers on its first task and keeps them (the
 per-structure caches of :mod:`cagegrasp.kinematics.parametric` and
 :mod:`cagegrasp.optimize.nlp` are per process), so a worker pays the build once.
+
+What a LocalCluster costs beyond its tasks, and what :data:`CLUSTER_CONFIG` does
+about it (each setting is a documented key of Dask's ``distributed.yaml``):
+
+* *Imports.* A spawned worker is a fresh interpreter that imports Dask and then,
+  on its first task, the solvers (CasADi, Pinocchio, SciPy): about 1.3 s of CPU
+  per worker. The workers are instead forked from Python's *forkserver*
+  (``distributed.worker.multiprocessing-method: forkserver``), a clean,
+  single-threaded process started once per client process that imports the
+  modules named by ``preload`` (:class:`Executor`) before it forks: N workers
+  cost one import. The forkserver is started after Dask has set its
+  ``pre-spawn-environ`` (one BLAS/OpenMP thread, the hash seed), so the workers
+  have it too. It keeps the list of its first start: a later cluster of the same
+  process with other ``preload`` modules imports them in each worker, as before.
+* *Periodic callbacks.* An idle 2-worker LocalCluster took 3.3 s of CPU per 20 s
+  (client 1.6 s, each worker 1.1 s), measured with Dask's defaults: the
+  event-loop health tick every 20 ms in every server, the workers' statistical
+  profiler every 10 ms (it feeds the dashboard's profile page only), the memory
+  monitor every 100 ms and the system monitor every 500 ms (dashboard plots),
+  and work stealing every 100 ms. With the tick at 500 ms, no profiler, the
+  monitors at 1 s and 2 s and no stealing it took 0.55 s per 20 s. Stealing is
+  not needed: the tasks of one :meth:`Executor.run` have no dependencies, so
+  the scheduler queues them and gives each worker a task when it has a free
+  thread (``distributed.scheduler.worker-saturation``).
 
 :meth:`Executor.run` yields ``(index, result)`` in *task order* whatever the
 order of completion, so a caller that reduces or writes in that order gets the
@@ -74,6 +99,17 @@ STOP = threading.Event()
 #: off glibc's dynamic mmap threshold, so every array above 128 KiB is mapped and unmapped
 #: on each use: a 5-case sweep in one process took 4.1 s of system time with it, 0.4 s without.
 WORKER_ENVIRON = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+#: The LocalCluster's Dask settings for the executor's lifetime (module docstring: what each saves).
+CLUSTER_CONFIG = {
+    "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
+    **WORKER_ENVIRON,
+    "distributed.worker.multiprocessing-method": "forkserver",
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.worker.profile.enabled": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.scheduler.work-stealing": False,
+}
 
 
 @dataclass(frozen=True)
@@ -208,13 +244,31 @@ def _client_within(address: str, timeout: float):
     return box["client"]
 
 
-class Executor:
-    """Runs tasks per an :class:`ExecutorSpec`; a context manager (the cluster lives inside)."""
+def _forkserver_preload(modules: Sequence[str]) -> None:
+    """Have the forkserver import ``modules`` (and Dask) before it forks a worker.
 
-    def __init__(self, spec: ExecutorSpec):
+    Called with :data:`CLUSTER_CONFIG` in force: Dask's ``get_mp_context`` then
+    returns the forkserver context and sets its own preload list once (Dask and
+    its packages); ours replaces it, Dask first. No effect once the forkserver runs.
+    """
+    from distributed.utils import get_mp_context
+
+    get_mp_context().set_forkserver_preload(["distributed", *modules])
+
+
+class Executor:
+    """Runs tasks per an :class:`ExecutorSpec`; a context manager (the cluster lives inside).
+
+    ``preload``: the modules a task needs (``"cagegrasp.studies.sweep_solver"``), which
+    the forkserver of a LocalCluster imports once for all its workers (module docstring).
+    """
+
+    def __init__(self, spec: ExecutorSpec, preload: Sequence[str] = ()):
         self.spec = spec
+        self.preload = tuple(preload)
         self._client = None
         self._cluster = None
+        self._config = None
 
     def __enter__(self) -> "Executor":
         if self.spec.in_process:
@@ -233,12 +287,13 @@ class Executor:
                                         f"{self.spec.timeout:g} s (scheduler_timeout, "
                                         "--scheduler-timeout)") from None
             else:
-                with dask.config.set({"distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
-                                      **WORKER_ENVIRON}):
-                    self._cluster = LocalCluster(n_workers=self.spec.jobs, threads_per_worker=1,
-                                                 processes=True, dashboard_address=":0",
-                                                 host="127.0.0.1")
-                    self._client = Client(self._cluster)
+                # in force while the cluster lives: a nanny that restarts a worker forks it too
+                self._config = dask.config.set(CLUSTER_CONFIG)
+                _forkserver_preload(self.preload)
+                self._cluster = LocalCluster(n_workers=self.spec.jobs, threads_per_worker=1,
+                                             processes=True, dashboard_address=":0",
+                                             host="127.0.0.1")
+                self._client = Client(self._cluster)
         except ExecutorError:
             self.__exit__(None, None, None)
             raise
@@ -254,6 +309,9 @@ class Executor:
         if self._cluster is not None:
             self._cluster.close()
             self._cluster = None
+        if self._config is not None:
+            self._config.__exit__(None, None, None)
+            self._config = None
 
     @property
     def _no_workers_s(self) -> float:
@@ -328,6 +386,7 @@ class Executor:
 
 
 def executor(jobs: int | None = None, scheduler: str | None = None,
-             timeout: float | None = None) -> Executor:
-    """An :class:`Executor` from ``--jobs`` / ``--scheduler`` / ``--scheduler-timeout`` values (validated)."""
-    return Executor(executor_spec(jobs, scheduler, timeout))
+             timeout: float | None = None, preload: Sequence[str] = ()) -> Executor:
+    """An :class:`Executor` from ``--jobs`` / ``--scheduler`` / ``--scheduler-timeout`` values
+    (validated); ``preload``: the modules the tasks need (:class:`Executor`)."""
+    return Executor(executor_spec(jobs, scheduler, timeout), preload)

@@ -230,10 +230,11 @@ class SweepTask:
 
 
 _SOLVERS: dict = {}   # per process: SolverSpec -> CaseSolver (built on the first task)
+SOLVER_MODULE = "cagegrasp.studies.sweep_solver"  #: what a task imports (a worker's preload)
 
 
 def _solver(spec: SolverSpec):
-    from cagegrasp.studies.sweep_solver import CaseSolver
+    from cagegrasp.studies.sweep_solver import CaseSolver  # SOLVER_MODULE
 
     if spec not in _SOLVERS:
         _SOLVERS.clear()
@@ -298,8 +299,7 @@ def run_sweep(design: HandDesign, cases: Sequence[Case], out: str | Path, *, job
     it is refused); a run that writes no row leaves no file it created; a
     symlink ``out`` is followed (its target is written, the link kept).
     """
-    from cagegrasp.design.validate import as_design, boolean, choice
-    from cagegrasp.kinematics.exact.hand import check_tolerance
+    from cagegrasp.design.validate import as_design, boolean, check_tolerance, choice
     from cagegrasp.optimize.executor import executor_spec
 
     design = as_design(design)
@@ -347,7 +347,7 @@ def _run_locked(design, cases, out, given, prov, spec_x, exact, tolerance, progr
     from tqdm import tqdm
 
     from cagegrasp.optimize.executor import Executor
-    from cagegrasp.studies.sweep_solver import case_class, grid_foams
+    from cagegrasp.studies.sweep_case import case_class, grid_foams
 
     header = columns(exact, bool(objects))
     done = open_output(out, header, prov)
@@ -359,7 +359,7 @@ def _run_locked(design, cases, out, given, prov, spec_x, exact, tolerance, progr
     spec = SolverSpec(sweep_design(design, cases), tuple(float(f) for f in grid_foams(cases)),
                       bool(exact), float(tolerance), condition, objects)
     bar = tqdm(total=len(todo), disable=not progress, unit="case", dynamic_ncols=True)
-    with RowWriter(out) as writer, Executor(spec_x) as ex:
+    with RowWriter(out) as writer, Executor(spec_x, preload=(solve_task.__module__, SOLVER_MODULE)) as ex:
         size = 1 if ex.spec.in_process else max(1, min(64, len(todo) // (ex.workers * 16)))
         tasks = [SweepTask(spec, tuple(todo[i:i + size])) for i in range(0, len(todo), size)]
         label = lambda i: f"cases {i * size + 1}-{min((i + 1) * size, len(todo))}"  # noqa: E731

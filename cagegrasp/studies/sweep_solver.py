@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Iterable, Sequence
+from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -28,7 +28,7 @@ from cagegrasp.exceptions import CagegraspError, SolverError
 from cagegrasp.kinematics.exact import exact_grasp_range
 from cagegrasp.kinematics.quantities import BatchQuantities, batch_quantities, check_pose
 from cagegrasp.optimize.optimizer import optimize
-from cagegrasp.studies.sweep_case import Case, fmt
+from cagegrasp.studies.sweep_case import N_FOAM, Case, case_class, fmt, grid_foams  # noqa: F401  (re-exported)
 from cagegrasp.tolerances import BOUND_EPS, EXACT_TOLERANCE, LENGTH_EPS
 
 if TYPE_CHECKING:
@@ -37,7 +37,6 @@ if TYPE_CHECKING:
     from cagegrasp.kinematics.placement import NoPlacement, Placement
 
 Q_STEP_DEG = 5.0  #: grid step of q1 and q2 (deg)
-N_FOAM = 9        #: foam values of the grid over the sweep's whole foam range
 
 
 @dataclass(frozen=True)
@@ -58,12 +57,6 @@ def build_grid(design: HandDesign, foam_values: ArrayLike, max_strain: float) ->
     Q1, Q2, F = (a.ravel() for a in np.meshgrid(*axes, np.asarray(foam_values, float)))
     b = batch_quantities(design, Q1, Q2, F, max_strain)
     return Grid(Q1, Q2, F, b, b.collision_free & b.applicable)
-
-
-def grid_foams(cases: Sequence[Case]) -> np.ndarray:
-    """Foam values for the grid (mm): N_FOAM over the cases' whole range and every bound itself."""
-    ends = [v for c in cases for v in (c.foam_min, c.foam_max)]
-    return np.unique(np.concatenate([np.linspace(min(ends), max(ends), N_FOAM), ends]))
 
 
 @dataclass(frozen=True)
@@ -228,12 +221,6 @@ class CaseSolver:
         rr = ex["rigid_range"] or (None, None)   # None: no cage pocket at this pose
         return [fmt(rr[0]), fmt(rr[1]), fmt(ex["soft_sup"]),
                 fmt(gr[0]), fmt(gr[1]), fmt(ex["bound"]), str(ex["verdict"])]
-
-
-def case_class(case: Case) -> tuple[float, float, float, float]:
-    """``(max_strain, foam_min, foam_max, c)``, ``c = R_min + R_max``: cases of one class
-    share their optimal pose (see :meth:`CaseSolver.solve`)."""
-    return (case.max_strain, case.foam_min, case.foam_max, round(case.r_min + case.r_max, 9))
 
 
 def refine(design: HandDesign, case: Case, start: tuple[float, float, float, float], condition: str = DEFAULT_CONDITION,

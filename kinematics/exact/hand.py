@@ -42,13 +42,13 @@ import numpy as np
 
 from cagegrasp.design.conditions import condition_25_threshold
 from cagegrasp.design.hand import HandDesign, check_positive
-from cagegrasp.design.validate import choice, entry
+from cagegrasp.design.validate import check_tolerance, choice, entry  # noqa: F401  (check_tolerance: re-exported)
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.budget import make_budget
 from cagegrasp.kinematics.exact.core import CageFigures, CageProblem, solve
 from cagegrasp.kinematics.exact.distance import hand_bodies
 from cagegrasp.kinematics.quantities import pose_quantities
-from cagegrasp.tolerances import EXACT_TOLERANCE, EXACT_TOLERANCE_MIN
+from cagegrasp.tolerances import EXACT_TOLERANCE
 
 AXIS_STEP = 0.02  #: spacing (mm) of the axis scan that picks the anchor
 VERDICTS = ("holds", "fails", "undecided")
@@ -151,13 +151,6 @@ def result_from_figures(fig: CageFigures) -> ExactResult:
     grasp = (lo, F) if F > lo else None
     bound = max(bE, bF, bS)
     return ExactResult(rigid, S, grasp, bound, E, bE, F, bF, bS, True, dict(fig.info))
-
-
-def check_tolerance(tolerance: float) -> float:
-    t = check_positive("tolerance", tolerance)
-    if t < EXACT_TOLERANCE_MIN:
-        raise InvalidParameterError("tolerance", t, f"must be at least {EXACT_TOLERANCE_MIN:g} mm")
-    return t
 
 
 def hand_problem(design: HandDesign, q1_deg: float, q2_deg: float, foam: float | None = None,

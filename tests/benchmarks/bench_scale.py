@@ -3,8 +3,9 @@
 Each mode runs ``cagegrasp sweep maeda2012 --r-min A:B:0.1 --r-max 48`` as a
 fresh process (the certified sound condition: one optimisation and one exact
 check per pose class), and the table gives its wall time, the CPU seconds of
-the process and every process it started (its Dask workers included: the
-children's ``getrusage`` once they are reaped), the rows written, and the ratios
+the process and every process it started (its Dask workers and the forkserver
+they fork from included: this process becomes their subreaper, so each is
+reaped here and counted by ``getrusage``), the rows written, and the ratios
 against the in-process run of the same run. The rows of every mode must be
 equal (the same cases, values and order): asserted. ``--jobs 1`` is the executor's
 in-process mode (:mod:`cagegrasp.optimize.executor`: one job is no cluster), so its row
@@ -40,6 +41,50 @@ def _cpu_children() -> float:
     return r.ru_utime + r.ru_stime
 
 
+PR_SET_CHILD_SUBREAPER = 36  #: prctl(2): orphaned descendants are re-parented to this process
+
+
+def _become_subreaper() -> None:
+    """Make every descendant of this process ours to reap (Linux), so its CPU is counted.
+
+    A sweep with workers starts Python's forkserver, which forks the workers and
+    reaps them; the command exits without waiting for the forkserver, which then
+    exits on its own. Without this, that process and its workers would be orphans
+    adopted by init, and ``getrusage(RUSAGE_CHILDREN)`` would miss their CPU.
+    """
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) != 0:
+        raise SystemExit(f"prctl(PR_SET_CHILD_SUBREAPER) failed: errno {ctypes.get_errno()}")
+
+
+def _children() -> set[int]:
+    """The pids of this process's children (Linux ``/proc``)."""
+    out: set[int] = set()
+    for task in os.listdir("/proc/self/task"):
+        with open(f"/proc/self/task/{task}/children") as f:
+            out.update(int(p) for p in f.read().split())
+    return out
+
+
+def _reap_descendants(before: set[int], timeout: float = 60.0) -> None:
+    """Wait for the children that a run left and that were not ours ``before`` it (the
+    forkserver, adopted by :func:`_become_subreaper`); others (an earlier benchmark's) stay."""
+    deadline = time.monotonic() + timeout
+    left = _children() - before
+    while left:
+        for pid in sorted(left):
+            try:
+                if os.waitpid(pid, os.WNOHANG)[0] == pid:
+                    left.discard(pid)
+            except ChildProcessError:
+                left.discard(pid)
+        if left and time.monotonic() > deadline:
+            raise SystemExit(f"processes {sorted(left)} of the sweep still run after {timeout:g} s")
+        time.sleep(0.05)
+
+
 def run_mode(flags: list[str], cases: int, folder: Path, tag: str) -> tuple[float, float, list[str]]:
     """``(wall s, CPU s, rows)`` of one sweep."""
     out = folder / f"{tag}.csv"
@@ -48,9 +93,12 @@ def run_mode(flags: list[str], cases: int, folder: Path, tag: str) -> tuple[floa
                     "--out", str(out)] + flags
     env = dict(os.environ, OMP_NUM_THREADS="1")
     env.pop("DASK_SCHEDULER_ADDRESS", None)
+    before = _children()
     c0, t0 = _cpu_children(), time.perf_counter()
     done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=3600)
-    wall, cpu = time.perf_counter() - t0, _cpu_children() - c0
+    wall = time.perf_counter() - t0
+    _reap_descendants(before)  # the forkserver and its workers: their CPU is the run's too
+    cpu = _cpu_children() - c0
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({done.returncode}): {done.stderr.strip()}")
     rows = out.read_text().splitlines()
@@ -62,6 +110,7 @@ def main(argv=None) -> list:
     ap.add_argument("--cases", type=int, default=20)
     ap.add_argument("--runs", type=int, default=1)
     args = ap.parse_args(argv)
+    _become_subreaper()
     res = {m: [] for m, _ in MODES}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.runs):
