@@ -250,6 +250,28 @@ def solve_task(task: SweepTask) -> list[list[str]]:
     return [solver.row(c) for c in task.cases]
 
 
+TASKS_PER_WORKER = 32  #: a cluster gets at least this many tasks per worker (when there are cases)
+MAX_TASK_CASES = 64    #: and a task at most this many cases (a message, a row batch)
+
+
+def task_spans(classes: Sequence, workers: int) -> list[tuple[int, int]]:
+    """``[start, stop)`` spans of the cases (sorted by class) that make a cluster's tasks.
+
+    A task holds whole classes (a worker solves a class once: its cases share the
+    pose) and at least ``n // (workers * TASKS_PER_WORKER)`` cases, capped at
+    :data:`MAX_TASK_CASES` (a class larger than that is split): enough tasks that
+    the last one to finish leaves the other workers idle for a short time only.
+    """
+    n = len(classes)
+    size = max(1, min(MAX_TASK_CASES, n // (workers * TASKS_PER_WORKER)))
+    spans, start = [], 0
+    for i in range(1, n + 1):
+        if i == n or (i - start >= size and classes[i] != classes[i - 1]) or i - start >= MAX_TASK_CASES:
+            spans.append((start, i))
+            start = i
+    return spans
+
+
 @dataclass(frozen=True)
 class SweepSummary:
     """What a sweep did: cases in the grid, skipped (already in the file), written, feasible."""
@@ -360,9 +382,10 @@ def _run_locked(design, cases, out, given, prov, spec_x, exact, tolerance, progr
                       bool(exact), float(tolerance), condition, objects)
     bar = tqdm(total=len(todo), disable=not progress, unit="case", dynamic_ncols=True)
     with RowWriter(out) as writer, Executor(spec_x, preload=(solve_task.__module__, SOLVER_MODULE)) as ex:
-        size = 1 if ex.spec.in_process else max(1, min(64, len(todo) // (ex.workers * 16)))
-        tasks = [SweepTask(spec, tuple(todo[i:i + size])) for i in range(0, len(todo), size)]
-        label = lambda i: f"cases {i * size + 1}-{min((i + 1) * size, len(todo))}"  # noqa: E731
+        spans = [(i, i + 1) for i in range(len(todo))] if ex.spec.in_process else \
+            task_spans([case_class(c) for c in todo], ex.workers)
+        tasks = [SweepTask(spec, tuple(todo[a:b])) for a, b in spans]
+        label = lambda i: f"cases {spans[i][0] + 1}-{spans[i][1]}"  # noqa: E731
         try:
             for _, rows in ex.run(solve_task, tasks, label=label):
                 for row in rows:
