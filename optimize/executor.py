@@ -24,10 +24,11 @@ about it (each setting is a documented key of Dask's ``distributed.yaml``):
   (``distributed.worker.multiprocessing-method: forkserver``), a clean,
   single-threaded process started once per client process that imports the
   modules named by ``preload`` (:class:`Executor`) before it forks: N workers
-  cost one import. The forkserver is started after Dask has set its
-  ``pre-spawn-environ`` (one BLAS/OpenMP thread, the hash seed), so the workers
-  have it too. It keeps the list of its first start: a later cluster of the same
-  process with other ``preload`` modules imports them in each worker, as before.
+  cost one import. It is started first, so its imports run while the client
+  imports Dask and starts the scheduler, with one BLAS/OpenMP thread
+  (:data:`WORKER_THREADS`) set as a nanny would. It keeps the list of its first
+  start: a later cluster of the same process with other ``preload`` modules
+  imports them in each worker, as before.
 * *Periodic callbacks.* An idle 2-worker LocalCluster took 3.3 s of CPU per 20 s
   (client 1.6 s, each worker 1.1 s), measured with Dask's defaults: the
   event-loop health tick every 20 ms in every server, the workers' statistical
@@ -99,6 +100,9 @@ STOP = threading.Event()
 #: off glibc's dynamic mmap threshold, so every array above 128 KiB is mapped and unmapped
 #: on each use: a 5-case sweep in one process took 4.1 s of system time with it, 0.4 s without.
 WORKER_ENVIRON = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
+#: One BLAS/OpenMP thread per worker (Dask's own ``pre-spawn-environ`` defaults), set before
+#: the forkserver starts: a worker has one thread, and the solvers' arrays are small.
+WORKER_THREADS = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 #: The LocalCluster's Dask settings for the executor's lifetime (module docstring: what each saves).
 CLUSTER_CONFIG = {
     "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
@@ -244,16 +248,24 @@ def _client_within(address: str, timeout: float):
     return box["client"]
 
 
-def _forkserver_preload(modules: Sequence[str]) -> None:
-    """Have the forkserver import ``modules`` (and Dask) before it forks a worker.
+def _start_forkserver(modules: Sequence[str]) -> None:
+    """Start Python's forkserver now, with ``modules`` (and Dask) to import, and return at once.
 
-    Called with :data:`CLUSTER_CONFIG` in force: Dask's ``get_mp_context`` then
-    returns the forkserver context and sets its own preload list once (Dask and
-    its packages); ours replaces it, Dask first. No effect once the forkserver runs.
+    Called before this process imports Dask's ``distributed`` and starts the scheduler,
+    which then run while the forkserver imports (on 2 cores, side by side). The
+    forkserver reads its environment when it starts (it imports numpy), so
+    :data:`WORKER_THREADS` is set first, as a nanny sets Dask's ``pre-spawn-environ``
+    before it starts a worker (a variable already set wins, as in Dask). The workers,
+    all forked from it, share its hash seed. No effect if the forkserver of this process
+    already runs.
     """
-    from distributed.utils import get_mp_context
+    import multiprocessing
+    from multiprocessing import forkserver
 
-    get_mp_context().set_forkserver_preload(["distributed", *modules])
+    for k, v in WORKER_THREADS.items():
+        os.environ.setdefault(k, v)
+    multiprocessing.get_context("forkserver").set_forkserver_preload(["distributed", *modules])
+    forkserver.ensure_running()
 
 
 class Executor:
@@ -273,6 +285,8 @@ class Executor:
     def __enter__(self) -> "Executor":
         if self.spec.in_process:
             return self
+        if not self.spec.scheduler:
+            _start_forkserver(self.preload)  # first: it imports while this process does
         import dask
         from distributed import Client, LocalCluster
 
@@ -288,8 +302,8 @@ class Executor:
                                         "--scheduler-timeout)") from None
             else:
                 # in force while the cluster lives: a nanny that restarts a worker forks it too
+                # (set once distributed is imported: leaving the set removes what it added)
                 self._config = dask.config.set(CLUSTER_CONFIG)
-                _forkserver_preload(self.preload)
                 self._cluster = LocalCluster(n_workers=self.spec.jobs, threads_per_worker=1,
                                              processes=True, dashboard_address=":0",
                                              host="127.0.0.1")
