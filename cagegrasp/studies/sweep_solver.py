@@ -90,7 +90,7 @@ class CaseSolver:
         self._poses: dict[tuple, tuple | None] = {}  # class -> (q1, q2, foam, status, exact)
 
     def prepare(self, max_strains: Iterable[float]) -> None:
-        """Build the grids of these max_strain values now (before worker processes fork)."""
+        """Build the grids of these max_strain values (once per process: each worker builds its own)."""
         for ms in max_strains:
             if ms not in self._grids:
                 self._grids[ms] = build_grid(self.design, self.foam_values, ms)
