@@ -8,7 +8,10 @@ maximises the smallest margin, then the next smallest, and so on
 (lexicographic max-min), within the mode. A stage whose point is pinned (as
 many independent strongly active rows as variables: :func:`pinned`), or a
 strict optimum where a later stage could only spend the slack its fixed margins
-are given (second order: :func:`strict_optimum`), ends the refinement.
+are given (second order: :func:`strict_optimum`), ends the refinement. The later
+stages are solved with :func:`~cagegrasp.optimize.nlp.build_lex_nlp`'s options
+(:data:`~cagegrasp.optimize.nlp.LEX_OPTS`: the fixed margins' rows make their
+multipliers degenerate).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.soft_sound import axis_certificate
 from cagegrasp.optimize.evaluate import fast_quantities
-from cagegrasp.optimize.nlp import DEG, K_CHAIN, NLP, X_NAMES, mode_bounds, params
+from cagegrasp.optimize.nlp import DEG, K_CHAIN, NLP, X_NAMES, build_lex_nlp, mode_bounds, params
 from cagegrasp.optimize.pieces import Mode, numeric_parts
 from cagegrasp.tolerances import (
     CURVATURE_MIN,
@@ -294,7 +297,7 @@ def lexicographic(nlp: NLP, sol: LocalSolution, r_min: float, r_max: float, max_
             seen.add(state)
         p = params(r_min, r_max, max_strain, [weights[k] for k in MARGIN_NAMES],
                    [floors[k] for k in MARGIN_NAMES], cuts)
-        nxt = solve_mode(nlp, current.mode, current.x, p, foam_bounds)
+        nxt = solve_mode(build_lex_nlp(nlp.design, nlp.max_iter), current.mode, current.x, p, foam_bounds)
         its += nxt.iterations
         if not nxt.converged:
             break

@@ -133,6 +133,7 @@ class NLP:
     lock: threading.Lock
     jac_g: ca.Function     # (x, p) -> (g, dg/dx), the solver's own (for the pinned test)
     dvec: np.ndarray = None   # the design vector (parametric.design_vector)
+    max_iter: int = 150       # the solver's iteration limit
 
     def full_p(self, p: Sequence[float] | np.ndarray) -> np.ndarray:
         """The solver's parameter vector: :func:`params` followed by the design vector."""
@@ -261,11 +262,15 @@ def nlp_problem(st: Structure, design: HandDesign) -> tuple[dict, tuple[tuple[st
 
 
 @functools.lru_cache(maxsize=16)
-def _solver(st, design: HandDesign, max_iter: int, warm: bool):
-    """``(ipopt, jac_g, rows index, n_g, family, lock)`` of a structure (built once)."""
+def _solver(st, design: HandDesign, max_iter: int, kind: str = "cold"):
+    """``(ipopt, jac_g, rows index, n_g, family, lock)`` of a structure (built once).
+
+    ``kind``: ``"cold"`` (:data:`IPOPT_OPTS`), ``"warm"`` (with :data:`WARM_OPTS`) or
+    ``"lex"`` (with :data:`LEX_OPTS`).
+    """
     nlp, rows = nlp_problem(st, design)
-    opts = dict(IPOPT_OPTS, **(WARM_OPTS if warm else {}), **{"ipopt.max_iter": max_iter})
-    ipopt = ca.nlpsol("cagegrasp_ipopt_warm" if warm else "cagegrasp_ipopt", "ipopt", nlp, opts)
+    opts = dict(IPOPT_OPTS, **_KIND_OPTS[kind], **{"ipopt.max_iter": max_iter})
+    ipopt = ca.nlpsol("cagegrasp_ipopt" if kind == "cold" else f"cagegrasp_ipopt_{kind}", "ipopt", nlp, opts)
     index: dict = {}
     for i, (name, lb, ub) in enumerate(rows):
         index.setdefault(name, []).append((i, lb, ub))
@@ -282,8 +287,8 @@ def _solver(st, design: HandDesign, max_iter: int, warm: bool):
 @functools.lru_cache(maxsize=32)
 def build_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     """The IPOPT solver of a design (built once per hand structure and iteration limit)."""
-    ipopt, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, False)
-    return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design))
+    ipopt, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, "cold")
+    return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design), max_iter)
 
 
 #: IPOPT warm-start options for continuation (a start that is a neighbouring optimum
@@ -300,8 +305,32 @@ def build_warm_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     optimum from one object size to the next (``x0``, ``lam_x0`` and ``lam_g0``
     from the neighbour).
     """
-    ipopt, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, True)
-    return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design))
+    ipopt, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, "warm")
+    return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design), max_iter)
+
+
+#: IPOPT options of the tie-break's later stages (:func:`build_lex_nlp`). A later stage
+#: starts at the previous stage's optimum and maximises ``m`` over the margins still free
+#: while the fixed ones keep their floors (``LEX_SLACK`` below the values reached): the
+#: rows of the fixed margins stay active along the way, and their multipliers are
+#: degenerate (several rows hold the same margin). With the stage-1 options IPOPT's
+#: multipliers blew up there (dual infeasibility ~1e6 while the point no longer moved)
+#: and 6 of the 19 later stages of 35 requests (the benchmark's and 29 others on both
+#: bundled designs) hit the 150-iteration limit, ending the tie-break early;
+#: ``recalc_y`` (the equality multipliers re-estimated by least squares whenever the
+#: rows are feasible, IPOPT's remedy for such degeneracy) with the adaptive barrier
+#: update converged in all 19, 312 iterations in all against 1267, each to the same
+#: optimum as the stages that converged before (5 decimals).
+LEX_OPTS = {"ipopt.mu_strategy": "adaptive", "ipopt.recalc_y": "yes"}
+_KIND_OPTS = {"cold": {}, "warm": WARM_OPTS, "lex": LEX_OPTS}
+
+
+@functools.lru_cache(maxsize=32)
+def build_lex_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
+    """The same NLP as :func:`build_nlp` with the tie-break stages' options (:data:`LEX_OPTS`);
+    built at the first tie-break stage of a hand structure."""
+    ipopt, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, "lex")
+    return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design), max_iter)
 
 
 def mode_bounds(nlp: NLP, mode: Mode, foam: tuple[float, float], p: np.ndarray | None = None,

@@ -58,7 +58,7 @@ def clear_caches(structure: bool = False) -> None:
     """Clear every per-design cache (a new design); ``structure``: also the per-structure
     ones (the symbolic kinematics, NLP and solvers shared by all designs of a hand
     structure, :mod:`cagegrasp.kinematics.parametric`): the first call in a process."""
-    for fn in (nlp.build_nlp, nlp.build_warm_nlp, nlp.soft_half_lengths, global_search.grid_table,
+    for fn in (nlp.build_nlp, nlp.build_warm_nlp, nlp.build_lex_nlp, nlp.soft_half_lengths, global_search.grid_table,
                global_search._mode, pieces._mapped, parametric.structure, parametric.design_vector,
                casadi_quantities.symbolic_parts, hm.hand_model):
         fn.cache_clear()
