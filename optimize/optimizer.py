@@ -84,22 +84,28 @@ def side_cap(req: Request) -> float:
     return req.r_min - 0.5 * base_side_gap(req.design)
 
 
-def _evaluate_many(req: Request, sols: list) -> list:
+def _evaluate_many(req: Request, sols: list, memo: dict | None = None) -> list:
     """``(margin, margins, mode, z_fit)`` of solutions by ONE piece evaluation
     (:func:`~cagegrasp.optimize.evaluate.fast_quantities`); margin ``-inf`` where the
-    pose collides or is outside the domain."""
-    if not sols:
-        return []
-    fq = fast_quantities(req.design, np.array([s.q1 for s in sols]), np.array([s.q2 for s in sols]),
-                         np.array([s.foam for s in sols]), req.max_strain,
-                         chains=req.condition == "sound", cuts=req.cuts)
-    out = []
-    for j in range(len(sols)):
-        ok = bool(fq.applicable[j] and fq.collision_free[j])
-        m = margins_of(fq, req, j)
-        out.append(((min(m.values()) if ok else -math.inf), m, mode_of(fq, j, req.condition),
-                    float(fq.z_fit[j])))
-    return out
+    pose collides or is outside the domain.
+
+    ``memo``: the request's evaluations so far, by pose and foam (``x[:3]``): a
+    solution evaluated before is not evaluated again (the evaluation of a pose does
+    not depend on the others evaluated with it: every step is elementwise over poses).
+    """
+    memo = {} if memo is None else memo
+    keys = [s.x[:3].tobytes() for s in sols]
+    new = [s for k, s in dict(zip(keys, sols)).items() if k not in memo]
+    if new:
+        fq = fast_quantities(req.design, np.array([s.q1 for s in new]), np.array([s.q2 for s in new]),
+                             np.array([s.foam for s in new]), req.max_strain,
+                             chains=req.condition == "sound", cuts=req.cuts)
+        for j, s in enumerate(new):
+            ok = bool(fq.applicable[j] and fq.collision_free[j])
+            m = margins_of(fq, req, j)
+            memo[s.x[:3].tobytes()] = ((min(m.values()) if ok else -math.inf), m,
+                                       mode_of(fq, j, req.condition), float(fq.z_fit[j]))
+    return [memo[k] for k in keys]
 
 
 def _cell_starts(req: Request, nlp: NLP, table, cells: list, m0) -> list:
@@ -142,10 +148,11 @@ def _solve_new(nlp: NLP, req: Request, p, mode, x0, tried: set, log: list):
 
 
 def local_search(req: Request, max_iter: int = 150, first: list | None = None,
-                 ) -> tuple[NLP, list[LocalSolution], int, list[str]]:
+                 memo: dict | None = None) -> tuple[NLP, list[LocalSolution], int, list[str]]:
     """Steps 1-2: the converged, agreeing local optima, best first, and the iterations.
 
-    ``first``: extra ``(mode, x0)`` starts tried before the grid's (warm starts).
+    ``first``: extra ``(mode, x0)`` starts tried before the grid's (warm starts);
+    ``memo``: filled with the solutions' evaluations (:func:`_evaluate_many`).
 
     The starts are solved in rounds: every queued start, then one piece
     evaluation of the round's converged solutions (agreement and mode), then a
@@ -171,7 +178,7 @@ def local_search(req: Request, max_iter: int = 150, first: list | None = None,
             sol = _solve_new(nlp, req, p, mode, x0, tried, log)
             if sol is not None:
                 batch.append(sol)
-        for sol, (value, _, actual, z) in zip(batch, _evaluate_many(req, batch)):
+        for sol, (value, _, actual, z) in zip(batch, _evaluate_many(req, batch, memo)):
             if abs(value - sol.m) <= AGREE:
                 found.append((sol.m, sol))
                 capped = capped or sol.m >= cap - TIE
@@ -210,7 +217,7 @@ class Search:
     statuses: list
 
 
-def _refine(req: Request, nlp: NLP, chains: list, best_m: float, its: int):
+def _refine(req: Request, nlp: NLP, chains: list, best_m: float, its: int, memo: dict | None = None):
     """Tie-break chains ``[(solution, fixed)]``: ``[(chosen, fast margins)]`` sorted by the
     lexicographic key, and the iterations.
 
@@ -226,7 +233,7 @@ def _refine(req: Request, nlp: NLP, chains: list, best_m: float, its: int):
         if lex is not None:
             lexes.append(lex)
             starts.append(sol)
-    evals = _evaluate_many(req, lexes + starts)
+    evals = _evaluate_many(req, lexes + starts, memo)
     out = []
     for j, (lex, sol) in enumerate(zip(lexes, starts)):
         value, m = evals[j][:2]
@@ -280,18 +287,18 @@ def _capped_search(req: Request, max_iter: int, first: list, tie_break: bool = T
     queue += _cell_starts(req, nlp, table, best_cells(table, req.r_min, req.r_max, req.foam_bounds,
                                                       n_extra=0, score=score, condition=req.condition),
                           score)
-    tried, log = set(), []
+    tried, log, memo = set(), [], {}
     sols = [s for s in (_solve_new(nlp, req, p2, md, x0, tried, log) for md, x0 in queue) if s]
     its, statuses = sum(s.iterations for s in log), [s.status for s in log]
     chains = []
-    for sol, (_value, m, actual, _) in zip(sols, _evaluate_many(req, sols)):
+    for sol, (_value, m, actual, _) in zip(sols, _evaluate_many(req, sols, memo)):
         others = min(m["tip"], m["soft"], m["fit"])
         if actual == sol.mode and m["side"] >= cap - AGREE and abs(others - sol.m) <= AGREE:
             chains.append(sol)
     if not chains:
         return None
     chains.sort(key=lambda s: -s.m)
-    ranked, its = _refine(req, nlp, [(s, {"side": floor}) for s in chains], cap, its)
+    ranked, its = _refine(req, nlp, [(s, {"side": floor}) for s in chains], cap, its, memo)
     best = chains[0]
     x_top = best.x.copy()
     x_top[3] = cap
@@ -313,7 +320,8 @@ def search(req: Request, max_iter: int = 150, first: list | None = None,
     found = _capped_search(req, max_iter, first, tie_break)
     if found is not None:
         return found
-    nlp, sols, its, statuses = local_search(req, max_iter, first)
+    memo: dict = {}
+    nlp, sols, its, statuses = local_search(req, max_iter, first, memo)
     if not sols:
         if not statuses:  # no start at all: no grid cell is collision-free and in the domain
             raise InvalidParameterError(
@@ -324,11 +332,11 @@ def search(req: Request, max_iter: int = 150, first: list | None = None,
     best_m = sols[0].m
     if tie_break:  # the two best tied solutions are refined; the others follow as they are
         top = [s for s in sols if s.m >= best_m - TIE][:2]
-        ranked, its = _refine(req, nlp, [(s, None) for s in top], best_m, its)
+        ranked, its = _refine(req, nlp, [(s, None) for s in top], best_m, its, memo)
         rest = [s for s in sols if s.m < best_m - TIE]
     else:
         ranked, rest = [], sols
-    ranked += [(s, m) for s, (_, m, _, _) in zip(rest, _evaluate_many(req, rest))]
+    ranked += [(s, m) for s, (_, m, _, _) in zip(rest, _evaluate_many(req, rest, memo))]
     return Search(nlp, ranked, sols[0], its, statuses)
 
 
