@@ -115,6 +115,53 @@ def _index(part, idx, n: int):
         for f in dataclasses.fields(part)})
 
 
+def _sampled_distances(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]) -> np.ndarray:
+    """``np.stack(axis_distances(zs, soft, knuckles, NP))`` for heights ``zs`` of shape
+    ``(samples, n)``, the same numbers with fewer passes: the terms of the axis point's
+    ``r = 0`` (``-c_r a_r``, ``-c_r n_r``) once per pose, the rest in place into the
+    ``(bodies, samples, n)`` result (each entry is computed by the same operations, in
+    the same order, as :func:`~cagegrasp.kinematics.fit.rect_signed_distance`)."""
+    d = np.empty((1 + len(soft) + len(knuckles),) + zs.shape)
+    d[0] = zs
+    for k, rc in enumerate(soft, start=1):
+        dz = zs - rc.cz
+        qs = dz * rc.az
+        qs += (0.0 - rc.cr) * rc.ar
+        np.abs(qs, out=qs)
+        qs -= rc.hs
+        qt = dz * rc.nz
+        qt += (0.0 - rc.cr) * rc.nr
+        np.abs(qt, out=qt)
+        qt -= rc.ht
+        inside = np.maximum(qs, qt)
+        np.minimum(inside, 0.0, out=inside)
+        np.maximum(qs, 0.0, out=qs)
+        qs *= qs
+        np.maximum(qt, 0.0, out=qt)
+        qt *= qt
+        qs += qt
+        np.sqrt(qs, out=d[k])
+        d[k] += inside
+    for k, dc in enumerate(knuckles, start=1 + len(soft)):
+        t = zs - dc.cz
+        t *= t
+        t += dc.cr ** 2
+        np.sqrt(t, out=d[k])
+        d[k] -= dc.radius
+    return d
+
+
+def _first_argmin(d: np.ndarray) -> np.ndarray:
+    """``np.argmin(d, axis=0)`` by a running comparison (the first minimum, as argmin);
+    argmin itself where a NaN occurs (argmin's NaN rule)."""
+    lab = np.zeros(d.shape[1:], dtype=np.intp)
+    cur = d[0].copy()
+    for b in range(1, d.shape[0]):
+        lab[d[b] < cur] = b
+        np.minimum(cur, d[b], out=cur)
+    return np.argmin(d, axis=0) if np.isnan(cur).any() else lab
+
+
 @dataclass(frozen=True)
 class AxisCertificate:
     """``S_axis`` at many poses (mm) with the chains that prove it (:func:`axis_certificate`).
@@ -144,9 +191,8 @@ def axis_certificate(h_open: ArrayLike, soft: Sequence[Rect], knuckles: Sequence
     h = np.atleast_1d(np.asarray(h_open, float)).ravel()
     n = h.size
     zs = np.linspace(0.0, 1.0, samples)[:, None] * h[None, :]
-    d = np.stack([np.broadcast_to(np.asarray(v, float), zs.shape)
-                  for v in axis_distances(zs, soft, knuckles, NP)])   # (bodies, samples, n)
-    lab = np.argmin(d, axis=0)
+    d = _sampled_distances(zs, soft, knuckles)   # (bodies, samples, n)
+    lab = _first_argmin(d)
     cols = np.arange(n)
     first, last = lab[0], lab[-1]
     value = d[first, 0, cols]
@@ -190,9 +236,12 @@ def axis_certificate(h_open: ArrayLike, soft: Sequence[Rect], knuckles: Sequence
         zc = z_best
         best = np.full(n, -np.inf)
         np.maximum.at(best, sj, cross)
-        for k in np.flatnonzero(best > value):
-            sel = (sj == k) & (cross == best[k])
-            height[k] = zc[sel][0]
+        # per pose whose best crossing beats the ends, the height of its first crossing
+        # (in the order of (si, sj)) that attains that best
+        win = np.flatnonzero(cross == best[sj])
+        poses, firsts = np.unique(sj[win], return_index=True)
+        up = best[poses] > value[poses]
+        height[poses[up]] = zc[win[firsts[up]]]
         value = np.maximum(value, best)
     out_chains = None
     if chains:
