@@ -243,8 +243,8 @@ IPOPT_OPTS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
 
 @functools.lru_cache(maxsize=8)
 def nlp_problem(st: Structure, design: HandDesign) -> tuple[dict, tuple[tuple[str, float, float], ...]]:
-    """``(nlp dict, rows)`` of a hand structure, built once (shared by :func:`build_nlp`
-    and :func:`build_warm_nlp`, and by every design of the structure).
+    """``(nlp dict, rows)`` of a hand structure, built once (shared by :func:`build_nlp`,
+    :func:`build_warm_nlp` and :func:`build_lex_nlp`, and by every design of the structure).
 
     The parametric kinematics' own symbols ``q = (q1, q2)`` of
     :func:`~cagegrasp.kinematics.parametric.parametric_parts` are the first two
