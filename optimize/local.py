@@ -43,7 +43,7 @@ from cagegrasp.tolerances import (
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-    from cagegrasp.kinematics.soft_sound import Cut
+    from cagegrasp.kinematics.soft_sound import Chain, Cut
 
 
 @dataclass(frozen=True)
@@ -73,10 +73,13 @@ class LocalSolution:
 
 
 def start_point(nlp: NLP, mode: Mode, q1_deg: float, q2_deg: float, foam: float,
-                max_strain: float, margin: float, z_fit: float | None = None) -> np.ndarray:
+                max_strain: float, margin: float, z_fit: float | None = None,
+                chain: Chain | None = None) -> np.ndarray:
     """An initial ``x`` at a pose (deg) for a mode: auxiliaries from the geometry there.
 
-    ``z_fit``: the fit sphere's centre height (mm) if known (a grid cell's), else computed.
+    ``z_fit``: the fit sphere's centre height (mm) if known (a grid cell's), else computed;
+    ``chain``: the pose's on-axis chain at this foam if known
+    (:func:`~cagegrasp.optimize.evaluate.fast_quantities` with ``chains``), else computed.
     """
     d = nlp.design
     npp = numeric_parts(d, q1_deg, q2_deg)
@@ -113,7 +116,8 @@ def start_point(nlp: NLP, mode: Mode, q1_deg: float, q2_deg: float, foam: float,
         top = mode.signs[2] == "+"
         h_open = pts["T2top" if top else "T2bot"][1]
         soft = tuple(rc.with_half_thickness(d.half_thickness + foam) for rc in npp.soft_axes)
-        own = axis_certificate(np.array([h_open]), soft, npp.knuckles, chains=True).chains[0]
+        own = chain if chain is not None else axis_certificate(
+            np.array([h_open]), soft, npp.knuckles, chains=True).chains[0]
         k = len(mode.chain) - 1
         hs = (list(own.heights) if own.bodies == mode.chain
               else list(np.linspace(0.0, h_open, k + 2)[1:-1]))

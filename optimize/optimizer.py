@@ -114,16 +114,18 @@ def _cell_starts(req: Request, nlp: NLP, table, cells: list, m0) -> list:
     fit height is recomputed)."""
     out = []
     foams = [min(max(table.foam[j], req.foam_bounds[0]), req.foam_bounds[1]) for j in cells]
+    chains = [None] * len(cells)
     if req.condition == "sound" and cells:  # the chain of each start (its mode)
         fq = fast_quantities(req.design, table.q1[cells], table.q2[cells], np.array(foams),
                              req.max_strain, chains=True)
         modes = [mode_of(fq, i, "sound") for i in range(len(cells))]
+        chains = fq.chain
     else:
         modes = [table.modes[j] for j in cells]
-    for j, foam, mode in zip(cells, foams, modes):
+    for j, foam, mode, chain in zip(cells, foams, modes, chains):
         z = float(table.fq.z_fit[j]) if foam == table.foam[j] else None
         out.append((mode, start_point(nlp, mode, table.q1[j], table.q2[j],
-                                      foam, req.max_strain, float(m0[j]), z)))
+                                      foam, req.max_strain, float(m0[j]), z, chain)))
     return out
 
 
