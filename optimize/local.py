@@ -8,7 +8,10 @@ maximises the smallest margin, then the next smallest, and so on
 (lexicographic max-min), within the mode. A stage whose point is pinned (as
 many independent strongly active rows as variables: :func:`pinned`), or a
 strict optimum where a later stage could only spend the slack its fixed margins
-are given (second order: :func:`strict_optimum`), ends the refinement.
+are given (second order: :func:`strict_optimum`), ends the refinement. The later
+stages are solved with :func:`~cagegrasp.optimize.nlp.build_lex_nlp`'s options
+(:data:`~cagegrasp.optimize.nlp.LEX_OPTS`: the fixed margins' rows make their
+multipliers degenerate).
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.soft_sound import axis_certificate
 from cagegrasp.optimize.evaluate import fast_quantities
-from cagegrasp.optimize.nlp import DEG, K_CHAIN, NLP, X_NAMES, mode_bounds, params
+from cagegrasp.optimize.nlp import DEG, K_CHAIN, NLP, X_NAMES, build_lex_nlp, mode_bounds, params
 from cagegrasp.optimize.pieces import Mode, numeric_parts
 from cagegrasp.tolerances import (
     CURVATURE_MIN,
@@ -40,7 +43,7 @@ from cagegrasp.tolerances import (
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
-    from cagegrasp.kinematics.soft_sound import Cut
+    from cagegrasp.kinematics.soft_sound import Chain, Cut
 
 
 @dataclass(frozen=True)
@@ -70,10 +73,13 @@ class LocalSolution:
 
 
 def start_point(nlp: NLP, mode: Mode, q1_deg: float, q2_deg: float, foam: float,
-                max_strain: float, margin: float, z_fit: float | None = None) -> np.ndarray:
+                max_strain: float, margin: float, z_fit: float | None = None,
+                chain: Chain | None = None) -> np.ndarray:
     """An initial ``x`` at a pose (deg) for a mode: auxiliaries from the geometry there.
 
-    ``z_fit``: the fit sphere's centre height (mm) if known (a grid cell's), else computed.
+    ``z_fit``: the fit sphere's centre height (mm) if known (a grid cell's), else computed;
+    ``chain``: the pose's on-axis chain at this foam if known
+    (:func:`~cagegrasp.optimize.evaluate.fast_quantities` with ``chains``), else computed.
     """
     d = nlp.design
     npp = numeric_parts(d, q1_deg, q2_deg)
@@ -110,7 +116,8 @@ def start_point(nlp: NLP, mode: Mode, q1_deg: float, q2_deg: float, foam: float,
         top = mode.signs[2] == "+"
         h_open = pts["T2top" if top else "T2bot"][1]
         soft = tuple(rc.with_half_thickness(d.half_thickness + foam) for rc in npp.soft_axes)
-        own = axis_certificate(np.array([h_open]), soft, npp.knuckles, chains=True).chains[0]
+        own = chain if chain is not None else axis_certificate(
+            np.array([h_open]), soft, npp.knuckles, chains=True).chains[0]
         k = len(mode.chain) - 1
         hs = (list(own.heights) if own.bodies == mode.chain
               else list(np.linspace(0.0, h_open, k + 2)[1:-1]))
@@ -294,7 +301,7 @@ def lexicographic(nlp: NLP, sol: LocalSolution, r_min: float, r_max: float, max_
             seen.add(state)
         p = params(r_min, r_max, max_strain, [weights[k] for k in MARGIN_NAMES],
                    [floors[k] for k in MARGIN_NAMES], cuts)
-        nxt = solve_mode(nlp, current.mode, current.x, p, foam_bounds)
+        nxt = solve_mode(build_lex_nlp(nlp.design, nlp.max_iter), current.mode, current.x, p, foam_bounds)
         its += nxt.iterations
         if not nxt.converged:
             break
