@@ -229,11 +229,23 @@ class Composite:
         return good[lab_c], [_local(good, lab, off) for lab, off in labs]
 
     def bottleneck(self, side: str, lo: float, hi: float, eps: float,
-                   weights: Weights | None = None) -> tuple[float, float]:
+                   weights: Weights | None = None,
+                   guess: tuple[float, float] | None = None) -> tuple[float, float]:
         """Bracket ``[lo, hi)`` of the anchor's bottleneck value for weights ``side``.
 
         ``lo`` is a level at which the anchor is connected to a seed, ``hi`` one at
         which it is not, ``hi - lo <= eps``; so ``lo <= BN < hi``.
+
+        The bracket is the bisection's: from ``[lo, hi]`` (``hi`` lowered to just
+        above the anchor's own weight, ``lo`` moved down until connected), halved
+        until ``eps``. Its answer depends only on the connectivity at the levels it
+        tries, which is monotone (``{w >= t}`` shrinks as ``t`` grows), so a
+        :class:`_Probe` answers a level at or below one known connected, or at or
+        above one known not connected, without labelling. ``guess = (p, s)``: the
+        bottleneck is expected within ``s`` of ``p``; the levels ``p +- s`` are
+        tried first (:meth:`_Probe.locate`), so that the bisection's first halvings
+        are answered from them and the rest on the narrow band graph between them.
+        The guess changes only which levels are labelled, never the bracket.
         """
         w = self.weights(side) if weights is None else weights
         if self.anchor_box is not None:
@@ -243,24 +255,18 @@ class Composite:
             wa = float(w[0][self.anchor])
         hi = min(hi, wa + ANCHOR_ABOVE)
         lo = min(lo, hi - eps)
+        probe = _Probe(self, w, max(hi - lo, eps) / BAND_NARROWING)
+        if guess is not None:
+            probe.locate(*guess)
         step = max(hi - lo, eps)
-        while not self.connected(w, lo):
+        while not probe(lo):
             hi, lo = lo, lo - step
             step *= 2.0
             if lo < -1e6:
                 raise RuntimeError("the anchor never reaches a seed")
-        width, band, at_hi = hi - lo, None, None  # at_hi: the labels at level hi, if known
         while hi - lo > eps:
-            if band is None and hi - lo <= width / BAND_NARROWING:
-                band = _Band(self, w, lo, hi, at_hi)  # the same answers, on the band's nodes only
             mid = 0.5 * (lo + hi)
-            if band is not None:
-                ok = band.connected(mid)
-            else:
-                labels = self._labels(w, mid, False)
-                ok = self._connected(labels)
-                at_hi = at_hi if ok else labels
-            if ok:
+            if probe(mid):
                 lo = mid
             else:
                 hi = mid
@@ -276,6 +282,66 @@ def _local(good: np.ndarray, lab: np.ndarray, offset: int) -> np.ndarray:
     sub = good[offset:offset + int(lab.max(initial=0)) + 1].copy()
     sub[0] = False  # label 0: not in the set
     return sub[lab]
+
+
+class _Probe:
+    """The anchor's connectivity at levels ``t`` of one weighting, memoised by monotonicity.
+
+    ``{w >= t}`` shrinks as ``t`` grows, so a level at or below one known
+    connected is connected and a level at or above one known not connected is
+    not: such levels are answered without labelling. The others are labelled
+    (:meth:`Composite._labels`), or answered on the band graph (:class:`_Band`,
+    the same answers) once the levels left open, between the highest known
+    connected and the lowest known not connected, are at most ``band_width``
+    wide. Every answer is the one :meth:`Composite.connected` gives.
+    """
+
+    def __init__(self, comp: Composite, weights: Weights, band_width: float):
+        self.comp, self.w, self.band_width = comp, weights, band_width
+        self.yes, self.no = -math.inf, math.inf  # highest connected, lowest not connected
+        self.at_no = None  # the labels at level ``no``, if it was labelled
+        self.band = None
+        self.labelled = 0  # full labellings (a diagnosis)
+
+    def __call__(self, t: float) -> bool:
+        if t <= self.yes:
+            return True
+        if t >= self.no:
+            return False
+        if self.band is None and self.no - self.yes <= self.band_width:
+            self.band = _Band(self.comp, self.w, self.yes, self.no, self.at_no)
+            self.band_lo, self.band_hi = self.yes, self.no
+        if self.band is not None and self.band_lo <= t <= self.band_hi:
+            ok = self.band.connected(t)
+        else:
+            labels = self.comp._labels(self.w, t, False)
+            self.labelled += 1
+            ok = self.comp._connected(labels)
+            if not ok:
+                self.at_no = labels
+        if ok:
+            self.yes = t
+        else:
+            self.no = t
+        return ok
+
+    def locate(self, p: float, s: float, tries: int = 3) -> None:
+        """Try the levels ``p +- s``, moving out by doubling steps (at most ``tries`` each way)."""
+        s = max(s, 0.0)
+        if self(p + s):
+            up = p + s
+            for _ in range(tries):
+                s *= 2.0
+                up += s
+                if not self(up):
+                    return
+        elif not self(p - s):
+            down = p - s
+            for _ in range(tries):
+                s *= 2.0
+                down -= s
+                if self(down):
+                    return
 
 
 class _Band:

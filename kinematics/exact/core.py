@@ -62,6 +62,7 @@ COARSE_NODES_2D = 120_000
 MAX_FINE_NODES = 6_000_000   #: fine nodes of the neck boxes (their subdivision is lowered)
 POCKET_NODES = 2_000_000     #: fine nodes of the pocket boxes of one supremum
 MAX_COARSE_NODES = 1_500_000  #: no coarse halving beyond this
+GUESS_SPREAD = 0.1     #: half-width (fine spacings) of the first levels tried by the bisections
 COARSE_WEIGHT = 2       #: a coarse node costs as much memory as this many fine nodes (graphs)
 MAX_TOLERANCE_FRACTION = 0.1  #: the tolerance is at most this fraction of the domain's size
 
@@ -199,16 +200,19 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     aH, bH = coarse.edge_loss, coarse.cover
     kmax = max(1, math.ceil(H / hE - INDEX_ROUND))
     comp, L, U = None, -math.inf, math.inf
+    bands = [(aH + 0.1 * H, 1), (aH + bH + 0.25 * H, 2)]  # above e*, and the boxes' margin
+    t_lo = e_star - aH - bH - 0.25 * H
+    first = None  # the first band's neck boxes, if the preflight found them
     if kmax > 1 and method == "refined":  # the first band's boxes at kmax: refuse now if too many
-        raw = neck_boxes(f_c, seeds_c, a, e_star - aH - bH - 0.25 * H, e_star + aH + 0.1 * H, margin=1)
-        spans = [hi - lo for lo, hi, _ in _disjoint([(lo, hi, 1) for lo, hi, _ in raw])]
+        first = neck_boxes(f_c, seeds_c, a, t_lo, e_star + bands[0][0], margin=bands[0][1])
+        spans = [hi - lo for lo, hi, _ in _disjoint([(lo, hi, 1) for lo, hi, _ in first])]
         tracker.preflight(lambda k: _box_nodes(spans, k), kmax, base, H, coarse.size)
     # bands above e*: tight first (small boxes); wide if the route's ends limited L
-    for up, margin in ((aH + 0.1 * H, 1), (aH + bH + 0.25 * H, 2)):
+    for i, (up, margin) in enumerate(bands):
         held = base + (comp.n_fine if comp is not None else 0)
         c2, L2, U2 = _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp,
-                                     e_star - aH - bH - 0.25 * H, e_star + up, margin,
-                                     tracker, held)
+                                     t_lo, e_star + up, margin, tracker, held,
+                                     first if i == 0 else None)
         if U2 - L2 < U - L:
             comp, L, U = c2, L2, U2
         if kmax == 1 or 0.5 * (U - L) <= SAFETY * tol:
@@ -243,16 +247,18 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
 
 
 def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo, t_hi, margin,
-                    tracker: Tracker, held: int):
+                    tracker: Tracker, held: int, raw=None):
     """``(composite, L, U)`` with neck boxes for the band ``[t_lo, t_hi)`` (``L <= E <= U``).
 
-    ``held``: nodes alive besides this composite's boxes (the budget's share).
+    ``held``: nodes alive besides this composite's boxes (the budget's share);
+    ``raw``: :func:`neck_boxes` of the band with ``margin``, if already found.
     """
     d, H = coarse.dim, coarse.h
     aH, bH = coarse.edge_loss, coarse.cover
     boxes = []
     if kmax > 1:
-        raw = neck_boxes(f_c, seeds_c, a, t_lo, t_hi, margin=margin)
+        if raw is None:
+            raw = neck_boxes(f_c, seeds_c, a, t_lo, t_hi, margin=margin)
         room = min(MAX_FINE_NODES, tracker.budget.live_nodes - held,
                    tracker.budget.laid_nodes - tracker.laid)
         boxes = _fit_budget(_disjoint([(lo, hi, _subdivision(e_star - sigma, H, hE, d, kmax))
@@ -263,9 +269,15 @@ def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo,
     tracker.lay(held + comp.n_fine, comp.n_fine)
     if not boxes:  # one grid: BN(w-) = e* - H/2, BN(w+) = e* + b; U just above it
         return comp, e_star - aH - fp, e_star + bH + fp + OPEN_END
-    L = comp.bottleneck("lower", e_star - aH - bH - H, e_star + aH + H, BISECT_EPS)[0]
+    # where the brackets are expected (only which levels are labelled depends on it):
+    # the saddle on a fine node, E near e*, L = E - h/2 and U = L + h (1 + sqrt(d)) / 2
+    h = H / max(b["k"] for b in comp.boxes)
+    L = comp.bottleneck("lower", e_star - aH - bH - H, e_star + aH + H, BISECT_EPS,
+                        guess=(e_star - 0.5 * h, GUESS_SPREAD * h))[0]
     w_up = comp.weights("upper")
-    t_conn, U = comp.bottleneck("upper", L, L + 2.0 * (aH + bH) + H, BISECT_EPS, w_up)
+    t_conn, U = comp.bottleneck("upper", L, L + 2.0 * (aH + bH) + H, BISECT_EPS, w_up,
+                                guess=(L + 0.5 * h * (1.0 + math.sqrt(d)) + 2.0 * fp + BISECT_EPS,
+                                       GUESS_SPREAD * h))
     for _ in range(3):  # refine the boxes that carry the upper bound's connection
         if 0.5 * (U - L) <= SAFETY * tol or all(b["k"] >= kmax for b in comp.boxes):
             break
