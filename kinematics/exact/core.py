@@ -230,7 +230,7 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     for name, body in (("fit", p.fit), ("soft", p.soft)):
         tracker.clock()
         g_field = _Typed(body, p.dtype, p.rigid)
-        g_c = g_field.evaluate_over(f_c, coarse.axes())
+        g_c = _over_zone(g_field, f_c, coarse.axes(), zone_c)
         alive = base + comp.n_fine
         room = max(0, min(tracker.budget.live_nodes - alive,
                           tracker.budget.laid_nodes - tracker.laid))
@@ -299,6 +299,22 @@ def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo,
         w_up = comp.weights("upper")
         t_conn, U = comp.bottleneck("upper", L, U, BISECT_EPS, w_up)
     return comp, L, U
+
+
+def _over_zone(g_field, f_c: np.ndarray, axes, zone: np.ndarray) -> np.ndarray:
+    """``g`` on the coarse nodes of the bounding box of ``zone``, ``f`` (``>= g``) elsewhere.
+
+    :func:`pocket_sup` reads the coarse ``g`` only on the zone (the certain nodes
+    lie in it: ``w- <= w+``). A field's value at a node does not depend on the
+    other nodes evaluated with it, so on the box the values are those of the
+    whole grid's evaluation.
+    """
+    if not zone.any():
+        return f_c
+    box = tuple(slice(int(i.min()), int(i.max()) + 1) for i in np.nonzero(zone))
+    g_c = f_c.copy()
+    g_c[box] = g_field.evaluate_over(f_c[box], [a[s] for a, s in zip(axes, box)])
+    return g_c
 
 
 def _subdivision(drop: float, H: float, hE: float, d: int, kmax: int) -> int:
@@ -378,3 +394,7 @@ class _Typed:
     def at_nodes(self, axes, mask):
         """The field (float64) at the masked nodes of a grid (``body.at_nodes``)."""
         return self.body.at_nodes(axes, mask)
+
+    def max_at_nodes(self, axes, mask, floor=-math.inf):
+        """The largest float64 value at the masked nodes if above ``floor`` (``body.max_at_nodes``)."""
+        return self.body.max_at_nodes(axes, mask, floor)

@@ -45,6 +45,8 @@ from cagegrasp.tolerances import FP_SLACK
 from cagegrasp.units import M_TO_MM, deg_to_rad
 
 BLOCK = 24  #: grid nodes per axis in one evaluation block (for culling)
+MAX_BLOCK = 12  #: grid nodes per axis of the blocks of :meth:`BodySet.max_at_nodes`
+BOUND_SLACK = 1e-6  #: mm: a block's bound counts as below a value only by this much (float64 rounding)  # tol-ok: far above float64 rounding of mm values
 
 
 @dataclass(frozen=True)
@@ -266,6 +268,53 @@ class BodySet:
         values = self.evaluate([np.asarray(a)[s] for a, s in zip(axes, box)], np.float64)
         return values[mask[box]]
 
+    def max_at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray, floor: float = -math.inf
+                     ) -> tuple[float, tuple[int, ...] | None]:
+        """The largest field value (float64) at the masked nodes, if above ``floor``, and its node.
+
+        Returns ``(m, index)``: ``m = max over the masked nodes`` and ``index`` the
+        first node in C order that reaches it, equal to :meth:`at_nodes`'s ``max``
+        and ``argmax``, whenever that maximum exceeds ``floor``; otherwise
+        ``(-inf, None)`` or a value ``<= floor``. The masked nodes' bounding box
+        is cut into blocks of MAX_BLOCK nodes per axis; the field over a block of
+        centre ``m`` and half-diagonal ``rho`` is at most ``min_i sd_i(m) + rho``
+        (each member is 1-Lipschitz), so the blocks are visited from the largest
+        such bound down, and once a bound is below both the best value found and
+        ``floor`` (by BOUND_SLACK, far above the float64 rounding of either) no
+        later block can hold a larger value: it is not evaluated. Each evaluated
+        block's values are those of :meth:`evaluate` (the same expression at the
+        same coordinates).
+        """
+        box = tuple(slice(int(i.min()), int(i.max()) + 1) for i in np.nonzero(mask))
+        axes = [np.asarray(a, np.float64)[s] for a, s in zip(axes, box)]
+        sub_mask = mask[box]
+        blocks = []
+        for i0 in range(0, len(axes[0]), MAX_BLOCK):
+            for j0 in range(0, len(axes[1]), MAX_BLOCK):
+                for k0 in range(0, len(axes[2]), MAX_BLOCK):
+                    sl = (slice(i0, i0 + MAX_BLOCK), slice(j0, j0 + MAX_BLOCK), slice(k0, k0 + MAX_BLOCK))
+                    if not sub_mask[sl].any():
+                        continue
+                    sub = [a[t] for a, t in zip(axes, sl)]
+                    lo = np.array([t[0] for t in sub])
+                    hi = np.array([t[-1] for t in sub])
+                    rad = 0.5 * float(np.linalg.norm(hi - lo))
+                    bound = float(self.distances_at(0.5 * (lo + hi)).min()) + rad
+                    blocks.append((bound, sl, sub))
+        blocks.sort(key=lambda b: -b[0])
+        best, where = -math.inf, None
+        for bound, sl, sub in blocks:
+            if bound + BOUND_SLACK < max(best, floor):
+                break
+            vals = np.where(sub_mask[sl], self._block(sub, np.float64), -math.inf)
+            m = float(vals.max())
+            if m > best or (m == best and m > -math.inf):
+                j = np.unravel_index(int(np.argmax(vals)), vals.shape)
+                at = tuple(int(t.start + jj + b.start) for t, jj, b in zip(sl, j, box))
+                if m > best or at < where:  # a tie: the first in C order
+                    best, where = m, at
+        return best, where
+
     def at_points(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
         """The field at an array of points ``(n, 3)`` (mm), no culling."""
         pts = np.asarray(points, np.float64)
@@ -375,6 +424,13 @@ class DiscSet:
     def at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray) -> np.ndarray:
         """The field (float64) at the nodes of the grid of ``axes`` where ``mask`` holds, C order."""
         return self.at_points(_nodes(axes, mask))
+
+    def max_at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray, floor: float = -math.inf
+                     ) -> tuple[float, tuple[int, ...] | None]:
+        """:meth:`BodySet.max_at_nodes`: here the maximum over every masked node."""
+        vals = self.at_nodes(axes, mask)
+        j = int(np.argmax(vals))
+        return float(vals[j]), tuple(int(i[j]) for i in np.nonzero(mask))
 
     def at_points(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
         pts = np.asarray(points, np.float64)

@@ -47,6 +47,9 @@ class Field(Protocol):
 
     def at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray) -> np.ndarray: ...
 
+    def max_at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray, floor: float
+                     ) -> tuple[float, tuple[int, ...] | None]: ...
+
     def evaluate_over(self, base_values: np.ndarray, axes: Sequence[np.ndarray]) -> np.ndarray: ...
 
 #: Neck detection: a node is on a route if its route length (coarse steps) is
@@ -270,10 +273,9 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     for grid, f_n, _, c_n in necks:  # certain neck nodes where g (<= f) could raise lo
         sel = c_n & (f_n > lo)
         if sel.any():
-            vals = g_field.at_nodes(grid.axes(), sel)
-            if float(vals.max()) > lo:
-                j = int(np.argmax(vals))
-                lo, witness = float(vals.max()), np.array([a[i[j]] for a, i in zip(grid.axes(), np.nonzero(sel))])
+            m, j = g_field.max_at_nodes(grid.axes(), sel, lo)
+            if m > lo:
+                lo, witness = m, np.array([a[i] for a, i in zip(grid.axes(), j)])
     cand = zone & (g_c + bH + fp > lo)
     lab, _ = ndi.label(cand, np.ones((3,) * g_c.ndim, bool))
     top = np.array(g_c.shape) - 1
@@ -317,7 +319,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         hi = max(hi, float(g_c[rest].max()) + bH + fp)
     for grid, f_n, z_n, _ in necks:  # g <= f; evaluate g only where f could raise hi
         sel = z_n & (f_n + np.float32(grid.cover + fp) > hi)
-        if sel.any():
-            hi = max(hi, float(g_field.at_nodes(grid.axes(), sel).max()) + grid.cover + fp)
+        if sel.any():  # the maximum matters only if it raises hi
+            m, _ = g_field.max_at_nodes(grid.axes(), sel, hi - grid.cover - fp)
+            hi = max(hi, m + grid.cover + fp)
     return {"lo": lo, "hi": hi, "boxes": len(boxes), "nodes": nodes, "k": k,
             "witness": None if witness is None else tuple(float(v) for v in np.ravel(witness))}
