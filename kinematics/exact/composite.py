@@ -44,7 +44,7 @@ from scipy import ndimage as ndi
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from cagegrasp.kinematics.exact.grid import Grid, cross, interface_pairs, open_faces
+from cagegrasp.kinematics.exact.grid import Grid, cross, interface_pairs, open_faces, unique
 from cagegrasp.tolerances import ANCHOR_ABOVE
 
 #: The weights of the composite graph: the coarse grid's and each neck box's (mm).
@@ -89,7 +89,7 @@ class Composite:
         ci, fi = interface_pairs(g.shape, k, lo, faces)
         cflat = np.ravel_multi_index(ci.T, self.coarse.shape)
         fflat = np.ravel_multi_index(fi.T, g.shape)
-        key = np.unique(cflat * g.size + fflat)
+        key = unique(cflat * g.size + fflat)
         cflat, fflat = key // g.size, key % g.size
         # kinds: 0 interior or wall, 1 on an open face, 2 a coarse position on an open face
         kind = np.zeros(g.size, np.int8)
@@ -108,7 +108,8 @@ class Composite:
         if g.size < np.iinfo(np.int32).max:
             seed_flat = seed_flat.astype(np.int32)
         return {"lo": lo, "hi": hi, "k": k, "grid": g, "f": f, "seed_flat": seed_flat,
-                "pairs": (cflat, fflat), "kind": kind.reshape(g.shape), "inner": inner}
+                "pairs": (cflat, fflat), "kind": kind.reshape(g.shape), "inner": inner,
+                "face_flat": np.flatnonzero(kind == 1)}
 
     def refine_box(self, b: int, k: int) -> None:
         """Re-sample box ``b`` with subdivision ``k``."""
@@ -148,9 +149,11 @@ class Composite:
         out = []
         for box in self.boxes:
             f, kind, (ci, fi), h = box["f"], box["kind"], box["pairs"], box["grid"].h
-            if side == "lower":
+            if side == "lower":  # the face nodes (kind 1) lose their longest interface edge
                 surf = max(0.5 * h, 0.25 * (H + h) * math.sqrt(d - 1))
-                w = f - np.where(kind == 1, surf + fp, 0.5 * h + fp).astype(f.dtype)
+                w = f - f.dtype.type(0.5 * h + fp)
+                face = box["face_flat"]
+                w.ravel()[face] = f.ravel()[face] - f.dtype.type(surf + fp)
             else:
                 w = f + np.float32(0.5 * h * math.sqrt(d) + fp)
             # a node at a coarse position on the surface is one vertex: coarse weights
@@ -404,7 +407,7 @@ class _Band:
             self.anchor = int(vids[0][np.ravel_multi_index(comp.anchor, comp.coarse.shape)])
         self.n, self.values = count, np.concatenate(values)
         self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
-        self.seeds = np.unique(np.concatenate(seeds))
+        self.seeds = unique(np.concatenate(seeds))
 
     def connected(self, t: float) -> bool:
         """:meth:`Composite.connected` at level ``t`` (``lo <= t <= hi``)."""

@@ -35,7 +35,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from skimage.morphology import reconstruction
 
-from cagegrasp.kinematics.exact.grid import Grid, cross, open_faces
+from cagegrasp.kinematics.exact.grid import Grid, cross, open_faces, unique
 
 
 class Field(Protocol):
@@ -74,7 +74,7 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
     ``log2(nodes)`` labellings instead of sorting and flooding the whole grid.
     With no seed it is the lowest value, as the reconstruction gives.
     """
-    values = np.unique(f[f <= f[tuple(index)]])
+    values = unique(f[f <= f[tuple(index)]])
     struct = cross(f.ndim)
 
     def reaches(v) -> bool:
@@ -101,7 +101,7 @@ def component_of(mask: np.ndarray, index: tuple[int, ...], struct: np.ndarray | 
 def seeded(mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     """The union of the 6-connected components of ``mask`` that contain a seed."""
     lab, _ = ndi.label(mask, cross(mask.ndim))
-    keys = np.unique(lab[seeds & mask])
+    keys = unique(lab[seeds & mask])
     return np.isin(lab, keys[keys > 0])
 
 
@@ -307,7 +307,7 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         ok = ff - np.float32(0.5 * g.h + fp) > escape_hi
         flab, _ = ndi.label(ok, cross(g_c.ndim))
         sub = certain[tuple(slice(a, z + 1) for a, z in zip(blo, bhi))]
-        keys = np.unique(flab[tuple(slice(None, None, k) for _ in range(g_c.ndim))][sub])
+        keys = unique(flab[tuple(slice(None, None, k) for _ in range(g_c.ndim))][sub])
         keys = keys[keys > 0]
         if keys.size:
             masked = np.where(np.isin(flab, keys), gf, -np.inf)

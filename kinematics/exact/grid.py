@@ -75,6 +75,21 @@ class Grid:
         return Grid(origin, float(h), tuple(int(n) for n in shape))
 
 
+def unique(values: np.ndarray) -> np.ndarray:
+    """The sorted distinct values of an array (no NaN): ``np.unique``'s answer.
+
+    By a sort and a comparison of neighbours: numpy 2's ``np.unique`` hashes
+    integers first, about twenty times slower on the arrays of this package.
+    """
+    s = np.sort(np.ravel(values))
+    if s.size < 2:
+        return s
+    keep = np.empty(s.size, bool)
+    keep[0] = True
+    np.not_equal(s[1:], s[:-1], out=keep[1:])
+    return s[keep]
+
+
 def open_faces(lo: np.ndarray, hi: np.ndarray, shape: Sequence[int]) -> list[tuple[int, int]]:
     """The faces ``(axis, 0 | 1)`` of box ``[lo, hi]`` that do not lie on the grid's boundary.
 
