@@ -134,6 +134,7 @@ def _distance(g, index, sources: np.ndarray, owners: bool = False):
     """Steps from ``sources`` (inf where unreachable) and, if asked, the nearest source."""
     shape = sources.shape
     src = index[np.flatnonzero(sources)]
+    src = src[src >= 0]  # sources off the graph reach nothing
     dist = np.full(sources.size, np.inf)
     owner = np.full(sources.size, -1, np.int64)
     flat = np.flatnonzero(index >= 0)
@@ -171,13 +172,17 @@ def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor: tuple[int, ...], t_lo: 
     """
     shape = np.array(f.shape)
     hi_set = f >= t_hi
-    K = component_of(hi_set, anchor)
+    lab, _ = ndi.label(hi_set, cross(f.ndim))  # component_of and seeded, from one labelling
+    key = lab[tuple(anchor)]
+    K = (lab == key) if key > 0 else np.zeros(f.shape, bool)
     if not K.any():
-        K = np.zeros(f.shape, bool)
         K[tuple(anchor)] = True
-    outer = (seeded(hi_set, seeds) | (seeds & (f >= t_lo))) & ~K
+    keys = unique(lab[seeds & hi_set])
+    outer = (np.isin(lab, keys[keys > 0]) | (seeds & (f >= t_lo))) & ~K
     M = (f >= t_lo) & ~K & ~outer
-    g, index = _lattice_graph(M | K | outer, M)
+    # the graph's edges have an end in M: its vertices are M and the nodes next to M
+    near = ndi.binary_dilation(M, cross(f.ndim)) & (K | outer)
+    g, index = _lattice_graph(M | near, M)
     dK, _ = _distance(g, index, K)
     dO, _ = _distance(g, index, outer)
     D = np.where(M, dK + dO, np.inf)
