@@ -180,7 +180,14 @@ def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor: tuple[int, ...], t_lo: 
     keys = unique(lab[seeds & hi_set])
     outer = (np.isin(lab, keys[keys > 0]) | (seeds & (f >= t_lo))) & ~K
     M = (f >= t_lo) & ~K & ~outer
-    # the graph's edges have an end in M: its vertices are M and the nodes next to M
+    if not M.any():
+        return []
+    # the graph's edges have an end in M: its vertices are M and the nodes next to M,
+    # all in M's bounding box grown by one node (``crop``; the same graph, renumbered
+    # in the same order)
+    crop = tuple(slice(max(int(i.min()) - 1, 0), int(i.max()) + 2) for i in np.nonzero(M))
+    start = np.array([c.start for c in crop])
+    M, K, outer, fc = M[crop], K[crop], outer[crop], f[crop]
     near = ndi.binary_dilation(M, cross(f.ndim)) & (K | outer)
     g, index = _lattice_graph(M | near, M)
     dK, _ = _distance(g, index, K)
@@ -194,16 +201,16 @@ def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor: tuple[int, ...], t_lo: 
     gm, im = _lattice_graph(route, route)
     _, owner = _distance(gm, im, bis, owners=True)
     has = route & (owner >= 0)
-    ref = np.full(f.shape, np.inf)
+    ref = np.full(M.shape, np.inf)
     ref[has] = D.ravel()[owner[has]]
     N = has & (D <= ref + NECK_SLACK)
     lab, _ = ndi.label(N, np.ones((3,) * f.ndim, bool))
     boxes = []
     for i, sl in enumerate(ndi.find_objects(lab)):
-        lo = np.array([s.start for s in sl]) - margin
-        hi = np.array([s.stop - 1 for s in sl]) + margin
+        lo = start + np.array([s.start for s in sl]) - margin
+        hi = start + np.array([s.stop - 1 for s in sl]) + margin
         part = (lab[sl] == i + 1) & bis[sl]
-        sigma = float(f[sl][part].max()) if part.any() else float(f[sl][lab[sl] == i + 1].max())
+        sigma = float(fc[sl][part].max()) if part.any() else float(fc[sl][lab[sl] == i + 1].max())
         boxes.append((np.maximum(lo, 0), np.minimum(hi, shape - 1), sigma))
     boxes.sort(key=lambda b: -b[2])
     return boxes[:max_boxes]
