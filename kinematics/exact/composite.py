@@ -78,6 +78,7 @@ class Composite:
         self.anchor = tuple(int(i) for i in anchor)
         self.struct = cross(coarse.dim)
         self.boxes = []
+        self.last_probe = None  # the last bisection's probe (its band graph: :meth:`component`)
         for lo, hi, k in boxes:
             self.boxes.append(self._make_box(np.asarray(lo, int), np.asarray(hi, int), int(k)))
         self._update()
@@ -114,6 +115,7 @@ class Composite:
     def refine_box(self, b: int, k: int) -> None:
         """Re-sample box ``b`` with subdivision ``k``."""
         box = self.boxes[b]
+        self.last_probe = None
         self.boxes[b] = self._make_box(box["lo"], box["hi"], k)
         self._update()
 
@@ -223,7 +225,14 @@ class Composite:
         """The anchor's component of ``{w >= t}`` (``{w > t}`` if ``strict``).
 
         Returns ``(coarse mask, [fine masks])``, all empty when the anchor is not in the set.
+        If the last :meth:`bottleneck` ran on these ``weights`` (the same object) and
+        its band graph covers ``t``, the component is read from the band graph (the
+        same components, :class:`_Band`); that band is then released.
         """
+        probe, self.last_probe = self.last_probe, None
+        if (not strict and probe is not None and probe.w is weights and probe.band is not None
+                and probe.band_lo <= t <= probe.band_hi):
+            return probe.band.component(t)
         lab_c, labs, comp, start, _ = self._labels(weights, t, strict)
         if start == 0:
             return np.zeros(lab_c.shape, bool), [np.zeros(lab.shape, bool) for lab, _ in labs]
@@ -259,6 +268,7 @@ class Composite:
         hi = min(hi, wa + ANCHOR_ABOVE)
         lo = min(lo, hi - eps)
         probe = _Probe(self, w, max(hi - lo, eps) / BAND_NARROWING)
+        probe.side = side
         if guess is not None:
             probe.locate(*guess)
         step = max(hi - lo, eps)
@@ -273,7 +283,14 @@ class Composite:
                 lo = mid
             else:
                 hi = mid
+        probe.at_no = None
+        self.last_probe = probe
         return lo, hi
+
+    def bisected(self, side: str) -> Weights | None:
+        """The weights of the last :meth:`bottleneck` if it ran on ``side``'s weights, else None."""
+        probe = self.last_probe
+        return probe.w if probe is not None and probe.side == side else None
 
     def limiting_boxes(self, weights: Weights, t: float) -> list[int]:
         """The boxes that every connection at level ``t`` passes through."""
@@ -304,6 +321,7 @@ class _Probe:
         self.yes, self.no = -math.inf, math.inf  # highest connected, lowest not connected
         self.at_no = None  # the labels at level ``no``, if it was labelled
         self.band = None
+        self.side = None  # the weights' side, if known (:meth:`Composite.bisected`)
         self.labelled = 0  # full labellings (a diagnosis)
 
     def __call__(self, t: float) -> bool:
@@ -312,8 +330,7 @@ class _Probe:
         if t >= self.no:
             return False
         if self.band is None and self.no - self.yes <= self.band_width:
-            self.band = _Band(self.comp, self.w, self.yes, self.no, self.at_no)
-            self.band_lo, self.band_hi = self.yes, self.no
+            self._band(self.yes)
         if self.band is not None and self.band_lo <= t <= self.band_hi:
             ok = self.band.connected(t)
         else:
@@ -328,8 +345,18 @@ class _Probe:
             self.no = t
         return ok
 
+    def _band(self, lo: float) -> None:
+        """The band graph for the levels ``[lo, no]`` (``lo`` need not be known connected)."""
+        self.band = _Band(self.comp, self.w, lo, self.no, self.at_no)
+        self.band_lo, self.band_hi = lo, self.no
+        self.at_no = None
+
     def locate(self, p: float, s: float, tries: int = 3) -> None:
-        """Try the levels ``p +- s``, moving out by doubling steps (at most ``tries`` each way)."""
+        """Try the levels ``p +- s``, moving out by doubling steps (at most ``tries`` each way).
+
+        Where ``p + s`` is not connected, the levels down to ``p - 3 s`` (the first
+        step down) are answered on the band graph below it.
+        """
         s = max(s, 0.0)
         if self(p + s):
             up = p + s
@@ -338,7 +365,11 @@ class _Probe:
                 up += s
                 if not self(up):
                     return
-        elif not self(p - s):
+        else:
+            if self.band is None and self.at_no is not None and s > 0.0:
+                self._band(p - 3.0 * s)
+            if self(p - s):
+                return
             down = p - s
             for _ in range(tries):
                 s *= 2.0
@@ -405,9 +436,21 @@ class _Band:
             self.anchor = int(vids[1 + b][np.ravel_multi_index(idx, comp.boxes[b]["grid"].shape)])
         else:
             self.anchor = int(vids[0][np.ravel_multi_index(comp.anchor, comp.coarse.shape)])
+        self.vids = vids  # the vertex of every node (-1: below the band), per grid
+        self.shapes = [comp.coarse.shape] + [box["grid"].shape for box in comp.boxes]
         self.n, self.values = count, np.concatenate(values)
         self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
         self.seeds = unique(np.concatenate(seeds))
+
+    def _components(self, t: float):
+        """``(active, lab)``: the vertices present at level ``t`` and their components."""
+        active = np.ones(self.n, bool)
+        active[self.n_always:] = np.greater_equal(self.values, t)
+        keep = active[self.rows] & active[self.cols]
+        graph = coo_matrix((np.ones(int(keep.sum()), np.int8), (self.rows[keep], self.cols[keep])),
+                           shape=(self.n, self.n))
+        _, lab = connected_components(graph, directed=False)
+        return active, lab
 
     def connected(self, t: float) -> bool:
         """:meth:`Composite.connected` at level ``t`` (``lo <= t <= hi``)."""
@@ -423,6 +466,20 @@ class _Band:
         _, lab = connected_components(graph, directed=False)
         seeds = self.seeds[active[self.seeds]]
         return bool(np.any(lab[seeds] == lab[self.anchor]))
+
+    def component(self, t: float) -> tuple[np.ndarray, list[np.ndarray]]:
+        """:meth:`Composite.component` (not strict) at level ``t`` (``lo <= t <= hi``)."""
+        masks = [np.zeros(shape, bool) for shape in self.shapes]
+        if self.anchor < 0:
+            return masks[0], masks[1:]
+        active, lab = self._components(t)
+        if not active[self.anchor]:
+            return masks[0], masks[1:]
+        good = active & (lab == lab[self.anchor])
+        for mask, vid in zip(masks, self.vids):
+            at = vid >= 0
+            mask.ravel()[at] = good[vid[at]]
+        return masks[0], masks[1:]
 
 
 def _lattice_edges(shape: tuple[int, ...], at: np.ndarray, vid: np.ndarray):

@@ -223,7 +223,8 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     fig = CageFigures((L, U), f_anchor, f_anchor > U, info=info)
     if not fig.pocket:
         return fig
-    zone_c, zone_f = comp.component(comp.weights("upper"), U)
+    # the zone from the upper bisection's band graph where it covers U (the same component)
+    zone_c, zone_f = comp.component(comp.bisected("upper") or comp.weights("upper"), U)
     certain, certain_f = comp.component(comp.weights("lower"), U, strict=True)
     necks = list(zip(comp.fine, comp.f_f, zone_f, certain_f))
     kS = max(1, math.ceil(2.0 * H / hS - INDEX_ROUND))  # half the needed spacing: boxes are small
