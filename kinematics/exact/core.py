@@ -47,7 +47,7 @@ from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.budget import Budget, Tracker
 from cagegrasp.kinematics.exact.composite import Composite
 from cagegrasp.kinematics.exact.escape import escape_value, neck_boxes, pocket_sup
-from cagegrasp.kinematics.exact.grid import Grid, subtract_box
+from cagegrasp.kinematics.exact.grid import Grid, bounding_box, subtract_box
 from cagegrasp.tolerances import (
     BISECT_EPS,
     BOUND_RTOL,
@@ -312,7 +312,7 @@ def _over_zone(g_field, f_c: np.ndarray, axes, zone: np.ndarray) -> np.ndarray:
     """
     if not zone.any():
         return f_c
-    box = tuple(slice(int(i.min()), int(i.max()) + 1) for i in np.nonzero(zone))
+    box = bounding_box(zone)
     g_c = f_c.copy()
     g_c[box] = g_field.evaluate_over(f_c[box], [a[s] for a, s in zip(axes, box)])
     return g_c

@@ -40,6 +40,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from cagegrasp.design.hand import HandDesign
+from cagegrasp.kinematics.exact.grid import bounding_box
 from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.tolerances import FP_SLACK
 from cagegrasp.units import M_TO_MM, deg_to_rad
@@ -181,12 +182,17 @@ class BodySet:
 
     def distances_at(self, point: np.ndarray) -> np.ndarray:
         """Every member's signed distance at one point (3,) (mm, float64): the culling test."""
-        u = np.einsum("nji,nj->ni", self._rotations, np.asarray(point, float) - self._centres)
+        return self.distances_at_many(np.asarray(point, float)[None, :])[0]
+
+    def distances_at_many(self, points: np.ndarray) -> np.ndarray:
+        """Every member's signed distance at points ``(p, 3)``: ``(p, members)`` (mm, float64)."""
+        rel = np.asarray(points, float)[:, None, :] - self._centres[None, :, :]
+        u = np.einsum("nji,pnj->pni", self._rotations, rel)
         q = np.abs(u) - self._halves
-        radial = np.hypot(u[:, 0], u[:, 1]) - self._halves[:, 0]
-        q[:, 0] = np.where(self._boxes, q[:, 0], radial)
-        q[:, 1] = np.where(self._boxes, q[:, 1], -np.inf)
-        return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+        radial = np.hypot(u[..., 0], u[..., 1]) - self._halves[:, 0]
+        q[..., 0] = np.where(self._boxes, q[..., 0], radial)
+        q[..., 1] = np.where(self._boxes, q[..., 1], -np.inf)
+        return np.linalg.norm(np.maximum(q, 0.0), axis=2) + np.minimum(q.max(axis=2), 0.0)
 
     def __add__(self, other: "BodySet") -> "BodySet":
         return BodySet(self.primitives + other.primitives)
@@ -264,7 +270,7 @@ class BodySet:
         over all members. Only that box is evaluated (its blocks culled), and no
         array of points or per-member values is formed.
         """
-        box = tuple(slice(int(i.min()), int(i.max()) + 1) for i in np.nonzero(mask))
+        box = bounding_box(mask)
         values = self.evaluate([np.asarray(a)[s] for a, s in zip(axes, box)], np.float64)
         return values[mask[box]]
 
@@ -285,10 +291,10 @@ class BodySet:
         block's values are those of :meth:`evaluate` (the same expression at the
         same coordinates).
         """
-        box = tuple(slice(int(i.min()), int(i.max()) + 1) for i in np.nonzero(mask))
+        box = bounding_box(mask)
         axes = [np.asarray(a, np.float64)[s] for a, s in zip(axes, box)]
         sub_mask = mask[box]
-        blocks = []
+        blocks, ends = [], []
         for i0 in range(0, len(axes[0]), MAX_BLOCK):
             for j0 in range(0, len(axes[1]), MAX_BLOCK):
                 for k0 in range(0, len(axes[2]), MAX_BLOCK):
@@ -296,14 +302,14 @@ class BodySet:
                     if not sub_mask[sl].any():
                         continue
                     sub = [a[t] for a, t in zip(axes, sl)]
-                    lo = np.array([t[0] for t in sub])
-                    hi = np.array([t[-1] for t in sub])
-                    rad = 0.5 * float(np.linalg.norm(hi - lo))
-                    bound = float(self.distances_at(0.5 * (lo + hi)).min()) + rad
-                    blocks.append((bound, sl, sub))
-        blocks.sort(key=lambda b: -b[0])
+                    blocks.append((sl, sub))
+                    ends.append([[t[0] for t in sub], [t[-1] for t in sub]])
+        ends = np.array(ends, float).reshape(-1, 2, 3)
+        rad = 0.5 * np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
+        bounds = self.distances_at_many(0.5 * (ends[:, 0] + ends[:, 1])).min(axis=1) + rad
         best, where = -math.inf, None
-        for bound, sl, sub in blocks:
+        for b in np.argsort(-bounds, kind="stable"):
+            bound, (sl, sub) = float(bounds[b]), blocks[b]
             if bound + BOUND_SLACK < max(best, floor):
                 break
             vals = np.where(sub_mask[sl], self._block(sub, np.float64), -math.inf)

@@ -35,7 +35,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from skimage.morphology import reconstruction
 
-from cagegrasp.kinematics.exact.grid import Grid, cross, open_faces, unique
+from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, open_faces, unique
 
 
 class Field(Protocol):
@@ -185,7 +185,7 @@ def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor: tuple[int, ...], t_lo: 
     # the graph's edges have an end in M: its vertices are M and the nodes next to M,
     # all in M's bounding box grown by one node (``crop``; the same graph, renumbered
     # in the same order)
-    crop = tuple(slice(max(int(i.min()) - 1, 0), int(i.max()) + 2) for i in np.nonzero(M))
+    crop = bounding_box(M, 1)
     start = np.array([c.start for c in crop])
     M, K, outer, fc = M[crop], K[crop], outer[crop], f[crop]
     near = ndi.binary_dilation(M, cross(f.ndim)) & (K | outer)

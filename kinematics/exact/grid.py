@@ -75,6 +75,18 @@ class Grid:
         return Grid(origin, float(h), tuple(int(n) for n in shape))
 
 
+def bounding_box(mask: np.ndarray, grow: int = 0) -> tuple[slice, ...]:
+    """The slices of the smallest box holding every node of ``mask`` (not empty), grown by ``grow``.
+
+    From the mask's projections on the axes (no index arrays of its nodes).
+    """
+    out = []
+    for ax in range(mask.ndim):
+        on = np.flatnonzero(np.any(mask, axis=tuple(a for a in range(mask.ndim) if a != ax)))
+        out.append(slice(max(int(on[0]) - grow, 0), int(on[-1]) + 1 + grow))
+    return tuple(out)
+
+
 def unique(values: np.ndarray) -> np.ndarray:
     """The sorted distinct values of an array (no NaN): ``np.unique``'s answer.
 
