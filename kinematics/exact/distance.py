@@ -45,7 +45,10 @@ from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.tolerances import FP_SLACK
 from cagegrasp.units import M_TO_MM, deg_to_rad
 
-BLOCK = 24  #: grid nodes per axis in one evaluation block (for culling)
+BLOCK = 24  #: grid nodes per axis in one block of the evaluation of small grids
+TILED_MIN = 20_000  #: grids of at least this many nodes are evaluated by tiles
+TILE = 8  #: grid nodes per axis in one tile of :meth:`BodySet.evaluate` (for culling)
+TILE_BATCH = 128  #: tiles evaluated in one call (bounds the temporaries: 65,536 nodes)
 MAX_BLOCK = 12  #: grid nodes per axis of the blocks of :meth:`BodySet.max_at_nodes`
 BOUND_SLACK = 1e-6  #: mm: a block's bound counts as below a value only by this much (float64 rounding)  # tol-ok: far above float64 rounding of mm values
 
@@ -226,24 +229,57 @@ class BodySet:
     def evaluate(self, axes: Sequence[np.ndarray], dtype: type = np.float32) -> np.ndarray:
         """The field on the grid of ``axes`` (three 1-D arrays, mm), shape ``(nx, ny, nz)``.
 
-        The grid is cut into blocks of centre ``m`` and half-diagonal ``rho``; a
-        signed distance is 1-Lipschitz, so over the block primitive ``i`` lies in
-        ``[sd_i(m) - rho, sd_i(m) + rho]`` and the field is at most
-        ``u = min_i sd_i(m) + rho``. A primitive with ``sd_i(m) - rho > u + 2 FP_SLACK``
-        exceeds the field at every node of the block by more than the float32
-        rounding of either value and is skipped: the result is the same as
-        without culling, node by node.
+        The grid is cut into tiles of TILE nodes per axis (the last ones padded
+        with extrapolated nodes, dropped at the end), of centre ``m`` and
+        half-diagonal ``rho``; a signed distance is 1-Lipschitz, so over a tile
+        primitive ``i`` lies in ``[sd_i(m) - rho, sd_i(m) + rho]`` and the field is
+        at most ``u = min_i sd_i(m) + rho``. A primitive with ``sd_i(m) - rho > u +
+        2 FP_SLACK`` exceeds the field at every node of the tile by more than the
+        float32 rounding of either value and is skipped there: the result is the
+        same as without culling, node by node. Each primitive is evaluated once on
+        all the tiles where it is kept (stacked, at most TILE_BATCH tiles a call),
+        by the same operations on the same coordinates as one grid would be.
         """
         dtype = np.dtype(dtype).type
         axes = [np.asarray(a, np.float64) for a in axes]
+        n = [len(a) for a in axes]
+        if math.prod(n) < TILED_MIN:
+            return self._evaluate_blocks(axes, dtype)
+        nb = [-(-m // TILE) for m in n]
+        tiles = []  # per axis: (tiles, TILE) coordinates, the padding extrapolated
+        for a, m, b in zip(axes, n, nb):
+            step = a[-1] - a[-2] if m > 1 else 1.0
+            pad = a[-1] + step * np.arange(1, b * TILE - m + 1)
+            tiles.append(np.concatenate([a, pad]).reshape(b, TILE))
+        lo = np.stack(np.meshgrid(*[t[:, 0] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
+        hi = np.stack(np.meshgrid(*[t[:, -1] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
+        rad = 0.5 * np.linalg.norm(hi - lo, axis=1)[:, None]
+        d = self.distances_at_many(0.5 * (lo + hi))
+        keep = d - rad <= d.min(axis=1, keepdims=True) + rad + 2.0 * FP_SLACK["float32"]
+        out = np.full((len(lo), TILE, TILE, TILE), np.inf, dtype)
+        for i, prim in enumerate(self.primitives):
+            at = np.flatnonzero(keep[:, i])
+            for c0 in range(0, at.size, TILE_BATCH):
+                chunk = at[c0:c0 + TILE_BATCH]
+                ti, tj, tk = np.unravel_index(chunk, nb)
+                coords = [tiles[0][ti][:, :, None, None], tiles[1][tj][:, None, :, None],
+                          tiles[2][tk][:, None, None, :]]
+                out[chunk] = np.minimum(out[chunk], prim.signed_distance(coords, dtype))
+        full = out.reshape(nb[0], nb[1], nb[2], TILE, TILE, TILE).transpose(0, 3, 1, 4, 2, 5)
+        return np.ascontiguousarray(full.reshape(nb[0] * TILE, nb[1] * TILE, nb[2] * TILE)[:n[0], :n[1], :n[2]])
+
+    def _evaluate_blocks(self, axes, dtype):
+        """:meth:`evaluate` by blocks of BLOCK nodes per axis, one call per block and primitive.
+
+        The same culling on larger blocks; fewer calls, so faster on small grids.
+        """
         out = np.empty(tuple(len(a) for a in axes), dtype)
         ranges = [range(0, len(a), BLOCK) for a in axes]
         for i0 in ranges[0]:
             for j0 in ranges[1]:
                 for k0 in ranges[2]:
                     sl = (slice(i0, i0 + BLOCK), slice(j0, j0 + BLOCK), slice(k0, k0 + BLOCK))
-                    sub = [a[s] for a, s in zip(axes, sl)]
-                    out[sl] = self._block(sub, dtype)
+                    out[sl] = self._block([a[t] for a, t in zip(axes, sl)], dtype)
         return out
 
     def _block(self, sub, dtype):
