@@ -228,6 +228,7 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     certain, certain_f = comp.component(comp.weights("lower"), U, strict=True)
     necks = list(zip(comp.fine, comp.f_f, zone_f, certain_f))
     kS = max(1, math.ceil(2.0 * H / hS - INDEX_ROUND))  # half the needed spacing: boxes are small
+    boxes_seen = {}  # the last pocket box's f, shared by the two suprema
     for name, body in (("fit", p.fit), ("soft", p.soft)):
         tracker.clock()
         g_field = _Typed(body, p.dtype, p.rigid)
@@ -236,7 +237,7 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
         room = max(0, min(tracker.budget.live_nodes - alive,
                           tracker.budget.laid_nodes - tracker.laid))
         r = pocket_sup(coarse, g_c, zone_c, certain, necks, g_field, _Typed(p.rigid, p.dtype),
-                       kS, U, fp, max_nodes=min(POCKET_NODES, room))
+                       kS, U, fp, max_nodes=min(POCKET_NODES, room), cache=boxes_seen)
         tracker.lay(alive + r["nodes"], r["nodes"])
         if r["k"] < kS and room < POCKET_NODES:  # the budget, not POCKET_NODES, lowered k
             tracker.need(2.0 * H / r["k"] * math.sqrt(d) / (4.0 * SAFETY))  # kS(t) <= k

@@ -244,9 +244,23 @@ def merge_boxes(boxes: Sequence[tuple[ArrayLike, ArrayLike]]) -> list[tuple[np.n
     return fixed
 
 
+def _known_in_pocket(ff: np.ndarray, g: Grid, certain: np.ndarray, blo, bhi, k: int,
+                     escape_hi: float, fp: float) -> np.ndarray | None:
+    """The nodes of a pocket box joined to a certain coarse node through ``f - h/2 > U``.
+
+    None when there are none.
+    """
+    ok = ff - np.float32(0.5 * g.h + fp) > escape_hi
+    flab, _ = ndi.label(ok, cross(ff.ndim))
+    sub = certain[tuple(slice(a, z + 1) for a, z in zip(blo, bhi))]
+    keys = unique(flab[tuple(slice(None, None, k) for _ in range(ff.ndim))][sub])
+    keys = keys[keys > 0]
+    return np.isin(flab, keys) if keys.size else None
+
+
 def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndarray,
                necks: list, g_field: Field, f_field: Field, k: int, escape_hi: float, fp: float,
-               max_nodes: int = 2_000_000) -> dict:
+               max_nodes: int = 2_000_000, cache: dict | None = None) -> dict:
     """Bounds of ``sup g`` over the cage pocket ``Q``, refined on fine boxes.
 
     Args:
@@ -264,6 +278,10 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         k: subdivision of the boxes laid around the candidates for the maximum.
         escape_hi: ``U``; a fine node joined to a certain node through fine nodes with
             ``f - h/2 > U`` lies in ``Q``.
+        cache: a dict shared by the calls for the fields of one pocket (the same
+            ``zone``, ``certain``, ``f_field`` and ``escape_hi``): ``f`` on a pocket
+            box and its nodes known in ``Q`` are kept for the next call, which
+            often lays the same box (the last box only).
 
     Returns:
         ``{"lo", "hi", "boxes", "nodes", "k", "witness"}`` with ``lo <= sup_Q g <= hi``:
@@ -272,6 +290,7 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         zone nodes outside them.
     """
     bH = coarse.cover
+    cache = {} if cache is None else cache
     if not zone.any() and not any(z.any() for _, _, z, _ in necks):
         return {"lo": -math.inf, "hi": -math.inf, "boxes": 0, "nodes": 0, "k": k, "witness": None}
     witness = None
@@ -306,7 +325,12 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     for blo, bhi in boxes:
         g = coarse.box(blo, bhi, k)
         axes = g.axes()
-        ff = f_field.evaluate(axes)
+        key = (tuple(int(v) for v in blo), tuple(int(v) for v in bhi), k)
+        if key not in cache:  # f and the nodes known in Q depend only on the box
+            cache.clear()
+            ff = f_field.evaluate(axes)
+            cache[key] = (ff, _known_in_pocket(ff, g, certain, blo, bhi, k, escape_hi, fp))
+        ff, in_q = cache[key]
         gf = g_field.evaluate_over(ff, axes)  # g's bodies contain f's
         nodes += g.size
         inner = np.ones(tuple(bhi - blo + 1), bool)  # coarse nodes the box covers
@@ -316,13 +340,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
             inner[tuple(sl)] = False
         inside[tuple(slice(a, z + 1) for a, z in zip(blo, bhi))] |= inner
         hi = max(hi, float(gf.max()) + g.cover + fp)
-        ok = ff - np.float32(0.5 * g.h + fp) > escape_hi
-        flab, _ = ndi.label(ok, cross(g_c.ndim))
-        sub = certain[tuple(slice(a, z + 1) for a, z in zip(blo, bhi))]
-        keys = unique(flab[tuple(slice(None, None, k) for _ in range(g_c.ndim))][sub])
-        keys = keys[keys > 0]
-        if keys.size:
-            masked = np.where(np.isin(flab, keys), gf, -np.inf)
+        if in_q is not None:
+            masked = np.where(in_q, gf, -np.inf)
             j = np.unravel_index(int(np.argmax(masked)), masked.shape)
             if float(masked[j]) - fp > lo:
                 lo, witness = float(masked[j]) - fp, g.point(j)
