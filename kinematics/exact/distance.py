@@ -50,7 +50,6 @@ TILED_MIN = 20_000  #: grids of at least this many nodes are evaluated by tiles
 TILE = 8  #: grid nodes per axis in one tile of :meth:`BodySet.evaluate` (for culling)
 TILE_BATCH = 128  #: tiles evaluated in one call (bounds the temporaries: 65,536 nodes)
 MAX_BLOCK = 12  #: grid nodes per axis of the blocks of :meth:`BodySet.max_at_nodes`
-BOUND_SLACK = 1e-6  #: mm: a block's bound counts as below a value only by this much (float64 rounding)  # tol-ok: far above float64 rounding of mm values
 
 
 @dataclass(frozen=True)
@@ -322,7 +321,8 @@ class BodySet:
         centre ``m`` and half-diagonal ``rho`` is at most ``min_i sd_i(m) + rho``
         (each member is 1-Lipschitz), so the blocks are visited from the largest
         such bound down, and once a bound is below both the best value found and
-        ``floor`` (by BOUND_SLACK, far above the float64 rounding of either) no
+        ``floor`` (by twice FP_SLACK's float32 allowance, far above the float64
+        rounding of either) no
         later block can hold a larger value: it is not evaluated. Each evaluated
         block's values are those of :meth:`evaluate` (the same expression at the
         same coordinates).
@@ -346,7 +346,7 @@ class BodySet:
         best, where = -math.inf, None
         for b in np.argsort(-bounds, kind="stable"):
             bound, (sl, sub) = float(bounds[b]), blocks[b]
-            if bound + BOUND_SLACK < max(best, floor):
+            if bound + 2.0 * FP_SLACK["float32"] < max(best, floor):
                 break
             vals = np.where(sub_mask[sl], self._block(sub, np.float64), -math.inf)
             m = float(vals.max())
