@@ -7,6 +7,7 @@ geometry of disc formations, and direct distance evaluations at witness points.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -511,3 +512,176 @@ def test_interface_pairs_match_the_definition_in_exact_arithmetic():
         ci, fi = interface_pairs(fine, k, lo, faces)
         got = {(tuple(int(x) for x in a), tuple(int(x) for x in b)) for a, b in zip(ci, fi)}
         assert got == want
+
+
+def _disc_composite(gaps=(262.0, 231.0, 248.0), H=5.0):
+    """A rotated, uneven disc formation (caging by default) with neck boxes, its e* and spacing."""
+    from cagegrasp.kinematics.exact import DiscSet
+    from cagegrasp.kinematics.exact.composite import Composite
+    from cagegrasp.kinematics.exact.escape import escape_value, neck_boxes
+    from cagegrasp.kinematics.exact.grid import Grid
+    turn = math.radians(35.0)
+    rot = np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]])
+    centres = DiscSystem(100.0, 130.0, *gaps).centres() @ rot.T
+    rigid = DiscSet(centres, 100.0)
+    lower, upper = centres.min(axis=0) - 100.0, centres.max(axis=0) + 100.0
+
+    def seeds(grid, f):
+        x, y = grid.axes()
+        out = ((x < lower[0]) | (x > upper[0]))[:, None] | ((y < lower[1]) | (y > upper[1]))[None, :]
+        return np.broadcast_to(out, f.shape)
+
+    coarse = Grid.aligned(centres.mean(axis=0), lower - 2 * H, upper + 2 * H, H)
+    f_c = rigid.evaluate(coarse.axes())
+    seeds_c = seeds(coarse, f_c)
+    a = tuple(int(i) for i in np.rint((centres.mean(axis=0) - coarse.origin) / H))
+    e = escape_value(f_c, seeds_c, a)
+    boxes = [(lo, hi, 3) for lo, hi, _ in neck_boxes(f_c, seeds_c, a, e - 2 * H, e + H, margin=1)]
+    return Composite(coarse, f_c, seeds_c, boxes, rigid.evaluate, seeds, a, 2e-3), e, H
+
+
+def _plain_bisection(comp, w, lo, hi, eps):
+    """The bracket by the textbook bisection, every level labelled (Composite.connected)."""
+    from cagegrasp.tolerances import ANCHOR_ABOVE
+    if comp.anchor_box is not None:
+        b, idx = comp.anchor_box
+        wa = float(w[1][b][idx])
+    else:
+        wa = float(w[0][comp.anchor])
+    hi = min(hi, wa + ANCHOR_ABOVE)
+    lo = min(lo, hi - eps)
+    step = max(hi - lo, eps)
+    while not comp.connected(w, lo):
+        hi, lo = lo, lo - step
+        step *= 2.0
+    while hi - lo > eps:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if comp.connected(w, mid) else (lo, mid)
+    return lo, hi
+
+
+def test_bisection_with_guesses_gives_the_plain_bisections_bracket():
+    """Whatever the guess (right, off either way, no spread), the bracket is the plain bisection's."""
+    comp, e, H = _disc_composite()
+    wa = float(comp.f_c[comp.anchor])
+    for side in ("lower", "upper"):
+        w = comp.weights(side)
+        want = _plain_bisection(comp, w, e - 2 * H, e + 2 * H, 1e-3)
+        bn = 0.5 * (want[0] + want[1])
+        assert bn < wa - 2.0  # a pocket: the bracket's upper end is found, not the anchor's weight
+        for guess in (None, (bn, 0.05), (bn, 0.0), (bn + 3.0, 0.1), (bn - 3.0, 0.1), (bn + 40.0, 1.0),
+                      (bn - 25.0, 0.5)):
+            assert comp.bottleneck(side, e - 2 * H, e + 2 * H, 1e-3, w, guess=guess) == want, guess
+        for eps in (0.013, 0.4):
+            for lo, hi in ((e - 7.3, e + 1.9), (e - 0.9, e + 11.0)):
+                assert comp.bottleneck(side, lo, hi, eps, w, guess=(bn, 0.05)) == \
+                    _plain_bisection(comp, w, lo, hi, eps)
+        # a bracket that starts above the anchor's own weight, or one that must move down
+        assert comp.bottleneck(side, e + 50.0, e + 60.0, 1e-3, w, guess=(bn, 0.05)) == \
+            _plain_bisection(comp, w, e + 50.0, e + 60.0, 1e-3)
+        assert comp.bottleneck(side, e + H, e + 2 * H, 1e-3, w, guess=(bn, 0.05)) == \
+            _plain_bisection(comp, w, e + H, e + 2 * H, 1e-3)
+
+
+def test_band_graph_components_are_the_labellings():
+    """_Band.component and Composite.component read from a bisection's band give the labelled masks."""
+    from cagegrasp.kinematics.exact.composite import _Band
+    for (comp, e, H), side in itertools.product([_disc_composite(), _disc_composite((400.0, 330.0, 370.0), 8.0)],
+                                                ("lower", "upper")):
+        w = comp.weights(side)
+        copy = (w[0].copy(), [x.copy() for x in w[1]])  # another object: component() labels it
+        lo, hi = comp.bottleneck(side, e - 2 * H, e + 2 * H, 1e-3, w, guess=(e, 0.5))
+        band = _Band(comp, w, lo - 6.0, hi + 6.0)
+        for t in np.linspace(lo - 6.0, hi + 6.0, 13).tolist() + [lo, hi]:
+            want_c, want_f = comp.component(copy, t)
+            got_c, got_f = band.component(t)
+            assert np.array_equal(got_c, want_c) and all(np.array_equal(a, b) for a, b in zip(got_f, want_f))
+        assert want_c.any() or any(m.any() for m in want_f)
+        comp.bottleneck(side, e - 2 * H, e + 2 * H, 1e-3, w, guess=(0.5 * (lo + hi), 0.05))
+        assert comp.bisected(side) is w and comp.last_probe.band is not None
+        got_c, got_f = comp.component(w, hi)  # from the probe's band
+        want_c, want_f = comp.component(copy, hi)
+        assert np.array_equal(got_c, want_c) and all(np.array_equal(a, b) for a, b in zip(got_f, want_f))
+        assert comp.last_probe is None  # released
+
+
+def test_tiled_field_is_the_pointwise_field(maeda):
+    """BodySet.evaluate (tiles and blocks, both dtypes) equals at_points' unculled minimum, node by node."""
+    from cagegrasp.kinematics.exact.distance import TILED_MIN
+    bodies = hand_bodies(maeda, 5.0, 40.0, 12.0)
+    rng = np.random.default_rng(7)
+    for shape, h in (((37, 29, 31), 1.3), ((53, 19, 23), 0.35), ((9, 11, 13), 2.0), ((1, 1, 300), 0.4)):
+        origin = np.array([-60.0, 0.0, 10.0]) + rng.uniform(-3.0, 3.0, 3)
+        axes = [o + h * np.arange(n) for o, n in zip(origin, shape)]
+        pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+        assert (math.prod(shape) >= TILED_MIN) == (shape[0] > 30)
+        for body in (bodies.rigid, bodies.soft):
+            for dtype in (np.float32, np.float64):
+                got = body.evaluate(axes, dtype)
+                want = body.at_points(pts, dtype).reshape(shape)
+                assert got.dtype == dtype and np.array_equal(got, want)
+
+
+def test_max_at_nodes_is_the_maximum_of_the_nodes(maeda):
+    """max_at_nodes equals at_nodes' max and first argmax whenever the maximum is above the floor."""
+    from cagegrasp.kinematics.exact import DiscSet
+    body = hand_bodies(maeda, 0.0, 45.0, 20.0).soft
+    rng = np.random.default_rng(11)
+    axes = [-50.0 + 0.4 * np.arange(61), 0.4 * np.arange(27), 20.0 + 0.4 * np.arange(45)]
+    shape = tuple(len(a) for a in axes)
+    discs = DiscSet(np.array([[0.0, 0.0], [30.0, 5.0]]), 4.0)
+    axes2 = [np.linspace(-20, 40, 50), np.linspace(-15, 25, 40)]
+    for trial in range(8):
+        mask = rng.random(shape) < (0.02 if trial % 2 else 0.6)
+        if trial == 3:  # a tie: the same value at two masked nodes
+            mask[:] = False
+            mask[10, 0, 5] = mask[10, 0, 30] = True
+        vals = body.at_nodes(axes, mask)
+        top = float(vals.max())
+        first = tuple(int(i[int(np.argmax(vals))]) for i in np.nonzero(mask))
+        for floor in (-math.inf, top - 1.0, top - 1e-9):
+            assert body.max_at_nodes(axes, mask, floor) == (top, first)
+        m, _ = body.max_at_nodes(axes, mask, top + 0.5)
+        assert m <= top + 0.5
+        mask2 = rng.random((50, 40)) < 0.3
+        v2 = discs.at_nodes(axes2, mask2)
+        j = int(np.argmax(v2))
+        assert discs.max_at_nodes(axes2, mask2) == (float(v2[j]), tuple(int(i[j]) for i in np.nonzero(mask2)))
+
+
+def test_grid_helpers_match_numpy():
+    """unique is np.unique; bounding_box is the extent of np.nonzero (grown, clipped)."""
+    from cagegrasp.kinematics.exact.grid import bounding_box, unique
+    rng = np.random.default_rng(5)
+    for x in (rng.integers(0, 50, 1000), rng.integers(-2**40, 2**40, 5000), np.round(rng.normal(size=999), 2)
+              .astype(np.float32), np.zeros(0, np.int64), np.array([3])):
+        got, want = unique(x), np.unique(x)
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+    for shape in ((7, 9, 4), (12, 5)):
+        for _ in range(5):
+            mask = rng.random(shape) < 0.03
+            if not mask.any():
+                mask[tuple(int(n) // 2 for n in shape)] = True
+            idx = np.nonzero(mask)
+            for grow in (0, 1, 2):
+                want = tuple(slice(max(int(i.min()) - grow, 0), int(i.max()) + 1 + grow) for i in idx)
+                assert bounding_box(mask, grow) == want
+
+
+def test_neck_boxes_do_not_depend_on_the_grid_around_the_band():
+    """Neck boxes of a field are those of the same field inside a wider grid, shifted (the crop)."""
+    from cagegrasp.kinematics.exact.escape import escape_value, neck_boxes
+    comp, e, H = _disc_composite()
+    f, seeds, a = comp.f_c, comp.seeds_c, comp.anchor
+    pad = ((3, 5), (4, 2))
+    fp = np.pad(f, pad, constant_values=-1.0)  # below the band: never a route
+    sp = np.pad(seeds, pad, constant_values=True)
+    ap = tuple(i + p[0] for i, p in zip(a, pad))
+    assert escape_value(fp, sp, ap) == e
+    for t_lo, t_hi, margin in ((e - 2 * H, e + H, 1), (e - 3 * H, e + 0.5 * H, 2)):
+        want = neck_boxes(f, seeds, a, t_lo, t_hi, margin=margin)
+        got = neck_boxes(fp, sp, ap, t_lo, t_hi, margin=margin)
+        assert want and len(got) == len(want)
+        for (lo, hi, s), (lo2, hi2, s2) in zip(want, got):
+            shift = np.array([p[0] for p in pad])
+            assert s == s2 and np.array_equal(lo + shift, lo2) and np.array_equal(hi + shift, hi2)
