@@ -42,7 +42,7 @@ from typing import Callable
 import numpy as np
 from scipy import ndimage as ndi
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
 from cagegrasp.kinematics.exact.grid import Grid, cross, interface_pairs, open_faces, unique
 from cagegrasp.tolerances import ANCHOR_ABOVE
@@ -332,7 +332,9 @@ class _Probe:
         if self.band is None and self.no - self.yes <= self.band_width:
             self._band(self.yes)
         if self.band is not None and self.band_lo <= t <= self.band_hi:
-            ok = self.band.connected(t)
+            if self.band_bn is None:  # the band's bottleneck, once: then every level is a comparison
+                self.band_bn = np.asarray(self.band.bottleneck(), self.band.values.dtype)
+            ok = bool(np.greater_equal(self.band_bn, t))  # as the weights compare with t
         else:
             labels = self.comp._labels(self.w, t, False)
             self.labelled += 1
@@ -348,7 +350,7 @@ class _Probe:
     def _band(self, lo: float) -> None:
         """The band graph for the levels ``[lo, no]`` (``lo`` need not be known connected)."""
         self.band = _Band(self.comp, self.w, lo, self.no, self.at_no)
-        self.band_lo, self.band_hi = lo, self.no
+        self.band_lo, self.band_hi, self.band_bn = lo, self.no, None
         self.at_no = None
 
     def locate(self, p: float, s: float, tries: int = 3) -> None:
@@ -466,6 +468,40 @@ class _Band:
         _, lab = connected_components(graph, directed=False)
         seeds = self.seeds[active[self.seeds]]
         return bool(np.any(lab[seeds] == lab[self.anchor]))
+
+    def bottleneck(self) -> float:
+        """The anchor's bottleneck value on the band graph: :meth:`connected` holds iff ``t <= it``.
+
+        For the levels ``lo <= t <= hi``. A path's level is the smallest value of its
+        vertices (the components of ``A`` have none: they are always present), so
+        with each edge weighted by the smaller value of its ends and a sink joined
+        to every seed by the seed's value, the anchor is connected at ``t`` iff a
+        path from the anchor to the sink has all weights ``>= t``. The largest such
+        level is the smallest weight on the anchor's path to the sink in a maximum
+        spanning tree (``minimum_spanning_tree`` of the weights' ranks, reversed),
+        the anchor's own value included. ``-inf`` if the anchor never reaches a seed.
+        """
+        if self.anchor < 0:
+            return -math.inf
+        n = self.n
+        vals = np.full(n + 1, np.inf)
+        vals[self.n_always:n] = self.values
+        u = np.concatenate([np.minimum(self.rows, self.cols), self.seeds]).astype(np.int64)
+        v = np.concatenate([np.maximum(self.rows, self.cols), np.full(self.seeds.size, n)]).astype(np.int64)
+        key = unique((u * (n + 1) + v)[u != v])  # each edge once (a sum would change its weight)
+        u, v = key // (n + 1), key % (n + 1)
+        w = np.minimum(vals[u], vals[v])
+        levels = unique(w)
+        rank = levels.size - np.searchsorted(levels, w)  # 1 for the highest weight
+        tree = minimum_spanning_tree(coo_matrix((rank.astype(np.float64), (u, v)), shape=(n + 1, n + 1)))
+        _, pred = breadth_first_order(tree, n, directed=False, return_predecessors=True)
+        if pred[self.anchor] < 0:
+            return -math.inf
+        level, x = vals[self.anchor], int(pred[self.anchor])
+        while x != n:
+            level = min(level, vals[x])
+            x = int(pred[x])
+        return float(level)
 
     def component(self, t: float) -> tuple[np.ndarray, list[np.ndarray]]:
         """:meth:`Composite.component` (not strict) at level ``t`` (``lo <= t <= hi``)."""
