@@ -407,15 +407,17 @@ class _Band:
         # no more than the per-query masks of a labelling: BYTES_PER_NODE holds)
         total = count + wc.size + sum(w.size for w in wf)
         id_type = np.int32 if total < np.iinfo(np.int32).max else np.int64
-        for w, lab, off, exterior, seed_flat in grids:
-            flat, labels = w.ravel(), lab.ravel()
-            always = labels > 0
-            band = np.greater_equal(flat, lo) & ~always
+        ends = [off for _, _, off, _, _ in grids[1:]] + [gcomp.size - 1]  # each grid's last label
+        for (w, lab, off, exterior, seed_flat), end in zip(grids, ends):
+            flat = w.ravel()
+            lut = np.empty(end - off + 1, id_type)  # local label -> vertex (0: not in A)
+            lut[0] = -1
+            lut[1:] = gcomp[off + 1:end + 1]
+            vid = lut[lab.ravel()]
+            band = np.greater_equal(flat, lo) & (vid < 0)
             if exterior is not None:
                 band &= exterior.ravel()
             at = np.flatnonzero(band)
-            vid = np.full(flat.size, -1, id_type)
-            vid[always] = gcomp[labels[always] + off]
             vid[at] = count + np.arange(at.size, dtype=id_type)
             count += at.size
             values.append(flat[at])
