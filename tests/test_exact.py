@@ -450,6 +450,19 @@ def test_escape_value_is_the_reconstruction_at_the_node():
         e = escape_field(f, seeds)
         for idx in [tuple(int(rng.integers(n)) for n in shape) for _ in range(6)]:
             assert escape_value(f, seeds, idx) == float(e[idx])
+    # a smooth field with many more values than ESCAPE_BAND: bisection, then the band graph
+    from scipy import ndimage as ndi
+
+    from cagegrasp.kinematics.exact.escape import ESCAPE_BAND
+    f = ndi.gaussian_filter(rng.normal(0.0, 1.0, (40, 36, 30)), 3.0).astype(np.float32)
+    seeds = np.zeros(f.shape, bool)
+    seeds[:, 0] = seeds[-1] = True
+    e = escape_field(f, seeds)
+    many = 0
+    for idx in [tuple(int(rng.integers(n)) for n in f.shape) for _ in range(10)]:
+        many += np.unique(f[f <= f[idx]]).size > 2 * ESCAPE_BAND
+        assert escape_value(f, seeds, idx) == float(e[idx])
+    assert many >= 3
 
 
 def test_band_graph_answers_as_the_full_labelling():

@@ -287,6 +287,15 @@ class Composite:
         self.last_probe = probe
         return lo, hi
 
+    def band_bottleneck(self, weights: Weights, lo: float, hi: float) -> float:
+        """The anchor's bottleneck value for ``weights`` if it lies in ``[lo, hi)``.
+
+        Exact (one of the weights) when the anchor is connected at ``lo`` and not at
+        ``hi``: :meth:`_Band.bottleneck` on the band graph of ``[lo, hi]`` (one
+        labelling, at ``hi``); below ``lo`` if it is not connected at ``lo``.
+        """
+        return _Band(self, weights, lo, hi).bottleneck()
+
     def bisected(self, side: str) -> Weights | None:
         """The weights of the last :meth:`bottleneck` if it ran on ``side``'s weights, else None."""
         probe = self.last_probe

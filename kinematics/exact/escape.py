@@ -35,6 +35,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from skimage.morphology import reconstruction
 
+from cagegrasp.kinematics.exact.composite import Composite
 from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, open_faces, unique
 
 
@@ -56,6 +57,9 @@ class Field(Protocol):
 #: within NECK_SLACK of the route length at the nearest bisector node.
 NECK_SLACK = 4
 
+#: :func:`escape_value` finishes on the band graph once this many values are left.
+ESCAPE_BAND = 4096
+
 
 def escape_field(f: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     """Bottleneck value of every node: reconstruction by dilation of the seeded field."""
@@ -72,7 +76,11 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
     most ``f`` at the node, and connectivity only shrinks as ``t`` grows, so a
     bisection over the sorted distinct values of ``f`` finds it exactly: about
     ``log2(nodes)`` labellings instead of sorting and flooding the whole grid.
-    With no seed it is the lowest value, as the reconstruction gives.
+    With no seed it is the lowest value, as the reconstruction gives. Once the
+    values left are at most ESCAPE_BAND, the largest one reached is found in one
+    pass on the band graph of the nodes between them
+    (:meth:`~cagegrasp.kinematics.exact.composite.Composite.band_bottleneck`: a
+    value of ``f``, the one the bisection would end on).
     """
     values = unique(f[f <= f[tuple(index)]])
     struct = cross(f.ndim)
@@ -86,6 +94,9 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
     if not reaches(values[0]):
         return float(values[0])
     while hi - lo > 1:
+        if hi - lo <= ESCAPE_BAND and hi < values.size:  # the rest in one pass on the band
+            comp = Composite(Grid(np.zeros(f.ndim), 1.0, f.shape), f, seeds, [], None, None, index, 0.0)
+            return float(comp.band_bottleneck((f, []), values[lo], values[hi]))
         mid = (lo + hi) // 2
         lo, hi = (mid, hi) if reaches(values[mid]) else (lo, mid)
     return float(values[lo])
