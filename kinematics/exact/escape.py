@@ -58,7 +58,7 @@ class Field(Protocol):
 NECK_SLACK = 4
 
 #: :func:`escape_value` finishes on the band graph once this many values are left.
-ESCAPE_BAND = 4096
+ESCAPE_BAND = 1024
 
 
 def escape_field(f: np.ndarray, seeds: np.ndarray) -> np.ndarray:
