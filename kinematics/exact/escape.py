@@ -319,11 +319,15 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
             if m > lo:
                 lo, witness = m, np.array([a[i] for a, i in zip(grid.axes(), j)])
     cand = zone & (g_c + bH + fp > lo)
-    lab, _ = ndi.label(cand, np.ones((3,) * g_c.ndim, bool))
     top = np.array(g_c.shape) - 1
-    boxes = merge_boxes([(np.maximum(np.array([s.start for s in sl]) - 1, 0),
-                          np.minimum(np.array([s.stop for s in sl]), top))
-                         for sl in ndi.find_objects(lab)]) if cand.any() else []
+    boxes = []
+    if cand.any():  # labelled on the zone's bounding box (the same groups, in the same order)
+        crop = bounding_box(zone)
+        start = np.array([c.start for c in crop])
+        lab, _ = ndi.label(cand[crop], np.ones((3,) * g_c.ndim, bool))
+        boxes = merge_boxes([(np.maximum(start + np.array([s.start for s in sl]) - 1, 0),
+                              np.minimum(start + np.array([s.stop for s in sl]), top))
+                             for sl in ndi.find_objects(lab)])
     size = lambda k: sum(int(np.prod((b[1] - b[0]).astype(np.int64) * k + 1)) for b in boxes)  # noqa: E731
     if k > 1 and size(k) > max_nodes:  # the largest k that fits (bisection; size grows with k)
         lo, hi = 1, k
