@@ -631,8 +631,10 @@ def test_tiled_field_is_the_pointwise_field(maeda):
         for body in (bodies.rigid, bodies.soft):
             for dtype in (np.float32, np.float64):
                 got = body.evaluate(axes, dtype)
-                want = body.at_points(pts, dtype).reshape(shape)
-                assert got.dtype == dtype and np.array_equal(got, want)
+                want = body.at_points(pts, dtype)
+                assert got.dtype == dtype and np.array_equal(got, want.reshape(shape))
+                order = rng.permutation(len(pts)) if shape[0] < 30 else np.arange(len(pts))
+                assert np.array_equal(body.at_points_culled(pts[order], dtype), want[order])
 
 
 def test_max_at_nodes_is_the_maximum_of_the_nodes(maeda):

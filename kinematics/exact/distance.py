@@ -46,6 +46,7 @@ from cagegrasp.tolerances import FP_SLACK
 from cagegrasp.units import M_TO_MM, deg_to_rad
 
 BLOCK = 24  #: grid nodes per axis in one block of the evaluation of small grids
+POINT_RUN = 64  #: consecutive points culled together by :meth:`BodySet.at_points_culled`
 TILED_MIN = 20_000  #: grids of at least this many nodes are evaluated by tiles
 TILE = 8  #: grid nodes per axis in one tile of :meth:`BodySet.evaluate` (for culling)
 TILE_BATCH = 128  #: tiles evaluated in one call (bounds the temporaries: 65,536 nodes)
@@ -356,6 +357,32 @@ class BodySet:
                 if m > best or at < where:  # a tie: the first in C order
                     best, where = m, at
         return best, where
+
+    def at_points_culled(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
+        """:meth:`at_points`, value for value, culled by runs of POINT_RUN consecutive points.
+
+        Each run's points lie within ``rho`` of its centre ``m`` (the farthest of them):
+        the culling test of :meth:`evaluate` on the run, then each primitive is
+        evaluated once on the points of the runs where it is kept.
+        """
+        pts = np.asarray(points, np.float64)
+        dtype = np.dtype(dtype).type
+        n = len(pts)
+        runs = -(-n // POINT_RUN)
+        starts = np.arange(runs) * POINT_RUN
+        owner = np.arange(n) // POINT_RUN
+        centre = np.add.reduceat(pts, starts, axis=0) / np.diff(np.append(starts, n))[:, None]
+        rad = np.zeros(runs)
+        np.maximum.at(rad, owner, np.linalg.norm(pts - centre[owner], axis=1))
+        d = self.distances_at_many(centre)
+        keep = d - rad[:, None] <= d.min(axis=1, keepdims=True) + rad[:, None] + 2.0 * FP_SLACK["float32"]
+        out = np.full(n, np.inf, dtype)
+        for i, prim in enumerate(self.primitives):
+            sel = np.flatnonzero(keep[owner, i])
+            if sel.size:
+                coords = [pts[sel, j] for j in range(3)]
+                out[sel] = np.minimum(out[sel], prim.signed_distance(coords, dtype))
+        return out
 
     def at_points(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
         """The field at an array of points ``(n, 3)`` (mm), no culling."""
