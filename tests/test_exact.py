@@ -616,6 +616,16 @@ def test_band_graph_components_are_the_labellings():
         want_c, want_f = comp.component(copy, hi)
         assert np.array_equal(got_c, want_c) and all(np.array_equal(a, b) for a, b in zip(got_f, want_f))
         assert comp.last_probe is None  # released
+        if side == "upper":  # the certain part: {w- > t} labelled within the zone {w+ >= t}
+            lower = comp.weights("lower")
+            found = 0
+            for t in (lo - 12.0, lo - 6.0, lo - 3.0, lo - 0.5, lo):
+                zone = comp.component(copy, t)
+                want_c, want_f = comp.component(lower, t, strict=True)
+                got_c, got_f = comp.component(lower, t, strict=True, within=zone)
+                assert np.array_equal(got_c, want_c) and all(np.array_equal(a, b) for a, b in zip(got_f, want_f))
+                found += bool(want_c.any() or any(m.any() for m in want_f))
+            assert found >= 2
 
 
 def test_tiled_field_is_the_pointwise_field(maeda):

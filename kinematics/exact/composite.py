@@ -44,7 +44,7 @@ from scipy import ndimage as ndi
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
-from cagegrasp.kinematics.exact.grid import Grid, cross, interface_pairs, open_faces, unique
+from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, interface_pairs, open_faces, unique
 from cagegrasp.tolerances import ANCHOR_ABOVE
 
 #: The weights of the composite graph: the coarse grid's and each neck box's (mm).
@@ -164,25 +164,31 @@ class Composite:
             out.append(w)
         return wc, out
 
-    def _labels(self, weights, t: float, strict: bool, blocked=None):
+    def _labels(self, weights, t: float, strict: bool, blocked=None, within=None):
         """Labels of ``{w >= t}`` (``{w > t}`` if ``strict``) on every grid, joined into components.
 
         Returns ``(lab_c, [(box labels, offset)], comp, start, is_seed)``: the coarse
         labels; each box's own labels (label ``l > 0`` of box ``b`` is the global
         label ``l + offset``); ``comp[global label]`` its component in the composite
         graph; the anchor's global label (0: not in the set); and ``is_seed[global
-        label]``, whether the label holds a seed.
+        label]``, whether the label holds a seed. ``within``: ``(coarse mask, [fine
+        masks])``, the only nodes taken; each grid is then labelled on the bounding
+        box of its nodes only (the same labels: the box's raster order is the grid's).
         """
         wc, wf = weights
         okc = np.greater(wc, t) if strict else np.greater_equal(wc, t)
         okc &= self._exterior
-        lab_c, n = ndi.label(okc, self.struct)
+        if within is not None:
+            okc &= within[0]
+        lab_c, n = self._label(okc, within is not None)
         labs, rows, cols, seeds = [], [], [], [lab_c.ravel()[self._seed_flat_c]]
         for b, (w, box) in enumerate(zip(wf, self.boxes)):
             okf = np.greater(w, t) if strict else np.greater_equal(w, t)
             if b == blocked:
                 okf[:] = False
-            lab, m = ndi.label(okf, self.struct)
+            if within is not None:
+                okf &= within[1][b]
+            lab, m = self._label(okf, within is not None)
             ci, fi = box["pairs"]
             a, c = lab_c.ravel()[ci], lab.ravel()[fi]
             keep = (a > 0) & (c > 0)
@@ -207,6 +213,17 @@ class Composite:
         is_seed[0] = False
         return lab_c, labs, comp, int(start), is_seed
 
+    def _label(self, ok: np.ndarray, crop: bool) -> tuple[np.ndarray, int]:
+        """``ndi.label`` of a mask; if ``crop``, on the mask's bounding box only."""
+        if not crop:
+            return ndi.label(ok, self.struct)
+        if not ok.any():
+            return np.zeros(ok.shape, np.int32), 0
+        box = bounding_box(ok)
+        lab = np.zeros(ok.shape, np.int32)
+        lab[box], m = ndi.label(ok[box], self.struct)
+        return lab, m
+
     def connected(self, weights: Weights, t: float, blocked: int | None = None) -> bool:
         """Whether the anchor reaches a seed through vertices with weight ``>= t``.
 
@@ -220,10 +237,12 @@ class Composite:
         _, _, comp, start, is_seed = labels
         return bool(start > 0 and np.any(is_seed & (comp == comp[start])))
 
-    def component(self, weights: Weights, t: float, strict: bool = False
+    def component(self, weights: Weights, t: float, strict: bool = False, within=None
                   ) -> tuple[np.ndarray, list[np.ndarray]]:
         """The anchor's component of ``{w >= t}`` (``{w > t}`` if ``strict``).
 
+        ``within``: ``(coarse mask, [fine masks])`` known to hold that component
+        (only those nodes are labelled).
         Returns ``(coarse mask, [fine masks])``, all empty when the anchor is not in the set.
         If the last :meth:`bottleneck` ran on these ``weights`` (the same object) and
         its band graph covers ``t``, the component is read from the band graph (the
@@ -233,7 +252,7 @@ class Composite:
         if (not strict and probe is not None and probe.w is weights and probe.band is not None
                 and probe.band_lo <= t <= probe.band_hi):
             return probe.band.component(t)
-        lab_c, labs, comp, start, _ = self._labels(weights, t, strict)
+        lab_c, labs, comp, start, _ = self._labels(weights, t, strict, within=within)
         if start == 0:
             return np.zeros(lab_c.shape, bool), [np.zeros(lab.shape, bool) for lab, _ in labs]
         good = comp == comp[start]

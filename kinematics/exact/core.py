@@ -225,7 +225,8 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
         return fig
     # the zone from the upper bisection's band graph where it covers U (the same component)
     zone_c, zone_f = comp.component(comp.bisected("upper") or comp.weights("upper"), U)
-    certain, certain_f = comp.component(comp.weights("lower"), U, strict=True)
+    # {w- > U} lies in {w+ >= U} (w- <= w+): the anchor's component of it lies in the zone
+    certain, certain_f = comp.component(comp.weights("lower"), U, strict=True, within=(zone_c, zone_f))
     necks = list(zip(comp.fine, comp.f_f, zone_f, certain_f))
     kS = max(1, math.ceil(2.0 * H / hS - INDEX_ROUND))  # half the needed spacing: boxes are small
     boxes_seen = {}  # the last pocket box's f, shared by the two suprema
