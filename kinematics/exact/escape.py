@@ -76,7 +76,9 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
     most ``f`` at the node, and connectivity only shrinks as ``t`` grows, so a
     bisection over the sorted distinct values of ``f`` finds it exactly: about
     ``log2(nodes)`` labellings instead of sorting and flooding the whole grid.
-    With no seed it is the lowest value, as the reconstruction gives. Once the
+    With no seed it is the lowest value, as the reconstruction gives. The search
+    starts at a level known to be reached (:func:`_line_level`) and moves up by
+    doubling steps of ESCAPE_BAND values until one is not reached. Once the
     values left are at most ESCAPE_BAND, the largest one reached is found in one
     pass on the band graph of the nodes between them
     (:meth:`~cagegrasp.kinematics.exact.composite.Composite.band_bottleneck`: a
@@ -91,15 +93,39 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
         return bool(key > 0 and np.any(lab[seeds] == key))
 
     lo, hi = 0, values.size  # reaches(values[lo]) unless there is no seed; not values[hi]
-    if not reaches(values[0]):
+    line = _line_level(f, seeds, index)
+    step = 0  # > 0: moving up from a level reached along a grid line
+    if line is not None:  # reached: the nodes of that line
+        lo, step = int(np.searchsorted(values, line)), ESCAPE_BAND
+    elif not reaches(values[0]):
         return float(values[0])
     while hi - lo > 1:
         if hi - lo <= ESCAPE_BAND and hi < values.size:  # the rest in one pass on the band
             comp = Composite(Grid(np.zeros(f.ndim), 1.0, f.shape), f, seeds, [], None, None, index, 0.0)
             return float(comp.band_bottleneck((f, []), values[lo], values[hi]))
-        mid = (lo + hi) // 2
-        lo, hi = (mid, hi) if reaches(values[mid]) else (lo, mid)
+        mid = lo + step if 0 < step < hi - lo else (lo + hi) // 2
+        if reaches(values[mid]):
+            lo, step = mid, 2 * step
+        else:
+            hi, step = mid, 0
     return float(values[lo])
+
+
+def _line_level(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> float | None:
+    """A level at which ``index`` reaches a seed along one grid line (the highest such), or None.
+
+    Along each axis, both ways, the nodes from ``index`` to the first seed are a
+    path: it reaches the seed at the level of its lowest node.
+    """
+    best = None
+    for ax in range(f.ndim):
+        for way in (slice(index[ax], None), slice(index[ax], None, -1)):
+            at = tuple(way if i == ax else index[i] for i in range(f.ndim))
+            hit = np.flatnonzero(seeds[at])
+            if hit.size:
+                level = f[at][:hit[0] + 1].min()
+                best = level if best is None else max(best, level)
+    return best
 
 
 def component_of(mask: np.ndarray, index: tuple[int, ...], struct: np.ndarray | None = None) -> np.ndarray:
