@@ -237,7 +237,8 @@ class Composite:
         _, _, comp, start, is_seed = labels
         return bool(start > 0 and np.any(is_seed & (comp == comp[start])))
 
-    def component(self, weights: Weights, t: float, strict: bool = False, within=None
+    def component(self, weights: Weights, t: float, strict: bool = False,
+                  within: tuple[np.ndarray, list[np.ndarray]] | None = None
                   ) -> tuple[np.ndarray, list[np.ndarray]]:
         """The anchor's component of ``{w >= t}`` (``{w > t}`` if ``strict``).
 
