@@ -88,10 +88,9 @@ class Composite:
         f = self.field(g.axes())
         faces = open_faces(lo, hi, self.coarse.shape)
         ci, fi = interface_pairs(g.shape, k, lo, faces)
+        # (a node on two open faces appears once per face: every use is a set of edges)
         cflat = np.ravel_multi_index(ci.T, self.coarse.shape)
         fflat = np.ravel_multi_index(fi.T, g.shape)
-        key = unique(cflat * g.size + fflat)
-        cflat, fflat = key // g.size, key % g.size
         # kinds: 0 interior or wall, 1 on an open face, 2 a coarse position on an open face
         kind = np.zeros(g.size, np.int8)
         kind[fflat] = 1
