@@ -710,3 +710,22 @@ def test_neck_boxes_do_not_depend_on_the_grid_around_the_band():
         for (lo, hi, s), (lo2, hi2, s2) in zip(want, got):
             shift = np.array([p[0] for p in pad])
             assert s == s2 and np.array_equal(lo + shift, lo2) and np.array_equal(hi + shift, hi2)
+
+
+def test_flat_interface_pairs_are_the_pairs():
+    """interface_flat gives interface_pairs' pairs, in order, as flat indices, and their coarse positions."""
+    from cagegrasp.kinematics.exact.grid import interface_flat, interface_pairs, open_faces
+    rng = np.random.default_rng(9)
+    for _ in range(40):
+        d = int(rng.integers(2, 4))
+        cshape = tuple(int(n) for n in rng.integers(3, 9, d))
+        lo = np.array([int(rng.integers(0, n - 1)) for n in cshape])
+        hi = np.array([int(rng.integers(a + 1, n)) for a, n in zip(lo, cshape)])
+        k = int(rng.integers(1, 6))
+        fine = tuple(int(n) for n in (hi - lo) * k + 1)
+        faces = open_faces(lo, hi, cshape)
+        ci, fi = interface_pairs(fine, k, lo, faces)
+        c, f, at = interface_flat(fine, k, lo, faces, cshape)
+        assert np.array_equal(c, np.ravel_multi_index(ci.T, cshape)) if ci.size else c.size == 0
+        assert np.array_equal(f, np.ravel_multi_index(fi.T, fine)) if fi.size else f.size == 0
+        assert np.array_equal(at, np.all(fi % k == 0, axis=1))

@@ -44,7 +44,7 @@ from scipy import ndimage as ndi
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
-from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, interface_pairs, open_faces, unique
+from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, interface_flat, open_faces, unique
 from cagegrasp.tolerances import ANCHOR_ABOVE
 
 #: The weights of the composite graph: the coarse grid's and each neck box's (mm).
@@ -87,15 +87,12 @@ class Composite:
         g = self.coarse.box(lo, hi, k)
         f = self.field(g.axes())
         faces = open_faces(lo, hi, self.coarse.shape)
-        ci, fi = interface_pairs(g.shape, k, lo, faces)
         # (a node on two open faces appears once per face: every use is a set of edges)
-        cflat = np.ravel_multi_index(ci.T, self.coarse.shape)
-        fflat = np.ravel_multi_index(fi.T, g.shape)
+        cflat, fflat, at_coarse = interface_flat(g.shape, k, lo, faces, self.coarse.shape)
         # kinds: 0 interior or wall, 1 on an open face, 2 a coarse position on an open face
         kind = np.zeros(g.size, np.int8)
         kind[fflat] = 1
-        at_coarse = np.all(fi % k == 0, axis=1)
-        kind[np.ravel_multi_index(fi[at_coarse].T, g.shape)] = 2
+        kind[fflat[at_coarse]] = 2
         # coarse nodes replaced by the box: all its nodes but those on open faces
         inner = np.ones(tuple(hi - lo + 1), bool)
         for ax, side in faces:

@@ -144,6 +144,39 @@ def interface_pairs(fine_shape: Sequence[int], k: int, lo: np.ndarray,
     return np.concatenate(pc), np.concatenate(pf)
 
 
+def interface_flat(fine_shape: Sequence[int], k: int, lo: np.ndarray, faces: Sequence[tuple[int, int]],
+                   coarse_shape: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`interface_pairs` as flat indices: ``(coarse flat, fine flat, at a coarse position)``.
+
+    The same pairs in the same order (C order over each face's product of axis
+    pairs), each flat index the sum of its coordinates times the strides, formed
+    by broadcasting instead of index arrays per axis.
+    """
+    fine_shape, coarse_shape = [int(n) for n in fine_shape], [int(n) for n in coarse_shape]
+    d = len(fine_shape)
+    fs = [math.prod(fine_shape[a + 1:]) for a in range(d)]
+    cs = [math.prod(coarse_shape[a + 1:]) for a in range(d)]
+    along = [_axis_pairs(n, k) for n in fine_shape]
+    pc, pf, pk = [], [], []
+    for ax, side in faces:
+        axes = list(along)
+        i = 0 if side == 0 else fine_shape[ax] - 1
+        axes[ax] = (np.array([i]), np.array([i // k]))
+        fine, coarse, at = np.zeros((1,) * d, np.int64), np.zeros((1,) * d, np.int64), np.ones((1,) * d, bool)
+        for a, (f, c) in enumerate(axes):
+            shape = [1] * d
+            shape[a] = -1
+            fine = fine + (f * fs[a]).reshape(shape)
+            coarse = coarse + ((c + int(lo[a])) * cs[a]).reshape(shape)
+            at = at & (f % k == 0).reshape(shape)
+        pf.append(fine.ravel())
+        pc.append(coarse.ravel())
+        pk.append(np.broadcast_to(at, fine.shape).ravel())
+    if not pc:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, bool)
+    return np.concatenate(pc), np.concatenate(pf), np.concatenate(pk)
+
+
 def _axis_pairs(n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Along one axis of ``n`` fine nodes: ``(fine index, coarse index)`` within ``(1 + 1/k) / 2``.
 
