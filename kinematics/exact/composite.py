@@ -42,9 +42,9 @@ from typing import Callable
 import numpy as np
 from scipy import ndimage as ndi
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
-from cagegrasp.kinematics.exact.grid import Grid, cross, interface_pairs, open_faces
+from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, interface_flat, open_faces, unique
 from cagegrasp.tolerances import ANCHOR_ABOVE
 
 #: The weights of the composite graph: the coarse grid's and each neck box's (mm).
@@ -78,6 +78,7 @@ class Composite:
         self.anchor = tuple(int(i) for i in anchor)
         self.struct = cross(coarse.dim)
         self.boxes = []
+        self.last_probe = None  # the last bisection's probe (its band graph: :meth:`component`)
         for lo, hi, k in boxes:
             self.boxes.append(self._make_box(np.asarray(lo, int), np.asarray(hi, int), int(k)))
         self._update()
@@ -86,16 +87,12 @@ class Composite:
         g = self.coarse.box(lo, hi, k)
         f = self.field(g.axes())
         faces = open_faces(lo, hi, self.coarse.shape)
-        ci, fi = interface_pairs(g.shape, k, lo, faces)
-        cflat = np.ravel_multi_index(ci.T, self.coarse.shape)
-        fflat = np.ravel_multi_index(fi.T, g.shape)
-        key = np.unique(cflat * g.size + fflat)
-        cflat, fflat = key // g.size, key % g.size
+        # (a node on two open faces appears once per face: every use is a set of edges)
+        cflat, fflat, at_coarse = interface_flat(g.shape, k, lo, faces, self.coarse.shape)
         # kinds: 0 interior or wall, 1 on an open face, 2 a coarse position on an open face
         kind = np.zeros(g.size, np.int8)
         kind[fflat] = 1
-        at_coarse = np.all(fi % k == 0, axis=1)
-        kind[np.ravel_multi_index(fi[at_coarse].T, g.shape)] = 2
+        kind[fflat[at_coarse]] = 2
         # coarse nodes replaced by the box: all its nodes but those on open faces
         inner = np.ones(tuple(hi - lo + 1), bool)
         for ax, side in faces:
@@ -108,11 +105,13 @@ class Composite:
         if g.size < np.iinfo(np.int32).max:
             seed_flat = seed_flat.astype(np.int32)
         return {"lo": lo, "hi": hi, "k": k, "grid": g, "f": f, "seed_flat": seed_flat,
-                "pairs": (cflat, fflat), "kind": kind.reshape(g.shape), "inner": inner}
+                "pairs": (cflat, fflat), "kind": kind.reshape(g.shape), "inner": inner,
+                "face_flat": np.flatnonzero(kind == 1)}
 
     def refine_box(self, b: int, k: int) -> None:
         """Re-sample box ``b`` with subdivision ``k``."""
         box = self.boxes[b]
+        self.last_probe = None
         self.boxes[b] = self._make_box(box["lo"], box["hi"], k)
         self._update()
 
@@ -148,9 +147,11 @@ class Composite:
         out = []
         for box in self.boxes:
             f, kind, (ci, fi), h = box["f"], box["kind"], box["pairs"], box["grid"].h
-            if side == "lower":
+            if side == "lower":  # the face nodes (kind 1) lose their longest interface edge
                 surf = max(0.5 * h, 0.25 * (H + h) * math.sqrt(d - 1))
-                w = f - np.where(kind == 1, surf + fp, 0.5 * h + fp).astype(f.dtype)
+                w = f - f.dtype.type(0.5 * h + fp)
+                face = box["face_flat"]
+                w.ravel()[face] = f.ravel()[face] - f.dtype.type(surf + fp)
             else:
                 w = f + np.float32(0.5 * h * math.sqrt(d) + fp)
             # a node at a coarse position on the surface is one vertex: coarse weights
@@ -159,25 +160,31 @@ class Composite:
             out.append(w)
         return wc, out
 
-    def _labels(self, weights, t: float, strict: bool, blocked=None):
+    def _labels(self, weights, t: float, strict: bool, blocked=None, within=None):
         """Labels of ``{w >= t}`` (``{w > t}`` if ``strict``) on every grid, joined into components.
 
         Returns ``(lab_c, [(box labels, offset)], comp, start, is_seed)``: the coarse
         labels; each box's own labels (label ``l > 0`` of box ``b`` is the global
         label ``l + offset``); ``comp[global label]`` its component in the composite
         graph; the anchor's global label (0: not in the set); and ``is_seed[global
-        label]``, whether the label holds a seed.
+        label]``, whether the label holds a seed. ``within``: ``(coarse mask, [fine
+        masks])``, the only nodes taken; each grid is then labelled on the bounding
+        box of its nodes only (the same labels: the box's raster order is the grid's).
         """
         wc, wf = weights
         okc = np.greater(wc, t) if strict else np.greater_equal(wc, t)
         okc &= self._exterior
-        lab_c, n = ndi.label(okc, self.struct)
+        if within is not None:
+            okc &= within[0]
+        lab_c, n = self._label(okc, within is not None)
         labs, rows, cols, seeds = [], [], [], [lab_c.ravel()[self._seed_flat_c]]
         for b, (w, box) in enumerate(zip(wf, self.boxes)):
             okf = np.greater(w, t) if strict else np.greater_equal(w, t)
             if b == blocked:
                 okf[:] = False
-            lab, m = ndi.label(okf, self.struct)
+            if within is not None:
+                okf &= within[1][b]
+            lab, m = self._label(okf, within is not None)
             ci, fi = box["pairs"]
             a, c = lab_c.ravel()[ci], lab.ravel()[fi]
             keep = (a > 0) & (c > 0)
@@ -202,6 +209,17 @@ class Composite:
         is_seed[0] = False
         return lab_c, labs, comp, int(start), is_seed
 
+    def _label(self, ok: np.ndarray, crop: bool) -> tuple[np.ndarray, int]:
+        """``ndi.label`` of a mask; if ``crop``, on the mask's bounding box only."""
+        if not crop:
+            return ndi.label(ok, self.struct)
+        if not ok.any():
+            return np.zeros(ok.shape, np.int32), 0
+        box = bounding_box(ok)
+        lab = np.zeros(ok.shape, np.int32)
+        lab[box], m = ndi.label(ok[box], self.struct)
+        return lab, m
+
     def connected(self, weights: Weights, t: float, blocked: int | None = None) -> bool:
         """Whether the anchor reaches a seed through vertices with weight ``>= t``.
 
@@ -215,13 +233,23 @@ class Composite:
         _, _, comp, start, is_seed = labels
         return bool(start > 0 and np.any(is_seed & (comp == comp[start])))
 
-    def component(self, weights: Weights, t: float, strict: bool = False
+    def component(self, weights: Weights, t: float, strict: bool = False,
+                  within: tuple[np.ndarray, list[np.ndarray]] | None = None
                   ) -> tuple[np.ndarray, list[np.ndarray]]:
         """The anchor's component of ``{w >= t}`` (``{w > t}`` if ``strict``).
 
+        ``within``: ``(coarse mask, [fine masks])`` known to hold that component
+        (only those nodes are labelled).
         Returns ``(coarse mask, [fine masks])``, all empty when the anchor is not in the set.
+        If the last :meth:`bottleneck` ran on these ``weights`` (the same object) and
+        its band graph covers ``t``, the component is read from the band graph (the
+        same components, :class:`_Band`); that band is then released.
         """
-        lab_c, labs, comp, start, _ = self._labels(weights, t, strict)
+        probe, self.last_probe = self.last_probe, None
+        if (not strict and probe is not None and probe.w is weights and probe.band is not None
+                and probe.band_lo <= t <= probe.band_hi):
+            return probe.band.component(t)
+        lab_c, labs, comp, start, _ = self._labels(weights, t, strict, within=within)
         if start == 0:
             return np.zeros(lab_c.shape, bool), [np.zeros(lab.shape, bool) for lab, _ in labs]
         good = comp == comp[start]
@@ -229,11 +257,23 @@ class Composite:
         return good[lab_c], [_local(good, lab, off) for lab, off in labs]
 
     def bottleneck(self, side: str, lo: float, hi: float, eps: float,
-                   weights: Weights | None = None) -> tuple[float, float]:
+                   weights: Weights | None = None,
+                   guess: tuple[float, float] | None = None) -> tuple[float, float]:
         """Bracket ``[lo, hi)`` of the anchor's bottleneck value for weights ``side``.
 
         ``lo`` is a level at which the anchor is connected to a seed, ``hi`` one at
         which it is not, ``hi - lo <= eps``; so ``lo <= BN < hi``.
+
+        The bracket is the bisection's: from ``[lo, hi]`` (``hi`` lowered to just
+        above the anchor's own weight, ``lo`` moved down until connected), halved
+        until ``eps``. Its answer depends only on the connectivity at the levels it
+        tries, which is monotone (``{w >= t}`` shrinks as ``t`` grows), so a
+        :class:`_Probe` answers a level at or below one known connected, or at or
+        above one known not connected, without labelling. ``guess = (p, s)``: the
+        bottleneck is expected within ``s`` of ``p``; the levels ``p +- s`` are
+        tried first (:meth:`_Probe.locate`), so that the bisection's first halvings
+        are answered from them and the rest on the narrow band graph between them.
+        The guess changes only which levels are labelled, never the bracket.
         """
         w = self.weights(side) if weights is None else weights
         if self.anchor_box is not None:
@@ -243,28 +283,39 @@ class Composite:
             wa = float(w[0][self.anchor])
         hi = min(hi, wa + ANCHOR_ABOVE)
         lo = min(lo, hi - eps)
+        probe = _Probe(self, w, max(hi - lo, eps) / BAND_NARROWING)
+        probe.side = side
+        if guess is not None:
+            probe.locate(*guess)
         step = max(hi - lo, eps)
-        while not self.connected(w, lo):
+        while not probe(lo):
             hi, lo = lo, lo - step
             step *= 2.0
             if lo < -1e6:
                 raise RuntimeError("the anchor never reaches a seed")
-        width, band, at_hi = hi - lo, None, None  # at_hi: the labels at level hi, if known
         while hi - lo > eps:
-            if band is None and hi - lo <= width / BAND_NARROWING:
-                band = _Band(self, w, lo, hi, at_hi)  # the same answers, on the band's nodes only
             mid = 0.5 * (lo + hi)
-            if band is not None:
-                ok = band.connected(mid)
-            else:
-                labels = self._labels(w, mid, False)
-                ok = self._connected(labels)
-                at_hi = at_hi if ok else labels
-            if ok:
+            if probe(mid):
                 lo = mid
             else:
                 hi = mid
+        probe.at_no = None
+        self.last_probe = probe
         return lo, hi
+
+    def band_bottleneck(self, weights: Weights, lo: float, hi: float) -> float:
+        """The anchor's bottleneck value for ``weights`` if it lies in ``[lo, hi)``.
+
+        Exact (one of the weights) when the anchor is connected at ``lo`` and not at
+        ``hi``: :meth:`_Band.bottleneck` on the band graph of ``[lo, hi]`` (one
+        labelling, at ``hi``); below ``lo`` if it is not connected at ``lo``.
+        """
+        return _Band(self, weights, lo, hi).bottleneck()
+
+    def bisected(self, side: str) -> Weights | None:
+        """The weights of the last :meth:`bottleneck` if it ran on ``side``'s weights, else None."""
+        probe = self.last_probe
+        return probe.w if probe is not None and probe.side == side else None
 
     def limiting_boxes(self, weights: Weights, t: float) -> list[int]:
         """The boxes that every connection at level ``t`` passes through."""
@@ -276,6 +327,82 @@ def _local(good: np.ndarray, lab: np.ndarray, offset: int) -> np.ndarray:
     sub = good[offset:offset + int(lab.max(initial=0)) + 1].copy()
     sub[0] = False  # label 0: not in the set
     return sub[lab]
+
+
+class _Probe:
+    """The anchor's connectivity at levels ``t`` of one weighting, memoised by monotonicity.
+
+    ``{w >= t}`` shrinks as ``t`` grows, so a level at or below one known
+    connected is connected and a level at or above one known not connected is
+    not: such levels are answered without labelling. The others are labelled
+    (:meth:`Composite._labels`), or answered on the band graph (:class:`_Band`,
+    the same answers) once the levels left open, between the highest known
+    connected and the lowest known not connected, are at most ``band_width``
+    wide. Every answer is the one :meth:`Composite.connected` gives.
+    """
+
+    def __init__(self, comp: Composite, weights: Weights, band_width: float):
+        self.comp, self.w, self.band_width = comp, weights, band_width
+        self.yes, self.no = -math.inf, math.inf  # highest connected, lowest not connected
+        self.at_no = None  # the labels at level ``no``, if it was labelled
+        self.band = None
+        self.side = None  # the weights' side, if known (:meth:`Composite.bisected`)
+        self.labelled = 0  # full labellings (a diagnosis)
+
+    def __call__(self, t: float) -> bool:
+        if t <= self.yes:
+            return True
+        if t >= self.no:
+            return False
+        if self.band is None and self.no - self.yes <= self.band_width:
+            self._band(self.yes)
+        if self.band is not None and self.band_lo <= t <= self.band_hi:
+            if self.band_bn is None:  # the band's bottleneck, once: then every level is a comparison
+                self.band_bn = np.asarray(self.band.bottleneck(), self.band.values.dtype)
+            ok = bool(np.greater_equal(self.band_bn, t))  # as the weights compare with t
+        else:
+            labels = self.comp._labels(self.w, t, False)
+            self.labelled += 1
+            ok = self.comp._connected(labels)
+            if not ok:
+                self.at_no = labels
+        if ok:
+            self.yes = t
+        else:
+            self.no = t
+        return ok
+
+    def _band(self, lo: float) -> None:
+        """The band graph for the levels ``[lo, no]`` (``lo`` need not be known connected)."""
+        self.band = _Band(self.comp, self.w, lo, self.no, self.at_no)
+        self.band_lo, self.band_hi, self.band_bn = lo, self.no, None
+        self.at_no = None
+
+    def locate(self, p: float, s: float, tries: int = 3) -> None:
+        """Try the levels ``p +- s``, moving out by doubling steps (at most ``tries`` each way).
+
+        Where ``p + s`` is not connected, the levels down to ``p - 3 s`` (the first
+        step down) are answered on the band graph below it.
+        """
+        s = max(s, 0.0)
+        if self(p + s):
+            up = p + s
+            for _ in range(tries):
+                s *= 2.0
+                up += s
+                if not self(up):
+                    return
+        else:
+            if self.band is None and self.at_no is not None and s > 0.0:
+                self._band(p - 3.0 * s)
+            if self(p - s):
+                return
+            down = p - s
+            for _ in range(tries):
+                s *= 2.0
+                down -= s
+                if self(down):
+                    return
 
 
 class _Band:
@@ -305,15 +432,17 @@ class _Band:
         # no more than the per-query masks of a labelling: BYTES_PER_NODE holds)
         total = count + wc.size + sum(w.size for w in wf)
         id_type = np.int32 if total < np.iinfo(np.int32).max else np.int64
-        for w, lab, off, exterior, seed_flat in grids:
-            flat, labels = w.ravel(), lab.ravel()
-            always = labels > 0
-            band = np.greater_equal(flat, lo) & ~always
+        ends = [off for _, _, off, _, _ in grids[1:]] + [gcomp.size - 1]  # each grid's last label
+        for (w, lab, off, exterior, seed_flat), end in zip(grids, ends):
+            flat = w.ravel()
+            lut = np.empty(end - off + 1, id_type)  # local label -> vertex (0: not in A)
+            lut[0] = -1
+            lut[1:] = gcomp[off + 1:end + 1]
+            vid = lut[lab.ravel()]
+            band = np.greater_equal(flat, lo) & (vid < 0)
             if exterior is not None:
                 band &= exterior.ravel()
             at = np.flatnonzero(band)
-            vid = np.full(flat.size, -1, id_type)
-            vid[always] = gcomp[labels[always] + off]
             vid[at] = count + np.arange(at.size, dtype=id_type)
             count += at.size
             values.append(flat[at])
@@ -336,9 +465,21 @@ class _Band:
             self.anchor = int(vids[1 + b][np.ravel_multi_index(idx, comp.boxes[b]["grid"].shape)])
         else:
             self.anchor = int(vids[0][np.ravel_multi_index(comp.anchor, comp.coarse.shape)])
+        self.vids = vids  # the vertex of every node (-1: below the band), per grid
+        self.shapes = [comp.coarse.shape] + [box["grid"].shape for box in comp.boxes]
         self.n, self.values = count, np.concatenate(values)
         self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
-        self.seeds = np.unique(np.concatenate(seeds))
+        self.seeds = unique(np.concatenate(seeds))
+
+    def _components(self, t: float):
+        """``(active, lab)``: the vertices present at level ``t`` and their components."""
+        active = np.ones(self.n, bool)
+        active[self.n_always:] = np.greater_equal(self.values, t)
+        keep = active[self.rows] & active[self.cols]
+        graph = coo_matrix((np.ones(int(keep.sum()), np.int8), (self.rows[keep], self.cols[keep])),
+                           shape=(self.n, self.n))
+        _, lab = connected_components(graph, directed=False)
+        return active, lab
 
     def connected(self, t: float) -> bool:
         """:meth:`Composite.connected` at level ``t`` (``lo <= t <= hi``)."""
@@ -354,6 +495,54 @@ class _Band:
         _, lab = connected_components(graph, directed=False)
         seeds = self.seeds[active[self.seeds]]
         return bool(np.any(lab[seeds] == lab[self.anchor]))
+
+    def bottleneck(self) -> float:
+        """The anchor's bottleneck value on the band graph: :meth:`connected` holds iff ``t <= it``.
+
+        For the levels ``lo <= t <= hi``. A path's level is the smallest value of its
+        vertices (the components of ``A`` have none: they are always present), so
+        with each edge weighted by the smaller value of its ends and a sink joined
+        to every seed by the seed's value, the anchor is connected at ``t`` iff a
+        path from the anchor to the sink has all weights ``>= t``. The largest such
+        level is the smallest weight on the anchor's path to the sink in a maximum
+        spanning tree (``minimum_spanning_tree`` of the weights' ranks, reversed),
+        the anchor's own value included. ``-inf`` if the anchor never reaches a seed.
+        """
+        if self.anchor < 0:
+            return -math.inf
+        n = self.n
+        vals = np.full(n + 1, np.inf)
+        vals[self.n_always:n] = self.values
+        u = np.concatenate([np.minimum(self.rows, self.cols), self.seeds]).astype(np.int64)
+        v = np.concatenate([np.maximum(self.rows, self.cols), np.full(self.seeds.size, n)]).astype(np.int64)
+        key = unique((u * (n + 1) + v)[u != v])  # each edge once (a sum would change its weight)
+        u, v = key // (n + 1), key % (n + 1)
+        w = np.minimum(vals[u], vals[v])
+        levels = unique(w)
+        rank = levels.size - np.searchsorted(levels, w)  # 1 for the highest weight
+        tree = minimum_spanning_tree(coo_matrix((rank.astype(np.float64), (u, v)), shape=(n + 1, n + 1)))
+        _, pred = breadth_first_order(tree, n, directed=False, return_predecessors=True)
+        if pred[self.anchor] < 0:
+            return -math.inf
+        level, x = vals[self.anchor], int(pred[self.anchor])
+        while x != n:
+            level = min(level, vals[x])
+            x = int(pred[x])
+        return float(level)
+
+    def component(self, t: float) -> tuple[np.ndarray, list[np.ndarray]]:
+        """:meth:`Composite.component` (not strict) at level ``t`` (``lo <= t <= hi``)."""
+        masks = [np.zeros(shape, bool) for shape in self.shapes]
+        if self.anchor < 0:
+            return masks[0], masks[1:]
+        active, lab = self._components(t)
+        if not active[self.anchor]:
+            return masks[0], masks[1:]
+        good = active & (lab == lab[self.anchor])
+        for mask, vid in zip(masks, self.vids):
+            at = vid >= 0
+            mask.ravel()[at] = good[vid[at]]
+        return masks[0], masks[1:]
 
 
 def _lattice_edges(shape: tuple[int, ...], at: np.ndarray, vid: np.ndarray):

@@ -47,7 +47,7 @@ from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.budget import Budget, Tracker
 from cagegrasp.kinematics.exact.composite import Composite
 from cagegrasp.kinematics.exact.escape import escape_value, neck_boxes, pocket_sup
-from cagegrasp.kinematics.exact.grid import Grid, subtract_box
+from cagegrasp.kinematics.exact.grid import Grid, bounding_box, subtract_box
 from cagegrasp.tolerances import (
     BISECT_EPS,
     BOUND_RTOL,
@@ -62,6 +62,7 @@ COARSE_NODES_2D = 120_000
 MAX_FINE_NODES = 6_000_000   #: fine nodes of the neck boxes (their subdivision is lowered)
 POCKET_NODES = 2_000_000     #: fine nodes of the pocket boxes of one supremum
 MAX_COARSE_NODES = 1_500_000  #: no coarse halving beyond this
+GUESS_SPREAD = 0.1     #: half-width (fine spacings) of the first levels tried by the bisections
 COARSE_WEIGHT = 2       #: a coarse node costs as much memory as this many fine nodes (graphs)
 MAX_TOLERANCE_FRACTION = 0.1  #: the tolerance is at most this fraction of the domain's size
 
@@ -199,16 +200,19 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     aH, bH = coarse.edge_loss, coarse.cover
     kmax = max(1, math.ceil(H / hE - INDEX_ROUND))
     comp, L, U = None, -math.inf, math.inf
+    bands = [(aH + 0.1 * H, 1), (aH + bH + 0.25 * H, 2)]  # above e*, and the boxes' margin
+    t_lo = e_star - aH - bH - 0.25 * H
+    first = None  # the first band's neck boxes, if the preflight found them
     if kmax > 1 and method == "refined":  # the first band's boxes at kmax: refuse now if too many
-        raw = neck_boxes(f_c, seeds_c, a, e_star - aH - bH - 0.25 * H, e_star + aH + 0.1 * H, margin=1)
-        spans = [hi - lo for lo, hi, _ in _disjoint([(lo, hi, 1) for lo, hi, _ in raw])]
+        first = neck_boxes(f_c, seeds_c, a, t_lo, e_star + bands[0][0], margin=bands[0][1])
+        spans = [hi - lo for lo, hi, _ in _disjoint([(lo, hi, 1) for lo, hi, _ in first])]
         tracker.preflight(lambda k: _box_nodes(spans, k), kmax, base, H, coarse.size)
     # bands above e*: tight first (small boxes); wide if the route's ends limited L
-    for up, margin in ((aH + 0.1 * H, 1), (aH + bH + 0.25 * H, 2)):
+    for i, (up, margin) in enumerate(bands):
         held = base + (comp.n_fine if comp is not None else 0)
         c2, L2, U2 = _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp,
-                                     e_star - aH - bH - 0.25 * H, e_star + up, margin,
-                                     tracker, held)
+                                     t_lo, e_star + up, margin, tracker, held,
+                                     first if i == 0 else None)
         if U2 - L2 < U - L:
             comp, L, U = c2, L2, U2
         if kmax == 1 or 0.5 * (U - L) <= SAFETY * tol:
@@ -219,19 +223,22 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     fig = CageFigures((L, U), f_anchor, f_anchor > U, info=info)
     if not fig.pocket:
         return fig
-    zone_c, zone_f = comp.component(comp.weights("upper"), U)
-    certain, certain_f = comp.component(comp.weights("lower"), U, strict=True)
+    # the zone from the upper bisection's band graph where it covers U (the same component)
+    zone_c, zone_f = comp.component(comp.bisected("upper") or comp.weights("upper"), U)
+    # {w- > U} lies in {w+ >= U} (w- <= w+): the anchor's component of it lies in the zone
+    certain, certain_f = comp.component(comp.weights("lower"), U, strict=True, within=(zone_c, zone_f))
     necks = list(zip(comp.fine, comp.f_f, zone_f, certain_f))
     kS = max(1, math.ceil(2.0 * H / hS - INDEX_ROUND))  # half the needed spacing: boxes are small
+    boxes_seen = {}  # the last pocket box's f, shared by the two suprema
     for name, body in (("fit", p.fit), ("soft", p.soft)):
         tracker.clock()
         g_field = _Typed(body, p.dtype, p.rigid)
-        g_c = g_field.evaluate_over(f_c, coarse.axes())
+        g_c = _over_zone(g_field, f_c, coarse.axes(), zone_c)
         alive = base + comp.n_fine
         room = max(0, min(tracker.budget.live_nodes - alive,
                           tracker.budget.laid_nodes - tracker.laid))
         r = pocket_sup(coarse, g_c, zone_c, certain, necks, g_field, _Typed(p.rigid, p.dtype),
-                       kS, U, fp, max_nodes=min(POCKET_NODES, room))
+                       kS, U, fp, max_nodes=min(POCKET_NODES, room), cache=boxes_seen)
         tracker.lay(alive + r["nodes"], r["nodes"])
         if r["k"] < kS and room < POCKET_NODES:  # the budget, not POCKET_NODES, lowered k
             tracker.need(2.0 * H / r["k"] * math.sqrt(d) / (4.0 * SAFETY))  # kS(t) <= k
@@ -243,16 +250,18 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
 
 
 def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo, t_hi, margin,
-                    tracker: Tracker, held: int):
+                    tracker: Tracker, held: int, raw=None):
     """``(composite, L, U)`` with neck boxes for the band ``[t_lo, t_hi)`` (``L <= E <= U``).
 
-    ``held``: nodes alive besides this composite's boxes (the budget's share).
+    ``held``: nodes alive besides this composite's boxes (the budget's share);
+    ``raw``: :func:`neck_boxes` of the band with ``margin``, if already found.
     """
     d, H = coarse.dim, coarse.h
     aH, bH = coarse.edge_loss, coarse.cover
     boxes = []
     if kmax > 1:
-        raw = neck_boxes(f_c, seeds_c, a, t_lo, t_hi, margin=margin)
+        if raw is None:
+            raw = neck_boxes(f_c, seeds_c, a, t_lo, t_hi, margin=margin)
         room = min(MAX_FINE_NODES, tracker.budget.live_nodes - held,
                    tracker.budget.laid_nodes - tracker.laid)
         boxes = _fit_budget(_disjoint([(lo, hi, _subdivision(e_star - sigma, H, hE, d, kmax))
@@ -263,9 +272,15 @@ def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo,
     tracker.lay(held + comp.n_fine, comp.n_fine)
     if not boxes:  # one grid: BN(w-) = e* - H/2, BN(w+) = e* + b; U just above it
         return comp, e_star - aH - fp, e_star + bH + fp + OPEN_END
-    L = comp.bottleneck("lower", e_star - aH - bH - H, e_star + aH + H, BISECT_EPS)[0]
+    # where the brackets are expected (only which levels are labelled depends on it):
+    # the saddle on a fine node, E near e*, L = E - h/2 and U = L + h (1 + sqrt(d)) / 2
+    h = H / max(b["k"] for b in comp.boxes)
+    L = comp.bottleneck("lower", e_star - aH - bH - H, e_star + aH + H, BISECT_EPS,
+                        guess=(e_star - 0.5 * h, GUESS_SPREAD * h))[0]
     w_up = comp.weights("upper")
-    t_conn, U = comp.bottleneck("upper", L, L + 2.0 * (aH + bH) + H, BISECT_EPS, w_up)
+    t_conn, U = comp.bottleneck("upper", L, L + 2.0 * (aH + bH) + H, BISECT_EPS, w_up,
+                                guess=(L + 0.5 * h * (1.0 + math.sqrt(d)) + 2.0 * fp + BISECT_EPS,
+                                       GUESS_SPREAD * h))
     for _ in range(3):  # refine the boxes that carry the upper bound's connection
         if 0.5 * (U - L) <= SAFETY * tol or all(b["k"] >= kmax for b in comp.boxes):
             break
@@ -287,6 +302,22 @@ def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo,
         w_up = comp.weights("upper")
         t_conn, U = comp.bottleneck("upper", L, U, BISECT_EPS, w_up)
     return comp, L, U
+
+
+def _over_zone(g_field, f_c: np.ndarray, axes, zone: np.ndarray) -> np.ndarray:
+    """``g`` on the coarse nodes of the bounding box of ``zone``, ``f`` (``>= g``) elsewhere.
+
+    :func:`pocket_sup` reads the coarse ``g`` only on the zone (the certain nodes
+    lie in it: ``w- <= w+``). A field's value at a node does not depend on the
+    other nodes evaluated with it, so on the box the values are those of the
+    whole grid's evaluation.
+    """
+    if not zone.any():
+        return f_c
+    box = bounding_box(zone)
+    g_c = f_c.copy()
+    g_c[box] = g_field.evaluate_over(f_c[box], [a[s] for a, s in zip(axes, box)])
+    return g_c
 
 
 def _subdivision(drop: float, H: float, hE: float, d: int, kmax: int) -> int:
@@ -366,3 +397,7 @@ class _Typed:
     def at_nodes(self, axes, mask):
         """The field (float64) at the masked nodes of a grid (``body.at_nodes``)."""
         return self.body.at_nodes(axes, mask)
+
+    def max_at_nodes(self, axes, mask, floor=-math.inf):
+        """The largest float64 value at the masked nodes if above ``floor`` (``body.max_at_nodes``)."""
+        return self.body.max_at_nodes(axes, mask, floor)

@@ -40,11 +40,17 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from cagegrasp.design.hand import HandDesign
+from cagegrasp.kinematics.exact.grid import bounding_box
 from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.tolerances import FP_SLACK
 from cagegrasp.units import M_TO_MM, deg_to_rad
 
-BLOCK = 24  #: grid nodes per axis in one evaluation block (for culling)
+BLOCK = 24  #: grid nodes per axis in one block of the evaluation of small grids
+POINT_RUN = 64  #: consecutive points culled together by :meth:`BodySet.at_points_culled`
+TILED_MIN = 20_000  #: grids of at least this many nodes are evaluated by tiles
+TILE = 8  #: grid nodes per axis in one tile of :meth:`BodySet.evaluate` (for culling)
+TILE_BATCH = 128  #: tiles evaluated in one call (bounds the temporaries: 65,536 nodes)
+MAX_BLOCK = 12  #: grid nodes per axis of the blocks of :meth:`BodySet.max_at_nodes`
 
 
 @dataclass(frozen=True)
@@ -179,12 +185,17 @@ class BodySet:
 
     def distances_at(self, point: np.ndarray) -> np.ndarray:
         """Every member's signed distance at one point (3,) (mm, float64): the culling test."""
-        u = np.einsum("nji,nj->ni", self._rotations, np.asarray(point, float) - self._centres)
+        return self.distances_at_many(np.asarray(point, float)[None, :])[0]
+
+    def distances_at_many(self, points: np.ndarray) -> np.ndarray:
+        """Every member's signed distance at points ``(p, 3)``: ``(p, members)`` (mm, float64)."""
+        rel = np.asarray(points, float)[:, None, :] - self._centres[None, :, :]
+        u = np.einsum("nji,pnj->pni", self._rotations, rel)
         q = np.abs(u) - self._halves
-        radial = np.hypot(u[:, 0], u[:, 1]) - self._halves[:, 0]
-        q[:, 0] = np.where(self._boxes, q[:, 0], radial)
-        q[:, 1] = np.where(self._boxes, q[:, 1], -np.inf)
-        return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+        radial = np.hypot(u[..., 0], u[..., 1]) - self._halves[:, 0]
+        q[..., 0] = np.where(self._boxes, q[..., 0], radial)
+        q[..., 1] = np.where(self._boxes, q[..., 1], -np.inf)
+        return np.linalg.norm(np.maximum(q, 0.0), axis=2) + np.minimum(q.max(axis=2), 0.0)
 
     def __add__(self, other: "BodySet") -> "BodySet":
         return BodySet(self.primitives + other.primitives)
@@ -218,24 +229,57 @@ class BodySet:
     def evaluate(self, axes: Sequence[np.ndarray], dtype: type = np.float32) -> np.ndarray:
         """The field on the grid of ``axes`` (three 1-D arrays, mm), shape ``(nx, ny, nz)``.
 
-        The grid is cut into blocks of centre ``m`` and half-diagonal ``rho``; a
-        signed distance is 1-Lipschitz, so over the block primitive ``i`` lies in
-        ``[sd_i(m) - rho, sd_i(m) + rho]`` and the field is at most
-        ``u = min_i sd_i(m) + rho``. A primitive with ``sd_i(m) - rho > u + 2 FP_SLACK``
-        exceeds the field at every node of the block by more than the float32
-        rounding of either value and is skipped: the result is the same as
-        without culling, node by node.
+        The grid is cut into tiles of TILE nodes per axis (the last ones padded
+        with extrapolated nodes, dropped at the end), of centre ``m`` and
+        half-diagonal ``rho``; a signed distance is 1-Lipschitz, so over a tile
+        primitive ``i`` lies in ``[sd_i(m) - rho, sd_i(m) + rho]`` and the field is
+        at most ``u = min_i sd_i(m) + rho``. A primitive with ``sd_i(m) - rho > u +
+        2 FP_SLACK`` exceeds the field at every node of the tile by more than the
+        float32 rounding of either value and is skipped there: the result is the
+        same as without culling, node by node. Each primitive is evaluated once on
+        all the tiles where it is kept (stacked, at most TILE_BATCH tiles a call),
+        by the same operations on the same coordinates as one grid would be.
         """
         dtype = np.dtype(dtype).type
         axes = [np.asarray(a, np.float64) for a in axes]
+        n = [len(a) for a in axes]
+        if math.prod(n) < TILED_MIN:
+            return self._evaluate_blocks(axes, dtype)
+        nb = [-(-m // TILE) for m in n]
+        tiles = []  # per axis: (tiles, TILE) coordinates, the padding extrapolated
+        for a, m, b in zip(axes, n, nb):
+            step = a[-1] - a[-2] if m > 1 else 1.0
+            pad = a[-1] + step * np.arange(1, b * TILE - m + 1)
+            tiles.append(np.concatenate([a, pad]).reshape(b, TILE))
+        lo = np.stack(np.meshgrid(*[t[:, 0] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
+        hi = np.stack(np.meshgrid(*[t[:, -1] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
+        rad = 0.5 * np.linalg.norm(hi - lo, axis=1)[:, None]
+        d = self.distances_at_many(0.5 * (lo + hi))
+        keep = d - rad <= d.min(axis=1, keepdims=True) + rad + 2.0 * FP_SLACK["float32"]
+        out = np.full((len(lo), TILE, TILE, TILE), np.inf, dtype)
+        for i, prim in enumerate(self.primitives):
+            at = np.flatnonzero(keep[:, i])
+            for c0 in range(0, at.size, TILE_BATCH):
+                chunk = at[c0:c0 + TILE_BATCH]
+                ti, tj, tk = np.unravel_index(chunk, nb)
+                coords = [tiles[0][ti][:, :, None, None], tiles[1][tj][:, None, :, None],
+                          tiles[2][tk][:, None, None, :]]
+                out[chunk] = np.minimum(out[chunk], prim.signed_distance(coords, dtype))
+        full = out.reshape(nb[0], nb[1], nb[2], TILE, TILE, TILE).transpose(0, 3, 1, 4, 2, 5)
+        return np.ascontiguousarray(full.reshape(nb[0] * TILE, nb[1] * TILE, nb[2] * TILE)[:n[0], :n[1], :n[2]])
+
+    def _evaluate_blocks(self, axes, dtype):
+        """:meth:`evaluate` by blocks of BLOCK nodes per axis, one call per block and primitive.
+
+        The same culling on larger blocks; fewer calls, so faster on small grids.
+        """
         out = np.empty(tuple(len(a) for a in axes), dtype)
         ranges = [range(0, len(a), BLOCK) for a in axes]
         for i0 in ranges[0]:
             for j0 in ranges[1]:
                 for k0 in ranges[2]:
                     sl = (slice(i0, i0 + BLOCK), slice(j0, j0 + BLOCK), slice(k0, k0 + BLOCK))
-                    sub = [a[s] for a, s in zip(axes, sl)]
-                    out[sl] = self._block(sub, dtype)
+                    out[sl] = self._block([a[t] for a, t in zip(axes, sl)], dtype)
         return out
 
     def _block(self, sub, dtype):
@@ -262,9 +306,83 @@ class BodySet:
         over all members. Only that box is evaluated (its blocks culled), and no
         array of points or per-member values is formed.
         """
-        box = tuple(slice(int(i.min()), int(i.max()) + 1) for i in np.nonzero(mask))
+        box = bounding_box(mask)
         values = self.evaluate([np.asarray(a)[s] for a, s in zip(axes, box)], np.float64)
         return values[mask[box]]
+
+    def max_at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray, floor: float = -math.inf
+                     ) -> tuple[float, tuple[int, ...] | None]:
+        """The largest field value (float64) at the masked nodes, if above ``floor``, and its node.
+
+        Returns ``(m, index)``: ``m = max over the masked nodes`` and ``index`` the
+        first node in C order that reaches it, equal to :meth:`at_nodes`'s ``max``
+        and ``argmax``, whenever that maximum exceeds ``floor``; otherwise
+        ``(-inf, None)`` or a value ``<= floor``. The masked nodes' bounding box
+        is cut into blocks of MAX_BLOCK nodes per axis; the field over a block of
+        centre ``m`` and half-diagonal ``rho`` is at most ``min_i sd_i(m) + rho``
+        (each member is 1-Lipschitz), so the blocks are visited from the largest
+        such bound down, and once a bound is below both the best value found and
+        ``floor`` (by twice FP_SLACK's float32 allowance, far above the float64
+        rounding of either) no
+        later block can hold a larger value: it is not evaluated. Each evaluated
+        block's values are those of :meth:`evaluate` (the same expression at the
+        same coordinates).
+        """
+        box = bounding_box(mask)
+        axes = [np.asarray(a, np.float64)[s] for a, s in zip(axes, box)]
+        sub_mask = mask[box]
+        blocks, ends = [], []
+        for i0 in range(0, len(axes[0]), MAX_BLOCK):
+            for j0 in range(0, len(axes[1]), MAX_BLOCK):
+                for k0 in range(0, len(axes[2]), MAX_BLOCK):
+                    sl = (slice(i0, i0 + MAX_BLOCK), slice(j0, j0 + MAX_BLOCK), slice(k0, k0 + MAX_BLOCK))
+                    if not sub_mask[sl].any():
+                        continue
+                    sub = [a[t] for a, t in zip(axes, sl)]
+                    blocks.append((sl, sub))
+                    ends.append([[t[0] for t in sub], [t[-1] for t in sub]])
+        ends = np.array(ends, float).reshape(-1, 2, 3)
+        rad = 0.5 * np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
+        bounds = self.distances_at_many(0.5 * (ends[:, 0] + ends[:, 1])).min(axis=1) + rad
+        best, where = -math.inf, None
+        for b in np.argsort(-bounds, kind="stable"):
+            bound, (sl, sub) = float(bounds[b]), blocks[b]
+            if bound + 2.0 * FP_SLACK["float32"] < max(best, floor):
+                break
+            vals = np.where(sub_mask[sl], self._block(sub, np.float64), -math.inf)
+            m = float(vals.max())
+            if m > best or (m == best and m > -math.inf):
+                j = np.unravel_index(int(np.argmax(vals)), vals.shape)
+                at = tuple(int(t.start + jj + b.start) for t, jj, b in zip(sl, j, box))
+                if m > best or at < where:  # a tie: the first in C order
+                    best, where = m, at
+        return best, where
+
+    def at_points_culled(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
+        """:meth:`at_points`, value for value, culled by runs of POINT_RUN consecutive points.
+
+        Each run's points lie within ``rho`` of its centre ``m`` (the farthest of them):
+        the culling test of :meth:`evaluate` on the run, then each primitive is
+        evaluated once on the points of the runs where it is kept.
+        """
+        pts = np.asarray(points, np.float64)
+        dtype = np.dtype(dtype).type
+        n = len(pts)
+        runs = -(-n // POINT_RUN)
+        starts = np.arange(runs) * POINT_RUN
+        owner = np.arange(n) // POINT_RUN
+        centre = np.add.reduceat(pts, starts, axis=0) / np.diff(np.append(starts, n))[:, None]
+        rad = np.zeros(runs)
+        np.maximum.at(rad, owner, np.linalg.norm(pts - centre[owner], axis=1))
+        d = self.distances_at_many(centre)
+        keep = d - rad[:, None] <= d.min(axis=1, keepdims=True) + rad[:, None] + 2.0 * FP_SLACK["float32"]
+        out = np.full(n, np.inf, dtype)
+        for i, prim in enumerate(self.primitives):
+            sel = np.flatnonzero(keep[owner, i])
+            if sel.size:
+                coords = [pts[sel, j] for j in range(3)]
+                out[sel] = np.minimum(out[sel], prim.signed_distance(coords, dtype))
+        return out
 
     def at_points(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
         """The field at an array of points ``(n, 3)`` (mm), no culling."""
@@ -375,6 +493,13 @@ class DiscSet:
     def at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray) -> np.ndarray:
         """The field (float64) at the nodes of the grid of ``axes`` where ``mask`` holds, C order."""
         return self.at_points(_nodes(axes, mask))
+
+    def max_at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray, floor: float = -math.inf
+                     ) -> tuple[float, tuple[int, ...] | None]:
+        """:meth:`BodySet.max_at_nodes`: here the maximum over every masked node."""
+        vals = self.at_nodes(axes, mask)
+        j = int(np.argmax(vals))
+        return float(vals[j]), tuple(int(i[j]) for i in np.nonzero(mask))
 
     def at_points(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
         pts = np.asarray(points, np.float64)

@@ -35,7 +35,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 from skimage.morphology import reconstruction
 
-from cagegrasp.kinematics.exact.grid import Grid, cross, open_faces
+from cagegrasp.kinematics.exact.composite import Composite
+from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, open_faces, unique
 
 
 class Field(Protocol):
@@ -47,11 +48,17 @@ class Field(Protocol):
 
     def at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray) -> np.ndarray: ...
 
+    def max_at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray, floor: float
+                     ) -> tuple[float, tuple[int, ...] | None]: ...
+
     def evaluate_over(self, base_values: np.ndarray, axes: Sequence[np.ndarray]) -> np.ndarray: ...
 
 #: Neck detection: a node is on a route if its route length (coarse steps) is
 #: within NECK_SLACK of the route length at the nearest bisector node.
 NECK_SLACK = 4
+
+#: :func:`escape_value` finishes on the band graph once this many values are left.
+ESCAPE_BAND = 1024
 
 
 def escape_field(f: np.ndarray, seeds: np.ndarray) -> np.ndarray:
@@ -69,9 +76,15 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
     most ``f`` at the node, and connectivity only shrinks as ``t`` grows, so a
     bisection over the sorted distinct values of ``f`` finds it exactly: about
     ``log2(nodes)`` labellings instead of sorting and flooding the whole grid.
-    With no seed it is the lowest value, as the reconstruction gives.
+    With no seed it is the lowest value, as the reconstruction gives. The search
+    starts at a level known to be reached (:func:`_line_level`) and moves up by
+    doubling steps of ESCAPE_BAND values until one is not reached. Once the
+    values left are at most ESCAPE_BAND, the largest one reached is found in one
+    pass on the band graph of the nodes between them
+    (:meth:`~cagegrasp.kinematics.exact.composite.Composite.band_bottleneck`: a
+    value of ``f``, the one the bisection would end on).
     """
-    values = np.unique(f[f <= f[tuple(index)]])
+    values = unique(f[f <= f[tuple(index)]])
     struct = cross(f.ndim)
 
     def reaches(v) -> bool:
@@ -80,12 +93,39 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
         return bool(key > 0 and np.any(lab[seeds] == key))
 
     lo, hi = 0, values.size  # reaches(values[lo]) unless there is no seed; not values[hi]
-    if not reaches(values[0]):
+    line = _line_level(f, seeds, index)
+    step = 0  # > 0: moving up from a level reached along a grid line
+    if line is not None:  # reached: the nodes of that line
+        lo, step = int(np.searchsorted(values, line)), ESCAPE_BAND
+    elif not reaches(values[0]):
         return float(values[0])
     while hi - lo > 1:
-        mid = (lo + hi) // 2
-        lo, hi = (mid, hi) if reaches(values[mid]) else (lo, mid)
+        if hi - lo <= ESCAPE_BAND and hi < values.size:  # the rest in one pass on the band
+            comp = Composite(Grid(np.zeros(f.ndim), 1.0, f.shape), f, seeds, [], None, None, index, 0.0)
+            return float(comp.band_bottleneck((f, []), values[lo], values[hi]))
+        mid = lo + step if 0 < step < hi - lo else (lo + hi) // 2
+        if reaches(values[mid]):
+            lo, step = mid, 2 * step
+        else:
+            hi, step = mid, 0
     return float(values[lo])
+
+
+def _line_level(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> float | None:
+    """A level at which ``index`` reaches a seed along one grid line (the highest such), or None.
+
+    Along each axis, both ways, the nodes from ``index`` to the first seed are a
+    path: it reaches the seed at the level of its lowest node.
+    """
+    best = None
+    for ax in range(f.ndim):
+        for way in (slice(index[ax], None), slice(index[ax], None, -1)):
+            at = tuple(way if i == ax else index[i] for i in range(f.ndim))
+            hit = np.flatnonzero(seeds[at])
+            if hit.size:
+                level = f[at][:hit[0] + 1].min()
+                best = level if best is None else max(best, level)
+    return best
 
 
 def component_of(mask: np.ndarray, index: tuple[int, ...], struct: np.ndarray | None = None) -> np.ndarray:
@@ -98,7 +138,7 @@ def component_of(mask: np.ndarray, index: tuple[int, ...], struct: np.ndarray | 
 def seeded(mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     """The union of the 6-connected components of ``mask`` that contain a seed."""
     lab, _ = ndi.label(mask, cross(mask.ndim))
-    keys = np.unique(lab[seeds & mask])
+    keys = unique(lab[seeds & mask])
     return np.isin(lab, keys[keys > 0])
 
 
@@ -131,6 +171,7 @@ def _distance(g, index, sources: np.ndarray, owners: bool = False):
     """Steps from ``sources`` (inf where unreachable) and, if asked, the nearest source."""
     shape = sources.shape
     src = index[np.flatnonzero(sources)]
+    src = src[src >= 0]  # sources off the graph reach nothing
     dist = np.full(sources.size, np.inf)
     owner = np.full(sources.size, -1, np.int64)
     flat = np.flatnonzero(index >= 0)
@@ -168,13 +209,24 @@ def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor: tuple[int, ...], t_lo: 
     """
     shape = np.array(f.shape)
     hi_set = f >= t_hi
-    K = component_of(hi_set, anchor)
+    lab, _ = ndi.label(hi_set, cross(f.ndim))  # component_of and seeded, from one labelling
+    key = lab[tuple(anchor)]
+    K = (lab == key) if key > 0 else np.zeros(f.shape, bool)
     if not K.any():
-        K = np.zeros(f.shape, bool)
         K[tuple(anchor)] = True
-    outer = (seeded(hi_set, seeds) | (seeds & (f >= t_lo))) & ~K
+    keys = unique(lab[seeds & hi_set])
+    outer = (np.isin(lab, keys[keys > 0]) | (seeds & (f >= t_lo))) & ~K
     M = (f >= t_lo) & ~K & ~outer
-    g, index = _lattice_graph(M | K | outer, M)
+    if not M.any():
+        return []
+    # the graph's edges have an end in M: its vertices are M and the nodes next to M,
+    # all in M's bounding box grown by one node (``crop``; the same graph, renumbered
+    # in the same order)
+    crop = bounding_box(M, 1)
+    start = np.array([c.start for c in crop])
+    M, K, outer, fc = M[crop], K[crop], outer[crop], f[crop]
+    near = ndi.binary_dilation(M, cross(f.ndim)) & (K | outer)
+    g, index = _lattice_graph(M | near, M)
     dK, _ = _distance(g, index, K)
     dO, _ = _distance(g, index, outer)
     D = np.where(M, dK + dO, np.inf)
@@ -186,16 +238,16 @@ def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor: tuple[int, ...], t_lo: 
     gm, im = _lattice_graph(route, route)
     _, owner = _distance(gm, im, bis, owners=True)
     has = route & (owner >= 0)
-    ref = np.full(f.shape, np.inf)
+    ref = np.full(M.shape, np.inf)
     ref[has] = D.ravel()[owner[has]]
     N = has & (D <= ref + NECK_SLACK)
     lab, _ = ndi.label(N, np.ones((3,) * f.ndim, bool))
     boxes = []
     for i, sl in enumerate(ndi.find_objects(lab)):
-        lo = np.array([s.start for s in sl]) - margin
-        hi = np.array([s.stop - 1 for s in sl]) + margin
+        lo = start + np.array([s.start for s in sl]) - margin
+        hi = start + np.array([s.stop - 1 for s in sl]) + margin
         part = (lab[sl] == i + 1) & bis[sl]
-        sigma = float(f[sl][part].max()) if part.any() else float(f[sl][lab[sl] == i + 1].max())
+        sigma = float(fc[sl][part].max()) if part.any() else float(fc[sl][lab[sl] == i + 1].max())
         boxes.append((np.maximum(lo, 0), np.minimum(hi, shape - 1), sigma))
     boxes.sort(key=lambda b: -b[2])
     return boxes[:max_boxes]
@@ -229,9 +281,23 @@ def merge_boxes(boxes: Sequence[tuple[ArrayLike, ArrayLike]]) -> list[tuple[np.n
     return fixed
 
 
+def _known_in_pocket(ff: np.ndarray, g: Grid, certain: np.ndarray, blo, bhi, k: int,
+                     escape_hi: float, fp: float) -> np.ndarray | None:
+    """The nodes of a pocket box joined to a certain coarse node through ``f - h/2 > U``.
+
+    None when there are none.
+    """
+    ok = ff - np.float32(0.5 * g.h + fp) > escape_hi
+    flab, _ = ndi.label(ok, cross(ff.ndim))
+    sub = certain[tuple(slice(a, z + 1) for a, z in zip(blo, bhi))]
+    keys = unique(flab[tuple(slice(None, None, k) for _ in range(ff.ndim))][sub])
+    keys = keys[keys > 0]
+    return np.isin(flab, keys) if keys.size else None
+
+
 def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndarray,
                necks: list, g_field: Field, f_field: Field, k: int, escape_hi: float, fp: float,
-               max_nodes: int = 2_000_000) -> dict:
+               max_nodes: int = 2_000_000, cache: dict | None = None) -> dict:
     """Bounds of ``sup g`` over the cage pocket ``Q``, refined on fine boxes.
 
     Args:
@@ -249,6 +315,10 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         k: subdivision of the boxes laid around the candidates for the maximum.
         escape_hi: ``U``; a fine node joined to a certain node through fine nodes with
             ``f - h/2 > U`` lies in ``Q``.
+        cache: a dict shared by the calls for the fields of one pocket (the same
+            ``zone``, ``certain``, ``f_field`` and ``escape_hi``): ``f`` on a pocket
+            box and its nodes known in ``Q`` are kept for the next call, which
+            often lays the same box (the last box only).
 
     Returns:
         ``{"lo", "hi", "boxes", "nodes", "k", "witness"}`` with ``lo <= sup_Q g <= hi``:
@@ -257,6 +327,7 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         zone nodes outside them.
     """
     bH = coarse.cover
+    cache = {} if cache is None else cache
     if not zone.any() and not any(z.any() for _, _, z, _ in necks):
         return {"lo": -math.inf, "hi": -math.inf, "boxes": 0, "nodes": 0, "k": k, "witness": None}
     witness = None
@@ -270,16 +341,19 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     for grid, f_n, _, c_n in necks:  # certain neck nodes where g (<= f) could raise lo
         sel = c_n & (f_n > lo)
         if sel.any():
-            vals = g_field.at_nodes(grid.axes(), sel)
-            if float(vals.max()) > lo:
-                j = int(np.argmax(vals))
-                lo, witness = float(vals.max()), np.array([a[i[j]] for a, i in zip(grid.axes(), np.nonzero(sel))])
+            m, j = g_field.max_at_nodes(grid.axes(), sel, lo)
+            if m > lo:
+                lo, witness = m, np.array([a[i] for a, i in zip(grid.axes(), j)])
     cand = zone & (g_c + bH + fp > lo)
-    lab, _ = ndi.label(cand, np.ones((3,) * g_c.ndim, bool))
     top = np.array(g_c.shape) - 1
-    boxes = merge_boxes([(np.maximum(np.array([s.start for s in sl]) - 1, 0),
-                          np.minimum(np.array([s.stop for s in sl]), top))
-                         for sl in ndi.find_objects(lab)]) if cand.any() else []
+    boxes = []
+    if cand.any():  # labelled on the zone's bounding box (the same groups, in the same order)
+        crop = bounding_box(zone)
+        start = np.array([c.start for c in crop])
+        lab, _ = ndi.label(cand[crop], np.ones((3,) * g_c.ndim, bool))
+        boxes = merge_boxes([(np.maximum(start + np.array([s.start for s in sl]) - 1, 0),
+                              np.minimum(start + np.array([s.stop for s in sl]), top))
+                             for sl in ndi.find_objects(lab)])
     size = lambda k: sum(int(np.prod((b[1] - b[0]).astype(np.int64) * k + 1)) for b in boxes)  # noqa: E731
     if k > 1 and size(k) > max_nodes:  # the largest k that fits (bisection; size grows with k)
         lo, hi = 1, k
@@ -292,7 +366,12 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     for blo, bhi in boxes:
         g = coarse.box(blo, bhi, k)
         axes = g.axes()
-        ff = f_field.evaluate(axes)
+        key = (tuple(int(v) for v in blo), tuple(int(v) for v in bhi), k)
+        if key not in cache:  # f and the nodes known in Q depend only on the box
+            cache.clear()
+            ff = f_field.evaluate(axes)
+            cache[key] = (ff, _known_in_pocket(ff, g, certain, blo, bhi, k, escape_hi, fp))
+        ff, in_q = cache[key]
         gf = g_field.evaluate_over(ff, axes)  # g's bodies contain f's
         nodes += g.size
         inner = np.ones(tuple(bhi - blo + 1), bool)  # coarse nodes the box covers
@@ -302,13 +381,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
             inner[tuple(sl)] = False
         inside[tuple(slice(a, z + 1) for a, z in zip(blo, bhi))] |= inner
         hi = max(hi, float(gf.max()) + g.cover + fp)
-        ok = ff - np.float32(0.5 * g.h + fp) > escape_hi
-        flab, _ = ndi.label(ok, cross(g_c.ndim))
-        sub = certain[tuple(slice(a, z + 1) for a, z in zip(blo, bhi))]
-        keys = np.unique(flab[tuple(slice(None, None, k) for _ in range(g_c.ndim))][sub])
-        keys = keys[keys > 0]
-        if keys.size:
-            masked = np.where(np.isin(flab, keys), gf, -np.inf)
+        if in_q is not None:
+            masked = np.where(in_q, gf, -np.inf)
             j = np.unravel_index(int(np.argmax(masked)), masked.shape)
             if float(masked[j]) - fp > lo:
                 lo, witness = float(masked[j]) - fp, g.point(j)
@@ -317,7 +391,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         hi = max(hi, float(g_c[rest].max()) + bH + fp)
     for grid, f_n, z_n, _ in necks:  # g <= f; evaluate g only where f could raise hi
         sel = z_n & (f_n + np.float32(grid.cover + fp) > hi)
-        if sel.any():
-            hi = max(hi, float(g_field.at_nodes(grid.axes(), sel).max()) + grid.cover + fp)
+        if sel.any():  # the maximum matters only if it raises hi
+            m, _ = g_field.max_at_nodes(grid.axes(), sel, hi - grid.cover - fp)
+            hi = max(hi, m + grid.cover + fp)
     return {"lo": lo, "hi": hi, "boxes": len(boxes), "nodes": nodes, "k": k,
             "witness": None if witness is None else tuple(float(v) for v in np.ravel(witness))}

@@ -75,6 +75,33 @@ class Grid:
         return Grid(origin, float(h), tuple(int(n) for n in shape))
 
 
+def bounding_box(mask: np.ndarray, grow: int = 0) -> tuple[slice, ...]:
+    """The slices of the smallest box holding every node of ``mask`` (not empty), grown by ``grow``.
+
+    From the mask's projections on the axes (no index arrays of its nodes).
+    """
+    out = []
+    for ax in range(mask.ndim):
+        on = np.flatnonzero(np.any(mask, axis=tuple(a for a in range(mask.ndim) if a != ax)))
+        out.append(slice(max(int(on[0]) - grow, 0), int(on[-1]) + 1 + grow))
+    return tuple(out)
+
+
+def unique(values: np.ndarray) -> np.ndarray:
+    """The sorted distinct values of an array (no NaN): ``np.unique``'s answer.
+
+    By a sort and a comparison of neighbours: numpy 2's ``np.unique`` hashes
+    integers first, about twenty times slower on the arrays of this package.
+    """
+    s = np.sort(np.ravel(values))
+    if s.size < 2:
+        return s
+    keep = np.empty(s.size, bool)
+    keep[0] = True
+    np.not_equal(s[1:], s[:-1], out=keep[1:])
+    return s[keep]
+
+
 def open_faces(lo: np.ndarray, hi: np.ndarray, shape: Sequence[int]) -> list[tuple[int, int]]:
     """The faces ``(axis, 0 | 1)`` of box ``[lo, hi]`` that do not lie on the grid's boundary.
 
@@ -115,6 +142,39 @@ def interface_pairs(fine_shape: Sequence[int], k: int, lo: np.ndarray,
     if not pc:
         return np.zeros((0, d), np.int64), np.zeros((0, d), np.int64)
     return np.concatenate(pc), np.concatenate(pf)
+
+
+def interface_flat(fine_shape: Sequence[int], k: int, lo: np.ndarray, faces: Sequence[tuple[int, int]],
+                   coarse_shape: Sequence[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`interface_pairs` as flat indices: ``(coarse flat, fine flat, at a coarse position)``.
+
+    The same pairs in the same order (C order over each face's product of axis
+    pairs), each flat index the sum of its coordinates times the strides, formed
+    by broadcasting instead of index arrays per axis.
+    """
+    fine_shape, coarse_shape = [int(n) for n in fine_shape], [int(n) for n in coarse_shape]
+    d = len(fine_shape)
+    fs = [math.prod(fine_shape[a + 1:]) for a in range(d)]
+    cs = [math.prod(coarse_shape[a + 1:]) for a in range(d)]
+    along = [_axis_pairs(n, k) for n in fine_shape]
+    pc, pf, pk = [], [], []
+    for ax, side in faces:
+        axes = list(along)
+        i = 0 if side == 0 else fine_shape[ax] - 1
+        axes[ax] = (np.array([i]), np.array([i // k]))
+        fine, coarse, at = np.zeros((1,) * d, np.int64), np.zeros((1,) * d, np.int64), np.ones((1,) * d, bool)
+        for a, (f, c) in enumerate(axes):
+            shape = [1] * d
+            shape[a] = -1
+            fine = fine + (f * fs[a]).reshape(shape)
+            coarse = coarse + ((c + int(lo[a])) * cs[a]).reshape(shape)
+            at = at & (f % k == 0).reshape(shape)
+        pf.append(fine.ravel())
+        pc.append(coarse.ravel())
+        pk.append(np.broadcast_to(at, fine.shape).ravel())
+    if not pc:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, bool)
+    return np.concatenate(pc), np.concatenate(pf), np.concatenate(pk)
 
 
 def _axis_pairs(n: int, k: int) -> tuple[np.ndarray, np.ndarray]:
