@@ -21,7 +21,8 @@ about it (each setting is a documented key of Dask's ``distributed.yaml``):
 * *Imports.* A spawned worker is a fresh interpreter that imports Dask and then,
   on its first task, the solvers (CasADi, Pinocchio, SciPy): about 1.3 s of CPU
   per worker. The workers are instead forked from Python's *forkserver*
-  (``distributed.worker.multiprocessing-method: forkserver``), a clean,
+  (``distributed.worker.multiprocessing-method: forkserver``; spawned where
+  the platform has none, :data:`FORKSERVER`), a clean,
   single-threaded process started once per client process that imports the
   modules named by ``preload`` (:class:`Executor`) before it forks: N workers
   cost one import. It is started first, so its imports run while the client
@@ -68,6 +69,7 @@ from __future__ import annotations
 
 import asyncio
 import ipaddress
+import multiprocessing
 import os
 import re
 import socket
@@ -103,6 +105,8 @@ WORKER_ENVIRON = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 
 #: One BLAS/OpenMP thread per worker (Dask's own ``pre-spawn-environ`` defaults), set before
 #: the forkserver starts: a worker has one thread, and the solvers' arrays are small.
 WORKER_THREADS = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+#: Whether this platform has Python's forkserver (POSIX); elsewhere the workers are spawned.
+FORKSERVER = "forkserver" in multiprocessing.get_all_start_methods()
 #: The LocalCluster's Dask settings for the executor's lifetime (module docstring: what each saves).
 CLUSTER_CONFIG = {
     "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
@@ -259,7 +263,6 @@ def _start_forkserver(modules: Sequence[str]) -> None:
     all forked from it, share its hash seed. No effect if the forkserver of this process
     already runs.
     """
-    import multiprocessing
     from multiprocessing import forkserver
 
     for k, v in WORKER_THREADS.items():
@@ -286,7 +289,8 @@ class Executor:
         if self.spec.in_process:
             return self
         if not self.spec.scheduler:
-            _start_forkserver(self.preload)  # first: it imports while this process does
+            if FORKSERVER:
+                _start_forkserver(self.preload)  # first: it imports while this process does
         import dask
         from distributed import Client, LocalCluster
 
@@ -303,7 +307,8 @@ class Executor:
             else:
                 # in force while the cluster lives: a nanny that restarts a worker forks it too
                 # (set once distributed is imported: leaving the set removes what it added)
-                self._config = dask.config.set(CLUSTER_CONFIG)
+                self._config = dask.config.set(CLUSTER_CONFIG if FORKSERVER else {
+                    k: v for k, v in CLUSTER_CONFIG.items() if "multiprocessing-method" not in k})
                 self._cluster = LocalCluster(n_workers=self.spec.jobs, threads_per_worker=1,
                                              processes=True, dashboard_address=":0",
                                              host="127.0.0.1")
