@@ -104,9 +104,11 @@ class Composite:
         seed_flat = np.flatnonzero(self.seeds_rule(g, f))
         if g.size < np.iinfo(np.int32).max:
             seed_flat = seed_flat.astype(np.int32)
+        # the interface pairs whose fine end is a coarse position (one vertex: coarse weights)
+        shared = kind[fflat] == 2
         return {"lo": lo, "hi": hi, "k": k, "grid": g, "f": f, "seed_flat": seed_flat,
                 "pairs": (cflat, fflat), "kind": kind.reshape(g.shape), "inner": inner,
-                "face_flat": np.flatnonzero(kind == 1)}
+                "face_flat": np.flatnonzero(kind == 1), "shared": (cflat[shared], fflat[shared])}
 
     def refine_box(self, b: int, k: int) -> None:
         """Re-sample box ``b`` with subdivision ``k``."""
@@ -146,7 +148,7 @@ class Composite:
             wc = self.f_c + np.float32(0.5 * H * math.sqrt(d) + fp)
         out = []
         for box in self.boxes:
-            f, kind, (ci, fi), h = box["f"], box["kind"], box["pairs"], box["grid"].h
+            f, h = box["f"], box["grid"].h
             if side == "lower":  # the face nodes (kind 1) lose their longest interface edge
                 surf = max(0.5 * h, 0.25 * (H + h) * math.sqrt(d - 1))
                 w = f - f.dtype.type(0.5 * h + fp)
@@ -155,8 +157,8 @@ class Composite:
             else:
                 w = f + np.float32(0.5 * h * math.sqrt(d) + fp)
             # a node at a coarse position on the surface is one vertex: coarse weights
-            shared = kind.ravel()[fi] == 2
-            w.ravel()[fi[shared]] = wc.ravel()[ci[shared]]
+            ci, fi = box["shared"]
+            w.ravel()[fi] = np.take(wc.ravel(), ci)
             out.append(w)
         return wc, out
 
@@ -186,7 +188,7 @@ class Composite:
                 okf &= within[1][b]
             lab, m = self._label(okf, within is not None)
             ci, fi = box["pairs"]
-            a, c = lab_c.ravel()[ci], lab.ravel()[fi]
+            a, c = np.take(lab_c.ravel(), ci), np.take(lab.ravel(), fi)
             keep = (a > 0) & (c > 0)
             rows.append(a[keep])
             cols.append(c[keep] + n)
@@ -438,7 +440,7 @@ class _Band:
             lut = np.empty(end - off + 1, id_type)  # local label -> vertex (0: not in A)
             lut[0] = -1
             lut[1:] = gcomp[off + 1:end + 1]
-            vid = lut[lab.ravel()]
+            vid = np.take(lut, lab.ravel())  # (np.take: the same gather, faster)
             band = np.greater_equal(flat, lo) & (vid < 0)
             if exterior is not None:
                 band &= exterior.ravel()
@@ -453,7 +455,7 @@ class _Band:
             vids.append(vid)
         for box, vid in zip(comp.boxes, vids[1:]):  # interface edges with a band end
             ci, fi = box["pairs"]
-            a, c = vids[0][ci], vid[fi]
+            a, c = np.take(vids[0], ci), np.take(vid, fi)
             keep = (a >= 0) & (c >= 0) & ((a >= self.n_always) | (c >= self.n_always))
             rows.append(a[keep])
             cols.append(c[keep])
