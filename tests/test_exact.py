@@ -28,6 +28,7 @@ from cagegrasp.kinematics.exact import (
     hand_problem,
     palm_plate,
 )
+from cagegrasp.kinematics.exact.distance import BodySet
 from cagegrasp.kinematics.quantities import check_pose, pose_quantities
 
 SQRT3 = math.sqrt(3.0)
@@ -69,6 +70,39 @@ def test_box_and_cylinder_signed_distances_match_projection():
                        np.hypot(r - np.minimum(r, rho), s - np.clip(s, -hl, hl)))
         got = Primitive("cylinder", c, R, np.array([rho, rho, hl])).signed_distance(coords, np.float64)
         np.testing.assert_allclose(got, ref, atol=1e-9)
+
+
+def test_culling_distances_are_the_closest_point_distances():
+    """BodySet.distances_at_many (the culling test) against the closest point by clipping (1e-9 mm).
+
+    Random boxes and cylinders in one set, at points inside and outside; every
+    member's column is also the primitive's own float64 signed distance.
+    """
+    rng = np.random.default_rng(5)
+    prims, refs = [], []
+    pts = rng.normal(size=(300, 3)) * 6
+    for i in range(12):
+        R, c, half = _rotation(rng), rng.normal(size=3) * 5, rng.uniform(0.5, 4.0, 3)
+        u = (pts - c) @ R
+        if i % 2 == 0:
+            inside = np.all(np.abs(u) <= half, axis=1)
+            refs.append(np.where(inside, -np.min(half - np.abs(u), axis=1),
+                                 np.linalg.norm(u - np.clip(u, -half, half), axis=1)))
+            prims.append(Primitive("box", c, R, half))
+        else:
+            rho, hl = half[0], half[2]
+            r, s = np.hypot(u[:, 0], u[:, 1]), u[:, 2]
+            inside = (r <= rho) & (np.abs(s) <= hl)
+            refs.append(np.where(inside, -np.minimum(rho - r, hl - np.abs(s)),
+                                 np.hypot(r - np.minimum(r, rho), s - np.clip(s, -hl, hl))))
+            prims.append(Primitive("cylinder", c, R, np.array([rho, rho, hl])))
+    got = BodySet(tuple(prims)).distances_at_many(pts)
+    assert got.shape == (len(pts), len(prims))
+    np.testing.assert_allclose(got, np.stack(refs, axis=1), atol=1e-9)
+    coords = [pts[:, 0], pts[:, 1], pts[:, 2]]
+    for j, prim in enumerate(prims):
+        np.testing.assert_allclose(got[:, j], prim.signed_distance(coords, np.float64), atol=1e-9)
+    np.testing.assert_allclose(BodySet(tuple(prims)).distances_at(pts[7]), got[7], atol=0)
 
 
 def test_palm_and_cylinder_constructors():

@@ -190,12 +190,19 @@ class BodySet:
     def distances_at_many(self, points: np.ndarray) -> np.ndarray:
         """Every member's signed distance at points ``(p, 3)``: ``(p, members)`` (mm, float64)."""
         rel = np.asarray(points, float)[:, None, :] - self._centres[None, :, :]
-        u = np.einsum("nji,pnj->pni", self._rotations, rel)
+        R = self._rotations
+        # u[p, n, i] = sum_j R[n, j, i] rel[p, n, j], summed over j = 0, 1, 2 in turn; the
+        # norm and the maximum over the three components are written out in the order of
+        # np.linalg.norm and ndarray.max on a length-3 axis (the same values, half the time)
+        u = ((rel[:, :, 0, None] * R[None, :, 0, :] + rel[:, :, 1, None] * R[None, :, 1, :])
+             + rel[:, :, 2, None] * R[None, :, 2, :])
         q = np.abs(u) - self._halves
         radial = np.hypot(u[..., 0], u[..., 1]) - self._halves[:, 0]
-        q[..., 0] = np.where(self._boxes, q[..., 0], radial)
-        q[..., 1] = np.where(self._boxes, q[..., 1], -np.inf)
-        return np.linalg.norm(np.maximum(q, 0.0), axis=2) + np.minimum(q.max(axis=2), 0.0)
+        q0 = np.where(self._boxes, q[..., 0], radial)
+        q1 = np.where(self._boxes, q[..., 1], -np.inf)
+        q2 = q[..., 2]
+        p0, p1, p2 = np.maximum(q0, 0.0), np.maximum(q1, 0.0), np.maximum(q2, 0.0)
+        return np.sqrt((p0 * p0 + p1 * p1) + p2 * p2) + np.minimum(np.maximum(np.maximum(q0, q1), q2), 0.0)
 
     def __add__(self, other: "BodySet") -> "BodySet":
         return BodySet(self.primitives + other.primitives)
