@@ -3,7 +3,8 @@
 This is the public, numeric face of docs/geometry.md sections 3-4:
 :func:`pose_quantities` gives ``d_tip, h_open, L, h_star, D, a, R_fit`` and the
 collision and domain checks at one pose; :func:`batch_quantities` the same over
-arrays of poses (the optimiser's coarse global step); :func:`check_pose` the
+arrays of poses (the optimiser's coarse global step); :func:`pose_opening` the
+same checks with the opening ``h_open`` alone (the exact check's); :func:`check_pose` the
 four margins of an object range, the design margin, the limiting condition and
 the verdict. Joint angles are taken in degrees here and converted once.
 """
@@ -74,18 +75,14 @@ def batch_quantities(design: HandDesign, q1_deg: float | np.ndarray, q2_deg: flo
     ``cuts``: :class:`~cagegrasp.kinematics.soft_sound.Cut` whose distances give
     ``cut_clear``.
     """
-    hm = hand_model(design)
     q1 = np.asarray(q1_deg, dtype=float)
     q2 = np.asarray(q2_deg, dtype=float)
     shape = np.broadcast_shapes(q1.shape, q2.shape, np.shape(foam) if foam is not None else ())
     q1b, q2b = (np.broadcast_to(x, shape).ravel() for x in (q1, q2))
     foam_b = np.broadcast_to(design.foam if foam is None else np.asarray(foam, float), shape).ravel()
     ms = design.max_strain if max_strain is None else max_strain
-    parts = hm.parts(deg_to_rad(q1b), deg_to_rad(q2b))
-    r_soft = design.half_thickness + foam_b
+    parts, soft, qs = _section3(design, q1b, q2b, foam_b)
     r_eff = design.half_thickness + (1.0 - ms) * foam_b
-    soft = parts.soft(r_soft)
-    qs = geo.quantities(parts.rigid, parts.knuckles, soft, design.link_width, geo.NP)
     R_fit, z_fit = fit_radius_numeric(qs.h_open, parts.effective(r_eff), parts.knuckles)
     cert = axis_certificate(qs.h_open, soft, parts.knuckles)
     cut_clear = (cut_distances(cuts, parts.rigid, soft, parts.knuckles, 0.5 * design.link_width).max(axis=0)
@@ -99,6 +96,37 @@ def batch_quantities(design: HandDesign, q1_deg: float | np.ndarray, q2_deg: flo
         applicable=applicable, collision_free=free, S_axis=cert.value, z_soft=cert.height,
         cut_clear=cut_clear).items()}
     return BatchQuantities(**out)
+
+
+def _section3(design: HandDesign, q1b: np.ndarray, q2b: np.ndarray, foam_b: np.ndarray) -> tuple:
+    """``(parts, soft, qs)``: the parts at flat arrays of poses (deg) and foams (mm), and
+    :func:`cagegrasp.kinematics.geometry.quantities` on them (tip, gaps, opening)."""
+    parts = hand_model(design).parts(deg_to_rad(q1b), deg_to_rad(q2b))
+    soft = parts.soft(design.half_thickness + foam_b)
+    return parts, soft, geo.quantities(parts.rigid, parts.knuckles, soft, design.link_width, geo.NP)
+
+
+def pose_opening(design: HandDesign, q1_deg: float, q2_deg: float, foam: float | None = None,
+                 max_strain: float | None = None) -> tuple[float, float, float, float, float]:
+    """``(q1, q2, foam, max_strain, h_open)``, validated as by :func:`pose_quantities`.
+
+    The same checks (joint limits, foam bounds, ``max_strain``, collisions) and the
+    same opening ``h_open`` (mm) from the same computation, without the figures only
+    the conditions read (``R_fit``, the axis certificate ``S_axis``): the exact
+    check (:func:`cagegrasp.kinematics.exact.hand.hand_problem`) needs no more.
+
+    Raises:
+        PoseOutOfLimitsError, InvalidParameterError, CollisionError: as :func:`pose_quantities`.
+    """
+    q1, q2 = validate_pose(design, q1_deg, q2_deg)
+    f = validate_foam(design, foam)
+    ms = design.max_strain if max_strain is None else check_max_strain(max_strain)
+    parts, soft, qs = _section3(design, np.array([q1]), np.array([q2]), np.array([f]))
+    one = lambda v: float(np.reshape(v, -1)[0])  # noqa: E731
+    why = collision_reason(one(qs.d_tip), one(qs.min_gap), one(palm_low(parts.rigid, parts.knuckles, soft)))
+    if why:
+        raise CollisionError(q1, q2, why)
+    return q1, q2, f, ms, one(qs.h_open)
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from scipy.optimize import brentq
 from cagegrasp.design.hand import load_design
 from cagegrasp.exceptions import CollisionError, InvalidParameterError, PoseOutOfLimitsError
 from cagegrasp.kinematics.hand_model import hand_model
-from cagegrasp.kinematics.quantities import batch_quantities, check_pose, pose_quantities
+from cagegrasp.kinematics.quantities import batch_quantities, check_pose, pose_opening, pose_quantities
 from cagegrasp.optimize.evaluate import fast_quantities
 
 S3 = math.sqrt(3.0)
@@ -292,3 +292,45 @@ def test_invalid_pose_inputs(maeda):
         pose_quantities(maeda, 0, 30, max_strain=0)
     with pytest.raises(InvalidParameterError, match="r_min"):
         check_pose(maeda, 0, 30, r_min=45, r_max=40)
+
+
+@pytest.mark.parametrize("row", TABLE[:3])
+def test_pose_opening_is_the_opening_of_section_7(maeda_exact, row):
+    """pose_opening's h_open is the section 7 table's (hand-computed, 1e-3 mm)."""
+    q1, q2, _, h_open = row[:4]
+    got = pose_opening(maeda_exact, q1, q2)
+    assert got[:4] == (q1, q2, maeda_exact.foam, maeda_exact.max_strain)
+    assert got[4] == pytest.approx(h_open, abs=1e-3)
+
+
+def test_pose_opening_validates_as_pose_quantities(maeda):
+    """The checks of pose_opening: the hand-derived collisions above, the input errors, and
+    on random poses (some colliding) the same error or the same pose and h_open as pose_quantities."""
+    with pytest.raises(CollisionError, match="fingertips reach or cross the hand axis"):
+        pose_opening(maeda, 60, 0)
+    short = maeda.replace(link_lengths=(20.0, 45.0, 35.0))
+    with pytest.raises(CollisionError, match="foam passes through the palm"):
+        pose_opening(short, 30, 0, foam=30)
+    assert pose_opening(short, 30, 0, foam=0.0)[2] == 0.0
+    for kwargs, err in (({"q1_deg": -30, "q2_deg": 0}, PoseOutOfLimitsError),
+                        ({"q1_deg": 0, "q2_deg": float("nan")}, InvalidParameterError),
+                        ({"q1_deg": 0, "q2_deg": 30, "foam": 50}, InvalidParameterError),
+                        ({"q1_deg": 0, "q2_deg": 30, "max_strain": 0}, InvalidParameterError)):
+        with pytest.raises(err):
+            pose_opening(maeda, **kwargs)
+    rng = np.random.default_rng(4)
+    outcomes = set()
+    for _ in range(40):
+        q1, q2 = rng.uniform(*maeda.q1_limits), rng.uniform(*maeda.q2_limits)
+        foam = rng.uniform(*maeda.foam_bounds)
+        try:
+            q = pose_quantities(maeda, q1, q2, foam)
+        except CollisionError as e:
+            with pytest.raises(CollisionError) as got:
+                pose_opening(maeda, q1, q2, foam)
+            assert str(got.value) == str(e)
+            outcomes.add("collision")
+            continue
+        assert pose_opening(maeda, q1, q2, foam) == (q.q1, q.q2, q.foam, q.max_strain, q.h_open)
+        outcomes.add("free")
+    assert outcomes == {"collision", "free"}

@@ -47,7 +47,7 @@ from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.budget import make_budget
 from cagegrasp.kinematics.exact.core import CageFigures, CageProblem, solve
 from cagegrasp.kinematics.exact.distance import hand_bodies
-from cagegrasp.kinematics.quantities import pose_quantities
+from cagegrasp.kinematics.quantities import pose_opening, pose_quantities
 from cagegrasp.tolerances import EXACT_TOLERANCE
 
 AXIS_STEP = 0.02  #: spacing (mm) of the axis scan that picks the anchor
@@ -158,14 +158,14 @@ def hand_problem(design: HandDesign, q1_deg: float, q2_deg: float, foam: float |
     """The cage of the hand at a pose, on the 60-degree wedge (module docstring).
 
     Validates the pose like :func:`pose_quantities` (joint limits, foam bounds,
-    ``max_strain``, self-collision: :class:`CollisionError`).
+    ``max_strain``, self-collision: :class:`CollisionError`), by :func:`pose_opening`.
     """
-    q = pose_quantities(design, q1_deg, q2_deg, foam, max_strain)
-    bodies = hand_bodies(design, q.q1, q.q2, q.foam, q.max_strain)
+    q1, q2, foam, max_strain, h_open = pose_opening(design, q1_deg, q2_deg, foam, max_strain)
+    bodies = hand_bodies(design, q1, q2, foam, max_strain)
     r_ext, z_min, z_top = bodies.rigid.extent()
     z_floor = min(0.0, z_min)
-    n = max(2, int(math.ceil(q.h_open / AXIS_STEP)) + 1)
-    z = np.linspace(0.0, q.h_open, n)
+    n = max(2, int(math.ceil(h_open / AXIS_STEP)) + 1)
+    z = np.linspace(0.0, h_open, n)
     f_axis = bodies.rigid.at_points_culled(np.stack([0 * z, 0 * z, z], axis=1))
     anchor = np.array([0.0, 0.0, z[int(np.argmax(f_axis))]])
 
