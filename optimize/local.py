@@ -26,7 +26,7 @@ from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.soft_sound import axis_certificate
 from cagegrasp.optimize.evaluate import fast_quantities
-from cagegrasp.optimize.nlp import DEG, K_CHAIN, NLP, X_NAMES, build_lex_nlp, mode_bounds, params
+from cagegrasp.optimize.nlp import DEG, K_CHAIN, NLP, X_NAMES, build_lex_nlp, mode_bounds, params, row_solver, solve_rows
 from cagegrasp.optimize.pieces import Mode, numeric_parts
 from cagegrasp.tolerances import (
     CURVATURE_MIN,
@@ -136,9 +136,11 @@ def solve_mode(nlp: NLP, mode: Mode, x0: np.ndarray, p: np.ndarray, foam_bounds:
     """
     lbx, ubx, lbg, ubg = mode_bounds(nlp, mode, foam_bounds, p)
     x0 = np.clip(np.asarray(x0, float), lbx, ubx)
-    fn = nlp.ipopt
-    extra = {} if warm is None else dict(lam_x0=warm.lam_x, lam_g0=warm.lam_g)
+    keep = solve_rows(nlp, lbg, ubg)  # the rows with a finite bound (row_solver)
+    lbg, ubg = lbg[keep], ubg[keep]
+    extra = {} if warm is None else dict(lam_x0=warm.lam_x, lam_g0=warm.lam_g[keep])
     with nlp.lock:
+        fn = row_solver(nlp, tuple(keep.tolist()))
         res = fn(x0=x0, p=nlp.full_p(p), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **extra)
         st = fn.stats()
     x = np.asarray(res["x"]).ravel()
@@ -149,7 +151,9 @@ def solve_mode(nlp: NLP, mode: Mode, x0: np.ndarray, p: np.ndarray, foam_bounds:
         viol = max(float(np.max(lbg - g, initial=0.0)), float(np.max(g - ubg, initial=0.0)))
         ok = viol <= ROW_VIOL
         status = status if ok else f"{status} (constraint violation {viol:.2e})"
-    return LocalSolution(x, np.asarray(res["lam_x"]).ravel(), np.asarray(res["lam_g"]).ravel(),
+    lam_g = np.zeros(nlp.n_g)  # a free row's multiplier is zero (it constrains nothing)
+    lam_g[keep] = np.asarray(res["lam_g"]).ravel()
+    return LocalSolution(x, np.asarray(res["lam_x"]).ravel(), lam_g,
                          float(x[3]), ok, status, int(st.get("iter_count", 0)), mode)
 
 

@@ -63,7 +63,7 @@ def clear_caches(structure: bool = False) -> None:
                casadi_quantities.symbolic_parts, hm.hand_model):
         fn.cache_clear()
     if structure:
-        for fn in (nlp.nlp_problem, nlp._solver, pieces._features):
+        for fn in (nlp.nlp_problem, nlp._solver, nlp._row_solver, pieces._features):
             fn.cache_clear()
         parametric.clear_cache()
 
