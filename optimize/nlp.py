@@ -14,7 +14,9 @@ tie-break). The objective is ``max m``. The solver's own parameter vector is
 
 Every max/min of section 3 reaches IPOPT as smooth constraints. The discrete
 structure is a :class:`~cagegrasp.optimize.pieces.Mode` (region signs, peak
-point, soft part), chosen through the bounds only, so one solver serves all modes:
+point, soft part), chosen through the bounds only: a row a mode does not use gets
+both bounds infinite, and a solve drops those rows (:func:`row_solver`, one IPOPT
+solver per row set, built from the same expressions):
 
 * ``tip = R_min - r_tip``, ``r_tip`` the region's tip corner (``T2top`` if
   ``beta2 > 0``, else ``T2bot``): one smooth row.

@@ -2,8 +2,9 @@
 
 1. The coarse grid (:mod:`~cagegrasp.optimize.global_search`, cached per design)
    gives the best cell of every structure (mode) and the best cells overall.
-2. IPOPT solves the smooth NLP (:mod:`~cagegrasp.optimize.nlp`, one solver per
-   hand structure, the design a parameter vector) from each, in that cell's
+2. IPOPT solves the smooth NLP (:mod:`~cagegrasp.optimize.nlp`, built once per
+   hand structure, the design a parameter vector; a solve keeps the rows of its
+   mode, :func:`~cagegrasp.optimize.nlp.row_solver`) from each, in that cell's
    mode. A converged solution is re-evaluated by the piece formulas; if its
    structure changed (the NLP's ``m`` and the evaluated margin disagree) it is
    solved again in the mode found there.
