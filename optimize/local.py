@@ -26,7 +26,17 @@ from cagegrasp.design.conditions import MARGIN_NAMES
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.soft_sound import axis_certificate
 from cagegrasp.optimize.evaluate import fast_quantities
-from cagegrasp.optimize.nlp import DEG, K_CHAIN, NLP, X_NAMES, build_lex_nlp, mode_bounds, params, row_solver, solve_rows
+from cagegrasp.optimize.nlp import (
+    DEG,
+    K_CHAIN,
+    NLP,
+    X_NAMES,
+    build_lex_nlp,
+    mode_bounds,
+    params,
+    row_solver,
+    solve_rows,
+)
 from cagegrasp.optimize.pieces import Mode, numeric_parts
 from cagegrasp.tolerances import (
     CURVATURE_MIN,

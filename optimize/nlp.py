@@ -353,18 +353,26 @@ def row_solver(nlp: NLP, keep: tuple[int, ...]) -> ca.Function:
     A mode enforces about a third of the rows (:func:`mode_bounds`: 45 to 50 of 137);
     the others have both bounds infinite and constrain nothing. IPOPT would still carry
     each as an inequality with an unbounded slack, a row and a column more in every KKT
-    system it factorises, so an iteration costs about twice as much with them (0.66
-    against 0.31 ms over the 118 solves of 35 requests on both bundled designs). Without
-    them IPOPT takes another path (the free rows' residuals ``g_i(x) - s_i`` no longer
-    enter its constraint violation): 3592 iterations against 2772 over those solves, 39%
-    less time in all, every answer the same (design margin and sorted margins within
-    3e-10 mm, feasibility and verdict unchanged). A free row's multiplier is zero
+    system it factorises: with them an iteration costs about twice as much (0.66
+    against 0.31 ms, the 118 solves of 35 requests on both bundled designs replayed).
+    Without them IPOPT takes another path (the free rows' residuals ``g_i(x) - s_i``
+    no longer enter its constraint violation) and needs more iterations on the flat
+    optima (3592 against 2772 over those solves; 3477 against 2732 over the requests
+    themselves), 39% less time in all. Every answer of the 35 requests is the same
+    (design margin within 3e-10 mm, every sorted margin within 2.3e-9 mm, feasibility
+    and the exact check's verdict unchanged). A free row's multiplier is zero
     (:func:`~cagegrasp.optimize.local.solve_mode` returns the full ``lam_g``).
 
     The solver is generated from the structure's expressions (:func:`nlp_problem`), its
-    derivatives for these rows only: about 10 ms, once per row set and process.
+    derivatives for these rows only: about 10 ms, once per row set and process. The
+    builds are serialised (:data:`_BUILD_LOCK`: CasADi's symbolic expressions are shared
+    by the structure's solvers and not safe to build from in two threads at once).
     """
-    return _row_solver(*template_key(nlp.design), nlp.max_iter, nlp.kind, keep)
+    with _BUILD_LOCK:
+        return _row_solver(*template_key(nlp.design), nlp.max_iter, nlp.kind, keep)
+
+
+_BUILD_LOCK = threading.Lock()
 
 
 @functools.lru_cache(maxsize=256)
