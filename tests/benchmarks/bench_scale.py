@@ -11,6 +11,12 @@ equal (the same cases, values and order): asserted. ``--jobs 1`` is the executor
 in-process mode (:mod:`cagegrasp.optimize.executor`: one job is no cluster), so its row
 repeats the in-process one; ``--jobs 2`` is a LocalCluster of two worker processes.
 
+A fourth mode, ``two halves at once``, runs two in-process sweeps of half
+the cases each side by side (no Dask): the wall time and CPU seconds two
+workers could reach on this machine, where two busy cores run each process
+slower than one alone does (the hardware's share of a ratio, measured beside
+Dask's).
+
 ``--cases N`` (default 20; the README's scale-out figure uses 100), ``--runs N``
 (default 1: each mode is a whole sweep). ``main`` returns the rows (run_all.py's
 table). Not collected by pytest.
@@ -28,7 +34,9 @@ import tempfile
 import time
 from pathlib import Path
 
-MODES = (("in process", []), ("--jobs 1", ["--jobs", "1"]), ("--jobs 2", ["--jobs", "2"]))
+HALVES = "two halves at once"
+#: The modes: flags of one sweep, or None for :data:`HALVES` (the machine's bound for two workers).
+MODES = (("in process", []), ("--jobs 1", ["--jobs", "1"]), ("--jobs 2", ["--jobs", "2"]), (HALVES, None))
 
 
 def _cli() -> list[str]:
@@ -85,23 +93,35 @@ def _reap_descendants(before: set[int], timeout: float = 60.0) -> None:
         time.sleep(0.05)
 
 
-def run_mode(flags: list[str], cases: int, folder: Path, tag: str) -> tuple[float, float, list[str]]:
-    """``(wall s, CPU s, rows)`` of one sweep."""
-    out = folder / f"{tag}.csv"
+def _command(r_min: str, out: Path, flags: list[str]) -> list[str]:
+    return _cli() + ["sweep", "maeda2012", "--r-min", r_min, "--r-max", "48", "--out", str(out)] + flags
+
+
+def run_mode(flags: list[str] | None, cases: int, folder: Path, tag: str) -> tuple[float, float, list[str]]:
+    """``(wall s, CPU s, rows)`` of one sweep; ``flags`` None: :data:`HALVES` (two processes)."""
     stop = 38.0 + 0.1 * (cases - 1)
-    cmd = _cli() + ["sweep", "maeda2012", "--r-min", f"38:{stop:.4f}:0.1", "--r-max", "48",
-                    "--out", str(out)] + flags
+    if flags is None:  # the cases split in two, each half a sweep in process, both at once
+        mid = 38.0 + 0.1 * (cases // 2)
+        outs = [folder / f"{tag}-a.csv", folder / f"{tag}-b.csv"]
+        cmds = [_command(f"38:{mid - 0.1:.4f}:0.1", outs[0], []),
+                _command(f"{mid:.4f}:{stop:.4f}:0.1", outs[1], [])]
+    else:
+        outs = [folder / f"{tag}.csv"]
+        cmds = [_command(f"38:{stop:.4f}:0.1", outs[0], flags)]
     env = dict(os.environ, OMP_NUM_THREADS="1")
     env.pop("DASK_SCHEDULER_ADDRESS", None)
     before = _children()
     c0, t0 = _cpu_children(), time.perf_counter()
-    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=3600)
+    procs = [subprocess.Popen(c, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+             for c in cmds]
+    done = [(p, *p.communicate(timeout=3600)) for p in procs]
     wall = time.perf_counter() - t0
     _reap_descendants(before)  # the forkserver and its workers: their CPU is the run's too
     cpu = _cpu_children() - c0
-    if done.returncode != 0:
-        raise SystemExit(f"{' '.join(cmd)} failed ({done.returncode}): {done.stderr.strip()}")
-    rows = out.read_text().splitlines()
+    for (p, _, err), cmd in zip(done, cmds):
+        if p.returncode != 0:
+            raise SystemExit(f"{' '.join(cmd)} failed ({p.returncode}): {err.strip()}")
+    rows = [line for o in outs for line in o.read_text().splitlines() if not line.startswith("#")]
     return wall, cpu, rows
 
 
@@ -119,12 +139,19 @@ def main(argv=None) -> list:
     ref_rows = res["in process"][0][2]
     for m, runs in res.items():
         for _, _, rows in runs:
-            assert rows == ref_rows, f"{m}: the rows differ from the in-process run's"
+            if m == HALVES:  # two files: the same header twice, the same rows in two parts
+                head, body = rows[0], [r for r in rows if r != rows[0]]
+                assert head == ref_rows[0] and sorted(body) == sorted(ref_rows[1:]), \
+                    f"{m}: the rows differ from the in-process run's"
+            else:
+                assert rows == ref_rows, f"{m}: the rows differ from the in-process run's"
     med = statistics.median
     w0, c0 = med(x[0] for x in res["in process"]), med(x[1] for x in res["in process"])
     w1 = med(x[0] for x in res["--jobs 1"])
     print(f"sweep maeda2012, {args.cases} cases (r_min 38 mm up by 0.1 mm, r_max 48 mm), "
           f"{args.runs} run(s) per mode, {os.cpu_count()} CPUs; rows equal in every mode: yes")
+    print(f"({HALVES}: two in-process sweeps of half the cases each, side by side: no Dask, so "
+          "its wall and CPU are what two workers could reach on this machine)")
     head = ("mode", "wall s", "CPU s", "rows", "wall / in process", "CPU / in process",
             "speed-up vs --jobs 1")
     print("| " + " | ".join(head) + " |")
@@ -132,9 +159,10 @@ def main(argv=None) -> list:
     out = []
     for m, runs in res.items():
         w, c = med(x[0] for x in runs), med(x[1] for x in runs)
-        print(f"| {m} | {w:.1f} | {c:.1f} | {len(runs[0][2]) - 1} | {w / w0:.2f} | {c / c0:.2f} | "
+        n = len(runs[0][2]) - (2 if m == HALVES else 1)
+        print(f"| {m} | {w:.1f} | {c:.1f} | {n} | {w / w0:.2f} | {c / c0:.2f} | "
               f"{w1 / w:.2f} |")
-        out.append({"mode": m, "wall_s": w, "cpu_s": c, "rows": len(runs[0][2]) - 1,
+        out.append({"mode": m, "wall_s": w, "cpu_s": c, "rows": n,
                     "cpu_ratio": c / c0, "speedup_vs_jobs1": w1 / w})
     return out
 

@@ -160,11 +160,11 @@ def codesign_rows(runs: int) -> list:
              f"{t:.1f} s, worst margin {res.margin:.3f} mm", "-", None)]
 
 
-def scale_rows(cases: int) -> list:
+def scale_rows(cases: int, runs: int) -> list:
     import bench_scale
 
-    rows = {r["mode"]: r for r in bench_scale.main(["--cases", str(cases)])}
-    j2, ip = rows["--jobs 2"], rows["in process"]
+    rows = {r["mode"]: r for r in bench_scale.main(["--cases", str(cases), "--runs", str(runs)])}
+    j2, ip, hv = rows["--jobs 2"], rows["in process"], rows[bench_scale.HALVES]
     return [
         (f"sweep, {cases} cases: --jobs 2 >= 1.8x --jobs 1 (wall; rows equal)",
          f"{j2['speedup_vs_jobs1']:.2f}x ({j2['wall_s']:.1f} s)",
@@ -172,6 +172,11 @@ def scale_rows(cases: int) -> list:
         (f"sweep, {cases} cases: CPU of --jobs 2 <= 1.1x in process",
          f"{j2['cpu_ratio']:.2f}x ({j2['cpu_s']:.1f} s)", f"in process {ip['cpu_s']:.1f} s CPU",
          j2["cpu_ratio"] <= 1.1),
+        (f"sweep, {cases} cases: two in-process halves at once, no Dask (this machine's bound "
+         "for 2 workers; no goal)",
+         f"{hv['speedup_vs_jobs1']:.2f}x --jobs 1 ({hv['wall_s']:.1f} s), CPU {hv['cpu_ratio']:.2f}x",
+         f"--jobs 2: {hv['wall_s'] / j2['wall_s']:.2f}x its wall, {j2['cpu_s'] / hv['cpu_s']:.2f}x "
+         "its CPU", None),
     ]
 
 
@@ -199,7 +204,7 @@ def main(argv=None) -> int:
     makers = {"cli": lambda: cli_rows(runs), "optimize": lambda: optimize_rows(runs),
               "exact": lambda: exact_rows(runs), "simulate": lambda: simulate_rows(runs),
               "codesign": lambda: codesign_rows(runs),
-              "scale": lambda: scale_rows(args.scale_cases)}
+              "scale": lambda: scale_rows(args.scale_cases, runs)}
     for g in GROUPS:
         if g not in args.skip:
             print(f"measuring: {g}", file=sys.stderr, flush=True)
