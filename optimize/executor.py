@@ -111,7 +111,7 @@ FORKSERVER = "forkserver" in multiprocessing.get_all_start_methods()
 CLUSTER_CONFIG = {
     "distributed.scheduler.allowed-failures": ALLOWED_FAILURES,
     **WORKER_ENVIRON,
-    "distributed.worker.multiprocessing-method": "forkserver",
+    "distributed.worker.multiprocessing-method": "forkserver" if FORKSERVER else "spawn",
     "distributed.admin.tick.interval": "500ms",
     "distributed.worker.profile.enabled": False,
     "distributed.worker.memory.monitor-interval": "1s",
@@ -307,8 +307,7 @@ class Executor:
             else:
                 # in force while the cluster lives: a nanny that restarts a worker forks it too
                 # (set once distributed is imported: leaving the set removes what it added)
-                self._config = dask.config.set(CLUSTER_CONFIG if FORKSERVER else {
-                    k: v for k, v in CLUSTER_CONFIG.items() if "multiprocessing-method" not in k})
+                self._config = dask.config.set(CLUSTER_CONFIG)
                 self._cluster = LocalCluster(n_workers=self.spec.jobs, threads_per_worker=1,
                                              processes=True, dashboard_address=":0",
                                              host="127.0.0.1")

@@ -501,29 +501,9 @@ def test_escape_value_is_the_reconstruction_at_the_node():
 
 def test_band_graph_answers_as_the_full_labelling():
     """The bisection's band graph gives the composite graph's connectivity at every level of its bracket."""
-    from cagegrasp.kinematics.exact import DiscSet
-    from cagegrasp.kinematics.exact.composite import Composite, _Band
-    from cagegrasp.kinematics.exact.escape import escape_value, neck_boxes
-    from cagegrasp.kinematics.exact.grid import Grid
-    turn = math.radians(35.0)  # escape routes oblique to the grid
-    rot = np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]])
-    centres = DiscSystem(100.0, 130.0, 400.0, 330.0, 370.0).centres() @ rot.T
-    rigid = DiscSet(centres, 100.0)
-    lower, upper = centres.min(axis=0) - 100.0, centres.max(axis=0) + 100.0
-
-    def seeds(grid, f):
-        x, y = grid.axes()
-        out = ((x < lower[0]) | (x > upper[0]))[:, None] | ((y < lower[1]) | (y > upper[1]))[None, :]
-        return np.broadcast_to(out, f.shape)
-
-    H = 8.0
-    coarse = Grid.aligned(centres.mean(axis=0), lower - 2 * H, upper + 2 * H, H)
-    f_c = rigid.evaluate(coarse.axes())
-    seeds_c = seeds(coarse, f_c)
-    a = tuple(int(i) for i in np.rint((centres.mean(axis=0) - coarse.origin) / H))
-    e = escape_value(f_c, seeds_c, a)
-    boxes = [(lo, hi, 3) for lo, hi, _ in neck_boxes(f_c, seeds_c, a, e - 2 * H, e + H, margin=1)]
-    comp = Composite(coarse, f_c, seeds_c, boxes, rigid.evaluate, seeds, a, 2e-3)
+    from cagegrasp.kinematics.exact.composite import _Band
+    # escape routes oblique to the grid (the formation turned 35 deg), spacing 8 mm
+    comp, e, H = _disc_composite(gaps=(400.0, 330.0, 370.0), H=8.0)
     # the anchor lies in a box that holds no seed: every route leaves it by interface edges
     assert comp.anchor_box is not None and all(box["seed_flat"].size == 0 for box in comp.boxes)
     for side in ("lower", "upper"):
@@ -590,12 +570,7 @@ def _disc_composite(gaps=(262.0, 231.0, 248.0), H=5.0):
 def _plain_bisection(comp, w, lo, hi, eps):
     """The bracket by the textbook bisection, every level labelled (Composite.connected)."""
     from cagegrasp.tolerances import ANCHOR_ABOVE
-    if comp.anchor_box is not None:
-        b, idx = comp.anchor_box
-        wa = float(w[1][b][idx])
-    else:
-        wa = float(w[0][comp.anchor])
-    hi = min(hi, wa + ANCHOR_ABOVE)
+    hi = min(hi, comp.anchor_weight(w) + ANCHOR_ABOVE)
     lo = min(lo, hi - eps)
     step = max(hi - lo, eps)
     while not comp.connected(w, lo):

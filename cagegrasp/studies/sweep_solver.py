@@ -28,7 +28,7 @@ from cagegrasp.exceptions import CagegraspError, SolverError
 from cagegrasp.kinematics.exact import exact_grasp_range
 from cagegrasp.kinematics.quantities import BatchQuantities, batch_quantities, check_pose
 from cagegrasp.optimize.optimizer import optimize
-from cagegrasp.studies.sweep_case import N_FOAM, Case, case_class, fmt, grid_foams  # noqa: F401  (re-exported)
+from cagegrasp.studies.sweep_case import Case, case_class, fmt
 from cagegrasp.tolerances import BOUND_EPS, EXACT_TOLERANCE, LENGTH_EPS
 
 if TYPE_CHECKING:

@@ -258,6 +258,13 @@ class Composite:
         good[0] = False
         return good[lab_c], [_local(good, lab, off) for lab, off in labs]
 
+    def anchor_weight(self, w: Weights) -> float:
+        """The anchor's value in ``w`` (:meth:`weights`: its box's node, else its coarse node)."""
+        if self.anchor_box is not None:
+            b, idx = self.anchor_box
+            return float(w[1][b][idx])
+        return float(w[0][self.anchor])
+
     def bottleneck(self, side: str, lo: float, hi: float, eps: float,
                    weights: Weights | None = None,
                    guess: tuple[float, float] | None = None) -> tuple[float, float]:
@@ -278,12 +285,7 @@ class Composite:
         The guess changes only which levels are labelled, never the bracket.
         """
         w = self.weights(side) if weights is None else weights
-        if self.anchor_box is not None:
-            b, idx = self.anchor_box
-            wa = float(w[1][b][idx])
-        else:
-            wa = float(w[0][self.anchor])
-        hi = min(hi, wa + ANCHOR_ABOVE)
+        hi = min(hi, self.anchor_weight(w) + ANCHOR_ABOVE)
         lo = min(lo, hi - eps)
         probe = _Probe(self, w, max(hi - lo, eps) / BAND_NARROWING)
         probe.side = side
