@@ -5,7 +5,9 @@ maeda2012, compact_gripper and a non-bundled variant of maeda2012 (other
 lengths, the same structure), the reference quantities are evaluated once on a
 grid of ``step`` deg and ``step`` mm over the joint limits and foam bounds; the
 margins are affine in the radii, so the grid optimum of every range costs one
-vectorised minimum. Prints, over ``N`` random ranges per design (every third a
+vectorised minimum. ``optimize`` runs with ``condition="paper"``, the condition
+of the grid's margins (the sound condition's extra row is checked against the
+exact check elsewhere: bench_soundness.py). Prints, over ``N`` random ranges per design (every third a
 single radius), how many optima fall below the grid optimum by more than 0.01 mm
 and the five worst differences. Not collected by pytest (about 2 minutes at 1 deg).
 """
@@ -66,7 +68,9 @@ def main(argv=None) -> int:
             lo = rng.uniform(8.0 if lo_max == 35.0 else 10.0, lo_max)
             hi = lo + (0.0 if k % 3 == 0 else rng.uniform(0.0, 8.0))
             grid = float(np.max(np.minimum(lo - g, fit - hi)))
-            res = optimize(design, r_min=lo, r_max=hi)
+            # the grid's margins are the paper condition's (tip, side, soft (24), fit); the
+            # default sound condition adds the on-axis soft row and is lower by design
+            res = optimize(design, r_min=lo, r_max=hi, condition="paper")
             rows.append((res.margin - grid, design.name, lo, hi))
     rows.sort()
     bad = sum(r[0] < -0.01 for r in rows)
