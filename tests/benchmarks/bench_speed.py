@@ -4,8 +4,8 @@ Every figure is a median, in seconds and in *units*: the median time, over
 3000 repetitions, of ``np.linalg.norm(np.broadcast_to(v, (64, 3)) - w,
 axis=1).max()`` with ``v = np.arange(3.0)``, ``w = np.ones((64, 3))``, measured
 in this process and run (:func:`unit`; it is re-measured after each select_pose
-case and between the sections, and the median of those measurements is used, the
-machine being shared).
+case, after each optimize round and between the sections, and the median of
+those measurements is used, the machine being shared).
 
 * ``select_pose`` fast mode (the pose table built first by ``prepare``), over
   radii stepping through each case's range (the cases of bench_optimize.py),
@@ -102,8 +102,14 @@ def build_time(name: str = "maeda2012") -> float:
     return time.perf_counter() - t
 
 
-def optimize_times(reps: int) -> dict:
-    """``(cold, first)`` median certified ``optimize`` times (s) per case, interleaved."""
+def optimize_times(reps: int, units: list | None = None) -> dict:
+    """``(cold, first)`` median certified ``optimize`` times (s) per case, interleaved.
+
+    ``units``: a speed unit is measured after each round (every case once) and appended,
+    so that the median unit samples the load the optimize calls saw as much as the
+    select_pose calls' (a unit measured only around another section once came out 1.7
+    times the usual while these times did not change).
+    """
     cold = {c: [] for c in CASES}
     first = {c: [] for c in CASES}
     designs = {n: load_design(n) for n, _, _ in CASES}
@@ -120,6 +126,8 @@ def optimize_times(reps: int) -> dict:
             t = time.perf_counter()
             optimize(d, r_min=c[1], r_max=c[2])
             first[c].append(time.perf_counter() - t)
+        if units is not None:
+            units.append(unit())
     med = statistics.median
     return {c: (med(cold[c]), med(first[c])) for c in CASES}
 
@@ -134,7 +142,7 @@ def main(argv=None) -> list:
     base: dict = {}
     sel = select_times(args.calls, base, units)
     build = build_time()
-    opt = {} if args.select_only else optimize_times(args.reps)
+    opt = {} if args.select_only else optimize_times(args.reps, units)
     units.append(unit())
     u = statistics.median(units)
     print(f"unit: {u * 1e6:.2f} us (median of {len(units)} measurements: "

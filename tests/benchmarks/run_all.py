@@ -75,10 +75,11 @@ def optimize_rows(reps: int) -> list:
     units = [bench_speed.unit()]
     numpy_route: dict = {}
     sel = bench_speed.select_times(50, numpy_route, units)
-    opt = bench_speed.optimize_times(reps)
+    opt = bench_speed.optimize_times(reps, units)
     units.append(bench_speed.unit())
     u = statistics.median(units)
-    base = f"unit {u * 1e6:.2f} us"
+    base = (f"unit {u * 1e6:.2f} us (median of {len(units)}, "
+            f"{min(units) * 1e6:.2f}-{max(units) * 1e6:.2f})")
     worst_sel = max(sel, key=sel.get)
     worst_cold = max(opt, key=lambda c: opt[c][0])
     worst_ratio = max(opt, key=lambda c: opt[c][1] / opt[c][0])
