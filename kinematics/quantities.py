@@ -65,6 +65,13 @@ class BatchQuantities:
     cut_clear: np.ndarray = None
 
 
+#: Poses evaluated together by :func:`batch_quantities`: a larger grid is cut into blocks
+#: of this many, whose intermediate arrays (the fit's clearance samples above all) stay
+#: in the cache instead of being fetched from fresh memory (1,989 poses of a sweep's grid:
+#: 0.72 s in a fresh process as one block, 0.30 s in blocks of 128; identical values).
+POSE_BLOCK = 128
+
+
 def batch_quantities(design: HandDesign, q1_deg: float | np.ndarray, q2_deg: float | np.ndarray,
                      foam: float | np.ndarray | None = None, max_strain: float | None = None,
                      cuts: Sequence[Cut] = ()) -> BatchQuantities:
@@ -73,7 +80,8 @@ def batch_quantities(design: HandDesign, q1_deg: float | np.ndarray, q2_deg: flo
     Poses outside the joint limits are evaluated all the same; ``collision_free``
     and ``applicable`` flag the collision checks and the domain of section 3.
     ``cuts``: :class:`~cagegrasp.kinematics.soft_sound.Cut` whose distances give
-    ``cut_clear``.
+    ``cut_clear``. Every pose is evaluated on its own (no figure depends on another
+    pose), in blocks of :data:`POSE_BLOCK`.
     """
     q1 = np.asarray(q1_deg, dtype=float)
     q2 = np.asarray(q2_deg, dtype=float)
@@ -81,6 +89,17 @@ def batch_quantities(design: HandDesign, q1_deg: float | np.ndarray, q2_deg: flo
     q1b, q2b = (np.broadcast_to(x, shape).ravel() for x in (q1, q2))
     foam_b = np.broadcast_to(design.foam if foam is None else np.asarray(foam, float), shape).ravel()
     ms = design.max_strain if max_strain is None else max_strain
+    blocks = [_flat_quantities(design, q1b[i:i + POSE_BLOCK], q2b[i:i + POSE_BLOCK],
+                               foam_b[i:i + POSE_BLOCK], ms, cuts)
+              for i in range(0, max(q1b.size, 1), POSE_BLOCK)]
+    return BatchQuantities(**{k: np.reshape(blocks[0][k] if len(blocks) == 1
+                                            else np.concatenate([b[k] for b in blocks]), shape)
+                              for k in blocks[0]})
+
+
+def _flat_quantities(design: HandDesign, q1b: np.ndarray, q2b: np.ndarray, foam_b: np.ndarray,
+                     ms: float, cuts: Sequence[Cut]) -> dict:
+    """:func:`batch_quantities`' fields at flat arrays of poses (deg) and foams (mm)."""
     parts, soft, qs = _section3(design, q1b, q2b, foam_b)
     r_eff = design.half_thickness + (1.0 - ms) * foam_b
     R_fit, z_fit = fit_radius_numeric(qs.h_open, parts.effective(r_eff), parts.knuckles)
@@ -90,12 +109,11 @@ def batch_quantities(design: HandDesign, q1_deg: float | np.ndarray, q2_deg: flo
     applicable = in_domain(q1b, q2b)
     min_z = palm_low(parts.rigid, parts.knuckles, soft)
     free = collision_free(qs.r_tip, qs.min_gap, min_z)
-    out = {k: np.reshape(v, shape) for k, v in dict(
+    return {k: np.reshape(v, -1) for k, v in dict(
         d_tip=qs.d_tip, h_open=qs.h_open, L=qs.L, h_star=qs.h_star, D=qs.D, a=qs.a,
         R_fit=R_fit, z_fit=z_fit, min_gap=qs.min_gap, min_z=min_z,
         applicable=applicable, collision_free=free, S_axis=cert.value, z_soft=cert.height,
         cut_clear=cut_clear).items()}
-    return BatchQuantities(**out)
 
 
 def _section3(design: HandDesign, q1b: np.ndarray, q2b: np.ndarray, foam_b: np.ndarray) -> tuple:
