@@ -64,6 +64,7 @@ from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.kinematics.parametric import design_vector, parametric_parts, template_key
 from cagegrasp.kinematics.pose_checks import DOMAIN_BETA_DEG
 from cagegrasp.kinematics.soft_sound import BODIES_3D, MAX_CROSSINGS, axis_distances, body_distances_3d
+from cagegrasp.optimize.nlp_store import stored_problem
 from cagegrasp.optimize.pieces import PEAK_POINTS, Mode, points
 from cagegrasp.tolerances import BETA_EPS, STRICT
 from cagegrasp.units import DEG, M_TO_MM, deg_to_rad
@@ -253,15 +254,20 @@ def nlp_problem(st: Structure, design: HandDesign) -> tuple[dict, tuple[tuple[st
     :func:`~cagegrasp.kinematics.parametric.parametric_parts` are the first two
     entries of ``x`` (``x = [q; aux]``, still purely symbolic as nlpsol requires),
     and its design vector ``d`` the last entries of the parameters (``[p; d]``),
-    so the parts' expressions enter the rows as they are.
+    so the parts' expressions enter the rows as they are. Kept on disk between
+    processes (:mod:`cagegrasp.optimize.nlp_store`): a new process decodes them
+    instead of building them again.
     """
-    q, dsym, parts0, scalars = parametric_parts(design)
-    x = ca.vertcat(q, ca.SX.sym("aux", len(X_NAMES) - 2))
-    p = ca.SX.sym("p", N_P)
-    rows = _rows(scalars, x, p, parts0)
-    g = ca.vertcat(*[e for _, e, _, _ in rows])
-    return ({"x": x, "p": ca.vertcat(p, dsym), "f": -x[3], "g": g},
-            tuple((name, lb, ub) for name, _, lb, ub in rows))
+    def build():
+        q, dsym, parts0, scalars = parametric_parts(design)
+        x = ca.vertcat(q, ca.SX.sym("aux", len(X_NAMES) - 2))
+        p = ca.SX.sym("p", N_P)
+        rows = _rows(scalars, x, p, parts0)
+        g = ca.vertcat(*[e for _, e, _, _ in rows])
+        return ({"x": x, "p": ca.vertcat(p, dsym), "f": -x[3], "g": g},
+                tuple((name, lb, ub) for name, _, lb, ub in rows))
+
+    return stored_problem(st, build)
 
 
 @functools.lru_cache(maxsize=16)
