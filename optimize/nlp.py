@@ -271,7 +271,7 @@ def _solver(st, design: HandDesign, max_iter: int, kind: str = "cold"):
     ``ipopt``: the solver of the whole NLP (:data:`IPOPT_OPTS`), shared by the kinds: its
     functions (``jac_g``, ``nlp_hess_l``) serve the tie-break's tests
     (:mod:`~cagegrasp.optimize.local`); a solve uses :func:`row_solver` with the kind's
-    options: ``"cold"`` (:data:`IPOPT_OPTS`), ``"warm"`` (with :data:`WARM_OPTS`) or
+    options: ``"cold"`` (with :data:`COLD_OPTS`), ``"warm"`` (with :data:`WARM_OPTS`) or
     ``"lex"`` (with :data:`LEX_OPTS`). One lock per kind (its row solvers).
     """
     if kind != "cold":
@@ -330,7 +330,23 @@ def build_warm_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
 #: update converged in all 19, 312 iterations in all against 1267, each to the same
 #: optimum as the stages that converged before (5 decimals).
 LEX_OPTS = {"ipopt.mu_strategy": "adaptive", "ipopt.recalc_y": "yes"}
-_KIND_OPTS = {"cold": {}, "warm": WARM_OPTS, "lex": LEX_OPTS}
+#: IPOPT options of the cold solves (:func:`build_nlp`'s row solvers: the starts of
+#: ``max m`` at grid cells and the capped search's first stage), on top of
+#: :data:`IPOPT_OPTS`; the termination tests are unchanged (``tol``, ``constr_viol_tol``
+#: 1e-9, no acceptable level). A start's multipliers are unknown: IPOPT's least-squares
+#: estimate (``constr_mult_init_max`` 1000) made the first Lagrangian Hessians indefinite
+#: there, and the inertia correction's regularisation (``delta_w`` up to 1e2 at the first
+#: iteration, then divided by 3 per iteration: ``perturb_dec_fact`` 1/3) kept about ten
+#: iterations to steps of ~1e-2. With zero initial multipliers (``constr_mult_init_max``
+#: 0) and the regularisation let down 100-fold per iteration (``perturb_dec_fact`` 0.01):
+#: the 101 requests of both bundled designs (both conditions, fixed foams and foam
+#: bounds) took 8900 iterations in all instead of 11906, the benchmark's six 333
+#: instead of 469 (compact_gripper 20: 138 -> 96, 22-26: 145 -> 83). Every answer kept
+#: its design margin (largest change 5.5e-11 mm), every sorted margin within 1.2e-9 mm
+#: (IPOPT's tolerance), feasibility, the exact check's verdict and the cuts. The
+#: tie-break's stages keep :data:`LEX_OPTS` (these options there were slower overall).
+COLD_OPTS = {"ipopt.constr_mult_init_max": 0.0, "ipopt.perturb_dec_fact": 0.01}  # tol-ok: IPOPT options, documented above
+_KIND_OPTS = {"cold": COLD_OPTS, "warm": WARM_OPTS, "lex": LEX_OPTS}
 
 
 @functools.lru_cache(maxsize=32)
