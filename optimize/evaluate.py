@@ -60,7 +60,7 @@ class FastQuantities(BatchQuantities):
 
 def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, foam: ArrayLike,
                     max_strain: float, *, fit_valid_only: bool = False, chains: bool = False,
-                    cuts: Sequence[Cut] = ()) -> FastQuantities:
+                    cuts: Sequence[Cut] = (), fit: bool = True) -> FastQuantities:
     """Quantities at 1-D arrays of poses (deg) and foam thicknesses (mm).
 
     ``fit_valid_only``: the coarse grid of
@@ -71,8 +71,11 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
     quantities are unchanged. ``S_axis`` is the chain certificate of
     :func:`~cagegrasp.kinematics.soft_sound.axis_certificate` (an upper bound, exact
     up to 1e-9 mm where the chain is the envelope's), at the valid poses only with
-    ``fit_valid_only``; ``chains``: also each pose's chain; ``cuts``: the largest
-    distance of these cuts (``cut_clear``, ``-inf`` without).
+    ``fit_valid_only``, and there read on :data:`GRID_CHAIN_SAMPLES` heights (still
+    an upper bound); ``chains``: also each pose's chain; ``cuts``: the largest
+    distance of these cuts (``cut_clear``, ``-inf`` without); without ``fit`` (a
+    caller that reads the structure and the chains only) ``R_fit`` and ``z_fit`` are
+    NaN, not computed (every other output is unchanged: each is computed alone).
     """
     q1 = np.atleast_1d(np.asarray(q1_deg, float)).ravel()
     q2 = np.atleast_1d(np.asarray(q2_deg, float)).ravel()
@@ -130,13 +133,13 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
                                                 tuple(_take(dc, idx, n) for dc in npp.knuckles))
             kn = tuple(_take(dc, idx, n) for dc in npp.knuckles)
             cert = axis_certificate(h_open[idx], tuple(_take(rc, idx, n) for rc in soft), kn,
-                                    chains=chains)
+                                    samples=GRID_CHAIN_SAMPLES, chains=chains)
             S_axis[idx], z_soft[idx] = cert.value, cert.height
             if chains:
                 for i, c in zip(idx, cert.chains):
                     chain[i] = c
     else:
-        R_fit, z_fit = fit_radius(h_open, eff, npp.knuckles)
+        R_fit, z_fit = fit_radius(h_open, eff, npp.knuckles) if fit else (np.full(n, np.nan), np.full(n, np.nan))
         cert = axis_certificate(h_open, soft, npp.knuckles, chains=chains)
         S_axis, z_soft, chain = cert.value, cert.height, cert.chains
     cut_clear = (cut_distances(cuts, npp.rigid, soft, npp.knuckles, hw).max(axis=0) * np.ones(n)
@@ -153,6 +156,18 @@ def _take(part, idx, n):
     return dataclasses.replace(part, **{f.name: np.broadcast_to(np.asarray(getattr(part, f.name), float), (n,))[idx]
                                         for f in dataclasses.fields(part)})
 
+
+#: Heights at which the coarse grid reads each cell's on-axis envelope (``S_axis``;
+#: :data:`~cagegrasp.kinematics.soft_sound.CHAIN_SAMPLES` elsewhere). The chain
+#: certificate is an upper bound of ``S_axis`` whatever the samples (a piece they miss
+#: only makes it conservative), so the grid's soft margins stay lower bounds, as the
+#: capped search needs (:func:`~cagegrasp.optimize.optimizer.side_cap`); fewer samples
+#: only rank the starts by more conservative values. Half the default's heights halve
+#: the certificate's cost on the grid. Over 149 requests of both bundled designs the
+#: answers were those of 129 samples (every margin within 1e-12 mm); the starts changed in
+#: one capped search (compact_gripper at 20 mm: 96 -> 50 iterations). With 33 samples a
+#: start of compact_gripper at 18-22 mm led to a worse tie-break.
+GRID_CHAIN_SAMPLES = 65
 
 #: the fast evaluator's settings of :func:`~cagegrasp.kinematics.fit.fit_radius_numeric`
 #: (also those of :mod:`cagegrasp.optimize.pose_function`'s unrolled copy)

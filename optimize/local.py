@@ -142,20 +142,35 @@ def solve_mode(nlp: NLP, mode: Mode, x0: np.ndarray, p: np.ndarray, foam_bounds:
     """One solve in ``mode`` from ``x0``; ``converged`` only on the solver's success.
 
     ``warm``: a neighbouring solution whose multipliers start the solver (with
-    :func:`~cagegrasp.optimize.nlp.build_warm_nlp`'s solver).
+    :func:`~cagegrasp.optimize.nlp.build_warm_nlp`'s solver). A cold or tie-break solve
+    that reaches the iteration limit is solved once more from its last point
+    (``iterations`` counts both). On a flat optimum IPOPT can wander, once ``m`` has
+    converged, along the directions the rows leave free (the chain heights ``zc``, the
+    separating angles ``phi``, ``psi``), the barrier parameter stuck near 1e-7, until the
+    limit; restarted there (a fresh barrier parameter) it converges in some 20
+    iterations. Over 149 requests of both bundled designs (with
+    :data:`~cagegrasp.optimize.nlp.COLD_OPTS`) this changed one answer, whose tie-break
+    had stopped at such a stage (maeda2012 at 42.9 mm: 150 iterations, then 20, the last
+    margin 8.085 -> 8.590 mm); a solve that converges, or fails otherwise, is solved
+    once, as before.
     """
     lbx, ubx, lbg, ubg = mode_bounds(nlp, mode, foam_bounds, p)
-    x0 = np.clip(np.asarray(x0, float), lbx, ubx)
+    x = np.clip(np.asarray(x0, float), lbx, ubx)
     keep = solve_rows(nlp, lbg, ubg)  # the rows with a finite bound (row_solver)
     lbg, ubg = lbg[keep], ubg[keep]
     extra = {} if warm is None else dict(lam_x0=warm.lam_x, lam_g0=warm.lam_g[keep])
+    its = 0
     with nlp.lock:
         fn = row_solver(nlp, tuple(keep.tolist()))
-        res = fn(x0=x0, p=nlp.full_p(p), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **extra)
-        st = fn.stats()
-    x = np.asarray(res["x"]).ravel()
+        for _ in range(1 if nlp.kind == "warm" else 2):  # not warm: once more from its last point
+            res = fn(x0=x, p=nlp.full_p(p), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **extra)
+            st = fn.stats()
+            its += int(st.get("iter_count", 0))
+            x = np.asarray(res["x"]).ravel()
+            status = str(st.get("return_status", "unknown"))
+            if status != "Maximum_Iterations_Exceeded":
+                break
     ok = bool(st.get("success", False))
-    status = str(st.get("return_status", "unknown"))
     if ok:  # the solver's claim is checked: bounds and rows within tolerance
         g = np.asarray(res["g"]).ravel()
         viol = max(float(np.max(lbg - g, initial=0.0)), float(np.max(g - ubg, initial=0.0)))
@@ -163,8 +178,7 @@ def solve_mode(nlp: NLP, mode: Mode, x0: np.ndarray, p: np.ndarray, foam_bounds:
         status = status if ok else f"{status} (constraint violation {viol:.2e})"
     lam_g = np.zeros(nlp.n_g)  # a free row's multiplier is zero (it constrains nothing)
     lam_g[keep] = np.asarray(res["lam_g"]).ravel()
-    return LocalSolution(x, np.asarray(res["lam_x"]).ravel(), lam_g,
-                         float(x[3]), ok, status, int(st.get("iter_count", 0)), mode)
+    return LocalSolution(x, np.asarray(res["lam_x"]).ravel(), lam_g, float(x[3]), ok, status, its, mode)
 
 
 def blocking(nlp: NLP, sol: LocalSolution, free: list[str]) -> list[str]:

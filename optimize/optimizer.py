@@ -118,7 +118,7 @@ def _cell_starts(req: Request, nlp: NLP, table, cells: list, m0) -> list:
     chains = [None] * len(cells)
     if req.condition == "sound" and cells:  # the chain of each start (its mode)
         fq = fast_quantities(req.design, table.q1[cells], table.q2[cells], np.array(foams),
-                             req.max_strain, chains=True)
+                             req.max_strain, chains=True, fit=False)
         modes = [mode_of(fq, i, "sound") for i in range(len(cells))]
         chains = fq.chain
     else:
