@@ -164,9 +164,9 @@ def _take(part, idx, n):
 #: capped search needs (:func:`~cagegrasp.optimize.optimizer.side_cap`); fewer samples
 #: only rank the starts by more conservative values. Half the default's heights halve
 #: the certificate's cost on the grid. Over 149 requests of both bundled designs the
-#: answers were those of 129 samples (every margin within 1e-12 mm); the starts changed in
-#: one capped search (compact_gripper at 20 mm: 96 -> 50 iterations). With 33 samples a
-#: start of compact_gripper at 18-22 mm led to a worse tie-break.
+#: answers were those of 129 samples (every margin within 3e-12 mm); the starts changed in
+#: a few capped searches (compact_gripper at 20 mm: 96 -> 50 iterations). With 33 samples
+#: a start of compact_gripper at 18-22 mm led to a worse tie-break.
 GRID_CHAIN_SAMPLES = 65
 
 #: the fast evaluator's settings of :func:`~cagegrasp.kinematics.fit.fit_radius_numeric`
