@@ -187,9 +187,9 @@ def numeric_parts(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike) -> N
     fn, dv = features_function(design), design_vector(design)
     if q1.size > 16:  # a grid repeats each pose once per foam level: evaluate each pose once
         uq, inv = np.unique(np.vstack([q1, q2]), axis=1, return_inverse=True)
-        vals = _mapped(fn, uq.shape[1])(deg_to_rad(uq), dv).full()[:, inv.ravel()]
+        vals = _evaluate_map(_mapped(fn, uq.shape[1]), deg_to_rad(uq), dv)[:, inv.ravel()]
     else:
-        vals = np.asarray(_mapped(fn, q1.size)(deg_to_rad(np.vstack([q1, q2])), dv))
+        vals = _evaluate_map(_mapped(fn, q1.size), deg_to_rad(np.vstack([q1, q2])), dv)
     ht = design.half_thickness
     it = iter(range(vals.shape[0]))
     take = lambda: vals[next(it)]  # noqa: E731
@@ -200,6 +200,22 @@ def numeric_parts(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike) -> N
     discs = tuple(Disc(take(), take(), ht) for _ in range(2))
     pts = {name: (take(), take()) for name in POINTS}
     return NumericParts(tuple(rects[:3]), tuple(rects[3:]), discs, pts)
+
+
+def _evaluate_map(fmap: ca.Function, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
+    """``fmap(q, dv)`` as a ``(outputs, n)`` array, through CasADi's buffer interface: the
+    same evaluation, without the conversion of a DM result (about 1 ms of the grid's
+    1.4 ms call). CasADi's storage is column-major: ``q``'s columns and the result's
+    columns are the rows of C-ordered ``(n, .)`` arrays; ``dv`` is repeated per pose."""
+    n = q.shape[1]
+    args = (np.ascontiguousarray(q.T, dtype=float), np.tile(np.asarray(dv, float), (n, 1)))
+    out = np.empty((n, fmap.size1_out(0)))
+    buf, run = fmap.buffer()
+    for i, a in enumerate(args):
+        buf.set_arg(i, memoryview(a))
+    buf.set_res(0, memoryview(out))
+    run()
+    return out.T
 
 
 @functools.lru_cache(maxsize=64)
