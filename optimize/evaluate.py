@@ -67,8 +67,10 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
     :func:`~cagegrasp.optimize.global_search.grid_table`: compute ``R_fit`` and
     ``z_fit`` (the costly part) at the applicable, collision-free poses only,
     NaN at the others (never used), and at the grid's precision
-    (:func:`grid_fit_radius`: a lower bound within ~5e-3 mm); the other
-    quantities are unchanged. ``S_axis`` is the chain certificate of
+    (:func:`grid_fit_radius`: a lower bound within ~5e-3 mm); the peak and its soft
+    room (``h_star``, ``D``, ``a``, ``peak``, ``soft``) at those poses only too (0,
+    ``"B"`` and -1 at the others, never used: every reader masks the cells by
+    ``applicable & collision_free``); the other quantities are unchanged. ``S_axis`` is the chain certificate of
     :func:`~cagegrasp.kinematics.soft_sound.axis_certificate` (an upper bound, exact
     up to 1e-9 mm where the chain is the envelope's), at the valid poses only with
     ``fit_valid_only``, and there read on :data:`GRID_CHAIN_SAMPLES` heights (still
@@ -99,30 +101,22 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
     r_max = r_side.max(axis=0)
     L = SQRT3 * r_max - hw
     soft = tuple(rc.with_half_thickness(ht + f) for rc in npp.soft_axes)
-    best_room = np.full(n, -np.inf)
-    h_star, D, a = np.zeros(n), np.zeros(n), np.zeros(n)
-    peak = np.full(n, "B", dtype=object)
-    soft_idx = np.full(n, -1)
-    for i, p in enumerate(names):
-        tied = mask[i] & (r_side[i] >= r_max - R_TIE)
-        if not tied.any():
-            continue
-        h = np.zeros(n) if p == "B" else zmat[i]
-        los = [geo.rect_r_lo(rc, h, geo.NP) for rc in soft]
-        room, Dp, ap = geo.soft_room_at(h, soft, geo.NP, los)
-        take = tied & ((room > best_room + geo.TIE_TOL)
-                       | ((np.abs(room - best_room) <= geo.TIE_TOL) & (h < h_star)))
-        best_room = np.where(take, room, best_room)
-        h_star, D, a = np.where(take, h, h_star), np.where(take, Dp, D), np.where(take, ap, a)
-        peak = np.where(take, p, peak)
-        if p != "B":
-            soft_idx = np.where(take, np.argmin(np.vstack(los), axis=0), soft_idx)
     r_eff = ht + (1.0 - max_strain) * f
     eff = tuple(rc.with_half_thickness(np.maximum(ht, r_eff)) for rc in npp.soft_axes)
     min_gap = geo.min_gap(npp.rigid, npp.knuckles, design.link_width, geo.NP) + np.zeros(n)
     min_z = palm_low(npp.rigid, npp.knuckles, soft) + np.zeros(n)
     applicable = in_domain(q1, q2)
     free = collision_free(r_tip, min_gap, min_z)
+    if fit_valid_only:  # the grid: the peak and the soft room of the valid poses only
+        h_star, D, a = np.zeros(n), np.zeros(n), np.zeros(n)
+        peak, soft_idx = np.full(n, "B", dtype=object), np.full(n, -1)
+        sub = np.flatnonzero(applicable & free)
+        if sub.size:
+            h_star[sub], D[sub], a[sub], peak[sub], soft_idx[sub] = _peak_room(
+                mask[:, sub], r_side[:, sub], r_max[sub], zmat[:, sub],
+                tuple(_take(rc, sub, n) for rc in soft))
+    else:
+        h_star, D, a, peak, soft_idx = _peak_room(mask, r_side, r_max, zmat, soft)
     S_axis, z_soft = np.full(n, np.nan), np.full(n, np.nan)
     chain = [None] * n if chains else None
     if fit_valid_only:  # the fit sphere of the valid poses only (each pose is computed alone)
@@ -149,6 +143,33 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
                           applicable=applicable, collision_free=free, S_axis=S_axis,
                           z_soft=z_soft, cut_clear=cut_clear, peak=peak, soft=soft_idx,
                           signs=signs, chain=chain)
+
+
+def _peak_room(mask: np.ndarray, r_side: np.ndarray, r_max: np.ndarray, zmat: np.ndarray,
+               soft: Sequence[geo.Rect]) -> tuple:
+    """``(h_star, D, a, peak, soft index)`` of poses (the columns): among the region's points
+    that attain ``r_max`` (to :data:`R_TIE`), the one with the most soft room, the lowest on
+    ties (docs/geometry.md section 3, (24)); elementwise over the poses."""
+    n = r_max.size
+    best_room = np.full(n, -np.inf)
+    h_star, D, a = np.zeros(n), np.zeros(n), np.zeros(n)
+    peak = np.full(n, "B", dtype=object)
+    soft_idx = np.full(n, -1)
+    for i, p in enumerate(POINT_NAMES):
+        tied = mask[i] & (r_side[i] >= r_max - R_TIE)
+        if not tied.any():
+            continue
+        h = np.zeros(n) if p == "B" else zmat[i]
+        los = [geo.rect_r_lo(rc, h, geo.NP) for rc in soft]
+        room, Dp, ap = geo.soft_room_at(h, soft, geo.NP, los)
+        take = tied & ((room > best_room + geo.TIE_TOL)
+                       | ((np.abs(room - best_room) <= geo.TIE_TOL) & (h < h_star)))
+        best_room = np.where(take, room, best_room)
+        h_star, D, a = np.where(take, h, h_star), np.where(take, Dp, D), np.where(take, ap, a)
+        peak = np.where(take, p, peak)
+        if p != "B":
+            soft_idx = np.where(take, np.argmin(np.vstack(los), axis=0), soft_idx)
+    return h_star, D, a, peak, soft_idx
 
 
 def _take(part, idx, n):

@@ -6,10 +6,13 @@ for a range its four margins are affine in ``R_min`` and ``R_max`` and cost
 microseconds. The grid is evaluated with
 :func:`~cagegrasp.optimize.evaluate.fast_quantities` (equal to the reference
 ``batch_quantities`` to 1e-9 mm, see the tests), which also labels each cell
-with its structure (:class:`~cagegrasp.optimize.pieces.Mode`). The fit sphere
-(the costly part) is computed at the valid cells only: ``R_fit`` and ``z_fit``
-are NaN at a cell that collides or is outside the domain, which no start and
-no bound uses.
+with its structure (:class:`~cagegrasp.optimize.pieces.Mode`). The fit sphere,
+the on-axis certificate and the peak's soft room (the costly parts) are computed
+at the valid cells only: ``R_fit``, ``z_fit`` and ``S_axis`` are NaN (and the peak
+``B``) at a cell that collides or is outside the domain, which no start and no
+bound uses. Every margin of a valid cell is a lower bound of the margin there
+(:meth:`GridTable.margins`; the certificate is read on
+:data:`~cagegrasp.optimize.evaluate.GRID_CHAIN_SAMPLES` heights).
 
 Starts: the best cell of every mode present on the grid, best first, then the
 next best cells overall; a cell is a start only if it is collision-free and
