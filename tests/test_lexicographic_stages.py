@@ -26,7 +26,10 @@ SCAN_TOL = 1e-4   #: mm: the answer may be below the scan's best by at most this
 LEX_TOL = 1e-6    #: mm: a scanned pose is as good as the answer in a margin within this
 
 
-@pytest.mark.parametrize("name,r_min,r_max", [("maeda2012", 40.0, 45.0), ("compact_gripper", 20.0, 20.0)])
+# maeda2012 at 42.9 mm: its last stage needs the restart of a solve at the iteration limit
+# (optimize/local.py solve_mode): without it the stage stops and the tip is 8.085 mm
+@pytest.mark.parametrize("name,r_min,r_max", [("maeda2012", 40.0, 45.0), ("compact_gripper", 20.0, 20.0),
+                                              ("maeda2012", 42.9, 42.9)])
 def test_last_stage_reaches_the_scanned_best_third_margin(name, r_min, r_max):
     design = load_design(name)
     res = optimize(design, r_min=r_min, r_max=r_max, certify=False)   # the sound condition
