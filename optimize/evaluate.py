@@ -70,7 +70,8 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
     (:func:`grid_fit_radius`: a lower bound within ~5e-3 mm); the peak and its soft
     room (``h_star``, ``D``, ``a``, ``peak``, ``soft``) at those poses only too (0,
     ``"B"`` and -1 at the others, never used: every reader masks the cells by
-    ``applicable & collision_free``); the other quantities are unchanged. ``S_axis`` is the chain certificate of
+    ``applicable & collision_free``); the other quantities are unchanged.
+    ``S_axis`` is the chain certificate of
     :func:`~cagegrasp.kinematics.soft_sound.axis_certificate` (an upper bound, exact
     up to 1e-9 mm where the chain is the envelope's), at the valid poses only with
     ``fit_valid_only``, and there read on :data:`GRID_CHAIN_SAMPLES` heights (still
