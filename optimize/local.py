@@ -39,6 +39,7 @@ from cagegrasp.optimize.nlp import (
 )
 from cagegrasp.optimize.pieces import Mode, numeric_parts
 from cagegrasp.tolerances import (
+    AGREE,
     CURVATURE_MIN,
     JAC_ZERO,
     LENGTH_EPS,
@@ -142,43 +143,65 @@ def solve_mode(nlp: NLP, mode: Mode, x0: np.ndarray, p: np.ndarray, foam_bounds:
     """One solve in ``mode`` from ``x0``; ``converged`` only on the solver's success.
 
     ``warm``: a neighbouring solution whose multipliers start the solver (with
-    :func:`~cagegrasp.optimize.nlp.build_warm_nlp`'s solver). A cold or tie-break solve
-    that reaches the iteration limit is solved once more from its last point
-    (``iterations`` counts both). On a flat optimum IPOPT can wander, once ``m`` has
-    converged, along the directions the rows leave free (the chain heights ``zc``, the
-    separating angles ``phi``, ``psi``), the barrier parameter stuck near 1e-7, until the
-    limit; restarted there (a fresh barrier parameter) it converges in some 20
-    iterations. Over 149 requests of both bundled designs (with
-    :data:`~cagegrasp.optimize.nlp.COLD_OPTS`) this changed one answer, whose tie-break
-    had stopped at such a stage (maeda2012 at 42.9 mm: 150 iterations, then 20, the last
-    margin 8.085 -> 8.590 mm); a solve that converges, or fails otherwise, is solved
-    once, as before.
+    :func:`~cagegrasp.optimize.nlp.build_warm_nlp`'s solver). ``iterations`` counts every
+    IPOPT call of the solve:
+
+    * A cold or tie-break solve that reaches the iteration limit is solved once more from
+      its last point. On a flat optimum IPOPT can wander, once ``m`` has converged, along
+      the directions the rows leave free (the chain heights ``zc``, the separating angles
+      ``phi``, ``psi``), the barrier parameter stuck near 1e-7, until the limit; restarted
+      there (a fresh barrier parameter) it converged in 20 iterations (maeda2012 at
+      42.9 mm, the tie-break's last stage: with :data:`~cagegrasp.optimize.nlp.COLD_OPTS`
+      it had stopped there, the last margin 8.085 instead of 8.590 mm).
+    * A cold solve (:data:`~cagegrasp.optimize.nlp.COLD_OPTS`) that converges to an ``m``
+      below its start's (``x0``'s, a grid cell's or an evaluated solution's margin, by
+      more than :data:`~cagegrasp.tolerances.AGREE`) is solved again from ``x0`` with
+      :data:`~cagegrasp.optimize.nlp.IPOPT_OPTS` alone (the kind ``"plain"``), and the
+      larger converged ``m`` is kept. Zero initial multipliers sent a few starts far
+      downhill, to stationary points 30 to 97 mm below the start (5 of 240 cold solves of
+      the 43 recorded requests and the 72 of a codesign grid over two keys; none between
+      1e-6 and 29 mm below): maeda2012 with rho0 70 mm and 27 mm of foam at 40-45 mm
+      reached a design margin of 1.600 instead of 2.560 mm.
     """
     lbx, ubx, lbg, ubg = mode_bounds(nlp, mode, foam_bounds, p)
-    x = np.clip(np.asarray(x0, float), lbx, ubx)
+    x0 = np.clip(np.asarray(x0, float), lbx, ubx)
     keep = solve_rows(nlp, lbg, ubg)  # the rows with a finite bound (row_solver)
     lbg, ubg = lbg[keep], ubg[keep]
     extra = {} if warm is None else dict(lam_x0=warm.lam_x, lam_g0=warm.lam_g[keep])
-    its = 0
+    rows, args = tuple(keep.tolist()), dict(p=nlp.full_p(p), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **extra)
     with nlp.lock:
-        fn = row_solver(nlp, tuple(keep.tolist()))
-        for _ in range(1 if nlp.kind == "warm" else 2):  # not warm: once more from its last point
-            res = fn(x0=x, p=nlp.full_p(p), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **extra)
-            st = fn.stats()
-            its += int(st.get("iter_count", 0))
-            x = np.asarray(res["x"]).ravel()
-            status = str(st.get("return_status", "unknown"))
-            if status != "Maximum_Iterations_Exceeded":
-                break
-    ok = bool(st.get("success", False))
-    if ok:  # the solver's claim is checked: bounds and rows within tolerance
-        g = np.asarray(res["g"]).ravel()
-        viol = max(float(np.max(lbg - g, initial=0.0)), float(np.max(g - ubg, initial=0.0)))
-        ok = viol <= ROW_VIOL
-        status = status if ok else f"{status} (constraint violation {viol:.2e})"
+        res, ok, status, its = _attempts(row_solver(nlp, rows), x0, args, 1 if nlp.kind == "warm" else 2)
+        if nlp.kind == "cold" and ok and float(res["x"][3]) < x0[3] - AGREE:   # went downhill
+            res2, ok2, status2, its2 = _attempts(row_solver(nlp, rows, "plain"), x0, args, 2)
+            its += its2
+            if ok2 and float(res2["x"][3]) > float(res["x"][3]):
+                res, status = res2, status2
+    x = np.asarray(res["x"]).ravel()
     lam_g = np.zeros(nlp.n_g)  # a free row's multiplier is zero (it constrains nothing)
     lam_g[keep] = np.asarray(res["lam_g"]).ravel()
     return LocalSolution(x, np.asarray(res["lam_x"]).ravel(), lam_g, float(x[3]), ok, status, its, mode)
+
+
+def _attempts(fn, x0: np.ndarray, args: dict, tries: int) -> tuple[dict, bool, str, int]:
+    """``(result, converged, status, iterations)`` of ``fn`` from ``x0``, solved again from its
+    last point while it reaches the iteration limit (at most ``tries`` calls); converged only
+    on the solver's success with every kept row within :data:`~cagegrasp.tolerances.ROW_VIOL`."""
+    x, its = x0, 0
+    for _ in range(tries):
+        res = fn(x0=x, **args)
+        st = fn.stats()
+        its += int(st.get("iter_count", 0))
+        x = np.asarray(res["x"]).ravel()
+        status = str(st.get("return_status", "unknown"))
+        if status != "Maximum_Iterations_Exceeded":
+            break
+    ok = bool(st.get("success", False))
+    if ok:  # the solver's claim is checked: bounds and rows within tolerance
+        g = np.asarray(res["g"]).ravel()
+        viol = max(float(np.max(args["lbg"] - g, initial=0.0)), float(np.max(g - args["ubg"], initial=0.0)))
+        ok = viol <= ROW_VIOL
+        status = status if ok else f"{status} (constraint violation {viol:.2e})"
+    return res, ok, status, its
 
 
 def blocking(nlp: NLP, sol: LocalSolution, free: list[str]) -> list[str]:

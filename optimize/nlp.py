@@ -347,7 +347,7 @@ LEX_OPTS = {"ipopt.mu_strategy": "adaptive", "ipopt.recalc_y": "yes"}
 #: tie-break's stages keep :data:`LEX_OPTS` (these options there were slower overall).
 COLD_OPTS = {"ipopt.constr_mult_init_max": 0.0,
              "ipopt.perturb_dec_fact": 0.01}  # tol-ok: IPOPT options, documented above
-_KIND_OPTS = {"cold": COLD_OPTS, "warm": WARM_OPTS, "lex": LEX_OPTS}
+_KIND_OPTS = {"cold": COLD_OPTS, "plain": {}, "warm": WARM_OPTS, "lex": LEX_OPTS}
 
 
 @functools.lru_cache(maxsize=32)
@@ -363,9 +363,11 @@ def solve_rows(nlp: NLP, lbg: np.ndarray, ubg: np.ndarray) -> np.ndarray:
     return np.flatnonzero(np.isfinite(lbg) | np.isfinite(ubg))
 
 
-def row_solver(nlp: NLP, keep: tuple[int, ...]) -> ca.Function:
+def row_solver(nlp: NLP, keep: tuple[int, ...], kind: str | None = None) -> ca.Function:
     """The IPOPT solver of ``nlp``'s NLP restricted to the rows ``keep`` (:func:`solve_rows`),
-    with the options of ``nlp.kind``; built once per hand structure and row set.
+    with the options of ``kind`` (default ``nlp.kind``; ``"plain"``: :data:`IPOPT_OPTS`
+    alone, a cold solve's second try, :func:`~cagegrasp.optimize.local.solve_mode`); built
+    once per hand structure, kind and row set.
 
     A mode enforces about a third of the rows (:func:`mode_bounds`: 45 to 50 of 137);
     the others have both bounds infinite and constrain nothing. IPOPT would still carry
@@ -386,7 +388,7 @@ def row_solver(nlp: NLP, keep: tuple[int, ...]) -> ca.Function:
     by the structure's solvers and not safe to build from in two threads at once).
     """
     with _BUILD_LOCK:
-        return _row_solver(*template_key(nlp.design), nlp.max_iter, nlp.kind, keep)
+        return _row_solver(*template_key(nlp.design), nlp.max_iter, kind or nlp.kind, keep)
 
 
 _BUILD_LOCK = threading.Lock()
