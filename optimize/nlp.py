@@ -345,6 +345,9 @@ LEX_OPTS = {"ipopt.mu_strategy": "adaptive", "ipopt.recalc_y": "yes"}
 #: its design margin (largest change 5.5e-11 mm), every sorted margin within 1.2e-9 mm
 #: (IPOPT's tolerance), feasibility, the exact check's verdict and the cuts. The
 #: tie-break's stages keep :data:`LEX_OPTS` (these options there were slower overall).
+#: A few starts went far downhill with these options (to stationary points 30 to 97 mm
+#: below the start): such a solve is solved again with :data:`IPOPT_OPTS` alone
+#: (:func:`~cagegrasp.optimize.local.solve_mode`).
 COLD_OPTS = {"ipopt.constr_mult_init_max": 0.0,
              "ipopt.perturb_dec_fact": 0.01}  # tol-ok: IPOPT options, documented above
 _KIND_OPTS = {"cold": COLD_OPTS, "plain": {}, "warm": WARM_OPTS, "lex": LEX_OPTS}
