@@ -60,19 +60,25 @@ class FastQuantities(BatchQuantities):
 
 def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, foam: ArrayLike,
                     max_strain: float, *, fit_valid_only: bool = False, chains: bool = False,
-                    cuts: Sequence[Cut] = ()) -> FastQuantities:
+                    cuts: Sequence[Cut] = (), fit: bool = True) -> FastQuantities:
     """Quantities at 1-D arrays of poses (deg) and foam thicknesses (mm).
 
     ``fit_valid_only``: the coarse grid of
     :func:`~cagegrasp.optimize.global_search.grid_table`: compute ``R_fit`` and
     ``z_fit`` (the costly part) at the applicable, collision-free poses only,
     NaN at the others (never used), and at the grid's precision
-    (:func:`grid_fit_radius`: a lower bound within ~5e-3 mm); the other
-    quantities are unchanged. ``S_axis`` is the chain certificate of
+    (:func:`grid_fit_radius`: a lower bound within ~5e-3 mm); the peak and its soft
+    room (``h_star``, ``D``, ``a``, ``peak``, ``soft``) at those poses only too (0,
+    ``"B"`` and -1 at the others, never used: every reader masks the cells by
+    ``applicable & collision_free``); the other quantities are unchanged.
+    ``S_axis`` is the chain certificate of
     :func:`~cagegrasp.kinematics.soft_sound.axis_certificate` (an upper bound, exact
     up to 1e-9 mm where the chain is the envelope's), at the valid poses only with
-    ``fit_valid_only``; ``chains``: also each pose's chain; ``cuts``: the largest
-    distance of these cuts (``cut_clear``, ``-inf`` without).
+    ``fit_valid_only``, and there read on :data:`GRID_CHAIN_SAMPLES` heights (still
+    an upper bound); ``chains``: also each pose's chain; ``cuts``: the largest
+    distance of these cuts (``cut_clear``, ``-inf`` without); without ``fit`` (a
+    caller that reads the structure and the chains only) ``R_fit`` and ``z_fit`` are
+    NaN, not computed (every other output is unchanged: each is computed alone).
     """
     q1 = np.atleast_1d(np.asarray(q1_deg, float)).ravel()
     q2 = np.atleast_1d(np.asarray(q2_deg, float)).ravel()
@@ -96,11 +102,61 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
     r_max = r_side.max(axis=0)
     L = SQRT3 * r_max - hw
     soft = tuple(rc.with_half_thickness(ht + f) for rc in npp.soft_axes)
+    r_eff = ht + (1.0 - max_strain) * f
+    eff = tuple(rc.with_half_thickness(np.maximum(ht, r_eff)) for rc in npp.soft_axes)
+    min_gap = geo.min_gap(npp.rigid, npp.knuckles, design.link_width, geo.NP) + np.zeros(n)
+    min_z = palm_low(npp.rigid, npp.knuckles, soft) + np.zeros(n)
+    applicable = in_domain(q1, q2)
+    free = collision_free(r_tip, min_gap, min_z)
+    if fit_valid_only:  # the grid: the peak and the soft room of the valid poses only
+        h_star, D, a = np.zeros(n), np.zeros(n), np.zeros(n)
+        peak, soft_idx = np.full(n, "B", dtype=object), np.full(n, -1)
+        sub = np.flatnonzero(applicable & free)
+        if sub.size:
+            h_star[sub], D[sub], a[sub], peak[sub], soft_idx[sub] = _peak_room(
+                mask[:, sub], r_side[:, sub], r_max[sub], zmat[:, sub],
+                tuple(_take(rc, sub, n) for rc in soft))
+    else:
+        h_star, D, a, peak, soft_idx = _peak_room(mask, r_side, r_max, zmat, soft)
+    S_axis, z_soft = np.full(n, np.nan), np.full(n, np.nan)
+    chain = [None] * n if chains else None
+    if fit_valid_only:  # the fit sphere of the valid poses only (each pose is computed alone)
+        R_fit, z_fit = np.full(n, np.nan), np.full(n, np.nan)
+        idx = np.flatnonzero(applicable & free)
+        if idx.size:
+            R_fit[idx], z_fit[idx] = grid_fit_radius(h_open[idx], tuple(_take(rc, idx, n) for rc in eff),
+                                                tuple(_take(dc, idx, n) for dc in npp.knuckles))
+            kn = tuple(_take(dc, idx, n) for dc in npp.knuckles)
+            cert = axis_certificate(h_open[idx], tuple(_take(rc, idx, n) for rc in soft), kn,
+                                    samples=GRID_CHAIN_SAMPLES, chains=chains)
+            S_axis[idx], z_soft[idx] = cert.value, cert.height
+            if chains:
+                for i, c in zip(idx, cert.chains):
+                    chain[i] = c
+    else:
+        R_fit, z_fit = fit_radius(h_open, eff, npp.knuckles) if fit else (np.full(n, np.nan), np.full(n, np.nan))
+        cert = axis_certificate(h_open, soft, npp.knuckles, chains=chains)
+        S_axis, z_soft, chain = cert.value, cert.height, cert.chains
+    cut_clear = (cut_distances(cuts, npp.rigid, soft, npp.knuckles, hw).max(axis=0) * np.ones(n)
+                 if cuts else np.full(n, -np.inf))
+    return FastQuantities(d_tip=SQRT3 * r_tip, h_open=h_open, L=L, h_star=h_star, D=D, a=a,
+                          R_fit=R_fit, z_fit=z_fit, min_gap=min_gap, min_z=min_z,
+                          applicable=applicable, collision_free=free, S_axis=S_axis,
+                          z_soft=z_soft, cut_clear=cut_clear, peak=peak, soft=soft_idx,
+                          signs=signs, chain=chain)
+
+
+def _peak_room(mask: np.ndarray, r_side: np.ndarray, r_max: np.ndarray, zmat: np.ndarray,
+               soft: Sequence[geo.Rect]) -> tuple:
+    """``(h_star, D, a, peak, soft index)`` of poses (the columns): among the region's points
+    that attain ``r_max`` (to :data:`R_TIE`), the one with the most soft room, the lowest on
+    ties (docs/geometry.md section 3, (24)); elementwise over the poses."""
+    n = r_max.size
     best_room = np.full(n, -np.inf)
     h_star, D, a = np.zeros(n), np.zeros(n), np.zeros(n)
     peak = np.full(n, "B", dtype=object)
     soft_idx = np.full(n, -1)
-    for i, p in enumerate(names):
+    for i, p in enumerate(POINT_NAMES):
         tied = mask[i] & (r_side[i] >= r_max - R_TIE)
         if not tied.any():
             continue
@@ -114,38 +170,7 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
         peak = np.where(take, p, peak)
         if p != "B":
             soft_idx = np.where(take, np.argmin(np.vstack(los), axis=0), soft_idx)
-    r_eff = ht + (1.0 - max_strain) * f
-    eff = tuple(rc.with_half_thickness(np.maximum(ht, r_eff)) for rc in npp.soft_axes)
-    min_gap = geo.min_gap(npp.rigid, npp.knuckles, design.link_width, geo.NP) + np.zeros(n)
-    min_z = palm_low(npp.rigid, npp.knuckles, soft) + np.zeros(n)
-    applicable = in_domain(q1, q2)
-    free = collision_free(r_tip, min_gap, min_z)
-    S_axis, z_soft = np.full(n, np.nan), np.full(n, np.nan)
-    chain = [None] * n if chains else None
-    if fit_valid_only:  # the fit sphere of the valid poses only (each pose is computed alone)
-        R_fit, z_fit = np.full(n, np.nan), np.full(n, np.nan)
-        idx = np.flatnonzero(applicable & free)
-        if idx.size:
-            R_fit[idx], z_fit[idx] = grid_fit_radius(h_open[idx], tuple(_take(rc, idx, n) for rc in eff),
-                                                tuple(_take(dc, idx, n) for dc in npp.knuckles))
-            kn = tuple(_take(dc, idx, n) for dc in npp.knuckles)
-            cert = axis_certificate(h_open[idx], tuple(_take(rc, idx, n) for rc in soft), kn,
-                                    chains=chains)
-            S_axis[idx], z_soft[idx] = cert.value, cert.height
-            if chains:
-                for i, c in zip(idx, cert.chains):
-                    chain[i] = c
-    else:
-        R_fit, z_fit = fit_radius(h_open, eff, npp.knuckles)
-        cert = axis_certificate(h_open, soft, npp.knuckles, chains=chains)
-        S_axis, z_soft, chain = cert.value, cert.height, cert.chains
-    cut_clear = (cut_distances(cuts, npp.rigid, soft, npp.knuckles, hw).max(axis=0) * np.ones(n)
-                 if cuts else np.full(n, -np.inf))
-    return FastQuantities(d_tip=SQRT3 * r_tip, h_open=h_open, L=L, h_star=h_star, D=D, a=a,
-                          R_fit=R_fit, z_fit=z_fit, min_gap=min_gap, min_z=min_z,
-                          applicable=applicable, collision_free=free, S_axis=S_axis,
-                          z_soft=z_soft, cut_clear=cut_clear, peak=peak, soft=soft_idx,
-                          signs=signs, chain=chain)
+    return h_star, D, a, peak, soft_idx
 
 
 def _take(part, idx, n):
@@ -153,6 +178,18 @@ def _take(part, idx, n):
     return dataclasses.replace(part, **{f.name: np.broadcast_to(np.asarray(getattr(part, f.name), float), (n,))[idx]
                                         for f in dataclasses.fields(part)})
 
+
+#: Heights at which the coarse grid reads each cell's on-axis envelope (``S_axis``;
+#: :data:`~cagegrasp.kinematics.soft_sound.CHAIN_SAMPLES` elsewhere). The chain
+#: certificate is an upper bound of ``S_axis`` whatever the samples (a piece they miss
+#: only makes it conservative), so the grid's soft margins stay lower bounds, as the
+#: capped search needs (:func:`~cagegrasp.optimize.optimizer.side_cap`); fewer samples
+#: only rank the starts by more conservative values. Half the default's heights halve
+#: the certificate's cost on the grid. Over 149 requests of both bundled designs the
+#: answers were those of 129 samples (every margin within 3e-12 mm); the starts changed in
+#: a few capped searches (compact_gripper at 20 mm: 96 -> 50 iterations). With 33 samples
+#: a start of compact_gripper at 18-22 mm led to a worse tie-break.
+GRID_CHAIN_SAMPLES = 65
 
 #: the fast evaluator's settings of :func:`~cagegrasp.kinematics.fit.fit_radius_numeric`
 #: (also those of :mod:`cagegrasp.optimize.pose_function`'s unrolled copy)

@@ -277,7 +277,7 @@ def _solver(st, design: HandDesign, max_iter: int, kind: str = "cold"):
     ``ipopt``: the solver of the whole NLP (:data:`IPOPT_OPTS`), shared by the kinds: its
     functions (``jac_g``, ``nlp_hess_l``) serve the tie-break's tests
     (:mod:`~cagegrasp.optimize.local`); a solve uses :func:`row_solver` with the kind's
-    options: ``"cold"`` (:data:`IPOPT_OPTS`), ``"warm"`` (with :data:`WARM_OPTS`) or
+    options: ``"cold"`` (with :data:`COLD_OPTS`), ``"warm"`` (with :data:`WARM_OPTS`) or
     ``"lex"`` (with :data:`LEX_OPTS`). One lock per kind (its row solvers).
     """
     if kind != "cold":
@@ -336,7 +336,27 @@ def build_warm_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
 #: update converged in all 19, 312 iterations in all against 1267, each to the same
 #: optimum as the stages that converged before (5 decimals).
 LEX_OPTS = {"ipopt.mu_strategy": "adaptive", "ipopt.recalc_y": "yes"}
-_KIND_OPTS = {"cold": {}, "warm": WARM_OPTS, "lex": LEX_OPTS}
+#: IPOPT options of the cold solves (:func:`build_nlp`'s row solvers: the starts of
+#: ``max m`` at grid cells and the capped search's first stage), on top of
+#: :data:`IPOPT_OPTS`; the termination tests are unchanged (``tol``, ``constr_viol_tol``
+#: 1e-9, no acceptable level). A start's multipliers are unknown: IPOPT's least-squares
+#: estimate (``constr_mult_init_max`` 1000) made the first Lagrangian Hessians indefinite
+#: there, and the inertia correction's regularisation (``delta_w`` up to 1e2 at the first
+#: iteration, then divided by 3 per iteration: ``perturb_dec_fact`` 1/3) kept about ten
+#: iterations to steps of ~1e-2. With zero initial multipliers (``constr_mult_init_max``
+#: 0) and the regularisation let down 100-fold per iteration (``perturb_dec_fact`` 0.01):
+#: the 101 requests of both bundled designs (both conditions, fixed foams and foam
+#: bounds) took 8900 iterations in all instead of 11906, the benchmark's six 333
+#: instead of 469 (compact_gripper 20: 138 -> 96, 22-26: 145 -> 83). Every answer kept
+#: its design margin (largest change 5.5e-11 mm), every sorted margin within 1.2e-9 mm
+#: (IPOPT's tolerance), feasibility, the exact check's verdict and the cuts. The
+#: tie-break's stages keep :data:`LEX_OPTS` (these options there were slower overall).
+#: A few starts went far downhill with these options (to stationary points 30 to 97 mm
+#: below the start): such a solve is solved again with :data:`IPOPT_OPTS` alone
+#: (:func:`~cagegrasp.optimize.local.solve_mode`).
+COLD_OPTS = {"ipopt.constr_mult_init_max": 0.0,
+             "ipopt.perturb_dec_fact": 0.01}  # tol-ok: IPOPT options, documented above
+_KIND_OPTS = {"cold": COLD_OPTS, "plain": {}, "warm": WARM_OPTS, "lex": LEX_OPTS}
 
 
 @functools.lru_cache(maxsize=32)
@@ -352,9 +372,11 @@ def solve_rows(nlp: NLP, lbg: np.ndarray, ubg: np.ndarray) -> np.ndarray:
     return np.flatnonzero(np.isfinite(lbg) | np.isfinite(ubg))
 
 
-def row_solver(nlp: NLP, keep: tuple[int, ...]) -> ca.Function:
+def row_solver(nlp: NLP, keep: tuple[int, ...], kind: str | None = None) -> ca.Function:
     """The IPOPT solver of ``nlp``'s NLP restricted to the rows ``keep`` (:func:`solve_rows`),
-    with the options of ``nlp.kind``; built once per hand structure and row set.
+    with the options of ``kind`` (default ``nlp.kind``; ``"plain"``: :data:`IPOPT_OPTS`
+    alone, a cold solve's second try, :func:`~cagegrasp.optimize.local.solve_mode`); built
+    once per hand structure, kind and row set.
 
     A mode enforces about a third of the rows (:func:`mode_bounds`: 45 to 50 of 137);
     the others have both bounds infinite and constrain nothing. IPOPT would still carry
@@ -375,7 +397,7 @@ def row_solver(nlp: NLP, keep: tuple[int, ...]) -> ca.Function:
     by the structure's solvers and not safe to build from in two threads at once).
     """
     with _BUILD_LOCK:
-        return _row_solver(*template_key(nlp.design), nlp.max_iter, nlp.kind, keep)
+        return _row_solver(*template_key(nlp.design), nlp.max_iter, kind or nlp.kind, keep)
 
 
 _BUILD_LOCK = threading.Lock()
