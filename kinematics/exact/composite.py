@@ -431,34 +431,36 @@ class _Band:
         grids = [(wc, lab_c, 0, comp._exterior, comp._seed_flat_c)]
         grids += [(w, lab, off, None, box["seed_flat"])
                   for w, (lab, off), box in zip(wf, labs, comp.boxes)]
-        count, vids, values, seeds, rows, cols = self.n_always, [], [], [], [], []
+        count, values, seeds, rows, cols = self.n_always, [], [], [], []
         # vertex ids: int32 where they fit (4 bytes a node while the band is built,
         # no more than the per-query masks of a labelling: BYTES_PER_NODE holds)
         total = count + wc.size + sum(w.size for w in wf)
         id_type = np.int32 if total < np.iinfo(np.int32).max else np.int64
         ends = [off for _, _, off, _, _ in grids[1:]] + [gcomp.size - 1]  # each grid's last label
+        self.grids = []  # per grid: _Vertices, the vertex of any node
         for (w, lab, off, exterior, seed_flat), end in zip(grids, ends):
             flat = w.ravel()
             lut = np.empty(end - off + 1, id_type)  # local label -> vertex (0: not in A)
             lut[0] = -1
             lut[1:] = gcomp[off + 1:end + 1]
-            vid = np.take(lut, lab.ravel())  # (np.take: the same gather, faster)
-            band = np.greater_equal(flat, lo) & (vid < 0)
+            band = np.greater_equal(flat, lo)
+            band &= lab.ravel() == 0
             if exterior is not None:
                 band &= exterior.ravel()
             at = np.flatnonzero(band)
-            vid[at] = count + np.arange(at.size, dtype=id_type)
+            verts = _Vertices(lab.ravel(), lut, band, at, count, id_type)
             count += at.size
             values.append(flat[at])
-            seeds.append(vid[seed_flat[band[seed_flat]]])
-            for r, c in _lattice_edges(w.shape, at, vid):
+            seeds.append(verts.of(seed_flat[band[seed_flat]]))
+            for r, c in _lattice_edges(w.shape, at, verts):
                 rows.append(r)
                 cols.append(c)
-            vids.append(vid)
-        for box, vid in zip(comp.boxes, vids[1:]):  # interface edges with a band end
+            self.grids.append(verts)
+        for box, verts in zip(comp.boxes, self.grids[1:]):  # interface edges with a band end
             ci, fi = box["pairs"]
-            a, c = np.take(vids[0], ci), np.take(vid, fi)
-            keep = (a >= 0) & (c >= 0) & ((a >= self.n_always) | (c >= self.n_always))
+            near = np.flatnonzero(np.take(self.grids[0].band, ci) | np.take(verts.band, fi))
+            a, c = self.grids[0].of(ci[near]), verts.of(fi[near])
+            keep = (a >= 0) & (c >= 0)
             rows.append(a[keep])
             cols.append(c[keep])
         seeds.append(gcomp[np.flatnonzero(is_seed)])
@@ -466,10 +468,10 @@ class _Band:
             self.anchor = int(gcomp[start])
         elif comp.anchor_box is not None:
             b, idx = comp.anchor_box
-            self.anchor = int(vids[1 + b][np.ravel_multi_index(idx, comp.boxes[b]["grid"].shape)])
+            at = np.ravel_multi_index(idx, comp.boxes[b]["grid"].shape)
+            self.anchor = int(self.grids[1 + b].of(np.array([at]))[0])
         else:
-            self.anchor = int(vids[0][np.ravel_multi_index(comp.anchor, comp.coarse.shape)])
-        self.vids = vids  # the vertex of every node (-1: below the band), per grid
+            self.anchor = int(self.grids[0].of(np.array([np.ravel_multi_index(comp.anchor, comp.coarse.shape)]))[0])
         self.shapes = [comp.coarse.shape] + [box["grid"].shape for box in comp.boxes]
         self.n, self.values = count, np.concatenate(values)
         self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
@@ -543,19 +545,46 @@ class _Band:
         if not active[self.anchor]:
             return masks[0], masks[1:]
         good = active & (lab == lab[self.anchor])
-        for mask, vid in zip(masks, self.vids):
-            at = vid >= 0
-            mask.ravel()[at] = good[vid[at]]
+        for mask, verts in zip(masks, self.grids):
+            verts.mask(good, mask.ravel())
         return masks[0], masks[1:]
 
 
-def _lattice_edges(shape: tuple[int, ...], at: np.ndarray, vid: np.ndarray):
-    """The lattice edges from the nodes ``at`` (flat) to their present neighbours (``vid >= 0``)."""
+class _Vertices:
+    """The band graph's vertex of every node of one grid, without a full-size array of them.
+
+    A node in ``A`` (local label ``l > 0``) is the vertex ``lut[l]`` of its
+    component; a band node (``band``, at ``at``: flat, increasing) is the vertex
+    ``first + its rank in at``; any other node is absent (-1).
+    """
+
+    def __init__(self, lab: np.ndarray, lut: np.ndarray, band: np.ndarray, at: np.ndarray,
+                 first: int, id_type):
+        self.lab, self.lut, self.band, self.at, self.first, self.id_type = lab, lut, band, at, first, id_type
+
+    def of(self, nodes: np.ndarray) -> np.ndarray:
+        """The vertices of the nodes ``nodes`` (flat), -1 where absent."""
+        v = np.take(self.lut, np.take(self.lab, nodes))
+        b = np.flatnonzero(np.take(self.band, nodes))
+        if b.size:
+            v[b] = (self.first + np.searchsorted(self.at, nodes[b])).astype(self.id_type)
+        return v
+
+    def mask(self, good: np.ndarray, out: np.ndarray) -> None:
+        """``out[node] = good[vertex of node]`` at every present node (flat ``out``)."""
+        g = np.zeros(self.lut.size, bool)
+        g[1:] = good[self.lut[1:]]
+        np.take(g, self.lab, out=out)
+        out[self.at] = good[self.first:self.first + self.at.size]
+
+
+def _lattice_edges(shape: tuple[int, ...], at: np.ndarray, verts: _Vertices):
+    """The lattice edges from the nodes ``at`` (flat; band nodes) to their present neighbours."""
     coords = np.unravel_index(at, shape)
+    own = verts.first + np.arange(at.size, dtype=verts.id_type)
     stride = 1
     for ax in range(len(shape) - 1, -1, -1):
         for step, ok in ((stride, coords[ax] < shape[ax] - 1), (-stride, coords[ax] > 0)):
-            p = at[ok]
-            q = vid[p + step]
-            yield vid[p][q >= 0], q[q >= 0]
+            q = verts.of(at[ok] + step)
+            yield own[ok][q >= 0], q[q >= 0]
         stride *= shape[ax]
