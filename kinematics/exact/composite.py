@@ -45,7 +45,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
 from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, interface_flat, open_faces, unique
-from cagegrasp.tolerances import ANCHOR_ABOVE
+from cagegrasp.tolerances import ANCHOR_ABOVE, FP_SLACK
 
 #: The weights of the composite graph: the coarse grid's and each neck box's (mm).
 Weights = tuple[np.ndarray, list[np.ndarray]]
@@ -54,6 +54,22 @@ Weights = tuple[np.ndarray, list[np.ndarray]]
 #: once its bracket is this many times narrower than at the start (the band then
 #: holds a small share of the nodes; before, labelling the grids is cheaper).
 BAND_NARROWING = 32
+
+#: The two sides of the weights (:meth:`Composite.weights`).
+SIDES = ("lower", "upper")
+
+#: A tile's weight bound (:meth:`Composite._tile_bound`) carries this many FP_SLACK
+#: allowances: the float32 field's own error and the rounding of a weight.
+LAZY_SLACK = 3
+
+
+class _Weights(tuple):
+    """``(coarse weights, [box weights])`` of one side, exact above ``floor`` (:meth:`Composite.weights`)."""
+
+    def __new__(cls, parts, side: str, floor: float):
+        self = super().__new__(cls, parts)
+        self.side, self.floor = side, floor
+        return self
 
 
 class Composite:
@@ -69,12 +85,22 @@ class Composite:
             grid from its field (same rule as ``seeds_c``).
         anchor: coarse node index of the query point.
         fp: floating-point allowance added to every weight's loss.
+        tiling: ``tiling(axes)``, the field's
+            :class:`~cagegrasp.kinematics.exact.distance.Tiling` of a box's grid
+            (or None for that grid): the box is then evaluated by tiles, lazily
+            (:meth:`prepare`); None: every box is evaluated whole by ``field``.
+        floors: ``{side: level}``: the levels of each side's weights below which
+            no question is expected (only the tiles that could reach them are
+            evaluated at first; a lower question evaluates more, see :meth:`prepare`).
     """
 
     def __init__(self, coarse: Grid, f_c: np.ndarray, seeds_c: np.ndarray, boxes,
-                 field: Callable, seeds: Callable, anchor, fp: float):
+                 field: Callable, seeds: Callable, anchor, fp: float,
+                 tiling: Callable | None = None, floors: dict | None = None):
         self.coarse, self.f_c, self.seeds_c, self.fp = coarse, f_c, seeds_c, fp
         self.field, self.seeds_rule = field, seeds
+        self.tiling = tiling
+        self.floors = dict(floors or {})
         self.anchor = tuple(int(i) for i in anchor)
         self.struct = cross(coarse.dim)
         self.boxes = []
@@ -85,7 +111,20 @@ class Composite:
 
     def _make_box(self, lo, hi, k) -> dict:
         g = self.coarse.box(lo, hi, k)
-        f = self.field(g.axes())
+        tiles = self.tiling(g.axes()) if self.tiling is not None else None
+        lazy = None
+        if tiles is None:
+            f = self.field(g.axes())
+        else:  # the tiles that could reach a level expected on either side; the anchor's
+            bounds = {side: self._tile_bound(tiles.upper, side, g.h) for side in SIDES}
+            todo = np.ones(tiles.count, bool)
+            for side in SIDES:
+                todo &= bounds[side] < self.floors.get(side, -math.inf)
+            a = np.asarray(self.anchor)
+            if np.all(a >= lo) and np.all(a <= hi):
+                todo[tiles.tile_of((a - lo) * k)] = False
+            f = tiles.values(skip=todo)
+            lazy = {"tiles": tiles, "todo": todo, "bounds": bounds}
         faces = open_faces(lo, hi, self.coarse.shape)
         # (a node on two open faces appears once per face: every use is a set of edges)
         cflat, fflat, at_coarse = interface_flat(g.shape, k, lo, faces, self.coarse.shape)
@@ -99,16 +138,83 @@ class Composite:
             sl = [slice(None)] * len(lo)
             sl[ax] = 0 if side == 0 else -1
             inner[tuple(sl)] = False
-        # the seeds as flat indices (int32 where they fit: at most 4 bytes a node,
-        # less than the per-query masks they replace, so BYTES_PER_NODE still holds)
-        seed_flat = np.flatnonzero(self.seeds_rule(g, f))
-        if g.size < np.iinfo(np.int32).max:
-            seed_flat = seed_flat.astype(np.int32)
         # the interface pairs whose fine end is a coarse position (one vertex: coarse weights)
         shared = kind[fflat] == 2
-        return {"lo": lo, "hi": hi, "k": k, "grid": g, "f": f, "seed_flat": seed_flat,
-                "pairs": (cflat, fflat), "kind": kind.reshape(g.shape), "inner": inner,
-                "face_flat": np.flatnonzero(kind == 1), "shared": (cflat[shared], fflat[shared])}
+        if lazy is not None:  # such a node takes coarse weights: its seed flag needs its f
+            at = np.flatnonzero(kind == 2)
+            at = at[np.isneginf(f.ravel()[at])]
+            if at.size:
+                f.ravel()[at] = tiles.at_nodes(at)
+        box = {"lo": lo, "hi": hi, "k": k, "grid": g, "f": f, "lazy": lazy,
+               "pairs": (cflat, fflat), "kind": kind.reshape(g.shape), "inner": inner,
+               "face_flat": np.flatnonzero(kind == 1), "shared": (cflat[shared], fflat[shared])}
+        self._seed(box)
+        return box
+
+    def _seed(self, box: dict) -> None:
+        """The box's seeds as flat indices (int32 where they fit: at most 4 bytes a node,
+        less than the per-query masks they replace, so BYTES_PER_NODE still holds)."""
+        g = box["grid"]
+        seed_flat = np.flatnonzero(self.seeds_rule(g, box["f"]))
+        if g.size < np.iinfo(np.int32).max:
+            seed_flat = seed_flat.astype(np.int32)
+        box["seed_flat"] = seed_flat
+
+    def _tile_bound(self, upper: np.ndarray, side: str, h: float) -> np.ndarray:
+        """Per tile of a box of spacing ``h``: a bound of every weight of side ``side`` there.
+
+        ``upper`` bounds the field over each tile (:class:`~cagegrasp.kinematics.exact.distance.Tiling`);
+        the float32 value is within FP_SLACK of the field, and each weight is that
+        value minus at least ``h/2`` (``w-``; face nodes lose more) or plus
+        ``h sqrt(d)/2 + fp`` (``w+``), rounded once more. Nodes at a coarse position
+        on an open face take coarse weights and are always evaluated (:meth:`_make_box`).
+        """
+        slack = LAZY_SLACK * FP_SLACK["float32"]
+        if side == "lower":
+            return upper + slack - 0.5 * h
+        return upper + slack + 0.5 * h * math.sqrt(self.coarse.dim) + self.fp
+
+    def floor(self, side: str) -> float:
+        """The level above which every box's weights of ``side`` are exact: the largest
+        bound (:meth:`_tile_bound`) of a tile not yet evaluated, ``-inf`` if none."""
+        out = -math.inf
+        for box in self.boxes:
+            lazy = box["lazy"]
+            if lazy is not None and lazy["todo"].any():
+                out = max(out, float(lazy["bounds"][side][lazy["todo"]].max()))
+        return out
+
+    def prepare(self, side: str, t: float) -> None:
+        """Evaluate every tile whose weights of ``side`` could reach ``t``.
+
+        A tile not evaluated holds ``-inf``: all its nodes are absent from every
+        set ``{w >= t}`` asked (:meth:`_ready`), as they are with their values,
+        which lie below ``t``. So the answers are those of the whole field.
+        """
+        self.floors[side] = min(self.floors.get(side, math.inf), t)
+        for box in self.boxes:
+            lazy = box["lazy"]
+            if lazy is None:
+                continue
+            need = lazy["todo"] & (lazy["bounds"][side] >= t)
+            if need.any():
+                lazy["tiles"].fill(box["f"], np.flatnonzero(need))
+                lazy["todo"] &= ~need
+                self._seed(box)
+
+    def _ready(self, weights: Weights, t: float) -> None:
+        """Make ``weights`` exact at the level ``t``: evaluate the tiles it needs, rewrite them."""
+        floor = getattr(weights, "floor", None)
+        if floor is None:
+            if any(box["lazy"] is not None and box["lazy"]["todo"].any() for box in self.boxes):
+                raise RuntimeError("the weights of a lazily evaluated composite come from Composite.weights")
+            return
+        if t > floor:
+            return
+        self.prepare(weights.side, t)
+        for box, w in zip(self.boxes, weights[1]):
+            self._box_weights(box, weights.side, weights[0], w)
+        weights.floor = self.floor(weights.side)
 
     def refine_box(self, b: int, k: int) -> None:
         """Re-sample box ``b`` with subdivision ``k``."""
@@ -140,27 +246,34 @@ class Composite:
         return [box["f"] for box in self.boxes]
 
     def weights(self, side: str) -> Weights:
-        """``w-`` (``side="lower"``) or ``w+`` (``"upper"``) on every grid (module docstring)."""
+        """``w-`` (``side="lower"``) or ``w+`` (``"upper"``) on every grid (module docstring).
+
+        Exact above the level ``floor`` it carries (:meth:`floor`); questions at
+        lower levels evaluate the tiles they need first (:meth:`_ready`).
+        """
         H, d, fp = self.coarse.h, self.coarse.dim, self.fp
         if side == "lower":
             wc = self.f_c - np.float32(0.5 * H + fp)
         else:
             wc = self.f_c + np.float32(0.5 * H * math.sqrt(d) + fp)
-        out = []
-        for box in self.boxes:
-            f, h = box["f"], box["grid"].h
-            if side == "lower":  # the face nodes (kind 1) lose their longest interface edge
-                surf = max(0.5 * h, 0.25 * (H + h) * math.sqrt(d - 1))
-                w = f - f.dtype.type(0.5 * h + fp)
-                face = box["face_flat"]
-                w.ravel()[face] = f.ravel()[face] - f.dtype.type(surf + fp)
-            else:
-                w = f + np.float32(0.5 * h * math.sqrt(d) + fp)
-            # a node at a coarse position on the surface is one vertex: coarse weights
-            ci, fi = box["shared"]
-            w.ravel()[fi] = np.take(wc.ravel(), ci)
-            out.append(w)
-        return wc, out
+        return _Weights((wc, [self._box_weights(box, side, wc) for box in self.boxes]), side,
+                        self.floor(side))
+
+    def _box_weights(self, box: dict, side: str, wc: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """A box's weights of ``side`` (into ``out`` if given); ``wc`` the coarse ones."""
+        H, d, fp = self.coarse.h, self.coarse.dim, self.fp
+        f, h = box["f"], box["grid"].h
+        if side == "lower":  # the face nodes (kind 1) lose their longest interface edge
+            surf = max(0.5 * h, 0.25 * (H + h) * math.sqrt(d - 1))
+            w = np.subtract(f, f.dtype.type(0.5 * h + fp), out=out)
+            face = box["face_flat"]
+            w.ravel()[face] = f.ravel()[face] - f.dtype.type(surf + fp)
+        else:
+            w = np.add(f, np.float32(0.5 * h * math.sqrt(d) + fp), out=out)
+        # a node at a coarse position on the surface is one vertex: coarse weights
+        ci, fi = box["shared"]
+        w.ravel()[fi] = np.take(wc.ravel(), ci)
+        return w
 
     def _labels(self, weights, t: float, strict: bool, blocked=None, within=None):
         """Labels of ``{w >= t}`` (``{w > t}`` if ``strict``) on every grid, joined into components.
@@ -173,6 +286,7 @@ class Composite:
         masks])``, the only nodes taken; each grid is then labelled on the bounding
         box of its nodes only (the same labels: the box's raster order is the grid's).
         """
+        self._ready(weights, t)
         wc, wf = weights
         okc = np.greater(wc, t) if strict else np.greater_equal(wc, t)
         okc &= self._exterior
@@ -256,7 +370,7 @@ class Composite:
             return np.zeros(lab_c.shape, bool), [np.zeros(lab.shape, bool) for lab, _ in labs]
         good = comp == comp[start]
         good[0] = False
-        return good[lab_c], [_local(good, lab, off) for lab, off in labs]
+        return _local(good, lab_c, 0), [_local(good, lab, off) for lab, off in labs]
 
     def anchor_weight(self, w: Weights) -> float:
         """The anchor's value in ``w`` (:meth:`weights`: its box's node, else its coarse node)."""
@@ -330,7 +444,25 @@ def _local(good: np.ndarray, lab: np.ndarray, offset: int) -> np.ndarray:
     """The mask of the nodes of one grid whose global label (``lab + offset``) is ``good``."""
     sub = good[offset:offset + int(lab.max(initial=0)) + 1].copy()
     sub[0] = False  # label 0: not in the set
-    return sub[lab]
+    out = np.empty(lab.shape, bool)
+    _select(sub, lab, out.ravel())
+    return out
+
+
+#: :func:`_select` compares the labels with each good one up to this many (a
+#: comparison costs a tenth of a gather), else gathers.
+FEW_LABELS = 4
+
+
+def _select(good: np.ndarray, lab: np.ndarray, out: np.ndarray) -> None:
+    """``out = good[lab]`` (bool, flat ``out``; ``good[0]`` is False): by comparisons if few are good."""
+    keys = np.flatnonzero(good)
+    if keys.size > FEW_LABELS:
+        np.take(good, lab.ravel(), out=out)
+        return
+    out[:] = False
+    for key in keys:
+        out |= lab.ravel() == key
 
 
 class _Probe:
@@ -424,6 +556,7 @@ class _Band:
 
     def __init__(self, comp: Composite, weights: Weights, lo: float, hi: float, labels=None):
         """``labels``: :meth:`Composite._labels` at level ``hi`` (computed if None)."""
+        comp._ready(weights, lo)
         labels = labels if labels is not None else comp._labels(weights, hi, False)
         lab_c, labs, gcomp, start, is_seed = labels
         wc, wf = weights
@@ -574,7 +707,7 @@ class _Vertices:
         """``out[node] = good[vertex of node]`` at every present node (flat ``out``)."""
         g = np.zeros(self.lut.size, bool)
         g[1:] = good[self.lut[1:]]
-        np.take(g, self.lab, out=out)
+        _select(g, self.lab, out)
         out[self.at] = good[self.first:self.first + self.at.size]
 
 

@@ -63,6 +63,7 @@ MAX_FINE_NODES = 6_000_000   #: fine nodes of the neck boxes (their subdivision 
 POCKET_NODES = 2_000_000     #: fine nodes of the pocket boxes of one supremum
 MAX_COARSE_NODES = 1_500_000  #: no coarse halving beyond this
 GUESS_SPREAD = 0.1     #: half-width (fine spacings) of the first levels tried by the bisections
+LAZY_BELOW = 4          #: box tiles are evaluated at first down to this many spreads below a guess
 COARSE_WEIGHT = 2       #: a coarse node costs as much memory as this many fine nodes (graphs)
 MAX_TOLERANCE_FRACTION = 0.1  #: the tolerance is at most this fraction of the domain's size
 
@@ -267,20 +268,26 @@ def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo,
         boxes = _fit_budget(_disjoint([(lo, hi, _subdivision(e_star - sigma, H, hE, d, kmax))
                                        for lo, hi, sigma in raw]), max(room, 0))
     tracker.clock()
+    # where the brackets are expected (only which levels are labelled depends on it):
+    # the saddle on a fine node, E near e*, L = E - h/2 and U = L + h (1 + sqrt(d)) / 2;
+    # the boxes' tiles that cannot reach the levels tried first are evaluated only if
+    # a lower level is asked (Composite.prepare: the answers are the same)
+    h = H / max([1] + [k for _, _, k in boxes])
+    s = GUESS_SPREAD * h
+    tiling = (lambda ax: p.rigid.tiling(ax, p.dtype)) if hasattr(p.rigid, "tiling") else None
     comp = Composite(coarse, f_c, seeds_c, boxes, lambda ax: p.rigid.evaluate(ax, p.dtype),
-                     p.seeds, a, fp)
+                     p.seeds, a, fp, tiling=tiling,
+                     floors={"lower": e_star - 0.5 * h - LAZY_BELOW * s, "upper": math.inf})
     tracker.lay(held + comp.n_fine, comp.n_fine)
     if not boxes:  # one grid: BN(w-) = e* - H/2, BN(w+) = e* + b; U just above it
         return comp, e_star - aH - fp, e_star + bH + fp + OPEN_END
-    # where the brackets are expected (only which levels are labelled depends on it):
-    # the saddle on a fine node, E near e*, L = E - h/2 and U = L + h (1 + sqrt(d)) / 2
-    h = H / max(b["k"] for b in comp.boxes)
     L = comp.bottleneck("lower", e_star - aH - bH - H, e_star + aH + H, BISECT_EPS,
-                        guess=(e_star - 0.5 * h, GUESS_SPREAD * h))[0]
+                        guess=(e_star - 0.5 * h, s))[0]
+    guess_up = L + 0.5 * h * (1.0 + math.sqrt(d)) + 2.0 * fp + BISECT_EPS
+    comp.prepare("upper", guess_up - LAZY_BELOW * s)
     w_up = comp.weights("upper")
     t_conn, U = comp.bottleneck("upper", L, L + 2.0 * (aH + bH) + H, BISECT_EPS, w_up,
-                                guess=(L + 0.5 * h * (1.0 + math.sqrt(d)) + 2.0 * fp + BISECT_EPS,
-                                       GUESS_SPREAD * h))
+                                guess=(guess_up, s))
     for _ in range(3):  # refine the boxes that carry the upper bound's connection
         if 0.5 * (U - L) <= SAFETY * tol or all(b["k"] >= kmax for b in comp.boxes):
             break

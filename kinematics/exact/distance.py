@@ -245,35 +245,20 @@ class BodySet:
         float32 rounding of either value and is skipped there: the result is the
         same as without culling, node by node. Each primitive is evaluated once on
         all the tiles where it is kept (stacked, at most TILE_BATCH tiles a call),
-        by the same operations on the same coordinates as one grid would be.
+        by the same operations on the same coordinates as one grid would be
+        (:class:`Tiling`).
         """
-        dtype = np.dtype(dtype).type
         axes = [np.asarray(a, np.float64) for a in axes]
-        n = [len(a) for a in axes]
-        if math.prod(n) < TILED_MIN:
-            return self._evaluate_blocks(axes, dtype)
-        nb = [-(-m // TILE) for m in n]
-        tiles = []  # per axis: (tiles, TILE) coordinates, the padding extrapolated
-        for a, m, b in zip(axes, n, nb):
-            step = a[-1] - a[-2] if m > 1 else 1.0
-            pad = a[-1] + step * np.arange(1, b * TILE - m + 1)
-            tiles.append(np.concatenate([a, pad]).reshape(b, TILE))
-        lo = np.stack(np.meshgrid(*[t[:, 0] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
-        hi = np.stack(np.meshgrid(*[t[:, -1] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
-        rad = 0.5 * np.linalg.norm(hi - lo, axis=1)[:, None]
-        d = self.distances_at_many(0.5 * (lo + hi))
-        keep = d - rad <= d.min(axis=1, keepdims=True) + rad + 2.0 * FP_SLACK["float32"]
-        out = np.full((len(lo), TILE, TILE, TILE), np.inf, dtype)
-        for i, prim in enumerate(self.primitives):
-            at = np.flatnonzero(keep[:, i])
-            for c0 in range(0, at.size, TILE_BATCH):
-                chunk = at[c0:c0 + TILE_BATCH]
-                ti, tj, tk = np.unravel_index(chunk, nb)
-                coords = [tiles[0][ti][:, :, None, None], tiles[1][tj][:, None, :, None],
-                          tiles[2][tk][:, None, None, :]]
-                out[chunk] = np.minimum(out[chunk], prim.signed_distance(coords, dtype))
-        full = out.reshape(nb[0], nb[1], nb[2], TILE, TILE, TILE).transpose(0, 3, 1, 4, 2, 5)
-        return np.ascontiguousarray(full.reshape(nb[0] * TILE, nb[1] * TILE, nb[2] * TILE)[:n[0], :n[1], :n[2]])
+        if math.prod(len(a) for a in axes) < TILED_MIN:
+            return self._evaluate_blocks(axes, np.dtype(dtype).type)
+        return self.tiling(axes, dtype).values()
+
+    def tiling(self, axes: Sequence[np.ndarray], dtype: type = np.float32) -> "Tiling | None":
+        """The :class:`Tiling` of the grid of ``axes`` (None below TILED_MIN nodes: blocks)."""
+        axes = [np.asarray(a, np.float64) for a in axes]
+        if math.prod(len(a) for a in axes) < TILED_MIN:
+            return None
+        return Tiling(self, axes, np.dtype(dtype).type)
 
     def _evaluate_blocks(self, axes, dtype):
         """:meth:`evaluate` by blocks of BLOCK nodes per axis, one call per block and primitive.
@@ -397,6 +382,95 @@ class BodySet:
         coords = [pts[:, i] for i in range(3)]
         return np.min([p.signed_distance(coords, np.dtype(dtype).type) for p in self.primitives],
                       axis=0)
+
+
+class Tiling:
+    """The tiles of one grid for :meth:`BodySet.evaluate`, evaluated all at once or in parts (mm).
+
+    ``upper[t]`` is ``u = min_i sd_i(m) + rho`` of tile ``t`` (float64): every
+    node of the tile has a field value at most ``u`` (before rounding to the
+    dtype). :meth:`values` gives the whole grid, or the grid with some tiles
+    left at ``-inf``; :meth:`fill` evaluates such tiles later. A node's value
+    never depends on the tiles evaluated with it (the same primitives, kept by
+    the same test of its tile, in the same order, on the same coordinates), so
+    every evaluated node holds the value :meth:`BodySet.evaluate` gives.
+    """
+
+    def __init__(self, body: BodySet, axes: list[np.ndarray], dtype):
+        self.body, self.axes, self.dtype = body, axes, dtype
+        self.n = [len(a) for a in axes]
+        self.nb = [-(-m // TILE) for m in self.n]
+        tiles = []  # per axis: (tiles, TILE) coordinates, the padding extrapolated
+        for a, m, b in zip(axes, self.n, self.nb):
+            step = a[-1] - a[-2] if m > 1 else 1.0
+            pad = a[-1] + step * np.arange(1, b * TILE - m + 1)
+            tiles.append(np.concatenate([a, pad]).reshape(b, TILE))
+        self.tiles = tiles
+        lo = np.stack(np.meshgrid(*[t[:, 0] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
+        hi = np.stack(np.meshgrid(*[t[:, -1] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
+        rad = 0.5 * np.linalg.norm(hi - lo, axis=1)[:, None]
+        d = body.distances_at_many(0.5 * (lo + hi))
+        least = d.min(axis=1, keepdims=True)
+        self.keep = d - rad <= least + rad + 2.0 * FP_SLACK["float32"]
+        self.upper = (least + rad)[:, 0]
+
+    @property
+    def count(self) -> int:
+        return len(self.upper)
+
+    def tile_of(self, index: Sequence[int]) -> int:
+        """The tile that holds the node ``index``."""
+        return int(np.ravel_multi_index(tuple(int(i) // TILE for i in index), self.nb))
+
+    def _tiles(self, which: np.ndarray) -> np.ndarray:
+        """The values ``(len(which), TILE, TILE, TILE)`` of the tiles ``which`` (flat, increasing)."""
+        out = np.full((len(which), TILE, TILE, TILE), np.inf, self.dtype)
+        keep = self.keep[which]
+        for i, prim in enumerate(self.body.primitives):
+            at = np.flatnonzero(keep[:, i])
+            for c0 in range(0, at.size, TILE_BATCH):
+                rows = at[c0:c0 + TILE_BATCH]
+                ti, tj, tk = np.unravel_index(which[rows], self.nb)
+                coords = [self.tiles[0][ti][:, :, None, None], self.tiles[1][tj][:, None, :, None],
+                          self.tiles[2][tk][:, None, None, :]]
+                out[rows] = np.minimum(out[rows], prim.signed_distance(coords, self.dtype))
+        return out
+
+    def values(self, skip: np.ndarray | None = None) -> np.ndarray:
+        """The field on the grid (C-contiguous); the tiles where ``skip`` holds are ``-inf``."""
+        nb, n = self.nb, self.n
+        if skip is None:
+            out = self._tiles(np.arange(self.count))
+        else:
+            which = np.flatnonzero(~skip)
+            out = np.full((self.count, TILE, TILE, TILE), -np.inf, self.dtype)
+            out[which] = self._tiles(which)
+        full = out.reshape(nb[0], nb[1], nb[2], TILE, TILE, TILE).transpose(0, 3, 1, 4, 2, 5)
+        return np.ascontiguousarray(full.reshape(nb[0] * TILE, nb[1] * TILE, nb[2] * TILE)[:n[0], :n[1], :n[2]])
+
+    def at_nodes(self, flat: np.ndarray) -> np.ndarray:
+        """The field at the grid's nodes ``flat`` (flat indices): the values :meth:`values` gives.
+
+        :meth:`BodySet.at_points_culled` of the same coordinates in the same dtype:
+        each member's signed distance is the same expression, and both cullings
+        keep the minimum.
+        """
+        idx = np.unravel_index(flat, self.n)
+        pts = np.stack([a[i] for a, i in zip(self.axes, idx)], axis=1)
+        return self.body.at_points_culled(pts, self.dtype)
+
+    def fill(self, grid: np.ndarray, which: np.ndarray) -> None:
+        """Evaluate the tiles ``which`` (flat, increasing) into ``grid`` (from :meth:`values`)."""
+        if not len(which):
+            return
+        vals = self._tiles(which)
+        ti, tj, tk = np.unravel_index(which, self.nb)
+        step = np.arange(TILE)
+        i, j, k = ti[:, None] * TILE + step, tj[:, None] * TILE + step, tk[:, None] * TILE + step
+        n0, n1, n2 = self.n
+        ok = (i < n0)[:, :, None, None] & (j < n1)[:, None, :, None] & (k < n2)[:, None, None, :]
+        flat = (i[:, :, None, None] * n1 + j[:, None, :, None]) * n2 + k[:, None, None, :]
+        grid.reshape(-1)[flat[ok]] = vals[ok]
 
 
 @dataclass(frozen=True)

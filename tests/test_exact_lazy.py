@@ -1,0 +1,122 @@
+"""Lazily evaluated neck boxes: the same answers as the whole field, at every level asked.
+
+The composite graph of the exact check evaluates a neck box's tiles only where
+the weights could reach the levels asked (kinematics/exact/composite.py,
+``Composite.prepare``). These tests compare it with the plain composite, whose
+boxes are evaluated whole, and the tiles with the pointwise field.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cagegrasp.design.hand import load_design
+from cagegrasp.kinematics.exact.composite import Composite
+from cagegrasp.kinematics.exact.distance import TILE, hand_bodies
+from cagegrasp.kinematics.exact.escape import escape_value, neck_boxes
+from cagegrasp.kinematics.exact.grid import Grid
+from cagegrasp.kinematics.exact.hand import hand_problem
+from cagegrasp.tolerances import FP_SLACK
+
+
+def test_tiles_left_out_then_filled_are_the_pointwise_field():
+    """Tiling.values with tiles skipped is -inf there and the field elsewhere; fill completes it."""
+    bodies = hand_bodies(load_design("maeda2012"), 0.0, 45.0, 20.0)
+    rng = np.random.default_rng(5)
+    axes = [-55.0 + 0.37 * np.arange(43), 0.37 * np.arange(30), 25.0 + 0.37 * np.arange(37)]
+    shape = tuple(len(a) for a in axes)
+    pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+    want = bodies.rigid.at_points(pts, np.float32).reshape(shape)  # unculled, pointwise
+    tiles = bodies.rigid.tiling(axes, np.float32)
+    # every node's value lies below its tile's bound (the bound before rounding)
+    node_tile = np.ravel_multi_index(np.meshgrid(*[np.arange(n) // TILE for n in shape], indexing="ij"),
+                                     tiles.nb)
+    assert np.all(want <= tiles.upper[node_tile] + FP_SLACK["float32"])
+    skip = rng.random(tiles.count) < 0.5
+    got = tiles.values(skip=skip)
+    assert got.flags.c_contiguous and got.shape == shape
+    assert np.array_equal(np.isneginf(got), skip[node_tile])
+    assert np.array_equal(got[~skip[node_tile]], want[~skip[node_tile]])
+    first = np.flatnonzero(skip)[::2]
+    tiles.fill(got, first)
+    skip[first] = False
+    assert np.array_equal(np.isneginf(got), skip[node_tile])
+    tiles.fill(got, np.flatnonzero(skip))
+    assert np.array_equal(got, want)
+    some = rng.choice(got.size, 200, replace=False)
+    assert np.array_equal(tiles.at_nodes(np.sort(some)), want.ravel()[np.sort(some)])
+
+
+@pytest.fixture(scope="module")
+def cage():
+    """A hand cage's coarse grid, field, seeds, anchor, e* and a neck box laid at k = 5."""
+    p = hand_problem(load_design("maeda2012"), 0.0, 45.0, 20.0)
+    H = 3.0
+    lower = np.asarray(p.lower) - H * np.asarray(p.margin_low)
+    upper = np.asarray(p.upper) + H * np.asarray(p.margin_high)
+    coarse = Grid.aligned(p.anchor, lower, upper, H)
+    a = tuple(int(i) for i in np.rint((np.asarray(p.anchor) - coarse.origin) / H))
+    f_c = p.rigid.evaluate(coarse.axes(), np.float32)
+    seeds_c = p.seeds(coarse, f_c)
+    e = escape_value(f_c, seeds_c, a)
+    raw = neck_boxes(f_c, seeds_c, a, e - 2.0 * H, e + 0.6 * H, margin=2)
+    boxes = [(lo, hi, 5) for lo, hi, _ in raw[:1]]
+    return p, coarse, f_c, seeds_c, a, e, boxes
+
+
+def _composite(cage, lazy: bool, floors=None):
+    p, coarse, f_c, seeds_c, a, _, boxes = cage
+    tiling = (lambda ax: p.rigid.tiling(ax, np.float32)) if lazy else None
+    return Composite(coarse, f_c, seeds_c, boxes, lambda ax: p.rigid.evaluate(ax, np.float32),
+                     p.seeds, a, FP_SLACK["float32"], tiling=tiling, floors=floors)
+
+
+def test_lazy_boxes_answer_as_whole_boxes(cage):
+    """Connectivity, components and both bottlenecks of a lazy composite equal the whole one's.
+
+    Levels at and above the first floors (answered without evaluating more), then
+    lower ones (each evaluates the tiles it needs first), both sides, in an order
+    that goes down and up again.
+    """
+    e = cage[5]
+    whole = _composite(cage, lazy=False)
+    assert whole.boxes and whole.boxes[0]["grid"].size > 20_000
+    floors = {"lower": e - 0.3, "upper": e + 0.2}
+    lazy = _composite(cage, lazy=True, floors=floors)
+    todo0 = lazy.boxes[0]["lazy"]["todo"].copy()
+    assert 0.2 < todo0.mean() < 0.95  # the test covers tiles left out and tiles evaluated
+    w_whole = {side: whole.weights(side) for side in ("lower", "upper")}
+    w_lazy = {side: lazy.weights(side) for side in ("lower", "upper")}
+    for side in ("lower", "upper"):
+        assert w_lazy[side].floor < floors[side]  # every tile that could reach the floor is evaluated
+    levels = [e + 0.8, e + 0.2, e - 0.3, e + 0.05, e - 1.0, e + 0.4, e - 2.5, e - 0.6]
+    for t in levels:
+        for side in ("lower", "upper"):
+            assert lazy.connected(w_lazy[side], t) == whole.connected(w_whole[side], t), (side, t)
+            for strict in (False, True):
+                got = lazy.component(w_lazy[side], t, strict=strict)
+                want = whole.component(w_whole[side], t, strict=strict)
+                assert np.array_equal(got[0], want[0])
+                assert all(np.array_equal(x, y) for x, y in zip(got[1], want[1]))
+    assert lazy.boxes[0]["lazy"]["todo"].sum() < todo0.sum()  # the low levels evaluated more
+    assert w_lazy["lower"].floor < e - 2.5 and w_lazy["upper"].floor < e - 2.5
+    # the weights made at first are exact above the floor they carry (rewritten when a
+    # lower level was asked), and absent (-inf) or exact below it
+    for side in ("lower", "upper"):
+        got, want = w_lazy[side][1][0], w_whole[side][1][0]
+        above = want > w_lazy[side].floor
+        assert above.mean() > 0.2 and np.array_equal(got[above], want[above])
+        assert np.all(np.isneginf(got[~above]) | (got[~above] == want[~above]))
+    # fresh bisections (with guesses) give the same brackets; then the whole field
+    lazy2 = _composite(cage, lazy=True, floors=floors)
+    for side in ("lower", "upper"):
+        got = lazy2.bottleneck(side, e - 6.0, e + 6.0, 1e-3, guess=(e - 0.1, 0.05))
+        assert got == whole.bottleneck(side, e - 6.0, e + 6.0, 1e-3, guess=(e - 0.1, 0.05))
+    lazy2.prepare("lower", -math.inf)
+    assert not lazy2.boxes[0]["lazy"]["todo"].any()
+    assert np.array_equal(lazy2.boxes[0]["f"], whole.boxes[0]["f"])
+    assert np.array_equal(lazy2.boxes[0]["seed_flat"], whole.boxes[0]["seed_flat"])
+    assert lazy2.floor("upper") == -math.inf
