@@ -101,6 +101,7 @@ class Composite:
         self.field, self.seeds_rule = field, seeds
         self.tiling = tiling
         self.floors = dict(floors or {})
+        self._weights = {}  # side -> the weights made (the same for every caller until a box changes)
         self.anchor = tuple(int(i) for i in anchor)
         self.struct = cross(coarse.dim)
         self.boxes = []
@@ -220,6 +221,7 @@ class Composite:
         """Re-sample box ``b`` with subdivision ``k``."""
         box = self.boxes[b]
         self.last_probe = None
+        self._weights.clear()
         self.boxes[b] = self._make_box(box["lo"], box["hi"], k)
         self._update()
 
@@ -249,15 +251,20 @@ class Composite:
         """``w-`` (``side="lower"``) or ``w+`` (``"upper"``) on every grid (module docstring).
 
         Exact above the level ``floor`` it carries (:meth:`floor`); questions at
-        lower levels evaluate the tiles they need first (:meth:`_ready`).
+        lower levels evaluate the tiles they need first (:meth:`_ready`). Made once
+        per side (until :meth:`refine_box`): the callers only read them.
         """
+        if side in self._weights:
+            return self._weights[side]
         H, d, fp = self.coarse.h, self.coarse.dim, self.fp
         if side == "lower":
             wc = self.f_c - np.float32(0.5 * H + fp)
         else:
             wc = self.f_c + np.float32(0.5 * H * math.sqrt(d) + fp)
-        return _Weights((wc, [self._box_weights(box, side, wc) for box in self.boxes]), side,
-                        self.floor(side))
+        w = _Weights((wc, [self._box_weights(box, side, wc) for box in self.boxes]), side,
+                     self.floor(side))
+        self._weights[side] = w
+        return w
 
     def _box_weights(self, box: dict, side: str, wc: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """A box's weights of ``side`` (into ``out`` if given); ``wc`` the coarse ones."""
@@ -421,14 +428,15 @@ class Composite:
         self.last_probe = probe
         return lo, hi
 
-    def band_bottleneck(self, weights: Weights, lo: float, hi: float) -> float:
+    def band_bottleneck(self, weights: Weights, lo: float, hi: float, labels=None) -> float:
         """The anchor's bottleneck value for ``weights`` if it lies in ``[lo, hi)``.
 
         Exact (one of the weights) when the anchor is connected at ``lo`` and not at
         ``hi``: :meth:`_Band.bottleneck` on the band graph of ``[lo, hi]`` (one
-        labelling, at ``hi``); below ``lo`` if it is not connected at ``lo``.
+        labelling, at ``hi``: ``labels``, :meth:`_labels` there, if already made);
+        below ``lo`` if it is not connected at ``lo``.
         """
-        return _Band(self, weights, lo, hi).bottleneck()
+        return _Band(self, weights, lo, hi, labels).bottleneck()
 
     def bisected(self, side: str) -> Weights | None:
         """The weights of the last :meth:`bottleneck` if it ran on ``side``'s weights, else None."""

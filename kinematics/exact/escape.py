@@ -85,12 +85,15 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
     value of ``f``, the one the bisection would end on).
     """
     values = unique(f[f <= f[tuple(index)]])
-    struct = cross(f.ndim)
+    comp = Composite(Grid(np.zeros(f.ndim), 1.0, f.shape), f, seeds, [], None, None, index, 0.0)
+    not_reached = {}  # the labels of the levels not reached (the band graph's at its top)
 
     def reaches(v) -> bool:
-        lab, _ = ndi.label(f >= v, struct)
-        key = lab[tuple(index)]
-        return bool(key > 0 and np.any(lab[seeds] == key))
+        labels = comp._labels((f, []), v, False)
+        if comp._connected(labels):
+            return True
+        not_reached[float(v)] = labels
+        return False
 
     lo, hi = 0, values.size  # reaches(values[lo]) unless there is no seed; not values[hi]
     line = _line_level(f, seeds, index)
@@ -101,8 +104,8 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
         return float(values[0])
     while hi - lo > 1:
         if hi - lo <= ESCAPE_BAND and hi < values.size:  # the rest in one pass on the band
-            comp = Composite(Grid(np.zeros(f.ndim), 1.0, f.shape), f, seeds, [], None, None, index, 0.0)
-            return float(comp.band_bottleneck((f, []), values[lo], values[hi]))
+            return float(comp.band_bottleneck((f, []), values[lo], values[hi],
+                                              not_reached.get(float(values[hi]))))
         mid = lo + step if 0 < step < hi - lo else (lo + hi) // 2
         if reaches(values[mid]):
             lo, step = mid, 2 * step
@@ -295,6 +298,13 @@ def _known_in_pocket(ff: np.ndarray, g: Grid, certain: np.ndarray, blo, bhi, k: 
     return np.isin(flab, keys) if keys.size else None
 
 
+def _masked_max(values: np.ndarray, mask: np.ndarray) -> np.float32 | float:
+    """The largest value at the masked nodes (their own dtype), ``-inf`` if none."""
+    if not mask.any():
+        return -math.inf
+    return np.max(values, where=mask, initial=-np.inf)
+
+
 def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndarray,
                necks: list, g_field: Field, f_field: Field, k: int, escape_hi: float, fp: float,
                max_nodes: int = 2_000_000, cache: dict | None = None) -> dict:
@@ -318,7 +328,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         cache: a dict shared by the calls for the fields of one pocket (the same
             ``zone``, ``certain``, ``f_field`` and ``escape_hi``): ``f`` on a pocket
             box and its nodes known in ``Q`` are kept for the next call, which
-            often lays the same box (the last box only).
+            often lays the same box (the last box only); and ``f``'s largest value on
+            each neck's certain and zone nodes.
 
     Returns:
         ``{"lo", "hi", "boxes", "nodes", "k", "witness"}`` with ``lo <= sup_Q g <= hi``:
@@ -338,7 +349,12 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         witness = coarse.point(idx)
     else:
         lo = -math.inf
-    for grid, f_n, _, c_n in necks:  # certain neck nodes where g (<= f) could raise lo
+    if "necks" not in cache:  # f's largest value on each neck's certain and zone nodes
+        cache["necks"] = [(_masked_max(f_n, c_n), _masked_max(f_n, z_n)) for _, f_n, z_n, c_n in necks]
+    tops = cache["necks"]
+    for (grid, f_n, _, c_n), (c_top, _) in zip(necks, tops):  # certain neck nodes where g (<= f) could raise lo
+        if not c_top > lo:  # no node with f > lo (the comparison of the nodes' own)
+            continue
         sel = c_n & (f_n > lo)
         if sel.any():
             m, j = g_field.max_at_nodes(grid.axes(), sel, lo)
@@ -368,7 +384,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         axes = g.axes()
         key = (tuple(int(v) for v in blo), tuple(int(v) for v in bhi), k)
         if key not in cache:  # f and the nodes known in Q depend only on the box
-            cache.clear()
+            for old in [key for key in cache if key != "necks"]:
+                del cache[old]
             ff = f_field.evaluate(axes)
             cache[key] = (ff, _known_in_pocket(ff, g, certain, blo, bhi, k, escape_hi, fp))
         ff, in_q = cache[key]
@@ -389,7 +406,9 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     rest = zone & ~inside
     if rest.any():
         hi = max(hi, float(g_c[rest].max()) + bH + fp)
-    for grid, f_n, z_n, _ in necks:  # g <= f; evaluate g only where f could raise hi
+    for (grid, f_n, z_n, _), (_, z_top) in zip(necks, tops):  # g <= f; evaluate g only where f could raise hi
+        if not z_top + np.float32(grid.cover + fp) > hi:  # float32 sums are monotone: none would
+            continue
         sel = z_n & (f_n + np.float32(grid.cover + fp) > hi)
         if sel.any():  # the maximum matters only if it raises hi
             m, _ = g_field.max_at_nodes(grid.axes(), sel, hi - grid.cover - fp)
