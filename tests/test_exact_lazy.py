@@ -15,8 +15,9 @@ import pytest
 
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics.exact.composite import Composite
+from cagegrasp.kinematics.exact.core import _LazyCoarse
 from cagegrasp.kinematics.exact.distance import TILE, hand_bodies
-from cagegrasp.kinematics.exact.escape import escape_value, neck_boxes
+from cagegrasp.kinematics.exact.escape import escape_value, line_level, neck_boxes
 from cagegrasp.kinematics.exact.grid import Grid
 from cagegrasp.kinematics.exact.hand import hand_problem
 from cagegrasp.tolerances import FP_SLACK
@@ -52,7 +53,7 @@ def test_tiles_left_out_then_filled_are_the_pointwise_field():
 
 @pytest.fixture(scope="module")
 def cage():
-    """A hand cage's coarse grid, field, seeds, anchor, e* and a neck box laid at k = 5."""
+    """A hand cage's coarse grid, field, seeds, anchor, e* and a neck box laid at k = 4."""
     p = hand_problem(load_design("maeda2012"), 0.0, 45.0, 20.0)
     H = 3.0
     lower = np.asarray(p.lower) - H * np.asarray(p.margin_low)
@@ -63,36 +64,89 @@ def cage():
     seeds_c = p.seeds(coarse, f_c)
     e = escape_value(f_c, seeds_c, a)
     raw = neck_boxes(f_c, seeds_c, a, e - 2.0 * H, e + 0.6 * H, margin=2)
-    boxes = [(lo, hi, 5) for lo, hi, _ in raw[:1]]
+    boxes = [(lo, hi, 4) for lo, hi, _ in raw[:1]]
     return p, coarse, f_c, seeds_c, a, e, boxes
 
 
-def _composite(cage, lazy: bool, floors=None):
-    p, coarse, f_c, seeds_c, a, _, boxes = cage
-    tiling = (lambda ax: p.rigid.tiling(ax, np.float32)) if lazy else None
+def _tight(tiles):
+    """A Tiling whose bounds are its tiles' own largest values: the worst case for the guards."""
+    full = np.full([b * TILE for b in tiles.nb], -np.inf)
+    n0, n1, n2 = tiles.n
+    full[:n0, :n1, :n2] = tiles.values()
+    nb = tiles.nb
+    tiles.upper = full.reshape(nb[0], TILE, nb[1], TILE, nb[2], TILE).max(axis=(1, 3, 5)).ravel()
+    return tiles
+
+
+def _near_seeds(rule):
+    """A seed rule that also depends on the field near the bodies (0 < f < 3 mm)."""
+    return lambda grid, f: rule(grid, f) | ((f > 0.0) & (f < 3.0))
+
+
+def _composite(cage, lazy: bool, floors=None, lazy_boxes: bool = True, tight: bool = False):
+    """The cage's composite: boxes and coarse field whole, or lazy (the coarse field
+    first down to a_H + b_H + H below its line level, as the check lays it). ``tight``:
+    exact tile bounds and seeds near the bodies (where tiles are left out)."""
+    p, coarse, f_c, seeds_c, a, e, boxes = cage
+    rule = _near_seeds(p.seeds) if tight else p.seeds
+    seeds_c = rule(coarse, f_c)
+    tiling, lazy_c = None, None
+    if lazy:
+        make = _tight if tight else (lambda t: t)
+        if lazy_boxes:
+            tiling = lambda ax: make(p.rigid.tiling(ax, np.float32))  # noqa: E731
+        lazy_c = _LazyCoarse(make(p.rigid.tiling(coarse.axes(), np.float32)), coarse, rule, a,
+                             coarse.edge_loss + coarse.cover + coarse.h)
+        assert lazy_c.todo.mean() > 0.3
+        assert not tight or not np.array_equal(lazy_c.seeds, seeds_c)  # seeds among the tiles left out
+        f_c, seeds_c = lazy_c.f, lazy_c.seeds
     return Composite(coarse, f_c, seeds_c, boxes, lambda ax: p.rigid.evaluate(ax, np.float32),
-                     p.seeds, a, FP_SLACK["float32"], tiling=tiling, floors=floors)
+                     rule, a, FP_SLACK["float32"], tiling=tiling, floors=floors, coarse_tiles=lazy_c)
 
 
-def test_lazy_boxes_answer_as_whole_boxes(cage):
+def test_lazy_coarse_field_is_the_field_where_asked(cage):
+    """_LazyCoarse: the field on the evaluated tiles, -inf only where it lies below the level
+    prepared; the same line level and seeds there; prepare(-inf) gives the whole field."""
+    p, coarse, f_c, seeds_c, a, e, _ = cage
+    line = line_level(f_c, seeds_c, a)
+    assert line is not None and line <= e
+    for margin in (0.5, 4.0):
+        lazy = _LazyCoarse(p.rigid.tiling(coarse.axes(), np.float32), coarse, p.seeds, a, margin)
+        out = np.isneginf(lazy.f)
+        assert 0.2 < out.mean() < 0.9
+        assert np.array_equal(lazy.f[~out], f_c[~out]) and np.all(f_c[out] < line - margin)
+        assert np.all(f_c[out] <= lazy.floor()) and lazy.floor() < line - margin
+        assert np.array_equal(lazy.seeds[~out], seeds_c[~out])
+        assert line_level(lazy.f, lazy.seeds, a) == line
+        assert escape_value(lazy.f, lazy.seeds, a) == e
+        assert lazy.prepare(-math.inf) and not lazy.prepare(-math.inf)
+        assert np.array_equal(lazy.f, f_c) and np.array_equal(lazy.seeds, seeds_c)
+
+
+@pytest.mark.parametrize("lazy_boxes, tight", [(True, False), (True, True), (False, True)])
+def test_lazy_boxes_answer_as_whole_boxes(cage, lazy_boxes, tight):
     """Connectivity, components and both bottlenecks of a lazy composite equal the whole one's.
 
     Levels at and above the first floors (answered without evaluating more), then
     lower ones (each evaluates the tiles it needs first), both sides, in an order
-    that goes down and up again.
+    that goes down and up again; lazy boxes and coarse field, or the coarse field alone;
+    the tiles' own bounds, or their exact largest values with seeds where tiles are left out.
     """
     e = cage[5]
-    whole = _composite(cage, lazy=False)
+    whole = _composite(cage, lazy=False, tight=tight)
     assert whole.boxes and whole.boxes[0]["grid"].size > 20_000
     floors = {"lower": e - 0.3, "upper": e + 0.2}
-    lazy = _composite(cage, lazy=True, floors=floors)
-    todo0 = lazy.boxes[0]["lazy"]["todo"].copy()
-    assert 0.2 < todo0.mean() < 0.95  # the test covers tiles left out and tiles evaluated
+    lazy = _composite(cage, lazy=True, floors=floors, lazy_boxes=lazy_boxes, tight=tight)
+    assert (lazy.boxes[0]["lazy"] is not None) == lazy_boxes
+    todo0 = lazy.boxes[0]["lazy"]["todo"].copy() if lazy_boxes else None
+    todo_c0 = lazy.coarse_tiles.todo.sum()
+    assert not lazy_boxes or 0.2 < todo0.mean() < 0.95  # tiles left out and tiles evaluated
     w_whole = {side: whole.weights(side) for side in ("lower", "upper")}
     w_lazy = {side: lazy.weights(side) for side in ("lower", "upper")}
     for side in ("lower", "upper"):
         assert w_lazy[side].floor < floors[side]  # every tile that could reach the floor is evaluated
-    levels = [e + 0.8, e + 0.2, e - 0.3, e + 0.05, e - 1.0, e + 0.4, e - 2.5, e - 0.6]
+    levels = [e + 0.8, e + 0.2, e - 0.3, e + 0.05, e - 1.0, e + 0.4, e - 2.5, e - 0.6, e - 6.0, e + 0.1,
+              e - 12.0, e - 30.0]
     for t in levels:
         for side in ("lower", "upper"):
             assert lazy.connected(w_lazy[side], t) == whole.connected(w_whole[side], t), (side, t)
@@ -101,8 +155,11 @@ def test_lazy_boxes_answer_as_whole_boxes(cage):
                 want = whole.component(w_whole[side], t, strict=strict)
                 assert np.array_equal(got[0], want[0])
                 assert all(np.array_equal(x, y) for x, y in zip(got[1], want[1]))
-    assert lazy.boxes[0]["lazy"]["todo"].sum() < todo0.sum()  # the low levels evaluated more
-    assert w_lazy["lower"].floor < e - 2.5 and w_lazy["upper"].floor < e - 2.5
+    assert not lazy_boxes or lazy.boxes[0]["lazy"]["todo"].sum() < todo0.sum()  # the low levels evaluated more
+    assert lazy.coarse_tiles.todo.sum() < todo_c0  # (the coarse field too)
+    assert w_lazy["lower"].floor < e - 30.0 and w_lazy["upper"].floor < e - 30.0
+    known = ~np.isneginf(lazy.f_c.ravel())  # the seeds of the tiles added, none elsewhere
+    assert np.array_equal(lazy._seed_flat_c, whole._seed_flat_c[known[whole._seed_flat_c]])
     # the weights made at first are exact above the floor they carry (rewritten when a
     # lower level was asked), and absent (-inf) or exact below it
     for side in ("lower", "upper"):
@@ -111,12 +168,13 @@ def test_lazy_boxes_answer_as_whole_boxes(cage):
         assert above.mean() > 0.2 and np.array_equal(got[above], want[above])
         assert np.all(np.isneginf(got[~above]) | (got[~above] == want[~above]))
     # fresh bisections (with guesses) give the same brackets; then the whole field
-    lazy2 = _composite(cage, lazy=True, floors=floors)
+    lazy2 = _composite(cage, lazy=True, floors=floors, lazy_boxes=lazy_boxes, tight=tight)
     for side in ("lower", "upper"):
         got = lazy2.bottleneck(side, e - 6.0, e + 6.0, 1e-3, guess=(e - 0.1, 0.05))
         assert got == whole.bottleneck(side, e - 6.0, e + 6.0, 1e-3, guess=(e - 0.1, 0.05))
     lazy2.prepare("lower", -math.inf)
-    assert not lazy2.boxes[0]["lazy"]["todo"].any()
+    assert not (lazy_boxes and lazy2.boxes[0]["lazy"]["todo"].any()) and not np.isneginf(lazy2.f_c).any()
+    assert np.array_equal(lazy2.f_c, whole.f_c) and np.array_equal(lazy2.seeds_c, whole.seeds_c)
     assert np.array_equal(lazy2.boxes[0]["f"], whole.boxes[0]["f"])
     assert np.array_equal(lazy2.boxes[0]["seed_flat"], whole.boxes[0]["seed_flat"])
     assert lazy2.floor("upper") == -math.inf

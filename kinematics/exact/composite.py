@@ -92,12 +92,17 @@ class Composite:
         floors: ``{side: level}``: the levels of each side's weights below which
             no question is expected (only the tiles that could reach them are
             evaluated at first; a lower question evaluates more, see :meth:`prepare`).
+        coarse_tiles: the coarse field's lazy evaluation, if ``f_c`` is one (an
+            object with ``floor()``, a bound of the field at every node not yet
+            evaluated, and ``prepare(level)``, which evaluates every tile that could
+            reach ``level`` and updates ``f_c`` and ``seeds_c`` in place).
     """
 
     def __init__(self, coarse: Grid, f_c: np.ndarray, seeds_c: np.ndarray, boxes,
                  field: Callable, seeds: Callable, anchor, fp: float,
-                 tiling: Callable | None = None, floors: dict | None = None):
+                 tiling: Callable | None = None, floors: dict | None = None, coarse_tiles=None):
         self.coarse, self.f_c, self.seeds_c, self.fp = coarse, f_c, seeds_c, fp
+        self.coarse_tiles = coarse_tiles
         self.field, self.seeds_rule = field, seeds
         self.tiling = tiling
         self.floors = dict(floors or {})
@@ -176,14 +181,24 @@ class Composite:
         return upper + slack + 0.5 * h * math.sqrt(self.coarse.dim) + self.fp
 
     def floor(self, side: str) -> float:
-        """The level above which every box's weights of ``side`` are exact: the largest
+        """The level above which every grid's weights of ``side`` are exact: the largest
         bound (:meth:`_tile_bound`) of a tile not yet evaluated, ``-inf`` if none."""
         out = -math.inf
+        if self.coarse_tiles is not None:
+            out = self._coarse_bound(self.coarse_tiles.floor(), side)
         for box in self.boxes:
             lazy = box["lazy"]
             if lazy is not None and lazy["todo"].any():
                 out = max(out, float(lazy["bounds"][side][lazy["todo"]].max()))
         return out
+
+    def _coarse_bound(self, bound: float, side: str) -> float:
+        """A bound of the coarse weights of ``side`` where the field is at most ``bound``
+        (``bound`` carries the float32 allowances, as :meth:`_tile_bound`'s)."""
+        H = self.coarse.h
+        if side == "lower":
+            return bound - 0.5 * H
+        return bound + 0.5 * H * math.sqrt(self.coarse.dim) + self.fp
 
     def prepare(self, side: str, t: float) -> None:
         """Evaluate every tile whose weights of ``side`` could reach ``t``.
@@ -193,6 +208,12 @@ class Composite:
         which lie below ``t``. So the answers are those of the whole field.
         """
         self.floors[side] = min(self.floors.get(side, math.inf), t)
+        if self.coarse_tiles is not None:  # the coarse tiles with _coarse_bound(bound) >= t
+            H = self.coarse.h
+            level = (t + 0.5 * H if side == "lower"
+                     else t - 0.5 * H * math.sqrt(self.coarse.dim) - self.fp)
+            if self.coarse_tiles.prepare(level):
+                self._seed_flat_c = np.flatnonzero(self.seeds_c & self._exterior)
         for box in self.boxes:
             lazy = box["lazy"]
             if lazy is None:
@@ -207,14 +228,21 @@ class Composite:
         """Make ``weights`` exact at the level ``t``: evaluate the tiles it needs, rewrite them."""
         floor = getattr(weights, "floor", None)
         if floor is None:
-            if any(box["lazy"] is not None and box["lazy"]["todo"].any() for box in self.boxes):
+            if self.coarse_tiles is not None or any(box["lazy"] is not None and box["lazy"]["todo"].any()
+                                                    for box in self.boxes):
                 raise RuntimeError("the weights of a lazily evaluated composite come from Composite.weights")
             return
         if t > floor:
             return
         self.prepare(weights.side, t)
+        H, d, fp = self.coarse.h, self.coarse.dim, self.fp
+        wc = weights[0]
+        if weights.side == "lower":  # as :meth:`weights` makes them
+            np.subtract(self.f_c, np.float32(0.5 * H + fp), out=wc)
+        else:
+            np.add(self.f_c, np.float32(0.5 * H * math.sqrt(d) + fp), out=wc)
         for box, w in zip(self.boxes, weights[1]):
-            self._box_weights(box, weights.side, weights[0], w)
+            self._box_weights(box, weights.side, wc, w)
         weights.floor = self.floor(weights.side)
 
     def refine_box(self, b: int, k: int) -> None:
@@ -428,7 +456,7 @@ class Composite:
         self.last_probe = probe
         return lo, hi
 
-    def band_bottleneck(self, weights: Weights, lo: float, hi: float, labels=None) -> float:
+    def band_bottleneck(self, weights: Weights, lo: float, hi: float, labels: tuple | None = None) -> float:
         """The anchor's bottleneck value for ``weights`` if it lies in ``[lo, hi)``.
 
         Exact (one of the weights) when the anchor is connected at ``lo`` and not at

@@ -45,8 +45,8 @@ import numpy as np
 
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.budget import Budget, Tracker
-from cagegrasp.kinematics.exact.composite import Composite
-from cagegrasp.kinematics.exact.escape import escape_value, neck_boxes, pocket_sup
+from cagegrasp.kinematics.exact.composite import LAZY_SLACK, Composite
+from cagegrasp.kinematics.exact.escape import escape_value, line_level, neck_boxes, pocket_sup
 from cagegrasp.kinematics.exact.grid import Grid, bounding_box, subtract_box
 from cagegrasp.tolerances import (
     BISECT_EPS,
@@ -195,10 +195,15 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
         raise tracker.refuse()
     tracker.lay(base, coarse.size)
     a = tuple(int(i) for i in np.rint((np.asarray(p.anchor) - coarse.origin) / H))
-    f_c = p.rigid.evaluate(coarse.axes(), p.dtype)
-    seeds_c = p.seeds(coarse, f_c)
-    e_star = escape_value(f_c, seeds_c, a)  # the escape field at the anchor
     aH, bH = coarse.edge_loss, coarse.cover
+    tiles = p.rigid.tiling(coarse.axes(), p.dtype) if method == "refined" and hasattr(p.rigid, "tiling") else None
+    if tiles is None:
+        f_c, lazy_c = p.rigid.evaluate(coarse.axes(), p.dtype), None
+        seeds_c = p.seeds(coarse, f_c)
+    else:  # the levels asked are at least the line level less aH + bH + H (_LazyCoarse)
+        lazy_c = _LazyCoarse(tiles, coarse, p.seeds, a, aH + bH + H)
+        f_c, seeds_c = lazy_c.f, lazy_c.seeds
+    e_star = escape_value(f_c, seeds_c, a)  # the escape field at the anchor
     kmax = max(1, math.ceil(H / hE - INDEX_ROUND))
     comp, L, U = None, -math.inf, math.inf
     bands = [(aH + 0.1 * H, 1), (aH + bH + 0.25 * H, 2)]  # above e*, and the boxes' margin
@@ -213,7 +218,7 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
         held = base + (comp.n_fine if comp is not None else 0)
         c2, L2, U2 = _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp,
                                      t_lo, e_star + up, margin, tracker, held,
-                                     first if i == 0 else None)
+                                     first if i == 0 else None, lazy_c)
         if U2 - L2 < U - L:
             comp, L, U = c2, L2, U2
         if kmax == 1 or 0.5 * (U - L) <= SAFETY * tol:
@@ -251,11 +256,12 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
 
 
 def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo, t_hi, margin,
-                    tracker: Tracker, held: int, raw=None):
+                    tracker: Tracker, held: int, raw=None, lazy_c=None):
     """``(composite, L, U)`` with neck boxes for the band ``[t_lo, t_hi)`` (``L <= E <= U``).
 
     ``held``: nodes alive besides this composite's boxes (the budget's share);
-    ``raw``: :func:`neck_boxes` of the band with ``margin``, if already found.
+    ``raw``: :func:`neck_boxes` of the band with ``margin``, if already found;
+    ``lazy_c``: the coarse field's :class:`_LazyCoarse`, if it is one.
     """
     d, H = coarse.dim, coarse.h
     aH, bH = coarse.edge_loss, coarse.cover
@@ -277,7 +283,8 @@ def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo,
     tiling = (lambda ax: p.rigid.tiling(ax, p.dtype)) if hasattr(p.rigid, "tiling") else None
     comp = Composite(coarse, f_c, seeds_c, boxes, lambda ax: p.rigid.evaluate(ax, p.dtype),
                      p.seeds, a, fp, tiling=tiling,
-                     floors={"lower": e_star - 0.5 * h - LAZY_BELOW * s, "upper": math.inf})
+                     floors={"lower": e_star - 0.5 * h - LAZY_BELOW * s, "upper": math.inf},
+                     coarse_tiles=lazy_c)
     tracker.lay(held + comp.n_fine, comp.n_fine)
     if not boxes:  # one grid: BN(w-) = e* - H/2, BN(w+) = e* + b; U just above it
         return comp, e_star - aH - fp, e_star + bH + fp + OPEN_END
@@ -309,6 +316,48 @@ def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo,
         w_up = comp.weights("upper")
         t_conn, U = comp.bottleneck("upper", L, U, BISECT_EPS, w_up)
     return comp, L, U
+
+
+class _LazyCoarse:
+    """The coarse field evaluated by tiles, first where the anchor's grid lines run (mm).
+
+    :func:`escape_value` starts from the line level ``l`` (its :func:`line_level`:
+    the anchor reaches a seed along a grid line at that level, so ``e* >= l``) and
+    asks only levels at or above it; the later questions (the neck boxes from
+    ``e* - a_H - b_H - H/4``; the composite's ``w- = f - a_H`` from at least
+    ``e* - a_H - b_H - H``, its ``w+ = f + b_H`` near ``e*``) ask levels that only nodes
+    with ``f >= l - margin`` reach, for ``margin = a_H + b_H + H``. So the tiles of
+    the grid lines are evaluated first
+    (``l`` is then that of the whole field: the nodes of its line and their seeds are
+    all known, and elsewhere a tile left out only lowers a line's level), then every
+    tile whose bound reaches ``l - margin``. A tile left out holds ``-inf``: its nodes
+    are in no set asked, as with their values. A lower question evaluates what it
+    needs first (:meth:`Composite.prepare`), so every answer is the whole field's.
+    """
+
+    def __init__(self, tiles, grid: Grid, seeds_rule: Callable, anchor: tuple[int, ...], margin: float):
+        self.tiles, self.grid, self.rule = tiles, grid, seeds_rule
+        self.bound = tiles.upper + LAZY_SLACK * FP_SLACK["float32"]  # every float32 value of a tile is below
+        self.todo = np.ones(tiles.count, bool)
+        self.todo[tiles.on_lines(anchor)] = False
+        self.f = tiles.values(skip=self.todo)
+        self.seeds = np.array(seeds_rule(grid, self.f))
+        line = line_level(self.f, self.seeds, anchor)
+        self.prepare(-math.inf if line is None else float(line) - margin)
+
+    def floor(self) -> float:
+        """A bound of the field at every node not yet evaluated (``-inf`` if none)."""
+        return float(self.bound[self.todo].max()) if self.todo.any() else -math.inf
+
+    def prepare(self, level: float) -> bool:
+        """Evaluate every tile whose bound reaches ``level``; whether any was."""
+        need = self.todo & (self.bound >= level)
+        if not need.any():
+            return False
+        self.tiles.fill(self.f, np.flatnonzero(need))
+        self.todo &= ~need
+        self.seeds[...] = self.rule(self.grid, self.f)
+        return True
 
 
 def _over_zone(g_field, f_c: np.ndarray, axes, zone: np.ndarray) -> np.ndarray:

@@ -77,7 +77,7 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
     bisection over the sorted distinct values of ``f`` finds it exactly: about
     ``log2(nodes)`` labellings instead of sorting and flooding the whole grid.
     With no seed it is the lowest value, as the reconstruction gives. The search
-    starts at a level known to be reached (:func:`_line_level`) and moves up by
+    starts at a level known to be reached (:func:`line_level`) and moves up by
     doubling steps of ESCAPE_BAND values until one is not reached. Once the
     values left are at most ESCAPE_BAND, the largest one reached is found in one
     pass on the band graph of the nodes between them
@@ -96,7 +96,7 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
         return False
 
     lo, hi = 0, values.size  # reaches(values[lo]) unless there is no seed; not values[hi]
-    line = _line_level(f, seeds, index)
+    line = line_level(f, seeds, index)
     step = 0  # > 0: moving up from a level reached along a grid line
     if line is not None:  # reached: the nodes of that line
         lo, step = int(np.searchsorted(values, line)), ESCAPE_BAND
@@ -114,7 +114,7 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
     return float(values[lo])
 
 
-def _line_level(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> float | None:
+def line_level(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> float | None:
     """A level at which ``index`` reaches a seed along one grid line (the highest such), or None.
 
     Along each axis, both ways, the nodes from ``index`` to the first seed are a
