@@ -328,6 +328,7 @@ class Composite:
         if within is not None:
             okc &= within[0]
         lab_c, n = self._label(okc, within is not None)
+        n_c = n
         labs, rows, cols, seeds = [], [], [], [lab_c.ravel()[self._seed_flat_c]]
         for b, (w, box) in enumerate(zip(wf, self.boxes)):
             okf = np.greater(w, t) if strict else np.greater_equal(w, t)
@@ -337,10 +338,9 @@ class Composite:
                 okf &= within[1][b]
             lab, m = self._label(okf, within is not None)
             ci, fi = box["pairs"]
-            a, c = np.take(lab_c.ravel(), ci), np.take(lab.ravel(), fi)
-            keep = (a > 0) & (c > 0)
-            rows.append(a[keep])
-            cols.append(c[keep] + n)
+            a, c = _label_pairs(np.take(lab_c.ravel(), ci), np.take(lab.ravel(), fi), n_c, m)
+            rows.append(a)
+            cols.append(c + n)
             box_seeds = lab.ravel()[box["seed_flat"]]
             seeds.append(box_seeds[box_seeds > 0] + n)
             labs.append((lab, n))
@@ -474,6 +474,27 @@ class Composite:
     def limiting_boxes(self, weights: Weights, t: float) -> list[int]:
         """The boxes that every connection at level ``t`` passes through."""
         return [b for b in range(len(self.boxes)) if not self.connected(weights, t, blocked=b)]
+
+
+#: :func:`_label_pairs` tabulates the label pairs while the table has at most this many cells.
+PAIR_TABLE = 1 << 22
+
+
+def _label_pairs(a: np.ndarray, c: np.ndarray, na: int, nc: int) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct pairs ``(a, c)`` with both labels in the sets (``> 0``; ``a <= na``, ``c <= nc``).
+
+    An interface joins the same two components through many node pairs; the
+    components of the label graph need each edge once. Tabulated (a flag per
+    pair of labels) when the table is small, else every pair is kept.
+    """
+    keep = (a > 0) & (c > 0)
+    a, c = a[keep], c[keep]
+    if (na + 1) * (nc + 1) > PAIR_TABLE:
+        return a, c
+    seen = np.zeros((na + 1) * (nc + 1), bool)
+    seen[a.astype(np.int64) * (nc + 1) + c] = True
+    key = np.flatnonzero(seen)
+    return key // (nc + 1), key % (nc + 1)
 
 
 def _local(good: np.ndarray, lab: np.ndarray, offset: int) -> np.ndarray:
