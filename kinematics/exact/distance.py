@@ -51,6 +51,7 @@ TILED_MIN = 20_000  #: grids of at least this many nodes are evaluated by tiles
 TILE = 8  #: grid nodes per axis in one tile of :meth:`BodySet.evaluate` (for culling)
 TILE_BATCH = 128  #: tiles evaluated in one call (bounds the temporaries: 65,536 nodes)
 MAX_BLOCK = 12  #: grid nodes per axis of the blocks of :meth:`BodySet.max_at_nodes`
+ROTATION_ZERO = 1e-12  #: a rotation entry this small is skipped (< 1e-9 mm)  # tol-ok: a rounding zero
 
 
 @dataclass(frozen=True)
@@ -120,7 +121,7 @@ class Primitive:
             acc = None
             for j in range(3):
                 rji = self.rotation[j, i]
-                if abs(rji) > 1e-12:  # tol-ok: a rounding zero of a rotation, skipped (< 1e-9 mm)
+                if abs(rji) > ROTATION_ZERO:  # a rounding zero of a rotation, skipped
                     acc = dtype(rji) * d[j] if acc is None else _add(acc, dtype(rji) * d[j])
             u.append(acc)  # a rotation's column is never all zero
         if self.kind == "box":
@@ -175,6 +176,7 @@ class BodySet:
     _rotations: np.ndarray = field(init=False, repr=False, compare=False)
     _halves: np.ndarray = field(init=False, repr=False, compare=False)
     _boxes: np.ndarray = field(init=False, repr=False, compare=False)
+    _rotations_kept: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "_centres", np.array([p.centre for p in self.primitives]))
@@ -182,6 +184,9 @@ class BodySet:
         object.__setattr__(self, "_rotations", np.array([p.rotation for p in self.primitives]))
         object.__setattr__(self, "_halves", np.array([p.half for p in self.primitives]))
         object.__setattr__(self, "_boxes", np.array([p.kind == "box" for p in self.primitives]))
+        # the rotations with the rounding zeros that signed_distance skips set to zero (_members)
+        object.__setattr__(self, "_rotations_kept", np.where(np.abs(self._rotations) > ROTATION_ZERO,
+                                                             self._rotations, 0.0))
 
     def distances_at(self, point: np.ndarray) -> np.ndarray:
         """Every member's signed distance at one point (3,) (mm, float64): the culling test."""
@@ -283,11 +288,46 @@ class BodySet:
         keep = np.nonzero(at_mid - rad <= float(at_mid.min()) + rad + slack)[0]
         shape = tuple(len(s) for s in sub)
         coords = [s.reshape([-1 if k == i else 1 for k in range(3)]) for i, s in enumerate(sub)]
+        return np.broadcast_to(self._members(keep, coords, dtype), shape)
+
+    def _members(self, keep: np.ndarray, coords: list[np.ndarray], dtype) -> np.ndarray:
+        """``min`` over the members ``keep`` of their :meth:`Primitive.signed_distance` at ``coords``.
+
+        All boxes in one pass and all cylinders in another, each member along a
+        leading axis: the same operations in the same order as the member's own
+        :meth:`Primitive.signed_distance`, so the same values (a rotation entry it
+        skips is zero here, and adding a zero product changes no sum but the sign
+        of a zero, which only enters through ``abs`` or a square). Fewer calls than
+        one per member, for blocks too small to hide a call's cost.
+        """
         best = None
-        for idx in keep:
-            sd = self.primitives[idx].signed_distance(coords, dtype)
+        for is_box in (True, False):
+            sel = keep[self._boxes[keep] == is_box]
+            if not sel.size:
+                continue
+            lead = (-1,) + (1,) * len(coords)
+            d = [np.asarray(x, dtype)[None] - self._centres[sel, j].astype(dtype).reshape(lead)
+                 for j, x in enumerate(coords)]
+            R = self._rotations_kept[sel].astype(dtype)
+            u = [(R[:, 0, i].reshape(lead) * d[0] + R[:, 1, i].reshape(lead) * d[1])
+                 + R[:, 2, i].reshape(lead) * d[2] for i in range(3)]
+            half = self._halves[sel].astype(dtype)
+            if is_box:
+                q = [np.abs(u[i]) - half[:, i].reshape(lead) for i in range(3)]
+            else:
+                q = [np.sqrt(u[0] * u[0] + u[1] * u[1]) - half[:, 0].reshape(lead),
+                     np.abs(u[2]) - half[:, 2].reshape(lead)]
+            out2 = None
+            for qi in q:
+                pos = np.maximum(qi, dtype(0))
+                pos = pos * pos
+                out2 = pos if out2 is None else out2 + pos
+            inner = q[0]
+            for qi in q[1:]:
+                inner = np.maximum(inner, qi)
+            sd = (np.sqrt(out2) + np.minimum(inner, dtype(0))).min(axis=0)
             best = sd if best is None else np.minimum(best, sd)
-        return np.broadcast_to(best, shape)
+        return best
 
     def at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray) -> np.ndarray:
         """The field (float64) at the nodes of the grid of ``axes`` where ``mask`` holds, C order.
@@ -323,22 +363,23 @@ class BodySet:
         box = bounding_box(mask)
         axes = [np.asarray(a, np.float64)[s] for a, s in zip(axes, box)]
         sub_mask = mask[box]
-        blocks, ends = [], []
-        for i0 in range(0, len(axes[0]), MAX_BLOCK):
-            for j0 in range(0, len(axes[1]), MAX_BLOCK):
-                for k0 in range(0, len(axes[2]), MAX_BLOCK):
-                    sl = (slice(i0, i0 + MAX_BLOCK), slice(j0, j0 + MAX_BLOCK), slice(k0, k0 + MAX_BLOCK))
-                    if not sub_mask[sl].any():
-                        continue
-                    sub = [a[t] for a, t in zip(axes, sl)]
-                    blocks.append((sl, sub))
-                    ends.append([[t[0] for t in sub], [t[-1] for t in sub]])
-        ends = np.array(ends, float).reshape(-1, 2, 3)
-        rad = 0.5 * np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
-        bounds = self.distances_at_many(0.5 * (ends[:, 0] + ends[:, 1])).min(axis=1) + rad
+        n = sub_mask.shape
+        nb = [-(-m // MAX_BLOCK) for m in n]
+        padded = np.zeros([b * MAX_BLOCK for b in nb], bool)
+        padded[:n[0], :n[1], :n[2]] = sub_mask
+        # the blocks holding a masked node, in C order, and their first and last coordinates
+        held = np.argwhere(padded.reshape(nb[0], MAX_BLOCK, nb[1], MAX_BLOCK, nb[2], MAX_BLOCK)
+                           .any(axis=(1, 3, 5)))
+        first = np.stack([a[i * MAX_BLOCK] for a, i in zip(axes, held.T)], axis=1)
+        last = np.stack([a[np.minimum(i * MAX_BLOCK + MAX_BLOCK - 1, m - 1)]
+                         for a, i, m in zip(axes, held.T, n)], axis=1)
+        rad = 0.5 * np.linalg.norm(last - first, axis=1)
+        bounds = self.distances_at_many(0.5 * (first + last)).min(axis=1) + rad
         best, where = -math.inf, None
         for b in np.argsort(-bounds, kind="stable"):
-            bound, (sl, sub) = float(bounds[b]), blocks[b]
+            bound = float(bounds[b])
+            sl = tuple(slice(int(i) * MAX_BLOCK, int(i) * MAX_BLOCK + MAX_BLOCK) for i in held[b])
+            sub = [a[t] for a, t in zip(axes, sl)]
             if bound + 2.0 * FP_SLACK["float32"] < max(best, floor):
                 break
             vals = np.where(sub_mask[sl], self._block(sub, np.float64), -math.inf)
