@@ -178,3 +178,30 @@ def test_lazy_boxes_answer_as_whole_boxes(cage, lazy_boxes, tight):
     assert np.array_equal(lazy2.boxes[0]["f"], whole.boxes[0]["f"])
     assert np.array_equal(lazy2.boxes[0]["seed_flat"], whole.boxes[0]["seed_flat"])
     assert lazy2.floor("upper") == -math.inf
+
+
+def test_members_in_one_pass_are_each_members_signed_distance():
+    """BodySet._members (all kept members at once) equals the minimum of each member's own
+    signed_distance, bit for bit, also with rotation entries that are rounding zeros."""
+    from cagegrasp.kinematics.exact.distance import BodySet, Primitive, cylinder
+    rng = np.random.default_rng(3)
+    prims = []
+    for i in range(8):
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        if i % 3 == 0:  # an axis-aligned rotation with rounding zeros (skipped by signed_distance)
+            q = np.eye(3)[rng.permutation(3)] + rng.choice([0.0, 1e-13, -1e-13], (3, 3))
+        kind = "box" if i % 2 else "cylinder"
+        half = rng.uniform(2.0, 9.0, 3)
+        if kind == "cylinder":
+            half[1] = half[0]
+        prims.append(Primitive(kind, rng.uniform(-10.0, 10.0, 3), q, half))
+    prims.append(cylinder([1.0, 2.0, -3.0], [0.0, 0.0, 1.0], 30.0, 1.5, "palm"))
+    body = BodySet(tuple(prims))
+    for dtype in (np.float32, np.float64):
+        for shape in ((7, 5, 9), (1, 12, 3), (24, 24, 24)):
+            axes = [rng.uniform(-20.0, 0.0) + rng.uniform(0.2, 1.5) * np.arange(n) for n in shape]
+            coords = [a.reshape([-1 if k == i else 1 for k in range(3)]) for i, a in enumerate(axes)]
+            for keep in (np.arange(len(prims)), np.sort(rng.choice(len(prims), 4, replace=False))):
+                want = np.min([prims[i].signed_distance(coords, dtype) for i in keep], axis=0)
+                got = body._members(keep, coords, dtype)
+                assert got.dtype == dtype and np.array_equal(got, want)
