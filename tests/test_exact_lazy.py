@@ -205,3 +205,7 @@ def test_members_in_one_pass_are_each_members_signed_distance():
                 want = np.min([prims[i].signed_distance(coords, dtype) for i in keep], axis=0)
                 got = body._members(keep, coords, dtype)
                 assert got.dtype == dtype and np.array_equal(got, want)
+                # at nodes given one by one (index arrays), as max_at_nodes asks
+                idx = np.nonzero(rng.random(shape) < 0.3)
+                pts = [a[i] for a, i in zip(axes, idx)]
+                assert np.array_equal(body._members(keep, pts, dtype), want[idx])

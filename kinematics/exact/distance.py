@@ -279,13 +279,16 @@ class BodySet:
                     out[sl] = self._block([a[t] for a, t in zip(axes, sl)], dtype)
         return out
 
-    def _block(self, sub, dtype):
+    def _block(self, sub, dtype, nodes: tuple[np.ndarray, ...] | None = None):
+        """The field on the block of axes ``sub``, or at its nodes ``nodes`` (index arrays) only."""
         lo = np.array([s[0] for s in sub])
         hi = np.array([s[-1] for s in sub])
         mid, rad = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
         at_mid = self.distances_at(mid)
         slack = 2.0 * FP_SLACK["float32"]
         keep = np.nonzero(at_mid - rad <= float(at_mid.min()) + rad + slack)[0]
+        if nodes is not None:  # the same coordinates, one by one
+            return self._members(keep, [s[i] for s, i in zip(sub, nodes)], dtype)
         shape = tuple(len(s) for s in sub)
         coords = [s.reshape([-1 if k == i else 1 for k in range(3)]) for i, s in enumerate(sub)]
         return np.broadcast_to(self._members(keep, coords, dtype), shape)
@@ -305,7 +308,7 @@ class BodySet:
             sel = keep[self._boxes[keep] == is_box]
             if not sel.size:
                 continue
-            lead = (-1,) + (1,) * len(coords)
+            lead = (-1,) + (1,) * max(np.ndim(x) for x in coords)
             d = [np.asarray(x, dtype)[None] - self._centres[sel, j].astype(dtype).reshape(lead)
                  for j, x in enumerate(coords)]
             R = self._rotations_kept[sel].astype(dtype)
@@ -382,11 +385,12 @@ class BodySet:
             sub = [a[t] for a, t in zip(axes, sl)]
             if bound + 2.0 * FP_SLACK["float32"] < max(best, floor):
                 break
-            vals = np.where(sub_mask[sl], self._block(sub, np.float64), -math.inf)
-            m = float(vals.max())
+            held_nodes = np.nonzero(sub_mask[sl])  # C order
+            vals = self._block(sub, np.float64, held_nodes)  # the masked nodes only
+            j = int(np.argmax(vals))
+            m = float(vals[j])
             if m > best or (m == best and m > -math.inf):
-                j = np.unravel_index(int(np.argmax(vals)), vals.shape)
-                at = tuple(int(t.start + jj + b.start) for t, jj, b in zip(sl, j, box))
+                at = tuple(int(t.start + i[j] + b.start) for t, i, b in zip(sl, held_nodes, box))
                 if m > best or at < where:  # a tie: the first in C order
                     best, where = m, at
         return best, where
