@@ -209,3 +209,28 @@ def test_members_in_one_pass_are_each_members_signed_distance():
                 idx = np.nonzero(rng.random(shape) < 0.3)
                 pts = [a[i] for a, i in zip(axes, idx)]
                 assert np.array_equal(body._members(keep, pts, dtype), want[idx])
+
+
+def test_argmax_points_is_the_first_largest_value():
+    """BodySet.argmax_points equals np.argmax of the unculled pointwise field (ties: the first)."""
+    bodies = hand_bodies(load_design("maeda2012"), 5.0, 40.0, 12.0)
+    rng = np.random.default_rng(9)
+    z = np.linspace(0.0, 120.0, 6001)
+    lines = [np.stack([0 * z, 0 * z, z], axis=1),  # the anchor's axis scan
+             np.stack([0 * z - 20.0, 0 * z + 3.0, z], axis=1)]
+    cloud = rng.uniform([-60.0, 0.0, -5.0], [0.0, 50.0, 120.0], (3000, 3))
+    tie = cloud.copy()
+    best = int(np.argmax(bodies.rigid.at_points(tie)))
+    tie[2500] = tie[best]  # the same point twice: the first one wins
+    tie[7] = tie[best]
+    # a tie across runs: the first run is tight about the best point, the second (visited
+    # first: its bound is higher) spread wide around the same point
+    top = cloud[best]
+    vals = bodies.rigid.at_points(cloud)
+    tight = np.repeat(top[None], 64, axis=0)
+    wide = np.concatenate([top[None], cloud[vals < vals[best] - 1.0][:63]])
+    two = np.concatenate([tight, wide])
+    assert int(np.argmax(bodies.rigid.at_points(two))) == 0
+    for pts in lines + [cloud, tie, cloud[:1], cloud[:65], two]:
+        for body in (bodies.rigid, bodies.soft):
+            assert body.argmax_points(pts) == int(np.argmax(body.at_points(pts)))

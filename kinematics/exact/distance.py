@@ -421,6 +421,39 @@ class BodySet:
                 out[sel] = np.minimum(out[sel], prim.signed_distance(coords, dtype))
         return out
 
+    def argmax_points(self, points: np.ndarray) -> int:
+        """``np.argmax`` of :meth:`at_points` (float64): the first point where the field is largest.
+
+        The points are taken in runs of POINT_RUN, as by :meth:`at_points_culled`;
+        over a run of centre ``m`` and radius ``rho`` the field is at most
+        ``min_i sd_i(m) + rho``, so the runs are evaluated from the largest such
+        bound down until a bound is below the best value found (by FP_SLACK's
+        float32 allowance, far above float64 rounding): no later run can reach it.
+        Each value is the one :meth:`at_points` gives (:meth:`_members`).
+        """
+        pts = np.asarray(points, np.float64)
+        n = len(pts)
+        runs = -(-n // POINT_RUN)
+        starts = np.arange(runs) * POINT_RUN
+        owner = np.arange(n) // POINT_RUN
+        centre = np.add.reduceat(pts, starts, axis=0) / np.diff(np.append(starts, n))[:, None]
+        rad = np.zeros(runs)
+        np.maximum.at(rad, owner, np.linalg.norm(pts - centre[owner], axis=1))
+        d = self.distances_at_many(centre)
+        least = d.min(axis=1)
+        keep = d - rad[:, None] <= (least + rad)[:, None] + 2.0 * FP_SLACK["float32"]
+        bound = least + rad
+        best, where = -math.inf, None
+        for r in np.argsort(-bound, kind="stable"):
+            if bound[r] + 2.0 * FP_SLACK["float32"] < best:
+                break
+            run = pts[starts[r]:starts[r] + POINT_RUN]
+            vals = self._members(np.flatnonzero(keep[r]), [run[:, j] for j in range(3)], np.float64)
+            j = int(np.argmax(vals))
+            if vals[j] > best or (vals[j] == best and starts[r] + j < where):
+                best, where = float(vals[j]), int(starts[r] + j)
+        return where
+
     def at_points(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
         """The field at an array of points ``(n, 3)`` (mm), no culling."""
         pts = np.asarray(points, np.float64)

@@ -166,8 +166,7 @@ def hand_problem(design: HandDesign, q1_deg: float, q2_deg: float, foam: float |
     z_floor = min(0.0, z_min)
     n = max(2, int(math.ceil(h_open / AXIS_STEP)) + 1)
     z = np.linspace(0.0, h_open, n)
-    f_axis = bodies.rigid.at_points_culled(np.stack([0 * z, 0 * z, z], axis=1))
-    anchor = np.array([0.0, 0.0, z[int(np.argmax(f_axis))]])
+    anchor = np.array([0.0, 0.0, z[bodies.rigid.argmax_points(np.stack([0 * z, 0 * z, z], axis=1))]])
 
     def seeds(grid, f):
         x, y, zz = grid.axes()
