@@ -507,9 +507,15 @@ class Tiling:
         """The tile that holds the node ``index``."""
         return int(np.ravel_multi_index(tuple(int(i) // TILE for i in index), self.nb))
 
-    def _tiles(self, which: np.ndarray) -> np.ndarray:
-        """The values ``(len(which), TILE, TILE, TILE)`` of the tiles ``which`` (flat, increasing)."""
-        out = np.full((len(which), TILE, TILE, TILE), np.inf, self.dtype)
+    def _tiles(self, which: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The values ``(len(which), TILE, TILE, TILE)`` of the tiles ``which`` (flat, increasing).
+
+        ``out``: ``(count, TILE, TILE, TILE)``, written at the rows ``which`` instead.
+        """
+        if out is None:
+            out, place = np.full((len(which), TILE, TILE, TILE), np.inf, self.dtype), None
+        else:
+            out[which], place = np.inf, which
         keep = self.keep[which]
         for i, prim in enumerate(self.body.primitives):
             at = np.flatnonzero(keep[:, i])
@@ -518,6 +524,8 @@ class Tiling:
                 ti, tj, tk = np.unravel_index(which[rows], self.nb)
                 coords = [self.tiles[0][ti][:, :, None, None], self.tiles[1][tj][:, None, :, None],
                           self.tiles[2][tk][:, None, None, :]]
+                if place is not None:
+                    rows = place[rows]
                 out[rows] = np.minimum(out[rows], prim.signed_distance(coords, self.dtype))
         return out
 
@@ -527,22 +535,21 @@ class Tiling:
         if skip is None:
             out = self._tiles(np.arange(self.count))
         else:
-            which = np.flatnonzero(~skip)
             out = np.full((self.count, TILE, TILE, TILE), -np.inf, self.dtype)
-            out[which] = self._tiles(which)
+            self._tiles(np.flatnonzero(~skip), out)
         full = out.reshape(nb[0], nb[1], nb[2], TILE, TILE, TILE).transpose(0, 3, 1, 4, 2, 5)
         return np.ascontiguousarray(full.reshape(nb[0] * TILE, nb[1] * TILE, nb[2] * TILE)[:n[0], :n[1], :n[2]])
 
     def at_nodes(self, flat: np.ndarray) -> np.ndarray:
         """The field at the grid's nodes ``flat`` (flat indices): the values :meth:`values` gives.
 
-        :meth:`BodySet.at_points_culled` of the same coordinates in the same dtype:
-        each member's signed distance is the same expression, and both cullings
-        keep the minimum.
+        :meth:`BodySet.at_points` of the same coordinates in the same dtype: every
+        member's signed distance by its own operations (:meth:`BodySet._members`),
+        their minimum.
         """
         idx = np.unravel_index(flat, self.n)
-        pts = np.stack([a[i] for a, i in zip(self.axes, idx)], axis=1)
-        return self.body.at_points_culled(pts, self.dtype)
+        members = np.arange(len(self.body.primitives))
+        return self.body._members(members, [a[i] for a, i in zip(self.axes, idx)], self.dtype)
 
     def fill(self, grid: np.ndarray, which: np.ndarray) -> None:
         """Evaluate the tiles ``which`` (flat, increasing) into ``grid`` (from :meth:`values`)."""
