@@ -209,6 +209,13 @@ def test_members_in_one_pass_are_each_members_signed_distance():
                 idx = np.nonzero(rng.random(shape) < 0.3)
                 pts = [a[i] for a, i in zip(axes, idx)]
                 assert np.array_equal(body._members(keep, pts, dtype), want[idx])
+    # a small grid by blocks: large blocks one member at a time, small ones all at once
+    hand = hand_bodies(load_design("maeda2012"), 0.0, 45.0, 20.0).soft
+    axes = [-40.0 + 0.3 * np.arange(30), 0.3 * np.arange(20), 30.0 + 0.3 * np.arange(27)]
+    pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+    for dtype in (np.float32, np.float64):
+        want = hand.at_points(pts, dtype).reshape(30, 20, 27)
+        assert np.array_equal(hand._evaluate_blocks(axes, dtype), want)
 
 
 def test_argmax_points_is_the_first_largest_value():

@@ -51,6 +51,7 @@ TILED_MIN = 20_000  #: grids of at least this many nodes are evaluated by tiles
 TILE = 8  #: grid nodes per axis in one tile of :meth:`BodySet.evaluate` (for culling)
 TILE_BATCH = 128  #: tiles evaluated in one call (bounds the temporaries: 65,536 nodes)
 MAX_BLOCK = 12  #: grid nodes per axis of the blocks of :meth:`BodySet.max_at_nodes`
+MEMBERS_AT_ONCE = 32_768  #: member-nodes a block evaluates in one :meth:`BodySet._members` call (else one per member)
 ROTATION_ZERO = 1e-12  #: a rotation entry this small is skipped (< 1e-9 mm)  # tol-ok: a rounding zero
 
 
@@ -291,7 +292,13 @@ class BodySet:
             return self._members(keep, [s[i] for s, i in zip(sub, nodes)], dtype)
         shape = tuple(len(s) for s in sub)
         coords = [s.reshape([-1 if k == i else 1 for k in range(3)]) for i, s in enumerate(sub)]
-        return np.broadcast_to(self._members(keep, coords, dtype), shape)
+        if math.prod(shape) * len(keep) <= MEMBERS_AT_ONCE:  # small: one call for all members
+            return np.broadcast_to(self._members(keep, coords, dtype), shape)
+        best = None
+        for idx in keep:
+            sd = self.primitives[idx].signed_distance(coords, dtype)
+            best = sd if best is None else np.minimum(best, sd)
+        return np.broadcast_to(best, shape)
 
     def _members(self, keep: np.ndarray, coords: list[np.ndarray], dtype) -> np.ndarray:
         """``min`` over the members ``keep`` of their :meth:`Primitive.signed_distance` at ``coords``.
