@@ -236,10 +236,12 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     necks = list(zip(comp.fine, comp.f_f, zone_f, certain_f))
     kS = max(1, math.ceil(2.0 * H / hS - INDEX_ROUND))  # half the needed spacing: boxes are small
     boxes_seen = {}  # the last pocket box's f, shared by the two suprema
+    if zone_c.any():
+        boxes_seen["zone_box"] = bounding_box(zone_c)
     for name, body in (("fit", p.fit), ("soft", p.soft)):
         tracker.clock()
         g_field = _Typed(body, p.dtype, p.rigid)
-        g_c = _over_zone(g_field, f_c, coarse.axes(), zone_c)
+        g_c = _over_zone(g_field, f_c, coarse.axes(), zone_c, boxes_seen.get("zone_box"))
         alive = base + comp.n_fine
         room = max(0, min(tracker.budget.live_nodes - alive,
                           tracker.budget.laid_nodes - tracker.laid))
@@ -360,8 +362,8 @@ class _LazyCoarse:
         return True
 
 
-def _over_zone(g_field, f_c: np.ndarray, axes, zone: np.ndarray) -> np.ndarray:
-    """``g`` on the coarse nodes of the bounding box of ``zone``, ``f`` (``>= g``) elsewhere.
+def _over_zone(g_field, f_c: np.ndarray, axes, zone: np.ndarray, box=None) -> np.ndarray:
+    """``g`` on the coarse nodes of the bounding box of ``zone`` (``box``, if known), ``f`` (``>= g``) elsewhere.
 
     :func:`pocket_sup` reads the coarse ``g`` only on the zone (the certain nodes
     lie in it: ``w- <= w+``). A field's value at a node does not depend on the
@@ -370,7 +372,7 @@ def _over_zone(g_field, f_c: np.ndarray, axes, zone: np.ndarray) -> np.ndarray:
     """
     if not zone.any():
         return f_c
-    box = bounding_box(zone)
+    box = bounding_box(zone) if box is None else box
     g_c = f_c.copy()
     g_c[box] = g_field.evaluate_over(f_c[box], [a[s] for a, s in zip(axes, box)])
     return g_c

@@ -328,8 +328,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         cache: a dict shared by the calls for the fields of one pocket (the same
             ``zone``, ``certain``, ``f_field`` and ``escape_hi``): ``f`` on a pocket
             box and its nodes known in ``Q`` are kept for the next call, which
-            often lays the same box (the last box only); and ``f``'s largest value on
-            each neck's certain and zone nodes.
+            often lays the same box (the last box only); ``f``'s largest value on
+            each neck's certain and zone nodes; the zone's bounding box.
 
     Returns:
         ``{"lo", "hi", "boxes", "nodes", "k", "witness"}`` with ``lo <= sup_Q g <= hi``:
@@ -343,8 +343,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         return {"lo": -math.inf, "hi": -math.inf, "boxes": 0, "nodes": 0, "k": k, "witness": None}
     witness = None
     if certain.any():
-        flat = np.where(certain, g_c, -np.inf)
-        idx = np.unravel_index(int(np.argmax(flat)), g_c.shape)
+        at = np.flatnonzero(certain)  # the first largest in C order, as argmax over the mask
+        idx = np.unravel_index(int(at[np.argmax(g_c.ravel()[at])]), g_c.shape)
         lo = float(g_c[idx]) - fp  # fp: float32 values
         witness = coarse.point(idx)
     else:
@@ -364,7 +364,9 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     top = np.array(g_c.shape) - 1
     boxes = []
     if cand.any():  # labelled on the zone's bounding box (the same groups, in the same order)
-        crop = bounding_box(zone)
+        if "zone_box" not in cache:
+            cache["zone_box"] = bounding_box(zone)
+        crop = cache["zone_box"]
         start = np.array([c.start for c in crop])
         lab, _ = ndi.label(cand[crop], np.ones((3,) * g_c.ndim, bool))
         boxes = merge_boxes([(np.maximum(start + np.array([s.start for s in sl]) - 1, 0),
@@ -384,7 +386,7 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         axes = g.axes()
         key = (tuple(int(v) for v in blo), tuple(int(v) for v in bhi), k)
         if key not in cache:  # f and the nodes known in Q depend only on the box
-            for old in [key for key in cache if key != "necks"]:
+            for old in [key for key in cache if key not in ("necks", "zone_box")]:
                 del cache[old]
             ff = f_field.evaluate(axes)
             cache[key] = (ff, _known_in_pocket(ff, g, certain, blo, bhi, k, escape_hi, fp))
