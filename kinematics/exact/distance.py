@@ -412,14 +412,7 @@ class BodySet:
         pts = np.asarray(points, np.float64)
         dtype = np.dtype(dtype).type
         n = len(pts)
-        runs = -(-n // POINT_RUN)
-        starts = np.arange(runs) * POINT_RUN
-        owner = np.arange(n) // POINT_RUN
-        centre = np.add.reduceat(pts, starts, axis=0) / np.diff(np.append(starts, n))[:, None]
-        rad = np.zeros(runs)
-        np.maximum.at(rad, owner, np.linalg.norm(pts - centre[owner], axis=1))
-        d = self.distances_at_many(centre)
-        keep = d - rad[:, None] <= d.min(axis=1, keepdims=True) + rad[:, None] + 2.0 * FP_SLACK["float32"]
+        _, owner, keep, _ = self._runs(pts)
         out = np.full(n, np.inf, dtype)
         for i, prim in enumerate(self.primitives):
             sel = np.flatnonzero(keep[owner, i])
@@ -427,6 +420,25 @@ class BodySet:
                 coords = [pts[sel, j] for j in range(3)]
                 out[sel] = np.minimum(out[sel], prim.signed_distance(coords, dtype))
         return out
+
+    def _runs(self, pts: np.ndarray):
+        """Runs of POINT_RUN consecutive points: ``(starts, owner, keep, bound)``.
+
+        ``owner[p]`` is point ``p``'s run; a run's points lie within ``rho`` of its
+        centre ``m`` (the farthest of them); ``keep[r, i]``: the culling test of
+        :meth:`evaluate` on run ``r`` for member ``i``; ``bound[r] = min_i sd_i(m) + rho``.
+        """
+        n = len(pts)
+        runs = -(-n // POINT_RUN)
+        starts = np.arange(runs) * POINT_RUN
+        owner = np.arange(n) // POINT_RUN
+        centre = np.add.reduceat(pts, starts, axis=0) / np.diff(np.append(starts, n))[:, None]
+        rad = np.zeros(runs)
+        np.maximum.at(rad, owner, np.linalg.norm(pts - centre[owner], axis=1))
+        d = self.distances_at_many(centre)
+        least = d.min(axis=1, keepdims=True)
+        keep = d - rad[:, None] <= least + rad[:, None] + 2.0 * FP_SLACK["float32"]
+        return starts, owner, keep, least[:, 0] + rad
 
     def argmax_points(self, points: np.ndarray) -> int:
         """``np.argmax`` of :meth:`at_points` (float64): the first point where the field is largest.
@@ -439,17 +451,7 @@ class BodySet:
         Each value is the one :meth:`at_points` gives (:meth:`_members`).
         """
         pts = np.asarray(points, np.float64)
-        n = len(pts)
-        runs = -(-n // POINT_RUN)
-        starts = np.arange(runs) * POINT_RUN
-        owner = np.arange(n) // POINT_RUN
-        centre = np.add.reduceat(pts, starts, axis=0) / np.diff(np.append(starts, n))[:, None]
-        rad = np.zeros(runs)
-        np.maximum.at(rad, owner, np.linalg.norm(pts - centre[owner], axis=1))
-        d = self.distances_at_many(centre)
-        least = d.min(axis=1)
-        keep = d - rad[:, None] <= (least + rad)[:, None] + 2.0 * FP_SLACK["float32"]
-        bound = least + rad
+        starts, _, keep, bound = self._runs(pts)
         best, where = -math.inf, None
         for r in np.argsort(-bound, kind="stable"):
             if bound[r] + 2.0 * FP_SLACK["float32"] < best:
