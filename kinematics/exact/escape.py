@@ -154,14 +154,12 @@ def _lattice_graph(nodes: np.ndarray, inner: np.ndarray):
     flat = np.flatnonzero(nodes)
     index = -np.ones(nodes.size, np.int64)
     index[flat] = np.arange(flat.size)
-    coords = np.array(np.unravel_index(flat, shape))
+    coords = np.unravel_index(flat, shape)
     rows, cols = [], []
     for ax in range(len(shape)):
-        nb = coords.copy()
-        nb[ax] += 1
-        ok = nb[ax] < shape[ax]
+        ok = coords[ax] < shape[ax] - 1  # the neighbour one step up the axis is on the grid
         a = flat[ok]
-        b = np.ravel_multi_index(nb[:, ok], shape)
+        b = a + int(np.prod(shape[ax + 1:], dtype=np.int64))
         keep = nodes.ravel()[b] & (inner.ravel()[a] | inner.ravel()[b])
         rows.append(index[a[keep]])
         cols.append(index[b[keep]])
