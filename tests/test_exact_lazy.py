@@ -241,3 +241,26 @@ def test_argmax_points_is_the_first_largest_value():
     for pts in lines + [cloud, tie, cloud[:1], cloud[:65], two]:
         for body in (bodies.rigid, bodies.soft):
             assert body.argmax_points(pts) == int(np.argmax(body.at_points(pts)))
+
+
+def test_escape_value_at_and_above_the_line_level():
+    """escape_value equals the reconstruction (escape_field) at the node, both when the answer
+    is the level reached along a grid line (one labelling decides it) and when it lies above."""
+    from cagegrasp.kinematics.exact.escape import escape_field
+    rng = np.random.default_rng(4)
+    at_line = above = 0
+    for trial in range(30):
+        f = rng.normal(size=(12, 10, 8)).astype(np.float32)
+        if trial % 2:
+            f = np.round(f, 1)  # ties between values
+        seeds = np.zeros(f.shape, bool)
+        seeds[0] = True
+        e = escape_field(f, seeds)
+        for _ in range(6):
+            idx = tuple(int(rng.integers(n)) for n in f.shape)
+            line = line_level(f, seeds, idx)
+            got = escape_value(f, seeds, idx)
+            assert got == float(e[idx])
+            at_line += line is not None and got == line
+            above += line is not None and got > line
+    assert at_line >= 10 and above >= 10

@@ -77,7 +77,8 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
     bisection over the sorted distinct values of ``f`` finds it exactly: about
     ``log2(nodes)`` labellings instead of sorting and flooding the whole grid.
     With no seed it is the lowest value, as the reconstruction gives. The search
-    starts at a level known to be reached (:func:`line_level`) and moves up by
+    starts at a level known to be reached (:func:`line_level`); if the next value
+    is not reached, that level is the answer, else the search moves up by
     doubling steps of ESCAPE_BAND values until one is not reached. Once the
     values left are at most ESCAPE_BAND, the largest one reached is found in one
     pass on the band graph of the nodes between them
@@ -100,6 +101,10 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
     step = 0  # > 0: moving up from a level reached along a grid line
     if line is not None:  # reached: the nodes of that line
         lo, step = int(np.searchsorted(values, line)), ESCAPE_BAND
+        if lo + 1 < hi:  # the line's level is often the answer: the next value decides it
+            if not reaches(values[lo + 1]):
+                return float(values[lo])
+            lo += 1
     elif not reaches(values[0]):
         return float(values[0])
     while hi - lo > 1:
