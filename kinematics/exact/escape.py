@@ -85,7 +85,7 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
     (:meth:`~cagegrasp.kinematics.exact.composite.Composite.band_bottleneck`: a
     value of ``f``, the one the bisection would end on).
     """
-    values = unique(f[f <= f[tuple(index)]])
+    top = f[tuple(index)]
     comp = Composite(Grid(np.zeros(f.ndim), 1.0, f.shape), f, seeds, [], None, None, index, 0.0)
     not_reached = {}  # the labels of the levels not reached (the band graph's at its top)
 
@@ -96,15 +96,20 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
         not_reached[float(v)] = labels
         return False
 
-    lo, hi = 0, values.size  # reaches(values[lo]) unless there is no seed; not values[hi]
     line = line_level(f, seeds, index)
+    if line is not None:  # reached (the nodes of that line); often the answer: the next value decides it
+        above = f[(f > line) & (f <= top)]
+        if not above.size:
+            return float(line)
+        nxt = above.min()
+        if not reaches(nxt):
+            return float(line)
+        line = nxt  # reached
+    values = unique(f[f <= top])
+    lo, hi = 0, values.size  # reaches(values[lo]) unless there is no seed; not values[hi]
     step = 0  # > 0: moving up from a level reached along a grid line
-    if line is not None:  # reached: the nodes of that line
+    if line is not None:
         lo, step = int(np.searchsorted(values, line)), ESCAPE_BAND
-        if lo + 1 < hi:  # the line's level is often the answer: the next value decides it
-            if not reaches(values[lo + 1]):
-                return float(values[lo])
-            lo += 1
     elif not reaches(values[0]):
         return float(values[0])
     while hi - lo > 1:
