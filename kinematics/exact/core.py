@@ -47,7 +47,7 @@ from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.budget import Budget, Tracker
 from cagegrasp.kinematics.exact.composite import LAZY_SLACK, Composite
 from cagegrasp.kinematics.exact.escape import escape_value, line_level, neck_boxes, pocket_sup
-from cagegrasp.kinematics.exact.grid import Grid, bounding_box, subtract_box
+from cagegrasp.kinematics.exact.grid import Grid, bounding_box, subtract_box, unique
 from cagegrasp.tolerances import (
     BISECT_EPS,
     BOUND_RTOL,
@@ -329,10 +329,10 @@ class _LazyCoarse:
     ``e* - a_H - b_H - H/4``; the composite's ``w- = f - a_H`` from at least
     ``e* - a_H - b_H - H``, its ``w+ = f + b_H`` near ``e*``) ask levels that only nodes
     with ``f >= l - margin`` reach, for ``margin = a_H + b_H + H``. So the tiles of
-    the grid lines are evaluated first
-    (``l`` is then that of the whole field: the nodes of its line and their seeds are
-    all known, and elsewhere a tile left out only lowers a line's level), then every
-    tile whose bound reaches ``l - margin``. A tile left out holds ``-inf``: its nodes
+    the nodes of the anchor's grid lines are evaluated first, one by one, and ``l``
+    found from them (it is that of the whole field: the nodes of its line and their
+    seeds are all known, and elsewhere a node left out only lowers a line's level),
+    then every tile whose bound reaches ``l - margin``. A tile left out holds ``-inf``: its nodes
     are in no set asked, as with their values. A lower question evaluates what it
     needs first (:meth:`Composite.prepare`), so every answer is the whole field's.
     """
@@ -340,12 +340,13 @@ class _LazyCoarse:
     def __init__(self, tiles, grid: Grid, seeds_rule: Callable, anchor: tuple[int, ...], margin: float):
         self.tiles, self.grid, self.rule = tiles, grid, seeds_rule
         self.bound = tiles.upper + LAZY_SLACK * FP_SLACK["float32"]  # every float32 value of a tile is below
-        self.todo = np.ones(tiles.count, bool)
-        self.todo[tiles.on_lines(anchor)] = False
+        lines = _on_lines(grid.shape, anchor)  # the field and its seeds there, -inf elsewhere
+        f_lines = np.full(grid.shape, -np.inf, tiles.dtype)
+        f_lines.ravel()[lines] = tiles.at_nodes(lines)
+        line = line_level(f_lines, np.asarray(seeds_rule(grid, f_lines)), anchor)
+        self.todo = self.bound < (-math.inf if line is None else float(line) - margin)
         self.f = tiles.values(skip=self.todo)
         self.seeds = np.array(seeds_rule(grid, self.f))
-        line = line_level(self.f, self.seeds, anchor)
-        self.prepare(-math.inf if line is None else float(line) - margin)
 
     def floor(self) -> float:
         """A bound of the field at every node not yet evaluated (``-inf`` if none)."""
@@ -360,6 +361,16 @@ class _LazyCoarse:
         self.todo &= ~need
         self.seeds[...] = self.rule(self.grid, self.f)
         return True
+
+
+def _on_lines(shape: tuple[int, ...], index: tuple[int, ...]) -> np.ndarray:
+    """The nodes (flat) of the grid lines through the node ``index``, one per axis."""
+    out = []
+    for ax in range(len(shape)):
+        at = [np.full(shape[ax], i) for i in index]
+        at[ax] = np.arange(shape[ax])
+        out.append(np.ravel_multi_index(at, shape))
+    return unique(np.concatenate(out))
 
 
 def _over_zone(g_field, f_c: np.ndarray, axes, zone: np.ndarray, box=None) -> np.ndarray:

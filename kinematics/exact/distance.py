@@ -505,13 +505,6 @@ class Tiling:
     def count(self) -> int:
         return len(self.upper)
 
-    def on_lines(self, index: Sequence[int]) -> np.ndarray:
-        """The tiles (flat) crossed by the three grid lines through the node ``index``."""
-        t = [int(i) // TILE for i in index]
-        on = np.zeros(self.nb, bool)
-        on[:, t[1], t[2]] = on[t[0], :, t[2]] = on[t[0], t[1], :] = True
-        return np.flatnonzero(on)
-
     def tile_of(self, index: Sequence[int]) -> int:
         """The tile that holds the node ``index``."""
         return int(np.ravel_multi_index(tuple(int(i) // TILE for i in index), self.nb))
