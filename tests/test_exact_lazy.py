@@ -264,3 +264,27 @@ def test_escape_value_at_and_above_the_line_level():
             at_line += line is not None and got == line
             above += line is not None and got > line
     assert at_line >= 10 and above >= 10
+
+
+def test_hand_seeds_are_the_distant_nodes():
+    """The hand's seed rule: beyond the bodies' horizontal radius, above their top, or below
+    the lowest body outside the bodies (docs of kinematics/exact/hand.py), on grids across the floor."""
+    d = load_design("maeda2012")
+    p = hand_problem(d, 0.0, 45.0, 20.0)
+    r_ext, z_min, z_top = p.rigid.extent()
+    z_floor = min(0.0, z_min)
+    rng = np.random.default_rng(2)
+    floor_nodes, some = 0, 0
+    for origin, h, shape in (((-130.0, 0.0, z_floor - 12.0), 3.1, (45, 40, 20)),
+                             ((-40.0, 5.0, 20.0), 0.7, (30, 20, 25))):
+        grid = Grid(np.array(origin), h, shape)
+        f = rng.normal(0.0, 5.0, shape).astype(np.float32)
+        x, y, z = grid.axes()
+        r2 = x[:, None, None] ** 2 + y[None, :, None] ** 2
+        want = (r2 >= r_ext ** 2) | (z[None, None, :] >= z_top) | ((z[None, None, :] <= z_floor) & (f > 0))
+        got = p.seeds(grid, f)
+        floor_nodes += int(np.sum(z <= z_floor))
+        assert got.shape == shape and np.array_equal(got, want)
+        assert not want.all()
+        some += int(want.sum())
+    assert floor_nodes > 0 and some > 0  # the rule's field-dependent part is exercised

@@ -171,8 +171,11 @@ def hand_problem(design: HandDesign, q1_deg: float, q2_deg: float, foam: float |
     def seeds(grid, f):
         x, y, zz = grid.axes()
         r2 = x[:, None, None] ** 2 + y[None, :, None] ** 2
-        zz = zz[None, None, :]
-        return np.broadcast_to((r2 >= r_ext ** 2) | (zz >= z_top), f.shape) | ((zz <= z_floor) & (f > 0))
+        out = np.array(np.broadcast_to((r2 >= r_ext ** 2) | (zz[None, None, :] >= z_top), f.shape))
+        low = np.flatnonzero(zz <= z_floor)  # below the lowest body: free nodes are distant too
+        if low.size:
+            out[:, :, low] |= f[:, :, low] > 0
+        return out
 
     lower = np.array([-r_ext, 0.0, z_floor])
     upper = np.array([0.0, r_ext * math.sin(math.pi / 3.0), z_top])
