@@ -433,8 +433,9 @@ class BodySet:
         starts = np.arange(runs) * POINT_RUN
         owner = np.arange(n) // POINT_RUN
         centre = np.add.reduceat(pts, starts, axis=0) / np.diff(np.append(starts, n))[:, None]
-        rad = np.zeros(runs)
-        np.maximum.at(rad, owner, np.linalg.norm(pts - centre[owner], axis=1))
+        far = np.zeros(runs * POINT_RUN)  # each point's distance to its run's centre, padded
+        far[:n] = np.linalg.norm(pts - centre[owner], axis=1)
+        rad = far.reshape(runs, POINT_RUN).max(axis=1)
         d = self.distances_at_many(centre)
         least = d.min(axis=1, keepdims=True)
         keep = d - rad[:, None] <= least + rad[:, None] + 2.0 * FP_SLACK["float32"]
