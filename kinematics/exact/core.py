@@ -328,13 +328,13 @@ class _LazyCoarse:
     asks only levels at or above it; the later questions (the neck boxes from
     ``e* - a_H - b_H - H/4``; the composite's ``w- = f - a_H`` from at least
     ``e* - a_H - b_H - H``, its ``w+ = f + b_H`` near ``e*``) ask levels that only nodes
-    with ``f >= l - margin`` reach, for ``margin = a_H + b_H + H``. So the tiles of
-    the nodes of the anchor's grid lines are evaluated first, one by one, and ``l``
-    found from them (it is that of the whole field: the nodes of its line and their
-    seeds are all known, and elsewhere a node left out only lowers a line's level),
-    then every tile whose bound reaches ``l - margin``. A tile left out holds ``-inf``: its nodes
-    are in no set asked, as with their values. A lower question evaluates what it
-    needs first (:meth:`Composite.prepare`), so every answer is the whole field's.
+    with ``f >= l - margin`` reach, for ``margin = a_H + b_H + H``. So the nodes of
+    the anchor's grid lines are evaluated first, one by one, and ``l`` found from
+    them (it is that of the whole field: the nodes of its line and their seeds are
+    all known, and elsewhere a node left out only lowers a line's level), then every
+    tile whose bound reaches ``l - margin``. A tile left out holds ``-inf``: its
+    nodes are in no set asked, as with their values. A lower question evaluates what
+    it needs first (:meth:`Composite.prepare`), so every answer is the whole field's.
     """
 
     def __init__(self, tiles, grid: Grid, seeds_rule: Callable, anchor: tuple[int, ...], margin: float):
