@@ -769,12 +769,20 @@ class _Vertices:
 
 
 def _lattice_edges(shape: tuple[int, ...], at: np.ndarray, verts: _Vertices):
-    """The lattice edges from the nodes ``at`` (flat; band nodes) to their present neighbours."""
+    """The lattice edges from the nodes ``at`` (flat; band nodes) to their present neighbours.
+
+    Every direction's neighbours are looked up at once (one :meth:`_Vertices.of`),
+    the edges in the order of the directions.
+    """
     coords = np.unravel_index(at, shape)
     own = verts.first + np.arange(at.size, dtype=verts.id_type)
-    stride = 1
+    stride, src, dst = 1, [], []
     for ax in range(len(shape) - 1, -1, -1):
         for step, ok in ((stride, coords[ax] < shape[ax] - 1), (-stride, coords[ax] > 0)):
-            q = verts.of(at[ok] + step)
-            yield own[ok][q >= 0], q[q >= 0]
+            src.append(own[ok])
+            dst.append(at[ok] + step)
         stride *= shape[ax]
+    if not src:
+        return
+    a, q = np.concatenate(src), verts.of(np.concatenate(dst))
+    yield a[q >= 0], q[q >= 0]
