@@ -45,7 +45,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
 from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, interface_flat, open_faces, unique
-from cagegrasp.tolerances import ANCHOR_ABOVE
+from cagegrasp.tolerances import ANCHOR_ABOVE, FP_SLACK
 
 #: The weights of the composite graph: the coarse grid's and each neck box's (mm).
 Weights = tuple[np.ndarray, list[np.ndarray]]
@@ -54,6 +54,22 @@ Weights = tuple[np.ndarray, list[np.ndarray]]
 #: once its bracket is this many times narrower than at the start (the band then
 #: holds a small share of the nodes; before, labelling the grids is cheaper).
 BAND_NARROWING = 32
+
+#: The two sides of the weights (:meth:`Composite.weights`).
+SIDES = ("lower", "upper")
+
+#: A tile's weight bound (:meth:`Composite._tile_bound`) carries this many FP_SLACK
+#: allowances: the float32 field's own error and the rounding of a weight.
+LAZY_SLACK = 3
+
+
+class _Weights(tuple):
+    """``(coarse weights, [box weights])`` of one side, exact above ``floor`` (:meth:`Composite.weights`)."""
+
+    def __new__(cls, parts, side: str, floor: float):
+        self = super().__new__(cls, parts)
+        self.side, self.floor = side, floor
+        return self
 
 
 class Composite:
@@ -69,12 +85,28 @@ class Composite:
             grid from its field (same rule as ``seeds_c``).
         anchor: coarse node index of the query point.
         fp: floating-point allowance added to every weight's loss.
+        tiling: ``tiling(axes)``, the field's
+            :class:`~cagegrasp.kinematics.exact.distance.Tiling` of a box's grid
+            (or None for that grid): the box is then evaluated by tiles, lazily
+            (:meth:`prepare`); None: every box is evaluated whole by ``field``.
+        floors: ``{side: level}``: the levels of each side's weights below which
+            no question is expected (only the tiles that could reach them are
+            evaluated at first; a lower question evaluates more, see :meth:`prepare`).
+        coarse_tiles: the coarse field's lazy evaluation, if ``f_c`` is one (an
+            object with ``floor()``, a bound of the field at every node not yet
+            evaluated, and ``prepare(level)``, which evaluates every tile that could
+            reach ``level`` and updates ``f_c`` and ``seeds_c`` in place).
     """
 
     def __init__(self, coarse: Grid, f_c: np.ndarray, seeds_c: np.ndarray, boxes,
-                 field: Callable, seeds: Callable, anchor, fp: float):
+                 field: Callable, seeds: Callable, anchor, fp: float,
+                 tiling: Callable | None = None, floors: dict | None = None, coarse_tiles=None):
         self.coarse, self.f_c, self.seeds_c, self.fp = coarse, f_c, seeds_c, fp
+        self.coarse_tiles = coarse_tiles
         self.field, self.seeds_rule = field, seeds
+        self.tiling = tiling
+        self.floors = dict(floors or {})
+        self._weights = {}  # side -> the weights made (the same for every caller until a box changes)
         self.anchor = tuple(int(i) for i in anchor)
         self.struct = cross(coarse.dim)
         self.boxes = []
@@ -85,7 +117,20 @@ class Composite:
 
     def _make_box(self, lo, hi, k) -> dict:
         g = self.coarse.box(lo, hi, k)
-        f = self.field(g.axes())
+        tiles = self.tiling(g.axes()) if self.tiling is not None else None
+        lazy = None
+        if tiles is None:
+            f = self.field(g.axes())
+        else:  # the tiles that could reach a level expected on either side; the anchor's
+            bounds = {side: self._tile_bound(tiles.upper, side, g.h) for side in SIDES}
+            todo = np.ones(tiles.count, bool)
+            for side in SIDES:
+                todo &= bounds[side] < self.floors.get(side, -math.inf)
+            a = np.asarray(self.anchor)
+            if np.all(a >= lo) and np.all(a <= hi):
+                todo[tiles.tile_of((a - lo) * k)] = False
+            f = tiles.values(skip=todo)
+            lazy = {"tiles": tiles, "todo": todo, "bounds": bounds}
         faces = open_faces(lo, hi, self.coarse.shape)
         # (a node on two open faces appears once per face: every use is a set of edges)
         cflat, fflat, at_coarse = interface_flat(g.shape, k, lo, faces, self.coarse.shape)
@@ -99,21 +144,112 @@ class Composite:
             sl = [slice(None)] * len(lo)
             sl[ax] = 0 if side == 0 else -1
             inner[tuple(sl)] = False
-        # the seeds as flat indices (int32 where they fit: at most 4 bytes a node,
-        # less than the per-query masks they replace, so BYTES_PER_NODE still holds)
-        seed_flat = np.flatnonzero(self.seeds_rule(g, f))
-        if g.size < np.iinfo(np.int32).max:
-            seed_flat = seed_flat.astype(np.int32)
         # the interface pairs whose fine end is a coarse position (one vertex: coarse weights)
         shared = kind[fflat] == 2
-        return {"lo": lo, "hi": hi, "k": k, "grid": g, "f": f, "seed_flat": seed_flat,
-                "pairs": (cflat, fflat), "kind": kind.reshape(g.shape), "inner": inner,
-                "face_flat": np.flatnonzero(kind == 1), "shared": (cflat[shared], fflat[shared])}
+        if lazy is not None:  # such a node takes coarse weights: its seed flag needs its f
+            at = np.flatnonzero(kind == 2)
+            at = at[np.isneginf(f.ravel()[at])]
+            if at.size:
+                f.ravel()[at] = tiles.at_nodes(at)
+        box = {"lo": lo, "hi": hi, "k": k, "grid": g, "f": f, "lazy": lazy,
+               "pairs": (cflat, fflat), "kind": kind.reshape(g.shape), "inner": inner,
+               "face_flat": np.flatnonzero(kind == 1), "shared": (cflat[shared], fflat[shared])}
+        self._seed(box)
+        return box
+
+    def _seed(self, box: dict) -> None:
+        """The box's seeds as flat indices (int32 where they fit: at most 4 bytes a node,
+        less than the per-query masks they replace, so BYTES_PER_NODE still holds)."""
+        g = box["grid"]
+        seed_flat = np.flatnonzero(self.seeds_rule(g, box["f"]))
+        if g.size < np.iinfo(np.int32).max:
+            seed_flat = seed_flat.astype(np.int32)
+        box["seed_flat"] = seed_flat
+
+    def _tile_bound(self, upper: np.ndarray, side: str, h: float) -> np.ndarray:
+        """Per tile of a box of spacing ``h``: a bound of every weight of side ``side`` there.
+
+        ``upper`` bounds the field over each tile (:class:`~cagegrasp.kinematics.exact.distance.Tiling`);
+        the float32 value is within FP_SLACK of the field, and each weight is that
+        value minus at least ``h/2`` (``w-``; face nodes lose more) or plus
+        ``h sqrt(d)/2 + fp`` (``w+``), rounded once more. Nodes at a coarse position
+        on an open face take coarse weights and are always evaluated (:meth:`_make_box`).
+        """
+        slack = LAZY_SLACK * FP_SLACK["float32"]
+        if side == "lower":
+            return upper + slack - 0.5 * h
+        return upper + slack + 0.5 * h * math.sqrt(self.coarse.dim) + self.fp
+
+    def floor(self, side: str) -> float:
+        """The level above which every grid's weights of ``side`` are exact: the largest
+        bound (:meth:`_tile_bound`) of a tile not yet evaluated, ``-inf`` if none."""
+        out = -math.inf
+        if self.coarse_tiles is not None:
+            out = self._coarse_bound(self.coarse_tiles.floor(), side)
+        for box in self.boxes:
+            lazy = box["lazy"]
+            if lazy is not None and lazy["todo"].any():
+                out = max(out, float(lazy["bounds"][side][lazy["todo"]].max()))
+        return out
+
+    def _coarse_bound(self, bound: float, side: str) -> float:
+        """A bound of the coarse weights of ``side`` where the field is at most ``bound``
+        (``bound`` carries the float32 allowances, as :meth:`_tile_bound`'s)."""
+        H = self.coarse.h
+        if side == "lower":
+            return bound - 0.5 * H
+        return bound + 0.5 * H * math.sqrt(self.coarse.dim) + self.fp
+
+    def prepare(self, side: str, t: float) -> None:
+        """Evaluate every tile whose weights of ``side`` could reach ``t``.
+
+        A tile not evaluated holds ``-inf``: all its nodes are absent from every
+        set ``{w >= t}`` asked (:meth:`_ready`), as they are with their values,
+        which lie below ``t``. So the answers are those of the whole field.
+        """
+        self.floors[side] = min(self.floors.get(side, math.inf), t)
+        if self.coarse_tiles is not None:  # the coarse tiles with _coarse_bound(bound) >= t
+            H = self.coarse.h
+            level = (t + 0.5 * H if side == "lower"
+                     else t - 0.5 * H * math.sqrt(self.coarse.dim) - self.fp)
+            if self.coarse_tiles.prepare(level):
+                self._seed_flat_c = np.flatnonzero(self.seeds_c & self._exterior)
+        for box in self.boxes:
+            lazy = box["lazy"]
+            if lazy is None:
+                continue
+            need = lazy["todo"] & (lazy["bounds"][side] >= t)
+            if need.any():
+                lazy["tiles"].fill(box["f"], np.flatnonzero(need))
+                lazy["todo"] &= ~need
+                self._seed(box)
+
+    def _ready(self, weights: Weights, t: float) -> None:
+        """Make ``weights`` exact at the level ``t``: evaluate the tiles it needs, rewrite them."""
+        floor = getattr(weights, "floor", None)
+        if floor is None:
+            if self.coarse_tiles is not None or any(box["lazy"] is not None and box["lazy"]["todo"].any()
+                                                    for box in self.boxes):
+                raise RuntimeError("the weights of a lazily evaluated composite come from Composite.weights")
+            return
+        if t > floor:
+            return
+        self.prepare(weights.side, t)
+        H, d, fp = self.coarse.h, self.coarse.dim, self.fp
+        wc = weights[0]
+        if weights.side == "lower":  # as :meth:`weights` makes them
+            np.subtract(self.f_c, np.float32(0.5 * H + fp), out=wc)
+        else:
+            np.add(self.f_c, np.float32(0.5 * H * math.sqrt(d) + fp), out=wc)
+        for box, w in zip(self.boxes, weights[1]):
+            self._box_weights(box, weights.side, wc, w)
+        weights.floor = self.floor(weights.side)
 
     def refine_box(self, b: int, k: int) -> None:
         """Re-sample box ``b`` with subdivision ``k``."""
         box = self.boxes[b]
         self.last_probe = None
+        self._weights.clear()
         self.boxes[b] = self._make_box(box["lo"], box["hi"], k)
         self._update()
 
@@ -140,27 +276,39 @@ class Composite:
         return [box["f"] for box in self.boxes]
 
     def weights(self, side: str) -> Weights:
-        """``w-`` (``side="lower"``) or ``w+`` (``"upper"``) on every grid (module docstring)."""
+        """``w-`` (``side="lower"``) or ``w+`` (``"upper"``) on every grid (module docstring).
+
+        Exact above the level ``floor`` it carries (:meth:`floor`); questions at
+        lower levels evaluate the tiles they need first (:meth:`_ready`). Made once
+        per side (until :meth:`refine_box`): the callers only read them.
+        """
+        if side in self._weights:
+            return self._weights[side]
         H, d, fp = self.coarse.h, self.coarse.dim, self.fp
         if side == "lower":
             wc = self.f_c - np.float32(0.5 * H + fp)
         else:
             wc = self.f_c + np.float32(0.5 * H * math.sqrt(d) + fp)
-        out = []
-        for box in self.boxes:
-            f, h = box["f"], box["grid"].h
-            if side == "lower":  # the face nodes (kind 1) lose their longest interface edge
-                surf = max(0.5 * h, 0.25 * (H + h) * math.sqrt(d - 1))
-                w = f - f.dtype.type(0.5 * h + fp)
-                face = box["face_flat"]
-                w.ravel()[face] = f.ravel()[face] - f.dtype.type(surf + fp)
-            else:
-                w = f + np.float32(0.5 * h * math.sqrt(d) + fp)
-            # a node at a coarse position on the surface is one vertex: coarse weights
-            ci, fi = box["shared"]
-            w.ravel()[fi] = np.take(wc.ravel(), ci)
-            out.append(w)
-        return wc, out
+        w = _Weights((wc, [self._box_weights(box, side, wc) for box in self.boxes]), side,
+                     self.floor(side))
+        self._weights[side] = w
+        return w
+
+    def _box_weights(self, box: dict, side: str, wc: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """A box's weights of ``side`` (into ``out`` if given); ``wc`` the coarse ones."""
+        H, d, fp = self.coarse.h, self.coarse.dim, self.fp
+        f, h = box["f"], box["grid"].h
+        if side == "lower":  # the face nodes (kind 1) lose their longest interface edge
+            surf = max(0.5 * h, 0.25 * (H + h) * math.sqrt(d - 1))
+            w = np.subtract(f, f.dtype.type(0.5 * h + fp), out=out)
+            face = box["face_flat"]
+            w.ravel()[face] = f.ravel()[face] - f.dtype.type(surf + fp)
+        else:
+            w = np.add(f, np.float32(0.5 * h * math.sqrt(d) + fp), out=out)
+        # a node at a coarse position on the surface is one vertex: coarse weights
+        ci, fi = box["shared"]
+        w.ravel()[fi] = np.take(wc.ravel(), ci)
+        return w
 
     def _labels(self, weights, t: float, strict: bool, blocked=None, within=None):
         """Labels of ``{w >= t}`` (``{w > t}`` if ``strict``) on every grid, joined into components.
@@ -173,12 +321,14 @@ class Composite:
         masks])``, the only nodes taken; each grid is then labelled on the bounding
         box of its nodes only (the same labels: the box's raster order is the grid's).
         """
+        self._ready(weights, t)
         wc, wf = weights
         okc = np.greater(wc, t) if strict else np.greater_equal(wc, t)
         okc &= self._exterior
         if within is not None:
             okc &= within[0]
         lab_c, n = self._label(okc, within is not None)
+        n_c = n
         labs, rows, cols, seeds = [], [], [], [lab_c.ravel()[self._seed_flat_c]]
         for b, (w, box) in enumerate(zip(wf, self.boxes)):
             okf = np.greater(w, t) if strict else np.greater_equal(w, t)
@@ -188,10 +338,9 @@ class Composite:
                 okf &= within[1][b]
             lab, m = self._label(okf, within is not None)
             ci, fi = box["pairs"]
-            a, c = np.take(lab_c.ravel(), ci), np.take(lab.ravel(), fi)
-            keep = (a > 0) & (c > 0)
-            rows.append(a[keep])
-            cols.append(c[keep] + n)
+            a, c = _label_pairs(np.take(lab_c.ravel(), ci), np.take(lab.ravel(), fi), n_c, m)
+            rows.append(a)
+            cols.append(c + n)
             box_seeds = lab.ravel()[box["seed_flat"]]
             seeds.append(box_seeds[box_seeds > 0] + n)
             labs.append((lab, n))
@@ -256,7 +405,7 @@ class Composite:
             return np.zeros(lab_c.shape, bool), [np.zeros(lab.shape, bool) for lab, _ in labs]
         good = comp == comp[start]
         good[0] = False
-        return good[lab_c], [_local(good, lab, off) for lab, off in labs]
+        return _local(good, lab_c, 0), [_local(good, lab, off) for lab, off in labs]
 
     def anchor_weight(self, w: Weights) -> float:
         """The anchor's value in ``w`` (:meth:`weights`: its box's node, else its coarse node)."""
@@ -307,14 +456,15 @@ class Composite:
         self.last_probe = probe
         return lo, hi
 
-    def band_bottleneck(self, weights: Weights, lo: float, hi: float) -> float:
+    def band_bottleneck(self, weights: Weights, lo: float, hi: float, labels: tuple | None = None) -> float:
         """The anchor's bottleneck value for ``weights`` if it lies in ``[lo, hi)``.
 
         Exact (one of the weights) when the anchor is connected at ``lo`` and not at
         ``hi``: :meth:`_Band.bottleneck` on the band graph of ``[lo, hi]`` (one
-        labelling, at ``hi``); below ``lo`` if it is not connected at ``lo``.
+        labelling, at ``hi``: ``labels``, :meth:`_labels` there, if already made);
+        below ``lo`` if it is not connected at ``lo``.
         """
-        return _Band(self, weights, lo, hi).bottleneck()
+        return _Band(self, weights, lo, hi, labels).bottleneck()
 
     def bisected(self, side: str) -> Weights | None:
         """The weights of the last :meth:`bottleneck` if it ran on ``side``'s weights, else None."""
@@ -326,11 +476,50 @@ class Composite:
         return [b for b in range(len(self.boxes)) if not self.connected(weights, t, blocked=b)]
 
 
+#: :func:`_label_pairs` tabulates the label pairs while the table has at most this many cells.
+PAIR_TABLE = 1 << 22
+
+
+def _label_pairs(a: np.ndarray, c: np.ndarray, na: int, nc: int) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct pairs ``(a, c)`` with both labels in the sets (``> 0``; ``a <= na``, ``c <= nc``).
+
+    An interface joins the same two components through many node pairs; the
+    components of the label graph need each edge once. Tabulated (a flag per
+    pair of labels) when the table is small, else every pair is kept.
+    """
+    keep = (a > 0) & (c > 0)
+    a, c = a[keep], c[keep]
+    if (na + 1) * (nc + 1) > PAIR_TABLE:
+        return a, c
+    seen = np.zeros((na + 1) * (nc + 1), bool)
+    seen[a.astype(np.int64) * (nc + 1) + c] = True
+    key = np.flatnonzero(seen)
+    return key // (nc + 1), key % (nc + 1)
+
+
 def _local(good: np.ndarray, lab: np.ndarray, offset: int) -> np.ndarray:
     """The mask of the nodes of one grid whose global label (``lab + offset``) is ``good``."""
     sub = good[offset:offset + int(lab.max(initial=0)) + 1].copy()
     sub[0] = False  # label 0: not in the set
-    return sub[lab]
+    out = np.empty(lab.shape, bool)
+    _select(sub, lab, out.ravel())
+    return out
+
+
+#: :func:`_select` compares the labels with each good one up to this many (a
+#: comparison costs a tenth of a gather), else gathers.
+FEW_LABELS = 4
+
+
+def _select(good: np.ndarray, lab: np.ndarray, out: np.ndarray) -> None:
+    """``out = good[lab]`` (bool, flat ``out``; ``good[0]`` is False): by comparisons if few are good."""
+    keys = np.flatnonzero(good)
+    if keys.size > FEW_LABELS:
+        np.take(good, lab.ravel(), out=out)
+        return
+    out[:] = False
+    for key in keys:
+        out |= lab.ravel() == key
 
 
 class _Probe:
@@ -424,6 +613,7 @@ class _Band:
 
     def __init__(self, comp: Composite, weights: Weights, lo: float, hi: float, labels=None):
         """``labels``: :meth:`Composite._labels` at level ``hi`` (computed if None)."""
+        comp._ready(weights, lo)
         labels = labels if labels is not None else comp._labels(weights, hi, False)
         lab_c, labs, gcomp, start, is_seed = labels
         wc, wf = weights
@@ -431,34 +621,36 @@ class _Band:
         grids = [(wc, lab_c, 0, comp._exterior, comp._seed_flat_c)]
         grids += [(w, lab, off, None, box["seed_flat"])
                   for w, (lab, off), box in zip(wf, labs, comp.boxes)]
-        count, vids, values, seeds, rows, cols = self.n_always, [], [], [], [], []
+        count, values, seeds, rows, cols = self.n_always, [], [], [], []
         # vertex ids: int32 where they fit (4 bytes a node while the band is built,
         # no more than the per-query masks of a labelling: BYTES_PER_NODE holds)
         total = count + wc.size + sum(w.size for w in wf)
         id_type = np.int32 if total < np.iinfo(np.int32).max else np.int64
         ends = [off for _, _, off, _, _ in grids[1:]] + [gcomp.size - 1]  # each grid's last label
+        self.grids = []  # per grid: _Vertices, the vertex of any node
         for (w, lab, off, exterior, seed_flat), end in zip(grids, ends):
             flat = w.ravel()
             lut = np.empty(end - off + 1, id_type)  # local label -> vertex (0: not in A)
             lut[0] = -1
             lut[1:] = gcomp[off + 1:end + 1]
-            vid = np.take(lut, lab.ravel())  # (np.take: the same gather, faster)
-            band = np.greater_equal(flat, lo) & (vid < 0)
+            band = np.greater_equal(flat, lo)
+            band &= lab.ravel() == 0
             if exterior is not None:
                 band &= exterior.ravel()
             at = np.flatnonzero(band)
-            vid[at] = count + np.arange(at.size, dtype=id_type)
+            verts = _Vertices(lab.ravel(), lut, band, at, count, id_type)
             count += at.size
             values.append(flat[at])
-            seeds.append(vid[seed_flat[band[seed_flat]]])
-            for r, c in _lattice_edges(w.shape, at, vid):
+            seeds.append(verts.of(seed_flat[band[seed_flat]]))
+            for r, c in _lattice_edges(w.shape, at, verts):
                 rows.append(r)
                 cols.append(c)
-            vids.append(vid)
-        for box, vid in zip(comp.boxes, vids[1:]):  # interface edges with a band end
+            self.grids.append(verts)
+        for box, verts in zip(comp.boxes, self.grids[1:]):  # interface edges with a band end
             ci, fi = box["pairs"]
-            a, c = np.take(vids[0], ci), np.take(vid, fi)
-            keep = (a >= 0) & (c >= 0) & ((a >= self.n_always) | (c >= self.n_always))
+            near = np.flatnonzero(np.take(self.grids[0].band, ci) | np.take(verts.band, fi))
+            a, c = self.grids[0].of(ci[near]), verts.of(fi[near])
+            keep = (a >= 0) & (c >= 0)
             rows.append(a[keep])
             cols.append(c[keep])
         seeds.append(gcomp[np.flatnonzero(is_seed)])
@@ -466,10 +658,10 @@ class _Band:
             self.anchor = int(gcomp[start])
         elif comp.anchor_box is not None:
             b, idx = comp.anchor_box
-            self.anchor = int(vids[1 + b][np.ravel_multi_index(idx, comp.boxes[b]["grid"].shape)])
+            at = np.ravel_multi_index(idx, comp.boxes[b]["grid"].shape)
+            self.anchor = int(self.grids[1 + b].of(np.array([at]))[0])
         else:
-            self.anchor = int(vids[0][np.ravel_multi_index(comp.anchor, comp.coarse.shape)])
-        self.vids = vids  # the vertex of every node (-1: below the band), per grid
+            self.anchor = int(self.grids[0].of(np.array([np.ravel_multi_index(comp.anchor, comp.coarse.shape)]))[0])
         self.shapes = [comp.coarse.shape] + [box["grid"].shape for box in comp.boxes]
         self.n, self.values = count, np.concatenate(values)
         self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
@@ -543,19 +735,54 @@ class _Band:
         if not active[self.anchor]:
             return masks[0], masks[1:]
         good = active & (lab == lab[self.anchor])
-        for mask, vid in zip(masks, self.vids):
-            at = vid >= 0
-            mask.ravel()[at] = good[vid[at]]
+        for mask, verts in zip(masks, self.grids):
+            verts.mask(good, mask.ravel())
         return masks[0], masks[1:]
 
 
-def _lattice_edges(shape: tuple[int, ...], at: np.ndarray, vid: np.ndarray):
-    """The lattice edges from the nodes ``at`` (flat) to their present neighbours (``vid >= 0``)."""
+class _Vertices:
+    """The band graph's vertex of every node of one grid, without a full-size array of them.
+
+    A node in ``A`` (local label ``l > 0``) is the vertex ``lut[l]`` of its
+    component; a band node (``band``, at ``at``: flat, increasing) is the vertex
+    ``first + its rank in at``; any other node is absent (-1).
+    """
+
+    def __init__(self, lab: np.ndarray, lut: np.ndarray, band: np.ndarray, at: np.ndarray,
+                 first: int, id_type):
+        self.lab, self.lut, self.band, self.at, self.first, self.id_type = lab, lut, band, at, first, id_type
+
+    def of(self, nodes: np.ndarray) -> np.ndarray:
+        """The vertices of the nodes ``nodes`` (flat), -1 where absent."""
+        v = np.take(self.lut, np.take(self.lab, nodes))
+        b = np.flatnonzero(np.take(self.band, nodes))
+        if b.size:
+            v[b] = (self.first + np.searchsorted(self.at, nodes[b])).astype(self.id_type)
+        return v
+
+    def mask(self, good: np.ndarray, out: np.ndarray) -> None:
+        """``out[node] = good[vertex of node]`` at every present node (flat ``out``)."""
+        g = np.zeros(self.lut.size, bool)
+        g[1:] = good[self.lut[1:]]
+        _select(g, self.lab, out)
+        out[self.at] = good[self.first:self.first + self.at.size]
+
+
+def _lattice_edges(shape: tuple[int, ...], at: np.ndarray, verts: _Vertices):
+    """The lattice edges from the nodes ``at`` (flat; band nodes) to their present neighbours.
+
+    Every direction's neighbours are looked up at once (one :meth:`_Vertices.of`),
+    the edges in the order of the directions.
+    """
     coords = np.unravel_index(at, shape)
-    stride = 1
+    own = verts.first + np.arange(at.size, dtype=verts.id_type)
+    stride, src, dst = 1, [], []
     for ax in range(len(shape) - 1, -1, -1):
         for step, ok in ((stride, coords[ax] < shape[ax] - 1), (-stride, coords[ax] > 0)):
-            p = at[ok]
-            q = vid[p + step]
-            yield vid[p][q >= 0], q[q >= 0]
+            src.append(own[ok])
+            dst.append(at[ok] + step)
         stride *= shape[ax]
+    if not src:
+        return
+    a, q = np.concatenate(src), verts.of(np.concatenate(dst))
+    yield a[q >= 0], q[q >= 0]

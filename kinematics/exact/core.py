@@ -45,9 +45,9 @@ import numpy as np
 
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.budget import Budget, Tracker
-from cagegrasp.kinematics.exact.composite import Composite
-from cagegrasp.kinematics.exact.escape import escape_value, neck_boxes, pocket_sup
-from cagegrasp.kinematics.exact.grid import Grid, bounding_box, subtract_box
+from cagegrasp.kinematics.exact.composite import LAZY_SLACK, Composite
+from cagegrasp.kinematics.exact.escape import escape_value, line_level, neck_boxes, pocket_sup
+from cagegrasp.kinematics.exact.grid import Grid, bounding_box, subtract_box, unique
 from cagegrasp.tolerances import (
     BISECT_EPS,
     BOUND_RTOL,
@@ -63,6 +63,7 @@ MAX_FINE_NODES = 6_000_000   #: fine nodes of the neck boxes (their subdivision 
 POCKET_NODES = 2_000_000     #: fine nodes of the pocket boxes of one supremum
 MAX_COARSE_NODES = 1_500_000  #: no coarse halving beyond this
 GUESS_SPREAD = 0.1     #: half-width (fine spacings) of the first levels tried by the bisections
+LAZY_BELOW = 4          #: box tiles are evaluated at first down to this many spreads below a guess
 COARSE_WEIGHT = 2       #: a coarse node costs as much memory as this many fine nodes (graphs)
 MAX_TOLERANCE_FRACTION = 0.1  #: the tolerance is at most this fraction of the domain's size
 
@@ -194,10 +195,15 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
         raise tracker.refuse()
     tracker.lay(base, coarse.size)
     a = tuple(int(i) for i in np.rint((np.asarray(p.anchor) - coarse.origin) / H))
-    f_c = p.rigid.evaluate(coarse.axes(), p.dtype)
-    seeds_c = p.seeds(coarse, f_c)
-    e_star = escape_value(f_c, seeds_c, a)  # the escape field at the anchor
     aH, bH = coarse.edge_loss, coarse.cover
+    tiles = p.rigid.tiling(coarse.axes(), p.dtype) if method == "refined" and hasattr(p.rigid, "tiling") else None
+    if tiles is None:
+        f_c, lazy_c = p.rigid.evaluate(coarse.axes(), p.dtype), None
+        seeds_c = p.seeds(coarse, f_c)
+    else:  # the levels asked are at least the line level less aH + bH + H (_LazyCoarse)
+        lazy_c = _LazyCoarse(tiles, coarse, p.seeds, a, aH + bH + H)
+        f_c, seeds_c = lazy_c.f, lazy_c.seeds
+    e_star = escape_value(f_c, seeds_c, a)  # the escape field at the anchor
     kmax = max(1, math.ceil(H / hE - INDEX_ROUND))
     comp, L, U = None, -math.inf, math.inf
     bands = [(aH + 0.1 * H, 1), (aH + bH + 0.25 * H, 2)]  # above e*, and the boxes' margin
@@ -212,7 +218,7 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
         held = base + (comp.n_fine if comp is not None else 0)
         c2, L2, U2 = _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp,
                                      t_lo, e_star + up, margin, tracker, held,
-                                     first if i == 0 else None)
+                                     first if i == 0 else None, lazy_c)
         if U2 - L2 < U - L:
             comp, L, U = c2, L2, U2
         if kmax == 1 or 0.5 * (U - L) <= SAFETY * tol:
@@ -230,10 +236,12 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     necks = list(zip(comp.fine, comp.f_f, zone_f, certain_f))
     kS = max(1, math.ceil(2.0 * H / hS - INDEX_ROUND))  # half the needed spacing: boxes are small
     boxes_seen = {}  # the last pocket box's f, shared by the two suprema
+    if zone_c.any():
+        boxes_seen["zone_box"] = bounding_box(zone_c)
     for name, body in (("fit", p.fit), ("soft", p.soft)):
         tracker.clock()
         g_field = _Typed(body, p.dtype, p.rigid)
-        g_c = _over_zone(g_field, f_c, coarse.axes(), zone_c)
+        g_c = _over_zone(g_field, f_c, coarse.axes(), zone_c, boxes_seen.get("zone_box"))
         alive = base + comp.n_fine
         room = max(0, min(tracker.budget.live_nodes - alive,
                           tracker.budget.laid_nodes - tracker.laid))
@@ -250,11 +258,12 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
 
 
 def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo, t_hi, margin,
-                    tracker: Tracker, held: int, raw=None):
+                    tracker: Tracker, held: int, raw=None, lazy_c=None):
     """``(composite, L, U)`` with neck boxes for the band ``[t_lo, t_hi)`` (``L <= E <= U``).
 
     ``held``: nodes alive besides this composite's boxes (the budget's share);
-    ``raw``: :func:`neck_boxes` of the band with ``margin``, if already found.
+    ``raw``: :func:`neck_boxes` of the band with ``margin``, if already found;
+    ``lazy_c``: the coarse field's :class:`_LazyCoarse`, if it is one.
     """
     d, H = coarse.dim, coarse.h
     aH, bH = coarse.edge_loss, coarse.cover
@@ -267,20 +276,27 @@ def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo,
         boxes = _fit_budget(_disjoint([(lo, hi, _subdivision(e_star - sigma, H, hE, d, kmax))
                                        for lo, hi, sigma in raw]), max(room, 0))
     tracker.clock()
+    # where the brackets are expected (only which levels are labelled depends on it):
+    # the saddle on a fine node, E near e*, L = E - h/2 and U = L + h (1 + sqrt(d)) / 2;
+    # the boxes' tiles that cannot reach the levels tried first are evaluated only if
+    # a lower level is asked (Composite.prepare: the answers are the same)
+    h = H / max([1] + [k for _, _, k in boxes])
+    s = GUESS_SPREAD * h
+    tiling = (lambda ax: p.rigid.tiling(ax, p.dtype)) if hasattr(p.rigid, "tiling") else None
     comp = Composite(coarse, f_c, seeds_c, boxes, lambda ax: p.rigid.evaluate(ax, p.dtype),
-                     p.seeds, a, fp)
+                     p.seeds, a, fp, tiling=tiling,
+                     floors={"lower": e_star - 0.5 * h - LAZY_BELOW * s, "upper": math.inf},
+                     coarse_tiles=lazy_c)
     tracker.lay(held + comp.n_fine, comp.n_fine)
     if not boxes:  # one grid: BN(w-) = e* - H/2, BN(w+) = e* + b; U just above it
         return comp, e_star - aH - fp, e_star + bH + fp + OPEN_END
-    # where the brackets are expected (only which levels are labelled depends on it):
-    # the saddle on a fine node, E near e*, L = E - h/2 and U = L + h (1 + sqrt(d)) / 2
-    h = H / max(b["k"] for b in comp.boxes)
     L = comp.bottleneck("lower", e_star - aH - bH - H, e_star + aH + H, BISECT_EPS,
-                        guess=(e_star - 0.5 * h, GUESS_SPREAD * h))[0]
+                        guess=(e_star - 0.5 * h, s))[0]
+    guess_up = L + 0.5 * h * (1.0 + math.sqrt(d)) + 2.0 * fp + BISECT_EPS
+    comp.prepare("upper", guess_up - LAZY_BELOW * s)
     w_up = comp.weights("upper")
     t_conn, U = comp.bottleneck("upper", L, L + 2.0 * (aH + bH) + H, BISECT_EPS, w_up,
-                                guess=(L + 0.5 * h * (1.0 + math.sqrt(d)) + 2.0 * fp + BISECT_EPS,
-                                       GUESS_SPREAD * h))
+                                guess=(guess_up, s))
     for _ in range(3):  # refine the boxes that carry the upper bound's connection
         if 0.5 * (U - L) <= SAFETY * tol or all(b["k"] >= kmax for b in comp.boxes):
             break
@@ -304,8 +320,61 @@ def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo,
     return comp, L, U
 
 
-def _over_zone(g_field, f_c: np.ndarray, axes, zone: np.ndarray) -> np.ndarray:
-    """``g`` on the coarse nodes of the bounding box of ``zone``, ``f`` (``>= g``) elsewhere.
+class _LazyCoarse:
+    """The coarse field evaluated by tiles, first where the anchor's grid lines run (mm).
+
+    :func:`escape_value` starts from the line level ``l`` (its :func:`line_level`:
+    the anchor reaches a seed along a grid line at that level, so ``e* >= l``) and
+    asks only levels at or above it; the later questions (the neck boxes from
+    ``e* - a_H - b_H - H/4``; the composite's ``w- = f - a_H`` from at least
+    ``e* - a_H - b_H - H``, its ``w+ = f + b_H`` near ``e*``) ask levels that only nodes
+    with ``f >= l - margin`` reach, for ``margin = a_H + b_H + H``. So the nodes of
+    the anchor's grid lines are evaluated first, one by one, and ``l`` found from
+    them (it is that of the whole field: the nodes of its line and their seeds are
+    all known, and elsewhere a node left out only lowers a line's level), then every
+    tile whose bound reaches ``l - margin``. A tile left out holds ``-inf``: its
+    nodes are in no set asked, as with their values. A lower question evaluates what
+    it needs first (:meth:`Composite.prepare`), so every answer is the whole field's.
+    """
+
+    def __init__(self, tiles, grid: Grid, seeds_rule: Callable, anchor: tuple[int, ...], margin: float):
+        self.tiles, self.grid, self.rule = tiles, grid, seeds_rule
+        self.bound = tiles.upper + LAZY_SLACK * FP_SLACK["float32"]  # every float32 value of a tile is below
+        lines = _on_lines(grid.shape, anchor)  # the field and its seeds there, -inf elsewhere
+        f_lines = np.full(grid.shape, -np.inf, tiles.dtype)
+        f_lines.ravel()[lines] = tiles.at_nodes(lines)
+        line = line_level(f_lines, np.asarray(seeds_rule(grid, f_lines)), anchor)
+        self.todo = self.bound < (-math.inf if line is None else float(line) - margin)
+        self.f = tiles.values(skip=self.todo)
+        self.seeds = np.array(seeds_rule(grid, self.f))
+
+    def floor(self) -> float:
+        """A bound of the field at every node not yet evaluated (``-inf`` if none)."""
+        return float(self.bound[self.todo].max()) if self.todo.any() else -math.inf
+
+    def prepare(self, level: float) -> bool:
+        """Evaluate every tile whose bound reaches ``level``; whether any was."""
+        need = self.todo & (self.bound >= level)
+        if not need.any():
+            return False
+        self.tiles.fill(self.f, np.flatnonzero(need))
+        self.todo &= ~need
+        self.seeds[...] = self.rule(self.grid, self.f)
+        return True
+
+
+def _on_lines(shape: tuple[int, ...], index: tuple[int, ...]) -> np.ndarray:
+    """The nodes (flat) of the grid lines through the node ``index``, one per axis."""
+    out = []
+    for ax in range(len(shape)):
+        at = [np.full(shape[ax], i) for i in index]
+        at[ax] = np.arange(shape[ax])
+        out.append(np.ravel_multi_index(at, shape))
+    return unique(np.concatenate(out))
+
+
+def _over_zone(g_field, f_c: np.ndarray, axes, zone: np.ndarray, box=None) -> np.ndarray:
+    """``g`` on the coarse nodes of the bounding box of ``zone`` (``box``, if known), ``f`` (``>= g``) elsewhere.
 
     :func:`pocket_sup` reads the coarse ``g`` only on the zone (the certain nodes
     lie in it: ``w- <= w+``). A field's value at a node does not depend on the
@@ -314,7 +383,7 @@ def _over_zone(g_field, f_c: np.ndarray, axes, zone: np.ndarray) -> np.ndarray:
     """
     if not zone.any():
         return f_c
-    box = bounding_box(zone)
+    box = bounding_box(zone) if box is None else box
     g_c = f_c.copy()
     g_c[box] = g_field.evaluate_over(f_c[box], [a[s] for a, s in zip(axes, box)])
     return g_c

@@ -51,6 +51,8 @@ TILED_MIN = 20_000  #: grids of at least this many nodes are evaluated by tiles
 TILE = 8  #: grid nodes per axis in one tile of :meth:`BodySet.evaluate` (for culling)
 TILE_BATCH = 128  #: tiles evaluated in one call (bounds the temporaries: 65,536 nodes)
 MAX_BLOCK = 12  #: grid nodes per axis of the blocks of :meth:`BodySet.max_at_nodes`
+MEMBERS_AT_ONCE = 32_768  #: member-nodes a block evaluates in one :meth:`BodySet._members` call (else one per member)
+ROTATION_ZERO = 1e-12  #: a rotation entry this small is skipped (< 1e-9 mm)  # tol-ok: a rounding zero
 
 
 @dataclass(frozen=True)
@@ -120,7 +122,7 @@ class Primitive:
             acc = None
             for j in range(3):
                 rji = self.rotation[j, i]
-                if abs(rji) > 1e-12:  # tol-ok: a rounding zero of a rotation, skipped (< 1e-9 mm)
+                if abs(rji) > ROTATION_ZERO:  # a rounding zero of a rotation, skipped
                     acc = dtype(rji) * d[j] if acc is None else _add(acc, dtype(rji) * d[j])
             u.append(acc)  # a rotation's column is never all zero
         if self.kind == "box":
@@ -175,6 +177,7 @@ class BodySet:
     _rotations: np.ndarray = field(init=False, repr=False, compare=False)
     _halves: np.ndarray = field(init=False, repr=False, compare=False)
     _boxes: np.ndarray = field(init=False, repr=False, compare=False)
+    _rotations_kept: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "_centres", np.array([p.centre for p in self.primitives]))
@@ -182,6 +185,9 @@ class BodySet:
         object.__setattr__(self, "_rotations", np.array([p.rotation for p in self.primitives]))
         object.__setattr__(self, "_halves", np.array([p.half for p in self.primitives]))
         object.__setattr__(self, "_boxes", np.array([p.kind == "box" for p in self.primitives]))
+        # the rotations with the rounding zeros that signed_distance skips set to zero (_members)
+        object.__setattr__(self, "_rotations_kept", np.where(np.abs(self._rotations) > ROTATION_ZERO,
+                                                             self._rotations, 0.0))
 
     def distances_at(self, point: np.ndarray) -> np.ndarray:
         """Every member's signed distance at one point (3,) (mm, float64): the culling test."""
@@ -245,35 +251,20 @@ class BodySet:
         float32 rounding of either value and is skipped there: the result is the
         same as without culling, node by node. Each primitive is evaluated once on
         all the tiles where it is kept (stacked, at most TILE_BATCH tiles a call),
-        by the same operations on the same coordinates as one grid would be.
+        by the same operations on the same coordinates as one grid would be
+        (:class:`Tiling`).
         """
-        dtype = np.dtype(dtype).type
         axes = [np.asarray(a, np.float64) for a in axes]
-        n = [len(a) for a in axes]
-        if math.prod(n) < TILED_MIN:
-            return self._evaluate_blocks(axes, dtype)
-        nb = [-(-m // TILE) for m in n]
-        tiles = []  # per axis: (tiles, TILE) coordinates, the padding extrapolated
-        for a, m, b in zip(axes, n, nb):
-            step = a[-1] - a[-2] if m > 1 else 1.0
-            pad = a[-1] + step * np.arange(1, b * TILE - m + 1)
-            tiles.append(np.concatenate([a, pad]).reshape(b, TILE))
-        lo = np.stack(np.meshgrid(*[t[:, 0] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
-        hi = np.stack(np.meshgrid(*[t[:, -1] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
-        rad = 0.5 * np.linalg.norm(hi - lo, axis=1)[:, None]
-        d = self.distances_at_many(0.5 * (lo + hi))
-        keep = d - rad <= d.min(axis=1, keepdims=True) + rad + 2.0 * FP_SLACK["float32"]
-        out = np.full((len(lo), TILE, TILE, TILE), np.inf, dtype)
-        for i, prim in enumerate(self.primitives):
-            at = np.flatnonzero(keep[:, i])
-            for c0 in range(0, at.size, TILE_BATCH):
-                chunk = at[c0:c0 + TILE_BATCH]
-                ti, tj, tk = np.unravel_index(chunk, nb)
-                coords = [tiles[0][ti][:, :, None, None], tiles[1][tj][:, None, :, None],
-                          tiles[2][tk][:, None, None, :]]
-                out[chunk] = np.minimum(out[chunk], prim.signed_distance(coords, dtype))
-        full = out.reshape(nb[0], nb[1], nb[2], TILE, TILE, TILE).transpose(0, 3, 1, 4, 2, 5)
-        return np.ascontiguousarray(full.reshape(nb[0] * TILE, nb[1] * TILE, nb[2] * TILE)[:n[0], :n[1], :n[2]])
+        if math.prod(len(a) for a in axes) < TILED_MIN:
+            return self._evaluate_blocks(axes, np.dtype(dtype).type)
+        return self.tiling(axes, dtype).values()
+
+    def tiling(self, axes: Sequence[np.ndarray], dtype: type = np.float32) -> "Tiling | None":
+        """The :class:`Tiling` of the grid of ``axes`` (None below TILED_MIN nodes: blocks)."""
+        axes = [np.asarray(a, np.float64) for a in axes]
+        if math.prod(len(a) for a in axes) < TILED_MIN:
+            return None
+        return Tiling(self, axes, np.dtype(dtype).type)
 
     def _evaluate_blocks(self, axes, dtype):
         """:meth:`evaluate` by blocks of BLOCK nodes per axis, one call per block and primitive.
@@ -289,20 +280,64 @@ class BodySet:
                     out[sl] = self._block([a[t] for a, t in zip(axes, sl)], dtype)
         return out
 
-    def _block(self, sub, dtype):
+    def _block(self, sub, dtype, nodes: tuple[np.ndarray, ...] | None = None):
+        """The field on the block of axes ``sub``, or at its nodes ``nodes`` (index arrays) only."""
         lo = np.array([s[0] for s in sub])
         hi = np.array([s[-1] for s in sub])
         mid, rad = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
         at_mid = self.distances_at(mid)
         slack = 2.0 * FP_SLACK["float32"]
         keep = np.nonzero(at_mid - rad <= float(at_mid.min()) + rad + slack)[0]
+        if nodes is not None:  # the same coordinates, one by one
+            return self._members(keep, [s[i] for s, i in zip(sub, nodes)], dtype)
         shape = tuple(len(s) for s in sub)
         coords = [s.reshape([-1 if k == i else 1 for k in range(3)]) for i, s in enumerate(sub)]
+        if math.prod(shape) * len(keep) <= MEMBERS_AT_ONCE:  # small: one call for all members
+            return np.broadcast_to(self._members(keep, coords, dtype), shape)
         best = None
         for idx in keep:
             sd = self.primitives[idx].signed_distance(coords, dtype)
             best = sd if best is None else np.minimum(best, sd)
         return np.broadcast_to(best, shape)
+
+    def _members(self, keep: np.ndarray, coords: list[np.ndarray], dtype) -> np.ndarray:
+        """``min`` over the members ``keep`` of their :meth:`Primitive.signed_distance` at ``coords``.
+
+        All boxes in one pass and all cylinders in another, each member along a
+        leading axis: the same operations in the same order as the member's own
+        :meth:`Primitive.signed_distance`, so the same values (a rotation entry it
+        skips is zero here, and adding a zero product changes no sum but the sign
+        of a zero, which only enters through ``abs`` or a square). Fewer calls than
+        one per member, for blocks too small to hide a call's cost.
+        """
+        best = None
+        for is_box in (True, False):
+            sel = keep[self._boxes[keep] == is_box]
+            if not sel.size:
+                continue
+            lead = (-1,) + (1,) * max(np.ndim(x) for x in coords)
+            d = [np.asarray(x, dtype)[None] - self._centres[sel, j].astype(dtype).reshape(lead)
+                 for j, x in enumerate(coords)]
+            R = self._rotations_kept[sel].astype(dtype)
+            u = [(R[:, 0, i].reshape(lead) * d[0] + R[:, 1, i].reshape(lead) * d[1])
+                 + R[:, 2, i].reshape(lead) * d[2] for i in range(3)]
+            half = self._halves[sel].astype(dtype)
+            if is_box:
+                q = [np.abs(u[i]) - half[:, i].reshape(lead) for i in range(3)]
+            else:
+                q = [np.sqrt(u[0] * u[0] + u[1] * u[1]) - half[:, 0].reshape(lead),
+                     np.abs(u[2]) - half[:, 2].reshape(lead)]
+            out2 = None
+            for qi in q:
+                pos = np.maximum(qi, dtype(0))
+                pos = pos * pos
+                out2 = pos if out2 is None else out2 + pos
+            inner = q[0]
+            for qi in q[1:]:
+                inner = np.maximum(inner, qi)
+            sd = (np.sqrt(out2) + np.minimum(inner, dtype(0))).min(axis=0)
+            best = sd if best is None else np.minimum(best, sd)
+        return best
 
     def at_nodes(self, axes: Sequence[np.ndarray], mask: np.ndarray) -> np.ndarray:
         """The field (float64) at the nodes of the grid of ``axes`` where ``mask`` holds, C order.
@@ -338,29 +373,31 @@ class BodySet:
         box = bounding_box(mask)
         axes = [np.asarray(a, np.float64)[s] for a, s in zip(axes, box)]
         sub_mask = mask[box]
-        blocks, ends = [], []
-        for i0 in range(0, len(axes[0]), MAX_BLOCK):
-            for j0 in range(0, len(axes[1]), MAX_BLOCK):
-                for k0 in range(0, len(axes[2]), MAX_BLOCK):
-                    sl = (slice(i0, i0 + MAX_BLOCK), slice(j0, j0 + MAX_BLOCK), slice(k0, k0 + MAX_BLOCK))
-                    if not sub_mask[sl].any():
-                        continue
-                    sub = [a[t] for a, t in zip(axes, sl)]
-                    blocks.append((sl, sub))
-                    ends.append([[t[0] for t in sub], [t[-1] for t in sub]])
-        ends = np.array(ends, float).reshape(-1, 2, 3)
-        rad = 0.5 * np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
-        bounds = self.distances_at_many(0.5 * (ends[:, 0] + ends[:, 1])).min(axis=1) + rad
+        n = sub_mask.shape
+        nb = [-(-m // MAX_BLOCK) for m in n]
+        padded = np.zeros([b * MAX_BLOCK for b in nb], bool)
+        padded[:n[0], :n[1], :n[2]] = sub_mask
+        # the blocks holding a masked node, in C order, and their first and last coordinates
+        held = np.argwhere(padded.reshape(nb[0], MAX_BLOCK, nb[1], MAX_BLOCK, nb[2], MAX_BLOCK)
+                           .any(axis=(1, 3, 5)))
+        first = np.stack([a[i * MAX_BLOCK] for a, i in zip(axes, held.T)], axis=1)
+        last = np.stack([a[np.minimum(i * MAX_BLOCK + MAX_BLOCK - 1, m - 1)]
+                         for a, i, m in zip(axes, held.T, n)], axis=1)
+        rad = 0.5 * np.linalg.norm(last - first, axis=1)
+        bounds = self.distances_at_many(0.5 * (first + last)).min(axis=1) + rad
         best, where = -math.inf, None
         for b in np.argsort(-bounds, kind="stable"):
-            bound, (sl, sub) = float(bounds[b]), blocks[b]
+            bound = float(bounds[b])
+            sl = tuple(slice(int(i) * MAX_BLOCK, int(i) * MAX_BLOCK + MAX_BLOCK) for i in held[b])
+            sub = [a[t] for a, t in zip(axes, sl)]
             if bound + 2.0 * FP_SLACK["float32"] < max(best, floor):
                 break
-            vals = np.where(sub_mask[sl], self._block(sub, np.float64), -math.inf)
-            m = float(vals.max())
+            held_nodes = np.nonzero(sub_mask[sl])  # C order
+            vals = self._block(sub, np.float64, held_nodes)  # the masked nodes only
+            j = int(np.argmax(vals))
+            m = float(vals[j])
             if m > best or (m == best and m > -math.inf):
-                j = np.unravel_index(int(np.argmax(vals)), vals.shape)
-                at = tuple(int(t.start + jj + b.start) for t, jj, b in zip(sl, j, box))
+                at = tuple(int(t.start + i[j] + b.start) for t, i, b in zip(sl, held_nodes, box))
                 if m > best or at < where:  # a tie: the first in C order
                     best, where = m, at
         return best, where
@@ -375,14 +412,7 @@ class BodySet:
         pts = np.asarray(points, np.float64)
         dtype = np.dtype(dtype).type
         n = len(pts)
-        runs = -(-n // POINT_RUN)
-        starts = np.arange(runs) * POINT_RUN
-        owner = np.arange(n) // POINT_RUN
-        centre = np.add.reduceat(pts, starts, axis=0) / np.diff(np.append(starts, n))[:, None]
-        rad = np.zeros(runs)
-        np.maximum.at(rad, owner, np.linalg.norm(pts - centre[owner], axis=1))
-        d = self.distances_at_many(centre)
-        keep = d - rad[:, None] <= d.min(axis=1, keepdims=True) + rad[:, None] + 2.0 * FP_SLACK["float32"]
+        _, owner, keep, _ = self._runs(pts)
         out = np.full(n, np.inf, dtype)
         for i, prim in enumerate(self.primitives):
             sel = np.flatnonzero(keep[owner, i])
@@ -391,12 +421,151 @@ class BodySet:
                 out[sel] = np.minimum(out[sel], prim.signed_distance(coords, dtype))
         return out
 
+    def _runs(self, pts: np.ndarray):
+        """Runs of POINT_RUN consecutive points: ``(starts, owner, keep, bound)``.
+
+        ``owner[p]`` is point ``p``'s run; a run's points lie within ``rho`` of its
+        centre ``m`` (the farthest of them); ``keep[r, i]``: the culling test of
+        :meth:`evaluate` on run ``r`` for member ``i``; ``bound[r] = min_i sd_i(m) + rho``.
+        """
+        n = len(pts)
+        runs = -(-n // POINT_RUN)
+        starts = np.arange(runs) * POINT_RUN
+        owner = np.arange(n) // POINT_RUN
+        centre = np.add.reduceat(pts, starts, axis=0) / np.diff(np.append(starts, n))[:, None]
+        far = np.zeros(runs * POINT_RUN)  # each point's distance to its run's centre, padded
+        far[:n] = np.linalg.norm(pts - centre[owner], axis=1)
+        rad = far.reshape(runs, POINT_RUN).max(axis=1)
+        d = self.distances_at_many(centre)
+        least = d.min(axis=1, keepdims=True)
+        keep = d - rad[:, None] <= least + rad[:, None] + 2.0 * FP_SLACK["float32"]
+        return starts, owner, keep, least[:, 0] + rad
+
+    def argmax_points(self, points: np.ndarray) -> int:
+        """``np.argmax`` of :meth:`at_points` (float64): the first point where the field is largest.
+
+        The points are taken in runs of POINT_RUN, as by :meth:`at_points_culled`;
+        over a run of centre ``m`` and radius ``rho`` the field is at most
+        ``min_i sd_i(m) + rho``, so the runs are evaluated from the largest such
+        bound down until a bound is below the best value found (by FP_SLACK's
+        float32 allowance, far above float64 rounding): no later run can reach it.
+        Each value is the one :meth:`at_points` gives (:meth:`_members`).
+        """
+        pts = np.asarray(points, np.float64)
+        starts, _, keep, bound = self._runs(pts)
+        best, where = -math.inf, None
+        for r in np.argsort(-bound, kind="stable"):
+            if bound[r] + 2.0 * FP_SLACK["float32"] < best:
+                break
+            run = pts[starts[r]:starts[r] + POINT_RUN]
+            vals = self._members(np.flatnonzero(keep[r]), [run[:, j] for j in range(3)], np.float64)
+            j = int(np.argmax(vals))
+            if vals[j] > best or (vals[j] == best and starts[r] + j < where):
+                best, where = float(vals[j]), int(starts[r] + j)
+        return where
+
     def at_points(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
         """The field at an array of points ``(n, 3)`` (mm), no culling."""
         pts = np.asarray(points, np.float64)
         coords = [pts[:, i] for i in range(3)]
         return np.min([p.signed_distance(coords, np.dtype(dtype).type) for p in self.primitives],
                       axis=0)
+
+
+class Tiling:
+    """The tiles of one grid for :meth:`BodySet.evaluate`, evaluated all at once or in parts (mm).
+
+    ``upper[t]`` is ``u = min_i sd_i(m) + rho`` of tile ``t`` (float64): every
+    node of the tile has a field value at most ``u`` (before rounding to the
+    dtype). :meth:`values` gives the whole grid, or the grid with some tiles
+    left at ``-inf``; :meth:`fill` evaluates such tiles later. A node's value
+    never depends on the tiles evaluated with it (the same primitives, kept by
+    the same test of its tile, in the same order, on the same coordinates), so
+    every evaluated node holds the value :meth:`BodySet.evaluate` gives.
+    """
+
+    def __init__(self, body: BodySet, axes: list[np.ndarray], dtype):
+        self.body, self.axes, self.dtype = body, axes, dtype
+        self.n = [len(a) for a in axes]
+        self.nb = [-(-m // TILE) for m in self.n]
+        tiles = []  # per axis: (tiles, TILE) coordinates, the padding extrapolated
+        for a, m, b in zip(axes, self.n, self.nb):
+            step = a[-1] - a[-2] if m > 1 else 1.0
+            pad = a[-1] + step * np.arange(1, b * TILE - m + 1)
+            tiles.append(np.concatenate([a, pad]).reshape(b, TILE))
+        self.tiles = tiles
+        lo = np.stack(np.meshgrid(*[t[:, 0] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
+        hi = np.stack(np.meshgrid(*[t[:, -1] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
+        rad = 0.5 * np.linalg.norm(hi - lo, axis=1)[:, None]
+        d = body.distances_at_many(0.5 * (lo + hi))
+        least = d.min(axis=1, keepdims=True)
+        self.keep = d - rad <= least + rad + 2.0 * FP_SLACK["float32"]
+        self.upper = (least + rad)[:, 0]
+
+    @property
+    def count(self) -> int:
+        return len(self.upper)
+
+    def tile_of(self, index: Sequence[int]) -> int:
+        """The tile that holds the node ``index``."""
+        return int(np.ravel_multi_index(tuple(int(i) // TILE for i in index), self.nb))
+
+    def _tiles(self, which: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """The values ``(len(which), TILE, TILE, TILE)`` of the tiles ``which`` (flat, increasing).
+
+        ``out``: ``(count, TILE, TILE, TILE)``, written at the rows ``which`` instead.
+        """
+        if out is None:
+            out, place = np.full((len(which), TILE, TILE, TILE), np.inf, self.dtype), None
+        else:
+            out[which], place = np.inf, which
+        keep = self.keep[which]
+        for i, prim in enumerate(self.body.primitives):
+            at = np.flatnonzero(keep[:, i])
+            for c0 in range(0, at.size, TILE_BATCH):
+                rows = at[c0:c0 + TILE_BATCH]
+                ti, tj, tk = np.unravel_index(which[rows], self.nb)
+                coords = [self.tiles[0][ti][:, :, None, None], self.tiles[1][tj][:, None, :, None],
+                          self.tiles[2][tk][:, None, None, :]]
+                if place is not None:
+                    rows = place[rows]
+                out[rows] = np.minimum(out[rows], prim.signed_distance(coords, self.dtype))
+        return out
+
+    def values(self, skip: np.ndarray | None = None) -> np.ndarray:
+        """The field on the grid (C-contiguous); the tiles where ``skip`` holds are ``-inf``."""
+        nb, n = self.nb, self.n
+        if skip is None:
+            out = self._tiles(np.arange(self.count))
+        else:
+            out = np.full((self.count, TILE, TILE, TILE), -np.inf, self.dtype)
+            self._tiles(np.flatnonzero(~skip), out)
+        full = out.reshape(nb[0], nb[1], nb[2], TILE, TILE, TILE).transpose(0, 3, 1, 4, 2, 5)
+        return np.ascontiguousarray(full.reshape(nb[0] * TILE, nb[1] * TILE, nb[2] * TILE)[:n[0], :n[1], :n[2]])
+
+    def at_nodes(self, flat: np.ndarray) -> np.ndarray:
+        """The field at the grid's nodes ``flat`` (flat indices): the values :meth:`values` gives.
+
+        :meth:`BodySet.at_points` of the same coordinates in the same dtype: every
+        member's signed distance by its own operations (:meth:`BodySet._members`),
+        their minimum.
+        """
+        idx = np.unravel_index(flat, self.n)
+        members = np.arange(len(self.body.primitives))
+        return self.body._members(members, [a[i] for a, i in zip(self.axes, idx)], self.dtype)
+
+    def fill(self, grid: np.ndarray, which: np.ndarray) -> None:
+        """Evaluate the tiles ``which`` (flat, increasing) into ``grid`` (from :meth:`values`)."""
+        if not len(which):
+            return
+        vals = self._tiles(which)
+        ti, tj, tk = np.unravel_index(which, self.nb)
+        step = np.arange(TILE)
+        i, j, k = ti[:, None] * TILE + step, tj[:, None] * TILE + step, tk[:, None] * TILE + step
+        n0, n1, n2 = self.n
+        ok = (i < n0)[:, :, None, None] & (j < n1)[:, None, :, None] & (k < n2)[:, None, None, :]
+        flat = (i[:, :, None, None] * n1 + j[:, None, :, None]) * n2 + k[:, None, None, :]
+        grid.reshape(-1)[flat[ok]] = vals[ok]
 
 
 @dataclass(frozen=True)

@@ -77,32 +77,45 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
     bisection over the sorted distinct values of ``f`` finds it exactly: about
     ``log2(nodes)`` labellings instead of sorting and flooding the whole grid.
     With no seed it is the lowest value, as the reconstruction gives. The search
-    starts at a level known to be reached (:func:`_line_level`) and moves up by
+    starts at a level known to be reached (:func:`line_level`); if the next value
+    is not reached, that level is the answer, else the search moves up by
     doubling steps of ESCAPE_BAND values until one is not reached. Once the
     values left are at most ESCAPE_BAND, the largest one reached is found in one
     pass on the band graph of the nodes between them
     (:meth:`~cagegrasp.kinematics.exact.composite.Composite.band_bottleneck`: a
     value of ``f``, the one the bisection would end on).
     """
-    values = unique(f[f <= f[tuple(index)]])
-    struct = cross(f.ndim)
+    top = f[tuple(index)]
+    comp = Composite(Grid(np.zeros(f.ndim), 1.0, f.shape), f, seeds, [], None, None, index, 0.0)
+    not_reached = {}  # the labels of the levels not reached (the band graph's at its top)
 
     def reaches(v) -> bool:
-        lab, _ = ndi.label(f >= v, struct)
-        key = lab[tuple(index)]
-        return bool(key > 0 and np.any(lab[seeds] == key))
+        labels = comp._labels((f, []), v, False)
+        if comp._connected(labels):
+            return True
+        not_reached[float(v)] = labels
+        return False
 
+    line = line_level(f, seeds, index)
+    if line is not None:  # reached (the nodes of that line); often the answer: the next value decides it
+        above = f[(f > line) & (f <= top)]
+        if not above.size:
+            return float(line)
+        nxt = above.min()
+        if not reaches(nxt):
+            return float(line)
+        line = nxt  # reached
+    values = unique(f[f <= top])
     lo, hi = 0, values.size  # reaches(values[lo]) unless there is no seed; not values[hi]
-    line = _line_level(f, seeds, index)
     step = 0  # > 0: moving up from a level reached along a grid line
-    if line is not None:  # reached: the nodes of that line
+    if line is not None:
         lo, step = int(np.searchsorted(values, line)), ESCAPE_BAND
     elif not reaches(values[0]):
         return float(values[0])
     while hi - lo > 1:
         if hi - lo <= ESCAPE_BAND and hi < values.size:  # the rest in one pass on the band
-            comp = Composite(Grid(np.zeros(f.ndim), 1.0, f.shape), f, seeds, [], None, None, index, 0.0)
-            return float(comp.band_bottleneck((f, []), values[lo], values[hi]))
+            return float(comp.band_bottleneck((f, []), values[lo], values[hi],
+                                              not_reached.get(float(values[hi]))))
         mid = lo + step if 0 < step < hi - lo else (lo + hi) // 2
         if reaches(values[mid]):
             lo, step = mid, 2 * step
@@ -111,7 +124,7 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
     return float(values[lo])
 
 
-def _line_level(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> float | None:
+def line_level(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> float | None:
     """A level at which ``index`` reaches a seed along one grid line (the highest such), or None.
 
     Along each axis, both ways, the nodes from ``index`` to the first seed are a
@@ -151,14 +164,12 @@ def _lattice_graph(nodes: np.ndarray, inner: np.ndarray):
     flat = np.flatnonzero(nodes)
     index = -np.ones(nodes.size, np.int64)
     index[flat] = np.arange(flat.size)
-    coords = np.array(np.unravel_index(flat, shape))
+    coords = np.unravel_index(flat, shape)
     rows, cols = [], []
     for ax in range(len(shape)):
-        nb = coords.copy()
-        nb[ax] += 1
-        ok = nb[ax] < shape[ax]
+        ok = coords[ax] < shape[ax] - 1  # the neighbour one step up the axis is on the grid
         a = flat[ok]
-        b = np.ravel_multi_index(nb[:, ok], shape)
+        b = a + int(np.prod(shape[ax + 1:], dtype=np.int64))
         keep = nodes.ravel()[b] & (inner.ravel()[a] | inner.ravel()[b])
         rows.append(index[a[keep]])
         cols.append(index[b[keep]])
@@ -295,6 +306,13 @@ def _known_in_pocket(ff: np.ndarray, g: Grid, certain: np.ndarray, blo, bhi, k: 
     return np.isin(flab, keys) if keys.size else None
 
 
+def _masked_max(values: np.ndarray, mask: np.ndarray) -> np.float32 | float:
+    """The largest value at the masked nodes (their own dtype), ``-inf`` if none."""
+    if not mask.any():
+        return -math.inf
+    return np.max(values, where=mask, initial=-np.inf)
+
+
 def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndarray,
                necks: list, g_field: Field, f_field: Field, k: int, escape_hi: float, fp: float,
                max_nodes: int = 2_000_000, cache: dict | None = None) -> dict:
@@ -318,7 +336,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         cache: a dict shared by the calls for the fields of one pocket (the same
             ``zone``, ``certain``, ``f_field`` and ``escape_hi``): ``f`` on a pocket
             box and its nodes known in ``Q`` are kept for the next call, which
-            often lays the same box (the last box only).
+            often lays the same box (the last box only); ``f``'s largest value on
+            each neck's certain and zone nodes; the zone's bounding box.
 
     Returns:
         ``{"lo", "hi", "boxes", "nodes", "k", "witness"}`` with ``lo <= sup_Q g <= hi``:
@@ -332,13 +351,18 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         return {"lo": -math.inf, "hi": -math.inf, "boxes": 0, "nodes": 0, "k": k, "witness": None}
     witness = None
     if certain.any():
-        flat = np.where(certain, g_c, -np.inf)
-        idx = np.unravel_index(int(np.argmax(flat)), g_c.shape)
+        at = np.flatnonzero(certain)  # the first largest in C order, as argmax over the mask
+        idx = np.unravel_index(int(at[np.argmax(g_c.ravel()[at])]), g_c.shape)
         lo = float(g_c[idx]) - fp  # fp: float32 values
         witness = coarse.point(idx)
     else:
         lo = -math.inf
-    for grid, f_n, _, c_n in necks:  # certain neck nodes where g (<= f) could raise lo
+    if "necks" not in cache:  # f's largest value on each neck's certain and zone nodes
+        cache["necks"] = [(_masked_max(f_n, c_n), _masked_max(f_n, z_n)) for _, f_n, z_n, c_n in necks]
+    tops = cache["necks"]
+    for (grid, f_n, _, c_n), (c_top, _) in zip(necks, tops):  # certain neck nodes where g (<= f) could raise lo
+        if not c_top > lo:  # no node with f > lo (the comparison of the nodes' own)
+            continue
         sel = c_n & (f_n > lo)
         if sel.any():
             m, j = g_field.max_at_nodes(grid.axes(), sel, lo)
@@ -348,7 +372,9 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     top = np.array(g_c.shape) - 1
     boxes = []
     if cand.any():  # labelled on the zone's bounding box (the same groups, in the same order)
-        crop = bounding_box(zone)
+        if "zone_box" not in cache:
+            cache["zone_box"] = bounding_box(zone)
+        crop = cache["zone_box"]
         start = np.array([c.start for c in crop])
         lab, _ = ndi.label(cand[crop], np.ones((3,) * g_c.ndim, bool))
         boxes = merge_boxes([(np.maximum(start + np.array([s.start for s in sl]) - 1, 0),
@@ -368,7 +394,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         axes = g.axes()
         key = (tuple(int(v) for v in blo), tuple(int(v) for v in bhi), k)
         if key not in cache:  # f and the nodes known in Q depend only on the box
-            cache.clear()
+            for old in [key for key in cache if key not in ("necks", "zone_box")]:
+                del cache[old]
             ff = f_field.evaluate(axes)
             cache[key] = (ff, _known_in_pocket(ff, g, certain, blo, bhi, k, escape_hi, fp))
         ff, in_q = cache[key]
@@ -389,7 +416,9 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     rest = zone & ~inside
     if rest.any():
         hi = max(hi, float(g_c[rest].max()) + bH + fp)
-    for grid, f_n, z_n, _ in necks:  # g <= f; evaluate g only where f could raise hi
+    for (grid, f_n, z_n, _), (_, z_top) in zip(necks, tops):  # g <= f; evaluate g only where f could raise hi
+        if not z_top + np.float32(grid.cover + fp) > hi:  # float32 sums are monotone: none would
+            continue
         sel = z_n & (f_n + np.float32(grid.cover + fp) > hi)
         if sel.any():  # the maximum matters only if it raises hi
             m, _ = g_field.max_at_nodes(grid.axes(), sel, hi - grid.cover - fp)
