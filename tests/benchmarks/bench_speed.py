@@ -103,33 +103,42 @@ def build_time(name: str = "maeda2012") -> float:
 
 
 def optimize_times(reps: int, units: list | None = None) -> dict:
-    """``(cold, first)`` median certified ``optimize`` times (s) per case, interleaved.
+    """``(cold s, first s, cold units)`` per case: medians of certified ``optimize`` times, interleaved.
 
-    ``units``: a speed unit is measured after each round (every case once) and appended,
-    so that the median unit samples the load the optimize calls saw as much as the
-    select_pose calls' (a unit measured only around another section once came out 1.7
-    times the usual while these times did not change).
+    Each round (every case once, cold then first) is bracketed by two speed units;
+    ``cold units`` is the median over the rounds of the round's cold time divided by
+    the mean of its own two units. The host of this machine has slow phases of a few
+    seconds (units of 8 and 11-12 us alternate within one run), so a time divided by a
+    unit measured minutes away can mix phases. ``units``: every unit measured here is
+    appended (the run's median unit, which the other figures use).
     """
     cold = {c: [] for c in CASES}
     first = {c: [] for c in CASES}
+    ratio = {c: [] for c in CASES}
     designs = {n: load_design(n) for n, _, _ in CASES}
     for c in CASES:  # warm the process (imports, the first build of the structure)
         optimize(designs[c[0]], r_min=c[1], r_max=c[2])
     for _ in range(reps):
+        u0 = unit()
+        times = {}
         for c in CASES:
             d = designs[c[0]]
             clear_caches()
             t = time.perf_counter()
             optimize(d, r_min=c[1], r_max=c[2])
-            cold[c].append(time.perf_counter() - t)
+            times[c] = time.perf_counter() - t
+            cold[c].append(times[c])
             clear_caches(structure=True)
             t = time.perf_counter()
             optimize(d, r_min=c[1], r_max=c[2])
             first[c].append(time.perf_counter() - t)
+        u1 = unit()
+        for c in CASES:
+            ratio[c].append(times[c] / (0.5 * (u0 + u1)))
         if units is not None:
-            units.append(unit())
+            units.extend((u0, u1))
     med = statistics.median
-    return {c: (med(cold[c]), med(first[c])) for c in CASES}
+    return {c: (med(cold[c]), med(first[c]), med(ratio[c])) for c in CASES}
 
 
 def main(argv=None) -> list:
@@ -149,19 +158,19 @@ def main(argv=None) -> list:
           f"{', '.join(f'{x * 1e6:.2f}' for x in units)}); OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}; "
           f"compiled one-pose Function built in {build:.2f} s")
     head = ("design", "range mm", "select ms", "select units", "numpy-route ms",
-            "numpy-route units", "select / numpy route", "opt cold ms", "opt cold units",
+            "numpy-route units", "select / numpy route", "opt cold ms", "opt cold units (per round)",
             "opt first ms", "first / cold")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     rows = []
     for c in CASES:
         s = sel[c]
-        oc, of = opt.get(c, (float("nan"), float("nan")))
+        oc, of, ou = opt.get(c, (float("nan"),) * 3)
         rng = f"{c[1]:g}" if c[1] == c[2] else f"{c[1]:g}-{c[2]:g}"
         print(f"| {c[0]} | {rng} | {s * 1e3:.3f} | {s / u:.1f} | {base[c] * 1e3:.2f} | "
-              f"{base[c] / u:.0f} | {s / base[c]:.3f} | {oc * 1e3:.0f} | {oc / u:.0f} | "
+              f"{base[c] / u:.0f} | {s / base[c]:.3f} | {oc * 1e3:.0f} | {ou:.0f} | "
               f"{of * 1e3:.0f} | {of / oc:.2f} |")
-        rows.append({"case": c, "select_s": s, "cold_s": oc, "first_s": of, "unit_s": u,
+        rows.append({"case": c, "select_s": s, "cold_s": oc, "first_s": of, "cold_units": ou, "unit_s": u,
                      "numpy_route_s": base[c]})
     return rows
 

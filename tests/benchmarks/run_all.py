@@ -81,17 +81,19 @@ def optimize_rows(reps: int) -> list:
     base = (f"unit {u * 1e6:.2f} us (median of {len(units)}, "
             f"{min(units) * 1e6:.2f}-{max(units) * 1e6:.2f})")
     worst_sel = max(sel, key=sel.get)
-    worst_cold = max(opt, key=lambda c: opt[c][0])
+    worst_cold = max(opt, key=lambda c: opt[c][2])
     worst_ratio = max(opt, key=lambda c: opt[c][1] / opt[c][0])
     name = lambda c: f"{c[0]} {c[1]:g}-{c[2]:g}"  # noqa: E731
-    s, (oc, _), (rc, rf) = sel[worst_sel], opt[worst_cold], opt[worst_ratio]
+    s, (oc, _, ou), (rc, rf, _) = sel[worst_sel], opt[worst_cold], opt[worst_ratio]
     return [
         (f"select_pose <= 50 units (slowest of {len(sel)} cases, median of 50 calls)",
          f"{s / u:.0f} units ({s * 1e3:.2f} ms, {name(worst_sel)})",
          f"{base}; today's numpy route {numpy_route[worst_sel] * 1e3:.2f} ms "
          f"({s / numpy_route[worst_sel]:.2f}x)", s / u <= 50),
-        (f"certified optimize cold <= 15,000 units (slowest of {len(opt)} cases, median of {reps})",
-         f"{oc / u:.0f} units ({oc:.2f} s, {name(worst_cold)})", base, oc / u <= 15000),
+        (f"certified optimize cold <= 15,000 units (slowest of {len(opt)} cases, median of {reps} "
+         "rounds, each over its own units)",
+         f"{ou:.0f} units ({oc:.2f} s, {name(worst_cold)}; {oc / u:.0f} over the run's unit)", base,
+         ou <= 15000),
         ("optimize: first call in a process <= 2x a later cold call (worst case)",
          f"{rf / rc:.2f}x ({name(worst_ratio)})", f"cold {rc:.2f} s", rf / rc <= 2.0),
     ]
