@@ -28,8 +28,9 @@ leave one whole file. Nothing is written where the folder cannot be created.
 
 Where: ``$CAGEGRASP_CACHE_DIR`` if set (set it empty to keep nothing on disk),
 else ``$XDG_CACHE_HOME/cagegrasp``, else ``~/.cache/cagegrasp``. One file per
-structure and version of the code, about 230 kB; deleting the folder is always
-safe.
+structure and version of the code, about 230 kB, and at most :data:`KEEP` files
+(the oldest are removed when a new one is written); deleting the folder is
+always safe.
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ if TYPE_CHECKING:
     from cagegrasp.kinematics.parametric import Structure
 
 FORMAT = 1  #: the file layout; a file of another format is ignored
+KEEP = 16   #: files kept in the folder, the most recently written (:func:`_prune`)
 #: the library's packages whose source makes part of the key (folders next to cagegrasp/'s own modules)
 SOURCE_PACKAGES = ("design", "kinematics", "optimize")
 
@@ -127,8 +129,20 @@ def _write(path: Path, nlp: dict, rows: tuple) -> None:
         except BaseException:
             os.unlink(tmp)
             raise
+        _prune(path.parent)
     except OSError:
         pass  # a folder we cannot write: the NLP is simply built again next time
+
+
+def _prune(folder: Path) -> None:
+    """Keep the :data:`KEEP` most recently written files (every change of the library's
+    source makes a new key, so a developer's folder would otherwise only grow)."""
+    files = sorted(folder.glob("nlp-*.json"), key=lambda f: f.stat().st_mtime, reverse=True)
+    for f in files[KEEP:]:
+        try:
+            f.unlink()
+        except OSError:
+            pass  # another process removed it first
 
 
 def stored_problem(st: "Structure", build: Callable[[], tuple[dict, tuple]]) -> tuple[dict, tuple]:

@@ -8,6 +8,7 @@ that cannot be written must not stop the build.
 """
 
 import json
+import os
 
 import casadi as ca
 import numpy as np
@@ -129,3 +130,18 @@ def test_optimize_gives_the_same_answer_from_a_stored_nlp(tmp_path, monkeypatch)
     clear_caches(structure=True)
     assert len(list(tmp_path.glob("nlp-*.json"))) == 1
     assert answers[0] == answers[1] == answers[2]
+
+
+def test_the_folder_keeps_the_newest_files_only(tmp_path, monkeypatch, built):
+    st, rep, prob, rows = built
+    monkeypatch.setenv("CAGEGRASP_CACHE_DIR", str(tmp_path))
+    old = []
+    for i in range(nlp_store.KEEP + 3):  # files of other versions of the code, oldest first
+        f = tmp_path / f"nlp-old{i:02d}.json"
+        f.write_text("{}")
+        os.utime(f, (1000.0 + i, 1000.0 + i))
+        old.append(f.name)
+    nlp_store.stored_problem(st, lambda: (prob, rows))
+    left = sorted(f.name for f in tmp_path.glob("nlp-*.json"))
+    assert len(left) == nlp_store.KEEP
+    assert sorted(old[-(nlp_store.KEEP - 1):]) == sorted(n for n in left if n.startswith("nlp-old"))
