@@ -90,6 +90,7 @@ SCHEDULER_TIMEOUT_S = 30.0  #: default wait for a worker on a cluster (``--sched
 TIMEOUT_RANGE_S = (1.0, 3600.0)  #: the waits ``--scheduler-timeout`` accepts (s)
 NO_WORKERS_S = SCHEDULER_TIMEOUT_S  #: a LocalCluster without a worker this long is a failure
 POLL_S = 2.0               #: how often a waiting run looks at the cluster
+SETTLE_S = 5.0             #: a LocalCluster's close waits this long at most for a restarting worker
 #: The timeout classes of the asyncio world (one class from Python 3.11 on).
 TIMEOUTS = (TimeoutError, asyncio.TimeoutError)
 DEFAULT_PORT = 8786
@@ -322,14 +323,25 @@ class Executor:
 
     def __exit__(self, *exc) -> None:
         if self._client is not None:
+            if self._cluster is not None:
+                self._settle()
             self._client.close()
             self._client = None
         if self._cluster is not None:
-            self._cluster.close()
+            _close_cluster(self._cluster)
             self._cluster = None
         if self._config is not None:
             self._config.__exit__(None, None, None)
             self._config = None
+
+    def _settle(self) -> None:
+        """Before a LocalCluster closes: let a worker that its nanny is restarting (after a
+        crash) finish starting, for at most :data:`SETTLE_S`. Closing a nanny whose new
+        worker process has no pid yet makes Dask fail ("can only join a started process")."""
+        try:
+            self._client.wait_for_workers(self.spec.jobs, timeout=SETTLE_S)
+        except TIMEOUTS + (OSError,):
+            pass  # a worker that does not come back: the close below stops what is left
 
     @property
     def _no_workers_s(self) -> float:
@@ -401,6 +413,20 @@ class Executor:
             self._client.cancel([f for f in futures if not f.done()])
             for f in futures:
                 f.release()
+
+
+def _close_cluster(cluster) -> None:
+    """Close a LocalCluster, once more if a nanny was caught restarting its worker.
+
+    Dask asserts when it stops a nanny whose new worker process has not started
+    yet; the process starts within moments, so the close is repeated after
+    :data:`SETTLE_S` / 5 (a second close finishes the cluster's own shutdown).
+    """
+    try:
+        cluster.close()
+    except AssertionError:
+        time.sleep(SETTLE_S / 5)
+        cluster.close()
 
 
 def executor(jobs: int | None = None, scheduler: str | None = None,

@@ -245,3 +245,22 @@ def test_unreachable_scheduler_is_a_resource_failure(monkeypatch):
     with pytest.raises(ExecutorError, match="cannot reach"):
         with Executor(executor_spec(scheduler=f"tcp://127.0.0.1:{_free_port()}")):
             pass
+
+
+def test_a_close_caught_mid_restart_is_repeated(monkeypatch):
+    """Dask asserts when it stops a nanny whose restarted worker has no pid yet (seen once
+    in a clean-clone run of this file): the executor closes the cluster a second time."""
+    from cagegrasp.optimize import executor as ex_mod
+
+    monkeypatch.setattr(ex_mod, "SETTLE_S", 0.05)
+
+    class Cluster:
+        calls = 0
+
+        def close(self):
+            Cluster.calls += 1
+            if Cluster.calls == 1:
+                raise AssertionError("can only join a started process")
+
+    ex_mod._close_cluster(Cluster())
+    assert Cluster.calls == 2
