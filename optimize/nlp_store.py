@@ -60,7 +60,12 @@ def cache_dir() -> Path | None:
     env = os.environ.get("CAGEGRASP_CACHE_DIR")
     if env is not None:
         return Path(env).expanduser() if env.strip() else None
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    base = os.environ.get("XDG_CACHE_HOME")
+    if not base:
+        try:
+            base = str(Path.home() / ".cache")
+        except (RuntimeError, KeyError):  # no home directory to be found: keep nothing
+            return None
     return Path(base) / "cagegrasp"
 
 

@@ -50,6 +50,10 @@ def _points(prob, n=20, seed=3):
     return rng.uniform(-1.0, 1.0, (n, nx)), rng.uniform(0.0, 60.0, (n, np_))
 
 
+def _no_home(cls):
+    raise RuntimeError("Could not determine home directory.")  # what Path.home() raises
+
+
 def _never():
     raise AssertionError("built again although a valid file is stored")
 
@@ -103,6 +107,12 @@ def test_no_folder_or_an_unwritable_one_still_builds(tmp_path, monkeypatch, buil
     monkeypatch.setenv("CAGEGRASP_CACHE_DIR", "")
     assert nlp_store.cache_dir() is None
     assert nlp_store.stored_problem(st, lambda: (prob, rows))[0] is prob
+    monkeypatch.delenv("CAGEGRASP_CACHE_DIR")
+    monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+    monkeypatch.setattr(nlp_store.Path, "home", classmethod(_no_home))
+    assert nlp_store.cache_dir() is None
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert nlp_store.cache_dir() == tmp_path / "xdg" / "cagegrasp"
     blocker = tmp_path / "a-file"
     blocker.write_text("")
     monkeypatch.setenv("CAGEGRASP_CACHE_DIR", str(blocker / "sub"))  # mkdir fails: a file is in the way
