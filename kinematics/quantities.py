@@ -124,6 +124,16 @@ def _section3(design: HandDesign, q1b: np.ndarray, q2b: np.ndarray, foam_b: np.n
     return parts, soft, geo.quantities(parts.rigid, parts.knuckles, soft, design.link_width, geo.NP)
 
 
+def _validated(design: HandDesign, q1_deg: float, q2_deg: float, foam: float | None,
+               max_strain: float | None) -> tuple[float, float, float, float]:
+    """``(q1, q2, foam, max_strain)`` of one pose, validated (joint limits, foam bounds,
+    ``max_strain`` in (0, 1]); the design's own foam and max_strain where None."""
+    q1, q2 = validate_pose(design, q1_deg, q2_deg)
+    f = validate_foam(design, foam)
+    ms = design.max_strain if max_strain is None else check_max_strain(max_strain)
+    return q1, q2, f, ms
+
+
 def pose_opening(design: HandDesign, q1_deg: float, q2_deg: float, foam: float | None = None,
                  max_strain: float | None = None) -> tuple[float, float, float, float, float]:
     """``(q1, q2, foam, max_strain, h_open)``, validated as by :func:`pose_quantities`.
@@ -136,9 +146,7 @@ def pose_opening(design: HandDesign, q1_deg: float, q2_deg: float, foam: float |
     Raises:
         PoseOutOfLimitsError, InvalidParameterError, CollisionError: as :func:`pose_quantities`.
     """
-    q1, q2 = validate_pose(design, q1_deg, q2_deg)
-    f = validate_foam(design, foam)
-    ms = design.max_strain if max_strain is None else check_max_strain(max_strain)
+    q1, q2, f, ms = _validated(design, q1_deg, q2_deg, foam, max_strain)
     parts, soft, qs = _section3(design, np.array([q1]), np.array([q2]), np.array([f]))
     one = lambda v: float(np.reshape(v, -1)[0])  # noqa: E731
     why = collision_reason(one(qs.d_tip), one(qs.min_gap), one(palm_low(parts.rigid, parts.knuckles, soft)))
@@ -214,9 +222,7 @@ def pose_quantities(design: HandDesign, q1_deg: float, q2_deg: float,
         CollisionError: adjacent fingers intersect, the fingertips cross the axis,
             or a link passes through the palm (only if ``check_collision``).
     """
-    q1, q2 = validate_pose(design, q1_deg, q2_deg)
-    f = validate_foam(design, foam)
-    ms = design.max_strain if max_strain is None else check_max_strain(max_strain)
+    q1, q2, f, ms = _validated(design, q1_deg, q2_deg, foam, max_strain)
     b = batch_quantities(design, q1, q2, f, ms)
     val = {k: float(getattr(b, k)) for k in ("d_tip", "h_open", "L", "h_star", "D", "a",
                                               "R_fit", "z_fit", "min_gap", "S_axis", "z_soft")}

@@ -165,7 +165,7 @@ def solve_mode(nlp: NLP, mode: Mode, x0: np.ndarray, p: np.ndarray, foam_bounds:
     """
     lbx, ubx, lbg, ubg = mode_bounds(nlp, mode, foam_bounds, p)
     x0 = np.clip(np.asarray(x0, float), lbx, ubx)
-    keep = solve_rows(nlp, lbg, ubg)  # the rows with a finite bound (row_solver)
+    keep = solve_rows(lbg, ubg)  # the rows with a finite bound (row_solver)
     lbg, ubg = lbg[keep], ubg[keep]
     extra = {} if warm is None else dict(lam_x0=warm.lam_x, lam_g0=warm.lam_g[keep])
     rows, args = tuple(keep.tolist()), dict(p=nlp.full_p(p), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **extra)

@@ -367,7 +367,7 @@ def build_lex_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design), max_iter, "lex")
 
 
-def solve_rows(nlp: NLP, lbg: np.ndarray, ubg: np.ndarray) -> np.ndarray:
+def solve_rows(lbg: np.ndarray, ubg: np.ndarray) -> np.ndarray:
     """The rows a solve keeps (indices into ``g``): those with a finite bound (:func:`row_solver`)."""
     return np.flatnonzero(np.isfinite(lbg) | np.isfinite(ubg))
 

@@ -35,7 +35,7 @@ def test_row_solve_is_a_kkt_point_of_the_whole_nlp(name, r_min, r_max):
     assert starts
     for mode, x0 in starts:
         lbx, ubx, lbg, ubg = mode_bounds(nlp, mode, req.foam_bounds, p)
-        keep = solve_rows(nlp, lbg, ubg)
+        keep = solve_rows(lbg, ubg)
         assert 0 < keep.size < nlp.n_g   # some rows are dropped
         sol = solve_mode(nlp, mode, x0, p, req.foam_bounds)
         assert sol.converged, sol.status

@@ -23,6 +23,7 @@ the bottom up:
 Lengths in mm, angles in degrees.
 """
 
+from cagegrasp.design.validate import check_tolerance
 from cagegrasp.kinematics.exact.distance import (
                                                  BodySet,
                                                  DiscSet,
@@ -36,7 +37,6 @@ from cagegrasp.kinematics.exact.distance import (
 from cagegrasp.kinematics.exact.hand import (
                                                  VERDICTS,
                                                  ExactResult,
-                                                 check_tolerance,
                                                  conservatism,
                                                  exact_grasp_range,
                                                  hand_problem,

@@ -87,12 +87,15 @@ def escape_value(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> fl
     """
     top = f[tuple(index)]
     comp = Composite(Grid(np.zeros(f.ndim), 1.0, f.shape), f, seeds, [], None, None, index, 0.0)
-    not_reached = {}  # the labels of the levels not reached (the band graph's at its top)
+    # the labels of the last level not reached: the band graph's at its top (``hi`` only
+    # moves down, to the level just found not reached), so one labelling is kept, not all
+    not_reached = {}
 
     def reaches(v) -> bool:
         labels = comp._labels((f, []), v, False)
         if comp._connected(labels):
             return True
+        not_reached.clear()
         not_reached[float(v)] = labels
         return False
 
@@ -393,12 +396,10 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
         g = coarse.box(blo, bhi, k)
         axes = g.axes()
         key = (tuple(int(v) for v in blo), tuple(int(v) for v in bhi), k)
-        if key not in cache:  # f and the nodes known in Q depend only on the box
-            for old in [key for key in cache if key not in ("necks", "zone_box")]:
-                del cache[old]
-            ff = f_field.evaluate(axes)
-            cache[key] = (ff, _known_in_pocket(ff, g, certain, blo, bhi, k, escape_hi, fp))
-        ff, in_q = cache[key]
+        if cache.get("box", (None,))[0] != key:  # f and the nodes known in Q depend only on the box
+            ff = f_field.evaluate(axes)  # one box kept: the last one evaluated
+            cache["box"] = (key, ff, _known_in_pocket(ff, g, certain, blo, bhi, k, escape_hi, fp))
+        _, ff, in_q = cache["box"]
         gf = g_field.evaluate_over(ff, axes)  # g's bodies contain f's
         nodes += g.size
         inner = np.ones(tuple(bhi - blo + 1), bool)  # coarse nodes the box covers

@@ -42,7 +42,7 @@ import numpy as np
 
 from cagegrasp.design.conditions import condition_25_threshold
 from cagegrasp.design.hand import HandDesign, check_positive
-from cagegrasp.design.validate import check_tolerance, choice, entry  # noqa: F401  (check_tolerance: re-exported)
+from cagegrasp.design.validate import check_tolerance, choice, entry
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.budget import make_budget
 from cagegrasp.kinematics.exact.core import CageFigures, CageProblem, solve

@@ -21,11 +21,12 @@ from __future__ import annotations
 import numpy as np
 
 from cagegrasp.design.planar import DiscSystem
+from cagegrasp.design.validate import check_tolerance
 from cagegrasp.exceptions import InvalidParameterError
 from cagegrasp.kinematics.exact.budget import make_budget
 from cagegrasp.kinematics.exact.core import CageProblem, solve
 from cagegrasp.kinematics.exact.distance import DiscSet
-from cagegrasp.kinematics.exact.hand import ExactResult, check_tolerance, result_from_figures
+from cagegrasp.kinematics.exact.hand import ExactResult, result_from_figures
 from cagegrasp.tolerances import EXACT_TOLERANCE_2D
 
 ANCHOR_SAMPLES = 80  #: barycentric samples per side when searching the anchor

@@ -1,0 +1,39 @@
+"""The on-axis certificate's fast sampled distances (kinematics/soft_sound.py).
+
+``_sampled_distances`` writes out, for speed, what ``axis_distances`` computes
+through ``rect_signed_distance``; ``_first_argmin`` replaces ``np.argmin``. The
+certificate reads the nearest body from them, so both must agree with the plain
+forms exactly (bit for bit), at random poses of both bundled hands and heights
+spanning the opening, including heights beyond it and NaN (argmin's rule).
+"""
+
+import numpy as np
+import pytest
+
+from cagegrasp.design.hand import load_design
+from cagegrasp.kinematics.backend import NP
+from cagegrasp.kinematics.hand_model import hand_model
+from cagegrasp.kinematics.soft_sound import _first_argmin, _sampled_distances, axis_distances
+from cagegrasp.units import deg_to_rad
+
+
+@pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
+def test_sampled_distances_equal_the_plain_ones(name):
+    d = load_design(name)
+    rng = np.random.default_rng(5)
+    n = 40
+    q1 = rng.uniform(*d.q1_limits, n)
+    q2 = rng.uniform(*d.q2_limits, n)
+    parts = hand_model(d).parts(deg_to_rad(q1), deg_to_rad(q2))
+    soft = parts.soft(d.half_thickness + rng.uniform(*d.foam_bounds, n))
+    zs = np.linspace(-0.1, 1.2, 33)[:, None] * rng.uniform(20.0, 150.0, n)[None, :]
+    fast = _sampled_distances(zs, soft, parts.knuckles)
+    plain = np.stack([np.broadcast_to(np.asarray(v, float), zs.shape)
+                      for v in axis_distances(zs, soft, parts.knuckles, NP)])
+    assert fast.shape == plain.shape
+    assert np.array_equal(fast, plain)
+    assert np.array_equal(_first_argmin(fast), np.argmin(plain, axis=0))
+    ties = np.stack([plain[1], plain[1], plain[0]])  # equal rows: the first index, as argmin
+    assert np.array_equal(_first_argmin(ties), np.argmin(ties, axis=0))
+    plain[2, 3, 4] = np.nan
+    assert np.array_equal(_first_argmin(plain), np.argmin(plain, axis=0))
