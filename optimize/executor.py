@@ -71,6 +71,7 @@ import asyncio
 import ipaddress
 import multiprocessing
 import os
+import queue
 import re
 import socket
 import threading
@@ -369,43 +370,43 @@ class Executor:
                     raise KeyboardInterrupt
                 yield i, fn(a)
             return
-        from distributed import wait
-
         run = uuid.uuid4().hex  # keys unique per run: a key is never a finished task's of another run
         futures = self._client.map(fn, list(args), pure=False, key=[
             f"{getattr(fn, '__name__', 'task')}-{run}-{i}" for i in range(len(args))])
         index = {f.key: i for i, f in enumerate(futures)}
+        # each future puts itself here when it finishes (Dask calls back from its own thread):
+        # one wake-up per task, where waiting on the whole pending set again after every
+        # completion costs the client O(tasks) per task
+        finished: queue.SimpleQueue = queue.SimpleQueue()
+        for f in futures:
+            f.add_done_callback(finished.put)
         done: dict[int, Any] = {}
         nxt = 0
-        pending = set(futures)
         idle_since = None
         try:
-            while pending:
+            while nxt < len(futures):
                 if STOP.is_set():
                     raise KeyboardInterrupt
                 try:
-                    finished, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
-                except TIMEOUTS:
-                    finished = set()
-                if not finished:  # nothing finished: is anyone left to run it?
+                    fut = finished.get(timeout=POLL_S)
+                except queue.Empty:  # nothing finished: is anyone left to run it?
                     if self._client.nthreads():
                         idle_since = None
                     elif idle_since is None:
                         idle_since = time.monotonic()
                     elif time.monotonic() - idle_since > self._no_workers_s:
                         raise ExecutorError(f"no worker left on the {self.spec.describe()} for "
-                                            f"{self._no_workers_s:g} s; {len(pending)} tasks "
-                                            "not run (scheduler_timeout, --scheduler-timeout)")
+                                            f"{self._no_workers_s:g} s; {len(futures) - nxt - len(done)} "
+                                            "tasks not run (scheduler_timeout, --scheduler-timeout)") from None
                     continue
-                for fut in sorted(finished, key=lambda f: index[f.key]):
-                    i = index[fut.key]
-                    try:
-                        done[i] = fut.result()
-                    except CagegraspError:  # the task's own error, with its class (exit 2 or 3)
-                        raise
-                    except Exception as exc:  # KilledWorker, or the task raised
-                        raise ExecutorError(f"task {label(i)} failed on the {self.spec.describe()}: "
-                                            f"{type(exc).__name__}: {exc}") from None
+                i = index[fut.key]
+                try:
+                    done[i] = fut.result()
+                except CagegraspError:  # the task's own error, with its class (exit 2 or 3)
+                    raise
+                except Exception as exc:  # KilledWorker, or the task raised
+                    raise ExecutorError(f"task {label(i)} failed on the {self.spec.describe()}: "
+                                        f"{type(exc).__name__}: {exc}") from None
                 while nxt in done:
                     yield nxt, done.pop(nxt)
                     nxt += 1
