@@ -106,15 +106,6 @@ class Chain:
     heights: tuple[float, ...]
 
 
-def _index(part, idx, n: int):
-    """A numpy part (fields scalars or arrays of ``n`` poses) at the poses ``idx``."""
-    return dataclasses.replace(part, **{
-        f.name: np.broadcast_to(np.asarray(getattr(part, f.name), float).ravel()
-                                if np.ndim(getattr(part, f.name)) else
-                                np.asarray(getattr(part, f.name), float), (n,))[idx]
-        for f in dataclasses.fields(part)})
-
-
 def _sampled_distances(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]) -> np.ndarray:
     """``np.stack(axis_distances(zs, soft, knuckles, NP))`` for heights ``zs`` of shape
     ``(samples, n)``, the same numbers with fewer passes: the terms of the axis point's
@@ -162,6 +153,52 @@ def _first_argmin(d: np.ndarray) -> np.ndarray:
     return np.argmin(d, axis=0) if np.isnan(cur).any() else lab
 
 
+def _pair_distances(a: np.ndarray, b: np.ndarray, poses: np.ndarray, n: int,
+                    soft: Sequence[Rect], knuckles: Sequence[Disc]):
+    """``diff(z) -> (d_a(z), d_b(z))``: the distances of two bodies per crossing (mm).
+
+    Crossing ``m`` is at pose ``poses[m]`` between bodies ``a[m]`` and ``b[m]``
+    (indices into :data:`AXIS_BODIES`); ``z`` holds one height per crossing. The
+    same numbers as ``np.stack(axis_distances(z, parts at poses, NP))[a, m]`` (and
+    ``[b, m]``), by the same operations in the same order, for these two bodies
+    only: each crossing's parts are gathered once (the regula falsi evaluates them
+    at twelve heights), then the bodies of each kind (palm, soft rectangle,
+    knuckle) are computed together.
+    """
+    m = a.size
+    body = np.concatenate([a, b])
+    pose = np.concatenate([poses, poses])
+    n_soft = len(soft)
+    palm = np.flatnonzero(body == 0)
+    rect = np.flatnonzero((body >= 1) & (body <= n_soft))
+    disc = np.flatnonzero(body > n_soft)
+
+    def gather(parts, which, idx, fields):  # field arrays of the parts ``which`` at poses ``idx``
+        return [np.vstack([np.broadcast_to(np.asarray(getattr(p, f), float).ravel()
+                                           if np.ndim(getattr(p, f)) else
+                                           np.asarray(getattr(p, f), float), (n,)) for p in parts])[which, idx]
+                for f in fields]
+
+    cr, cz, ar, az, nr, nz, hs, ht = gather(soft, body[rect] - 1, pose[rect],
+                                            ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht"))
+    kr, kz, kd = gather(knuckles, body[disc] - 1 - n_soft, pose[disc], ("cr", "cz", "radius"))
+
+    def diff(z):
+        z2 = np.concatenate([z, z])
+        out = np.empty(2 * m)
+        out[palm] = z2[palm]
+        zr = z2[rect]   # rect_signed_distance(0.0 * z, z, rect, NP), term by term
+        dr, dz = 0.0 * zr - cr, zr - cz
+        qs = np.abs(dr * ar + dz * az) - hs
+        qt = np.abs(dr * nr + dz * nz) - ht
+        out[rect] = (np.sqrt(np.maximum(qs, 0.0) ** 2 + np.maximum(qt, 0.0) ** 2)
+                     + np.minimum(np.maximum(qs, qt), 0.0))
+        out[disc] = np.sqrt(kr ** 2 + (z2[disc] - kz) ** 2) - kd
+        return out[:m], out[m:]
+
+    return diff
+
+
 @dataclass(frozen=True)
 class AxisCertificate:
     """``S_axis`` at many poses (mm) with the chains that prove it (:func:`axis_certificate`).
@@ -204,14 +241,7 @@ def axis_certificate(h_open: ArrayLike, soft: Sequence[Rect], knuckles: Sequence
     if si.size:
         a, b = lab[si, sj], lab[si + 1, sj]
         lo, hi = zs[si, sj], zs[si + 1, sj]
-        sp = tuple(_index(rc, sj, n) for rc in soft)
-        kp = tuple(_index(dc, sj, n) for dc in knuckles)
-        m = np.arange(si.size)
-
-        def diff(z):
-            dd = np.stack(axis_distances(z, sp, kp, NP))   # every part is an array of the crossings
-            return dd[a, m], dd[b, m]
-
+        diff = _pair_distances(a, b, sj, n, soft, knuckles)
         da, db = diff(lo)
         f_lo = da - db               # d_a - d_b at lo (a the nearer: <= 0)
         da, db = diff(hi)

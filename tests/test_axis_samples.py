@@ -5,6 +5,8 @@ through ``rect_signed_distance``; ``_first_argmin`` replaces ``np.argmin``. The
 certificate reads the nearest body from them, so both must agree with the plain
 forms exactly (bit for bit), at random poses of both bundled hands and heights
 spanning the opening, including heights beyond it and NaN (argmin's rule).
+``_pair_distances`` (the crossings' regula falsi) computes two bodies per crossing:
+they must be the plain form's entries for those bodies, bit for bit.
 """
 
 import numpy as np
@@ -13,7 +15,13 @@ import pytest
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics.backend import NP
 from cagegrasp.kinematics.hand_model import hand_model
-from cagegrasp.kinematics.soft_sound import _first_argmin, _sampled_distances, axis_distances
+from cagegrasp.kinematics.soft_sound import (
+    AXIS_BODIES,
+    _first_argmin,
+    _pair_distances,
+    _sampled_distances,
+    axis_distances,
+)
 from cagegrasp.units import deg_to_rad
 
 
@@ -37,3 +45,26 @@ def test_sampled_distances_equal_the_plain_ones(name):
     assert np.array_equal(_first_argmin(ties), np.argmin(ties, axis=0))
     plain[2, 3, 4] = np.nan
     assert np.array_equal(_first_argmin(plain), np.argmin(plain, axis=0))
+
+
+@pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
+def test_pair_distances_equal_the_plain_ones(name):
+    d = load_design(name)
+    rng = np.random.default_rng(8)
+    n, m = 30, 200
+    q1 = rng.uniform(*d.q1_limits, n)
+    q2 = rng.uniform(*d.q2_limits, n)
+    parts = hand_model(d).parts(deg_to_rad(q1), deg_to_rad(q2))
+    soft = parts.soft(d.half_thickness + rng.uniform(*d.foam_bounds, n))
+    poses = rng.integers(0, n, m)
+    a, b = rng.integers(0, len(AXIS_BODIES), m), rng.integers(0, len(AXIS_BODIES), m)
+    a[:len(AXIS_BODIES)] = np.arange(len(AXIS_BODIES))   # every body on both sides
+    b[-len(AXIS_BODIES):] = np.arange(len(AXIS_BODIES))
+    diff = _pair_distances(a, b, poses, n, soft, parts.knuckles)
+    for z in (rng.uniform(-5.0, 150.0, m), np.zeros(m)):
+        da, db = diff(z)
+        zz = np.broadcast_to(z[:, None], (m, n))   # every crossing's height at every pose
+        plain = np.stack([np.broadcast_to(np.asarray(v, float), (m, n))
+                          for v in axis_distances(zz, soft, parts.knuckles, NP)])
+        assert np.array_equal(da, plain[a, np.arange(m), poses])
+        assert np.array_equal(db, plain[b, np.arange(m), poses])
