@@ -85,10 +85,39 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
     rect = Rect(**_stacked(effective, ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht"), n))
     disc = _stacked(knuckles, ("cr", "cz", "radius"), n)
 
+    c_s, c_t = (0.0 - rect.cr) * rect.ar, (0.0 - rect.cr) * rect.nr   # the axis point's r = 0 terms
+    kr2 = disc["cr"] ** 2
+
     def clearance(z):  # (k, n) -> (k, n): fit_clearance with the parts stacked
-        sd = rect_signed_distance(0.0, z[None], rect, NP).min(axis=0)
-        kd = (NP.sqrt_nonneg(disc["cr"] ** 2 + (z[None] - disc["cz"]) ** 2) - disc["radius"]).min(axis=0)
-        return np.minimum(z, np.minimum(sd, kd))
+        # rect_signed_distance(0.0, z, rect, NP) and the knuckles' distances, by the same
+        # operations in the same order (a + b written b += a), in place
+        zz = z[None]
+        dz = zz - rect.cz
+        qs = dz * rect.az
+        qs += c_s
+        np.abs(qs, out=qs)
+        qs -= rect.hs
+        qt = dz
+        qt *= rect.nz
+        qt += c_t
+        np.abs(qt, out=qt)
+        qt -= rect.ht
+        inside = np.maximum(qs, qt)
+        np.minimum(inside, 0.0, out=inside)
+        np.maximum(qs, 0.0, out=qs)
+        qs *= qs
+        np.maximum(qt, 0.0, out=qt)
+        qt *= qt
+        qs += qt
+        np.sqrt(qs, out=qs)
+        qs += inside
+        sd = qs.min(axis=0)
+        t = zz - disc["cz"]
+        t *= t
+        t += kr2
+        np.sqrt(t, out=t)
+        t -= disc["radius"]
+        return np.minimum(z, np.minimum(sd, t.min(axis=0)))
 
     cols = np.arange(n)
     zs = np.linspace(0.0, 1.0, samples)[:, None] * h_open[None, :]

@@ -6,7 +6,9 @@ certificate reads the nearest body from them, so both must agree with the plain
 forms exactly (bit for bit), at random poses of both bundled hands and heights
 spanning the opening, including heights beyond it and NaN (argmin's rule).
 ``_pair_distances`` (the crossings' regula falsi) computes two bodies per crossing:
-they must be the plain form's entries for those bodies, bit for bit.
+they must be the plain form's entries for those bodies, bit for bit. The fit sphere's
+maximisation (kinematics/fit.py) writes ``fit_clearance`` out in place the same way: its
+sampled maximum must be ``fit_clearance``'s at the same heights, bit for bit.
 """
 
 import numpy as np
@@ -14,6 +16,7 @@ import pytest
 
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics.backend import NP
+from cagegrasp.kinematics.fit import fit_clearance, fit_radius_numeric
 from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.kinematics.soft_sound import (
     AXIS_BODIES,
@@ -68,3 +71,20 @@ def test_pair_distances_equal_the_plain_ones(name):
                           for v in axis_distances(zz, soft, parts.knuckles, NP)])
         assert np.array_equal(da, plain[a, np.arange(m), poses])
         assert np.array_equal(db, plain[b, np.arange(m), poses])
+
+
+@pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
+def test_fit_samples_equal_fit_clearance(name):
+    d = load_design(name)
+    rng = np.random.default_rng(9)
+    n, samples = 40, 33
+    q1 = rng.uniform(*d.q1_limits, n)
+    q2 = rng.uniform(*d.q2_limits, n)
+    parts = hand_model(d).parts(deg_to_rad(q1), deg_to_rad(q2))
+    eff = parts.effective(d.half_thickness + 0.5 * rng.uniform(*d.foam_bounds, n))
+    h_open = rng.uniform(20.0, 150.0, n)
+    R, z = fit_radius_numeric(h_open, eff, parts.knuckles, samples=samples, refine=1, levels=0)
+    zs = np.linspace(0.0, 1.0, samples)[:, None] * h_open[None, :]
+    plain = fit_clearance(zs, eff, parts.knuckles, NP)
+    assert np.array_equal(R, plain.max(axis=0))
+    assert np.array_equal(z, zs[plain.argmax(axis=0), np.arange(n)])
