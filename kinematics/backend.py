@@ -38,11 +38,20 @@ class _NumpyOps:
 
     @staticmethod
     def stack(items):
-        """Stack per-pose values (scalars, ``(N,)`` or ``(C, N)`` arrays) along a new axis 0."""
+        """Stack per-pose values (scalars, ``(N,)`` or ``(C, N)`` arrays) along a new axis 0
+        (each copied into its rows of one new array)."""
         arrs = [np.asarray(x, dtype=float) for x in items]
         shape = np.broadcast_shapes(*(a.shape[1:] if a.ndim == 2 else a.shape for a in arrs))
-        return np.concatenate([np.broadcast_to(a, a.shape[:1] + shape) if a.ndim == 2
-                               else np.broadcast_to(a, shape)[None] for a in arrs])
+        out = np.empty((sum(a.shape[0] if a.ndim == 2 else 1 for a in arrs),) + shape)
+        i = 0
+        for a in arrs:
+            if a.ndim == 2:
+                out[i:i + a.shape[0]] = a
+                i += a.shape[0]
+            else:
+                out[i] = a
+                i += 1
+        return out
 
     @staticmethod
     def max0(x):
@@ -57,6 +66,16 @@ class _NumpyOps:
         den = np.asarray(den, dtype=float)
         ok = np.abs(den) > DIV_EPS
         return np.where(ok, num / np.where(ok, den, 1.0), 0.0), ok
+
+
+def stack_rows(values, n: int) -> np.ndarray:
+    """Per-pose values (each a scalar or an array of ``n`` entries, of any shape) as the
+    rows of a new ``(len(values), n)`` float array: ``np.vstack`` of their broadcasts,
+    each copied into its row."""
+    out = np.empty((len(values), n))
+    for i, v in enumerate(values):
+        out[i] = v if np.ndim(v) <= 1 else np.ravel(v)
+    return out
 
 
 class _CasadiOps:

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from cagegrasp.kinematics.backend import NP
+from cagegrasp.kinematics.backend import stack_rows
 from cagegrasp.kinematics.geometry import Disc, Rect
 
 if TYPE_CHECKING:
@@ -50,8 +50,7 @@ def fit_clearance(z: Value, effective: Sequence[Rect], knuckles: Sequence[Disc],
 
 def _stacked(parts, fields, n):
     """The parts' fields stacked on a leading axis, broadcast to ``(len(parts), 1, n)``."""
-    return {k: np.vstack([np.broadcast_to(np.asarray(getattr(p, k), float), (n,)) for p in parts])[:, None, :]
-            for k in fields}
+    return {k: stack_rows([getattr(p, k) for p in parts], n)[:, None, :] for k in fields}
 
 
 def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: Sequence[Disc],

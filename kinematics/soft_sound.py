@@ -45,14 +45,13 @@ the exact check certifies the answer (docs/geometry.md section 5).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from cagegrasp.kinematics.backend import NP
+from cagegrasp.kinematics.backend import NP, stack_rows
 from cagegrasp.kinematics.fit import rect_signed_distance
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.tolerances import FALSI_DEN_EPS
@@ -174,10 +173,7 @@ def _pair_distances(a: np.ndarray, b: np.ndarray, poses: np.ndarray, n: int,
     disc = np.flatnonzero(body > n_soft)
 
     def gather(parts, which, idx, fields):  # field arrays of the parts ``which`` at poses ``idx``
-        return [np.vstack([np.broadcast_to(np.asarray(getattr(p, f), float).ravel()
-                                           if np.ndim(getattr(p, f)) else
-                                           np.asarray(getattr(p, f), float), (n,)) for p in parts])[which, idx]
-                for f in fields]
+        return [stack_rows([getattr(p, f) for p in parts], n)[which, idx] for f in fields]
 
     cr, cz, ar, az, nr, nz, hs, ht = gather(soft, body[rect] - 1, pose[rect],
                                             ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht"))

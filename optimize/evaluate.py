@@ -26,6 +26,7 @@ import numpy as np
 
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics import geometry as geo
+from cagegrasp.kinematics.backend import stack_rows
 from cagegrasp.kinematics.fit import fit_radius_numeric
 from cagegrasp.kinematics.pose_checks import collision_free, in_domain, palm_low
 from cagegrasp.kinematics.quantities import BatchQuantities
@@ -95,8 +96,8 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
     code = 4 * (q1 >= 0) + 2 * (q2 >= 0) + (q1 + q2 > 0)   # the region signs, as 3 bits
     signs = [_SIGNS[c] for c in code.tolist()]
     names = list(POINT_NAMES)
-    rmat = np.vstack([np.broadcast_to(pts[p][0], (n,)) for p in names])
-    zmat = np.vstack([np.broadcast_to(pts[p][1], (n,)) for p in names])
+    rmat = stack_rows([pts[p][0] for p in names], n)
+    zmat = stack_rows([pts[p][1] for p in names], n)
     mask = SIDE_MASK[code].T   # (names, n): the points of each pose's region
     r_side = np.where(mask, rmat, -np.inf)
     r_max = r_side.max(axis=0)
@@ -175,8 +176,10 @@ def _peak_room(mask: np.ndarray, r_side: np.ndarray, r_max: np.ndarray, zmat: np
 
 def _take(part, idx, n):
     """A part (:class:`~cagegrasp.kinematics.geometry.Rect` or ``Disc``) at poses ``idx`` of ``n``."""
-    return dataclasses.replace(part, **{f.name: np.broadcast_to(np.asarray(getattr(part, f.name), float), (n,))[idx]
-                                        for f in dataclasses.fields(part)})
+    def at(v):
+        v = np.asarray(v, float)
+        return v[idx] if v.shape == (n,) else np.broadcast_to(v, (n,))[idx]
+    return dataclasses.replace(part, **{f.name: at(getattr(part, f.name)) for f in dataclasses.fields(part)})
 
 
 #: Heights at which the coarse grid reads each cell's on-axis envelope (``S_axis``;
