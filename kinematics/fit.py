@@ -53,54 +53,34 @@ def _stacked(parts, fields, n):
     return {k: stack_rows([getattr(p, k) for p in parts], n)[:, None, :] for k in fields}
 
 
-def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: Sequence[Disc],
-                       samples: int = 129, refine: int = 3, points: int = 33,
-                       levels: int = 9) -> tuple[np.ndarray, np.ndarray]:
-    """``R_fit = max_{z in [0, h_open]} fit_clearance(z)`` on the numpy path.
+#: Rounding allowance (mm) of the Lipschitz bound that skips hopeless brackets in
+#: :func:`fit_radius_numeric`: far above the clearance's rounding (~1e-13 mm), far below
+#: any bracket that could matter.
+LIPSCHITZ_SLACK = 1e-9  # tol-ok: a rounding allowance, documented above
 
-    ``fit_clearance`` is 1-Lipschitz in ``z`` and, piece by piece, the minimum of
-    convex functions of ``z`` (distances to convex sets along a line), so its local
-    maxima are isolated. It is sampled at ``samples`` heights; the ``refine`` best
-    local maxima of the samples are refined together by nested grids of ``points``
-    heights, each level keeping one spacing either side of its best point, so a
-    level shrinks the brackets ``(points - 1) / 2``-fold: with the defaults from
-    ``2 h_open / 128`` to below 1e-10 mm after 9 levels (the reference path); the
-    optimiser's fast evaluator uses fewer points and levels (~1e-7 mm). Every
-    evaluated height is a lower bound of ``R_fit``. The parts are stacked so that a
-    call costs a fixed number of numpy operations whatever the number of poses;
-    the distances are :func:`rect_signed_distance`'s.
 
-    Args:
-        h_open: the tip-opening heights (mm), the top of the centre's interval.
-        effective: the three effective rectangles of one finger.
-        knuckles: its knuckle discs.
+def _clearance(rect: dict, disc: dict):
+    """``fit_clearance`` of stacked parts (fields ``(parts, 1, m)``) at heights ``(k, m)``.
 
-    Returns:
-        ``(R_fit, z_fit)``, arrays of ``h_open``'s shape (mm).
+    :func:`rect_signed_distance` at ``(0, z)`` and the knuckles' distances, by the same
+    operations in the same order (``a + b`` written ``b += a``), in place; the axis
+    point's ``r = 0`` terms once per call.
     """
-    shape = np.shape(h_open)
-    h_open = np.atleast_1d(np.asarray(h_open, dtype=float)).ravel()
-    n = h_open.size
-    rect = Rect(**_stacked(effective, ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht"), n))
-    disc = _stacked(knuckles, ("cr", "cz", "radius"), n)
-
-    c_s, c_t = (0.0 - rect.cr) * rect.ar, (0.0 - rect.cr) * rect.nr   # the axis point's r = 0 terms
+    c_s, c_t = (0.0 - rect["cr"]) * rect["ar"], (0.0 - rect["cr"]) * rect["nr"]
     kr2 = disc["cr"] ** 2
 
-    def clearance(z):  # (k, n) -> (k, n): fit_clearance with the parts stacked
-        # rect_signed_distance(0.0, z, rect, NP) and the knuckles' distances, by the same
-        # operations in the same order (a + b written b += a), in place
+    def clearance(z):
         zz = z[None]
-        dz = zz - rect.cz
-        qs = dz * rect.az
+        dz = zz - rect["cz"]
+        qs = dz * rect["az"]
         qs += c_s
         np.abs(qs, out=qs)
-        qs -= rect.hs
+        qs -= rect["hs"]
         qt = dz
-        qt *= rect.nz
+        qt *= rect["nz"]
         qt += c_t
         np.abs(qt, out=qt)
-        qt -= rect.ht
+        qt -= rect["ht"]
         inside = np.maximum(qs, qt)
         np.minimum(inside, 0.0, out=inside)
         np.maximum(qs, 0.0, out=qs)
@@ -118,9 +98,45 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
         t -= disc["radius"]
         return np.minimum(z, np.minimum(sd, t.min(axis=0)))
 
+    return clearance
+
+
+def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: Sequence[Disc],
+                       samples: int = 129, refine: int = 3, points: int = 33,
+                       levels: int = 9) -> tuple[np.ndarray, np.ndarray]:
+    """``R_fit = max_{z in [0, h_open]} fit_clearance(z)`` on the numpy path.
+
+    ``fit_clearance`` is 1-Lipschitz in ``z`` and, piece by piece, the minimum of
+    convex functions of ``z`` (distances to convex sets along a line), so its local
+    maxima are isolated. It is sampled at ``samples`` heights; the ``refine`` best
+    local maxima of the samples are refined together by nested grids of ``points``
+    heights, each level keeping one spacing either side of its best point, so a
+    level shrinks the brackets ``(points - 1) / 2``-fold: with the defaults from
+    ``2 h_open / 128`` to below 1e-10 mm after 9 levels (the reference path); the
+    optimiser's fast evaluator uses fewer points and levels (~1e-7 mm). Every
+    evaluated height is a lower bound of ``R_fit``. A bracket whose sample lies more
+    than its reach (its heights' largest distance from the sample) below the best sample
+    is not refined: by the Lipschitz bound it could not raise the maximum, so the result
+    is the same (tests/test_fit_brackets.py). The parts are stacked so that a
+    call costs a fixed number of numpy operations whatever the number of poses;
+    the distances are :func:`rect_signed_distance`'s.
+
+    Args:
+        h_open: the tip-opening heights (mm), the top of the centre's interval.
+        effective: the three effective rectangles of one finger.
+        knuckles: its knuckle discs.
+
+    Returns:
+        ``(R_fit, z_fit)``, arrays of ``h_open``'s shape (mm).
+    """
+    shape = np.shape(h_open)
+    h_open = np.atleast_1d(np.asarray(h_open, dtype=float)).ravel()
+    n = h_open.size
+    rect = _stacked(effective, ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht"), n)
+    disc = _stacked(knuckles, ("cr", "cz", "radius"), n)
     cols = np.arange(n)
     zs = np.linspace(0.0, 1.0, samples)[:, None] * h_open[None, :]
-    f = clearance(zs)
+    f = _clearance(rect, disc)(zs)
     best, best_z = f.max(axis=0), zs[f.argmax(axis=0), cols]
     pad = np.full((1, n), -np.inf)
     padded = np.vstack([pad, f, pad])
@@ -128,15 +144,26 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
     order = np.argsort(-np.where(is_peak, f, -np.inf), axis=0, kind="stable")[:refine]
     kk = order.shape[0]
     step = h_open / (samples - 1)
-    centre = (order * step[None, :]).ravel()           # (kk * n,) bracket centres
-    half, top, idx = np.tile(step, kk), np.tile(h_open, kk), np.arange(kk * n)
+    # A bracket's heights stay within ``reach`` of its sample (each level's range is its
+    # centre +- the level's half width), and the clearance is 1-Lipschitz: a bracket whose
+    # sample is more than ``reach`` below the samples' best can never raise ``best``
+    # (``take`` below is False at every level), so it is not evaluated (-inf stands for it).
+    reach = step * sum((2.0 / (points - 1)) ** i for i in range(levels))
+    live = np.flatnonzero((f[order, cols[None, :]] + (reach + LIPSCHITZ_SLACK) >= best).ravel())
+    pose = np.tile(cols, kk)[live]                      # the pose of each live bracket
+    clearance = _clearance({k: a[:, :, pose] for k, a in rect.items()},
+                           {k: a[:, :, pose] for k, a in disc.items()})
+    centre = (order * step[None, :]).ravel()[live]      # the live brackets' centres
+    half, top, idx = step[pose], h_open[pose], np.arange(live.size)
     v = np.linspace(-1.0, 1.0, points)
+    fk_all, c_all = np.full(kk * n, -np.inf), np.zeros(kk * n)
     for _ in range(levels):
         z = np.clip(centre[None, :] + v[:, None] * half[None, :], 0.0, top[None, :])
-        fz = clearance(z.reshape(points * kk, n)).reshape(points, kk * n)
+        fz = clearance(z)
         k = fz.argmax(axis=0)
         centre, fk = z[k, idx], fz[k, idx]
-        fk2, c2 = fk.reshape(kk, n), centre.reshape(kk, n)
+        fk_all[live], c_all[live] = fk, centre
+        fk2, c2 = fk_all.reshape(kk, n), c_all.reshape(kk, n)
         for j in range(kk):  # brackets in order of their samples: the first wins ties
             take = fk2[j] > best
             best, best_z = np.where(take, fk2[j], best), np.where(take, c2[j], best_z)
