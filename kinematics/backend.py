@@ -19,6 +19,9 @@ from cagegrasp.tolerances import DIV_EPS
 BIG = 1.0e9  #: stands for +infinity (mm); larger than any hand
 
 
+_abs, _greater, _where, _divide = np.abs, np.greater, np.where, np.true_divide
+
+
 class _NumpyOps:
     """numpy backend: elementwise over arrays of poses."""
 
@@ -63,9 +66,8 @@ class _NumpyOps:
 
     @staticmethod
     def safe_div(num, den):
-        den = np.asarray(den, dtype=float)
-        ok = np.abs(den) > DIV_EPS
-        return np.where(ok, num / np.where(ok, den, 1.0), 0.0), ok
+        ok = _greater(_abs(den), DIV_EPS)   # the ufuncs called directly: ~1 us less a call
+        return _where(ok, _divide(num, _where(ok, den, 1.0)), 0.0), ok
 
 
 def stack_rows(values, n: int) -> np.ndarray:

@@ -151,8 +151,8 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
     reach = step * sum((2.0 / (points - 1)) ** i for i in range(levels))
     live = np.flatnonzero((f[order, cols[None, :]] + (reach + LIPSCHITZ_SLACK) >= best).ravel())
     pose = np.tile(cols, kk)[live]                      # the pose of each live bracket
-    clearance = _clearance({k: a[:, :, pose] for k, a in rect.items()},
-                           {k: a[:, :, pose] for k, a in disc.items()})
+    clearance = _clearance({k: np.take(a, pose, axis=2) for k, a in rect.items()},   # (C-ordered;
+                           {k: np.take(a, pose, axis=2) for k, a in disc.items()})   # a[:, :, pose] is not)
     centre = (order * step[None, :]).ravel()[live]      # the live brackets' centres
     half, top, idx = step[pose], h_open[pose], np.arange(live.size)
     v = np.linspace(-1.0, 1.0, points)
