@@ -105,21 +105,21 @@ class Chain:
     heights: tuple[float, ...]
 
 
-def _sampled_distances(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]) -> np.ndarray:
-    """``np.stack(axis_distances(zs, soft, knuckles, NP))`` for heights ``zs`` of shape
-    ``(samples, n)``, the same numbers with fewer passes: the terms of the axis point's
-    ``r = 0`` (``-c_r a_r``, ``-c_r n_r``) once per pose, the rest in place into the
-    ``(bodies, samples, n)`` result (each entry is computed by the same operations, in
-    the same order, as :func:`~cagegrasp.kinematics.fit.rect_signed_distance`)."""
-    d = np.empty((1 + len(soft) + len(knuckles),) + zs.shape)
-    d[0] = zs
-    for k, rc in enumerate(soft, start=1):
+def _body_rows(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]):
+    """Each body's ``axis_distances`` at heights ``zs`` ``(samples, n)``, in the order of
+    :data:`AXIS_BODIES` (one ``(samples, n)`` array at a time; the palm's is ``zs``
+    itself): the terms of the axis point's ``r = 0`` (``-c_r a_r``, ``-c_r n_r``) once per
+    pose, the rest in place (each entry is computed by the same operations, in the same
+    order, as :func:`~cagegrasp.kinematics.fit.rect_signed_distance`)."""
+    yield zs
+    for rc in soft:
         dz = zs - rc.cz
         qs = dz * rc.az
         qs += (0.0 - rc.cr) * rc.ar
         np.abs(qs, out=qs)
         qs -= rc.hs
-        qt = dz * rc.nz
+        qt = dz
+        qt *= rc.nz
         qt += (0.0 - rc.cr) * rc.nr
         np.abs(qt, out=qt)
         qt -= rc.ht
@@ -130,14 +130,24 @@ def _sampled_distances(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[
         np.maximum(qt, 0.0, out=qt)
         qt *= qt
         qs += qt
-        np.sqrt(qs, out=d[k])
-        d[k] += inside
-    for k, dc in enumerate(knuckles, start=1 + len(soft)):
+        np.sqrt(qs, out=qs)
+        qs += inside
+        yield qs
+    for dc in knuckles:
         t = zs - dc.cz
         t *= t
         t += dc.cr ** 2
-        np.sqrt(t, out=d[k])
-        d[k] -= dc.radius
+        np.sqrt(t, out=t)
+        t -= dc.radius
+        yield t
+
+
+def _sampled_distances(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]) -> np.ndarray:
+    """``np.stack(axis_distances(zs, soft, knuckles, NP))`` for heights ``zs`` of shape
+    ``(samples, n)``: the ``(bodies, samples, n)`` array of :func:`_body_rows`."""
+    d = np.empty((1 + len(soft) + len(knuckles),) + zs.shape)
+    for k, row in enumerate(_body_rows(zs, soft, knuckles)):
+        d[k] = row
     return d
 
 
@@ -150,6 +160,25 @@ def _first_argmin(d: np.ndarray) -> np.ndarray:
         lab[d[b] < cur] = b
         np.minimum(cur, d[b], out=cur)
     return np.argmin(d, axis=0) if np.isnan(cur).any() else lab
+
+
+def _envelope(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]) -> tuple:
+    """``(lab, ends)``: ``_first_argmin(_sampled_distances(zs, ...))`` and the distances at
+    the first and the last height, ``(bodies, 2, n)``, by one pass over the bodies' rows
+    (:func:`_body_rows`, the running comparison of :func:`_first_argmin`), without keeping
+    the ``(bodies, samples, n)`` array; where a NaN occurs, from that array."""
+    rows = _body_rows(zs, soft, knuckles)
+    cur = next(rows).copy()
+    ends = [cur[[0, -1]]]
+    lab = np.zeros(zs.shape, dtype=np.intp)
+    for b, row in enumerate(rows, start=1):
+        ends.append(row[[0, -1]])
+        lab[row < cur] = b
+        np.minimum(cur, row, out=cur)
+    if np.isnan(cur).any():
+        d = _sampled_distances(zs, soft, knuckles)
+        return np.argmin(d, axis=0), d[:, [0, -1]]
+    return lab, np.stack(ends)
 
 
 def _pair_distances(a: np.ndarray, b: np.ndarray, poses: np.ndarray, n: int,
@@ -224,13 +253,12 @@ def axis_certificate(h_open: ArrayLike, soft: Sequence[Rect], knuckles: Sequence
     h = np.atleast_1d(np.asarray(h_open, float)).ravel()
     n = h.size
     zs = np.linspace(0.0, 1.0, samples)[:, None] * h[None, :]
-    d = _sampled_distances(zs, soft, knuckles)   # (bodies, samples, n)
-    lab = _first_argmin(d)
+    lab, ends = _envelope(zs, soft, knuckles)   # (samples, n), (bodies, 2, n)
     cols = np.arange(n)
     first, last = lab[0], lab[-1]
-    value = d[first, 0, cols]
+    value = ends[first, 0, cols]
     height = np.zeros(n)
-    top = d[last, -1, cols]
+    top = ends[last, 1, cols]
     take = top > value
     value, height = np.where(take, top, value), np.where(take, h, height)
     si, sj = np.nonzero(lab[1:] != lab[:-1])

@@ -6,7 +6,8 @@ certificate reads the nearest body from them, so both must agree with the plain
 forms exactly (bit for bit), at random poses of both bundled hands and heights
 spanning the opening, including heights beyond it and NaN (argmin's rule).
 ``_pair_distances`` (the crossings' regula falsi) computes two bodies per crossing:
-they must be the plain form's entries for those bodies, bit for bit. The fit sphere's
+they must be the plain form's entries for those bodies, bit for bit; ``_envelope`` (the
+nearest body and the end rows in one pass) must equal ``np.argmin`` and the plain rows. The fit sphere's
 maximisation (kinematics/fit.py) writes ``fit_clearance`` out in place the same way: its
 sampled maximum must be ``fit_clearance``'s at the same heights, bit for bit.
 """
@@ -20,6 +21,7 @@ from cagegrasp.kinematics.fit import fit_clearance, fit_radius_numeric
 from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.kinematics.soft_sound import (
     AXIS_BODIES,
+    _envelope,
     _first_argmin,
     _pair_distances,
     _sampled_distances,
@@ -48,6 +50,26 @@ def test_sampled_distances_equal_the_plain_ones(name):
     assert np.array_equal(_first_argmin(ties), np.argmin(ties, axis=0))
     plain[2, 3, 4] = np.nan
     assert np.array_equal(_first_argmin(plain), np.argmin(plain, axis=0))
+
+
+@pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
+def test_envelope_equals_the_plain_argmin_and_ends(name):
+    """``_envelope`` (one pass over the bodies) against ``np.argmin`` of the plain
+    distances and their first and last rows, with and without a NaN height."""
+    d = load_design(name)
+    rng = np.random.default_rng(6)
+    n = 40
+    parts = hand_model(d).parts(deg_to_rad(rng.uniform(*d.q1_limits, n)), deg_to_rad(rng.uniform(*d.q2_limits, n)))
+    soft = parts.soft(d.half_thickness + rng.uniform(*d.foam_bounds, n))
+    zs = np.linspace(0.0, 1.0, 65)[:, None] * rng.uniform(20.0, 150.0, n)[None, :]
+    for nan in (False, True):
+        if nan:
+            zs[7, 3] = np.nan
+        plain = np.stack([np.broadcast_to(np.asarray(v, float), zs.shape)
+                          for v in axis_distances(zs, soft, parts.knuckles, NP)])
+        lab, ends = _envelope(zs, soft, parts.knuckles)
+        assert np.array_equal(lab, np.argmin(plain, axis=0))
+        assert np.array_equal(ends, plain[:, [0, -1]])
 
 
 @pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
