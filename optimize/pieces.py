@@ -186,7 +186,7 @@ def numeric_parts(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike) -> N
     q1, q2 = np.broadcast_arrays(q1, q2)
     fn, dv = features_function(design), design_vector(design)
     if q1.size > 16:  # a grid repeats each pose once per foam level: evaluate each pose once
-        uq, inv = np.unique(np.vstack([q1, q2]), axis=1, return_inverse=True)
+        uq, inv = _unique_poses(q1, q2)
         vals = _evaluate_map(_mapped(fn, uq.shape[1]), deg_to_rad(uq), dv)[:, inv.ravel()]
     else:
         vals = _evaluate_map(_mapped(fn, q1.size), deg_to_rad(np.vstack([q1, q2])), dv)
@@ -200,6 +200,21 @@ def numeric_parts(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike) -> N
     discs = tuple(Disc(take(), take(), ht) for _ in range(2))
     pts = {name: (take(), take()) for name in POINTS}
     return NumericParts(tuple(rects[:3]), tuple(rects[3:]), discs, pts)
+
+
+def _unique_poses(q1: np.ndarray, q2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(np.vstack([q1, q2]), axis=1, return_inverse=True)``: the distinct poses
+    ``(2, u)`` and each pose's column. The pairs are sorted as complex numbers (the same
+    lexicographic order, a fifth of the time of the axis form); where an angle is NaN or
+    a negative zero (which the axis form would merge with ``+0`` under its own rule),
+    the axis form itself."""
+    if not (np.isfinite(q1).all() and np.isfinite(q2).all()) or np.signbit(q1[q1 == 0.0]).any() \
+            or np.signbit(q2[q2 == 0.0]).any():
+        return np.unique(np.vstack([q1, q2]), axis=1, return_inverse=True)
+    key = np.empty(q1.size, complex)
+    key.real, key.imag = q1, q2
+    u, inv = np.unique(key, return_inverse=True)
+    return np.vstack([u.real, u.imag]), inv
 
 
 def _evaluate_map(fmap: ca.Function, q: np.ndarray, dv: np.ndarray) -> np.ndarray:

@@ -105,3 +105,22 @@ def test_planar_infeasible_and_bad_input():
         optimize_planar(-1.0, radius=10.0)
     with pytest.raises(InvalidParameterError):
         optimize_planar(10.0, radius=10.0, foam_bounds=(5.0, 1.0))
+
+
+def test_unique_poses_equal_the_axis_form():
+    """``pieces._unique_poses`` (pairs sorted as complex numbers) against
+    ``np.unique(..., axis=1)``: grid-like repeated poses, zeros of both signs, NaN."""
+    from cagegrasp.optimize.pieces import _unique_poses
+
+    rng = np.random.default_rng(4)
+    grid = np.meshgrid(np.linspace(-80.0, 80.0, 17), np.linspace(0.0, 90.0, 10), np.arange(5), indexing="ij")
+    cases = [(grid[0].ravel(), grid[1].ravel()),
+             (rng.choice([-5.0, 0.0, 5.0, 7.5], 300), rng.choice([0.0, 1.0, 2.0], 300)),
+             (rng.choice([-0.0, 0.0, 5.0], 50), rng.choice([0.0, -0.0], 50)),
+             (np.array([1.0, np.nan, 1.0, 2.0] * 5), np.array([3.0, 3.0, 3.0, np.nan] * 5))]
+    for q1, q2 in cases:
+        u, inv = _unique_poses(q1, q2)
+        want_u, want_inv = np.unique(np.vstack([q1, q2]), axis=1, return_inverse=True)
+        assert np.array_equal(u, want_u, equal_nan=True)
+        assert np.array_equal(np.signbit(u), np.signbit(want_u))
+        assert np.array_equal(inv.ravel(), want_inv.ravel())
