@@ -109,32 +109,29 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
     min_z = palm_low(npp.rigid, npp.knuckles, soft) + np.zeros(n)
     applicable = in_domain(q1, q2)
     free = collision_free(r_tip, min_gap, min_z)
-    if fit_valid_only:  # the grid: the peak and the soft room of the valid poses only
-        h_star, D, a = np.zeros(n), np.zeros(n), np.zeros(n)
-        peak, soft_idx = np.full(n, "B", dtype=object), np.full(n, -1)
-        sub = np.flatnonzero(applicable & free)
-        if sub.size:
-            h_star[sub], D[sub], a[sub], peak[sub], soft_idx[sub] = _peak_room(
-                mask[:, sub], r_side[:, sub], r_max[sub], zmat[:, sub],
-                tuple(_take(rc, sub, n) for rc in soft))
-    else:
-        h_star, D, a, peak, soft_idx = _peak_room(mask, r_side, r_max, zmat, soft)
     S_axis, z_soft = np.full(n, np.nan), np.full(n, np.nan)
     chain = [None] * n if chains else None
-    if fit_valid_only:  # the fit sphere of the valid poses only (each pose is computed alone)
+    if fit_valid_only:  # the grid: the peak, the soft room, the fit sphere and the certificate
+        #                 of the valid poses only (each pose is computed alone)
+        h_star, D, a = np.zeros(n), np.zeros(n), np.zeros(n)
+        peak, soft_idx = np.full(n, "B", dtype=object), np.full(n, -1)
         R_fit, z_fit = np.full(n, np.nan), np.full(n, np.nan)
         idx = np.flatnonzero(applicable & free)
-        if idx.size:
-            R_fit[idx], z_fit[idx] = grid_fit_radius(h_open[idx], tuple(_take(rc, idx, n) for rc in eff),
-                                                tuple(_take(dc, idx, n) for dc in npp.knuckles))
+        if idx.size:   # the parts at the valid poses, each field gathered once
+            axes = tuple(_take(rc, idx, n) for rc in npp.soft_axes)
+            soft_v = tuple(ax.with_half_thickness(_at(rc.ht, idx, n)) for ax, rc in zip(axes, soft))
+            eff_v = tuple(ax.with_half_thickness(_at(rc.ht, idx, n)) for ax, rc in zip(axes, eff))
             kn = tuple(_take(dc, idx, n) for dc in npp.knuckles)
-            cert = axis_certificate(h_open[idx], tuple(_take(rc, idx, n) for rc in soft), kn,
-                                    samples=GRID_CHAIN_SAMPLES, chains=chains)
+            h_star[idx], D[idx], a[idx], peak[idx], soft_idx[idx] = _peak_room(
+                mask[:, idx], r_side[:, idx], r_max[idx], zmat[:, idx], soft_v)
+            R_fit[idx], z_fit[idx] = grid_fit_radius(h_open[idx], eff_v, kn)
+            cert = axis_certificate(h_open[idx], soft_v, kn, samples=GRID_CHAIN_SAMPLES, chains=chains)
             S_axis[idx], z_soft[idx] = cert.value, cert.height
             if chains:
                 for i, c in zip(idx, cert.chains):
                     chain[i] = c
     else:
+        h_star, D, a, peak, soft_idx = _peak_room(mask, r_side, r_max, zmat, soft)
         R_fit, z_fit = fit_radius(h_open, eff, npp.knuckles) if fit else (np.full(n, np.nan), np.full(n, np.nan))
         cert = axis_certificate(h_open, soft, npp.knuckles, chains=chains)
         S_axis, z_soft, chain = cert.value, cert.height, cert.chains
@@ -174,12 +171,15 @@ def _peak_room(mask: np.ndarray, r_side: np.ndarray, r_max: np.ndarray, zmat: np
     return h_star, D, a, peak, soft_idx
 
 
+def _at(v, idx, n):
+    """A per-pose value (a scalar or ``n`` entries) at poses ``idx`` of ``n``."""
+    v = np.asarray(v, float)
+    return v[idx] if v.shape == (n,) else np.broadcast_to(v, (n,))[idx]
+
+
 def _take(part, idx, n):
     """A part (:class:`~cagegrasp.kinematics.geometry.Rect` or ``Disc``) at poses ``idx`` of ``n``."""
-    def at(v):
-        v = np.asarray(v, float)
-        return v[idx] if v.shape == (n,) else np.broadcast_to(v, (n,))[idx]
-    return dataclasses.replace(part, **{f.name: at(getattr(part, f.name)) for f in dataclasses.fields(part)})
+    return dataclasses.replace(part, **{f.name: _at(getattr(part, f.name), idx, n) for f in dataclasses.fields(part)})
 
 
 #: Heights at which the coarse grid reads each cell's on-axis envelope (``S_axis``;
