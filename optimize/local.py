@@ -211,7 +211,8 @@ def blocking(nlp: NLP, sol: LocalSolution, free: list[str]) -> list[str]:
     return out or [max(free, key=lambda k: shares[k])]
 
 
-def pinned(nlp: NLP, sol: LocalSolution, p: np.ndarray, foam_bounds: tuple[float, float]) -> bool:
+def pinned(nlp: NLP, sol: LocalSolution, p: np.ndarray, foam_bounds: tuple[float, float],
+           active: tuple | None = None) -> bool:
     """Whether a converged stage's point is pinned: no later stage can move the pose.
 
     ``A``: the rows and bounds that are equalities or carry a multiplier above
@@ -230,9 +231,10 @@ def pinned(nlp: NLP, sol: LocalSolution, p: np.ndarray, foam_bounds: tuple[float
     directions of inactive parts, do not move the pose), the next stage could
     only change the margins by that much, and the stages are skipped. A
     nearly singular Jacobian (relative singular value below 1e-9) counts as not
-    pinned: the stages run as before.
+    pinned: the stages run as before. ``active``: :func:`_active` of these arguments if
+    the caller has it (:func:`lexicographic` computes it once for both tests).
     """
-    _, _, J = _active(nlp, sol, p, foam_bounds)
+    _, _, J = active or _active(nlp, sol, p, foam_bounds)
     cols = np.flatnonzero(np.any(J != 0.0, axis=0))
     if not {0, 1, 2} <= set(cols.tolist()):
         return False
@@ -261,7 +263,7 @@ def _active(nlp: NLP, sol: LocalSolution, p, foam_bounds):
 
 
 def strict_optimum(nlp: NLP, sol: LocalSolution, p: np.ndarray, foam_bounds: tuple[float, float], free: list[str],
-                   fixed: list[str]) -> bool:
+                   fixed: list[str], active: tuple | None = None) -> bool:
     """Whether the next stage could gain at most :data:`SKIP_TOL` mm, to second order.
 
     :func:`pinned` at second order. With the ``m`` column dropped, the active
@@ -284,9 +286,10 @@ def strict_optimum(nlp: NLP, sol: LocalSolution, p: np.ndarray, foam_bounds: tup
     bound in the free margins (maeda2012 at 50-55 and 60 mm: bounds 1.1e-3 and
     1.3e-3 mm, gains 6e-4 and 1e-3 mm). :data:`SKIP_TOL` (half the optimiser's
     0.01 mm tolerance) is the gain worth spending 1e-7 mm of the fixed margins
-    for: an optimum that is strict but nearly flat is still refined.
+    for: an optimum that is strict but nearly flat is still refined. ``active``: as
+    :func:`pinned`'s.
     """
-    g_rows, jac, J = _active(nlp, sol, p, foam_bounds)
+    g_rows, jac, J = active or _active(nlp, sol, p, foam_bounds)
     cols = np.flatnonzero(np.any(J != 0.0, axis=0))  # Y: the variables of the active rows
     if not {0, 1, 2} <= set(cols.tolist()):
         return False
@@ -342,8 +345,11 @@ def lexicographic(nlp: NLP, sol: LocalSolution, r_min: float, r_max: float, max_
         for k in blocking(nlp, current, free):
             free.remove(k)
             weights[k], floors[k] = 0.0, current.m - LEX_SLACK
-        if not free or pinned(nlp, current, p, foam_bounds) or strict_optimum(
-                nlp, current, p, foam_bounds, free, [k for k in MARGIN_NAMES if k not in free]):
+        if not free:
+            break
+        act = _active(nlp, current, p, foam_bounds)   # shared by both tests (neither changes it)
+        if pinned(nlp, current, p, foam_bounds, act) or strict_optimum(
+                nlp, current, p, foam_bounds, free, [k for k in MARGIN_NAMES if k not in free], act):
             break
         if seen is not None:
             state = (current.mode, tuple(free), tuple(np.round(current.x[:3], 6)))
