@@ -53,6 +53,36 @@ def _stacked(parts, fields, n):
     return {k: stack_rows([getattr(p, k) for p in parts], n)[:, None, :] for k in fields}
 
 
+def axis_rect_distance(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value, ht: Value, c_s: Value,
+                       c_t: Value) -> np.ndarray:
+    """:func:`rect_signed_distance` of the axis points ``(0, z)`` (numpy, mm), in place: the
+    same operations in the same order (``a + b`` written ``b += a``), so the same numbers.
+
+    ``c_s = (0 - c_r) a_r`` and ``c_t = (0 - c_r) n_r`` are the axis point's ``r = 0``
+    terms, computed once by the caller; every argument broadcasts against ``z``.
+    """
+    dz = z - cz
+    qs = dz * az
+    qs += c_s
+    np.abs(qs, out=qs)
+    qs -= hs
+    qt = dz
+    qt *= nz
+    qt += c_t
+    np.abs(qt, out=qt)
+    qt -= ht
+    inside = np.maximum(qs, qt)
+    np.minimum(inside, 0.0, out=inside)
+    np.maximum(qs, 0.0, out=qs)
+    qs *= qs
+    np.maximum(qt, 0.0, out=qt)
+    qt *= qt
+    qs += qt
+    np.sqrt(qs, out=qs)
+    qs += inside
+    return qs
+
+
 #: Rounding allowance (mm) of the Lipschitz bound that skips hopeless brackets in
 #: :func:`fit_radius_numeric`: far above the clearance's rounding (~1e-13 mm), far below
 #: any bracket that could matter.
@@ -62,35 +92,16 @@ LIPSCHITZ_SLACK = 1e-9  # tol-ok: a rounding allowance, documented above
 def _clearance(rect: dict, disc: dict):
     """``fit_clearance`` of stacked parts (fields ``(parts, 1, m)``) at heights ``(k, m)``.
 
-    :func:`rect_signed_distance` at ``(0, z)`` and the knuckles' distances, by the same
-    operations in the same order (``a + b`` written ``b += a``), in place; the axis
-    point's ``r = 0`` terms once per call.
+    :func:`axis_rect_distance` and the knuckles' distances (the same operations in the
+    same order, in place); the axis point's ``r = 0`` terms once per call.
     """
     c_s, c_t = (0.0 - rect["cr"]) * rect["ar"], (0.0 - rect["cr"]) * rect["nr"]
     kr2 = disc["cr"] ** 2
 
     def clearance(z):
         zz = z[None]
-        dz = zz - rect["cz"]
-        qs = dz * rect["az"]
-        qs += c_s
-        np.abs(qs, out=qs)
-        qs -= rect["hs"]
-        qt = dz
-        qt *= rect["nz"]
-        qt += c_t
-        np.abs(qt, out=qt)
-        qt -= rect["ht"]
-        inside = np.maximum(qs, qt)
-        np.minimum(inside, 0.0, out=inside)
-        np.maximum(qs, 0.0, out=qs)
-        qs *= qs
-        np.maximum(qt, 0.0, out=qt)
-        qt *= qt
-        qs += qt
-        np.sqrt(qs, out=qs)
-        qs += inside
-        sd = qs.min(axis=0)
+        sd = axis_rect_distance(zz, rect["cz"], rect["az"], rect["nz"], rect["hs"], rect["ht"],
+                                c_s, c_t).min(axis=0)
         t = zz - disc["cz"]
         t *= t
         t += kr2

@@ -52,7 +52,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from cagegrasp.kinematics.backend import NP, stack_rows
-from cagegrasp.kinematics.fit import rect_signed_distance
+from cagegrasp.kinematics.fit import axis_rect_distance, rect_signed_distance
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.tolerances import FALSI_DEN_EPS
 
@@ -108,31 +108,13 @@ class Chain:
 def _body_rows(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]):
     """Each body's ``axis_distances`` at heights ``zs`` ``(samples, n)``, in the order of
     :data:`AXIS_BODIES` (one ``(samples, n)`` array at a time; the palm's is ``zs``
-    itself): the terms of the axis point's ``r = 0`` (``-c_r a_r``, ``-c_r n_r``) once per
-    pose, the rest in place (each entry is computed by the same operations, in the same
-    order, as :func:`~cagegrasp.kinematics.fit.rect_signed_distance`)."""
+    itself): the soft parts by :func:`~cagegrasp.kinematics.fit.axis_rect_distance` (the
+    axis point's ``r = 0`` terms once per pose, the rest in place: the numbers of
+    :func:`~cagegrasp.kinematics.fit.rect_signed_distance`)."""
     yield zs
     for rc in soft:
-        dz = zs - rc.cz
-        qs = dz * rc.az
-        qs += (0.0 - rc.cr) * rc.ar
-        np.abs(qs, out=qs)
-        qs -= rc.hs
-        qt = dz
-        qt *= rc.nz
-        qt += (0.0 - rc.cr) * rc.nr
-        np.abs(qt, out=qt)
-        qt -= rc.ht
-        inside = np.maximum(qs, qt)
-        np.minimum(inside, 0.0, out=inside)
-        np.maximum(qs, 0.0, out=qs)
-        qs *= qs
-        np.maximum(qt, 0.0, out=qt)
-        qt *= qt
-        qs += qt
-        np.sqrt(qs, out=qs)
-        qs += inside
-        yield qs
+        yield axis_rect_distance(zs, rc.cz, rc.az, rc.nz, rc.hs, rc.ht, (0.0 - rc.cr) * rc.ar,
+                                 (0.0 - rc.cr) * rc.nr)
     for dc in knuckles:
         t = zs - dc.cz
         t *= t

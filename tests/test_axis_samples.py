@@ -30,6 +30,15 @@ from cagegrasp.kinematics.soft_sound import (
 from cagegrasp.units import deg_to_rad
 
 
+def _random_parts(name, seed, n):
+    """``(design, rng, parts)``: a bundled hand's parts at ``n`` random poses in its limits."""
+    d = load_design(name)
+    rng = np.random.default_rng(seed)
+    q1 = rng.uniform(*d.q1_limits, n)
+    q2 = rng.uniform(*d.q2_limits, n)
+    return d, rng, hand_model(d).parts(deg_to_rad(q1), deg_to_rad(q2))
+
+
 @pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
 def test_sampled_distances_equal_the_plain_ones(name):
     d = load_design(name)
@@ -56,10 +65,8 @@ def test_sampled_distances_equal_the_plain_ones(name):
 def test_envelope_equals_the_plain_argmin_and_ends(name):
     """``_envelope`` (one pass over the bodies) against ``np.argmin`` of the plain
     distances and their first and last rows, with and without a NaN height."""
-    d = load_design(name)
-    rng = np.random.default_rng(6)
     n = 40
-    parts = hand_model(d).parts(deg_to_rad(rng.uniform(*d.q1_limits, n)), deg_to_rad(rng.uniform(*d.q2_limits, n)))
+    d, rng, parts = _random_parts(name, 6, n)
     soft = parts.soft(d.half_thickness + rng.uniform(*d.foam_bounds, n))
     zs = np.linspace(0.0, 1.0, 65)[:, None] * rng.uniform(20.0, 150.0, n)[None, :]
     for nan in (False, True):
@@ -74,12 +81,8 @@ def test_envelope_equals_the_plain_argmin_and_ends(name):
 
 @pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
 def test_pair_distances_equal_the_plain_ones(name):
-    d = load_design(name)
-    rng = np.random.default_rng(8)
     n, m = 30, 200
-    q1 = rng.uniform(*d.q1_limits, n)
-    q2 = rng.uniform(*d.q2_limits, n)
-    parts = hand_model(d).parts(deg_to_rad(q1), deg_to_rad(q2))
+    d, rng, parts = _random_parts(name, 8, n)
     soft = parts.soft(d.half_thickness + rng.uniform(*d.foam_bounds, n))
     poses = rng.integers(0, n, m)
     a, b = rng.integers(0, len(AXIS_BODIES), m), rng.integers(0, len(AXIS_BODIES), m)
@@ -97,12 +100,8 @@ def test_pair_distances_equal_the_plain_ones(name):
 
 @pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
 def test_fit_samples_equal_fit_clearance(name):
-    d = load_design(name)
-    rng = np.random.default_rng(9)
     n, samples = 40, 33
-    q1 = rng.uniform(*d.q1_limits, n)
-    q2 = rng.uniform(*d.q2_limits, n)
-    parts = hand_model(d).parts(deg_to_rad(q1), deg_to_rad(q2))
+    d, rng, parts = _random_parts(name, 9, n)
     eff = parts.effective(d.half_thickness + 0.5 * rng.uniform(*d.foam_bounds, n))
     h_open = rng.uniform(20.0, 150.0, n)
     R, z = fit_radius_numeric(h_open, eff, parts.knuckles, samples=samples, refine=1, levels=0)
