@@ -9,12 +9,15 @@ that is evaluated only (no derivative guard in ``sqrt``).
 
 from __future__ import annotations
 
-from typing import Union
+from typing import TYPE_CHECKING, Union
 
 import casadi as ca
 import numpy as np
 
 from cagegrasp.tolerances import DIV_EPS
+
+if TYPE_CHECKING:
+    from collections.abc import Sequence
 
 BIG = 1.0e9  #: stands for +infinity (mm); larger than any hand
 
@@ -70,7 +73,7 @@ class _NumpyOps:
         return _where(ok, _divide(num, _where(ok, den, 1.0)), 0.0), ok
 
 
-def stack_rows(values, n: int) -> np.ndarray:
+def stack_rows(values: Sequence[Value], n: int) -> np.ndarray:
     """Per-pose values (each a scalar or an array of ``n`` entries, of any shape) as the
     rows of a new ``(len(values), n)`` float array: ``np.vstack`` of their broadcasts,
     each copied into its row."""

@@ -39,7 +39,7 @@ from cagegrasp.tolerances import LIMIT_TOL_DEG
 from cagegrasp.units import deg_to_rad
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Iterator, Sequence
 
     from cagegrasp.kinematics.soft_sound import Cut
 
@@ -180,7 +180,7 @@ def _pose_key(design: HandDesign, q1: float, q2: float, foam: float) -> tuple:
 
 
 @contextlib.contextmanager
-def known_openings():
+def known_openings() -> Iterator[None]:
     """A scope in which :func:`pose_opening` reuses the opening figures of the poses that
     :func:`batch_quantities` evaluated in it (the same numbers: every pose is evaluated on
     its own, bit for bit, tests/test_quantities_blocks.py) instead of computing them again.
