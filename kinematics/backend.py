@@ -9,14 +9,20 @@ that is evaluated only (no derivative guard in ``sqrt``).
 
 from __future__ import annotations
 
-from typing import Union
+from typing import TYPE_CHECKING, Union
 
 import casadi as ca
 import numpy as np
 
 from cagegrasp.tolerances import DIV_EPS
 
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
 BIG = 1.0e9  #: stands for +infinity (mm); larger than any hand
+
+
+_abs, _greater, _where, _divide = np.abs, np.greater, np.where, np.true_divide
 
 
 class _NumpyOps:
@@ -38,11 +44,20 @@ class _NumpyOps:
 
     @staticmethod
     def stack(items):
-        """Stack per-pose values (scalars, ``(N,)`` or ``(C, N)`` arrays) along a new axis 0."""
+        """Stack per-pose values (scalars, ``(N,)`` or ``(C, N)`` arrays) along a new axis 0
+        (each copied into its rows of one new array)."""
         arrs = [np.asarray(x, dtype=float) for x in items]
         shape = np.broadcast_shapes(*(a.shape[1:] if a.ndim == 2 else a.shape for a in arrs))
-        return np.concatenate([np.broadcast_to(a, a.shape[:1] + shape) if a.ndim == 2
-                               else np.broadcast_to(a, shape)[None] for a in arrs])
+        out = np.empty((sum(a.shape[0] if a.ndim == 2 else 1 for a in arrs),) + shape)
+        i = 0
+        for a in arrs:
+            if a.ndim == 2:
+                out[i:i + a.shape[0]] = a
+                i += a.shape[0]
+            else:
+                out[i] = a
+                i += 1
+        return out
 
     @staticmethod
     def max0(x):
@@ -54,9 +69,18 @@ class _NumpyOps:
 
     @staticmethod
     def safe_div(num, den):
-        den = np.asarray(den, dtype=float)
-        ok = np.abs(den) > DIV_EPS
-        return np.where(ok, num / np.where(ok, den, 1.0), 0.0), ok
+        ok = _greater(_abs(den), DIV_EPS)   # the ufuncs called directly: ~1 us less a call
+        return _where(ok, _divide(num, _where(ok, den, 1.0)), 0.0), ok
+
+
+def stack_rows(values: Sequence[Value], n: int) -> np.ndarray:
+    """Per-pose values (each a scalar or an array of ``n`` entries, of any shape) as the
+    rows of a new ``(len(values), n)`` float array: ``np.vstack`` of their broadcasts,
+    each copied into its row."""
+    out = np.empty((len(values), n))
+    for i, v in enumerate(values):
+        out[i] = v if np.ndim(v) <= 1 else np.ravel(v)
+    return out
 
 
 class _CasadiOps:

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from cagegrasp.kinematics.backend import NP
+from cagegrasp.kinematics.backend import stack_rows
 from cagegrasp.kinematics.geometry import Disc, Rect
 
 if TYPE_CHECKING:
@@ -50,8 +50,66 @@ def fit_clearance(z: Value, effective: Sequence[Rect], knuckles: Sequence[Disc],
 
 def _stacked(parts, fields, n):
     """The parts' fields stacked on a leading axis, broadcast to ``(len(parts), 1, n)``."""
-    return {k: np.vstack([np.broadcast_to(np.asarray(getattr(p, k), float), (n,)) for p in parts])[:, None, :]
-            for k in fields}
+    return {k: stack_rows([getattr(p, k) for p in parts], n)[:, None, :] for k in fields}
+
+
+def axis_rect_distance(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value, ht: Value, c_s: Value,
+                       c_t: Value) -> np.ndarray:
+    """:func:`rect_signed_distance` of the axis points ``(0, z)`` (numpy, mm), in place: the
+    same operations in the same order (``a + b`` written ``b += a``), so the same numbers.
+
+    ``c_s = (0 - c_r) a_r`` and ``c_t = (0 - c_r) n_r`` are the axis point's ``r = 0``
+    terms, computed once by the caller; every argument broadcasts against ``z``.
+    """
+    dz = z - cz
+    qs = dz * az
+    qs += c_s
+    np.abs(qs, out=qs)
+    qs -= hs
+    qt = dz
+    qt *= nz
+    qt += c_t
+    np.abs(qt, out=qt)
+    qt -= ht
+    inside = np.maximum(qs, qt)
+    np.minimum(inside, 0.0, out=inside)
+    np.maximum(qs, 0.0, out=qs)
+    qs *= qs
+    np.maximum(qt, 0.0, out=qt)
+    qt *= qt
+    qs += qt
+    np.sqrt(qs, out=qs)
+    qs += inside
+    return qs
+
+
+#: Rounding allowance (mm) of the Lipschitz bound that skips hopeless brackets in
+#: :func:`fit_radius_numeric`: far above the clearance's rounding (~1e-13 mm), far below
+#: any bracket that could matter.
+LIPSCHITZ_SLACK = 1e-9  # tol-ok: a rounding allowance, documented above
+
+
+def _clearance(rect: dict, disc: dict):
+    """``fit_clearance`` of stacked parts (fields ``(parts, 1, m)``) at heights ``(k, m)``.
+
+    :func:`axis_rect_distance` and the knuckles' distances (the same operations in the
+    same order, in place); the axis point's ``r = 0`` terms once per call.
+    """
+    c_s, c_t = (0.0 - rect["cr"]) * rect["ar"], (0.0 - rect["cr"]) * rect["nr"]
+    kr2 = disc["cr"] ** 2
+
+    def clearance(z):
+        zz = z[None]
+        sd = axis_rect_distance(zz, rect["cz"], rect["az"], rect["nz"], rect["hs"], rect["ht"],
+                                c_s, c_t).min(axis=0)
+        t = zz - disc["cz"]
+        t *= t
+        t += kr2
+        np.sqrt(t, out=t)
+        t -= disc["radius"]
+        return np.minimum(z, np.minimum(sd, t.min(axis=0)))
+
+    return clearance
 
 
 def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: Sequence[Disc],
@@ -67,7 +125,10 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
     level shrinks the brackets ``(points - 1) / 2``-fold: with the defaults from
     ``2 h_open / 128`` to below 1e-10 mm after 9 levels (the reference path); the
     optimiser's fast evaluator uses fewer points and levels (~1e-7 mm). Every
-    evaluated height is a lower bound of ``R_fit``. The parts are stacked so that a
+    evaluated height is a lower bound of ``R_fit``. A bracket whose sample lies more
+    than its reach (its heights' largest distance from the sample) below the best sample
+    is not refined: by the Lipschitz bound it could not raise the maximum, so the result
+    is the same (tests/test_fit_brackets.py). The parts are stacked so that a
     call costs a fixed number of numpy operations whatever the number of poses;
     the distances are :func:`rect_signed_distance`'s.
 
@@ -82,17 +143,11 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
     shape = np.shape(h_open)
     h_open = np.atleast_1d(np.asarray(h_open, dtype=float)).ravel()
     n = h_open.size
-    rect = Rect(**_stacked(effective, ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht"), n))
+    rect = _stacked(effective, ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht"), n)
     disc = _stacked(knuckles, ("cr", "cz", "radius"), n)
-
-    def clearance(z):  # (k, n) -> (k, n): fit_clearance with the parts stacked
-        sd = rect_signed_distance(0.0, z[None], rect, NP).min(axis=0)
-        kd = (NP.sqrt_nonneg(disc["cr"] ** 2 + (z[None] - disc["cz"]) ** 2) - disc["radius"]).min(axis=0)
-        return np.minimum(z, np.minimum(sd, kd))
-
     cols = np.arange(n)
     zs = np.linspace(0.0, 1.0, samples)[:, None] * h_open[None, :]
-    f = clearance(zs)
+    f = _clearance(rect, disc)(zs)
     best, best_z = f.max(axis=0), zs[f.argmax(axis=0), cols]
     pad = np.full((1, n), -np.inf)
     padded = np.vstack([pad, f, pad])
@@ -100,15 +155,26 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
     order = np.argsort(-np.where(is_peak, f, -np.inf), axis=0, kind="stable")[:refine]
     kk = order.shape[0]
     step = h_open / (samples - 1)
-    centre = (order * step[None, :]).ravel()           # (kk * n,) bracket centres
-    half, top, idx = np.tile(step, kk), np.tile(h_open, kk), np.arange(kk * n)
+    # A bracket's heights stay within ``reach`` of its sample (each level's range is its
+    # centre +- the level's half width), and the clearance is 1-Lipschitz: a bracket whose
+    # sample is more than ``reach`` below the samples' best can never raise ``best``
+    # (``take`` below is False at every level), so it is not evaluated (-inf stands for it).
+    reach = step * sum((2.0 / (points - 1)) ** i for i in range(levels))
+    live = np.flatnonzero((f[order, cols[None, :]] + (reach + LIPSCHITZ_SLACK) >= best).ravel())
+    pose = np.tile(cols, kk)[live]                      # the pose of each live bracket
+    clearance = _clearance({k: np.take(a, pose, axis=2) for k, a in rect.items()},   # (C-ordered;
+                           {k: np.take(a, pose, axis=2) for k, a in disc.items()})   # a[:, :, pose] is not)
+    centre = (order * step[None, :]).ravel()[live]      # the live brackets' centres
+    half, top, idx = step[pose], h_open[pose], np.arange(live.size)
     v = np.linspace(-1.0, 1.0, points)
+    fk_all, c_all = np.full(kk * n, -np.inf), np.zeros(kk * n)
     for _ in range(levels):
         z = np.clip(centre[None, :] + v[:, None] * half[None, :], 0.0, top[None, :])
-        fz = clearance(z.reshape(points * kk, n)).reshape(points, kk * n)
+        fz = clearance(z)
         k = fz.argmax(axis=0)
         centre, fk = z[k, idx], fz[k, idx]
-        fk2, c2 = fk.reshape(kk, n), centre.reshape(kk, n)
+        fk_all[live], c_all[live] = fk, centre
+        fk2, c2 = fk_all.reshape(kk, n), c_all.reshape(kk, n)
         for j in range(kk):  # brackets in order of their samples: the first wins ties
             take = fk2[j] > best
             best, best_z = np.where(take, fk2[j], best), np.where(take, c2[j], best_z)

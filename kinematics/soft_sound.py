@@ -45,15 +45,14 @@ the exact check certifies the answer (docs/geometry.md section 5).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from cagegrasp.kinematics.backend import NP
-from cagegrasp.kinematics.fit import rect_signed_distance
+from cagegrasp.kinematics.backend import NP, stack_rows
+from cagegrasp.kinematics.fit import axis_rect_distance, rect_signed_distance
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.tolerances import FALSI_DEN_EPS
 
@@ -106,48 +105,31 @@ class Chain:
     heights: tuple[float, ...]
 
 
-def _index(part, idx, n: int):
-    """A numpy part (fields scalars or arrays of ``n`` poses) at the poses ``idx``."""
-    return dataclasses.replace(part, **{
-        f.name: np.broadcast_to(np.asarray(getattr(part, f.name), float).ravel()
-                                if np.ndim(getattr(part, f.name)) else
-                                np.asarray(getattr(part, f.name), float), (n,))[idx]
-        for f in dataclasses.fields(part)})
+def _body_rows(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]):
+    """Each body's ``axis_distances`` at heights ``zs`` ``(samples, n)``, in the order of
+    :data:`AXIS_BODIES` (one ``(samples, n)`` array at a time; the palm's is ``zs``
+    itself): the soft parts by :func:`~cagegrasp.kinematics.fit.axis_rect_distance` (the
+    axis point's ``r = 0`` terms once per pose, the rest in place: the numbers of
+    :func:`~cagegrasp.kinematics.fit.rect_signed_distance`)."""
+    yield zs
+    for rc in soft:
+        yield axis_rect_distance(zs, rc.cz, rc.az, rc.nz, rc.hs, rc.ht, (0.0 - rc.cr) * rc.ar,
+                                 (0.0 - rc.cr) * rc.nr)
+    for dc in knuckles:
+        t = zs - dc.cz
+        t *= t
+        t += dc.cr ** 2
+        np.sqrt(t, out=t)
+        t -= dc.radius
+        yield t
 
 
 def _sampled_distances(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]) -> np.ndarray:
     """``np.stack(axis_distances(zs, soft, knuckles, NP))`` for heights ``zs`` of shape
-    ``(samples, n)``, the same numbers with fewer passes: the terms of the axis point's
-    ``r = 0`` (``-c_r a_r``, ``-c_r n_r``) once per pose, the rest in place into the
-    ``(bodies, samples, n)`` result (each entry is computed by the same operations, in
-    the same order, as :func:`~cagegrasp.kinematics.fit.rect_signed_distance`)."""
+    ``(samples, n)``: the ``(bodies, samples, n)`` array of :func:`_body_rows`."""
     d = np.empty((1 + len(soft) + len(knuckles),) + zs.shape)
-    d[0] = zs
-    for k, rc in enumerate(soft, start=1):
-        dz = zs - rc.cz
-        qs = dz * rc.az
-        qs += (0.0 - rc.cr) * rc.ar
-        np.abs(qs, out=qs)
-        qs -= rc.hs
-        qt = dz * rc.nz
-        qt += (0.0 - rc.cr) * rc.nr
-        np.abs(qt, out=qt)
-        qt -= rc.ht
-        inside = np.maximum(qs, qt)
-        np.minimum(inside, 0.0, out=inside)
-        np.maximum(qs, 0.0, out=qs)
-        qs *= qs
-        np.maximum(qt, 0.0, out=qt)
-        qt *= qt
-        qs += qt
-        np.sqrt(qs, out=d[k])
-        d[k] += inside
-    for k, dc in enumerate(knuckles, start=1 + len(soft)):
-        t = zs - dc.cz
-        t *= t
-        t += dc.cr ** 2
-        np.sqrt(t, out=d[k])
-        d[k] -= dc.radius
+    for k, row in enumerate(_body_rows(zs, soft, knuckles)):
+        d[k] = row
     return d
 
 
@@ -160,6 +142,68 @@ def _first_argmin(d: np.ndarray) -> np.ndarray:
         lab[d[b] < cur] = b
         np.minimum(cur, d[b], out=cur)
     return np.argmin(d, axis=0) if np.isnan(cur).any() else lab
+
+
+def _envelope(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]) -> tuple:
+    """``(lab, ends)``: ``_first_argmin(_sampled_distances(zs, ...))`` and the distances at
+    the first and the last height, ``(bodies, 2, n)``, by one pass over the bodies' rows
+    (:func:`_body_rows`, the running comparison of :func:`_first_argmin`), without keeping
+    the ``(bodies, samples, n)`` array; where a NaN occurs, from that array."""
+    rows = _body_rows(zs, soft, knuckles)
+    cur = next(rows).copy()
+    ends = [cur[[0, -1]]]
+    lab = np.zeros(zs.shape, dtype=np.intp)
+    for b, row in enumerate(rows, start=1):
+        ends.append(row[[0, -1]])
+        lab[row < cur] = b
+        np.minimum(cur, row, out=cur)
+    if np.isnan(cur).any():
+        d = _sampled_distances(zs, soft, knuckles)
+        return np.argmin(d, axis=0), d[:, [0, -1]]
+    return lab, np.stack(ends)
+
+
+def _pair_distances(a: np.ndarray, b: np.ndarray, poses: np.ndarray, n: int,
+                    soft: Sequence[Rect], knuckles: Sequence[Disc]):
+    """``diff(z) -> (d_a(z), d_b(z))``: the distances of two bodies per crossing (mm).
+
+    Crossing ``m`` is at pose ``poses[m]`` between bodies ``a[m]`` and ``b[m]``
+    (indices into :data:`AXIS_BODIES`); ``z`` holds one height per crossing. The
+    same numbers as ``np.stack(axis_distances(z, parts at poses, NP))[a, m]`` (and
+    ``[b, m]``), by the same operations in the same order, for these two bodies
+    only: each crossing's parts are gathered once (the regula falsi evaluates them
+    at twelve heights), then the bodies of each kind (palm, soft rectangle,
+    knuckle) are computed together.
+    """
+    m = a.size
+    body = np.concatenate([a, b])
+    pose = np.concatenate([poses, poses])
+    n_soft = len(soft)
+    palm = np.flatnonzero(body == 0)
+    rect = np.flatnonzero((body >= 1) & (body <= n_soft))
+    disc = np.flatnonzero(body > n_soft)
+
+    def gather(parts, which, idx, fields):  # field arrays of the parts ``which`` at poses ``idx``
+        return [stack_rows([getattr(p, f) for p in parts], n)[which, idx] for f in fields]
+
+    cr, cz, ar, az, nr, nz, hs, ht = gather(soft, body[rect] - 1, pose[rect],
+                                            ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht"))
+    kr, kz, kd = gather(knuckles, body[disc] - 1 - n_soft, pose[disc], ("cr", "cz", "radius"))
+
+    def diff(z):
+        z2 = np.concatenate([z, z])
+        out = np.empty(2 * m)
+        out[palm] = z2[palm]
+        zr = z2[rect]   # rect_signed_distance(0.0 * z, z, rect, NP), term by term
+        dr, dz = 0.0 * zr - cr, zr - cz
+        qs = np.abs(dr * ar + dz * az) - hs
+        qt = np.abs(dr * nr + dz * nz) - ht
+        out[rect] = (np.sqrt(np.maximum(qs, 0.0) ** 2 + np.maximum(qt, 0.0) ** 2)
+                     + np.minimum(np.maximum(qs, qt), 0.0))
+        out[disc] = np.sqrt(kr ** 2 + (z2[disc] - kz) ** 2) - kd
+        return out[:m], out[m:]
+
+    return diff
 
 
 @dataclass(frozen=True)
@@ -191,27 +235,19 @@ def axis_certificate(h_open: ArrayLike, soft: Sequence[Rect], knuckles: Sequence
     h = np.atleast_1d(np.asarray(h_open, float)).ravel()
     n = h.size
     zs = np.linspace(0.0, 1.0, samples)[:, None] * h[None, :]
-    d = _sampled_distances(zs, soft, knuckles)   # (bodies, samples, n)
-    lab = _first_argmin(d)
+    lab, ends = _envelope(zs, soft, knuckles)   # (samples, n), (bodies, 2, n)
     cols = np.arange(n)
     first, last = lab[0], lab[-1]
-    value = d[first, 0, cols]
+    value = ends[first, 0, cols]
     height = np.zeros(n)
-    top = d[last, -1, cols]
+    top = ends[last, 1, cols]
     take = top > value
     value, height = np.where(take, top, value), np.where(take, h, height)
     si, sj = np.nonzero(lab[1:] != lab[:-1])
     if si.size:
         a, b = lab[si, sj], lab[si + 1, sj]
         lo, hi = zs[si, sj], zs[si + 1, sj]
-        sp = tuple(_index(rc, sj, n) for rc in soft)
-        kp = tuple(_index(dc, sj, n) for dc in knuckles)
-        m = np.arange(si.size)
-
-        def diff(z):
-            dd = np.stack(axis_distances(z, sp, kp, NP))   # every part is an array of the crossings
-            return dd[a, m], dd[b, m]
-
+        diff = _pair_distances(a, b, sj, n, soft, knuckles)
         da, db = diff(lo)
         f_lo = da - db               # d_a - d_b at lo (a the nearer: <= 0)
         da, db = diff(hi)

@@ -5,6 +5,11 @@ through ``rect_signed_distance``; ``_first_argmin`` replaces ``np.argmin``. The
 certificate reads the nearest body from them, so both must agree with the plain
 forms exactly (bit for bit), at random poses of both bundled hands and heights
 spanning the opening, including heights beyond it and NaN (argmin's rule).
+``_pair_distances`` (the crossings' regula falsi) computes two bodies per crossing:
+they must be the plain form's entries for those bodies, bit for bit; ``_envelope`` (the
+nearest body and the end rows in one pass) must equal ``np.argmin`` and the plain rows. The fit sphere's
+maximisation (kinematics/fit.py) writes ``fit_clearance`` out in place the same way: its
+sampled maximum must be ``fit_clearance``'s at the same heights, bit for bit.
 """
 
 import numpy as np
@@ -12,9 +17,26 @@ import pytest
 
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics.backend import NP
+from cagegrasp.kinematics.fit import fit_clearance, fit_radius_numeric
 from cagegrasp.kinematics.hand_model import hand_model
-from cagegrasp.kinematics.soft_sound import _first_argmin, _sampled_distances, axis_distances
+from cagegrasp.kinematics.soft_sound import (
+    AXIS_BODIES,
+    _envelope,
+    _first_argmin,
+    _pair_distances,
+    _sampled_distances,
+    axis_distances,
+)
 from cagegrasp.units import deg_to_rad
+
+
+def _random_parts(name, seed, n):
+    """``(design, rng, parts)``: a bundled hand's parts at ``n`` random poses in its limits."""
+    d = load_design(name)
+    rng = np.random.default_rng(seed)
+    q1 = rng.uniform(*d.q1_limits, n)
+    q2 = rng.uniform(*d.q2_limits, n)
+    return d, rng, hand_model(d).parts(deg_to_rad(q1), deg_to_rad(q2))
 
 
 @pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
@@ -37,3 +59,53 @@ def test_sampled_distances_equal_the_plain_ones(name):
     assert np.array_equal(_first_argmin(ties), np.argmin(ties, axis=0))
     plain[2, 3, 4] = np.nan
     assert np.array_equal(_first_argmin(plain), np.argmin(plain, axis=0))
+
+
+@pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
+def test_envelope_equals_the_plain_argmin_and_ends(name):
+    """``_envelope`` (one pass over the bodies) against ``np.argmin`` of the plain
+    distances and their first and last rows, with and without a NaN height."""
+    n = 40
+    d, rng, parts = _random_parts(name, 6, n)
+    soft = parts.soft(d.half_thickness + rng.uniform(*d.foam_bounds, n))
+    zs = np.linspace(0.0, 1.0, 65)[:, None] * rng.uniform(20.0, 150.0, n)[None, :]
+    for nan in (False, True):
+        if nan:
+            zs[7, 3] = np.nan
+        plain = np.stack([np.broadcast_to(np.asarray(v, float), zs.shape)
+                          for v in axis_distances(zs, soft, parts.knuckles, NP)])
+        lab, ends = _envelope(zs, soft, parts.knuckles)
+        assert np.array_equal(lab, np.argmin(plain, axis=0))
+        assert np.array_equal(ends, plain[:, [0, -1]])
+
+
+@pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
+def test_pair_distances_equal_the_plain_ones(name):
+    n, m = 30, 200
+    d, rng, parts = _random_parts(name, 8, n)
+    soft = parts.soft(d.half_thickness + rng.uniform(*d.foam_bounds, n))
+    poses = rng.integers(0, n, m)
+    a, b = rng.integers(0, len(AXIS_BODIES), m), rng.integers(0, len(AXIS_BODIES), m)
+    a[:len(AXIS_BODIES)] = np.arange(len(AXIS_BODIES))   # every body on both sides
+    b[-len(AXIS_BODIES):] = np.arange(len(AXIS_BODIES))
+    diff = _pair_distances(a, b, poses, n, soft, parts.knuckles)
+    for z in (rng.uniform(-5.0, 150.0, m), np.zeros(m)):
+        da, db = diff(z)
+        zz = np.broadcast_to(z[:, None], (m, n))   # every crossing's height at every pose
+        plain = np.stack([np.broadcast_to(np.asarray(v, float), (m, n))
+                          for v in axis_distances(zz, soft, parts.knuckles, NP)])
+        assert np.array_equal(da, plain[a, np.arange(m), poses])
+        assert np.array_equal(db, plain[b, np.arange(m), poses])
+
+
+@pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
+def test_fit_samples_equal_fit_clearance(name):
+    n, samples = 40, 33
+    d, rng, parts = _random_parts(name, 9, n)
+    eff = parts.effective(d.half_thickness + 0.5 * rng.uniform(*d.foam_bounds, n))
+    h_open = rng.uniform(20.0, 150.0, n)
+    R, z = fit_radius_numeric(h_open, eff, parts.knuckles, samples=samples, refine=1, levels=0)
+    zs = np.linspace(0.0, 1.0, samples)[:, None] * h_open[None, :]
+    plain = fit_clearance(zs, eff, parts.knuckles, NP)
+    assert np.array_equal(R, plain.max(axis=0))
+    assert np.array_equal(z, zs[plain.argmax(axis=0), np.arange(n)])
