@@ -11,8 +11,6 @@ the verdict. Joint angles are taken in degrees here and converted once.
 
 from __future__ import annotations
 
-import contextlib
-import contextvars
 import math
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
@@ -39,7 +37,7 @@ from cagegrasp.tolerances import LIMIT_TOL_DEG
 from cagegrasp.units import deg_to_rad
 
 if TYPE_CHECKING:
-    from collections.abc import Iterator, Sequence
+    from collections.abc import Sequence
 
     from cagegrasp.kinematics.soft_sound import Cut
 
@@ -111,11 +109,6 @@ def _flat_quantities(design: HandDesign, q1b: np.ndarray, q2b: np.ndarray, foam_
     applicable = in_domain(q1b, q2b)
     min_z = palm_low(parts.rigid, parts.knuckles, soft)
     free = collision_free(qs.r_tip, qs.min_gap, min_z)
-    known = _OPENINGS.get()
-    if known is not None:  # a scope of known_openings: keep each pose's opening figures
-        figs = [np.broadcast_to(np.reshape(v, -1), q1b.shape) for v in (qs.h_open, qs.d_tip, qs.min_gap, min_z)]
-        for j in range(q1b.size):
-            known[_pose_key(design, q1b[j], q2b[j], foam_b[j])] = tuple(float(v[j]) for v in figs)
     return {k: np.reshape(v, -1) for k, v in dict(
         d_tip=qs.d_tip, h_open=qs.h_open, L=qs.L, h_star=qs.h_star, D=qs.D, a=qs.a,
         R_fit=R_fit, z_fit=z_fit, min_gap=qs.min_gap, min_z=min_z,
@@ -154,47 +147,12 @@ def pose_opening(design: HandDesign, q1_deg: float, q2_deg: float, foam: float |
         PoseOutOfLimitsError, InvalidParameterError, CollisionError: as :func:`pose_quantities`.
     """
     q1, q2, f, ms = _validated(design, q1_deg, q2_deg, foam, max_strain)
-    known = _OPENINGS.get()
-    figs = None if known is None else known.get(_pose_key(design, q1, q2, f))
-    if figs is None:
-        parts, soft, qs = _section3(design, np.array([q1]), np.array([q2]), np.array([f]))
-        one = lambda v: float(np.reshape(v, -1)[0])  # noqa: E731
-        figs = (one(qs.h_open), one(qs.d_tip), one(qs.min_gap),
-                one(palm_low(parts.rigid, parts.knuckles, soft)))
-    h_open, d_tip, min_gap, min_z = figs
-    why = collision_reason(d_tip, min_gap, min_z)
+    parts, soft, qs = _section3(design, np.array([q1]), np.array([q2]), np.array([f]))
+    one = lambda v: float(np.reshape(v, -1)[0])  # noqa: E731
+    why = collision_reason(one(qs.d_tip), one(qs.min_gap), one(palm_low(parts.rigid, parts.knuckles, soft)))
     if why:
         raise CollisionError(q1, q2, why)
-    return q1, q2, f, ms, h_open
-
-
-#: The opening figures ``(h_open, d_tip, min_gap, min_z)`` (mm) of the poses
-#: :func:`batch_quantities` evaluated in the current scope of :func:`known_openings`, by
-#: design and pose (None outside a scope: nothing is kept).
-_OPENINGS: contextvars.ContextVar[dict | None] = contextvars.ContextVar("cagegrasp_openings", default=None)
-
-
-def _pose_key(design: HandDesign, q1: float, q2: float, foam: float) -> tuple:
-    """A pose's key: the design and the bits of ``q1, q2`` (deg) and ``foam`` (mm)."""
-    return design, np.array([q1, q2, foam], dtype=float).tobytes()
-
-
-@contextlib.contextmanager
-def known_openings() -> Iterator[None]:
-    """A scope in which :func:`pose_opening` reuses the opening figures of the poses that
-    :func:`batch_quantities` evaluated in it (the same numbers: every pose is evaluated on
-    its own, bit for bit, tests/test_quantities_blocks.py) instead of computing them again.
-
-    The certified optimum (:func:`cagegrasp.optimize.certify.certified_optimum`) opens one:
-    the exact check at the answer validates the pose the optimiser's reference evaluation
-    has just evaluated. The figures are kept for the scope only (a context variable: per
-    thread and per scope, never across calls).
-    """
-    token = _OPENINGS.set({})
-    try:
-        yield
-    finally:
-        _OPENINGS.reset(token)
+    return q1, q2, f, ms, one(qs.h_open)
 
 
 @dataclass(frozen=True)

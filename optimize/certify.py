@@ -46,7 +46,6 @@ import numpy as np
 from cagegrasp.exceptions import ResourceLimitError
 from cagegrasp.kinematics.exact import exact_grasp_range
 from cagegrasp.kinematics.hand_model import hand_model
-from cagegrasp.kinematics.quantities import known_openings
 from cagegrasp.kinematics.soft_sound import nearest_cut
 from cagegrasp.optimize.nlp import N_CUTS
 from cagegrasp.optimize.problem import Request
@@ -70,12 +69,8 @@ def certified_optimum(req: Request, tolerance: float, solve: Callable[[Request],
     ``budget``: the exact check's ``max_memory`` (bytes) and ``max_seconds`` (None: its
     defaults). ``solve_time_s`` of the answer is the whole loop's wall time (solves and checks).
     """
-    with known_openings():   # the exact check reuses the reference's opening at the answer
-        return _certified(req, tolerance, solve, dict(budget or {}), time.perf_counter())
-
-
-def _certified(req: Request, tolerance: float, solve: Callable[[Request], Result], budget: dict,
-               t0: float) -> Result:
+    budget = dict(budget or {})
+    t0 = time.perf_counter()
     res = solve(req)
     tol = tolerance
     tightened = False
