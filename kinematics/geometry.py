@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Sequence
 
 import casadi as ca
+import numpy as np
 
 from cagegrasp.kinematics.backend import BIG, CA, NP  # noqa: F401  (NP: re-exported)
 from cagegrasp.tolerances import DISC_EPS_MM2, SECTION_EPS, TIE_TOL  # noqa: F401  (TIE_TOL: re-exported)
@@ -219,17 +220,66 @@ def rigid_candidate_heights(rects: Sequence[Rect], discs: Sequence[Disc], h_open
         hs += [z for _, z in rc.corners()]
     for dc in discs:
         hs += [dc.cz - dc.radius, dc.cz + dc.radius]
-    for r1, r2 in itertools.combinations(rects, 2):
-        for e1 in r1.inner_edges():
-            for e2 in r2.inner_edges():
-                hs.append(_line_cross(e1, e2, ops))
-    for rc in rects:
-        for e in rc.inner_edges():
-            for dc in discs:
-                hs += _line_arc_cross(e, dc, ops)
+    hs += _edge_crossings(rects, ops)
+    pairs = [(e, dc) for rc in rects for e in rc.inner_edges() for dc in discs]
+    if pairs:  # each pair's two roots in turn, in the pairs' order
+        r0, z0, r1, z1, cr, cz, rad = _stacked(
+            [[e[end][c] for e, _ in pairs] for end in (0, 1) for c in (0, 1)]
+            + [[getattr(dc, k) for _, dc in pairs] for k in ("cr", "cz", "radius")], ops)
+        lo, hi = (_rows(v, len(pairs)) for v in _line_arc_cross(((r0, z0), (r1, z1)), Disc(cr, cz, rad), ops))
+        hs += [h for pair in zip(lo, hi) for h in pair]
     for d1, d2 in itertools.combinations(discs, 2):
         hs += _arc_arc_cross(d1, d2, ops)
     return hs
+
+
+def _edge_crossings(rects: Sequence[Rect], ops: Ops) -> list:
+    """:func:`_line_cross` of every pair of inner edges of two different rectangles.
+
+    In the order of the pairs of rectangles, then of their edges; computed once on
+    the stacked edges (elementwise, so each value is that of its own pair's call).
+    """
+    pairs = [(e1, e2) for r1, r2 in itertools.combinations(rects, 2)
+             for e1 in r1.inner_edges() for e2 in r2.inner_edges()]
+    if not pairs:
+        return []
+    r0, z0, r1, z1, p0, w0, p1, w1 = _stacked(
+        [[pair[side][end][c] for pair in pairs] for side in (0, 1) for end in (0, 1) for c in (0, 1)], ops)
+    return _rows(_line_cross(((r0, z0), (r1, z1)), ((p0, w0), (p1, w1)), ops), len(pairs))
+
+
+def _stacked(columns: Sequence[Sequence], ops: Ops) -> list:
+    """Lists of per-item values, each stacked along the items' axis, all in one call.
+
+    One call, so that every list is broadcast to the same shape: numpy
+    ``(items, poses)``, or ``(items,)`` where every value is a number; CasADi a
+    column. Each result is then used elementwise, so item ``i``'s values are those
+    its own computation would give.
+    """
+    n = len(columns[0])
+    block = _stack([v for col in columns for v in col], ops)
+    return [block[i * n:(i + 1) * n] for i in range(len(columns))]
+
+
+def _stack(items: Sequence, ops: Ops):
+    """``ops.stack(items)``; on numpy, numbers and ``(poses,)`` arrays of one shape are
+    copied into one array (the same array, without a broadcast per item)."""
+    if ops.name == "numpy":
+        arrs = [np.asarray(x, dtype=float) for x in items]
+        shapes = {a.shape for a in arrs} - {()}
+        if len(shapes) <= 1:
+            shape = shapes.pop() if shapes else ()
+            if len(shape) <= 1:
+                out = np.empty((len(arrs),) + shape)
+                for i, a in enumerate(arrs):
+                    out[i] = a
+                return out
+    return ops.stack(items)
+
+
+def _rows(stacked, n: int) -> list:
+    """The ``n`` per-item values of a stacked result (numpy rows, CasADi elements)."""
+    return [stacked[i] for i in range(n)]
 
 
 def soft_candidate_heights(soft: Sequence[Rect], ops: Ops) -> list:
@@ -237,11 +287,7 @@ def soft_candidate_heights(soft: Sequence[Rect], ops: Ops) -> list:
     hs: list = []
     for rc in soft:
         hs += [z for _, z in rc.corners()]
-    for r1, r2 in itertools.combinations(soft, 2):
-        for e1 in r1.inner_edges():
-            for e2 in r2.inner_edges():
-                hs.append(_line_cross(e1, e2, ops))
-    return hs
+    return hs + _edge_crossings(soft, ops)
 
 
 # ------------------------------------------------------------------ quantities
@@ -356,11 +402,10 @@ def quantities(rigid: Sequence[Rect], knuckles: Sequence[Disc], soft: Sequence[R
         ops: :data:`NP` or :data:`CA`.
     """
     r_tip, h_open = tip_opening(rigid[2], ops)
-    rigid_h = ops.stack(rigid_candidate_heights(rigid, knuckles, h_open, ops))
-    L = ops.max0(ops.where(_in_interval(rigid_h, h_open, ops),
-                           gap(rigid_h, rigid, knuckles, width, ops), -BIG))
-    H = ops.stack([rigid_h, ops.stack(soft_candidate_heights(soft, ops))])
+    rigid_h = rigid_candidate_heights(rigid, knuckles, h_open, ops)
+    H = _stack(rigid_h + soft_candidate_heights(soft, ops), ops)
     g = ops.where(_in_interval(H, h_open, ops), gap(H, rigid, knuckles, width, ops), -BIG)
+    L = ops.max0(g[:len(rigid_h)])  # the rigid candidates come first
     room, _, _ = soft_room_at(H, soft, ops)
     score = ops.where(g >= L - TIE_TOL, room, -BIG)
     best_room = ops.max0(score)
