@@ -16,25 +16,41 @@ import pytest
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics.exact.composite import Composite
 from cagegrasp.kinematics.exact.core import _LazyCoarse
-from cagegrasp.kinematics.exact.distance import TILE, hand_bodies
+from cagegrasp.kinematics.exact.distance import TILE, hand_bodies, tile_length
 from cagegrasp.kinematics.exact.escape import escape_value, line_level, neck_boxes
 from cagegrasp.kinematics.exact.grid import Grid
 from cagegrasp.kinematics.exact.hand import hand_problem
 from cagegrasp.tolerances import FP_SLACK
 
 
-def test_tiles_left_out_then_filled_are_the_pointwise_field():
-    """Tiling.values with tiles skipped is -inf there and the field elsewhere; fill completes it."""
+def test_tile_length_is_the_fewest_tiles_of_equal_length():
+    """At most TILE nodes a tile, as few tiles as that allows, padding under one node a tile."""
+    for n in range(1, 200):
+        t = tile_length(n)
+        tiles = math.ceil(n / t)
+        assert 1 <= t <= TILE and tiles == math.ceil(n / TILE)
+        assert 0 <= tiles * t - n < tiles
+
+
+@pytest.mark.parametrize("counts, t", [((43, 30, 37), [8, 8, 8]), ((17, 30, 41), [6, 8, 7])])
+def test_tiles_left_out_then_filled_are_the_pointwise_field(counts, t):
+    """Tiling.values with tiles skipped is -inf there and the field elsewhere; fill completes it.
+
+    Tiles of at most TILE nodes per axis, as even as possible: 43 nodes -> 6 tiles of 8,
+    17 -> 3 of 6 (18 nodes, one padded), 41 -> 6 of 7 (42).
+    """
     bodies = hand_bodies(load_design("maeda2012"), 0.0, 45.0, 20.0)
     rng = np.random.default_rng(5)
-    axes = [-55.0 + 0.37 * np.arange(43), 0.37 * np.arange(30), 25.0 + 0.37 * np.arange(37)]
+    axes = [-55.0 + 0.37 * np.arange(counts[0]), 0.37 * np.arange(counts[1]),
+            25.0 + 0.37 * np.arange(counts[2])]
     shape = tuple(len(a) for a in axes)
     pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
     want = bodies.rigid.at_points(pts, np.float32).reshape(shape)  # unculled, pointwise
     tiles = bodies.rigid.tiling(axes, np.float32)
+    assert tiles.t == t and tiles.nb == [math.ceil(n / m) for n, m in zip(counts, t)]
     # every node's value lies below its tile's bound (the bound before rounding)
-    node_tile = np.ravel_multi_index(np.meshgrid(*[np.arange(n) // TILE for n in shape], indexing="ij"),
-                                     tiles.nb)
+    node_tile = np.ravel_multi_index(np.meshgrid(*[np.arange(n) // t for n, t in zip(shape, tiles.t)],
+                                                 indexing="ij"), tiles.nb)
     assert np.all(want <= tiles.upper[node_tile] + FP_SLACK["float32"])
     skip = rng.random(tiles.count) < 0.5
     got = tiles.values(skip=skip)
@@ -70,11 +86,12 @@ def cage():
 
 def _tight(tiles):
     """A Tiling whose bounds are its tiles' own largest values: the worst case for the guards."""
-    full = np.full([b * TILE for b in tiles.nb], -np.inf)
+    t = tiles.t
+    full = np.full([b * m for b, m in zip(tiles.nb, t)], -np.inf)
     n0, n1, n2 = tiles.n
     full[:n0, :n1, :n2] = tiles.values()
     nb = tiles.nb
-    tiles.upper = full.reshape(nb[0], TILE, nb[1], TILE, nb[2], TILE).max(axis=(1, 3, 5)).ravel()
+    tiles.upper = full.reshape(nb[0], t[0], nb[1], t[1], nb[2], t[2]).max(axis=(1, 3, 5)).ravel()
     return tiles
 
 

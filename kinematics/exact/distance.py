@@ -242,8 +242,9 @@ class BodySet:
     def evaluate(self, axes: Sequence[np.ndarray], dtype: type = np.float32) -> np.ndarray:
         """The field on the grid of ``axes`` (three 1-D arrays, mm), shape ``(nx, ny, nz)``.
 
-        The grid is cut into tiles of TILE nodes per axis (the last ones padded
-        with extrapolated nodes, dropped at the end), of centre ``m`` and
+        The grid is cut into tiles of at most TILE nodes per axis, as even as
+        possible (:func:`tile_length`; the last ones padded with extrapolated
+        nodes, dropped at the end), of centre ``m`` and
         half-diagonal ``rho``; a signed distance is 1-Lipschitz, so over a tile
         primitive ``i`` lies in ``[sd_i(m) - rho, sd_i(m) + rho]`` and the field is
         at most ``u = min_i sd_i(m) + rho``. A primitive with ``sd_i(m) - rho > u +
@@ -472,6 +473,12 @@ class BodySet:
                       axis=0)
 
 
+def tile_length(n: int) -> int:
+    """Nodes per tile along an axis of ``n`` nodes: at most TILE, as few tiles as that
+    allows, of equal length (the padding of the last one is under one node per tile)."""
+    return -(-n // -(-n // TILE))
+
+
 class Tiling:
     """The tiles of one grid for :meth:`BodySet.evaluate`, evaluated all at once or in parts (mm).
 
@@ -487,12 +494,13 @@ class Tiling:
     def __init__(self, body: BodySet, axes: list[np.ndarray], dtype):
         self.body, self.axes, self.dtype = body, axes, dtype
         self.n = [len(a) for a in axes]
-        self.nb = [-(-m // TILE) for m in self.n]
-        tiles = []  # per axis: (tiles, TILE) coordinates, the padding extrapolated
-        for a, m, b in zip(axes, self.n, self.nb):
+        self.t = [tile_length(m) for m in self.n]  # nodes per tile, per axis
+        self.nb = [-(-m // t) for m, t in zip(self.n, self.t)]
+        tiles = []  # per axis: (tiles, t) coordinates, the padding extrapolated
+        for a, m, b, t in zip(axes, self.n, self.nb, self.t):
             step = a[-1] - a[-2] if m > 1 else 1.0
-            pad = a[-1] + step * np.arange(1, b * TILE - m + 1)
-            tiles.append(np.concatenate([a, pad]).reshape(b, TILE))
+            pad = a[-1] + step * np.arange(1, b * t - m + 1)
+            tiles.append(np.concatenate([a, pad]).reshape(b, t))
         self.tiles = tiles
         lo = np.stack(np.meshgrid(*[t[:, 0] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
         hi = np.stack(np.meshgrid(*[t[:, -1] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
@@ -508,15 +516,15 @@ class Tiling:
 
     def tile_of(self, index: Sequence[int]) -> int:
         """The tile that holds the node ``index``."""
-        return int(np.ravel_multi_index(tuple(int(i) // TILE for i in index), self.nb))
+        return int(np.ravel_multi_index(tuple(int(i) // t for i, t in zip(index, self.t)), self.nb))
 
     def _tiles(self, which: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """The values ``(len(which), TILE, TILE, TILE)`` of the tiles ``which`` (flat, increasing).
+        """The values ``(len(which),) + t`` of the tiles ``which`` (flat, increasing).
 
-        ``out``: ``(count, TILE, TILE, TILE)``, written at the rows ``which`` instead.
+        ``out``: ``(count,) + t``, written at the rows ``which`` instead.
         """
         if out is None:
-            out, place = np.full((len(which), TILE, TILE, TILE), np.inf, self.dtype), None
+            out, place = np.full((len(which), *self.t), np.inf, self.dtype), None
         else:
             out[which], place = np.inf, which
         keep = self.keep[which]
@@ -534,14 +542,14 @@ class Tiling:
 
     def values(self, skip: np.ndarray | None = None) -> np.ndarray:
         """The field on the grid (C-contiguous); the tiles where ``skip`` holds are ``-inf``."""
-        nb, n = self.nb, self.n
+        nb, n, t = self.nb, self.n, self.t
         if skip is None:
             out = self._tiles(np.arange(self.count))
         else:
-            out = np.full((self.count, TILE, TILE, TILE), -np.inf, self.dtype)
+            out = np.full((self.count, *t), -np.inf, self.dtype)
             self._tiles(np.flatnonzero(~skip), out)
-        full = out.reshape(nb[0], nb[1], nb[2], TILE, TILE, TILE).transpose(0, 3, 1, 4, 2, 5)
-        return np.ascontiguousarray(full.reshape(nb[0] * TILE, nb[1] * TILE, nb[2] * TILE)[:n[0], :n[1], :n[2]])
+        full = out.reshape(nb[0], nb[1], nb[2], t[0], t[1], t[2]).transpose(0, 3, 1, 4, 2, 5)
+        return np.ascontiguousarray(full.reshape(nb[0] * t[0], nb[1] * t[1], nb[2] * t[2])[:n[0], :n[1], :n[2]])
 
     def at_nodes(self, flat: np.ndarray) -> np.ndarray:
         """The field at the grid's nodes ``flat`` (flat indices): the values :meth:`values` gives.
@@ -560,8 +568,9 @@ class Tiling:
             return
         vals = self._tiles(which)
         ti, tj, tk = np.unravel_index(which, self.nb)
-        step = np.arange(TILE)
-        i, j, k = ti[:, None] * TILE + step, tj[:, None] * TILE + step, tk[:, None] * TILE + step
+        t = self.t
+        i, j, k = (ti[:, None] * t[0] + np.arange(t[0]), tj[:, None] * t[1] + np.arange(t[1]),
+                   tk[:, None] * t[2] + np.arange(t[2]))
         n0, n1, n2 = self.n
         ok = (i < n0)[:, :, None, None] & (j < n1)[:, None, :, None] & (k < n2)[:, None, None, :]
         flat = (i[:, :, None, None] * n1 + j[:, None, :, None]) * n2 + k[:, None, None, :]
