@@ -40,11 +40,10 @@ import math
 from typing import Callable
 
 import numpy as np
-from scipy import ndimage as ndi
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
 
-from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, interface_flat, open_faces, unique
+from cagegrasp.kinematics.exact.grid import Grid, bounding_box, interface_flat, label, open_faces, unique
 from cagegrasp.tolerances import ANCHOR_ABOVE, FP_SLACK
 
 #: The weights of the composite graph: the coarse grid's and each neck box's (mm).
@@ -108,7 +107,6 @@ class Composite:
         self.floors = dict(floors or {})
         self._weights = {}  # side -> the weights made (the same for every caller until a box changes)
         self.anchor = tuple(int(i) for i in anchor)
-        self.struct = cross(coarse.dim)
         self.boxes = []
         self.last_probe = None  # the last bisection's probe (its band graph: :meth:`component`)
         for lo, hi, k in boxes:
@@ -361,14 +359,15 @@ class Composite:
         return lab_c, labs, comp, int(start), is_seed
 
     def _label(self, ok: np.ndarray, crop: bool) -> tuple[np.ndarray, int]:
-        """``ndi.label`` of a mask; if ``crop``, on the mask's bounding box only."""
+        """The labels of a mask (:func:`~cagegrasp.kinematics.exact.grid.label`); if ``crop``,
+        on the mask's bounding box only."""
         if not crop:
-            return ndi.label(ok, self.struct)
+            return label(ok)
         if not ok.any():
             return np.zeros(ok.shape, np.int32), 0
         box = bounding_box(ok)
         lab = np.zeros(ok.shape, np.int32)
-        lab[box], m = ndi.label(ok[box], self.struct)
+        lab[box], m = label(ok[box])
         return lab, m
 
     def connected(self, weights: Weights, t: float, blocked: int | None = None) -> bool:

@@ -36,7 +36,7 @@ from scipy.sparse.csgraph import dijkstra
 from skimage.morphology import reconstruction
 
 from cagegrasp.kinematics.exact.composite import Composite
-from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, open_faces, unique
+from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, label, open_faces, unique
 
 
 class Field(Protocol):
@@ -146,14 +146,14 @@ def line_level(f: np.ndarray, seeds: np.ndarray, index: tuple[int, ...]) -> floa
 
 def component_of(mask: np.ndarray, index: tuple[int, ...], struct: np.ndarray | None = None) -> np.ndarray:
     """The 6-connected component of ``mask`` containing node ``index`` (empty if not in it)."""
-    lab, _ = ndi.label(mask, struct if struct is not None else cross(mask.ndim))
+    lab, _ = label(mask) if struct is None else ndi.label(mask, struct)
     key = lab[tuple(index)]
     return (lab == key) if key > 0 else np.zeros(mask.shape, bool)
 
 
 def seeded(mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     """The union of the 6-connected components of ``mask`` that contain a seed."""
-    lab, _ = ndi.label(mask, cross(mask.ndim))
+    lab, _ = label(mask)
     keys = unique(lab[seeds & mask])
     return np.isin(lab, keys[keys > 0])
 
@@ -223,7 +223,7 @@ def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor: tuple[int, ...], t_lo: 
     """
     shape = np.array(f.shape)
     hi_set = f >= t_hi
-    lab, _ = ndi.label(hi_set, cross(f.ndim))  # component_of and seeded, from one labelling
+    lab, _ = label(hi_set)  # component_of and seeded, from one labelling
     key = lab[tuple(anchor)]
     K = (lab == key) if key > 0 else np.zeros(f.shape, bool)
     if not K.any():
@@ -302,7 +302,7 @@ def _known_in_pocket(ff: np.ndarray, g: Grid, certain: np.ndarray, blo, bhi, k: 
     None when there are none.
     """
     ok = ff - np.float32(0.5 * g.h + fp) > escape_hi
-    flab, _ = ndi.label(ok, cross(ff.ndim))
+    flab, _ = label(ok)
     sub = certain[tuple(slice(a, z + 1) for a, z in zip(blo, bhi))]
     keys = unique(flab[tuple(slice(None, None, k) for _ in range(ff.ndim))][sub])
     keys = keys[keys > 0]

@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
+import cc3d
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import ndimage as ndi
@@ -26,6 +27,18 @@ from cagegrasp.tolerances import INDEX_ROUND
 def cross(dim: int) -> np.ndarray:
     """The 6-neighbour (3-D) or 4-neighbour (2-D) structuring element."""
     return ndi.generate_binary_structure(dim, 1)
+
+
+def label(mask: np.ndarray) -> tuple[np.ndarray, int]:
+    """``ndi.label(mask, cross(mask.ndim))``: the 6- (4-) connected components of a mask.
+
+    The same labels, int32, numbered in the raster order of each component's first
+    node (as scipy numbers them), by connected-components-3d, which labels such a
+    mask two to three times faster than ``scipy.ndimage.label``.
+    """
+    lab, n = cc3d.connected_components(mask, connectivity=6 if mask.ndim == 3 else 4,
+                                       return_N=True, out_dtype=np.uint32)
+    return lab.view(np.int32), int(n)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,99 @@
+"""The exact check's faster routines against their plain definitions, value for value.
+
+* ``grid.label`` (connected-components-3d) against ``scipy.ndimage.label`` with the
+  cross structure: the same labels, numbered alike (the check's figures read which
+  nodes share a component, and some read the numbering's order);
+* the candidate heights of ``geometry.quantities``, computed on stacked edges,
+  against each pair's own crossing, bit for bit, on numpy and on CasADi.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy import ndimage as ndi
+
+from cagegrasp.design.hand import load_design
+from cagegrasp.kinematics import geometry as geo
+from cagegrasp.kinematics.exact.grid import cross, label
+from cagegrasp.kinematics.hand_model import hand_model
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_label_is_scipys_labelling(dim):
+    """Random smooth masks, whole and as strided views: the same int32 labels and count."""
+    rng = np.random.default_rng(dim)
+    for _ in range(60):
+        shape = tuple(int(n) for n in rng.integers(1, 28 if dim == 3 else 90, dim))
+        f = ndi.gaussian_filter(rng.random(shape), rng.uniform(0.3, 3.0))
+        mask = f > np.quantile(f, rng.uniform(0.05, 0.95))
+        if rng.random() < 0.4:  # a view, as the crops of the composite's labellings
+            mask = mask[tuple(slice(int(rng.integers(0, 2)), None) for _ in range(dim))]
+        want, n = ndi.label(mask, cross(dim))
+        got, m = label(mask)
+        assert m == n and got.dtype == np.int32 and got.shape == mask.shape
+        assert np.array_equal(got, want)
+    assert label(np.zeros((3,) * dim, bool))[1] == 0
+
+
+def _pair_by_pair(rects, discs, h_open, ops):
+    """The rigid candidate heights as before the stacking: one call per pair."""
+    hs = [0.0 * h_open, h_open]
+    for rc in rects:
+        hs += [z for _, z in rc.corners()]
+    for dc in discs:
+        hs += [dc.cz - dc.radius, dc.cz + dc.radius]
+    for r1, r2 in itertools.combinations(rects, 2):
+        for e1 in r1.inner_edges():
+            for e2 in r2.inner_edges():
+                hs.append(geo._line_cross(e1, e2, ops))
+    for rc in rects:
+        for e in rc.inner_edges():
+            for dc in discs:
+                hs += geo._line_arc_cross(e, dc, ops)
+    for d1, d2 in itertools.combinations(discs, 2):
+        hs += geo._arc_arc_cross(d1, d2, ops)
+    return hs
+
+
+def test_stacked_candidate_heights_are_each_pairs_own():
+    """numpy over 300 poses and at one pose: the stacked candidates equal the per-pair ones bitwise."""
+    design = load_design("maeda2012")
+    rng = np.random.default_rng(3)
+    for n in (300, 1):
+        q1, q2 = np.radians(rng.uniform(-40, 40, n)), np.radians(rng.uniform(-10, 90, n))
+        parts = hand_model(design).parts(q1, q2)
+        soft = parts.soft(design.half_thickness + rng.uniform(0, 25, n))
+        _, h_open = geo.tip_opening(parts.rigid[2], geo.NP)
+        got = geo.rigid_candidate_heights(parts.rigid, parts.knuckles, h_open, geo.NP)
+        want = _pair_by_pair(parts.rigid, parts.knuckles, h_open, geo.NP)
+        assert len(got) == len(want)
+        for a, b in zip(got, want):
+            assert np.array_equal(np.broadcast_to(a, (n,)), np.broadcast_to(b, (n,)))
+        got_s = geo.soft_candidate_heights(soft, geo.NP)
+        want_s = [z for rc in soft for _, z in rc.corners()] + [
+            geo._line_cross(e1, e2, geo.NP) for r1, r2 in itertools.combinations(soft, 2)
+            for e1 in r1.inner_edges() for e2 in r2.inner_edges()]
+        assert all(np.array_equal(a, b) for a, b in zip(got_s, want_s)) and len(got_s) == len(want_s)
+
+
+def test_stacked_candidate_heights_on_casadi():
+    """The symbolic candidates, evaluated, equal the per-pair symbolic ones and the numpy ones."""
+    design = load_design("maeda2012")
+    q = ca.SX.sym("q", 2)
+    parts = hand_model(design).symbolic_parts(q[0], q[1])
+    _, h_open = geo.tip_opening(parts.rigid[2], geo.CA)
+    got = ca.Function("got", [q], [ca.vertcat(*geo.rigid_candidate_heights(parts.rigid, parts.knuckles, h_open, geo.CA))])
+    want = ca.Function("want", [q], [ca.vertcat(*_pair_by_pair(parts.rigid, parts.knuckles, h_open, geo.CA))])
+    for q1, q2 in ((0.0, 45.0), (-12.0, 30.0), (20.0, 70.0)):
+        x = np.radians([q1, q2])
+        g, w = np.asarray(got(x)).ravel(), np.asarray(want(x)).ravel()
+        assert np.array_equal(g, w)
+        num = hand_model(design).parts(np.array([x[0]]), np.array([x[1]]))
+        _, h_num = geo.tip_opening(num.rigid[2], geo.NP)
+        ref = np.concatenate([np.broadcast_to(v, (1,)) for v in
+                              geo.rigid_candidate_heights(num.rigid, num.knuckles, h_num, geo.NP)])
+        assert np.allclose(g, ref, rtol=0, atol=1e-9)  # two backends: the same heights (mm)
