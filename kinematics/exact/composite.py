@@ -513,8 +513,8 @@ FEW_LABELS = 4
 def _select(good: np.ndarray, lab: np.ndarray, out: np.ndarray) -> None:
     """``out = good[lab]`` (bool, flat ``out``; ``good[0]`` is False): by comparisons if few are good."""
     keys = np.flatnonzero(good)
-    if keys.size > FEW_LABELS:
-        np.take(good, lab.ravel(), out=out)
+    if keys.size > FEW_LABELS:  # every label indexes good: "clip" only skips the bounds check
+        np.take(good, lab.ravel(), out=out, mode="clip")
         return
     out[:] = False
     for key in keys:

@@ -194,21 +194,26 @@ class BodySet:
         return self.distances_at_many(np.asarray(point, float)[None, :])[0]
 
     def distances_at_many(self, points: np.ndarray) -> np.ndarray:
-        """Every member's signed distance at points ``(p, 3)``: ``(p, members)`` (mm, float64)."""
-        rel = np.asarray(points, float)[:, None, :] - self._centres[None, :, :]
-        R = self._rotations
-        # u[p, n, i] = sum_j R[n, j, i] rel[p, n, j], summed over j = 0, 1, 2 in turn; the
-        # norm and the maximum over the three components are written out in the order of
-        # np.linalg.norm and ndarray.max on a length-3 axis (the same values, half the time)
-        u = ((rel[:, :, 0, None] * R[None, :, 0, :] + rel[:, :, 1, None] * R[None, :, 1, :])
-             + rel[:, :, 2, None] * R[None, :, 2, :])
-        q = np.abs(u) - self._halves
-        radial = np.hypot(u[..., 0], u[..., 1]) - self._halves[:, 0]
-        q0 = np.where(self._boxes, q[..., 0], radial)
-        q1 = np.where(self._boxes, q[..., 1], -np.inf)
+        """Every member's signed distance at points ``(p, 3)``: ``(p, members)`` (mm, float64).
+
+        Used for bounds only (culling, laziness, search order), never as a field value:
+        ``u = R^T (p - c)`` by one batched product per member, then the formulas of
+        :class:`Primitive` (within float64 rounding of :meth:`Primitive.signed_distance`).
+        """
+        rel = np.asarray(points, float)[None, :, :] - self._centres[:, None, :]
+        u = np.matmul(rel, self._rotations)  # u[n, p, i] = sum_j rel[n, p, j] R[n, j, i]
+        half = self._halves[:, None, :]
+        box = self._boxes[:, None]
+        q = np.abs(u)
+        q -= half
+        q0 = np.where(box, q[..., 0], np.hypot(u[..., 0], u[..., 1]) - half[..., 0])
+        q1 = np.where(box, q[..., 1], -np.inf)
         q2 = q[..., 2]
+        inner = np.minimum(np.maximum(np.maximum(q0, q1), q2), 0.0)
         p0, p1, p2 = np.maximum(q0, 0.0), np.maximum(q1, 0.0), np.maximum(q2, 0.0)
-        return np.sqrt((p0 * p0 + p1 * p1) + p2 * p2) + np.minimum(np.maximum(np.maximum(q0, q1), q2), 0.0)
+        out = np.sqrt((p0 * p0 + p1 * p1) + p2 * p2)
+        out += inner
+        return np.ascontiguousarray(out.T)
 
     def __add__(self, other: "BodySet") -> "BodySet":
         return BodySet(self.primitives + other.primitives)
