@@ -100,7 +100,7 @@ def _near_seeds(rule):
     return lambda grid, f: rule(grid, f) | ((f > 0.0) & (f < 3.0))
 
 
-def _composite(cage, lazy: bool, floors=None, lazy_boxes: bool = True, tight: bool = False):
+def _composite(cage, lazy: bool, floors=None, lazy_boxes: bool = True, tight: bool = False, ceilings=None):
     """The cage's composite: boxes and coarse field whole, or lazy (the coarse field
     first down to a_H + b_H + H below its line level, as the check lays it). ``tight``:
     exact tile bounds and seeds near the bodies (where tiles are left out)."""
@@ -118,7 +118,8 @@ def _composite(cage, lazy: bool, floors=None, lazy_boxes: bool = True, tight: bo
         assert not tight or not np.array_equal(lazy_c.seeds, seeds_c)  # seeds among the tiles left out
         f_c, seeds_c = lazy_c.f, lazy_c.seeds
     return Composite(coarse, f_c, seeds_c, boxes, lambda ax: p.rigid.evaluate(ax, np.float32),
-                     rule, a, FP_SLACK["float32"], tiling=tiling, floors=floors, coarse_tiles=lazy_c)
+                     rule, a, FP_SLACK["float32"], tiling=tiling, floors=floors, coarse_tiles=lazy_c,
+                     ceilings=ceilings)
 
 
 def test_lazy_coarse_field_is_the_field_where_asked(cage):
@@ -195,6 +196,47 @@ def test_lazy_boxes_answer_as_whole_boxes(cage, lazy_boxes, tight):
     assert np.array_equal(lazy2.boxes[0]["f"], whole.boxes[0]["f"])
     assert np.array_equal(lazy2.boxes[0]["seed_flat"], whole.boxes[0]["seed_flat"])
     assert lazy2.floor("upper") == -math.inf
+
+
+def test_held_tiles_answer_as_whole_boxes(cage):
+    """Tiles above the ceilings are held at their bound (at least the field), not evaluated;
+    every answer equals the whole composite's, below the ceilings and above them (where
+    the tiles asked for are evaluated first), on both sides."""
+    e = cage[5]
+    whole = _composite(cage, lazy=False)
+    floors, ceilings = {"lower": e - 0.3, "upper": e + 0.2}, {"lower": e + 0.3, "upper": e + 0.6}
+    lazy = _composite(cage, lazy=True, floors=floors, ceilings=ceilings)
+    box, want_f = lazy.boxes[0], whole.boxes[0]["f"]
+    held0 = box["lazy"]["held"].copy()
+    assert 0.05 < held0.mean() < 0.8 and not (held0 & box["lazy"]["todo"]).any()
+    up = (box["f"] != want_f) & ~np.isneginf(box["f"])  # held nodes: above the field, and it above the ceilings
+    assert up.any() and np.all(box["f"][up] > want_f[up]) and np.all(want_f[up] > ceilings["lower"])
+    w_whole = {side: whole.weights(side) for side in ("lower", "upper")}
+    w_lazy = {side: lazy.weights(side) for side in ("lower", "upper")}
+    for side in ("lower", "upper"):
+        assert w_lazy[side].ceiling > ceilings[side]  # held tiles lie above every level expected
+    levels = [e + 0.25, e - 0.2, e + 0.1, e + 0.28, e - 0.6, e + 0.9, e + 0.5, e + 2.0, e + 0.3, e + 6.0]
+    for t in levels:
+        for side in ("lower", "upper"):
+            assert lazy.connected(w_lazy[side], t) == whole.connected(w_whole[side], t), (side, t)
+            for strict in (False, True):
+                got = lazy.component(w_lazy[side], t, strict=strict)
+                want = whole.component(w_whole[side], t, strict=strict)
+                assert np.array_equal(got[0], want[0])
+                assert all(np.array_equal(x, y) for x, y in zip(got[1], want[1]))
+        if t == e + 0.28:
+            assert np.array_equal(box["lazy"]["held"], held0)  # no level above the ceilings yet
+    assert box["lazy"]["held"].sum() < held0.sum()  # the high levels evaluated held tiles
+    # bisections with guesses on fresh composites: the same brackets
+    for side in ("lower", "upper"):
+        lazy2 = _composite(cage, lazy=True, floors=floors, ceilings=ceilings)
+        got = lazy2.bottleneck(side, e - 6.0, e + 6.0, 1e-3, guess=(e - 0.1, 0.05))
+        assert got == whole.bottleneck(side, e - 6.0, e + 6.0, 1e-3, guess=(e - 0.1, 0.05))
+    lazy2.release("lower", math.inf)
+    lazy2.prepare("lower", -math.inf)
+    assert np.array_equal(lazy2.boxes[0]["f"], want_f)
+    assert np.array_equal(lazy2.boxes[0]["seed_flat"], whole.boxes[0]["seed_flat"])
+    assert lazy2.ceiling("upper") == math.inf
 
 
 def test_members_in_one_pass_are_each_members_signed_distance():

@@ -63,11 +63,12 @@ LAZY_SLACK = 3
 
 
 class _Weights(tuple):
-    """``(coarse weights, [box weights])`` of one side, exact above ``floor`` (:meth:`Composite.weights`)."""
+    """``(coarse weights, [box weights])`` of one side, exact above ``floor`` and below
+    ``ceiling`` (:meth:`Composite.weights`)."""
 
-    def __new__(cls, parts, side: str, floor: float):
+    def __new__(cls, parts, side: str, floor: float, ceiling: float = math.inf):
         self = super().__new__(cls, parts)
-        self.side, self.floor = side, floor
+        self.side, self.floor, self.ceiling = side, floor, ceiling
         return self
 
 
@@ -95,16 +96,26 @@ class Composite:
             object with ``floor()``, a bound of the field at every node not yet
             evaluated, and ``prepare(level)``, which evaluates every tile that could
             reach ``level`` and updates ``f_c`` and ``seeds_c`` in place).
+        ceilings: ``{side: level}``, with ``tiling``: the levels of each side's weights
+            above which no question is expected; a box's tile whose weights all lie
+            above them (on both sides) is *held*: not evaluated, its nodes set to its
+            upper bound, until a higher question evaluates it (:meth:`_ready`). Every
+            node's value is then at least its field's, as the neck boxes' readers ask
+            (:func:`~cagegrasp.kinematics.exact.escape.pocket_sup` selects nodes by it).
+            The seed rule must read the field only below those levels (the hand's
+            reads ``f > 0``).
     """
 
     def __init__(self, coarse: Grid, f_c: np.ndarray, seeds_c: np.ndarray, boxes,
                  field: Callable, seeds: Callable, anchor, fp: float,
-                 tiling: Callable | None = None, floors: dict | None = None, coarse_tiles=None):
+                 tiling: Callable | None = None, floors: dict | None = None, coarse_tiles=None,
+                 ceilings: dict | None = None):
         self.coarse, self.f_c, self.seeds_c, self.fp = coarse, f_c, seeds_c, fp
         self.coarse_tiles = coarse_tiles
         self.field, self.seeds_rule = field, seeds
         self.tiling = tiling
         self.floors = dict(floors or {})
+        self.ceilings = dict(ceilings) if ceilings else None
         self._weights = {}  # side -> the weights made (the same for every caller until a box changes)
         self.anchor = tuple(int(i) for i in anchor)
         self.boxes = []
@@ -115,6 +126,7 @@ class Composite:
 
     def _make_box(self, lo, hi, k) -> dict:
         g = self.coarse.box(lo, hi, k)
+        faces = open_faces(lo, hi, self.coarse.shape)
         tiles = self.tiling(g.axes()) if self.tiling is not None else None
         lazy = None
         if tiles is None:
@@ -124,12 +136,22 @@ class Composite:
             todo = np.ones(tiles.count, bool)
             for side in SIDES:
                 todo &= bounds[side] < self.floors.get(side, -math.inf)
+            held = np.zeros(tiles.count, bool)
+            if self.ceilings is not None:  # the tiles above every level expected on both sides
+                tops = self._tile_floors(tiles, faces, g.h)
+                held = ~todo
+                for side in SIDES:
+                    held &= tops[side] > self.ceilings[side]
             a = np.asarray(self.anchor)
             if np.all(a >= lo) and np.all(a <= hi):
-                todo[tiles.tile_of((a - lo) * k)] = False
-            f = tiles.values(skip=todo)
-            lazy = {"tiles": tiles, "todo": todo, "bounds": bounds}
-        faces = open_faces(lo, hi, self.coarse.shape)
+                at = tiles.tile_of((a - lo) * k)
+                todo[at] = held[at] = False
+            f = tiles.values(skip=todo | held)
+            lazy = {"tiles": tiles, "todo": todo, "bounds": bounds, "held": held}
+            if held.any():
+                which = np.flatnonzero(held)
+                tiles.hold(f, which, tiles.upper[which] + LAZY_SLACK * FP_SLACK["float32"])
+                lazy["tops"] = tops
         # (a node on two open faces appears once per face: every use is a set of edges)
         cflat, fflat, at_coarse = interface_flat(g.shape, k, lo, faces, self.coarse.shape)
         # kinds: 0 interior or wall, 1 on an open face, 2 a coarse position on an open face
@@ -177,6 +199,50 @@ class Composite:
         if side == "lower":
             return upper + slack - 0.5 * h
         return upper + slack + 0.5 * h * math.sqrt(self.coarse.dim) + self.fp
+
+    def _tile_floors(self, tiles, faces, h: float) -> dict:
+        """Per tile of a box of spacing ``h``: ``{side: a level below every weight of side there}``.
+
+        From the tile's lower field bound (:class:`~cagegrasp.kinematics.exact.distance.Tiling`),
+        less the float32 allowances (:meth:`_tile_bound`) and each side's offset:
+        ``w-`` loses ``h/2``, or on the tiles holding open-face nodes the longest
+        interface edge's half (:meth:`_box_weights`); ``w+`` gains ``h sqrt(d)/2 + fp``.
+        Nodes at a coarse position on an open face take coarse weights: they do
+        not depend on the box's field.
+        """
+        H, d, fp = self.coarse.h, self.coarse.dim, self.fp
+        slack = LAZY_SLACK * FP_SLACK["float32"]
+        on_face = np.zeros(tiles.nb, bool)
+        for ax, side in faces:
+            sl = [slice(None)] * d
+            sl[ax] = 0 if side == 0 else -1
+            on_face[tuple(sl)] = True
+        surf = max(0.5 * h, 0.25 * (H + h) * math.sqrt(d - 1))
+        loss = np.where(on_face.ravel(), surf, 0.5 * h)
+        return {"lower": tiles.lower - slack - loss - fp,
+                "upper": tiles.lower - slack + 0.5 * h * math.sqrt(d) + fp}
+
+    def ceiling(self, side: str) -> float:
+        """The level below which every grid's weights of ``side`` are exact: the lowest
+        weight bound (:meth:`_tile_floors`) of a tile held, ``inf`` if none."""
+        out = math.inf
+        for box in self.boxes:
+            lazy = box["lazy"]
+            if lazy is not None and lazy["held"].any():
+                out = min(out, float(lazy["tops"][side][lazy["held"]].min()))
+        return out
+
+    def release(self, side: str, t: float) -> None:
+        """Evaluate every held tile whose weights of ``side`` could lie at or below ``t``."""
+        for box in self.boxes:
+            lazy = box["lazy"]
+            if lazy is None or not lazy["held"].any():
+                continue
+            need = lazy["held"] & (lazy["tops"][side] <= t)
+            if need.any():
+                lazy["tiles"].fill(box["f"], np.flatnonzero(need))
+                lazy["held"] &= ~need
+                self._seed(box)
 
     def floor(self, side: str) -> float:
         """The level above which every grid's weights of ``side`` are exact: the largest
@@ -226,13 +292,17 @@ class Composite:
         """Make ``weights`` exact at the level ``t``: evaluate the tiles it needs, rewrite them."""
         floor = getattr(weights, "floor", None)
         if floor is None:
-            if self.coarse_tiles is not None or any(box["lazy"] is not None and box["lazy"]["todo"].any()
-                                                    for box in self.boxes):
+            if self.coarse_tiles is not None or any(
+                    box["lazy"] is not None and (box["lazy"]["todo"].any() or box["lazy"]["held"].any())
+                    for box in self.boxes):
                 raise RuntimeError("the weights of a lazily evaluated composite come from Composite.weights")
             return
-        if t > floor:
+        if floor < t < weights.ceiling:
             return
-        self.prepare(weights.side, t)
+        if t <= floor:
+            self.prepare(weights.side, t)
+        if t >= weights.ceiling:
+            self.release(weights.side, t)
         H, d, fp = self.coarse.h, self.coarse.dim, self.fp
         wc = weights[0]
         if weights.side == "lower":  # as :meth:`weights` makes them
@@ -241,7 +311,7 @@ class Composite:
             np.add(self.f_c, np.float32(0.5 * H * math.sqrt(d) + fp), out=wc)
         for box, w in zip(self.boxes, weights[1]):
             self._box_weights(box, weights.side, wc, w)
-        weights.floor = self.floor(weights.side)
+        weights.floor, weights.ceiling = self.floor(weights.side), self.ceiling(weights.side)
 
     def refine_box(self, b: int, k: int) -> None:
         """Re-sample box ``b`` with subdivision ``k``."""
@@ -288,7 +358,7 @@ class Composite:
         else:
             wc = self.f_c + np.float32(0.5 * H * math.sqrt(d) + fp)
         w = _Weights((wc, [self._box_weights(box, side, wc) for box in self.boxes]), side,
-                     self.floor(side))
+                     self.floor(side), self.ceiling(side))
         self._weights[side] = w
         return w
 

@@ -82,6 +82,10 @@ class CageProblem:
         lower, upper: the box that holds the bodies' convex hull.
         margin_low, margin_high: extra coarse spacings added below / above, per axis
             (0 on a mirror plane of a symmetric domain).
+        seeds_level: ``seeds`` reads the field only by comparing it with levels at
+            most this (the hand's: ``f > 0``); None if it may read any value. Then the
+            neck boxes' tiles above every level asked are not evaluated (the
+            composite's ``ceilings``).
     """
 
     dim: int
@@ -95,6 +99,7 @@ class CageProblem:
     margin_low: tuple
     margin_high: tuple
     dtype: Any = np.float32
+    seeds_level: float | None = None
 
 
 @dataclass
@@ -283,10 +288,17 @@ def _escape_bracket(p, coarse, f_c, seeds_c, a, e_star, hE, kmax, tol, fp, t_lo,
     h = H / max([1] + [k for _, _, k in boxes])
     s = GUESS_SPREAD * h
     tiling = (lambda ax: p.rigid.tiling(ax, p.dtype)) if hasattr(p.rigid, "tiling") else None
+    # the highest levels expected: U (the upper bisection's guess, then the lower weights'
+    # strict component there), a spread above it on the upper side; tiles whose weights
+    # lie above them are held, not evaluated, unless a higher level is asked
+    u_guess = e_star + 0.5 * h * math.sqrt(d) + 2.0 * fp + BISECT_EPS
+    ceilings = {"lower": u_guess + LAZY_BELOW * s, "upper": u_guess + (1 + LAZY_BELOW) * s}
+    if p.seeds_level is None or min(ceilings.values()) < p.seeds_level:
+        ceilings = None
     comp = Composite(coarse, f_c, seeds_c, boxes, lambda ax: p.rigid.evaluate(ax, p.dtype),
                      p.seeds, a, fp, tiling=tiling,
                      floors={"lower": e_star - 0.5 * h - LAZY_BELOW * s, "upper": math.inf},
-                     coarse_tiles=lazy_c)
+                     coarse_tiles=lazy_c, ceilings=ceilings)
     tracker.lay(held + comp.n_fine, comp.n_fine)
     if not boxes:  # one grid: BN(w-) = e* - H/2, BN(w+) = e* + b; U just above it
         return comp, e_star - aH - fp, e_star + bH + fp + OPEN_END

@@ -489,8 +489,10 @@ class Tiling:
 
     ``upper[t]`` is ``u = min_i sd_i(m) + rho`` of tile ``t`` (float64): every
     node of the tile has a field value at most ``u`` (before rounding to the
-    dtype). :meth:`values` gives the whole grid, or the grid with some tiles
-    left at ``-inf``; :meth:`fill` evaluates such tiles later. A node's value
+    dtype); ``lower[t] = min_i (sd_i(m) - rho)`` is at most the field there.
+    :meth:`values` gives the whole grid, or the grid with some tiles left at
+    ``-inf``; :meth:`fill` evaluates such tiles later (:meth:`hold` writes a value
+    per tile instead). A node's value
     never depends on the tiles evaluated with it (the same primitives, kept by
     the same test of its tile, in the same order, on the same coordinates), so
     every evaluated node holds the value :meth:`BodySet.evaluate` gives.
@@ -514,6 +516,7 @@ class Tiling:
         least = d.min(axis=1, keepdims=True)
         self.keep = d - rad <= least + rad + 2.0 * FP_SLACK["float32"]
         self.upper = (least + rad)[:, 0]
+        self.lower = (d - rad).min(axis=1)  # every node of the tile has a field value at least this
 
     @property
     def count(self) -> int:
@@ -569,9 +572,17 @@ class Tiling:
 
     def fill(self, grid: np.ndarray, which: np.ndarray) -> None:
         """Evaluate the tiles ``which`` (flat, increasing) into ``grid`` (from :meth:`values`)."""
-        if not len(which):
-            return
-        vals = self._tiles(which)
+        if len(which):
+            self._put(grid, which, self._tiles(which))
+
+    def hold(self, grid: np.ndarray, which: np.ndarray, values: np.ndarray) -> None:
+        """Write one value per tile (``values``, one per tile of ``which``) at every node of the tiles ``which``."""
+        if len(which):
+            self._put(grid, which, np.broadcast_to(np.asarray(values, self.dtype)[:, None, None, None],
+                                                   (len(which), *self.t)))
+
+    def _put(self, grid: np.ndarray, which: np.ndarray, vals: np.ndarray) -> None:
+        """Write the tile values ``vals`` (``(len(which),) + t``) of the tiles ``which`` into ``grid``."""
         ti, tj, tk = np.unravel_index(which, self.nb)
         t = self.t
         i, j, k = (ti[:, None] * t[0] + np.arange(t[0]), tj[:, None] * t[1] + np.arange(t[1]),

@@ -180,7 +180,7 @@ def hand_problem(design: HandDesign, q1_deg: float, q2_deg: float, foam: float |
     lower = np.array([-r_ext, 0.0, z_floor])
     upper = np.array([0.0, r_ext * math.sin(math.pi / 3.0), z_top])
     return CageProblem(3, bodies.rigid, bodies.effective, bodies.soft, seeds, anchor, lower, upper,
-                       (2, 0, 2), (0, 3, 2))
+                       (2, 0, 2), (0, 3, 2), seeds_level=0.0)
 
 
 def exact_grasp_range(design: HandDesign, q1_deg: float, q2_deg: float, foam: float | None = None,
