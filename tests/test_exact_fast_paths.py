@@ -2,7 +2,8 @@
 
 * ``grid.label`` (connected-components-3d) against ``scipy.ndimage.label`` with the
   cross structure: the same labels, numbered alike (the check's figures read which
-  nodes share a component, and some read the numbering's order);
+  nodes share a component, and some read the numbering's order); ``grid.dilate``
+  against ``scipy.ndimage.binary_dilation``, ``grid.in_labels`` against ``np.isin``;
 * the candidate heights of ``geometry.quantities``, computed on stacked edges,
   against each pair's own crossing, bit for bit, on numpy and on CasADi.
 """
@@ -18,7 +19,7 @@ from scipy import ndimage as ndi
 
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics import geometry as geo
-from cagegrasp.kinematics.exact.grid import cross, label
+from cagegrasp.kinematics.exact.grid import cross, dilate, in_labels, label
 from cagegrasp.kinematics.hand_model import hand_model
 
 
@@ -37,6 +38,19 @@ def test_label_is_scipys_labelling(dim):
         assert m == n and got.dtype == np.int32 and got.shape == mask.shape
         assert np.array_equal(got, want)
     assert label(np.zeros((3,) * dim, bool))[1] == 0
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_dilate_and_in_labels_are_scipys_and_numpys(dim):
+    """Random masks (edges included, degenerate axes too): the same dilation; the same members."""
+    rng = np.random.default_rng(10 + dim)
+    for _ in range(40):
+        shape = tuple(int(n) for n in rng.integers(1, 20, dim))
+        mask = rng.random(shape) < rng.uniform(0.02, 0.6)
+        assert np.array_equal(dilate(mask), ndi.binary_dilation(mask, cross(dim)))
+        lab, n = label(mask)
+        keys = np.unique(rng.integers(0, n + 1, int(rng.integers(0, 5))))
+        assert np.array_equal(in_labels(lab, keys, n), np.isin(lab, keys))
 
 
 def _pair_by_pair(rects, discs, h_open, ops):

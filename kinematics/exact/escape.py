@@ -36,7 +36,7 @@ from scipy.sparse.csgraph import dijkstra
 from skimage.morphology import reconstruction
 
 from cagegrasp.kinematics.exact.composite import Composite
-from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, label, open_faces, unique
+from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, dilate, in_labels, label, open_faces, unique
 
 
 class Field(Protocol):
@@ -153,9 +153,9 @@ def component_of(mask: np.ndarray, index: tuple[int, ...], struct: np.ndarray | 
 
 def seeded(mask: np.ndarray, seeds: np.ndarray) -> np.ndarray:
     """The union of the 6-connected components of ``mask`` that contain a seed."""
-    lab, _ = label(mask)
+    lab, n = label(mask)
     keys = unique(lab[seeds & mask])
-    return np.isin(lab, keys[keys > 0])
+    return in_labels(lab, keys[keys > 0], n)
 
 
 def _lattice_graph(nodes: np.ndarray, inner: np.ndarray):
@@ -223,13 +223,13 @@ def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor: tuple[int, ...], t_lo: 
     """
     shape = np.array(f.shape)
     hi_set = f >= t_hi
-    lab, _ = label(hi_set)  # component_of and seeded, from one labelling
+    lab, n = label(hi_set)  # component_of and seeded, from one labelling
     key = lab[tuple(anchor)]
     K = (lab == key) if key > 0 else np.zeros(f.shape, bool)
     if not K.any():
         K[tuple(anchor)] = True
     keys = unique(lab[seeds & hi_set])
-    outer = (np.isin(lab, keys[keys > 0]) | (seeds & (f >= t_lo))) & ~K
+    outer = (in_labels(lab, keys[keys > 0], n) | (seeds & (f >= t_lo))) & ~K
     M = (f >= t_lo) & ~K & ~outer
     if not M.any():
         return []
@@ -239,7 +239,7 @@ def neck_boxes(f: np.ndarray, seeds: np.ndarray, anchor: tuple[int, ...], t_lo: 
     crop = bounding_box(M, 1)
     start = np.array([c.start for c in crop])
     M, K, outer, fc = M[crop], K[crop], outer[crop], f[crop]
-    near = ndi.binary_dilation(M, cross(f.ndim)) & (K | outer)
+    near = dilate(M) & (K | outer)
     g, index = _lattice_graph(M | near, M)
     dK, _ = _distance(g, index, K)
     dO, _ = _distance(g, index, outer)
@@ -302,11 +302,11 @@ def _known_in_pocket(ff: np.ndarray, g: Grid, certain: np.ndarray, blo, bhi, k: 
     None when there are none.
     """
     ok = ff - np.float32(0.5 * g.h + fp) > escape_hi
-    flab, _ = label(ok)
+    flab, n = label(ok)
     sub = certain[tuple(slice(a, z + 1) for a, z in zip(blo, bhi))]
     keys = unique(flab[tuple(slice(None, None, k) for _ in range(ff.ndim))][sub])
     keys = keys[keys > 0]
-    return np.isin(flab, keys) if keys.size else None
+    return in_labels(flab, keys, n) if keys.size else None
 
 
 def _masked_max(values: np.ndarray, mask: np.ndarray) -> np.float32 | float:

@@ -29,6 +29,28 @@ def cross(dim: int) -> np.ndarray:
     return ndi.generate_binary_structure(dim, 1)
 
 
+def dilate(mask: np.ndarray) -> np.ndarray:
+    """``ndi.binary_dilation(mask, cross(mask.ndim))``: a node and its lattice neighbours.
+
+    By one shifted OR per direction (outside the grid counts as False, as
+    scipy's default border): the same mask, without scipy's generic structuring loop.
+    """
+    out = mask.copy()
+    for ax in range(mask.ndim):
+        up, down = [slice(None)] * mask.ndim, [slice(None)] * mask.ndim
+        up[ax], down[ax] = slice(1, None), slice(None, -1)
+        out[tuple(up)] |= mask[tuple(down)]
+        out[tuple(down)] |= mask[tuple(up)]
+    return out
+
+
+def in_labels(lab: np.ndarray, keys: np.ndarray, n: int) -> np.ndarray:
+    """``np.isin(lab, keys)`` for labels ``0..n`` (:func:`label`'s): by a table of the keys."""
+    table = np.zeros(n + 1, bool)
+    table[keys] = True
+    return np.take(table, lab, mode="clip")  # every label indexes the table
+
+
 def label(mask: np.ndarray) -> tuple[np.ndarray, int]:
     """``ndi.label(mask, cross(mask.ndim))``: the 6- (4-) connected components of a mask.
 
