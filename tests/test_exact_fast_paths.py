@@ -100,7 +100,8 @@ def test_stacked_candidate_heights_on_casadi():
     q = ca.SX.sym("q", 2)
     parts = hand_model(design).symbolic_parts(q[0], q[1])
     _, h_open = geo.tip_opening(parts.rigid[2], geo.CA)
-    got = ca.Function("got", [q], [ca.vertcat(*geo.rigid_candidate_heights(parts.rigid, parts.knuckles, h_open, geo.CA))])
+    stacked = geo.rigid_candidate_heights(parts.rigid, parts.knuckles, h_open, geo.CA)
+    got = ca.Function("got", [q], [ca.vertcat(*stacked)])
     want = ca.Function("want", [q], [ca.vertcat(*_pair_by_pair(parts.rigid, parts.knuckles, h_open, geo.CA))])
     for q1, q2 in ((0.0, 45.0), (-12.0, 30.0), (20.0, 70.0)):
         x = np.radians([q1, q2])

@@ -141,6 +141,16 @@ def test_lazy_coarse_field_is_the_field_where_asked(cage):
         assert np.array_equal(lazy.f, f_c) and np.array_equal(lazy.seeds, seeds_c)
 
 
+def _same_answers(lazy, w_lazy, whole, w_whole, t):
+    """``connected`` and both ``component``s of two composites agree at level ``t``."""
+    assert lazy.connected(w_lazy, t) == whole.connected(w_whole, t), (w_lazy.side, t)
+    for strict in (False, True):
+        got = lazy.component(w_lazy, t, strict=strict)
+        want = whole.component(w_whole, t, strict=strict)
+        assert np.array_equal(got[0], want[0])
+        assert all(np.array_equal(x, y) for x, y in zip(got[1], want[1]))
+
+
 @pytest.mark.parametrize("lazy_boxes, tight", [(True, False), (True, True), (False, True)])
 def test_lazy_boxes_answer_as_whole_boxes(cage, lazy_boxes, tight):
     """Connectivity, components and both bottlenecks of a lazy composite equal the whole one's.
@@ -167,12 +177,7 @@ def test_lazy_boxes_answer_as_whole_boxes(cage, lazy_boxes, tight):
               e - 12.0, e - 30.0]
     for t in levels:
         for side in ("lower", "upper"):
-            assert lazy.connected(w_lazy[side], t) == whole.connected(w_whole[side], t), (side, t)
-            for strict in (False, True):
-                got = lazy.component(w_lazy[side], t, strict=strict)
-                want = whole.component(w_whole[side], t, strict=strict)
-                assert np.array_equal(got[0], want[0])
-                assert all(np.array_equal(x, y) for x, y in zip(got[1], want[1]))
+            _same_answers(lazy, w_lazy[side], whole, w_whole[side], t)
     assert not lazy_boxes or lazy.boxes[0]["lazy"]["todo"].sum() < todo0.sum()  # the low levels evaluated more
     assert lazy.coarse_tiles.todo.sum() < todo_c0  # (the coarse field too)
     assert w_lazy["lower"].floor < e - 30.0 and w_lazy["upper"].floor < e - 30.0
@@ -218,12 +223,7 @@ def test_held_tiles_answer_as_whole_boxes(cage):
     levels = [e + 0.25, e - 0.2, e + 0.1, e + 0.28, e - 0.6, e + 0.9, e + 0.5, e + 2.0, e + 0.3, e + 6.0]
     for t in levels:
         for side in ("lower", "upper"):
-            assert lazy.connected(w_lazy[side], t) == whole.connected(w_whole[side], t), (side, t)
-            for strict in (False, True):
-                got = lazy.component(w_lazy[side], t, strict=strict)
-                want = whole.component(w_whole[side], t, strict=strict)
-                assert np.array_equal(got[0], want[0])
-                assert all(np.array_equal(x, y) for x, y in zip(got[1], want[1]))
+            _same_answers(lazy, w_lazy[side], whole, w_whole[side], t)
         if t == e + 0.28:
             assert np.array_equal(box["lazy"]["held"], held0)  # no level above the ceilings yet
     assert box["lazy"]["held"].sum() < held0.sum()  # the high levels evaluated held tiles

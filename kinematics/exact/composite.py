@@ -225,12 +225,16 @@ class Composite:
     def ceiling(self, side: str) -> float:
         """The level below which every grid's weights of ``side`` are exact: the lowest
         weight bound (:meth:`_tile_floors`) of a tile held, ``inf`` if none."""
-        out = math.inf
-        for box in self.boxes:
-            lazy = box["lazy"]
-            if lazy is not None and lazy["held"].any():
-                out = min(out, float(lazy["tops"][side][lazy["held"]].min()))
-        return out
+        return self._over_tiles("held", "tops", side, largest=False)
+
+    def _over_tiles(self, marks: str, values: str, side: str, largest: bool) -> float:
+        """The largest (or smallest) per-tile bound ``lazy[values][side]`` over the boxes'
+        tiles ``lazy[marks]``; ``-inf`` (``inf``) if no tile is marked."""
+        picked = [lazy[values][side][lazy[marks]] for lazy in (box["lazy"] for box in self.boxes)
+                  if lazy is not None and lazy[marks].any()]
+        if largest:
+            return max((float(v.max()) for v in picked), default=-math.inf)
+        return min((float(v.min()) for v in picked), default=math.inf)
 
     def release(self, side: str, t: float) -> None:
         """Evaluate every held tile whose weights of ``side`` could lie at or below ``t``."""
@@ -247,13 +251,9 @@ class Composite:
     def floor(self, side: str) -> float:
         """The level above which every grid's weights of ``side`` are exact: the largest
         bound (:meth:`_tile_bound`) of a tile not yet evaluated, ``-inf`` if none."""
-        out = -math.inf
+        out = self._over_tiles("todo", "bounds", side, largest=True)
         if self.coarse_tiles is not None:
-            out = self._coarse_bound(self.coarse_tiles.floor(), side)
-        for box in self.boxes:
-            lazy = box["lazy"]
-            if lazy is not None and lazy["todo"].any():
-                out = max(out, float(lazy["bounds"][side][lazy["todo"]].max()))
+            out = max(out, self._coarse_bound(self.coarse_tiles.floor(), side))
         return out
 
     def _coarse_bound(self, bound: float, side: str) -> float:
