@@ -509,10 +509,12 @@ class Tiling:
             pad = a[-1] + step * np.arange(1, b * t - m + 1)
             tiles.append(np.concatenate([a, pad]).reshape(b, t))
         self.tiles = tiles
-        lo = np.stack(np.meshgrid(*[t[:, 0] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
-        hi = np.stack(np.meshgrid(*[t[:, -1] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
-        rad = 0.5 * np.linalg.norm(hi - lo, axis=1)[:, None]
-        d = body.distances_at_many(0.5 * (lo + hi))
+        # each tile's centre and half-diagonal, axis by axis (a bound: within rounding of the corners')
+        mid = np.stack(np.meshgrid(*[0.5 * (t[:, 0] + t[:, -1]) for t in tiles], indexing="ij"), axis=-1)
+        ext = [(t[:, -1] - t[:, 0]) ** 2 for t in tiles]
+        rad = 0.5 * np.sqrt(ext[0][:, None, None] + ext[1][None, :, None] + ext[2][None, None, :])
+        rad = rad.reshape(-1, 1)
+        d = body.distances_at_many(mid.reshape(-1, 3))
         least = d.min(axis=1, keepdims=True)
         self.keep = d - rad <= least + rad + 2.0 * FP_SLACK["float32"]
         self.upper = (least + rad)[:, 0]
