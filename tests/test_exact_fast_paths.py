@@ -4,6 +4,8 @@
   cross structure: the same labels, numbered alike (the check's figures read which
   nodes share a component, and some read the numbering's order); ``grid.dilate``
   against ``scipy.ndimage.binary_dilation``, ``grid.in_labels`` against ``np.isin``;
+* ``composite.components`` against ``scipy.sparse.csgraph.connected_components``: the
+  same component numbers (the band graphs' vertices are numbered by them);
 * the candidate heights of ``geometry.quantities``, computed on stacked edges,
   against each pair's own crossing, bit for bit, on numpy and on CasADi.
 """
@@ -16,9 +18,12 @@ import casadi as ca
 import numpy as np
 import pytest
 from scipy import ndimage as ndi
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics import geometry as geo
+from cagegrasp.kinematics.exact.composite import components
 from cagegrasp.kinematics.exact.grid import cross, dilate, in_labels, label
 from cagegrasp.kinematics.hand_model import hand_model
 
@@ -51,6 +56,21 @@ def test_dilate_and_in_labels_are_scipys_and_numpys(dim):
         lab, n = label(mask)
         keys = np.unique(rng.integers(0, n + 1, int(rng.integers(0, 5))))
         assert np.array_equal(in_labels(lab, keys, n), np.isin(lab, keys))
+
+
+def test_components_are_scipys():
+    """Random graphs (duplicate edges, loops, isolated vertices) and long chains: the same labels."""
+    rng = np.random.default_rng(4)
+    for trial in range(400):
+        n = int(rng.integers(1, 150))
+        if trial % 4 == 0:  # a chain in a random order: the longest paths
+            perm = rng.permutation(n)
+            rows, cols = perm[:-1], perm[1:]
+        else:
+            m = int(rng.integers(0, 3 * n))
+            rows, cols = rng.integers(0, n, m), rng.integers(0, n, m)
+        graph = coo_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n, n))
+        assert np.array_equal(components(n, rows, cols), connected_components(graph, directed=False)[1])
 
 
 def _pair_by_pair(rects, discs, h_open, ops):

@@ -421,8 +421,7 @@ class Composite:
             start = lab_c[self.anchor]
         r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
         c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
-        graph = coo_matrix((np.ones(r.size, np.int8), (r, c)), shape=(n + 1, n + 1))
-        _, comp = connected_components(graph, directed=False)
+        comp = components(n + 1, r, c)
         is_seed = np.zeros(n + 1, bool)
         is_seed[np.concatenate(seeds)] = True
         is_seed[0] = False
@@ -543,6 +542,33 @@ class Composite:
     def limiting_boxes(self, weights: Weights, t: float) -> list[int]:
         """The boxes that every connection at level ``t`` passes through."""
         return [b for b in range(len(self.boxes)) if not self.connected(weights, t, blocked=b)]
+
+
+def components(n: int, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """The connected components of the undirected graph of ``n`` vertices and edges ``(rows, cols)``.
+
+    ``scipy.sparse.csgraph.connected_components``' labels (components numbered in the
+    order of their smallest vertex), for the small label graphs of :meth:`Composite._labels`
+    without a sparse matrix: each edge hooks the larger of its ends' roots to the
+    smaller (so a root is its component's smallest vertex), then the roots are followed
+    to the end, until no edge joins two roots.
+    """
+    parent = np.arange(n)
+    rows, cols = np.asarray(rows, np.int64), np.asarray(cols, np.int64)
+    while rows.size:
+        a, b = parent[rows], parent[cols]
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        apart = lo != hi
+        if not apart.any():
+            break
+        np.minimum.at(parent, hi[apart], lo[apart])
+        while True:  # every vertex to its root
+            up = parent[parent]
+            if np.array_equal(up, parent):
+                break
+            parent = up
+    roots = parent == np.arange(n)
+    return (np.cumsum(roots) - 1)[parent]
 
 
 #: :func:`_label_pairs` tabulates the label pairs while the table has at most this many cells.
