@@ -41,7 +41,7 @@ from typing import Callable
 
 import numpy as np
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+from scipy.sparse.csgraph import breadth_first_order, minimum_spanning_tree
 
 from cagegrasp.kinematics.exact.grid import Grid, bounding_box, interface_flat, label, open_faces, unique
 from cagegrasp.tolerances import ANCHOR_ABOVE, FP_SLACK
@@ -548,8 +548,9 @@ def components(n: int, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     """The connected components of the undirected graph of ``n`` vertices and edges ``(rows, cols)``.
 
     ``scipy.sparse.csgraph.connected_components``' labels (components numbered in the
-    order of their smallest vertex), for the small label graphs of :meth:`Composite._labels`
-    without a sparse matrix: each edge hooks the larger of its ends' roots to the
+    order of their smallest vertex), for the label graphs of :meth:`Composite._labels` and
+    the band graphs, without a sparse matrix (its set-up costs more than these small
+    graphs' components): each edge hooks the larger of its ends' roots to the
     smaller (so a root is its component's smallest vertex), then the roots are followed
     to the end, until no edge joins two roots.
     """
@@ -767,23 +768,15 @@ class _Band:
         active = np.ones(self.n, bool)
         active[self.n_always:] = np.greater_equal(self.values, t)
         keep = active[self.rows] & active[self.cols]
-        graph = coo_matrix((np.ones(int(keep.sum()), np.int8), (self.rows[keep], self.cols[keep])),
-                           shape=(self.n, self.n))
-        _, lab = connected_components(graph, directed=False)
-        return active, lab
+        return active, components(self.n, self.rows[keep], self.cols[keep])
 
     def connected(self, t: float) -> bool:
         """:meth:`Composite.connected` at level ``t`` (``lo <= t <= hi``)."""
         if self.anchor < 0:
             return False
-        active = np.ones(self.n, bool)
-        active[self.n_always:] = np.greater_equal(self.values, t)
+        active, lab = self._components(t)
         if not active[self.anchor]:
             return False
-        keep = active[self.rows] & active[self.cols]
-        graph = coo_matrix((np.ones(int(keep.sum()), np.int8), (self.rows[keep], self.cols[keep])),
-                           shape=(self.n, self.n))
-        _, lab = connected_components(graph, directed=False)
         seeds = self.seeds[active[self.seeds]]
         return bool(np.any(lab[seeds] == lab[self.anchor]))
 
