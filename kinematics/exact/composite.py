@@ -43,7 +43,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, minimum_spanning_tree
 
-from cagegrasp.kinematics.exact.grid import Grid, bounding_box, interface_flat, label, open_faces, unique
+from cagegrasp.kinematics.exact.grid import Grid, interface_flat, label, open_faces, unique
 from cagegrasp.tolerances import ANCHOR_ABOVE, FP_SLACK
 
 #: The weights of the composite graph: the coarse grid's and each neck box's (mm).
@@ -386,8 +386,7 @@ class Composite:
         label ``l + offset``); ``comp[global label]`` its component in the composite
         graph; the anchor's global label (0: not in the set); and ``is_seed[global
         label]``, whether the label holds a seed. ``within``: ``(coarse mask, [fine
-        masks])``, the only nodes taken; each grid is then labelled on the bounding
-        box of its nodes only (the same labels: the box's raster order is the grid's).
+        masks])``, the only nodes taken.
         """
         self._ready(weights, t)
         wc, wf = weights
@@ -395,7 +394,7 @@ class Composite:
         okc &= self._exterior
         if within is not None:
             okc &= within[0]
-        lab_c, n = self._label(okc, within is not None)
+        lab_c, n = label(okc)
         n_c = n
         labs, rows, cols, seeds = [], [], [], [lab_c.ravel()[self._seed_flat_c]]
         for b, (w, box) in enumerate(zip(wf, self.boxes)):
@@ -404,7 +403,7 @@ class Composite:
                 okf[:] = False
             if within is not None:
                 okf &= within[1][b]
-            lab, m = self._label(okf, within is not None)
+            lab, m = label(okf)
             ci, fi = box["pairs"]
             a, c = _label_pairs(np.take(lab_c.ravel(), ci), np.take(lab.ravel(), fi), n_c, m)
             rows.append(a)
@@ -426,18 +425,6 @@ class Composite:
         is_seed[np.concatenate(seeds)] = True
         is_seed[0] = False
         return lab_c, labs, comp, int(start), is_seed
-
-    def _label(self, ok: np.ndarray, crop: bool) -> tuple[np.ndarray, int]:
-        """The labels of a mask (:func:`~cagegrasp.kinematics.exact.grid.label`); if ``crop``,
-        on the mask's bounding box only."""
-        if not crop:
-            return label(ok)
-        if not ok.any():
-            return np.zeros(ok.shape, np.int32), 0
-        box = bounding_box(ok)
-        lab = np.zeros(ok.shape, np.int32)
-        lab[box], m = label(ok[box])
-        return lab, m
 
     def connected(self, weights: Weights, t: float, blocked: int | None = None) -> bool:
         """Whether the anchor reaches a seed through vertices with weight ``>= t``.
