@@ -847,7 +847,8 @@ def _lattice_edges(shape: tuple[int, ...], at: np.ndarray, verts: _Vertices):
     """The lattice edges from the nodes ``at`` (flat; band nodes) to their present neighbours.
 
     Every direction's neighbours are looked up at once (one :meth:`_Vertices.of`),
-    the edges in the order of the directions.
+    the edges in the order of the directions; an edge between two band nodes once
+    (from the smaller vertex: the graph is undirected).
     """
     coords = np.unravel_index(at, shape)
     own = verts.first + np.arange(at.size, dtype=verts.id_type)
@@ -860,4 +861,5 @@ def _lattice_edges(shape: tuple[int, ...], at: np.ndarray, verts: _Vertices):
     if not src:
         return
     a, q = np.concatenate(src), verts.of(np.concatenate(dst))
-    yield a[q >= 0], q[q >= 0]
+    keep = (q >= 0) & ((q < verts.first) | (q > a))  # a component of A, or the other end once
+    yield a[keep], q[keep]
