@@ -6,6 +6,8 @@
   against ``scipy.ndimage.binary_dilation``, ``grid.in_labels`` against ``np.isin``;
 * ``composite.components`` against ``scipy.sparse.csgraph.connected_components``: the
   same component numbers (the band graphs' vertices are numbered by them);
+* ``Tiling.tiles_of`` against each node's tile, and ``_Typed.tile_upper`` (the pocket
+  suprema's neck bound) against the field at every node of each tile;
 * the candidate heights of ``geometry.quantities``, computed on stacked edges,
   against each pair's own crossing, bit for bit, on numpy and on CasADi.
 """
@@ -24,6 +26,8 @@ from scipy.sparse.csgraph import connected_components
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.exact.composite import components
+from cagegrasp.kinematics.exact.core import _Typed
+from cagegrasp.kinematics.exact.distance import hand_bodies
 from cagegrasp.kinematics.exact.grid import cross, dilate, in_labels, label
 from cagegrasp.kinematics.hand_model import hand_model
 
@@ -71,6 +75,28 @@ def test_components_are_scipys():
             rows, cols = rng.integers(0, n, m), rng.integers(0, n, m)
         graph = coo_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n, n))
         assert np.array_equal(components(n, rows, cols), connected_components(graph, directed=False)[1])
+
+
+def test_tile_bounds_of_the_suprema_fields_hold_at_every_node():
+    """For the rigid, fit and soft fields on a grid tiled by the rigid field: every node's
+    value lies below its tile's bound; ``tiles_of`` marks exactly the tiles of the marked nodes."""
+    bodies = hand_bodies(load_design("maeda2012"), 0.0, 50.0, 20.0)
+    axes = [-40.0 + 0.29 * np.arange(45), 0.29 * np.arange(23), 20.0 + 0.29 * np.arange(61)]
+    shape = tuple(len(a) for a in axes)
+    tiles = bodies.rigid.tiling(axes, np.float32)
+    node_tile = np.ravel_multi_index(np.meshgrid(*[np.arange(n) // t for n, t in zip(shape, tiles.t)],
+                                                 indexing="ij"), tiles.nb)
+    mask = np.random.default_rng(2).random(shape) < 0.01
+    want = np.zeros(tiles.count, bool)
+    want[node_tile[mask]] = True
+    assert np.array_equal(tiles.tiles_of(mask), want)
+    pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+    for body in (bodies.rigid, bodies.effective, bodies.soft):
+        field = _Typed(body, np.float32, bodies.rigid)
+        bound = field.tile_upper(tiles)
+        values = body.at_points(pts).reshape(shape)  # float64, unculled
+        assert np.all(values <= bound[node_tile] + 1e-9)  # tol-ok: float64 rounding of the bound
+        assert np.mean(values > bound[node_tile] - 2.0) > 0.05  # and not vacuous: within 2 mm somewhere
 
 
 def _pair_by_pair(rects, discs, h_open, ops):

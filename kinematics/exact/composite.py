@@ -343,6 +343,11 @@ class Composite:
     def f_f(self) -> list[np.ndarray]:
         return [box["f"] for box in self.boxes]
 
+    @property
+    def tilings(self) -> list:
+        """Each box's :class:`~cagegrasp.kinematics.exact.distance.Tiling` (None where evaluated whole)."""
+        return [box["lazy"]["tiles"] if box["lazy"] is not None else None for box in self.boxes]
+
     def weights(self, side: str) -> Weights:
         """``w-`` (``side="lower"``) or ``w+`` (``"upper"``) on every grid (module docstring).
 

@@ -238,7 +238,7 @@ def _solve_at(p: CageProblem, H: float, hE: float, hS: float, method: str,
     zone_c, zone_f = comp.component(comp.bisected("upper") or comp.weights("upper"), U)
     # {w- > U} lies in {w+ >= U} (w- <= w+): the anchor's component of it lies in the zone
     certain, certain_f = comp.component(comp.weights("lower"), U, strict=True, within=(zone_c, zone_f))
-    necks = list(zip(comp.fine, comp.f_f, zone_f, certain_f))
+    necks = list(zip(comp.fine, comp.f_f, zone_f, certain_f, comp.tilings))
     kS = max(1, math.ceil(2.0 * H / hS - INDEX_ROUND))  # half the needed spacing: boxes are small
     boxes_seen = {}  # the last pocket box's f, shared by the two suprema
     if zone_c.any():
@@ -482,3 +482,13 @@ class _Typed:
     def max_at_nodes(self, axes, mask, floor=-math.inf):
         """The largest float64 value at the masked nodes if above ``floor`` (``body.max_at_nodes``)."""
         return self.body.max_at_nodes(axes, mask, floor)
+
+    def tile_upper(self, tiles) -> np.ndarray:
+        """Per tile of ``tiles`` (the base field's :class:`~cagegrasp.kinematics.exact.distance.Tiling`
+        of a grid): a bound of this field over the tile (``min_i sd_i(m) + rho``; the base
+        field's members through its own bound, as the field is their minimum with the rest)."""
+        if self.same:
+            return tiles.upper
+        body = self.body if self.rest is None else self.rest
+        own = body.distances_at_many(tiles.centres).min(axis=1) + tiles.radii
+        return own if self.rest is None else np.minimum(tiles.upper, own)

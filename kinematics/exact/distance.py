@@ -514,7 +514,8 @@ class Tiling:
         ext = [(t[:, -1] - t[:, 0]) ** 2 for t in tiles]
         rad = 0.5 * np.sqrt(ext[0][:, None, None] + ext[1][None, :, None] + ext[2][None, None, :])
         rad = rad.reshape(-1, 1)
-        d = body.distances_at_many(mid.reshape(-1, 3))
+        self.centres, self.radii = mid.reshape(-1, 3), rad[:, 0]
+        d = body.distances_at_many(self.centres)
         least = d.min(axis=1, keepdims=True)
         self.keep = d - rad <= least + rad + 2.0 * FP_SLACK["float32"]
         self.upper = (least + rad)[:, 0]
@@ -523,6 +524,13 @@ class Tiling:
     @property
     def count(self) -> int:
         return len(self.upper)
+
+    def tiles_of(self, mask: np.ndarray) -> np.ndarray:
+        """Per tile (flat): whether it holds a node of ``mask`` (the grid's shape)."""
+        nb, t = self.nb, self.t
+        pad = np.zeros([b * m for b, m in zip(nb, t)], bool)
+        pad[:self.n[0], :self.n[1], :self.n[2]] = mask
+        return pad.reshape(nb[0], t[0], nb[1], t[1], nb[2], t[2]).any(axis=(1, 3, 5)).ravel()
 
     def tile_of(self, index: Sequence[int]) -> int:
         """The tile that holds the node ``index``."""

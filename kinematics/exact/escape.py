@@ -37,6 +37,7 @@ from skimage.morphology import reconstruction
 
 from cagegrasp.kinematics.exact.composite import Composite
 from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, dilate, in_labels, label, open_faces, unique
+from cagegrasp.tolerances import FP_SLACK
 
 
 class Field(Protocol):
@@ -316,6 +317,28 @@ def _masked_max(values: np.ndarray, mask: np.ndarray) -> np.float32 | float:
     return np.max(values, where=mask, initial=-np.inf)
 
 
+def _neck_g_tops(necks: list, g_field: Field, cache: dict) -> list[float]:
+    """Per neck: a bound of ``g`` at every zone node (its tiles' bounds, plus twice FP_SLACK's
+    float32 allowance, far above the float64 rounding of a value), ``inf`` without a tiling.
+
+    The zone holds the certain nodes, so no neck node selected can exceed it: a neck
+    whose bound lies below the level asked is not searched, as
+    :meth:`~cagegrasp.kinematics.exact.distance.BodySet.max_at_nodes` would find no
+    value above that level there.
+    """
+    if "zone_tiles" not in cache:  # the tiles holding zone nodes, shared by the fields of one pocket
+        cache["zone_tiles"] = [None if tiles is None else tiles.tiles_of(z_n) for _, _, z_n, _, tiles in necks]
+    out = []
+    for (_, _, _, _, tiles), held in zip(necks, cache["zone_tiles"]):
+        if tiles is None or not hasattr(g_field, "tile_upper"):
+            out.append(math.inf)
+        elif not held.any():  # no zone node there: nothing is selected
+            out.append(-math.inf)
+        else:
+            out.append(float(g_field.tile_upper(tiles)[held].max()) + 2.0 * FP_SLACK["float32"])
+    return out
+
+
 def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndarray,
                necks: list, g_field: Field, f_field: Field, k: int, escape_hi: float, fp: float,
                max_nodes: int = 2_000_000, cache: dict | None = None) -> dict:
@@ -328,7 +351,8 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
             the neck boxes (``necks``) they hold the nearest node of every point of
             ``Q`` (a path inside ``Q`` maps to a path of such nodes).
         certain: coarse nodes known to lie in ``Q``.
-        necks: ``[(grid, f on it, zone mask, certain mask)]`` for the neck boxes.
+        necks: ``[(grid, f on it, zone mask, certain mask, tiling)]`` for the neck boxes
+            (``tiling``: the field's tiling of the grid, or None).
         g_field, f_field: ``g`` and the pocket's own field ``f`` (``.evaluate(axes)``,
             ``.at_points(points)``, ``.at_nodes(axes, mask)``: at the masked nodes
             of a grid, float64); ``g_field.evaluate_over(f_values, axes)`` gives ``g``
@@ -350,7 +374,7 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     """
     bH = coarse.cover
     cache = {} if cache is None else cache
-    if not zone.any() and not any(z.any() for _, _, z, _ in necks):
+    if not zone.any() and not any(z.any() for _, _, z, _, _ in necks):
         return {"lo": -math.inf, "hi": -math.inf, "boxes": 0, "nodes": 0, "k": k, "witness": None}
     witness = None
     if certain.any():
@@ -361,10 +385,12 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     else:
         lo = -math.inf
     if "necks" not in cache:  # f's largest value on each neck's certain and zone nodes
-        cache["necks"] = [(_masked_max(f_n, c_n), _masked_max(f_n, z_n)) for _, f_n, z_n, c_n in necks]
+        cache["necks"] = [(_masked_max(f_n, c_n), _masked_max(f_n, z_n)) for _, f_n, z_n, c_n, _ in necks]
     tops = cache["necks"]
-    for (grid, f_n, _, c_n), (c_top, _) in zip(necks, tops):  # certain neck nodes where g (<= f) could raise lo
-        if not c_top > lo:  # no node with f > lo (the comparison of the nodes' own)
+    g_tops = _neck_g_tops(necks, g_field, cache)
+    # the certain neck nodes where g (<= f) could raise lo
+    for (grid, f_n, _, c_n, _), (c_top, _), g_top in zip(necks, tops, g_tops):
+        if not c_top > lo or g_top < lo:  # no node with f > lo (the comparison of the nodes' own), or g
             continue
         sel = c_n & (f_n > lo)
         if sel.any():
@@ -417,8 +443,10 @@ def pocket_sup(coarse: Grid, g_c: np.ndarray, zone: np.ndarray, certain: np.ndar
     rest = zone & ~inside
     if rest.any():
         hi = max(hi, float(g_c[rest].max()) + bH + fp)
-    for (grid, f_n, z_n, _), (_, z_top) in zip(necks, tops):  # g <= f; evaluate g only where f could raise hi
+    for (grid, f_n, z_n, _, _), (_, z_top), g_top in zip(necks, tops, g_tops):  # g <= f; only where f could raise hi
         if not z_top + np.float32(grid.cover + fp) > hi:  # float32 sums are monotone: none would
+            continue
+        if g_top < hi - grid.cover - fp:  # nor could g
             continue
         sel = z_n & (f_n + np.float32(grid.cover + fp) > hi)
         if sel.any():  # the maximum matters only if it raises hi
