@@ -16,25 +16,41 @@ import pytest
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics.exact.composite import Composite
 from cagegrasp.kinematics.exact.core import _LazyCoarse
-from cagegrasp.kinematics.exact.distance import TILE, hand_bodies
+from cagegrasp.kinematics.exact.distance import TILE, hand_bodies, tile_length
 from cagegrasp.kinematics.exact.escape import escape_value, line_level, neck_boxes
 from cagegrasp.kinematics.exact.grid import Grid
 from cagegrasp.kinematics.exact.hand import hand_problem
 from cagegrasp.tolerances import FP_SLACK
 
 
-def test_tiles_left_out_then_filled_are_the_pointwise_field():
-    """Tiling.values with tiles skipped is -inf there and the field elsewhere; fill completes it."""
+def test_tile_length_is_the_fewest_tiles_of_equal_length():
+    """At most TILE nodes a tile, as few tiles as that allows, padding under one node a tile."""
+    for n in range(1, 200):
+        t = tile_length(n)
+        tiles = math.ceil(n / t)
+        assert 1 <= t <= TILE and tiles == math.ceil(n / TILE)
+        assert 0 <= tiles * t - n < tiles
+
+
+@pytest.mark.parametrize("counts, t", [((43, 30, 37), [8, 8, 8]), ((17, 30, 41), [6, 8, 7])])
+def test_tiles_left_out_then_filled_are_the_pointwise_field(counts, t):
+    """Tiling.values with tiles skipped is -inf there and the field elsewhere; fill completes it.
+
+    Tiles of at most TILE nodes per axis, as even as possible: 43 nodes -> 6 tiles of 8,
+    17 -> 3 of 6 (18 nodes, one padded), 41 -> 6 of 7 (42).
+    """
     bodies = hand_bodies(load_design("maeda2012"), 0.0, 45.0, 20.0)
     rng = np.random.default_rng(5)
-    axes = [-55.0 + 0.37 * np.arange(43), 0.37 * np.arange(30), 25.0 + 0.37 * np.arange(37)]
+    axes = [-55.0 + 0.37 * np.arange(counts[0]), 0.37 * np.arange(counts[1]),
+            25.0 + 0.37 * np.arange(counts[2])]
     shape = tuple(len(a) for a in axes)
     pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
     want = bodies.rigid.at_points(pts, np.float32).reshape(shape)  # unculled, pointwise
     tiles = bodies.rigid.tiling(axes, np.float32)
+    assert tiles.t == t and tiles.nb == [math.ceil(n / m) for n, m in zip(counts, t)]
     # every node's value lies below its tile's bound (the bound before rounding)
-    node_tile = np.ravel_multi_index(np.meshgrid(*[np.arange(n) // TILE for n in shape], indexing="ij"),
-                                     tiles.nb)
+    node_tile = np.ravel_multi_index(np.meshgrid(*[np.arange(n) // t for n, t in zip(shape, tiles.t)],
+                                                 indexing="ij"), tiles.nb)
     assert np.all(want <= tiles.upper[node_tile] + FP_SLACK["float32"])
     skip = rng.random(tiles.count) < 0.5
     got = tiles.values(skip=skip)
@@ -70,11 +86,12 @@ def cage():
 
 def _tight(tiles):
     """A Tiling whose bounds are its tiles' own largest values: the worst case for the guards."""
-    full = np.full([b * TILE for b in tiles.nb], -np.inf)
+    t = tiles.t
+    full = np.full([b * m for b, m in zip(tiles.nb, t)], -np.inf)
     n0, n1, n2 = tiles.n
     full[:n0, :n1, :n2] = tiles.values()
     nb = tiles.nb
-    tiles.upper = full.reshape(nb[0], TILE, nb[1], TILE, nb[2], TILE).max(axis=(1, 3, 5)).ravel()
+    tiles.upper = full.reshape(nb[0], t[0], nb[1], t[1], nb[2], t[2]).max(axis=(1, 3, 5)).ravel()
     return tiles
 
 
@@ -83,7 +100,7 @@ def _near_seeds(rule):
     return lambda grid, f: rule(grid, f) | ((f > 0.0) & (f < 3.0))
 
 
-def _composite(cage, lazy: bool, floors=None, lazy_boxes: bool = True, tight: bool = False):
+def _composite(cage, lazy: bool, floors=None, lazy_boxes: bool = True, tight: bool = False, ceilings=None):
     """The cage's composite: boxes and coarse field whole, or lazy (the coarse field
     first down to a_H + b_H + H below its line level, as the check lays it). ``tight``:
     exact tile bounds and seeds near the bodies (where tiles are left out)."""
@@ -101,7 +118,8 @@ def _composite(cage, lazy: bool, floors=None, lazy_boxes: bool = True, tight: bo
         assert not tight or not np.array_equal(lazy_c.seeds, seeds_c)  # seeds among the tiles left out
         f_c, seeds_c = lazy_c.f, lazy_c.seeds
     return Composite(coarse, f_c, seeds_c, boxes, lambda ax: p.rigid.evaluate(ax, np.float32),
-                     rule, a, FP_SLACK["float32"], tiling=tiling, floors=floors, coarse_tiles=lazy_c)
+                     rule, a, FP_SLACK["float32"], tiling=tiling, floors=floors, coarse_tiles=lazy_c,
+                     ceilings=ceilings)
 
 
 def test_lazy_coarse_field_is_the_field_where_asked(cage):
@@ -121,6 +139,16 @@ def test_lazy_coarse_field_is_the_field_where_asked(cage):
         assert escape_value(lazy.f, lazy.seeds, a) == e
         assert lazy.prepare(-math.inf) and not lazy.prepare(-math.inf)
         assert np.array_equal(lazy.f, f_c) and np.array_equal(lazy.seeds, seeds_c)
+
+
+def _same_answers(lazy, w_lazy, whole, w_whole, t):
+    """``connected`` and both ``component``s of two composites agree at level ``t``."""
+    assert lazy.connected(w_lazy, t) == whole.connected(w_whole, t), (w_lazy.side, t)
+    for strict in (False, True):
+        got = lazy.component(w_lazy, t, strict=strict)
+        want = whole.component(w_whole, t, strict=strict)
+        assert np.array_equal(got[0], want[0])
+        assert all(np.array_equal(x, y) for x, y in zip(got[1], want[1]))
 
 
 @pytest.mark.parametrize("lazy_boxes, tight", [(True, False), (True, True), (False, True)])
@@ -149,12 +177,7 @@ def test_lazy_boxes_answer_as_whole_boxes(cage, lazy_boxes, tight):
               e - 12.0, e - 30.0]
     for t in levels:
         for side in ("lower", "upper"):
-            assert lazy.connected(w_lazy[side], t) == whole.connected(w_whole[side], t), (side, t)
-            for strict in (False, True):
-                got = lazy.component(w_lazy[side], t, strict=strict)
-                want = whole.component(w_whole[side], t, strict=strict)
-                assert np.array_equal(got[0], want[0])
-                assert all(np.array_equal(x, y) for x, y in zip(got[1], want[1]))
+            _same_answers(lazy, w_lazy[side], whole, w_whole[side], t)
     assert not lazy_boxes or lazy.boxes[0]["lazy"]["todo"].sum() < todo0.sum()  # the low levels evaluated more
     assert lazy.coarse_tiles.todo.sum() < todo_c0  # (the coarse field too)
     assert w_lazy["lower"].floor < e - 30.0 and w_lazy["upper"].floor < e - 30.0
@@ -178,6 +201,42 @@ def test_lazy_boxes_answer_as_whole_boxes(cage, lazy_boxes, tight):
     assert np.array_equal(lazy2.boxes[0]["f"], whole.boxes[0]["f"])
     assert np.array_equal(lazy2.boxes[0]["seed_flat"], whole.boxes[0]["seed_flat"])
     assert lazy2.floor("upper") == -math.inf
+
+
+def test_held_tiles_answer_as_whole_boxes(cage):
+    """Tiles above the ceilings are held at their bound (at least the field), not evaluated;
+    every answer equals the whole composite's, below the ceilings and above them (where
+    the tiles asked for are evaluated first), on both sides."""
+    e = cage[5]
+    whole = _composite(cage, lazy=False)
+    floors, ceilings = {"lower": e - 0.3, "upper": e + 0.2}, {"lower": e + 0.3, "upper": e + 0.6}
+    lazy = _composite(cage, lazy=True, floors=floors, ceilings=ceilings)
+    box, want_f = lazy.boxes[0], whole.boxes[0]["f"]
+    held0 = box["lazy"]["held"].copy()
+    assert 0.05 < held0.mean() < 0.8 and not (held0 & box["lazy"]["todo"]).any()
+    up = (box["f"] != want_f) & ~np.isneginf(box["f"])  # held nodes: above the field, and it above the ceilings
+    assert up.any() and np.all(box["f"][up] > want_f[up]) and np.all(want_f[up] > ceilings["lower"])
+    w_whole = {side: whole.weights(side) for side in ("lower", "upper")}
+    w_lazy = {side: lazy.weights(side) for side in ("lower", "upper")}
+    for side in ("lower", "upper"):
+        assert w_lazy[side].ceiling > ceilings[side]  # held tiles lie above every level expected
+    levels = [e + 0.25, e - 0.2, e + 0.1, e + 0.28, e - 0.6, e + 0.9, e + 0.5, e + 2.0, e + 0.3, e + 6.0]
+    for t in levels:
+        for side in ("lower", "upper"):
+            _same_answers(lazy, w_lazy[side], whole, w_whole[side], t)
+        if t == e + 0.28:
+            assert np.array_equal(box["lazy"]["held"], held0)  # no level above the ceilings yet
+    assert box["lazy"]["held"].sum() < held0.sum()  # the high levels evaluated held tiles
+    # bisections with guesses on fresh composites: the same brackets
+    for side in ("lower", "upper"):
+        lazy2 = _composite(cage, lazy=True, floors=floors, ceilings=ceilings)
+        got = lazy2.bottleneck(side, e - 6.0, e + 6.0, 1e-3, guess=(e - 0.1, 0.05))
+        assert got == whole.bottleneck(side, e - 6.0, e + 6.0, 1e-3, guess=(e - 0.1, 0.05))
+    lazy2.release("lower", math.inf)
+    lazy2.prepare("lower", -math.inf)
+    assert np.array_equal(lazy2.boxes[0]["f"], want_f)
+    assert np.array_equal(lazy2.boxes[0]["seed_flat"], whole.boxes[0]["seed_flat"])
+    assert lazy2.ceiling("upper") == math.inf
 
 
 def test_members_in_one_pass_are_each_members_signed_distance():

@@ -40,11 +40,10 @@ import math
 from typing import Callable
 
 import numpy as np
-from scipy import ndimage as ndi
 from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import breadth_first_order, connected_components, minimum_spanning_tree
+from scipy.sparse.csgraph import breadth_first_order, minimum_spanning_tree
 
-from cagegrasp.kinematics.exact.grid import Grid, bounding_box, cross, interface_flat, open_faces, unique
+from cagegrasp.kinematics.exact.grid import Grid, interface_flat, label, open_faces, unique
 from cagegrasp.tolerances import ANCHOR_ABOVE, FP_SLACK
 
 #: The weights of the composite graph: the coarse grid's and each neck box's (mm).
@@ -64,11 +63,12 @@ LAZY_SLACK = 3
 
 
 class _Weights(tuple):
-    """``(coarse weights, [box weights])`` of one side, exact above ``floor`` (:meth:`Composite.weights`)."""
+    """``(coarse weights, [box weights])`` of one side, exact above ``floor`` and below
+    ``ceiling`` (:meth:`Composite.weights`)."""
 
-    def __new__(cls, parts, side: str, floor: float):
+    def __new__(cls, parts, side: str, floor: float, ceiling: float = math.inf):
         self = super().__new__(cls, parts)
-        self.side, self.floor = side, floor
+        self.side, self.floor, self.ceiling = side, floor, ceiling
         return self
 
 
@@ -96,19 +96,28 @@ class Composite:
             object with ``floor()``, a bound of the field at every node not yet
             evaluated, and ``prepare(level)``, which evaluates every tile that could
             reach ``level`` and updates ``f_c`` and ``seeds_c`` in place).
+        ceilings: ``{side: level}``, with ``tiling``: the levels of each side's weights
+            above which no question is expected; a box's tile whose weights all lie
+            above them (on both sides) is *held*: not evaluated, its nodes set to its
+            upper bound, until a higher question evaluates it (:meth:`_ready`). Every
+            node's value is then at least its field's, as the neck boxes' readers ask
+            (:func:`~cagegrasp.kinematics.exact.escape.pocket_sup` selects nodes by it).
+            The seed rule must read the field only below those levels (the hand's
+            reads ``f > 0``).
     """
 
     def __init__(self, coarse: Grid, f_c: np.ndarray, seeds_c: np.ndarray, boxes,
                  field: Callable, seeds: Callable, anchor, fp: float,
-                 tiling: Callable | None = None, floors: dict | None = None, coarse_tiles=None):
+                 tiling: Callable | None = None, floors: dict | None = None, coarse_tiles=None,
+                 ceilings: dict | None = None):
         self.coarse, self.f_c, self.seeds_c, self.fp = coarse, f_c, seeds_c, fp
         self.coarse_tiles = coarse_tiles
         self.field, self.seeds_rule = field, seeds
         self.tiling = tiling
         self.floors = dict(floors or {})
+        self.ceilings = dict(ceilings) if ceilings else None
         self._weights = {}  # side -> the weights made (the same for every caller until a box changes)
         self.anchor = tuple(int(i) for i in anchor)
-        self.struct = cross(coarse.dim)
         self.boxes = []
         self.last_probe = None  # the last bisection's probe (its band graph: :meth:`component`)
         for lo, hi, k in boxes:
@@ -117,6 +126,7 @@ class Composite:
 
     def _make_box(self, lo, hi, k) -> dict:
         g = self.coarse.box(lo, hi, k)
+        faces = open_faces(lo, hi, self.coarse.shape)
         tiles = self.tiling(g.axes()) if self.tiling is not None else None
         lazy = None
         if tiles is None:
@@ -126,12 +136,22 @@ class Composite:
             todo = np.ones(tiles.count, bool)
             for side in SIDES:
                 todo &= bounds[side] < self.floors.get(side, -math.inf)
+            held = np.zeros(tiles.count, bool)
+            if self.ceilings is not None:  # the tiles above every level expected on both sides
+                tops = self._tile_floors(tiles, faces, g.h)
+                held = ~todo
+                for side in SIDES:
+                    held &= tops[side] > self.ceilings[side]
             a = np.asarray(self.anchor)
             if np.all(a >= lo) and np.all(a <= hi):
-                todo[tiles.tile_of((a - lo) * k)] = False
-            f = tiles.values(skip=todo)
-            lazy = {"tiles": tiles, "todo": todo, "bounds": bounds}
-        faces = open_faces(lo, hi, self.coarse.shape)
+                at = tiles.tile_of((a - lo) * k)
+                todo[at] = held[at] = False
+            f = tiles.values(skip=todo | held)
+            lazy = {"tiles": tiles, "todo": todo, "bounds": bounds, "held": held}
+            if held.any():
+                which = np.flatnonzero(held)
+                tiles.hold(f, which, tiles.upper[which] + LAZY_SLACK * FP_SLACK["float32"])
+                lazy["tops"] = tops
         # (a node on two open faces appears once per face: every use is a set of edges)
         cflat, fflat, at_coarse = interface_flat(g.shape, k, lo, faces, self.coarse.shape)
         # kinds: 0 interior or wall, 1 on an open face, 2 a coarse position on an open face
@@ -180,16 +200,60 @@ class Composite:
             return upper + slack - 0.5 * h
         return upper + slack + 0.5 * h * math.sqrt(self.coarse.dim) + self.fp
 
+    def _tile_floors(self, tiles, faces, h: float) -> dict:
+        """Per tile of a box of spacing ``h``: ``{side: a level below every weight of side there}``.
+
+        From the tile's lower field bound (:class:`~cagegrasp.kinematics.exact.distance.Tiling`),
+        less the float32 allowances (:meth:`_tile_bound`) and each side's offset:
+        ``w-`` loses ``h/2``, or on the tiles holding open-face nodes the longest
+        interface edge's half (:meth:`_box_weights`); ``w+`` gains ``h sqrt(d)/2 + fp``.
+        Nodes at a coarse position on an open face take coarse weights: they do
+        not depend on the box's field.
+        """
+        H, d, fp = self.coarse.h, self.coarse.dim, self.fp
+        slack = LAZY_SLACK * FP_SLACK["float32"]
+        on_face = np.zeros(tiles.nb, bool)
+        for ax, side in faces:
+            sl = [slice(None)] * d
+            sl[ax] = 0 if side == 0 else -1
+            on_face[tuple(sl)] = True
+        surf = max(0.5 * h, 0.25 * (H + h) * math.sqrt(d - 1))
+        loss = np.where(on_face.ravel(), surf, 0.5 * h)
+        return {"lower": tiles.lower - slack - loss - fp,
+                "upper": tiles.lower - slack + 0.5 * h * math.sqrt(d) + fp}
+
+    def ceiling(self, side: str) -> float:
+        """The level below which every grid's weights of ``side`` are exact: the lowest
+        weight bound (:meth:`_tile_floors`) of a tile held, ``inf`` if none."""
+        return self._over_tiles("held", "tops", side, largest=False)
+
+    def _over_tiles(self, marks: str, values: str, side: str, largest: bool) -> float:
+        """The largest (or smallest) per-tile bound ``lazy[values][side]`` over the boxes'
+        tiles ``lazy[marks]``; ``-inf`` (``inf``) if no tile is marked."""
+        picked = [lazy[values][side][lazy[marks]] for lazy in (box["lazy"] for box in self.boxes)
+                  if lazy is not None and lazy[marks].any()]
+        if largest:
+            return max((float(v.max()) for v in picked), default=-math.inf)
+        return min((float(v.min()) for v in picked), default=math.inf)
+
+    def release(self, side: str, t: float) -> None:
+        """Evaluate every held tile whose weights of ``side`` could lie at or below ``t``."""
+        for box in self.boxes:
+            lazy = box["lazy"]
+            if lazy is None or not lazy["held"].any():
+                continue
+            need = lazy["held"] & (lazy["tops"][side] <= t)
+            if need.any():
+                lazy["tiles"].fill(box["f"], np.flatnonzero(need))
+                lazy["held"] &= ~need
+                self._seed(box)
+
     def floor(self, side: str) -> float:
         """The level above which every grid's weights of ``side`` are exact: the largest
         bound (:meth:`_tile_bound`) of a tile not yet evaluated, ``-inf`` if none."""
-        out = -math.inf
+        out = self._over_tiles("todo", "bounds", side, largest=True)
         if self.coarse_tiles is not None:
-            out = self._coarse_bound(self.coarse_tiles.floor(), side)
-        for box in self.boxes:
-            lazy = box["lazy"]
-            if lazy is not None and lazy["todo"].any():
-                out = max(out, float(lazy["bounds"][side][lazy["todo"]].max()))
+            out = max(out, self._coarse_bound(self.coarse_tiles.floor(), side))
         return out
 
     def _coarse_bound(self, bound: float, side: str) -> float:
@@ -228,13 +292,17 @@ class Composite:
         """Make ``weights`` exact at the level ``t``: evaluate the tiles it needs, rewrite them."""
         floor = getattr(weights, "floor", None)
         if floor is None:
-            if self.coarse_tiles is not None or any(box["lazy"] is not None and box["lazy"]["todo"].any()
-                                                    for box in self.boxes):
+            if self.coarse_tiles is not None or any(
+                    box["lazy"] is not None and (box["lazy"]["todo"].any() or box["lazy"]["held"].any())
+                    for box in self.boxes):
                 raise RuntimeError("the weights of a lazily evaluated composite come from Composite.weights")
             return
-        if t > floor:
+        if floor < t < weights.ceiling:
             return
-        self.prepare(weights.side, t)
+        if t <= floor:
+            self.prepare(weights.side, t)
+        if t >= weights.ceiling:
+            self.release(weights.side, t)
         H, d, fp = self.coarse.h, self.coarse.dim, self.fp
         wc = weights[0]
         if weights.side == "lower":  # as :meth:`weights` makes them
@@ -243,7 +311,7 @@ class Composite:
             np.add(self.f_c, np.float32(0.5 * H * math.sqrt(d) + fp), out=wc)
         for box, w in zip(self.boxes, weights[1]):
             self._box_weights(box, weights.side, wc, w)
-        weights.floor = self.floor(weights.side)
+        weights.floor, weights.ceiling = self.floor(weights.side), self.ceiling(weights.side)
 
     def refine_box(self, b: int, k: int) -> None:
         """Re-sample box ``b`` with subdivision ``k``."""
@@ -275,6 +343,11 @@ class Composite:
     def f_f(self) -> list[np.ndarray]:
         return [box["f"] for box in self.boxes]
 
+    @property
+    def tilings(self) -> list:
+        """Each box's :class:`~cagegrasp.kinematics.exact.distance.Tiling` (None where evaluated whole)."""
+        return [box["lazy"]["tiles"] if box["lazy"] is not None else None for box in self.boxes]
+
     def weights(self, side: str) -> Weights:
         """``w-`` (``side="lower"``) or ``w+`` (``"upper"``) on every grid (module docstring).
 
@@ -290,7 +363,7 @@ class Composite:
         else:
             wc = self.f_c + np.float32(0.5 * H * math.sqrt(d) + fp)
         w = _Weights((wc, [self._box_weights(box, side, wc) for box in self.boxes]), side,
-                     self.floor(side))
+                     self.floor(side), self.ceiling(side))
         self._weights[side] = w
         return w
 
@@ -318,8 +391,7 @@ class Composite:
         label ``l + offset``); ``comp[global label]`` its component in the composite
         graph; the anchor's global label (0: not in the set); and ``is_seed[global
         label]``, whether the label holds a seed. ``within``: ``(coarse mask, [fine
-        masks])``, the only nodes taken; each grid is then labelled on the bounding
-        box of its nodes only (the same labels: the box's raster order is the grid's).
+        masks])``, the only nodes taken.
         """
         self._ready(weights, t)
         wc, wf = weights
@@ -327,7 +399,7 @@ class Composite:
         okc &= self._exterior
         if within is not None:
             okc &= within[0]
-        lab_c, n = self._label(okc, within is not None)
+        lab_c, n = label(okc)
         n_c = n
         labs, rows, cols, seeds = [], [], [], [lab_c.ravel()[self._seed_flat_c]]
         for b, (w, box) in enumerate(zip(wf, self.boxes)):
@@ -336,7 +408,7 @@ class Composite:
                 okf[:] = False
             if within is not None:
                 okf &= within[1][b]
-            lab, m = self._label(okf, within is not None)
+            lab, m = label(okf)
             ci, fi = box["pairs"]
             a, c = _label_pairs(np.take(lab_c.ravel(), ci), np.take(lab.ravel(), fi), n_c, m)
             rows.append(a)
@@ -353,23 +425,11 @@ class Composite:
             start = lab_c[self.anchor]
         r = np.concatenate(rows) if rows else np.zeros(0, np.int64)
         c = np.concatenate(cols) if cols else np.zeros(0, np.int64)
-        graph = coo_matrix((np.ones(r.size, np.int8), (r, c)), shape=(n + 1, n + 1))
-        _, comp = connected_components(graph, directed=False)
+        comp = components(n + 1, r, c)
         is_seed = np.zeros(n + 1, bool)
         is_seed[np.concatenate(seeds)] = True
         is_seed[0] = False
         return lab_c, labs, comp, int(start), is_seed
-
-    def _label(self, ok: np.ndarray, crop: bool) -> tuple[np.ndarray, int]:
-        """``ndi.label`` of a mask; if ``crop``, on the mask's bounding box only."""
-        if not crop:
-            return ndi.label(ok, self.struct)
-        if not ok.any():
-            return np.zeros(ok.shape, np.int32), 0
-        box = bounding_box(ok)
-        lab = np.zeros(ok.shape, np.int32)
-        lab[box], m = ndi.label(ok[box], self.struct)
-        return lab, m
 
     def connected(self, weights: Weights, t: float, blocked: int | None = None) -> bool:
         """Whether the anchor reaches a seed through vertices with weight ``>= t``.
@@ -476,6 +536,34 @@ class Composite:
         return [b for b in range(len(self.boxes)) if not self.connected(weights, t, blocked=b)]
 
 
+def components(n: int, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """The connected components of the undirected graph of ``n`` vertices and edges ``(rows, cols)``.
+
+    ``scipy.sparse.csgraph.connected_components``' labels (components numbered in the
+    order of their smallest vertex), for the label graphs of :meth:`Composite._labels` and
+    the band graphs, without a sparse matrix (its set-up costs more than these small
+    graphs' components): each edge hooks the larger of its ends' roots to the
+    smaller (so a root is its component's smallest vertex), then the roots are followed
+    to the end, until no edge joins two roots.
+    """
+    parent = np.arange(n)
+    rows, cols = np.asarray(rows, np.int64), np.asarray(cols, np.int64)
+    while rows.size:
+        a, b = parent[rows], parent[cols]
+        lo, hi = np.minimum(a, b), np.maximum(a, b)
+        apart = lo != hi
+        if not apart.any():
+            break
+        np.minimum.at(parent, hi[apart], lo[apart])
+        while True:  # every vertex to its root
+            up = parent[parent]
+            if np.array_equal(up, parent):
+                break
+            parent = up
+    roots = parent == np.arange(n)
+    return (np.cumsum(roots) - 1)[parent]
+
+
 #: :func:`_label_pairs` tabulates the label pairs while the table has at most this many cells.
 PAIR_TABLE = 1 << 22
 
@@ -514,8 +602,8 @@ FEW_LABELS = 4
 def _select(good: np.ndarray, lab: np.ndarray, out: np.ndarray) -> None:
     """``out = good[lab]`` (bool, flat ``out``; ``good[0]`` is False): by comparisons if few are good."""
     keys = np.flatnonzero(good)
-    if keys.size > FEW_LABELS:
-        np.take(good, lab.ravel(), out=out)
+    if keys.size > FEW_LABELS:  # every label indexes good: "clip" only skips the bounds check
+        np.take(good, lab.ravel(), out=out, mode="clip")
         return
     out[:] = False
     for key in keys:
@@ -672,23 +760,15 @@ class _Band:
         active = np.ones(self.n, bool)
         active[self.n_always:] = np.greater_equal(self.values, t)
         keep = active[self.rows] & active[self.cols]
-        graph = coo_matrix((np.ones(int(keep.sum()), np.int8), (self.rows[keep], self.cols[keep])),
-                           shape=(self.n, self.n))
-        _, lab = connected_components(graph, directed=False)
-        return active, lab
+        return active, components(self.n, self.rows[keep], self.cols[keep])
 
     def connected(self, t: float) -> bool:
         """:meth:`Composite.connected` at level ``t`` (``lo <= t <= hi``)."""
         if self.anchor < 0:
             return False
-        active = np.ones(self.n, bool)
-        active[self.n_always:] = np.greater_equal(self.values, t)
+        active, lab = self._components(t)
         if not active[self.anchor]:
             return False
-        keep = active[self.rows] & active[self.cols]
-        graph = coo_matrix((np.ones(int(keep.sum()), np.int8), (self.rows[keep], self.cols[keep])),
-                           shape=(self.n, self.n))
-        _, lab = connected_components(graph, directed=False)
         seeds = self.seeds[active[self.seeds]]
         return bool(np.any(lab[seeds] == lab[self.anchor]))
 
@@ -772,7 +852,8 @@ def _lattice_edges(shape: tuple[int, ...], at: np.ndarray, verts: _Vertices):
     """The lattice edges from the nodes ``at`` (flat; band nodes) to their present neighbours.
 
     Every direction's neighbours are looked up at once (one :meth:`_Vertices.of`),
-    the edges in the order of the directions.
+    the edges in the order of the directions; an edge between two band nodes once
+    (from the smaller vertex: the graph is undirected).
     """
     coords = np.unravel_index(at, shape)
     own = verts.first + np.arange(at.size, dtype=verts.id_type)
@@ -785,4 +866,5 @@ def _lattice_edges(shape: tuple[int, ...], at: np.ndarray, verts: _Vertices):
     if not src:
         return
     a, q = np.concatenate(src), verts.of(np.concatenate(dst))
-    yield a[q >= 0], q[q >= 0]
+    keep = (q >= 0) & ((q < verts.first) | (q > a))  # a component of A, or the other end once
+    yield a[keep], q[keep]

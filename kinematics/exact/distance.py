@@ -194,21 +194,26 @@ class BodySet:
         return self.distances_at_many(np.asarray(point, float)[None, :])[0]
 
     def distances_at_many(self, points: np.ndarray) -> np.ndarray:
-        """Every member's signed distance at points ``(p, 3)``: ``(p, members)`` (mm, float64)."""
-        rel = np.asarray(points, float)[:, None, :] - self._centres[None, :, :]
-        R = self._rotations
-        # u[p, n, i] = sum_j R[n, j, i] rel[p, n, j], summed over j = 0, 1, 2 in turn; the
-        # norm and the maximum over the three components are written out in the order of
-        # np.linalg.norm and ndarray.max on a length-3 axis (the same values, half the time)
-        u = ((rel[:, :, 0, None] * R[None, :, 0, :] + rel[:, :, 1, None] * R[None, :, 1, :])
-             + rel[:, :, 2, None] * R[None, :, 2, :])
-        q = np.abs(u) - self._halves
-        radial = np.hypot(u[..., 0], u[..., 1]) - self._halves[:, 0]
-        q0 = np.where(self._boxes, q[..., 0], radial)
-        q1 = np.where(self._boxes, q[..., 1], -np.inf)
+        """Every member's signed distance at points ``(p, 3)``: ``(p, members)`` (mm, float64).
+
+        Used for bounds only (culling, laziness, search order), never as a field value:
+        ``u = R^T (p - c)`` by one batched product per member, then the formulas of
+        :class:`Primitive` (within float64 rounding of :meth:`Primitive.signed_distance`).
+        """
+        rel = np.asarray(points, float)[None, :, :] - self._centres[:, None, :]
+        u = np.matmul(rel, self._rotations)  # u[n, p, i] = sum_j rel[n, p, j] R[n, j, i]
+        half = self._halves[:, None, :]
+        box = self._boxes[:, None]
+        q = np.abs(u)
+        q -= half
+        q0 = np.where(box, q[..., 0], np.hypot(u[..., 0], u[..., 1]) - half[..., 0])
+        q1 = np.where(box, q[..., 1], -np.inf)
         q2 = q[..., 2]
+        inner = np.minimum(np.maximum(np.maximum(q0, q1), q2), 0.0)
         p0, p1, p2 = np.maximum(q0, 0.0), np.maximum(q1, 0.0), np.maximum(q2, 0.0)
-        return np.sqrt((p0 * p0 + p1 * p1) + p2 * p2) + np.minimum(np.maximum(np.maximum(q0, q1), q2), 0.0)
+        out = np.sqrt((p0 * p0 + p1 * p1) + p2 * p2)
+        out += inner
+        return np.ascontiguousarray(out.T)
 
     def __add__(self, other: "BodySet") -> "BodySet":
         return BodySet(self.primitives + other.primitives)
@@ -242,8 +247,9 @@ class BodySet:
     def evaluate(self, axes: Sequence[np.ndarray], dtype: type = np.float32) -> np.ndarray:
         """The field on the grid of ``axes`` (three 1-D arrays, mm), shape ``(nx, ny, nz)``.
 
-        The grid is cut into tiles of TILE nodes per axis (the last ones padded
-        with extrapolated nodes, dropped at the end), of centre ``m`` and
+        The grid is cut into tiles of at most TILE nodes per axis, as even as
+        possible (:func:`tile_length`; the last ones padded with extrapolated
+        nodes, dropped at the end), of centre ``m`` and
         half-diagonal ``rho``; a signed distance is 1-Lipschitz, so over a tile
         primitive ``i`` lies in ``[sd_i(m) - rho, sd_i(m) + rho]`` and the field is
         at most ``u = min_i sd_i(m) + rho``. A primitive with ``sd_i(m) - rho > u +
@@ -472,13 +478,21 @@ class BodySet:
                       axis=0)
 
 
+def tile_length(n: int) -> int:
+    """Nodes per tile along an axis of ``n`` nodes: at most TILE, as few tiles as that
+    allows, of equal length (the padding of the last one is under one node per tile)."""
+    return -(-n // -(-n // TILE))
+
+
 class Tiling:
     """The tiles of one grid for :meth:`BodySet.evaluate`, evaluated all at once or in parts (mm).
 
     ``upper[t]`` is ``u = min_i sd_i(m) + rho`` of tile ``t`` (float64): every
     node of the tile has a field value at most ``u`` (before rounding to the
-    dtype). :meth:`values` gives the whole grid, or the grid with some tiles
-    left at ``-inf``; :meth:`fill` evaluates such tiles later. A node's value
+    dtype); ``lower[t] = min_i (sd_i(m) - rho)`` is at most the field there.
+    :meth:`values` gives the whole grid, or the grid with some tiles left at
+    ``-inf``; :meth:`fill` evaluates such tiles later (:meth:`hold` writes a value
+    per tile instead). A node's value
     never depends on the tiles evaluated with it (the same primitives, kept by
     the same test of its tile, in the same order, on the same coordinates), so
     every evaluated node holds the value :meth:`BodySet.evaluate` gives.
@@ -487,36 +501,48 @@ class Tiling:
     def __init__(self, body: BodySet, axes: list[np.ndarray], dtype):
         self.body, self.axes, self.dtype = body, axes, dtype
         self.n = [len(a) for a in axes]
-        self.nb = [-(-m // TILE) for m in self.n]
-        tiles = []  # per axis: (tiles, TILE) coordinates, the padding extrapolated
-        for a, m, b in zip(axes, self.n, self.nb):
+        self.t = [tile_length(m) for m in self.n]  # nodes per tile, per axis
+        self.nb = [-(-m // t) for m, t in zip(self.n, self.t)]
+        tiles = []  # per axis: (tiles, t) coordinates, the padding extrapolated
+        for a, m, b, t in zip(axes, self.n, self.nb, self.t):
             step = a[-1] - a[-2] if m > 1 else 1.0
-            pad = a[-1] + step * np.arange(1, b * TILE - m + 1)
-            tiles.append(np.concatenate([a, pad]).reshape(b, TILE))
+            pad = a[-1] + step * np.arange(1, b * t - m + 1)
+            tiles.append(np.concatenate([a, pad]).reshape(b, t))
         self.tiles = tiles
-        lo = np.stack(np.meshgrid(*[t[:, 0] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
-        hi = np.stack(np.meshgrid(*[t[:, -1] for t in tiles], indexing="ij"), axis=-1).reshape(-1, 3)
-        rad = 0.5 * np.linalg.norm(hi - lo, axis=1)[:, None]
-        d = body.distances_at_many(0.5 * (lo + hi))
+        # each tile's centre and half-diagonal, axis by axis (a bound: within rounding of the corners')
+        mid = np.stack(np.meshgrid(*[0.5 * (t[:, 0] + t[:, -1]) for t in tiles], indexing="ij"), axis=-1)
+        ext = [(t[:, -1] - t[:, 0]) ** 2 for t in tiles]
+        rad = 0.5 * np.sqrt(ext[0][:, None, None] + ext[1][None, :, None] + ext[2][None, None, :])
+        rad = rad.reshape(-1, 1)
+        self.centres, self.radii = mid.reshape(-1, 3), rad[:, 0]
+        d = body.distances_at_many(self.centres)
         least = d.min(axis=1, keepdims=True)
         self.keep = d - rad <= least + rad + 2.0 * FP_SLACK["float32"]
         self.upper = (least + rad)[:, 0]
+        self.lower = (d - rad).min(axis=1)  # every node of the tile has a field value at least this
 
     @property
     def count(self) -> int:
         return len(self.upper)
 
+    def tiles_of(self, mask: np.ndarray) -> np.ndarray:
+        """Per tile (flat): whether it holds a node of ``mask`` (the grid's shape)."""
+        nb, t = self.nb, self.t
+        pad = np.zeros([b * m for b, m in zip(nb, t)], bool)
+        pad[:self.n[0], :self.n[1], :self.n[2]] = mask
+        return pad.reshape(nb[0], t[0], nb[1], t[1], nb[2], t[2]).any(axis=(1, 3, 5)).ravel()
+
     def tile_of(self, index: Sequence[int]) -> int:
         """The tile that holds the node ``index``."""
-        return int(np.ravel_multi_index(tuple(int(i) // TILE for i in index), self.nb))
+        return int(np.ravel_multi_index(tuple(int(i) // t for i, t in zip(index, self.t)), self.nb))
 
     def _tiles(self, which: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """The values ``(len(which), TILE, TILE, TILE)`` of the tiles ``which`` (flat, increasing).
+        """The values ``(len(which),) + t`` of the tiles ``which`` (flat, increasing).
 
-        ``out``: ``(count, TILE, TILE, TILE)``, written at the rows ``which`` instead.
+        ``out``: ``(count,) + t``, written at the rows ``which`` instead.
         """
         if out is None:
-            out, place = np.full((len(which), TILE, TILE, TILE), np.inf, self.dtype), None
+            out, place = np.full((len(which), *self.t), np.inf, self.dtype), None
         else:
             out[which], place = np.inf, which
         keep = self.keep[which]
@@ -534,14 +560,14 @@ class Tiling:
 
     def values(self, skip: np.ndarray | None = None) -> np.ndarray:
         """The field on the grid (C-contiguous); the tiles where ``skip`` holds are ``-inf``."""
-        nb, n = self.nb, self.n
+        nb, n, t = self.nb, self.n, self.t
         if skip is None:
             out = self._tiles(np.arange(self.count))
         else:
-            out = np.full((self.count, TILE, TILE, TILE), -np.inf, self.dtype)
+            out = np.full((self.count, *t), -np.inf, self.dtype)
             self._tiles(np.flatnonzero(~skip), out)
-        full = out.reshape(nb[0], nb[1], nb[2], TILE, TILE, TILE).transpose(0, 3, 1, 4, 2, 5)
-        return np.ascontiguousarray(full.reshape(nb[0] * TILE, nb[1] * TILE, nb[2] * TILE)[:n[0], :n[1], :n[2]])
+        full = out.reshape(nb[0], nb[1], nb[2], t[0], t[1], t[2]).transpose(0, 3, 1, 4, 2, 5)
+        return np.ascontiguousarray(full.reshape(nb[0] * t[0], nb[1] * t[1], nb[2] * t[2])[:n[0], :n[1], :n[2]])
 
     def at_nodes(self, flat: np.ndarray) -> np.ndarray:
         """The field at the grid's nodes ``flat`` (flat indices): the values :meth:`values` gives.
@@ -556,12 +582,21 @@ class Tiling:
 
     def fill(self, grid: np.ndarray, which: np.ndarray) -> None:
         """Evaluate the tiles ``which`` (flat, increasing) into ``grid`` (from :meth:`values`)."""
-        if not len(which):
-            return
-        vals = self._tiles(which)
+        if len(which):
+            self._put(grid, which, self._tiles(which))
+
+    def hold(self, grid: np.ndarray, which: np.ndarray, values: np.ndarray) -> None:
+        """Write one value per tile (``values``, one per tile of ``which``) at every node of the tiles ``which``."""
+        if len(which):
+            self._put(grid, which, np.broadcast_to(np.asarray(values, self.dtype)[:, None, None, None],
+                                                   (len(which), *self.t)))
+
+    def _put(self, grid: np.ndarray, which: np.ndarray, vals: np.ndarray) -> None:
+        """Write the tile values ``vals`` (``(len(which),) + t``) of the tiles ``which`` into ``grid``."""
         ti, tj, tk = np.unravel_index(which, self.nb)
-        step = np.arange(TILE)
-        i, j, k = ti[:, None] * TILE + step, tj[:, None] * TILE + step, tk[:, None] * TILE + step
+        t = self.t
+        i, j, k = (ti[:, None] * t[0] + np.arange(t[0]), tj[:, None] * t[1] + np.arange(t[1]),
+                   tk[:, None] * t[2] + np.arange(t[2]))
         n0, n1, n2 = self.n
         ok = (i < n0)[:, :, None, None] & (j < n1)[:, None, :, None] & (k < n2)[:, None, None, :]
         flat = (i[:, :, None, None] * n1 + j[:, None, :, None]) * n2 + k[:, None, None, :]

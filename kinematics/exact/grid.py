@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
+import cc3d
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import ndimage as ndi
@@ -26,6 +27,40 @@ from cagegrasp.tolerances import INDEX_ROUND
 def cross(dim: int) -> np.ndarray:
     """The 6-neighbour (3-D) or 4-neighbour (2-D) structuring element."""
     return ndi.generate_binary_structure(dim, 1)
+
+
+def dilate(mask: np.ndarray) -> np.ndarray:
+    """``ndi.binary_dilation(mask, cross(mask.ndim))``: a node and its lattice neighbours.
+
+    By one shifted OR per direction (outside the grid counts as False, as
+    scipy's default border): the same mask, without scipy's generic structuring loop.
+    """
+    out = mask.copy()
+    for ax in range(mask.ndim):
+        up, down = [slice(None)] * mask.ndim, [slice(None)] * mask.ndim
+        up[ax], down[ax] = slice(1, None), slice(None, -1)
+        out[tuple(up)] |= mask[tuple(down)]
+        out[tuple(down)] |= mask[tuple(up)]
+    return out
+
+
+def in_labels(lab: np.ndarray, keys: np.ndarray, n: int) -> np.ndarray:
+    """``np.isin(lab, keys)`` for labels ``0..n`` (:func:`label`'s): by a table of the keys."""
+    table = np.zeros(n + 1, bool)
+    table[keys] = True
+    return np.take(table, lab, mode="clip")  # every label indexes the table
+
+
+def label(mask: np.ndarray) -> tuple[np.ndarray, int]:
+    """``ndi.label(mask, cross(mask.ndim))``: the 6- (4-) connected components of a mask.
+
+    The same labels, int32, numbered in the raster order of each component's first
+    node (as scipy numbers them), by connected-components-3d, which labels such a
+    mask two to three times faster than ``scipy.ndimage.label``.
+    """
+    lab, n = cc3d.connected_components(mask, connectivity=6 if mask.ndim == 3 else 4,
+                                       return_N=True, out_dtype=np.uint32)
+    return lab.view(np.int32), int(n)
 
 
 @dataclass(frozen=True)
