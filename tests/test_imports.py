@@ -14,7 +14,7 @@ import sys
 import pytest
 
 #: modules a command's own work needs, never the parser (``cagegrasp --help``)
-HEAVY = ("casadi", "pinocchio", "scipy", "mujoco", "distributed", "dask", "matplotlib", "skimage",
+HEAVY = ("casadi", "pinocchio", "scipy", "mujoco", "distributed", "dask", "matplotlib", "skimage", "cc3d",
          "tqdm", "numpy", "cagegrasp.kinematics.exact", "cagegrasp.kinematics.quantities",
          "cagegrasp.optimize", "cagegrasp.sim.simulation", "cagegrasp.sim.mjcf")
 
