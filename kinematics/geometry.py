@@ -257,24 +257,8 @@ def _stacked(columns: Sequence[Sequence], ops: Ops) -> list:
     its own computation would give.
     """
     n = len(columns[0])
-    block = _stack([v for col in columns for v in col], ops)
+    block = ops.stack([v for col in columns for v in col])
     return [block[i * n:(i + 1) * n] for i in range(len(columns))]
-
-
-def _stack(items: Sequence, ops: Ops):
-    """``ops.stack(items)``; on numpy, numbers and ``(poses,)`` arrays of one shape are
-    copied into one array (the same array, without a broadcast per item)."""
-    if ops.name == "numpy":
-        arrs = [np.asarray(x, dtype=float) for x in items]
-        shapes = {a.shape for a in arrs} - {()}
-        if len(shapes) <= 1:
-            shape = shapes.pop() if shapes else ()
-            if len(shape) <= 1:
-                out = np.empty((len(arrs),) + shape)
-                for i, a in enumerate(arrs):
-                    out[i] = a
-                return out
-    return ops.stack(items)
 
 
 def _rows(stacked, n: int) -> list:
@@ -403,7 +387,7 @@ def quantities(rigid: Sequence[Rect], knuckles: Sequence[Disc], soft: Sequence[R
     """
     r_tip, h_open = tip_opening(rigid[2], ops)
     rigid_h = rigid_candidate_heights(rigid, knuckles, h_open, ops)
-    H = _stack(rigid_h + soft_candidate_heights(soft, ops), ops)
+    H = ops.stack(rigid_h + soft_candidate_heights(soft, ops))
     g = ops.where(_in_interval(H, h_open, ops), gap(H, rigid, knuckles, width, ops), -BIG)
     L = ops.max0(g[:len(rigid_h)])  # the rigid candidates come first
     room, _, _ = soft_room_at(H, soft, ops)
