@@ -36,7 +36,6 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Sequence
 
 import casadi as ca
-import numpy as np
 
 from cagegrasp.kinematics.backend import BIG, CA, NP  # noqa: F401  (NP: re-exported)
 from cagegrasp.tolerances import DISC_EPS_MM2, SECTION_EPS, TIE_TOL  # noqa: F401  (TIE_TOL: re-exported)
