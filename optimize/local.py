@@ -299,7 +299,7 @@ def strict_optimum(nlp: NLP, sol: LocalSolution, p: np.ndarray, foam_bounds: tup
     Z = vt[rank:].T
     if Z.shape[1] == 0:
         return True
-    H = np.asarray(nlp.ipopt.get_function("nlp_hess_l")(sol.x, nlp.full_p(p), 0.0, sol.lam_g))
+    H = np.asarray(nlp.hess_l(sol.x, nlp.full_p(p), 0.0, sol.lam_g))
     H = H + H.T - np.diag(np.diag(H))  # the upper triangle IPOPT is given
     R = Z.T @ H[np.ix_(cols, cols)] @ Z
     w = float(np.linalg.eigvalsh(0.5 * (R + R.T)).min())

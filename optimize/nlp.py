@@ -129,12 +129,12 @@ class NLP:
     """
 
     design: HandDesign
-    ipopt: ca.Function
+    hess_l: ca.Function    # (x, p, lam_f, lam_g) -> the Lagrangian's Hessian over x, upper triangle
     rows: dict             # name -> (index, default lower, default upper)
     n_g: int
     family: dict           # margin name -> list of (row index, |d row / d t_k|)
     lock: threading.Lock
-    jac_g: ca.Function     # (x, p) -> (g, dg/dx), the solver's own (for the pinned test)
+    jac_g: ca.Function     # (x, p) -> (g, dg/dx) (for the pinned test)
     dvec: np.ndarray = None   # the design vector (parametric.design_vector)
     max_iter: int = 150       # the solver's iteration limit
     kind: str = "cold"        # the solver's options: "cold", "warm" or "lex" (:func:`_solver`)
@@ -272,19 +272,25 @@ def nlp_problem(st: Structure, design: HandDesign) -> tuple[dict, tuple[tuple[st
 
 @functools.lru_cache(maxsize=16)
 def _solver(st, design: HandDesign, max_iter: int, kind: str = "cold"):
-    """``(ipopt, jac_g, rows index, n_g, family, lock)`` of a structure (built once).
+    """``(hess_l, jac_g, rows index, n_g, family, lock)`` of a structure (built once).
 
-    ``ipopt``: the solver of the whole NLP (:data:`IPOPT_OPTS`), shared by the kinds: its
-    functions (``jac_g``, ``nlp_hess_l``) serve the tie-break's tests
-    (:mod:`~cagegrasp.optimize.local`); a solve uses :func:`row_solver` with the kind's
-    options: ``"cold"`` (with :data:`COLD_OPTS`), ``"warm"`` (with :data:`WARM_OPTS`) or
-    ``"lex"`` (with :data:`LEX_OPTS`). One lock per kind (its row solvers).
+    ``jac_g`` ``(x, p) -> (g, dg/dx)`` and ``hess_l`` ``(x, p, lam_f, lam_g) -> the upper
+    triangle of d2(lam_f f + lam_g' g)/dx2`` serve the tie-break's tests
+    (:mod:`~cagegrasp.optimize.local`). They are the functions IPOPT is given, made by
+    CasADi's ``Function.factory`` from the NLP's expressions as ``nlpsol`` makes them
+    (``jac:g:x``, ``triu:hess:gamma:x:x``; the same values bit for bit), without building
+    a solver of the whole NLP: that took 53 ms of a process's first call, these 36 ms.
+    A solve uses :func:`row_solver` with the kind's options: ``"cold"`` (with
+    :data:`COLD_OPTS`), ``"warm"`` (with :data:`WARM_OPTS`) or ``"lex"`` (with
+    :data:`LEX_OPTS`). One lock per kind (its row solvers).
     """
     if kind != "cold":
         return (*_solver(st, design, max_iter, "cold")[:5], threading.Lock())
     nlp, rows = nlp_problem(st, design)
-    opts = dict(IPOPT_OPTS, **{"ipopt.max_iter": max_iter})
-    ipopt = ca.nlpsol("cagegrasp_ipopt", "ipopt", nlp, opts)
+    oracle = ca.Function("nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
+    jac_g = oracle.factory("nlp_jac_g", ["x", "p"], ["g", "jac:g:x"])
+    hess_l = oracle.factory("nlp_hess_l", ["x", "p", "lam:f", "lam:g"], ["triu:hess:gamma:x:x"],
+                            {"gamma": ["f", "g"]})
     index: dict = {}
     for i, (name, lb, ub) in enumerate(rows):
         index.setdefault(name, []).append((i, lb, ub))
@@ -295,14 +301,14 @@ def _solver(st, design: HandDesign, max_iter: int, kind: str = "cold"):
                       and not n.startswith("ss_ord")],
            "fit": [(i, 1.0) for n in ("fit_palm", "fit_E0", "fit_E1", "fit_E2", "fit_K0", "fit_K1")
                    for i, _, _ in index[n]]}
-    return ipopt, ipopt.get_function("nlp_jac_g"), index, len(rows), fam, threading.Lock()
+    return hess_l, jac_g, index, len(rows), fam, threading.Lock()
 
 
 @functools.lru_cache(maxsize=32)
 def build_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     """The IPOPT solver of a design (built once per hand structure and iteration limit)."""
-    ipopt, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, "cold")
-    return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design), max_iter, "cold")
+    hess_l, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, "cold")
+    return NLP(design, hess_l, index, n_g, fam, lock, jac_g, design_vector(design), max_iter, "cold")
 
 
 #: IPOPT warm-start options for continuation (a start that is a neighbouring optimum
@@ -319,8 +325,8 @@ def build_warm_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     optimum from one object size to the next (``x0``, ``lam_x0`` and ``lam_g0``
     from the neighbour).
     """
-    ipopt, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, "warm")
-    return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design), max_iter, "warm")
+    hess_l, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, "warm")
+    return NLP(design, hess_l, index, n_g, fam, lock, jac_g, design_vector(design), max_iter, "warm")
 
 
 #: IPOPT options of the tie-break's later stages (:func:`build_lex_nlp`). A later stage
@@ -363,8 +369,8 @@ _KIND_OPTS = {"cold": COLD_OPTS, "plain": {}, "warm": WARM_OPTS, "lex": LEX_OPTS
 def build_lex_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
     """The same NLP as :func:`build_nlp` with the tie-break stages' options (:data:`LEX_OPTS`);
     built at the first tie-break stage of a hand structure."""
-    ipopt, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, "lex")
-    return NLP(design, ipopt, index, n_g, fam, lock, jac_g, design_vector(design), max_iter, "lex")
+    hess_l, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, "lex")
+    return NLP(design, hess_l, index, n_g, fam, lock, jac_g, design_vector(design), max_iter, "lex")
 
 
 def solve_rows(lbg: np.ndarray, ubg: np.ndarray) -> np.ndarray:

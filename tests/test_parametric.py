@@ -64,7 +64,8 @@ def test_parametric_parts_equal_the_per_design_build(design):
 def test_one_structure_one_solver():
     a, b, c = DESIGNS
     assert par.structure(a) == par.structure(b) == par.structure(c)
-    assert build_nlp(a).ipopt is build_nlp(b).ipopt is build_nlp(c).ipopt
+    assert build_nlp(a).jac_g is build_nlp(b).jac_g is build_nlp(c).jac_g
+    assert build_nlp(a).hess_l is build_nlp(b).hess_l is build_nlp(c).hess_l
     assert not np.array_equal(build_nlp(a).dvec, build_nlp(c).dvec)
 
 

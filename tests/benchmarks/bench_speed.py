@@ -105,7 +105,11 @@ def build_time(name: str = "maeda2012") -> float:
 def optimize_times(reps: int, units: list | None = None) -> dict:
     """``(cold s, first s, cold units)`` per case: medians of certified ``optimize`` times, interleaved.
 
-    Each round (every case once, cold then first) is bracketed by two speed units;
+    Each round (every case once, first then cold) is bracketed by two speed units. A
+    case's cold call follows its own first call, so its structure's NLP and solvers are
+    built (the cold design of the goal); after another case's first call they would be
+    another structure's, and the cold call would build part of its own (measured: 15-28 ms
+    more at compact_gripper 20 and 22-26).
     ``cold units`` is the median over the rounds of the round's cold time divided by
     the mean of its own two units. The host of this machine has slow phases of a few
     seconds (units of 8 and 11-12 us alternate within one run), so a time divided by a
@@ -123,15 +127,15 @@ def optimize_times(reps: int, units: list | None = None) -> dict:
         times = {}
         for c in CASES:
             d = designs[c[0]]
-            clear_caches()
-            t = time.perf_counter()
-            optimize(d, r_min=c[1], r_max=c[2])
-            times[c] = time.perf_counter() - t
-            cold[c].append(times[c])
             clear_caches(structure=True)
             t = time.perf_counter()
             optimize(d, r_min=c[1], r_max=c[2])
             first[c].append(time.perf_counter() - t)
+            clear_caches()  # cold after its own first call: the case's structure and solvers built
+            t = time.perf_counter()
+            optimize(d, r_min=c[1], r_max=c[2])
+            times[c] = time.perf_counter() - t
+            cold[c].append(times[c])
         u1 = unit()
         for c in CASES:
             ratio[c].append(times[c] / (0.5 * (u0 + u1)))
