@@ -1,6 +1,6 @@
 """Scale-out of a sweep: in process, 1 and 2 Dask workers on the same cases (``python tests/benchmarks/bench_scale.py``).
 
-Each mode runs ``cagegrasp sweep maeda2012 --r-min A:B:0.1 --r-max 48`` as a
+Each mode runs ``cagegrasp sweep maeda2012 --r-min 38:B:S --r-max 48`` as a
 fresh process (the certified sound condition: one optimisation and one exact
 check per pose class), and the table gives its wall time, the CPU seconds of
 the process and every process it started (its Dask workers and the forkserver
@@ -17,7 +17,9 @@ workers could reach on this machine, where two busy cores run each process
 slower than one alone does (the hardware's share of a ratio, measured beside
 Dask's).
 
-``--cases N`` (default 20; the README's scale-out figure uses 100), ``--runs N``
+``--cases N`` (default 20; the README's scale-out figure uses 100; the step ``S`` is
+0.1 mm up to 100 cases and ``10 / N`` mm above, so that every ``r_min`` stays below
+``r_max``: each case its own class), ``--runs N``
 (default 1: each mode is a whole sweep). ``main`` returns the rows (run_all.py's
 table). Not collected by pytest.
 """
@@ -97,17 +99,23 @@ def _command(r_min: str, out: Path, flags: list[str]) -> list[str]:
     return _cli() + ["sweep", "maeda2012", "--r-min", r_min, "--r-max", "48", "--out", str(out)] + flags
 
 
+def r_min_step(cases: int) -> float:
+    """The ``r_min`` step (mm): 0.1 up to 100 cases, then ``10 / cases`` (all below 48 mm)."""
+    return 0.1 if cases <= 100 else 10.0 / cases
+
+
 def run_mode(flags: list[str] | None, cases: int, folder: Path, tag: str) -> tuple[float, float, list[str]]:
     """``(wall s, CPU s, rows)`` of one sweep; ``flags`` None: :data:`HALVES` (two processes)."""
-    stop = 38.0 + 0.1 * (cases - 1)
+    step = r_min_step(cases)
+    stop = 38.0 + step * (cases - 1)
     if flags is None:  # the cases split in two, each half a sweep in process, both at once
-        mid = 38.0 + 0.1 * (cases // 2)
+        mid = 38.0 + step * (cases // 2)
         outs = [folder / f"{tag}-a.csv", folder / f"{tag}-b.csv"]
-        cmds = [_command(f"38:{mid - 0.1:.4f}:0.1", outs[0], []),
-                _command(f"{mid:.4f}:{stop:.4f}:0.1", outs[1], [])]
+        cmds = [_command(f"38:{mid - step:.4f}:{step:g}", outs[0], []),
+                _command(f"{mid:.4f}:{stop:.4f}:{step:g}", outs[1], [])]
     else:
         outs = [folder / f"{tag}.csv"]
-        cmds = [_command(f"38:{stop:.4f}:0.1", outs[0], flags)]
+        cmds = [_command(f"38:{stop:.4f}:{step:g}", outs[0], flags)]
     env = dict(os.environ, OMP_NUM_THREADS="1")
     env.pop("DASK_SCHEDULER_ADDRESS", None)
     before = _children()
@@ -148,7 +156,7 @@ def main(argv=None) -> list:
     med = statistics.median
     w0, c0 = med(x[0] for x in res["in process"]), med(x[1] for x in res["in process"])
     w1 = med(x[0] for x in res["--jobs 1"])
-    print(f"sweep maeda2012, {args.cases} cases (r_min 38 mm up by 0.1 mm, r_max 48 mm), "
+    print(f"sweep maeda2012, {args.cases} cases (r_min 38 mm up by {r_min_step(args.cases):g} mm, r_max 48 mm), "
           f"{args.runs} run(s) per mode, {os.cpu_count()} CPUs; rows equal in every mode: yes")
     print(f"({HALVES}: two in-process sweeps of half the cases each, side by side: no Dask, so "
           "its wall and CPU are what two workers could reach on this machine)")
