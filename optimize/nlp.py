@@ -121,9 +121,10 @@ P_LAYOUT = ParamLayout(0, 1, 2, slice(3, 3 + len(MARGIN_NAMES)), slice(3 + len(M
 
 @dataclass
 class NLP:
-    """One design's NLP: the solver and the row bookkeeping for the modes.
+    """One design's NLP: the tie-break's functions and the row bookkeeping for the modes
+    (a solve uses :func:`row_solver`).
 
-    The solver, the rows and the lock are shared by every design of one hand
+    The functions, the rows and the lock are shared by every design of one hand
     structure (:mod:`cagegrasp.kinematics.parametric`); a design is its vector
     ``dvec``, appended to the parameters by :meth:`full_p`.
     """
@@ -306,7 +307,8 @@ def _solver(st, design: HandDesign, max_iter: int, kind: str = "cold"):
 
 @functools.lru_cache(maxsize=32)
 def build_nlp(design: HandDesign, max_iter: int = 150) -> NLP:
-    """The IPOPT solver of a design (built once per hand structure and iteration limit)."""
+    """A design's NLP with the cold solves' options (built once per hand structure and
+    iteration limit; its IPOPT solvers, per row set, by :func:`row_solver`)."""
     hess_l, jac_g, index, n_g, fam, lock = _solver(*template_key(design), max_iter, "cold")
     return NLP(design, hess_l, index, n_g, fam, lock, jac_g, design_vector(design), max_iter, "cold")
 
