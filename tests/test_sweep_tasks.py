@@ -15,11 +15,15 @@ from cagegrasp.studies.sweep import MAX_TASK_CASES, TASKS_PER_WORKER, task_spans
 
 
 def test_a_worked_example():
-    # 79 cases, 2 workers: target 79 // 64 = 1 case; the 70-case class is split at 64
+    # 79 cases, 2 workers, 8 tasks per worker: target 79 // 16 = 4 cases. Class 0 (5 cases)
+    # is a task; class 1 (3) is below the target, so its task runs on into class 2 (70 cases)
+    # until the cap of 64; the rest of class 2 (9 cases from 69) is a task, and class 3
+    assert TASKS_PER_WORKER == 8
     classes = [0] * 5 + [1] * 3 + [2] * 70 + [3]
-    assert task_spans(classes, 2) == [(0, 5), (5, 8), (8, 72), (72, 78), (78, 79)]
-    # 100 classes of one case: one task each; 10,000: 64-case tasks (the cap), 157 of them
-    assert task_spans(list(range(100)), 2) == [(i, i + 1) for i in range(100)]
+    assert task_spans(classes, 2) == [(0, 5), (5, 69), (69, 78), (78, 79)]
+    # 100 classes of one case: target 100 // 16 = 6, so 16 tasks of 6 and one of 4;
+    # 10,000: 64-case tasks (the cap), 157 of them
+    assert task_spans(list(range(100)), 2) == [(i, min(i + 6, 100)) for i in range(0, 100, 6)]
     big = task_spans(list(range(10_000)), 2)
     assert len(big) == 157 and big[0] == (0, 64) and big[-1] == (9984, 10_000)
 

@@ -250,7 +250,13 @@ def solve_task(task: SweepTask) -> list[list[str]]:
     return [solver.row(c) for c in task.cases]
 
 
-TASKS_PER_WORKER = 32  #: a cluster gets at least this many tasks per worker (when there are cases)
+#: A cluster gets at least this many tasks per worker (when there are cases). Each task
+#: costs the client, the scheduler and the worker a few ms of Dask's own work; with 32,
+#: 100 one-case classes on 2 workers made 100 tasks of about 0.13 s, with 8 they make 17:
+#: a 2-worker sweep of them took 8.7 s and 15.9 s of CPU instead of 9.4 s and 17.0 s
+#: (medians of 3, alternating; a noisier first set of 3 gave 10.1 s against 13.0 s), the
+#: last task's tail included.
+TASKS_PER_WORKER = 8
 MAX_TASK_CASES = 64    #: and a task at most this many cases (a message, a row batch)
 
 
