@@ -250,13 +250,16 @@ def solve_task(task: SweepTask) -> list[list[str]]:
     return [solver.row(c) for c in task.cases]
 
 
-#: A cluster gets at least this many tasks per worker (when there are cases). Each task
-#: costs the client, the scheduler and the worker a few ms of Dask's own work; with 32,
-#: 100 one-case classes on 2 workers made 100 tasks of about 0.13 s, with 8 they make 17:
-#: a 2-worker sweep of them took 8.7 s and 15.9 s of CPU instead of 9.4 s and 17.0 s
-#: (medians of 3, alternating; a noisier first set of 3 gave 10.1 s against 13.0 s), the
-#: last task's tail included.
-TASKS_PER_WORKER = 8
+TASKS_PER_WORKER = 32  #: a task has at least n // (workers * this) cases ...
+#: ... and up to :data:`MIN_TASK_CASES` cases while every worker still gets this many tasks:
+#: each task costs the client, the scheduler and the worker a few ms of Dask's own work.
+#: 100 one-case classes on 2 workers made 100 tasks of about 0.13 s; with tasks of 6 cases
+#: they make 17, and a 2-worker sweep of them took 8.7 s and 15.9 s of CPU instead of 9.4 s
+#: and 17.0 s (medians of 3, alternating; a noisier first set of 3 gave 10.1 s against
+#: 13.0 s). 400 cases keep their 67 tasks of 6, and a small sweep its balance (8 cases:
+#: 8 tasks).
+MIN_TASKS_PER_WORKER = 8
+MIN_TASK_CASES = 6
 MAX_TASK_CASES = 64    #: and a task at most this many cases (a message, a row batch)
 
 
@@ -264,12 +267,15 @@ def task_spans(classes: Sequence, workers: int) -> list[tuple[int, int]]:
     """``[start, stop)`` spans of the cases (sorted by class) that make a cluster's tasks.
 
     A task holds whole classes (a worker solves a class once: its cases share the
-    pose) and at least ``n // (workers * TASKS_PER_WORKER)`` cases, capped at
-    :data:`MAX_TASK_CASES` (a class larger than that is split): enough tasks that
-    the last one to finish leaves the other workers idle for a short time only.
+    pose) and at least ``n // (workers * TASKS_PER_WORKER)`` cases, raised to
+    :data:`MIN_TASK_CASES` as far as every worker keeps :data:`MIN_TASKS_PER_WORKER`
+    tasks, capped at :data:`MAX_TASK_CASES` (a class larger than that is split): enough
+    tasks that the last one to finish leaves the other workers idle for a short time
+    only, few enough that Dask's cost per task stays small.
     """
     n = len(classes)
-    size = max(1, min(MAX_TASK_CASES, n // (workers * TASKS_PER_WORKER)))
+    size = max(1, min(MAX_TASK_CASES, max(n // (workers * TASKS_PER_WORKER),
+                                          min(MIN_TASK_CASES, n // (workers * MIN_TASKS_PER_WORKER)))))
     spans, start = [], 0
     for i in range(1, n + 1):
         if i == n or (i - start >= size and classes[i] != classes[i - 1]) or i - start >= MAX_TASK_CASES:
