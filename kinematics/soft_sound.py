@@ -170,10 +170,10 @@ def _pair_distances(a: np.ndarray, b: np.ndarray, poses: np.ndarray, n: int,
     Crossing ``m`` is at pose ``poses[m]`` between bodies ``a[m]`` and ``b[m]``
     (indices into :data:`AXIS_BODIES`); ``z`` holds one height per crossing. The
     same numbers as ``np.stack(axis_distances(z, parts at poses, NP))[a, m]`` (and
-    ``[b, m]``), by the same operations in the same order, for these two bodies
-    only: each crossing's parts are gathered once (the regula falsi evaluates them
-    at twelve heights), then the bodies of each kind (palm, soft rectangle,
-    knuckle) are computed together.
+    ``[b, m]``), by :func:`axis_distances` itself, for these two bodies only: each
+    crossing's parts are gathered once (the regula falsi evaluates them at twelve
+    heights) into one rectangle and one disc of arrays, and the bodies of each kind
+    (palm, soft rectangle, knuckle) are computed together.
     """
     m = a.size
     body = np.concatenate([a, b])
@@ -186,21 +186,15 @@ def _pair_distances(a: np.ndarray, b: np.ndarray, poses: np.ndarray, n: int,
     def gather(parts, which, idx, fields):  # field arrays of the parts ``which`` at poses ``idx``
         return [stack_rows([getattr(p, f) for p in parts], n)[which, idx] for f in fields]
 
-    cr, cz, ar, az, nr, nz, hs, ht = gather(soft, body[rect] - 1, pose[rect],
-                                            ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht"))
-    kr, kz, kd = gather(knuckles, body[disc] - 1 - n_soft, pose[disc], ("cr", "cz", "radius"))
+    rc = Rect(*gather(soft, body[rect] - 1, pose[rect], ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht")))
+    dc = Disc(*gather(knuckles, body[disc] - 1 - n_soft, pose[disc], ("cr", "cz", "radius")))
 
     def diff(z):
         z2 = np.concatenate([z, z])
         out = np.empty(2 * m)
         out[palm] = z2[palm]
-        zr = z2[rect]   # rect_signed_distance(0.0 * z, z, rect, NP), term by term
-        dr, dz = 0.0 * zr - cr, zr - cz
-        qs = np.abs(dr * ar + dz * az) - hs
-        qt = np.abs(dr * nr + dz * nz) - ht
-        out[rect] = (np.sqrt(np.maximum(qs, 0.0) ** 2 + np.maximum(qt, 0.0) ** 2)
-                     + np.minimum(np.maximum(qs, qt), 0.0))
-        out[disc] = np.sqrt(kr ** 2 + (z2[disc] - kz) ** 2) - kd
+        out[rect] = axis_distances(z2[rect], (rc,), (), NP)[1]
+        out[disc] = axis_distances(z2[disc], (), (dc,), NP)[1]
         return out[:m], out[m:]
 
     return diff

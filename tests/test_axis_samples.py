@@ -41,12 +41,8 @@ def _random_parts(name, seed, n):
 
 @pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
 def test_sampled_distances_equal_the_plain_ones(name):
-    d = load_design(name)
-    rng = np.random.default_rng(5)
     n = 40
-    q1 = rng.uniform(*d.q1_limits, n)
-    q2 = rng.uniform(*d.q2_limits, n)
-    parts = hand_model(d).parts(deg_to_rad(q1), deg_to_rad(q2))
+    d, rng, parts = _random_parts(name, 5, n)
     soft = parts.soft(d.half_thickness + rng.uniform(*d.foam_bounds, n))
     zs = np.linspace(-0.1, 1.2, 33)[:, None] * rng.uniform(20.0, 150.0, n)[None, :]
     fast = _sampled_distances(zs, soft, parts.knuckles)
