@@ -15,7 +15,14 @@ A fourth mode, ``two halves at once``, runs two in-process sweeps of half
 the cases each side by side (no Dask): the wall time and CPU seconds two
 workers could reach on this machine, where two busy cores run each process
 slower than one alone does (the hardware's share of a ratio, measured beside
-Dask's).
+Dask's). Each half pays its own start-up (imports, the grid), so that bound
+still holds a cost a pool of two warm processes would not; the last two runs
+of each round hold none of the project's code: :data:`LOOP` (the speed unit's
+numpy step in a loop, sized to half the in-process sweep's wall time) in two
+processes, one after the other and then both at once. Their ratios, wall of
+the two in turn over wall of the two at once and CPU at once over CPU in turn,
+are the most two processes of this kind of work get from this machine's two
+CPUs (:func:`machine_bound`).
 
 ``--cases N`` (default 20; the README's scale-out figure uses 100; the step ``S`` is
 0.1 mm up to 100 cases and ``10 / N`` mm above, so that every ``r_min`` stays below
@@ -36,9 +43,17 @@ import tempfile
 import time
 from pathlib import Path
 
+from speed_unit import unit
+
 HALVES = "two halves at once"
+LOOP_MODE = "two numpy loops at once"  #: :func:`machine_bound`: this machine's bound for two processes
 #: The modes: flags of one sweep, or None for :data:`HALVES` (the machine's bound for two workers).
 MODES = (("in process", []), ("--jobs 1", ["--jobs", "1"]), ("--jobs 2", ["--jobs", "2"]), (HALVES, None))
+
+
+#: One process of the speed unit's numpy step repeated ``argv[1]`` times (no project code).
+LOOP = ("import sys; import numpy as np; v, w = np.arange(3.0), np.ones((64, 3)); "
+        "[np.linalg.norm(np.broadcast_to(v, (64, 3)) - w, axis=1).max() for _ in range(int(sys.argv[1]))]")
 
 
 def _cli() -> list[str]:
@@ -133,6 +148,33 @@ def run_mode(flags: list[str] | None, cases: int, folder: Path, tag: str) -> tup
     return wall, cpu, rows
 
 
+def _loops(n: int, at_once: bool) -> tuple[float, float]:
+    """``(wall s, CPU s)`` of two :data:`LOOP` processes of ``n`` steps: at once, or in turn."""
+    cmd = [sys.executable, "-c", LOOP, str(n)]
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    c0, t0 = _cpu_children(), time.perf_counter()
+    if at_once:
+        procs = [subprocess.Popen(cmd, env=env) for _ in range(2)]
+        codes = [p.wait(timeout=3600) for p in procs]
+    else:
+        codes = [subprocess.run(cmd, env=env, timeout=3600).returncode for _ in range(2)]
+    if any(codes):
+        raise SystemExit(f"the numpy loop failed: exit codes {codes}")
+    return time.perf_counter() - t0, _cpu_children() - c0
+
+
+def machine_bound(n: int) -> tuple[float, float]:
+    """``(speed-up, CPU ratio)`` of two processes at once against the two in turn (:data:`LOOP`).
+
+    The speed-up is the wall time of the two in turn over that of the two at once
+    (2 on two free, equal CPUs); the CPU ratio is the CPU seconds at once over those
+    in turn (1 where running side by side slows neither).
+    """
+    w_seq, c_seq = _loops(n, at_once=False)
+    w_par, c_par = _loops(n, at_once=True)
+    return w_seq / w_par, c_par / c_seq
+
+
 def main(argv=None) -> list:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=20)
@@ -140,10 +182,13 @@ def main(argv=None) -> list:
     args = ap.parse_args(argv)
     _become_subreaper()
     res = {m: [] for m, _ in MODES}
+    bound = []
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.runs):
             for m, flags in MODES:
                 res[m].append(run_mode(flags, args.cases, Path(tmp), f"{r}-{len(res[m])}-{m[-1]}"))
+            # each loop process about half the in-process sweep's wall (one step ~ one unit)
+            bound.append(machine_bound(max(1000, int(res["in process"][-1][0] / 2 / unit()))))
     ref_rows = res["in process"][0][2]
     for m, runs in res.items():
         for _, _, rows in runs:
@@ -172,6 +217,11 @@ def main(argv=None) -> list:
               f"{w1 / w:.2f} |")
         out.append({"mode": m, "wall_s": w, "cpu_s": c, "rows": n,
                     "cpu_ratio": c / c0, "speedup_vs_jobs1": w1 / w})
+    sp, cr = med(b[0] for b in bound), med(b[1] for b in bound)
+    print(f"{LOOP_MODE} (no project code): {sp:.2f}x the wall of the two in turn, "
+          f"{cr:.2f}x their CPU (medians of {len(bound)}; per round "
+          + ", ".join(f"{b[0]:.2f}x/{b[1]:.2f}x" for b in bound) + ")")
+    out.append({"mode": LOOP_MODE, "speedup": sp, "cpu_ratio": cr})
     return out
 
 
