@@ -168,6 +168,7 @@ def scale_rows(cases: int, runs: int) -> list:
 
     rows = {r["mode"]: r for r in bench_scale.main(["--cases", str(cases), "--runs", str(runs)])}
     j2, ip, hv = rows["--jobs 2"], rows["in process"], rows[bench_scale.HALVES]
+    lp = rows[bench_scale.LOOP_MODE]
     return [
         (f"sweep, {cases} cases: --jobs 2 >= 1.8x --jobs 1 (wall; rows equal)",
          f"{j2['speedup_vs_jobs1']:.2f}x ({j2['wall_s']:.1f} s)",
@@ -180,6 +181,10 @@ def scale_rows(cases: int, runs: int) -> list:
          f"{hv['speedup_vs_jobs1']:.2f}x --jobs 1 ({hv['wall_s']:.1f} s), CPU {hv['cpu_ratio']:.2f}x",
          f"--jobs 2: {hv['wall_s'] / j2['wall_s']:.2f}x its wall, {j2['cpu_s'] / hv['cpu_s']:.2f}x "
          "its CPU", None),
+        ("two numpy loops at once against in turn, no project code (this machine's bound for "
+         "any 2 processes; no goal)",
+         f"{lp['speedup']:.2f}x wall, CPU {lp['cpu_ratio']:.2f}x", "2x wall, 1x CPU on two free CPUs",
+         None),
     ]
 
 
