@@ -106,36 +106,68 @@ class Primitive:
         ends = [c + s * self.half[2] * R[:, 2] for s in (-1.0, 1.0)]
         return max(math.hypot(e[0], e[1]) for e in ends) + float(self.half[0])
 
-    def signed_distance(self, coords: Sequence[np.ndarray], dtype: type = np.float32) -> np.ndarray:
+    def signed_distance(self, coords: Sequence[np.ndarray], dtype: type = np.float32,
+                        signs: tuple[int, ...] | None = None, outside: bool = False) -> np.ndarray:
         """Exact signed distance at broadcast coordinates ``coords`` (mm).
 
         The operations and their order are those of the formulas above; results
         are written in place wherever an operand already has the full broadcast
         shape (the values are the same, the temporaries fewer).
+
+        ``signs``: one per term ``q_i`` of the formula (three for a box, two for a
+        cylinder), ``-1`` if the caller knows that the computed ``q_i`` is negative
+        at every node, ``+1`` if positive, ``0`` if unknown (:func:`term_signs`). Then
+        the operations whose results are known are left out, and the values stay
+        the same bit for bit: a term ``max(q_i, 0)^2`` that is ``0`` adds nothing
+        to a sum of squares (``x + 0 = x`` for ``x >= 0``), one with ``q_i > 0`` is
+        ``q_i q_i``; with a positive term ``min(max_i q_i, 0) = 0``, and
+        ``sqrt(s) + 0 = sqrt(s)``; a term not needed for either is not computed
+        (nor its local coordinates).
         """
         d = [np.asarray(x, dtype) - dtype(c) for x, c in zip(coords, self.centre)]
         full = np.broadcast_shapes(*(x.shape for x in d))
         _add = lambda a, b: np.add(a, b, out=a) if a.shape == full else a + b  # noqa: E731
         _max = lambda a, b: np.maximum(a, b, out=a) if a.shape == full else np.maximum(a, b)  # noqa: E731
-        u = []
-        for i in range(3):
+        box = self.kind == "box"
+        if signs is None:
+            signs = (0, 0, 0) if box else (0, 0)
+        inner_needed = not outside and 1 not in signs  # else min(max q, 0) = 0 at every node
+        need = [s != -1 or inner_needed for s in signs]  # the terms computed
+        axes = [need[0], need[1], need[2]] if box else [need[0], need[0], need[1]]
+
+        def local(i):
             acc = None
             for j in range(3):
                 rji = self.rotation[j, i]
                 if abs(rji) > ROTATION_ZERO:  # a rounding zero of a rotation, skipped
                     acc = dtype(rji) * d[j] if acc is None else _add(acc, dtype(rji) * d[j])
-            u.append(acc)  # a rotation's column is never all zero
-        if self.kind == "box":
-            q = [np.subtract(np.abs(u[i], out=u[i]), dtype(self.half[i]), out=u[i]) for i in range(3)]
+            return acc  # a rotation's column is never all zero
+
+        u = [local(i) if axes[i] else None for i in range(3)]
+        if box:
+            q = [np.subtract(np.abs(u[i], out=u[i]), dtype(self.half[i]), out=u[i]) if need[i] else None
+                 for i in range(3)]
         else:
-            radial = _add(u[0] * u[0], u[1] * u[1])
-            q = [np.subtract(np.sqrt(radial, out=radial), dtype(self.half[0]), out=radial),
-                 np.subtract(np.abs(u[2], out=u[2]), dtype(self.half[2]), out=u[2])]
+            q = [None, None]
+            if need[0]:
+                radial = _add(u[0] * u[0], u[1] * u[1])
+                q[0] = np.subtract(np.sqrt(radial, out=radial), dtype(self.half[0]), out=radial)
+            if need[1]:
+                q[1] = np.subtract(np.abs(u[2], out=u[2]), dtype(self.half[2]), out=u[2])
         out2 = None
-        for qi in q:
-            pos = np.maximum(qi, dtype(0))
-            pos *= pos
+        for qi, si in zip(q, signs):
+            if si == -1:  # max(q, 0)^2 = 0: adds nothing
+                continue
+            if si == 1:  # max(q, 0) = q
+                pos = qi * qi
+            else:
+                pos = np.maximum(qi, dtype(0))
+                pos *= pos
             out2 = pos if out2 is None else _add(out2, pos)
+        if out2 is None:  # every term negative: the sum of squares is 0
+            out2 = np.zeros(full, dtype)
+        if not inner_needed:
+            return np.sqrt(out2, out=out2)
         inner = q[0]
         for qi in q[1:]:
             inner = _max(inner, qi)
@@ -200,8 +232,15 @@ class BodySet:
         ``u = R^T (p - c)`` by one batched product per member, then the formulas of
         :class:`Primitive` (within float64 rounding of :meth:`Primitive.signed_distance`).
         """
+        return self._distances_from_local(self._local_many(points))
+
+    def _local_many(self, points: np.ndarray) -> np.ndarray:
+        """Every member's local coordinates ``u = R^T (p - c)`` at points ``(p, 3)``: ``(members, p, 3)``."""
         rel = np.asarray(points, float)[None, :, :] - self._centres[:, None, :]
-        u = np.matmul(rel, self._rotations)  # u[n, p, i] = sum_j rel[n, p, j] R[n, j, i]
+        return np.matmul(rel, self._rotations)  # u[n, p, i] = sum_j rel[n, p, j] R[n, j, i]
+
+    def _distances_from_local(self, u: np.ndarray) -> np.ndarray:
+        """:meth:`distances_at_many` from the local coordinates (:meth:`_local_many`)."""
         half = self._halves[:, None, :]
         box = self._boxes[:, None]
         q = np.abs(u)
@@ -478,6 +517,37 @@ class BodySet:
                       axis=0)
 
 
+#: :func:`term_signs` calls a term's sign known only this far (mm) from zero: many
+#: times the float32 rounding of a term at coordinates up to a few hundred mm (1e-4).
+SIGN_MARGIN = 2.0 * FP_SLACK["float32"]
+
+
+def term_signs(prim: Primitive, u: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """The signs of the terms ``q_i`` of ``prim``'s signed distance over boxes of nodes, where known.
+
+    ``u``: ``(m, 3)`` the local coordinates of the boxes' centres (float64); ``half``:
+    ``(m, 3)`` their half extents along the world axes. Over a box, local coordinate
+    ``u_i`` (affine: ``R^T (p - c)``) moves at most ``w_i = sum_j |R_ji| half_j`` from
+    the centre's, and the radius ``sqrt(u_0^2 + u_1^2)`` at most ``|(w_0, w_1)|``. So a
+    box's term ``|u_i| - e_i`` (``radius - rho`` for a cylinder) is below ``-SIGN_MARGIN``
+    at every node if its bound says so, above ``SIGN_MARGIN`` likewise, and its
+    float32 value (within far less of the exact one) has that sign: ``-1`` or ``+1``;
+    ``0`` where unknown. Returns ``(m, 3)`` for a box, ``(m, 2)`` for a cylinder
+    (the arguments of :meth:`Primitive.signed_distance`).
+    """
+    w = half @ np.abs(prim.rotation)  # w[:, i] = sum_j half_j |R_ji|
+    if prim.kind == "box":
+        at, spread, ext = np.abs(u), w, prim.half
+    else:
+        at = np.stack([np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])], axis=1)
+        spread = np.stack([np.hypot(w[:, 0], w[:, 1]), w[:, 2]], axis=1)
+        ext = prim.half[[0, 2]]
+    out = np.zeros(at.shape, np.int64)
+    out[at + spread < ext - SIGN_MARGIN] = -1
+    out[at - spread > ext + SIGN_MARGIN] = 1
+    return out
+
+
 def tile_length(n: int) -> int:
     """Nodes per tile along an axis of ``n`` nodes: at most TILE, as few tiles as that
     allows, of equal length (the padding of the last one is under one node per tile)."""
@@ -509,13 +579,16 @@ class Tiling:
             pad = a[-1] + step * np.arange(1, b * t - m + 1)
             tiles.append(np.concatenate([a, pad]).reshape(b, t))
         self.tiles = tiles
+        self.half = [0.5 * (t[:, -1] - t[:, 0]) for t in tiles]  # each tile's half extent, per axis
         # each tile's centre and half-diagonal, axis by axis (a bound: within rounding of the corners')
         mid = np.stack(np.meshgrid(*[0.5 * (t[:, 0] + t[:, -1]) for t in tiles], indexing="ij"), axis=-1)
         ext = [(t[:, -1] - t[:, 0]) ** 2 for t in tiles]
         rad = 0.5 * np.sqrt(ext[0][:, None, None] + ext[1][None, :, None] + ext[2][None, None, :])
         rad = rad.reshape(-1, 1)
         self.centres, self.radii = mid.reshape(-1, 3), rad[:, 0]
-        d = body.distances_at_many(self.centres)
+        self.local = body._local_many(self.centres)  # each member's u at each centre (term_signs)
+        d = body._distances_from_local(self.local)
+        self.dist = d  # (tiles, members): each member's signed distance at each centre
         least = d.min(axis=1, keepdims=True)
         self.keep = d - rad <= least + rad + 2.0 * FP_SLACK["float32"]
         self.upper = (least + rad)[:, 0]
@@ -548,14 +621,24 @@ class Tiling:
         keep = self.keep[which]
         for i, prim in enumerate(self.body.primitives):
             at = np.flatnonzero(keep[:, i])
+            if not at.size:
+                continue
+            ti, tj, tk = np.unravel_index(which[at], self.nb)
+            half = np.stack([self.half[0][ti], self.half[1][tj], self.half[2][tk]], axis=1)
+            signs = term_signs(prim, self.local[i, which[at]], half)
+            # outside the member at every node (sd > 2 SIGN_MARGIN, so some term > SIGN_MARGIN)
+            away = (self.dist[which[at], i] - self.radii[which[at]] > 2.0 * SIGN_MARGIN) | (signs == 1).any(axis=1)
             for c0 in range(0, at.size, TILE_BATCH):
-                rows = at[c0:c0 + TILE_BATCH]
-                ti, tj, tk = np.unravel_index(which[rows], self.nb)
-                coords = [self.tiles[0][ti][:, :, None, None], self.tiles[1][tj][:, None, :, None],
-                          self.tiles[2][tk][:, None, None, :]]
+                part = slice(c0, c0 + TILE_BATCH)
+                sb = signs[part]
+                pattern = tuple(int(v) for v in np.where((sb == sb[0]).all(axis=0), sb[0], 0))
+                rows = at[part]
+                coords = [self.tiles[0][ti[part]][:, :, None, None], self.tiles[1][tj[part]][:, None, :, None],
+                          self.tiles[2][tk[part]][:, None, None, :]]
                 if place is not None:
                     rows = place[rows]
-                out[rows] = np.minimum(out[rows], prim.signed_distance(coords, self.dtype))
+                out[rows] = np.minimum(out[rows], prim.signed_distance(coords, self.dtype, pattern,
+                                                                       bool(away[part].all())))
         return out
 
     def values(self, skip: np.ndarray | None = None) -> np.ndarray:
