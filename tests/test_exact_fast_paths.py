@@ -97,6 +97,8 @@ def test_tile_bounds_of_the_suprema_fields_hold_at_every_node():
         values = body.at_points(pts).reshape(shape)  # float64, unculled
         assert np.all(values <= bound[node_tile] + 1e-9)  # tol-ok: float64 rounding of the bound
         assert np.mean(values > bound[node_tile] - 2.0) > 0.05  # and not vacuous: within 2 mm somewhere
+        picked = field.tile_upper(tiles, want)  # some tiles only: the same bounds (float64 rounding)
+        np.testing.assert_allclose(picked, bound[want], rtol=0, atol=1e-9)  # tol-ok: float64 rounding
 
 
 def _pair_by_pair(rects, discs, h_open, ops):

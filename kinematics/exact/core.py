@@ -483,12 +483,14 @@ class _Typed:
         """The largest float64 value at the masked nodes if above ``floor`` (``body.max_at_nodes``)."""
         return self.body.max_at_nodes(axes, mask, floor)
 
-    def tile_upper(self, tiles) -> np.ndarray:
+    def tile_upper(self, tiles, which: np.ndarray | None = None) -> np.ndarray:
         """Per tile of ``tiles`` (the base field's :class:`~cagegrasp.kinematics.exact.distance.Tiling`
         of a grid): a bound of this field over the tile (``min_i sd_i(m) + rho``; the base
-        field's members through its own bound, as the field is their minimum with the rest)."""
+        field's members through its own bound, as the field is their minimum with the rest).
+        ``which``: only those tiles (a mask or indices), in their order."""
+        pick = slice(None) if which is None else which
         if self.same:
-            return tiles.upper
+            return tiles.upper[pick]
         body = self.body if self.rest is None else self.rest
-        own = body.distances_at_many(tiles.centres).min(axis=1) + tiles.radii
-        return own if self.rest is None else np.minimum(tiles.upper, own)
+        own = body.distances_at_many(tiles.centres[pick]).min(axis=1) + tiles.radii[pick]
+        return own if self.rest is None else np.minimum(tiles.upper[pick], own)

@@ -335,7 +335,7 @@ def _neck_g_tops(necks: list, g_field: Field, cache: dict) -> list[float]:
         elif not held.any():  # no zone node there: nothing is selected
             out.append(-math.inf)
         else:
-            out.append(float(g_field.tile_upper(tiles)[held].max()) + 2.0 * FP_SLACK["float32"])
+            out.append(float(g_field.tile_upper(tiles, held).max()) + 2.0 * FP_SLACK["float32"])
     return out
 
 
