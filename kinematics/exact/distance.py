@@ -254,6 +254,35 @@ class BodySet:
         out += inner
         return np.ascontiguousarray(out.T)
 
+    def _ranges_from_local(self, u: np.ndarray, half: np.ndarray, rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every member's signed distance bounds over boxes of nodes: ``(lo, hi)``, each ``(p, members)``.
+
+        ``u``: :meth:`_local_many` at the boxes' centres; ``half``: ``(p, 3)`` their half
+        extents along the world axes; ``rad``: ``(p,)`` their half-diagonals. Over a box
+        each local coordinate moves at most ``w_i = sum_j |R_ji| half_j`` from the
+        centre's, the radius ``sqrt(u_0^2 + u_1^2)`` at most ``min(|(w_0, w_1)|, rad)``,
+        so each term ``q_i`` of :class:`Primitive`'s formula lies between the values
+        at the least and the largest ``|u_i|`` (or radius) of the box; the formula is
+        nondecreasing in every ``q_i``, so the distance lies between its values at
+        those ends (exact arithmetic; the callers add the float32 allowances).
+        """
+        w = np.matmul(half[None, :, :], np.abs(self._rotations))  # w[n, p, i] = sum_j half[p, j] |R[n, j, i]|
+        e = self._halves[:, None, :]
+        box = self._boxes[:, None]
+        a = np.abs(u)
+        r = np.hypot(u[..., 0], u[..., 1])
+        wr = np.minimum(np.hypot(w[..., 0], w[..., 1]), rad[None, :])
+        out = []
+        for sign in (-1.0, 1.0):
+            ends = np.maximum(a + sign * w, 0.0) - e  # |u_i| at the least / largest, less the half extent
+            q0 = np.where(box, ends[..., 0], np.maximum(r + sign * wr, 0.0) - e[..., 0])
+            q1 = np.where(box, ends[..., 1], -np.inf)
+            q2 = ends[..., 2]
+            inner = np.minimum(np.maximum(np.maximum(q0, q1), q2), 0.0)
+            p0, p1, p2 = np.maximum(q0, 0.0), np.maximum(q1, 0.0), np.maximum(q2, 0.0)
+            out.append((np.sqrt((p0 * p0 + p1 * p1) + p2 * p2) + inner).T)
+        return out[0], out[1]
+
     def __add__(self, other: "BodySet") -> "BodySet":
         return BodySet(self.primitives + other.primitives)
 
@@ -588,11 +617,16 @@ class Tiling:
         self.centres, self.radii = mid.reshape(-1, 3), rad[:, 0]
         self.local = body._local_many(self.centres)  # each member's u at each centre (term_signs)
         d = body._distances_from_local(self.local)
-        self.dist = d  # (tiles, members): each member's signed distance at each centre
-        least = d.min(axis=1, keepdims=True)
-        self.keep = d - rad <= least + rad + 2.0 * FP_SLACK["float32"]
-        self.upper = (least + rad)[:, 0]
-        self.lower = (d - rad).min(axis=1)  # every node of the tile has a field value at least this
+        # each member's bounds over each tile: within rho of the centre's value (1-Lipschitz),
+        # and between its values at the ends of its terms' ranges (_ranges_from_local)
+        half = np.stack(np.meshgrid(*self.half, indexing="ij"), axis=-1).reshape(-1, 3)
+        lo, hi = body._ranges_from_local(self.local, half, rad[:, 0])
+        lo, hi = np.maximum(d - rad, lo), np.minimum(d + rad, hi)
+        self.member_lower = lo  # (tiles, members)
+        least = hi.min(axis=1, keepdims=True)
+        self.keep = lo <= least + 2.0 * FP_SLACK["float32"]
+        self.upper = least[:, 0]
+        self.lower = lo.min(axis=1)  # every node of the tile has a field value at least this
 
     @property
     def count(self) -> int:
@@ -627,7 +661,7 @@ class Tiling:
             half = np.stack([self.half[0][ti], self.half[1][tj], self.half[2][tk]], axis=1)
             signs = term_signs(prim, self.local[i, which[at]], half)
             # outside the member at every node (sd > 2 SIGN_MARGIN, so some term > SIGN_MARGIN)
-            away = (self.dist[which[at], i] - self.radii[which[at]] > 2.0 * SIGN_MARGIN) | (signs == 1).any(axis=1)
+            away = (self.member_lower[which[at], i] > 2.0 * SIGN_MARGIN) | (signs == 1).any(axis=1)
             for c0 in range(0, at.size, TILE_BATCH):
                 part = slice(c0, c0 + TILE_BATCH)
                 sb = signs[part]
