@@ -8,6 +8,9 @@
   same component numbers (the band graphs' vertices are numbered by them);
 * ``Tiling.tiles_of`` against each node's tile, and ``_Typed.tile_upper`` (the pocket
   suprema's neck bound) against the field at every node of each tile;
+* a tile's kernel with the terms' known signs (``term_signs``) against the plain
+  formula, bit for bit, each claimed sign against the term at every node (float64),
+  and the members' bounds over a tile (``_ranges_from_local``) against every node;
 * the candidate heights of ``geometry.quantities``, computed on stacked edges,
   against each pair's own crossing, bit for bit, on numpy and on CasADi.
 """
@@ -27,7 +30,7 @@ from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.exact.composite import components
 from cagegrasp.kinematics.exact.core import _Typed
-from cagegrasp.kinematics.exact.distance import hand_bodies
+from cagegrasp.kinematics.exact.distance import SIGN_MARGIN, BodySet, Primitive, Tiling, hand_bodies, term_signs
 from cagegrasp.kinematics.exact.grid import cross, dilate, in_labels, label
 from cagegrasp.kinematics.hand_model import hand_model
 
@@ -160,3 +163,115 @@ def test_stacked_candidate_heights_on_casadi():
         ref = np.concatenate([np.broadcast_to(v, (1,)) for v in
                               geo.rigid_candidate_heights(num.rigid, num.knuckles, h_num, geo.NP)])
         assert np.allclose(g, ref, rtol=0, atol=1e-9)  # two backends: the same heights (mm)
+
+
+def _random_members(rng) -> BodySet:
+    """Boxes and cylinders at random poses (some rotations with rounding zeros) and a flat palm."""
+    prims = []
+    for i in range(10):
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        if i % 3 == 0:  # axis-aligned, with rounding zeros that signed_distance skips
+            q = np.eye(3)[rng.permutation(3)] + rng.choice([0.0, 1e-13, -1e-13], (3, 3))
+        kind = "box" if i % 2 else "cylinder"
+        half = rng.uniform(1.0, 8.0, 3)
+        if kind == "cylinder":
+            half[1] = half[0]
+        prims.append(Primitive(kind, rng.uniform(-12.0, 12.0, 3), q, half))
+    prims.append(Primitive("cylinder", np.array([0.0, 0.0, -14.0]), np.eye(3), np.array([25.0, 25.0, 1.0])))
+    return BodySet(tuple(prims))
+
+
+def _terms(prim: Primitive, pts: np.ndarray) -> np.ndarray:
+    """The terms ``q_i`` of the member's formula at points ``(n, 3)``, float64: ``(n, 3)`` or ``(n, 2)``."""
+    u = (pts - prim.centre) @ prim.rotation
+    if prim.kind == "box":
+        return np.abs(u) - prim.half
+    return np.stack([np.hypot(u[:, 0], u[:, 1]) - prim.half[0], np.abs(u[:, 2]) - prim.half[2]], axis=1)
+
+
+def _formula(prim: Primitive, coords, dtype) -> np.ndarray:
+    """The signed distance of distance.py's formula written out term by term, in the order
+    the kernel computes it (``u = R^T (p - c)`` summed over the nonzero rotation entries)."""
+    d = [np.asarray(x, dtype) - dtype(c) for x, c in zip(coords, prim.centre)]
+    u = []
+    for i in range(3):
+        terms = [dtype(prim.rotation[j, i]) * d[j] for j in range(3) if abs(prim.rotation[j, i]) > 1e-12]
+        acc = terms[0]
+        for t in terms[1:]:
+            acc = acc + t
+        u.append(acc)
+    if prim.kind == "box":
+        q = [np.abs(u[i]) - dtype(prim.half[i]) for i in range(3)]
+    else:
+        q = [np.sqrt(u[0] * u[0] + u[1] * u[1]) - dtype(prim.half[0]), np.abs(u[2]) - dtype(prim.half[2])]
+    out2 = np.maximum(q[0], dtype(0)) ** 2
+    for qi in q[1:]:
+        out2 = out2 + np.maximum(qi, dtype(0)) ** 2
+    inner = q[0]
+    for qi in q[1:]:
+        inner = np.maximum(inner, qi)
+    return np.sqrt(out2) + np.minimum(inner, dtype(0))
+
+
+def test_known_signs_give_the_same_values_and_hold_at_every_node():
+    """Per tile and member: every sign term_signs claims holds at every node (float64, with
+    margin), the kernel given those signs returns the plain formula's float32 values bit for
+    bit, and the tiled field equals the unculled minimum of the members' plain values."""
+    rng = np.random.default_rng(7)
+    body = _random_members(rng)
+    claimed = {-1: 0, 1: 0, "outside": 0}
+    for spacing in (0.3, 0.9, 2.5):
+        axes = [rng.uniform(-30.0, -20.0) + spacing * np.arange(int(48 / spacing)) for _ in range(3)]
+        tiles = Tiling(body, axes, np.float32)
+        grids = [t.reshape(t.shape[0], -1) for t in tiles.tiles]
+        idx = np.unravel_index(np.arange(tiles.count), tiles.nb)
+        for i, prim in enumerate(body.primitives):
+            half = np.stack([tiles.half[a][idx[a]] for a in range(3)], axis=1)
+            signs = term_signs(prim, tiles.local[i], half)
+            for t in rng.choice(tiles.count, min(40, tiles.count), replace=False):
+                x, y, z = (grids[a][idx[a][t]] for a in range(3))
+                coords = [x[:, None, None], y[None, :, None], z[None, None, :]]
+                pts = np.stack([g.ravel() for g in np.meshgrid(x, y, z, indexing="ij")], axis=1)
+                q = _terms(prim, pts)
+                for k, sk in enumerate(signs[t]):
+                    if sk:
+                        claimed[int(sk)] += 1
+                        assert np.all(sk * q[:, k] > 0.5 * SIGN_MARGIN)
+                outside = bool(tiles.member_lower[t, i] > 2.0 * SIGN_MARGIN)
+                if outside:
+                    claimed["outside"] += 1
+                    assert np.all(q.max(axis=1) > 0.5 * SIGN_MARGIN)
+                want = np.broadcast_to(_formula(prim, coords, np.float32), (len(x), len(y), len(z)))
+                assert np.array_equal(np.broadcast_to(prim.signed_distance(coords, np.float32), want.shape), want)
+                got = prim.signed_distance(coords, np.float32, tuple(int(v) for v in signs[t]), outside)
+                assert np.array_equal(np.broadcast_to(got, want.shape), want)
+        grid = [a.reshape([-1 if k == j else 1 for k in range(3)]) for j, a in enumerate(axes)]
+        plain = np.min(np.broadcast_arrays(*[_formula(p, grid, np.float32) for p in body.primitives]), axis=0)
+        assert np.array_equal(tiles.values(), plain)
+    assert min(claimed.values()) > 50  # every shortcut is taken many times
+
+
+def test_member_ranges_bound_the_distance_at_every_node():
+    """_ranges_from_local's bounds over each tile hold at every node (float64, to rounding),
+    as do the tiling's field bounds, and they are tighter than ``sd(centre) +- rho`` somewhere."""
+    rng = np.random.default_rng(11)
+    body = _random_members(rng)
+    tighter = 0
+    for spacing in (0.4, 1.3):
+        axes = [rng.uniform(-30.0, -20.0) + spacing * np.arange(int(45 / spacing)) for _ in range(3)]
+        tiles = Tiling(body, axes, np.float64)
+        half = np.stack(np.meshgrid(*tiles.half, indexing="ij"), axis=-1).reshape(-1, 3)
+        lo, hi = body._ranges_from_local(tiles.local, half, tiles.radii)
+        centre = body.distances_at_many(tiles.centres)
+        tighter += int(np.sum(hi - lo < 2.0 * tiles.radii[:, None] - 0.1))
+        grids = [t.reshape(t.shape[0], -1) for t in tiles.tiles]
+        idx = np.unravel_index(np.arange(tiles.count), tiles.nb)
+        for t in rng.choice(tiles.count, min(60, tiles.count), replace=False):
+            pts = np.stack([g.ravel() for g in np.meshgrid(*(grids[a][idx[a][t]] for a in range(3)),
+                                                           indexing="ij")], axis=1)
+            sd = body.distances_at_many(pts)  # (nodes, members), float64
+            assert np.all(sd >= lo[t] - 1e-9) and np.all(sd <= hi[t] + 1e-9)  # tol-ok: float64 rounding
+            field = sd.min(axis=1)
+            assert np.all(field >= tiles.lower[t] - 1e-9) and np.all(field <= tiles.upper[t] + 1e-9)  # tol-ok: float64 rounding
+            assert np.all(lo[t] <= centre[t] + 1e-9)  # tol-ok: float64 rounding
+    assert tighter > 100
