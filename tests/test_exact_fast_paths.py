@@ -272,6 +272,7 @@ def test_member_ranges_bound_the_distance_at_every_node():
             sd = body.distances_at_many(pts)  # (nodes, members), float64
             assert np.all(sd >= lo[t] - 1e-9) and np.all(sd <= hi[t] + 1e-9)  # tol-ok: float64 rounding
             field = sd.min(axis=1)
-            assert np.all(field >= tiles.lower[t] - 1e-9) and np.all(field <= tiles.upper[t] + 1e-9)  # tol-ok: float64 rounding
+            assert np.all(field >= tiles.lower[t] - 1e-9)  # tol-ok: float64 rounding
+            assert np.all(field <= tiles.upper[t] + 1e-9)  # tol-ok: float64 rounding
             assert np.all(lo[t] <= centre[t] + 1e-9)  # tol-ok: float64 rounding
     assert tighter > 100
