@@ -8,9 +8,9 @@
   same component numbers (the band graphs' vertices are numbered by them);
 * ``Tiling.tiles_of`` against each node's tile, and ``_Typed.tile_upper`` (the pocket
   suprema's neck bound) against the field at every node of each tile;
-* a tile's kernel with the terms' known signs (``term_signs``) against the plain
-  formula, bit for bit, each claimed sign against the term at every node (float64),
-  and the members' bounds over a tile (``_ranges_from_local``) against every node;
+* a tile's kernel for members known to lie outside (``Tiling.outside``: no inner term)
+  against the formula written out, bit for bit, and each such claim against the terms at
+  every node (float64);
 * the candidate heights of ``geometry.quantities``, computed on stacked edges,
   against each pair's own crossing, bit for bit, on numpy and on CasADi.
 """
@@ -30,7 +30,7 @@ from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.exact.composite import components
 from cagegrasp.kinematics.exact.core import _Typed
-from cagegrasp.kinematics.exact.distance import SIGN_MARGIN, BodySet, Primitive, Tiling, hand_bodies, term_signs
+from cagegrasp.kinematics.exact.distance import OUTSIDE_MARGIN, BodySet, Primitive, Tiling, hand_bodies
 from cagegrasp.kinematics.exact.grid import cross, dilate, in_labels, label
 from cagegrasp.kinematics.hand_model import hand_model
 
@@ -213,66 +213,34 @@ def _formula(prim: Primitive, coords, dtype) -> np.ndarray:
     return np.sqrt(out2) + np.minimum(inner, dtype(0))
 
 
-def test_known_signs_give_the_same_values_and_hold_at_every_node():
-    """Per tile and member: every sign term_signs claims holds at every node (float64, with
-    margin), the kernel given those signs returns the plain formula's float32 values bit for
-    bit, and the tiled field equals the unculled minimum of the members' plain values."""
+def test_members_outside_give_the_same_values_and_are_outside_at_every_node():
+    """Per tile and kept member: where the tiling says the member lies outside, some term is
+    positive at every node (float64, with margin), and the kernel without the inner term
+    returns the formula's float32 values bit for bit (as does the whole formula everywhere);
+    the tiled field is the unculled minimum of the formula's values."""
     rng = np.random.default_rng(7)
     body = _random_members(rng)
-    claimed = {-1: 0, 1: 0, "outside": 0}
+    claims = [0, 0]  # (outside, not outside) pairs checked
     for spacing in (0.3, 0.9, 2.5):
         axes = [rng.uniform(-30.0, -20.0) + spacing * np.arange(int(48 / spacing)) for _ in range(3)]
         tiles = Tiling(body, axes, np.float32)
         grids = [t.reshape(t.shape[0], -1) for t in tiles.tiles]
         idx = np.unravel_index(np.arange(tiles.count), tiles.nb)
         for i, prim in enumerate(body.primitives):
-            half = np.stack([tiles.half[a][idx[a]] for a in range(3)], axis=1)
-            signs = term_signs(prim, tiles.local[i], half)
-            for t in rng.choice(tiles.count, min(40, tiles.count), replace=False):
+            kept = np.flatnonzero(tiles.keep[:, i])
+            for t in rng.choice(kept, min(40, kept.size), replace=False):
                 x, y, z = (grids[a][idx[a][t]] for a in range(3))
                 coords = [x[:, None, None], y[None, :, None], z[None, None, :]]
                 pts = np.stack([g.ravel() for g in np.meshgrid(x, y, z, indexing="ij")], axis=1)
-                q = _terms(prim, pts)
-                for k, sk in enumerate(signs[t]):
-                    if sk:
-                        claimed[int(sk)] += 1
-                        assert np.all(sk * q[:, k] > 0.5 * SIGN_MARGIN)
-                outside = bool(tiles.member_lower[t, i] > 2.0 * SIGN_MARGIN)
-                if outside:
-                    claimed["outside"] += 1
-                    assert np.all(q.max(axis=1) > 0.5 * SIGN_MARGIN)
                 want = np.broadcast_to(_formula(prim, coords, np.float32), (len(x), len(y), len(z)))
                 assert np.array_equal(np.broadcast_to(prim.signed_distance(coords, np.float32), want.shape), want)
-                got = prim.signed_distance(coords, np.float32, tuple(int(v) for v in signs[t]), outside)
-                assert np.array_equal(np.broadcast_to(got, want.shape), want)
+                outside = bool(tiles.outside[t, i])
+                claims[0 if outside else 1] += 1
+                if outside:
+                    assert np.all(_terms(prim, pts).max(axis=1) > 0.5 * OUTSIDE_MARGIN)
+                    got = prim.signed_distance(coords, np.float32, True)
+                    assert np.array_equal(np.broadcast_to(got, want.shape), want)
         grid = [a.reshape([-1 if k == j else 1 for k in range(3)]) for j, a in enumerate(axes)]
         plain = np.min(np.broadcast_arrays(*[_formula(p, grid, np.float32) for p in body.primitives]), axis=0)
         assert np.array_equal(tiles.values(), plain)
-    assert min(claimed.values()) > 50  # every shortcut is taken many times
-
-
-def test_member_ranges_bound_the_distance_at_every_node():
-    """_ranges_from_local's bounds over each tile hold at every node (float64, to rounding),
-    as do the tiling's field bounds, and they are tighter than ``sd(centre) +- rho`` somewhere."""
-    rng = np.random.default_rng(11)
-    body = _random_members(rng)
-    tighter = 0
-    for spacing in (0.4, 1.3):
-        axes = [rng.uniform(-30.0, -20.0) + spacing * np.arange(int(45 / spacing)) for _ in range(3)]
-        tiles = Tiling(body, axes, np.float64)
-        half = np.stack(np.meshgrid(*tiles.half, indexing="ij"), axis=-1).reshape(-1, 3)
-        lo, hi = body._ranges_from_local(tiles.local, half, tiles.radii)
-        centre = body.distances_at_many(tiles.centres)
-        tighter += int(np.sum(hi - lo < 2.0 * tiles.radii[:, None] - 0.1))
-        grids = [t.reshape(t.shape[0], -1) for t in tiles.tiles]
-        idx = np.unravel_index(np.arange(tiles.count), tiles.nb)
-        for t in rng.choice(tiles.count, min(60, tiles.count), replace=False):
-            pts = np.stack([g.ravel() for g in np.meshgrid(*(grids[a][idx[a][t]] for a in range(3)),
-                                                           indexing="ij")], axis=1)
-            sd = body.distances_at_many(pts)  # (nodes, members), float64
-            assert np.all(sd >= lo[t] - 1e-9) and np.all(sd <= hi[t] + 1e-9)  # tol-ok: float64 rounding
-            field = sd.min(axis=1)
-            assert np.all(field >= tiles.lower[t] - 1e-9)  # tol-ok: float64 rounding
-            assert np.all(field <= tiles.upper[t] + 1e-9)  # tol-ok: float64 rounding
-            assert np.all(lo[t] <= centre[t] + 1e-9)  # tol-ok: float64 rounding
-    assert tighter > 100
+    assert min(claims) > 50  # both kernels are checked many times

@@ -50,6 +50,11 @@ POINT_RUN = 64  #: consecutive points culled together by :meth:`BodySet.at_point
 TILED_MIN = 20_000  #: grids of at least this many nodes are evaluated by tiles
 TILE = 8  #: grid nodes per axis in one tile of :meth:`BodySet.evaluate` (for culling)
 TILE_BATCH = 128  #: tiles evaluated in one call (bounds the temporaries: 65,536 nodes)
+#: A primitive at least this far (mm) from every node of a tile has a term above half of
+#: it at each node (the largest term is at least the distance over sqrt(3)), far above the
+#: float32 rounding of a term at coordinates up to a few hundred mm (1e-4 mm): the
+#: computed term is positive (``outside`` of :meth:`Primitive.signed_distance`).
+OUTSIDE_MARGIN = 4.0 * FP_SLACK["float32"]
 MAX_BLOCK = 12  #: grid nodes per axis of the blocks of :meth:`BodySet.max_at_nodes`
 MEMBERS_AT_ONCE = 32_768  #: member-nodes a block evaluates in one :meth:`BodySet._members` call (else one per member)
 ROTATION_ZERO = 1e-12  #: a rotation entry this small is skipped (< 1e-9 mm)  # tol-ok: a rounding zero
@@ -107,66 +112,43 @@ class Primitive:
         return max(math.hypot(e[0], e[1]) for e in ends) + float(self.half[0])
 
     def signed_distance(self, coords: Sequence[np.ndarray], dtype: type = np.float32,
-                        signs: tuple[int, ...] | None = None, outside: bool = False) -> np.ndarray:
+                        outside: bool = False) -> np.ndarray:
         """Exact signed distance at broadcast coordinates ``coords`` (mm).
 
         The operations and their order are those of the formulas above; results
         are written in place wherever an operand already has the full broadcast
         shape (the values are the same, the temporaries fewer).
 
-        ``signs``: one per term ``q_i`` of the formula (three for a box, two for a
-        cylinder), ``-1`` if the caller knows that the computed ``q_i`` is negative
-        at every node, ``+1`` if positive, ``0`` if unknown (:func:`term_signs`). Then
-        the operations whose results are known are left out, and the values stay
-        the same bit for bit: a term ``max(q_i, 0)^2`` that is ``0`` adds nothing
-        to a sum of squares (``x + 0 = x`` for ``x >= 0``), one with ``q_i > 0`` is
-        ``q_i q_i``; with a positive term ``min(max_i q_i, 0) = 0``, and
-        ``sqrt(s) + 0 = sqrt(s)``; a term not needed for either is not computed
-        (nor its local coordinates).
+        ``outside``: the caller knows that some computed term ``q_i`` is positive at
+        every node (the primitive lies farther than float32 rounding, see
+        :data:`OUTSIDE_MARGIN`). Then ``min(max_i q_i, 0) = 0`` and ``sqrt(s) + 0 =
+        sqrt(s)`` (``s >= 0``): the inner term is not computed, the values are the
+        same bit for bit.
         """
         d = [np.asarray(x, dtype) - dtype(c) for x, c in zip(coords, self.centre)]
         full = np.broadcast_shapes(*(x.shape for x in d))
         _add = lambda a, b: np.add(a, b, out=a) if a.shape == full else a + b  # noqa: E731
         _max = lambda a, b: np.maximum(a, b, out=a) if a.shape == full else np.maximum(a, b)  # noqa: E731
-        box = self.kind == "box"
-        if signs is None:
-            signs = (0, 0, 0) if box else (0, 0)
-        inner_needed = not outside and 1 not in signs  # else min(max q, 0) = 0 at every node
-        need = [s != -1 or inner_needed for s in signs]  # the terms computed
-        axes = [need[0], need[1], need[2]] if box else [need[0], need[0], need[1]]
-
-        def local(i):
+        u = []
+        for i in range(3):
             acc = None
             for j in range(3):
                 rji = self.rotation[j, i]
                 if abs(rji) > ROTATION_ZERO:  # a rounding zero of a rotation, skipped
                     acc = dtype(rji) * d[j] if acc is None else _add(acc, dtype(rji) * d[j])
-            return acc  # a rotation's column is never all zero
-
-        u = [local(i) if axes[i] else None for i in range(3)]
-        if box:
-            q = [np.subtract(np.abs(u[i], out=u[i]), dtype(self.half[i]), out=u[i]) if need[i] else None
-                 for i in range(3)]
+            u.append(acc)  # a rotation's column is never all zero
+        if self.kind == "box":
+            q = [np.subtract(np.abs(u[i], out=u[i]), dtype(self.half[i]), out=u[i]) for i in range(3)]
         else:
-            q = [None, None]
-            if need[0]:
-                radial = _add(u[0] * u[0], u[1] * u[1])
-                q[0] = np.subtract(np.sqrt(radial, out=radial), dtype(self.half[0]), out=radial)
-            if need[1]:
-                q[1] = np.subtract(np.abs(u[2], out=u[2]), dtype(self.half[2]), out=u[2])
+            radial = _add(u[0] * u[0], u[1] * u[1])
+            q = [np.subtract(np.sqrt(radial, out=radial), dtype(self.half[0]), out=radial),
+                 np.subtract(np.abs(u[2], out=u[2]), dtype(self.half[2]), out=u[2])]
         out2 = None
-        for qi, si in zip(q, signs):
-            if si == -1:  # max(q, 0)^2 = 0: adds nothing
-                continue
-            if si == 1:  # max(q, 0) = q
-                pos = qi * qi
-            else:
-                pos = np.maximum(qi, dtype(0))
-                pos *= pos
+        for qi in q:
+            pos = np.maximum(qi, dtype(0))
+            pos *= pos
             out2 = pos if out2 is None else _add(out2, pos)
-        if out2 is None:  # every term negative: the sum of squares is 0
-            out2 = np.zeros(full, dtype)
-        if not inner_needed:
+        if outside:
             return np.sqrt(out2, out=out2)
         inner = q[0]
         for qi in q[1:]:
@@ -232,15 +214,8 @@ class BodySet:
         ``u = R^T (p - c)`` by one batched product per member, then the formulas of
         :class:`Primitive` (within float64 rounding of :meth:`Primitive.signed_distance`).
         """
-        return self._distances_from_local(self._local_many(points))
-
-    def _local_many(self, points: np.ndarray) -> np.ndarray:
-        """Every member's local coordinates ``u = R^T (p - c)`` at points ``(p, 3)``: ``(members, p, 3)``."""
         rel = np.asarray(points, float)[None, :, :] - self._centres[:, None, :]
-        return np.matmul(rel, self._rotations)  # u[n, p, i] = sum_j rel[n, p, j] R[n, j, i]
-
-    def _distances_from_local(self, u: np.ndarray) -> np.ndarray:
-        """:meth:`distances_at_many` from the local coordinates (:meth:`_local_many`)."""
+        u = np.matmul(rel, self._rotations)  # u[n, p, i] = sum_j rel[n, p, j] R[n, j, i]
         half = self._halves[:, None, :]
         box = self._boxes[:, None]
         q = np.abs(u)
@@ -253,35 +228,6 @@ class BodySet:
         out = np.sqrt((p0 * p0 + p1 * p1) + p2 * p2)
         out += inner
         return np.ascontiguousarray(out.T)
-
-    def _ranges_from_local(self, u: np.ndarray, half: np.ndarray, rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Every member's signed distance bounds over boxes of nodes: ``(lo, hi)``, each ``(p, members)``.
-
-        ``u``: :meth:`_local_many` at the boxes' centres; ``half``: ``(p, 3)`` their half
-        extents along the world axes; ``rad``: ``(p,)`` their half-diagonals. Over a box
-        each local coordinate moves at most ``w_i = sum_j |R_ji| half_j`` from the
-        centre's, the radius ``sqrt(u_0^2 + u_1^2)`` at most ``min(|(w_0, w_1)|, rad)``,
-        so each term ``q_i`` of :class:`Primitive`'s formula lies between the values
-        at the least and the largest ``|u_i|`` (or radius) of the box; the formula is
-        nondecreasing in every ``q_i``, so the distance lies between its values at
-        those ends (exact arithmetic; the callers add the float32 allowances).
-        """
-        w = np.matmul(half[None, :, :], np.abs(self._rotations))  # w[n, p, i] = sum_j half[p, j] |R[n, j, i]|
-        e = self._halves[:, None, :]
-        box = self._boxes[:, None]
-        a = np.abs(u)
-        r = np.hypot(u[..., 0], u[..., 1])
-        wr = np.minimum(np.hypot(w[..., 0], w[..., 1]), rad[None, :])
-        out = []
-        for sign in (-1.0, 1.0):
-            ends = np.maximum(a + sign * w, 0.0) - e  # |u_i| at the least / largest, less the half extent
-            q0 = np.where(box, ends[..., 0], np.maximum(r + sign * wr, 0.0) - e[..., 0])
-            q1 = np.where(box, ends[..., 1], -np.inf)
-            q2 = ends[..., 2]
-            inner = np.minimum(np.maximum(np.maximum(q0, q1), q2), 0.0)
-            p0, p1, p2 = np.maximum(q0, 0.0), np.maximum(q1, 0.0), np.maximum(q2, 0.0)
-            out.append((np.sqrt((p0 * p0 + p1 * p1) + p2 * p2) + inner).T)
-        return out[0], out[1]
 
     def __add__(self, other: "BodySet") -> "BodySet":
         return BodySet(self.primitives + other.primitives)
@@ -546,37 +492,6 @@ class BodySet:
                       axis=0)
 
 
-#: :func:`term_signs` calls a term's sign known only this far (mm) from zero: many
-#: times the float32 rounding of a term at coordinates up to a few hundred mm (1e-4).
-SIGN_MARGIN = 2.0 * FP_SLACK["float32"]
-
-
-def term_signs(prim: Primitive, u: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """The signs of the terms ``q_i`` of ``prim``'s signed distance over boxes of nodes, where known.
-
-    ``u``: ``(m, 3)`` the local coordinates of the boxes' centres (float64); ``half``:
-    ``(m, 3)`` their half extents along the world axes. Over a box, local coordinate
-    ``u_i`` (affine: ``R^T (p - c)``) moves at most ``w_i = sum_j |R_ji| half_j`` from
-    the centre's, and the radius ``sqrt(u_0^2 + u_1^2)`` at most ``|(w_0, w_1)|``. So a
-    box's term ``|u_i| - e_i`` (``radius - rho`` for a cylinder) is below ``-SIGN_MARGIN``
-    at every node if its bound says so, above ``SIGN_MARGIN`` likewise, and its
-    float32 value (within far less of the exact one) has that sign: ``-1`` or ``+1``;
-    ``0`` where unknown. Returns ``(m, 3)`` for a box, ``(m, 2)`` for a cylinder
-    (the arguments of :meth:`Primitive.signed_distance`).
-    """
-    w = half @ np.abs(prim.rotation)  # w[:, i] = sum_j half_j |R_ji|
-    if prim.kind == "box":
-        at, spread, ext = np.abs(u), w, prim.half
-    else:
-        at = np.stack([np.hypot(u[:, 0], u[:, 1]), np.abs(u[:, 2])], axis=1)
-        spread = np.stack([np.hypot(w[:, 0], w[:, 1]), w[:, 2]], axis=1)
-        ext = prim.half[[0, 2]]
-    out = np.zeros(at.shape, np.int64)
-    out[at + spread < ext - SIGN_MARGIN] = -1
-    out[at - spread > ext + SIGN_MARGIN] = 1
-    return out
-
-
 def tile_length(n: int) -> int:
     """Nodes per tile along an axis of ``n`` nodes: at most TILE, as few tiles as that
     allows, of equal length (the padding of the last one is under one node per tile)."""
@@ -608,25 +523,18 @@ class Tiling:
             pad = a[-1] + step * np.arange(1, b * t - m + 1)
             tiles.append(np.concatenate([a, pad]).reshape(b, t))
         self.tiles = tiles
-        self.half = [0.5 * (t[:, -1] - t[:, 0]) for t in tiles]  # each tile's half extent, per axis
         # each tile's centre and half-diagonal, axis by axis (a bound: within rounding of the corners')
         mid = np.stack(np.meshgrid(*[0.5 * (t[:, 0] + t[:, -1]) for t in tiles], indexing="ij"), axis=-1)
         ext = [(t[:, -1] - t[:, 0]) ** 2 for t in tiles]
         rad = 0.5 * np.sqrt(ext[0][:, None, None] + ext[1][None, :, None] + ext[2][None, None, :])
         rad = rad.reshape(-1, 1)
         self.centres, self.radii = mid.reshape(-1, 3), rad[:, 0]
-        self.local = body._local_many(self.centres)  # each member's u at each centre (term_signs)
-        d = body._distances_from_local(self.local)
-        # each member's bounds over each tile: within rho of the centre's value (1-Lipschitz),
-        # and between its values at the ends of its terms' ranges (_ranges_from_local)
-        half = np.stack(np.meshgrid(*self.half, indexing="ij"), axis=-1).reshape(-1, 3)
-        lo, hi = body._ranges_from_local(self.local, half, rad[:, 0])
-        lo, hi = np.maximum(d - rad, lo), np.minimum(d + rad, hi)
-        self.member_lower = lo  # (tiles, members)
-        least = hi.min(axis=1, keepdims=True)
-        self.keep = lo <= least + 2.0 * FP_SLACK["float32"]
-        self.upper = least[:, 0]
-        self.lower = lo.min(axis=1)  # every node of the tile has a field value at least this
+        d = body.distances_at_many(self.centres)
+        least = d.min(axis=1, keepdims=True)
+        self.keep = d - rad <= least + rad + 2.0 * FP_SLACK["float32"]
+        self.outside = d - rad > OUTSIDE_MARGIN  # (tiles, members): the member is outside at every node
+        self.upper = (least + rad)[:, 0]
+        self.lower = (d - rad).min(axis=1)  # every node of the tile has a field value at least this
 
     @property
     def count(self) -> int:
@@ -652,27 +560,18 @@ class Tiling:
             out, place = np.full((len(which), *self.t), np.inf, self.dtype), None
         else:
             out[which], place = np.inf, which
-        keep = self.keep[which]
+        keep, outside = self.keep[which], self.outside[which]
         for i, prim in enumerate(self.body.primitives):
             at = np.flatnonzero(keep[:, i])
-            if not at.size:
-                continue
-            ti, tj, tk = np.unravel_index(which[at], self.nb)
-            half = np.stack([self.half[0][ti], self.half[1][tj], self.half[2][tk]], axis=1)
-            signs = term_signs(prim, self.local[i, which[at]], half)
-            # outside the member at every node (sd > 2 SIGN_MARGIN, so some term > SIGN_MARGIN)
-            away = (self.member_lower[which[at], i] > 2.0 * SIGN_MARGIN) | (signs == 1).any(axis=1)
             for c0 in range(0, at.size, TILE_BATCH):
-                part = slice(c0, c0 + TILE_BATCH)
-                sb = signs[part]
-                pattern = tuple(int(v) for v in np.where((sb == sb[0]).all(axis=0), sb[0], 0))
-                rows = at[part]
-                coords = [self.tiles[0][ti[part]][:, :, None, None], self.tiles[1][tj[part]][:, None, :, None],
-                          self.tiles[2][tk[part]][:, None, None, :]]
+                rows = at[c0:c0 + TILE_BATCH]
+                away = bool(outside[rows, i].all())
+                ti, tj, tk = np.unravel_index(which[rows], self.nb)
+                coords = [self.tiles[0][ti][:, :, None, None], self.tiles[1][tj][:, None, :, None],
+                          self.tiles[2][tk][:, None, None, :]]
                 if place is not None:
                     rows = place[rows]
-                out[rows] = np.minimum(out[rows], prim.signed_distance(coords, self.dtype, pattern,
-                                                                       bool(away[part].all())))
+                out[rows] = np.minimum(out[rows], prim.signed_distance(coords, self.dtype, away))
         return out
 
     def values(self, skip: np.ndarray | None = None) -> np.ndarray:
