@@ -694,9 +694,10 @@ class _Band:
     graph whose vertices are the components of ``A`` (always present, each
     connected at every such level) and the band vertices ``lo <= w < hi`` (present
     where ``w >= t``), with the edges of the composite graph between them. A
-    component of ``A`` is a seed if it holds one. :meth:`connected` answers
-    :meth:`Composite.connected` at every ``t`` in ``[lo, hi]`` exactly, at the
-    cost of the band's vertices and edges instead of every node of every grid.
+    component of ``A`` is a seed if it holds one. :meth:`bottleneck` answers
+    :meth:`Composite.connected` at every ``t`` in ``[lo, hi]`` exactly (connected iff
+    ``t`` is at most it) and :meth:`component` gives :meth:`Composite.component`, at
+    the cost of the band's vertices and edges instead of every node of every grid.
     """
 
     def __init__(self, comp: Composite, weights: Weights, lo: float, hi: float, labels=None):
@@ -762,18 +763,8 @@ class _Band:
         keep = active[self.rows] & active[self.cols]
         return active, components(self.n, self.rows[keep], self.cols[keep])
 
-    def connected(self, t: float) -> bool:
-        """:meth:`Composite.connected` at level ``t`` (``lo <= t <= hi``)."""
-        if self.anchor < 0:
-            return False
-        active, lab = self._components(t)
-        if not active[self.anchor]:
-            return False
-        seeds = self.seeds[active[self.seeds]]
-        return bool(np.any(lab[seeds] == lab[self.anchor]))
-
     def bottleneck(self) -> float:
-        """The anchor's bottleneck value on the band graph: :meth:`connected` holds iff ``t <= it``.
+        """The anchor's bottleneck value on the band graph: the anchor is connected at ``t`` iff ``t <= it``.
 
         For the levels ``lo <= t <= hi``. A path's level is the smallest value of its
         vertices (the components of ``A`` have none: they are always present), so

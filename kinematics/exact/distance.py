@@ -46,7 +46,7 @@ from cagegrasp.tolerances import FP_SLACK
 from cagegrasp.units import M_TO_MM, deg_to_rad
 
 BLOCK = 24  #: grid nodes per axis in one block of the evaluation of small grids
-POINT_RUN = 64  #: consecutive points culled together by :meth:`BodySet.at_points_culled`
+POINT_RUN = 64  #: consecutive points culled together by :meth:`BodySet.argmax_points`
 TILED_MIN = 20_000  #: grids of at least this many nodes are evaluated by tiles
 TILE = 8  #: grid nodes per axis in one tile of :meth:`BodySet.evaluate` (for culling)
 TILE_BATCH = 128  #: tiles evaluated in one call (bounds the temporaries: 65,536 nodes)
@@ -422,25 +422,6 @@ class BodySet:
                     best, where = m, at
         return best, where
 
-    def at_points_culled(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
-        """:meth:`at_points`, value for value, culled by runs of POINT_RUN consecutive points.
-
-        Each run's points lie within ``rho`` of its centre ``m`` (the farthest of them):
-        the culling test of :meth:`evaluate` on the run, then each primitive is
-        evaluated once on the points of the runs where it is kept.
-        """
-        pts = np.asarray(points, np.float64)
-        dtype = np.dtype(dtype).type
-        n = len(pts)
-        _, owner, keep, _ = self._runs(pts)
-        out = np.full(n, np.inf, dtype)
-        for i, prim in enumerate(self.primitives):
-            sel = np.flatnonzero(keep[owner, i])
-            if sel.size:
-                coords = [pts[sel, j] for j in range(3)]
-                out[sel] = np.minimum(out[sel], prim.signed_distance(coords, dtype))
-        return out
-
     def _runs(self, pts: np.ndarray):
         """Runs of POINT_RUN consecutive points: ``(starts, owner, keep, bound)``.
 
@@ -464,8 +445,7 @@ class BodySet:
     def argmax_points(self, points: np.ndarray) -> int:
         """``np.argmax`` of :meth:`at_points` (float64): the first point where the field is largest.
 
-        The points are taken in runs of POINT_RUN, as by :meth:`at_points_culled`;
-        over a run of centre ``m`` and radius ``rho`` the field is at most
+        The points are taken in runs of POINT_RUN (:meth:`_runs`); over a run of centre ``m`` and radius ``rho`` the field is at most
         ``min_i sd_i(m) + rho``, so the runs are evaluated from the largest such
         bound down until a bound is below the best value found (by FP_SLACK's
         float32 allowance, far above float64 rounding): no later run can reach it.
