@@ -445,10 +445,11 @@ class BodySet:
     def argmax_points(self, points: np.ndarray) -> int:
         """``np.argmax`` of :meth:`at_points` (float64): the first point where the field is largest.
 
-        The points are taken in runs of POINT_RUN (:meth:`_runs`); over a run of centre ``m`` and radius ``rho`` the field is at most
-        ``min_i sd_i(m) + rho``, so the runs are evaluated from the largest such
-        bound down until a bound is below the best value found (by FP_SLACK's
-        float32 allowance, far above float64 rounding): no later run can reach it.
+        The points are taken in runs of POINT_RUN (:meth:`_runs`); over a run of
+        centre ``m`` and radius ``rho`` the field is at most ``min_i sd_i(m) + rho``,
+        so the runs are evaluated from the largest such bound down until a bound is
+        below the best value found (by FP_SLACK's float32 allowance, far above
+        float64 rounding): no later run can reach it.
         Each value is the one :meth:`at_points` gives (:meth:`_members`).
         """
         pts = np.asarray(points, np.float64)
