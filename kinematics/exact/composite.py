@@ -238,14 +238,19 @@ class Composite:
 
     def release(self, side: str, t: float) -> None:
         """Evaluate every held tile whose weights of ``side`` could lie at or below ``t``."""
+        self._evaluate("held", "tops", side, lambda tops: tops <= t)
+
+    def _evaluate(self, marks: str, values: str, side: str, chosen: Callable) -> None:
+        """In every box, evaluate the tiles ``lazy[marks]`` whose ``lazy[values][side]`` is
+        ``chosen`` (a mask of it), unmark them and renew the box's seeds."""
         for box in self.boxes:
             lazy = box["lazy"]
-            if lazy is None or not lazy["held"].any():
+            if lazy is None or not lazy[marks].any():
                 continue
-            need = lazy["held"] & (lazy["tops"][side] <= t)
+            need = lazy[marks] & chosen(lazy[values][side])
             if need.any():
                 lazy["tiles"].fill(box["f"], np.flatnonzero(need))
-                lazy["held"] &= ~need
+                lazy[marks] &= ~need
                 self._seed(box)
 
     def floor(self, side: str) -> float:
@@ -278,15 +283,7 @@ class Composite:
                      else t - 0.5 * H * math.sqrt(self.coarse.dim) - self.fp)
             if self.coarse_tiles.prepare(level):
                 self._seed_flat_c = np.flatnonzero(self.seeds_c & self._exterior)
-        for box in self.boxes:
-            lazy = box["lazy"]
-            if lazy is None:
-                continue
-            need = lazy["todo"] & (lazy["bounds"][side] >= t)
-            if need.any():
-                lazy["tiles"].fill(box["f"], np.flatnonzero(need))
-                lazy["todo"] &= ~need
-                self._seed(box)
+        self._evaluate("todo", "bounds", side, lambda bounds: bounds >= t)
 
     def _ready(self, weights: Weights, t: float) -> None:
         """Make ``weights`` exact at the level ``t``: evaluate the tiles it needs, rewrite them."""
