@@ -8,6 +8,8 @@
   same component numbers (the band graphs' vertices are numbered by them);
 * ``Tiling.tiles_of`` against each node's tile, and ``_Typed.tile_upper`` (the pocket
   suprema's neck bound) against the field at every node of each tile;
+* ``BodySet._members`` (all kept members in one pass) against each member's own
+  signed distance, bit for bit;
 * a tile's kernel for members known to lie outside (``Tiling.outside``: no inner term)
   against the formula written out, bit for bit, and each such claim against the terms at
   every node (float64);
@@ -30,7 +32,7 @@ from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics import geometry as geo
 from cagegrasp.kinematics.exact.composite import components
 from cagegrasp.kinematics.exact.core import _Typed
-from cagegrasp.kinematics.exact.distance import OUTSIDE_MARGIN, BodySet, Primitive, Tiling, hand_bodies
+from cagegrasp.kinematics.exact.distance import OUTSIDE_MARGIN, BodySet, Primitive, Tiling, cylinder, hand_bodies
 from cagegrasp.kinematics.exact.grid import cross, dilate, in_labels, label
 from cagegrasp.kinematics.hand_model import hand_model
 
@@ -165,20 +167,56 @@ def test_stacked_candidate_heights_on_casadi():
         assert np.allclose(g, ref, rtol=0, atol=1e-9)  # two backends: the same heights (mm)
 
 
-def _random_members(rng) -> BodySet:
-    """Boxes and cylinders at random poses (some rotations with rounding zeros) and a flat palm."""
+def _random_prims(rng, count: int, halves: tuple[float, float], spread: float) -> list[Primitive]:
+    """Boxes and cylinders at random poses, centres within ``spread`` mm of the origin; every
+    third axis-aligned with rounding zeros in its rotation (which signed_distance skips)."""
     prims = []
-    for i in range(10):
+    for i in range(count):
         q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-        if i % 3 == 0:  # axis-aligned, with rounding zeros that signed_distance skips
+        if i % 3 == 0:
             q = np.eye(3)[rng.permutation(3)] + rng.choice([0.0, 1e-13, -1e-13], (3, 3))
         kind = "box" if i % 2 else "cylinder"
-        half = rng.uniform(1.0, 8.0, 3)
+        half = rng.uniform(*halves, 3)
         if kind == "cylinder":
             half[1] = half[0]
-        prims.append(Primitive(kind, rng.uniform(-12.0, 12.0, 3), q, half))
+        prims.append(Primitive(kind, rng.uniform(-spread, spread, 3), q, half))
+    return prims
+
+
+def _random_members(rng) -> BodySet:
+    """Ten random members (:func:`_random_prims`) and a flat palm below them."""
+    prims = _random_prims(rng, 10, (1.0, 8.0), 12.0)
     prims.append(Primitive("cylinder", np.array([0.0, 0.0, -14.0]), np.eye(3), np.array([25.0, 25.0, 1.0])))
     return BodySet(tuple(prims))
+
+
+def test_members_in_one_pass_are_each_members_signed_distance():
+    """BodySet._members (all kept members at once) equals the minimum of each member's own
+    signed_distance, bit for bit, also with rotation entries that are rounding zeros."""
+    rng = np.random.default_rng(3)
+    prims = _random_prims(rng, 8, (2.0, 9.0), 10.0)
+    prims.append(cylinder([1.0, 2.0, -3.0], [0.0, 0.0, 1.0], 30.0, 1.5, "palm"))
+    body = BodySet(tuple(prims))
+    for dtype in (np.float32, np.float64):
+        for shape in ((7, 5, 9), (1, 12, 3), (24, 24, 24)):
+            axes = [rng.uniform(-20.0, 0.0) + rng.uniform(0.2, 1.5) * np.arange(n) for n in shape]
+            coords = [a.reshape([-1 if k == i else 1 for k in range(3)]) for i, a in enumerate(axes)]
+            for keep in (np.arange(len(prims)), np.sort(rng.choice(len(prims), 4, replace=False))):
+                want = np.min([prims[i].signed_distance(coords, dtype) for i in keep], axis=0)
+                got = body._members(keep, coords, dtype)
+                assert got.dtype == dtype and np.array_equal(got, want)
+                # at nodes given one by one (index arrays), as max_at_nodes asks
+                idx = np.nonzero(rng.random(shape) < 0.3)
+                pts = [a[i] for a, i in zip(axes, idx)]
+                assert np.array_equal(body._members(keep, pts, dtype), want[idx])
+    # a small grid by blocks: large blocks one member at a time, small ones all at once
+    hand = hand_bodies(load_design("maeda2012"), 0.0, 45.0, 20.0).soft
+    axes = [-40.0 + 0.3 * np.arange(30), 0.3 * np.arange(20), 30.0 + 0.3 * np.arange(27)]
+    pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+    for dtype in (np.float32, np.float64):
+        want = hand.at_points(pts, dtype).reshape(30, 20, 27)
+        assert np.array_equal(hand._evaluate_blocks(axes, dtype), want)
+
 
 
 def _terms(prim: Primitive, pts: np.ndarray) -> np.ndarray:

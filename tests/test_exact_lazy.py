@@ -239,44 +239,6 @@ def test_held_tiles_answer_as_whole_boxes(cage):
     assert lazy2.ceiling("upper") == math.inf
 
 
-def test_members_in_one_pass_are_each_members_signed_distance():
-    """BodySet._members (all kept members at once) equals the minimum of each member's own
-    signed_distance, bit for bit, also with rotation entries that are rounding zeros."""
-    from cagegrasp.kinematics.exact.distance import BodySet, Primitive, cylinder
-    rng = np.random.default_rng(3)
-    prims = []
-    for i in range(8):
-        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-        if i % 3 == 0:  # an axis-aligned rotation with rounding zeros (skipped by signed_distance)
-            q = np.eye(3)[rng.permutation(3)] + rng.choice([0.0, 1e-13, -1e-13], (3, 3))
-        kind = "box" if i % 2 else "cylinder"
-        half = rng.uniform(2.0, 9.0, 3)
-        if kind == "cylinder":
-            half[1] = half[0]
-        prims.append(Primitive(kind, rng.uniform(-10.0, 10.0, 3), q, half))
-    prims.append(cylinder([1.0, 2.0, -3.0], [0.0, 0.0, 1.0], 30.0, 1.5, "palm"))
-    body = BodySet(tuple(prims))
-    for dtype in (np.float32, np.float64):
-        for shape in ((7, 5, 9), (1, 12, 3), (24, 24, 24)):
-            axes = [rng.uniform(-20.0, 0.0) + rng.uniform(0.2, 1.5) * np.arange(n) for n in shape]
-            coords = [a.reshape([-1 if k == i else 1 for k in range(3)]) for i, a in enumerate(axes)]
-            for keep in (np.arange(len(prims)), np.sort(rng.choice(len(prims), 4, replace=False))):
-                want = np.min([prims[i].signed_distance(coords, dtype) for i in keep], axis=0)
-                got = body._members(keep, coords, dtype)
-                assert got.dtype == dtype and np.array_equal(got, want)
-                # at nodes given one by one (index arrays), as max_at_nodes asks
-                idx = np.nonzero(rng.random(shape) < 0.3)
-                pts = [a[i] for a, i in zip(axes, idx)]
-                assert np.array_equal(body._members(keep, pts, dtype), want[idx])
-    # a small grid by blocks: large blocks one member at a time, small ones all at once
-    hand = hand_bodies(load_design("maeda2012"), 0.0, 45.0, 20.0).soft
-    axes = [-40.0 + 0.3 * np.arange(30), 0.3 * np.arange(20), 30.0 + 0.3 * np.arange(27)]
-    pts = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
-    for dtype in (np.float32, np.float64):
-        want = hand.at_points(pts, dtype).reshape(30, 20, 27)
-        assert np.array_equal(hand._evaluate_blocks(axes, dtype), want)
-
-
 def test_argmax_points_is_the_first_largest_value():
     """BodySet.argmax_points equals np.argmax of the unculled pointwise field (ties: the first)."""
     bodies = hand_bodies(load_design("maeda2012"), 5.0, 40.0, 12.0)
