@@ -315,8 +315,8 @@ class BodySet:
         if math.prod(shape) * len(keep) <= MEMBERS_AT_ONCE:  # small: one call for all members
             return np.broadcast_to(self._members(keep, coords, dtype), shape)
         best = None
-        for idx in keep:
-            sd = self.primitives[idx].signed_distance(coords, dtype)
+        for idx in keep:  # a member outside every node of the block skips its inner term
+            sd = self.primitives[idx].signed_distance(coords, dtype, bool(at_mid[idx] - rad > OUTSIDE_MARGIN))
             best = sd if best is None else np.minimum(best, sd)
         return np.broadcast_to(best, shape)
 
