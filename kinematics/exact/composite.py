@@ -238,14 +238,19 @@ class Composite:
 
     def release(self, side: str, t: float) -> None:
         """Evaluate every held tile whose weights of ``side`` could lie at or below ``t``."""
+        self._evaluate("held", "tops", side, lambda tops: tops <= t)
+
+    def _evaluate(self, marks: str, values: str, side: str, chosen: Callable) -> None:
+        """In every box, evaluate the tiles ``lazy[marks]`` whose ``lazy[values][side]`` is
+        ``chosen`` (a mask of it), unmark them and renew the box's seeds."""
         for box in self.boxes:
             lazy = box["lazy"]
-            if lazy is None or not lazy["held"].any():
+            if lazy is None or not lazy[marks].any():
                 continue
-            need = lazy["held"] & (lazy["tops"][side] <= t)
+            need = lazy[marks] & chosen(lazy[values][side])
             if need.any():
                 lazy["tiles"].fill(box["f"], np.flatnonzero(need))
-                lazy["held"] &= ~need
+                lazy[marks] &= ~need
                 self._seed(box)
 
     def floor(self, side: str) -> float:
@@ -278,15 +283,7 @@ class Composite:
                      else t - 0.5 * H * math.sqrt(self.coarse.dim) - self.fp)
             if self.coarse_tiles.prepare(level):
                 self._seed_flat_c = np.flatnonzero(self.seeds_c & self._exterior)
-        for box in self.boxes:
-            lazy = box["lazy"]
-            if lazy is None:
-                continue
-            need = lazy["todo"] & (lazy["bounds"][side] >= t)
-            if need.any():
-                lazy["tiles"].fill(box["f"], np.flatnonzero(need))
-                lazy["todo"] &= ~need
-                self._seed(box)
+        self._evaluate("todo", "bounds", side, lambda bounds: bounds >= t)
 
     def _ready(self, weights: Weights, t: float) -> None:
         """Make ``weights`` exact at the level ``t``: evaluate the tiles it needs, rewrite them."""
@@ -694,9 +691,10 @@ class _Band:
     graph whose vertices are the components of ``A`` (always present, each
     connected at every such level) and the band vertices ``lo <= w < hi`` (present
     where ``w >= t``), with the edges of the composite graph between them. A
-    component of ``A`` is a seed if it holds one. :meth:`connected` answers
-    :meth:`Composite.connected` at every ``t`` in ``[lo, hi]`` exactly, at the
-    cost of the band's vertices and edges instead of every node of every grid.
+    component of ``A`` is a seed if it holds one. :meth:`bottleneck` answers
+    :meth:`Composite.connected` at every ``t`` in ``[lo, hi]`` exactly (connected iff
+    ``t`` is at most it) and :meth:`component` gives :meth:`Composite.component`, at
+    the cost of the band's vertices and edges instead of every node of every grid.
     """
 
     def __init__(self, comp: Composite, weights: Weights, lo: float, hi: float, labels=None):
@@ -762,18 +760,8 @@ class _Band:
         keep = active[self.rows] & active[self.cols]
         return active, components(self.n, self.rows[keep], self.cols[keep])
 
-    def connected(self, t: float) -> bool:
-        """:meth:`Composite.connected` at level ``t`` (``lo <= t <= hi``)."""
-        if self.anchor < 0:
-            return False
-        active, lab = self._components(t)
-        if not active[self.anchor]:
-            return False
-        seeds = self.seeds[active[self.seeds]]
-        return bool(np.any(lab[seeds] == lab[self.anchor]))
-
     def bottleneck(self) -> float:
-        """The anchor's bottleneck value on the band graph: :meth:`connected` holds iff ``t <= it``.
+        """The anchor's bottleneck value on the band graph: the anchor is connected at ``t`` iff ``t <= it``.
 
         For the levels ``lo <= t <= hi``. A path's level is the smallest value of its
         vertices (the components of ``A`` have none: they are always present), so

@@ -46,10 +46,15 @@ from cagegrasp.tolerances import FP_SLACK
 from cagegrasp.units import M_TO_MM, deg_to_rad
 
 BLOCK = 24  #: grid nodes per axis in one block of the evaluation of small grids
-POINT_RUN = 64  #: consecutive points culled together by :meth:`BodySet.at_points_culled`
+POINT_RUN = 64  #: consecutive points culled together by :meth:`BodySet.argmax_points`
 TILED_MIN = 20_000  #: grids of at least this many nodes are evaluated by tiles
 TILE = 8  #: grid nodes per axis in one tile of :meth:`BodySet.evaluate` (for culling)
 TILE_BATCH = 128  #: tiles evaluated in one call (bounds the temporaries: 65,536 nodes)
+#: A primitive at least this far (mm) from every node of a tile has a term above half of
+#: it at each node (the largest term is at least the distance over sqrt(3)), far above the
+#: float32 rounding of a term at coordinates up to a few hundred mm (1e-4 mm): the
+#: computed term is positive (``outside`` of :meth:`Primitive.signed_distance`).
+OUTSIDE_MARGIN = 4.0 * FP_SLACK["float32"]
 MAX_BLOCK = 12  #: grid nodes per axis of the blocks of :meth:`BodySet.max_at_nodes`
 MEMBERS_AT_ONCE = 32_768  #: member-nodes a block evaluates in one :meth:`BodySet._members` call (else one per member)
 ROTATION_ZERO = 1e-12  #: a rotation entry this small is skipped (< 1e-9 mm)  # tol-ok: a rounding zero
@@ -106,12 +111,19 @@ class Primitive:
         ends = [c + s * self.half[2] * R[:, 2] for s in (-1.0, 1.0)]
         return max(math.hypot(e[0], e[1]) for e in ends) + float(self.half[0])
 
-    def signed_distance(self, coords: Sequence[np.ndarray], dtype: type = np.float32) -> np.ndarray:
+    def signed_distance(self, coords: Sequence[np.ndarray], dtype: type = np.float32,
+                        outside: bool = False) -> np.ndarray:
         """Exact signed distance at broadcast coordinates ``coords`` (mm).
 
         The operations and their order are those of the formulas above; results
         are written in place wherever an operand already has the full broadcast
         shape (the values are the same, the temporaries fewer).
+
+        ``outside``: the caller knows that some computed term ``q_i`` is positive at
+        every node (the primitive lies farther than float32 rounding, see
+        :data:`OUTSIDE_MARGIN`). Then ``min(max_i q_i, 0) = 0`` and ``sqrt(s) + 0 =
+        sqrt(s)`` (``s >= 0``): the inner term is not computed, the values are the
+        same bit for bit.
         """
         d = [np.asarray(x, dtype) - dtype(c) for x, c in zip(coords, self.centre)]
         full = np.broadcast_shapes(*(x.shape for x in d))
@@ -136,6 +148,8 @@ class Primitive:
             pos = np.maximum(qi, dtype(0))
             pos *= pos
             out2 = pos if out2 is None else _add(out2, pos)
+        if outside:
+            return np.sqrt(out2, out=out2)
         inner = q[0]
         for qi in q[1:]:
             inner = _max(inner, qi)
@@ -301,8 +315,8 @@ class BodySet:
         if math.prod(shape) * len(keep) <= MEMBERS_AT_ONCE:  # small: one call for all members
             return np.broadcast_to(self._members(keep, coords, dtype), shape)
         best = None
-        for idx in keep:
-            sd = self.primitives[idx].signed_distance(coords, dtype)
+        for idx in keep:  # a member outside every node of the block skips its inner term
+            sd = self.primitives[idx].signed_distance(coords, dtype, bool(at_mid[idx] - rad > OUTSIDE_MARGIN))
             best = sd if best is None else np.minimum(best, sd)
         return np.broadcast_to(best, shape)
 
@@ -408,25 +422,6 @@ class BodySet:
                     best, where = m, at
         return best, where
 
-    def at_points_culled(self, points: np.ndarray, dtype: type = np.float64) -> np.ndarray:
-        """:meth:`at_points`, value for value, culled by runs of POINT_RUN consecutive points.
-
-        Each run's points lie within ``rho`` of its centre ``m`` (the farthest of them):
-        the culling test of :meth:`evaluate` on the run, then each primitive is
-        evaluated once on the points of the runs where it is kept.
-        """
-        pts = np.asarray(points, np.float64)
-        dtype = np.dtype(dtype).type
-        n = len(pts)
-        _, owner, keep, _ = self._runs(pts)
-        out = np.full(n, np.inf, dtype)
-        for i, prim in enumerate(self.primitives):
-            sel = np.flatnonzero(keep[owner, i])
-            if sel.size:
-                coords = [pts[sel, j] for j in range(3)]
-                out[sel] = np.minimum(out[sel], prim.signed_distance(coords, dtype))
-        return out
-
     def _runs(self, pts: np.ndarray):
         """Runs of POINT_RUN consecutive points: ``(starts, owner, keep, bound)``.
 
@@ -450,11 +445,11 @@ class BodySet:
     def argmax_points(self, points: np.ndarray) -> int:
         """``np.argmax`` of :meth:`at_points` (float64): the first point where the field is largest.
 
-        The points are taken in runs of POINT_RUN, as by :meth:`at_points_culled`;
-        over a run of centre ``m`` and radius ``rho`` the field is at most
-        ``min_i sd_i(m) + rho``, so the runs are evaluated from the largest such
-        bound down until a bound is below the best value found (by FP_SLACK's
-        float32 allowance, far above float64 rounding): no later run can reach it.
+        The points are taken in runs of POINT_RUN (:meth:`_runs`); over a run of
+        centre ``m`` and radius ``rho`` the field is at most ``min_i sd_i(m) + rho``,
+        so the runs are evaluated from the largest such bound down until a bound is
+        below the best value found (by FP_SLACK's float32 allowance, far above
+        float64 rounding): no later run can reach it.
         Each value is the one :meth:`at_points` gives (:meth:`_members`).
         """
         pts = np.asarray(points, np.float64)
@@ -518,6 +513,7 @@ class Tiling:
         d = body.distances_at_many(self.centres)
         least = d.min(axis=1, keepdims=True)
         self.keep = d - rad <= least + rad + 2.0 * FP_SLACK["float32"]
+        self.outside = d - rad > OUTSIDE_MARGIN  # (tiles, members): the member is outside at every node
         self.upper = (least + rad)[:, 0]
         self.lower = (d - rad).min(axis=1)  # every node of the tile has a field value at least this
 
@@ -545,17 +541,18 @@ class Tiling:
             out, place = np.full((len(which), *self.t), np.inf, self.dtype), None
         else:
             out[which], place = np.inf, which
-        keep = self.keep[which]
+        keep, outside = self.keep[which], self.outside[which]
         for i, prim in enumerate(self.body.primitives):
             at = np.flatnonzero(keep[:, i])
             for c0 in range(0, at.size, TILE_BATCH):
                 rows = at[c0:c0 + TILE_BATCH]
+                away = bool(outside[rows, i].all())
                 ti, tj, tk = np.unravel_index(which[rows], self.nb)
                 coords = [self.tiles[0][ti][:, :, None, None], self.tiles[1][tj][:, None, :, None],
                           self.tiles[2][tk][:, None, None, :]]
                 if place is not None:
                     rows = place[rows]
-                out[rows] = np.minimum(out[rows], prim.signed_distance(coords, self.dtype))
+                out[rows] = np.minimum(out[rows], prim.signed_distance(coords, self.dtype, away))
         return out
 
     def values(self, skip: np.ndarray | None = None) -> np.ndarray:
