@@ -31,7 +31,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from speed_unit import unit as speed_unit  # noqa: E402  (the benchmarks' shared speed unit)
 
 MIB = 1024.0 * 1024.0
+#: The baseline's memory budget (bytes). Its plain grid at 0.25 mm needs about 2.4 GiB, above
+#: the check's 2 GiB default, which would refuse it (InputError); the refined method keeps
+#: the default.
+FULL_MAX_MEMORY = 4.0 * 1024 ** 3
 
+
+
+def _budget(method: str) -> float | None:
+    return FULL_MAX_MEMORY if method == "full" else None
 
 
 def _cases():
@@ -39,9 +47,11 @@ def _cases():
     planar = equilateral(168.0, 198.0, 600.0)
     return [
         ("3-D maeda2012 (0, 30) at 0.25 mm",
-         lambda method: exact_grasp_range(hand, 0.0, 30.0, tolerance=0.25, method=method)),
+         lambda method: exact_grasp_range(hand, 0.0, 30.0, tolerance=0.25, method=method,
+                                          max_memory=_budget(method))),
         ("2-D Section III-B at 0.1 mm",
-         lambda method: exact_grasp_range_2d(planar, tolerance=0.1, method=method)),
+         lambda method: exact_grasp_range_2d(planar, tolerance=0.1, method=method,
+                                             max_memory=_budget(method))),
     ]
 
 
