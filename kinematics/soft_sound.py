@@ -168,12 +168,13 @@ def _pair_distances(a: np.ndarray, b: np.ndarray, poses: np.ndarray, n: int,
     """``diff(z) -> (d_a(z), d_b(z))``: the distances of two bodies per crossing (mm).
 
     Crossing ``m`` is at pose ``poses[m]`` between bodies ``a[m]`` and ``b[m]``
-    (indices into :data:`AXIS_BODIES`); ``z`` holds one height per crossing. The
-    same numbers as ``np.stack(axis_distances(z, parts at poses, NP))[a, m]`` (and
-    ``[b, m]``), by :func:`axis_distances` itself, for these two bodies only: each
-    crossing's parts are gathered once (the regula falsi evaluates them at twelve
-    heights) into one rectangle and one disc of arrays, and the bodies of each kind
-    (palm, soft rectangle, knuckle) are computed together.
+    (indices into :data:`AXIS_BODIES`); ``z`` holds one height per crossing, never
+    negative. The same numbers as ``np.stack(axis_distances(z, parts at poses, NP))[a, m]``
+    (and ``[b, m]``), for these two bodies only, by the in-place operations of
+    :func:`_body_rows` (those of :func:`axis_distances` for ``z >= 0``): each crossing's
+    parts are gathered once (the regula falsi evaluates them at twelve heights) into one
+    rectangle and one disc of arrays, the rectangles' ``r = 0`` terms computed once, and
+    the bodies of each kind (palm, soft rectangle, knuckle) are computed together.
     """
     m = a.size
     body = np.concatenate([a, b])
@@ -182,19 +183,28 @@ def _pair_distances(a: np.ndarray, b: np.ndarray, poses: np.ndarray, n: int,
     palm = np.flatnonzero(body == 0)
     rect = np.flatnonzero((body >= 1) & (body <= n_soft))
     disc = np.flatnonzero(body > n_soft)
+    palm_z, rect_z, disc_z = palm % m, rect % m, disc % m   # their heights' entries of ``z``
 
     def gather(parts, which, idx, fields):  # field arrays of the parts ``which`` at poses ``idx``
         return [stack_rows([getattr(p, f) for p in parts], n)[which, idx] for f in fields]
 
-    rc = Rect(*gather(soft, body[rect] - 1, pose[rect], ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht")))
-    dc = Disc(*gather(knuckles, body[disc] - 1 - n_soft, pose[disc], ("cr", "cz", "radius")))
+    cr, cz, ar, az, nr, nz, hs, ht = gather(soft, body[rect] - 1, pose[rect],
+                                            ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht"))
+    c_s, c_t = (0.0 - cr) * ar, (0.0 - cr) * nr
+    kr, kz, rad = gather(knuckles, body[disc] - 1 - n_soft, pose[disc], ("cr", "cz", "radius"))
+    kr2 = kr ** 2
 
     def diff(z):
-        z2 = np.concatenate([z, z])
         out = np.empty(2 * m)
-        out[palm] = z2[palm]
-        out[rect] = axis_distances(z2[rect], (rc,), (), NP)[1]
-        out[disc] = axis_distances(z2[disc], (), (dc,), NP)[1]
+        out[palm] = z[palm_z]
+        out[rect] = axis_rect_distance(z[rect_z], cz, az, nz, hs, ht, c_s, c_t)
+        t = z[disc_z]
+        t -= kz
+        t *= t
+        t += kr2
+        np.sqrt(t, out=t)
+        t -= rad
+        out[disc] = t
         return out[:m], out[m:]
 
     return diff
@@ -254,8 +264,9 @@ def axis_certificate(h_open: ArrayLike, soft: Sequence[Rect], knuckles: Sequence
             mid = lo - np.clip(t, -1.0, 0.0) * (hi - lo)
             da, db = diff(mid)
             f_m = da - db
-            better = np.abs(f_m) < f_best
-            z_best, f_best = np.where(better, mid, z_best), np.where(better, np.abs(f_m), f_best)
+            af = np.abs(f_m)
+            better = af < f_best
+            z_best, f_best = np.where(better, mid, z_best), np.where(better, af, f_best)
             left = f_m * f_lo > 0.0  # same side as lo: the root is in [mid, hi]
             f_hi = np.where(left, 0.5 * f_hi, f_m)
             f_lo = np.where(left, f_m, 0.5 * f_lo)
