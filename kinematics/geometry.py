@@ -36,8 +36,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Sequence
 
 import casadi as ca
+import numpy as np
 
-from cagegrasp.kinematics.backend import BIG, CA, NP  # noqa: F401  (NP: re-exported)
+from cagegrasp.kinematics.backend import BIG, CA, NP, stack_rows  # noqa: F401  (NP: re-exported)
 from cagegrasp.tolerances import DISC_EPS_MM2, SECTION_EPS, TIE_TOL  # noqa: F401  (TIE_TOL: re-exported)
 
 if TYPE_CHECKING:
@@ -133,6 +134,39 @@ def rect_r_lo(rect: Rect, h: Value, ops: Ops) -> Value:
     return out
 
 
+#: per rectangle, the corner that ends each of its edges (:meth:`Rect.edges`' order)
+_EDGE_END = (1, 2, 3, 0)
+
+
+def rects_r_lo(rects: Sequence[Rect], h: Value) -> list:
+    """``[rect_r_lo(rc, h, NP) for rc in rects]`` on the numpy path, the same numbers.
+
+    :func:`_edge_r_at` is evaluated once on every rectangle's edges stacked on a leading
+    axis (elementwise, so each edge's values are those of its own call), then each
+    rectangle's four are reduced in :func:`rect_r_lo`'s order (``fmin`` from ``BIG``,
+    edge by edge): a fixed number of numpy operations whatever the number of rectangles.
+    Where the corners are not all arrays of one length (numbers, other shapes) it is
+    :func:`rect_r_lo` itself.
+    """
+    ends = [v for rc in rects for c in rc.corners() for v in c]
+    if not ends or any(not isinstance(v, np.ndarray) or v.ndim != 1 or v.shape != ends[0].shape
+                       for v in ends):
+        return [rect_r_lo(rc, h, NP) for rc in rects]
+    h = np.asarray(h, dtype=float)
+    k, n = 4 * len(rects), ends[0].shape[0]
+    rz = stack_rows(ends, n).reshape((k, 2) + (1,) * max(h.ndim - 1, 0) + (n,))
+    r0, z0 = rz[:, 0], rz[:, 1]
+    nxt = [4 * (i // 4) + _EDGE_END[i % 4] for i in range(k)]
+    v = _edge_r_at(((r0, z0), (r0[nxt], z0[nxt])), h, NP)
+    out = []
+    for i in range(0, k, 4):
+        lo = BIG
+        for e in range(i, i + 4):
+            lo = np.minimum(lo, v[e])
+        out.append(lo)
+    return out
+
+
 def rect_r_hi(rect: Rect, h: Value, ops: Ops) -> Value:
     """Outermost ``r`` of the rectangle's section by ``z = h``; -BIG if not cut."""
     out = -BIG
@@ -154,11 +188,18 @@ def disc_r_hi(disc: Disc, h: Value, ops: Ops) -> Value:
     return ops.where(d2 >= -DISC_EPS_MM2, disc.cr + ops.sqrt(d2), -BIG)
 
 
-def r_in(h: Value, rects: Sequence[Rect], discs: Sequence[Disc], ops: Ops) -> Value:
-    """``r_in(h)``: the innermost ``r`` of the union's section at height ``h`` (mm)."""
+def r_in(h: Value, rects: Sequence[Rect], discs: Sequence[Disc], ops: Ops,
+         los: Sequence[Value] | None = None) -> Value:
+    """``r_in(h)``: the innermost ``r`` of the union's section at height ``h`` (mm).
+
+    ``los``: the rectangles' ``rect_r_lo`` at ``h`` if the caller has them; numpy computes
+    them by :func:`rects_r_lo` (the same numbers).
+    """
+    if los is None:
+        los = rects_r_lo(rects, h) if ops is NP else [rect_r_lo(rc, h, ops) for rc in rects]
     out = BIG
-    for rc in rects:
-        out = ops.fmin(out, rect_r_lo(rc, h, ops))
+    for lo in los:
+        out = ops.fmin(out, lo)
     for dc in discs:
         out = ops.fmin(out, disc_r_lo(dc, h, ops))
     return out
@@ -256,8 +297,19 @@ def _stacked(columns: Sequence[Sequence], ops: Ops) -> list:
     its own computation would give.
     """
     n = len(columns[0])
-    block = ops.stack([v for col in columns for v in col])
+    block = _stack([v for col in columns for v in col], ops)
     return [block[i * n:(i + 1) * n] for i in range(len(columns))]
+
+
+def _stack(items: Sequence, ops: Ops):
+    """``ops.stack(items)``; on numpy, where every item is an array of one length, by
+    :func:`~cagegrasp.kinematics.backend.stack_rows` (the same array, fewer operations)."""
+    if ops is NP and items:
+        first = items[0]
+        if (isinstance(first, np.ndarray) and first.ndim == 1
+                and all(isinstance(v, np.ndarray) and v.shape == first.shape for v in items)):
+            return stack_rows(items, first.shape[0])
+    return ops.stack(items)
 
 
 def _rows(stacked, n: int) -> list:
@@ -296,9 +348,11 @@ def tip_opening(link2: Rect, ops: Ops) -> tuple[Value, Value]:
     return best_r, best_z
 
 
-def gap(h: Value, rects: Sequence[Rect], discs: Sequence[Disc], width: Value, ops: Ops) -> Value:
-    """``gap(h) = sqrt(3) r_in(h) - width/2`` (mm): distance between adjacent sections."""
-    return SQRT3 * r_in(h, rects, discs, ops) - 0.5 * width
+def gap(h: Value, rects: Sequence[Rect], discs: Sequence[Disc], width: Value, ops: Ops,
+        los: Sequence[Value] | None = None) -> Value:
+    """``gap(h) = sqrt(3) r_in(h) - width/2`` (mm): distance between adjacent sections
+    (``los``: as :func:`r_in`)."""
+    return SQRT3 * r_in(h, rects, discs, ops, los) - 0.5 * width
 
 
 def min_inner_radius(rects: Sequence[Rect], discs: Sequence[Disc], ops: Ops) -> Value:
@@ -337,11 +391,14 @@ def soft_room_at(h: Value, soft: Sequence[Rect], ops: Ops,
     of the soft sections; ``D = sqrt(3) rho(h)`` and ``a = rho(h) - r_lo(h)`` of
     the link that bounds it (the truncated section near an end cap gives the
     smaller ``a`` automatically). BIG where no soft part is cut. ``los``: the
-    sections' ``r_lo`` if the caller already has them (the fast path).
+    sections' ``r_lo`` if the caller already has them (the fast path); numpy computes them
+    by :func:`rects_r_lo` (the same numbers).
     """
+    if los is None:
+        los = rects_r_lo(soft, h) if ops is NP else [rect_r_lo(rc, h, ops) for rc in soft]
     room, D, a = BIG, BIG, 0.0 * h
     for k, rc in enumerate(soft):
-        lo = rect_r_lo(rc, h, ops) if los is None else los[k]
+        lo = los[k]
         rho = rc.axis_r_at(h, ops)
         take = lo < room
         D = ops.where(take, SQRT3 * rho, D)
@@ -386,10 +443,14 @@ def quantities(rigid: Sequence[Rect], knuckles: Sequence[Disc], soft: Sequence[R
     """
     r_tip, h_open = tip_opening(rigid[2], ops)
     rigid_h = rigid_candidate_heights(rigid, knuckles, h_open, ops)
-    H = ops.stack(rigid_h + soft_candidate_heights(soft, ops))
-    g = ops.where(_in_interval(H, h_open, ops), gap(H, rigid, knuckles, width, ops), -BIG)
+    H = _stack(rigid_h + soft_candidate_heights(soft, ops), ops)
+    rigid_lo = soft_lo = None
+    if ops is NP:  # every rectangle's r_lo at the candidates in one evaluation
+        los = rects_r_lo(list(rigid) + list(soft), H)
+        rigid_lo, soft_lo = los[:len(rigid)], los[len(rigid):]
+    g = ops.where(_in_interval(H, h_open, ops), gap(H, rigid, knuckles, width, ops, rigid_lo), -BIG)
     L = ops.max0(g[:len(rigid_h)])  # the rigid candidates come first
-    room, _, _ = soft_room_at(H, soft, ops)
+    room, _, _ = soft_room_at(H, soft, ops, soft_lo)
     score = ops.where(g >= L - TIE_TOL, room, -BIG)
     best_room = ops.max0(score)
     h_star = ops.min0(ops.where(score >= best_room - TIE_TOL, H, BIG))

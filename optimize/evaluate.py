@@ -159,7 +159,7 @@ def _peak_room(mask: np.ndarray, r_side: np.ndarray, r_max: np.ndarray, zmat: np
         if not tied.any():
             continue
         h = np.zeros(n) if p == "B" else zmat[i]
-        los = [geo.rect_r_lo(rc, h, geo.NP) for rc in soft]
+        los = geo.rects_r_lo(soft, h)
         room, Dp, ap = geo.soft_room_at(h, soft, geo.NP, los)
         take = tied & ((room > best_room + geo.TIE_TOL)
                        | ((np.abs(room - best_room) <= geo.TIE_TOL) & (h < h_star)))
