@@ -78,11 +78,26 @@ class Rect:
         return self.corners_
 
     def _corners(self) -> list[tuple[Any, Any]]:
+        if all(isinstance(v, (np.ndarray, float)) for v in (self.cr, self.cz, self.ar, self.az,
+                                                             self.nr, self.nz, self.hs, self.ht)):
+            return self._numeric_corners()
         out = []
         for ss, tt in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
             out.append((self.cr + ss * self.hs * self.ar + tt * self.ht * self.nr,
                         self.cz + ss * self.hs * self.az + tt * self.ht * self.nz))
         return out
+
+    def _numeric_corners(self) -> list[tuple[Any, Any]]:
+        """:meth:`_corners` on numbers and numpy arrays, the same values bit for bit, in 16
+        operations instead of 48: ``(s hs) a_r = s (hs a_r)`` exactly for ``s = +-1`` (a
+        sign change is exact) and ``x + (-y)`` is ``x - y``, so each coordinate
+        ``(c + (s hs) a) + (t ht) n`` is ``(c +- hs a) +- ht n`` from the two products."""
+        sa_r, sa_z = self.hs * self.ar, self.hs * self.az
+        tn_r, tn_z = self.ht * self.nr, self.ht * self.nz
+        lo_r, hi_r = self.cr - sa_r, self.cr + sa_r
+        lo_z, hi_z = self.cz - sa_z, self.cz + sa_z
+        return [(lo_r - tn_r, lo_z - tn_z), (hi_r - tn_r, hi_z - tn_z),
+                (hi_r + tn_r, hi_z + tn_z), (lo_r + tn_r, lo_z + tn_z)]
 
     def edges(self) -> list[tuple[tuple[Any, Any], tuple[Any, Any]]]:
         """The four edges: inner face, top (``s = +hs``), outer face, bottom."""

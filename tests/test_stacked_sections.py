@@ -86,3 +86,36 @@ def test_stack_equals_np_stack(name):
     assert _bits(geo._stack(items, NP)) == _bits(NP.stack(items))
     mixed = items[:3] + [1.5]   # a number among the arrays: NP.stack's broadcast
     assert _bits(geo._stack(mixed, NP)) == _bits(NP.stack(mixed))
+
+
+def _plain_corners(rc):
+    """The corners as the backend-neutral form writes them: ``c + (s hs) a + (t ht) n``."""
+    return [(rc.cr + ss * rc.hs * rc.ar + tt * rc.ht * rc.nr, rc.cz + ss * rc.hs * rc.az + tt * rc.ht * rc.nz)
+            for ss, tt in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+
+
+def test_numeric_corners_equal_the_plain_form():
+    rng = np.random.default_rng(12)
+    n = 200
+    f = [rng.uniform(-80.0, 80.0, n) for _ in range(8)]
+    f[2][:5] = 0.0          # zero and negative-zero products and sums
+    f[3][5:10] = -0.0
+    f[6][10:15] = 0.0
+    f[0][15:20] = -0.0
+    f[7] = 4.25             # a number among the arrays (the design's half thickness)
+    rc = geo.Rect(*f)
+    for (r, z), (pr, pz) in zip(rc.corners(), _plain_corners(rc)):
+        assert _bits(r) == _bits(pr) and _bits(z) == _bits(pz)
+    # by hand: an upright rectangle (a = (0, 1), n = (1, 0)) centred at (10, 20), hs 5, ht 2
+    up = geo.Rect(10.0, 20.0, 0.0, 1.0, 1.0, 0.0, 5.0, 2.0)
+    assert [(float(r), float(z)) for r, z in up.corners()] == [(8.0, 15.0), (8.0, 25.0), (12.0, 25.0), (12.0, 15.0)]
+
+
+def test_symbolic_corners_keep_the_plain_form():
+    import casadi as ca
+
+    x = ca.SX.sym("x", 8)
+    rc = geo.Rect(*[x[i] for i in range(8)])
+    fn = ca.Function("c", [x], [ca.vertcat(*[v for c in rc.corners() for v in c])])
+    ref = ca.Function("p", [x], [ca.vertcat(*[v for c in _plain_corners(rc) for v in c])])
+    assert str(fn.call([x])[0]) == str(ref.call([x])[0])
