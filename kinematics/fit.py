@@ -147,7 +147,8 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
     disc = _stacked(knuckles, ("cr", "cz", "radius"), n)
     cols = np.arange(n)
     zs = np.linspace(0.0, 1.0, samples)[:, None] * h_open[None, :]
-    f = _clearance(rect, disc)(zs)
+    sampled = _clearance(rect, disc)
+    f = sampled(zs)
     best, best_z = f.max(axis=0), zs[f.argmax(axis=0), cols]
     pad = np.full((1, n), -np.inf)
     padded = np.vstack([pad, f, pad])
@@ -161,6 +162,8 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
     # (``take`` below is False at every level), so it is not evaluated (-inf stands for it).
     reach = step * sum((2.0 / (points - 1)) ** i for i in range(levels))
     live = np.flatnonzero((f[order, cols[None, :]] + (reach + LIPSCHITZ_SLACK) >= best).ravel())
+    if kk and live.size == n and (n == 0 or live[-1] == n - 1):   # the first brackets only
+        return _refine_first(best, best_z, order[0] * step, step, h_open, sampled, points, levels, shape)
     pose = np.tile(cols, kk)[live]                      # the pose of each live bracket
     clearance = _clearance({k: np.take(a, pose, axis=2) for k, a in rect.items()},   # (C-ordered;
                            {k: np.take(a, pose, axis=2) for k, a in disc.items()})   # a[:, :, pose] is not)
@@ -178,5 +181,24 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
         for j in range(kk):  # brackets in order of their samples: the first wins ties
             take = fk2[j] > best
             best, best_z = np.where(take, fk2[j], best), np.where(take, c2[j], best_z)
+        half = half * 2.0 / (points - 1)
+    return best.reshape(shape), best_z.reshape(shape)
+
+
+def _refine_first(best, best_z, centre, half, top, clearance, points: int, levels: int, shape):
+    """:func:`fit_radius_numeric`'s refinement when only each pose's first bracket is live
+    (every other one skipped, as at most small calls): the same levels on the poses' own
+    parts (``clearance``, the samples' own: gathering every pose in order would copy
+    them), and the same updates of ``best`` (a skipped bracket's ``-inf`` never beats it),
+    so the same numbers."""
+    idx = np.arange(centre.size)
+    v = np.linspace(-1.0, 1.0, points)
+    for _ in range(levels):
+        z = np.clip(centre[None, :] + v[:, None] * half[None, :], 0.0, top[None, :])
+        fz = clearance(z)
+        k = fz.argmax(axis=0)
+        centre, fk = z[k, idx], fz[k, idx]
+        take = fk > best
+        best, best_z = np.where(take, fk, best), np.where(take, centre, best_z)
         half = half * 2.0 / (points - 1)
     return best.reshape(shape), best_z.reshape(shape)
