@@ -187,7 +187,7 @@ def numeric_parts(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike) -> N
     fn, dv = features_function(design), design_vector(design)
     if q1.size > 16:  # a grid repeats each pose once per foam level: evaluate each pose once
         uq, inv = _unique_poses(q1, q2)
-        vals = _evaluate_map(_mapped(fn, uq.shape[1]), deg_to_rad(uq), dv)[:, inv.ravel()]
+        vals = _evaluate_blocks(fn, deg_to_rad(uq), dv)[:, inv.ravel()]
     else:
         vals = _evaluate_map(_mapped(fn, q1.size), deg_to_rad(np.vstack([q1, q2])), dv)
     ht = design.half_thickness
@@ -231,6 +231,36 @@ def _evaluate_map(fmap: ca.Function, q: np.ndarray, dv: np.ndarray) -> np.ndarra
     buf.set_res(0, memoryview(out))
     run()
     return out.T
+
+
+#: Poses per evaluation of a large batch (:func:`_evaluate_blocks`)
+MAP_BLOCK = 128
+
+
+def _evaluate_blocks(fn: ca.Function, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
+    """:func:`_evaluate_map` of ``fn.map(n)`` for many poses ``q`` ``(2, n)``, by blocks of
+    :data:`MAP_BLOCK` through one map per structure (:func:`_block_map`; the last block
+    padded with copies of its last pose, dropped after): the same numbers (each column
+    is ``fn`` evaluated alone, whatever the map's size), without building a map of the
+    batch's own size (about 0.3 ms for a grid's 221 poses, 0.75 ms for 324, every cold
+    call, as its size is the design's)."""
+    n = q.shape[1]
+    fmap = _block_map(fn)
+    out = np.empty((fmap.size1_out(0), n))
+    for lo in range(0, n, MAP_BLOCK):
+        blk = q[:, lo:lo + MAP_BLOCK]
+        k = blk.shape[1]
+        if k < MAP_BLOCK:
+            blk = np.hstack([blk, np.repeat(blk[:, -1:], MAP_BLOCK - k, axis=1)])
+        out[:, lo:lo + k] = _evaluate_map(fmap, blk, dv)[:, :k]
+    return out
+
+
+@functools.lru_cache(maxsize=8)
+def _block_map(fn: ca.Function) -> ca.Function:
+    """``fn.map(MAP_BLOCK)``, kept per features function (per hand structure: it does not
+    depend on a design's joint limits, unlike a map of a grid's own size)."""
+    return fn.map(MAP_BLOCK)
 
 
 @functools.lru_cache(maxsize=64)

@@ -107,6 +107,31 @@ def test_planar_infeasible_and_bad_input():
         optimize_planar(10.0, radius=10.0, foam_bounds=(5.0, 1.0))
 
 
+def test_block_evaluation_equals_one_map():
+    """``pieces._evaluate_blocks`` (a large batch through one map of ``MAP_BLOCK`` poses,
+    the last block padded) against a map of the batch's own size, bit for bit, at sizes
+    around the block; and the map's points against the Pinocchio model's (the named
+    point ``T2top`` is link 2's inner top corner, to 1e-9 mm)."""
+    from cagegrasp.kinematics.hand_model import hand_model
+    from cagegrasp.kinematics.parametric import design_vector
+    from cagegrasp.optimize.pieces import MAP_BLOCK, _evaluate_blocks, _evaluate_map, features_function
+    from cagegrasp.units import deg_to_rad
+
+    d = load_design("compact_gripper")
+    fn, dv = features_function(d), design_vector(d)
+    rng = np.random.default_rng(6)
+    for n in (1, MAP_BLOCK - 1, MAP_BLOCK, MAP_BLOCK + 1, 2 * MAP_BLOCK + 45):
+        q = np.vstack([rng.uniform(*d.q1_limits, n), rng.uniform(*d.q2_limits, n)])
+        got = _evaluate_blocks(fn, deg_to_rad(q), dv)
+        want = _evaluate_map(fn.map(n), deg_to_rad(q), dv)
+        assert got.shape == want.shape and got.tobytes() == want.tobytes()
+    q = np.vstack([rng.uniform(*d.q1_limits, 40), rng.uniform(*d.q2_limits, 40)])
+    npp = numeric_parts(d, q[0], q[1])   # more than 16 poses: the blocks
+    link2 = hand_model(d).parts(deg_to_rad(q[0]), deg_to_rad(q[1])).rigid[2]
+    c = link2.corners()[1]   # (s, t) = (+, -): the inner face's top corner
+    assert np.allclose(npp.pts["T2top"][0], c[0], atol=1e-9) and np.allclose(npp.pts["T2top"][1], c[1], atol=1e-9)
+
+
 def test_unique_poses_equal_the_axis_form():
     """``pieces._unique_poses`` (pairs sorted as complex numbers) against
     ``np.unique(..., axis=1)``: grid-like repeated poses, zeros of both signs, NaN."""
