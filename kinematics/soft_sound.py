@@ -210,6 +210,58 @@ def _pair_distances(a: np.ndarray, b: np.ndarray, poses: np.ndarray, n: int,
     return diff
 
 
+#: Crossings below which the regula falsi never compacts its set (:func:`_locate_crossings`:
+#: gathering the parts again costs more than the steps it saves on a few crossings).
+COMPACT_MIN = 64
+
+
+def _locate_crossings(lo: np.ndarray, hi: np.ndarray, diff, pair) -> np.ndarray:
+    """The best height of each crossing bracketed by ``[lo, hi]``: regula falsi, Illinois
+    variant (:data:`CROSSING_STEPS`; the bracket is kept), on ``diff`` (the crossings'
+    :func:`_pair_distances`); ``pair(sel)`` is that of the crossings ``sel``.
+
+    Each crossing keeps the evaluated height of smallest ``|d_a - d_b|`` (the first one
+    on ties). One that has reached ``|d_a - d_b| = 0`` can never improve (no value is
+    below 0): its height is final, so it is dropped from the later steps, all at once
+    when none is left, and from a set of :data:`COMPACT_MIN` or more when at most half of
+    it is still improving (its parts gathered again by ``pair``). The others take the
+    same steps as before, so every height is the same.
+    """
+    da, db = diff(lo)
+    f_lo = da - db               # d_a - d_b at lo (a the nearer: <= 0)
+    da, db = diff(hi)
+    f_hi = da - db
+    z_best = np.where(np.abs(f_lo) <= np.abs(f_hi), lo, hi)
+    f_best = np.minimum(np.abs(f_lo), np.abs(f_hi))
+    z_out, act = z_best.copy(), np.arange(lo.size)
+    for _ in range(CROSSING_STEPS):
+        live = f_best != 0.0     # (NaN stays)
+        if not live.all():
+            k = int(np.count_nonzero(live))
+            if k == 0:
+                break
+            if act.size >= COMPACT_MIN and 2 * k <= act.size:
+                z_out[act] = z_best
+                keep = np.flatnonzero(live)
+                act = act[keep]
+                lo, hi, f_lo, f_hi, z_best, f_best = (v[keep] for v in (lo, hi, f_lo, f_hi, z_best, f_best))
+                diff = pair(act)
+        den = f_hi - f_lo
+        t = np.where(np.abs(den) > FALSI_DEN_EPS, f_lo / np.where(den == 0.0, 1.0, den), -0.5)
+        mid = lo - np.clip(t, -1.0, 0.0) * (hi - lo)
+        da, db = diff(mid)
+        f_m = da - db
+        af = np.abs(f_m)
+        better = af < f_best
+        z_best, f_best = np.where(better, mid, z_best), np.where(better, af, f_best)
+        left = f_m * f_lo > 0.0  # same side as lo: the root is in [mid, hi]
+        f_hi = np.where(left, 0.5 * f_hi, f_m)
+        f_lo = np.where(left, f_m, 0.5 * f_lo)
+        lo, hi = np.where(left, mid, lo), np.where(left, hi, mid)
+    z_out[act] = z_best
+    return z_out
+
+
 @dataclass(frozen=True)
 class AxisCertificate:
     """``S_axis`` at many poses (mm) with the chains that prove it (:func:`axis_certificate`).
@@ -252,25 +304,8 @@ def axis_certificate(h_open: ArrayLike, soft: Sequence[Rect], knuckles: Sequence
         a, b = lab[si, sj], lab[si + 1, sj]
         lo, hi = zs[si, sj], zs[si + 1, sj]
         diff = _pair_distances(a, b, sj, n, soft, knuckles)
-        da, db = diff(lo)
-        f_lo = da - db               # d_a - d_b at lo (a the nearer: <= 0)
-        da, db = diff(hi)
-        f_hi = da - db
-        z_best = np.where(np.abs(f_lo) <= np.abs(f_hi), lo, hi)
-        f_best = np.minimum(np.abs(f_lo), np.abs(f_hi))
-        for _ in range(CROSSING_STEPS):  # regula falsi, Illinois variant: the bracket is kept
-            den = f_hi - f_lo
-            t = np.where(np.abs(den) > FALSI_DEN_EPS, f_lo / np.where(den == 0.0, 1.0, den), -0.5)
-            mid = lo - np.clip(t, -1.0, 0.0) * (hi - lo)
-            da, db = diff(mid)
-            f_m = da - db
-            af = np.abs(f_m)
-            better = af < f_best
-            z_best, f_best = np.where(better, mid, z_best), np.where(better, af, f_best)
-            left = f_m * f_lo > 0.0  # same side as lo: the root is in [mid, hi]
-            f_hi = np.where(left, 0.5 * f_hi, f_m)
-            f_lo = np.where(left, f_m, 0.5 * f_lo)
-            lo, hi = np.where(left, mid, lo), np.where(left, hi, mid)
+        z_best = _locate_crossings(lo, hi, diff, lambda sel: _pair_distances(a[sel], b[sel], sj[sel], n,
+                                                                               soft, knuckles))
         # any height serves the certificate (both bodies within X there): the best estimate
         da, db = diff(z_best)
         cross = np.maximum(da, db)

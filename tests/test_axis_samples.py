@@ -105,3 +105,59 @@ def test_fit_samples_equal_fit_clearance(name):
     plain = fit_clearance(zs, eff, parts.knuckles, NP)
     assert np.array_equal(R, plain.max(axis=0))
     assert np.array_equal(z, zs[plain.argmax(axis=0), np.arange(n)])
+
+
+def _plain_falsi(lo, hi, diff):
+    """The crossings' regula falsi with every crossing kept for every step (the form
+    before crossings at ``|d_a - d_b| = 0`` were dropped)."""
+    from cagegrasp.kinematics.soft_sound import CROSSING_STEPS
+    from cagegrasp.tolerances import FALSI_DEN_EPS
+
+    da, db = diff(lo)
+    f_lo = da - db
+    da, db = diff(hi)
+    f_hi = da - db
+    z_best = np.where(np.abs(f_lo) <= np.abs(f_hi), lo, hi)
+    f_best = np.minimum(np.abs(f_lo), np.abs(f_hi))
+    for _ in range(CROSSING_STEPS):
+        den = f_hi - f_lo
+        t = np.where(np.abs(den) > FALSI_DEN_EPS, f_lo / np.where(den == 0.0, 1.0, den), -0.5)
+        mid = lo - np.clip(t, -1.0, 0.0) * (hi - lo)
+        da, db = diff(mid)
+        f_m = da - db
+        better = np.abs(f_m) < f_best
+        z_best, f_best = np.where(better, mid, z_best), np.where(better, np.abs(f_m), f_best)
+        left = f_m * f_lo > 0.0
+        f_hi = np.where(left, 0.5 * f_hi, f_m)
+        f_lo = np.where(left, f_m, 0.5 * f_lo)
+        lo, hi = np.where(left, mid, lo), np.where(left, hi, mid)
+    return z_best, f_best
+
+
+@pytest.mark.parametrize("name, n", [("maeda2012", 1), ("maeda2012", 300), ("compact_gripper", 2),
+                                     ("compact_gripper", 300)])
+def test_crossings_dropped_at_zero_keep_every_height(name, n):
+    """``_locate_crossings`` drops a crossing once ``|d_a - d_b|`` is 0 (all at once, or by
+    compacting a large set): every height must be the plain loop's, bit for bit, and at
+    each crossing the two bodies' distances agree to the plain loop's residual."""
+    from cagegrasp.kinematics.soft_sound import COMPACT_MIN, _locate_crossings
+
+    d, rng, parts = _random_parts(name, 10, n)
+    soft = parts.soft(d.half_thickness + rng.uniform(*d.foam_bounds, n))
+    h = rng.uniform(40.0, 150.0, n)
+    zs = np.linspace(0.0, 1.0, 65)[:, None] * h[None, :]
+    lab, _ = _envelope(zs, soft, parts.knuckles)
+    si, sj = np.nonzero(lab[1:] != lab[:-1])
+    a, b = lab[si, sj], lab[si + 1, sj]
+    lo, hi = zs[si, sj], zs[si + 1, sj]
+    diff = _pair_distances(a, b, sj, n, soft, parts.knuckles)
+    pairs = []
+    z = _locate_crossings(lo, hi, diff, lambda sel: pairs.append(sel.size)
+                          or _pair_distances(a[sel], b[sel], sj[sel], n, soft, parts.knuckles))
+    want, resid = _plain_falsi(lo, hi, diff)
+    assert z.tobytes() == want.tobytes()
+    da, db = diff(z)
+    assert np.array_equal(np.abs(da - db), resid)
+    if si.size >= 2 * COMPACT_MIN:
+        assert pairs   # a large set was compacted at least once
+    assert np.count_nonzero(resid == 0.0) > 0   # some crossings do reach 0 (linear pieces)
