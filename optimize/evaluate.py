@@ -148,7 +148,9 @@ def _peak_room(mask: np.ndarray, r_side: np.ndarray, r_max: np.ndarray, zmat: np
                soft: Sequence[geo.Rect]) -> tuple:
     """``(h_star, D, a, peak, soft index)`` of poses (the columns): among the region's points
     that attain ``r_max`` (to :data:`R_TIE`), the one with the most soft room, the lowest on
-    ties (docs/geometry.md section 3, (24)); elementwise over the poses."""
+    ties (docs/geometry.md section 3, (24)); elementwise over the poses. On many poses
+    (:data:`PEAK_SUBSET`) a point tied at some of them only is evaluated at those (the
+    others keep their values either way: the same numbers)."""
     n = r_max.size
     best_room = np.full(n, -np.inf)
     h_star, D, a = np.zeros(n), np.zeros(n), np.zeros(n)
@@ -159,6 +161,18 @@ def _peak_room(mask: np.ndarray, r_side: np.ndarray, r_max: np.ndarray, zmat: np
         if not tied.any():
             continue
         h = np.zeros(n) if p == "B" else zmat[i]
+        if n >= PEAK_SUBSET and not tied.all():   # (the grid: a point is the peak at some cells)
+            sel = np.flatnonzero(tied)
+            sub, hs = tuple(_take(rc, sel, n) for rc in soft), h[sel]
+            los = geo.rects_r_lo(sub, hs)
+            room, Dp, ap = geo.soft_room_at(hs, sub, geo.NP, los)
+            br = best_room[sel]
+            take = (room > br + geo.TIE_TOL) | ((np.abs(room - br) <= geo.TIE_TOL) & (hs < h_star[sel]))
+            t = sel[take]
+            best_room[t], h_star[t], D[t], a[t], peak[t] = room[take], hs[take], Dp[take], ap[take], p
+            if p != "B":
+                soft_idx[t] = np.argmin(np.vstack(los), axis=0)[take]
+            continue
         los = geo.rects_r_lo(soft, h)
         room, Dp, ap = geo.soft_room_at(h, soft, geo.NP, los)
         take = tied & ((room > best_room + geo.TIE_TOL)
@@ -169,6 +183,10 @@ def _peak_room(mask: np.ndarray, r_side: np.ndarray, r_max: np.ndarray, zmat: np
         if p != "B":
             soft_idx = np.where(take, np.argmin(np.vstack(los), axis=0), soft_idx)
     return h_star, D, a, peak, soft_idx
+
+
+#: Poses from which :func:`_peak_room` evaluates a point at the poses where it is tied only
+PEAK_SUBSET = 64
 
 
 def _at(v, idx, n):

@@ -107,6 +107,28 @@ def test_planar_infeasible_and_bad_input():
         optimize_planar(10.0, radius=10.0, foam_bounds=(5.0, 1.0))
 
 
+@pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
+def test_peak_room_of_many_poses_is_each_pose_alone(name):
+    """On many poses ``_peak_room`` evaluates a point only where it is tied
+    (``PEAK_SUBSET``): the peak, its soft room and the bounding soft part of every pose
+    must be those of the pose evaluated alone, bit for bit."""
+    from cagegrasp.optimize.evaluate import PEAK_SUBSET
+
+    d = load_design(name)
+    rng = np.random.default_rng(8)
+    n = PEAK_SUBSET + 36
+    q1 = rng.uniform(*d.q1_limits, n)
+    q2 = rng.uniform(*d.q2_limits, n)
+    f = rng.uniform(*d.foam_bounds, n)
+    many = fast_quantities(d, q1, q2, f, d.max_strain, fit=False)
+    assert len(set(many.peak.tolist())) >= 2   # several points are peaks: subsets are taken
+    for j in range(0, n, 5):
+        one = fast_quantities(d, q1[j:j + 1], q2[j:j + 1], f[j:j + 1], d.max_strain, fit=False)
+        for k in ("h_star", "D", "a", "soft"):
+            assert getattr(one, k).tobytes() == getattr(many, k)[j:j + 1].tobytes(), (k, j)
+        assert one.peak[0] == many.peak[j]
+
+
 def test_block_evaluation_equals_one_map():
     """``pieces._evaluate_blocks`` (a large batch through one map of ``MAP_BLOCK`` poses,
     the last block padded) against a map of the batch's own size, bit for bit, at sizes
