@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 import casadi as ca
 import numpy as np
 
-from cagegrasp.kinematics.backend import BIG, CA, NP, stack_rows  # noqa: F401  (NP: re-exported)
+from cagegrasp.kinematics.backend import BIG, CA, NP  # noqa: F401  (NP: re-exported)
 from cagegrasp.tolerances import DISC_EPS_MM2, SECTION_EPS, TIE_TOL  # noqa: F401  (TIE_TOL: re-exported)
 
 if TYPE_CHECKING:
@@ -160,16 +160,16 @@ def rects_r_lo(rects: Sequence[Rect], h: Value) -> list:
     axis (elementwise, so each edge's values are those of its own call), then each
     rectangle's four are reduced in :func:`rect_r_lo`'s order (``fmin`` from ``BIG``,
     edge by edge): a fixed number of numpy operations whatever the number of rectangles.
-    Where the corners are not all arrays of one length (numbers, other shapes) it is
-    :func:`rect_r_lo` itself.
+    Where the corners are not all float arrays of one length (numbers, other shapes) it is
+    :func:`rect_r_lo` itself (the parts are float64: a float32 array among them would be
+    computed in float64 here).
     """
-    ends = [v for rc in rects for c in rc.corners() for v in c]
-    if not ends or any(not isinstance(v, np.ndarray) or v.ndim != 1 or v.shape != ends[0].shape
-                       for v in ends):
+    rz = _rows_of([v for rc in rects for c in rc.corners() for v in c])
+    if rz is None:
         return [rect_r_lo(rc, h, NP) for rc in rects]
     h = np.asarray(h, dtype=float)
-    k, n = 4 * len(rects), ends[0].shape[0]
-    rz = stack_rows(ends, n).reshape((k, 2) + (1,) * max(h.ndim - 1, 0) + (n,))
+    k, n = 4 * len(rects), rz.shape[1]
+    rz = rz.reshape((k, 2) + (1,) * max(h.ndim - 1, 0) + (n,))
     r0, z0 = rz[:, 0], rz[:, 1]
     nxt = [4 * (i // 4) + _EDGE_END[i % 4] for i in range(k)]
     v = _edge_r_at(((r0, z0), (r0[nxt], z0[nxt])), h, NP)
@@ -317,14 +317,22 @@ def _stacked(columns: Sequence[Sequence], ops: Ops) -> list:
 
 
 def _stack(items: Sequence, ops: Ops):
-    """``ops.stack(items)``; on numpy, where every item is an array of one length, by
-    :func:`~cagegrasp.kinematics.backend.stack_rows` (the same array, fewer operations)."""
-    if ops is NP and items:
-        first = items[0]
-        if (isinstance(first, np.ndarray) and first.ndim == 1
-                and all(isinstance(v, np.ndarray) and v.shape == first.shape for v in items)):
-            return stack_rows(items, first.shape[0])
-    return ops.stack(items)
+    """``ops.stack(items)``; on numpy, where every item is a float array of one length, by
+    :func:`_rows_of` (the same array, in one call)."""
+    out = _rows_of(items) if ops is NP else None
+    return ops.stack(items) if out is None else out
+
+
+def _rows_of(items: Sequence) -> np.ndarray | None:
+    """``np.array(items)``: the rows of a ``(len(items), n)`` float array, copied, where every
+    item is a 1-D float array of one length ``n``; else ``None``."""
+    if not items or not isinstance(items[0], np.ndarray) or items[0].ndim != 1:
+        return None
+    try:
+        out = np.array(items)
+    except ValueError:   # items of different shapes
+        return None
+    return out if out.ndim == 2 and out.dtype == np.float64 and out.shape[0] == len(items) else None
 
 
 def _rows(stacked, n: int) -> list:

@@ -86,6 +86,9 @@ def test_stack_equals_np_stack(name):
     assert _bits(geo._stack(items, NP)) == _bits(NP.stack(items))
     mixed = items[:3] + [1.5]   # a number among the arrays: NP.stack's broadcast
     assert _bits(geo._stack(mixed, NP)) == _bits(NP.stack(mixed))
+    flags = items[:3] + [items[0] > items[1]]   # a boolean array: converted to float as NP.stack does
+    assert _bits(geo._stack(flags, NP)) == _bits(NP.stack(flags))
+    assert geo._rows_of(items[:2] + [items[0][:3]]) is None   # different lengths
 
 
 def _plain_corners(rc):
