@@ -83,6 +83,38 @@ def axis_rect_distance(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value
     return qs
 
 
+def axis_rect_rows(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value, c_s: Value, c_t: Value,
+                   hts: Sequence[tuple]) -> list:
+    """``[axis_rect_distance(z, cz, az, nz, hs, ht, c_s, c_t)[rows] for ht, rows in hts]``: one
+    rectangle axis at several half thicknesses (a soft part and an effective body), the same
+    numbers; the terms that do not depend on ``ht`` (``|(z - c_z) a_z + c_s| - h_s`` and
+    ``|(z - c_z) n_z + c_t|``) computed once for all, ``rows`` (an index of ``z``'s first axis)
+    taken from them."""
+    dz = z - cz
+    qs = dz * az
+    qs += c_s
+    np.abs(qs, out=qs)
+    qs -= hs
+    qn = dz
+    qn *= nz
+    qn += c_t
+    np.abs(qn, out=qn)
+    out = []
+    for ht, rows in hts:
+        s, t = qs[rows], qn[rows] - ht
+        inside = np.maximum(s, t)
+        np.minimum(inside, 0.0, out=inside)
+        s = np.maximum(s, 0.0)
+        s *= s
+        np.maximum(t, 0.0, out=t)
+        t *= t
+        s += t
+        np.sqrt(s, out=s)
+        s += inside
+        out.append(s)
+    return out
+
+
 #: Rounding allowance (mm) of the Lipschitz bound that skips hopeless brackets in
 #: :func:`fit_radius_numeric`: far above the clearance's rounding (~1e-13 mm), far below
 #: any bracket that could matter.
@@ -114,7 +146,7 @@ def _clearance(rect: dict, disc: dict):
 
 def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: Sequence[Disc],
                        samples: int = 129, refine: int = 3, points: int = 33,
-                       levels: int = 9) -> tuple[np.ndarray, np.ndarray]:
+                       levels: int = 9, sampled: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``R_fit = max_{z in [0, h_open]} fit_clearance(z)`` on the numpy path.
 
     ``fit_clearance`` is 1-Lipschitz in ``z`` and, piece by piece, the minimum of
@@ -136,6 +168,9 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
         h_open: the tip-opening heights (mm), the top of the centre's interval.
         effective: the three effective rectangles of one finger.
         knuckles: its knuckle discs.
+        sampled: ``fit_clearance`` at the samples (``(samples, n)``) if the caller has it
+            (:func:`~cagegrasp.kinematics.soft_sound.axis_samples`, shared with the axis
+            certificate's rows): the same numbers.
 
     Returns:
         ``(R_fit, z_fit)``, arrays of ``h_open``'s shape (mm).
@@ -147,8 +182,8 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
     disc = _stacked(knuckles, ("cr", "cz", "radius"), n)
     cols = np.arange(n)
     zs = np.linspace(0.0, 1.0, samples)[:, None] * h_open[None, :]
-    sampled = _clearance(rect, disc)
-    f = sampled(zs)
+    own = _clearance(rect, disc)
+    f = own(zs) if sampled is None else sampled
     best, best_z = f.max(axis=0), zs[f.argmax(axis=0), cols]
     pad = np.full((1, n), -np.inf)
     padded = np.vstack([pad, f, pad])
@@ -163,7 +198,7 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
     reach = step * sum((2.0 / (points - 1)) ** i for i in range(levels))
     live = np.flatnonzero((f[order, cols[None, :]] + (reach + LIPSCHITZ_SLACK) >= best).ravel())
     if kk and live.size == n and (n == 0 or live[-1] == n - 1):   # the first brackets only
-        return _refine_first(best, best_z, order[0] * step, step, h_open, sampled, points, levels, shape)
+        return _refine_first(best, best_z, order[0] * step, step, h_open, own, points, levels, shape)
     pose = np.tile(cols, kk)[live]                      # the pose of each live bracket
     clearance = _clearance({k: np.take(a, pose, axis=2) for k, a in rect.items()},   # (C-ordered;
                            {k: np.take(a, pose, axis=2) for k, a in disc.items()})   # a[:, :, pose] is not)

@@ -32,7 +32,7 @@ from cagegrasp.kinematics.pose_checks import (  # noqa: F401
     in_domain,
     palm_low,
 )
-from cagegrasp.kinematics.soft_sound import axis_certificate, cut_distances
+from cagegrasp.kinematics.soft_sound import CHAIN_SAMPLES, axis_certificate, axis_samples, cut_distances
 from cagegrasp.tolerances import LIMIT_TOL_DEG
 from cagegrasp.units import deg_to_rad
 
@@ -70,6 +70,8 @@ class BatchQuantities:
 #: in the cache instead of being fetched from fresh memory (1,989 poses of a sweep's grid:
 #: 0.72 s in a fresh process as one block, 0.30 s in blocks of 128; identical values).
 POSE_BLOCK = 128
+#: the reference's fit samples (:func:`~cagegrasp.kinematics.fit.fit_radius_numeric`'s default)
+FIT_SAMPLES = 129
 
 
 def batch_quantities(design: HandDesign, q1_deg: float | np.ndarray, q2_deg: float | np.ndarray,
@@ -102,8 +104,11 @@ def _flat_quantities(design: HandDesign, q1b: np.ndarray, q2b: np.ndarray, foam_
     """:func:`batch_quantities`' fields at flat arrays of poses (deg) and foams (mm)."""
     parts, soft, qs = _section3(design, q1b, q2b, foam_b)
     r_eff = design.half_thickness + (1.0 - ms) * foam_b
-    R_fit, z_fit = fit_radius_numeric(qs.h_open, parts.effective(r_eff), parts.knuckles)
-    cert = axis_certificate(qs.h_open, soft, parts.knuckles)
+    eff = parts.effective(r_eff)   # the fit's samples are the certificate's heights: shared
+    shared = axis_samples(qs.h_open, soft, eff, parts.knuckles, CHAIN_SAMPLES, FIT_SAMPLES)
+    R_fit, z_fit = fit_radius_numeric(qs.h_open, eff, parts.knuckles, samples=FIT_SAMPLES,
+                                      sampled=shared.fit if shared else None)
+    cert = axis_certificate(qs.h_open, soft, parts.knuckles, shared=shared)
     cut_clear = (cut_distances(cuts, parts.rigid, soft, parts.knuckles, 0.5 * design.link_width).max(axis=0)
                  * np.ones(q1b.size) if cuts else np.full(q1b.size, -np.inf))
     applicable = in_domain(q1b, q2b)

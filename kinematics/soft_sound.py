@@ -52,7 +52,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from cagegrasp.kinematics.backend import NP, stack_rows
-from cagegrasp.kinematics.fit import axis_rect_distance, rect_signed_distance
+from cagegrasp.kinematics.fit import axis_rect_distance, axis_rect_rows, rect_signed_distance
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.tolerances import FALSI_DEN_EPS
 
@@ -124,6 +124,70 @@ def _body_rows(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]):
         yield t
 
 
+@dataclass(frozen=True)
+class AxisSamples:
+    """The on-axis distances at the certificate's sample heights, shared with the fit sphere
+    (:func:`axis_samples`): ``rows``, :func:`_body_rows` at ``samples`` heights;
+    ``fit``, ``fit_clearance`` of the effective bodies at ``fit_samples`` heights."""
+
+    samples: int
+    rows: list
+    fit_samples: int
+    fit: np.ndarray
+
+
+def axis_samples(h_open: np.ndarray, soft: Sequence[Rect], effective: Sequence[Rect],
+                 knuckles: Sequence[Disc], samples: int, fit_samples: int) -> AxisSamples | None:
+    """The certificate's body rows and the fit's sampled clearance in one pass (mm), or
+    ``None`` where they cannot share it.
+
+    The soft parts and the effective bodies are rectangles about the same link axes (their
+    fields the same arrays; only the half thickness differs), the knuckles and the palm are
+    the same, and the fit's heights ``linspace(0, 1, fit_samples) h_open`` are every
+    ``(samples - 1) / (fit_samples - 1)``-th of the certificate's (the same numbers): so
+    the terms that do not depend on the half thickness (:func:`~cagegrasp.kinematics.fit.axis_rect_rows`)
+    and the knuckles' rows are computed once. Each number is the one
+    :func:`_body_rows` and :func:`~cagegrasp.kinematics.fit.fit_clearance` give (the fit's
+    minimum over the bodies taken in its order), for
+    :func:`axis_certificate` (``rows``) and
+    :func:`~cagegrasp.kinematics.fit.fit_radius_numeric` (``sampled``).
+    """
+    h = np.atleast_1d(np.asarray(h_open, float)).ravel()
+    if h.shape != np.shape(h_open) or len(soft) != len(effective) or fit_samples < 2 \
+            or (samples - 1) % (fit_samples - 1):
+        return None
+    fields = ("cr", "cz", "ar", "az", "nr", "nz", "hs")
+    if any(getattr(a, f) is not getattr(b, f) for a, b in zip(soft, effective) for f in fields):
+        return None
+    lin = np.linspace(0.0, 1.0, samples)
+    every = (samples - 1) // (fit_samples - 1)
+    if lin[::every].tobytes() != np.linspace(0.0, 1.0, fit_samples).tobytes():
+        return None
+    zs = lin[:, None] * h[None, :]
+    sub = slice(None, None, every)
+    rows, fit = [zs], None
+    for rc, ef in zip(soft, effective):
+        d_soft, d_eff = axis_rect_rows(zs, rc.cz, rc.az, rc.nz, rc.hs, (0.0 - rc.cr) * rc.ar,
+                                       (0.0 - rc.cr) * rc.nr, ((rc.ht, slice(None)), (ef.ht, sub)))
+        rows.append(d_soft)
+        fit = d_eff if fit is None else np.minimum(fit, d_eff)
+    kn = None
+    for dc in knuckles:
+        t = zs - dc.cz
+        t *= t
+        t += dc.cr ** 2
+        np.sqrt(t, out=t)
+        t -= dc.radius
+        rows.append(t)
+        kn = t[sub] if kn is None else np.minimum(kn, t[sub])
+    z_fit = zs[sub]
+    if fit is None:
+        fit = z_fit if kn is None else np.minimum(z_fit, kn)
+    else:
+        fit = np.minimum(z_fit, fit if kn is None else np.minimum(fit, kn))
+    return AxisSamples(samples, rows, fit_samples, fit)
+
+
 def _sampled_distances(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]) -> np.ndarray:
     """``np.stack(axis_distances(zs, soft, knuckles, NP))`` for heights ``zs`` of shape
     ``(samples, n)``: the ``(bodies, samples, n)`` array of :func:`_body_rows`."""
@@ -144,12 +208,14 @@ def _first_argmin(d: np.ndarray) -> np.ndarray:
     return np.argmin(d, axis=0) if np.isnan(cur).any() else lab
 
 
-def _envelope(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]) -> tuple:
+def _envelope(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc],
+              rows: list | None = None) -> tuple:
     """``(lab, ends)``: ``_first_argmin(_sampled_distances(zs, ...))`` and the distances at
     the first and the last height, ``(bodies, 2, n)``, by one pass over the bodies' rows
     (:func:`_body_rows`, the running comparison of :func:`_first_argmin`), without keeping
-    the ``(bodies, samples, n)`` array; where a NaN occurs, from that array."""
-    rows = _body_rows(zs, soft, knuckles)
+    the ``(bodies, samples, n)`` array; where a NaN occurs, from that array. ``rows``: the
+    bodies' rows if the caller has them (:func:`axis_samples`)."""
+    rows = iter(rows) if rows is not None else _body_rows(zs, soft, knuckles)
     cur = next(rows).copy()
     ends = [cur[[0, -1]]]
     lab = np.zeros(zs.shape, dtype=np.intp)
@@ -277,7 +343,8 @@ class AxisCertificate:
 
 
 def axis_certificate(h_open: ArrayLike, soft: Sequence[Rect], knuckles: Sequence[Disc], *,
-                     samples: int = CHAIN_SAMPLES, chains: bool = False) -> AxisCertificate:
+                     samples: int = CHAIN_SAMPLES, chains: bool = False,
+                     shared: AxisSamples | None = None) -> AxisCertificate:
     """``S_axis`` from the lower envelope's chain (module docstring), vectorised over poses.
 
     The envelope is read on ``samples`` heights of ``[0, h_open]``; every change of
@@ -286,12 +353,14 @@ def axis_certificate(h_open: ArrayLike, soft: Sequence[Rect], knuckles: Sequence
     ``max(d_{b_0}(0), max_i max(d_{b_{i-1}}(z_i), d_{b_i}(z_i)), d_{b_k}(h_open))``
     is an upper bound of ``S_axis`` for any increasing heights ``z_i`` (the chain
     certificate: the crossings' precision only makes it tight), and equals it when
-    the samples saw every piece of the envelope.
+    the samples saw every piece of the envelope. ``shared``: :func:`axis_samples` of these
+    heights and parts (its rows are the envelope's; the same numbers).
     """
     h = np.atleast_1d(np.asarray(h_open, float)).ravel()
     n = h.size
     zs = np.linspace(0.0, 1.0, samples)[:, None] * h[None, :]
-    lab, ends = _envelope(zs, soft, knuckles)   # (samples, n), (bodies, 2, n)
+    rows = shared.rows if shared is not None and shared.samples == samples else None
+    lab, ends = _envelope(zs, soft, knuckles, rows)   # (samples, n), (bodies, 2, n)
     cols = np.arange(n)
     first, last = lab[0], lab[-1]
     value = ends[first, 0, cols]

@@ -30,7 +30,7 @@ from cagegrasp.kinematics.backend import stack_rows
 from cagegrasp.kinematics.fit import fit_radius_numeric
 from cagegrasp.kinematics.pose_checks import collision_free, in_domain, palm_low
 from cagegrasp.kinematics.quantities import BatchQuantities
-from cagegrasp.kinematics.soft_sound import axis_certificate, cut_distances
+from cagegrasp.kinematics.soft_sound import CHAIN_SAMPLES, axis_certificate, axis_samples, cut_distances
 from cagegrasp.optimize.pieces import POINTS, REGIONS, numeric_parts
 
 if TYPE_CHECKING:
@@ -124,16 +124,20 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
             kn = tuple(_take(dc, idx, n) for dc in npp.knuckles)
             h_star[idx], D[idx], a[idx], peak[idx], soft_idx[idx] = _peak_room(
                 mask[:, idx], r_side[:, idx], r_max[idx], zmat[:, idx], soft_v)
-            R_fit[idx], z_fit[idx] = grid_fit_radius(h_open[idx], eff_v, kn)
-            cert = axis_certificate(h_open[idx], soft_v, kn, samples=GRID_CHAIN_SAMPLES, chains=chains)
+            hv = h_open[idx]   # the fit's samples are every other of the certificate's: shared
+            shared = axis_samples(hv, soft_v, eff_v, kn, GRID_CHAIN_SAMPLES, GRID_FIT["samples"])
+            R_fit[idx], z_fit[idx] = grid_fit_radius(hv, eff_v, kn, shared.fit if shared else None)
+            cert = axis_certificate(hv, soft_v, kn, samples=GRID_CHAIN_SAMPLES, chains=chains, shared=shared)
             S_axis[idx], z_soft[idx] = cert.value, cert.height
             if chains:
                 for i, c in zip(idx, cert.chains):
                     chain[i] = c
     else:
         h_star, D, a, peak, soft_idx = _peak_room(mask, r_side, r_max, zmat, soft)
-        R_fit, z_fit = fit_radius(h_open, eff, npp.knuckles) if fit else (np.full(n, np.nan), np.full(n, np.nan))
-        cert = axis_certificate(h_open, soft, npp.knuckles, chains=chains)
+        shared = axis_samples(h_open, soft, eff, npp.knuckles, CHAIN_SAMPLES, FIT_FAST["samples"]) if fit else None
+        R_fit, z_fit = (fit_radius(h_open, eff, npp.knuckles, shared.fit if shared else None) if fit
+                        else (np.full(n, np.nan), np.full(n, np.nan)))
+        cert = axis_certificate(h_open, soft, npp.knuckles, chains=chains, shared=shared)
         S_axis, z_soft, chain = cert.value, cert.height, cert.chains
     cut_clear = (cut_distances(cuts, npp.rigid, soft, npp.knuckles, hw).max(axis=0) * np.ones(n)
                  if cuts else np.full(n, -np.inf))
@@ -217,15 +221,20 @@ GRID_CHAIN_SAMPLES = 65
 FIT_FAST = {"samples": 129, "refine": 2, "points": 17, "levels": 6}
 
 
-def fit_radius(h_open: np.ndarray, effective: Sequence[geo.Rect],
-               knuckles: Sequence[geo.Disc]) -> tuple[np.ndarray, np.ndarray]:
+def fit_radius(h_open: np.ndarray, effective: Sequence[geo.Rect], knuckles: Sequence[geo.Disc],
+               sampled: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``R_fit`` and its height (mm): :func:`cagegrasp.kinematics.fit.fit_radius_numeric`
-    at the fast evaluator's precision (2 brackets, 6 levels of 17 points: ~1e-7 mm)."""
-    return fit_radius_numeric(h_open, effective, knuckles, **FIT_FAST)
+    at the fast evaluator's precision (2 brackets, 6 levels of 17 points: ~1e-7 mm);
+    ``sampled``: its clearance at the samples, if the caller has it."""
+    return fit_radius_numeric(h_open, effective, knuckles, **FIT_FAST, sampled=sampled)
 
 
-def grid_fit_radius(h_open: np.ndarray, effective: Sequence[geo.Rect],
-                    knuckles: Sequence[geo.Disc]) -> tuple[np.ndarray, np.ndarray]:
+#: the coarse grid's settings of :func:`~cagegrasp.kinematics.fit.fit_radius_numeric`
+GRID_FIT = {"samples": 33, "refine": 2, "points": 9, "levels": 4}
+
+
+def grid_fit_radius(h_open: np.ndarray, effective: Sequence[geo.Rect], knuckles: Sequence[geo.Disc],
+                    sampled: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``R_fit`` and its height (mm) for the coarse grid's ranking of starts.
 
     :func:`~cagegrasp.kinematics.fit.fit_radius_numeric` with 33 samples and 4
@@ -233,6 +242,6 @@ def grid_fit_radius(h_open: np.ndarray, effective: Sequence[geo.Rect],
     bound of ``R_fit`` (an evaluated height); the final brackets are
     ``h_open / 32 / 4^4`` wide, below 5e-3 mm off on the bundled designs (the
     NLP starts from these cells and finds the exact value itself). A third of
-    :func:`fit_radius`'s cost.
+    :func:`fit_radius`'s cost. ``sampled``: as :func:`fit_radius`.
     """
-    return fit_radius_numeric(h_open, effective, knuckles, samples=33, refine=2, points=9, levels=4)
+    return fit_radius_numeric(h_open, effective, knuckles, **GRID_FIT, sampled=sampled)

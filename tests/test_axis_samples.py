@@ -161,3 +161,37 @@ def test_crossings_dropped_at_zero_keep_every_height(name, n):
     if si.size >= 2 * COMPACT_MIN:
         assert pairs   # a large set was compacted at least once
     assert np.count_nonzero(resid == 0.0) > 0   # some crossings do reach 0 (linear pieces)
+
+
+@pytest.mark.parametrize("name, samples, fit_samples", [("maeda2012", 129, 129), ("compact_gripper", 65, 33),
+                                                        ("maeda2012", 65, 33)])
+def test_shared_samples_equal_each_computed_alone(name, samples, fit_samples):
+    """``axis_samples`` computes the certificate's body rows and the fit's sampled clearance
+    in one pass: the rows must be ``_body_rows``' and the clearance ``fit_clearance``'s at
+    the fit's own heights, and the fit and the certificate given them must return what
+    they return alone, bit for bit; parts of other axes share nothing."""
+    from cagegrasp.kinematics.soft_sound import _body_rows, axis_certificate, axis_samples
+
+    n = 25
+    d, rng, parts = _random_parts(name, 11, n)
+    foam = rng.uniform(*d.foam_bounds, n)
+    soft = parts.soft(d.half_thickness + foam)
+    eff = parts.effective(d.half_thickness + (1.0 - d.max_strain) * foam)
+    h = rng.uniform(20.0, 150.0, n)
+    sh = axis_samples(h, soft, eff, parts.knuckles, samples, fit_samples)
+    zs = np.linspace(0.0, 1.0, samples)[:, None] * h[None, :]
+    for got, want in zip(sh.rows, _body_rows(zs, soft, parts.knuckles), strict=True):
+        assert got.tobytes() == want.tobytes()
+    zf = np.linspace(0.0, 1.0, fit_samples)[:, None] * h[None, :]
+    assert sh.fit.tobytes() == np.asarray(fit_clearance(zf, eff, parts.knuckles, NP)).tobytes()
+    kw = {"samples": fit_samples, "refine": 2, "points": 9, "levels": 4}
+    for a, b in zip(fit_radius_numeric(h, eff, parts.knuckles, **kw, sampled=sh.fit),
+                    fit_radius_numeric(h, eff, parts.knuckles, **kw)):
+        assert a.tobytes() == b.tobytes()
+    alone = axis_certificate(h, soft, parts.knuckles, samples=samples, chains=True)
+    with_rows = axis_certificate(h, soft, parts.knuckles, samples=samples, chains=True, shared=sh)
+    assert alone.value.tobytes() == with_rows.value.tobytes()
+    assert alone.height.tobytes() == with_rows.height.tobytes() and alone.chains == with_rows.chains
+    other = tuple(r.with_half_thickness(r.ht) for r in parts.rigid)   # the cuboids' own axes
+    assert axis_samples(h, soft, other, parts.knuckles, samples, fit_samples) is None
+    assert axis_samples(h, soft, eff, parts.knuckles, samples, fit_samples + 1) is None
