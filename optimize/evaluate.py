@@ -41,12 +41,14 @@ if TYPE_CHECKING:
 SQRT3 = math.sqrt(3.0)
 R_TIE = geo.TIE_TOL / SQRT3  #: the reference's tie tolerance on gap, on r
 #: region signs of ``4 [q1 >= 0] + 2 [q2 >= 0] + [q1 + q2 > 0]`` (as :func:`~cagegrasp.optimize.pieces.region_signs`)
-_SIGNS = tuple(("+" if c & 4 else "-", "+" if c & 2 else "-", "+" if c & 1 else "-") for c in range(8))
+REGION_SIGNS = tuple(("+" if c & 4 else "-", "+" if c & 2 else "-", "+" if c & 1 else "-") for c in range(8))
 POINT_NAMES = tuple(p for p in POINTS if p != "T2top")
 #: per region code, which of ``POINT_NAMES`` bound ``L`` there (``REGIONS[...].side``; the
 #: code of ``('-', '-', '+')``, which no pose has, selects none)
-SIDE_MASK = np.array([[p in REGIONS[_SIGNS[c]].side if _SIGNS[c] in REGIONS else False
+SIDE_MASK = np.array([[p in REGIONS[REGION_SIGNS[c]].side if REGION_SIGNS[c] in REGIONS else False
                         for p in POINT_NAMES] for c in range(8)])
+_NAMES = np.array(POINT_NAMES, dtype=object)   #: the points' names, indexed by ``peak_index``
+_BASE = POINT_NAMES.index("B")
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,8 @@ class FastQuantities(BatchQuantities):
     soft: np.ndarray = None   #: index of the soft part bounding the room (-1 for the base face)
     signs: list = None        #: region signs per pose
     chain: list = None        #: per pose, the on-axis :class:`~cagegrasp.kinematics.soft_sound.Chain` (if asked)
+    region: np.ndarray = None      #: the region signs as 3 bits, ``4 [q1 >= 0] + 2 [q2 >= 0] + [q1 + q2 > 0]``
+    peak_index: np.ndarray = None  #: ``peak``'s index in :data:`POINT_NAMES`
 
 
 def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, foam: ArrayLike,
@@ -94,7 +98,7 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
     r_tip = np.where(top, pts["T2top"][0], pts["T2bot"][0])
     h_open = np.where(top, pts["T2top"][1], pts["T2bot"][1])
     code = 4 * (q1 >= 0) + 2 * (q2 >= 0) + (q1 + q2 > 0)   # the region signs, as 3 bits
-    signs = [_SIGNS[c] for c in code.tolist()]
+    signs = [REGION_SIGNS[c] for c in code.tolist()]
     names = list(POINT_NAMES)
     rmat = stack_rows([pts[p][0] for p in names], n)
     zmat = stack_rows([pts[p][1] for p in names], n)
@@ -114,7 +118,7 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
     if fit_valid_only:  # the grid: the peak, the soft room, the fit sphere and the certificate
         #                 of the valid poses only (each pose is computed alone)
         h_star, D, a = np.zeros(n), np.zeros(n), np.zeros(n)
-        peak, soft_idx = np.full(n, "B", dtype=object), np.full(n, -1)
+        pk, soft_idx = np.full(n, _BASE), np.full(n, -1)
         R_fit, z_fit = np.full(n, np.nan), np.full(n, np.nan)
         idx = np.flatnonzero(applicable & free)
         if idx.size:   # the parts at the valid poses, each field gathered once
@@ -122,7 +126,7 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
             soft_v = tuple(ax.with_half_thickness(_at(rc.ht, idx, n)) for ax, rc in zip(axes, soft))
             eff_v = tuple(ax.with_half_thickness(_at(rc.ht, idx, n)) for ax, rc in zip(axes, eff))
             kn = tuple(_take(dc, idx, n) for dc in npp.knuckles)
-            h_star[idx], D[idx], a[idx], peak[idx], soft_idx[idx] = _peak_room(
+            h_star[idx], D[idx], a[idx], pk[idx], soft_idx[idx] = _peak_room(
                 mask[:, idx], r_side[:, idx], r_max[idx], zmat[:, idx], soft_v)
             hv = h_open[idx]   # the fit's samples are every other of the certificate's: shared
             shared = axis_samples(hv, soft_v, eff_v, kn, GRID_CHAIN_SAMPLES, GRID_FIT["samples"])
@@ -133,7 +137,7 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
                 for i, c in zip(idx, cert.chains):
                     chain[i] = c
     else:
-        h_star, D, a, peak, soft_idx = _peak_room(mask, r_side, r_max, zmat, soft)
+        h_star, D, a, pk, soft_idx = _peak_room(mask, r_side, r_max, zmat, soft)
         shared = axis_samples(h_open, soft, eff, npp.knuckles, CHAIN_SAMPLES, FIT_FAST["samples"]) if fit else None
         R_fit, z_fit = (fit_radius(h_open, eff, npp.knuckles, shared.fit if shared else None) if fit
                         else (np.full(n, np.nan), np.full(n, np.nan)))
@@ -144,13 +148,13 @@ def fast_quantities(design: HandDesign, q1_deg: ArrayLike, q2_deg: ArrayLike, fo
     return FastQuantities(d_tip=SQRT3 * r_tip, h_open=h_open, L=L, h_star=h_star, D=D, a=a,
                           R_fit=R_fit, z_fit=z_fit, min_gap=min_gap, min_z=min_z,
                           applicable=applicable, collision_free=free, S_axis=S_axis,
-                          z_soft=z_soft, cut_clear=cut_clear, peak=peak, soft=soft_idx,
-                          signs=signs, chain=chain)
+                          z_soft=z_soft, cut_clear=cut_clear, peak=_NAMES[pk], soft=soft_idx,
+                          signs=signs, chain=chain, region=code, peak_index=pk)
 
 
 def _peak_room(mask: np.ndarray, r_side: np.ndarray, r_max: np.ndarray, zmat: np.ndarray,
                soft: Sequence[geo.Rect]) -> tuple:
-    """``(h_star, D, a, peak, soft index)`` of poses (the columns): among the region's points
+    """``(h_star, D, a, peak index, soft index)`` of poses (the columns): among the region's points
     that attain ``r_max`` (to :data:`R_TIE`), the one with the most soft room, the lowest on
     ties (docs/geometry.md section 3, (24)); elementwise over the poses. On many poses
     (:data:`PEAK_SUBSET`) a point tied at some of them only is evaluated at those (the
@@ -158,7 +162,7 @@ def _peak_room(mask: np.ndarray, r_side: np.ndarray, r_max: np.ndarray, zmat: np
     n = r_max.size
     best_room = np.full(n, -np.inf)
     h_star, D, a = np.zeros(n), np.zeros(n), np.zeros(n)
-    peak = np.full(n, "B", dtype=object)
+    peak = np.full(n, _BASE)   # (an index of POINT_NAMES)
     soft_idx = np.full(n, -1)
     for i, p in enumerate(POINT_NAMES):
         tied = mask[i] & (r_side[i] >= r_max - R_TIE)
@@ -173,7 +177,7 @@ def _peak_room(mask: np.ndarray, r_side: np.ndarray, r_max: np.ndarray, zmat: np
             br = best_room[sel]
             take = (room > br + geo.TIE_TOL) | ((np.abs(room - br) <= geo.TIE_TOL) & (hs < h_star[sel]))
             t = sel[take]
-            best_room[t], h_star[t], D[t], a[t], peak[t] = room[take], hs[take], Dp[take], ap[take], p
+            best_room[t], h_star[t], D[t], a[t], peak[t] = room[take], hs[take], Dp[take], ap[take], i
             if p != "B":
                 soft_idx[t] = np.argmin(np.vstack(los), axis=0)[take]
             continue
@@ -183,7 +187,7 @@ def _peak_room(mask: np.ndarray, r_side: np.ndarray, r_max: np.ndarray, zmat: np
                        | ((np.abs(room - best_room) <= geo.TIE_TOL) & (h < h_star)))
         best_room = np.where(take, room, best_room)
         h_star, D, a = np.where(take, h, h_star), np.where(take, Dp, D), np.where(take, ap, a)
-        peak = np.where(take, p, peak)
+        peak = np.where(take, i, peak)
         if p != "B":
             soft_idx = np.where(take, np.argmin(np.vstack(los), axis=0), soft_idx)
     return h_star, D, a, peak, soft_idx

@@ -30,7 +30,7 @@ import numpy as np
 from cagegrasp.design.conditions import DEFAULT_CONDITION, margins, slots
 from cagegrasp.design.hand import HandDesign
 from cagegrasp.kinematics.pose_checks import DOMAIN_BETA_DEG
-from cagegrasp.optimize.evaluate import FastQuantities, fast_quantities
+from cagegrasp.optimize.evaluate import POINT_NAMES, REGION_SIGNS, FastQuantities, fast_quantities
 from cagegrasp.optimize.pieces import Mode
 from cagegrasp.tolerances import BOUND_EPS
 
@@ -102,10 +102,24 @@ def grid_table(design: HandDesign, max_strain: float, foams: tuple[float, ...] |
         foams = tuple(np.linspace(*design.foam_bounds, FOAM_LEVELS))
     Q1, Q2, F = (a.ravel() for a in np.meshgrid(q1, q2, np.asarray(foams, float), indexing="ij"))
     fq = fast_quantities(design, Q1, Q2, F, max_strain, fit_valid_only=True)
-    peaks, softs = fq.peak.tolist(), fq.soft.tolist()
-    modes = tuple(_mode(sg, pk, None if pk == "B" else sf)
-                  for sg, pk, sf in zip(fq.signs, peaks, softs))
-    return GridTable(Q1, Q2, F, fq, modes, tuple(_mode(m.signs, m.peak, None, ()) for m in modes))
+    modes, sound = _cell_modes(fq)
+    return GridTable(Q1, Q2, F, fq, modes, sound)
+
+
+def _cell_modes(fq: FastQuantities) -> tuple[tuple, tuple]:
+    """Every cell's :class:`Mode` (:func:`mode_of`'s ``paper`` form) and its ``sound`` form
+    without a chain, each distinct mode built once (the cells share a few dozen)."""
+    names = len(POINT_NAMES)
+    key = (fq.region * names + fq.peak_index) * 4 + (fq.soft + 1)   # soft: -1 (the base face) to 2
+    distinct, inv = np.unique(key, return_inverse=True)
+    paper, sound = np.empty(distinct.size, dtype=object), np.empty(distinct.size, dtype=object)
+    for i, k in enumerate(distinct.tolist()):
+        code, rest = divmod(k, 4 * names)
+        pk, sf = POINT_NAMES[rest // 4], rest % 4 - 1
+        paper[i] = m = _mode(REGION_SIGNS[code], pk, None if pk == "B" else sf)
+        sound[i] = _mode(m.signs, m.peak, None, ())
+    inv = inv.ravel()
+    return tuple(paper[inv].tolist()), tuple(sound[inv].tolist())
 
 
 def best_cells(table: GridTable, r_min: float, r_max: float, foam_bounds: tuple[float, float], n_extra: int = 1,

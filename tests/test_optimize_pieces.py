@@ -129,6 +129,25 @@ def test_peak_room_of_many_poses_is_each_pose_alone(name):
         assert one.peak[0] == many.peak[j]
 
 
+@pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
+def test_grid_modes_are_each_cells_own(name):
+    """The grid builds each distinct mode once (``global_search._cell_modes``): every cell's
+    mode must be ``mode_of`` of that cell (its region signs, peak and soft part), and its
+    sound form the same without the soft part and with an empty chain."""
+    from cagegrasp.optimize.global_search import grid_table, mode_of
+    from cagegrasp.optimize.pieces import Mode, region_signs
+
+    d = load_design(name)
+    t = grid_table(d, d.max_strain)
+    assert len(t.modes) == len(t.sound_modes) == t.q1.size
+    for j in range(t.q1.size):
+        m = t.modes[j]
+        assert m == mode_of(t.fq, j)
+        assert m.signs == region_signs(t.q1[j], t.q2[j])
+        assert t.sound_modes[j] == Mode(m.signs, m.peak, None, ())
+    assert len(set(t.modes)) > 3
+
+
 def test_block_evaluation_equals_one_map():
     """``pieces._evaluate_blocks`` (a large batch through one map of ``MAP_BLOCK`` poses,
     the last block padded) against a map of the batch's own size, bit for bit, at sizes
