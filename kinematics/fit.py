@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from cagegrasp.kinematics.backend import stack_rows
-from cagegrasp.kinematics.geometry import Disc, Rect
+from cagegrasp.kinematics.geometry import Disc, Rect, float_rows
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
@@ -50,7 +50,14 @@ def fit_clearance(z: Value, effective: Sequence[Rect], knuckles: Sequence[Disc],
 
 def _stacked(parts, fields, n):
     """The parts' fields stacked on a leading axis, broadcast to ``(len(parts), 1, n)``."""
-    return {k: stack_rows([getattr(p, k) for p in parts], n)[:, None, :] for k in fields}
+    return {k: field_rows([getattr(p, k) for p in parts], n)[:, None, :] for k in fields}
+
+
+def field_rows(values: Sequence, n: int) -> np.ndarray:
+    """:func:`~cagegrasp.kinematics.backend.stack_rows` of per-pose values: by one
+    ``np.array`` call where each is a float array of ``n`` entries (the same array)."""
+    out = float_rows(values)
+    return out if out is not None and out.shape[1] == n else stack_rows(values, n)
 
 
 def axis_rect_distance(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value, ht: Value, c_s: Value,

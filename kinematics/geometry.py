@@ -164,7 +164,7 @@ def rects_r_lo(rects: Sequence[Rect], h: Value) -> list:
     :func:`rect_r_lo` itself (the parts are float64: a float32 array among them would be
     computed in float64 here).
     """
-    rz = _rows_of([v for rc in rects for c in rc.corners() for v in c])
+    rz = float_rows([v for rc in rects for c in rc.corners() for v in c])
     if rz is None:
         return [rect_r_lo(rc, h, NP) for rc in rects]
     h = np.asarray(h, dtype=float)
@@ -318,14 +318,15 @@ def _stacked(columns: Sequence[Sequence], ops: Ops) -> list:
 
 def _stack(items: Sequence, ops: Ops):
     """``ops.stack(items)``; on numpy, where every item is a float array of one length, by
-    :func:`_rows_of` (the same array, in one call)."""
-    out = _rows_of(items) if ops is NP else None
+    :func:`float_rows` (the same array, in one call)."""
+    out = float_rows(items) if ops is NP else None
     return ops.stack(items) if out is None else out
 
 
-def _rows_of(items: Sequence) -> np.ndarray | None:
+def float_rows(items: Sequence) -> np.ndarray | None:
     """``np.array(items)``: the rows of a ``(len(items), n)`` float array, copied, where every
-    item is a 1-D float array of one length ``n``; else ``None``."""
+    item is a 1-D float array of one length ``n``; else ``None``. The same array as
+    :func:`~cagegrasp.kinematics.backend.stack_rows` of such items, in one call."""
     if not items or not isinstance(items[0], np.ndarray) or items[0].ndim != 1:
         return None
     try:

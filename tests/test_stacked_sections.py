@@ -88,7 +88,7 @@ def test_stack_equals_np_stack(name):
     assert _bits(geo._stack(mixed, NP)) == _bits(NP.stack(mixed))
     flags = items[:3] + [items[0] > items[1]]   # a boolean array: converted to float as NP.stack does
     assert _bits(geo._stack(flags, NP)) == _bits(NP.stack(flags))
-    assert geo._rows_of(items[:2] + [items[0][:3]]) is None   # different lengths
+    assert geo.float_rows(items[:2] + [items[0][:3]]) is None   # different lengths
 
 
 def _plain_corners(rc):
@@ -122,3 +122,15 @@ def test_symbolic_corners_keep_the_plain_form():
     fn = ca.Function("c", [x], [ca.vertcat(*[v for c in rc.corners() for v in c])])
     ref = ca.Function("p", [x], [ca.vertcat(*[v for c in _plain_corners(rc) for v in c])])
     assert str(fn.call([x])[0]) == str(ref.call([x])[0])
+
+
+def test_field_rows_equal_stack_rows():
+    from cagegrasp.kinematics.backend import stack_rows
+    from cagegrasp.kinematics.fit import field_rows
+
+    rng = np.random.default_rng(2)
+    a, b = rng.uniform(-5.0, 5.0, 6), rng.uniform(-5.0, 5.0, 6)
+    b[2] = -0.0
+    for values in ([a, b, a], [a, 2.5, b], [a, b[:1], b], [a, np.arange(6), b], [np.arange(6), np.arange(6)]):
+        got, want = field_rows(values, 6), stack_rows(values, 6)
+        assert got.dtype == want.dtype == np.float64 and _bits(got) == _bits(want)
