@@ -68,16 +68,29 @@ def axis_rect_distance(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value
     ``c_s = (0 - c_r) a_r`` and ``c_t = (0 - c_r) n_r`` are the axis point's ``r = 0``
     terms, computed once by the caller; every argument broadcasts against ``z``.
     """
+    qs, qt = _axis_terms(z, cz, az, nz, hs, c_s, c_t)
+    qt -= ht
+    return _rect_tail(qs, qt)
+
+
+def _axis_terms(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value, c_s: Value, c_t: Value) -> tuple:
+    """``(|(z - c_z) a_z + c_s| - h_s, |(z - c_z) n_z + c_t|)``: the axis points' terms of
+    :func:`rect_signed_distance` that do not depend on the half thickness (new arrays)."""
     dz = z - cz
     qs = dz * az
     qs += c_s
     np.abs(qs, out=qs)
     qs -= hs
-    qt = dz
-    qt *= nz
-    qt += c_t
-    np.abs(qt, out=qt)
-    qt -= ht
+    qn = dz
+    qn *= nz
+    qn += c_t
+    np.abs(qn, out=qn)
+    return qs, qn
+
+
+def _rect_tail(qs: np.ndarray, qt: np.ndarray) -> np.ndarray:
+    """:func:`rect_signed_distance` from ``q_s = |s| - h_s`` and ``q_t = |t| - h_t`` (both
+    overwritten): ``sqrt(max(q_s, 0)^2 + max(q_t, 0)^2) + min(max(q_s, q_t), 0)``, in place."""
     inside = np.maximum(qs, qt)
     np.minimum(inside, 0.0, out=inside)
     np.maximum(qs, 0.0, out=qs)
@@ -97,29 +110,8 @@ def axis_rect_rows(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value, c_
     numbers; the terms that do not depend on ``ht`` (``|(z - c_z) a_z + c_s| - h_s`` and
     ``|(z - c_z) n_z + c_t|``) computed once for all, ``rows`` (an index of ``z``'s first axis)
     taken from them."""
-    dz = z - cz
-    qs = dz * az
-    qs += c_s
-    np.abs(qs, out=qs)
-    qs -= hs
-    qn = dz
-    qn *= nz
-    qn += c_t
-    np.abs(qn, out=qn)
-    out = []
-    for ht, rows in hts:
-        s, t = qs[rows], qn[rows] - ht
-        inside = np.maximum(s, t)
-        np.minimum(inside, 0.0, out=inside)
-        s = np.maximum(s, 0.0)
-        s *= s
-        np.maximum(t, 0.0, out=t)
-        t *= t
-        s += t
-        np.sqrt(s, out=s)
-        s += inside
-        out.append(s)
-    return out
+    qs, qn = _axis_terms(z, cz, az, nz, hs, c_s, c_t)
+    return [_rect_tail(np.array(qs[rows]), qn[rows] - ht) for ht, rows in hts]
 
 
 #: Rounding allowance (mm) of the Lipschitz bound that skips hopeless brackets in

@@ -116,12 +116,18 @@ def _body_rows(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]):
         yield axis_rect_distance(zs, rc.cz, rc.az, rc.nz, rc.hs, rc.ht, (0.0 - rc.cr) * rc.ar,
                                  (0.0 - rc.cr) * rc.nr)
     for dc in knuckles:
-        t = zs - dc.cz
-        t *= t
-        t += dc.cr ** 2
-        np.sqrt(t, out=t)
-        t -= dc.radius
-        yield t
+        yield _disc_row(zs, dc.cz, dc.cr ** 2, dc.radius)
+
+
+def _disc_row(z: np.ndarray, cz, cr2, radius) -> np.ndarray:
+    """A knuckle's ``axis_distances`` entry ``sqrt(c_r^2 + (z - c_z)^2) - radius`` at heights
+    ``z`` (the same numbers, in place on ``z - c_z``; ``cr2 = c_r^2``)."""
+    t = z - cz
+    t *= t
+    t += cr2
+    np.sqrt(t, out=t)
+    t -= radius
+    return t
 
 
 @dataclass(frozen=True)
@@ -173,11 +179,7 @@ def axis_samples(h_open: np.ndarray, soft: Sequence[Rect], effective: Sequence[R
         fit = d_eff if fit is None else np.minimum(fit, d_eff)
     kn = None
     for dc in knuckles:
-        t = zs - dc.cz
-        t *= t
-        t += dc.cr ** 2
-        np.sqrt(t, out=t)
-        t -= dc.radius
+        t = _disc_row(zs, dc.cz, dc.cr ** 2, dc.radius)
         rows.append(t)
         kn = t[sub] if kn is None else np.minimum(kn, t[sub])
     z_fit = zs[sub]
@@ -264,13 +266,7 @@ def _pair_distances(a: np.ndarray, b: np.ndarray, poses: np.ndarray, n: int,
         out = np.empty(2 * m)
         out[palm] = z[palm_z]
         out[rect] = axis_rect_distance(z[rect_z], cz, az, nz, hs, ht, c_s, c_t)
-        t = z[disc_z]
-        t -= kz
-        t *= t
-        t += kr2
-        np.sqrt(t, out=t)
-        t -= rad
-        out[disc] = t
+        out[disc] = _disc_row(z[disc_z], kz, kr2, rad)
         return out[:m], out[m:]
 
     return diff
