@@ -109,9 +109,11 @@ def axis_rect_rows(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value, c_
     rectangle axis at several half thicknesses (a soft part and an effective body), the same
     numbers; the terms that do not depend on ``ht`` (``|(z - c_z) a_z + c_s| - h_s`` and
     ``|(z - c_z) n_z + c_t|``) computed once for all, ``rows`` (an index of ``z``'s first axis)
-    taken from them."""
+    taken from them (the last entry in place: no copy)."""
     qs, qn = _axis_terms(z, cz, az, nz, hs, c_s, c_t)
-    return [_rect_tail(np.array(qs[rows]), qn[rows] - ht) for ht, rows in hts]
+    last = len(hts) - 1
+    return [_rect_tail(qs[rows] if i == last else np.array(qs[rows]), qn[rows] - ht)
+            for i, (ht, rows) in enumerate(hts)]
 
 
 #: Rounding allowance (mm) of the Lipschitz bound that skips hopeless brackets in

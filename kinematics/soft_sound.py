@@ -173,8 +173,8 @@ def axis_samples(h_open: np.ndarray, soft: Sequence[Rect], effective: Sequence[R
     sub = slice(None, None, every)
     rows, fit = [zs], None
     for rc, ef in zip(soft, effective):
-        d_soft, d_eff = axis_rect_rows(zs, rc.cz, rc.az, rc.nz, rc.hs, (0.0 - rc.cr) * rc.ar,
-                                       (0.0 - rc.cr) * rc.nr, ((rc.ht, slice(None)), (ef.ht, sub)))
+        d_eff, d_soft = axis_rect_rows(zs, rc.cz, rc.az, rc.nz, rc.hs, (0.0 - rc.cr) * rc.ar,
+                                       (0.0 - rc.cr) * rc.nr, ((ef.ht, sub), (rc.ht, slice(None))))
         rows.append(d_soft)
         fit = d_eff if fit is None else np.minimum(fit, d_eff)
     kn = None
