@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from cagegrasp.kinematics.backend import stack_rows
-from cagegrasp.kinematics.geometry import Disc, Rect
+from cagegrasp.kinematics.geometry import Disc, Rect, float_rows
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
@@ -50,7 +50,14 @@ def fit_clearance(z: Value, effective: Sequence[Rect], knuckles: Sequence[Disc],
 
 def _stacked(parts, fields, n):
     """The parts' fields stacked on a leading axis, broadcast to ``(len(parts), 1, n)``."""
-    return {k: stack_rows([getattr(p, k) for p in parts], n)[:, None, :] for k in fields}
+    return {k: field_rows([getattr(p, k) for p in parts], n)[:, None, :] for k in fields}
+
+
+def field_rows(values: Sequence, n: int) -> np.ndarray:
+    """:func:`~cagegrasp.kinematics.backend.stack_rows` of per-pose values: by one
+    ``np.array`` call where each is a float array of ``n`` entries (the same array)."""
+    out = float_rows(values)
+    return out if out is not None and out.shape[1] == n else stack_rows(values, n)
 
 
 def axis_rect_distance(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value, ht: Value, c_s: Value,
@@ -61,16 +68,29 @@ def axis_rect_distance(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value
     ``c_s = (0 - c_r) a_r`` and ``c_t = (0 - c_r) n_r`` are the axis point's ``r = 0``
     terms, computed once by the caller; every argument broadcasts against ``z``.
     """
+    qs, qt = _axis_terms(z, cz, az, nz, hs, c_s, c_t)
+    qt -= ht
+    return _rect_tail(qs, qt)
+
+
+def _axis_terms(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value, c_s: Value, c_t: Value) -> tuple:
+    """``(|(z - c_z) a_z + c_s| - h_s, |(z - c_z) n_z + c_t|)``: the axis points' terms of
+    :func:`rect_signed_distance` that do not depend on the half thickness (new arrays)."""
     dz = z - cz
     qs = dz * az
     qs += c_s
     np.abs(qs, out=qs)
     qs -= hs
-    qt = dz
-    qt *= nz
-    qt += c_t
-    np.abs(qt, out=qt)
-    qt -= ht
+    qn = dz
+    qn *= nz
+    qn += c_t
+    np.abs(qn, out=qn)
+    return qs, qn
+
+
+def _rect_tail(qs: np.ndarray, qt: np.ndarray) -> np.ndarray:
+    """:func:`rect_signed_distance` from ``q_s = |s| - h_s`` and ``q_t = |t| - h_t`` (both
+    overwritten): ``sqrt(max(q_s, 0)^2 + max(q_t, 0)^2) + min(max(q_s, q_t), 0)``, in place."""
     inside = np.maximum(qs, qt)
     np.minimum(inside, 0.0, out=inside)
     np.maximum(qs, 0.0, out=qs)
@@ -81,6 +101,19 @@ def axis_rect_distance(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value
     np.sqrt(qs, out=qs)
     qs += inside
     return qs
+
+
+def axis_rect_rows(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value, c_s: Value, c_t: Value,
+                   hts: Sequence[tuple]) -> list:
+    """``[axis_rect_distance(z, cz, az, nz, hs, ht, c_s, c_t)[rows] for ht, rows in hts]``: one
+    rectangle axis at several half thicknesses (a soft part and an effective body), the same
+    numbers; the terms that do not depend on ``ht`` (``|(z - c_z) a_z + c_s| - h_s`` and
+    ``|(z - c_z) n_z + c_t|``) computed once for all, ``rows`` (an index of ``z``'s first axis)
+    taken from them (the last entry in place: no copy)."""
+    qs, qn = _axis_terms(z, cz, az, nz, hs, c_s, c_t)
+    last = len(hts) - 1
+    return [_rect_tail(qs[rows] if i == last else np.array(qs[rows]), qn[rows] - ht)
+            for i, (ht, rows) in enumerate(hts)]
 
 
 #: Rounding allowance (mm) of the Lipschitz bound that skips hopeless brackets in
@@ -114,7 +147,7 @@ def _clearance(rect: dict, disc: dict):
 
 def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: Sequence[Disc],
                        samples: int = 129, refine: int = 3, points: int = 33,
-                       levels: int = 9) -> tuple[np.ndarray, np.ndarray]:
+                       levels: int = 9, sampled: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``R_fit = max_{z in [0, h_open]} fit_clearance(z)`` on the numpy path.
 
     ``fit_clearance`` is 1-Lipschitz in ``z`` and, piece by piece, the minimum of
@@ -136,6 +169,9 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
         h_open: the tip-opening heights (mm), the top of the centre's interval.
         effective: the three effective rectangles of one finger.
         knuckles: its knuckle discs.
+        sampled: ``fit_clearance`` at the samples (``(samples, n)``) if the caller has it
+            (:func:`~cagegrasp.kinematics.soft_sound.axis_samples`, shared with the axis
+            certificate's rows): the same numbers.
 
     Returns:
         ``(R_fit, z_fit)``, arrays of ``h_open``'s shape (mm).
@@ -147,7 +183,8 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
     disc = _stacked(knuckles, ("cr", "cz", "radius"), n)
     cols = np.arange(n)
     zs = np.linspace(0.0, 1.0, samples)[:, None] * h_open[None, :]
-    f = _clearance(rect, disc)(zs)
+    own = _clearance(rect, disc)
+    f = own(zs) if sampled is None else sampled
     best, best_z = f.max(axis=0), zs[f.argmax(axis=0), cols]
     pad = np.full((1, n), -np.inf)
     padded = np.vstack([pad, f, pad])
@@ -161,6 +198,8 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
     # (``take`` below is False at every level), so it is not evaluated (-inf stands for it).
     reach = step * sum((2.0 / (points - 1)) ** i for i in range(levels))
     live = np.flatnonzero((f[order, cols[None, :]] + (reach + LIPSCHITZ_SLACK) >= best).ravel())
+    if kk and live.size == n and (n == 0 or live[-1] == n - 1):   # the first brackets only
+        return _refine_first(best, best_z, order[0] * step, step, h_open, own, points, levels, shape)
     pose = np.tile(cols, kk)[live]                      # the pose of each live bracket
     clearance = _clearance({k: np.take(a, pose, axis=2) for k, a in rect.items()},   # (C-ordered;
                            {k: np.take(a, pose, axis=2) for k, a in disc.items()})   # a[:, :, pose] is not)
@@ -178,5 +217,24 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
         for j in range(kk):  # brackets in order of their samples: the first wins ties
             take = fk2[j] > best
             best, best_z = np.where(take, fk2[j], best), np.where(take, c2[j], best_z)
+        half = half * 2.0 / (points - 1)
+    return best.reshape(shape), best_z.reshape(shape)
+
+
+def _refine_first(best, best_z, centre, half, top, clearance, points: int, levels: int, shape):
+    """:func:`fit_radius_numeric`'s refinement when only each pose's first bracket is live
+    (every other one skipped, as at most small calls): the same levels on the poses' own
+    parts (``clearance``, the samples' own: gathering every pose in order would copy
+    them), and the same updates of ``best`` (a skipped bracket's ``-inf`` never beats it),
+    so the same numbers."""
+    idx = np.arange(centre.size)
+    v = np.linspace(-1.0, 1.0, points)
+    for _ in range(levels):
+        z = np.clip(centre[None, :] + v[:, None] * half[None, :], 0.0, top[None, :])
+        fz = clearance(z)
+        k = fz.argmax(axis=0)
+        centre, fk = z[k, idx], fz[k, idx]
+        take = fk > best
+        best, best_z = np.where(take, fk, best), np.where(take, centre, best_z)
         half = half * 2.0 / (points - 1)
     return best.reshape(shape), best_z.reshape(shape)

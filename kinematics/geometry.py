@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Sequence
 
 import casadi as ca
+import numpy as np
 
 from cagegrasp.kinematics.backend import BIG, CA, NP  # noqa: F401  (NP: re-exported)
 from cagegrasp.tolerances import DISC_EPS_MM2, SECTION_EPS, TIE_TOL  # noqa: F401  (TIE_TOL: re-exported)
@@ -77,11 +78,26 @@ class Rect:
         return self.corners_
 
     def _corners(self) -> list[tuple[Any, Any]]:
+        if all(isinstance(v, (np.ndarray, float)) for v in (self.cr, self.cz, self.ar, self.az,
+                                                             self.nr, self.nz, self.hs, self.ht)):
+            return self._numeric_corners()
         out = []
         for ss, tt in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
             out.append((self.cr + ss * self.hs * self.ar + tt * self.ht * self.nr,
                         self.cz + ss * self.hs * self.az + tt * self.ht * self.nz))
         return out
+
+    def _numeric_corners(self) -> list[tuple[Any, Any]]:
+        """:meth:`_corners` on numbers and numpy arrays, the same values bit for bit, in 16
+        operations instead of 48: ``(s hs) a_r = s (hs a_r)`` exactly for ``s = +-1`` (a
+        sign change is exact) and ``x + (-y)`` is ``x - y``, so each coordinate
+        ``(c + (s hs) a) + (t ht) n`` is ``(c +- hs a) +- ht n`` from the two products."""
+        sa_r, sa_z = self.hs * self.ar, self.hs * self.az
+        tn_r, tn_z = self.ht * self.nr, self.ht * self.nz
+        lo_r, hi_r = self.cr - sa_r, self.cr + sa_r
+        lo_z, hi_z = self.cz - sa_z, self.cz + sa_z
+        return [(lo_r - tn_r, lo_z - tn_z), (hi_r - tn_r, hi_z - tn_z),
+                (hi_r + tn_r, hi_z + tn_z), (lo_r + tn_r, lo_z + tn_z)]
 
     def edges(self) -> list[tuple[tuple[Any, Any], tuple[Any, Any]]]:
         """The four edges: inner face, top (``s = +hs``), outer face, bottom."""
@@ -133,6 +149,39 @@ def rect_r_lo(rect: Rect, h: Value, ops: Ops) -> Value:
     return out
 
 
+#: per rectangle, the corner that ends each of its edges (:meth:`Rect.edges`' order)
+_EDGE_END = (1, 2, 3, 0)
+
+
+def rects_r_lo(rects: Sequence[Rect], h: Value) -> list:
+    """``[rect_r_lo(rc, h, NP) for rc in rects]`` on the numpy path, the same numbers.
+
+    :func:`_edge_r_at` is evaluated once on every rectangle's edges stacked on a leading
+    axis (elementwise, so each edge's values are those of its own call), then each
+    rectangle's four are reduced in :func:`rect_r_lo`'s order (``fmin`` from ``BIG``,
+    edge by edge): a fixed number of numpy operations whatever the number of rectangles.
+    Where the corners are not all float arrays of one length (numbers, other shapes) it is
+    :func:`rect_r_lo` itself (the parts are float64: a float32 array among them would be
+    computed in float64 here).
+    """
+    rz = float_rows([v for rc in rects for c in rc.corners() for v in c])
+    if rz is None:
+        return [rect_r_lo(rc, h, NP) for rc in rects]
+    h = np.asarray(h, dtype=float)
+    k, n = 4 * len(rects), rz.shape[1]
+    rz = rz.reshape((k, 2) + (1,) * max(h.ndim - 1, 0) + (n,))
+    r0, z0 = rz[:, 0], rz[:, 1]
+    nxt = [4 * (i // 4) + _EDGE_END[i % 4] for i in range(k)]
+    v = _edge_r_at(((r0, z0), (r0[nxt], z0[nxt])), h, NP)
+    out = []
+    for i in range(0, k, 4):
+        lo = BIG
+        for e in range(i, i + 4):
+            lo = np.minimum(lo, v[e])
+        out.append(lo)
+    return out
+
+
 def rect_r_hi(rect: Rect, h: Value, ops: Ops) -> Value:
     """Outermost ``r`` of the rectangle's section by ``z = h``; -BIG if not cut."""
     out = -BIG
@@ -154,11 +203,18 @@ def disc_r_hi(disc: Disc, h: Value, ops: Ops) -> Value:
     return ops.where(d2 >= -DISC_EPS_MM2, disc.cr + ops.sqrt(d2), -BIG)
 
 
-def r_in(h: Value, rects: Sequence[Rect], discs: Sequence[Disc], ops: Ops) -> Value:
-    """``r_in(h)``: the innermost ``r`` of the union's section at height ``h`` (mm)."""
+def r_in(h: Value, rects: Sequence[Rect], discs: Sequence[Disc], ops: Ops,
+         los: Sequence[Value] | None = None) -> Value:
+    """``r_in(h)``: the innermost ``r`` of the union's section at height ``h`` (mm).
+
+    ``los``: the rectangles' ``rect_r_lo`` at ``h`` if the caller has them; numpy computes
+    them by :func:`rects_r_lo` (the same numbers).
+    """
+    if los is None:
+        los = rects_r_lo(rects, h) if ops is NP else [rect_r_lo(rc, h, ops) for rc in rects]
     out = BIG
-    for rc in rects:
-        out = ops.fmin(out, rect_r_lo(rc, h, ops))
+    for lo in los:
+        out = ops.fmin(out, lo)
     for dc in discs:
         out = ops.fmin(out, disc_r_lo(dc, h, ops))
     return out
@@ -256,8 +312,28 @@ def _stacked(columns: Sequence[Sequence], ops: Ops) -> list:
     its own computation would give.
     """
     n = len(columns[0])
-    block = ops.stack([v for col in columns for v in col])
+    block = _stack([v for col in columns for v in col], ops)
     return [block[i * n:(i + 1) * n] for i in range(len(columns))]
+
+
+def _stack(items: Sequence, ops: Ops):
+    """``ops.stack(items)``; on numpy, where every item is a float array of one length, by
+    :func:`float_rows` (the same array, in one call)."""
+    out = float_rows(items) if ops is NP else None
+    return ops.stack(items) if out is None else out
+
+
+def float_rows(items: Sequence) -> np.ndarray | None:
+    """``np.array(items)``: the rows of a ``(len(items), n)`` float array, copied, where every
+    item is a 1-D float array of one length ``n``; else ``None``. The same array as
+    :func:`~cagegrasp.kinematics.backend.stack_rows` of such items, in one call."""
+    if not items or not isinstance(items[0], np.ndarray) or items[0].ndim != 1:
+        return None
+    try:
+        out = np.array(items)
+    except ValueError:   # items of different shapes
+        return None
+    return out if out.ndim == 2 and out.dtype == np.float64 and out.shape[0] == len(items) else None
 
 
 def _rows(stacked, n: int) -> list:
@@ -296,9 +372,11 @@ def tip_opening(link2: Rect, ops: Ops) -> tuple[Value, Value]:
     return best_r, best_z
 
 
-def gap(h: Value, rects: Sequence[Rect], discs: Sequence[Disc], width: Value, ops: Ops) -> Value:
-    """``gap(h) = sqrt(3) r_in(h) - width/2`` (mm): distance between adjacent sections."""
-    return SQRT3 * r_in(h, rects, discs, ops) - 0.5 * width
+def gap(h: Value, rects: Sequence[Rect], discs: Sequence[Disc], width: Value, ops: Ops,
+        los: Sequence[Value] | None = None) -> Value:
+    """``gap(h) = sqrt(3) r_in(h) - width/2`` (mm): distance between adjacent sections
+    (``los``: as :func:`r_in`)."""
+    return SQRT3 * r_in(h, rects, discs, ops, los) - 0.5 * width
 
 
 def min_inner_radius(rects: Sequence[Rect], discs: Sequence[Disc], ops: Ops) -> Value:
@@ -337,11 +415,14 @@ def soft_room_at(h: Value, soft: Sequence[Rect], ops: Ops,
     of the soft sections; ``D = sqrt(3) rho(h)`` and ``a = rho(h) - r_lo(h)`` of
     the link that bounds it (the truncated section near an end cap gives the
     smaller ``a`` automatically). BIG where no soft part is cut. ``los``: the
-    sections' ``r_lo`` if the caller already has them (the fast path).
+    sections' ``r_lo`` if the caller already has them (the fast path); numpy computes them
+    by :func:`rects_r_lo` (the same numbers).
     """
+    if los is None:
+        los = rects_r_lo(soft, h) if ops is NP else [rect_r_lo(rc, h, ops) for rc in soft]
     room, D, a = BIG, BIG, 0.0 * h
     for k, rc in enumerate(soft):
-        lo = rect_r_lo(rc, h, ops) if los is None else los[k]
+        lo = los[k]
         rho = rc.axis_r_at(h, ops)
         take = lo < room
         D = ops.where(take, SQRT3 * rho, D)
@@ -386,10 +467,14 @@ def quantities(rigid: Sequence[Rect], knuckles: Sequence[Disc], soft: Sequence[R
     """
     r_tip, h_open = tip_opening(rigid[2], ops)
     rigid_h = rigid_candidate_heights(rigid, knuckles, h_open, ops)
-    H = ops.stack(rigid_h + soft_candidate_heights(soft, ops))
-    g = ops.where(_in_interval(H, h_open, ops), gap(H, rigid, knuckles, width, ops), -BIG)
+    H = _stack(rigid_h + soft_candidate_heights(soft, ops), ops)
+    rigid_lo = soft_lo = None
+    if ops is NP:  # every rectangle's r_lo at the candidates in one evaluation
+        los = rects_r_lo(list(rigid) + list(soft), H)
+        rigid_lo, soft_lo = los[:len(rigid)], los[len(rigid):]
+    g = ops.where(_in_interval(H, h_open, ops), gap(H, rigid, knuckles, width, ops, rigid_lo), -BIG)
     L = ops.max0(g[:len(rigid_h)])  # the rigid candidates come first
-    room, _, _ = soft_room_at(H, soft, ops)
+    room, _, _ = soft_room_at(H, soft, ops, soft_lo)
     score = ops.where(g >= L - TIE_TOL, room, -BIG)
     best_room = ops.max0(score)
     h_star = ops.min0(ops.where(score >= best_room - TIE_TOL, H, BIG))

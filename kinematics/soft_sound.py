@@ -51,8 +51,8 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from cagegrasp.kinematics.backend import NP, stack_rows
-from cagegrasp.kinematics.fit import axis_rect_distance, rect_signed_distance
+from cagegrasp.kinematics.backend import NP
+from cagegrasp.kinematics.fit import axis_rect_distance, axis_rect_rows, field_rows, rect_signed_distance
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.tolerances import FALSI_DEN_EPS
 
@@ -116,12 +116,78 @@ def _body_rows(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]):
         yield axis_rect_distance(zs, rc.cz, rc.az, rc.nz, rc.hs, rc.ht, (0.0 - rc.cr) * rc.ar,
                                  (0.0 - rc.cr) * rc.nr)
     for dc in knuckles:
-        t = zs - dc.cz
-        t *= t
-        t += dc.cr ** 2
-        np.sqrt(t, out=t)
-        t -= dc.radius
-        yield t
+        yield _disc_row(zs, dc.cz, dc.cr ** 2, dc.radius)
+
+
+def _disc_row(z: np.ndarray, cz, cr2, radius) -> np.ndarray:
+    """A knuckle's ``axis_distances`` entry ``sqrt(c_r^2 + (z - c_z)^2) - radius`` at heights
+    ``z`` (the same numbers, in place on ``z - c_z``; ``cr2 = c_r^2``)."""
+    t = z - cz
+    t *= t
+    t += cr2
+    np.sqrt(t, out=t)
+    t -= radius
+    return t
+
+
+@dataclass(frozen=True)
+class AxisSamples:
+    """The on-axis distances at the certificate's sample heights, shared with the fit sphere
+    (:func:`axis_samples`): ``rows``, :func:`_body_rows` at ``samples`` heights;
+    ``fit``, ``fit_clearance`` of the effective bodies at ``fit_samples`` heights."""
+
+    samples: int
+    rows: list
+    fit_samples: int
+    fit: np.ndarray
+
+
+def axis_samples(h_open: np.ndarray, soft: Sequence[Rect], effective: Sequence[Rect],
+                 knuckles: Sequence[Disc], samples: int, fit_samples: int) -> AxisSamples | None:
+    """The certificate's body rows and the fit's sampled clearance in one pass (mm), or
+    ``None`` where they cannot share it.
+
+    The soft parts and the effective bodies are rectangles about the same link axes (their
+    fields the same arrays; only the half thickness differs), the knuckles and the palm are
+    the same, and the fit's heights ``linspace(0, 1, fit_samples) h_open`` are every
+    ``(samples - 1) / (fit_samples - 1)``-th of the certificate's (the same numbers): so
+    the terms that do not depend on the half thickness (:func:`~cagegrasp.kinematics.fit.axis_rect_rows`)
+    and the knuckles' rows are computed once. Each number is the one
+    :func:`_body_rows` and :func:`~cagegrasp.kinematics.fit.fit_clearance` give (the fit's
+    minimum over the bodies taken in its order), for
+    :func:`axis_certificate` (``rows``) and
+    :func:`~cagegrasp.kinematics.fit.fit_radius_numeric` (``sampled``).
+    """
+    h = np.atleast_1d(np.asarray(h_open, float)).ravel()
+    if h.shape != np.shape(h_open) or len(soft) != len(effective) or fit_samples < 2 \
+            or (samples - 1) % (fit_samples - 1):
+        return None
+    fields = ("cr", "cz", "ar", "az", "nr", "nz", "hs")
+    if any(getattr(a, f) is not getattr(b, f) for a, b in zip(soft, effective) for f in fields):
+        return None
+    lin = np.linspace(0.0, 1.0, samples)
+    every = (samples - 1) // (fit_samples - 1)
+    if lin[::every].tobytes() != np.linspace(0.0, 1.0, fit_samples).tobytes():
+        return None
+    zs = lin[:, None] * h[None, :]
+    sub = slice(None, None, every)
+    rows, fit = [zs], None
+    for rc, ef in zip(soft, effective):
+        d_eff, d_soft = axis_rect_rows(zs, rc.cz, rc.az, rc.nz, rc.hs, (0.0 - rc.cr) * rc.ar,
+                                       (0.0 - rc.cr) * rc.nr, ((ef.ht, sub), (rc.ht, slice(None))))
+        rows.append(d_soft)
+        fit = d_eff if fit is None else np.minimum(fit, d_eff)
+    kn = None
+    for dc in knuckles:
+        t = _disc_row(zs, dc.cz, dc.cr ** 2, dc.radius)
+        rows.append(t)
+        kn = t[sub] if kn is None else np.minimum(kn, t[sub])
+    z_fit = zs[sub]
+    if fit is None:
+        fit = z_fit if kn is None else np.minimum(z_fit, kn)
+    else:
+        fit = np.minimum(z_fit, fit if kn is None else np.minimum(fit, kn))
+    return AxisSamples(samples, rows, fit_samples, fit)
 
 
 def _sampled_distances(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]) -> np.ndarray:
@@ -144,12 +210,14 @@ def _first_argmin(d: np.ndarray) -> np.ndarray:
     return np.argmin(d, axis=0) if np.isnan(cur).any() else lab
 
 
-def _envelope(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc]) -> tuple:
+def _envelope(zs: np.ndarray, soft: Sequence[Rect], knuckles: Sequence[Disc],
+              rows: list | None = None) -> tuple:
     """``(lab, ends)``: ``_first_argmin(_sampled_distances(zs, ...))`` and the distances at
     the first and the last height, ``(bodies, 2, n)``, by one pass over the bodies' rows
     (:func:`_body_rows`, the running comparison of :func:`_first_argmin`), without keeping
-    the ``(bodies, samples, n)`` array; where a NaN occurs, from that array."""
-    rows = _body_rows(zs, soft, knuckles)
+    the ``(bodies, samples, n)`` array; where a NaN occurs, from that array. ``rows``: the
+    bodies' rows if the caller has them (:func:`axis_samples`)."""
+    rows = iter(rows) if rows is not None else _body_rows(zs, soft, knuckles)
     cur = next(rows).copy()
     ends = [cur[[0, -1]]]
     lab = np.zeros(zs.shape, dtype=np.intp)
@@ -168,12 +236,13 @@ def _pair_distances(a: np.ndarray, b: np.ndarray, poses: np.ndarray, n: int,
     """``diff(z) -> (d_a(z), d_b(z))``: the distances of two bodies per crossing (mm).
 
     Crossing ``m`` is at pose ``poses[m]`` between bodies ``a[m]`` and ``b[m]``
-    (indices into :data:`AXIS_BODIES`); ``z`` holds one height per crossing. The
-    same numbers as ``np.stack(axis_distances(z, parts at poses, NP))[a, m]`` (and
-    ``[b, m]``), by :func:`axis_distances` itself, for these two bodies only: each
-    crossing's parts are gathered once (the regula falsi evaluates them at twelve
-    heights) into one rectangle and one disc of arrays, and the bodies of each kind
-    (palm, soft rectangle, knuckle) are computed together.
+    (indices into :data:`AXIS_BODIES`); ``z`` holds one height per crossing, never
+    negative. The same numbers as ``np.stack(axis_distances(z, parts at poses, NP))[a, m]``
+    (and ``[b, m]``), for these two bodies only, by the in-place operations of
+    :func:`_body_rows` (those of :func:`axis_distances` for ``z >= 0``): each crossing's
+    parts are gathered once (the regula falsi evaluates them at twelve heights) into one
+    rectangle and one disc of arrays, the rectangles' ``r = 0`` terms computed once, and
+    the bodies of each kind (palm, soft rectangle, knuckle) are computed together.
     """
     m = a.size
     body = np.concatenate([a, b])
@@ -182,22 +251,77 @@ def _pair_distances(a: np.ndarray, b: np.ndarray, poses: np.ndarray, n: int,
     palm = np.flatnonzero(body == 0)
     rect = np.flatnonzero((body >= 1) & (body <= n_soft))
     disc = np.flatnonzero(body > n_soft)
+    palm_z, rect_z, disc_z = palm % m, rect % m, disc % m   # their heights' entries of ``z``
 
     def gather(parts, which, idx, fields):  # field arrays of the parts ``which`` at poses ``idx``
-        return [stack_rows([getattr(p, f) for p in parts], n)[which, idx] for f in fields]
+        return [field_rows([getattr(p, f) for p in parts], n)[which, idx] for f in fields]
 
-    rc = Rect(*gather(soft, body[rect] - 1, pose[rect], ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht")))
-    dc = Disc(*gather(knuckles, body[disc] - 1 - n_soft, pose[disc], ("cr", "cz", "radius")))
+    cr, cz, ar, az, nr, nz, hs, ht = gather(soft, body[rect] - 1, pose[rect],
+                                            ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht"))
+    c_s, c_t = (0.0 - cr) * ar, (0.0 - cr) * nr
+    kr, kz, rad = gather(knuckles, body[disc] - 1 - n_soft, pose[disc], ("cr", "cz", "radius"))
+    kr2 = kr ** 2
 
     def diff(z):
-        z2 = np.concatenate([z, z])
         out = np.empty(2 * m)
-        out[palm] = z2[palm]
-        out[rect] = axis_distances(z2[rect], (rc,), (), NP)[1]
-        out[disc] = axis_distances(z2[disc], (), (dc,), NP)[1]
+        out[palm] = z[palm_z]
+        out[rect] = axis_rect_distance(z[rect_z], cz, az, nz, hs, ht, c_s, c_t)
+        out[disc] = _disc_row(z[disc_z], kz, kr2, rad)
         return out[:m], out[m:]
 
     return diff
+
+
+#: Crossings below which the regula falsi never compacts its set (:func:`_locate_crossings`:
+#: gathering the parts again costs more than the steps it saves on a few crossings).
+COMPACT_MIN = 64
+
+
+def _locate_crossings(lo: np.ndarray, hi: np.ndarray, diff, pair) -> np.ndarray:
+    """The best height of each crossing bracketed by ``[lo, hi]``: regula falsi, Illinois
+    variant (:data:`CROSSING_STEPS`; the bracket is kept), on ``diff`` (the crossings'
+    :func:`_pair_distances`); ``pair(sel)`` is that of the crossings ``sel``.
+
+    Each crossing keeps the evaluated height of smallest ``|d_a - d_b|`` (the first one
+    on ties). One that has reached ``|d_a - d_b| = 0`` can never improve (no value is
+    below 0): its height is final, so it is dropped from the later steps, all at once
+    when none is left, and from a set of :data:`COMPACT_MIN` or more when at most half of
+    it is still improving (its parts gathered again by ``pair``). The others take the
+    same steps as before, so every height is the same.
+    """
+    da, db = diff(lo)
+    f_lo = da - db               # d_a - d_b at lo (a the nearer: <= 0)
+    da, db = diff(hi)
+    f_hi = da - db
+    z_best = np.where(np.abs(f_lo) <= np.abs(f_hi), lo, hi)
+    f_best = np.minimum(np.abs(f_lo), np.abs(f_hi))
+    z_out, act = z_best.copy(), np.arange(lo.size)
+    for _ in range(CROSSING_STEPS):
+        live = f_best != 0.0     # (NaN stays)
+        if not live.all():
+            k = int(np.count_nonzero(live))
+            if k == 0:
+                break
+            if act.size >= COMPACT_MIN and 2 * k <= act.size:
+                z_out[act] = z_best
+                keep = np.flatnonzero(live)
+                act = act[keep]
+                lo, hi, f_lo, f_hi, z_best, f_best = (v[keep] for v in (lo, hi, f_lo, f_hi, z_best, f_best))
+                diff = pair(act)
+        den = f_hi - f_lo
+        t = np.where(np.abs(den) > FALSI_DEN_EPS, f_lo / np.where(den == 0.0, 1.0, den), -0.5)
+        mid = lo - np.clip(t, -1.0, 0.0) * (hi - lo)
+        da, db = diff(mid)
+        f_m = da - db
+        af = np.abs(f_m)
+        better = af < f_best
+        z_best, f_best = np.where(better, mid, z_best), np.where(better, af, f_best)
+        left = f_m * f_lo > 0.0  # same side as lo: the root is in [mid, hi]
+        f_hi = np.where(left, 0.5 * f_hi, f_m)
+        f_lo = np.where(left, f_m, 0.5 * f_lo)
+        lo, hi = np.where(left, mid, lo), np.where(left, hi, mid)
+    z_out[act] = z_best
+    return z_out
 
 
 @dataclass(frozen=True)
@@ -215,7 +339,8 @@ class AxisCertificate:
 
 
 def axis_certificate(h_open: ArrayLike, soft: Sequence[Rect], knuckles: Sequence[Disc], *,
-                     samples: int = CHAIN_SAMPLES, chains: bool = False) -> AxisCertificate:
+                     samples: int = CHAIN_SAMPLES, chains: bool = False,
+                     shared: AxisSamples | None = None) -> AxisCertificate:
     """``S_axis`` from the lower envelope's chain (module docstring), vectorised over poses.
 
     The envelope is read on ``samples`` heights of ``[0, h_open]``; every change of
@@ -224,12 +349,14 @@ def axis_certificate(h_open: ArrayLike, soft: Sequence[Rect], knuckles: Sequence
     ``max(d_{b_0}(0), max_i max(d_{b_{i-1}}(z_i), d_{b_i}(z_i)), d_{b_k}(h_open))``
     is an upper bound of ``S_axis`` for any increasing heights ``z_i`` (the chain
     certificate: the crossings' precision only makes it tight), and equals it when
-    the samples saw every piece of the envelope.
+    the samples saw every piece of the envelope. ``shared``: :func:`axis_samples` of these
+    heights and parts (its rows are the envelope's; the same numbers).
     """
     h = np.atleast_1d(np.asarray(h_open, float)).ravel()
     n = h.size
     zs = np.linspace(0.0, 1.0, samples)[:, None] * h[None, :]
-    lab, ends = _envelope(zs, soft, knuckles)   # (samples, n), (bodies, 2, n)
+    rows = shared.rows if shared is not None and shared.samples == samples else None
+    lab, ends = _envelope(zs, soft, knuckles, rows)   # (samples, n), (bodies, 2, n)
     cols = np.arange(n)
     first, last = lab[0], lab[-1]
     value = ends[first, 0, cols]
@@ -242,24 +369,8 @@ def axis_certificate(h_open: ArrayLike, soft: Sequence[Rect], knuckles: Sequence
         a, b = lab[si, sj], lab[si + 1, sj]
         lo, hi = zs[si, sj], zs[si + 1, sj]
         diff = _pair_distances(a, b, sj, n, soft, knuckles)
-        da, db = diff(lo)
-        f_lo = da - db               # d_a - d_b at lo (a the nearer: <= 0)
-        da, db = diff(hi)
-        f_hi = da - db
-        z_best = np.where(np.abs(f_lo) <= np.abs(f_hi), lo, hi)
-        f_best = np.minimum(np.abs(f_lo), np.abs(f_hi))
-        for _ in range(CROSSING_STEPS):  # regula falsi, Illinois variant: the bracket is kept
-            den = f_hi - f_lo
-            t = np.where(np.abs(den) > FALSI_DEN_EPS, f_lo / np.where(den == 0.0, 1.0, den), -0.5)
-            mid = lo - np.clip(t, -1.0, 0.0) * (hi - lo)
-            da, db = diff(mid)
-            f_m = da - db
-            better = np.abs(f_m) < f_best
-            z_best, f_best = np.where(better, mid, z_best), np.where(better, np.abs(f_m), f_best)
-            left = f_m * f_lo > 0.0  # same side as lo: the root is in [mid, hi]
-            f_hi = np.where(left, 0.5 * f_hi, f_m)
-            f_lo = np.where(left, f_m, 0.5 * f_lo)
-            lo, hi = np.where(left, mid, lo), np.where(left, hi, mid)
+        z_best = _locate_crossings(lo, hi, diff, lambda sel: _pair_distances(a[sel], b[sel], sj[sel], n,
+                                                                               soft, knuckles))
         # any height serves the certificate (both bodies within X there): the best estimate
         da, db = diff(z_best)
         cross = np.maximum(da, db)

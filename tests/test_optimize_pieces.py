@@ -107,6 +107,72 @@ def test_planar_infeasible_and_bad_input():
         optimize_planar(10.0, radius=10.0, foam_bounds=(5.0, 1.0))
 
 
+@pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
+def test_peak_room_of_many_poses_is_each_pose_alone(name):
+    """On many poses ``_peak_room`` evaluates a point only where it is tied
+    (``PEAK_SUBSET``): the peak, its soft room and the bounding soft part of every pose
+    must be those of the pose evaluated alone, bit for bit."""
+    from cagegrasp.optimize.evaluate import PEAK_SUBSET
+
+    d = load_design(name)
+    rng = np.random.default_rng(8)
+    n = PEAK_SUBSET + 36
+    q1 = rng.uniform(*d.q1_limits, n)
+    q2 = rng.uniform(*d.q2_limits, n)
+    f = rng.uniform(*d.foam_bounds, n)
+    many = fast_quantities(d, q1, q2, f, d.max_strain, fit=False)
+    assert len(set(many.peak.tolist())) >= 2   # several points are peaks: subsets are taken
+    for j in range(0, n, 5):
+        one = fast_quantities(d, q1[j:j + 1], q2[j:j + 1], f[j:j + 1], d.max_strain, fit=False)
+        for k in ("h_star", "D", "a", "soft"):
+            assert getattr(one, k).tobytes() == getattr(many, k)[j:j + 1].tobytes(), (k, j)
+        assert one.peak[0] == many.peak[j]
+
+
+@pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
+def test_grid_modes_are_each_cells_own(name):
+    """The grid builds each distinct mode once (``global_search._cell_modes``): every cell's
+    mode must be ``mode_of`` of that cell (its region signs, peak and soft part), and its
+    sound form the same without the soft part and with an empty chain."""
+    from cagegrasp.optimize.global_search import grid_table, mode_of
+    from cagegrasp.optimize.pieces import Mode, region_signs
+
+    d = load_design(name)
+    t = grid_table(d, d.max_strain)
+    assert len(t.modes) == len(t.sound_modes) == t.q1.size
+    for j in range(t.q1.size):
+        m = t.modes[j]
+        assert m == mode_of(t.fq, j)
+        assert m.signs == region_signs(t.q1[j], t.q2[j])
+        assert t.sound_modes[j] == Mode(m.signs, m.peak, None, ())
+    assert len(set(t.modes)) > 3
+
+
+def test_block_evaluation_equals_one_map():
+    """``pieces._evaluate_blocks`` (a large batch through one map of ``MAP_BLOCK`` poses,
+    the last block padded) against a map of the batch's own size, bit for bit, at sizes
+    around the block; and the map's points against the Pinocchio model's (the named
+    point ``T2top`` is link 2's inner top corner, to 1e-9 mm)."""
+    from cagegrasp.kinematics.hand_model import hand_model
+    from cagegrasp.kinematics.parametric import design_vector
+    from cagegrasp.optimize.pieces import MAP_BLOCK, _evaluate_blocks, _evaluate_map, features_function
+    from cagegrasp.units import deg_to_rad
+
+    d = load_design("compact_gripper")
+    fn, dv = features_function(d), design_vector(d)
+    rng = np.random.default_rng(6)
+    for n in (1, MAP_BLOCK - 1, MAP_BLOCK, MAP_BLOCK + 1, 2 * MAP_BLOCK + 45):
+        q = np.vstack([rng.uniform(*d.q1_limits, n), rng.uniform(*d.q2_limits, n)])
+        got = _evaluate_blocks(fn, deg_to_rad(q), dv)
+        want = _evaluate_map(fn.map(n), deg_to_rad(q), dv)
+        assert got.shape == want.shape and got.tobytes() == want.tobytes()
+    q = np.vstack([rng.uniform(*d.q1_limits, 40), rng.uniform(*d.q2_limits, 40)])
+    npp = numeric_parts(d, q[0], q[1])   # more than 16 poses: the blocks
+    link2 = hand_model(d).parts(deg_to_rad(q[0]), deg_to_rad(q[1])).rigid[2]
+    c = link2.corners()[1]   # (s, t) = (+, -): the inner face's top corner
+    assert np.allclose(npp.pts["T2top"][0], c[0], atol=1e-9) and np.allclose(npp.pts["T2top"][1], c[1], atol=1e-9)
+
+
 def test_unique_poses_equal_the_axis_form():
     """``pieces._unique_poses`` (pairs sorted as complex numbers) against
     ``np.unique(..., axis=1)``: grid-like repeated poses, zeros of both signs, NaN."""
