@@ -45,7 +45,11 @@ class _NumpyOps:
     @staticmethod
     def stack(items):
         """Stack per-pose values (scalars, ``(N,)`` or ``(C, N)`` arrays) along a new axis 0
-        (each copied into its rows of one new array)."""
+        (each copied into its rows of one new array; by :func:`float_rows` where every
+        item is a float array of one length)."""
+        fast = float_rows(items)
+        if fast is not None:
+            return fast
         arrs = [np.asarray(x, dtype=float) for x in items]
         shape = np.broadcast_shapes(*(a.shape[1:] if a.ndim == 2 else a.shape for a in arrs))
         out = np.empty((sum(a.shape[0] if a.ndim == 2 else 1 for a in arrs),) + shape)
@@ -73,10 +77,27 @@ class _NumpyOps:
         return _where(ok, _divide(num, _where(ok, den, 1.0)), 0.0), ok
 
 
+def float_rows(items: Sequence) -> np.ndarray | None:
+    """``np.array(items)``: the rows of a ``(len(items), n)`` float array, copied, where every
+    item is a 1-D array of one length ``n`` and the result is float; else ``None``. One
+    call instead of a copy per item (the same array as :func:`stack_rows` and
+    ``NP.stack`` give such items)."""
+    if not items or not isinstance(items[0], np.ndarray) or items[0].ndim != 1:
+        return None
+    try:
+        out = np.array(items)
+    except ValueError:   # items of different shapes
+        return None
+    return out if out.ndim == 2 and out.dtype == np.float64 and out.shape[0] == len(items) else None
+
+
 def stack_rows(values: Sequence[Value], n: int) -> np.ndarray:
     """Per-pose values (each a scalar or an array of ``n`` entries, of any shape) as the
     rows of a new ``(len(values), n)`` float array: ``np.vstack`` of their broadcasts,
-    each copied into its row."""
+    each copied into its row (by :func:`float_rows` where they are float arrays of ``n``)."""
+    fast = float_rows(values)
+    if fast is not None and fast.shape[1] == n:
+        return fast
     out = np.empty((len(values), n))
     for i, v in enumerate(values):
         out[i] = v if np.ndim(v) <= 1 else np.ravel(v)

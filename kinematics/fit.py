@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from cagegrasp.kinematics.backend import stack_rows
-from cagegrasp.kinematics.geometry import Disc, Rect, float_rows
+from cagegrasp.kinematics.geometry import Disc, Rect
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
@@ -50,14 +50,7 @@ def fit_clearance(z: Value, effective: Sequence[Rect], knuckles: Sequence[Disc],
 
 def _stacked(parts, fields, n):
     """The parts' fields stacked on a leading axis, broadcast to ``(len(parts), 1, n)``."""
-    return {k: field_rows([getattr(p, k) for p in parts], n)[:, None, :] for k in fields}
-
-
-def field_rows(values: Sequence, n: int) -> np.ndarray:
-    """:func:`~cagegrasp.kinematics.backend.stack_rows` of per-pose values: by one
-    ``np.array`` call where each is a float array of ``n`` entries (the same array)."""
-    out = float_rows(values)
-    return out if out is not None and out.shape[1] == n else stack_rows(values, n)
+    return {k: stack_rows([getattr(p, k) for p in parts], n)[:, None, :] for k in fields}
 
 
 def axis_rect_distance(z: np.ndarray, cz: Value, az: Value, nz: Value, hs: Value, ht: Value, c_s: Value,
@@ -198,11 +191,15 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
     # (``take`` below is False at every level), so it is not evaluated (-inf stands for it).
     reach = step * sum((2.0 / (points - 1)) ** i for i in range(levels))
     live = np.flatnonzero((f[order, cols[None, :]] + (reach + LIPSCHITZ_SLACK) >= best).ravel())
-    if kk and live.size == n and (n == 0 or live[-1] == n - 1):   # the first brackets only
-        return _refine_first(best, best_z, order[0] * step, step, h_open, own, points, levels, shape)
-    pose = np.tile(cols, kk)[live]                      # the pose of each live bracket
-    clearance = _clearance({k: np.take(a, pose, axis=2) for k, a in rect.items()},   # (C-ordered;
-                           {k: np.take(a, pose, axis=2) for k, a in disc.items()})   # a[:, :, pose] is not)
+    # Only each pose's first bracket (its best sample's, always live) is live, as at most
+    # small calls: ``live`` is then ``arange(n)``, whose brackets are the poses' own, so
+    # they are refined on the samples' own parts (gathering every pose in order would
+    # copy them), and the skipped brackets' -inf never beats ``best``.
+    first_only = live.size == n and (n == 0 or live[-1] == n - 1)
+    pose = cols if first_only else np.tile(cols, kk)[live]   # the pose of each live bracket
+    clearance = own if first_only else _clearance(
+        {k: np.take(a, pose, axis=2) for k, a in rect.items()},   # (C-ordered;
+        {k: np.take(a, pose, axis=2) for k, a in disc.items()})   # a[:, :, pose] is not)
     centre = (order * step[None, :]).ravel()[live]      # the live brackets' centres
     half, top, idx = step[pose], h_open[pose], np.arange(live.size)
     v = np.linspace(-1.0, 1.0, points)
@@ -214,27 +211,9 @@ def fit_radius_numeric(h_open: ArrayLike, effective: Sequence[Rect], knuckles: S
         centre, fk = z[k, idx], fz[k, idx]
         fk_all[live], c_all[live] = fk, centre
         fk2, c2 = fk_all.reshape(kk, n), c_all.reshape(kk, n)
-        for j in range(kk):  # brackets in order of their samples: the first wins ties
+        for j in range(1 if first_only else kk):  # in order of their samples: the first wins ties
             take = fk2[j] > best
             best, best_z = np.where(take, fk2[j], best), np.where(take, c2[j], best_z)
         half = half * 2.0 / (points - 1)
     return best.reshape(shape), best_z.reshape(shape)
 
-
-def _refine_first(best, best_z, centre, half, top, clearance, points: int, levels: int, shape):
-    """:func:`fit_radius_numeric`'s refinement when only each pose's first bracket is live
-    (every other one skipped, as at most small calls): the same levels on the poses' own
-    parts (``clearance``, the samples' own: gathering every pose in order would copy
-    them), and the same updates of ``best`` (a skipped bracket's ``-inf`` never beats it),
-    so the same numbers."""
-    idx = np.arange(centre.size)
-    v = np.linspace(-1.0, 1.0, points)
-    for _ in range(levels):
-        z = np.clip(centre[None, :] + v[:, None] * half[None, :], 0.0, top[None, :])
-        fz = clearance(z)
-        k = fz.argmax(axis=0)
-        centre, fk = z[k, idx], fz[k, idx]
-        take = fk > best
-        best, best_z = np.where(take, fk, best), np.where(take, centre, best_z)
-        half = half * 2.0 / (points - 1)
-    return best.reshape(shape), best_z.reshape(shape)

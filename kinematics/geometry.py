@@ -38,7 +38,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 import casadi as ca
 import numpy as np
 
-from cagegrasp.kinematics.backend import BIG, CA, NP  # noqa: F401  (NP: re-exported)
+from cagegrasp.kinematics.backend import BIG, CA, NP, float_rows  # noqa: F401  (NP: re-exported)
 from cagegrasp.tolerances import DISC_EPS_MM2, SECTION_EPS, TIE_TOL  # noqa: F401  (TIE_TOL: re-exported)
 
 if TYPE_CHECKING:
@@ -312,28 +312,8 @@ def _stacked(columns: Sequence[Sequence], ops: Ops) -> list:
     its own computation would give.
     """
     n = len(columns[0])
-    block = _stack([v for col in columns for v in col], ops)
+    block = ops.stack([v for col in columns for v in col])
     return [block[i * n:(i + 1) * n] for i in range(len(columns))]
-
-
-def _stack(items: Sequence, ops: Ops):
-    """``ops.stack(items)``; on numpy, where every item is a float array of one length, by
-    :func:`float_rows` (the same array, in one call)."""
-    out = float_rows(items) if ops is NP else None
-    return ops.stack(items) if out is None else out
-
-
-def float_rows(items: Sequence) -> np.ndarray | None:
-    """``np.array(items)``: the rows of a ``(len(items), n)`` float array, copied, where every
-    item is a 1-D float array of one length ``n``; else ``None``. The same array as
-    :func:`~cagegrasp.kinematics.backend.stack_rows` of such items, in one call."""
-    if not items or not isinstance(items[0], np.ndarray) or items[0].ndim != 1:
-        return None
-    try:
-        out = np.array(items)
-    except ValueError:   # items of different shapes
-        return None
-    return out if out.ndim == 2 and out.dtype == np.float64 and out.shape[0] == len(items) else None
 
 
 def _rows(stacked, n: int) -> list:
@@ -467,7 +447,7 @@ def quantities(rigid: Sequence[Rect], knuckles: Sequence[Disc], soft: Sequence[R
     """
     r_tip, h_open = tip_opening(rigid[2], ops)
     rigid_h = rigid_candidate_heights(rigid, knuckles, h_open, ops)
-    H = _stack(rigid_h + soft_candidate_heights(soft, ops), ops)
+    H = ops.stack(rigid_h + soft_candidate_heights(soft, ops))
     rigid_lo = soft_lo = None
     if ops is NP:  # every rectangle's r_lo at the candidates in one evaluation
         los = rects_r_lo(list(rigid) + list(soft), H)

@@ -51,8 +51,8 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from cagegrasp.kinematics.backend import NP
-from cagegrasp.kinematics.fit import axis_rect_distance, axis_rect_rows, field_rows, rect_signed_distance
+from cagegrasp.kinematics.backend import NP, stack_rows
+from cagegrasp.kinematics.fit import axis_rect_distance, axis_rect_rows, rect_signed_distance
 from cagegrasp.kinematics.geometry import Disc, Rect
 from cagegrasp.tolerances import FALSI_DEN_EPS
 
@@ -254,7 +254,7 @@ def _pair_distances(a: np.ndarray, b: np.ndarray, poses: np.ndarray, n: int,
     palm_z, rect_z, disc_z = palm % m, rect % m, disc % m   # their heights' entries of ``z``
 
     def gather(parts, which, idx, fields):  # field arrays of the parts ``which`` at poses ``idx``
-        return [field_rows([getattr(p, f) for p in parts], n)[which, idx] for f in fields]
+        return [stack_rows([getattr(p, f) for p in parts], n)[which, idx] for f in fields]
 
     cr, cz, ar, az, nr, nz, hs, ht = gather(soft, body[rect] - 1, pose[rect],
                                             ("cr", "cz", "ar", "az", "nr", "nz", "hs", "ht"))

@@ -53,26 +53,28 @@ def test_two_peaks_by_hand(kw, tol):
 @pytest.mark.parametrize("kw, tol", PRECISIONS)
 def test_first_brackets_alone_equal_the_general_refinement(kw, tol, monkeypatch):
     """A call whose second brackets are all skipped refines the first ones on the poses'
-    own parts (``_refine_first``); within a batch where some pose keeps a second bracket
-    the general refinement runs. Each pose's numbers must be the same both ways, bit for
-    bit, and near the hand-worked maximum."""
+    own parts (one clearance built: the samples'); within a batch where some pose keeps a
+    second bracket the live brackets' parts are gathered (a second one). Each pose's
+    numbers must be the same both ways, bit for bit, and near the hand-worked maximum."""
     from cagegrasp.kinematics import fit
 
     calls = []
-    first = fit._refine_first
-    monkeypatch.setattr(fit, "_refine_first", lambda *a: calls.append(1) or first(*a))
+    real = fit._clearance
+    monkeypatch.setattr(fit, "_clearance", lambda *a: calls.append(1) or real(*a))
     h_open = 100.0
     z2 = np.array([60.0, 76.5, 76.7, 76.9, 85.0, 62.0])   # the two peaks tie near 76.67
     n = z2.size
     knuckles = (Disc(np.full(n, C), np.full(n, Z1), RHO), Disc(np.full(n, C), z2, RHO))
     R, z = fit_radius_numeric(np.full(n, h_open), (FAR, FAR, FAR), knuckles, **kw)
-    assert not calls   # the batch keeps a second bracket: the general refinement
-    alone_first = 0
+    assert len(calls) == 2   # the batch keeps a second bracket: its parts gathered
+    alone_first = first_only = 0
     for j in range(n):
+        calls.clear()
         kn = (Disc(np.full(1, C), np.full(1, Z1), RHO), Disc(np.full(1, C), z2[j:j + 1], RHO))
         r1, z1 = fit_radius_numeric(np.full(1, h_open), (FAR, FAR, FAR), kn, **kw)
+        first_only += len(calls) == 1
         assert r1.tobytes() == R[j:j + 1].tobytes() and z1.tobytes() == z[j:j + 1].tobytes()
         want, _ = by_hand(z2[j], h_open)
         assert want - tol <= r1[0] <= want + 1e-12
         alone_first += abs(math.hypot(C, 0.5 * (z2[j] - Z1)) - math.hypot(C, h_open - z2[j])) > 3.0
-    assert len(calls) >= alone_first >= 3   # far apart peaks: these alone skip their second bracket
+    assert first_only >= alone_first >= 3   # far apart peaks: these alone skip their second bracket

@@ -1,8 +1,9 @@
 """The numpy path's stacked forms of the section functions (kinematics/geometry.py).
 
 ``rects_r_lo`` evaluates ``_edge_r_at`` once on every rectangle's edges stacked, and
-``_stack`` builds the candidates' array by rows: both must give the numbers of the
-plain forms (``rect_r_lo`` per rectangle, ``NP.stack``) bit for bit, signed zeros and
+``NP.stack`` and ``stack_rows`` build the candidates' and the parts' arrays by rows in
+one call where they can (``float_rows``): they must give the numbers of the plain forms
+(``rect_r_lo`` per rectangle, numpy's ``vstack`` of the broadcast items) bit for bit, signed zeros and
 NaN included, at heights of every shape the library uses: one per pose, a stack of
 candidates per pose, a number. The plain forms are checked against a section worked
 by hand (a tilted rectangle cut by a horizontal line).
@@ -15,7 +16,7 @@ import pytest
 
 from cagegrasp.design.hand import load_design
 from cagegrasp.kinematics import geometry as geo
-from cagegrasp.kinematics.backend import BIG, NP
+from cagegrasp.kinematics.backend import BIG, NP, float_rows
 from cagegrasp.kinematics.hand_model import hand_model
 from cagegrasp.units import deg_to_rad
 
@@ -74,8 +75,14 @@ def test_rects_r_lo_numbers_fall_back():
     assert _bits(geo.rects_r_lo([rc], h)[0]) == _bits(geo.rect_r_lo(rc, h, NP))
 
 
+def _vstack(items, n):
+    """The rows by numpy's own ``vstack`` of each item broadcast to ``(n,)`` as float: the
+    plain form ``NP.stack`` and ``stack_rows`` must equal."""
+    return np.vstack([np.broadcast_to(np.asarray(x, dtype=float), (n,)) for x in items])
+
+
 @pytest.mark.parametrize("name", ["maeda2012", "compact_gripper"])
-def test_stack_equals_np_stack(name):
+def test_stack_equals_vstack(name):
     n = 7
     d, rng, parts, soft = _parts(name, 4, n)
     r_tip, h_open = geo.tip_opening(parts.rigid[2], NP)
@@ -83,12 +90,13 @@ def test_stack_equals_np_stack(name):
              + geo.soft_candidate_heights(soft, NP))
     items[3] = items[3].copy()
     items[3][1] = -0.0
-    assert _bits(geo._stack(items, NP)) == _bits(NP.stack(items))
-    mixed = items[:3] + [1.5]   # a number among the arrays: NP.stack's broadcast
-    assert _bits(geo._stack(mixed, NP)) == _bits(NP.stack(mixed))
-    flags = items[:3] + [items[0] > items[1]]   # a boolean array: converted to float as NP.stack does
-    assert _bits(geo._stack(flags, NP)) == _bits(NP.stack(flags))
-    assert geo.float_rows(items[:2] + [items[0][:3]]) is None   # different lengths
+    assert float_rows(items) is not None   # float arrays of one length: the one-call path
+    assert _bits(NP.stack(items)) == _bits(_vstack(items, n))
+    mixed = items[:3] + [1.5]   # a number among the arrays: the copy loop's broadcast
+    assert float_rows(mixed) is None and _bits(NP.stack(mixed)) == _bits(_vstack(mixed, n))
+    flags = items[:3] + [items[0] > items[1]]   # a boolean array: converted to float
+    assert _bits(NP.stack(flags)) == _bits(_vstack(flags, n))
+    assert float_rows(items[:2] + [items[0][:3]]) is None   # different lengths
 
 
 def _plain_corners(rc):
@@ -124,13 +132,13 @@ def test_symbolic_corners_keep_the_plain_form():
     assert str(fn.call([x])[0]) == str(ref.call([x])[0])
 
 
-def test_field_rows_equal_stack_rows():
+def test_stack_rows_equal_vstack():
     from cagegrasp.kinematics.backend import stack_rows
-    from cagegrasp.kinematics.fit import field_rows
 
     rng = np.random.default_rng(2)
     a, b = rng.uniform(-5.0, 5.0, 6), rng.uniform(-5.0, 5.0, 6)
     b[2] = -0.0
+    assert float_rows([a, b, a]) is not None   # the one-call path is taken there
     for values in ([a, b, a], [a, 2.5, b], [a, b[:1], b], [a, np.arange(6), b], [np.arange(6), np.arange(6)]):
-        got, want = field_rows(values, 6), stack_rows(values, 6)
-        assert got.dtype == want.dtype == np.float64 and _bits(got) == _bits(want)
+        got = stack_rows(values, 6)
+        assert got.dtype == np.float64 and _bits(got) == _bits(_vstack(values, 6))
